@@ -1,0 +1,34 @@
+"""The one feature-store interface: 36-view features for every viewpoint of a world.
+
+A store turns a :class:`~langnav.world.World` into a dense float32 table of shape
+``(world.num_viewpoints, 36, dim)`` aligned with the world's global viewpoint index, so the
+environment gathers a whole batch's panoramas with one fancy index.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from langnav.world import World
+
+
+class FeatureStore(ABC):
+    """Source of per-viewpoint 36-view features."""
+
+    name: str = "features"
+    """Short name used in logs and reports (e.g. ``"geometry"``)."""
+
+    @property
+    @abstractmethod
+    def dim(self) -> int:
+        """Feature size D of one view."""
+
+    @abstractmethod
+    def table(self, world: World) -> np.ndarray:
+        """Features of every viewpoint of ``world``: float32 array (num_viewpoints, 36, dim).
+
+        Raises :class:`~langnav.errors.DataError` naming the scan and viewpoint when the store has
+        no features for a viewpoint of the world, or features of the wrong shape.
+        """
