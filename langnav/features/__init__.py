@@ -2,5 +2,7 @@
 
 from langnav.features.base import FeatureStore
 from langnav.features.geometry import GEOMETRY_DIM, GeometryFeatures
+from langnav.features.hdf5 import HDF5Features, write_hdf5
+from langnav.features.tsv import TSVFeatures, write_tsv
 
-__all__ = ["GEOMETRY_DIM", "FeatureStore", "GeometryFeatures"]
+__all__ = ["GEOMETRY_DIM", "FeatureStore", "GeometryFeatures", "HDF5Features", "TSVFeatures", "write_hdf5", "write_tsv"]

@@ -1,0 +1,39 @@
+"""``langnav`` entry point: builds the parser on demand and maps errors to exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from langnav import __version__
+from langnav.errors import LangnavError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``langnav`` argument parser with every subcommand."""
+    from langnav.cli import eval_cmd
+
+    parser = argparse.ArgumentParser(prog="langnav", description="Language-conditioned navigation on navigation graphs.")
+    parser.add_argument("--version", action="version", version=f"langnav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    eval_cmd.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; returns the process exit code (0 ok, 2 bad input or usage)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except LangnavError as err:
+        print(f"langnav: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("langnav: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,304 @@
+"""Batched navigation environment over a :class:`~langnav.world.World`.
+
+B agents, each in any scan of the world, step together. Two action spaces act on the same state
+(viewpoint, heading, elevation):
+
+* **panoramic** (Fried et al. 2018): action 0 is STOP, action k in 1..degree moves to the k-th
+  navigable neighbour (neighbours sorted by absolute heading) and turns to face it;
+* **low-level** (Anderson et al. 2018): STOP, LEFT / RIGHT (turn 30°), UP / DOWN (look 30°) and
+  FORWARD, which moves to the navigable neighbour nearest the view centre among those inside the
+  field of view, keeping the heading.
+
+``step`` is vectorised: gathers from the world's precomputed tables and a few numpy expressions,
+no per-agent Python loop. Every agent's trajectory is recorded in the R2R results format.
+Invalid actions raise :class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which
+actions are valid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from langnav.errors import InvalidActionError
+from langnav.world import World
+from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, view_index, wrap_angle
+
+CANDIDATE_DIM = 6
+"""Per-candidate features: sin, cos of relative heading; sin, cos of relative elevation;
+distance (m); degree of the candidate viewpoint / 10."""
+
+
+class LowLevelAction(IntEnum):
+    """Actions of the low-level action space."""
+
+    STOP = 0
+    LEFT = 1
+    RIGHT = 2
+    UP = 3
+    DOWN = 4
+    FORWARD = 5
+
+
+STOP = 0
+"""The STOP action, index 0 in both action spaces."""
+IGNORE = -1
+"""Action value allowed (and ignored) for agents whose episode has ended."""
+
+
+@dataclass
+class EnvConfig:
+    """Settings of :class:`BatchNavEnv`."""
+
+    action_space: str = "panoramic"
+    """``"panoramic"`` (choose a neighbour or STOP) or ``"low_level"`` (turn / look / forward / STOP)."""
+    max_steps: int | None = None
+    """Episode length limit in actions; an agent reaching it is truncated (None: no limit)."""
+    hfov_deg: float = 2 * math.degrees(math.atan(math.tan(math.radians(30.0)) * 640 / 480))
+    """Horizontal field of view for FORWARD: that of the R2R 640×480 camera with 60° vertical fov."""
+    vfov_deg: float = 60.0
+    """Vertical field of view for FORWARD."""
+    panorama: bool = True
+    """Gather the feature store's 36-view panorama of each agent into every observation."""
+
+    def __post_init__(self) -> None:
+        if self.action_space not in ("panoramic", "low_level"):
+            raise ValueError(f"action_space must be 'panoramic' or 'low_level', not {self.action_space!r}")
+
+
+class BatchNavEnv:
+    """B agents navigating a world's graphs in lock-step (see the module docstring).
+
+    Args:
+        world: the scans agents move in.
+        features: per-viewpoint view features, (world.num_viewpoints, 36, D) float32, e.g. from
+            ``GeometryFeatures().table(world)``; None gives no panorama.
+        config: action space, step limit, field of view.
+    """
+
+    def __init__(self, world: World, features: np.ndarray | None = None, config: EnvConfig | None = None) -> None:
+        self.world = world
+        self.config = config or EnvConfig()
+        if features is not None and features.shape[:2] != (world.num_viewpoints, NUM_VIEWS):
+            raise ValueError(f"features must have shape ({world.num_viewpoints}, {NUM_VIEWS}, D), not {features.shape}")
+        self.features = features
+        self.max_candidates = world.max_degree
+        k = self.max_candidates
+        self.num_actions = k + 1 if self.config.action_space == "panoramic" else len(LowLevelAction)
+        # Static per-(viewpoint, slot) candidate table in absolute terms; step only rotates it.
+        static = np.zeros((world.num_viewpoints, k, CANDIDATE_DIM), dtype=np.float32)
+        mask = world.nbr_mask
+        static[..., 0] = np.sin(world.nbr_heading) * mask
+        static[..., 1] = np.cos(world.nbr_heading) * mask
+        static[..., 2] = np.sin(world.nbr_elevation) * mask
+        static[..., 3] = np.cos(world.nbr_elevation) * mask
+        static[..., 4] = world.nbr_distance
+        static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
+        self._cand_static = static
+        self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1)
+        self._nbr_flat = world.neighbours.ravel()
+        self._nbr_heading_flat = world.nbr_heading.astype(np.float64).ravel()
+        self._half_hfov = math.radians(self.config.hfov_deg) / 2
+        self._half_vfov = math.radians(self.config.vfov_deg) / 2
+        self.batch_size = 0
+
+    # ----- episode control ----------------------------------------------------------------
+    def reset(self, viewpoints: np.ndarray, headings: np.ndarray | None = None, elevations: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Start one episode per agent at global ``viewpoints`` with the given headings (radians)."""
+        vp = np.asarray(viewpoints, dtype=np.int64).ravel()
+        if vp.size == 0:
+            raise ValueError("reset needs at least one agent")
+        if vp.min() < 0 or vp.max() >= self.world.num_viewpoints:
+            raise ValueError(f"viewpoint indices must be in 0..{self.world.num_viewpoints - 1}")
+        b = len(vp)
+        self.batch_size = b
+        self.viewpoint = vp.copy()
+        self.heading = np.mod(np.zeros(b) if headings is None else np.asarray(headings, dtype=np.float64).ravel(), 2 * math.pi)
+        self.elevation = np.zeros(b) if elevations is None else np.asarray(elevations, dtype=np.float64).ravel().copy()
+        if self.heading.shape != (b,) or self.elevation.shape != (b,):
+            raise ValueError("headings and elevations need one value per agent")
+        self.done = np.zeros(b, dtype=bool)
+        self.steps = np.zeros(b, dtype=np.int64)
+        self._rows = np.arange(b)
+        self._history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._record(np.ones(b, dtype=bool))
+        return self.observe()
+
+    def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """Apply one action per agent; returns (observation, terminated, truncated) for this step.
+
+        ``terminated`` marks agents that chose STOP now, ``truncated`` those that hit
+        ``max_steps`` now. Agents that ended earlier must be given STOP or ``IGNORE`` (-1).
+        """
+        a = np.asarray(actions, dtype=np.int64)
+        if a.shape != (self.batch_size,):
+            raise InvalidActionError(f"expected {self.batch_size} actions, got shape {a.shape}")
+        active = ~self.done
+        ended_bad = self.done & (a != STOP) & (a != IGNORE)
+        if ended_bad.any():
+            i = int(np.argmax(ended_bad))
+            raise InvalidActionError(f"agent {i}: episode already ended, action must be STOP (0) or -1, got {a[i]}")
+        if self.config.action_space == "panoramic":
+            moved = self._step_panoramic(a, active)
+        else:
+            moved = self._step_low_level(a, active)
+        stopped = active & (a == STOP)
+        self.steps += active
+        truncated = np.zeros_like(stopped)
+        if self.config.max_steps is not None:
+            truncated = active & ~stopped & (self.steps >= self.config.max_steps)
+        self.done |= stopped | truncated
+        self._record(moved)
+        return self.observe(), stopped, truncated
+
+    # ----- action spaces ------------------------------------------------------------------
+    def _step_panoramic(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
+        deg = self.world.degree[self.viewpoint]
+        bad = active & ((a < 0) | (a > deg))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise InvalidActionError(
+                f"agent {i} at {self._where(i)}: panoramic action {a[i]} is neither STOP (0) "
+                f"nor one of its {deg[i]} navigable neighbours (1..{deg[i]})"
+            )
+        move = active & (a > 0)
+        flat = self.viewpoint * self.max_candidates + np.maximum(a - 1, 0)
+        self.viewpoint = np.where(move, self._nbr_flat[flat], self.viewpoint)
+        self.heading = np.where(move, self._nbr_heading_flat[flat], self.heading)
+        self.elevation = np.where(move, 0.0, self.elevation)
+        return move
+
+    def _step_low_level(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
+        valid = self._low_level_mask()
+        in_range = (a >= 0) & (a < len(LowLevelAction))
+        ok = in_range & valid[self._rows, np.clip(a, 0, len(LowLevelAction) - 1)]
+        bad = active & ~ok
+        if bad.any():
+            i = int(np.argmax(bad))
+            name = LowLevelAction(a[i]).name if in_range[i] else str(a[i])
+            raise InvalidActionError(f"agent {i} at {self._where(i)}: low-level action {name} is not possible here")
+        turn = (a == LowLevelAction.RIGHT).astype(np.float64) - (a == LowLevelAction.LEFT)
+        look = (a == LowLevelAction.UP).astype(np.float64) - (a == LowLevelAction.DOWN)
+        self.heading = np.mod(self.heading + active * turn * ANGLE_STEP, 2 * math.pi)
+        self.elevation = self.elevation + active * look * ANGLE_STEP
+        fwd = active & (a == LowLevelAction.FORWARD)
+        self.viewpoint = np.where(fwd, self._forward_target, self.viewpoint)
+        return active & (a != STOP)
+
+    def _low_level_mask(self) -> np.ndarray:
+        mask = np.ones((self.batch_size, len(LowLevelAction)), dtype=bool)
+        eps = 1e-6
+        mask[:, LowLevelAction.UP] = self.elevation < ANGLE_STEP - eps
+        mask[:, LowLevelAction.DOWN] = self.elevation > -ANGLE_STEP + eps
+        mask[:, LowLevelAction.FORWARD] = self._forward_target >= 0
+        return mask
+
+    # ----- observations -------------------------------------------------------------------
+    def observe(self) -> dict[str, np.ndarray]:
+        """Observation of every agent (arrays with leading batch dimension B).
+
+        Keys: ``viewpoint`` (global index), ``heading``, ``elevation``, ``view_index``;
+        ``cand_viewpoint`` (B, K) global index or -1; ``cand_mask`` (B, K); ``cand_features``
+        (B, K, 6) relative to the agent's view (see :data:`CANDIDATE_DIM`); ``cand_view`` (B, K)
+        view index containing each candidate; ``action_mask`` (B, num_actions); and
+        ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
+        """
+        vp = self.viewpoint
+        f = self._cand_static[vp]
+        ch, sh = np.cos(self.heading)[:, None], np.sin(self.heading)[:, None]
+        s0, c0 = f[..., 0].copy(), f[..., 1]
+        f[..., 0] = s0 * ch - c0 * sh
+        f[..., 1] = c0 * ch + s0 * sh
+        if self.elevation.any():
+            ce, se = np.cos(self.elevation)[:, None], np.sin(self.elevation)[:, None]
+            s2, c2 = f[..., 2].copy(), f[..., 3]
+            f[..., 2] = s2 * ce - c2 * se
+            f[..., 3] = c2 * ce + s2 * se
+        cand_mask = self.world.nbr_mask[vp]
+        obs = {
+            "viewpoint": vp,
+            "heading": self.heading,
+            "elevation": self.elevation,
+            "view_index": view_index(self.heading, self.elevation),
+            "cand_viewpoint": self.world.neighbours[vp],
+            "cand_mask": cand_mask,
+            "cand_features": f,
+            "cand_view": self._cand_view[vp],
+        }
+        if self.config.action_space == "panoramic":
+            am = np.empty((self.batch_size, self.num_actions), dtype=bool)
+            am[:, 0] = True
+            am[:, 1:] = cand_mask
+        else:
+            rel_h = np.arctan2(f[..., 0], f[..., 1])
+            rel_e = np.arctan2(f[..., 2], f[..., 3])
+            in_view = cand_mask & (np.abs(rel_h) <= self._half_hfov + 1e-6) & (np.abs(rel_e) <= self._half_vfov + 1e-6)
+            score = np.where(in_view, rel_h**2 + rel_e**2, np.inf)
+            best = score.argmin(axis=1)
+            target = self.world.neighbours[vp, best]
+            self._forward_target = np.where(in_view.any(axis=1), target, -1)
+            am = self._low_level_mask()
+        obs["action_mask"] = am
+        if self.features is not None and self.config.panorama:
+            obs["panorama"] = self.features[vp]
+        return obs
+
+    # ----- shared navigation helpers -------------------------------------------------------
+    def shortest_path_actions(self, goals: np.ndarray) -> np.ndarray:
+        """The teacher's action per agent towards global ``goals``: STOP at the goal, else the next hop.
+
+        Low-level: FORWARD when the next hop is the forward target, else look towards its elevation,
+        else turn towards its heading. Ended agents get -1.
+        """
+        goals = np.asarray(goals, dtype=np.int64)
+        vp = self.viewpoint
+        nxt = self.world.next_hop(vp, goals)
+        at_goal = vp == goals
+        if np.any(~at_goal & (nxt < 0)):
+            i = int(np.argmax(~at_goal & (nxt < 0)))
+            raise InvalidActionError(f"agent {i} at {self._where(i)}: goal {self.world.viewpoint_id(int(goals[i]))} is unreachable")
+        if self.config.action_space == "panoramic":
+            act = self.world.candidate_slot(vp, nxt) + 1
+        else:
+            delta = self.world.positions[np.maximum(nxt, 0)] - self.world.positions[vp]
+            head = np.arctan2(delta[:, 0], delta[:, 1])
+            elev = np.arctan2(delta[:, 2], np.hypot(delta[:, 0], delta[:, 1]))
+            rel_h = wrap_angle(head - self.heading)
+            rel_e = elev - self.elevation
+            act = np.where(rel_h < 0, LowLevelAction.LEFT, LowLevelAction.RIGHT)
+            need_up = (rel_e > self._half_vfov) & (self.elevation < ANGLE_STEP - 1e-6)
+            need_down = (rel_e < -self._half_vfov) & (self.elevation > -ANGLE_STEP + 1e-6)
+            act = np.where(need_up, LowLevelAction.UP, np.where(need_down, LowLevelAction.DOWN, act))
+            act = np.where(self._forward_target == nxt, LowLevelAction.FORWARD, act)
+        act = np.where(at_goal, STOP, act)
+        return np.where(self.done, IGNORE, act).astype(np.int64)
+
+    # ----- trajectories -------------------------------------------------------------------
+    def _record(self, mask: np.ndarray) -> None:
+        self._history.append((mask.copy(), self.viewpoint.copy(), self.heading.copy(), self.elevation.copy()))
+
+    def trajectory_indices(self) -> list[np.ndarray]:
+        """Per agent, the global viewpoints it occupied, start first (one entry per action taken)."""
+        masks = np.stack([h[0] for h in self._history])
+        vps = np.stack([h[1] for h in self._history])
+        return [vps[masks[:, b], b] for b in range(self.batch_size)]
+
+    def trajectories(self) -> list[list[list]]:
+        """Per agent, the trajectory in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
+        masks = np.stack([h[0] for h in self._history])
+        vps = np.stack([h[1] for h in self._history])
+        heads = np.stack([h[2] for h in self._history])
+        elevs = np.stack([h[3] for h in self._history])
+        out = []
+        for b in range(self.batch_size):
+            rows = np.flatnonzero(masks[:, b])
+            ids = self.world.viewpoint_ids(vps[rows, b])
+            out.append([[v, float(h), float(e)] for v, h, e in zip(ids, heads[rows, b], elevs[rows, b])])
+        return out
+
+    def _where(self, i: int) -> str:
+        g = int(self.viewpoint[i])
+        return f"{self.world.scan_name_of(g)}/{self.world.viewpoint_id(g)}"

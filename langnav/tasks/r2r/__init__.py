@@ -1,0 +1,1 @@
+"""Room-to-Room instruction following: episodes, results files, baselines and evaluation."""
