@@ -28,8 +28,9 @@ from langnav.world import World
 from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, view_index, wrap_angle
 
 CANDIDATE_DIM = 6
-"""Per-candidate features: sin, cos of relative heading; sin, cos of relative elevation;
-distance (m); degree of the candidate viewpoint / 10."""
+"""Per-candidate features: cos, sin of the heading relative to the agent's; cos, sin of the
+elevation relative to the agent's; distance (m); degree of the candidate viewpoint / 10.
+(Each cos/sin pair is stored as one complex64 so turning it is a single complex multiply.)"""
 
 
 class LowLevelAction(IntEnum):
@@ -91,10 +92,10 @@ class BatchNavEnv:
         # Static per-(viewpoint, slot) candidate table in absolute terms; step only rotates it.
         static = np.zeros((world.num_viewpoints, k, CANDIDATE_DIM), dtype=np.float32)
         mask = world.nbr_mask
-        static[..., 0] = np.sin(world.nbr_heading) * mask
-        static[..., 1] = np.cos(world.nbr_heading) * mask
-        static[..., 2] = np.sin(world.nbr_elevation) * mask
-        static[..., 3] = np.cos(world.nbr_elevation) * mask
+        static[..., 0] = np.cos(world.nbr_heading) * mask
+        static[..., 1] = np.sin(world.nbr_heading) * mask
+        static[..., 2] = np.cos(world.nbr_elevation) * mask
+        static[..., 3] = np.sin(world.nbr_elevation) * mask
         static[..., 4] = world.nbr_distance
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
@@ -207,43 +208,38 @@ class BatchNavEnv:
         ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
         """
         vp = self.viewpoint
-        f = self._cand_static[vp]
-        ch, sh = np.cos(self.heading)[:, None], np.sin(self.heading)[:, None]
-        s0, c0 = f[..., 0].copy(), f[..., 1]
-        f[..., 0] = s0 * ch - c0 * sh
-        f[..., 1] = c0 * ch + s0 * sh
+        f = np.take(self._cand_static, vp, axis=0)
+        z = f.view(np.complex64)  # (B, K, 3): heading pair, elevation pair, (distance, degree)
+        z[..., 0] *= np.exp(-1j * self.heading).astype(np.complex64)[:, None]
         if self.elevation.any():
-            ce, se = np.cos(self.elevation)[:, None], np.sin(self.elevation)[:, None]
-            s2, c2 = f[..., 2].copy(), f[..., 3]
-            f[..., 2] = s2 * ce - c2 * se
-            f[..., 3] = c2 * ce + s2 * se
-        cand_mask = self.world.nbr_mask[vp]
+            z[..., 1] *= np.exp(-1j * self.elevation).astype(np.complex64)[:, None]
+        cand_mask = np.take(self.world.nbr_mask, vp, axis=0)
         obs = {
             "viewpoint": vp,
             "heading": self.heading,
             "elevation": self.elevation,
             "view_index": view_index(self.heading, self.elevation),
-            "cand_viewpoint": self.world.neighbours[vp],
+            "cand_viewpoint": np.take(self.world.neighbours, vp, axis=0),
             "cand_mask": cand_mask,
             "cand_features": f,
-            "cand_view": self._cand_view[vp],
+            "cand_view": np.take(self._cand_view, vp, axis=0),
         }
         if self.config.action_space == "panoramic":
             am = np.empty((self.batch_size, self.num_actions), dtype=bool)
             am[:, 0] = True
             am[:, 1:] = cand_mask
         else:
-            rel_h = np.arctan2(f[..., 0], f[..., 1])
-            rel_e = np.arctan2(f[..., 2], f[..., 3])
+            rel_h = np.arctan2(f[..., 1], f[..., 0])
+            rel_e = np.arctan2(f[..., 3], f[..., 2])
             in_view = cand_mask & (np.abs(rel_h) <= self._half_hfov + 1e-6) & (np.abs(rel_e) <= self._half_vfov + 1e-6)
             score = np.where(in_view, rel_h**2 + rel_e**2, np.inf)
             best = score.argmin(axis=1)
-            target = self.world.neighbours[vp, best]
+            target = obs["cand_viewpoint"][self._rows, best]
             self._forward_target = np.where(in_view.any(axis=1), target, -1)
             am = self._low_level_mask()
         obs["action_mask"] = am
         if self.features is not None and self.config.panorama:
-            obs["panorama"] = self.features[vp]
+            obs["panorama"] = np.take(self.features, vp, axis=0)
         return obs
 
     # ----- shared navigation helpers -------------------------------------------------------

@@ -24,9 +24,9 @@ Navigation"):
 * ``CLS  = PC * LS``                                        coverage weighted by length score:
   ``PC = (1/n) sum_i exp(-min_t d(r_i, q_t) / rho)``,
   ``LS = EPL / (EPL + |EPL - PL|)`` with ``EPL = PC * L(R)``, ``L(R) = sum_i d(r_i, r_{i+1})`` and
-  ``PL = TL``. The ratio is 0/0 only when ``EPL = PL = 0`` (in practice: a single-node
-  reference and an agent that never moved); then the agent did exactly what was asked, so
-  ``LS = 1``.
+  ``PL = TL``. The ratio is 0/0 only when ``EPL = PL = 0``, i.e. the agent never moved and
+  either the reference is a single node (the agent did exactly what was asked) or nothing of it
+  was reachable (``PC = 0``, so ``CLS = 0`` anyway); we define ``LS = 1`` there.
 
 Unreachable pairs have ``d = inf``: a trajectory in another component than the goal gets
 ``NE = inf``, ``SR = OSR = SPL = SDTW = 0`` and ``nDTW = 0`` without NaNs; only a reference that
@@ -225,7 +225,9 @@ def _flatten(paths: PathBatch, what: str, world: World) -> tuple[np.ndarray, np.
     return flat, episode, lengths
 
 
-def _drop_repeats(flat: np.ndarray, episode: np.ndarray, num: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _drop_repeats(
+    flat: np.ndarray, episode: np.ndarray, num: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Remove consecutive repeats within each episode (the first node of an episode always stays)."""
     keep = np.ones(len(flat), dtype=bool)
     keep[1:] = (flat[1:] != flat[:-1]) | (episode[1:] != episode[:-1])

@@ -50,7 +50,7 @@ def heading_index(heading: np.ndarray | float) -> np.ndarray:
 def elevation_index(elevation: np.ndarray | float) -> np.ndarray:
     """Index (0..2) of the discretised elevation nearest ``elevation``, clipped to the panorama."""
     idx = np.rint(np.asarray(elevation) / ANGLE_STEP).astype(np.int64) + 1
-    return np.clip(idx, 0, NUM_ELEVATIONS - 1)
+    return np.minimum(np.maximum(idx, 0), NUM_ELEVATIONS - 1)
 
 
 def view_index(heading: np.ndarray | float, elevation: np.ndarray | float) -> np.ndarray:

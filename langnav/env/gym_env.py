@@ -1,0 +1,179 @@
+"""``langnav/GraphNav-v0``: one agent, point-goal navigation on a navigation graph, Gymnasium API.
+
+Each episode starts at a random viewpoint with a random heading and a goal ``min_hops``..``max_hops``
+edges away (R2R-like routes). The agent sees its candidates (features relative to its view), the
+36-view panorama of the feature store, its heading and elevation, and the goal as (shortest-path
+distance, sin and cos of the straight-line heading to it relative to the agent's). Reward is the
+decrease of shortest-path distance to the goal per step, plus ``success_reward`` for STOP within
+``success_radius``. STOP terminates; the registered step limit truncates.
+
+Actions are those of :class:`~langnav.env.BatchNavEnv` (panoramic: 0 STOP, k a neighbour slot;
+low-level: :class:`~langnav.env.LowLevelAction`). ``observation["action_mask"]`` and
+:meth:`GraphNavEnv.action_masks` tell which are valid. Since Gymnasium samples actions from the
+whole ``Discrete`` space, an invalid action is by default a no-op costing ``invalid_penalty``
+(``info["invalid_action"]`` is set); ``invalid_action="raise"`` raises instead.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from langnav.env.batch import CANDIDATE_DIM, BatchNavEnv, EnvConfig
+from langnav.errors import InvalidActionError
+from langnav.features import FeatureStore, GeometryFeatures
+from langnav.world import World
+from langnav.world.geometry import NUM_VIEWS, wrap_angle
+
+
+class GraphNavEnv(gym.Env):
+    """Point-goal navigation for one agent (see the module docstring).
+
+    Args:
+        world: scans to navigate; by default 4 generated fixture graphs (seed 0).
+        features: a feature store for the panorama (default: geometry-only features).
+        action_space: ``"panoramic"`` or ``"low_level"``.
+        success_radius: metres from the goal within which STOP succeeds.
+        min_hops, max_hops: route length range of sampled goals, in edges.
+        success_reward: reward for a successful STOP.
+        invalid_action: ``"noop"`` (penalised no-op) or ``"raise"``.
+        invalid_penalty: reward of an invalid no-op action.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        world: World | None = None,
+        features: FeatureStore | None = None,
+        action_space: str = "panoramic",
+        success_radius: float = 3.0,
+        min_hops: int = 4,
+        max_hops: int = 7,
+        success_reward: float = 2.0,
+        invalid_action: str = "noop",
+        invalid_penalty: float = -0.1,
+    ) -> None:
+        if world is None:
+            from langnav.world.generated import random_world
+
+            world = random_world(4, seed=0)
+        if invalid_action not in ("noop", "raise"):
+            raise ValueError("invalid_action must be 'noop' or 'raise'")
+        self.world = world
+        store = features or GeometryFeatures()
+        self._table = store.table(world)
+        self._env = BatchNavEnv(world, self._table, EnvConfig(action_space=action_space))
+        self.success_radius = success_radius
+        self.min_hops, self.max_hops = min_hops, max_hops
+        self.success_reward = success_reward
+        self.invalid_action = invalid_action
+        self.invalid_penalty = invalid_penalty
+        k = world.max_degree
+        n_act = self._env.num_actions
+        # Finite bounds taken from the tables themselves, so every observation lies inside them.
+        cand = self._env._cand_static
+        c_hi = np.float32(max(1.0, float(cand.max())))
+        p_lo, p_hi = np.float32(min(-1.0, float(self._table.min()))), np.float32(max(1.0, float(self._table.max())))
+        finite = world._distances[np.isfinite(world._distances)]
+        d_hi = np.float32(max(1.0, float(finite.max())))
+        self.action_space = spaces.Discrete(n_act)
+        self.observation_space = spaces.Dict(
+            {
+                "cand_features": spaces.Box(np.float32(-1.0), c_hi, (k, CANDIDATE_DIM), np.float32),
+                "cand_mask": spaces.MultiBinary(k),
+                "panorama": spaces.Box(p_lo, p_hi, (NUM_VIEWS, self._table.shape[2]), np.float32),
+                "pose": spaces.Box(np.float32(-2 * math.pi), np.float32(2 * math.pi), (2,), np.float32),
+                "goal": spaces.Box(np.float32(-1.0), d_hi, (3,), np.float32),
+                "action_mask": spaces.MultiBinary(n_act),
+            }
+        )
+        # Starts from which a goal in range exists, per scan row of the hop table.
+        self._goal: int = -1
+        self._last_obs: dict[str, np.ndarray] | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        """Start an episode; ``options`` may give ``start``, ``goal`` (global indices) and ``heading``."""
+        super().reset(seed=seed)
+        options = options or {}
+        if "start" in options and "goal" in options:
+            start, goal = int(options["start"]), int(options["goal"])
+        else:
+            start, goal = self._sample_route()
+        heading = float(options.get("heading", self.np_random.uniform(0, 2 * math.pi)))
+        self._goal = goal
+        obs = self._env.reset(np.array([start]), np.array([heading]))
+        self._dist = float(self.world.distance(np.array([start]), np.array([goal]))[0])
+        return self._pack(obs), self._info(False)
+
+    def step(self, action: int) -> tuple[dict, float, bool, bool, dict]:
+        """Take one action; returns (obs, reward, terminated, truncated, info)."""
+        a = int(action)
+        mask = self._last_obs["action_mask"]
+        if not (0 <= a < len(mask)) or not mask[a]:
+            if self.invalid_action == "raise":
+                raise InvalidActionError(f"action {a} is not valid here (valid: {np.flatnonzero(mask).tolist()})")
+            return self._last_obs, float(self.invalid_penalty), False, False, self._info(True)
+        obs, stopped, _ = self._env.step(np.array([a]))
+        vp = self._env.viewpoint
+        dist = float(self.world.distance(vp, np.array([self._goal]))[0])
+        reward = self._dist - dist
+        self._dist = dist
+        terminated = bool(stopped[0])
+        if terminated and dist <= self.success_radius:
+            reward += self.success_reward
+        return self._pack(obs), float(reward), terminated, False, self._info(False)
+
+    def action_masks(self) -> np.ndarray:
+        """Boolean mask of the valid actions in the current state."""
+        return self._last_obs["action_mask"].astype(bool)
+
+    def trajectory(self) -> list[list]:
+        """This episode's trajectory in the R2R results format."""
+        return self._env.trajectories()[0]
+
+    # ----- helpers ----------------------------------------------------------------------------
+    def _sample_route(self) -> tuple[int, int]:
+        w = self.world
+        for _ in range(1000):
+            s = int(self.np_random.integers(len(w.scans)))
+            lo, n = int(w.offsets[s]), int(w.sizes[s])
+            a = lo + int(self.np_random.integers(n))
+            row = w.hops(np.full(n, a), lo + np.arange(n))
+            ok = np.flatnonzero((row >= self.min_hops) & (row <= self.max_hops))
+            if len(ok):
+                return a, lo + int(self.np_random.choice(ok))
+        raise RuntimeError(f"no route of {self.min_hops}-{self.max_hops} hops found in this world")
+
+    def _pack(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        vp = int(obs["viewpoint"][0])
+        delta = self.world.positions[self._goal] - self.world.positions[vp]
+        rel = float(wrap_angle(math.atan2(delta[0], delta[1]) - obs["heading"][0]))
+        if vp == self._goal:
+            rel = 0.0
+        packed = {
+            "cand_features": obs["cand_features"][0].astype(np.float32),
+            "cand_mask": obs["cand_mask"][0].astype(np.int8),
+            "panorama": obs["panorama"][0].astype(np.float32),
+            "pose": np.array([wrap_angle(obs["heading"][0]), obs["elevation"][0]], dtype=np.float32),
+            "goal": np.array([self._dist_to_goal(vp), math.sin(rel), math.cos(rel)], dtype=np.float32),
+            "action_mask": obs["action_mask"][0].astype(np.int8),
+        }
+        self._last_obs = packed
+        return packed
+
+    def _dist_to_goal(self, vp: int) -> float:
+        return float(self.world.distance(np.array([vp]), np.array([self._goal]))[0])
+
+    def _info(self, invalid: bool) -> dict[str, Any]:
+        vp = int(self._env.viewpoint[0])
+        return {
+            "viewpoint": self.world.viewpoint_id(vp),
+            "scan": self.world.scan_name_of(vp),
+            "distance_to_goal": self._dist_to_goal(vp),
+            "invalid_action": invalid,
+        }
