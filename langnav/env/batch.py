@@ -259,18 +259,49 @@ class BatchNavEnv:
         if self.config.action_space == "panoramic":
             act = self.world.candidate_slot(vp, nxt) + 1
         else:
-            delta = self.world.positions[np.maximum(nxt, 0)] - self.world.positions[vp]
-            head = np.arctan2(delta[:, 0], delta[:, 1])
-            elev = np.arctan2(delta[:, 2], np.hypot(delta[:, 0], delta[:, 1]))
-            rel_h = wrap_angle(head - self.heading)
-            rel_e = elev - self.elevation
-            act = np.where(rel_h < 0, LowLevelAction.LEFT, LowLevelAction.RIGHT)
-            need_up = (rel_e > self._half_vfov) & (self.elevation < ANGLE_STEP - 1e-6)
-            need_down = (rel_e < -self._half_vfov) & (self.elevation > -ANGLE_STEP + 1e-6)
-            act = np.where(need_up, LowLevelAction.UP, np.where(need_down, LowLevelAction.DOWN, act))
-            act = np.where(self._forward_target == nxt, LowLevelAction.FORWARD, act)
+            act = self._low_level_teacher(vp, nxt, goals)
         act = np.where(at_goal, STOP, act)
         return np.where(self.done, IGNORE, act).astype(np.int64)
+
+    def _low_level_teacher(self, vp: np.ndarray, nxt: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Turn / look towards the nearest camera pose whose FORWARD reaches the next hop.
+
+        All 36 poses reachable by turning (current heading + k·30°, each elevation) are scored at
+        once. When no pose reaches the next hop (another neighbour is always nearer the view
+        centre), aim for the pose whose FORWARD target is closest to the goal instead.
+        """
+        b = len(vp)
+        k_turn = np.arange(12) - 6  # turns of -6..+5 steps of 30°
+        e_abs = np.array([-1, 0, 1]) * ANGLE_STEP
+        head = self.heading[:, None, None] + k_turn[None, :, None] * ANGLE_STEP  # (B, 12, 1)
+        elev = np.broadcast_to(e_abs[None, None, :], (b, 12, 3))
+        nb_h = np.take(self.world.nbr_heading, vp, axis=0)[:, None, None, :]
+        nb_e = np.take(self.world.nbr_elevation, vp, axis=0)[:, None, None, :]
+        mask = np.take(self.world.nbr_mask, vp, axis=0)[:, None, None, :]
+        rel_h = wrap_angle(nb_h - head[..., None])
+        rel_e = nb_e - elev[..., None]
+        in_view = mask & (np.abs(rel_h) <= self._half_hfov + 1e-6) & (np.abs(rel_e) <= self._half_vfov + 1e-6)
+        score = np.where(in_view, rel_h**2 + rel_e**2, np.inf)
+        slot = score.argmin(axis=-1)  # (B, 12, 3)
+        cands = np.take(self.world.neighbours, vp, axis=0)
+        target = np.where(in_view.any(axis=-1), cands[np.arange(b)[:, None, None], slot], -1)
+        e_now = np.rint(self.elevation / ANGLE_STEP).astype(np.int64) + 1
+        cost = np.abs(k_turn)[None, :, None] + np.abs(np.arange(3)[None, None, :] - e_now[:, None, None])
+        hits = target == nxt[:, None, None]
+        # Fallback: poses whose FORWARD lands nearest the goal.
+        safe = np.where(target >= 0, target, vp[:, None, None]).reshape(b, -1)
+        d_goal = self.world.distance(safe, np.repeat(goals[:, None], safe.shape[1], axis=1)).reshape(b, 12, 3)
+        d_goal = np.where(target >= 0, d_goal, np.inf)
+        best_d = d_goal.reshape(b, -1).min(axis=1)
+        fallback = d_goal <= best_d[:, None, None] + 1e-6
+        goal_pose = np.where(hits.any(axis=(1, 2))[:, None, None], hits, fallback)
+        flat = np.where(goal_pose, cost, np.iinfo(np.int64).max).reshape(b, -1).argmin(axis=1)
+        k_idx, e_idx = np.divmod(flat, 3)
+        turn = k_turn[k_idx]
+        act = np.full(b, LowLevelAction.FORWARD, dtype=np.int64)
+        act = np.where(e_idx > e_now, LowLevelAction.UP, np.where(e_idx < e_now, LowLevelAction.DOWN, act))
+        act = np.where(turn > 0, LowLevelAction.RIGHT, np.where(turn < 0, LowLevelAction.LEFT, act))
+        return act
 
     # ----- trajectories -------------------------------------------------------------------
     def _record(self, mask: np.ndarray) -> None:
