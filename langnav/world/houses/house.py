@@ -1,0 +1,309 @@
+"""Procedural houses: a floor plan, viewpoints, a navigation graph and objects, from one seed.
+
+Viewpoints stand about 2.25 m apart inside every room and one at every doorway; stairs are a
+chain of viewpoints rising from one floor's stairwell to the next. Two viewpoints on a floor are
+joined when they are at most :data:`EDGE_RANGE_M` apart with a clear line of sight (no wall
+between them); each doorway viewpoint is also joined to the nearest viewpoint on either side, so
+every room is reachable. Objects are placed by the room-conditional priors, each with a colour,
+a size class and a position.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, make_plan, segments_blocked
+from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.scan import Scan
+
+SPACING_M = 2.25
+"""Target distance between neighbouring viewpoints in a room."""
+WALL_MARGIN_M = 0.7
+"""Viewpoints keep at least this distance from the walls."""
+EDGE_RANGE_M = 3.6
+"""Longest navigable edge between viewpoints with a clear line of sight."""
+SHADOW_M = 0.6
+"""An edge passing closer than this to a third viewpoint is dropped: one walks via that viewpoint."""
+VISIBLE_RANGE_M = 12.0
+"""Longest distance at which one viewpoint counts as visible from another."""
+CAMERA_HEIGHT_M = 1.5
+"""Camera height above the floor."""
+
+
+@dataclass
+class HouseObject:
+    """An object instance: category, colour, size class, centre (m), extent (m) and room."""
+
+    index: int
+    category: str
+    colour: str
+    size: str
+    x: float
+    y: float
+    z: float
+    extent: float
+    room: int
+
+
+@dataclass
+class House:
+    """A generated house: its plan, viewpoints with their rooms, objects and navigation graph."""
+
+    name: str
+    seed: int
+    plan: FloorPlan
+    vp_room: np.ndarray
+    """Room index of each viewpoint (doorways: the first room of the door)."""
+    vp_kind: np.ndarray
+    """``"room"``, ``"door"`` or ``"stair"`` per viewpoint."""
+    vp_floor: np.ndarray
+    """Floor of each viewpoint (stair viewpoints: the floor they leave from)."""
+    objects: list[HouseObject]
+    scan: Scan
+
+    @property
+    def rooms(self) -> list[Room]:
+        """The plan's rooms."""
+        return self.plan.rooms
+
+    def room_type(self, viewpoint: int) -> str:
+        """Room type at a local viewpoint index."""
+        return self.plan.rooms[int(self.vp_room[viewpoint])].type
+
+    def annotations(self) -> dict:
+        """JSON-ready per-viewpoint room labels, rooms, doors and objects."""
+        rooms = self.plan.rooms
+        return {
+            "scan": self.name,
+            "seed": self.seed,
+            "floors": self.plan.floors,
+            "rooms": [
+                {"index": r.index, "type": r.type, "floor": r.floor, "box": [r.x0, r.y0, r.x1, r.y1]} for r in rooms
+            ],
+            "doors": [{"rooms": list(d.rooms), "floor": d.floor, "x": d.x, "y": d.y, "width": d.width} for d in self.plan.doors],
+            "viewpoints": [
+                {
+                    "image_id": str(self.scan.viewpoints[i]),
+                    "room": int(self.vp_room[i]),
+                    "room_type": rooms[int(self.vp_room[i])].type,
+                    "kind": str(self.vp_kind[i]),
+                    "floor": int(self.vp_floor[i]),
+                }
+                for i in range(self.scan.num_viewpoints)
+            ],
+            "objects": [
+                {
+                    "index": o.index,
+                    "category": o.category,
+                    "colour": o.colour,
+                    "size": o.size,
+                    "position": [o.x, o.y, o.z],
+                    "extent": o.extent,
+                    "room": o.room,
+                }
+                for o in self.objects
+            ],
+        }
+
+
+def viewpoint_id(name: str, index: int) -> str:
+    """A Matterport-style 32-hex viewpoint id, stable for (scan name, index)."""
+    return hashlib.md5(f"{name}/{index}".encode()).hexdigest()
+
+
+def generate_house(name: str, seed: int, *, floors: int | None = None, priors: Priors | None = None) -> House:
+    """One procedural house, fully determined by ``seed`` (and the priors)."""
+    priors = priors or load_priors()
+    rng = np.random.default_rng(seed)
+    if floors is None:
+        floors = int(rng.choice([1, 2, 3], p=[0.35, 0.45, 0.2]))
+    plan = make_plan(priors, rng, floors)
+    pos, room, kind, floor, stair_edges = _viewpoints(plan, rng)
+    edges = _edges(plan, pos, room, kind, floor, stair_edges)
+    visible = _visible(plan, pos, kind, floor, edges)
+    objects = _objects(plan, priors, rng, pos)
+    n = len(pos)
+    scan = Scan(
+        name=name,
+        viewpoints=np.array([viewpoint_id(name, i) for i in range(n)]),
+        positions=pos,
+        heights=np.full(n, CAMERA_HEIGHT_M),
+        edges=edges,
+        visible=visible,
+    )
+    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan)
+
+
+def _grid(lo: float, hi: float) -> np.ndarray:
+    span = hi - lo - 2 * WALL_MARGIN_M
+    count = max(1, int(round(span / SPACING_M)) + 1) if span > 0 else 1
+    if count == 1:
+        return np.array([(lo + hi) / 2])
+    return np.linspace(lo + WALL_MARGIN_M, hi - WALL_MARGIN_M, count)
+
+
+def _viewpoints(plan: FloorPlan, rng: np.random.Generator):
+    pos: list[tuple[float, float, float]] = []
+    room: list[int] = []
+    kind: list[str] = []
+    floor: list[int] = []
+    stair_edges: list[tuple[int, int]] = []
+    landing: dict[int, int] = {}
+    top: dict[int, int] = {}
+
+    def add(x: float, y: float, z: float, r: int, k: str, f: int) -> int:
+        pos.append((x, y, z))
+        room.append(r)
+        kind.append(k)
+        floor.append(f)
+        return len(pos) - 1
+
+    for r in plan.rooms:
+        z = r.floor * FLOOR_HEIGHT_M + CAMERA_HEIGHT_M
+        if r.type == "stairs":
+            cy = (r.y0 + r.y1) / 2
+            landing[r.floor] = add(r.x1 - 0.6, cy, z, r.index, "room", r.floor)
+            if r.floor > 0:
+                top[r.floor] = add(r.x0 + 0.5, cy, z, r.index, "room", r.floor)
+            continue
+        xs, ys = _grid(r.x0, r.x1), _grid(r.y0, r.y1)
+        for x in xs:
+            for y in ys:
+                jx, jy = rng.uniform(-0.15, 0.15, size=2)
+                add(float(x + jx), float(y + jy), z, r.index, "room", r.floor)
+    for d in plan.doors:
+        add(d.x, d.y, d.floor * FLOOR_HEIGHT_M + CAMERA_HEIGHT_M, d.rooms[0], "door", d.floor)
+    for f in range(plan.floors - 1):
+        stairs = next(r for r in plan.rooms if r.type == "stairs" and r.floor == f)
+        a = landing[f]
+        x0, y0, z0 = pos[a]
+        chain = [a]
+        for k, frac in enumerate((1 / 3, 2 / 3)):
+            x = x0 + (stairs.x0 + 0.5 - x0) * frac
+            chain.append(add(x, y0, z0 + FLOOR_HEIGHT_M * frac, stairs.index, "stair", f))
+        chain.append(top[f + 1])
+        stair_edges += list(zip(chain[:-1], chain[1:]))
+    return (
+        np.array(pos, dtype=np.float64),
+        np.array(room, dtype=np.int64),
+        np.array(kind),
+        np.array(floor, dtype=np.int64),
+        stair_edges,
+    )
+
+
+def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
+    n = len(pos)
+    pairs: set[tuple[int, int]] = set(stair_edges)
+    flat = kind != "stair"
+    for f in range(plan.floors):
+        idx = np.flatnonzero(flat & (floor == f))
+        walls = plan.walls[plan.walls[:, 4] == f, :4]
+        i, j = np.triu_indices(len(idx), 1)
+        a, b = idx[i], idx[j]
+        d = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1)
+        near = d <= EDGE_RANGE_M
+        a, b = a[near], b[near]
+        ok = ~segments_blocked(pos[a, :2], pos[b, :2], walls) & ~_shadowed(pos[idx, :2], pos[a, :2], pos[b, :2])
+        pairs.update(zip(a[ok].tolist(), b[ok].tolist()))
+        # Doorways: always reach the nearest viewpoint of both rooms (a room is convex).
+        for door_vp in np.flatnonzero((kind == "door") & (floor == f)):
+            door = next(dd for dd in plan.doors if dd.floor == f and abs(dd.x - pos[door_vp, 0]) < 1e-9 and abs(dd.y - pos[door_vp, 1]) < 1e-9)
+            for r in door.rooms:
+                members = np.flatnonzero((room == r) & (kind == "room"))
+                if len(members):
+                    near_vp = members[np.argmin(np.linalg.norm(pos[members, :2] - pos[door_vp, :2], axis=1))]
+                    pairs.add((int(door_vp), int(near_vp)))
+    e = np.array(sorted({(min(u, v), max(u, v)) for u, v in pairs}), dtype=np.int32).reshape(-1, 2)
+    adj = csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    count, _ = connected_components(adj, directed=False)
+    if count != 1:
+        raise RuntimeError(f"generated house graph has {count} components")
+    return e
+
+
+def _shadowed(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Whether some point other than the endpoints lies within :data:`SHADOW_M` of segment p→q."""
+    d = q - p
+    length2 = np.maximum((d**2).sum(1), 1e-12)
+    t = ((points[None, :, :] - p[:, None, :]) * d[:, None, :]).sum(-1) / length2[:, None]
+    inner = (t > 0.05) & (t < 0.95)
+    closest = p[:, None, :] + np.clip(t, 0, 1)[..., None] * d[:, None, :]
+    near = np.linalg.norm(points[None, :, :] - closest, axis=-1) < SHADOW_M
+    return (inner & near).any(axis=1)
+
+
+def _visible(plan: FloorPlan, pos, kind, floor, edges) -> np.ndarray:
+    pairs = [edges, edges[:, ::-1]]
+    flat = kind != "stair"
+    for f in range(plan.floors):
+        idx = np.flatnonzero(flat & (floor == f))
+        walls = plan.walls[plan.walls[:, 4] == f, :4]
+        i, j = np.triu_indices(len(idx), 1)
+        a, b = idx[i], idx[j]
+        near = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1) <= VISIBLE_RANGE_M
+        a, b = a[near], b[near]
+        ok = ~segments_blocked(pos[a, :2], pos[b, :2], walls)
+        pairs += [np.stack([a[ok], b[ok]], 1), np.stack([b[ok], a[ok]], 1)]
+    v = np.unique(np.concatenate(pairs).astype(np.int32), axis=0)
+    return v[v[:, 0] != v[:, 1]]
+
+
+def _objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator, pos: np.ndarray) -> list[HouseObject]:
+    objects: list[HouseObject] = []
+    colours = list(priors.colours)
+    sizes = list(priors.sizes)
+    for r in plan.rooms:
+        table = priors.objects.get(r.type, {})
+        base = r.floor * FLOOR_HEIGHT_M
+        vps = pos[np.abs(pos[:, 2] - (base + CAMERA_HEIGHT_M)) < 0.1, :2]
+        for cat, (p, most) in table.items():
+            if rng.random() >= p:
+                continue
+            c = priors.categories[cat]
+            for _ in range(int(rng.integers(1, most + 1))):
+                size = sizes[int(rng.integers(len(sizes)))]
+                extent = c.size * priors.sizes[size]
+                x, y = _place(r, c.placement, extent, rng, vps)
+                objects.append(
+                    HouseObject(
+                        index=len(objects),
+                        category=cat,
+                        colour=colours[int(rng.integers(len(colours)))],
+                        size=size,
+                        x=x,
+                        y=y,
+                        z=base + c.height,
+                        extent=float(extent),
+                        room=r.index,
+                    )
+                )
+    return objects
+
+
+def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float]:
+    """A spot in the room for an object, kept off the viewpoints."""
+    inset = min(0.35 + extent / 4, (r.x1 - r.x0) / 2 - 0.05, (r.y1 - r.y0) / 2 - 0.05)
+    best = (r.centre[0], r.centre[1])
+    for _ in range(12):
+        if placement == "center":
+            x, y = r.centre[0] + rng.uniform(-0.4, 0.4), r.centre[1] + rng.uniform(-0.4, 0.4)
+        elif placement == "wall":
+            side = int(rng.integers(4))
+            if side < 2:
+                x = rng.uniform(r.x0 + inset, r.x1 - inset)
+                y = r.y0 + inset if side == 0 else r.y1 - inset
+            else:
+                y = rng.uniform(r.y0 + inset, r.y1 - inset)
+                x = r.x0 + inset if side == 2 else r.x1 - inset
+        else:
+            x, y = rng.uniform(r.x0 + inset, r.x1 - inset), rng.uniform(r.y0 + inset, r.y1 - inset)
+        best = (float(x), float(y))
+        if len(vps) == 0 or np.min(np.hypot(vps[:, 0] - x, vps[:, 1] - y)) > 0.45:
+            break
+    return best

@@ -1,0 +1,247 @@
+"""Floor plans: rooms on both sides of a hallway, stairs at one end, doors between rooms.
+
+Each floor is a row of rooms above and below a 2 m hallway. Room types come from the floor's
+programme in the priors and are ordered to maximise the adjacency preferences (kitchen beside the
+dining room, bathrooms beside bedrooms, ...). Every room gets a door to the hallway (or, for
+private rooms such as closets, to their owner room), and adjacent rooms get connecting doors with
+the probabilities of the ``connect`` table. Walls are the room outlines with the door gaps cut out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from langnav.world.houses.priors import Priors
+
+HALL_WIDTH_M = 2.0
+"""Width of the central hallway."""
+STAIRS_LENGTH_M = 3.0
+"""Length of the stairwell at the hallway's end."""
+DOOR_WIDTH_M = 1.0
+"""Width of an ordinary door."""
+MIN_SHARED_WALL_M = 1.4
+"""Two rooms can have a door only if they share at least this much wall."""
+FLOOR_HEIGHT_M = 3.0
+"""Height from one floor to the next."""
+
+
+@dataclass
+class Room:
+    """An axis-aligned rectangular room on one floor."""
+
+    index: int
+    type: str
+    floor: int
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Centre (x, y)."""
+        return ((self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2)
+
+    def contains(self, x: np.ndarray, y: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Whether points lie inside the room (shrunk by ``margin``)."""
+        return (x > self.x0 + margin) & (x < self.x1 - margin) & (y > self.y0 + margin) & (y < self.y1 - margin)
+
+
+@dataclass
+class Door:
+    """A door between two rooms: centre on the shared wall, wall direction and width."""
+
+    rooms: tuple[int, int]
+    floor: int
+    x: float
+    y: float
+    along_x: bool
+    width: float
+
+
+@dataclass
+class FloorPlan:
+    """Rooms, doors and walls of a whole house (all floors)."""
+
+    rooms: list[Room]
+    doors: list[Door]
+    walls: np.ndarray
+    """Wall segments (W, 5): x0, y0, x1, y1, floor."""
+    floors: int
+
+
+def make_plan(priors: Priors, rng: np.random.Generator, floors: int) -> FloorPlan:
+    """A random floor plan of ``floors`` floors following the priors."""
+    rooms: list[Room] = []
+    doors: list[Door] = []
+    for f in range(floors):
+        programme = _programme(priors, rng, "ground" if f == 0 else "upper")
+        _layout_floor(priors, rng, f, programme, rooms, floors > 1)
+    for f in range(floors):
+        _add_doors(priors, rng, [r for r in rooms if r.floor == f], doors)
+    walls = _walls(rooms, doors)
+    return FloorPlan(rooms=rooms, doors=doors, walls=walls, floors=floors)
+
+
+def _programme(priors: Priors, rng: np.random.Generator, kind: str) -> list[str]:
+    required, optional = priors.floors[kind]
+    rooms = list(required)
+    for name, p in optional.items():
+        if rng.random() < p:
+            rooms.append(name)
+    return rooms
+
+
+def _layout_floor(priors: Priors, rng: np.random.Generator, f: int, programme: list[str], rooms: list[Room], stairs: bool) -> None:
+    widths = {i: rng.uniform(*priors.room_sizes[t]) for i, t in enumerate(programme)}
+    # Best of a few random orders by adjacency preference of side-by-side rooms.
+    best, best_score = None, -np.inf
+    for _ in range(60):
+        order = rng.permutation(len(programme))
+        split = _balanced_split(order, widths)
+        score = sum(
+            priors.pair(priors.adjacency, programme[a], programme[b])
+            for band in split
+            for a, b in zip(band[:-1], band[1:])
+        )
+        if score > best_score:
+            best, best_score = split, score
+    assert best is not None
+    depth_top = rng.uniform(3.2, 5.0)
+    depth_bottom = rng.uniform(3.2, 5.0)
+    lengths = [sum(widths[i] for i in band) for band in best]
+    length = max(max(lengths), STAIRS_LENGTH_M + 3.0)
+    for side, band in enumerate(best):
+        scale = length / max(lengths[side], 1e-6)
+        x = 0.0
+        for i in band:
+            w = widths[i] * scale
+            if side == 0:
+                y0, y1 = HALL_WIDTH_M, HALL_WIDTH_M + depth_top
+            else:
+                y0, y1 = -depth_bottom, 0.0
+            rooms.append(Room(len(rooms), programme[i], f, x, y0, x + w, y1))
+            x += w
+    hall_start = STAIRS_LENGTH_M if stairs else 0.0
+    if stairs:
+        rooms.append(Room(len(rooms), "stairs", f, 0.0, 0.0, STAIRS_LENGTH_M, HALL_WIDTH_M))
+    rooms.append(Room(len(rooms), "hallway", f, hall_start, 0.0, length, HALL_WIDTH_M))
+
+
+def _balanced_split(order: np.ndarray, widths: dict[int, float]) -> list[list[int]]:
+    """Cut an ordering into two bands of similar total width (both non-empty when possible)."""
+    total = sum(widths[i] for i in order)
+    acc, cut = 0.0, 1
+    for k, i in enumerate(order):
+        acc += widths[i]
+        if acc >= total / 2:
+            cut = k + 1
+            break
+    cut = min(max(cut, 1), max(len(order) - 1, 1))
+    return [list(order[:cut]), list(order[cut:])] if len(order) > 1 else [list(order), []]
+
+
+def shared_wall(a: Room, b: Room) -> tuple[bool, float, float, float] | None:
+    """The wall two rooms share as (along_x, fixed coordinate, lo, hi), or None."""
+    eps = 1e-6
+    for fixed_a, fixed_b in ((a.y1, b.y0), (a.y0, b.y1)):
+        if abs(fixed_a - fixed_b) < eps:
+            lo, hi = max(a.x0, b.x0), min(a.x1, b.x1)
+            if hi - lo > eps:
+                return (True, fixed_a, lo, hi)
+    for fixed_a, fixed_b in ((a.x1, b.x0), (a.x0, b.x1)):
+        if abs(fixed_a - fixed_b) < eps:
+            lo, hi = max(a.y0, b.y0), min(a.y1, b.y1)
+            if hi - lo > eps:
+                return (False, fixed_a, lo, hi)
+    return None
+
+
+def _add_doors(priors: Priors, rng: np.random.Generator, rooms: list[Room], doors: list[Door]) -> None:
+    hall = next(r for r in rooms if r.type == "hallway")
+    stairs = next((r for r in rooms if r.type == "stairs"), None)
+    made: set[frozenset] = set()
+
+    def door(a: Room, b: Room, width: float = DOOR_WIDTH_M) -> bool:
+        wall = shared_wall(a, b)
+        if wall is None or wall[3] - wall[2] < MIN_SHARED_WALL_M or frozenset((a.index, b.index)) in made:
+            return False
+        along_x, fixed, lo, hi = wall
+        half = min(width, hi - lo - 0.2) / 2
+        c = rng.uniform(lo + half + 0.1, hi - half - 0.1) if hi - lo > 2 * half + 0.2 else (lo + hi) / 2
+        x, y = (c, fixed) if along_x else (fixed, c)
+        doors.append(Door((a.index, b.index), a.floor, float(x), float(y), along_x, 2 * half))
+        made.add(frozenset((a.index, b.index)))
+        return True
+
+    if stairs is not None:
+        door(stairs, hall, width=1.8)
+    band_rooms = [r for r in rooms if r.type not in ("hallway", "stairs")]
+    for r in band_rooms:
+        owner_type = priors.private.get(r.type)
+        if owner_type:
+            owners = [o for o in band_rooms if o.type == owner_type and shared_wall(r, o)]
+            if any(door(r, o) for o in owners):
+                continue
+        if not door(r, hall) and not (stairs is not None and door(r, stairs)):
+            # A room with too little hallway wall opens onto its widest neighbour instead.
+            neighbours = sorted(
+                (o for o in band_rooms if o is not r and shared_wall(r, o)),
+                key=lambda o: -(shared_wall(r, o)[3] - shared_wall(r, o)[2]),  # type: ignore[index]
+            )
+            if not any(door(r, o) for o in neighbours):
+                raise RuntimeError(f"room {r.index} ({r.type}) has no possible door")
+    for i, a in enumerate(band_rooms):
+        for b in band_rooms[i + 1 :]:
+            if rng.random() < priors.pair(priors.connect, a.type, b.type):
+                door(a, b)
+
+
+def _walls(rooms: list[Room], doors: list[Door]) -> np.ndarray:
+    """Room outlines as segments, with the door gaps removed."""
+    segs: list[tuple[float, float, float, float, int]] = []
+    for r in rooms:
+        edges = [
+            (True, r.y0, r.x0, r.x1),
+            (True, r.y1, r.x0, r.x1),
+            (False, r.x0, r.y0, r.y1),
+            (False, r.x1, r.y0, r.y1),
+        ]
+        for along_x, fixed, lo, hi in edges:
+            gaps = sorted(
+                ((d.x if along_x else d.y) - d.width / 2, (d.x if along_x else d.y) + d.width / 2)
+                for d in doors
+                if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed) < 1e-6
+            )
+            start = lo
+            for g0, g1 in gaps + [(hi, hi)]:
+                if g0 - start > 1e-6:
+                    segs.append((start, fixed, g0, fixed, r.floor) if along_x else (fixed, start, fixed, g0, r.floor))
+                start = max(start, g1)
+    return np.array(segs, dtype=np.float64).reshape(-1, 5)
+
+
+def segments_blocked(p: np.ndarray, q: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """For segments p[i]→q[i] (N, 2), whether any wall segment (W, 4) crosses or touches them."""
+    if len(walls) == 0 or len(p) == 0:
+        return np.zeros(len(p), dtype=bool)
+    a, b = p[:, None, :], q[:, None, :]
+    c, d = walls[None, :, 0:2], walls[None, :, 2:4]
+
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (w[..., 0] - u[..., 0])
+
+    eps = 1e-9
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    cross = (o1 * o2 <= eps) & (o3 * o4 <= eps)
+    # Bounding boxes must overlap too, which settles the collinear cases exactly.
+    box = (
+        (np.minimum(a[..., 0], b[..., 0]) <= np.maximum(c[..., 0], d[..., 0]) + 1e-9)
+        & (np.minimum(c[..., 0], d[..., 0]) <= np.maximum(a[..., 0], b[..., 0]) + 1e-9)
+        & (np.minimum(a[..., 1], b[..., 1]) <= np.maximum(c[..., 1], d[..., 1]) + 1e-9)
+        & (np.minimum(c[..., 1], d[..., 1]) <= np.maximum(a[..., 1], b[..., 1]) + 1e-9)
+    )
+    return (cross & box).any(axis=1)

@@ -1,0 +1,118 @@
+"""The layout and object priors of the procedural houses, read from a YAML table.
+
+The default table is ``priors.yaml`` beside this module; pass another file to
+:func:`load_priors` to generate other houses. Every key is validated so a typo fails loudly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from langnav.errors import DataError
+
+DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
+"""The table shipped with langnav."""
+
+_KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
+
+
+@dataclass(frozen=True)
+class Category:
+    """An object category: nominal size (m), centre height (m), placement (wall / center / any)."""
+
+    name: str
+    size: float
+    height: float
+    placement: str
+
+
+@dataclass(frozen=True)
+class Priors:
+    """The parsed prior table (see ``priors.yaml`` for the meaning of each part)."""
+
+    room_sizes: dict[str, tuple[float, float]]
+    floors: dict[str, tuple[list[str], dict[str, float]]]
+    adjacency: dict[frozenset, float]
+    connect: dict[frozenset, float]
+    private: dict[str, str]
+    objects: dict[str, dict[str, tuple[float, int]]]
+    categories: dict[str, Category]
+    colours: dict[str, tuple[int, int, int]]
+    sizes: dict[str, float]
+
+    @property
+    def room_types(self) -> list[str]:
+        """Room type names, in table order."""
+        return list(self.room_sizes)
+
+    def pair(self, table: dict[frozenset, float], a: str, b: str) -> float:
+        """Value of an unordered room-type pair in ``adjacency`` or ``connect`` (0 if absent)."""
+        return table.get(frozenset((a, b)), 0.0)
+
+
+def load_priors(path: str | Path | None = None) -> Priors:
+    """Read and validate a prior table (the shipped one by default)."""
+    return _load(str(path or DEFAULT_PRIORS))
+
+
+@lru_cache(maxsize=8)
+def _load(path: str) -> Priors:
+    try:
+        raw = yaml.safe_load(Path(path).read_text())
+    except OSError as err:
+        raise DataError(f"cannot read priors ({err.strerror})", file=path) from None
+    except yaml.YAMLError as err:
+        raise DataError(f"not valid YAML ({err})", file=path) from None
+    if not isinstance(raw, dict):
+        raise DataError("expected a mapping at the top level", file=path)
+    unknown = set(raw) - _KEYS
+    missing = _KEYS - set(raw)
+    if unknown or missing:
+        raise DataError(f"unknown sections {sorted(unknown)} / missing sections {sorted(missing)}", file=path)
+    rooms = {name: (float(v["size"][0]), float(v["size"][1])) for name, v in raw["rooms"].items()}
+    categories = {n: Category(n, float(v[0]), float(v[1]), str(v[2])) for n, v in raw["categories"].items()}
+
+    def room(name: str, where: str) -> str:
+        if name not in rooms:
+            raise DataError(f"unknown room type {name!r}", file=path, record=where)
+        return name
+
+    def pairs(section: str) -> dict[frozenset, float]:
+        out = {}
+        for key, value in (raw[section] or {}).items():
+            a, _, b = str(key).partition("|")
+            out[frozenset((room(a.strip(), section), room(b.strip(), section)))] = float(value)
+        return out
+
+    floors = {}
+    for fname, spec in raw["floors"].items():
+        req = [room(r, f"floors.{fname}") for r in spec.get("required", [])]
+        opt = {room(r, f"floors.{fname}"): float(p) for r, p in (spec.get("optional") or {}).items()}
+        floors[fname] = (req, opt)
+    if set(floors) != {"ground", "upper"}:
+        raise DataError("'floors' needs exactly 'ground' and 'upper'", file=path)
+    objects = {}
+    for rname, table in raw["objects"].items():
+        room(rname, "objects")
+        for cat in table:
+            if cat not in categories:
+                raise DataError(f"unknown object category {cat!r}", file=path, record=f"objects.{rname}")
+        objects[rname] = {cat: (float(v[0]), int(v[1])) for cat, v in table.items()}
+    for c in categories.values():
+        if c.placement not in ("wall", "center", "any"):
+            raise DataError(f"placement must be wall, center or any, not {c.placement!r}", file=path, record=f"categories.{c.name}")
+    return Priors(
+        room_sizes=rooms,
+        floors=floors,
+        adjacency=pairs("adjacency"),
+        connect=pairs("connect"),
+        private={room(k, "private"): room(v, "private") for k, v in (raw["private"] or {}).items()},
+        objects=objects,
+        categories=categories,
+        colours={k: tuple(int(x) for x in v) for k, v in raw["colours"].items()},
+        sizes={k: float(v) for k, v in raw["sizes"].items()},
+    )

@@ -1,0 +1,77 @@
+"""Top-down map PNGs of a house: rooms, walls, doors, graph, objects, and optionally a trajectory."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from langnav.world.houses.house import House
+
+PX_PER_M = 40
+"""Map scale."""
+_ROOM_COLOURS = [
+    (230, 216, 173), (180, 229, 255), (193, 182, 255), (152, 251, 152), (230, 230, 250), (204, 235, 255),
+    (255, 228, 196), (221, 160, 221), (176, 224, 230), (240, 230, 140), (250, 235, 215), (211, 211, 211),
+]
+
+
+def render_house(
+    house: House,
+    path: str | Path | None = None,
+    *,
+    trajectory: Sequence[int] | None = None,
+    labels: bool = True,
+    objects: bool = True,
+) -> np.ndarray:
+    """Draw every floor side by side (BGR image); writes a PNG when ``path`` is given.
+
+    ``trajectory`` is a sequence of local viewpoint indices, drawn as a red polyline from a green
+    start to a red end.
+    """
+    plan = house.plan
+    pos = house.scan.positions
+    xs = np.array([[r.x0, r.x1] for r in plan.rooms])
+    ys = np.array([[r.y0, r.y1] for r in plan.rooms])
+    x_min, x_max, y_min, y_max = xs.min() - 1, xs.max() + 1, ys.min() - 1, ys.max() + 1
+    fw, fh = int((x_max - x_min) * PX_PER_M), int((y_max - y_min) * PX_PER_M)
+    img = np.full((fh + 30, fw * plan.floors, 3), 255, dtype=np.uint8)
+
+    def px(x: float, y: float, f: int) -> tuple[int, int]:
+        return int((x - x_min) * PX_PER_M) + f * fw, int((y_max - y) * PX_PER_M) + 30
+
+    types = sorted({r.type for r in plan.rooms})
+    for r in plan.rooms:
+        colour = _ROOM_COLOURS[types.index(r.type) % len(_ROOM_COLOURS)]
+        cv2.rectangle(img, px(r.x0, r.y1, r.floor), px(r.x1, r.y0, r.floor), colour, -1)
+    for x0, y0, x1, y1, f in plan.walls:
+        cv2.line(img, px(x0, y0, int(f)), px(x1, y1, int(f)), (40, 40, 40), 3)
+    floor = house.vp_floor
+    for u, v in house.scan.edges:
+        if floor[u] != floor[v]:
+            continue  # the stair chain's top step: drawn on its own floor only
+        cv2.line(img, px(*pos[u, :2], int(floor[u])), px(*pos[v, :2], int(floor[v])), (150, 150, 150), 1)
+    for i, p in enumerate(pos):
+        cv2.circle(img, px(p[0], p[1], int(floor[i])), 3, (90, 90, 90), -1)
+    if objects:
+        for o in house.objects:
+            f = plan.rooms[o.room].floor
+            cv2.circle(img, px(o.x, o.y, f), 2, (0, 120, 255), -1)
+    if labels:
+        for r in plan.rooms:
+            cx, cy = px(r.x0 + 0.15, (r.y0 + r.y1) / 2, r.floor)
+            cv2.putText(img, r.type, (cx, cy), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1, cv2.LINE_AA)
+        for f in range(plan.floors):
+            cv2.putText(img, f"{house.name} floor {f}", (f * fw + 5, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    if trajectory is not None and len(trajectory):
+        t = [int(v) for v in trajectory]
+        for a, b in zip(t[:-1], t[1:]):
+            cv2.line(img, px(*pos[a, :2], int(floor[a])), px(*pos[b, :2], int(floor[b])), (0, 0, 220), 2)
+        cv2.circle(img, px(*pos[t[0], :2], int(floor[t[0]])), 6, (0, 170, 0), -1)
+        cv2.circle(img, px(*pos[t[-1], :2], int(floor[t[-1]])), 6, (0, 0, 220), -1)
+    if path is not None:
+        if not cv2.imwrite(str(path), img):
+            raise OSError(f"could not write {path}")
+    return img
