@@ -1,0 +1,69 @@
+"""Dataset statistics of a world and its R2R splits (``langnav data stats``)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from langnav.tasks.r2r.dataset import load_r2r
+from langnav.text import tokenize
+from langnav.world import World
+
+
+def r2r_files(directory: Path) -> list[Path]:
+    """``R2R_*.json`` files in a folder or its ``r2r/`` subfolder, sorted by split name."""
+    files = sorted(directory.glob("R2R_*.json")) + sorted((directory / "r2r").glob("R2R_*.json"))
+    return files
+
+
+def world_stats(world: World) -> dict[str, float]:
+    """Houses, viewpoints and edges per house (mean, min, max) and mean degree."""
+    vps = np.array([s.num_viewpoints for s in world.scans])
+    edges = np.array([len(s.edges) for s in world.scans])
+    return {
+        "houses": len(world.scans),
+        "viewpoints_total": int(vps.sum()),
+        "viewpoints_per_house_mean": float(vps.mean()),
+        "viewpoints_per_house_min": int(vps.min()),
+        "viewpoints_per_house_max": int(vps.max()),
+        "edges_per_house_mean": float(edges.mean()),
+        "mean_degree": float(world.degree.mean()),
+    }
+
+
+def split_stats(world: World, file: Path) -> dict[str, float]:
+    """Paths, instructions, route length (m, steps), instruction length and vocabulary of a split."""
+    data = load_r2r(file, world)
+    paths = {}
+    for e in data.episodes:
+        paths.setdefault(e.path_id, e)
+    lengths_m, steps = [], []
+    for e in paths.values():
+        g = np.array([world.global_index(e.scan, v) for v in e.path])
+        lengths_m.append(float(world.distance(g[:-1], g[1:]).sum()) if len(g) > 1 else 0.0)
+        steps.append(len(g) - 1)
+    words = [len(tokenize(e.instruction)) for e in data.episodes]
+    vocab = Counter(t for e in data.episodes for t in tokenize(e.instruction))
+    return {
+        "paths": len(paths),
+        "instructions": len(data.episodes),
+        "houses": len({e.scan for e in data.episodes}),
+        "route_m_mean": float(np.mean(lengths_m)),
+        "route_steps_mean": float(np.mean(steps)),
+        "route_steps_min": int(np.min(steps)),
+        "route_steps_max": int(np.max(steps)),
+        "instruction_words_mean": float(np.mean(words)),
+        "vocabulary": len(vocab),
+        "vocabulary_min5": sum(1 for c in vocab.values() if c >= 5),
+    }
+
+
+def format_stats(title: str, stats: dict[str, float]) -> str:
+    """Aligned ``key  value`` lines under a title."""
+    width = max(len(k) for k in stats)
+    lines = [title]
+    for k, v in stats.items():
+        lines.append(f"  {k.ljust(width)}  {v:.2f}" if isinstance(v, float) else f"  {k.ljust(width)}  {v}")
+    return "\n".join(lines)
