@@ -77,14 +77,14 @@ class GraphNavEnv(gym.Env):
         n_act = self._env.num_actions
         # Finite bounds taken from the tables themselves, so every observation lies inside them.
         cand = self._env._cand_static
-        c_hi = np.float32(max(1.0, float(cand.max())))
+        c_hi = np.float32(max(1.001, float(cand.max())))  # margin: rotated unit pairs can round past ±1
         p_lo, p_hi = np.float32(min(-1.0, float(self._table.min()))), np.float32(max(1.0, float(self._table.max())))
         finite = world._distances[np.isfinite(world._distances)]
         d_hi = np.float32(max(1.0, float(finite.max())))
         self.action_space = spaces.Discrete(n_act)
         self.observation_space = spaces.Dict(
             {
-                "cand_features": spaces.Box(np.float32(-1.0), c_hi, (k, CANDIDATE_DIM), np.float32),
+                "cand_features": spaces.Box(np.float32(-1.001), c_hi, (k, CANDIDATE_DIM), np.float32),
                 "cand_mask": spaces.MultiBinary(k),
                 "panorama": spaces.Box(p_lo, p_hi, (NUM_VIEWS, self._table.shape[2]), np.float32),
                 "pose": spaces.Box(np.float32(-2 * math.pi), np.float32(2 * math.pi), (2,), np.float32),
@@ -117,7 +117,8 @@ class GraphNavEnv(gym.Env):
         if not (0 <= a < len(mask)) or not mask[a]:
             if self.invalid_action == "raise":
                 raise InvalidActionError(f"action {a} is not valid here (valid: {np.flatnonzero(mask).tolist()})")
-            return self._last_obs, float(self.invalid_penalty), False, False, self._info(True)
+            fresh = {key: value.copy() for key, value in self._last_obs.items()}
+            return fresh, float(self.invalid_penalty), False, False, self._info(True)
         obs, stopped, _ = self._env.step(np.array([a]))
         vp = self._env.viewpoint
         dist = float(self.world.distance(vp, np.array([self._goal]))[0])

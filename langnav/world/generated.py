@@ -49,11 +49,19 @@ def random_scan(name: str, rng: np.random.Generator, *, cells: int = 60, floors:
                 if 0 <= x2 < side and 0 <= y2 < side and idx[x2, y2] >= 0 and rng.random() < p:
                     edges.append((int(i), int(idx[x2, y2])))
     pos = np.vstack(positions)
+    extra: list[np.ndarray] = []
     for f in range(1, floors):
+        # A sloping stair: an upper-floor viewpoint 2–4.5 m away horizontally, reached through a
+        # mid-flight viewpoint, so no edge is steeper than about 60°.
         a = int(rng.choice(floor_nodes[f - 1]))
-        below = pos[a]
-        above = floor_nodes[f][np.argmin(np.linalg.norm(pos[floor_nodes[f], :2] - below[:2], axis=1))]
-        edges.append((a, int(above)))
+        horiz = np.linalg.norm(pos[floor_nodes[f], :2] - pos[a, :2], axis=1)
+        ok = np.flatnonzero((horiz >= 2.0) & (horiz <= 4.5))
+        above = int(floor_nodes[f][ok[0]] if len(ok) else floor_nodes[f][np.argmax(horiz)])
+        mid = len(pos) + len(extra)
+        extra.append((pos[a] + pos[above]) / 2)
+        edges += [(a, mid), (mid, above)]
+    if extra:
+        pos = np.vstack([pos, np.array(extra)])
     e = np.array(sorted({(min(u, v), max(u, v)) for u, v in edges}), dtype=np.int32).reshape(-1, 2)
     diff = pos[:, None, :] - pos[None, :, :]
     same_floor = np.abs(diff[..., 2]) < 0.5
