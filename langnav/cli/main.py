@@ -12,13 +12,14 @@ from langnav.errors import LangnavError
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``langnav`` argument parser with every subcommand."""
-    from langnav.cli import data_cmd, eval_cmd
+    from langnav.cli import data_cmd, eval_cmd, train_cmd
 
     parser = argparse.ArgumentParser(prog="langnav", description="Language-conditioned navigation on navigation graphs.")
     parser.add_argument("--version", action="version", version=f"langnav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     data_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
+    train_cmd.add_parser(sub)
     return parser
 
 

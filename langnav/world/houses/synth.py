@@ -48,8 +48,8 @@ class SynthConfig:
     """Fewest edges of a route (R2R: 3, i.e. 4 viewpoints)."""
     max_hops: int = 6
     """Most edges of a route."""
-    min_distance_m: float = 5.0
-    """Shortest route length in metres (R2R keeps routes of at least 5 m)."""
+    min_distance_m: float = 6.0
+    """Shortest route length in metres (R2R routes average about 10 m)."""
     priors: str | None = None
     """Path of a priors YAML (None: the shipped table)."""
 

@@ -1,0 +1,141 @@
+"""The follower: seq2seq LSTM with attention (Anderson et al. 2018; Fried et al. 2018; thesis ch. 3).
+
+Per step the decoder attends over the 36-view panorama with its previous state, feeds the attended
+view feature and the *previous-action embedding* to an LSTM cell, attends over the instruction and
+scores actions:
+
+* panoramic — a dot product between the attended state and each candidate's projected feature
+  (its view's feature + its relative geometry); STOP is a learned candidate;
+* low-level — a linear layer over the six actions of :class:`~langnav.env.LowLevelAction`.
+
+The previous-action embedding (size ``prev_action_dim``) is the projected feature of the candidate
+chosen last (panoramic) or a learned embedding of the last action id (low-level).
+Invalid actions are masked to −inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from langnav.models.encoder import InstructionEncoder, SoftAttention
+
+NUM_LOW_LEVEL = 6
+
+
+@dataclass
+class FollowerConfig:
+    """Architecture of the follower."""
+
+    action_space: str = "panoramic"
+    """``"panoramic"`` or ``"low_level"``."""
+    word_dim: int = 128
+    """Word embedding size (overridden by pretrained vectors' size)."""
+    hidden: int = 256
+    """Encoder context and decoder state size."""
+    bidirectional: bool = True
+    """Bidirectional instruction encoder."""
+    prev_action_dim: int = 32
+    """Size of the previous-action embedding (the thesis compares 32, 200, 500, 800)."""
+    view_dim: int = 128
+    """Size views and candidates are projected to."""
+    dropout: float = 0.5
+    """Dropout on words, context and the attended state."""
+    feature_dropout: float = 0.2
+    """Dropout on visual features."""
+
+
+class Follower(nn.Module):
+    """Instruction follower over a feature store's panorama and candidates (see module docstring)."""
+
+    def __init__(
+        self,
+        config: FollowerConfig,
+        vocab_size: int,
+        feature_dim: int,
+        candidate_dim: int,
+        *,
+        embeddings: torch.Tensor | None = None,
+        freeze_embeddings: bool = False,
+    ) -> None:
+        super().__init__()
+        self.config = config
+        c = config
+        word_dim = embeddings.shape[1] if embeddings is not None else c.word_dim
+        self.encoder = InstructionEncoder(
+            vocab_size, word_dim, c.hidden, bidirectional=c.bidirectional, dropout=c.dropout,
+            embeddings=embeddings, freeze_embeddings=freeze_embeddings,
+        )
+        angle_dim = 4
+        self.view_proj = nn.Sequential(nn.Linear(feature_dim + angle_dim, c.view_dim), nn.ReLU())
+        self.cand_proj = nn.Sequential(nn.Linear(feature_dim + candidate_dim, c.view_dim), nn.ReLU())
+        self.feat_drop = nn.Dropout(c.feature_dropout)
+        self.view_attn = SoftAttention(c.hidden, c.view_dim)
+        if c.action_space == "panoramic":
+            self.prev_proj = nn.Linear(c.view_dim, c.prev_action_dim)
+            self.stop_embedding = nn.Parameter(torch.zeros(c.view_dim))
+        else:
+            self.prev_embedding = nn.Embedding(NUM_LOW_LEVEL + 1, c.prev_action_dim)  # + start token
+            self.logits = nn.Linear(c.hidden, NUM_LOW_LEVEL)
+        self.cell = nn.LSTMCell(c.prev_action_dim + c.view_dim, c.hidden)
+        self.text_attn = SoftAttention(c.hidden, c.hidden)
+        self.attn_out = nn.Linear(2 * c.hidden, c.hidden)
+        self.drop = nn.Dropout(c.dropout)
+        self.cand_score = nn.Linear(c.hidden, c.view_dim, bias=False)
+
+    def encode(self, tokens: torch.Tensor, lengths: torch.Tensor):
+        """Encode instructions: (context, mask, initial state)."""
+        return self.encoder(tokens, lengths)
+
+    def start_action(self, batch: int, device: torch.device | None = None) -> torch.Tensor:
+        """The previous-action input of the first step."""
+        if self.config.action_space == "panoramic":
+            return torch.zeros(batch, self.config.view_dim, device=device)
+        return torch.full((batch,), NUM_LOW_LEVEL, dtype=torch.long, device=device)
+
+    def step(
+        self,
+        ctx: torch.Tensor,
+        ctx_mask: torch.Tensor,
+        state: tuple[torch.Tensor, torch.Tensor],
+        prev_action: torch.Tensor,
+        panorama: torch.Tensor,
+        view_angles: torch.Tensor,
+        cand: torch.Tensor,
+        action_mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor], torch.Tensor]:
+        """One decoding step.
+
+        Args:
+            panorama: (B, 36, D) view features; view_angles: (B, 36, 4) relative view directions.
+            cand: (B, K, D + C) candidate features (panoramic; ignored for low-level).
+            action_mask: (B, A) valid actions; A = K + 1 (STOP first) or 6.
+            prev_action: projected feature of the last candidate (B, view_dim) or last action id (B,).
+
+        Returns:
+            logits (B, A) with invalid actions at −inf, the new state, and the per-action
+            projected features (B, A, view_dim) to feed back as the next previous action
+            (panoramic; an empty tensor for low-level).
+        """
+        h, c = state
+        views = self.feat_drop(self.view_proj(torch.cat([panorama, view_angles], dim=-1)))
+        seen, _ = self.view_attn(h, views)
+        if self.config.action_space == "panoramic":
+            prev = self.prev_proj(prev_action)
+        else:
+            prev = self.prev_embedding(prev_action)
+        h, c = self.cell(torch.cat([prev, seen], dim=-1), (h, c))
+        attended, _ = self.text_attn(h, ctx, ctx_mask)
+        h_tilde = self.drop(torch.tanh(self.attn_out(torch.cat([attended, h], dim=-1))))
+        if self.config.action_space == "panoramic":
+            cands = self.feat_drop(self.cand_proj(cand))
+            stop = self.stop_embedding.expand(cands.shape[0], 1, -1)
+            options = torch.cat([stop, cands], dim=1)
+            logits = torch.bmm(options, self.cand_score(h_tilde).unsqueeze(2)).squeeze(2)
+        else:
+            options = torch.empty(0, device=h.device)
+            logits = self.logits(h_tilde)
+        logits = logits.masked_fill(~action_mask, float("-inf"))
+        return logits, (h, c), options

@@ -1,0 +1,276 @@
+"""The one trainer: every task's loop, optimiser, stages, checkpoints, logging and DDP.
+
+A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (git SHA, vocabulary
+hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, and
+``metrics/<split>.json`` for every evaluated split. Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
+is wrapped in DistributedDataParallel over gloo; only rank 0 evaluates, logs and saves.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from torch import nn
+
+from langnav.config import to_dict
+from langnav.errors import LangnavError
+from langnav.training.plugin import TaskPlugin
+
+
+def seed_everything(seed: int) -> np.random.Generator:
+    """Seed Python, numpy and torch; returns a numpy Generator for data order."""
+    random.seed(seed)
+    np.random.seed(seed % (2**32))
+    torch.manual_seed(seed)
+    return np.random.default_rng(seed)
+
+
+def git_sha() -> str:
+    """The git commit of the langnav source tree (``unknown`` outside a checkout)."""
+    try:
+        root = Path(__file__).resolve().parents[2]
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+class Trainer:
+    """Runs a task plug-in's curriculum (see the module docstring)."""
+
+    def __init__(self, task: TaskPlugin, run_dir: str | Path, *, resume: bool = False, command: list[str] | None = None) -> None:
+        self.task = task
+        self.cfg = task.train_config
+        self.run_dir = Path(run_dir)
+        self.resume = resume
+        self.command = command if command is not None else sys.argv
+        self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.is_main = self.rank == 0
+
+    # ----- set-up -----------------------------------------------------------------------------
+    def _init_distributed(self) -> None:
+        if self.world_size > 1 and not torch.distributed.is_initialized():
+            torch.distributed.init_process_group("gloo")
+
+    def _write_run_files(self) -> None:
+        (self.run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "metrics").mkdir(exist_ok=True)
+        (self.run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(self.task.config), sort_keys=False))
+        with open(self.run_dir / "command.txt", "a") as f:
+            f.write(" ".join(self.command) + "\n")
+        meta = {
+            "task": self.task.name,
+            "git_sha": git_sha(),
+            "seed": self.cfg.seed,
+            "world_size": self.world_size,
+            "torch": torch.__version__,
+            **{k: v for k, v in self.task.checkpoint_extra().items() if isinstance(v, (str, int, float))},
+        }
+        (self.run_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+
+    # ----- the loop ---------------------------------------------------------------------------
+    def fit(self) -> dict[str, dict[str, float]]:
+        """Train through every stage, then evaluate every split with the best checkpoint."""
+        from tqdm import tqdm
+
+        self._init_distributed()
+        if self.cfg.threads:
+            torch.set_num_threads(self.cfg.threads)
+        rng = seed_everything(self.cfg.seed + self.rank)
+        if self.is_main:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+        self.task.setup(self.run_dir if self.is_main else None)
+        if self.is_main:
+            self._write_run_files()
+        torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
+        model = self.task.build_model()
+        optim = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=self.cfg.optim.lr, weight_decay=self.cfg.optim.weight_decay)
+        total = sum(s.iterations for s in self.cfg.stages)
+        state = {"iteration": 0, "best": -math.inf, "stale": 0, "history": []}
+        last = self.run_dir / "checkpoints" / "last.pt"
+        if self.resume:
+            if not last.exists():
+                raise LangnavError(f"--resume: no checkpoint at {last}")
+            ckpt = torch.load(last, map_location="cpu", weights_only=False)
+            self.task.check_checkpoint(ckpt.get("extra", {}), str(last))
+            model.load_state_dict(ckpt["model"])
+            optim.load_state_dict(ckpt["optim"])
+            state.update(ckpt["state"])
+            rng = np.random.default_rng(self.cfg.seed + self.rank + 7919 * state["iteration"])
+        net: nn.Module = model
+        if self.world_size > 1:
+            net = nn.parallel.DistributedDataParallel(model)
+        log_file = self.run_dir / "log.csv"
+        writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
+        start_time = time.time()
+        tty = sys.stderr.isatty()
+        bar = tqdm(
+            total=total, initial=state["iteration"], disable=not self.is_main, desc=self.task.name,
+            dynamic_ncols=True, mininterval=0.5 if tty else 60.0,
+        )
+        boundaries = np.cumsum([s.iterations for s in self.cfg.stages])
+        stop_early = False
+        while state["iteration"] < total and not stop_early:
+            it = state["iteration"]
+            stage_idx = int(np.searchsorted(boundaries, it, side="right"))
+            stage = self.cfg.stages[stage_idx]
+            lr = self._lr(it, total) * stage.lr_scale
+            for group in optim.param_groups:
+                group["lr"] = lr
+            net.train()
+            loss, logs = self.task.loss(net, stage, rng)
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            if self.cfg.optim.grad_clip > 0:
+                nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
+            optim.step()
+            state["iteration"] = it = it + 1
+            bar.update(1)
+            row = {"iteration": it, "stage": stage.name, "lr": lr, "loss": float(loss.detach()), **logs}
+            if self.is_main and (it % self.cfg.log_every == 0 or it == 1):
+                _append_csv(log_file, row)
+                if writer:
+                    writer.log(row, it)
+            bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}" if state["best"] > -math.inf else "-")
+            out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
+            if it % self.cfg.eval_every == 0 or it == total or out_of_time:
+                stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
+                bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}")
+            if self.is_main and (it % self.cfg.checkpoint_every == 0 or it == total or stop_early):
+                self._save(last, model, optim, state)
+            stop_early = self._agree(stop_early)
+        bar.close()
+        final = self._final(model)
+        if self.world_size > 1:
+            torch.distributed.barrier()
+        return final
+
+    def _lr(self, it: int, total: int) -> float:
+        o = self.cfg.optim
+        scale = 1.0
+        if o.warmup and it < o.warmup:
+            scale = (it + 1) / o.warmup
+        elif o.schedule == "cosine":
+            scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * it / max(1, total)))
+        elif o.schedule == "step":
+            scale = 0.5 ** (it // max(1, o.step_every))
+        elif o.schedule != "constant":
+            raise LangnavError(f"unknown lr schedule {o.schedule!r} (constant, cosine, step)")
+        return o.lr * scale
+
+    def _evaluate(self, model, state, optim, log_file, writer, it: int, stage: str) -> bool:
+        """Evaluate on rank 0; update best.pt; returns whether to stop early."""
+        if not self.is_main:
+            return False
+        model.eval()
+        row: dict[str, Any] = {"iteration": it, "stage": stage}
+        with torch.no_grad():
+            for split in self.task.eval_splits():
+                for k, v in self.task.evaluate(model, split).items():
+                    row[f"{split}/{k}"] = v
+        metric = row.get(self.cfg.select_metric)
+        if metric is None:
+            raise LangnavError(f"select_metric {self.cfg.select_metric!r} is not among the evaluated values {sorted(row)}")
+        state["history"].append(row)
+        _append_csv(self.run_dir / "eval.csv", row)
+        if writer:
+            writer.log(row, it)
+        if metric > state["best"]:
+            state["best"], state["stale"] = float(metric), 0
+            self._save(self.run_dir / "checkpoints" / "best.pt", model, optim, state)
+        else:
+            state["stale"] += 1
+        summary = "  ".join(f"{k}={v:.3f}" for k, v in row.items() if isinstance(v, float) and k.endswith(("/SR", "/SPL")))
+        print(f"\n[{self.task.name}] iteration {it}: {summary}", file=sys.stderr)
+        return bool(self.cfg.patience and state["stale"] >= self.cfg.patience)
+
+    def _agree(self, flag: bool) -> bool:
+        if self.world_size == 1:
+            return flag
+        t = torch.tensor([1.0 if flag else 0.0])
+        torch.distributed.all_reduce(t)
+        return bool(t.item() > 0)
+
+    def _save(self, path: Path, model, optim, state) -> None:
+        tmp = path.with_suffix(".tmp")
+        torch.save(
+            {
+                "task": self.task.name,
+                "model": model.state_dict(),
+                "optim": optim.state_dict(),
+                "state": state,
+                "config": to_dict(self.task.config),
+                "extra": self.task.checkpoint_extra(),
+            },
+            tmp,
+        )
+        os.replace(tmp, path)
+
+    def _final(self, model) -> dict[str, dict[str, float]]:
+        """Evaluate every split with best.pt; write metrics/<split>.json and results files."""
+        if not self.is_main:
+            return {}
+        best = self.run_dir / "checkpoints" / "best.pt"
+        if best.exists():
+            model.load_state_dict(torch.load(best, map_location="cpu", weights_only=False)["model"])
+        model.eval()
+        out = {}
+        with torch.no_grad():
+            for split in self.task.eval_splits():
+                metrics = self.task.evaluate(model, split, self.run_dir / "metrics" / f"{split}_results.json")
+                (self.run_dir / "metrics" / f"{split}.json").write_text(json.dumps(metrics, indent=2) + "\n")
+                out[split] = metrics
+        return out
+
+
+def _append_csv(path: Path, row: dict[str, Any]) -> None:
+    new = not path.exists()
+    if not new:
+        with open(path) as f:
+            header = f.readline().strip().split(",")
+        if set(row) - set(header):
+            # New columns (e.g. a later stage logs more): rewrite with the wider header.
+            with open(path) as f:
+                rows = list(csv.DictReader(f))
+            header = header + [k for k in row if k not in header]
+            with open(path, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=header)
+                w.writeheader()
+                w.writerows(rows)
+    else:
+        header = list(row)
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=header)
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+class _TensorBoard:
+    def __init__(self, run_dir: Path) -> None:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:
+            self.writer = None
+            return
+        self.writer = SummaryWriter(str(run_dir / "tb"))
+
+    def log(self, row: dict[str, Any], step: int) -> None:
+        if self.writer is None:
+            return
+        for k, v in row.items():
+            if isinstance(v, (int, float)) and k != "iteration":
+                self.writer.add_scalar(k, v, step)
