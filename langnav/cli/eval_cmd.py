@@ -26,6 +26,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     r2r.add_argument("--results", type=Path, help="results file to score, or (with --agent) to write")
     r2r.add_argument("--agent", choices=("stop", "random", "shortest"), help="run this baseline agent instead of reading results")
+    r2r.add_argument("--checkpoint", type=Path, help="evaluate a trained follower (RUN/checkpoints/best.pt)")
+    r2r.add_argument("--split", help="with --checkpoint: split to evaluate (R2R_<split>.json in --r2r-dir, or a split of the training data)")
+    r2r.add_argument("--r2r-dir", type=Path, help="with --checkpoint: folder holding R2R_<split>.json")
+    r2r.add_argument("--features", type=Path, help="with --checkpoint: TSV / HDF5 view features (default: as in training)")
+    r2r.add_argument("--vocab", type=Path, help="with --checkpoint: vocabulary file to check against the checkpoint's")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -52,8 +57,10 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
         if not args.success_radius > 0:
             raise LangnavError("--success-radius must be positive")
         config.success_radius = args.success_radius
+    if args.checkpoint is not None:
+        return _eval_checkpoint(args, config)
     if args.agent is None and args.results is None:
-        raise LangnavError("give --results FILE to score, or --agent stop|random|shortest to run a baseline")
+        raise LangnavError("give --results FILE to score, --agent stop|random|shortest to run a baseline, or --checkpoint")
     world, episodes, source = _load_episodes(args)
     if args.agent:
         results = run_baseline(args.agent, world, episodes, config, seed=args.seed)
@@ -72,6 +79,57 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
         print(f"scored {len(ev.instr_ids)} trajectories; {len(ev.missing)} instr_ids of the data had none, {len(ev.unknown)} were not in the data")
     title = f"R2R evaluation: {args.agent + ' agent' if args.agent else args.results} on {source} (success radius {config.success_radius:g} m)"
     print(format_table(ev.summary, title))
+    if args.metrics:
+        args.metrics.parent.mkdir(parents=True, exist_ok=True)
+        args.metrics.write_text(json.dumps(ev.summary, indent=2) + "\n")
+        print(f"wrote metrics to {args.metrics}")
+    return 0
+
+
+def _eval_checkpoint(args: argparse.Namespace, config) -> int:
+    """``langnav eval r2r --checkpoint``: greedy decoding of a trained follower on one split."""
+
+    from langnav.tasks.r2r.evaluate import evaluate_results, format_table
+    from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+    from langnav.tasks.r2r.results import write_results
+    from langnav.text.vocab import Tokenizer
+
+    if not args.split:
+        raise LangnavError("--checkpoint needs --split NAME (e.g. val_unseen)")
+    cfg, tokenizer, ckpt = load_follower(args.checkpoint)
+    if args.vocab:
+        Tokenizer.load(args.vocab).check(tokenizer.hash, file=str(args.checkpoint))
+    if args.success_radius is not None:
+        cfg.task.success_radius = config.success_radius
+    task = R2RFollowerTask(cfg)
+    if args.r2r_dir:
+        file = args.r2r_dir / f"R2R_{args.split}.json"
+        if not file.exists():
+            found = sorted(p.stem[4:] for p in args.r2r_dir.glob("R2R_*.json"))
+            raise LangnavError(f"{file}: no such split file (splits here: {', '.join(found) or 'none'})")
+        connectivity = args.connectivity or (cfg.data.connectivity and Path(cfg.data.connectivity))
+        if not connectivity:
+            raise LangnavError("--r2r-dir needs --connectivity DIR")
+        task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.data.features, split=args.split)
+        source = str(file)
+    else:
+        if args.features:
+            cfg.data.features = str(args.features)
+        task.setup(None, splits=[args.split], tokenizer=tokenizer)
+        source = f"{cfg.data.world} split {args.split}"
+    task.check_checkpoint(ckpt["extra"], str(args.checkpoint))
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    data = task.splits[args.split]
+    results = task.predict(model, data)
+    if args.results:
+        write_results(args.results, results)
+        print(f"wrote {len(results)} trajectories to {args.results}")
+    if not all(e.has_reference for e in data.episodes):
+        print(f"{source}: no reference paths; results written, nothing to score")
+        return 0
+    ev = evaluate_results(task.world, data.episodes, results, success_radius=cfg.task.success_radius, file=str(args.checkpoint))
+    print(format_table(ev.summary, f"R2R evaluation: {args.checkpoint} on {source} ({task.feature_name})"))
     if args.metrics:
         args.metrics.parent.mkdir(parents=True, exist_ok=True)
         args.metrics.write_text(json.dumps(ev.summary, indent=2) + "\n")

@@ -12,7 +12,7 @@ from langnav.errors import LangnavError
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``langnav`` argument parser with every subcommand."""
-    from langnav.cli import data_cmd, eval_cmd, train_cmd
+    from langnav.cli import data_cmd, eval_cmd, repl, train_cmd
 
     parser = argparse.ArgumentParser(prog="langnav", description="Language-conditioned navigation on navigation graphs.")
     parser.add_argument("--version", action="version", version=f"langnav {__version__}")
@@ -20,6 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     data_cmd.add_parser(sub)
     eval_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
+    repl.add_parser(sub)
     return parser
 
 

@@ -120,8 +120,9 @@ class Follower(nn.Module):
             (panoramic; an empty tensor for low-level).
         """
         h, c = state
-        views = self.feat_drop(self.view_proj(torch.cat([panorama, view_angles], dim=-1)))
+        views = self.view_proj(torch.cat([panorama, view_angles], dim=-1))
         seen, _ = self.view_attn(h, views)
+        seen = self.feat_drop(seen)  # dropping the attended view, not all 36, is as regularising and far cheaper
         if self.config.action_space == "panoramic":
             prev = self.prev_proj(prev_action)
         else:

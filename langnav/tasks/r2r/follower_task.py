@@ -162,6 +162,20 @@ class R2RFollowerTask(TaskPlugin):
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
         self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
 
+    def setup_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval") -> None:
+        """Evaluate-only set-up from files: a connectivity folder, one R2R file and optional features."""
+        from langnav.features import GeometryFeatures
+        from langnav.world import load_world
+
+        self.world = load_world(connectivity)
+        if features:
+            self.features, self.feature_name = _file_features(str(features), self.world)
+        else:
+            self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
+        self.tokenizer = tokenizer
+        self.splits[split] = self._arrays(load_r2r(r2r_file, self.world).episodes)
+        self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
+
     def _tokenizer(self, train: list[R2REpisode], run_dir: Path | None) -> Tokenizer:
         t = self.config.text
         if t.vocab:
@@ -304,6 +318,25 @@ class R2RFollowerTask(TaskPlugin):
                     out[data.episodes[i].instr_id] = traj
         model.train(was)
         return out
+
+
+def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer, dict[str, Any]]:
+    """Config, tokenizer and raw checkpoint of a follower run (errors name the file)."""
+    from langnav.config import apply_overrides
+
+    path = Path(checkpoint)
+    if not path.exists():
+        raise LangnavError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # torch raises many types for a corrupt file
+        raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("task") != "r2r":
+        raise LangnavError(f"{path}: not an R2R follower checkpoint (task {ckpt.get('task') if isinstance(ckpt, dict) else '?'})")
+    cfg = apply_overrides(R2RFollowerConfig(), ckpt["config"], source=str(path))
+    tokenizer = Tokenizer(ckpt["extra"]["vocab"])
+    tokenizer.check(ckpt["extra"]["vocab_hash"], file=str(path))
+    return cfg, tokenizer, ckpt
 
 
 def _inputs(obs: dict[str, np.ndarray]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
