@@ -39,7 +39,7 @@ def field_names(cfg: Any, prefix: str = "") -> list[str]:
 
 def apply_overrides(cfg: T, overrides: Mapping[str, Any], *, source: str = "override") -> T:
     """Set dotted keys (or nested mappings) on a dataclass config in place; returns it."""
-    for key, value in _flatten(overrides):
+    for key, value in _flatten(cfg, overrides):
         _set(cfg, key, value, source)
     return cfg
 
@@ -73,12 +73,19 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
-def _flatten(mapping: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+def _flatten(cfg: Any, mapping: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """Dotted (key, value) pairs; a mapping is descended into only where the config has a section."""
     out = []
     for k, v in mapping.items():
         key = f"{prefix}{k}"
-        if isinstance(v, Mapping) and not key.endswith("stages"):
-            out += _flatten(v, key + ".")
+        section = cfg
+        missing = object()
+        for part in str(k).split("."):
+            section = getattr(section, part, missing) if dataclasses.is_dataclass(section) else missing
+        # Descend into sections (and into unknown names, so errors show the full dotted key);
+        # a mapping given for a plain dict-valued field is that field's value.
+        if isinstance(v, Mapping) and (dataclasses.is_dataclass(section) or section is missing):
+            out += _flatten(section if section is not missing else None, v, key + ".")
         else:
             out.append((key, v))
     return out
@@ -142,6 +149,11 @@ def _convert(value: Any, tp: Any, key: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return float(value)
+        if isinstance(value, str):
+            try:  # YAML 1.1 reads "1e-3" (no dot) as a string
+                return float(value)
+            except ValueError:
+                pass
         raise ConfigError(f"{source}: {key!r} expects a number, got {value!r}")
     if tp is str:
         if isinstance(value, (str, int, float)) and not isinstance(value, bool):

@@ -58,12 +58,12 @@ def run_train_r2r(args: argparse.Namespace) -> int:
     from langnav.training import Trainer
 
     cfg = R2RFollowerConfig()
-    if args.resume and (args.out / "config.yaml").exists() and not (args.preset or args.config or args.overrides):
+    if args.resume and (args.out / "config.yaml").exists():
+        # Resume from the run's own resolved config; flags given now override it.
         from langnav.config import apply_overrides, load_yaml_overrides
 
         apply_overrides(cfg, load_yaml_overrides(args.out / "config.yaml"), source=str(args.out / "config.yaml"))
-    else:
-        resolve_config("r2r", cfg, args)
+    resolve_config("r2r", cfg, args)
     if args.connectivity or args.r2r_dir:
         if not (args.connectivity and args.r2r_dir):
             raise LangnavError("real R2R needs both --connectivity DIR and --r2r-dir DIR")

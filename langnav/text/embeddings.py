@@ -8,6 +8,7 @@ vectors cover (words not covered start random; ``<PAD>`` is zero).
 
 from __future__ import annotations
 
+import gzip
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -32,7 +33,7 @@ def glove_package_vectors(limit: int | None = None):
     matrix = np.load(root / "glove_6B_50d_emb.npy", mmap_mode="r")
     if limit is not None:
         words, matrix = words[:limit], matrix[:limit]
-    kv = KeyedVectors(vector_size=matrix.shape[1], count=len(words))
+    kv = KeyedVectors(vector_size=matrix.shape[1])
     kv.add_vectors(words, np.asarray(matrix, dtype=np.float32))
     return kv
 
@@ -44,16 +45,20 @@ def load_vectors(path: str | Path, *, binary: bool | None = None):
     path = Path(path)
     if not path.exists():
         raise DataError("word-vector file not found", file=path)
+    name = path.name[:-3] if path.name.endswith(".gz") else path.name
     if binary is None:
-        binary = path.suffix == ".bin"
+        binary = name.endswith(".bin")
     try:
         if binary:
             return KeyedVectors.load_word2vec_format(str(path), binary=True)
-        with path.open(encoding="utf8") as f:
+        opener = gzip.open if path.name.endswith(".gz") else open
+        with opener(path, "rt", encoding="utf8") as f:
             first = f.readline().split()
+        if not first:
+            raise DataError("empty word-vector file", file=path)
         no_header = not (len(first) == 2 and all(x.isdigit() for x in first))
         return KeyedVectors.load_word2vec_format(str(path), binary=False, no_header=no_header)
-    except (ValueError, UnicodeDecodeError, EOFError) as err:
+    except (ValueError, UnicodeDecodeError, EOFError, TypeError, OSError) as err:
         raise DataError(f"not a word2vec/GloVe vector file ({err})", file=path) from None
 
 

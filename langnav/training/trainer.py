@@ -3,7 +3,8 @@
 A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (git SHA, vocabulary
 hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, and
 ``metrics/<split>.json`` for every evaluated split. Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
-is wrapped in DistributedDataParallel over gloo; only rank 0 evaluates, logs and saves.
+runs one process per rank over gloo: each rank rolls out its own batch and the gradients are
+all-reduced before every optimiser step; only rank 0 evaluates, logs and saves.
 """
 
 from __future__ import annotations
@@ -111,8 +112,6 @@ class Trainer:
             state.update(ckpt["state"])
             rng = np.random.default_rng(self.cfg.seed + self.rank + 7919 * state["iteration"])
         net: nn.Module = model
-        if self.world_size > 1:
-            net = nn.parallel.DistributedDataParallel(model)
         log_file = self.run_dir / "log.csv"
         writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
         start_time = time.time()
@@ -134,6 +133,8 @@ class Trainer:
             loss, logs = self.task.loss(net, stage, rng)
             optim.zero_grad(set_to_none=True)
             loss.backward()
+            if self.world_size > 1:
+                self._average_gradients(model)
             if self.cfg.optim.grad_clip > 0:
                 nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
             optim.step()
@@ -144,11 +145,11 @@ class Trainer:
                 _append_csv(log_file, row)
                 if writer:
                     writer.log(row, it)
-            bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}" if state["best"] > -math.inf else "-")
+            bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}" if state["best"] > -math.inf else "-", refresh=False)
             out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
             if it % self.cfg.eval_every == 0 or it == total or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
-                bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}")
+                bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}", refresh=False)
             if self.is_main and (it % self.cfg.checkpoint_every == 0 or it == total or stop_early):
                 self._save(last, model, optim, state)
             stop_early = self._agree(stop_early)
@@ -157,6 +158,18 @@ class Trainer:
         if self.world_size > 1:
             torch.distributed.barrier()
         return final
+
+    def _average_gradients(self, model: nn.Module) -> None:
+        """All-reduce gradients over ranks (tasks run their own rollouts, so no DDP forward hooks)."""
+        params = [p for p in model.parameters() if p.requires_grad]
+        flat = torch.cat([(p.grad if p.grad is not None else torch.zeros_like(p)).reshape(-1) for p in params])
+        torch.distributed.all_reduce(flat)
+        flat /= self.world_size
+        offset = 0
+        for p in params:
+            n = p.numel()
+            p.grad = flat[offset : offset + n].view_as(p).clone()
+            offset += n
 
     def _lr(self, it: int, total: int) -> float:
         o = self.cfg.optim
