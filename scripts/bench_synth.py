@@ -26,7 +26,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from langnav.features.procedural import ProceduralFeatures
-    from langnav.world.houses.perception import visible_objects
     from langnav.world.houses.synth import SynthConfig, build, export
 
     out: dict[str, object] = {"houses": args.houses}
@@ -35,12 +34,13 @@ def main(argv: list[str] | None = None) -> int:
     out["houses_routes_instructions_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     world = data.world
-    ProceduralFeatures(data.houses).table(world)
-    for h in data.houses:
-        visible_objects(h)
+    store = ProceduralFeatures(data.houses)
+    store.table(world)  # ray casting, per-view object boxes and the feature vectors
+    boxes = sum(len(store.boxes(h.name).objects) for h in data.houses)
     out["perception_s"] = time.perf_counter() - t1
     out["total_s"] = time.perf_counter() - t0
     out["viewpoints"] = world.num_viewpoints
+    out["object_boxes"] = boxes
     out["routes"] = sum(len(v) for v in data.items.values())
     with tempfile.TemporaryDirectory() as tmp:
         t2 = time.perf_counter()
