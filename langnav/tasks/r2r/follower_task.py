@@ -83,9 +83,15 @@ class TextConfig:
 def _default_train() -> TrainConfig:
     return TrainConfig(
         batch_size=64,
-        stages=[StageConfig(name="teacher", iterations=1500, feedback="teacher"), StageConfig(name="student", iterations=1500, feedback="student")],
-        eval_every=500,
-        checkpoint_every=500,
+        # Teacher forcing, then mixed feedback (each step follows the teacher or a sample of the
+        # policy with probability 1/2). Pure student forcing never learned to stop here (see
+        # docs/results.md); the mix fixes teacher forcing's exposure bias: +19 points val_unseen SR.
+        stages=[
+            StageConfig(name="teacher", iterations=1200, feedback="teacher"),
+            StageConfig(name="mix", iterations=1200, feedback="mix", teacher_prob=0.5),
+        ],
+        eval_every=600,
+        checkpoint_every=600,
     )
 
 
