@@ -17,7 +17,6 @@ similar size (said in the output as ``"graphs"``).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import resource
@@ -27,6 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from benchutil import report  # noqa: E402  (scripts/ is on sys.path when run as a script)
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data"
@@ -140,11 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     out["speedup_vs_naive"] = out["steps_per_s_b512"] / out["naive_steps_per_s_b512"]
     out["score_2349_s"], out["score_source"] = score_time(world, rng)
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    out = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}
-    text = json.dumps(out, indent=2)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
+    report(out, args.json, indent=2)
     return 0
 
 

@@ -10,12 +10,13 @@ separately) the export in the real formats.
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from benchutil import report  # noqa: E402  (scripts/ is on sys.path when run as a script)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,11 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         export(data, tmp)
         out["export_s"] = time.perf_counter() - t2
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    out = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
-    text = json.dumps(out, indent=2)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
+    report(out, args.json, indent=2)
     return 0
 
 

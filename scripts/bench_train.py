@@ -11,13 +11,14 @@ and their ratio ``ratio`` (target ≥ 0.75).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+
+from benchutil import report  # noqa: E402  (scripts/ is on sys.path when run as a script)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,11 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         "ratio": (episodes / train_s) / (episodes / bare_s),
         "torch_threads": torch.get_num_threads(),
     }
-    out = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items()}
-    text = json.dumps(out)
-    print(text)
-    if args.json:
-        args.json.write_text(text + "\n")
+    report(out, args.json, indent=None)
     return 0
 
 

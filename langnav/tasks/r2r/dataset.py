@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.io import read_json
 from langnav.world import World
 
 
@@ -59,14 +60,7 @@ def load_r2r(path: str | Path, world: World | None = None, *, skip_invalid: bool
     """
     path = Path(path)
     file = str(path)
-    try:
-        items = json.loads(path.read_text())
-    except OSError as err:
-        raise DataError(f"cannot read R2R file ({err.strerror})", file=file) from None
-    except json.JSONDecodeError as err:
-        raise DataError(f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})", file=file) from None
-    if not isinstance(items, list):
-        raise DataError("expected a JSON list of R2R paths", file=file)
+    items = read_json(path, "R2R file: a list of paths")
     episodes: list[R2REpisode] = []
     skipped: list[str] = []
     seen: set[str] = set()

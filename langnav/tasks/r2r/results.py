@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.io import read_json
 from langnav.tasks.r2r.dataset import R2REpisode
 from langnav.world import World
 
@@ -22,14 +23,7 @@ Trajectory = list[list]
 def load_results(path: str | Path) -> dict[str, Trajectory]:
     """Read a results file into {instr_id: trajectory}, validating its structure."""
     file = str(path)
-    try:
-        items = json.loads(Path(path).read_text())
-    except OSError as err:
-        raise DataError(f"cannot read results file ({err.strerror})", file=file) from None
-    except json.JSONDecodeError as err:
-        raise DataError(f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})", file=file) from None
-    if not isinstance(items, list):
-        raise DataError('expected a JSON list of {"instr_id", "trajectory"} objects', file=file)
+    items = read_json(path, 'results file: a list of {"instr_id", "trajectory"} objects')
     out: dict[str, Trajectory] = {}
     for i, item in enumerate(items):
         rec = f"item {i}"

@@ -162,25 +162,17 @@ def export(data: SynthData, out: str | Path, *, features: str = "tsv") -> dict[s
         (ann / f"{h.name}.json").write_text(json.dumps(h.annotations()))
     world = data.world
     table = ProceduralFeatures(data.houses).table(world)
-    rows = (
-        (scan.name, str(vp), table[world.offsets[s] + i])
-        for s, scan in enumerate(world.scans)
-        for i, vp in enumerate(scan.viewpoints)
-    )
-    if features in ("tsv", "both"):
-        from langnav.features.tsv import write_tsv
+    from langnav.features.hdf5 import write_hdf5
+    from langnav.features.tsv import write_tsv
 
-        paths["features_tsv"] = out / "features.tsv"
-        write_tsv(paths["features_tsv"], rows)
-        rows = (
-            (scan.name, str(vp), table[world.offsets[s] + i])
-            for s, scan in enumerate(world.scans)
-            for i, vp in enumerate(scan.viewpoints)
-        )
-    if features in ("hdf5", "both"):
-        from langnav.features.hdf5 import write_hdf5
+    def rows():
+        for s, scan in enumerate(world.scans):
+            for i, vp in enumerate(scan.viewpoints):
+                yield scan.name, str(vp), table[world.offsets[s] + i]
 
-        paths["features_hdf5"] = out / "features.h5"
-        write_hdf5(paths["features_hdf5"], rows)
+    for layout, name, writer in (("tsv", "features.tsv", write_tsv), ("hdf5", "features.h5", write_hdf5)):
+        if features in (layout, "both"):
+            paths[f"features_{layout}"] = out / name
+            writer(out / name, rows())
     (out / "synth_config.json").write_text(json.dumps({"config": asdict(data.config), "splits": data.split_houses}, indent=1))
     return paths
