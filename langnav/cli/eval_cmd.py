@@ -48,7 +48,6 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
     """Body of ``langnav eval r2r``."""
     from langnav.tasks.r2r.baselines import run_baseline
     from langnav.tasks.r2r.config import R2RTaskConfig
-    from langnav.tasks.r2r.dataset import load_r2r
     from langnav.tasks.r2r.evaluate import evaluate_results, format_table
     from langnav.tasks.r2r.results import load_results, write_results
 

@@ -183,10 +183,3 @@ def _hop_counts(pred: np.ndarray) -> np.ndarray:
         active &= cur >= 0
     hops[reach] = count[reach]
     return hops
-
-
-def validate_positions(positions: np.ndarray, *, file: str, name: str) -> None:
-    """Raise a :class:`DataError` if any position is not finite."""
-    bad = ~np.isfinite(positions).all(axis=1)
-    if bad.any():
-        raise DataError(f"non-finite pose for viewpoint index {int(np.argmax(bad))}", file=file, record=name)
