@@ -116,6 +116,19 @@ class World:
         b = np.asarray(b, dtype=np.int64)
         return (self.neighbours[a] == b[..., None]).any(axis=-1)
 
+    def first_jump(self, path: np.ndarray, *, allow_repeats: bool = False) -> int | None:
+        """Index k of the first move path[k] → path[k+1] that is not a navigable edge, or None.
+
+        With ``allow_repeats`` staying on a viewpoint (turning in place) is not a move.
+        """
+        path = np.asarray(path, dtype=np.int64)
+        if len(path) < 2:
+            return None
+        bad = ~self.adjacent(path[:-1], path[1:])
+        if allow_repeats:
+            bad &= path[1:] != path[:-1]
+        return int(np.argmax(bad)) if bad.any() else None
+
     def candidate_slot(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Slot of neighbour ``b`` in ``a``'s neighbour table (-1 when not adjacent)."""
         a = np.asarray(a, dtype=np.int64)

@@ -106,15 +106,9 @@ def _parse_item(item: object, i: int, file: str, world: World | None) -> list[R2
         raise DataError("'instructions' must be a non-empty list of strings", file=file, record=rec)
     if world is not None:
         g = np.array([world.global_index(scan, v, file=file, record=rec) for v in route])
-        if len(g) > 1:
-            bad = ~world.adjacent(g[:-1], g[1:])
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise DataError(
-                    f"path step {k} moves between non-adjacent viewpoints {route[k]} -> {route[k + 1]}",
-                    file=file,
-                    record=rec,
-                )
+        k = world.first_jump(g)
+        if k is not None:
+            raise DataError(f"path step {k} moves between non-adjacent viewpoints {route[k]} -> {route[k + 1]}", file=file, record=rec)
     return [
         R2REpisode(
             instr_id=f"{path_id}_{k}",

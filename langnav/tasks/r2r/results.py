@@ -87,15 +87,8 @@ def check_trajectories(world: World, episodes: list[R2REpisode], results: dict[s
         if traj[0][0] != e.path[0]:
             raise DataError(f"trajectory starts at {traj[0][0]} but the episode starts at {e.path[0]}", file=file, record=rec)
         g = np.array([world.global_index(e.scan, step[0], file=file, record=rec) for step in traj], dtype=np.int64)
-        if len(g) > 1:
-            moved = g[1:] != g[:-1]
-            bad = moved & ~world.adjacent(g[:-1], g[1:])
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise DataError(
-                    f"step {k + 1} moves between non-adjacent viewpoints {traj[k][0]} -> {traj[k + 1][0]}",
-                    file=file,
-                    record=rec,
-                )
+        k = world.first_jump(g, allow_repeats=True)
+        if k is not None:
+            raise DataError(f"step {k + 1} moves between non-adjacent viewpoints {traj[k][0]} -> {traj[k + 1][0]}", file=file, record=rec)
         out.append(g)
     return out

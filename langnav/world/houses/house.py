@@ -203,13 +203,8 @@ def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
     flat = kind != "stair"
     for f in range(plan.floors):
         idx = np.flatnonzero(flat & (floor == f))
-        walls = plan.walls[plan.walls[:, 4] == f, :4]
-        i, j = np.triu_indices(len(idx), 1)
-        a, b = idx[i], idx[j]
-        d = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1)
-        near = d <= EDGE_RANGE_M
-        a, b = a[near], b[near]
-        ok = ~segments_blocked(pos[a, :2], pos[b, :2], walls) & ~_shadowed(pos[idx, :2], pos[a, :2], pos[b, :2])
+        a, b = _clear_pairs(plan, pos, idx, f, EDGE_RANGE_M)
+        ok = ~_shadowed(pos[idx, :2], pos[a, :2], pos[b, :2])
         pairs.update(zip(a[ok].tolist(), b[ok].tolist()))
         # Doorways: always reach the nearest viewpoint of both rooms (a room is convex).
         for door_vp in np.flatnonzero((kind == "door") & (floor == f)):
@@ -227,6 +222,17 @@ def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
     return e
 
 
+def _clear_pairs(plan: FloorPlan, pos: np.ndarray, idx: np.ndarray, f: int, max_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs (a, b), a < b, of viewpoints ``idx`` on floor f within ``max_range`` with no wall between."""
+    walls = plan.walls[plan.walls[:, 4] == f, :4]
+    i, j = np.triu_indices(len(idx), 1)
+    a, b = idx[i], idx[j]
+    near = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1) <= max_range
+    a, b = a[near], b[near]
+    ok = ~segments_blocked(pos[a, :2], pos[b, :2], walls)
+    return a[ok], b[ok]
+
+
 def _shadowed(points: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Whether some point other than the endpoints lies within :data:`SHADOW_M` of segment p→q."""
     d = q - p
@@ -242,14 +248,8 @@ def _visible(plan: FloorPlan, pos, kind, floor, edges) -> np.ndarray:
     pairs = [edges, edges[:, ::-1]]
     flat = kind != "stair"
     for f in range(plan.floors):
-        idx = np.flatnonzero(flat & (floor == f))
-        walls = plan.walls[plan.walls[:, 4] == f, :4]
-        i, j = np.triu_indices(len(idx), 1)
-        a, b = idx[i], idx[j]
-        near = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1) <= VISIBLE_RANGE_M
-        a, b = a[near], b[near]
-        ok = ~segments_blocked(pos[a, :2], pos[b, :2], walls)
-        pairs += [np.stack([a[ok], b[ok]], 1), np.stack([b[ok], a[ok]], 1)]
+        a, b = _clear_pairs(plan, pos, np.flatnonzero(flat & (floor == f)), f, VISIBLE_RANGE_M)
+        pairs += [np.stack([a, b], 1), np.stack([b, a], 1)]
     v = np.unique(np.concatenate(pairs).astype(np.int32), axis=0)
     return v[v[:, 0] != v[:, 1]]
 
