@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(steps):
             pano = torch.randn(b, 36, d, generator=gen)
             angles = torch.randn(b, 36, 4, generator=gen)
-            cand = torch.randn(b, k, d + CANDIDATE_DIM, generator=gen)
+            cand = torch.randn(b, k, d + CANDIDATE_DIM + int(model.config.visited_flag), generator=gen)
             amask = torch.ones(b, k + 1, dtype=torch.bool)
             target = torch.randint(0, k + 1, (b,), generator=gen)
             logits, state, options = model.step(ctx, mask, state, prev, pano, angles, cand, amask)

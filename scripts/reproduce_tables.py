@@ -1,118 +1,169 @@
-"""Reproduce the thesis' navigation tables (ch. 3) with langnav's trainer, on either world.
+"""Reproduce the thesis' navigation tables (ch. 3) with ``langnav train r2r``, on either world.
 
-Tables (each variant trained with several seeds; mean ± std of val_seen / val_unseen metrics):
+Tables (mean ± std over seeds of the val_seen / val_unseen NE, SR, SPL, nDTW of each run's best
+checkpoint):
 
-* ``3.1`` teacher vs student forcing;
+* ``3.1`` feedback: teacher forcing, student forcing, teacher → student, teacher → mixed (the default);
 * ``3.2`` word embeddings: learned, GloVe (fixed / fine-tuned), word2vec (fixed / fine-tuned);
 * ``3.3`` previous-action embedding size 32 / 200 / 500 / 800.
 
-    python scripts/reproduce_tables.py --table 3.1 --seeds 3 --iterations 1500 --out docs/tables/table_3_1_procedural.md
-    python scripts/reproduce_tables.py --table 3.3 --world real --connectivity ../shared/data/connectivity \\
-        --r2r-dir ../shared/data/r2r --seeds 1 --iterations 3000 --out docs/tables/table_3_3_real.md
+Every row is a normal ``langnav train r2r`` run folder under ``--runs``; rows that share a config
+(the default recipe is a row of all three tables) share one run, and finished runs are reused.
+``--jobs 2`` trains two runs side by side with one torch thread each, which on a 2-core machine
+finishes about twice as many runs per hour as one run with two threads.
 
-Every run is a normal run folder under ``--runs`` (config, log, checkpoints, metrics).
+    python scripts/reproduce_tables.py --table all --seeds 1 --jobs 2 --out-dir docs/tables
+    python scripts/reproduce_tables.py --table 3.3 --world real --connectivity ../shared/data/connectivity \\
+        --r2r-dir ../shared/data/r2r --iterations 3000 --out-dir docs/tables
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 KEYS = ("NE", "SR", "SPL", "nDTW")
+SPLITS = ("val_seen", "val_unseen")
 
 
-def variants(table: str, iterations: int) -> dict[str, dict]:
-    """Config overrides of each row of a table."""
-    teacher = [{"name": "teacher", "iterations": iterations, "feedback": "teacher"}]
-    student = [{"name": "student", "iterations": iterations, "feedback": "student"}]
-    mixed = [
-        {"name": "teacher", "iterations": iterations // 2, "feedback": "teacher"},
-        {"name": "student", "iterations": iterations - iterations // 2, "feedback": "student"},
-    ]
-    if table == "3.1":
-        return {
-            "teacher forcing": {"train.stages": teacher},
-            "student forcing": {"train.stages": student},
-            "teacher → student": {"train.stages": mixed},
-        }
-    if table == "3.2":
-        return {
-            "learned": {"train.stages": mixed, "text.embeddings": "learned"},
-            "GloVe, fixed": {"train.stages": mixed, "text.embeddings": "glove", "text.freeze_embeddings": True},
-            "GloVe, fine-tuned": {"train.stages": mixed, "text.embeddings": "glove", "text.freeze_embeddings": False},
-            "word2vec, fixed": {"train.stages": mixed, "text.embeddings": "word2vec", "text.freeze_embeddings": True},
-            "word2vec, fine-tuned": {"train.stages": mixed, "text.embeddings": "word2vec", "text.freeze_embeddings": False},
-        }
-    if table == "3.3":
-        return {f"previous action {d}": {"train.stages": mixed, "model.prev_action_dim": d} for d in (32, 200, 500, 800)}
-    raise SystemExit(f"unknown table {table!r} (3.1, 3.2, 3.3)")
+def configs(iterations: int) -> dict[str, dict]:
+    """``--set`` overrides of every distinct run, by run name (``iterations`` per run in total)."""
+    half = iterations // 2
+
+    def stages(*parts: tuple[str, int, str]) -> list[dict]:
+        return [{"name": n, "iterations": i, "feedback": f, "teacher_prob": 0.5} for n, i, f in parts]
+
+    default = stages(("teacher", half, "teacher"), ("mix", iterations - half, "mix"))
+    out = {
+        "teacher": {"train.stages": stages(("teacher", iterations, "teacher"))},
+        "student": {"train.stages": stages(("student", iterations, "student"))},
+        "teacher_student": {"train.stages": stages(("teacher", half, "teacher"), ("student", iterations - half, "student"))},
+        "default": {"train.stages": default},
+    }
+    for emb in ("glove", "word2vec"):
+        for freeze in (True, False):
+            out[f"{emb}_{'fixed' if freeze else 'tuned'}"] = {"train.stages": default, "text.embeddings": emb, "text.freeze_embeddings": freeze}
+    for d in (200, 500, 800):
+        out[f"prev{d}"] = {"train.stages": default, "model.prev_action_dim": d}
+    return out
 
 
-def run_one(overrides: dict, seed: int, run_dir: Path, args: argparse.Namespace) -> dict[str, dict]:
-    """Train one variant with one seed (or reuse a finished run folder); returns its metrics."""
-    from langnav.config import apply_overrides
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
-    from langnav.training import Trainer
+TABLES: dict[str, tuple[str, list[tuple[str, str]]]] = {
+    "3.1": ("feedback during training", [
+        ("teacher forcing", "teacher"),
+        ("student forcing", "student"),
+        ("teacher → student", "teacher_student"),
+        ("teacher → mixed ½ (default)", "default"),
+    ]),
+    "3.2": ("word embeddings", [
+        ("learned (default)", "default"),
+        ("GloVe 50-d, fixed", "glove_fixed"),
+        ("GloVe 50-d, fine-tuned", "glove_tuned"),
+        ("word2vec, fixed", "word2vec_fixed"),
+        ("word2vec, fine-tuned", "word2vec_tuned"),
+    ]),
+    "3.3": ("previous-action embedding size", [
+        ("32 (default)", "default"),
+        ("200", "prev200"),
+        ("500", "prev500"),
+        ("800", "prev800"),
+    ]),
+}
 
-    done = run_dir / "metrics" / "val_unseen.json"
-    if done.exists() and not args.force:
-        return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in ("val_seen", "val_unseen")}
-    cfg = R2RFollowerConfig()
-    base = {"train.seed": seed, "train.eval_every": max(1, args.iterations // 2), "train.checkpoint_every": args.iterations}
+
+def command(name: str, overrides: dict, seed: int, run_dir: Path, args: argparse.Namespace) -> list[str]:
+    """The ``langnav train r2r`` command of one run."""
+    sets = {**overrides, "train.seed": seed, "train.eval_every": max(1, args.iterations // 4), "train.checkpoint_every": args.iterations}
+    if args.jobs > 1:
+        sets["train.threads"] = 1
+    cmd = [sys.executable, "-m", "langnav.cli.main", "train", "r2r", "--out", str(run_dir)]
     if args.world == "real":
-        base.update({"data.world": "real", "data.connectivity": args.connectivity, "data.r2r_dir": args.r2r_dir})
-    apply_overrides(cfg, {**base, **overrides}, source="reproduce_tables")
-    return Trainer(R2RFollowerTask(cfg), run_dir, command=sys.argv).fit()
+        cmd += ["--connectivity", args.connectivity, "--r2r-dir", args.r2r_dir]
+    for key, value in sets.items():
+        cmd += ["--set", f"{key}={json.dumps(value)}"]
+    return cmd
+
+
+def run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> dict[str, dict]:
+    """Train one run (or reuse its finished folder); returns its metrics per split."""
+    run_dir = args.runs / args.world / f"{name}_seed{seed}"
+    done = run_dir / "metrics" / "val_unseen.json"
+    if not done.exists() or args.force:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        cmd = command(name, overrides, seed, run_dir, args)
+        print(f"[tables] start {run_dir}", flush=True)
+        t0 = time.time()
+        with open(run_dir / "stdout.log", "w") as log:
+            rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+        if rc != 0:
+            raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {run_dir / 'stdout.log'}")
+        print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
+    return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+
+
+def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> str:
+    """One table as markdown (cells: mean ± std over seeds; NE in m, the rest in %)."""
+    title, rows = TABLES[table]
+    lines = [
+        f"Table {table}, {title}, {args.world} world: {args.iterations} iterations per run, "
+        f"{args.seeds} seed{'s' if args.seeds > 1 else ''} (mean ± std over seeds; NE in m, SR / SPL / nDTW in %).",
+        "",
+        "| variant | " + " | ".join(f"{s} {k}" for s in SPLITS for k in KEYS) + " |",
+        "|---|" + "---|" * (len(SPLITS) * len(KEYS)),
+    ]
+    for label, name in rows:
+        cells = []
+        for split in SPLITS:
+            for k in KEYS:
+                vals = np.array([results[(name, s)][split][k] for s in range(args.seeds)], dtype=float)
+                if k == "NE":
+                    cells.append(f"{vals.mean():.2f}" + (f" ± {vals.std():.2f}" if args.seeds > 1 else ""))
+                else:
+                    vals = vals * 100
+                    cells.append(f"{vals.mean():.1f}" + (f" ± {vals.std():.1f}" if args.seeds > 1 else ""))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    runs = ", ".join(sorted({f"`{args.runs / args.world / name}_seed*`" for _, name in rows}))
+    lines += ["", f"Run folders: {runs}."]
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--table", required=True, choices=("3.1", "3.2", "3.3"))
+    parser.add_argument("--table", required=True, choices=(*TABLES, "all"))
     parser.add_argument("--world", default="procedural", choices=("procedural", "real"))
     parser.add_argument("--connectivity")
     parser.add_argument("--r2r-dir")
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--iterations", type=int, default=1500)
+    parser.add_argument("--iterations", type=int, default=2400, help="iterations per run (default: the default recipe's 2,400)")
+    parser.add_argument("--jobs", type=int, default=1, help="runs trained side by side (one torch thread each)")
     parser.add_argument("--runs", type=Path, default=Path("runs/tables"))
-    parser.add_argument("--out", type=Path, required=True, help="markdown table to write")
+    parser.add_argument("--out-dir", type=Path, required=True, help="folder for table_<N>_<world>.md")
     parser.add_argument("--force", action="store_true", help="retrain even when a run folder has metrics")
     args = parser.parse_args(argv)
     if args.world == "real" and not (args.connectivity and args.r2r_dir):
         parser.error("--world real needs --connectivity and --r2r-dir")
 
-    rows = []
+    tables = list(TABLES) if args.table == "all" else [args.table]
+    cfgs = configs(args.iterations)
+    names = list(dict.fromkeys(name for t in tables for _, name in TABLES[t][1]))
+    jobs = [(name, seed) for seed in range(args.seeds) for name in names]
     t0 = time.time()
-    for name, overrides in variants(args.table, args.iterations).items():
-        per_seed = []
-        for seed in range(args.seeds):
-            slug = name.replace(" ", "_").replace(",", "").replace("→", "to")
-            run_dir = args.runs / f"table_{args.table}_{args.world}" / f"{slug}_seed{seed}"
-            per_seed.append(run_one(overrides, seed, run_dir, args))
-        rows.append((name, per_seed))
-    header = "| variant | seeds | " + " | ".join(f"{s} {k}" for s in ("val_seen", "val_unseen") for k in KEYS) + " |"
-    lines = [
-        f"Table {args.table} on the {args.world} world ({args.iterations} iterations per run, {args.seeds} seeds; "
-        "NE in m, SR / SPL / nDTW in %; mean ± std over seeds)",
-        "",
-        header,
-        "|" + "---|" * (2 + 2 * len(KEYS)),
-    ]
-    for name, per_seed in rows:
-        cells = []
-        for split in ("val_seen", "val_unseen"):
-            for k in KEYS:
-                vals = np.array([m[split][k] for m in per_seed], dtype=float) * (1 if k == "NE" else 100)
-                cells.append(f"{vals.mean():.2f} ± {vals.std():.2f}" if k == "NE" else f"{vals.mean():.1f} ± {vals.std():.1f}")
-        lines.append(f"| {name} | {len(per_seed)} | " + " | ".join(cells) + " |")
-    lines += ["", f"Command: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.1f} min)"]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        futures = {job: pool.submit(run, job[0], cfgs[job[0]], job[1], args) for job in jobs}
+        results = {job: f.result() for job, f in futures.items()}
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    for t in tables:
+        text = table_markdown(t, results, args)
+        path = args.out_dir / f"table_{t.replace('.', '_')}_{args.world}.md"
+        path.write_text(text + f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for all tables of the command).\n")
+        print(text)
     return 0
 
 

@@ -93,6 +93,19 @@ def test_heading_faces_neighbour_after_move(tri_world: World) -> None:
     assert obs["view_index"].tolist() == [12, 15, 18]
 
 
+def test_candidates_visited_this_episode(tri_world: World) -> None:
+    env = pano_env(tri_world)
+    obs = env.reset(np.array([0, 1]))
+    assert not obs["cand_visited"].any()  # nothing visited yet but the start, which is no candidate of itself
+    obs, _, _ = env.step(np.array([2, 1]))  # agent 0: o -> A; agent 1: A -> its first neighbour (o)
+    # at A (candidates o, B by heading) agent 0 has been at o; at o agent 1 has been at A
+    assert obs["cand_viewpoint"][0][obs["cand_visited"][0]].tolist() == [0]
+    assert obs["cand_viewpoint"][1][obs["cand_visited"][1]].tolist() == [1]
+    assert not (obs["cand_visited"] & ~obs["cand_mask"]).any()
+    obs = env.reset(np.array([0, 1]))
+    assert not obs["cand_visited"].any()  # a new episode forgets
+
+
 def test_max_steps_truncates(tri_world: World) -> None:
     env = pano_env(tri_world, max_steps=3)
     env.reset(np.array([0, 0]))

@@ -204,7 +204,8 @@ class BatchNavEnv:
         Keys: ``viewpoint`` (global index), ``heading``, ``elevation``, ``view_index``;
         ``cand_viewpoint`` (B, K) global index or -1; ``cand_mask`` (B, K); ``cand_features``
         (B, K, 6) relative to the agent's view (see :data:`CANDIDATE_DIM`); ``cand_view`` (B, K)
-        view index containing each candidate; ``action_mask`` (B, num_actions); and
+        view index containing each candidate; ``cand_visited`` (B, K) whether the agent has already
+        stood at that candidate in this episode; ``action_mask`` (B, num_actions); and
         ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
         """
         vp = self.viewpoint
@@ -214,13 +215,16 @@ class BatchNavEnv:
         if self.elevation.any():
             z[..., 1] *= np.exp(-1j * self.elevation).astype(np.complex64)[:, None]
         cand_mask = np.take(self.world.nbr_mask, vp, axis=0)
+        cand_vp = np.take(self.world.neighbours, vp, axis=0)
+        been = np.stack([h[1] for h in self._history], axis=1)  # (B, T) viewpoints so far
         obs = {
             "viewpoint": vp,
             "heading": self.heading,
             "elevation": self.elevation,
             "view_index": view_index(self.heading, self.elevation),
-            "cand_viewpoint": np.take(self.world.neighbours, vp, axis=0),
+            "cand_viewpoint": cand_vp,
             "cand_mask": cand_mask,
+            "cand_visited": (cand_vp[:, :, None] == been[:, None, :]).any(axis=2) & cand_mask,
             "cand_features": f,
             "cand_view": np.take(self._cand_view, vp, axis=0),
         }

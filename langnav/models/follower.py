@@ -45,6 +45,9 @@ class FollowerConfig:
     """Dropout on words, context and the attended state."""
     feature_dropout: float = 0.2
     """Dropout on visual features."""
+    visited_flag: bool = True
+    """Add to each candidate a flag for "already stood there in this episode" (the agent's own
+    memory of its path; it helps most when the features cannot tell places apart)."""
 
 
 class Follower(nn.Module):

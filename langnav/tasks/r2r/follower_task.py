@@ -215,7 +215,8 @@ class R2RFollowerTask(TaskPlugin):
         emb, freeze = self._embeddings()
         from langnav.env import CANDIDATE_DIM
 
-        return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], CANDIDATE_DIM, embeddings=emb, freeze_embeddings=freeze)
+        cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag)
+        return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze)
 
     def _embeddings(self) -> tuple[torch.Tensor | None, bool]:
         from langnav.text.embeddings import embedding_matrix, glove_package_vectors, load_vectors, train_word2vec
@@ -262,7 +263,7 @@ class R2RFollowerTask(TaskPlugin):
         decisions = 0
         rows = torch.arange(b)
         while not env.done.all():
-            pano, angles, cand, mask = _inputs(obs)
+            pano, angles, cand, mask = _inputs(obs, visited=core.config.visited_flag)
             logits, state, options = core.step(ctx, ctx_mask, state, prev, pano, angles, cand, mask)
             target = env.shortest_path_actions(goals)
             active = ~env.done
@@ -345,15 +346,21 @@ def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer,
     return cfg, tokenizer, ckpt
 
 
-def _inputs(obs: dict[str, np.ndarray]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Model inputs from an observation: panorama, relative view angles, candidates, action mask."""
+def _inputs(obs: dict[str, np.ndarray], *, visited: bool = True) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Model inputs from an observation: panorama, relative view angles, candidates, action mask.
+
+    Each candidate is its view's feature, its relative geometry and (``visited``) the flag
+    "already stood there in this episode"."""
     pano = obs["panorama"]
     rel_h = VIEW_HEADINGS[None, :] - obs["heading"][:, None]
     rel_e = VIEW_ELEVATIONS[None, :] - obs["elevation"][:, None]
     angles = np.stack([np.sin(rel_h), np.cos(rel_h), np.sin(rel_e), np.cos(rel_e)], axis=-1).astype(np.float32)
     view = np.maximum(obs["cand_view"], 0)
     cand_feat = np.take_along_axis(pano, view[:, :, None], axis=1)
-    cand = np.concatenate([cand_feat, obs["cand_features"]], axis=-1)
+    parts = [cand_feat, obs["cand_features"]]
+    if visited:
+        parts.append(obs["cand_visited"][:, :, None].astype(np.float32))
+    cand = np.concatenate(parts, axis=-1)
     return torch.from_numpy(pano), torch.from_numpy(angles), torch.from_numpy(cand), torch.from_numpy(obs["action_mask"])
 
 
