@@ -5,12 +5,14 @@ checkpoint):
 
 * ``3.1`` feedback: teacher forcing, student forcing, teacher → student, teacher → mixed (the default);
 * ``3.2`` word embeddings: learned, GloVe (fixed / fine-tuned), word2vec (fixed / fine-tuned);
-* ``3.3`` previous-action embedding size 32 / 200 / 500 / 800.
+* ``3.3`` previous-action embedding size 32 / 200 / 500 / 800;
+* ``ablation`` the default recipe without language (every word ``<UNK>``) or without perception.
 
 Every row is a normal ``langnav train r2r`` run folder under ``--runs``; rows that share a config
 (the default recipe is a row of all three tables) share one run, and finished runs are reused.
-``--jobs 2`` trains two runs side by side with one torch thread each, which on a 2-core machine
-finishes about twice as many runs per hour as one run with two threads.
+Each run uses one torch thread: on 2 cores the small LSTM trains as fast with one thread as with
+two, so ``--jobs 2`` (two runs side by side) finishes about twice as many runs per hour. Several
+invocations may share ``--runs``: a run another invocation is training is waited for, not repeated.
 
     python scripts/reproduce_tables.py --table all --seeds 1 --jobs 2 --out-dir docs/tables
     python scripts/reproduce_tables.py --table 3.3 --world real --connectivity ../shared/data/connectivity \\
@@ -52,10 +54,17 @@ def configs(iterations: int) -> dict[str, dict]:
             out[f"{emb}_{'fixed' if freeze else 'tuned'}"] = {"train.stages": default, "text.embeddings": emb, "text.freeze_embeddings": freeze}
     for d in (200, 500, 800):
         out[f"prev{d}"] = {"train.stages": default, "model.prev_action_dim": d}
+    out["unk"] = {"train.stages": default, "data.unk_instructions": True}
+    out["zero_features"] = {"train.stages": default, "data.zero_features": True}
     return out
 
 
 TABLES: dict[str, tuple[str, list[tuple[str, str]]]] = {
+    "ablation": ("does the benchmark need language and perception?", [
+        ("full model (default)", "default"),
+        ("every instruction word <UNK>", "unk"),
+        ("perception features zeroed", "zero_features"),
+    ]),
     "3.1": ("feedback during training", [
         ("teacher forcing", "teacher"),
         ("student forcing", "student"),
@@ -80,9 +89,7 @@ TABLES: dict[str, tuple[str, list[tuple[str, str]]]] = {
 
 def command(name: str, overrides: dict, seed: int, run_dir: Path, args: argparse.Namespace) -> list[str]:
     """The ``langnav train r2r`` command of one run."""
-    sets = {**overrides, "train.seed": seed, "train.eval_every": max(1, args.iterations // 4), "train.checkpoint_every": args.iterations}
-    if args.jobs > 1:
-        sets["train.threads"] = 1
+    sets = {**overrides, "train.seed": seed, "train.eval_every": max(1, args.iterations // 4), "train.checkpoint_every": args.iterations, "train.threads": 1}
     cmd = [sys.executable, "-m", "langnav.cli.main", "train", "r2r", "--out", str(run_dir)]
     if args.world == "real":
         cmd += ["--connectivity", args.connectivity, "--r2r-dir", args.r2r_dir]
@@ -95,17 +102,38 @@ def run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> dict
     """Train one run (or reuse its finished folder); returns its metrics per split."""
     run_dir = args.runs / args.world / f"{name}_seed{seed}"
     done = run_dir / "metrics" / "val_unseen.json"
-    if not done.exists() or args.force:
-        run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    lock = run_dir / ".training"
+    if done.exists() and not args.force:
+        pass
+    elif not _claim(lock):
+        print(f"[tables] waiting for {run_dir} (another invocation is training it)", flush=True)
+        while lock.exists() and not done.exists():
+            time.sleep(10)
+        if not done.exists():
+            raise SystemExit(f"{run_dir}: the other invocation stopped without metrics; rerun")
+    else:
         cmd = command(name, overrides, seed, run_dir, args)
         print(f"[tables] start {run_dir}", flush=True)
         t0 = time.time()
-        with open(run_dir / "stdout.log", "w") as log:
-            rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            with open(run_dir / "stdout.log", "w") as log:
+                rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+        finally:
+            lock.unlink(missing_ok=True)
         if rc != 0:
             raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {run_dir / 'stdout.log'}")
         print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
     return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+
+
+def _claim(lock: Path) -> bool:
+    """Atomically create ``lock``; False when it already exists."""
+    try:
+        lock.touch(exist_ok=False)
+    except FileExistsError:
+        return False
+    return True
 
 
 def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> str:
