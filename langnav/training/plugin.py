@@ -91,3 +91,4 @@ def task_names() -> list[str]:
 
 def _load_builtin() -> None:
     import langnav.tasks.r2r.follower_task  # noqa: F401  (registers "r2r")
+    import langnav.tasks.speaker.task  # noqa: F401  (registers "speaker")

@@ -206,7 +206,7 @@ class Trainer:
             self._save(self.run_dir / "checkpoints" / "best.pt", model, optim, state)
         else:
             state["stale"] += 1
-        summary = "  ".join(f"{k}={v:.3f}" for k, v in row.items() if isinstance(v, float) and k.endswith(("/SR", "/SPL")))
+        summary = "  ".join(f"{k}={v:.3f}" for k, v in row.items() if isinstance(v, float) and (k.endswith(("/SR", "/SPL")) or k == self.cfg.select_metric))
         print(f"\n[{self.task.name}] iteration {it}: {summary}", file=sys.stderr)
         return bool(self.cfg.patience and state["stale"] >= self.cfg.patience)
 

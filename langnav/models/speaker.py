@@ -1,0 +1,196 @@
+"""The speaker: route → instruction (Fried et al. 2018).
+
+The route is a sequence of steps; each step's feature is what the agent saw in the direction it
+took (the candidate's view feature and relative geometry), the mean of the panorama where it stood
+and a STOP flag (the last step is the STOP step at the goal). An LSTM encodes the steps; an LSTM
+decoder with dot-product attention over the encoded steps writes the instruction word by word.
+
+Decoding: greedy, sampling (temperature) and beam search; :meth:`Speaker.sequence_log_prob` scores
+given instructions (for pragmatic re-ranking, log P(instruction | route)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass
+class SpeakerConfig:
+    """Architecture of the speaker."""
+
+    word_dim: int = 128
+    """Word embedding size (overridden by pretrained vectors' size)."""
+    hidden: int = 256
+    """Route encoder and decoder size."""
+    step_dim: int = 128
+    """Size route steps are projected to."""
+    dropout: float = 0.3
+    """Dropout on words, encoded steps and the decoder output."""
+    feature_dropout: float = 0.2
+    """Dropout on the step features."""
+    max_words: int = 80
+    """Longest instruction decoded (tokens, including ``<EOS>``)."""
+
+
+class Speaker(nn.Module):
+    """Route-to-instruction model (see the module docstring).
+
+    Args:
+        config: sizes and dropout.
+        vocab_size: number of tokens; id 0 is padding.
+        feature_dim: size of one route step's feature.
+        bos_id, eos_id: the tokenizer's begin and end tokens.
+        embeddings: optional initial word embedding matrix; ``freeze_embeddings`` keeps it fixed.
+    """
+
+    def __init__(
+        self,
+        config: SpeakerConfig,
+        vocab_size: int,
+        feature_dim: int,
+        *,
+        bos_id: int,
+        eos_id: int,
+        embeddings: torch.Tensor | None = None,
+        freeze_embeddings: bool = False,
+    ) -> None:
+        super().__init__()
+        c = self.config = config
+        self.bos_id, self.eos_id, self.vocab_size = bos_id, eos_id, vocab_size
+        self.step_proj = nn.Sequential(nn.Dropout(c.feature_dropout), nn.Linear(feature_dim, c.step_dim), nn.ReLU())
+        self.route_lstm = nn.LSTM(c.step_dim, c.hidden, batch_first=True)
+        self.init_h = nn.Linear(c.hidden, c.hidden)
+        self.init_c = nn.Linear(c.hidden, c.hidden)
+        word_dim = embeddings.shape[1] if embeddings is not None else c.word_dim
+        self.embedding = nn.Embedding(vocab_size, word_dim, padding_idx=0)
+        if embeddings is not None:
+            with torch.no_grad():
+                self.embedding.weight.copy_(torch.as_tensor(embeddings))
+        self.embedding.weight.requires_grad_(not freeze_embeddings)
+        self.decoder = nn.LSTM(word_dim, c.hidden, batch_first=True)
+        self.attn_proj = nn.Linear(c.hidden, c.hidden, bias=False)
+        self.combine = nn.Linear(2 * c.hidden, c.hidden)
+        self.out = nn.Linear(c.hidden, vocab_size)
+        self.drop = nn.Dropout(c.dropout)
+
+    # ----- encoder / decoder ------------------------------------------------------------------
+    def encode(self, route: torch.Tensor, route_len: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """route (B, T, F), route_len (B,) → encoded steps (B, T, H), mask (B, T), decoder state."""
+        x = self.step_proj(route)
+        out, _ = self.route_lstm(x)
+        rows = torch.arange(route.shape[0], device=route.device)
+        last = out[rows, (route_len - 1).clamp(min=0)]
+        mask = torch.arange(route.shape[1], device=route.device)[None, :] < route_len[:, None]
+        h0 = torch.tanh(self.init_h(last)).unsqueeze(0)
+        c0 = self.init_c(last).unsqueeze(0)
+        return self.drop(out * mask[:, :, None]), mask, (h0, c0)
+
+    def decode(self, ctx: torch.Tensor, mask: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor], inputs: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """Logits (B, L, V) of the next word after each of ``inputs`` (B, L); the new state."""
+        h, state = self.decoder(self.drop(self.embedding(inputs)), state)
+        scores = torch.bmm(self.attn_proj(h), ctx.transpose(1, 2))  # (B, L, T)
+        scores = scores.masked_fill(~mask[:, None, :], float("-inf"))
+        attended = torch.bmm(torch.softmax(scores, dim=2), ctx)
+        mixed = self.drop(torch.tanh(self.combine(torch.cat([attended, h], dim=2))))
+        return self.out(mixed), state
+
+    def forward(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        """Teacher-forced logits (B, L, V) for target ``tokens`` (B, L; ending in EOS, 0-padded)."""
+        ctx, mask, state = self.encode(route, route_len)
+        inputs = torch.cat([torch.full_like(tokens[:, :1], self.bos_id), tokens[:, :-1]], dim=1)
+        logits, _ = self.decode(ctx, mask, state, inputs)
+        return logits
+
+    def sequence_log_prob(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """log P(tokens | route) of each sequence (B,), summed over its ``lengths`` tokens."""
+        logp = F.log_softmax(self.forward(route, route_len, tokens), dim=2)
+        picked = logp.gather(2, tokens.unsqueeze(2)).squeeze(2)
+        real = torch.arange(tokens.shape[1], device=tokens.device)[None, :] < lengths[:, None]
+        return (picked * real).sum(1)
+
+    # ----- decoding ---------------------------------------------------------------------------
+    @torch.no_grad()
+    def generate(self, route: torch.Tensor, route_len: torch.Tensor, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, generator: torch.Generator | None = None) -> list[list[int]]:
+        """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included)."""
+        max_words = max_words or self.config.max_words
+        ctx, mask, state = self.encode(route, route_len)
+        b = route.shape[0]
+        word = torch.full((b, 1), self.bos_id, dtype=torch.long, device=route.device)
+        done = torch.zeros(b, dtype=torch.bool, device=route.device)
+        out = []
+        for _ in range(max_words):
+            logits, state = self.decode(ctx, mask, state, word)
+            logits = logits[:, 0]
+            if sample:
+                nxt = torch.multinomial(torch.softmax(logits / temperature, dim=1), 1, generator=generator).squeeze(1)
+            else:
+                nxt = logits.argmax(1)
+            nxt = nxt.masked_fill(done, self.eos_id)
+            out.append(nxt)
+            done |= nxt == self.eos_id
+            if done.all():
+                break
+            word = nxt.unsqueeze(1)
+        seqs = torch.stack(out, 1).tolist()
+        return [s[: s.index(self.eos_id)] if self.eos_id in s else s for s in seqs]
+
+    @torch.no_grad()
+    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, *, beam: int = 4, max_words: int | None = None) -> list[list[tuple[list[int], float]]]:
+        """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first."""
+        max_words = max_words or self.config.max_words
+        b = route.shape[0]
+        ctx, mask, (h, c) = self.encode(route, route_len)
+        k = beam
+        # Every route's beam lives in rows b*k .. b*k + k - 1.
+        ctx = ctx.repeat_interleave(k, 0)
+        mask = mask.repeat_interleave(k, 0)
+        state = (h.repeat_interleave(k, 1), c.repeat_interleave(k, 1))
+        score = torch.full((b, k), float("-inf"), device=route.device)
+        score[:, 0] = 0.0  # one live hypothesis at the start
+        words = torch.full((b * k, 1), self.bos_id, dtype=torch.long, device=route.device)
+        history = torch.zeros((b, k, 0), dtype=torch.long, device=route.device)
+        finished: list[list[tuple[list[int], float]]] = [[] for _ in range(b)]
+        v = self.vocab_size
+        for _ in range(max_words):
+            logits, state = self.decode(ctx, mask, state, words)
+            logp = F.log_softmax(logits[:, 0], dim=1).view(b, k, v)
+            total = (score[:, :, None] + logp).view(b, k * v)
+            top, idx = total.topk(2 * k, dim=1)  # room for hypotheses that end here
+            src, tok = idx // v, idx % v
+            new_score = torch.full((b, k), float("-inf"), device=route.device)
+            new_src = torch.zeros((b, k), dtype=torch.long, device=route.device)
+            new_tok = torch.zeros((b, k), dtype=torch.long, device=route.device)
+            top_l, src_l, tok_l = top.tolist(), src.tolist(), tok.tolist()
+            hist_l = history.tolist()
+            for i in range(b):
+                j = 0
+                for s, parent, t in zip(top_l[i], src_l[i], tok_l[i]):
+                    if s == float("-inf"):
+                        break
+                    if t == self.eos_id:
+                        if len(finished[i]) < k:
+                            finished[i].append((hist_l[i][parent], s))
+                    elif j < k:
+                        new_score[i, j], new_src[i, j], new_tok[i, j] = s, parent, t
+                        j += 1
+            # Stop a route's search once its best live hypothesis cannot beat its k-th finished one.
+            score = new_score
+            for i in range(b):
+                if len(finished[i]) >= k and score[i].max().item() <= min(f[1] for f in finished[i]):
+                    score[i] = float("-inf")
+            if torch.isinf(score).all():
+                break
+            flat = (torch.arange(b, device=route.device)[:, None] * k + new_src).view(-1)
+            state = (state[0][:, flat], state[1][:, flat])
+            history = torch.cat([history.view(b * k, -1)[flat].view(b, k, -1), new_tok[:, :, None]], dim=2)
+            words = new_tok.view(b * k, 1)
+        for i in range(b):
+            if not finished[i]:  # nothing ended within max_words: take the live hypotheses
+                finished[i] = [(history[i, j].tolist(), float(score[i, j])) for j in range(k) if score[i, j] > float("-inf")]
+            finished[i].sort(key=lambda x: -x[1])
+            finished[i] = finished[i][:k]
+        return finished
