@@ -1,4 +1,4 @@
-"""``langnav data synth`` and ``langnav data stats``."""
+"""``langnav data synth``, ``langnav data stats`` and ``langnav data augment``."""
 
 from __future__ import annotations
 
@@ -27,6 +27,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     st.add_argument("dir", type=Path, help="folder with connectivity/ and R2R_*.json (or r2r/R2R_*.json)")
     st.add_argument("--json", type=Path, default=None, help="also write the statistics as JSON")
     st.set_defaults(func=run_stats)
+    a = cmds.add_parser("augment", help="write speaker instructions for new routes in the training buildings (R2R format)")
+    a.add_argument("--speaker", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
+    a.add_argument("--routes", type=int, default=2000, help="routes to sample (default 2000)")
+    a.add_argument("--out", type=Path, required=True, help="R2R JSON to write")
+    a.add_argument("--min-hops", type=int, default=3, help="fewest edges per route (default 3, as R2R)")
+    a.add_argument("--max-hops", type=int, default=6, help="most edges per route (default 6, as R2R)")
+    a.add_argument("--instructions", type=int, default=1, help="instructions per route")
+    a.add_argument("--decode", choices=("greedy", "sample", "beam"), default="sample", help="how the speaker writes (default sample)")
+    a.add_argument("--temperature", type=float, default=1.0, help="sampling temperature")
+    a.add_argument("--beam", type=int, default=4, help="beam size for --decode beam")
+    a.add_argument("--env-dropout", type=float, default=0.0, help="drop feature channels per building (Tan et al. 2019)")
+    a.add_argument("--seed", type=int, default=0)
+    a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
+    a.add_argument("--r2r-dir", type=Path, help="real R2R files (default: the speaker run's)")
+    a.set_defaults(func=run_augment)
 
 
 def run_synth(args: argparse.Namespace) -> int:
@@ -64,4 +79,27 @@ def run_stats(args: argparse.Namespace) -> int:
         print(format_stats(f"{file.name}", out[split]))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")
+    return 0
+
+
+def run_augment(args: argparse.Namespace) -> int:
+    """Body of ``langnav data augment``."""
+    from langnav.tasks.r2r.dataset import load_r2r
+    from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
+
+    if args.routes < 1:
+        raise LangnavError(f"--routes must be at least 1, not {args.routes}")
+    if not 0 <= args.env_dropout < 1:
+        raise LangnavError(f"--env-dropout must be in [0, 1), not {args.env_dropout}")
+    config = AugmentConfig(
+        routes=args.routes, min_hops=args.min_hops, max_hops=args.max_hops, instructions=args.instructions,
+        decode=args.decode, temperature=args.temperature, beam=args.beam, env_dropout=args.env_dropout, seed=args.seed,
+    )
+    t0 = time.perf_counter()
+    items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None)
+    write_augmented(args.out, items)
+    n = sum(len(it["instructions"]) for it in items)
+    load_r2r(args.out)  # the file must read back as R2R
+    print(f"wrote {len(items)} routes, {n} instructions to {args.out} in {time.perf_counter() - t0:.1f} s")
+    print(f"example: {items[0]['instructions'][0]}")
     return 0

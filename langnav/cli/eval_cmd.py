@@ -31,6 +31,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r2r.add_argument("--r2r-dir", type=Path, help="with --checkpoint: folder holding R2R_<split>.json")
     r2r.add_argument("--features", type=Path, help="with --checkpoint: TSV / HDF5 view features (default: as in training)")
     r2r.add_argument("--vocab", type=Path, help="with --checkpoint: vocabulary file to check against the checkpoint's")
+    r2r.add_argument("--pragmatic", type=int, metavar="K", help="with --checkpoint and --speaker: re-rank K follower routes by the speaker")
+    r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
+    r2r.add_argument("--lambda", dest="lam", type=float, default=0.95, help="speaker weight of --pragmatic (default 0.95)")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -120,7 +123,11 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     model = task.build_model()
     model.load_state_dict(ckpt["model"])
     data = task.splits[args.split]
-    results = task.predict(model, data)
+    extra = None
+    if args.pragmatic:
+        results, extra = _pragmatic(task, model, data, args)
+    else:
+        results = task.predict(model, data)
     if args.results:
         write_results(args.results, results)
         print(f"wrote {len(results)} trajectories to {args.results}")
@@ -128,12 +135,39 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         print(f"{source}: no reference paths; results written, nothing to score")
         return 0
     ev = evaluate_results(task.world, data.episodes, results, success_radius=cfg.task.success_radius, file=str(args.checkpoint))
-    print(format_table(ev.summary, f"R2R evaluation: {args.checkpoint} on {source} ({task.feature_name})"))
+    title = f"R2R evaluation: {args.checkpoint} on {source} ({task.feature_name})"
+    summary = ev.summary
+    if extra is not None:
+        title += f", pragmatic K={args.pragmatic} λ={args.lam}, trajectories include the exploration"
+        chosen = evaluate_results(task.world, data.episodes, extra, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
+        print(format_table(chosen, "the chosen routes alone (as if the candidates were explored beforehand)"))
+        summary = {**summary, "chosen_only": chosen}
+    print(format_table(ev.summary, title))
     if args.metrics:
         args.metrics.parent.mkdir(parents=True, exist_ok=True)
-        args.metrics.write_text(json.dumps(ev.summary, indent=2) + "\n")
+        args.metrics.write_text(json.dumps(summary, indent=2) + "\n")
         print(f"wrote metrics to {args.metrics}")
     return 0
+
+
+def _pragmatic(task, model, data, args: argparse.Namespace):
+    """Speaker re-ranking of K follower routes (langnav.tasks.speaker.pragmatic)."""
+    from langnav.models.speaker import Speaker
+    from langnav.tasks.speaker.pragmatic import pragmatic_predict
+    from langnav.tasks.speaker.routes import step_dim
+    from langnav.tasks.speaker.task import load_speaker
+
+    if not args.speaker:
+        raise LangnavError("--pragmatic needs --speaker RUN/checkpoints/best.pt")
+    if args.pragmatic < 1:
+        raise LangnavError(f"--pragmatic K needs K >= 1, not {args.pragmatic}")
+    s_cfg, s_tok, s_ckpt = load_speaker(args.speaker)
+    dim = task.features.shape[2]
+    if s_ckpt["extra"].get("feature_dim") != dim:
+        raise LangnavError(f"{args.speaker}: speaker built for {s_ckpt['extra'].get('feature_dim')}-d features, the follower's are {dim}-d")
+    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id)
+    speaker.load_state_dict(s_ckpt["model"])
+    return pragmatic_predict(task, model, speaker, s_tok, data, k=args.pragmatic, lam=args.lam, seed=args.seed)
 
 
 def _load_episodes(args: argparse.Namespace):

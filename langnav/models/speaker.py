@@ -114,17 +114,21 @@ class Speaker(nn.Module):
 
     # ----- decoding ---------------------------------------------------------------------------
     @torch.no_grad()
-    def generate(self, route: torch.Tensor, route_len: torch.Tensor, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, generator: torch.Generator | None = None) -> list[list[int]]:
-        """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included)."""
+    def generate(self, route: torch.Tensor, route_len: torch.Tensor, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, min_words: int = 1, generator: torch.Generator | None = None) -> list[list[int]]:
+        """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included).
+
+        ``<EOS>`` is not allowed before ``min_words`` words."""
         max_words = max_words or self.config.max_words
         ctx, mask, state = self.encode(route, route_len)
         b = route.shape[0]
         word = torch.full((b, 1), self.bos_id, dtype=torch.long, device=route.device)
         done = torch.zeros(b, dtype=torch.bool, device=route.device)
         out = []
-        for _ in range(max_words):
+        for t in range(max_words):
             logits, state = self.decode(ctx, mask, state, word)
             logits = logits[:, 0]
+            if t < min_words:
+                logits[:, self.eos_id] = float("-inf")
             if sample:
                 nxt = torch.multinomial(torch.softmax(logits / temperature, dim=1), 1, generator=generator).squeeze(1)
             else:
@@ -139,8 +143,10 @@ class Speaker(nn.Module):
         return [s[: s.index(self.eos_id)] if self.eos_id in s else s for s in seqs]
 
     @torch.no_grad()
-    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, *, beam: int = 4, max_words: int | None = None) -> list[list[tuple[list[int], float]]]:
-        """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first."""
+    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, *, beam: int = 4, max_words: int | None = None, min_words: int = 0) -> list[list[tuple[list[int], float]]]:
+        """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first.
+
+        Hypotheses may not end before ``min_words`` words."""
         max_words = max_words or self.config.max_words
         b = route.shape[0]
         ctx, mask, (h, c) = self.encode(route, route_len)
@@ -155,9 +161,11 @@ class Speaker(nn.Module):
         history = torch.zeros((b, k, 0), dtype=torch.long, device=route.device)
         finished: list[list[tuple[list[int], float]]] = [[] for _ in range(b)]
         v = self.vocab_size
-        for _ in range(max_words):
+        for t in range(max_words):
             logits, state = self.decode(ctx, mask, state, words)
             logp = F.log_softmax(logits[:, 0], dim=1).view(b, k, v)
+            if t < min_words:
+                logp[:, :, self.eos_id] = float("-inf")
             total = (score[:, :, None] + logp).view(b, k * v)
             top, idx = total.topk(2 * k, dim=1)  # room for hypotheses that end here
             src, tok = idx // v, idx % v

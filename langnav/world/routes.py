@@ -30,9 +30,14 @@ def shortest_paths(world: World, starts: np.ndarray, goals: np.ndarray) -> list[
 
 
 def sample_routes(
-    world: World, num: int, rng: np.random.Generator, *, min_hops: int = 4, max_hops: int = 7
+    world: World, num: int, rng: np.random.Generator, *, min_hops: int = 4, max_hops: int = 7, scans: np.ndarray | None = None
 ) -> list[np.ndarray]:
-    """``num`` random shortest-path routes with ``min_hops``..``max_hops`` edges (R2R uses 4–6)."""
+    """``num`` random shortest-path routes with ``min_hops``..``max_hops`` edges (R2R uses 4–6).
+
+    ``scans`` (indices into ``world.scans``) restricts the routes to those buildings."""
+    pool = np.arange(len(world.scans)) if scans is None else np.asarray(scans, dtype=np.int64)
+    if len(pool) == 0:
+        raise ValueError("no scans to sample routes in")
     starts: list[int] = []
     goals: list[int] = []
     attempts = 0
@@ -40,7 +45,7 @@ def sample_routes(
         attempts += 1
         if attempts > 50 * num + 1000:
             raise ValueError(f"could not sample {num} routes of {min_hops}-{max_hops} hops in this world")
-        s = int(rng.integers(len(world.scans)))
+        s = int(pool[rng.integers(len(pool))])
         lo = int(world.offsets[s])
         n = int(world.sizes[s])
         a = lo + int(rng.integers(n))

@@ -62,6 +62,12 @@ class R2RDataConfig:
     """Ablation: replace every instruction word by ``<UNK>`` (does the benchmark need language?)."""
     zero_features: bool = False
     """Ablation: zero all view features (does it need perception?)."""
+    augmented: str | None = None
+    """R2R file of extra (e.g. speaker-written) training data: splits ``augmented`` and
+    ``train+augmented`` for stages to draw from (``langnav data augment`` writes one)."""
+    env_dropout: float = 0.0
+    """Training only: drop each feature channel with this probability, the same channels for a
+    whole episode (environmental dropout, Tan et al. 2019)."""
 
 
 @dataclass
@@ -164,6 +170,11 @@ class R2RFollowerTask(TaskPlugin):
                 keep = rng.permutation(len(eps))[: max(1, int(round(len(eps) * d.train_fraction)))]
                 eps = [eps[i] for i in sorted(keep)]
             self.splits[split] = self._arrays(eps)
+        if d.augmented:
+            aug = load_r2r(d.augmented, self.world).episodes
+            self.splits["augmented"] = self._arrays(aug)
+            if "train" in self.splits:
+                self.splits["train+augmented"] = self._arrays(self.splits["train"].episodes + aug)
         if run_dir is not None:
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
         self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
@@ -262,8 +273,13 @@ class R2RFollowerTask(TaskPlugin):
         total = torch.zeros(())
         decisions = 0
         rows = torch.arange(b)
+        drop = None
+        p = self.config.data.env_dropout
+        if p > 0 and feedback != "argmax" and core.training:
+            keep = (rng or np.random.default_rng()).random((b, 1, self.features.shape[2])) >= p
+            drop = (keep / (1.0 - p)).astype(np.float32)
         while not env.done.all():
-            pano, angles, cand, mask = _inputs(obs, visited=core.config.visited_flag)
+            pano, angles, cand, mask = _inputs(obs, visited=core.config.visited_flag, drop=drop)
             logits, state, options = core.step(ctx, ctx_mask, state, prev, pano, angles, cand, mask)
             target = env.shortest_path_actions(goals)
             active = ~env.done
@@ -346,12 +362,15 @@ def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer,
     return cfg, tokenizer, ckpt
 
 
-def _inputs(obs: dict[str, np.ndarray], *, visited: bool = True) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def _inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Model inputs from an observation: panorama, relative view angles, candidates, action mask.
 
     Each candidate is its view's feature, its relative geometry and (``visited``) the flag
-    "already stood there in this episode"."""
+    "already stood there in this episode". ``drop`` (B, 1, D) scales the view features
+    (environmental dropout)."""
     pano = obs["panorama"]
+    if drop is not None:
+        pano = pano * drop
     rel_h = VIEW_HEADINGS[None, :] - obs["heading"][:, None]
     rel_e = VIEW_ELEVATIONS[None, :] - obs["elevation"][:, None]
     angles = np.stack([np.sin(rel_h), np.cos(rel_h), np.sin(rel_e), np.cos(rel_e)], axis=-1).astype(np.float32)

@@ -1,0 +1,119 @@
+"""Speaker-driven data augmentation: sample new routes in the training buildings, describe them.
+
+The output is an ordinary R2R file (``scan``, ``path_id``, ``path``, ``heading``, ``distance``,
+``instructions``) that the follower reads with ``data.augmented`` and trains on in a stage whose
+``data`` is ``augmented`` (pre-training) or ``train+augmented`` (mixed). With ``env_dropout`` the
+speaker describes each route seeing features whose channels are dropped consistently over the whole
+building (Tan et al. 2019's environmental dropout for back-translation), which varies the
+instructions as if the route were in a new building.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from langnav.tasks.speaker.routes import route_features
+from langnav.tasks.speaker.task import SpeakerTask, load_speaker
+from langnav.world.routes import sample_routes
+
+
+@dataclass
+class AugmentConfig:
+    """What ``langnav data augment`` samples and how the speaker describes it."""
+
+    routes: int = 2000
+    """Routes to sample."""
+    min_hops: int = 3
+    """Fewest edges of a route (R2R routes have 4–7 viewpoints, 3–6 edges)."""
+    max_hops: int = 6
+    """Most edges of a route."""
+    min_distance_m: float = 5.0
+    """Shortest route length kept (R2R routes are at least about 5 m)."""
+    instructions: int = 1
+    """Instructions written per route."""
+    decode: str = "sample"
+    """``"greedy"``, ``"sample"`` or ``"beam"``."""
+    temperature: float = 1.0
+    """Sampling temperature."""
+    beam: int = 4
+    """Beam size for ``decode="beam"``."""
+    min_words: int = 3
+    """Shortest instruction written (words)."""
+    env_dropout: float = 0.0
+    """Probability of dropping a feature channel for a whole building (0: off)."""
+    seed: int = 0
+    """Seed of routes, headings, sampling and dropout masks."""
+
+
+def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str | None = None, r2r_dir: str | None = None) -> list[dict]:
+    """R2R items for ``config.routes`` new routes in the speaker's training buildings.
+
+    The speaker run's own world is used unless ``connectivity`` / ``r2r_dir`` point elsewhere.
+    """
+    cfg, tokenizer, ckpt = load_speaker(checkpoint)
+    if connectivity:
+        cfg.data.world, cfg.data.connectivity = "real", str(connectivity)
+    if r2r_dir:
+        cfg.data.r2r_dir = str(r2r_dir)
+    task = SpeakerTask(cfg)
+    task.setup(None, splits=["train"], tokenizer=tokenizer)
+    task.check_checkpoint(ckpt["extra"], str(checkpoint))
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    world, features = task.data.world, task.data.features
+
+    rng = np.random.default_rng(config.seed)
+    train_scans = sorted({e.scan for e in task.data.splits["train"].episodes})
+    scan_idx = np.array([world.scan_index(s) for s in train_scans])
+    paths: list[np.ndarray] = []
+    while len(paths) < config.routes:
+        for p in sample_routes(world, config.routes, rng, min_hops=config.min_hops, max_hops=config.max_hops, scans=scan_idx):
+            if float(world.distance(p[:-1], p[1:]).sum()) >= config.min_distance_m and len(paths) < config.routes:
+                paths.append(p)
+    headings = rng.uniform(0, 2 * np.pi, len(paths))
+    if config.env_dropout > 0:
+        keep = rng.random((len(world.scans), features.shape[2])) >= config.env_dropout
+        scan_of = np.repeat(np.arange(len(world.scans)), world.sizes)
+        features = features * keep[scan_of][:, None, :] / (1.0 - config.env_dropout)
+    route, route_len = route_features(world, features.astype(np.float32), paths, headings)
+    gen = torch.Generator().manual_seed(config.seed)
+    texts: list[list[str]] = [[] for _ in paths]
+    with torch.no_grad():
+        for lo in range(0, len(paths), 256):
+            idx = np.arange(lo, min(lo + 256, len(paths)))
+            steps = int(route_len[idx].max())
+            r, rl = torch.from_numpy(route[idx, :steps]), torch.from_numpy(route_len[idx])
+            for _ in range(config.instructions):
+                if config.decode == "beam":
+                    seqs = [h[0][0] for h in model.beam_search(r, rl, beam=config.beam, min_words=config.min_words)]
+                elif config.decode in ("greedy", "sample"):
+                    seqs = model.generate(r, rl, sample=config.decode == "sample", temperature=config.temperature, min_words=config.min_words, generator=gen)
+                else:
+                    raise ValueError(f"decode must be greedy, sample or beam, not {config.decode!r}")
+                for i, s in zip(idx, seqs):
+                    texts[i].append(tokenizer.decode(s))
+    items = []
+    for k, (p, h, t) in enumerate(zip(paths, headings, texts)):
+        scan = world.scan_name_of(int(p[0]))
+        items.append({
+            "scan": scan,
+            "path_id": f"aug{k}",
+            "path": world.viewpoint_ids(p),
+            "heading": float(h),
+            "distance": float(world.distance(p[:-1], p[1:]).sum()),
+            "instructions": t,
+        })
+    return items
+
+
+def write_augmented(path: str | Path, items: list[dict]) -> None:
+    """Write augmented items as an R2R JSON file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(items) + "\n")

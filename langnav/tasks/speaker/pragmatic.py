@@ -1,0 +1,147 @@
+"""Pragmatic inference (Fried et al. 2018): the follower proposes routes, the speaker re-ranks them.
+
+For each instruction the follower proposes ``K`` routes: its greedy route and ``K - 1`` routes
+sampled from its policy. Each route ``r`` is scored ``λ · log P_S(instruction | r) + (1 − λ) ·
+log P_F(r | instruction)`` and the best is taken. λ = 0 keeps the follower's own favourite among
+the candidates (its greedy route unless a sample is more probable).
+
+Trajectories are reported honestly: an agent must walk a route to know where it leads, so the
+trajectory returned walks every distinct candidate, each time backtracking (along the shortest
+path) only to where the next candidate branches off, and ends with the chosen route. Its length is
+what TL and SPL measure. :func:`rerank` also returns the chosen routes alone (the "pre-explored"
+setting) so both can be reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from langnav.env import IGNORE
+from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask, _inputs
+from langnav.tasks.speaker.routes import route_features
+from langnav.world import World
+from langnav.world.geometry import heading_of
+
+
+@dataclass
+class Candidates:
+    """K proposed routes per episode: global viewpoint paths and follower log-probabilities."""
+
+    paths: list[list[np.ndarray]]
+    follower_logp: np.ndarray
+
+
+def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np.ndarray, k: int, *, temperature: float = 1.0, seed: int = 0) -> Candidates:
+    """The follower's greedy route plus ``k - 1`` sampled routes for each episode of ``index``."""
+    env = task.env
+    b = len(index)
+    rep = np.repeat(index, k)
+    greedy = (np.arange(b * k) % k) == 0
+    gen = torch.Generator().manual_seed(seed)
+    was = model.training
+    model.eval()
+    with torch.no_grad():
+        tokens = torch.from_numpy(data.tokens[rep])
+        lengths = torch.from_numpy(data.lengths[rep])
+        ctx, ctx_mask, state = model.encode(tokens[:, : int(lengths.max())], lengths)
+        obs = env.reset(data.starts[rep], data.headings[rep])
+        prev = model.start_action(len(rep))
+        logp = torch.zeros(len(rep))
+        rows = torch.arange(len(rep))
+        while not env.done.all():
+            pano, angles, cand, mask = _inputs(obs, visited=model.config.visited_flag)
+            logits, state, options = model.step(ctx, ctx_mask, state, prev, pano, angles, cand, mask)
+            lp = torch.log_softmax(logits, 1)
+            sampled = torch.multinomial(torch.softmax(logits / temperature, 1), 1, generator=gen).squeeze(1)
+            act = torch.where(torch.from_numpy(greedy), logits.argmax(1), sampled)
+            active = torch.from_numpy(~env.done)
+            logp += torch.where(active, lp[rows, act], torch.zeros(()))
+            act_np = np.where(env.done, IGNORE, act.numpy())
+            prev = options[rows, torch.from_numpy(np.maximum(act_np, 0))] if options.numel() else act
+            obs, _, _ = env.step(act_np)
+        paths = env.trajectory_indices()
+    model.train(was)
+    return Candidates([paths[i * k : (i + 1) * k] for i in range(b)], logp.numpy().reshape(b, k))
+
+
+def speaker_scores(speaker: nn.Module, world: World, features: np.ndarray, cands: Candidates, data: EpisodeSet, index: np.ndarray, tokens_of: np.ndarray, lengths_of: np.ndarray) -> np.ndarray:
+    """log P_S(instruction | route) of every candidate, shape (B, K).
+
+    ``tokens_of`` / ``lengths_of`` are the speaker-vocabulary token ids of the episodes of ``index``.
+    """
+    b, k = cands.follower_logp.shape
+    flat = [p for per in cands.paths for p in per]
+    heads = np.repeat(data.headings[index], k)
+    route, route_len = route_features(world, features, flat, heads)
+    tok = torch.from_numpy(np.repeat(tokens_of, k, axis=0))
+    lens = torch.from_numpy(np.repeat(lengths_of, k))
+    was = speaker.training
+    speaker.eval()
+    with torch.no_grad():
+        out = speaker.sequence_log_prob(torch.from_numpy(route), torch.from_numpy(route_len), tok[:, : int(lens.max())], lens)
+    speaker.train(was)
+    return out.numpy().reshape(b, k)
+
+
+def choose(follower_logp: np.ndarray, speaker_logp: np.ndarray, lam: float) -> np.ndarray:
+    """Index of the best candidate per episode under λ·log P_S + (1 − λ)·log P_F."""
+    return np.argmax(lam * speaker_logp + (1.0 - lam) * follower_logp, axis=1)
+
+
+def exploration_path(world: World, candidates: list[np.ndarray], chosen: int) -> np.ndarray:
+    """One walk that tries every distinct candidate and ends on the chosen one (see module docstring)."""
+    order: list[np.ndarray] = []
+    seen: set[tuple[int, ...]] = set()
+    for i, p in enumerate(candidates):
+        key = tuple(int(v) for v in p)
+        if i != chosen and key not in seen and key != tuple(int(v) for v in candidates[chosen]):
+            order.append(p)
+            seen.add(key)
+    order.append(candidates[chosen])
+    walk = list(order[0])
+    for prev, nxt in zip(order[:-1], order[1:]):
+        common = 0
+        while common < min(len(prev), len(nxt)) and prev[common] == nxt[common]:
+            common += 1
+        branch = int(nxt[max(common - 1, 0)])
+        cur = int(walk[-1])
+        while cur != branch:  # back to where the next candidate branches off
+            cur = int(world.next_hop(np.array([cur]), np.array([branch]))[0])
+            walk.append(cur)
+        walk.extend(int(v) for v in nxt[max(common, 1) :])
+    return np.array(walk, dtype=np.int64)
+
+
+def as_results(world: World, path: np.ndarray, start_heading: float) -> list[list]:
+    """A viewpoint path in the R2R results format, each heading facing the move that reached it."""
+    ids = world.viewpoint_ids(path)
+    pos = world.positions[path]
+    heads = [start_heading] + [float(h) for h in heading_of(pos[1:] - pos[:-1])]
+    return [[v, h, 0.0] for v, h in zip(ids, heads)]
+
+
+def pragmatic_predict(task: R2RFollowerTask, follower: nn.Module, speaker: nn.Module, speaker_tokenizer, data: EpisodeSet, *, k: int, lam: float = 0.95, temperature: float = 1.0, batch: int = 64, seed: int = 0) -> tuple[dict[str, list], dict[str, list]]:
+    """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen routes alone)."""
+    max_words = speaker.config.max_words
+    ids = [speaker_tokenizer.encode(e.instruction, max_words) for e in data.episodes]
+    lengths = np.array([len(s) for s in ids], dtype=np.int64)
+    tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
+    for i, s in enumerate(ids):
+        tokens[i, : len(s)] = s
+    honest: dict[str, list] = {}
+    chosen_only: dict[str, list] = {}
+    for lo in range(0, len(data), batch):
+        index = np.arange(lo, min(lo + batch, len(data)))
+        cands = propose(task, follower, data, index, k, temperature=temperature, seed=seed + lo)
+        s_logp = speaker_scores(speaker, task.world, task.features, cands, data, index, tokens[index], lengths[index])
+        best = choose(cands.follower_logp, s_logp, lam)
+        for j, i in enumerate(index):
+            ep = data.episodes[i]
+            heading = float(data.headings[i])
+            chosen_only[ep.instr_id] = as_results(task.world, cands.paths[j][best[j]], heading)
+            honest[ep.instr_id] = as_results(task.world, exploration_path(task.world, cands.paths[j], int(best[j])), heading)
+    return honest, chosen_only

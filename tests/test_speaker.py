@@ -1,0 +1,268 @@
+"""The speaker: training, save/load, decoding, BLEU, augmentation and pragmatic re-ranking."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langnav.config import apply_overrides
+from langnav.tasks.r2r.dataset import load_r2r
+from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
+from langnav.tasks.speaker.metrics import bleu4
+from langnav.tasks.speaker.pragmatic import choose, exploration_path, pragmatic_predict, propose, speaker_scores
+from langnav.tasks.speaker.routes import route_features, step_dim
+from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig, load_speaker
+from langnav.training import StageConfig, Trainer
+from langnav.world.houses.synth import SynthConfig
+
+TINY = SynthConfig(houses=6, train_routes=150, val_routes=40)
+
+
+def tiny_speaker_config(iterations: int = 80) -> SpeakerTaskConfig:
+    cfg = SpeakerTaskConfig()
+    cfg.data.synth = TINY
+    cfg.model.hidden = 64
+    cfg.model.word_dim = 32
+    cfg.model.step_dim = 32
+    cfg.train.batch_size = 16
+    cfg.train.stages = [StageConfig(name="speaker", iterations=iterations)]
+    cfg.train.eval_every = iterations
+    cfg.train.checkpoint_every = iterations
+    cfg.train.log_every = 10
+    cfg.train.threads = 1
+    return cfg
+
+
+def tiny_follower_config() -> R2RFollowerConfig:
+    cfg = R2RFollowerConfig()
+    cfg.data.synth = TINY
+    apply_overrides(cfg, {"model.hidden": 64, "model.view_dim": 32, "model.word_dim": 32, "train.batch_size": 16, "train.threads": 1,
+                          "train.eval_every": 60, "train.checkpoint_every": 60}, source="test")
+    cfg.train.stages = [StageConfig(name="teacher", iterations=60, feedback="teacher")]
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def speaker_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("speaker-run")
+    final = Trainer(SpeakerTask(tiny_speaker_config()), run).fit()
+    return run, final
+
+
+@pytest.fixture(scope="module")
+def speaker_model(speaker_run):
+    run, _ = speaker_run
+    cfg, tok, ckpt = load_speaker(run / "checkpoints" / "best.pt")
+    task = SpeakerTask(cfg)
+    task.setup(None, tokenizer=tok)
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    return task, model
+
+
+@pytest.fixture(scope="module")
+def follower(tmp_path_factory):
+    run = tmp_path_factory.mktemp("follower-run")
+    Trainer(R2RFollowerTask(tiny_follower_config()), run).fit()
+    task = R2RFollowerTask(tiny_follower_config())
+    task.setup(None, splits=["val_unseen"])
+    model = task.build_model()
+    model.load_state_dict(torch.load(run / "checkpoints" / "best.pt", weights_only=False)["model"])
+    model.eval()
+    return task, model
+
+
+# ----- training and the run folder ---------------------------------------------------------------
+def test_tiny_speaker_training_lowers_its_loss(speaker_run):
+    run, final = speaker_run
+    with open(run / "log.csv") as f:
+        losses = [float(r["loss"]) for r in csv.DictReader(f)]
+    assert losses[-1] < 0.8 * losses[0]
+    for split in ("val_seen", "val_unseen"):
+        m = json.loads((run / "metrics" / f"{split}.json").read_text())
+        assert m == pytest.approx(final[split])
+        assert set(m) == {"n", "BLEU", "word_loss", "length"} and 0 <= m["BLEU"] <= 100 and m["n"] == 40
+        rows = json.loads((run / "metrics" / f"{split}_results.json").read_text())
+        assert len(rows) == 40 and all(r["instruction"] and r["references"] for r in rows)
+
+
+def test_speaker_save_load_round_trip(speaker_run, speaker_model):
+    run, _ = speaker_run
+    task, model = speaker_model
+    again = task.build_model()
+    again.load_state_dict(torch.load(run / "checkpoints" / "best.pt", weights_only=False)["model"])
+    again.eval()
+    data = task.splits["val_unseen"]
+    assert task.describe(model, data) == task.describe(again, data)
+    r, rl, tok, ln = task.batch(data, np.arange(8))
+    assert torch.equal(model.sequence_log_prob(r, rl, tok, ln), again.sequence_log_prob(r, rl, tok, ln))
+
+
+def test_load_speaker_rejects_a_follower_checkpoint(tmp_path):
+    torch.save({"task": "r2r", "config": {}, "extra": {}}, tmp_path / "f.pt")
+    with pytest.raises(Exception, match="not a speaker checkpoint"):
+        load_speaker(tmp_path / "f.pt")
+
+
+# ----- decoding ------------------------------------------------------------------------------------
+def test_beam_search_is_ordered_by_score_and_scores_are_log_probs(speaker_model):
+    task, model = speaker_model
+    data = task.splits["val_unseen"]
+    idx = np.arange(4)
+    route = torch.from_numpy(data.route[idx, : int(data.route_len[idx].max())])
+    route_len = torch.from_numpy(data.route_len[idx])
+    beams = model.beam_search(route, route_len, beam=3, max_words=40)
+    for i, hyps in enumerate(beams):
+        assert 1 <= len(hyps) <= 3
+        scores = [s for _, s in hyps]
+        assert scores == sorted(scores, reverse=True)
+        toks, score = hyps[0]
+        if len(toks) < 40:  # a finished hypothesis: its score is log P(tokens + EOS)
+            t = torch.tensor([toks + [task.tokenizer.eos_id]])
+            lp = model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]]))
+            assert float(lp.detach()) == pytest.approx(score, abs=1e-3)
+    # Beam 1 keeps the greedy path live and every hypothesis that could end on the way, so its best
+    # finished instruction is at least as probable as the greedy one.
+    greedy = model.generate(route, route_len, max_words=40)
+    one = model.beam_search(route, route_len, beam=1, max_words=40)
+    for i, g in enumerate(greedy):
+        if len(g) < 40:
+            t = torch.tensor([g + [task.tokenizer.eos_id]])
+            lp = float(model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]])).detach())
+            assert one[i][0][1] >= lp - 1e-4
+
+
+def test_sampling_is_seeded(speaker_model):
+    task, model = speaker_model
+    data = task.splits["val_unseen"]
+    route, route_len = torch.from_numpy(data.route[:6]), torch.from_numpy(data.route_len[:6])
+    a = model.generate(route, route_len, sample=True, generator=torch.Generator().manual_seed(3))
+    b = model.generate(route, route_len, sample=True, generator=torch.Generator().manual_seed(3))
+    assert a == b
+
+
+def test_route_features_mark_stop_and_follow_the_route(speaker_model):
+    task, _ = speaker_model
+    data = task.splits["val_unseen"]
+    d = task.data.features.shape[2]
+    assert data.route.shape[2] == step_dim(d)
+    for k in range(5):
+        n = int(data.route_len[k])
+        assert n == len(data.paths[k])  # moves plus the STOP step
+        assert data.route[k, n - 1, -1] == 1 and not data.route[k, : n - 1, -1].any()
+        assert not data.route[k, n:].any()
+        # the mean panorama of the step is that of the viewpoint the agent stands at
+        np.testing.assert_allclose(data.route[k, 0, d + 6 : 2 * d + 6], task.data.features[data.paths[k][0]].mean(0), rtol=1e-5)
+    with pytest.raises(ValueError, match="non-adjacent"):
+        route_features(task.data.world, task.data.features, [np.array([data.paths[0][0], data.paths[0][-1]])], np.zeros(1))
+
+
+def test_bleu4():
+    refs = [["walk past the sofa .", "go by the couch"], ["Turn left, stop."]]
+    assert bleu4(["walk past the sofa .", "turn left , stop ."], refs) == pytest.approx(100.0)
+    assert bleu4(["walk past the sofa", "turn left and stop"], refs) < 100
+    assert bleu4(["a b c d", "x"], refs) < 5
+    with pytest.raises(ValueError, match="2 hypotheses but 1"):
+        bleu4(["a", "b"], [["a"]])
+
+
+# ----- augmentation --------------------------------------------------------------------------------
+def test_augmented_routes_are_valid_r2r_paths_in_training_buildings(speaker_run, speaker_model, tmp_path):
+    run, _ = speaker_run
+    task, _ = speaker_model
+    items = augment(run / "checkpoints" / "best.pt", AugmentConfig(routes=30, instructions=2, seed=1))
+    write_augmented(tmp_path / "aug.json", items)
+    world = task.data.world
+    ds = load_r2r(tmp_path / "aug.json", world)
+    assert len(ds) == 60
+    train_scans = {e.scan for e in task.data.splits["train"].episodes}
+    for it in items:
+        g = np.array([world.global_index(it["scan"], v) for v in it["path"]])
+        assert world.first_jump(g) is None and 4 <= len(g) <= 7
+        assert it["scan"] in train_scans and all(isinstance(t, str) and t for t in it["instructions"])
+    again = augment(run / "checkpoints" / "best.pt", AugmentConfig(routes=30, instructions=2, seed=1))
+    assert again == items  # seeded
+    dropped = augment(run / "checkpoints" / "best.pt", AugmentConfig(routes=30, seed=1, env_dropout=0.5))
+    assert [it["path"] for it in dropped] == [it["path"] for it in items]
+
+
+def test_follower_reads_augmented_splits(tmp_path, speaker_run):
+    run, _ = speaker_run
+    write_augmented(tmp_path / "aug.json", augment(run / "checkpoints" / "best.pt", AugmentConfig(routes=20)))
+    cfg = tiny_follower_config()
+    cfg.data.augmented = str(tmp_path / "aug.json")
+    cfg.data.env_dropout = 0.3
+    cfg.train.stages = [StageConfig(name="pre", iterations=4, data="augmented"), StageConfig(name="both", iterations=4, data="train+augmented")]
+    task = R2RFollowerTask(cfg)
+    task.setup(None)
+    assert len(task.splits["augmented"]) == 20
+    assert len(task.splits["train+augmented"]) == len(task.splits["train"]) + 20
+    model = task.build_model()
+    loss, _ = task.loss(model, cfg.train.stages[0], np.random.default_rng(0))
+    loss.backward()
+    assert torch.isfinite(loss)
+
+
+def test_data_augment_cli(speaker_run, tmp_path):
+    run, _ = speaker_run
+    out = tmp_path / "aug.json"
+    proc = subprocess.run([sys.executable, "-m", "langnav.cli.main", "data", "augment", "--speaker", str(run / "checkpoints" / "best.pt"),
+                           "--routes", "12", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert len(json.loads(out.read_text())) == 12 and "wrote 12 routes" in proc.stdout
+    bad = subprocess.run([sys.executable, "-m", "langnav.cli.main", "data", "augment", "--speaker", str(tmp_path / "none.pt"), "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "none.pt" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# ----- pragmatic inference ---------------------------------------------------------------------------
+def test_pragmatic_lambda_zero_is_the_followers_choice(follower, speaker_model):
+    f_task, f_model = follower
+    s_task, s_model = speaker_model
+    data = f_task.splits["val_unseen"]
+    index = np.arange(12)
+    cands = propose(f_task, f_model, data, index, 4, seed=0)
+    assert cands.follower_logp.shape == (12, 4)
+    greedy = f_task.predict(f_model, data)
+    for j, i in enumerate(index):  # candidate 0 is the greedy route
+        ids = f_task.world.viewpoint_ids(cands.paths[j][0])
+        assert ids == [step[0] for step in greedy[data.episodes[i].instr_id]]
+    s_logp = np.zeros_like(cands.follower_logp)
+    assert (choose(cands.follower_logp, s_logp, 0.0) == cands.follower_logp.argmax(1)).all()
+    tok = s_task.tokenizer
+    ids = [tok.encode(data.episodes[i].instruction, 80) for i in index]
+    lens = np.array([len(s) for s in ids])
+    toks = np.zeros((len(ids), lens.max()), dtype=np.int64)
+    for k, s in enumerate(ids):
+        toks[k, : len(s)] = s
+    s_logp = speaker_scores(s_model, f_task.world, f_task.features, cands, data, index, toks, lens)
+    assert s_logp.shape == (12, 4) and (s_logp < 0).all()
+    # K = 1: re-ranking cannot change anything; the result is the greedy trajectory
+    honest, chosen = pragmatic_predict(f_task, f_model, s_model, tok, data, k=1, lam=0.95)
+    for e in data.episodes:
+        assert [s[0] for s in chosen[e.instr_id]] == [s[0] for s in greedy[e.instr_id]] == [s[0] for s in honest[e.instr_id]]
+
+
+def test_exploration_path_walks_every_candidate_and_ends_on_the_chosen(follower):
+    f_task, f_model = follower
+    data = f_task.splits["val_unseen"]
+    world = f_task.world
+    cands = propose(f_task, f_model, data, np.arange(10), 4, seed=5, temperature=2.0)
+    for per in cands.paths:
+        for chosen in range(4):
+            walk = exploration_path(world, per, chosen)
+            assert walk[0] == per[0][0] and walk[-1] == per[chosen][-1]
+            assert world.first_jump(walk, allow_repeats=False) is None
+            for p in per:  # every candidate's end was visited
+                assert p[-1] in walk
+            if all(len(p) == len(per[chosen]) and (p == per[chosen]).all() for p in per):
+                assert (walk == per[chosen]).all()
