@@ -266,3 +266,31 @@ def test_exploration_path_walks_every_candidate_and_ends_on_the_chosen(follower)
                 assert p[-1] in walk
             if all(len(p) == len(per[chosen]) and (p == per[chosen]).all() for p in per):
                 assert (walk == per[chosen]).all()
+
+
+# ----- landmark grounding ------------------------------------------------------------------------------
+def test_landmark_check_accepts_the_annotators_landmarks_and_rejects_absent_objects():
+    from langnav.tasks.speaker.landmarks import check_landmarks, mentions
+    from langnav.world.houses.priors import load_priors
+    from langnav.world.houses.synth import build
+
+    priors = load_priors()
+    cats, cols = list(priors.categories), list(priors.colours)
+    assert mentions("Walk past the red potted plants and the sofa.", ["potted plant", "plant", "sofa"], ["red"]) == [("potted plant", "red"), ("sofa", None)]
+    synth = build(TINY)
+    houses = {h.name: h for h in synth.houses}
+    world = synth.world
+    items, absent = [], []
+    for it in synth.items["val_unseen"]:
+        h = houses[it["scan"]]
+        route = [int(np.flatnonzero(h.scan.viewpoints == v)[0]) for v in it["path"]]
+        items += [(it["scan"], np.array(route), t) for t in it["instructions"]]
+        present = {o.category for o in h.objects}
+        missing = next((c for c in cats if c not in present), None)
+        if missing:
+            absent.append((it["scan"], np.array(route), f"walk past the {missing} and stop"))
+    ref = check_landmarks(houses, items, cats, cols)
+    assert ref.mentioned > 50 and ref.share == 1.0  # the annotator only names objects on or beside the route
+    bad = check_landmarks(houses, absent, cats, cols)
+    assert bad.mentioned == len(absent) > 0 and bad.grounded == 0
+    assert world.num_viewpoints == sum(h.scan.num_viewpoints for h in synth.houses)

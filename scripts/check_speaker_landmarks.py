@@ -1,0 +1,73 @@
+"""Share of the objects a procedural-house speaker names that are really on or beside the route.
+
+    python scripts/check_speaker_landmarks.py --speaker RUN/checkpoints/best.pt [--split val_unseen] [--json out.json]
+
+The speaker describes every route of the split (greedy); each named object category (with its
+colour when given) is checked against the house annotations (``langnav.tasks.speaker.landmarks``).
+The same check on the annotator's own reference instructions is printed beside it for scale.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import torch
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--speaker", type=Path, required=True)
+    parser.add_argument("--split", action="append", help="splits to check (default val_seen and val_unseen)")
+    parser.add_argument("--beam", type=int, default=0, help="beam search instead of greedy decoding")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args(argv)
+
+    from langnav.tasks.speaker.landmarks import check_landmarks
+    from langnav.tasks.speaker.task import SpeakerTask, load_speaker
+    from langnav.world.houses.priors import load_priors
+    from langnav.world.houses.synth import build
+
+    cfg, tok, ckpt = load_speaker(args.speaker)
+    if cfg.data.world != "procedural":
+        raise SystemExit(f"{args.speaker}: the landmark check needs a speaker of the procedural houses")
+    splits = args.split or ["val_seen", "val_unseen"]
+    task = SpeakerTask(cfg)
+    task.setup(None, splits=splits, tokenizer=tok)
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    synth = build(cfg.data.synth)
+    houses = {h.name: h for h in synth.houses}
+    priors = load_priors(cfg.data.synth.priors)
+    categories, colours = list(priors.categories), list(priors.colours)
+    world = task.data.world
+    out = {}
+    for split in splits:
+        data = task.splits[split]
+        with torch.no_grad():
+            hyps = task.describe(model, data, beam=args.beam)
+        speaker_items, reference_items = [], []
+        for path, hyp, refs in zip(data.paths, hyps, data.references):
+            scan = world.scan_name_of(int(path[0]))
+            local = path - int(world.offsets[world.scan_index(scan)])
+            speaker_items.append((scan, local, hyp))
+            reference_items += [(scan, local, r) for r in refs]
+        s = check_landmarks(houses, speaker_items, categories, colours)
+        r = check_landmarks(houses, reference_items, categories, colours)
+        out[split] = {
+            "routes": len(data.paths),
+            "speaker_mentions": s.mentioned, "speaker_grounded": s.grounded, "speaker_share": round(s.share, 4),
+            "reference_mentions": r.mentioned, "reference_grounded": r.grounded, "reference_share": round(r.share, 4),
+        }
+        print(f"{split}: speaker {s.grounded}/{s.mentioned} = {100 * s.share:.1f}% of named objects on or beside the route "
+              f"(reference instructions: {100 * r.share:.1f}%)")
+    print(json.dumps(out))
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
