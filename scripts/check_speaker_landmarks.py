@@ -2,8 +2,9 @@
 
     python scripts/check_speaker_landmarks.py --speaker RUN/checkpoints/best.pt [--split val_unseen] [--json out.json]
 
-The speaker describes every route of the split (greedy); each named object category (with its
-colour when given) is checked against the house annotations (``langnav.tasks.speaker.landmarks``).
+The speaker describes every route of the split (greedy); each named object category is checked
+against the house annotations (``langnav.tasks.speaker.landmarks``), and again requiring a colour
+it names to match (the perception features carry no colour, so colours can only be guessed).
 The same check on the annotator's own reference instructions is printed beside it for scale.
 """
 
@@ -54,15 +55,19 @@ def main(argv: list[str] | None = None) -> int:
             local = path - int(world.offsets[world.scan_index(scan)])
             speaker_items.append((scan, local, hyp))
             reference_items += [(scan, local, r) for r in refs]
-        s = check_landmarks(houses, speaker_items, categories, colours)
-        r = check_landmarks(houses, reference_items, categories, colours)
+        s = check_landmarks(houses, speaker_items, categories, colours, with_colour=False)
+        sc = check_landmarks(houses, speaker_items, categories, colours)
+        r = check_landmarks(houses, reference_items, categories, colours, with_colour=False)
+        rc = check_landmarks(houses, reference_items, categories, colours)
         out[split] = {
             "routes": len(data.paths),
             "speaker_mentions": s.mentioned, "speaker_grounded": s.grounded, "speaker_share": round(s.share, 4),
-            "reference_mentions": r.mentioned, "reference_grounded": r.grounded, "reference_share": round(r.share, 4),
+            "speaker_share_with_colour": round(sc.share, 4),
+            "reference_mentions": r.mentioned, "reference_share": round(r.share, 4), "reference_share_with_colour": round(rc.share, 4),
         }
         print(f"{split}: speaker {s.grounded}/{s.mentioned} = {100 * s.share:.1f}% of named objects on or beside the route "
-              f"(reference instructions: {100 * r.share:.1f}%)")
+              f"({100 * sc.share:.1f}% when a colour it names must match too); reference instructions {100 * r.share:.1f}% "
+              f"({100 * rc.share:.1f}%)")
     print(json.dumps(out))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")

@@ -56,11 +56,14 @@ def grounded(house: House, route: np.ndarray, category: str, colour: str | None)
     return False
 
 
-def check_landmarks(houses: dict[str, House], items: Sequence[tuple[str, np.ndarray, str]], categories: Sequence[str], colours: Sequence[str]) -> LandmarkCheck:
-    """Check (scan, local route, instruction) triples; see the module docstring."""
+def check_landmarks(houses: dict[str, House], items: Sequence[tuple[str, np.ndarray, str]], categories: Sequence[str], colours: Sequence[str], *, with_colour: bool = True) -> LandmarkCheck:
+    """Check (scan, local route, instruction) triples; see the module docstring.
+
+    ``with_colour=False`` checks the category only (the procedural perception features carry no
+    colour, so a speaker can only guess colours)."""
     out = LandmarkCheck()
     for scan, route, text in items:
         for category, colour in mentions(text, categories, colours):
             out.mentioned += 1
-            out.grounded += grounded(houses[scan], np.asarray(route), category, colour)
+            out.grounded += grounded(houses[scan], np.asarray(route), category, colour if with_colour else None)
     return out
