@@ -18,7 +18,7 @@ from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.pragmatic import choose, exploration_path, pragmatic_predict, propose, speaker_scores
-from langnav.tasks.speaker.routes import route_features, step_dim
+from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim
 from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig, load_speaker
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
@@ -103,8 +103,8 @@ def test_speaker_save_load_round_trip(speaker_run, speaker_model):
     again.eval()
     data = task.splits["val_unseen"]
     assert task.describe(model, data) == task.describe(again, data)
-    r, rl, tok, ln = task.batch(data, np.arange(8))
-    assert torch.equal(model.sequence_log_prob(r, rl, tok, ln), again.sequence_log_prob(r, rl, tok, ln))
+    r, rl, tok, ln, views = task.batch(data, np.arange(8))
+    assert torch.equal(model.sequence_log_prob(r, rl, tok, ln, views), again.sequence_log_prob(r, rl, tok, ln, views))
 
 
 def test_load_speaker_rejects_a_follower_checkpoint(tmp_path):
@@ -117,10 +117,8 @@ def test_load_speaker_rejects_a_follower_checkpoint(tmp_path):
 def test_beam_search_is_ordered_by_score_and_scores_are_log_probs(speaker_model):
     task, model = speaker_model
     data = task.splits["val_unseen"]
-    idx = np.arange(4)
-    route = torch.from_numpy(data.route[idx, : int(data.route_len[idx].max())])
-    route_len = torch.from_numpy(data.route_len[idx])
-    beams = model.beam_search(route, route_len, beam=3, max_words=40)
+    route, route_len, views = task.routes(data, np.arange(4))
+    beams = model.beam_search(route, route_len, views, beam=3, max_words=40)
     for i, hyps in enumerate(beams):
         assert 1 <= len(hyps) <= 3
         scores = [s for _, s in hyps]
@@ -128,25 +126,25 @@ def test_beam_search_is_ordered_by_score_and_scores_are_log_probs(speaker_model)
         toks, score = hyps[0]
         if len(toks) < 40:  # a finished hypothesis: its score is log P(tokens + EOS)
             t = torch.tensor([toks + [task.tokenizer.eos_id]])
-            lp = model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]]))
+            lp = model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]]), views[i : i + 1])
             assert float(lp.detach()) == pytest.approx(score, abs=1e-3)
     # Beam 1 keeps the greedy path live and every hypothesis that could end on the way, so its best
     # finished instruction is at least as probable as the greedy one.
-    greedy = model.generate(route, route_len, max_words=40)
-    one = model.beam_search(route, route_len, beam=1, max_words=40)
+    greedy = model.generate(route, route_len, views, max_words=40)
+    one = model.beam_search(route, route_len, views, beam=1, max_words=40)
     for i, g in enumerate(greedy):
         if len(g) < 40:
             t = torch.tensor([g + [task.tokenizer.eos_id]])
-            lp = float(model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]])).detach())
+            lp = float(model.sequence_log_prob(route[i : i + 1], route_len[i : i + 1], t, torch.tensor([t.shape[1]]), views[i : i + 1]).detach())
             assert one[i][0][1] >= lp - 1e-4
 
 
 def test_sampling_is_seeded(speaker_model):
     task, model = speaker_model
     data = task.splits["val_unseen"]
-    route, route_len = torch.from_numpy(data.route[:6]), torch.from_numpy(data.route_len[:6])
-    a = model.generate(route, route_len, sample=True, generator=torch.Generator().manual_seed(3))
-    b = model.generate(route, route_len, sample=True, generator=torch.Generator().manual_seed(3))
+    route, route_len, views = task.routes(data, np.arange(6))
+    a = model.generate(route, route_len, views, sample=True, generator=torch.Generator().manual_seed(3))
+    b = model.generate(route, route_len, views, sample=True, generator=torch.Generator().manual_seed(3))
     assert a == b
 
 
@@ -162,6 +160,11 @@ def test_route_features_mark_stop_and_follow_the_route(speaker_model):
         assert not data.route[k, n:].any()
         # the mean panorama of the step is that of the viewpoint the agent stands at
         np.testing.assert_allclose(data.route[k, 0, d + 6 : 2 * d + 6], task.data.features[data.paths[k][0]].mean(0), rtol=1e-5)
+    views = panorama_views(task.data.features, data.step_vp[:2], data.step_heading[:2])
+    n0 = int(data.route_len[0])
+    assert views.shape == (2, data.step_vp.shape[1], 36, d + 4)
+    np.testing.assert_allclose(views[0, 0, :, :d], task.data.features[data.paths[0][0]])
+    assert not views[0, n0:].any()
     with pytest.raises(ValueError, match="non-adjacent"):
         route_features(task.data.world, task.data.features, [np.array([data.paths[0][0], data.paths[0][-1]])], np.zeros(1))
 

@@ -154,7 +154,7 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     """Speaker re-ranking of K follower routes (langnav.tasks.speaker.pragmatic)."""
     from langnav.models.speaker import Speaker
     from langnav.tasks.speaker.pragmatic import pragmatic_predict
-    from langnav.tasks.speaker.routes import step_dim
+    from langnav.tasks.speaker.routes import step_dim, view_dim
     from langnav.tasks.speaker.task import load_speaker
 
     if not args.speaker:
@@ -165,7 +165,7 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     dim = task.features.shape[2]
     if s_ckpt["extra"].get("feature_dim") != dim:
         raise LangnavError(f"{args.speaker}: speaker built for {s_ckpt['extra'].get('feature_dim')}-d features, the follower's are {dim}-d")
-    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id)
+    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id)
     speaker.load_state_dict(s_ckpt["model"])
     return pragmatic_predict(task, model, speaker, s_tok, data, k=args.pragmatic, lam=args.lam, seed=args.seed)
 

@@ -3,7 +3,9 @@
 The route is a sequence of steps; each step's feature is what the agent saw in the direction it
 took (the candidate's view feature and relative geometry), the mean of the panorama where it stood
 and a STOP flag (the last step is the STOP step at the goal). An LSTM encodes the steps; an LSTM
-decoder with dot-product attention over the encoded steps writes the instruction word by word.
+decoder writes the instruction word by word, attending (dot product) over the encoded steps and,
+with ``view_attention``, over every view of every step's panorama (each view's feature with its
+direction relative to the agent), so a word like "sofa" can look at the view that shows it.
 
 Decoding: greedy, sampling (temperature) and beam search; :meth:`Speaker.sequence_log_prob` scores
 given instructions (for pragmatic re-ranking, log P(instruction | route)).
@@ -34,6 +36,13 @@ class SpeakerConfig:
     """Dropout on the step features."""
     max_words: int = 80
     """Longest instruction decoded (tokens, including ``<EOS>``)."""
+    view_attention: bool = True
+    """Also attend over the 36 views of every step (landmarks beside the route)."""
+
+
+Memory = tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]
+"""What the decoder attends over: encoded steps (B, T, H), their mask (B, T), and projected
+views (B, T * 36, H) with their mask, or None without view attention."""
 
 
 class Speaker(nn.Module):
@@ -43,6 +52,7 @@ class Speaker(nn.Module):
         config: sizes and dropout.
         vocab_size: number of tokens; id 0 is padding.
         feature_dim: size of one route step's feature.
+        view_dim: size of one panorama view (feature + 4 direction values) for view attention.
         bos_id, eos_id: the tokenizer's begin and end tokens.
         embeddings: optional initial word embedding matrix; ``freeze_embeddings`` keeps it fixed.
     """
@@ -52,6 +62,7 @@ class Speaker(nn.Module):
         config: SpeakerConfig,
         vocab_size: int,
         feature_dim: int,
+        view_dim: int = 0,
         *,
         bos_id: int,
         eos_id: int,
@@ -73,13 +84,17 @@ class Speaker(nn.Module):
         self.embedding.weight.requires_grad_(not freeze_embeddings)
         self.decoder = nn.LSTM(word_dim, c.hidden, batch_first=True)
         self.attn_proj = nn.Linear(c.hidden, c.hidden, bias=False)
-        self.combine = nn.Linear(2 * c.hidden, c.hidden)
+        self.use_views = c.view_attention and view_dim > 0
+        if self.use_views:
+            self.view_proj = nn.Sequential(nn.Dropout(c.feature_dropout), nn.Linear(view_dim, c.hidden), nn.ReLU())
+            self.view_attn_proj = nn.Linear(c.hidden, c.hidden, bias=False)
+        self.combine = nn.Linear((3 if self.use_views else 2) * c.hidden, c.hidden)
         self.out = nn.Linear(c.hidden, vocab_size)
         self.drop = nn.Dropout(c.dropout)
 
     # ----- encoder / decoder ------------------------------------------------------------------
-    def encode(self, route: torch.Tensor, route_len: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        """route (B, T, F), route_len (B,) → encoded steps (B, T, H), mask (B, T), decoder state."""
+    def encode(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None) -> tuple[Memory, tuple[torch.Tensor, torch.Tensor]]:
+        """route (B, T, F), route_len (B,), views (B, T, 36, V) → decoder memory and initial state."""
         x = self.step_proj(route)
         out, _ = self.route_lstm(x)
         rows = torch.arange(route.shape[0], device=route.device)
@@ -87,45 +102,62 @@ class Speaker(nn.Module):
         mask = torch.arange(route.shape[1], device=route.device)[None, :] < route_len[:, None]
         h0 = torch.tanh(self.init_h(last)).unsqueeze(0)
         c0 = self.init_c(last).unsqueeze(0)
-        return self.drop(out * mask[:, :, None]), mask, (h0, c0)
+        vmem = vmask = None
+        if self.use_views:
+            if views is None:
+                raise ValueError("this speaker attends over the panorama: pass views (see panorama_views)")
+            b, t, n, _ = views.shape
+            vmem = self.drop(self.view_proj(views)).reshape(b, t * n, -1)
+            vmask = mask[:, :, None].expand(b, t, n).reshape(b, t * n)
+        return (self.drop(out * mask[:, :, None]), mask, vmem, vmask), (h0, c0)
 
-    def decode(self, ctx: torch.Tensor, mask: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor], inputs: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+    @staticmethod
+    def _attend(query: torch.Tensor, keys: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        scores = torch.bmm(query, keys.transpose(1, 2)).masked_fill(~mask[:, None, :], float("-inf"))
+        return torch.bmm(torch.softmax(scores, dim=2), keys)
+
+    def decode(self, memory: Memory, state: tuple[torch.Tensor, torch.Tensor], inputs: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
         """Logits (B, L, V) of the next word after each of ``inputs`` (B, L); the new state."""
+        ctx, mask, vmem, vmask = memory
         h, state = self.decoder(self.drop(self.embedding(inputs)), state)
-        scores = torch.bmm(self.attn_proj(h), ctx.transpose(1, 2))  # (B, L, T)
-        scores = scores.masked_fill(~mask[:, None, :], float("-inf"))
-        attended = torch.bmm(torch.softmax(scores, dim=2), ctx)
-        mixed = self.drop(torch.tanh(self.combine(torch.cat([attended, h], dim=2))))
+        parts = [self._attend(self.attn_proj(h), ctx, mask), h]
+        if vmem is not None:
+            parts.insert(1, self._attend(self.view_attn_proj(h), vmem, vmask))
+        mixed = self.drop(torch.tanh(self.combine(torch.cat(parts, dim=2))))
         return self.out(mixed), state
 
-    def forward(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+    @staticmethod
+    def _repeat(memory: Memory, k: int) -> Memory:
+        return tuple(None if m is None else m.repeat_interleave(k, 0) for m in memory)  # type: ignore[return-value]
+
+    def forward(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor, views: torch.Tensor | None = None) -> torch.Tensor:
         """Teacher-forced logits (B, L, V) for target ``tokens`` (B, L; ending in EOS, 0-padded)."""
-        ctx, mask, state = self.encode(route, route_len)
+        memory, state = self.encode(route, route_len, views)
         inputs = torch.cat([torch.full_like(tokens[:, :1], self.bos_id), tokens[:, :-1]], dim=1)
-        logits, _ = self.decode(ctx, mask, state, inputs)
+        logits, _ = self.decode(memory, state, inputs)
         return logits
 
-    def sequence_log_prob(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    def sequence_log_prob(self, route: torch.Tensor, route_len: torch.Tensor, tokens: torch.Tensor, lengths: torch.Tensor, views: torch.Tensor | None = None) -> torch.Tensor:
         """log P(tokens | route) of each sequence (B,), summed over its ``lengths`` tokens."""
-        logp = F.log_softmax(self.forward(route, route_len, tokens), dim=2)
+        logp = F.log_softmax(self.forward(route, route_len, tokens, views), dim=2)
         picked = logp.gather(2, tokens.unsqueeze(2)).squeeze(2)
         real = torch.arange(tokens.shape[1], device=tokens.device)[None, :] < lengths[:, None]
         return (picked * real).sum(1)
 
     # ----- decoding ---------------------------------------------------------------------------
     @torch.no_grad()
-    def generate(self, route: torch.Tensor, route_len: torch.Tensor, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, min_words: int = 1, generator: torch.Generator | None = None) -> list[list[int]]:
+    def generate(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, min_words: int = 1, generator: torch.Generator | None = None) -> list[list[int]]:
         """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included).
 
         ``<EOS>`` is not allowed before ``min_words`` words."""
         max_words = max_words or self.config.max_words
-        ctx, mask, state = self.encode(route, route_len)
+        memory, state = self.encode(route, route_len, views)
         b = route.shape[0]
         word = torch.full((b, 1), self.bos_id, dtype=torch.long, device=route.device)
         done = torch.zeros(b, dtype=torch.bool, device=route.device)
         out = []
         for t in range(max_words):
-            logits, state = self.decode(ctx, mask, state, word)
+            logits, state = self.decode(memory, state, word)
             logits = logits[:, 0]
             if t < min_words:
                 logits[:, self.eos_id] = float("-inf")
@@ -143,17 +175,16 @@ class Speaker(nn.Module):
         return [s[: s.index(self.eos_id)] if self.eos_id in s else s for s in seqs]
 
     @torch.no_grad()
-    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, *, beam: int = 4, max_words: int | None = None, min_words: int = 0) -> list[list[tuple[list[int], float]]]:
+    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None, *, beam: int = 4, max_words: int | None = None, min_words: int = 0) -> list[list[tuple[list[int], float]]]:
         """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first.
 
         Hypotheses may not end before ``min_words`` words."""
         max_words = max_words or self.config.max_words
         b = route.shape[0]
-        ctx, mask, (h, c) = self.encode(route, route_len)
+        memory, (h, c) = self.encode(route, route_len, views)
         k = beam
         # Every route's beam lives in rows b*k .. b*k + k - 1.
-        ctx = ctx.repeat_interleave(k, 0)
-        mask = mask.repeat_interleave(k, 0)
+        memory = self._repeat(memory, k)
         state = (h.repeat_interleave(k, 1), c.repeat_interleave(k, 1))
         score = torch.full((b, k), float("-inf"), device=route.device)
         score[:, 0] = 0.0  # one live hypothesis at the start
@@ -162,7 +193,7 @@ class Speaker(nn.Module):
         finished: list[list[tuple[list[int], float]]] = [[] for _ in range(b)]
         v = self.vocab_size
         for t in range(max_words):
-            logits, state = self.decode(ctx, mask, state, words)
+            logits, state = self.decode(memory, state, words)
             logp = F.log_softmax(logits[:, 0], dim=1).view(b, k, v)
             if t < min_words:
                 logp[:, :, self.eos_id] = float("-inf")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from langnav.tasks.speaker.routes import route_features
+from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.tasks.speaker.task import SpeakerTask, load_speaker
 from langnav.world.routes import sample_routes
 
@@ -81,7 +81,8 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
         keep = rng.random((len(world.scans), features.shape[2])) >= config.env_dropout
         scan_of = np.repeat(np.arange(len(world.scans)), world.sizes)
         features = features * keep[scan_of][:, None, :] / (1.0 - config.env_dropout)
-    route, route_len = route_features(world, features.astype(np.float32), paths, headings)
+    features = features.astype(np.float32)
+    route, route_len, step_vp, step_heading = route_features(world, features, paths, headings)
     gen = torch.Generator().manual_seed(config.seed)
     texts: list[list[str]] = [[] for _ in paths]
     with torch.no_grad():
@@ -89,11 +90,12 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
             idx = np.arange(lo, min(lo + 256, len(paths)))
             steps = int(route_len[idx].max())
             r, rl = torch.from_numpy(route[idx, :steps]), torch.from_numpy(route_len[idx])
+            views = torch.from_numpy(panorama_views(features, step_vp[idx, :steps], step_heading[idx, :steps]))
             for _ in range(config.instructions):
                 if config.decode == "beam":
-                    seqs = [h[0][0] for h in model.beam_search(r, rl, beam=config.beam, min_words=config.min_words)]
+                    seqs = [h[0][0] for h in model.beam_search(r, rl, views, beam=config.beam, min_words=config.min_words)]
                 elif config.decode in ("greedy", "sample"):
-                    seqs = model.generate(r, rl, sample=config.decode == "sample", temperature=config.temperature, min_words=config.min_words, generator=gen)
+                    seqs = model.generate(r, rl, views, sample=config.decode == "sample", temperature=config.temperature, min_words=config.min_words, generator=gen)
                 else:
                     raise ValueError(f"decode must be greedy, sample or beam, not {config.decode!r}")
                 for i, s in zip(idx, seqs):

@@ -22,7 +22,7 @@ from torch import nn
 
 from langnav.env import IGNORE
 from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask, _inputs
-from langnav.tasks.speaker.routes import route_features
+from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.world import World
 from langnav.world.geometry import heading_of
 
@@ -76,13 +76,14 @@ def speaker_scores(speaker: nn.Module, world: World, features: np.ndarray, cands
     b, k = cands.follower_logp.shape
     flat = [p for per in cands.paths for p in per]
     heads = np.repeat(data.headings[index], k)
-    route, route_len = route_features(world, features, flat, heads)
+    route, route_len, step_vp, step_heading = route_features(world, features, flat, heads)
+    views = torch.from_numpy(panorama_views(features, step_vp, step_heading))
     tok = torch.from_numpy(np.repeat(tokens_of, k, axis=0))
     lens = torch.from_numpy(np.repeat(lengths_of, k))
     was = speaker.training
     speaker.eval()
     with torch.no_grad():
-        out = speaker.sequence_log_prob(torch.from_numpy(route), torch.from_numpy(route_len), tok[:, : int(lens.max())], lens)
+        out = speaker.sequence_log_prob(torch.from_numpy(route), torch.from_numpy(route_len), tok[:, : int(lens.max())], lens, views)
     speaker.train(was)
     return out.numpy().reshape(b, k)
 

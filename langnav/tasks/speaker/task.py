@@ -23,7 +23,7 @@ from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig
 from langnav.tasks.speaker.metrics import bleu4
-from langnav.tasks.speaker.routes import route_features, step_dim
+from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.text.vocab import Tokenizer
 from langnav.training.config import StageConfig, TrainConfig
 from langnav.training.plugin import TaskPlugin, register_task
@@ -58,6 +58,8 @@ class RouteSet:
     paths: list[np.ndarray]
     route: np.ndarray
     route_len: np.ndarray
+    step_vp: np.ndarray
+    step_heading: np.ndarray
     references: list[list[str]]
     instr_route: np.ndarray
     tokens: np.ndarray
@@ -110,20 +112,21 @@ class SpeakerTask(TaskPlugin):
             k = by_path[e.path_id]
             refs[k].append(e.instruction)
             instr_route.append(k)
-        route, route_len = route_features(w, self.data.features, paths, np.array(headings, dtype=np.float64))
+        route, route_len, step_vp, step_heading = route_features(w, self.data.features, paths, np.array(headings, dtype=np.float64))
         tok = self.tokenizer
         ids = [tok.encode(e.instruction, self.config.model.max_words) for e in episodes]
         lengths = np.array([len(s) for s in ids], dtype=np.int64)
         tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
         for i, s in enumerate(ids):
             tokens[i, : len(s)] = s
-        return RouteSet(list(by_path), paths, route, route_len, refs, np.array(instr_route, dtype=np.int64), tokens, lengths)
+        return RouteSet(list(by_path), paths, route, route_len, step_vp, step_heading, refs, np.array(instr_route, dtype=np.int64), tokens, lengths)
 
     def build_model(self) -> nn.Module:
         """A fresh speaker for this vocabulary and feature size."""
         emb, freeze = self.data._embeddings()
         tok = self.tokenizer
-        return Speaker(self.config.model, len(tok), step_dim(self.data.features.shape[2]), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb, freeze_embeddings=freeze)
+        d = self.data.features.shape[2]
+        return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb, freeze_embeddings=freeze)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature store (as the follower's)."""
@@ -134,24 +137,24 @@ class SpeakerTask(TaskPlugin):
         self.data.check_checkpoint(extra, file)
 
     # ----- training / evaluation ---------------------------------------------------------------
-    def batch(self, data: RouteSet, index: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Route features, route lengths, tokens and token lengths of instructions ``index``."""
-        r = data.instr_route[index]
+    def routes(self, data: RouteSet, r: np.ndarray) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Step features, lengths and panorama views of routes ``r``."""
         steps = int(data.route_len[r].max())
+        views = panorama_views(self.data.features, data.step_vp[r, :steps], data.step_heading[r, :steps])
+        return torch.from_numpy(data.route[r, :steps]), torch.from_numpy(data.route_len[r]), torch.from_numpy(views)
+
+    def batch(self, data: RouteSet, index: np.ndarray) -> tuple[torch.Tensor, ...]:
+        """Route features, route lengths, tokens, token lengths and views of instructions ``index``."""
+        route, route_len, views = self.routes(data, data.instr_route[index])
         words = int(data.lengths[index].max())
-        return (
-            torch.from_numpy(data.route[r, :steps]),
-            torch.from_numpy(data.route_len[r]),
-            torch.from_numpy(data.tokens[index, :words]),
-            torch.from_numpy(data.lengths[index]),
-        )
+        return route, route_len, torch.from_numpy(data.tokens[index, :words]), torch.from_numpy(data.lengths[index]), views
 
     def loss(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, float]]:
         """Mean word cross-entropy of a random batch of training instructions."""
         data = self.splits[stage.data]
         index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
-        route, route_len, tokens, _ = self.batch(data, index)
-        logits = model(route, route_len, tokens)
+        route, route_len, tokens, _, views = self.batch(data, index)
+        logits = model(route, route_len, tokens, views)
         loss = F.cross_entropy(logits.reshape(-1, logits.shape[2]), tokens.reshape(-1), ignore_index=0)
         return loss, {}
 
@@ -167,13 +170,11 @@ class SpeakerTask(TaskPlugin):
         with torch.no_grad():
             for lo in range(0, len(data.paths), batch):
                 idx = np.arange(lo, min(lo + batch, len(data.paths)))
-                steps = int(data.route_len[idx].max())
-                route = torch.from_numpy(data.route[idx, :steps])
-                route_len = torch.from_numpy(data.route_len[idx])
+                route, route_len, views = self.routes(data, idx)
                 if beam > 0:
-                    seqs = [hyps[0][0] for hyps in model.beam_search(route, route_len, beam=beam)]
+                    seqs = [hyps[0][0] for hyps in model.beam_search(route, route_len, views, beam=beam)]
                 else:
-                    seqs = model.generate(route, route_len)
+                    seqs = model.generate(route, route_len, views)
                 out += [self.tokenizer.decode(s) for s in seqs]
         model.train(was)
         return out
@@ -192,8 +193,8 @@ class SpeakerTask(TaskPlugin):
         with torch.no_grad():
             for lo in range(0, len(data), 512):
                 idx = np.arange(lo, min(lo + 512, len(data)))
-                route, route_len, tokens, lengths = self.batch(data, idx)
-                nll -= float(model.sequence_log_prob(route, route_len, tokens, lengths).sum())
+                route, route_len, tokens, lengths, views = self.batch(data, idx)
+                nll -= float(model.sequence_log_prob(route, route_len, tokens, lengths, views).sum())
                 words += int(lengths.sum())
         model.train(was)
         return {"n": len(data.paths), "BLEU": bleu4(hyps, data.references), "word_loss": nll / max(1, words), "length": float(np.mean([len(h.split()) for h in hyps]))}
