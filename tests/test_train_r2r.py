@@ -219,6 +219,22 @@ def test_resume_continues_the_log(tmp_path: Path):
     assert set(json.loads((run / "metrics" / "val_unseen.json").read_text())) == R2R_KEYS
 
 
+def test_weight_average_is_what_is_evaluated_and_saved(tmp_path: Path):
+    run = tmp_path / "run"
+    over = {"train.eval_every": 20, "train.checkpoint_every": 20, "train.optim.ema": 0.9}
+    Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 20, "teacher"),), **over)), run).fit()
+    last = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    best = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)
+    assert "train_model" in last and "train_model" not in best
+    key = next(k for k in last["model"] if k.endswith("weight"))
+    assert not torch.equal(last["model"][key], last["train_model"][key])  # the average differs from the raw weights
+    assert torch.equal(best["model"][key], last["model"][key])  # best (the only evaluation) holds the average
+    # resuming restores the raw weights for training and the average for evaluation
+    Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 30, "teacher"),), **over)), run, resume=True).fit()
+    again = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    assert again["state"]["iteration"] == 30 and "train_model" in again
+
+
 def test_resume_without_checkpoint_fails(tmp_path: Path):
     with pytest.raises(LangnavError, match="--resume: no checkpoint"):
         Trainer(R2RFollowerTask(tiny_config()), tmp_path / "empty", resume=True).fit()

@@ -21,6 +21,9 @@ class OptimConfig:
     """Iterations between halvings for the ``step`` schedule."""
     warmup: int = 0
     """Linear warm-up iterations."""
+    ema: float = 0.0
+    """Decay of an exponential moving average of the weights, which is then what is evaluated and
+    saved as the model (0: off; e.g. 0.999)."""
 
 
 @dataclass

@@ -52,6 +52,7 @@ class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
     def __init__(self, task: TaskPlugin, run_dir: str | Path, *, resume: bool = False, command: list[str] | None = None) -> None:
+        self._ema = None
         self.task = task
         self.cfg = task.train_config
         self.run_dir = Path(run_dir)
@@ -107,10 +108,18 @@ class Trainer:
                 raise LangnavError(f"--resume: no checkpoint at {last}")
             ckpt = torch.load(last, map_location="cpu", weights_only=False)
             self.task.check_checkpoint(ckpt.get("extra", {}), str(last))
-            model.load_state_dict(ckpt["model"])
+            model.load_state_dict(ckpt.get("train_model", ckpt["model"]))
             optim.load_state_dict(ckpt["optim"])
             state.update(ckpt["state"])
             rng = np.random.default_rng(self.cfg.seed + self.rank + 7919 * state["iteration"])
+        ema = None
+        if self.cfg.optim.ema > 0:
+            from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+            ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema), use_buffers=True)
+            if self.resume:
+                ema.module.load_state_dict(ckpt["model"])
+        self._ema = ema
         net: nn.Module = model
         log_file = self.run_dir / "log.csv"
         writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
@@ -138,6 +147,8 @@ class Trainer:
             if self.cfg.optim.grad_clip > 0:
                 nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
             optim.step()
+            if ema is not None:
+                ema.update_parameters(model)
             state["iteration"] = it = it + 1
             bar.update(1)
             row = {"iteration": it, "stage": stage.name, "lr": lr, "loss": float(loss.detach()), **logs}
@@ -185,9 +196,12 @@ class Trainer:
         return o.lr * scale
 
     def _evaluate(self, model, state, optim, log_file, writer, it: int, stage: str) -> bool:
-        """Evaluate on rank 0; update best.pt; returns whether to stop early."""
+        """Evaluate on rank 0 (the weight average when ``optim.ema`` is set); update best.pt;
+        returns whether to stop early."""
         if not self.is_main:
             return False
+        if self._ema is not None:
+            model = self._ema.module
         model.eval()
         row: dict[str, Any] = {"iteration": it, "stage": stage}
         with torch.no_grad():
@@ -219,8 +233,14 @@ class Trainer:
 
     def _save(self, path: Path, model, optim, state) -> None:
         tmp = path.with_suffix(".tmp")
+        extra = {}
+        if self._ema is not None and model is not self._ema.module:
+            # "model" is always the weights to evaluate; the raw ones are kept for --resume.
+            extra["train_model"] = model.state_dict()
+            model = self._ema.module
         torch.save(
             {
+                **extra,
                 "task": self.task.name,
                 "model": model.state_dict(),
                 "optim": optim.state_dict(),
