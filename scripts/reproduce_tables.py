@@ -98,33 +98,45 @@ def command(name: str, overrides: dict, seed: int, run_dir: Path, args: argparse
     return cmd
 
 
-def run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> dict[str, dict]:
-    """Train one run (or reuse its finished folder); returns its metrics per split."""
-    run_dir = args.runs / args.world / f"{name}_seed{seed}"
+def run_dir_of(name: str, seed: int, args: argparse.Namespace) -> Path:
+    return args.runs / args.world / f"{name}_seed{seed}"
+
+
+def metrics_of(run_dir: Path) -> dict[str, dict]:
+    return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+
+
+def try_run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> bool:
+    """Train one run unless it is finished or another worker holds it; whether it is finished."""
+    run_dir = run_dir_of(name, seed, args)
     done = run_dir / "metrics" / "val_unseen.json"
+    if done.exists() and not args.force:
+        return True
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = run_dir / ".training"
-    if done.exists() and not args.force:
-        pass
-    elif not _claim(lock):
-        print(f"[tables] waiting for {run_dir} (another invocation is training it)", flush=True)
-        while lock.exists() and not done.exists():
-            time.sleep(10)
-        if not done.exists():
-            raise SystemExit(f"{run_dir}: the other invocation stopped without metrics; rerun")
-    else:
-        cmd = command(name, overrides, seed, run_dir, args)
-        print(f"[tables] start {run_dir}", flush=True)
-        t0 = time.time()
-        try:
-            with open(run_dir / "stdout.log", "w") as log:
-                rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
-        finally:
-            lock.unlink(missing_ok=True)
-        if rc != 0:
-            raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {run_dir / 'stdout.log'}")
-        print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
-    return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+    if not _claim(lock):
+        return False
+    cmd = command(name, overrides, seed, run_dir, args)
+    print(f"[tables] start {run_dir}", flush=True)
+    t0 = time.time()
+    try:
+        with open(run_dir / "stdout.log", "w") as log:
+            rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+    finally:
+        lock.unlink(missing_ok=True)
+    if rc != 0:
+        raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {run_dir / 'stdout.log'}")
+    print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
+    return True
+
+
+def worker(jobs: list[tuple[str, int]], cfgs: dict[str, dict], args: argparse.Namespace) -> None:
+    """Train every job not finished and not held by another worker; then wait for the held ones."""
+    while True:
+        finished = [try_run(name, cfgs[name], seed, args) for name, seed in jobs]
+        if all(finished):
+            return
+        time.sleep(10)
 
 
 def _claim(lock: Path) -> bool:
@@ -184,8 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(name, seed) for seed in range(args.seeds) for name in names]
     t0 = time.time()
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        futures = {job: pool.submit(run, job[0], cfgs[job[0]], job[1], args) for job in jobs}
-        results = {job: f.result() for job, f in futures.items()}
+        for f in [pool.submit(worker, jobs, cfgs, args) for _ in range(max(1, args.jobs))]:
+            f.result()
+    results = {(name, seed): metrics_of(run_dir_of(name, seed, args)) for name, seed in jobs}
     args.out_dir.mkdir(parents=True, exist_ok=True)
     for t in tables:
         text = table_markdown(t, results, args)
