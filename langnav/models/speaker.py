@@ -146,7 +146,18 @@ class Speaker(nn.Module):
 
     # ----- decoding ---------------------------------------------------------------------------
     @torch.no_grad()
-    def generate(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None, *, sample: bool = False, temperature: float = 1.0, max_words: int | None = None, min_words: int = 1, generator: torch.Generator | None = None) -> list[list[int]]:
+    def generate(
+        self,
+        route: torch.Tensor,
+        route_len: torch.Tensor,
+        views: torch.Tensor | None = None,
+        *,
+        sample: bool = False,
+        temperature: float = 1.0,
+        max_words: int | None = None,
+        min_words: int = 1,
+        generator: torch.Generator | None = None,
+    ) -> list[list[int]]:
         """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included).
 
         ``<EOS>`` is not allowed before ``min_words`` words."""
@@ -175,7 +186,16 @@ class Speaker(nn.Module):
         return [s[: s.index(self.eos_id)] if self.eos_id in s else s for s in seqs]
 
     @torch.no_grad()
-    def beam_search(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None, *, beam: int = 4, max_words: int | None = None, min_words: int = 0) -> list[list[tuple[list[int], float]]]:
+    def beam_search(
+        self,
+        route: torch.Tensor,
+        route_len: torch.Tensor,
+        views: torch.Tensor | None = None,
+        *,
+        beam: int = 4,
+        max_words: int | None = None,
+        min_words: int = 0,
+    ) -> list[list[tuple[list[int], float]]]:
         """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first.
 
         Hypotheses may not end before ``min_words`` words."""

@@ -125,7 +125,19 @@ def as_results(world: World, path: np.ndarray, start_heading: float) -> list[lis
     return [[v, h, 0.0] for v, h in zip(ids, heads)]
 
 
-def pragmatic_predict(task: R2RFollowerTask, follower: nn.Module, speaker: nn.Module, speaker_tokenizer, data: EpisodeSet, *, k: int, lam: float = 0.95, temperature: float = 1.0, batch: int = 64, seed: int = 0) -> tuple[dict[str, list], dict[str, list]]:
+def pragmatic_predict(
+    task: R2RFollowerTask,
+    follower: nn.Module,
+    speaker: nn.Module,
+    speaker_tokenizer,
+    data: EpisodeSet,
+    *,
+    k: int,
+    lam: float = 0.95,
+    temperature: float = 1.0,
+    batch: int = 64,
+    seed: int = 0,
+) -> tuple[dict[str, list], dict[str, list]]:
     """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen routes alone)."""
     max_words = speaker.config.max_words
     ids = [speaker_tokenizer.encode(e.instruction, max_words) for e in data.episodes]
