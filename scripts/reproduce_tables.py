@@ -62,7 +62,7 @@ def configs(iterations: int) -> dict[str, dict]:
 TABLES: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "ablation": ("does the benchmark need language and perception?", [
         ("full model (default)", "default"),
-        ("every instruction word <UNK>", "unk"),
+        ("every instruction word `<UNK>`", "unk"),
         ("perception features zeroed", "zero_features"),
     ]),
     "3.1": ("feedback during training", [
