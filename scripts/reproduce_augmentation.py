@@ -112,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     def follower(kind: str) -> None:
         out = root / f"follower_{kind}"
         preset = ["--preset", args.preset] if args.preset else []
-        cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, "--set", f"data.augmented={aug}",
+        extra = [] if kind == "gt" else ["--set", f"data.augmented={aug}"]
+        cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, *extra,
                       "--set", f"train.stages={json.dumps(follower_stages(kind, iterations, teacher_share))}",
                       "--set", f"train.eval_every={max(1, iterations // 4)}")
         run(cmd, out / "metrics" / "val_unseen.json", out / "stdout.log")
