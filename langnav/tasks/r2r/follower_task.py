@@ -345,6 +345,13 @@ class R2RFollowerTask(TaskPlugin):
 
 def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer, dict[str, Any]]:
     """Config, tokenizer and raw checkpoint of a follower run (errors name the file)."""
+    return load_task_checkpoint(checkpoint, "r2r", R2RFollowerConfig(), "an R2R follower")
+
+
+def load_task_checkpoint(checkpoint: str | Path, task: str, config: Any, what: str) -> tuple[Any, Tokenizer, dict[str, Any]]:
+    """``config`` updated from a ``task`` run's checkpoint, its tokenizer and the raw checkpoint.
+
+    ``what`` names the kind of checkpoint in errors (e.g. "a speaker")."""
     from langnav.config import apply_overrides
 
     path = Path(checkpoint)
@@ -354,9 +361,9 @@ def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer,
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises many types for a corrupt file
         raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("task") != "r2r":
-        raise LangnavError(f"{path}: not an R2R follower checkpoint (task {ckpt.get('task') if isinstance(ckpt, dict) else '?'})")
-    cfg = apply_overrides(R2RFollowerConfig(), ckpt["config"], source=str(path))
+    if not isinstance(ckpt, dict) or ckpt.get("task") != task:
+        raise LangnavError(f"{path}: not {what} checkpoint (task {ckpt.get('task') if isinstance(ckpt, dict) else '?'})")
+    cfg = apply_overrides(config, ckpt["config"], source=str(path))
     tokenizer = Tokenizer(ckpt["extra"]["vocab"])
     tokenizer.check(ckpt["extra"]["vocab_hash"], file=str(path))
     return cfg, tokenizer, ckpt

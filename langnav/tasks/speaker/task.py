@@ -18,10 +18,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.errors import LangnavError
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.r2r.config import R2RTaskConfig
-from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig
+from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.text.vocab import Tokenizer
@@ -202,18 +201,4 @@ class SpeakerTask(TaskPlugin):
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
     """Config, tokenizer and raw checkpoint of a speaker run (errors name the file)."""
-    from langnav.config import apply_overrides
-
-    path = Path(checkpoint)
-    if not path.exists():
-        raise LangnavError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("task") != "speaker":
-        raise LangnavError(f"{path}: not a speaker checkpoint (task {ckpt.get('task') if isinstance(ckpt, dict) else '?'})")
-    cfg = apply_overrides(SpeakerTaskConfig(), ckpt["config"], source=str(path))
-    tokenizer = Tokenizer(ckpt["extra"]["vocab"])
-    tokenizer.check(ckpt["extra"]["vocab_hash"], file=str(path))
-    return cfg, tokenizer, ckpt
+    return load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker")
