@@ -15,7 +15,9 @@ from langnav.config import apply_overrides
 from langnav.tasks.r2r.dataset import load_r2r
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
+from langnav.tasks.speaker.landmarks import grounded, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
+from langnav.tasks.speaker.roundtrip import round_trip
 from langnav.tasks.speaker.pragmatic import choose, exploration_path, pragmatic_predict, propose, speaker_scores
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim
 from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig, load_speaker
@@ -69,9 +71,15 @@ def speaker_model(speaker_run):
 
 
 @pytest.fixture(scope="module")
-def follower(tmp_path_factory):
+def follower_run(tmp_path_factory):
     run = tmp_path_factory.mktemp("follower-run")
     Trainer(R2RFollowerTask(tiny_follower_config()), run).fit()
+    return run
+
+
+@pytest.fixture(scope="module")
+def follower(follower_run):
+    run = follower_run
     task = R2RFollowerTask(tiny_follower_config())
     task.setup(None, splits=["val_unseen"])
     model = task.build_model()
@@ -89,7 +97,8 @@ def test_tiny_speaker_training_lowers_its_loss(speaker_run):
     for split in ("val_seen", "val_unseen"):
         m = json.loads((run / "metrics" / f"{split}.json").read_text())
         assert m == pytest.approx(final[split])
-        assert set(m) == {"n", "BLEU", "word_loss", "length"} and 0 <= m["BLEU"] <= 100 and m["n"] == 40
+        assert set(m) == {"n", "BLEU", "word_loss", "length", "landmarks"} and 0 <= m["BLEU"] <= 100 and m["n"] == 40
+        assert 0 <= m["landmarks"] <= 1
         rows = json.loads((run / "metrics" / f"{split}_results.json").read_text())
         assert len(rows) == 40 and all(r["instruction"] and r["references"] for r in rows)
 
@@ -296,3 +305,78 @@ def test_landmark_check_accepts_the_annotators_landmarks_and_rejects_absent_obje
     bad = check_landmarks(houses, absent, cats, cols)
     assert bad.mentioned == len(absent) > 0 and bad.grounded == 0
     assert world.num_viewpoints == sum(h.scan.num_viewpoints for h in synth.houses)
+
+
+# ----- landmark head, grounded decoding, round trip ----------------------------------------------
+def test_landmark_labels_agree_with_the_landmark_check(speaker_model):
+    task, _ = speaker_model
+    w = task.data.world
+    data = task.splits["val_unseen"]
+    checked = 0
+    for path in data.paths[:20]:
+        scan = w.scan_name_of(int(path[0]))
+        local = path - int(w.offsets[w.scan_index(scan)])
+        house = task.data.houses[scan]
+        from_labels = task.near[path].any(0) | task.stop[path[-1]]
+        for k, c in enumerate(task.categories):
+            assert bool(from_labels[k]) == grounded(house, local, c, None), (scan, c)
+        checked += int(from_labels.sum())
+    assert checked > 0
+
+
+def test_landmark_words_skip_colour_room_and_shared_words():
+    vocab = ["<PAD>", "teddy", "bear", "dining", "table", "orange", "toilet", "bed", "potted", "plant"]
+    cats = ["teddy bear", "dining table", "orange", "toilet", "bed", "potted plant", "bear"]
+    pairs = dict((cats[k], vocab[t]) for t, k in landmark_words(vocab, cats, ["orange", "dining room", "toilet"]))
+    assert pairs == {"teddy bear": "teddy", "dining table": "table", "bed": "bed", "potted plant": "potted"}
+
+
+def test_landmark_head_trains_and_the_grounding_bias_lands_on_category_words(speaker_run, speaker_model):
+    task, model = speaker_model
+    run, _ = speaker_run
+    with open(run / "log.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert "landmark_loss" in rows[0] and float(rows[-1]["landmark_loss"]) < float(rows[0]["landmark_loss"])
+    route, route_len, views = task.routes(task.splits["val_unseen"], np.arange(4))
+    mask = torch.arange(views.shape[1])[None, :] < route_len[:, None]
+    assert model.grounding_bias(views, mask, 0.0) is None
+    bias = model.grounding_bias(views, mask, 2.0)
+    words = model.landmark_words
+    assert len(words) > 20
+    others = torch.ones(model.vocab_size, dtype=torch.bool)
+    others[words[:, 0]] = False
+    assert (bias[:, others] == 0).all() and (bias[:, words[:, 0]] <= 0).all() and (bias[:, words[:, 0]] < 0).any()
+    logp = torch.nn.functional.logsigmoid(model.landmark_logits(views).masked_fill(~mask[:, :, None], float("-inf")).amax(1))
+    assert torch.allclose(bias[:, words[:, 0]], 2.0 * logp[:, words[:, 1]])
+    # A bias of 0 decodes exactly as before; a strong one names only what the head detects.
+    assert model.generate(route, route_len, views, grounding=0.0) == model.generate(route, route_len, views)
+    strong = model.generate(route, route_len, views, grounding=50.0)
+    detected = logp > np.log(0.5)
+    for i, seq in enumerate(strong):
+        for t, k in words.tolist():
+            if t in seq:
+                assert detected[i, k], (task.tokenizer.decode(seq), task.categories[k])
+
+
+def test_round_trip_with_the_human_instructions_equals_the_human_score(follower):
+    task, model = follower
+    data = task.splits["val_unseen"]
+    texts = {e.path_id: e.instruction for e in reversed(data.episodes)}  # reversed: the first one wins
+    out = round_trip(task, model, data, texts)
+    assert out["speaker"]["n"] == out["human"]["n"] == len({e.path_id for e in data.episodes})
+    assert out["speaker"] == pytest.approx(out["human"])
+    with pytest.raises(ValueError, match="no speaker instruction"):
+        round_trip(task, model, data, {})
+
+
+def test_eval_speaker_cli_reports_bleu_landmarks_and_round_trip(speaker_run, follower_run, tmp_path):
+    run, _ = speaker_run
+    metrics = tmp_path / "m.json"
+    cmd = [sys.executable, "-m", "langnav.cli.main", "eval", "speaker", "--checkpoint", str(run / "checkpoints" / "best.pt"),
+           "--split", "val_unseen", "--follower", str(follower_run / "checkpoints" / "best.pt"), "--metrics", str(metrics)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    m = json.loads(metrics.read_text())["val_unseen"]
+    assert m["routes"] == 40 and 0 <= m["BLEU"] <= 100 and 0 <= m["landmarks"] <= 1
+    assert set(m["round_trip"]) == {"speaker", "human"} and 0 <= m["round_trip"]["speaker"]["SR"] <= 1
+    assert "round trip SR" in out.stdout

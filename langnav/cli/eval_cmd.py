@@ -1,4 +1,4 @@
-"""``langnav eval r2r``: score a results file, or run a baseline agent and score it."""
+"""``langnav eval r2r``: score a results file, or run a baseline agent and score it (``eval speaker``: :mod:`langnav.cli.eval_speaker`)."""
 
 from __future__ import annotations
 
@@ -45,6 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r2r.add_argument("--gen-episodes", type=int, default=500, help="sampled routes when no --data is given")
     r2r.add_argument("--no-cache", action="store_true", help="do not use the on-disk graph cache")
     r2r.set_defaults(func=run_eval_r2r)
+    from langnav.cli import eval_speaker
+
+    eval_speaker.add_parser(tasks)
 
 
 def run_eval_r2r(args: argparse.Namespace) -> int:

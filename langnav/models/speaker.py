@@ -7,8 +7,15 @@ decoder writes the instruction word by word, attending (dot product) over the en
 with ``view_attention``, over every view of every step's panorama (each view's feature with its
 direction relative to the agent), so a word like "sofa" can look at the view that shows it.
 
+With ``landmark_classes`` > 0 (worlds with object annotations), a landmark head reads every
+projected view and predicts, per step, which object categories are on or beside the route there
+(max over the 36 views; trained with binary cross-entropy next to the word loss). Decoding then
+adds ``grounding * log p(category on the route)`` to the logit of the word that starts each
+category's name (``landmark_words``), so the speaker names what it has detected rather than what
+the room type makes likely.
+
 Decoding: greedy, sampling (temperature) and beam search; :meth:`Speaker.sequence_log_prob` scores
-given instructions (for pragmatic re-ranking, log P(instruction | route)).
+given instructions (for pragmatic re-ranking, log P(instruction | route); never biased).
 """
 
 from __future__ import annotations
@@ -38,11 +45,16 @@ class SpeakerConfig:
     """Longest instruction decoded (tokens, including ``<EOS>``)."""
     view_attention: bool = True
     """Also attend over the 36 views of every step (landmarks beside the route)."""
+    landmark_weight: float = 1.0
+    """Weight of the landmark head's loss (used where the world has object annotations)."""
+    grounding: float = 0.0
+    """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off)."""
 
 
-Memory = tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]
+Memory = tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]
 """What the decoder attends over: encoded steps (B, T, H), their mask (B, T), and projected
-views (B, T * 36, H) with their mask, or None without view attention."""
+views (B, T * 36, H) with their mask, or None without view attention; last, a bias (B, vocab)
+added to every step's logits, or None."""
 
 
 class Speaker(nn.Module):
@@ -55,6 +67,8 @@ class Speaker(nn.Module):
         view_dim: size of one panorama view (feature + 4 direction values) for view attention.
         bos_id, eos_id: the tokenizer's begin and end tokens.
         embeddings: optional initial word embedding matrix; ``freeze_embeddings`` keeps it fixed.
+        landmark_classes: object categories of the landmark head (0: no head).
+        landmark_words: (token id, category) pairs the grounding bias applies to.
     """
 
     def __init__(
@@ -68,6 +82,8 @@ class Speaker(nn.Module):
         eos_id: int,
         embeddings: torch.Tensor | None = None,
         freeze_embeddings: bool = False,
+        landmark_classes: int = 0,
+        landmark_words: list[tuple[int, int]] | None = None,
     ) -> None:
         super().__init__()
         c = self.config = config
@@ -91,10 +107,32 @@ class Speaker(nn.Module):
         self.combine = nn.Linear((3 if self.use_views else 2) * c.hidden, c.hidden)
         self.out = nn.Linear(c.hidden, vocab_size)
         self.drop = nn.Dropout(c.dropout)
+        self.landmark_head = nn.Linear(c.hidden, landmark_classes) if self.use_views and landmark_classes > 0 else None
+        pairs = torch.tensor(landmark_words or [], dtype=torch.long).reshape(-1, 2)
+        self.register_buffer("landmark_words", pairs, persistent=False)
+
+    # ----- landmarks --------------------------------------------------------------------------
+    def landmark_logits(self, views: torch.Tensor) -> torch.Tensor:
+        """Per step, logits (B, T, C) that each object category is on or beside the route there."""
+        if self.landmark_head is None:
+            raise ValueError("this speaker has no landmark head")
+        return self.landmark_head(self.view_proj(views)).amax(dim=2)
+
+    def grounding_bias(self, views: torch.Tensor, mask: torch.Tensor, weight: float) -> torch.Tensor | None:
+        """(B, vocab) ``weight * log p`` of each landmark word's category somewhere on the route."""
+        if weight <= 0 or self.landmark_head is None or len(self.landmark_words) == 0:
+            return None
+        logits = self.landmark_logits(views).masked_fill(~mask[:, :, None], float("-inf"))
+        logp = F.logsigmoid(logits.amax(dim=1))  # (B, C): the best step
+        bias = torch.zeros(views.shape[0], self.vocab_size, device=views.device)
+        tok, cls = self.landmark_words[:, 0], self.landmark_words[:, 1]
+        bias[:, tok] = weight * logp[:, cls]
+        return bias
 
     # ----- encoder / decoder ------------------------------------------------------------------
-    def encode(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None) -> tuple[Memory, tuple[torch.Tensor, torch.Tensor]]:
-        """route (B, T, F), route_len (B,), views (B, T, 36, V) → decoder memory and initial state."""
+    def encode(self, route: torch.Tensor, route_len: torch.Tensor, views: torch.Tensor | None = None, grounding: float = 0.0) -> tuple[Memory, tuple[torch.Tensor, torch.Tensor]]:
+        """route (B, T, F), route_len (B,), views (B, T, 36, V) → decoder memory and initial state
+        (with the grounding bias of weight ``grounding``, see :meth:`grounding_bias`)."""
         x = self.step_proj(route)
         out, _ = self.route_lstm(x)
         rows = torch.arange(route.shape[0], device=route.device)
@@ -102,14 +140,15 @@ class Speaker(nn.Module):
         mask = torch.arange(route.shape[1], device=route.device)[None, :] < route_len[:, None]
         h0 = torch.tanh(self.init_h(last)).unsqueeze(0)
         c0 = self.init_c(last).unsqueeze(0)
-        vmem = vmask = None
+        vmem = vmask = bias = None
         if self.use_views:
             if views is None:
                 raise ValueError("this speaker attends over the panorama: pass views (see panorama_views)")
             b, t, n, _ = views.shape
             vmem = self.drop(self.view_proj(views)).reshape(b, t * n, -1)
             vmask = mask[:, :, None].expand(b, t, n).reshape(b, t * n)
-        return (self.drop(out * mask[:, :, None]), mask, vmem, vmask), (h0, c0)
+            bias = self.grounding_bias(views, mask, grounding)
+        return (self.drop(out * mask[:, :, None]), mask, vmem, vmask, bias), (h0, c0)
 
     @staticmethod
     def _attend(query: torch.Tensor, keys: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -118,13 +157,14 @@ class Speaker(nn.Module):
 
     def decode(self, memory: Memory, state: tuple[torch.Tensor, torch.Tensor], inputs: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
         """Logits (B, L, V) of the next word after each of ``inputs`` (B, L); the new state."""
-        ctx, mask, vmem, vmask = memory
+        ctx, mask, vmem, vmask, bias = memory
         h, state = self.decoder(self.drop(self.embedding(inputs)), state)
         parts = [self._attend(self.attn_proj(h), ctx, mask), h]
         if vmem is not None:
             parts.insert(1, self._attend(self.view_attn_proj(h), vmem, vmask))
         mixed = self.drop(torch.tanh(self.combine(torch.cat(parts, dim=2))))
-        return self.out(mixed), state
+        logits = self.out(mixed)
+        return (logits if bias is None else logits + bias[:, None, :]), state
 
     @staticmethod
     def _repeat(memory: Memory, k: int) -> Memory:
@@ -157,12 +197,14 @@ class Speaker(nn.Module):
         max_words: int | None = None,
         min_words: int = 1,
         generator: torch.Generator | None = None,
+        grounding: float | None = None,
     ) -> list[list[int]]:
         """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included).
 
-        ``<EOS>`` is not allowed before ``min_words`` words."""
+        ``<EOS>`` is not allowed before ``min_words`` words; ``grounding`` (default: the config's)
+        weighs the landmark bias."""
         max_words = max_words or self.config.max_words
-        memory, state = self.encode(route, route_len, views)
+        memory, state = self.encode(route, route_len, views, self.config.grounding if grounding is None else grounding)
         b = route.shape[0]
         word = torch.full((b, 1), self.bos_id, dtype=torch.long, device=route.device)
         done = torch.zeros(b, dtype=torch.bool, device=route.device)
@@ -195,13 +237,15 @@ class Speaker(nn.Module):
         beam: int = 4,
         max_words: int | None = None,
         min_words: int = 0,
+        grounding: float | None = None,
     ) -> list[list[tuple[list[int], float]]]:
         """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first.
 
-        Hypotheses may not end before ``min_words`` words."""
+        Hypotheses may not end before ``min_words`` words. With a ``grounding`` bias (default:
+        the config's) the scores are of the biased distribution."""
         max_words = max_words or self.config.max_words
         b = route.shape[0]
-        memory, (h, c) = self.encode(route, route_len, views)
+        memory, (h, c) = self.encode(route, route_len, views, self.config.grounding if grounding is None else grounding)
         k = beam
         # Every route's beam lives in rows b*k .. b*k + k - 1.
         memory = self._repeat(memory, k)

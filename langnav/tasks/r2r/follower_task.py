@@ -140,6 +140,8 @@ class R2RFollowerTask(TaskPlugin):
         self.splits: dict[str, EpisodeSet] = {}
         self.features: np.ndarray | None = None
         self.feature_name = ""
+        self.houses: dict[str, Any] = {}
+        """The procedural houses by scan name (their object annotations); empty on real R2R."""
 
     @property
     def config(self) -> R2RFollowerConfig:
@@ -151,7 +153,8 @@ class R2RFollowerTask(TaskPlugin):
         """Load the world, features, vocabulary and episodes (and write split files to ``run_dir``)."""
         d = self.config.data
         if d.world == "procedural":
-            raw, world, features, name = _procedural(d)
+            raw, world, features, name, houses = _procedural(d)
+            self.houses = {h.name: h for h in houses}
         elif d.world == "real":
             raw, world, features, name = _real(d, run_dir)
         else:
@@ -169,12 +172,12 @@ class R2RFollowerTask(TaskPlugin):
                 rng = np.random.default_rng(self.config.train.seed)
                 keep = rng.permutation(len(eps))[: max(1, int(round(len(eps) * d.train_fraction)))]
                 eps = [eps[i] for i in sorted(keep)]
-            self.splits[split] = self._arrays(eps)
+            self.splits[split] = self.episode_set(eps)
         if d.augmented:
             aug = load_r2r(d.augmented, self.world).episodes
-            self.splits["augmented"] = self._arrays(aug)
+            self.splits["augmented"] = self.episode_set(aug)
             if "train" in self.splits:
-                self.splits["train+augmented"] = self._arrays(self.splits["train"].episodes + aug)
+                self.splits["train+augmented"] = self.episode_set(self.splits["train"].episodes + aug)
         if run_dir is not None:
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
         self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
@@ -190,7 +193,7 @@ class R2RFollowerTask(TaskPlugin):
         else:
             self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
         self.tokenizer = tokenizer
-        self.splits[split] = self._arrays(load_r2r(r2r_file, self.world).episodes)
+        self.splits[split] = self.episode_set(load_r2r(r2r_file, self.world).episodes)
         self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
 
     def _tokenizer(self, train: list[R2REpisode], run_dir: Path | None) -> Tokenizer:
@@ -204,7 +207,8 @@ class R2RFollowerTask(TaskPlugin):
             raise LangnavError("no training instructions to build a vocabulary from; pass text.vocab")
         return Tokenizer.build([e.instruction for e in train], min_count=t.min_count)
 
-    def _arrays(self, eps: list[R2REpisode]) -> EpisodeSet:
+    def episode_set(self, eps: list[R2REpisode]) -> EpisodeSet:
+        """Episodes as token and index arrays for batched rollouts."""
         tok = self.tokenizer
         w = self.world
         max_len = self.config.text.max_length
@@ -403,7 +407,7 @@ def _procedural(d: R2RDataConfig):
     raw = {}
     for split, items in data.items.items():
         raw[split] = _episodes_from_items(items)
-    return raw, world, features, name
+    return raw, world, features, name, data.houses
 
 
 def _episodes_from_items(items: list[dict]) -> list[R2REpisode]:

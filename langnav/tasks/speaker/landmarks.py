@@ -67,3 +67,50 @@ def check_landmarks(houses: dict[str, House], items: Sequence[tuple[str, np.ndar
             out.mentioned += 1
             out.grounded += grounded(houses[scan], np.asarray(route), category, colour if with_colour else None)
     return out
+
+
+def landmark_labels(house: House, categories: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Per local viewpoint, which categories the check above would accept there: (n, C) bool
+    within :data:`LANDMARK_RANGE_M` (any route step) and within :data:`STOP_RANGE_M` (the goal),
+    both in a room of the viewpoint. Training targets for the speaker's landmark head."""
+    index = {c: k for k, c in enumerate(categories)}
+    n = house.scan.num_viewpoints
+    near = np.zeros((n, len(categories)), dtype=bool)
+    stop = np.zeros_like(near)
+    objs = [o for o in house.objects if o.category in index]
+    if not objs:
+        return near, stop
+    xy = np.array([(o.x, o.y) for o in objs])
+    cat = np.array([index[o.category] for o in objs])
+    room = np.array([o.room for o in objs])
+    pos = house.scan.positions[:, :2]
+    dist = np.hypot(pos[:, None, 0] - xy[None, :, 0], pos[:, None, 1] - xy[None, :, 1])  # (n, O)
+    same = np.zeros_like(dist, dtype=bool)
+    for v in range(n):
+        same[v] = np.isin(room, viewpoint_rooms(house, v))
+    for ok, rng in ((near, LANDMARK_RANGE_M), (stop, STOP_RANGE_M)):
+        v, o = np.nonzero(same & (dist <= rng))
+        ok[v, cat[o]] = True
+    return near, stop
+
+
+def landmark_words(vocab: Sequence[str], categories: Sequence[str], exclude: Sequence[str]) -> list[tuple[int, int]]:
+    """(token id, category index) of the word that starts each category's mention in text.
+
+    That is the first word of the category name that is in ``vocab`` and is neither in ``exclude``
+    (colour and room names, e.g. "orange", "dining", "toilet") nor part of another category's name,
+    e.g. "teddy" for "teddy bear" ("bear" is also a verb), "table" for "dining table". Categories
+    without such a word are left out."""
+    ids = {w: i for i, w in enumerate(vocab)}
+    banned = {w for e in exclude for w in e.split()}
+    count: dict[str, int] = {}
+    for c in categories:
+        for w in set(c.split()):
+            count[w] = count.get(w, 0) + 1
+    out = []
+    for k, c in enumerate(categories):
+        for w in c.split():
+            if w in ids and w not in banned and count[w] == 1:
+                out.append((ids[w], k))
+                break
+    return out

@@ -4,6 +4,11 @@ It reads the same worlds, features and vocabulary as the follower (the R2R data 
 by composition: a :class:`~langnav.tasks.r2r.follower_task.R2RFollowerTask` loads them). Training
 is teacher-forced word cross-entropy; evaluation decodes one instruction per route greedily and
 scores corpus BLEU-4 (sacrebleu) against all of that route's reference instructions.
+
+On the procedural houses the speaker also has a landmark head, trained on the house annotations:
+per route step, the object categories the landmark check (:mod:`langnav.tasks.speaker.landmarks`)
+would accept there. Evaluation then also reports the share of named objects that are on or beside
+the route (``landmarks``).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from torch import nn
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
+from langnav.tasks.speaker.landmarks import check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.text.vocab import Tokenizer
@@ -78,6 +84,12 @@ class SpeakerTask(TaskPlugin):
         self._config = config or SpeakerTaskConfig()
         self.data: R2RFollowerTask | None = None
         self.splits: dict[str, RouteSet] = {}
+        self.categories: list[str] = []
+        self.colours: list[str] = []
+        self.near: np.ndarray | None = None
+        """(V, C) bool: object categories on or beside a route step at each viewpoint (procedural)."""
+        self.stop: np.ndarray | None = None
+        """(V, C) bool: the same for the goal step."""
 
     @property
     def config(self) -> SpeakerTaskConfig:
@@ -96,6 +108,32 @@ class SpeakerTask(TaskPlugin):
         self.data.setup(run_dir, splits=splits, tokenizer=tokenizer)
         for name, eps in self.data.splits.items():
             self.splits[name] = self.route_set(eps.episodes)
+        if self.data.houses:
+            self._landmark_tables()
+
+    def _landmark_tables(self) -> None:
+        from langnav.world.houses.priors import load_priors
+
+        priors = load_priors(self.config.data.synth.priors)
+        self.categories, self.colours = list(priors.categories), list(priors.colours)
+        self.exclude = self.colours + priors.room_types
+        w = self.data.world
+        self.near = np.zeros((w.num_viewpoints, len(self.categories)), dtype=bool)
+        self.stop = np.zeros_like(self.near)
+        for scan in w.scans:
+            house = self.data.houses[scan.name]
+            near, stop = landmark_labels(house, self.categories)
+            rows = np.array([w.global_index(scan.name, v) for v in house.scan.viewpoints], dtype=np.int64)
+            self.near[rows], self.stop[rows] = near, stop
+
+    def landmark_targets(self, data: RouteSet, r: np.ndarray, steps: int) -> torch.Tensor:
+        """(B, T, C) float targets of routes ``r``: ``near`` at every step, ``stop`` at the goal."""
+        vp = np.maximum(data.step_vp[r, :steps], 0)
+        out = self.near[vp].copy()
+        last = data.route_len[r] - 1
+        rows = np.arange(len(r))
+        out[rows, last] = self.stop[vp[rows, last]]
+        return torch.from_numpy(out.astype(np.float32))
 
     def route_set(self, episodes) -> RouteSet:
         """Routes (one per path_id) and instructions of R2R episodes."""
@@ -125,7 +163,9 @@ class SpeakerTask(TaskPlugin):
         emb, freeze = self.data._embeddings()
         tok = self.tokenizer
         d = self.data.features.shape[2]
-        return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb, freeze_embeddings=freeze)
+        words = landmark_words(tok.tokens, self.categories, self.exclude) if self.categories else None
+        return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb,
+                       freeze_embeddings=freeze, landmark_classes=len(self.categories), landmark_words=words)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature store (as the follower's)."""
@@ -149,20 +189,30 @@ class SpeakerTask(TaskPlugin):
         return route, route_len, torch.from_numpy(data.tokens[index, :words]), torch.from_numpy(data.lengths[index]), views
 
     def loss(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, float]]:
-        """Mean word cross-entropy of a random batch of training instructions."""
+        """Mean word cross-entropy of a random batch of training instructions (plus the landmark
+        head's binary cross-entropy over the route steps, where the world has annotations)."""
         data = self.splits[stage.data]
         index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
         route, route_len, tokens, _, views = self.batch(data, index)
         logits = model(route, route_len, tokens, views)
         loss = F.cross_entropy(logits.reshape(-1, logits.shape[2]), tokens.reshape(-1), ignore_index=0)
-        return loss, {}
+        weight = self.config.model.landmark_weight
+        if getattr(model, "landmark_head", None) is None or weight <= 0 or self.near is None:
+            return loss, {}
+        r = data.instr_route[index]
+        target = self.landmark_targets(data, r, views.shape[1])
+        live = (torch.arange(views.shape[1])[None, :] < route_len[:, None]).float()
+        bce = F.binary_cross_entropy_with_logits(model.landmark_logits(views), target, reduction="none").mean(2)
+        landmark = (bce * live).sum() / live.sum()
+        return loss + weight * landmark, {"landmark_loss": float(landmark.detach())}
 
     def eval_splits(self) -> list[str]:
         """Validation splits present."""
         return [s for s in ("val_seen", "val_unseen") if s in self.splits]
 
-    def describe(self, model: nn.Module, data: RouteSet, *, batch: int = 256, beam: int = 0) -> list[str]:
-        """One instruction per route of ``data`` (greedy, or beam search when ``beam`` > 0)."""
+    def describe(self, model: nn.Module, data: RouteSet, *, batch: int = 256, beam: int = 0, grounding: float | None = None) -> list[str]:
+        """One instruction per route of ``data`` (greedy, or beam search when ``beam`` > 0;
+        ``grounding``: the landmark bias, default the model config's)."""
         was = model.training
         model.eval()
         out: list[str] = []
@@ -171,9 +221,9 @@ class SpeakerTask(TaskPlugin):
                 idx = np.arange(lo, min(lo + batch, len(data.paths)))
                 route, route_len, views = self.routes(data, idx)
                 if beam > 0:
-                    seqs = [hyps[0][0] for hyps in model.beam_search(route, route_len, views, beam=beam)]
+                    seqs = [hyps[0][0] for hyps in model.beam_search(route, route_len, views, beam=beam, grounding=grounding)]
                 else:
-                    seqs = model.generate(route, route_len, views)
+                    seqs = model.generate(route, route_len, views, grounding=grounding)
                 out += [self.tokenizer.decode(s) for s in seqs]
         model.train(was)
         return out
@@ -196,9 +246,33 @@ class SpeakerTask(TaskPlugin):
                 nll -= float(model.sequence_log_prob(route, route_len, tokens, lengths, views).sum())
                 words += int(lengths.sum())
         model.train(was)
-        return {"n": len(data.paths), "BLEU": bleu4(hyps, data.references), "word_loss": nll / max(1, words), "length": float(np.mean([len(h.split()) for h in hyps]))}
+        out = {"n": len(data.paths), "BLEU": bleu4(hyps, data.references), "word_loss": nll / max(1, words), "length": float(np.mean([len(h.split()) for h in hyps]))}
+        if self.data.houses:
+            out["landmarks"] = self.landmark_share(data, hyps)
+        return out
+
+    def landmark_share(self, data: RouteSet, texts: list[str], *, with_colour: bool = False) -> float:
+        """Share of the objects named in ``texts`` (one per route) that are on or beside the route."""
+        w = self.data.world
+        items = []
+        for path, text in zip(data.paths, texts):
+            scan = w.scan_name_of(int(path[0]))
+            items.append((scan, path - int(w.offsets[w.scan_index(scan)]), text))
+        return check_landmarks(self.data.houses, items, self.categories, self.colours, with_colour=with_colour).share
 
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
     """Config, tokenizer and raw checkpoint of a speaker run (errors name the file)."""
     return load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker")
+
+
+def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[SpeakerTask, Speaker]:
+    """A speaker task set up on ``splits`` with the trained model of ``checkpoint`` (eval mode)."""
+    cfg, tok, ckpt = load_speaker(checkpoint)
+    task = SpeakerTask(cfg)
+    task.setup(None, splits=splits, tokenizer=tok)
+    task.check_checkpoint(ckpt["extra"], str(checkpoint))
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    return task, model

@@ -1,0 +1,81 @@
+"""``langnav eval speaker``: BLEU-4, landmark grounding and the round trip of a trained speaker."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from langnav.errors import LangnavError
+
+
+def add_parser(tasks: argparse._SubParsersAction) -> None:
+    """Register ``eval speaker``."""
+    p = tasks.add_parser(
+        "speaker",
+        help="score a trained speaker: BLEU-4, landmarks, round trip through a follower",
+        description=(
+            "Describe every route of the splits with the speaker (greedy, or --beam K) and score corpus BLEU-4 "
+            "against all references; on the procedural houses also the share of named objects on or beside the "
+            "route. With --follower, the round trip: that follower's R2R metrics on the speaker's instructions "
+            "and on one human instruction per route."
+        ),
+    )
+    p.add_argument("--checkpoint", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
+    p.add_argument("--split", action="append", help="splits (default val_seen and val_unseen)")
+    p.add_argument("--beam", type=int, default=0, help="beam search with this width instead of greedy decoding")
+    p.add_argument("--grounding", type=float, help="landmark bias weight (default: the speaker's config)")
+    p.add_argument("--follower", type=Path, help="follower checkpoint for the round trip")
+    p.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+    p.add_argument("--results", type=Path, help="write the instructions (path_id, instruction, references) here")
+    p.set_defaults(func=run_eval_speaker)
+
+
+def run_eval_speaker(args: argparse.Namespace) -> int:
+    """Body of ``langnav eval speaker``."""
+    import torch
+
+    from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+    from langnav.tasks.speaker.metrics import bleu4
+    from langnav.tasks.speaker.roundtrip import round_trip
+    from langnav.tasks.speaker.task import load_speaker_task
+
+    splits = args.split or ["val_seen", "val_unseen"]
+    task, model = load_speaker_task(args.checkpoint, splits)
+    follower = ftask = None
+    if args.follower is not None:
+        fcfg, ftok, fckpt = load_follower(args.follower)
+        if fcfg.data.world != task.config.data.world:
+            raise LangnavError(f"{args.follower}: a follower of the {fcfg.data.world} world cannot walk {task.config.data.world} routes")
+        ftask = R2RFollowerTask(fcfg)
+        ftask.setup(None, splits=splits, tokenizer=ftok)
+        ftask.check_checkpoint(fckpt["extra"], str(args.follower))
+        follower = ftask.build_model()
+        follower.load_state_dict(fckpt["model"])
+    out, rows = {}, {}
+    for split in splits:
+        data = task.splits[split]
+        with torch.no_grad():
+            hyps = task.describe(model, data, beam=args.beam, grounding=args.grounding)
+        m: dict = {"routes": len(data.paths), "BLEU": bleu4(hyps, data.references), "length": sum(len(h.split()) for h in hyps) / max(1, len(hyps))}
+        if task.data.houses:
+            m["landmarks"] = task.landmark_share(data, hyps)
+            m["landmarks_with_colour"] = task.landmark_share(data, hyps, with_colour=True)
+        if follower is not None:
+            m["round_trip"] = round_trip(ftask, follower, ftask.splits[split], dict(zip(data.path_ids, hyps)))
+        out[split] = m
+        rows[split] = [{"path_id": p, "instruction": h, "references": r} for p, h, r in zip(data.path_ids, hyps, data.references)]
+        line = f"{split}: {len(hyps)} routes, BLEU-4 {m['BLEU']:.1f}, mean length {m['length']:.1f} words"
+        if "landmarks" in m:
+            line += f", landmarks on or beside the route {100 * m['landmarks']:.1f}%"
+        if "round_trip" in m:
+            rt = m["round_trip"]
+            line += f"; round trip SR {rt['speaker']['SR']:.3f} (human instructions {rt['human']['SR']:.3f})"
+        print(line)
+    print(json.dumps(out))
+    for path, obj in ((args.metrics, out), (args.results, rows)):
+        if path:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(obj, indent=1) + "\n")
+            print(f"wrote {path}")
+    return 0
