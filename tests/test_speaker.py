@@ -380,3 +380,15 @@ def test_eval_speaker_cli_reports_bleu_landmarks_and_round_trip(speaker_run, fol
     assert m["routes"] == 40 and 0 <= m["BLEU"] <= 100 and 0 <= m["landmarks"] <= 1
     assert set(m["round_trip"]) == {"speaker", "human"} and 0 <= m["round_trip"]["speaker"]["SR"] <= 1
     assert "round trip SR" in out.stdout
+
+
+def test_eval_r2r_pragmatic_cli_loads_a_speaker_with_a_landmark_head(speaker_run, follower_run, tmp_path):
+    run, _ = speaker_run
+    metrics = tmp_path / "p.json"
+    cmd = [sys.executable, "-m", "langnav.cli.main", "eval", "r2r", "--checkpoint", str(follower_run / "checkpoints" / "best.pt"),
+           "--split", "val_unseen", "--pragmatic", "3", "--speaker", str(run / "checkpoints" / "best.pt"), "--metrics", str(metrics)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    m = json.loads(metrics.read_text())
+    assert m["n"] == m["chosen_only"]["n"] > 0 and m["SR"] == pytest.approx(m["chosen_only"]["SR"])
+    assert m["TL"] >= m["chosen_only"]["TL"]

@@ -37,6 +37,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--decode", choices=("greedy", "sample", "beam"), default="sample", help="how the speaker writes (default sample)")
     a.add_argument("--temperature", type=float, default=1.0, help="sampling temperature")
     a.add_argument("--beam", type=int, default=4, help="beam size for --decode beam")
+    a.add_argument("--grounding", type=float, help="landmark bias weight of a speaker with a landmark head (default: its config's)")
     a.add_argument("--env-dropout", type=float, default=0.0, help="drop feature channels per building (Tan et al. 2019)")
     a.add_argument("--seed", type=int, default=0)
     a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
@@ -93,7 +94,7 @@ def run_augment(args: argparse.Namespace) -> int:
         raise LangnavError(f"--env-dropout must be in [0, 1), not {args.env_dropout}")
     config = AugmentConfig(
         routes=args.routes, min_hops=args.min_hops, max_hops=args.max_hops, instructions=args.instructions,
-        decode=args.decode, temperature=args.temperature, beam=args.beam, env_dropout=args.env_dropout, seed=args.seed,
+        decode=args.decode, temperature=args.temperature, beam=args.beam, grounding=args.grounding, env_dropout=args.env_dropout, seed=args.seed,
     )
     t0 = time.perf_counter()
     items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None)

@@ -168,7 +168,9 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     dim = task.features.shape[2]
     if s_ckpt["extra"].get("feature_dim") != dim:
         raise LangnavError(f"{args.speaker}: speaker built for {s_ckpt['extra'].get('feature_dim')}-d features, the follower's are {dim}-d")
-    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id)
+    head = s_ckpt["model"].get("landmark_head.weight")  # scoring needs no landmark words
+    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id,
+                      landmark_classes=0 if head is None else int(head.shape[0]))
     speaker.load_state_dict(s_ckpt["model"])
     return pragmatic_predict(task, model, speaker, s_tok, data, k=args.pragmatic, lam=args.lam, seed=args.seed)
 

@@ -46,7 +46,7 @@ class SpeakerConfig:
     view_attention: bool = True
     """Also attend over the 36 views of every step (landmarks beside the route)."""
     landmark_weight: float = 1.0
-    """Weight of the landmark head's loss (used where the world has object annotations)."""
+    """Weight of the landmark head's loss where the world has object annotations (0: no head)."""
     grounding: float = 0.0
     """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off)."""
 

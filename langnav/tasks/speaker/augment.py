@@ -44,6 +44,8 @@ class AugmentConfig:
     """Beam size for ``decode="beam"``."""
     min_words: int = 3
     """Shortest instruction written (words)."""
+    grounding: float | None = None
+    """Landmark bias weight (speakers with a landmark head; None: the speaker's config)."""
     env_dropout: float = 0.0
     """Probability of dropping a feature channel for a whole building (0: off)."""
     seed: int = 0
@@ -93,9 +95,9 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
             views = torch.from_numpy(panorama_views(features, step_vp[idx, :steps], step_heading[idx, :steps]))
             for _ in range(config.instructions):
                 if config.decode == "beam":
-                    seqs = [h[0][0] for h in model.beam_search(r, rl, views, beam=config.beam, min_words=config.min_words)]
+                    seqs = [h[0][0] for h in model.beam_search(r, rl, views, beam=config.beam, min_words=config.min_words, grounding=config.grounding)]
                 elif config.decode in ("greedy", "sample"):
-                    seqs = model.generate(r, rl, views, sample=config.decode == "sample", temperature=config.temperature, min_words=config.min_words, generator=gen)
+                    seqs = model.generate(r, rl, views, sample=config.decode == "sample", temperature=config.temperature, min_words=config.min_words, generator=gen, grounding=config.grounding)
                 else:
                     raise ValueError(f"decode must be greedy, sample or beam, not {config.decode!r}")
                 for i, s in zip(idx, seqs):

@@ -163,9 +163,10 @@ class SpeakerTask(TaskPlugin):
         emb, freeze = self.data._embeddings()
         tok = self.tokenizer
         d = self.data.features.shape[2]
-        words = landmark_words(tok.tokens, self.categories, self.exclude) if self.categories else None
+        classes = len(self.categories) if self.config.model.landmark_weight > 0 else 0
+        words = landmark_words(tok.tokens, self.categories, self.exclude) if classes else None
         return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb,
-                       freeze_embeddings=freeze, landmark_classes=len(self.categories), landmark_words=words)
+                       freeze_embeddings=freeze, landmark_classes=classes, landmark_words=words)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature store (as the follower's)."""
@@ -262,8 +263,12 @@ class SpeakerTask(TaskPlugin):
 
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
-    """Config, tokenizer and raw checkpoint of a speaker run (errors name the file)."""
-    return load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker")
+    """Config, tokenizer and raw checkpoint of a speaker run (errors name the file). A speaker
+    saved without a landmark head gets ``model.landmark_weight = 0`` so it is rebuilt without one."""
+    cfg, tok, ckpt = load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker")
+    if not any(k.startswith("landmark_head.") for k in ckpt["model"]):
+        cfg.model.landmark_weight = 0.0
+    return cfg, tok, ckpt
 
 
 def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[SpeakerTask, Speaker]:
