@@ -348,8 +348,9 @@ def test_landmark_head_trains_and_the_grounding_bias_lands_on_category_words(spe
     assert (bias[:, others] == 0).all() and (bias[:, words[:, 0]] <= 0).all() and (bias[:, words[:, 0]] < 0).any()
     logp = torch.nn.functional.logsigmoid(model.landmark_logits(views).masked_fill(~mask[:, :, None], float("-inf")).amax(1))
     assert torch.allclose(bias[:, words[:, 0]], 2.0 * logp[:, words[:, 1]])
-    # A bias of 0 decodes exactly as before; a strong one names only what the head detects.
-    assert model.generate(route, route_len, views, grounding=0.0) == model.generate(route, route_len, views)
+    # A bias of 0 decodes the plain model; a strong one names only what the head detects.
+    assert model.encode(route, route_len, views, 0.0)[0][4] is None
+    assert torch.allclose(model.encode(route, route_len, views, 2.0)[0][4], bias)
     strong = model.generate(route, route_len, views, grounding=50.0)
     detected = logp > np.log(0.5)
     for i, seq in enumerate(strong):

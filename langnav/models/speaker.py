@@ -47,8 +47,9 @@ class SpeakerConfig:
     """Also attend over the 36 views of every step (landmarks beside the route)."""
     landmark_weight: float = 1.0
     """Weight of the landmark head's loss where the world has object annotations (0: no head)."""
-    grounding: float = 0.0
-    """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off)."""
+    grounding: float = 3.0
+    """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off; only
+    speakers with a landmark head have one). 3 was chosen on the procedural val_seen routes."""
 
 
 Memory = tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]
