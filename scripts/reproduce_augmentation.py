@@ -78,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--routes", type=int, default=4000, help="augmented routes")
     parser.add_argument("--iterations", type=int, default=2400, help="follower iterations (without --preset)")
     parser.add_argument("--speaker-iterations", type=int, default=3000)
+    parser.add_argument("--decode", default="sample", choices=("greedy", "sample", "beam"), help="how the speaker writes the augmented data")
+    parser.add_argument("--aug-instructions", type=int, default=1, help="instructions per augmented route")
     parser.add_argument("--pragmatic", type=int, default=8, help="candidate routes K")
     parser.add_argument("--lam", type=float, default=0.95)
     parser.add_argument("--variants", default="gt,aug,pretrain,mixed")
@@ -97,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
                 "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
         speaker / "metrics" / "val_unseen.json", root / "speaker.log")
     aug = root / "augmented.json"
-    run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(aug)),
+    run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(aug),
+                "--decode", args.decode, "--instructions", str(args.aug_instructions)),
         aug, root / "augment.log")
 
     iterations, teacher_share = args.iterations, 0.5
@@ -143,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
 
     header = "| variant | " + " | ".join(f"{s} {k}" for s in SPLITS for k in KEYS) + " |\n|---|" + "---|" * (len(SPLITS) * len(KEYS))
     s_metrics = {s: json.loads((speaker / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
-    what = f"{args.world} world, {100 * args.train_fraction:g}% of the training instructions, {args.routes} augmented routes"
+    what = (f"{args.world} world, {100 * args.train_fraction:g}% of the training instructions, {args.routes} augmented routes "
+            f"× {args.aug_instructions} {args.decode} instruction{'s' if args.aug_instructions > 1 else ''}")
     labels = {"gt": "ground truth only", "aug": "augmented only", "pretrain": "augmented → ground truth", "mixed": "ground truth + augmented"}
     t34 = [f"Table 3.4, training data of the follower ({what}; NE, TL in m, SR / SPL / nDTW in %).", "", header]
     t34 += [row(labels[k], {s: metrics(k, s) for s in SPLITS}) for k in variants]
