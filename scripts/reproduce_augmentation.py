@@ -128,14 +128,17 @@ def main(argv: list[str] | None = None) -> int:
                     "--metrics", str(out / "pragmatic" / f"{split}.json"), "--results", str(out / "pragmatic" / f"{split}_results.json")),
             out / "pragmatic" / f"{split}.json", out / "pragmatic" / f"{split}.log")
 
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        list(pool.map(follower, variants))
-        prag = [k for k in ("gt", "mixed") if k in variants]
-        list(pool.map(lambda ks: pragmatic(*ks), [(k, s) for k in prag for s in SPLITS]))
-
     def metrics(kind: str, split: str, pragmatic_run: bool = False) -> dict:
         base = root / f"follower_{kind}"
         return json.loads(((base / "pragmatic" if pragmatic_run else base / "metrics") / f"{split}.json").read_text())
+
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(follower, variants))
+        # The augmented follower of the ablation: the best augmented variant on val_seen.
+        augmented = [k for k in variants if k != "gt"]
+        best_aug = max(augmented, key=lambda k: metrics(k, "val_seen")["SR"]) if augmented else None
+        prag = [k for k in ("gt", best_aug) if k in variants]
+        list(pool.map(lambda ks: pragmatic(*ks), [(k, s) for k in prag for s in SPLITS]))
 
     def row(label: str, per_split: dict[str, dict]) -> str:
         cells = []
@@ -154,9 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     t34 += ["", f"Speaker BLEU-4: val_seen {s_metrics['val_seen']['BLEU']:.1f}, val_unseen {s_metrics['val_unseen']['BLEU']:.1f} (greedy, all references)."]
     sf = [f"Speaker-follower ablation ({what}; pragmatic K = {args.pragmatic}, λ = {args.lam}; pragmatic trajectories include the exploration).", "", header]
     sf.append(row("follower", {s: metrics("gt", s) for s in SPLITS}))
-    if "mixed" in variants:
-        sf.append(row("+ augmentation", {s: metrics("mixed", s) for s in SPLITS}))
-    for k, label in (("gt", "+ pragmatic inference"), ("mixed", "+ both")):
+    if best_aug:
+        sf.append(row(f"+ augmentation ({labels[best_aug]})", {s: metrics(best_aug, s) for s in SPLITS}))
+    for k, label in (("gt", "+ pragmatic inference"), (best_aug, "+ both")):
         if k in prag:
             sf.append(row(label, {s: metrics(k, s, True) for s in SPLITS}))
             sf.append(row(f"{label}, chosen routes alone", {s: metrics(k, s, True)["chosen_only"] for s in SPLITS}))

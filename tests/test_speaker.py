@@ -387,9 +387,14 @@ def test_eval_r2r_pragmatic_cli_loads_a_speaker_with_a_landmark_head(speaker_run
     run, _ = speaker_run
     metrics = tmp_path / "p.json"
     cmd = [sys.executable, "-m", "langnav.cli.main", "eval", "r2r", "--checkpoint", str(follower_run / "checkpoints" / "best.pt"),
-           "--split", "val_unseen", "--pragmatic", "3", "--speaker", str(run / "checkpoints" / "best.pt"), "--metrics", str(metrics)]
+           "--split", "val_unseen", "--pragmatic", "3", "--speaker", str(run / "checkpoints" / "best.pt"), "--metrics", str(metrics),
+           "--lambda-sweep", "0,0.95"]
     out = subprocess.run(cmd, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     m = json.loads(metrics.read_text())
     assert m["n"] == m["chosen_only"]["n"] > 0 and m["SR"] == pytest.approx(m["chosen_only"]["SR"])
     assert m["TL"] >= m["chosen_only"]["TL"]
+    assert set(m["lambda_sweep"]) == {"0", "0.95"}
+    same = m["lambda_sweep"]["0.95"]
+    assert same["chosen_only"] == pytest.approx(m["chosen_only"])
+    assert {k: v for k, v in same.items() if k != "chosen_only"} == pytest.approx({k: v for k, v in m.items() if k not in ("chosen_only", "lambda_sweep")})

@@ -34,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r2r.add_argument("--pragmatic", type=int, metavar="K", help="with --checkpoint and --speaker: re-rank K follower routes by the speaker")
     r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
     r2r.add_argument("--lambda", dest="lam", type=float, default=0.95, help="speaker weight of --pragmatic (default 0.95)")
+    r2r.add_argument("--lambda-sweep", help="with --pragmatic: also score these comma-separated λ on the same candidates (e.g. to choose λ on val_seen)")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -126,9 +127,9 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     model = task.build_model()
     model.load_state_dict(ckpt["model"])
     data = task.splits[args.split]
-    extra = None
+    extra = sweep = None
     if args.pragmatic:
-        results, extra = _pragmatic(task, model, data, args)
+        results, extra, sweep = _pragmatic(task, model, data, args)
     else:
         results = task.predict(model, data)
     if args.results:
@@ -145,6 +146,12 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         chosen = evaluate_results(task.world, data.episodes, extra, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
         print(format_table(chosen, "the chosen routes alone (as if the candidates were explored beforehand)"))
         summary = {**summary, "chosen_only": chosen}
+        if sweep:
+            for lam, (honest_l, chosen_l) in sweep.items():
+                sweep[lam] = {**evaluate_results(task.world, data.episodes, honest_l, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary,
+                              "chosen_only": evaluate_results(task.world, data.episodes, chosen_l, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary}
+                print(f"λ={lam:g}: SR {sweep[lam]['SR']:.3f}, SPL {sweep[lam]['SPL']:.3f} (chosen routes alone: SPL {sweep[lam]['chosen_only']['SPL']:.3f})")
+            summary["lambda_sweep"] = {f"{lam:g}": m for lam, m in sweep.items()}
     print(format_table(ev.summary, title))
     if args.metrics:
         args.metrics.parent.mkdir(parents=True, exist_ok=True)
@@ -154,9 +161,10 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
 
 
 def _pragmatic(task, model, data, args: argparse.Namespace):
-    """Speaker re-ranking of K follower routes (langnav.tasks.speaker.pragmatic)."""
+    """Speaker re-ranking of K follower routes (langnav.tasks.speaker.pragmatic): the --lambda
+    trajectories (honest, chosen alone) and those of every --lambda-sweep value."""
     from langnav.models.speaker import Speaker
-    from langnav.tasks.speaker.pragmatic import pragmatic_predict
+    from langnav.tasks.speaker.pragmatic import rerank, score_candidates
     from langnav.tasks.speaker.routes import step_dim, view_dim
     from langnav.tasks.speaker.task import load_speaker
 
@@ -172,7 +180,13 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id,
                       landmark_classes=0 if head is None else int(head.shape[0]))
     speaker.load_state_dict(s_ckpt["model"])
-    return pragmatic_predict(task, model, speaker, s_tok, data, k=args.pragmatic, lam=args.lam, seed=args.seed)
+    try:
+        lams = [float(x) for x in args.lambda_sweep.split(",")] if args.lambda_sweep else []
+    except ValueError:
+        raise LangnavError(f"--lambda-sweep takes comma-separated numbers, not {args.lambda_sweep!r}") from None
+    scored = score_candidates(task, model, speaker, s_tok, data, k=args.pragmatic, seed=args.seed)
+    honest, chosen = rerank(task.world, data, scored, args.lam)
+    return honest, chosen, {lam: rerank(task.world, data, scored, lam) for lam in lams}
 
 
 def _load_episodes(args: argparse.Namespace):

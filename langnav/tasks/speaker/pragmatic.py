@@ -9,7 +9,8 @@ Trajectories are reported honestly: an agent must walk a route to know where it 
 trajectory returned walks every distinct candidate, each time backtracking (along the shortest
 path) only to where the next candidate branches off, and ends with the chosen route. Its length is
 what TL and SPL measure. :func:`rerank` also returns the chosen routes alone (the "pre-explored"
-setting) so both can be reported.
+setting) so both can be reported. The candidates are scored once (:func:`score_candidates`), so
+several λ can be compared on the same proposals.
 """
 
 from __future__ import annotations
@@ -125,6 +126,57 @@ def as_results(world: World, path: np.ndarray, start_heading: float) -> list[lis
     return [[v, h, 0.0] for v, h in zip(ids, heads)]
 
 
+@dataclass
+class ScoredCandidates:
+    """Every episode's K candidate routes with both models' log-probabilities (N, K)."""
+
+    paths: list[list[np.ndarray]]
+    follower_logp: np.ndarray
+    speaker_logp: np.ndarray
+
+
+def score_candidates(
+    task: R2RFollowerTask,
+    follower: nn.Module,
+    speaker: nn.Module,
+    speaker_tokenizer,
+    data: EpisodeSet,
+    *,
+    k: int,
+    temperature: float = 1.0,
+    batch: int = 64,
+    seed: int = 0,
+) -> ScoredCandidates:
+    """Propose K routes for every episode of ``data`` and score them with both models."""
+    max_words = speaker.config.max_words
+    ids = [speaker_tokenizer.encode(e.instruction, max_words) for e in data.episodes]
+    lengths = np.array([len(s) for s in ids], dtype=np.int64)
+    tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
+    for i, s in enumerate(ids):
+        tokens[i, : len(s)] = s
+    paths: list[list[np.ndarray]] = []
+    f_logp, s_logp = [], []
+    for lo in range(0, len(data), batch):
+        index = np.arange(lo, min(lo + batch, len(data)))
+        cands = propose(task, follower, data, index, k, temperature=temperature, seed=seed + lo)
+        paths += cands.paths
+        f_logp.append(cands.follower_logp)
+        s_logp.append(speaker_scores(speaker, task.world, task.features, cands, data, index, tokens[index], lengths[index]))
+    return ScoredCandidates(paths, np.concatenate(f_logp), np.concatenate(s_logp))
+
+
+def rerank(world: World, data: EpisodeSet, scored: ScoredCandidates, lam: float) -> tuple[dict[str, list], dict[str, list]]:
+    """Trajectories per instr_id for one λ: (honest walks that include the exploration, chosen routes alone)."""
+    best = choose(scored.follower_logp, scored.speaker_logp, lam)
+    honest: dict[str, list] = {}
+    chosen_only: dict[str, list] = {}
+    for i, ep in enumerate(data.episodes):
+        heading = float(data.headings[i])
+        chosen_only[ep.instr_id] = as_results(world, scored.paths[i][best[i]], heading)
+        honest[ep.instr_id] = as_results(world, exploration_path(world, scored.paths[i], int(best[i])), heading)
+    return honest, chosen_only
+
+
 def pragmatic_predict(
     task: R2RFollowerTask,
     follower: nn.Module,
@@ -139,22 +191,5 @@ def pragmatic_predict(
     seed: int = 0,
 ) -> tuple[dict[str, list], dict[str, list]]:
     """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen routes alone)."""
-    max_words = speaker.config.max_words
-    ids = [speaker_tokenizer.encode(e.instruction, max_words) for e in data.episodes]
-    lengths = np.array([len(s) for s in ids], dtype=np.int64)
-    tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
-    for i, s in enumerate(ids):
-        tokens[i, : len(s)] = s
-    honest: dict[str, list] = {}
-    chosen_only: dict[str, list] = {}
-    for lo in range(0, len(data), batch):
-        index = np.arange(lo, min(lo + batch, len(data)))
-        cands = propose(task, follower, data, index, k, temperature=temperature, seed=seed + lo)
-        s_logp = speaker_scores(speaker, task.world, task.features, cands, data, index, tokens[index], lengths[index])
-        best = choose(cands.follower_logp, s_logp, lam)
-        for j, i in enumerate(index):
-            ep = data.episodes[i]
-            heading = float(data.headings[i])
-            chosen_only[ep.instr_id] = as_results(task.world, cands.paths[j][best[j]], heading)
-            honest[ep.instr_id] = as_results(task.world, exploration_path(task.world, cands.paths[j], int(best[j])), heading)
-    return honest, chosen_only
+    scored = score_candidates(task, follower, speaker, speaker_tokenizer, data, k=k, temperature=temperature, batch=batch, seed=seed)
+    return rerank(task.world, data, scored, lam)
