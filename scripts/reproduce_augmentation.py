@@ -83,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pragmatic", type=int, default=8, help="candidate routes K")
     parser.add_argument("--lam", type=float, default=0.95)
     parser.add_argument("--variants", default="gt,aug,pretrain,mixed")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every training (and of the training subset) and of the augmentation")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("runs/augmentation"))
     parser.add_argument("--out-dir", type=Path, required=True)
@@ -91,16 +92,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--world real needs --connectivity and --r2r-dir")
 
     t0 = time.time()
-    root = args.runs / f"{args.world}_f{args.train_fraction:g}"
+    root = args.runs / f"{args.world}_f{args.train_fraction:g}{f'_seed{args.seed}' if args.seed else ''}"
     world = ["--connectivity", args.connectivity, "--r2r-dir", args.r2r_dir] if args.world == "real" else []
-    common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"]
+    common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={args.seed}"] if args.seed else [])
     speaker = root / "speaker"
     run(langnav("train", "speaker", "--out", str(speaker), *world, *common,
                 "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
         speaker / "metrics" / "val_unseen.json", root / "speaker.log")
     aug = root / "augmented.json"
     run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(aug),
-                "--decode", args.decode, "--instructions", str(args.aug_instructions)),
+                "--decode", args.decode, "--instructions", str(args.aug_instructions), "--seed", str(args.seed)),
         aug, root / "augment.log")
 
     iterations, teacher_share = args.iterations, 0.5
