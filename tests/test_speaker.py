@@ -126,7 +126,7 @@ def test_beam_search_is_ordered_by_score_and_scores_are_log_probs(speaker_model)
     task, model = speaker_model
     data = task.splits["val_unseen"]
     route, route_len, views = task.routes(data, np.arange(4))
-    beams = model.beam_search(route, route_len, views, beam=3, max_words=40)
+    beams = model.beam_search(route, route_len, views, beam=3, max_words=40, grounding=0.0)  # unbiased: scores are log P
     for i, hyps in enumerate(beams):
         assert 1 <= len(hyps) <= 3
         scores = [s for _, s in hyps]
@@ -138,8 +138,8 @@ def test_beam_search_is_ordered_by_score_and_scores_are_log_probs(speaker_model)
             assert float(lp.detach()) == pytest.approx(score, abs=1e-3)
     # Beam 1 keeps the greedy path live and every hypothesis that could end on the way, so its best
     # finished instruction is at least as probable as the greedy one.
-    greedy = model.generate(route, route_len, views, max_words=40)
-    one = model.beam_search(route, route_len, views, beam=1, max_words=40)
+    greedy = model.generate(route, route_len, views, max_words=40, grounding=0.0)
+    one = model.beam_search(route, route_len, views, beam=1, max_words=40, grounding=0.0)
     for i, g in enumerate(greedy):
         if len(g) < 40:
             t = torch.tensor([g + [task.tokenizer.eos_id]])

@@ -114,7 +114,7 @@ class Session:
 
         scan = self.world.scans[0]
         ep = R2REpisode("repl_0", scan.name, "repl", (str(scan.viewpoints[self.viewpoint]),), self.heading, text)
-        data = self.task._arrays([ep])
+        data = self.task.episode_set([ep])
         with self.torch.no_grad():
             _, _, env = self.task.rollout(self.model, data, np.array([0]), feedback="argmax")
         traj = env.trajectories()[0]
