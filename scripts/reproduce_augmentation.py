@@ -61,8 +61,9 @@ def follower_stages(kind: str, iterations: int, teacher_share: float) -> list[di
         return tm("train", iterations)
     if kind == "aug":
         return tm("augmented", iterations)
-    if kind == "pretrain":
-        return tm("augmented", iterations // 2) + tm("train", iterations - iterations // 2)
+    if kind.startswith("pretrain"):  # "pretrain" (half on augmented data) or e.g. "pretrain0.25"
+        n = int(iterations * float(kind[len("pretrain"):] or 0.5))
+        return tm("augmented", n) + tm("train", iterations - n)
     if kind == "mixed":
         return tm("train+augmented", iterations)
     raise ValueError(kind)
@@ -153,6 +154,10 @@ def main(argv: list[str] | None = None) -> int:
     what = (f"{args.world} world, {100 * args.train_fraction:g}% of the training instructions, {args.routes} augmented routes "
             f"× {args.aug_instructions} {args.decode} instruction{'s' if args.aug_instructions > 1 else ''}")
     labels = {"gt": "ground truth only", "aug": "augmented only", "pretrain": "augmented → ground truth", "mixed": "ground truth + augmented"}
+    for k in variants:
+        if k.startswith("pretrain") and k != "pretrain":
+            share = float(k[len("pretrain"):])
+            labels[k] = f"augmented → ground truth ({100 * share:g}% / {100 - 100 * share:g}% of the iterations)"
     t34 = [f"Table 3.4, training data of the follower ({what}; NE, TL in m, SR / SPL / nDTW in %).", "", header]
     t34 += [row(labels[k], {s: metrics(k, s) for s in SPLITS}) for k in variants]
     t34 += ["", f"Speaker BLEU-4: val_seen {s_metrics['val_seen']['BLEU']:.1f}, val_unseen {s_metrics['val_unseen']['BLEU']:.1f} (greedy, all references)."]
