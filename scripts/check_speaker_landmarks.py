@@ -27,7 +27,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
 
-    from langnav.tasks.speaker.landmarks import check_landmarks
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.task import load_speaker_task
 
@@ -35,23 +34,17 @@ def main(argv: list[str] | None = None) -> int:
     task, model = load_speaker_task(args.speaker, splits)
     if not task.data.houses:
         raise SystemExit(f"{args.speaker}: the landmark check needs a speaker of the procedural houses")
-    houses, categories, colours = task.data.houses, task.categories, task.colours
-    world = task.data.world
     out = {}
     for split in splits:
         data = task.splits[split]
         with torch.no_grad():
             hyps = task.describe(model, data, beam=args.beam, grounding=args.grounding)
-        speaker_items, reference_items = [], []
-        for path, hyp, refs in zip(data.paths, hyps, data.references):
-            scan = world.scan_name_of(int(path[0]))
-            local = path - int(world.offsets[world.scan_index(scan)])
-            speaker_items.append((scan, local, hyp))
-            reference_items += [(scan, local, r) for r in refs]
-        s = check_landmarks(houses, speaker_items, categories, colours, with_colour=False)
-        sc = check_landmarks(houses, speaker_items, categories, colours)
-        r = check_landmarks(houses, reference_items, categories, colours, with_colour=False)
-        rc = check_landmarks(houses, reference_items, categories, colours)
+        ref_paths = [p for p, refs in zip(data.paths, data.references) for _ in refs]
+        ref_texts = [r for refs in data.references for r in refs]
+        s = task.landmark_check(data.paths, hyps)
+        sc = task.landmark_check(data.paths, hyps, with_colour=True)
+        r = task.landmark_check(ref_paths, ref_texts)
+        rc = task.landmark_check(ref_paths, ref_texts, with_colour=True)
         out[split] = {
             "routes": len(data.paths), "beam": args.beam, "grounding": args.grounding if args.grounding is not None else model.config.grounding,
             "speaker_mentions": s.mentioned, "speaker_grounded": s.grounded, "speaker_share": round(s.share, 4),

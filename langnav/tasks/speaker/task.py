@@ -26,7 +26,7 @@ from torch import nn
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
-from langnav.tasks.speaker.landmarks import check_landmarks, landmark_labels, landmark_words
+from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.text.vocab import Tokenizer
@@ -86,6 +86,8 @@ class SpeakerTask(TaskPlugin):
         self.splits: dict[str, RouteSet] = {}
         self.categories: list[str] = []
         self.colours: list[str] = []
+        self.exclude: list[str] = []
+        """Colour and room-type names: words that never start a landmark mention (see landmark_words)."""
         self.near: np.ndarray | None = None
         """(V, C) bool: object categories on or beside a route step at each viewpoint (procedural)."""
         self.stop: np.ndarray | None = None
@@ -254,12 +256,16 @@ class SpeakerTask(TaskPlugin):
 
     def landmark_share(self, data: RouteSet, texts: list[str], *, with_colour: bool = False) -> float:
         """Share of the objects named in ``texts`` (one per route) that are on or beside the route."""
+        return self.landmark_check(data.paths, texts, with_colour=with_colour).share
+
+    def landmark_check(self, paths: list[np.ndarray], texts: list[str], *, with_colour: bool = False) -> LandmarkCheck:
+        """Named and grounded object counts of ``texts``, each describing the global path beside it."""
         w = self.data.world
         items = []
-        for path, text in zip(data.paths, texts):
+        for path, text in zip(paths, texts):
             scan = w.scan_name_of(int(path[0]))
             items.append((scan, path - int(w.offsets[w.scan_index(scan)]), text))
-        return check_landmarks(self.data.houses, items, self.categories, self.colours, with_colour=with_colour).share
+        return check_landmarks(self.data.houses, items, self.categories, self.colours, with_colour=with_colour)
 
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
