@@ -142,14 +142,17 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     title = f"R2R evaluation: {args.checkpoint} on {source} ({task.feature_name})"
     summary = ev.summary
     if extra is not None:
+
+        def score(trajectories: dict) -> dict:
+            return evaluate_results(task.world, data.episodes, trajectories, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
+
         title += f", pragmatic K={args.pragmatic} λ={args.lam}, trajectories include the exploration"
-        chosen = evaluate_results(task.world, data.episodes, extra, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
+        chosen = score(extra)
         print(format_table(chosen, "the chosen routes alone (as if the candidates were explored beforehand)"))
         summary = {**summary, "chosen_only": chosen}
         if sweep:
             for lam, (honest_l, chosen_l) in sweep.items():
-                sweep[lam] = {**evaluate_results(task.world, data.episodes, honest_l, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary,
-                              "chosen_only": evaluate_results(task.world, data.episodes, chosen_l, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary}
+                sweep[lam] = {**score(honest_l), "chosen_only": score(chosen_l)}
                 print(f"λ={lam:g}: SR {sweep[lam]['SR']:.3f}, SPL {sweep[lam]['SPL']:.3f} (chosen routes alone: SPL {sweep[lam]['chosen_only']['SPL']:.3f})")
             summary["lambda_sweep"] = {f"{lam:g}": m for lam, m in sweep.items()}
     print(format_table(ev.summary, title))

@@ -113,17 +113,18 @@ class Speaker(nn.Module):
         self.register_buffer("landmark_words", pairs, persistent=False)
 
     # ----- landmarks --------------------------------------------------------------------------
-    def landmark_logits(self, views: torch.Tensor) -> torch.Tensor:
-        """Per step, logits (B, T, C) that each object category is on or beside the route there."""
+    def landmark_logits(self, views: torch.Tensor, *, projected: bool = False) -> torch.Tensor:
+        """Per step, logits (B, T, C) that each object category is on or beside the route there
+        (``projected``: ``views`` already went through ``view_proj``)."""
         if self.landmark_head is None:
             raise ValueError("this speaker has no landmark head")
-        return self.landmark_head(self.view_proj(views)).amax(dim=2)
+        return self.landmark_head(views if projected else self.view_proj(views)).amax(dim=2)
 
-    def grounding_bias(self, views: torch.Tensor, mask: torch.Tensor, weight: float) -> torch.Tensor | None:
+    def grounding_bias(self, views: torch.Tensor, mask: torch.Tensor, weight: float, *, projected: bool = False) -> torch.Tensor | None:
         """(B, vocab) ``weight * log p`` of each landmark word's category somewhere on the route."""
         if weight <= 0 or self.landmark_head is None or len(self.landmark_words) == 0:
             return None
-        logits = self.landmark_logits(views).masked_fill(~mask[:, :, None], float("-inf"))
+        logits = self.landmark_logits(views, projected=projected).masked_fill(~mask[:, :, None], float("-inf"))
         logp = F.logsigmoid(logits.amax(dim=1))  # (B, C): the best step
         bias = torch.zeros(views.shape[0], self.vocab_size, device=views.device)
         tok, cls = self.landmark_words[:, 0], self.landmark_words[:, 1]
@@ -146,9 +147,10 @@ class Speaker(nn.Module):
             if views is None:
                 raise ValueError("this speaker attends over the panorama: pass views (see panorama_views)")
             b, t, n, _ = views.shape
-            vmem = self.drop(self.view_proj(views)).reshape(b, t * n, -1)
+            proj = self.view_proj(views)
+            vmem = self.drop(proj).reshape(b, t * n, -1)
             vmask = mask[:, :, None].expand(b, t, n).reshape(b, t * n)
-            bias = self.grounding_bias(views, mask, grounding)
+            bias = self.grounding_bias(proj, mask, grounding, projected=True)
         return (self.drop(out * mask[:, :, None]), mask, vmem, vmask, bias), (h0, c0)
 
     @staticmethod

@@ -24,6 +24,7 @@ from torch import nn
 from langnav.env import IGNORE
 from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask, _inputs
 from langnav.tasks.speaker.routes import panorama_views, route_features
+from langnav.text.vocab import pad_batch
 from langnav.world import World
 from langnav.world.geometry import heading_of
 
@@ -148,12 +149,8 @@ def score_candidates(
     seed: int = 0,
 ) -> ScoredCandidates:
     """Propose K routes for every episode of ``data`` and score them with both models."""
-    max_words = speaker.config.max_words
-    ids = [speaker_tokenizer.encode(e.instruction, max_words) for e in data.episodes]
-    lengths = np.array([len(s) for s in ids], dtype=np.int64)
-    tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
-    for i, s in enumerate(ids):
-        tokens[i, : len(s)] = s
+    padded, lens = pad_batch([speaker_tokenizer.encode(e.instruction, speaker.config.max_words) for e in data.episodes])
+    tokens, lengths = np.array(padded, dtype=np.int64), np.array(lens, dtype=np.int64)
     paths: list[list[np.ndarray]] = []
     f_logp, s_logp = [], []
     for lo in range(0, len(data), batch):
@@ -186,10 +183,9 @@ def pragmatic_predict(
     *,
     k: int,
     lam: float = 0.95,
-    temperature: float = 1.0,
-    batch: int = 64,
-    seed: int = 0,
+    **options,
 ) -> tuple[dict[str, list], dict[str, list]]:
-    """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen routes alone)."""
-    scored = score_candidates(task, follower, speaker, speaker_tokenizer, data, k=k, temperature=temperature, batch=batch, seed=seed)
+    """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen
+    routes alone); ``options`` (temperature, batch, seed) go to :func:`score_candidates`."""
+    scored = score_candidates(task, follower, speaker, speaker_tokenizer, data, k=k, **options)
     return rerank(task.world, data, scored, lam)
