@@ -1,12 +1,16 @@
 """Benchmark the world and batched environment; prints and writes a JSON of the figures.
 
 Figures: ``load_cold_s`` / ``load_cached_s`` (connectivity folder to a ready environment with
-geometry-only features, empty vs warm graph cache), ``steps_per_s_b{1,64,512}`` (agent-steps/s with
-random navigable panoramic actions, every candidate's features gathered each step),
-``steps_per_s_b512_panorama`` (the same plus each agent's 36-view geometry panorama),
-``naive_steps_per_s_b512`` (a per-agent Python loop over networkx doing the same candidate work,
-measured in this run) and ``speedup_vs_naive``, ``score_2349_s`` (validate and score 2,349 R2R
-trajectories with every metric) and ``peak_rss_mb``.
+geometry-only features, empty vs warm graph cache); ``steps_per_s_b{1,64,512}`` (agent-steps/s of
+random navigable panoramic actions in R2R-length episodes: each agent restarts through
+``reset_agents`` at a random viewpoint after a random 6–15 steps; every candidate's features and
+visited flag gathered each step); ``steps_per_s_b512_panorama`` (the same plus each agent's 36-view
+geometry panorama); ``steps_per_s_b512_long`` (500-step episodes, no partial resets) and
+``long_vs_short_ratio`` (long / R2R-length, 1 when the step cost does not grow with the episode);
+``naive_steps_per_s_b512`` (a per-agent Python loop over networkx doing the same work: candidate
+features, a visited flag per candidate and the restarts, measured in this run) and
+``speedup_vs_naive``; ``score_2349_s`` (validate and score 2,349 R2R trajectories with every
+metric) and ``peak_rss_mb``.
 
 Uses the 90 real Matterport graphs in ../shared/data when present, else generated graphs of
 similar size (said in the output as ``"graphs"``).
@@ -44,18 +48,42 @@ def ready_env(connectivity: Path | None, generated):
     return world, env
 
 
-def steps_per_s(env, batch: int, rng: np.random.Generator, *, seconds: float = 2.0, panorama: bool = False) -> float:
-    """Agent-steps per second of random navigable actions at a given batch size."""
+SHORT_EPISODE_STEPS = (6, 15)
+"""Range of R2R-length episodes in actions (inclusive), drawn per agent and episode."""
+LONG_EPISODE_STEPS = 500
+"""Length of the long episodes, to show the per-step cost does not grow with the episode."""
+
+
+def steps_per_s(
+    env, batch: int, rng: np.random.Generator, *, seconds: float = 2.0, panorama: bool = False, long: bool = False
+) -> float:
+    """Agent-steps per second of random navigable actions at a given batch size.
+
+    R2R-length episodes by default (each agent restarted through ``reset_agents`` after a random
+    :data:`SHORT_EPISODE_STEPS` steps); with ``long``, every agent walks :data:`LONG_EPISODE_STEPS`
+    steps between full resets.
+    """
     env.config.panorama = panorama
-    starts = rng.choice(np.flatnonzero(env.world.degree > 0), batch)
-    obs = env.reset(starts)
+    pool = np.flatnonzero(env.world.degree > 0)
+    lo, hi = SHORT_EPISODE_STEPS
+    obs = env.reset(rng.choice(pool, batch), rng.uniform(0, 2 * math.pi, batch))
+    budget = rng.integers(lo, hi + 1, batch)
     degree = env.world.degree
     steps, t0 = 0, time.perf_counter()
     while True:
         for _ in range(50):
             act = (rng.random(batch) * degree[obs["viewpoint"]]).astype(np.int64) + 1
             obs, _, _ = env.step(act)
-            assert "cand_features" in obs
+            if long:
+                if env.steps[0] >= LONG_EPISODE_STEPS:
+                    obs = env.reset(rng.choice(pool, batch), rng.uniform(0, 2 * math.pi, batch))
+            else:
+                ended = np.flatnonzero(env.steps >= budget)
+                if len(ended):
+                    n = len(ended)
+                    obs = env.reset_agents(ended, rng.choice(pool, n), rng.uniform(0, 2 * math.pi, n))
+                    budget[ended] = rng.integers(lo, hi + 1, n)
+            assert obs["cand_features"].shape[0] == obs["cand_visited"].shape[0] == batch
         steps += 50
         elapsed = time.perf_counter() - t0
         if elapsed >= seconds:
@@ -63,15 +91,23 @@ def steps_per_s(env, batch: int, rng: np.random.Generator, *, seconds: float = 2
 
 
 def naive_steps_per_s(world, batch: int, rng: np.random.Generator, *, seconds: float = 2.0) -> float:
-    """The same work as a per-agent Python loop over networkx graphs."""
+    """The same work (R2R-length episodes) as a per-agent Python loop over networkx graphs."""
     graphs = [s.graph() for s in world.scans]
     pos = [{n: d["position"] for n, d in g.nodes(data=True)} for g in graphs]
-    starts = rng.choice(np.flatnonzero(world.degree > 0), batch)
-    agents = [(int(world.scan_of[g]), world.viewpoint_id(int(g)), 0.0) for g in starts]
+    pool = np.flatnonzero(world.degree > 0)
+    lo, hi = SHORT_EPISODE_STEPS
+
+    def start() -> list:
+        g = int(rng.choice(pool))
+        vp = world.viewpoint_id(g)
+        # scan, viewpoint, heading, elevation, steps taken, episode length, viewpoints visited
+        return [int(world.scan_of[g]), vp, float(rng.uniform(0, 2 * math.pi)), 0.0, 0, int(rng.integers(lo, hi + 1)), {vp}]
+
+    agents = [start() for _ in range(batch)]
     steps, t0 = 0, time.perf_counter()
     while True:
-        new = []
-        for s, vp, heading in agents:
+        for i, agent in enumerate(agents):
+            s, vp, heading, elevation, taken, length, visited = agent
             here = pos[s][vp]
             cands = []
             for nb in graphs[s].neighbors(vp):
@@ -79,11 +115,14 @@ def naive_steps_per_s(world, batch: int, rng: np.random.Generator, *, seconds: f
                 h = math.atan2(d[0], d[1])
                 e = math.atan2(d[2], math.hypot(d[0], d[1]))
                 dist = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-                cands.append((nb, math.sin(h - heading), math.cos(h - heading), math.sin(e), math.cos(e), dist))
-            nb, *_ = cands[int(rng.integers(len(cands)))]
-            d = pos[s][nb] - here
-            new.append((s, nb, math.atan2(d[0], d[1])))
-        agents = new
+                feats = (math.cos(h - heading), math.sin(h - heading), math.cos(e - elevation), math.sin(e - elevation), dist)
+                cands.append((nb, h, feats, nb in visited))
+            nb, h, *_ = cands[int(rng.integers(len(cands)))]
+            visited.add(nb)
+            if taken + 1 >= length:
+                agents[i] = start()
+            else:
+                agent[1:5] = nb, h, 0.0, taken + 1
         steps += 1
         elapsed = time.perf_counter() - t0
         if elapsed >= seconds:
@@ -137,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     for b in (1, 64, 512):
         out[f"steps_per_s_b{b}"] = steps_per_s(env, b, rng, seconds=args.seconds)
     out["steps_per_s_b512_panorama"] = steps_per_s(env, 512, rng, seconds=args.seconds, panorama=True)
+    out["steps_per_s_b512_long"] = steps_per_s(env, 512, rng, seconds=args.seconds, long=True)
+    out["long_vs_short_ratio"] = out["steps_per_s_b512_long"] / out["steps_per_s_b512"]
     out["naive_steps_per_s_b512"] = naive_steps_per_s(world, 512, rng, seconds=args.seconds)
     out["speedup_vs_naive"] = out["steps_per_s_b512"] / out["naive_steps_per_s_b512"]
     out["score_2349_s"], out["score_source"] = score_time(world, rng)

@@ -60,9 +60,9 @@ class Session:
                 raise LangnavError("--connectivity needs --scan NAME")
             world = load_world(args.connectivity, [args.scan])
             if args.features:
-                from langnav.tasks.r2r.follower_task import _file_features
+                from langnav.tasks.r2r.follower_task import file_features
 
-                features, name = _file_features(str(args.features), world)
+                features, name = file_features(str(args.features), world)
             else:
                 features, name = GeometryFeatures().table(world), "geometry-only (no images)"
         else:
@@ -110,13 +110,13 @@ class Session:
 
     def follow(self, text: str) -> str:
         """Run the follower on an instruction from the current pose; returns the step log."""
-        from langnav.tasks.r2r.dataset import R2REpisode
+        from langnav.tasks.runner import argmax, run_episodes
 
         scan = self.world.scans[0]
-        ep = R2REpisode("repl_0", scan.name, "repl", (str(scan.viewpoints[self.viewpoint]),), self.heading, text)
-        data = self.task.episode_set([ep])
-        with self.torch.no_grad():
-            _, _, env = self.task.rollout(self.model, data, np.array([0]), feedback="argmax")
+        tokens, lengths = self.task.encode_texts([text])
+        with self.torch.no_grad():  # an episode with no goal: the agent walks until it stops
+            agent = self.task.agent(self.model, tokens, lengths)
+            env = run_episodes(self.task.env, agent, argmax, np.array([self.viewpoint]), np.array([self.heading]))
         traj = env.trajectories()[0]
         lines = []
         path = [self.viewpoint]

@@ -10,9 +10,13 @@ B agents, each in any scan of the world, step together. Two action spaces act on
   field of view, keeping the heading.
 
 ``step`` is vectorised: gathers from the world's precomputed tables and a few numpy expressions,
-no per-agent Python loop. Every agent's trajectory is recorded in the R2R results format.
-Invalid actions raise :class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which
-actions are valid.
+no per-agent Python loop, and of constant cost however long the episodes get (``cand_visited``
+comes from a per-agent table over scan-local viewpoints, not from the history). Every agent's
+trajectory is recorded in the R2R results format. ``reset_agents`` restarts the episodes of some
+agents while the others carry on (auto-reset in reinforcement learning): ``done``, ``steps``,
+visited flags and trajectories are per agent, and only the live episodes' poses are kept, so memory
+stays bounded over any number of partial resets. Invalid actions raise
+:class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which actions are valid.
 """
 
 from __future__ import annotations
@@ -100,8 +104,20 @@ class BatchNavEnv:
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
         self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1)
-        self._nbr_flat = world.neighbours.ravel()
-        self._nbr_heading_flat = world.nbr_heading.astype(np.float64).ravel()
+        # Visited flags live in a (B, W) table over scan-local viewpoint indices; empty candidate
+        # slots point at the last column, which is never set.
+        self._visit_width = int(world.sizes.max()) + 1
+        cand_local = np.where(mask, world.local_of[np.maximum(world.neighbours, 0)], self._visit_width - 1)
+        # Random gathers dominate a step, so what observe needs per viewpoint is one int32 record
+        # (neighbour, scan-local index, view of each slot) and what a panoramic move sets is one
+        # record per (viewpoint, slot): each agent then touches one or two cache lines, not five.
+        self._cand_int = np.stack([world.neighbours, cand_local, self._cand_view], axis=1).astype(np.int32)  # (N, 3, K)
+        heading = world.nbr_heading.astype(np.float64).ravel()
+        self._move = np.empty(heading.size, dtype=_MOVE_RECORD)
+        self._move["viewpoint"] = world.neighbours.ravel()
+        self._move["heading"] = heading
+        self._move["rotation"] = _rotation(heading)
+        self._move["view"] = view_index(heading, 0.0)
         self._half_hfov = math.radians(self.config.hfov_deg) / 2
         self._half_vfov = math.radians(self.config.vfov_deg) / 2
         self.batch_size = 0
@@ -112,21 +128,93 @@ class BatchNavEnv:
         vp = np.asarray(viewpoints, dtype=np.int64).ravel()
         if vp.size == 0:
             raise ValueError("reset needs at least one agent")
-        if vp.min() < 0 or vp.max() >= self.world.num_viewpoints:
-            raise ValueError(f"viewpoint indices must be in 0..{self.world.num_viewpoints - 1}")
         b = len(vp)
+        rows = np.arange(b)
+        vp, head, elev = self._start_poses(rows, vp, headings, elevations, "reset")
         self.batch_size = b
-        self.viewpoint = vp.copy()
-        self.heading = np.mod(np.zeros(b) if headings is None else np.asarray(headings, dtype=np.float64).ravel(), 2 * math.pi)
-        self.elevation = np.zeros(b) if elevations is None else np.asarray(elevations, dtype=np.float64).ravel().copy()
-        if self.heading.shape != (b,) or self.elevation.shape != (b,):
-            raise ValueError("headings and elevations need one value per agent")
+        self._rows = rows
+        self.viewpoint, self.heading, self.elevation = vp.copy(), head, elev.copy()  # never alias the caller's arrays
         self.done = np.zeros(b, dtype=bool)
         self.steps = np.zeros(b, dtype=np.int64)
-        self._rows = np.arange(b)
-        self._history: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._record(np.ones(b, dtype=bool))
+        self._rot = _rotation(head)
+        self._view = view_index(head, elev)
+        self._visit_base = rows * self._visit_width
+        self._visit_slot_base = np.repeat(self._visit_base[:, None], self.max_candidates, axis=1)  # (B, K)
+        self._visited = np.zeros(b * self._visit_width, dtype=bool)
+        self._visited[self._visit_base + self.world.local_of[vp]] = True
+        self._log = _TrajectoryLog(b)
+        self._log.start(rows, vp, head, elev)
         return self.observe()
+
+    def reset_agents(
+        self,
+        agents: np.ndarray,
+        viewpoints: np.ndarray,
+        headings: np.ndarray | None = None,
+        elevations: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Start new episodes for ``agents`` (indices or a (B,) bool mask) while the others carry on.
+
+        Those agents stand at global ``viewpoints`` (one per agent, in order) with the given
+        headings and elevations (default 0), with ``done`` False, ``steps`` 0, nothing visited but
+        the start and a trajectory that starts afresh. Returns the observation of the whole batch.
+        """
+        if self.batch_size == 0:
+            raise ValueError("reset_agents restarts agents of a running batch: call reset first")
+        idx = self._agent_indices(agents)
+        vp, head, elev = self._start_poses(idx, viewpoints, headings, elevations, "reset_agents")
+        # New arrays rather than in-place writes: observations already returned keep their values.
+        self.viewpoint = self.viewpoint.copy()
+        self.heading = self.heading.copy()
+        self.elevation = self.elevation.copy()
+        self._view = self._view.copy()
+        self.viewpoint[idx], self.heading[idx], self.elevation[idx] = vp, head, elev
+        self._view[idx] = view_index(head, 0.0 if elevations is None else elev)  # a scalar is cheaper
+        self._rot[idx] = _rotation(head)
+        self.done[idx] = False
+        self.steps[idx] = 0
+        self._visited.reshape(self.batch_size, self._visit_width)[idx] = False
+        self._visited[self._visit_base[idx] + self.world.local_of[vp]] = True
+        self._log.start(idx, vp, head, elev)
+        return self.observe()
+
+    def _agent_indices(self, agents: np.ndarray) -> np.ndarray:
+        """Sorted, distinct agent indices from an index array or a (B,) bool mask (ValueError if neither)."""
+        a = np.asarray(agents)
+        b = self.batch_size
+        if a.dtype == bool:
+            if a.shape != (b,):
+                raise ValueError(f"reset_agents: an agent mask needs shape ({b},), not {a.shape}")
+            return np.flatnonzero(a)
+        a = a.ravel()
+        if a.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if a.dtype.kind not in "iu":
+            raise ValueError(f"reset_agents: agents must be integer indices or a bool mask, not {a.dtype}")
+        bad = (a < 0) | (a >= b)
+        if np.count_nonzero(bad):
+            raise ValueError(f"reset_agents: agent {a[np.argmax(bad)]} is not in the batch (agents 0..{b - 1})")
+        if np.count_nonzero(np.bincount(a, minlength=b) > 1):
+            raise ValueError(f"reset_agents: agent {np.argmax(np.bincount(a) > 1)} is given more than once")
+        return a.astype(np.int64)
+
+    def _start_poses(
+        self, agents: np.ndarray, viewpoints: np.ndarray, headings: np.ndarray | None, elevations: np.ndarray | None, what: str
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Validated (viewpoint, heading in [0, 2π), elevation) arrays of new episodes of ``agents``."""
+        n = len(agents)
+        vp = np.asarray(viewpoints, dtype=np.int64).ravel()
+        if len(vp) != n:
+            raise ValueError(f"{what}: {len(vp)} viewpoints for {n} agents")
+        bad = (vp < 0) | (vp >= self.world.num_viewpoints)
+        if np.count_nonzero(bad):
+            i = int(np.argmax(bad))
+            raise ValueError(f"{what}: agent {agents[i]}: viewpoint index {vp[i]} is not in 0..{self.world.num_viewpoints - 1}")
+        head = np.zeros(n) if headings is None else np.asarray(headings, dtype=np.float64).ravel()
+        elev = np.zeros(n) if elevations is None else np.asarray(elevations, dtype=np.float64).ravel()
+        if head.shape != (n,) or elev.shape != (n,):
+            raise ValueError(f"{what}: headings and elevations need one value per agent ({n})")
+        return vp, np.mod(head, 2 * math.pi), elev
 
     def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         """Apply one action per agent; returns (observation, terminated, truncated) for this step.
@@ -139,7 +227,7 @@ class BatchNavEnv:
             raise InvalidActionError(f"expected {self.batch_size} actions, got shape {a.shape}")
         active = ~self.done
         ended_bad = self.done & (a != STOP) & (a != IGNORE)
-        if ended_bad.any():
+        if np.count_nonzero(ended_bad):  # count_nonzero: a fraction of the cost of .any() on small arrays
             i = int(np.argmax(ended_bad))
             raise InvalidActionError(f"agent {i}: episode already ended, action must be STOP (0) or -1, got {a[i]}")
         if self.config.action_space == "panoramic":
@@ -148,28 +236,40 @@ class BatchNavEnv:
             moved = self._step_low_level(a, active)
         stopped = active & (a == STOP)
         self.steps += active
-        truncated = np.zeros_like(stopped)
+        truncated = np.zeros(self.batch_size, dtype=bool)
         if self.config.max_steps is not None:
             truncated = active & ~stopped & (self.steps >= self.config.max_steps)
         self.done |= stopped | truncated
         self._record(moved)
         return self.observe(), stopped, truncated
 
+    def _record(self, moved: np.ndarray) -> None:
+        """Mark the agents' viewpoints visited and log the poses of those that ``moved`` (or turned)."""
+        self._visited[self._visit_base + self.world.local_of[self.viewpoint]] = True
+        n = np.count_nonzero(moved)
+        if n == self.batch_size:
+            self._log.append(self._rows, self.viewpoint, self.heading, self.elevation)
+        elif n:
+            i = np.flatnonzero(moved)
+            self._log.append(i, self.viewpoint[i], self.heading[i], self.elevation[i])
+
     # ----- action spaces ------------------------------------------------------------------
     def _step_panoramic(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
         deg = self.world.degree[self.viewpoint]
         bad = active & ((a < 0) | (a > deg))
-        if bad.any():
+        if np.count_nonzero(bad):
             i = int(np.argmax(bad))
             raise InvalidActionError(
                 f"agent {i} at {self._where(i)}: panoramic action {a[i]} is neither STOP (0) "
                 f"nor one of its {deg[i]} navigable neighbours (1..{deg[i]})"
             )
         move = active & (a > 0)
-        flat = self.viewpoint * self.max_candidates + np.maximum(a - 1, 0)
-        self.viewpoint = np.where(move, self._nbr_flat[flat], self.viewpoint)
-        self.heading = np.where(move, self._nbr_heading_flat[flat], self.heading)
+        to = np.take(self._move, self.viewpoint * self.max_candidates + np.maximum(a - 1, 0))
+        self.viewpoint = np.where(move, to["viewpoint"], self.viewpoint)
+        self.heading = np.where(move, to["heading"], self.heading)
         self.elevation = np.where(move, 0.0, self.elevation)
+        self._rot = np.where(move, to["rotation"], self._rot)
+        self._view = np.where(move, to["view"], self._view)
         return move
 
     def _step_low_level(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -187,6 +287,8 @@ class BatchNavEnv:
         self.elevation = self.elevation + active * look * ANGLE_STEP
         fwd = active & (a == LowLevelAction.FORWARD)
         self.viewpoint = np.where(fwd, self._forward_target, self.viewpoint)
+        self._rot = _rotation(self.heading)
+        self._view = view_index(self.heading, self.elevation)
         return active & (a != STOP)
 
     def _low_level_mask(self) -> np.ndarray:
@@ -211,22 +313,22 @@ class BatchNavEnv:
         vp = self.viewpoint
         f = np.take(self._cand_static, vp, axis=0)
         z = f.view(np.complex64)  # (B, K, 3): heading pair, elevation pair, (distance, degree)
-        z[..., 0] *= np.exp(-1j * self.heading).astype(np.complex64)[:, None]
-        if self.elevation.any():
-            z[..., 1] *= np.exp(-1j * self.elevation).astype(np.complex64)[:, None]
-        cand_mask = np.take(self.world.nbr_mask, vp, axis=0)
-        cand_vp = np.take(self.world.neighbours, vp, axis=0)
-        been = np.stack([h[1] for h in self._history], axis=1)  # (B, T) viewpoints so far
+        z[..., 0] *= self._rot[:, None]
+        if np.count_nonzero(self.elevation):
+            z[..., 1] *= _rotation(self.elevation)[:, None]
+        rec = np.take(self._cand_int, vp, axis=0)  # (B, 3, K): neighbour, scan-local index, view
+        cand_vp = rec[:, 0].astype(np.int64)
+        cand_mask = cand_vp >= 0
         obs = {
             "viewpoint": vp,
             "heading": self.heading,
             "elevation": self.elevation,
-            "view_index": view_index(self.heading, self.elevation),
+            "view_index": self._view,
             "cand_viewpoint": cand_vp,
             "cand_mask": cand_mask,
-            "cand_visited": (cand_vp[:, :, None] == been[:, None, :]).any(axis=2) & cand_mask,
+            "cand_visited": np.take(self._visited, rec[:, 1] + self._visit_slot_base),
             "cand_features": f,
-            "cand_view": np.take(self._cand_view, vp, axis=0),
+            "cand_view": rec[:, 2].astype(np.int64),
         }
         if self.config.action_space == "panoramic":
             am = np.empty((self.batch_size, self.num_actions), dtype=bool)
@@ -308,28 +410,93 @@ class BatchNavEnv:
         return act
 
     # ----- trajectories -------------------------------------------------------------------
-    def _record(self, mask: np.ndarray) -> None:
-        self._history.append((mask.copy(), self.viewpoint.copy(), self.heading.copy(), self.elevation.copy()))
-
     def trajectory_indices(self) -> list[np.ndarray]:
-        """Per agent, the global viewpoints it occupied, start first (one entry per action taken)."""
-        masks = np.stack([h[0] for h in self._history])
-        vps = np.stack([h[1] for h in self._history])
-        return [vps[masks[:, b], b] for b in range(self.batch_size)]
+        """Per agent, the global viewpoints of its current episode, start first (one entry per action taken)."""
+        order, counts = self._log.episodes()
+        return np.split(self._log.viewpoint[order], np.cumsum(counts)[:-1])
 
     def trajectories(self) -> list[list[list]]:
-        """Per agent, the trajectory in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
-        masks = np.stack([h[0] for h in self._history])
-        vps = np.stack([h[1] for h in self._history])
-        heads = np.stack([h[2] for h in self._history])
-        elevs = np.stack([h[3] for h in self._history])
-        out = []
-        for b in range(self.batch_size):
-            rows = np.flatnonzero(masks[:, b])
-            ids = self.world.viewpoint_ids(vps[rows, b])
-            out.append([[v, float(h), float(e)] for v, h, e in zip(ids, heads[rows, b], elevs[rows, b])])
-        return out
+        """Per agent, its current episode in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
+        order, counts = self._log.episodes()
+        ids = self.world.viewpoint_ids(self._log.viewpoint[order])
+        heads = self._log.heading[order].tolist()
+        elevs = self._log.elevation[order].tolist()
+        ends = np.cumsum(counts).tolist()
+        starts = [0, *ends[:-1]]
+        return [[list(t) for t in zip(ids[lo:hi], heads[lo:hi], elevs[lo:hi])] for lo, hi in zip(starts, ends)]
 
     def _where(self, i: int) -> str:
         g = int(self.viewpoint[i])
         return f"{self.world.scan_name_of(g)}/{self.world.viewpoint_id(g)}"
+
+
+_MOVE_RECORD = np.dtype([("viewpoint", np.int64), ("heading", np.float64), ("rotation", np.complex64), ("view", np.int64)])
+"""The pose after a panoramic move to a (viewpoint, slot): the neighbour, the heading facing it,
+that heading as :func:`_rotation` and the view index at elevation 0."""
+
+
+def _rotation(angle: np.ndarray) -> np.ndarray:
+    """``exp(-i·angle)`` as complex64: multiplying a (cos, sin) pair by it subtracts ``angle``."""
+    return np.exp(-1j * angle).astype(np.complex64)
+
+
+class _TrajectoryLog:
+    """The poses of every agent's current episode, as one append-only log of (agent, viewpoint, heading, elevation).
+
+    Agent b's episode is its entries from position ``first[b]`` on, in time order. When the buffer
+    is full, the entries of finished episodes (before their agent's ``first``) are dropped in one
+    vectorised pass, and the buffer grows to four times the live entries when they would still
+    fill half of it: memory stays within four times the total length of the live episodes however
+    many episodes have been run, and a compaction comes at most every (capacity / 2) entries.
+    """
+
+    FIELDS = ("agent", "viewpoint", "heading", "elevation")
+
+    def __init__(self, batch: int) -> None:
+        capacity = 16 * batch
+        self.agent = np.empty(capacity, dtype=np.int64)
+        self.viewpoint = np.empty(capacity, dtype=np.int64)
+        self.heading = np.empty(capacity, dtype=np.float64)
+        self.elevation = np.empty(capacity, dtype=np.float64)
+        self.first = np.zeros(batch, dtype=np.int64)
+        self.size = 0
+
+    def start(self, agents: np.ndarray, viewpoint: np.ndarray, heading: np.ndarray, elevation: np.ndarray) -> None:
+        """Begin new episodes of ``agents`` at the given poses; their older entries become dead."""
+        self.first[agents] = self.size  # past every entry: a compaction in append drops the old episodes
+        self.append(agents, viewpoint, heading, elevation)
+        self.first[agents] = np.arange(self.size - len(agents), self.size)
+
+    def append(self, agents: np.ndarray, viewpoint: np.ndarray, heading: np.ndarray, elevation: np.ndarray) -> None:
+        """Log one pose for each of ``agents`` (the other arrays hold the values of those agents)."""
+        n, m = self.size, len(agents)
+        if n + m > len(self.agent):
+            n = self._compact(m)
+        self.agent[n : n + m] = agents
+        self.viewpoint[n : n + m] = viewpoint
+        self.heading[n : n + m] = heading
+        self.elevation[n : n + m] = elevation
+        self.size = n + m
+
+    def episodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions of the live entries ordered by agent, then time; and each agent's entry count."""
+        agent = self.agent[: self.size]
+        live = np.flatnonzero(np.arange(self.size) >= self.first[agent])
+        order = live[np.argsort(agent[live], kind="stable")]
+        return order, np.bincount(agent[live], minlength=len(self.first))
+
+    def _compact(self, extra: int) -> int:
+        """Drop dead entries (growing the buffer if still over half full with ``extra`` more); the new size."""
+        keep = np.flatnonzero(np.arange(self.size) >= self.first[self.agent[: self.size]])
+        self.first = np.searchsorted(keep, self.first)  # each first entry is live, so found exactly
+        live = len(keep)
+        capacity = len(self.agent)
+        if 2 * (live + extra) > capacity:
+            capacity = 4 * (live + extra)
+        for name in self.FIELDS:
+            old = getattr(self, name)
+            new = old if capacity == len(old) else np.empty(capacity, dtype=old.dtype)
+            new[:live] = old[keep]
+            setattr(self, name, new)
+        self.size = live
+        return live

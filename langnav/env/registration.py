@@ -1,4 +1,7 @@
-"""Gymnasium registration of langnav's environments (ids carry a version)."""
+"""Gymnasium registration of langnav's environments (ids carry a version).
+
+Entry points are strings, so registering imports nothing: each env lives with the task whose
+success measure and rewards it uses (``langnav/GraphNav-v0``: :mod:`langnav.tasks.pointnav.gym_env`)."""
 
 from __future__ import annotations
 
@@ -11,4 +14,4 @@ ENV_IDS = ("langnav/GraphNav-v0",)
 def register_envs() -> None:
     """Register langnav environments with Gymnasium (idempotent)."""
     if "langnav/GraphNav-v0" not in gym.registry:
-        gym.register(id="langnav/GraphNav-v0", entry_point="langnav.env.gym_env:GraphNavEnv", max_episode_steps=30)
+        gym.register(id="langnav/GraphNav-v0", entry_point="langnav.tasks.pointnav.gym_env:GraphNavEnv", max_episode_steps=30)

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from langnav.models.encoder import InstructionEncoder, SoftAttention
+from langnav.models.outputs import StepOutput
 
 NUM_LOW_LEVEL = 6
 
@@ -108,7 +109,7 @@ class Follower(nn.Module):
         view_angles: torch.Tensor,
         cand: torch.Tensor,
         action_mask: torch.Tensor,
-    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor], torch.Tensor]:
+    ) -> StepOutput:
         """One decoding step.
 
         Args:
@@ -118,9 +119,10 @@ class Follower(nn.Module):
             prev_action: projected feature of the last candidate (B, view_dim) or last action id (B,).
 
         Returns:
-            logits (B, A) with invalid actions at −inf, the new state, and the per-action
-            projected features (B, A, view_dim) to feed back as the next previous action
-            (panoramic; an empty tensor for low-level).
+            logits (B, A) with invalid actions at −inf, the new (h, c) state, and extras
+            ``options``: the per-action projected features (B, A, view_dim) to feed back as the
+            next previous action (panoramic; an empty tensor for low-level), and ``attended``:
+            the instruction-attended state (B, hidden) that auxiliary heads read.
         """
         h, c = state
         views = self.view_proj(torch.cat([panorama, view_angles], dim=-1))
@@ -142,4 +144,4 @@ class Follower(nn.Module):
             options = torch.empty(0, device=h.device)
             logits = self.logits(h_tilde)
         logits = logits.masked_fill(~action_mask, float("-inf"))
-        return logits, (h, c), options
+        return StepOutput(logits, (h, c), extras={"options": options, "attended": h_tilde})

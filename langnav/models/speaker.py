@@ -45,8 +45,9 @@ class SpeakerConfig:
     """Longest instruction decoded (tokens, including ``<EOS>``)."""
     view_attention: bool = True
     """Also attend over the 36 views of every step (landmarks beside the route)."""
-    landmark_weight: float = 1.0
-    """Weight of the landmark head's loss where the world has object annotations (0: no head)."""
+    landmark_head: bool = True
+    """Give the speaker a landmark head where the world has object annotations (its loss term is
+    ``landmark``, weighted by the stage's ``loss_weights``)."""
     grounding: float = 3.0
     """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off; only
     speakers with a landmark head have one). 3 was chosen on the procedural val_seen routes."""

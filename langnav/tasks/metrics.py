@@ -49,6 +49,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from langnav.tasks.measures import StopWithin
+
 from langnav.world.world import World
 
 METRIC_KEYS: tuple[str, ...] = ("NE", "SR", "OSR", "SPL", "TL", "nDTW", "SDTW", "CLS")
@@ -112,7 +114,7 @@ def episode_metrics(
 
     with np.errstate(invalid="ignore", divide="ignore"):
         ne = to_goal[-1]  # padding repeats the last node, so the last row is every episode's end
-        sr = (ne <= radius).astype(np.float64)
+        sr = StopWithin(radius).within(ne).astype(np.float64)  # the one success rule (boundary counts)
         osr = (to_goal.min(axis=0) <= radius).astype(np.float64)
         tl = trj_step.reshape(max(qmax - 1, 0), num).sum(axis=0)
         denom = np.maximum(tl, shortest)

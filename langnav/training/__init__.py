@@ -1,7 +1,14 @@
-"""The one trainer: task plug-ins, stages, checkpoints, resume, early stopping, logging, DDP."""
+"""The one trainer: stages running the supervised or the on-policy loop, checkpoints, resume, logs, DDP.
 
-from langnav.training.config import OptimConfig, StageConfig, TrainConfig
-from langnav.training.plugin import TaskPlugin, get_task, register_task, task_names
+The task contract and registry live on the tasks side (:mod:`langnav.tasks.base`); they are
+re-exported here for convenience.
+"""
+
+from langnav.tasks.base import Rollout, Task, get_task, register_task, task_names
+from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
 from langnav.training.trainer import Trainer
 
-__all__ = ["OptimConfig", "StageConfig", "TaskPlugin", "TrainConfig", "Trainer", "get_task", "register_task", "task_names"]
+TaskPlugin = Task
+"""The former name of :class:`~langnav.tasks.base.Task`."""
+
+__all__ = ["OptimConfig", "PPOConfig", "Rollout", "StageConfig", "Task", "TaskPlugin", "TrainConfig", "Trainer", "get_task", "register_task", "task_names"]

@@ -14,6 +14,7 @@ import json
 import math
 import os
 import random
+import shutil
 import subprocess
 import sys
 import time
@@ -27,7 +28,7 @@ from torch import nn
 
 from langnav.config import to_dict
 from langnav.errors import LangnavError
-from langnav.training.plugin import TaskPlugin
+from langnav.tasks.base import Task
 
 
 def seed_everything(seed: int) -> np.random.Generator:
@@ -51,7 +52,7 @@ def git_sha() -> str:
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
-    def __init__(self, task: TaskPlugin, run_dir: str | Path, *, resume: bool = False, command: list[str] | None = None) -> None:
+    def __init__(self, task: Task, run_dir: str | Path, *, resume: bool = False, command: list[str] | None = None) -> None:
         self._ema = None
         self.task = task
         self.cfg = task.train_config
@@ -92,16 +93,26 @@ class Trainer:
         if self.cfg.threads:
             torch.set_num_threads(self.cfg.threads)
         rng = seed_everything(self.cfg.seed + self.rank)
-        if self.is_main:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.task.setup(self.run_dir if self.is_main else None)
-        if self.is_main:
-            self._write_run_files()
+        self.task.check_stages(terms=False)  # loops and sizes, before anything is loaded or written
+        created = self.is_main and not self.run_dir.exists()
+        try:
+            if self.is_main:
+                self.run_dir.mkdir(parents=True, exist_ok=True)
+            self.task.setup(self.run_dir if self.is_main else None)
+            self.task.check_stages()
+            if self.is_main:
+                self._write_run_files()
+        except BaseException:
+            if created:  # nothing half-written: a run folder this call made goes again
+                shutil.rmtree(self.run_dir, ignore_errors=True)
+            raise
         torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
         model = self.task.build_model()
         optim = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=self.cfg.optim.lr, weight_decay=self.cfg.optim.weight_decay)
-        total = sum(s.iterations for s in self.cfg.stages)
-        state = {"iteration": 0, "best": -math.inf, "stale": 0, "history": []}
+        total = self._planned_iterations()
+        # stage_progress: [iterations, env steps] done in each stage, so a resumed run whose
+        # curriculum was lengthened continues the stage it was in.
+        state = {"iteration": 0, "stage": 0, "stage_progress": [], "env_steps": 0, "best": -math.inf, "stale": 0, "history": []}
         last = self.run_dir / "checkpoints" / "last.pt"
         if self.resume:
             if not last.exists():
@@ -111,6 +122,11 @@ class Trainer:
             model.load_state_dict(ckpt.get("train_model", ckpt["model"]))
             optim.load_state_dict(ckpt["optim"])
             state.update(ckpt["state"])
+            if not state["stage_progress"]:  # checkpoints of supervised-only versions
+                left = state["iteration"]
+                for stage in self.cfg.stages:
+                    state["stage_progress"].append([min(left, stage.iterations), 0])
+                    left -= min(left, stage.iterations)
             rng = np.random.default_rng(self.cfg.seed + self.rank + 7919 * state["iteration"])
         ema = None
         if self.cfg.optim.ema > 0:
@@ -120,55 +136,154 @@ class Trainer:
             if self.resume:
                 ema.module.load_state_dict(ckpt["model"])
         self._ema = ema
-        net: nn.Module = model
         log_file = self.run_dir / "log.csv"
         writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
         start_time = time.time()
         tty = sys.stderr.isatty()
         bar = tqdm(
-            total=total, initial=state["iteration"], disable=not self.is_main, desc=self.task.name,
+            total=total, initial=min(state["iteration"], total), disable=not self.is_main, desc=self.task.name,
             dynamic_ncols=True, mininterval=0.5 if tty else 60.0,
         )
-        boundaries = np.cumsum([s.iterations for s in self.cfg.stages])
         stop_early = False
-        while state["iteration"] < total and not stop_early:
+        while not stop_early and self._next_stage(state):
+            stage = self.cfg.stages[state["stage"]]
             it = state["iteration"]
-            stage_idx = int(np.searchsorted(boundaries, it, side="right"))
-            stage = self.cfg.stages[stage_idx]
             lr = self._lr(it, total) * stage.lr_scale
             for group in optim.param_groups:
                 group["lr"] = lr
-            net.train()
-            loss, logs = self.task.loss(net, stage, rng)
-            optim.zero_grad(set_to_none=True)
-            loss.backward()
-            if self.world_size > 1:
-                self._average_gradients(model)
-            if self.cfg.optim.grad_clip > 0:
-                nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
-            optim.step()
-            if ema is not None:
-                ema.update_parameters(model)
+            model.train()
+            if stage.loop == "supervised":
+                loss, logs = self.task.loss(model, stage, rng)
+                self._optimizer_step(model, optim, loss)
+                logs = {"loss": float(loss.detach()), **logs}
+            else:
+                logs = self._on_policy_iteration(model, optim, stage, state, rng)
             state["iteration"] = it = it + 1
+            state["stage_progress"][state["stage"]][0] += 1
             bar.update(1)
-            row = {"iteration": it, "stage": stage.name, "lr": lr, "loss": float(loss.detach()), **logs}
+            row = {"iteration": it, "stage": stage.name, "lr": lr, **({"env_steps": state["env_steps"]} if state["env_steps"] else {}), **logs}
             if self.is_main and (it % self.cfg.log_every == 0 or it == 1):
                 _append_csv(log_file, row)
                 if writer:
                     writer.log(row, it)
-            bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}" if state["best"] > -math.inf else "-", refresh=False)
+            best = f"{state['best']:.3f}" if state["best"] > -math.inf else "-"
+            bar.set_postfix(loss=f"{row.get('loss', float('nan')):.3f}", best=best, refresh=False)
             out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
-            if it % self.cfg.eval_every == 0 or it == total or out_of_time:
+            finished = not self._next_stage(state)
+            if it % self.cfg.eval_every == 0 or finished or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
-                bar.set_postfix(loss=f"{row['loss']:.3f}", best=f"{state['best']:.3f}", refresh=False)
-            if self.is_main and (it % self.cfg.checkpoint_every == 0 or it == total or stop_early):
+            if self.is_main and (it % self.cfg.checkpoint_every == 0 or finished or stop_early):
                 self._save(last, model, optim, state)
             stop_early = self._agree(stop_early)
         bar.close()
         final = self._final(model)
+        if self.is_main:
+            plot_curves(self.run_dir, self.cfg.select_metric)
         if self.world_size > 1:
             torch.distributed.barrier()
         return final
+
+    def _next_stage(self, state: dict[str, Any]) -> bool:
+        """Point ``state["stage"]`` at the first unfinished stage; False once every stage is done."""
+        progress = state["stage_progress"]
+        progress += [[0, 0] for _ in range(len(self.cfg.stages) - len(progress))]
+        for i, stage in enumerate(self.cfg.stages):
+            iters, steps = progress[i]
+            sized_in_steps = stage.loop != "supervised" and stage.env_steps > 0
+            if (steps < stage.env_steps) if sized_in_steps else (iters < stage.iterations):
+                state["stage"] = i
+                return True
+        state["stage"] = len(self.cfg.stages)
+        return False
+
+    def _planned_iterations(self) -> int:
+        """Iterations of the whole curriculum (env-step-sized stages: collects needed at full size)."""
+        total = 0
+        for stage in self.cfg.stages:
+            if stage.loop != "supervised" and stage.env_steps > 0:
+                per = stage.ppo.rollout_steps * stage.ppo.num_envs * self.world_size
+                total += math.ceil(stage.env_steps / max(1, per))
+            else:
+                total += stage.iterations
+        return max(1, total)
+
+    def _optimizer_step(self, model: nn.Module, optim: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.world_size > 1:
+            self._average_gradients(model)
+        if self.cfg.optim.grad_clip > 0:
+            nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
+        optim.step()
+        if self._ema is not None:
+            self._ema.update_parameters(model)
+
+    def _on_policy_iteration(self, model: nn.Module, optim, stage, state: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
+        """Collect a rollout, compute GAE, run the PPO / A2C epochs (plus the supervised terms in a
+        ``mixed`` stage); returns the values to log."""
+        from langnav.tasks.base import weighted_sum
+        from langnav.training.onpolicy import compute_gae, explained_variance, ppo_terms
+
+        p = stage.ppo
+        if p.algo not in ("ppo", "a2c"):
+            raise LangnavError(f"stage {stage.name!r}: unknown ppo.algo {p.algo!r} (ppo, a2c)")
+        t0 = time.perf_counter()
+        should_stop = self._preemption(state["iteration"], p) if (p.preempt and self.world_size > 1) else None
+        model.eval()
+        with torch.no_grad():
+            rollout = self.task.collect(model, p.rollout_steps, rng, envs=p.num_envs, should_stop=should_stop)
+        if should_stop is not None:
+            self._store.add(f"collected/{state['iteration']}", 1)
+        collect_s = time.perf_counter() - t0
+        model.train()
+        compute_gae(rollout, p.gamma, p.gae_lambda)
+        steps = rollout.env_steps
+        if self.world_size > 1:
+            t = torch.tensor([float(steps)])
+            torch.distributed.all_reduce(t)
+            steps = int(t.item())
+        state["env_steps"] += steps
+        state["stage_progress"][state["stage"]][1] += steps
+        epochs, minibatches = (1, 1) if p.algo == "a2c" else (p.epochs, p.minibatches)
+        n = rollout.shape[1]
+        gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+        sums: dict[str, float] = {}
+        updates = 0
+        for _ in range(epochs):
+            for envs in torch.randperm(n, generator=gen).chunk(max(1, min(minibatches, n))):
+                batch = rollout.select(envs)
+                log_prob, value, entropy = self.task.evaluate_actions(model, batch)
+                terms, diag = ppo_terms(batch, log_prob, value, entropy, p)
+                extra: dict[str, float] = {}
+                if stage.loop == "mixed":
+                    sup, extra = self.task.losses(model, stage, rng)
+                    terms = {**terms, **sup}
+                loss, term_logs = weighted_sum(terms, stage.loss_weights, task=self.task.name)
+                self._optimizer_step(model, optim, loss)
+                for k, v in {"loss": float(loss.detach()), **term_logs, **diag, **extra}.items():
+                    sums[k] = sums.get(k, 0.0) + v
+                updates += 1
+        logs = {k: v / updates for k, v in sums.items()}
+        logs["explained_variance"] = explained_variance(rollout.values.flatten(), rollout.returns.flatten())
+        logs["collect_steps_per_s"] = rollout.env_steps / max(collect_s, 1e-9)
+        return {**logs, **rollout.logs}
+
+    def _preemption(self, iteration: int, p) -> Any:
+        """DD-PPO's straggler rule for this collect: stop once ``sync_fraction`` of the ranks are done."""
+        if getattr(self, "_store", None) is None:
+            from datetime import timedelta
+
+            addr, port = os.environ.get("MASTER_ADDR", "127.0.0.1"), int(os.environ.get("MASTER_PORT", "29500")) + 1
+            self._store = torch.distributed.TCPStore(addr, port, self.world_size, self.rank == 0, timeout=timedelta(seconds=300))
+        need = math.ceil(p.sync_fraction * self.world_size)
+        least = max(1, int(p.min_collect * p.rollout_steps))
+        key = f"collected/{iteration}"
+        store = self._store
+
+        def should_stop(t: int) -> bool:
+            return t + 1 >= least and int(store.add(key, 0)) >= need
+
+        return should_stop
 
     def _average_gradients(self, model: nn.Module) -> None:
         """All-reduce gradients over ranks (tasks run their own rollouts, so no DDP forward hooks)."""
@@ -203,7 +318,7 @@ class Trainer:
         if self._ema is not None:
             model = self._ema.module
         model.eval()
-        row: dict[str, Any] = {"iteration": it, "stage": stage}
+        row: dict[str, Any] = {"iteration": it, "stage": stage, **({"env_steps": state["env_steps"]} if state["env_steps"] else {})}
         with torch.no_grad():
             for split in self.task.eval_splits():
                 for k, v in self.task.evaluate(model, split).items():
@@ -307,3 +422,40 @@ class _TensorBoard:
         for k, v in row.items():
             if isinstance(v, (int, float)) and k != "iteration":
                 self.writer.add_scalar(k, v, step)
+
+
+def plot_curves(run_dir: Path, metric: str) -> Path | None:
+    """``curves.png`` in the run folder: the selection metric of every evaluation (and the training
+    loss) against iterations, or env steps where the run counted them."""
+    eval_csv, log_csv = run_dir / "eval.csv", run_dir / "log.csv"
+    if not eval_csv.exists():
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def read(path: Path) -> list[dict[str, str]]:
+        with open(path) as f:
+            return list(csv.DictReader(f))
+
+    evals = read(eval_csv)
+    logs = read(log_csv) if log_csv.exists() else []
+    x_key = "env_steps" if evals and evals[0].get("env_steps") else "iteration"
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for split_metric in [k for k in evals[0] if k.endswith("/" + metric.split("/")[-1])] if evals else []:
+        pts = [(float(r[x_key]), float(r[split_metric])) for r in evals if r.get(split_metric) not in (None, "")]
+        axes[0].plot(*zip(*pts), marker="o", label=split_metric)
+    axes[0].set_xlabel(x_key)
+    axes[0].set_title(f"evaluation ({metric.split('/')[-1]})")
+    axes[0].legend(fontsize=8)
+    pts = [(float(r[x_key] or r["iteration"]), float(r["loss"])) for r in logs if r.get("loss") not in (None, "") and r.get(x_key) not in (None, "")]
+    if pts:
+        axes[1].plot(*zip(*pts))
+    axes[1].set_xlabel(x_key)
+    axes[1].set_title("training loss")
+    fig.tight_layout()
+    out = run_dir / "curves.png"
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out

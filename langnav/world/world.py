@@ -102,6 +102,12 @@ class World:
         """Shortest-path distance in metres between global viewpoints (inf if unreachable)."""
         return self._distances[self._pair(a, b)]
 
+    @property
+    def max_distance(self) -> float:
+        """The longest finite shortest-path distance between two viewpoints of one scan (m)."""
+        finite = self._distances[np.isfinite(self._distances)]
+        return float(finite.max()) if finite.size else 0.0
+
     def next_hop(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Global index of the neighbour of ``a`` on a shortest path to ``b`` (a if a == b)."""
         return self._next_hop[self._pair(a, b)]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -20,22 +21,21 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.env import IGNORE, BatchNavEnv, EnvConfig
+from langnav.env import BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.follower import Follower, FollowerConfig
+from langnav.models.outputs import StepOutput
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.dataset import R2REpisode, load_r2r
 from langnav.tasks.r2r.evaluate import evaluate_results
 from langnav.tasks.r2r.results import write_results
 from langnav.text.vocab import Tokenizer
-from langnav.training.config import StageConfig, TrainConfig
-from langnav.training.plugin import TaskPlugin, register_task
+from langnav.tasks.base import Task, load_checkpoint, register_task
+from langnav.tasks.measures import StopWithin
+from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.world import World
 from langnav.world.geometry import VIEW_ELEVATIONS, VIEW_HEADINGS
 from langnav.world.houses.synth import SynthConfig
-
-REPO_VOCAB = Path(__file__).resolve().parents[3] / "vocab"
-"""The repository's ``vocab/`` folder (shipped vocabularies)."""
 
 
 @dataclass
@@ -127,14 +127,16 @@ class EpisodeSet:
         return len(self.episodes)
 
 
-@register_task("r2r")
-class R2RFollowerTask(TaskPlugin):
+@register_task
+class R2RFollowerTask(Task):
     """The R2R follower plug-in (see the module docstring)."""
 
     name = "r2r"
+    description = "R2R instruction follower (procedural houses, or real R2R with --connectivity / --r2r-dir)"
+    config_class = R2RFollowerConfig
 
     def __init__(self, config: R2RFollowerConfig | None = None) -> None:
-        self._config = config or R2RFollowerConfig()
+        super().__init__(config)
         self.world: World | None = None
         self.tokenizer: Tokenizer | None = None
         self.splits: dict[str, EpisodeSet] = {}
@@ -147,6 +149,43 @@ class R2RFollowerTask(TaskPlugin):
     def config(self) -> R2RFollowerConfig:
         """The full config."""
         return self._config
+
+    # ----- command line -----------------------------------------------------------------------
+    eval_help = "score an R2R results file, run a baseline agent, or evaluate a follower checkpoint"
+
+    @classmethod
+    def add_train_options(cls, parser) -> None:
+        """``--connectivity``, ``--r2r-dir``, ``--features`` (real R2R)."""
+        from langnav.tasks.r2r.commands import add_world_flags
+
+        add_world_flags(parser)
+
+    @classmethod
+    def apply_train_options(cls, config, args) -> None:
+        """Real R2R when the world flags are given."""
+        from langnav.tasks.r2r.commands import apply_world_flags
+
+        apply_world_flags(config, args)
+
+    @classmethod
+    def add_eval_options(cls, parser) -> None:
+        """Flags of ``langnav eval r2r``."""
+        from langnav.tasks.r2r.commands import add_eval_options
+
+        add_eval_options(parser)
+
+    @classmethod
+    def run_eval(cls, args) -> int:
+        """Body of ``langnav eval r2r``."""
+        from langnav.tasks.r2r.commands import run_eval_r2r
+
+        return run_eval_r2r(args)
+
+    def report(self, results: dict[str, dict[str, Any]], run_dir: Path) -> str:
+        """The R2R metrics table of every split."""
+        from langnav.tasks.r2r.evaluate import format_table
+
+        return "\n".join(format_table(m, f"{split} (best checkpoint) -> {run_dir / 'metrics' / (split + '.json')}") for split, m in results.items())
 
     # ----- data -------------------------------------------------------------------------------
     def setup(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
@@ -189,7 +228,7 @@ class R2RFollowerTask(TaskPlugin):
 
         self.world = load_world(connectivity)
         if features:
-            self.features, self.feature_name = _file_features(str(features), self.world)
+            self.features, self.feature_name = file_features(str(features), self.world)
         else:
             self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
         self.tokenizer = tokenizer
@@ -200,25 +239,18 @@ class R2RFollowerTask(TaskPlugin):
         t = self.config.text
         if t.vocab:
             return Tokenizer.load(t.vocab)
-        shipped = REPO_VOCAB / "procedural.txt"
-        if self.config.data.world == "procedural" and shipped.exists() and self.config.data.synth == SynthConfig():
-            return Tokenizer.load(shipped)
+        if self.config.data.world == "procedural" and self.config.data.synth == SynthConfig():
+            from langnav.resources import vocab_file
+
+            return Tokenizer.load(vocab_file("procedural"))
         if not train:
             raise LangnavError("no training instructions to build a vocabulary from; pass text.vocab")
         return Tokenizer.build([e.instruction for e in train], min_count=t.min_count)
 
     def episode_set(self, eps: list[R2REpisode]) -> EpisodeSet:
         """Episodes as token and index arrays for batched rollouts."""
-        tok = self.tokenizer
         w = self.world
-        max_len = self.config.text.max_length
-        ids = [tok.encode(e.instruction, max_len) for e in eps]
-        if self.config.data.unk_instructions:
-            ids = [[tok.unk_id] * (len(s) - 1) + [tok.eos_id] for s in ids]
-        lengths = np.array([len(s) for s in ids], dtype=np.int64)
-        tokens = np.zeros((len(ids), max(1, int(lengths.max(initial=1)))), dtype=np.int64)
-        for i, s in enumerate(ids):
-            tokens[i, : len(s)] = s
+        tokens, lengths = self.encode_texts([e.instruction for e in eps])
         starts = np.array([w.global_index(e.scan, e.path[0]) for e in eps], dtype=np.int64)
         goals = np.array([w.global_index(e.scan, e.path[-1]) for e in eps], dtype=np.int64)
         headings = np.array([e.heading for e in eps], dtype=np.float64)
@@ -262,62 +294,74 @@ class R2RFollowerTask(TaskPlugin):
             raise LangnavError(f"{file}: built for {extra.get('feature_dim')}-d features ({extra.get('features')}), these are {self.features.shape[2]}-d ({self.feature_name})")
 
     # ----- rollouts ---------------------------------------------------------------------------
+    def agent(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None) -> FollowerAgent:
+        """A follower driving :func:`~langnav.tasks.runner.run_episodes` on these instructions."""
+        return FollowerAgent(model, tokens, lengths, drop=drop)
+
+    def encode_texts(self, texts: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Padded token ids (N, L) and lengths (N,) of instructions, as episode sets hold them."""
+        tok = self.tokenizer
+        ids = [tok.encode(t, self.config.text.max_length) for t in texts]
+        if self.config.data.unk_instructions:
+            ids = [[tok.unk_id] * (len(s) - 1) + [tok.eos_id] for s in ids]
+        lengths = np.array([len(s) for s in ids], dtype=np.int64)
+        tokens = np.zeros((len(ids), max(1, int(lengths.max(initial=1)))), dtype=np.int64)
+        for i, s in enumerate(ids):
+            tokens[i, : len(s)] = s
+        return tokens, lengths
+
     def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None) -> tuple[torch.Tensor, int, BatchNavEnv]:
-        """Run a batch of episodes; returns (summed imitation loss, decisions, env with trajectories)."""
+        """Run a batch of episodes; returns (summed imitation loss, decisions, env with trajectories).
+
+        ``feedback``: ``teacher``, ``student`` (samples), ``mix`` or ``argmax`` (no loss)."""
+        from langnav.tasks import runner
+
         core = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
-        env = self.env
-        b = len(index)
-        tokens = torch.from_numpy(data.tokens[index])
-        lengths = torch.from_numpy(data.lengths[index])
-        keep = int(lengths.max())
-        ctx, ctx_mask, state = core.encode(tokens[:, :keep], lengths)
-        obs = env.reset(data.starts[index], data.headings[index])
+        rng = rng or np.random.default_rng()
         goals = data.goals[index]
-        prev = core.start_action(b)
-        total = torch.zeros(())
-        decisions = 0
-        rows = torch.arange(b)
+        choosers = {"teacher": runner.teacher(goals), "argmax": runner.argmax, "student": runner.sample(), "mix": runner.mix(goals, teacher_prob, rng)}
+        if feedback not in choosers:
+            raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
         drop = None
         p = self.config.data.env_dropout
         if p > 0 and feedback != "argmax" and core.training:
-            keep = (rng or np.random.default_rng()).random((b, 1, self.features.shape[2])) >= p
+            keep = rng.random((len(index), 1, self.features.shape[2])) >= p
             drop = (keep / (1.0 - p)).astype(np.float32)
-        while not env.done.all():
-            pano, angles, cand, mask = _inputs(obs, visited=core.config.visited_flag, drop=drop)
-            logits, state, options = core.step(ctx, ctx_mask, state, prev, pano, angles, cand, mask)
-            target = env.shortest_path_actions(goals)
-            active = ~env.done
-            if feedback != "argmax":
-                t = torch.from_numpy(np.where(active, target, -1))
-                total = total + F.cross_entropy(logits, t, ignore_index=-1, reduction="sum")
-                decisions += int(active.sum())
-            if feedback == "teacher":
-                act = target
-            elif feedback == "argmax":
-                act = logits.argmax(1).numpy()
-            else:
-                probs = torch.softmax(logits.detach(), 1)
-                sampled = torch.multinomial(probs, 1).squeeze(1).numpy()
-                if feedback == "mix":
-                    follow = (rng or np.random.default_rng()).random(b) < teacher_prob
-                    act = np.where(follow, target, sampled)
-                elif feedback == "student":
-                    act = sampled
-                else:
-                    raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
-            act = np.where(active, act, IGNORE)
-            a_t = torch.from_numpy(np.maximum(act, 0))
-            prev = options[rows, a_t] if options.numel() else a_t
-            obs, _, _ = env.step(act)
-        return total, decisions, env
+        agent = self.agent(core, data.tokens[index], data.lengths[index], drop=drop)
+        loss = {"total": torch.zeros(()), "decisions": 0}
 
-    def loss(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+        def imitation(out, act, obs, env) -> None:
+            if feedback == "argmax":
+                return
+            target = torch.from_numpy(env.shortest_path_actions(goals))  # -1 for ended agents
+            loss["total"] = loss["total"] + F.cross_entropy(out.logits, target, ignore_index=-1, reduction="sum")
+            loss["decisions"] += int((~env.done).sum())
+
+        env = runner.run_episodes(self.env, agent, choosers[feedback], data.starts[index], data.headings[index], on_step=imitation)
+        return loss["total"], loss["decisions"], env
+
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """One term: ``imitation`` (cross-entropy against the teacher's action per decision)."""
+        return ["imitation"]
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
         """Imitation loss on a random batch of training episodes."""
-        data = self.splits[stage.data]
+        data = self.split_for(stage)
         index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
         total, decisions, env = self.rollout(model, data, index, feedback=stage.feedback, teacher_prob=stage.teacher_prob, rng=rng)
-        reached = float(np.mean(env.viewpoint == data.goals[index]))
-        return total / max(1, decisions), {"train_reached": reached}
+        reached = float(np.mean(self.success(self.world, env.viewpoint, data.goals[index])))
+        return {"imitation": total / max(1, decisions)}, {"train_SR": reached}
+
+    @property
+    def success(self) -> StopWithin:
+        """R2R's success measure: the trajectory ends within ``task.success_radius`` of the goal."""
+        return StopWithin(self.config.task.success_radius)
+
+    def split_for(self, stage: StageConfig) -> EpisodeSet:
+        """The training data a stage draws from (the error lists the splits there are)."""
+        if stage.data not in self.splits:
+            raise LangnavError(f"stage {stage.name!r}: no data {stage.data!r}; available: {', '.join(self.splits)}")
+        return self.splits[stage.data]
 
     def eval_splits(self) -> list[str]:
         """Validation splits present (val_seen, val_unseen)."""
@@ -347,33 +391,51 @@ class R2RFollowerTask(TaskPlugin):
         return out
 
 
+class FollowerAgent:
+    """A follower as a runner agent: instructions encoded once, recurrent state and previous action kept."""
+
+    def __init__(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None) -> None:
+        self.model = model
+        tokens, lengths = torch.from_numpy(tokens), torch.from_numpy(lengths)
+        self.ctx, self.ctx_mask, self.state = model.encode(tokens[:, : int(lengths.max())], lengths)
+        self.prev = model.start_action(len(lengths))
+        self.rows = torch.arange(len(lengths))
+        self.drop = drop
+
+    def act(self, obs: dict[str, np.ndarray]) -> StepOutput:
+        """Logits of this step (extras: ``options``, ``attended``)."""
+        pano, angles, cand, mask = follower_inputs(obs, visited=self.model.config.visited_flag, drop=self.drop)
+        return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
+
+    def advance(self, out: StepOutput, actions: np.ndarray) -> None:
+        """Keep the new state; the chosen action's feature becomes the previous-action input."""
+        self.state = out.hidden
+        a_t = torch.from_numpy(np.maximum(actions, 0))
+        options = out.extras["options"]
+        self.prev = options[self.rows, a_t] if options.numel() else a_t
+
+
 def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer, dict[str, Any]]:
     """Config, tokenizer and raw checkpoint of a follower run (errors name the file)."""
     return load_task_checkpoint(checkpoint, "r2r", R2RFollowerConfig(), "an R2R follower")
 
 
-def load_task_checkpoint(checkpoint: str | Path, task: str, config: Any, what: str) -> tuple[Any, Tokenizer, dict[str, Any]]:
+def load_task_checkpoint(checkpoint: str | Path, task: str, config: Any, what: str, *, upgrade: Callable[[dict], dict] | None = None) -> tuple[Any, Tokenizer, dict[str, Any]]:
     """``config`` updated from a ``task`` run's checkpoint, its tokenizer and the raw checkpoint.
 
-    ``what`` names the kind of checkpoint in errors (e.g. "a speaker")."""
+    ``what`` names the kind of checkpoint in errors (e.g. "a speaker"); ``upgrade`` rewrites
+    configs saved by older versions."""
     from langnav.config import apply_overrides
 
     path = Path(checkpoint)
-    if not path.exists():
-        raise LangnavError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("task") != task:
-        raise LangnavError(f"{path}: not {what} checkpoint (task {ckpt.get('task') if isinstance(ckpt, dict) else '?'})")
-    cfg = apply_overrides(config, ckpt["config"], source=str(path))
+    ckpt = load_checkpoint(path, task, what)
+    cfg = apply_overrides(config, upgrade(ckpt["config"]) if upgrade else ckpt["config"], source=str(path))
     tokenizer = Tokenizer(ckpt["extra"]["vocab"])
     tokenizer.check(ckpt["extra"]["vocab_hash"], file=str(path))
     return cfg, tokenizer, ckpt
 
 
-def _inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def follower_inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Model inputs from an observation: panorama, relative view angles, candidates, action mask.
 
     Each candidate is its view's feature, its relative geometry and (``visited``) the flag
@@ -401,7 +463,7 @@ def _procedural(d: R2RDataConfig):
     data = build(d.synth)
     world = data.world
     if d.features:
-        features, name = _file_features(d.features, world)
+        features, name = file_features(d.features, world)
     else:
         features, name = ProceduralFeatures(data.houses).table(world), "procedural perception"
     raw = {}
@@ -444,7 +506,7 @@ def _real(d: R2RDataConfig, run_dir: Path | None):
         (split_dir / "R2R_val_unseen.json").write_text(json.dumps([it for it in items if it["scan"] in held_set]))
         (split_dir / "heldout_scans.txt").write_text("".join(f"{s}\n" for s in held))
     if d.features:
-        features, name = _file_features(d.features, world)
+        features, name = file_features(d.features, world)
     else:
         from langnav.features import GeometryFeatures
 
@@ -452,7 +514,8 @@ def _real(d: R2RDataConfig, run_dir: Path | None):
     return raw, world, features, name
 
 
-def _file_features(path: str, world: World) -> tuple[np.ndarray, str]:
+def file_features(path: str, world: World) -> tuple[np.ndarray, str]:
+    """A TSV / HDF5 view-feature file as a (V, 36, D) table of the world, and its name."""
     if path.endswith((".h5", ".hdf5")):
         from langnav.features.hdf5 import HDF5Features
 

@@ -21,8 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from langnav.env import IGNORE
-from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask, _inputs
+from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask
 from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.text.vocab import pad_batch
 from langnav.world import World
@@ -39,32 +38,24 @@ class Candidates:
 
 def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np.ndarray, k: int, *, temperature: float = 1.0, seed: int = 0) -> Candidates:
     """The follower's greedy route plus ``k - 1`` sampled routes for each episode of ``index``."""
-    env = task.env
+    from langnav.tasks import runner
+
     b = len(index)
     rep = np.repeat(index, k)
-    greedy = (np.arange(b * k) % k) == 0
     gen = torch.Generator().manual_seed(seed)
     was = model.training
     model.eval()
+    logp = torch.zeros(len(rep))
+    rows = torch.arange(len(rep))
+
+    def score(out, act, obs, env) -> None:
+        lp = torch.log_softmax(out.logits, 1)
+        logp.add_(torch.where(torch.from_numpy(~env.done), lp[rows, torch.from_numpy(np.maximum(act, 0))], torch.zeros(())))
+
     with torch.no_grad():
-        tokens = torch.from_numpy(data.tokens[rep])
-        lengths = torch.from_numpy(data.lengths[rep])
-        ctx, ctx_mask, state = model.encode(tokens[:, : int(lengths.max())], lengths)
-        obs = env.reset(data.starts[rep], data.headings[rep])
-        prev = model.start_action(len(rep))
-        logp = torch.zeros(len(rep))
-        rows = torch.arange(len(rep))
-        while not env.done.all():
-            pano, angles, cand, mask = _inputs(obs, visited=model.config.visited_flag)
-            logits, state, options = model.step(ctx, ctx_mask, state, prev, pano, angles, cand, mask)
-            lp = torch.log_softmax(logits, 1)
-            sampled = torch.multinomial(torch.softmax(logits / temperature, 1), 1, generator=gen).squeeze(1)
-            act = torch.where(torch.from_numpy(greedy), logits.argmax(1), sampled)
-            active = torch.from_numpy(~env.done)
-            logp += torch.where(active, lp[rows, act], torch.zeros(()))
-            act_np = np.where(env.done, IGNORE, act.numpy())
-            prev = options[rows, torch.from_numpy(np.maximum(act_np, 0))] if options.numel() else act
-            obs, _, _ = env.step(act_np)
+        agent = task.agent(model, data.tokens[rep], data.lengths[rep])
+        choose = runner.greedy_and_samples(k, temperature=temperature, generator=gen)
+        env = runner.run_episodes(task.env, agent, choose, data.starts[rep], data.headings[rep], on_step=score)
         paths = env.trajectory_indices()
     model.train(was)
     return Candidates([paths[i * k : (i + 1) * k] for i in range(b)], logp.numpy().reshape(b, k))

@@ -61,35 +61,37 @@ def route_features(world: World, features: np.ndarray, paths: list[np.ndarray], 
     out = np.zeros((len(paths), width_all, step_dim(d)), dtype=np.float32)
     step_vp = np.full((len(paths), width_all), -1, dtype=np.int64)
     step_heading = np.zeros((len(paths), width_all), dtype=np.float32)
+    from langnav.tasks.runner import follow, run_episodes
+
     env = BatchNavEnv(world, features, EnvConfig(action_space="panoramic"))
     for lo in range(0, len(paths), batch):
         chunk = paths[lo : lo + batch]
-        n = lengths[lo : lo + batch]
-        width = int(n.max())
+        width = int(lengths[lo : lo + batch].max())
         grid = np.full((len(chunk), width), -1, dtype=np.int64)
         for i, p in enumerate(chunk):
             grid[i, : len(p)] = p
-        obs = env.reset(grid[:, 0], headings[lo : lo + batch])
         rows = np.arange(len(chunk))
-        for t in range(width):
-            live = t < n
-            nxt = grid[:, t + 1] if t + 1 < width else np.full(len(chunk), -1)
-            moving = live & (nxt >= 0)
-            slot = np.where(moving, world.candidate_slot(obs["viewpoint"], np.maximum(nxt, 0)), -1)
-            if (moving & (slot < 0)).any():
-                i = int(np.argmax(moving & (slot < 0)))
-                raise ValueError(f"route {lo + i}: step {t} moves between non-adjacent viewpoints")
+        f_all, vp_all, head_all = out[lo : lo + batch], step_vp[lo : lo + batch], step_heading[lo : lo + batch]
+
+        def gather(_, act, obs, env) -> None:
+            t = int(env.steps.max())  # every live agent has taken t actions
+            live = ~env.done
+            moving = live & (act > 0)
+            slot = np.maximum(act - 1, 0)
             pano = obs["panorama"]
-            view = np.where(moving, obs["cand_view"][rows, np.maximum(slot, 0)], obs["view_index"])
-            f = out[lo : lo + batch, t]
+            view = np.where(moving, obs["cand_view"][rows, slot], obs["view_index"])
+            f = f_all[:, t]
             f[:, :d] = pano[rows, view]
-            f[:, d : d + CANDIDATE_DIM] = np.where(moving[:, None], obs["cand_features"][rows, np.maximum(slot, 0)], 0.0)
+            f[:, d : d + CANDIDATE_DIM] = np.where(moving[:, None], obs["cand_features"][rows, slot], 0.0)
             f[:, d + CANDIDATE_DIM : 2 * d + CANDIDATE_DIM] = pano.mean(axis=1)
             f[:, -1] = live & ~moving
             f[~live] = 0.0
-            step_vp[lo : lo + batch, t] = np.where(live, obs["viewpoint"], -1)
-            step_heading[lo : lo + batch, t] = np.where(live, obs["heading"], 0.0)
-            obs, _, _ = env.step(np.where(moving, slot + 1, np.where(env.done, -1, 0)))
-            if env.done.all():
-                break
+            vp_all[:, t] = np.where(live, obs["viewpoint"], -1)
+            head_all[:, t] = np.where(live, obs["heading"], 0.0)
+
+        try:
+            run_episodes(env, None, follow(grid), grid[:, 0], headings[lo : lo + batch], on_step=gather)
+        except ValueError as err:  # name the route in the whole list, not in this chunk
+            i, rest = str(err).removeprefix("route ").split(":", 1)
+            raise ValueError(f"route {lo + int(i)}:{rest}") from None
     return out, lengths, step_vp, step_heading

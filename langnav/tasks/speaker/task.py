@@ -30,8 +30,8 @@ from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, land
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.text.vocab import Tokenizer
-from langnav.training.config import StageConfig, TrainConfig
-from langnav.training.plugin import TaskPlugin, register_task
+from langnav.tasks.base import Task, register_task
+from langnav.tasks.stages import StageConfig, TrainConfig
 
 
 def _default_train() -> TrainConfig:
@@ -74,14 +74,16 @@ class RouteSet:
         return len(self.instr_route)
 
 
-@register_task("speaker")
-class SpeakerTask(TaskPlugin):
+@register_task
+class SpeakerTask(Task):
     """The speaker plug-in (see the module docstring)."""
 
     name = "speaker"
+    description = "speaker: route -> instruction (for augmentation and pragmatic re-ranking)"
+    config_class = SpeakerTaskConfig
 
     def __init__(self, config: SpeakerTaskConfig | None = None) -> None:
-        self._config = config or SpeakerTaskConfig()
+        super().__init__(config)
         self.data: R2RFollowerTask | None = None
         self.splits: dict[str, RouteSet] = {}
         self.categories: list[str] = []
@@ -97,6 +99,37 @@ class SpeakerTask(TaskPlugin):
     def config(self) -> SpeakerTaskConfig:
         """The full config."""
         return self._config
+
+    # ----- command line -----------------------------------------------------------------------
+    eval_help = "score a trained speaker: BLEU-4, landmarks, round trip through a follower"
+
+    @classmethod
+    def add_train_options(cls, parser) -> None:
+        """The follower's world flags (real R2R)."""
+        from langnav.tasks.r2r.commands import add_world_flags
+
+        add_world_flags(parser)
+
+    @classmethod
+    def apply_train_options(cls, config, args) -> None:
+        """Real R2R when the world flags are given."""
+        from langnav.tasks.r2r.commands import apply_world_flags
+
+        apply_world_flags(config, args)
+
+    @classmethod
+    def add_eval_options(cls, parser) -> None:
+        """Flags of ``langnav eval speaker``."""
+        from langnav.tasks.speaker.commands import add_eval_options
+
+        add_eval_options(parser)
+
+    @classmethod
+    def run_eval(cls, args) -> int:
+        """Body of ``langnav eval speaker``."""
+        from langnav.tasks.speaker.commands import run_eval_speaker
+
+        return run_eval_speaker(args)
 
     @property
     def tokenizer(self) -> Tokenizer:
@@ -165,7 +198,7 @@ class SpeakerTask(TaskPlugin):
         emb, freeze = self.data._embeddings()
         tok = self.tokenizer
         d = self.data.features.shape[2]
-        classes = len(self.categories) if self.config.model.landmark_weight > 0 else 0
+        classes = len(self.categories) if self.has_landmarks else 0
         words = landmark_words(tok.tokens, self.categories, self.exclude) if classes else None
         return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb,
                        freeze_embeddings=freeze, landmark_classes=classes, landmark_words=words)
@@ -191,23 +224,31 @@ class SpeakerTask(TaskPlugin):
         words = int(data.lengths[index].max())
         return route, route_len, torch.from_numpy(data.tokens[index, :words]), torch.from_numpy(data.lengths[index]), views
 
-    def loss(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """``words`` (word cross-entropy) and, with a landmark head, ``landmark`` (its BCE)."""
+        return ["words", "landmark"] if self.has_landmarks else ["words"]
+
+    @property
+    def has_landmarks(self) -> bool:
+        """Whether the speaker gets a landmark head (worlds with object annotations)."""
+        return self.config.model.landmark_head and self.near is not None
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
         """Mean word cross-entropy of a random batch of training instructions (plus the landmark
         head's binary cross-entropy over the route steps, where the world has annotations)."""
         data = self.splits[stage.data]
         index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
         route, route_len, tokens, _, views = self.batch(data, index)
         logits = model(route, route_len, tokens, views)
-        loss = F.cross_entropy(logits.reshape(-1, logits.shape[2]), tokens.reshape(-1), ignore_index=0)
-        weight = self.config.model.landmark_weight
-        if getattr(model, "landmark_head", None) is None or weight <= 0 or self.near is None:
-            return loss, {}
+        terms = {"words": F.cross_entropy(logits.reshape(-1, logits.shape[2]), tokens.reshape(-1), ignore_index=0)}
+        if getattr(model, "landmark_head", None) is None or not self.has_landmarks:
+            return terms, {}
         r = data.instr_route[index]
         target = self.landmark_targets(data, r, views.shape[1])
         live = (torch.arange(views.shape[1])[None, :] < route_len[:, None]).float()
         bce = F.binary_cross_entropy_with_logits(model.landmark_logits(views), target, reduction="none").mean(2)
-        landmark = (bce * live).sum() / live.sum()
-        return loss + weight * landmark, {"landmark_loss": float(landmark.detach())}
+        terms["landmark"] = (bce * live).sum() / live.sum()
+        return terms, {}
 
     def eval_splits(self) -> list[str]:
         """Validation splits present."""
@@ -270,10 +311,10 @@ class SpeakerTask(TaskPlugin):
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
     """Config, tokenizer and raw checkpoint of a speaker run (errors name the file). A speaker
-    saved without a landmark head gets ``model.landmark_weight = 0`` so it is rebuilt without one."""
-    cfg, tok, ckpt = load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker")
+    saved without a landmark head gets ``model.landmark_head = false`` so it is rebuilt without one."""
+    cfg, tok, ckpt = load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker", upgrade=_upgrade_config)
     if not any(k.startswith("landmark_head.") for k in ckpt["model"]):
-        cfg.model.landmark_weight = 0.0
+        cfg.model.landmark_head = False
     return cfg, tok, ckpt
 
 
@@ -287,3 +328,16 @@ def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[Speake
     model.load_state_dict(ckpt["model"])
     model.eval()
     return task, model
+
+
+def _upgrade_config(config: dict[str, Any]) -> dict[str, Any]:
+    """Configs saved before the landmark weight moved to ``loss_weights``: ``model.landmark_weight``
+    becomes ``model.landmark_head`` (weight > 0) and the weight of every stage's ``landmark`` term."""
+    model = dict(config.get("model", {}))
+    if "landmark_weight" not in model:
+        return config
+    weight = float(model.pop("landmark_weight"))
+    model["landmark_head"] = weight > 0
+    train = dict(config.get("train", {}))
+    train["stages"] = [{**st, "loss_weights": {**st.get("loss_weights", {}), **({"landmark": weight} if weight > 0 else {})}} for st in train.get("stages", [])]
+    return {**config, "model": model, "train": train}

@@ -3,9 +3,12 @@
 Each episode starts at a random viewpoint with a random heading and a goal ``min_hops``..``max_hops``
 edges away (R2R-like routes). The agent sees its candidates (features relative to its view), the
 36-view panorama of the feature store, its heading and elevation, and the goal as (shortest-path
-distance, sin and cos of the straight-line heading to it relative to the agent's). Reward is the
-decrease of shortest-path distance to the goal per step, plus ``success_reward`` for STOP within
-``success_radius``. STOP terminates; the registered step limit truncates.
+distance, sin and cos of the straight-line heading to it relative to the agent's). Success and
+reward are the point-goal task's (:mod:`langnav.tasks.pointnav.task`): success is its
+:class:`~langnav.tasks.measures.StopWithin` measure (STOP within ``success_radius``, by default the
+task's), the reward its named terms (:mod:`langnav.tasks.measures`) — by default the decrease of
+shortest-path distance to the goal per step plus ``success_reward`` for a successful STOP. STOP
+terminates; the registered step limit truncates.
 
 Actions are those of :class:`~langnav.env.BatchNavEnv` (panoramic: 0 STOP, k a neighbour slot;
 low-level: :class:`~langnav.env.LowLevelAction`). ``observation["action_mask"]`` and
@@ -23,9 +26,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from langnav.env.batch import CANDIDATE_DIM, BatchNavEnv, EnvConfig
+from langnav.env import CANDIDATE_DIM, BatchNavEnv, EnvConfig
 from langnav.errors import InvalidActionError
 from langnav.features import FeatureStore, GeometryFeatures
+from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
+from langnav.tasks.pointnav.task import PointNavTaskConfig
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS, wrap_angle
 
@@ -37,9 +42,10 @@ class GraphNavEnv(gym.Env):
         world: scans to navigate; by default 4 generated fixture graphs (seed 0).
         features: a feature store for the panorama (default: geometry-only features).
         action_space: ``"panoramic"`` or ``"low_level"``.
-        success_radius: metres from the goal within which STOP succeeds.
+        success_radius: metres from the goal within which STOP succeeds (default: the task's).
         min_hops, max_hops: route length range of sampled goals, in edges.
-        success_reward: reward for a successful STOP.
+        success_reward: reward for a successful STOP (the weight of the ``success`` term).
+        rewards: weights of further reward terms (default: ``distance_progress`` 1).
         invalid_action: ``"noop"`` (penalised no-op) or ``"raise"``.
         invalid_penalty: reward of an invalid no-op action.
     """
@@ -51,12 +57,13 @@ class GraphNavEnv(gym.Env):
         world: World | None = None,
         features: FeatureStore | None = None,
         action_space: str = "panoramic",
-        success_radius: float = 3.0,
+        success_radius: float | None = None,
         min_hops: int = 4,
         max_hops: int = 7,
         success_reward: float = 2.0,
         invalid_action: str = "noop",
         invalid_penalty: float = -0.1,
+        rewards: dict[str, float] | None = None,
     ) -> None:
         if world is None:
             from langnav.world.generated import random_world
@@ -68,7 +75,10 @@ class GraphNavEnv(gym.Env):
         store = features or GeometryFeatures()
         self._table = store.table(world)
         self._env = BatchNavEnv(world, self._table, EnvConfig(action_space=action_space))
-        self.success_radius = success_radius
+        self.success = StopWithin(PointNavTaskConfig().success_radius if success_radius is None else success_radius)
+        self.success_radius = self.success.radius
+        self.rewards = {"distance_progress": 1.0, **(rewards or {}), "success": success_reward}
+        check_reward_weights(self.rewards, where="GraphNavEnv rewards")
         self.min_hops, self.max_hops = min_hops, max_hops
         self.success_reward = success_reward
         self.invalid_action = invalid_action
@@ -76,11 +86,9 @@ class GraphNavEnv(gym.Env):
         k = world.max_degree
         n_act = self._env.num_actions
         # Finite bounds taken from the tables themselves, so every observation lies inside them.
-        cand = self._env._cand_static
-        c_hi = np.float32(max(1.001, float(cand.max())))  # margin: rotated unit pairs can round past ±1
+        c_hi = np.float32(max(1.001, float(world.nbr_distance.max()), float(world.degree.max()) / 10.0))  # margin: rotated unit pairs can round past ±1
         p_lo, p_hi = np.float32(min(-1.0, float(self._table.min()))), np.float32(max(1.0, float(self._table.max())))
-        finite = world._distances[np.isfinite(world._distances)]
-        d_hi = np.float32(max(1.0, float(finite.max())))
+        d_hi = np.float32(max(1.0, world.max_distance))
         self.action_space = spaces.Discrete(n_act)
         self.observation_space = spaces.Dict(
             {
@@ -120,14 +128,11 @@ class GraphNavEnv(gym.Env):
             fresh = {key: value.copy() for key, value in self._last_obs.items()}
             return fresh, float(self.invalid_penalty), False, False, self._info(True)
         obs, stopped, _ = self._env.step(np.array([a]))
-        vp = self._env.viewpoint
-        dist = float(self.world.distance(vp, np.array([self._goal]))[0])
-        reward = self._dist - dist
-        self._dist = dist
-        terminated = bool(stopped[0])
-        if terminated and dist <= self.success_radius:
-            reward += self.success_reward
-        return self._pack(obs), float(reward), terminated, False, self._info(False)
+        dist = self.world.distance(self._env.viewpoint, np.array([self._goal]))
+        ok = self.success.within(dist)
+        reward, _ = rewards(self.rewards, StepMeasures(np.array([self._dist]), dist, stopped, ok, np.ones(1, dtype=bool)))
+        self._dist = float(dist[0])
+        return self._pack(obs), float(reward[0]), bool(stopped[0]), False, self._info(False)
 
     def action_masks(self) -> np.ndarray:
         """Boolean mask of the valid actions in the current state."""

@@ -1,4 +1,4 @@
-"""``langnav eval speaker``: BLEU-4, landmark grounding and the round trip of a trained speaker."""
+"""The speaker's command-line hook ``langnav eval speaker``: BLEU-4, landmark grounding and the round trip of a trained speaker."""
 
 from __future__ import annotations
 
@@ -8,18 +8,13 @@ from pathlib import Path
 
 from langnav.errors import LangnavError
 
-
-def add_parser(tasks: argparse._SubParsersAction) -> None:
-    """Register ``eval speaker``."""
-    p = tasks.add_parser(
-        "speaker",
-        help="score a trained speaker: BLEU-4, landmarks, round trip through a follower",
-        description=(
-            "Describe every route of the splits with the speaker (greedy, or --beam K) and score corpus BLEU-4 "
-            "against all references; on the procedural houses also the share of named objects on or beside the "
-            "route. With --follower, the round trip: that follower's R2R metrics on the speaker's instructions "
-            "and on one human instruction per route."
-        ),
+def add_eval_options(p: argparse.ArgumentParser) -> None:
+    """Flags of ``langnav eval speaker``."""
+    p.description = (
+        "Describe every route of the splits with the speaker (greedy, or --beam K) and score corpus BLEU-4 "
+        "against all references; on the procedural houses also the share of named objects on or beside the "
+        "route. With --follower, the round trip: that follower's R2R metrics on the speaker's instructions "
+        "and on one human instruction per route."
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
     p.add_argument("--split", action="append", help="splits (default val_seen and val_unseen)")
@@ -28,7 +23,6 @@ def add_parser(tasks: argparse._SubParsersAction) -> None:
     p.add_argument("--follower", type=Path, help="follower checkpoint for the round trip")
     p.add_argument("--metrics", type=Path, help="write the metrics JSON here")
     p.add_argument("--results", type=Path, help="write the instructions (path_id, instruction, references) here")
-    p.set_defaults(func=run_eval_speaker)
 
 
 def run_eval_speaker(args: argparse.Namespace) -> int:

@@ -1,0 +1,93 @@
+"""A recurrent actor-critic over navigation candidates, for goal-directed tasks trained on-policy.
+
+Per step every candidate (its relative geometry, the visited flag and its bearing relative to the
+goal) is embedded by an MLP; the goal (distance and bearing relative to the agent) and the
+embedding of the action taken last enter a GRU cell. Actions are scored against the GRU state:
+
+* panoramic — a bilinear score of each candidate's embedding; STOP from the state and the goal;
+* low-level — a linear layer over the six actions (the candidates still inform the state).
+
+The critic is a linear head on the state. Invalid actions are masked to −inf.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from langnav.models.outputs import StepOutput
+
+
+@dataclass
+class CandidatePolicyConfig:
+    """Sizes of :class:`CandidatePolicy`."""
+
+    hidden: int = 128
+    """GRU state and embedding size."""
+    action_space: str = "panoramic"
+    """``"panoramic"`` or ``"low_level"``."""
+
+
+class CandidatePolicy(nn.Module):
+    """Recurrent actor-critic over candidates (see the module docstring).
+
+    Args:
+        config: sizes and action space.
+        cand_dim: size of one candidate's features; goal_dim: size of the goal vector.
+        num_actions: 6 for the low-level space (ignored for panoramic).
+    """
+
+    def __init__(self, config: CandidatePolicyConfig, cand_dim: int, goal_dim: int, num_actions: int = 6) -> None:
+        super().__init__()
+        self.config = config
+        h = config.hidden
+        self.cand = nn.Sequential(nn.Linear(cand_dim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        self.goal = nn.Sequential(nn.Linear(goal_dim, h), nn.ReLU())
+        self.cell = nn.GRUCell(3 * h, h)
+        self.stop_prev = nn.Parameter(torch.zeros(h))
+        self.start_prev = nn.Parameter(torch.zeros(h))
+        self.query = nn.Linear(h, h)
+        self.stop = nn.Sequential(nn.Linear(2 * h, h), nn.ReLU(), nn.Linear(h, 1))
+        self.low_level = nn.Linear(2 * h, num_actions) if config.action_space == "low_level" else None
+        self.action_embedding = nn.Embedding(num_actions, h) if self.low_level is not None else None
+        self.critic = nn.Sequential(nn.Linear(2 * h, h), nn.ReLU(), nn.Linear(h, 1))
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        """The recurrent state before an episode's first step (B, hidden)."""
+        return torch.zeros(batch, self.config.hidden)
+
+    def initial_prev(self, batch: int) -> torch.Tensor:
+        """The previous-action input of an episode's first step (B, hidden)."""
+        return self.start_prev.expand(batch, -1)
+
+    def forward(self, hidden: torch.Tensor, prev: torch.Tensor, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor) -> StepOutput:
+        """One decision.
+
+        Args:
+            hidden: (B, H) state; prev: (B, H) embedding of the last action (``extras["options"]``
+                of the last step, gathered at the action taken, or :meth:`initial_prev`).
+            cand: (B, K, cand_dim); cand_mask: (B, K); goal: (B, goal_dim); action_mask: (B, A).
+
+        Returns:
+            logits, the new state, the value, and ``extras["options"]`` (B, A, H): each action's
+            embedding (STOP first), to feed back as ``prev``.
+        """
+        c = self.cand(cand) * cand_mask.unsqueeze(-1)
+        pooled = c.sum(1) / cand_mask.sum(1, keepdim=True).clamp(min=1)
+        g = self.goal(goal)
+        hidden = self.cell(torch.cat([g, pooled, prev], -1), hidden)
+        hg = torch.cat([hidden, g], -1)
+        stop = self.stop(hg)
+        if self.low_level is None:
+            scores = torch.bmm(c, self.query(hidden).unsqueeze(2)).squeeze(2)
+            logits = torch.cat([stop, scores], 1)
+        else:
+            logits = self.low_level(hg)
+        logits = logits.masked_fill(~action_mask, float("-inf"))
+        if self.action_embedding is None:
+            options = torch.cat([self.stop_prev.expand(c.shape[0], 1, -1), c], 1)
+        else:
+            options = self.action_embedding.weight.expand(c.shape[0], -1, -1)
+        return StepOutput(logits, hidden, self.critic(hg).squeeze(1), {"options": options})

@@ -1,0 +1,343 @@
+"""The task plug-in contract and the registry that ``langnav train`` / ``langnav eval`` dispatch through.
+
+A task is a :class:`Task` subclass registered with :func:`register_task`. It supplies
+
+* its config dataclass (``config_class``, with a ``train:`` :class:`~langnav.tasks.stages.TrainConfig`),
+  a one-line ``description`` and its CLI options (``add_train_options`` / ``apply_train_options``,
+  ``add_eval_options`` / ``run_eval``; presets live in ``configs/<task>/``);
+* data (``setup``), a model factory (``build_model``) and evaluation (``evaluate``, ``eval_splits``);
+* for supervised stages, named loss terms (``losses``): the stage's ``loss_weights`` weight them,
+  every term is logged;
+* for on-policy stages, ``collect`` (a :class:`Rollout`) and ``evaluate_actions``; rewards are the
+  task's own named terms, computed from measures of the environment state (the env has none).
+
+The trainer (:mod:`langnav.training`) owns the loops, optimiser, checkpoints, logs and DDP; a task
+never imports it. Built-in tasks are imported on first lookup; other packages add theirs through
+the ``langnav.tasks`` entry-point group or by importing a module that calls :func:`register_task`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from torch import nn
+
+from langnav.errors import LangnavError
+from langnav.tasks.stages import StageConfig, TrainConfig
+
+LOOPS = ("supervised", "on_policy", "mixed")
+"""The loops a stage can run (see :mod:`langnav.tasks.stages`)."""
+ON_POLICY_TERMS = ("policy", "value", "entropy")
+"""Loss terms of the on-policy update (weights in ``loss_weights`` as for the task's own)."""
+
+
+@dataclass
+class Rollout:
+    """What an on-policy ``collect`` returns: T steps of N parallel environments.
+
+    Tensors are time-major, (T, N, ...). ``hidden`` is the policy's recurrent state before step 0
+    (a tensor or a tuple of tensors with N first; None for a feed-forward policy); a policy resets
+    it where ``episode_starts`` is set. ``advantages`` and ``returns`` are filled by the trainer.
+    """
+
+    obs: dict[str, torch.Tensor]
+    actions: torch.Tensor
+    log_probs: torch.Tensor
+    values: torch.Tensor
+    rewards: torch.Tensor
+    dones: torch.Tensor
+    """(T, N) bool: the episode ended with this step (terminated or truncated)."""
+    episode_starts: torch.Tensor
+    """(T, N) bool: this step is the first of an episode."""
+    last_values: torch.Tensor
+    """(N,) value of the state after the last step (bootstraps the returns)."""
+    hidden: Any = None
+    env_steps: int = 0
+    """Agent-steps collected (T × N unless preempted)."""
+    logs: dict[str, float] = field(default_factory=dict)
+    """Per-collect figures to log: reward terms, episode success, lengths."""
+    truncated: torch.Tensor | None = None
+    """(T, N) bool: the episode was cut by the step limit (its return is bootstrapped from
+    ``truncated_values``) rather than ended by the agent."""
+    truncated_values: torch.Tensor | None = None
+    """(T, N) value of the state a truncated episode was cut at (0 elsewhere)."""
+    advantages: torch.Tensor | None = None
+    returns: torch.Tensor | None = None
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(T, N)."""
+        return tuple(self.actions.shape[:2])
+
+    def select(self, envs: torch.Tensor) -> Rollout:
+        """The rollout of the environments ``envs`` only (whole sequences, their initial state)."""
+
+        def pick(x):
+            if x is None:
+                return None
+            if isinstance(x, tuple):
+                return tuple(pick(v) for v in x)
+            return x[:, envs]
+
+        hidden = None if self.hidden is None else _index_state(self.hidden, envs)
+        return dataclasses.replace(
+            self,
+            obs={k: v[:, envs] for k, v in self.obs.items()},
+            actions=pick(self.actions), log_probs=pick(self.log_probs), values=pick(self.values),
+            rewards=pick(self.rewards), dones=pick(self.dones), episode_starts=pick(self.episode_starts),
+            last_values=self.last_values[envs], hidden=hidden, truncated=pick(self.truncated),
+            truncated_values=pick(self.truncated_values), advantages=pick(self.advantages), returns=pick(self.returns),
+        )
+
+
+def _index_state(state: Any, index: torch.Tensor) -> Any:
+    if isinstance(state, tuple):
+        return tuple(_index_state(s, index) for s in state)
+    return state[index]
+
+
+class Task(ABC):
+    """A task plug-in (see the module docstring). Subclasses set ``name``, ``description`` and
+    ``config_class`` and are registered with :func:`register_task`."""
+
+    name: ClassVar[str] = "task"
+    description: ClassVar[str] = ""
+    """One line for ``langnav train --help``."""
+    eval_help: ClassVar[str] = ""
+    """One line for ``langnav eval --help`` (default: evaluate a checkpoint)."""
+    config_class: ClassVar[type] = type(None)
+    """The task's config dataclass; its ``train`` field is a :class:`TrainConfig`."""
+
+    def __init__(self, config: Any = None) -> None:
+        self._config = config if config is not None else self.config_class()
+
+    @property
+    def config(self) -> Any:
+        """The task's full (resolved) config."""
+        return self._config
+
+    @property
+    def train_config(self) -> TrainConfig:
+        """The trainer part of the config."""
+        return self.config.train
+
+    # ----- data, model, evaluation ---------------------------------------------------------------
+    @abstractmethod
+    def setup(self, run_dir: Path | None) -> None:
+        """Load or build data and environment (write split files to ``run_dir`` when given)."""
+
+    @abstractmethod
+    def build_model(self) -> nn.Module:
+        """A fresh model."""
+
+    @abstractmethod
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """Metrics of the model on an evaluation split (and its results file when asked)."""
+
+    @abstractmethod
+    def eval_splits(self) -> list[str]:
+        """Splits evaluated during and at the end of training."""
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Extra values stored in checkpoints (e.g. vocabulary hash and tokens)."""
+        return {}
+
+    def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
+        """Raise when a checkpoint does not fit this task (e.g. another vocabulary)."""
+
+    # ----- supervised loss terms -----------------------------------------------------------------
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """Names of the terms :meth:`losses` returns in ``stage``."""
+        return []
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """Named loss terms of one training batch and other values to log."""
+        raise LangnavError(f"task {self.name!r} has no supervised losses; give its stages 'loop: on_policy'")
+
+    def loss(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[torch.Tensor, dict[str, float]]:
+        """The stage-weighted sum of :meth:`losses` and the logs (every term included)."""
+        terms, logs = self.losses(model, stage, rng)
+        total, term_logs = weighted_sum(terms, stage.loss_weights, task=self.name)
+        return total, {**term_logs, **logs}
+
+    # ----- on-policy -----------------------------------------------------------------------------
+    @property
+    def on_policy(self) -> bool:
+        """Whether the task implements :meth:`collect` and :meth:`evaluate_actions`."""
+        return type(self).collect is not Task.collect
+
+    def reward_names(self) -> list[str]:
+        """Names of the task's reward terms (weighted in its config, each logged)."""
+        return []
+
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
+        """Run the policy for ``steps`` steps of ``envs`` parallel environments (episodes carry
+        over between calls). ``should_stop(t)`` after step t asks to end early (DD-PPO preemption)."""
+        raise LangnavError(f"task {self.name!r} has no on-policy rollouts (collect); use 'loop: supervised' stages")
+
+    def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(log_prob, value, entropy), each (T, n), of ``batch.actions`` under the current policy."""
+        raise LangnavError(f"task {self.name!r} has no on-policy rollouts (evaluate_actions)")
+
+    # ----- checks the trainer runs before anything is written ------------------------------------
+    def check_stages(self, *, terms: bool = True) -> None:
+        """Every stage's loop, sizes and (``terms``; needs ``setup``) loss weights fit this task;
+        errors name the stage and list the valid values."""
+        for i, stage in enumerate(self.train_config.stages):
+            where = f"train.stages[{i}] ({stage.name})"
+            if stage.loop not in LOOPS:
+                raise LangnavError(f"{where}: unknown loop {stage.loop!r} ({', '.join(LOOPS)})")
+            if stage.loop != "supervised" and not self.on_policy:
+                raise LangnavError(f"{where}: loop {stage.loop!r} needs on-policy rollouts, and task {self.name!r} has no collect()")
+            if stage.iterations < 0 or stage.env_steps < 0:
+                raise LangnavError(f"{where}: iterations and env_steps must not be negative")
+            if not terms:
+                continue
+            names = list(self.loss_names(stage)) if stage.loop != "on_policy" else []
+            if stage.loop != "supervised":
+                names += list(ON_POLICY_TERMS)
+            unknown = sorted(set(stage.loss_weights) - set(names))
+            if unknown:
+                raise LangnavError(f"{where}: unknown loss term {unknown[0]!r} in loss_weights; task {self.name!r} has: {', '.join(names) or 'none'}")
+
+    # ----- CLI hooks -----------------------------------------------------------------------------
+    @classmethod
+    def add_train_options(cls, parser: Any) -> None:
+        """Add this task's own ``langnav train TASK`` flags to an argparse parser."""
+
+    @classmethod
+    def apply_train_options(cls, config: Any, args: Any) -> None:
+        """Apply this task's own flags (from :meth:`add_train_options`) to its config."""
+
+    def report(self, results: dict[str, dict[str, Any]], run_dir: Path) -> str:
+        """What ``langnav train`` prints at the end: the final metrics of every split."""
+        return "\n".join(f"{split} (best checkpoint): {json.dumps(m)} -> {run_dir / 'metrics' / (split + '.json')}" for split, m in results.items())
+
+    @classmethod
+    def add_eval_options(cls, parser: Any) -> None:
+        """Flags of ``langnav eval TASK`` (default: a checkpoint, splits and a metrics file)."""
+        parser.add_argument("--checkpoint", type=Path, required=True, help="checkpoint of a run of this task (RUN/checkpoints/best.pt)")
+        parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default: the task's validation splits)")
+        parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+
+    @classmethod
+    def run_eval(cls, args: Any) -> int:
+        """Body of ``langnav eval TASK`` (default: evaluate a checkpoint on its splits)."""
+        task, model = cls.from_checkpoint(args.checkpoint)
+        splits = args.split or task.eval_splits()
+        out = {}
+        with torch.no_grad():
+            for split in splits:
+                if split not in task.eval_splits() and split not in getattr(task, "splits", {}):
+                    raise LangnavError(f"task {cls.name!r} has no split {split!r}; splits: {', '.join(task.eval_splits())}")
+                out[split] = task.evaluate(model, split)
+                print(f"{split}: {json.dumps(out[split])}")
+        if args.metrics:
+            args.metrics.parent.mkdir(parents=True, exist_ok=True)
+            args.metrics.write_text(json.dumps(out, indent=2) + "\n")
+            print(f"wrote metrics to {args.metrics}")
+        return 0
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: str | Path) -> tuple[Task, nn.Module]:
+        """The task set up from a checkpoint's config, with the trained model (eval mode)."""
+        from langnav.config import apply_overrides
+
+        ckpt = load_checkpoint(checkpoint, cls.name)
+        task = cls(apply_overrides(cls.config_class(), ckpt["config"], source=str(checkpoint)))
+        task.setup(None)
+        task.check_checkpoint(ckpt.get("extra", {}), str(checkpoint))
+        model = task.build_model()
+        model.load_state_dict(ckpt["model"])
+        model.eval()
+        return task, model
+
+
+def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float], *, task: str = "task") -> tuple[torch.Tensor, dict[str, float]]:
+    """Σ weight · term (a missing weight is 1) and every term's unweighted value for the log
+    (as ``<name>_loss``).
+
+    A weight naming no term is an error listing the terms."""
+    unknown = sorted(set(weights) - set(terms))
+    if unknown:
+        raise LangnavError(f"unknown loss term {unknown[0]!r} in loss_weights; task {task!r} has: {', '.join(terms) or 'none'}")
+    if not terms:
+        raise LangnavError(f"task {task!r} returned no loss terms")
+    total = sum(float(weights.get(name, 1.0)) * value for name, value in terms.items())
+    return total, {f"{name}_loss": float(value.detach()) for name, value in terms.items()}
+
+
+def load_checkpoint(path: str | Path, task: str, what: str | None = None) -> dict[str, Any]:
+    """A checkpoint of a ``task`` run as a dict (errors name the file and say what it holds)."""
+    path = Path(path)
+    if not path.exists():
+        raise LangnavError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as err:  # torch raises many types for a corrupt file
+        raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
+    if not isinstance(ckpt, dict) or ckpt.get("task") != task:
+        found = ckpt.get("task") if isinstance(ckpt, dict) else "?"
+        raise LangnavError(f"{path}: not {what or f'a {task!r}'} checkpoint (task {found})")
+    return ckpt
+
+
+# ----- the registry --------------------------------------------------------------------------------
+_TASKS: dict[str, type[Task]] = {}
+BUILTIN_TASKS = ("langnav.tasks.r2r.follower_task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task")
+"""Modules of the built-in tasks (imported on the first registry lookup)."""
+ENTRY_POINT_GROUP = "langnav.tasks"
+"""Entry-point group through which other packages register tasks."""
+_loaded = False
+
+
+def register_task(cls: type[Task]) -> type[Task]:
+    """Class decorator: register a :class:`Task` subclass under its ``name``."""
+    if not (isinstance(cls, type) and issubclass(cls, Task)):
+        raise TypeError("register_task decorates a Task subclass")
+    if not cls.description:
+        raise TypeError(f"task {cls.name!r} needs a one-line description")
+    if not dataclasses.is_dataclass(cls.config_class) or "train" not in {f.name for f in dataclasses.fields(cls.config_class)}:
+        raise TypeError(f"task {cls.name!r}: config_class must be a dataclass with a 'train' field")
+    _TASKS[cls.name] = cls
+    return cls
+
+
+def get_task(name: str) -> type[Task]:
+    """The task class registered as ``name``; the error lists the registered ones."""
+    load_tasks()
+    if name not in _TASKS:
+        raise LangnavError(f"unknown task {name!r}; registered: {', '.join(sorted(_TASKS))}")
+    return _TASKS[name]
+
+
+def task_names() -> list[str]:
+    """Registered task names."""
+    load_tasks()
+    return sorted(_TASKS)
+
+
+def load_tasks() -> None:
+    """Import the built-in tasks and those of installed packages' ``langnav.tasks`` entry points."""
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for module in BUILTIN_TASKS:
+        importlib.import_module(module)
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            ep.load()
+        except Exception as err:  # a broken third-party plug-in must not break the built-in tasks
+            print(f"langnav: could not load task plug-in {ep.name!r} ({ep.value}): {err}")

@@ -1,0 +1,1 @@
+"""Point-goal navigation: the on-policy (PPO / DD-PPO) reference task."""

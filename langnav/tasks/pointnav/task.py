@@ -1,0 +1,341 @@
+"""Point-goal navigation on the procedural houses, trained with PPO / DD-PPO: ``langnav train pointnav``.
+
+An episode starts at a viewpoint with a random heading; the goal is a viewpoint of the same house
+``synth.min_hops``..``synth.max_hops`` edges and at least ``synth.min_distance_m`` away (the rule of
+the R2R routes, so evaluation uses the benchmark's own val_seen / val_unseen routes, and val_unseen
+houses are never trained in). The agent sees its candidates (relative geometry, the visited flag,
+each candidate's bearing and straight-line distance to the goal) and the goal's straight-line
+distance, bearing and height relative to itself (GPS + compass); no view features.
+
+Success (the one measure, :class:`~langnav.tasks.measures.StopWithin`, shared with evaluation and
+the ``langnav/GraphNav-v0`` Gymnasium env) is STOP within ``task.success_radius`` of the goal; an
+episode cut by the step limit fails. SPL counts only such successes. The other metrics (NE, TL,
+OSR, nDTW, ...) are the R2R ones of the trajectories.
+Rewards are named terms of :mod:`langnav.tasks.measures` weighted by ``task.rewards``. Training
+episodes restart per agent as they end (STOP or ``task.max_steps``), so rollouts are continuous.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from langnav.env import IGNORE, BatchNavEnv, EnvConfig
+from langnav.errors import LangnavError
+from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
+from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
+from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.world import World
+from langnav.world.houses.synth import SynthConfig
+
+GOAL_DIM = 4
+"""Goal vector: straight-line distance / 10 m, cos and sin of its bearing, height difference / 3 m."""
+CAND_EXTRA = 4
+"""Per candidate, beyond the env's features: visited flag, cos and sin of its bearing minus the
+goal's, its straight-line distance to the goal / 10 m."""
+
+
+@dataclass
+class PointNavTaskConfig:
+    """Episodes, success and rewards."""
+
+    success_radius: float = 3.0
+    """STOP within this shortest-path distance (m) of the goal succeeds."""
+    max_steps: int = 30
+    """Actions before an episode is truncated."""
+    action_space: str = "panoramic"
+    """``"panoramic"`` or ``"low_level"``."""
+    rewards: dict[str, float] = field(default_factory=lambda: {"distance_progress": 1.0, "success": 2.5, "slack": -0.01})
+    """Weights of the reward terms (:data:`langnav.tasks.measures.REWARD_TERMS`)."""
+
+
+def _default_train() -> TrainConfig:
+    return TrainConfig(
+        batch_size=32,
+        stages=[StageConfig(name="ppo", loop="on_policy", iterations=0, env_steps=400_000, ppo=PPOConfig(num_envs=32, rollout_steps=32))],
+        optim=OptimConfig(lr=2.5e-4, grad_clip=0.5),
+        eval_every=25,
+        checkpoint_every=25,
+        log_every=5,
+        select_metric="val_seen/SR",
+        threads=1,
+    )
+
+
+@dataclass
+class PointNavConfig:
+    """Everything ``langnav train pointnav`` reads."""
+
+    train: TrainConfig = field(default_factory=_default_train)
+    model: CandidatePolicyConfig = field(default_factory=CandidatePolicyConfig)
+    task: PointNavTaskConfig = field(default_factory=PointNavTaskConfig)
+    synth: SynthConfig = field(default_factory=lambda: SynthConfig(train_routes=1, val_routes=300, instructions_per_route=1))
+    """Procedural houses; evaluation episodes are their val_seen / val_unseen routes."""
+
+
+@dataclass
+class GoalEpisodes:
+    """Fixed evaluation episodes: global starts, goals, headings and ids."""
+
+    ids: list[str]
+    starts: np.ndarray
+    goals: np.ndarray
+    headings: np.ndarray
+
+
+@register_task
+class PointNavTask(Task):
+    """Point-goal navigation (see the module docstring)."""
+
+    name = "pointnav"
+    description = "point-goal navigation on the procedural houses, trained on-policy (PPO / DD-PPO)"
+    config_class = PointNavConfig
+
+    def __init__(self, config: PointNavConfig | None = None) -> None:
+        super().__init__(config)
+        self.world: World | None = None
+        self.splits: dict[str, GoalEpisodes] = {}
+        self.success = StopWithin(self.config.task.success_radius)
+        self._live: dict[str, Any] | None = None
+
+    # ----- data ---------------------------------------------------------------------------------
+    def setup(self, run_dir: Path | None) -> None:
+        """Build the houses, the training start/goal pairs and the evaluation episodes."""
+        from langnav.world.houses.synth import build
+
+        t = self.config.task
+        check_reward_weights(t.rewards)
+        if t.max_steps < 1:
+            raise LangnavError(f"task.max_steps must be at least 1, not {t.max_steps}")
+        data = build(self.config.synth)
+        self.world = w = data.world
+        self.pairs = self._pairs(data.split_houses["train"])
+        for split in ("val_seen", "val_unseen"):
+            items = data.items[split]
+            self.splits[split] = GoalEpisodes(
+                [f"{it['path_id']}_0" for it in items],
+                np.array([w.global_index(it["scan"], it["path"][0]) for it in items], dtype=np.int64),
+                np.array([w.global_index(it["scan"], it["path"][-1]) for it in items], dtype=np.int64),
+                np.array([it["heading"] for it in items], dtype=np.float64),
+            )
+        self.episodes = {s: _episodes(items) for s, items in data.items.items() if s in self.splits}
+        self.env_config = EnvConfig(action_space=t.action_space, max_steps=t.max_steps, panorama=False)
+
+    def _pairs(self, scans: list[str]) -> np.ndarray:
+        """(P, 2) global (start, goal) pairs of the training houses under the route rule."""
+        s = self.config.synth
+        out = []
+        for name in scans:
+            k = self.world.scan_index(name)
+            scan = self.world.scans[k]
+            ok = (scan.hops >= s.min_hops) & (scan.hops <= s.max_hops) & (scan.distances >= s.min_distance_m)
+            a, b = np.nonzero(ok)
+            out.append(np.stack([a, b], 1) + int(self.world.offsets[k]))
+        pairs = np.concatenate(out)
+        if not len(pairs):
+            raise LangnavError("no start/goal pairs in the training houses; relax synth.min_hops / min_distance_m")
+        return pairs
+
+    def eval_splits(self) -> list[str]:
+        """val_seen (training houses, new routes) and val_unseen (unseen houses)."""
+        return list(self.splits)
+
+    # ----- model and inputs ---------------------------------------------------------------------
+    def build_model(self) -> nn.Module:
+        """A fresh recurrent actor-critic."""
+        from langnav.env import CANDIDATE_DIM
+
+        cfg = CandidatePolicyConfig(**{**vars(self.config.model), "action_space": self.config.task.action_space})
+        return CandidatePolicy(cfg, CANDIDATE_DIM + CAND_EXTRA, GOAL_DIM)
+
+    def inputs(self, obs: dict[str, np.ndarray], goals: np.ndarray) -> dict[str, torch.Tensor]:
+        """Policy inputs of an observation: candidates, their mask, the goal vector, the action mask."""
+        w = self.world
+        here = w.positions[obs["viewpoint"]]
+        delta = w.positions[goals] - here
+        bearing = np.arctan2(delta[:, 0], delta[:, 1]) - obs["heading"]
+        flat = np.hypot(delta[:, 0], delta[:, 1])
+        goal = np.stack([np.sqrt(flat**2 + delta[:, 2] ** 2) / 10.0, np.cos(bearing), np.sin(bearing), delta[:, 2] / 3.0], 1)
+        cf = obs["cand_features"]
+        cand_bearing = np.arctan2(cf[..., 1], cf[..., 0])
+        rel = cand_bearing - bearing[:, None]
+        cpos = w.positions[np.maximum(obs["cand_viewpoint"], 0)]
+        cdist = np.linalg.norm(w.positions[goals][:, None, :] - cpos, axis=-1) / 10.0
+        mask = obs["cand_mask"]
+        extra = np.stack([obs["cand_visited"], np.cos(rel), np.sin(rel), cdist], -1) * mask[..., None]
+        cand = np.concatenate([cf, extra.astype(np.float32)], -1)
+        return {
+            "cand": torch.from_numpy(cand.astype(np.float32)),
+            "cand_mask": torch.from_numpy(mask),
+            "goal": torch.from_numpy(goal.astype(np.float32)),
+            "action_mask": torch.from_numpy(obs["action_mask"]),
+        }
+
+    # ----- on-policy ----------------------------------------------------------------------------
+    def reward_names(self) -> list[str]:
+        """The weighted reward terms."""
+        return list(self.config.task.rewards)
+
+    def _sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        pick = self.pairs[rng.integers(len(self.pairs), size=n)]
+        return pick[:, 0], pick[:, 1], rng.uniform(0, 2 * math.pi, n)
+
+    def _start(self, model: CandidatePolicy, envs: int, rng: np.random.Generator) -> None:
+        env = BatchNavEnv(self.world, None, self.env_config)
+        starts, goals, heads = self._sample(envs, rng)
+        obs = env.reset(starts, heads)
+        self._live = {
+            "env": env, "obs": obs, "goals": goals, "hidden": model.initial_state(envs), "prev": model.initial_prev(envs).detach().clone(),
+            "first": np.ones(envs, dtype=bool), "dist": self.world.distance(starts, goals), "start_dist": self.world.distance(starts, goals),
+            "walked": np.zeros(envs),
+        }
+
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
+        """``steps`` steps of ``envs`` agents; episodes carry over between calls (see module docstring)."""
+        live = self._live
+        if live is None or live["env"].batch_size != envs:
+            self._start(model, envs, rng)
+            live = self._live
+        env, weights = live["env"], self.config.task.rewards
+        state0 = (live["hidden"].clone(), live["prev"].clone())
+        rows = torch.arange(envs)
+        keys = ("cand", "cand_mask", "goal", "action_mask")
+        obs_steps: dict[str, list] = {k: [] for k in keys}
+        acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
+        term_sums = {k: 0.0 for k in weights}
+        ended = succeeded = 0
+        spl_sum = 0.0
+        for t in range(steps):
+            x = self.inputs(live["obs"], live["goals"])
+            out = model(live["hidden"], live["prev"], **x)
+            dist = torch.distributions.Categorical(logits=out.logits)
+            a = dist.sample()
+            for k in keys:
+                obs_steps[k].append(x[k])
+            acts.append(a)
+            logps.append(dist.log_prob(a))
+            vals.append(out.value)
+            firsts.append(torch.from_numpy(live["first"].copy()))
+            here = env.viewpoint.copy()
+            obs, stopped, truncated = env.step(a.numpy())
+            moved = env.viewpoint != here
+            live["walked"] += np.where(moved, self.world.distance(here, env.viewpoint), 0.0)
+            d_after = self.world.distance(env.viewpoint, live["goals"])
+            ok = self.success.within(d_after)
+            r, terms = rewards(weights, StepMeasures(live["dist"], d_after, stopped, ok, np.ones(envs, dtype=bool)))
+            for k, v in terms.items():
+                term_sums[k] += float(v.sum())
+            live["dist"] = d_after
+            done = stopped | truncated
+            cut = torch.zeros(envs)
+            if truncated.any():
+                idx = np.flatnonzero(truncated)
+                xt = self.inputs(obs, live["goals"])
+                prev_t = out.extras["options"][rows, a]
+                sub = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()})
+                cut[idx] = sub.value
+            rews.append(torch.from_numpy(r.astype(np.float32)))
+            dones.append(torch.from_numpy(done))
+            truncs.append(torch.from_numpy(truncated))
+            cut_vals.append(cut)
+            live["hidden"] = out.hidden
+            live["prev"] = out.extras["options"][rows, a]
+            live["first"] = done.copy()
+            if done.any():
+                idx = np.flatnonzero(done)
+                win = stopped[idx] & ok[idx]
+                ended += len(idx)
+                succeeded += int(win.sum())
+                spl_sum += float(np.sum(win * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
+                starts, goals, heads = self._sample(len(idx), rng)
+                obs = env.reset_agents(idx, starts, heads)
+                live["goals"][idx] = goals
+                live["dist"][idx] = live["start_dist"][idx] = self.world.distance(starts, goals)
+                live["walked"][idx] = 0.0
+                h = live["hidden"].clone()
+                h[idx] = model.initial_state(len(idx))
+                p = live["prev"].clone()
+                p[idx] = model.initial_prev(len(idx))
+                live["hidden"], live["prev"] = h, p
+            live["obs"] = obs
+            if should_stop is not None and should_stop(t):
+                break
+        x = self.inputs(live["obs"], live["goals"])
+        last = model(live["hidden"], live["prev"], **x).value
+        n_steps = len(acts) * envs
+        logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
+        logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
+        stack = lambda xs: torch.stack(xs)  # noqa: E731
+        return Rollout(
+            obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
+            rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
+            env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
+        )
+
+    def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Re-run the recurrent policy over the batch's sequences (state reset at episode starts)."""
+        t_len, n = batch.shape
+        hidden, prev = batch.hidden  # the state and previous-action input before step 0
+        rows = torch.arange(n)
+        init_h, init_p = model.initial_state(n), model.initial_prev(n)
+        logps, vals, ents = [], [], []
+        for t in range(t_len):
+            first = batch.episode_starts[t].unsqueeze(1)
+            hidden = torch.where(first, init_h, hidden)
+            prev = torch.where(first, init_p, prev)
+            out = model(hidden, prev, **{k: v[t] for k, v in batch.obs.items()})
+            dist = torch.distributions.Categorical(logits=out.logits)
+            a = batch.actions[t]
+            logps.append(dist.log_prob(a))
+            vals.append(out.value)
+            ents.append(dist.entropy())
+            hidden = out.hidden
+            prev = out.extras["options"][rows, a]
+        return torch.stack(logps), torch.stack(vals), torch.stack(ents)
+
+    # ----- evaluation ---------------------------------------------------------------------------
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """Greedy episodes of a split; the R2R metrics (SR counts :attr:`success`)."""
+        from langnav.tasks.r2r.evaluate import evaluate_results
+        from langnav.tasks.r2r.results import write_results
+
+        data = self.splits[split]
+        env = BatchNavEnv(self.world, None, self.env_config)
+        was = model.training
+        model.eval()
+        with torch.no_grad():
+            obs = env.reset(data.starts, data.headings)
+            n = len(data.starts)
+            hidden, prev, rows = model.initial_state(n), model.initial_prev(n), torch.arange(n)
+            stopped = np.zeros(n, dtype=bool)
+            while not env.done.all():
+                out = model(hidden, prev, **self.inputs(obs, data.goals))
+                a = out.logits.argmax(1)
+                hidden, prev = out.hidden, out.extras["options"][rows, a]
+                obs, stop_now, _ = env.step(np.where(env.done, IGNORE, a.numpy()))
+                stopped |= stop_now
+        model.train(was)
+        results = dict(zip(data.ids, env.trajectories()))
+        if results_path is not None:
+            write_results(results_path, results)
+        ev = evaluate_results(self.world, self.episodes[split], results, success_radius=self.success.radius, file=f"<{split} rollouts>")
+        # Success needs STOP (a walk cut by the step limit fails), unlike R2R's final-position rule.
+        win = self.success(self.world, env.viewpoint, data.goals, stopped).astype(np.float64)
+        shortest = self.world.distance(data.starts, data.goals)
+        tl = np.asarray(ev.per_episode["TL"], dtype=np.float64)
+        return {**ev.summary, "SR": float(win.mean()), "SPL": float(np.mean(win * shortest / np.maximum(tl, shortest))), "stopped": float(stopped.mean())}
+
+
+def _episodes(items: list[dict]):
+    from langnav.tasks.r2r.dataset import R2REpisode
+
+    return [R2REpisode(f"{it['path_id']}_0", it["scan"], str(it["path_id"]), tuple(it["path"]), float(it["heading"]), "", it.get("distance")) for it in items]
+

@@ -1,0 +1,134 @@
+"""Trainer settings shared by every task: optimiser, schedule, stages (curricula as data), logging.
+
+Declared on the tasks side so a task's config can hold them without importing the trainer. A stage
+runs one of three loops (``StageConfig.loop``):
+
+* ``supervised`` — per iteration one batch of the task's named loss terms, one optimiser step;
+* ``on_policy`` — per iteration the task collects a rollout, the trainer computes GAE returns and
+  runs ``ppo.epochs`` × ``ppo.minibatches`` clipped-PPO updates (A2C: one epoch, one minibatch,
+  no clipping — the synchronous form of A3C); sized in iterations or in env steps;
+* ``mixed`` — the on-policy loop whose every update also adds a fresh batch of the supervised
+  terms (imitation + reinforcement, as R2R-EnvDrop fine-tunes its follower).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class OptimConfig:
+    """Adam with weight decay, gradient clipping and a learning-rate schedule."""
+
+    lr: float = 1e-3
+    """Peak learning rate."""
+    weight_decay: float = 0.0
+    """Adam weight decay (L2)."""
+    grad_clip: float = 5.0
+    """Clip the gradient norm to this (0: no clipping)."""
+    schedule: str = "constant"
+    """``"constant"``, ``"cosine"`` (to 10% over all iterations) or ``"step"`` (×0.5 every ``step_every``)."""
+    step_every: int = 2000
+    """Iterations between halvings for the ``step`` schedule."""
+    warmup: int = 0
+    """Linear warm-up iterations."""
+    ema: float = 0.0
+    """Decay of an exponential moving average of the weights, which is then what is evaluated and
+    saved as the model (0: off; e.g. 0.999)."""
+
+
+@dataclass
+class PPOConfig:
+    """The on-policy update (PPO, or A2C with ``algo: a2c``) and its rollouts."""
+
+    algo: str = "ppo"
+    """``"ppo"`` (clipped ratio, ``epochs`` × ``minibatches``) or ``"a2c"`` (one epoch, one
+    minibatch, no clipping: synchronous advantage actor-critic)."""
+    rollout_steps: int = 32
+    """Steps each parallel environment runs per collect."""
+    num_envs: int = 32
+    """Parallel environments (agents of the batched env) per process."""
+    gamma: float = 0.99
+    """Discount."""
+    gae_lambda: float = 0.95
+    """λ of generalised advantage estimation (1: Monte-Carlo returns)."""
+    clip: float = 0.2
+    """PPO ratio clip ε."""
+    value_clip: bool = False
+    """Clip the value update to ±``clip`` around the collect-time value."""
+    value_coef: float = 0.5
+    """Weight of the value loss."""
+    entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    epochs: int = 4
+    """Passes over each rollout."""
+    minibatches: int = 2
+    """Minibatches per pass (split over environments, so recurrent sequences stay whole)."""
+    normalize_advantage: bool = True
+    """Normalise advantages to zero mean, unit variance per minibatch."""
+    preempt: bool = False
+    """DD-PPO straggler preemption: a rank stops collecting once ``sync_fraction`` of the ranks have
+    finished their rollout (Wijmans et al. 2020)."""
+    sync_fraction: float = 0.6
+    """Share of ranks that must finish before the others are preempted."""
+    min_collect: float = 0.25
+    """A preempted rank still collects at least this share of ``rollout_steps``."""
+
+
+@dataclass
+class StageConfig:
+    """One stage of a training curriculum (stages run in order)."""
+
+    name: str = "train"
+    """Stage name (shown in logs and checkpoints)."""
+    loop: str = "supervised"
+    """``"supervised"``, ``"on_policy"`` or ``"mixed"`` (see the module docstring)."""
+    iterations: int = 1000
+    """Iterations in this stage (supervised: optimiser steps; on-policy: collect + update rounds)."""
+    env_steps: int = 0
+    """On-policy stages: end the stage once this many env steps were collected (summed over DD-PPO
+    ranks) instead of after ``iterations`` (0: use ``iterations``)."""
+    feedback: str = "teacher"
+    """How the agent acts while learning: ``"teacher"`` forcing, ``"student"`` (sample from the
+    policy, teacher labels every step), ``"mix"`` (teacher with probability ``teacher_prob``)."""
+    teacher_prob: float = 0.5
+    """Probability of following the teacher in ``mix`` feedback."""
+    lr_scale: float = 1.0
+    """Multiplier on the optimiser's learning rate during this stage."""
+    data: str = "train"
+    """Which training data the task draws from (e.g. ``"train"``, ``"augmented"``)."""
+    loss_weights: dict[str, float] = field(default_factory=dict)
+    """Weights of the task's named loss terms (a missing name weighs 1; an unknown name is an
+    error listing the terms). On-policy terms are ``policy``, ``value`` and ``entropy``."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """On-policy settings (``on_policy`` and ``mixed`` stages)."""
+
+
+@dataclass
+class TrainConfig:
+    """The training loop."""
+
+    seed: int = 0
+    """Seed of torch, numpy and data order (each DDP rank adds its rank)."""
+    batch_size: int = 64
+    """Episodes per optimiser step (per process under DDP)."""
+    stages: list[StageConfig] = field(default_factory=lambda: [StageConfig()])
+    """The curriculum."""
+    optim: OptimConfig = field(default_factory=OptimConfig)
+    """Optimiser."""
+    eval_every: int = 500
+    """Evaluate the validation splits every this many iterations (and at the end)."""
+    checkpoint_every: int = 500
+    """Write ``checkpoints/last.pt`` every this many iterations."""
+    select_metric: str = "val_unseen/SR"
+    """Validation metric that picks ``checkpoints/best.pt`` (``split/KEY``; higher is better)."""
+    patience: int = 0
+    """Stop after this many evaluations without improvement (0: never stop early)."""
+    log_every: int = 50
+    """Write a CSV log row every this many iterations."""
+    tensorboard: bool = False
+    """Also log to TensorBoard (when it is installed)."""
+    threads: int = 0
+    """torch intra-op threads (0: leave torch's default)."""
+    time_limit_min: float = 0.0
+    """Stop training (after a final evaluation) past this many minutes (0: no limit)."""
