@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env
 
 import langnav  # noqa: F401  (registers the environments)
 from langnav.env import LowLevelAction
-from langnav.env.registration import ENV_IDS, register_envs
 from langnav.errors import InvalidActionError
+from langnav.tasks.registration import ENV_IDS, register_envs
 from langnav.world.generated import random_world
 
 SPACES = ("panoramic", "low_level")

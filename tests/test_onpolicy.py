@@ -108,12 +108,12 @@ def test_gae_written_out_for_env_0():
 def test_gae_bootstraps_a_truncated_step_from_the_cut_state():
     g, lam = 0.9, 0.5
     rollout = compute_gae(make_rollout(), g, lam)
-    assert rollout.advantages[2, 1].item() == pytest.approx(3.0 + g * 1.7 - 0.9, abs=1e-12)
+    assert rollout.advantages[2, 1].item() == pytest.approx(3.0 + g * 1.7 - 0.9, abs=GAE_ATOL)
     # without truncation information the same step counts as terminal (no bootstrap)
     plain = compute_gae(make_rollout(truncated=None, truncated_values=None), g, lam)
     adv, ret = gae_by_hand(g, lam, truncation=False)
     torch.testing.assert_close(plain.advantages, torch.tensor(adv, dtype=torch.float32), rtol=0, atol=GAE_ATOL)
-    assert plain.advantages[2, 1].item() == pytest.approx(3.0 - 0.9, abs=1e-12)
+    assert plain.advantages[2, 1].item() == pytest.approx(3.0 - 0.9, abs=GAE_ATOL)
 
 
 def test_lambda_one_gamma_one_gives_monte_carlo_returns():

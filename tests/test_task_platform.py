@@ -103,3 +103,49 @@ def test_speaker_landmark_weight_comes_from_loss_weights():
     assert new["train"]["stages"][0]["loss_weights"] == {"landmark": 0.5}
     off = _upgrade_config({"model": {"landmark_weight": 0.0}, "train": {"stages": [{"name": "s"}]}})
     assert off["model"]["landmark_head"] is False and off["train"]["stages"][0]["loss_weights"] == {}
+
+
+# ----- the on-policy and mixed loops (a bandit registered from tests/plugins) -------------------------
+import toy_bandit  # noqa: E402,F401  (registers "bandit")
+
+BANDIT_STAGE = "{{name: {name}, loop: {loop}, iterations: {iterations}, env_steps: {env_steps}, ppo: {{algo: {algo}, num_envs: 16, rollout_steps: 8}}}}"
+
+
+def bandit(tmp_path: Path, *stages: dict, extra: tuple[str, ...] = ()) -> Path:
+    run = tmp_path / "run"
+    spec = ", ".join(BANDIT_STAGE.format(**{"name": "rl", "loop": "on_policy", "iterations": 40, "env_steps": 0, "algo": "ppo", **s}) for s in stages)
+    assert main(["train", "bandit", "--out", str(run), "--set", f"train.stages=[{spec}]", "--set", "train.log_every=1", *extra]) == 0
+    return run
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c"])
+def test_on_policy_loop_learns_the_best_arm(tmp_path: Path, algo: str):
+    run = bandit(tmp_path, {"algo": algo})
+    assert json.loads((run / "metrics" / "val.json").read_text())["best_arm"] > 0.9
+    log = rows(run / "log.csv")
+    assert {"policy_loss", "value_loss", "entropy_loss", "approx_kl", "clip_fraction", "env_steps", "train/reward"} <= set(log[0])
+    assert [int(r["env_steps"]) for r in log[:3]] == [128, 256, 384]  # 16 envs x 8 steps per collect
+    assert float(log[-1]["train/reward"]) > float(log[0]["train/reward"])
+
+
+def test_on_policy_stage_sized_in_env_steps(tmp_path: Path):
+    run = bandit(tmp_path, {"iterations": 0, "env_steps": 1000})
+    log = rows(run / "log.csv")
+    assert int(log[-1]["iteration"]) == 8 and int(log[-1]["env_steps"]) == 1024  # ceil(1000 / 128) collects
+
+
+def test_mixed_stage_sums_imitation_and_on_policy_terms(tmp_path: Path):
+    run = bandit(tmp_path, {"name": "mix", "loop": "mixed", "iterations": 5, "algo": "a2c"})
+    for r in rows(run / "log.csv"):
+        total = sum(float(r[k]) for k in ("policy_loss", "value_loss", "entropy_loss", "imitation_loss"))
+        assert float(r["loss"]) == pytest.approx(total, rel=1e-4, abs=1e-6)
+    # an on-policy stage has no imitation term: weighting it is an error listing the valid terms
+    with pytest.raises(AssertionError):
+        bandit(tmp_path / "x", {"name": "rl"}, extra=("--set", "train.stages=[{name: rl, loop: on_policy, loss_weights: {imitation: 1}}]"))
+
+
+def test_supervised_then_on_policy_curriculum(tmp_path: Path):
+    run = bandit(tmp_path, {"name": "warm", "loop": "supervised", "iterations": 3}, {"name": "rl", "iterations": 4})
+    log = rows(run / "log.csv")
+    assert [r["stage"] for r in log] == ["warm"] * 3 + ["rl"] * 4
+    assert not log[0]["env_steps"] and int(log[-1]["env_steps"]) == 4 * 128

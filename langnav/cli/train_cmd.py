@@ -10,7 +10,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from langnav.errors import LangnavError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

@@ -50,7 +50,6 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from langnav.tasks.measures import StopWithin
-
 from langnav.world.world import World
 
 METRIC_KEYS: tuple[str, ...] = ("NE", "SR", "OSR", "SPL", "TL", "nDTW", "SDTW", "CLS")

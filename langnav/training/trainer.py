@@ -108,6 +108,8 @@ class Trainer:
             raise
         torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
         model = self.task.build_model()
+        if self.world_size > 1:
+            torch.manual_seed(self.cfg.seed + 1000 * self.rank)  # then each rank its own dropout and action samples
         optim = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=self.cfg.optim.lr, weight_decay=self.cfg.optim.weight_decay)
         total = self._planned_iterations()
         # stage_progress: [iterations, env steps] done in each stage, so a resumed run whose
@@ -303,7 +305,7 @@ class Trainer:
         if o.warmup and it < o.warmup:
             scale = (it + 1) / o.warmup
         elif o.schedule == "cosine":
-            scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * it / max(1, total)))
+            scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(it, total) / max(1, total)))  # preempted collects can overrun the plan
         elif o.schedule == "step":
             scale = 0.5 ** (it // max(1, o.step_every))
         elif o.schedule != "constant":
@@ -449,11 +451,13 @@ def plot_curves(run_dir: Path, metric: str) -> Path | None:
     axes[0].set_xlabel(x_key)
     axes[0].set_title(f"evaluation ({metric.split('/')[-1]})")
     axes[0].legend(fontsize=8)
-    pts = [(float(r[x_key] or r["iteration"]), float(r["loss"])) for r in logs if r.get("loss") not in (None, "") and r.get(x_key) not in (None, "")]
+    # On-policy runs: the success rate of the training episodes; otherwise the training loss.
+    y_key = "train/SR" if logs and "train/SR" in logs[0] else "loss"
+    pts = [(float(r[x_key]), float(r[y_key])) for r in logs if r.get(y_key) not in (None, "", "nan") and r.get(x_key) not in (None, "")]
     if pts:
         axes[1].plot(*zip(*pts))
     axes[1].set_xlabel(x_key)
-    axes[1].set_title("training loss")
+    axes[1].set_title("training episodes (SR)" if y_key == "train/SR" else "training loss")
     fig.tight_layout()
     out = run_dir / "curves.png"
     fig.savefig(out, dpi=90)

@@ -9,7 +9,7 @@ distance, bearing and height relative to itself (GPS + compass); no view feature
 
 Success (the one measure, :class:`~langnav.tasks.measures.StopWithin`, shared with evaluation and
 the ``langnav/GraphNav-v0`` Gymnasium env) is STOP within ``task.success_radius`` of the goal; an
-episode cut by the step limit fails. SPL counts only such successes. The other metrics (NE, TL,
+episode cut by the step limit fails. SPL and SDTW count only such successes. The other metrics (NE, TL,
 OSR, nDTW, ...) are the R2R ones of the trajectories.
 Rewards are named terms of :mod:`langnav.tasks.measures` weighted by ``task.rewards``. Training
 episodes restart per agent as they end (STOP or ``task.max_steps``), so rollouts are continuous.
@@ -331,7 +331,9 @@ class PointNavTask(Task):
         win = self.success(self.world, env.viewpoint, data.goals, stopped).astype(np.float64)
         shortest = self.world.distance(data.starts, data.goals)
         tl = np.asarray(ev.per_episode["TL"], dtype=np.float64)
-        return {**ev.summary, "SR": float(win.mean()), "SPL": float(np.mean(win * shortest / np.maximum(tl, shortest))), "stopped": float(stopped.mean())}
+        ndtw = np.asarray(ev.per_episode["nDTW"], dtype=np.float64)
+        spl = win * shortest / np.maximum(tl, shortest)
+        return {**ev.summary, "SR": float(win.mean()), "SPL": float(spl.mean()), "SDTW": float(np.mean(win * ndtw)), "stopped": float(stopped.mean())}
 
 
 def _episodes(items: list[dict]):

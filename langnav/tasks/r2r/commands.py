@@ -226,3 +226,17 @@ def _load_episodes(args: argparse.Namespace):
     if not data.episodes:
         raise LangnavError(f"{args.data}: no episodes")
     return world, data.episodes, str(args.data)
+
+
+class WorldFlags:
+    """Mix-in for tasks on the R2R data (follower, speaker): the world flags of ``langnav train``."""
+
+    @classmethod
+    def add_train_options(cls, parser: argparse.ArgumentParser) -> None:
+        """``--connectivity``, ``--r2r-dir``, ``--features`` (real R2R)."""
+        add_world_flags(parser)
+
+    @classmethod
+    def apply_train_options(cls, config, args: argparse.Namespace) -> None:
+        """Real R2R when the world flags are given."""
+        apply_world_flags(config, args)

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,14 +25,15 @@ from langnav.env import BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.follower import Follower, FollowerConfig
 from langnav.models.outputs import StepOutput
+from langnav.tasks.base import Task, load_checkpoint, register_task
+from langnav.tasks.measures import StopWithin
+from langnav.tasks.r2r.commands import WorldFlags
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.dataset import R2REpisode, load_r2r
 from langnav.tasks.r2r.evaluate import evaluate_results
 from langnav.tasks.r2r.results import write_results
-from langnav.text.vocab import Tokenizer
-from langnav.tasks.base import Task, load_checkpoint, register_task
-from langnav.tasks.measures import StopWithin
 from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.text.vocab import Tokenizer
 from langnav.world import World
 from langnav.world.geometry import VIEW_ELEVATIONS, VIEW_HEADINGS
 from langnav.world.houses.synth import SynthConfig
@@ -128,7 +129,7 @@ class EpisodeSet:
 
 
 @register_task
-class R2RFollowerTask(Task):
+class R2RFollowerTask(WorldFlags, Task):
     """The R2R follower plug-in (see the module docstring)."""
 
     name = "r2r"
@@ -152,20 +153,6 @@ class R2RFollowerTask(Task):
 
     # ----- command line -----------------------------------------------------------------------
     eval_help = "score an R2R results file, run a baseline agent, or evaluate a follower checkpoint"
-
-    @classmethod
-    def add_train_options(cls, parser) -> None:
-        """``--connectivity``, ``--r2r-dir``, ``--features`` (real R2R)."""
-        from langnav.tasks.r2r.commands import add_world_flags
-
-        add_world_flags(parser)
-
-    @classmethod
-    def apply_train_options(cls, config, args) -> None:
-        """Real R2R when the world flags are given."""
-        from langnav.tasks.r2r.commands import apply_world_flags
-
-        apply_world_flags(config, args)
 
     @classmethod
     def add_eval_options(cls, parser) -> None:
@@ -259,13 +246,14 @@ class R2RFollowerTask(Task):
     # ----- model ------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
         """A fresh follower sized for this task's vocabulary and features."""
-        emb, freeze = self._embeddings()
+        emb, freeze = self.embeddings()
         from langnav.env import CANDIDATE_DIM
 
         cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag)
         return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze)
 
-    def _embeddings(self) -> tuple[torch.Tensor | None, bool]:
+    def embeddings(self) -> tuple[torch.Tensor | None, bool]:
+        """Initial word embeddings for this vocabulary (None when learned) and whether to freeze them."""
         from langnav.text.embeddings import embedding_matrix, glove_package_vectors, load_vectors, train_word2vec
 
         t = self.config.text

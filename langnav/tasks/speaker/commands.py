@@ -8,6 +8,7 @@ from pathlib import Path
 
 from langnav.errors import LangnavError
 
+
 def add_eval_options(p: argparse.ArgumentParser) -> None:
     """Flags of ``langnav eval speaker``."""
     p.description = (

@@ -24,14 +24,15 @@ import torch.nn.functional as F
 from torch import nn
 
 from langnav.models.speaker import Speaker, SpeakerConfig
+from langnav.tasks.base import Task, register_task
+from langnav.tasks.r2r.commands import WorldFlags
 from langnav.tasks.r2r.config import R2RTaskConfig
 from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
-from langnav.text.vocab import Tokenizer
-from langnav.tasks.base import Task, register_task
 from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.text.vocab import Tokenizer
 
 
 def _default_train() -> TrainConfig:
@@ -75,7 +76,7 @@ class RouteSet:
 
 
 @register_task
-class SpeakerTask(Task):
+class SpeakerTask(WorldFlags, Task):
     """The speaker plug-in (see the module docstring)."""
 
     name = "speaker"
@@ -102,20 +103,6 @@ class SpeakerTask(Task):
 
     # ----- command line -----------------------------------------------------------------------
     eval_help = "score a trained speaker: BLEU-4, landmarks, round trip through a follower"
-
-    @classmethod
-    def add_train_options(cls, parser) -> None:
-        """The follower's world flags (real R2R)."""
-        from langnav.tasks.r2r.commands import add_world_flags
-
-        add_world_flags(parser)
-
-    @classmethod
-    def apply_train_options(cls, config, args) -> None:
-        """Real R2R when the world flags are given."""
-        from langnav.tasks.r2r.commands import apply_world_flags
-
-        apply_world_flags(config, args)
 
     @classmethod
     def add_eval_options(cls, parser) -> None:
@@ -195,7 +182,7 @@ class SpeakerTask(Task):
 
     def build_model(self) -> nn.Module:
         """A fresh speaker for this vocabulary and feature size."""
-        emb, freeze = self.data._embeddings()
+        emb, freeze = self.data.embeddings()
         tok = self.tokenizer
         d = self.data.features.shape[2]
         classes = len(self.categories) if self.has_landmarks else 0
