@@ -3,14 +3,21 @@
 Figures: ``load_cold_s`` / ``load_cached_s`` (connectivity folder to a ready environment with
 geometry-only features, empty vs warm graph cache); ``steps_per_s_b{1,64,512}`` (agent-steps/s of
 random navigable panoramic actions in R2R-length episodes: each agent restarts through
-``reset_agents`` at a random viewpoint after a random 6–15 steps; every candidate's features and
-visited flag gathered each step); ``steps_per_s_b512_panorama`` (the same plus each agent's 36-view
+``reset_agents`` at a random viewpoint after a random 6–15 steps; one observation per step, the
+restarts folded in: ``step(observe=False)``, ``reset_agents(..., observe=False)``, ``observe()``;
+every candidate's features and visited flag gathered each step); ``steps_per_s_b512_panorama`` (the same plus each agent's 36-view
 geometry panorama); ``steps_per_s_b512_long`` (500-step episodes, no partial resets) and
-``long_vs_short_ratio`` (long / R2R-length, 1 when the step cost does not grow with the episode);
+``long_vs_short_ratio`` (long / R2R-length: above 1 by whatever the restarts cost);
+``steps_per_s_b512_10step`` (10-step episodes, all agents restarted together by ``reset``) and
+``long_vs_10step_ratio`` (long / 10-step: episode length alone, 1 when the step cost does not grow
+with the episode);
 ``naive_steps_per_s_b512`` (a per-agent Python loop over networkx doing the same work: candidate
 features, a visited flag per candidate and the restarts, measured in this run) and
 ``speedup_vs_naive``; ``score_2349_s`` (validate and score 2,349 R2R trajectories with every
-metric) and ``peak_rss_mb``.
+metric) and ``peak_rss_mb``. Throughputs count seconds of this process's CPU time, which equals
+wall time on an idle machine and stays meaningful when other work shares the cores; ``cpu_share``
+(CPU / wall seconds of the throughput loops, 1 when the benchmark had a core to itself) says how
+contended the run was.
 
 Uses the 90 real Matterport graphs in ../shared/data when present, else generated graphs of
 similar size (said in the output as ``"graphs"``).
@@ -52,45 +59,87 @@ SHORT_EPISODE_STEPS = (6, 15)
 """Range of R2R-length episodes in actions (inclusive), drawn per agent and episode."""
 LONG_EPISODE_STEPS = 500
 """Length of the long episodes, to show the per-step cost does not grow with the episode."""
+SHORT_FULL_RESET_STEPS = 10
+"""Length of the short episodes that compare with the long ones on episode length alone."""
+
+
+class Stopwatch:
+    """Process CPU time of the throughput loops (what the figures use) and their wall time, summed."""
+
+    def __init__(self) -> None:
+        self.cpu = self.wall = 0.0
+
+    def start(self) -> None:
+        """Start timing one loop."""
+        self._cpu0, self._wall0 = time.process_time(), time.perf_counter()
+
+    def elapsed(self) -> float:
+        """CPU seconds since ``start``."""
+        return time.process_time() - self._cpu0
+
+    def stop(self) -> float:
+        """CPU seconds since ``start``, added (with the wall seconds) to the totals."""
+        cpu = self.elapsed()
+        self.cpu += cpu
+        self.wall += time.perf_counter() - self._wall0
+        return cpu
 
 
 def steps_per_s(
-    env, batch: int, rng: np.random.Generator, *, seconds: float = 2.0, panorama: bool = False, long: bool = False
+    env,
+    batch: int,
+    rng: np.random.Generator,
+    clock: Stopwatch,
+    *,
+    seconds: float = 2.0,
+    panorama: bool = False,
+    episode_steps: int | None = None,
 ) -> float:
     """Agent-steps per second of random navigable actions at a given batch size.
 
     R2R-length episodes by default (each agent restarted through ``reset_agents`` after a random
-    :data:`SHORT_EPISODE_STEPS` steps); with ``long``, every agent walks :data:`LONG_EPISODE_STEPS`
-    steps between full resets.
+    :data:`SHORT_EPISODE_STEPS` steps); with ``episode_steps``, every agent walks that many steps
+    between full resets.
     """
     env.config.panorama = panorama
     pool = np.flatnonzero(env.world.degree > 0)
     lo, hi = SHORT_EPISODE_STEPS
-    obs = env.reset(rng.choice(pool, batch), rng.uniform(0, 2 * math.pi, batch))
+    chunk = 50  # steps between clock reads; random draws are made once per chunk, for all its steps
+    obs = env.reset(pool[rng.integers(len(pool), size=batch)], rng.uniform(0, 2 * math.pi, batch))
     budget = rng.integers(lo, hi + 1, batch)
     degree = env.world.degree
-    steps, t0 = 0, time.perf_counter()
+    steps = 0
+    clock.start()
     while True:
-        for _ in range(50):
-            act = (rng.random(batch) * degree[obs["viewpoint"]]).astype(np.int64) + 1
-            obs, _, _ = env.step(act)
-            if long:
-                if env.steps[0] >= LONG_EPISODE_STEPS:
-                    obs = env.reset(rng.choice(pool, batch), rng.uniform(0, 2 * math.pi, batch))
+        pick = rng.random((chunk, batch))
+        restarts = 0 if episode_steps else chunk * batch // lo  # at most this many in a chunk
+        starts = pool[rng.integers(len(pool), size=restarts)]
+        headings = rng.uniform(0, 2 * math.pi, restarts)
+        lengths = rng.integers(lo, hi + 1, restarts)
+        used = 0
+        for t in range(chunk):
+            act = (pick[t] * degree[obs["viewpoint"]]).astype(np.int64) + 1
+            env.step(act, observe=False)  # one observation per step, restarts folded in
+            if episode_steps:
+                if env.steps[0] >= episode_steps:
+                    obs = env.reset(pool[rng.integers(len(pool), size=batch)], rng.uniform(0, 2 * math.pi, batch))
+                else:
+                    obs = env.observe()
             else:
                 ended = np.flatnonzero(env.steps >= budget)
                 if len(ended):
-                    n = len(ended)
-                    obs = env.reset_agents(ended, rng.choice(pool, n), rng.uniform(0, 2 * math.pi, n))
-                    budget[ended] = rng.integers(lo, hi + 1, n)
+                    new = slice(used, used + len(ended))
+                    used = new.stop
+                    env.reset_agents(ended, starts[new], headings[new], observe=False)
+                    budget[ended] = lengths[new]
+                obs = env.observe()
             assert obs["cand_features"].shape[0] == obs["cand_visited"].shape[0] == batch
-        steps += 50
-        elapsed = time.perf_counter() - t0
-        if elapsed >= seconds:
-            return batch * steps / elapsed
+        steps += chunk
+        if clock.elapsed() >= seconds:
+            return batch * steps / clock.stop()
 
 
-def naive_steps_per_s(world, batch: int, rng: np.random.Generator, *, seconds: float = 2.0) -> float:
+def naive_steps_per_s(world, batch: int, rng: np.random.Generator, clock: Stopwatch, *, seconds: float = 2.0) -> float:
     """The same work (R2R-length episodes) as a per-agent Python loop over networkx graphs."""
     graphs = [s.graph() for s in world.scans]
     pos = [{n: d["position"] for n, d in g.nodes(data=True)} for g in graphs]
@@ -104,7 +153,8 @@ def naive_steps_per_s(world, batch: int, rng: np.random.Generator, *, seconds: f
         return [int(world.scan_of[g]), vp, float(rng.uniform(0, 2 * math.pi)), 0.0, 0, int(rng.integers(lo, hi + 1)), {vp}]
 
     agents = [start() for _ in range(batch)]
-    steps, t0 = 0, time.perf_counter()
+    steps = 0
+    clock.start()
     while True:
         for i, agent in enumerate(agents):
             s, vp, heading, elevation, taken, length, visited = agent
@@ -124,9 +174,8 @@ def naive_steps_per_s(world, batch: int, rng: np.random.Generator, *, seconds: f
             else:
                 agent[1:5] = nb, h, 0.0, taken + 1
         steps += 1
-        elapsed = time.perf_counter() - t0
-        if elapsed >= seconds:
-            return batch * steps / elapsed
+        if clock.elapsed() >= seconds:
+            return batch * steps / clock.stop()
 
 
 def score_time(world, rng: np.random.Generator, num: int = 2349) -> tuple[float, str]:
@@ -152,7 +201,7 @@ def score_time(world, rng: np.random.Generator, num: int = 2349) -> tuple[float,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures here")
-    parser.add_argument("--seconds", type=float, default=2.0, help="time per throughput measurement")
+    parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per throughput measurement")
     args = parser.parse_args(argv)
 
     from langnav.world.generated import random_world
@@ -173,13 +222,17 @@ def main(argv: list[str] | None = None) -> int:
             cached.append(time.perf_counter() - t0)
         out["load_cached_s"] = min(cached)
     out["viewpoints"] = world.num_viewpoints
+    clock = Stopwatch()
     for b in (1, 64, 512):
-        out[f"steps_per_s_b{b}"] = steps_per_s(env, b, rng, seconds=args.seconds)
-    out["steps_per_s_b512_panorama"] = steps_per_s(env, 512, rng, seconds=args.seconds, panorama=True)
-    out["steps_per_s_b512_long"] = steps_per_s(env, 512, rng, seconds=args.seconds, long=True)
+        out[f"steps_per_s_b{b}"] = steps_per_s(env, b, rng, clock, seconds=args.seconds)
+    out["steps_per_s_b512_panorama"] = steps_per_s(env, 512, rng, clock, seconds=args.seconds, panorama=True)
+    out["steps_per_s_b512_long"] = steps_per_s(env, 512, rng, clock, seconds=args.seconds, episode_steps=LONG_EPISODE_STEPS)
     out["long_vs_short_ratio"] = out["steps_per_s_b512_long"] / out["steps_per_s_b512"]
-    out["naive_steps_per_s_b512"] = naive_steps_per_s(world, 512, rng, seconds=args.seconds)
+    out["steps_per_s_b512_10step"] = steps_per_s(env, 512, rng, clock, seconds=args.seconds, episode_steps=SHORT_FULL_RESET_STEPS)
+    out["long_vs_10step_ratio"] = out["steps_per_s_b512_long"] / out["steps_per_s_b512_10step"]
+    out["naive_steps_per_s_b512"] = naive_steps_per_s(world, 512, rng, clock, seconds=args.seconds)
     out["speedup_vs_naive"] = out["steps_per_s_b512"] / out["naive_steps_per_s_b512"]
+    out["cpu_share"] = clock.cpu / clock.wall
     out["score_2349_s"], out["score_source"] = score_time(world, rng)
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     report(out, args.json, indent=2)

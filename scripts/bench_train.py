@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def recording_rollout(model, data, index, **kw):
         total, decisions, env = original(model, data, index, **kw)
-        shapes.append((len(index), int(data.lengths[index].max()), len(env._history) - 1))
+        shapes.append((len(index), int(data.lengths[index].max()), int(env.steps.max())))
         return total, decisions, env
 
     task.rollout = recording_rollout

@@ -2,11 +2,12 @@
 
 Each seed is a normal ``langnav train pointnav`` run folder: ``single`` is one process with one
 torch thread; ``ddp`` is ``torchrun --nproc_per_node 2`` (two gloo ranks of one thread, straggler
-preemption on). Both collect 32 envs × 32 steps per iteration in all (DD-PPO: 16 per rank, the
+preemption on: the slower rank stops once the other has finished, ``sync_fraction`` 0.5). Both collect 32 envs × 32 steps per iteration in all (DD-PPO: 16 per rank, the
 gradients averaged), so an iteration is the same update in both and only the wall-clock time should
 differ; both stop at the same number of env steps (summed over ranks) and their curves are compared
 against env steps. Finished runs are reused. Writes a markdown table (mean and 95 % bootstrap CI over seeds of the best checkpoint's SR
-/ SPL, wall-clock minutes) and a plot of val_unseen SR against env steps (mean over seeds).
+/ SPL, of val_unseen SR averaged over every evaluation of the run — how the curves compare — and
+wall-clock minutes) and a plot of val_unseen SR against env steps (mean over seeds).
 
     python scripts/reproduce_pointnav.py --seeds 0,1,2 --runs runs/pointnav --out-dir docs/tables
 """
@@ -31,7 +32,7 @@ SPLITS = ("val_seen", "val_unseen")
 
 def stage(env_steps: int, ranks: int) -> str:
     """The PPO stage with the global batch split over ``ranks`` (32 envs in all), preemption with 2."""
-    ppo = f"num_envs: {32 // ranks}, rollout_steps: 32, preempt: {str(ranks > 1).lower()}"
+    ppo = f"num_envs: {32 // ranks}, rollout_steps: 32, preempt: {str(ranks > 1).lower()}, sync_fraction: 0.5"
     return f"train.stages=[{{name: ppo, loop: on_policy, iterations: 0, env_steps: {env_steps}, ppo: {{{ppo}}}}}]"
 
 
@@ -100,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         f"PPO on point-goal navigation, procedural houses (60 houses: 40 train, 10 unseen), {args.env_steps:,} env steps, "
         f"seeds {args.seeds}; best checkpoint by val_seen SR. Mean [95 % bootstrap CI] over seeds.",
         "",
-        "| mode | val_seen SR | val_seen SPL | val_unseen SR | val_unseen SPL | minutes |",
-        "|---|---|---|---|---|---|",
+        "| mode | val_seen SR | val_seen SPL | val_unseen SR | val_unseen SPL | val_unseen SR along the curve | minutes |",
+        "|---|---|---|---|---|---|---|",
     ]
     summary = {}
     for mode, fs in folders.items():
@@ -109,8 +110,9 @@ def main(argv: list[str] | None = None) -> int:
         walls = [float((f / "wall_s.txt").read_text()) / 60 if (f / "wall_s.txt").exists() else float("nan") for f in fs]
         label = "PPO, 1 process" if mode == "single" else "DD-PPO, 2 ranks (gloo, preemption)"
         cells = [ci([x[k] for x in m[s]]) for s in SPLITS for k in ("SR", "SPL")]
-        lines.append(f"| {label} | {' | '.join(cells)} | {np.nanmean(walls):.1f} |")
-        summary[mode] = {s: {k: [x[k] for x in m[s]] for k in ("SR", "SPL")} for s in SPLITS} | {"minutes": walls}
+        along = [float(curve(f)[1].mean()) for f in fs]  # the mean of every evaluation: the curve, not its end
+        lines.append(f"| {label} | {' | '.join(cells)} | {ci(along)} | {np.nanmean(walls):.1f} |")
+        summary[mode] = {s: {k: [x[k] for x in m[s]] for k in ("SR", "SPL")} for s in SPLITS} | {"curve_mean_SR": along, "minutes": walls}
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / "pointnav_ppo.md").write_text("\n".join(lines) + "\n")
     (args.out_dir / "pointnav_ppo.json").write_text(json.dumps(summary, indent=1) + "\n")

@@ -425,3 +425,186 @@ def test_view_index_observation(tri_world: World) -> None:
     env = low_env(tri_world)
     obs = env.reset(np.array([0, 0]), np.radians([0.0, 90.0]), np.radians([-30.0, 0.0]))
     assert obs["view_index"].tolist() == [view_index(0, -30 * DEG), 15] == [0, 15]
+
+
+# ----- visited flags and per-agent restarts ------------------------------------------------------
+def _starts_in_every_scan(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n start viewpoints with a neighbour, agent b in scan b % number of scans."""
+    return np.array([rng.choice(np.flatnonzero((world.scan_of == b % len(world.scans)) & (world.degree > 0))) for b in range(n)])
+
+
+def _random_moves(obs: dict, env: BatchNavEnv, rng: np.random.Generator) -> np.ndarray:
+    """A random valid action other than STOP per agent (IGNORE for ended ones)."""
+    m = obs["action_mask"].copy()
+    m[:, STOP] = ~m[:, 1:].any(axis=1)
+    act = np.array([rng.choice(np.flatnonzero(row)) for row in m])
+    return np.where(env.done, IGNORE, act)
+
+
+def _visited_brute_force(obs: dict, trajectories: list[np.ndarray]) -> np.ndarray:
+    """cand_visited recomputed from scratch: the candidate is one of the viewpoints in the agent's trajectory."""
+    return np.array([[c >= 0 and c in set(t.tolist()) for c in row] for row, t in zip(obs["cand_viewpoint"], trajectories)])
+
+
+@pytest.mark.parametrize("space", ["panoramic", "low_level"])
+def test_visited_flags_equal_brute_force_over_long_walk(gen_world: World, space: str) -> None:
+    """After many revisits, in every scan, cand_visited equals a recomputation from the trajectory."""
+    rng = np.random.default_rng(11)
+    n = 16
+    env = BatchNavEnv(gen_world, None, EnvConfig(action_space=space, panorama=False))
+    obs = env.reset(_starts_in_every_scan(gen_world, n, rng), rng.uniform(0, 2 * math.pi, n))
+    flagged = 0
+    for _ in range(300):
+        obs, _, _ = env.step(_random_moves(obs, env, rng))
+        trajs = env.trajectory_indices()
+        np.testing.assert_array_equal(obs["cand_visited"], _visited_brute_force(obs, trajs))
+        flagged += int(obs["cand_visited"].sum())
+    assert not (obs["cand_visited"] & ~obs["cand_mask"]).any()
+    assert flagged > 0 and all(len(set(t.tolist())) < len(t) for t in trajs)  # revisits happened
+    assert {gen_world.scan_name_of(int(t[0])) for t in trajs} == set(gen_world.scan_names)
+
+
+@pytest.mark.parametrize("space", ["panoramic", "low_level"])
+def test_reset_agents_restarts_only_those_agents(gen_world: World, space: str) -> None:
+    rng = np.random.default_rng(3)
+    n = 12
+    env = BatchNavEnv(gen_world, None, EnvConfig(action_space=space, max_steps=60, panorama=False))
+    obs = env.reset(_starts_in_every_scan(gen_world, n, rng), rng.uniform(0, 2 * math.pi, n))
+    for t in range(8):
+        act = _random_moves(obs, env, rng)
+        if t == 3:
+            act[[0, 1]] = STOP  # agents 0 and 1 end their episodes; only 0 is restarted
+        obs, _, _ = env.step(act)
+    before_obs = {k: v.copy() for k, v in obs.items()}
+    before_trajs, before_steps, before_done = env.trajectories(), env.steps.copy(), env.done.copy()
+    assert before_done[:2].all() and not before_done[2:].any()
+
+    agents = np.array([0, 4, 7])
+    others = np.setdiff1d(np.arange(n), agents)
+    new_vp = _starts_in_every_scan(gen_world, 3, rng)[::-1]  # other scans than before
+    new_head = rng.uniform(0, 2 * math.pi, 3)
+    new = env.reset_agents(agents, new_vp, new_head)
+
+    assert env.done[agents].tolist() == [False] * 3 and (env.done[others] == before_done[others]).all()
+    assert env.steps[agents].tolist() == [0] * 3 and (env.steps[others] == before_steps[others]).all()
+    trajs = env.trajectories()
+    for i, a in enumerate(agents):
+        assert trajs[a] == [[gen_world.viewpoint_id(int(new_vp[i])), pytest.approx(new_head[i]), 0.0]]
+    assert [trajs[b] for b in others] == [before_trajs[b] for b in others]
+    # visited flags cleared for the restarted agents only (a start is no candidate of itself)
+    assert not new["cand_visited"][agents].any()
+    np.testing.assert_array_equal(new["cand_visited"][others], before_obs["cand_visited"][others])
+    # the returned observation is that of the whole batch; the one returned before is left as it was
+    full = env.observe()
+    assert list(new) == list(full)
+    for key in full:
+        np.testing.assert_array_equal(new[key], full[key], err_msg=key)
+        np.testing.assert_array_equal(obs[key], before_obs[key], err_msg=key)
+    # each restarted agent sees what an agent starting a fresh episode there sees
+    for i, a in enumerate(agents):
+        solo = BatchNavEnv(gen_world, None, EnvConfig(action_space=space, panorama=False)).reset(new_vp[i : i + 1], new_head[i : i + 1])
+        _compare(solo, new, a)
+
+    for _ in range(5):
+        new, _, _ = env.step(_random_moves(new, env, rng))
+    idx = env.trajectory_indices()
+    for i, a in enumerate(agents):
+        assert idx[a][0] == new_vp[i] and len(idx[a]) == 6  # fresh trajectory, start first, one entry per move
+    for b in others:
+        old = [gen_world.global_index(gen_world.scan_name_of(int(idx[b][0])), v) for v, _, _ in before_trajs[b]]
+        assert idx[b][: len(old)].tolist() == old  # the others' trajectories carry on
+    assert len(idx[1]) == len(before_trajs[1])  # agent 1 ended before and stays ended
+    np.testing.assert_array_equal(new["cand_visited"], _visited_brute_force(new, idx))
+
+
+def test_reset_agents_takes_a_mask_or_nobody(gen_world: World) -> None:
+    rng = np.random.default_rng(4)
+    env = pano_env(gen_world)
+    obs = env.reset(_starts_in_every_scan(gen_world, 6, rng))
+    obs, _, _ = env.step(_random_moves(obs, env, rng))
+    trajs = env.trajectories()
+    same = env.reset_agents(np.zeros(6, dtype=bool), np.array([], dtype=np.int64))
+    assert env.trajectories() == trajs and env.steps.tolist() == [1] * 6
+    np.testing.assert_array_equal(same["cand_features"], obs["cand_features"])
+    mask = np.array([False, True, False, False, True, False])
+    starts = _starts_in_every_scan(gen_world, 2, rng)
+    env.reset_agents(mask, starts)
+    assert [len(t) for t in env.trajectory_indices()] == [2, 1, 2, 2, 1, 2]
+    assert env.viewpoint[mask].tolist() == starts.tolist() and env.steps.tolist() == [1, 0, 1, 1, 0, 1]
+
+
+def test_reset_agents_validation(tri_world: World) -> None:
+    env = pano_env(tri_world)
+    with pytest.raises(ValueError, match="call reset first"):
+        env.reset_agents(np.array([0]), np.array([0]))
+    env.reset(np.array([0, 1, 2]))
+    cases = [
+        (np.array([3]), [0], "agent 3 is not in the batch"),
+        (np.array([-1]), [0], "agent -1 is not in the batch"),
+        (np.array([1, 1]), [0, 2], "agent 1 is given more than once"),
+        (np.array([True, False]), [0], r"mask needs shape \(3,\)"),
+        (np.array([0.5]), [0], "integer indices or a bool mask"),
+        (np.array([0, 2]), [0], "1 viewpoints for 2 agents"),
+        (np.array([0, 2]), [0, tri_world.num_viewpoints], f"agent 2: viewpoint index {tri_world.num_viewpoints} is not in"),
+    ]
+    for agents, viewpoints, match in cases:
+        with pytest.raises(ValueError, match=match):
+            env.reset_agents(agents, np.array(viewpoints))
+    with pytest.raises(ValueError, match="one value per agent"):
+        env.reset_agents(np.array([0, 1]), np.array([0, 1]), np.array([0.0]))
+    with pytest.raises(ValueError, match="one value per agent"):
+        env.reset_agents(np.array([0]), np.array([0]), None, np.array([0.0, 0.1]))
+    # rejected calls change nothing
+    assert env.viewpoint.tolist() == [0, 1, 2] and [len(t) for t in env.trajectory_indices()] == [1, 1, 1]
+
+
+def test_reset_agents_memory_stays_bounded(gen_world: World) -> None:
+    """Thousands of steps with restarts every few steps: memory does not grow with the steps taken."""
+    import tracemalloc
+
+    rng = np.random.default_rng(5)
+    n = 32
+    env = pano_env(gen_world)
+    obs = env.reset(_starts_in_every_scan(gen_world, n, rng))
+    budget = rng.integers(2, 10, n)
+    pool = np.flatnonzero(gen_world.degree > 0)
+    tracemalloc.start()
+    try:
+        for t in range(2000):
+            act = (rng.random(n) * gen_world.degree[obs["viewpoint"]]).astype(np.int64) + 1
+            obs, _, _ = env.step(act)
+            ended = np.flatnonzero(env.steps >= budget)
+            obs = env.reset_agents(ended, rng.choice(pool, len(ended)))
+            budget[ended] = rng.integers(2, 10, len(ended))
+            if t == 500:
+                early = tracemalloc.get_traced_memory()[0]
+        late = tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert late - early < 64 * 1024, f"memory grew by {(late - early) / 1024:.0f} KiB over 1,500 steps"
+    assert [len(t) for t in env.trajectory_indices()] == (env.steps + 1).tolist()  # every agent moved every step
+
+
+@pytest.mark.parametrize("space", ["panoramic", "low_level"])
+def test_step_without_observation_then_one_observe_matches_the_plain_loop(space):
+    """step(observe=False) + reset_agents(observe=False) + observe() equals stepping with observations."""
+    world = random_world(3, seed=7)
+    rng = np.random.default_rng(0)
+    envs = [BatchNavEnv(world, None, EnvConfig(action_space=space, panorama=False)) for _ in range(2)]
+    starts = rng.choice(np.flatnonzero(world.degree > 0), 6)
+    obs = [e.reset(starts, np.zeros(6)) for e in envs]
+    for t in range(40):
+        act = np.array([rng.choice(np.flatnonzero(m[1:])) + 1 if m[1:].any() else 0 for m in obs[0]["action_mask"]])
+        restart = np.flatnonzero(rng.random(6) < 0.2)
+        new = rng.choice(np.flatnonzero(world.degree > 0), len(restart))
+        a, *_ = envs[0].step(act)
+        if len(restart):
+            a = envs[0].reset_agents(restart, new)
+        assert envs[1].step(act, observe=False)[0] is None
+        if len(restart):
+            assert envs[1].reset_agents(restart, new, observe=False) is None
+        b = envs[1].observe()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{k} at step {t}")
+        obs = [a, b]
+    assert envs[0].trajectories() == envs[1].trajectories()

@@ -390,3 +390,23 @@ def test_weighted_sum_rejects_an_unknown_weight_listing_the_terms():
     assert "valeu" in message and "policy" in message and "value" in message and "pointnav" in message
     with pytest.raises(LangnavError):
         weighted_sum({}, {}, task="pointnav")
+
+
+def test_preemption_rule_waits_for_the_share_of_ranks_and_the_minimum_collect():
+    import torch
+
+    from langnav.tasks.stages import PPOConfig
+    from langnav.training.onpolicy import preemption_rule
+
+    store = torch.distributed.HashStore()
+    cfg = PPOConfig(rollout_steps=32, min_collect=0.25, sync_fraction=0.5)
+    stop = preemption_rule(store, "collected/7", 4, cfg)  # 2 of 4 ranks must be done; at least 8 steps
+    assert not stop(20)
+    store.add("collected/7", 1)
+    assert not stop(20)  # one rank done: not yet
+    store.add("collected/7", 1)
+    assert not stop(6) and stop(7) and stop(31)  # two done: stop, but only past 8 steps
+    assert not preemption_rule(store, "collected/8", 4, cfg)(31)  # another collect has its own counter
+    two = preemption_rule(store, "collected/9", 2, PPOConfig(sync_fraction=0.6))
+    store.add("collected/9", 1)
+    assert not two(31)  # 0.6 of 2 ranks rounds up to both

@@ -23,7 +23,7 @@ from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
 TORCHRUN = str(Path(sys.executable).with_name("torchrun"))
 TINY = [
     "--set", "synth.houses=8", "--set", "synth.val_routes=40",
-    "--set", "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 3000, ppo: {num_envs: 8, rollout_steps: 16, preempt: true}}]",
+    "--set", "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 3000, ppo: {num_envs: 8, rollout_steps: 16, preempt: true, sync_fraction: 0.5}}]",
     "--set", "train.eval_every=10", "--set", "train.log_every=1",
 ]
 

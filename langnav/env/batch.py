@@ -14,9 +14,10 @@ no per-agent Python loop, and of constant cost however long the episodes get (``
 comes from a per-agent table over scan-local viewpoints, not from the history). Every agent's
 trajectory is recorded in the R2R results format. ``reset_agents`` restarts the episodes of some
 agents while the others carry on (auto-reset in reinforcement learning): ``done``, ``steps``,
-visited flags and trajectories are per agent, and only the live episodes' poses are kept, so memory
-stays bounded over any number of partial resets. Invalid actions raise
-:class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which actions are valid.
+visited flags and trajectories are per agent, and a restart overwrites the agent's old episode, so
+memory stays within B × twice the longest live episode over any number of partial resets. Invalid
+actions raise :class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which actions are
+valid.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 
 from langnav.errors import InvalidActionError
 from langnav.world import World
-from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, view_index, wrap_angle
+from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, heading_index, view_index, wrap_angle
 
 CANDIDATE_DIM = 6
 """Per-candidate features: cos, sin of the heading relative to the agent's; cos, sin of the
@@ -103,15 +104,12 @@ class BatchNavEnv:
         static[..., 4] = world.nbr_distance
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
-        self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1)
-        # Visited flags live in a (B, W) table over scan-local viewpoint indices; empty candidate
-        # slots point at the last column, which is never set.
-        self._visit_width = int(world.sizes.max()) + 1
-        cand_local = np.where(mask, world.local_of[np.maximum(world.neighbours, 0)], self._visit_width - 1)
-        # Random gathers dominate a step, so what observe needs per viewpoint is one int32 record
-        # (neighbour, scan-local index, view of each slot) and what a panoramic move sets is one
-        # record per (viewpoint, slot): each agent then touches one or two cache lines, not five.
-        self._cand_int = np.stack([world.neighbours, cand_local, self._cand_view], axis=1).astype(np.int32)  # (N, 3, K)
+        # Random gathers from per-viewpoint tables dominate a step, so the tables are kept small
+        # (views fit in one byte) and what a panoramic move sets is one record per (viewpoint, slot).
+        self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1).astype(np.int8)
+        # Visited flags: a (B, W) table over scan-local viewpoint indices, W = the largest scan.
+        self._visit_width = int(world.sizes.max())
+        self._scan_offset = world.offsets[world.scan_of]  # per global viewpoint
         heading = world.nbr_heading.astype(np.float64).ravel()
         self._move = np.empty(heading.size, dtype=_MOVE_RECORD)
         self._move["viewpoint"] = world.neighbours.ravel()
@@ -121,6 +119,7 @@ class BatchNavEnv:
         self._half_hfov = math.radians(self.config.hfov_deg) / 2
         self._half_vfov = math.radians(self.config.vfov_deg) / 2
         self.batch_size = 0
+        self._stale = False  # state changed since the last observe (step / reset_agents with observe=False)
 
     # ----- episode control ----------------------------------------------------------------
     def reset(self, viewpoints: np.ndarray, headings: np.ndarray | None = None, elevations: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -131,6 +130,12 @@ class BatchNavEnv:
         b = len(vp)
         rows = np.arange(b)
         vp, head, elev = self._start_poses(rows, vp, headings, elevations, "reset")
+        if b != self.batch_size:  # per-agent tables are kept for the next reset of the same batch size
+            self._visited = np.zeros(b * self._visit_width, dtype=bool)
+            self._visit_shift = np.zeros((b, self.max_candidates), dtype=np.int64)
+            self._trajectories = _Trajectories(b)
+        else:
+            self._visited.fill(False)
         self.batch_size = b
         self._rows = rows
         self.viewpoint, self.heading, self.elevation = vp.copy(), head, elev.copy()  # never alias the caller's arrays
@@ -139,11 +144,8 @@ class BatchNavEnv:
         self._rot = _rotation(head)
         self._view = view_index(head, elev)
         self._visit_base = rows * self._visit_width
-        self._visit_slot_base = np.repeat(self._visit_base[:, None], self.max_candidates, axis=1)  # (B, K)
-        self._visited = np.zeros(b * self._visit_width, dtype=bool)
-        self._visited[self._visit_base + self.world.local_of[vp]] = True
-        self._log = _TrajectoryLog(b)
-        self._log.start(rows, vp, head, elev)
+        self._start_visits(rows, vp)
+        self._trajectories.start(rows, vp, head, elev)
         return self.observe()
 
     def reset_agents(
@@ -152,12 +154,17 @@ class BatchNavEnv:
         viewpoints: np.ndarray,
         headings: np.ndarray | None = None,
         elevations: np.ndarray | None = None,
-    ) -> dict[str, np.ndarray]:
+        *,
+        observe: bool = True,
+    ) -> dict[str, np.ndarray] | None:
         """Start new episodes for ``agents`` (indices or a (B,) bool mask) while the others carry on.
 
         Those agents stand at global ``viewpoints`` (one per agent, in order) with the given
         headings and elevations (default 0), with ``done`` False, ``steps`` 0, nothing visited but
-        the start and a trajectory that starts afresh. Returns the observation of the whole batch.
+        the start and a trajectory that starts afresh. Returns the observation of the whole batch
+        (new arrays: observations returned before keep their values); with ``observe=False``
+        nothing, so that a loop that steps with ``observe=False`` too pays for one :meth:`observe`
+        per step however many agents restart.
         """
         if self.batch_size == 0:
             raise ValueError("reset_agents restarts agents of a running batch: call reset first")
@@ -169,89 +176,103 @@ class BatchNavEnv:
         self.elevation = self.elevation.copy()
         self._view = self._view.copy()
         self.viewpoint[idx], self.heading[idx], self.elevation[idx] = vp, head, elev
-        self._view[idx] = view_index(head, 0.0 if elevations is None else elev)  # a scalar is cheaper
+        self._view[idx] = _LEVEL_VIEW + heading_index(head) if elevations is None else view_index(head, elev)
         self._rot[idx] = _rotation(head)
         self.done[idx] = False
         self.steps[idx] = 0
         self._visited.reshape(self.batch_size, self._visit_width)[idx] = False
-        self._visited[self._visit_base[idx] + self.world.local_of[vp]] = True
-        self._log.start(idx, vp, head, elev)
-        return self.observe()
+        self._start_visits(idx, vp)
+        self._trajectories.start(idx, vp, head, elev)
+        self._stale = True
+        return self.observe() if observe else None
+
+    def _start_visits(self, agents: np.ndarray, vp: np.ndarray) -> None:
+        """Mark the starts of ``agents`` visited (their rows already clear) and set their shifts.
+
+        An agent stays in one scan for an episode, so the flag of global viewpoint g sits at
+        ``g + shift`` with a per-agent ``shift = row start - scan offset``, kept (B, K) wide so that
+        observe adds it without broadcasting.
+        """
+        shift = self._visit_base[agents] - self._scan_offset[vp]
+        self._visit_shift[agents] = shift[:, None]
+        self._visited[vp + shift] = True
 
     def _agent_indices(self, agents: np.ndarray) -> np.ndarray:
-        """Sorted, distinct agent indices from an index array or a (B,) bool mask (ValueError if neither)."""
+        """Distinct agent indices from an index array or a (B,) bool mask (a ValueError otherwise)."""
         a = np.asarray(agents)
         b = self.batch_size
         if a.dtype == bool:
             if a.shape != (b,):
                 raise ValueError(f"reset_agents: an agent mask needs shape ({b},), not {a.shape}")
             return np.flatnonzero(a)
-        a = a.ravel()
-        if a.size == 0:
-            return np.zeros(0, dtype=np.int64)
-        if a.dtype.kind not in "iu":
+        if a.size and a.dtype.kind not in "iu":
             raise ValueError(f"reset_agents: agents must be integer indices or a bool mask, not {a.dtype}")
-        bad = (a < 0) | (a >= b)
-        if np.count_nonzero(bad):
-            raise ValueError(f"reset_agents: agent {a[np.argmax(bad)]} is not in the batch (agents 0..{b - 1})")
-        if np.count_nonzero(np.bincount(a, minlength=b) > 1):
-            raise ValueError(f"reset_agents: agent {np.argmax(np.bincount(a) > 1)} is given more than once")
-        return a.astype(np.int64)
+        a = a.astype(np.int64).ravel()
+        try:
+            counts = np.bincount(a, minlength=b)  # raises on negative indices
+        except ValueError:
+            counts = np.zeros(b + 1)
+        if len(counts) > b:
+            raise ValueError(f"reset_agents: agent {a[np.argmax((a < 0) | (a >= b))]} is not in the batch (agents 0..{b - 1})")
+        if a.size and counts.max() > 1:
+            raise ValueError(f"reset_agents: agent {np.argmax(counts > 1)} is given more than once")
+        return a
 
     def _start_poses(
         self, agents: np.ndarray, viewpoints: np.ndarray, headings: np.ndarray | None, elevations: np.ndarray | None, what: str
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Validated (viewpoint, heading in [0, 2π), elevation) arrays of new episodes of ``agents``."""
-        n = len(agents)
+        n, last = len(agents), self.world.num_viewpoints - 1
         vp = np.asarray(viewpoints, dtype=np.int64).ravel()
         if len(vp) != n:
             raise ValueError(f"{what}: {len(vp)} viewpoints for {n} agents")
-        bad = (vp < 0) | (vp >= self.world.num_viewpoints)
-        if np.count_nonzero(bad):
-            i = int(np.argmax(bad))
-            raise ValueError(f"{what}: agent {agents[i]}: viewpoint index {vp[i]} is not in 0..{self.world.num_viewpoints - 1}")
+        if n and (vp.min() < 0 or vp.max() > last):
+            i = int(np.argmax((vp < 0) | (vp > last)))
+            raise ValueError(f"{what}: agent {agents[i]}: viewpoint index {vp[i]} is not in 0..{last}")
         head = np.zeros(n) if headings is None else np.asarray(headings, dtype=np.float64).ravel()
         elev = np.zeros(n) if elevations is None else np.asarray(elevations, dtype=np.float64).ravel()
         if head.shape != (n,) or elev.shape != (n,):
             raise ValueError(f"{what}: headings and elevations need one value per agent ({n})")
         return vp, np.mod(head, 2 * math.pi), elev
 
-    def step(self, actions: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    def step(self, actions: np.ndarray, *, observe: bool = True) -> tuple[dict[str, np.ndarray] | None, np.ndarray, np.ndarray]:
         """Apply one action per agent; returns (observation, terminated, truncated) for this step.
 
         ``terminated`` marks agents that chose STOP now, ``truncated`` those that hit
-        ``max_steps`` now. Agents that ended earlier must be given STOP or ``IGNORE`` (-1).
+        ``max_steps`` now. Agents that ended earlier must be given STOP or ``IGNORE`` (-1). With
+        ``observe=False`` the observation is None (call :meth:`observe` once restarts are done).
         """
+        if self._stale and self.config.action_space == "low_level":
+            self.observe()  # FORWARD's targets belong to the current poses
         a = np.asarray(actions, dtype=np.int64)
         if a.shape != (self.batch_size,):
             raise InvalidActionError(f"expected {self.batch_size} actions, got shape {a.shape}")
         active = ~self.done
-        ended_bad = self.done & (a != STOP) & (a != IGNORE)
-        if np.count_nonzero(ended_bad):  # count_nonzero: a fraction of the cost of .any() on small arrays
-            i = int(np.argmax(ended_bad))
-            raise InvalidActionError(f"agent {i}: episode already ended, action must be STOP (0) or -1, got {a[i]}")
+        if np.count_nonzero(self.done):  # (count_nonzero costs a fraction of .any() on small arrays)
+            ended_bad = self.done & (a != STOP) & (a != IGNORE)
+            if np.count_nonzero(ended_bad):
+                i = int(np.argmax(ended_bad))
+                raise InvalidActionError(f"agent {i}: episode already ended, action must be STOP (0) or -1, got {a[i]}")
         if self.config.action_space == "panoramic":
             moved = self._step_panoramic(a, active)
         else:
             moved = self._step_low_level(a, active)
         stopped = active & (a == STOP)
         self.steps += active
-        truncated = np.zeros(self.batch_size, dtype=bool)
-        if self.config.max_steps is not None:
+        if self.config.max_steps is None:
+            truncated = np.zeros(self.batch_size, dtype=bool)
+            self.done |= stopped
+        else:
             truncated = active & ~stopped & (self.steps >= self.config.max_steps)
-        self.done |= stopped | truncated
+            self.done |= stopped | truncated
         self._record(moved)
-        return self.observe(), stopped, truncated
+        self._stale = True
+        return (self.observe() if observe else None), stopped, truncated
 
     def _record(self, moved: np.ndarray) -> None:
-        """Mark the agents' viewpoints visited and log the poses of those that ``moved`` (or turned)."""
-        self._visited[self._visit_base + self.world.local_of[self.viewpoint]] = True
-        n = np.count_nonzero(moved)
-        if n == self.batch_size:
-            self._log.append(self._rows, self.viewpoint, self.heading, self.elevation)
-        elif n:
-            i = np.flatnonzero(moved)
-            self._log.append(i, self.viewpoint[i], self.heading[i], self.elevation[i])
+        """Mark every agent's viewpoint visited and record the pose of those that ``moved`` (or turned)."""
+        self._visited[self.viewpoint + self._visit_shift[:, 0]] = True
+        self._trajectories.append(moved, self.viewpoint, self.heading, self.elevation)
 
     # ----- action spaces ------------------------------------------------------------------
     def _step_panoramic(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
@@ -310,15 +331,17 @@ class BatchNavEnv:
         stood at that candidate in this episode; ``action_mask`` (B, num_actions); and
         ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
         """
+        self._stale = False
         vp = self.viewpoint
         f = np.take(self._cand_static, vp, axis=0)
         z = f.view(np.complex64)  # (B, K, 3): heading pair, elevation pair, (distance, degree)
         z[..., 0] *= self._rot[:, None]
         if np.count_nonzero(self.elevation):
             z[..., 1] *= _rotation(self.elevation)[:, None]
-        rec = np.take(self._cand_int, vp, axis=0)  # (B, 3, K): neighbour, scan-local index, view
-        cand_vp = rec[:, 0].astype(np.int64)
+        cand_vp = np.take(self.world.neighbours, vp, axis=0)
         cand_mask = cand_vp >= 0
+        # empty slots (-1) land anywhere in range (clip), hence the mask
+        visited = np.take(self._visited, cand_vp + self._visit_shift, mode="clip") & cand_mask
         obs = {
             "viewpoint": vp,
             "heading": self.heading,
@@ -326,9 +349,9 @@ class BatchNavEnv:
             "view_index": self._view,
             "cand_viewpoint": cand_vp,
             "cand_mask": cand_mask,
-            "cand_visited": np.take(self._visited, rec[:, 1] + self._visit_slot_base),
+            "cand_visited": visited,
             "cand_features": f,
-            "cand_view": rec[:, 2].astype(np.int64),
+            "cand_view": np.take(self._cand_view, vp, axis=0).astype(np.int64),
         }
         if self.config.action_space == "panoramic":
             am = np.empty((self.batch_size, self.num_actions), dtype=bool)
@@ -340,8 +363,7 @@ class BatchNavEnv:
             in_view = cand_mask & (np.abs(rel_h) <= self._half_hfov + 1e-6) & (np.abs(rel_e) <= self._half_vfov + 1e-6)
             score = np.where(in_view, rel_h**2 + rel_e**2, np.inf)
             best = score.argmin(axis=1)
-            target = obs["cand_viewpoint"][self._rows, best]
-            self._forward_target = np.where(in_view.any(axis=1), target, -1)
+            self._forward_target = np.where(in_view.any(axis=1), cand_vp[self._rows, best], -1)
             am = self._low_level_mask()
         obs["action_mask"] = am
         if self.features is not None and self.config.panorama:
@@ -412,23 +434,24 @@ class BatchNavEnv:
     # ----- trajectories -------------------------------------------------------------------
     def trajectory_indices(self) -> list[np.ndarray]:
         """Per agent, the global viewpoints of its current episode, start first (one entry per action taken)."""
-        order, counts = self._log.episodes()
-        return np.split(self._log.viewpoint[order], np.cumsum(counts)[:-1])
+        vps, _, _, length = self._trajectories.episodes()
+        return np.split(vps, np.cumsum(length)[:-1])
 
     def trajectories(self) -> list[list[list]]:
         """Per agent, its current episode in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
-        order, counts = self._log.episodes()
-        ids = self.world.viewpoint_ids(self._log.viewpoint[order])
-        heads = self._log.heading[order].tolist()
-        elevs = self._log.elevation[order].tolist()
-        ends = np.cumsum(counts).tolist()
-        starts = [0, *ends[:-1]]
-        return [[list(t) for t in zip(ids[lo:hi], heads[lo:hi], elevs[lo:hi])] for lo, hi in zip(starts, ends)]
+        vps, heads, elevs, length = self._trajectories.episodes()
+        ids = self.world.viewpoint_ids(vps)
+        heads, elevs = heads.tolist(), elevs.tolist()
+        ends = np.cumsum(length).tolist()
+        return [[list(t) for t in zip(ids[lo:hi], heads[lo:hi], elevs[lo:hi])] for lo, hi in zip([0, *ends[:-1]], ends)]
 
     def _where(self, i: int) -> str:
         g = int(self.viewpoint[i])
         return f"{self.world.scan_name_of(g)}/{self.world.viewpoint_id(g)}"
 
+
+_LEVEL_VIEW = int(view_index(0.0, 0.0))
+"""View index of heading 0 at elevation 0: ``_LEVEL_VIEW + heading_index(h)`` is the level view at h."""
 
 _MOVE_RECORD = np.dtype([("viewpoint", np.int64), ("heading", np.float64), ("rotation", np.complex64), ("view", np.int64)])
 """The pose after a panoramic move to a (viewpoint, slot): the neighbour, the heading facing it,
@@ -440,63 +463,61 @@ def _rotation(angle: np.ndarray) -> np.ndarray:
     return np.exp(-1j * angle).astype(np.complex64)
 
 
-class _TrajectoryLog:
-    """The poses of every agent's current episode, as one append-only log of (agent, viewpoint, heading, elevation).
+class _Trajectories:
+    """Each agent's current episode as a column of (T, B) tables of viewpoint, heading and elevation.
 
-    Agent b's episode is its entries from position ``first[b]`` on, in time order. When the buffer
-    is full, the entries of finished episodes (before their agent's ``first``) are dropped in one
-    vectorised pass, and the buffer grows to four times the live entries when they would still
-    fill half of it: memory stays within four times the total length of the live episodes however
-    many episodes have been run, and a compaction comes at most every (capacity / 2) entries.
+    Agent b's episode is column b up to ``length[b]``. Recording writes every agent's pose at its
+    own length and advances the length of those that moved; a restart sets an agent's length back,
+    so a step costs the same however many episodes have been run and nothing old piles up. (Time
+    major: agents at similar lengths write into the same few rows, which keeps the writes in
+    cache.) T doubles when a live episode outgrows it and shrinks when the live episodes are much
+    shorter, so memory stays within B × twice the longest live episode.
     """
 
-    FIELDS = ("agent", "viewpoint", "heading", "elevation")
+    MIN_CAPACITY = 32
 
     def __init__(self, batch: int) -> None:
-        capacity = 16 * batch
-        self.agent = np.empty(capacity, dtype=np.int64)
-        self.viewpoint = np.empty(capacity, dtype=np.int64)
-        self.heading = np.empty(capacity, dtype=np.float64)
-        self.elevation = np.empty(capacity, dtype=np.float64)
-        self.first = np.zeros(batch, dtype=np.int64)
-        self.size = 0
+        self.length = np.zeros(batch, dtype=np.int64)
+        self._agents = np.arange(batch)
+        self._bound = 0  # an upper bound of length.max(), so the capacity check is rarely a reduction
+        self._resize(self.MIN_CAPACITY)
 
     def start(self, agents: np.ndarray, viewpoint: np.ndarray, heading: np.ndarray, elevation: np.ndarray) -> None:
-        """Begin new episodes of ``agents`` at the given poses; their older entries become dead."""
-        self.first[agents] = self.size  # past every entry: a compaction in append drops the old episodes
-        self.append(agents, viewpoint, heading, elevation)
-        self.first[agents] = np.arange(self.size - len(agents), self.size)
+        """Begin new episodes of ``agents`` at the given poses (values for those agents only)."""
+        self.viewpoint[0, agents] = viewpoint
+        self.heading[0, agents] = heading
+        self.elevation[0, agents] = elevation
+        self.length[agents] = 1
+        self._bound = max(self._bound, 1)
 
-    def append(self, agents: np.ndarray, viewpoint: np.ndarray, heading: np.ndarray, elevation: np.ndarray) -> None:
-        """Log one pose for each of ``agents`` (the other arrays hold the values of those agents)."""
-        n, m = self.size, len(agents)
-        if n + m > len(self.agent):
-            n = self._compact(m)
-        self.agent[n : n + m] = agents
-        self.viewpoint[n : n + m] = viewpoint
-        self.heading[n : n + m] = heading
-        self.elevation[n : n + m] = elevation
-        self.size = n + m
+    def append(self, moved: np.ndarray, viewpoint: np.ndarray, heading: np.ndarray, elevation: np.ndarray) -> None:
+        """Record the pose of every agent that ``moved`` (whole-batch arrays)."""
+        if self._bound >= len(self.viewpoint):
+            self._fit()
+        flat = self.length * len(self.length) + self._agents  # agents that did not move write past their end, harmlessly
+        np.put(self.viewpoint, flat, viewpoint)
+        np.put(self.heading, flat, heading)
+        np.put(self.elevation, flat, elevation)
+        self.length += moved
+        self._bound += 1
 
-    def episodes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Positions of the live entries ordered by agent, then time; and each agent's entry count."""
-        agent = self.agent[: self.size]
-        live = np.flatnonzero(np.arange(self.size) >= self.first[agent])
-        order = live[np.argsort(agent[live], kind="stable")]
-        return order, np.bincount(agent[live], minlength=len(self.first))
+    def episodes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Viewpoints, headings and elevations of every live entry, agent by agent in time order; and the lengths."""
+        live = np.arange(len(self.viewpoint))[None, :] < self.length[:, None]  # (B, T)
+        return self.viewpoint.T[live], self.heading.T[live], self.elevation.T[live], self.length
 
-    def _compact(self, extra: int) -> int:
-        """Drop dead entries (growing the buffer if still over half full with ``extra`` more); the new size."""
-        keep = np.flatnonzero(np.arange(self.size) >= self.first[self.agent[: self.size]])
-        self.first = np.searchsorted(keep, self.first)  # each first entry is live, so found exactly
-        live = len(keep)
-        capacity = len(self.agent)
-        if 2 * (live + extra) > capacity:
-            capacity = 4 * (live + extra)
-        for name in self.FIELDS:
-            old = getattr(self, name)
-            new = old if capacity == len(old) else np.empty(capacity, dtype=old.dtype)
-            new[:live] = old[keep]
-            setattr(self, name, new)
-        self.size = live
-        return live
+    def _fit(self) -> None:
+        """Make room for one more entry per agent: double T if needed, shrink it if far too long."""
+        self._bound = int(self.length.max())
+        capacity = len(self.viewpoint)
+        if self._bound >= capacity:
+            self._resize(2 * capacity)
+        elif 4 * self._bound < capacity and capacity > self.MIN_CAPACITY:
+            self._resize(max(self.MIN_CAPACITY, 2 * self._bound))
+
+    def _resize(self, capacity: int) -> None:
+        for name, dtype in (("viewpoint", np.int64), ("heading", np.float64), ("elevation", np.float64)):
+            table = np.zeros((capacity, len(self.length)), dtype=dtype)
+            old = getattr(self, name, table[:0])
+            table[: len(old)] = old[:capacity]
+            setattr(self, name, table)

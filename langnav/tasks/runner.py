@@ -5,13 +5,14 @@ decision (a :class:`~langnav.models.outputs.StepOutput`, or nothing for a script
 *chooser* pick the actions, calls ``on_step`` (losses, log-probabilities, feature gathering),
 feeds the actions back to the agent and steps the env. Ended agents get ``IGNORE``.
 
-Choosers (``choose(out, env) -> actions``):
+Choosers (``choose(out, env) -> actions``; :class:`Teacher` and :class:`Mix` also keep the step's
+teacher actions in ``target`` for an imitation loss):
 
 ==========================  =======================================================================
-:func:`teacher`             the shortest-path action towards given goals
+:class:`Teacher`            the shortest-path action towards given goals
 :func:`argmax`              the policy's most likely action
 :func:`sample`              a sample of the policy (temperature, generator)
-:func:`mix`                 per agent and step the teacher with probability p, else a sample
+:class:`Mix`                per agent and step the teacher with probability p, else a sample
 :func:`greedy_and_samples`  in each group of k agents the first takes the argmax, the others sample
 :func:`follow`              the next viewpoint of given routes, STOP at their end
 ==========================  =======================================================================
@@ -70,9 +71,17 @@ def run_episodes(
 
 
 # ----- choosers ------------------------------------------------------------------------------------
-def teacher(goals: np.ndarray) -> Chooser:
-    """The shortest-path action towards global ``goals`` (STOP there)."""
-    return lambda out, env: env.shortest_path_actions(goals)
+class Teacher:
+    """The shortest-path action towards global ``goals`` (STOP there). ``target`` keeps this
+    step's teacher actions, so an imitation loss can reuse them."""
+
+    def __init__(self, goals: np.ndarray) -> None:
+        self.goals = goals
+        self.target: np.ndarray | None = None
+
+    def __call__(self, out: StepOutput | None, env: BatchNavEnv) -> np.ndarray:
+        self.target = env.shortest_path_actions(self.goals)
+        return self.target
 
 
 def argmax(out: StepOutput, env: BatchNavEnv) -> np.ndarray:
@@ -92,16 +101,18 @@ def sample(*, temperature: float = 1.0, generator: torch.Generator | None = None
     return choose
 
 
-def mix(goals: np.ndarray, teacher_prob: float, rng: np.random.Generator) -> Chooser:
-    """Per agent and step: the teacher with probability ``teacher_prob``, else a policy sample."""
-    draw = sample()
+class Mix(Teacher):
+    """Per agent and step: the teacher with probability ``teacher_prob``, else a policy sample
+    (``target`` keeps the teacher's actions of this step)."""
 
-    def choose(out: StepOutput, env: BatchNavEnv) -> np.ndarray:
-        target = env.shortest_path_actions(goals)
-        sampled = draw(out, env)
-        return np.where(rng.random(len(target)) < teacher_prob, target, sampled)
+    def __init__(self, goals: np.ndarray, teacher_prob: float, rng: np.random.Generator) -> None:
+        super().__init__(goals)
+        self.teacher_prob, self.rng, self.draw = teacher_prob, rng, sample()
 
-    return choose
+    def __call__(self, out: StepOutput, env: BatchNavEnv) -> np.ndarray:
+        target = super().__call__(out, env)
+        sampled = self.draw(out, env)
+        return np.where(self.rng.random(len(target)) < self.teacher_prob, target, sampled)
 
 
 def greedy_and_samples(k: int, *, temperature: float = 1.0, generator: torch.Generator | None = None) -> Chooser:

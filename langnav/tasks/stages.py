@@ -70,7 +70,8 @@ class PPOConfig:
     """DD-PPO straggler preemption: a rank stops collecting once ``sync_fraction`` of the ranks have
     finished their rollout (Wijmans et al. 2020)."""
     sync_fraction: float = 0.6
-    """Share of ranks that must finish before the others are preempted."""
+    """Share of ranks that must finish before the others are preempted (rounded up to whole ranks:
+    with 2 ranks 0.6 means both, so nothing is ever preempted; 0.5 preempts the slower one)."""
     min_collect: float = 0.25
     """A preempted rank still collects at least this share of ``rollout_steps``."""
 

@@ -16,6 +16,10 @@ by the stage's ``loss_weights`` (default 1).
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from typing import Any
+
 import torch
 
 from langnav.tasks.base import Rollout
@@ -75,3 +79,16 @@ def explained_variance(values: torch.Tensor, returns: torch.Tensor) -> float:
     """1 − Var(R − V) / Var(R): how much of the returns the value head explains (1 is perfect)."""
     var = float(returns.var())
     return float("nan") if var == 0 else 1.0 - float((returns - values).var()) / var
+
+
+def preemption_rule(store: Any, key: str, world_size: int, cfg: PPOConfig) -> Callable[[int], bool]:
+    """DD-PPO's straggler rule for one collect: after step t, stop once ``ceil(sync_fraction ·
+    world_size)`` ranks have added 1 to ``key`` in the torch.distributed ``store`` (each rank does
+    when its rollout ends), but never before ``min_collect`` of the rollout is done."""
+    need = max(1, math.ceil(cfg.sync_fraction * world_size - 1e-9))
+    least = max(1, int(cfg.min_collect * cfg.rollout_steps))
+
+    def should_stop(t: int) -> bool:
+        return t + 1 >= least and int(store.add(key, 0)) >= need
+
+    return should_stop

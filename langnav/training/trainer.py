@@ -271,21 +271,15 @@ class Trainer:
         return {**logs, **rollout.logs}
 
     def _preemption(self, iteration: int, p) -> Any:
-        """DD-PPO's straggler rule for this collect: stop once ``sync_fraction`` of the ranks are done."""
+        """DD-PPO's straggler rule for this collect (:func:`~langnav.training.onpolicy.preemption_rule`)."""
+        from langnav.training.onpolicy import preemption_rule
+
         if getattr(self, "_store", None) is None:
             from datetime import timedelta
 
             addr, port = os.environ.get("MASTER_ADDR", "127.0.0.1"), int(os.environ.get("MASTER_PORT", "29500")) + 1
             self._store = torch.distributed.TCPStore(addr, port, self.world_size, self.rank == 0, timeout=timedelta(seconds=300))
-        need = math.ceil(p.sync_fraction * self.world_size)
-        least = max(1, int(p.min_collect * p.rollout_steps))
-        key = f"collected/{iteration}"
-        store = self._store
-
-        def should_stop(t: int) -> bool:
-            return t + 1 >= least and int(store.add(key, 0)) >= need
-
-        return should_stop
+        return preemption_rule(self._store, f"collected/{iteration}", self.world_size, p)
 
     def _average_gradients(self, model: nn.Module) -> None:
         """All-reduce gradients over ranks (tasks run their own rollouts, so no DDP forward hooks)."""

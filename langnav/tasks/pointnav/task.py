@@ -225,7 +225,7 @@ class PointNavTask(Task):
             vals.append(out.value)
             firsts.append(torch.from_numpy(live["first"].copy()))
             here = env.viewpoint.copy()
-            obs, stopped, truncated = env.step(a.numpy())
+            _, stopped, truncated = env.step(a.numpy(), observe=False)  # one observation per step, restarts folded in
             moved = env.viewpoint != here
             live["walked"] += np.where(moved, self.world.distance(here, env.viewpoint), 0.0)
             d_after = self.world.distance(env.viewpoint, live["goals"])
@@ -236,9 +236,9 @@ class PointNavTask(Task):
             live["dist"] = d_after
             done = stopped | truncated
             cut = torch.zeros(envs)
-            if truncated.any():
+            if truncated.any():  # bootstrap from the state the step limit cut
                 idx = np.flatnonzero(truncated)
-                xt = self.inputs(obs, live["goals"])
+                xt = self.inputs(env.observe(), live["goals"])
                 prev_t = out.extras["options"][rows, a]
                 sub = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()})
                 cut[idx] = sub.value
@@ -256,7 +256,7 @@ class PointNavTask(Task):
                 succeeded += int(win.sum())
                 spl_sum += float(np.sum(win * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
                 starts, goals, heads = self._sample(len(idx), rng)
-                obs = env.reset_agents(idx, starts, heads)
+                env.reset_agents(idx, starts, heads, observe=False)
                 live["goals"][idx] = goals
                 live["dist"][idx] = live["start_dist"][idx] = self.world.distance(starts, goals)
                 live["walked"][idx] = 0.0
@@ -265,7 +265,7 @@ class PointNavTask(Task):
                 p = live["prev"].clone()
                 p[idx] = model.initial_prev(len(idx))
                 live["hidden"], live["prev"] = h, p
-            live["obs"] = obs
+            live["obs"] = env.observe()
             if should_stop is not None and should_stop(t):
                 break
         x = self.inputs(live["obs"], live["goals"])

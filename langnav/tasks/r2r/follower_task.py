@@ -307,9 +307,10 @@ class R2RFollowerTask(WorldFlags, Task):
         core = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
         rng = rng or np.random.default_rng()
         goals = data.goals[index]
-        choosers = {"teacher": runner.teacher(goals), "argmax": runner.argmax, "student": runner.sample(), "mix": runner.mix(goals, teacher_prob, rng)}
+        choosers = {"teacher": lambda: runner.Teacher(goals), "argmax": lambda: runner.argmax, "student": runner.sample, "mix": lambda: runner.Mix(goals, teacher_prob, rng)}
         if feedback not in choosers:
             raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
+        choose = choosers[feedback]()
         drop = None
         p = self.config.data.env_dropout
         if p > 0 and feedback != "argmax" and core.training:
@@ -321,11 +322,12 @@ class R2RFollowerTask(WorldFlags, Task):
         def imitation(out, act, obs, env) -> None:
             if feedback == "argmax":
                 return
-            target = torch.from_numpy(env.shortest_path_actions(goals))  # -1 for ended agents
+            known = getattr(choose, "target", None)  # the teacher's actions, when the chooser has them
+            target = torch.from_numpy(known if known is not None else env.shortest_path_actions(goals))  # -1 for ended agents
             loss["total"] = loss["total"] + F.cross_entropy(out.logits, target, ignore_index=-1, reduction="sum")
             loss["decisions"] += int((~env.done).sum())
 
-        env = runner.run_episodes(self.env, agent, choosers[feedback], data.starts[index], data.headings[index], on_step=imitation)
+        env = runner.run_episodes(self.env, agent, choose, data.starts[index], data.headings[index], on_step=imitation)
         return loss["total"], loss["decisions"], env
 
     def loss_names(self, stage: StageConfig) -> list[str]:
