@@ -5,6 +5,6 @@ Importing the package registers its Gymnasium environments (``langnav/GraphNav-v
 
 __version__ = "0.1.0"
 
-from langnav.tasks.registration import register_envs
+from langnav.registration import register_envs
 
 register_envs()

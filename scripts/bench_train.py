@@ -81,9 +81,10 @@ def main(argv: list[str] | None = None) -> int:
             cand = torch.randn(b, k, d + CANDIDATE_DIM + int(model.config.visited_flag), generator=gen)
             amask = torch.ones(b, k + 1, dtype=torch.bool)
             target = torch.randint(0, k + 1, (b,), generator=gen)
-            logits, state, options = model.step(ctx, mask, state, prev, pano, angles, cand, amask)
-            total = total + torch.nn.functional.cross_entropy(logits, target, reduction="sum")
-            prev = options[rows, target]
+            out = model.step(ctx, mask, state, prev, pano, angles, cand, amask)
+            state = out.hidden
+            total = total + torch.nn.functional.cross_entropy(out.logits, target, reduction="sum")
+            prev = out.extras["options"][rows, target]
         optim.zero_grad()
         (total / (b * steps)).backward()
         optim.step()

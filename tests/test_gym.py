@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import langnav  # noqa: F401  (registers the environments)
 from langnav.env import LowLevelAction
 from langnav.errors import InvalidActionError
-from langnav.tasks.registration import ENV_IDS, register_envs
+from langnav.registration import ENV_IDS, register_envs
 from langnav.world.generated import random_world
 
 SPACES = ("panoramic", "low_level")

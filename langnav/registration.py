@@ -1,8 +1,8 @@
 """Gymnasium registration of langnav's environments (ids carry a version).
 
-Entry points are strings, so registering imports nothing heavy: each env lives with the task whose
-success measure and rewards it uses (``langnav/GraphNav-v0``: :mod:`langnav.tasks.pointnav.gym_env`),
-and this registry sits beside the tasks, not in the reward-free ``langnav.env``."""
+Entry points are strings, so registering (on ``import langnav``) imports nothing but gymnasium:
+each env lives with the task whose success measure and rewards it uses (``langnav/GraphNav-v0``:
+:mod:`langnav.tasks.pointnav.gym_env`), and importing the world or the env never loads a task."""
 
 from __future__ import annotations
 
