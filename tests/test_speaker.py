@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 
+from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.config import apply_overrides
 from langnav.tasks.r2r.dataset import load_r2r
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
@@ -83,7 +84,7 @@ def follower(follower_run):
     task = R2RFollowerTask(tiny_follower_config())
     task.setup(None, splits=["val_unseen"])
     model = task.build_model()
-    model.load_state_dict(torch.load(run / "checkpoints" / "best.pt", weights_only=False)["model"])
+    model.load_state_dict(read_checkpoint(run / "checkpoints" / "best.pt")["model"])
     model.eval()
     return task, model
 
@@ -107,7 +108,7 @@ def test_speaker_save_load_round_trip(speaker_run, speaker_model):
     run, _ = speaker_run
     task, model = speaker_model
     again = task.build_model()
-    again.load_state_dict(torch.load(run / "checkpoints" / "best.pt", weights_only=False)["model"])
+    again.load_state_dict(read_checkpoint(run / "checkpoints" / "best.pt")["model"])
     again.eval()
     data = task.splits["val_unseen"]
     assert task.describe(model, data) == task.describe(again, data)
@@ -116,7 +117,7 @@ def test_speaker_save_load_round_trip(speaker_run, speaker_model):
 
 
 def test_load_speaker_rejects_a_follower_checkpoint(tmp_path):
-    torch.save({"task": "r2r", "config": {}, "extra": {}}, tmp_path / "f.pt")
+    save_checkpoint(tmp_path / "f.pt", {"task": "r2r", "config": {}, "extra": {}})
     with pytest.raises(Exception, match="not a speaker checkpoint"):
         load_speaker(tmp_path / "f.pt")
 

@@ -17,6 +17,7 @@ import pytest
 import torch
 import yaml
 
+from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.config import apply_overrides, load_yaml_overrides, to_dict
 from langnav.errors import LangnavError
 from langnav.tasks.r2r.baselines import run_baseline
@@ -134,8 +135,8 @@ def test_best_checkpoint_is_the_best_evaluation(trained):
     best_sr = max(float(r["val_unseen/SR"]) for r in ev)
     final = json.loads((run / "metrics" / "val_unseen.json").read_text())
     assert final["SR"] == pytest.approx(best_sr)
-    best = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)
-    last = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    best = read_checkpoint(run / "checkpoints" / "best.pt")
+    last = read_checkpoint(run / "checkpoints" / "last.pt")
     assert best["state"]["best"] == pytest.approx(best_sr)
     assert last["state"]["iteration"] == 200
     assert len(last["state"]["history"]) == 2
@@ -192,7 +193,7 @@ def test_load_follower_errors(tmp_path: Path):
     with pytest.raises(LangnavError, match="not a langnav checkpoint"):
         load_follower(junk)
     other = tmp_path / "other.pt"
-    torch.save({"task": "roomnav"}, other)
+    save_checkpoint(other, {"task": "roomnav"})
     with pytest.raises(LangnavError, match="not an R2R follower checkpoint"):
         load_follower(other)
 
@@ -203,13 +204,13 @@ def test_resume_continues_the_log(tmp_path: Path):
     over = {"train.log_every": 10, "train.eval_every": 15, "train.checkpoint_every": 15}
     Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 30, "teacher"),), **over)), run, command=["first"]).fit()
     assert [int(r["iteration"]) for r in read_csv(run / "log.csv")] == [1, 10, 20, 30]
-    first_best = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)["state"]["best"]
+    first_best = read_checkpoint(run / "checkpoints" / "best.pt")["state"]["best"]
 
     final = Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 60, "teacher"),), **over)), run, resume=True, command=["second"]).fit()
     assert set(final) == {"val_seen", "val_unseen"}
     assert [int(r["iteration"]) for r in read_csv(run / "log.csv")] == [1, 10, 20, 30, 40, 50, 60]
     assert [int(r["iteration"]) for r in read_csv(run / "eval.csv")] == [15, 30, 45, 60]
-    last = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    last = read_checkpoint(run / "checkpoints" / "last.pt")
     assert last["state"]["iteration"] == 60
     assert len(last["state"]["history"]) == 4
     assert last["state"]["best"] >= first_best
@@ -223,15 +224,15 @@ def test_weight_average_is_what_is_evaluated_and_saved(tmp_path: Path):
     run = tmp_path / "run"
     over = {"train.eval_every": 20, "train.checkpoint_every": 20, "train.optim.ema": 0.9}
     Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 20, "teacher"),), **over)), run).fit()
-    last = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
-    best = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)
+    last = read_checkpoint(run / "checkpoints" / "last.pt")
+    best = read_checkpoint(run / "checkpoints" / "best.pt")
     assert "train_model" in last and "train_model" not in best
     key = next(k for k in last["model"] if k.endswith("weight"))
     assert not torch.equal(last["model"][key], last["train_model"][key])  # the average differs from the raw weights
     assert torch.equal(best["model"][key], last["model"][key])  # best (the only evaluation) holds the average
     # resuming restores the raw weights for training and the average for evaluation
     Trainer(R2RFollowerTask(tiny_config(stages=(("teacher", 30, "teacher"),), **over)), run, resume=True).fit()
-    again = torch.load(run / "checkpoints" / "last.pt", map_location="cpu", weights_only=False)
+    again = read_checkpoint(run / "checkpoints" / "last.pt")
     assert again["state"]["iteration"] == 30 and "train_model" in again
 
 
@@ -243,7 +244,7 @@ def test_resume_without_checkpoint_fails(tmp_path: Path):
 # ----- (d) another vocabulary ---------------------------------------------------------------------
 def test_checkpoint_with_another_vocabulary(trained):
     run, task, _ = trained
-    ckpt = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)
+    ckpt = read_checkpoint(run / "checkpoints" / "best.pt")
     task.check_checkpoint(ckpt["extra"], "best.pt")  # its own vocabulary passes
     extra = dict(ckpt["extra"], vocab_hash="0123456789abcdef")
     with pytest.raises(VocabularyMismatch, match="other.pt"):
@@ -256,10 +257,10 @@ def test_checkpoint_with_another_vocabulary(trained):
 
 def test_load_follower_with_tampered_vocabulary(trained, tmp_path: Path):
     run, _, _ = trained
-    ckpt = torch.load(run / "checkpoints" / "best.pt", map_location="cpu", weights_only=False)
+    ckpt = read_checkpoint(run / "checkpoints" / "best.pt")
     ckpt["extra"] = dict(ckpt["extra"], vocab=ckpt["extra"]["vocab"] + ["zebra"])
     bad = tmp_path / "bad.pt"
-    torch.save(ckpt, bad)
+    save_checkpoint(bad, ckpt)
     with pytest.raises(VocabularyMismatch, match="bad.pt"):
         load_follower(bad)
 
@@ -269,9 +270,9 @@ def test_resume_with_another_vocabulary_fails(trained, tmp_path: Path):
     copy = tmp_path / "copy"
     shutil.copytree(run, copy)
     last = copy / "checkpoints" / "last.pt"
-    ckpt = torch.load(last, map_location="cpu", weights_only=False)
+    ckpt = read_checkpoint(last)
     ckpt["extra"]["vocab_hash"] = "0123456789abcdef"
-    torch.save(ckpt, last)
+    save_checkpoint(last, ckpt)
     cfg = tiny_config(stages=(("teacher", 210, "teacher"),))
     with pytest.raises(VocabularyMismatch, match="last.pt"):
         Trainer(R2RFollowerTask(cfg), copy, resume=True).fit()

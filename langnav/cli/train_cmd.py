@@ -32,6 +32,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, action="append", default=[], help="YAML config overrides (repeatable)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="override one config key")
     p.add_argument("--resume", action="store_true", help="continue from RUN/checkpoints/last.pt")
+    p.add_argument("--force", action="store_true", help="replace the run already in RUN (without it an existing run is never overwritten)")
 
 
 def _resumed(cfg, args: argparse.Namespace):
@@ -65,7 +66,7 @@ def run_train(args: argparse.Namespace) -> int:
     cfg = resolve_config(cls.name, _resumed(cls.config_class(), args), args)
     cls.apply_train_options(cfg, args)
     task = cls(cfg)
-    results = Trainer(task, args.out, resume=args.resume, command=["langnav", *sys.argv[1:]]).fit()
+    results = Trainer(task, args.out, resume=args.resume, force=args.force, command=["langnav", *sys.argv[1:]]).fit()
     report = task.report(results, args.out)
     if report:
         print(report)

@@ -118,7 +118,9 @@ class Task(ABC):
     """The task's config dataclass; its ``train`` field is a :class:`TrainConfig`."""
 
     def __init__(self, config: Any = None) -> None:
-        self._config = config if config is not None else self.config_class()
+        from langnav.config import validate
+
+        self._config = validate(config if config is not None else self.config_class())  # bad values fail here, not at first use
 
     @property
     def config(self) -> Any:
@@ -153,6 +155,15 @@ class Task(ABC):
 
     def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
         """Raise when a checkpoint does not fit this task (e.g. another vocabulary)."""
+
+    def state_dict(self) -> dict[str, Any]:
+        """What the task carries between iterations beyond the model and the samplers (e.g. the
+        episodes an on-policy task continues across collects), for exact ``--resume``. Plain values
+        and numpy arrays only; the default is nothing."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any], model: nn.Module) -> None:
+        """Restore :meth:`state_dict` after ``model`` has been rebuilt and loaded."""
 
     # ----- supervised loss terms -----------------------------------------------------------------
     def loss_names(self, stage: StageConfig) -> list[str]:
@@ -232,6 +243,10 @@ class Task(ABC):
     @classmethod
     def run_eval(cls, args: Any) -> int:
         """Body of ``langnav eval TASK`` (default: evaluate a checkpoint on its splits)."""
+        from langnav.files import check_writable, make_parents, write_json
+
+        if args.metrics:
+            check_writable(args.metrics)  # before the evaluation, not after
         task, model = cls.from_checkpoint(args.checkpoint)
         splits = args.split or task.eval_splits()
         out = {}
@@ -242,8 +257,7 @@ class Task(ABC):
                 out[split] = task.evaluate(model, split)
                 print(f"{split}: {json.dumps(out[split])}")
         if args.metrics:
-            args.metrics.parent.mkdir(parents=True, exist_ok=True)
-            args.metrics.write_text(json.dumps(out, indent=2) + "\n")
+            write_json(make_parents(args.metrics), out, indent=2)
             print(f"wrote metrics to {args.metrics}")
         return 0
 
@@ -277,17 +291,13 @@ def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float]
 
 
 def load_checkpoint(path: str | Path, task: str, what: str | None = None) -> dict[str, Any]:
-    """A checkpoint of a ``task`` run as a dict (errors name the file and say what it holds)."""
-    path = Path(path)
-    if not path.exists():
-        raise LangnavError(f"{path}: checkpoint not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as err:  # torch raises many types for a corrupt file
-        raise LangnavError(f"{path}: not a langnav checkpoint ({err})") from None
-    if not isinstance(ckpt, dict) or ckpt.get("task") != task:
-        found = ckpt.get("task") if isinstance(ckpt, dict) else "?"
-        raise LangnavError(f"{path}: not {what or f'a {task!r}'} checkpoint (task {found})")
+    """A checkpoint of a ``task`` run as a dict, read safely (:mod:`langnav.checkpoints`); errors
+    name the file and say what it holds."""
+    from langnav.checkpoints import read_checkpoint
+
+    ckpt = read_checkpoint(path)
+    if ckpt.get("task") != task:
+        raise LangnavError(f"{path}: not {what or f'a {task!r}'} checkpoint (task {ckpt.get('task', '?')})")
     return ckpt
 
 

@@ -2,21 +2,33 @@
 
 A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (git SHA, vocabulary
 hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, and
-``metrics/<split>.json`` for every evaluated split. Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
+``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
+``resume=True`` continues it, ``force=True`` replaces it, anything else is an error. Every file is
+written atomically (:mod:`langnav.files`).
+
+Resume is exact in one process: ``last.pt`` holds the weights, the optimiser, the weight average,
+the Python / numpy / torch generator states (the numpy generator is what orders the data) and the
+task's own state (:meth:`~langnav.tasks.base.Task.state_dict`); on resume ``log.csv`` and
+``eval.csv`` are cut back to the checkpoint's iteration, so the continued run writes the same rows
+an uninterrupted one would. SIGINT and SIGTERM finish the current iteration, write ``last.pt`` and
+exit (a second signal acts at once). Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
 runs one process per rank over gloo: each rank rolls out its own batch and the gradients are
-all-reduced before every optimiser step; only rank 0 evaluates, logs and saves.
+all-reduced before every optimiser step; only rank 0 evaluates, logs and saves. A resumed
+DDP run restores rank 0's generators; the other ranks reseed from (seed, rank, iteration), so the
+continuation is a valid run but not a bit-identical one.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 import random
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -26,9 +38,11 @@ import torch
 import yaml
 from torch import nn
 
+from langnav.checkpoints import save_checkpoint
 from langnav.config import to_dict
 from langnav.errors import LangnavError
-from langnav.tasks.base import Task
+from langnav.files import atomic_open, path_error, write_json, write_text
+from langnav.tasks.base import Task, load_checkpoint
 
 
 def seed_everything(seed: int) -> np.random.Generator:
@@ -52,12 +66,17 @@ def git_sha() -> str:
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
-    def __init__(self, task: Task, run_dir: str | Path, *, resume: bool = False, command: list[str] | None = None) -> None:
+    def __init__(self, task: Task, run_dir: str | Path, *, resume: bool = False, force: bool = False, command: list[str] | None = None) -> None:
+        if resume and force:
+            raise LangnavError("--resume continues a run and --force replaces it: give one of them")
         self._ema = None
+        self._signalled: int | None = None
+        self._resume_ckpt: dict[str, Any] = {}
         self.task = task
         self.cfg = task.train_config
         self.run_dir = Path(run_dir)
         self.resume = resume
+        self.force = force
         self.command = command if command is not None else sys.argv
         self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
         self.rank = int(os.environ.get("RANK", "0"))
@@ -68,10 +87,34 @@ class Trainer:
         if self.world_size > 1 and not torch.distributed.is_initialized():
             torch.distributed.init_process_group("gloo")
 
+    def _claim_run_dir(self) -> None:
+        """Refuse to overwrite a run (see the module docstring); nothing is written here except
+        that ``force`` removes the old run."""
+        d = self.run_dir
+        if d.exists() and not d.is_dir():
+            raise LangnavError(f"{d}: run folder is a file")
+        if self.resume:
+            last = d / "checkpoints" / "last.pt"
+            if not last.is_file():
+                raise LangnavError(f"--resume: no checkpoint at {last}")
+            # Read (and check) before anything is written, so a damaged last.pt changes nothing.
+            self._resume_ckpt = load_checkpoint(last, self.task.name, f"a {self.task.name!r} run's")
+            return
+        if not d.exists() or not any(d.iterdir()):
+            return
+        is_run = any((d / name).exists() for name in ("config.yaml", "meta.json", "checkpoints", "log.csv"))
+        if not self.force:
+            hint = "continue it with --resume, or replace it with --force" if is_run else "choose a new or empty folder"
+            raise LangnavError(f"{d}: folder is not empty ({'it holds a run' if is_run else 'not a langnav run'}); {hint}")
+        if not is_run:
+            raise LangnavError(f"{d}: --force replaces only a langnav run folder, and this one holds other files")
+        print(f"langnav: --force: replacing the run in {d}", file=sys.stderr)
+        shutil.rmtree(d)
+
     def _write_run_files(self) -> None:
         (self.run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
         (self.run_dir / "metrics").mkdir(exist_ok=True)
-        (self.run_dir / "config.yaml").write_text(yaml.safe_dump(to_dict(self.task.config), sort_keys=False))
+        write_text(self.run_dir / "config.yaml", yaml.safe_dump(to_dict(self.task.config), sort_keys=False))
         with open(self.run_dir / "command.txt", "a") as f:
             f.write(" ".join(self.command) + "\n")
         meta = {
@@ -82,7 +125,7 @@ class Trainer:
             "torch": torch.__version__,
             **{k: v for k, v in self.task.checkpoint_extra().items() if isinstance(v, (str, int, float))},
         }
-        (self.run_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        write_json(self.run_dir / "meta.json", meta, indent=2)
 
     # ----- the loop ---------------------------------------------------------------------------
     def fit(self) -> dict[str, dict[str, float]]:
@@ -94,10 +137,15 @@ class Trainer:
             torch.set_num_threads(self.cfg.threads)
         rng = seed_everything(self.cfg.seed + self.rank)
         self.task.check_stages(terms=False)  # loops and sizes, before anything is loaded or written
+        if self.is_main:
+            self._claim_run_dir()
         created = self.is_main and not self.run_dir.exists()
         try:
             if self.is_main:
-                self.run_dir.mkdir(parents=True, exist_ok=True)
+                try:
+                    self.run_dir.mkdir(parents=True, exist_ok=True)
+                except OSError as err:
+                    raise path_error(self.run_dir, err, "cannot create the run folder") from None
             self.task.setup(self.run_dir if self.is_main else None)
             self.task.check_stages()
             if self.is_main:
@@ -116,36 +164,62 @@ class Trainer:
         # curriculum was lengthened continues the stage it was in.
         state = {"iteration": 0, "stage": 0, "stage_progress": [], "env_steps": 0, "best": -math.inf, "stale": 0, "history": []}
         last = self.run_dir / "checkpoints" / "last.pt"
+        ckpt: dict[str, Any] = {}
         if self.resume:
-            if not last.exists():
-                raise LangnavError(f"--resume: no checkpoint at {last}")
-            ckpt = torch.load(last, map_location="cpu", weights_only=False)
+            ckpt = self._resume_ckpt if self.is_main else load_checkpoint(last, self.task.name)
             self.task.check_checkpoint(ckpt.get("extra", {}), str(last))
-            model.load_state_dict(ckpt.get("train_model", ckpt["model"]))
-            optim.load_state_dict(ckpt["optim"])
+            try:
+                model.load_state_dict(ckpt.get("train_model", ckpt["model"]))
+                optim.load_state_dict(ckpt["optim"])
+            except (KeyError, ValueError, RuntimeError) as err:
+                raise LangnavError(f"{last}: does not fit this run's model ({str(err).splitlines()[0]})") from None
             state.update(ckpt["state"])
             if not state["stage_progress"]:  # checkpoints of supervised-only versions
                 left = state["iteration"]
                 for stage in self.cfg.stages:
                     state["stage_progress"].append([min(left, stage.iterations), 0])
                     left -= min(left, stage.iterations)
-            rng = np.random.default_rng(self.cfg.seed + self.rank + 7919 * state["iteration"])
         ema = None
         if self.cfg.optim.ema > 0:
             from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
             ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema), use_buffers=True)
-            if self.resume:
+            if "ema" in ckpt:
+                ema.load_state_dict(ckpt["ema"])  # with its update count, so the average continues
+            elif self.resume:
                 ema.module.load_state_dict(ckpt["model"])
         self._ema = ema
         log_file = self.run_dir / "log.csv"
+        if self.resume:
+            rng = self._restore_generators(ckpt, rng, state["iteration"])
+            if "task_state" in ckpt:
+                self.task.load_state_dict(ckpt["task_state"], model)
+            if self.is_main:  # rows past the checkpoint are written again by the continued run
+                for path in (log_file, self.run_dir / "eval.csv"):
+                    _truncate_csv(path, state["iteration"])
+        self._rng = rng
         writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
-        start_time = time.time()
         tty = sys.stderr.isatty()
         bar = tqdm(
             total=total, initial=min(state["iteration"], total), disable=not self.is_main, desc=self.task.name,
             dynamic_ncols=True, mininterval=0.5 if tty else 60.0,
         )
+        handlers = self._catch_signals()
+        try:
+            self._loop(model, optim, state, rng, total, last, log_file, writer, bar)
+        finally:
+            for signum, handler in handlers.items():
+                signal.signal(signum, handler)
+            bar.close()
+        final = self._final(model)
+        if self.is_main:
+            plot_curves(self.run_dir, self.cfg.select_metric)
+        if self.world_size > 1:
+            torch.distributed.barrier()
+        return final
+
+    def _loop(self, model, optim, state, rng, total, last, log_file, writer, bar) -> None:
+        start_time = time.time()
         stop_early = False
         while not stop_early and self._next_stage(state):
             stage = self.cfg.stages[state["stage"]]
@@ -174,16 +248,52 @@ class Trainer:
             finished = not self._next_stage(state)
             if it % self.cfg.eval_every == 0 or finished or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
-            if self.is_main and (it % self.cfg.checkpoint_every == 0 or finished or stop_early):
-                self._save(last, model, optim, state)
+            interrupted = self._agree(self._signalled is not None)
+            if self.is_main and (it % self.cfg.checkpoint_every == 0 or finished or stop_early or interrupted):
+                self._save(last, model, optim, state, resumable=True)
+            if interrupted:
+                name = signal.Signals(self._signalled).name if self._signalled else "a signal on another rank"
+                if self.is_main:
+                    print(f"\nlangnav: {name} at iteration {it}: saved {last}; continue with --resume", file=sys.stderr)
+                raise KeyboardInterrupt
             stop_early = self._agree(stop_early)
-        bar.close()
-        final = self._final(model)
-        if self.is_main:
-            plot_curves(self.run_dir, self.cfg.select_metric)
-        if self.world_size > 1:
-            torch.distributed.barrier()
-        return final
+
+    def _catch_signals(self) -> dict[int, Any]:
+        """SIGINT / SIGTERM set a flag the loop checks after each iteration (then a second signal
+        acts at once); returns the handlers to put back."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+        previous: dict[int, Any] = {}
+
+        def handler(signum: int, frame: Any) -> None:
+            self._signalled = signum
+            signal.signal(signum, previous[signum])
+
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, handler)
+        return previous
+
+    def _generators(self) -> dict[str, Any]:
+        return {
+            "numpy": self._rng.bit_generator.state,
+            "numpy_global": np.random.get_state(legacy=False),
+            "python": random.getstate(),
+            "torch": torch.get_rng_state(),
+        }
+
+    def _restore_generators(self, ckpt: dict[str, Any], rng: np.random.Generator, iteration: int) -> np.random.Generator:
+        """The sampling generators as they were when ``ckpt`` was written (rank 0), or reseeded
+        from (seed, rank, iteration) (other ranks, and checkpoints of older versions)."""
+        saved = ckpt.get("generators")
+        if saved is None or self.rank != 0:
+            torch.manual_seed(self.cfg.seed + 1000 * self.rank + 7919 * iteration)
+            return np.random.default_rng(self.cfg.seed + self.rank + 7919 * iteration)
+        rng.bit_generator.state = saved["numpy"]
+        np.random.set_state(saved["numpy_global"])
+        version, internal, gauss = saved["python"]
+        random.setstate((version, tuple(internal), gauss))
+        torch.set_rng_state(saved["torch"])
+        return rng
 
     def _next_stage(self, state: dict[str, Any]) -> bool:
         """Point ``state["stage"]`` at the first unfinished stage; False once every stage is done."""
@@ -342,14 +452,19 @@ class Trainer:
         torch.distributed.all_reduce(t)
         return bool(t.item() > 0)
 
-    def _save(self, path: Path, model, optim, state) -> None:
-        tmp = path.with_suffix(".tmp")
-        extra = {}
+    def _save(self, path: Path, model, optim, state, *, resumable: bool = False) -> None:
+        """A checkpoint (:mod:`langnav.checkpoints`); ``resumable`` adds what exact resume needs."""
+        extra: dict[str, Any] = {}
         if self._ema is not None and model is not self._ema.module:
             # "model" is always the weights to evaluate; the raw ones are kept for --resume.
             extra["train_model"] = model.state_dict()
+            extra["ema"] = self._ema.state_dict()
             model = self._ema.module
-        torch.save(
+        if resumable:
+            extra["generators"] = self._generators()
+            extra["task_state"] = self.task.state_dict()
+        save_checkpoint(
+            path,
             {
                 **extra,
                 "task": self.task.name,
@@ -359,9 +474,7 @@ class Trainer:
                 "config": to_dict(self.task.config),
                 "extra": self.task.checkpoint_extra(),
             },
-            tmp,
         )
-        os.replace(tmp, path)
 
     def _final(self, model) -> dict[str, dict[str, float]]:
         """Evaluate every split with best.pt; write metrics/<split>.json and results files."""
@@ -369,15 +482,34 @@ class Trainer:
             return {}
         best = self.run_dir / "checkpoints" / "best.pt"
         if best.exists():
-            model.load_state_dict(torch.load(best, map_location="cpu", weights_only=False)["model"])
+            model.load_state_dict(load_checkpoint(best, self.task.name)["model"])
         model.eval()
         out = {}
         with torch.no_grad():
             for split in self.task.eval_splits():
                 metrics = self.task.evaluate(model, split, self.run_dir / "metrics" / f"{split}_results.json")
-                (self.run_dir / "metrics" / f"{split}.json").write_text(json.dumps(metrics, indent=2) + "\n")
+                write_json(self.run_dir / "metrics" / f"{split}.json", metrics, indent=2)
                 out[split] = metrics
         return out
+
+
+def _write_csv(path: Path, header: list[str], rows: list[dict[str, Any]]) -> None:
+    with atomic_open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=header)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _truncate_csv(path: Path, iteration: int) -> None:
+    """Drop the rows of a log past ``iteration`` (a resumed run writes them again)."""
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        header, rows = list(reader.fieldnames or []), list(reader)
+    keep = [r for r in rows if r.get("iteration", "").isdigit() and int(r["iteration"]) <= iteration]
+    if len(keep) != len(rows):
+        _write_csv(path, header, keep)
 
 
 def _append_csv(path: Path, row: dict[str, Any]) -> None:
@@ -390,10 +522,7 @@ def _append_csv(path: Path, row: dict[str, Any]) -> None:
             with open(path) as f:
                 rows = list(csv.DictReader(f))
             header = header + [k for k in row if k not in header]
-            with open(path, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=header)
-                w.writeheader()
-                w.writerows(rows)
+            _write_csv(path, header, rows)
     else:
         header = list(row)
     with open(path, "a", newline="") as f:
