@@ -6,16 +6,15 @@ hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, a
 ``resume=True`` continues it, ``force=True`` replaces it, anything else is an error. Every file is
 written atomically (:mod:`langnav.files`).
 
-Resume is exact in one process: ``last.pt`` holds the weights, the optimiser, the weight average,
+Resume is exact: ``last.pt`` holds the weights, the optimiser, the weight average,
 the Python / numpy / torch generator states (the numpy generator is what orders the data) and the
 task's own state (:meth:`~langnav.tasks.base.Task.state_dict`); on resume ``log.csv`` and
 ``eval.csv`` are cut back to the checkpoint's iteration, so the continued run writes the same rows
-an uninterrupted one would. SIGINT and SIGTERM finish the current iteration, write ``last.pt`` and
+an uninterrupted one would. Under DDP every rank's generators and task state are gathered into
+``last.pt`` and each rank gets its own back (resumed on the same number of ranks). SIGINT and SIGTERM finish the current iteration, write ``last.pt`` and
 exit (a second signal acts at once). Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
 runs one process per rank over gloo: each rank rolls out its own batch and the gradients are
-all-reduced before every optimiser step; only rank 0 evaluates, logs and saves. A resumed
-DDP run restores rank 0's generators; the other ranks reseed from (seed, rank, iteration), so the
-continuation is a valid run but not a bit-identical one.
+all-reduced before every optimiser step; only rank 0 evaluates, logs and saves.
 """
 
 from __future__ import annotations
@@ -191,9 +190,7 @@ class Trainer:
         self._ema = ema
         log_file = self.run_dir / "log.csv"
         if self.resume:
-            rng = self._restore_generators(ckpt, rng, state["iteration"])
-            if "task_state" in ckpt:
-                self.task.load_state_dict(ckpt["task_state"], model)
+            rng = self._restore(ckpt, model, rng, state["iteration"])
             if self.is_main:  # rows past the checkpoint are written again by the continued run
                 for path in (log_file, self.run_dir / "eval.csv"):
                     _truncate_csv(path, state["iteration"])
@@ -249,14 +246,16 @@ class Trainer:
             if it % self.cfg.eval_every == 0 or finished or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
             interrupted = self._agree(self._signalled is not None)
-            if self.is_main and (it % self.cfg.checkpoint_every == 0 or finished or stop_early or interrupted):
-                self._save(last, model, optim, state, resumable=True)
+            stop_early = self._agree(stop_early)
+            if it % self.cfg.checkpoint_every == 0 or finished or stop_early or interrupted:
+                ranks = self._gather({"generators": self._generators(), "task_state": self.task.state_dict()})
+                if self.is_main:
+                    self._save(last, model, optim, state, ranks=ranks)
             if interrupted:
                 name = signal.Signals(self._signalled).name if self._signalled else "a signal on another rank"
                 if self.is_main:
                     print(f"\nlangnav: {name} at iteration {it}: saved {last}; continue with --resume", file=sys.stderr)
                 raise KeyboardInterrupt
-            stop_early = self._agree(stop_early)
 
     def _catch_signals(self) -> dict[int, Any]:
         """SIGINT / SIGTERM set a flag the loop checks after each iteration (then a second signal
@@ -281,13 +280,28 @@ class Trainer:
             "torch": torch.get_rng_state(),
         }
 
-    def _restore_generators(self, ckpt: dict[str, Any], rng: np.random.Generator, iteration: int) -> np.random.Generator:
-        """The sampling generators as they were when ``ckpt`` was written (rank 0), or reseeded
-        from (seed, rank, iteration) (other ranks, and checkpoints of older versions)."""
-        saved = ckpt.get("generators")
-        if saved is None or self.rank != 0:
+    def _gather(self, local: dict[str, Any]) -> list[dict[str, Any]]:
+        """``local`` of every rank, in rank order (on every rank)."""
+        if self.world_size == 1:
+            return [local]
+        out: list[Any] = [None] * self.world_size
+        torch.distributed.all_gather_object(out, local)
+        return out
+
+    def _restore(self, ckpt: dict[str, Any], model: nn.Module, rng: np.random.Generator, iteration: int) -> np.random.Generator:
+        """This rank's sampling generators and task state as they were when ``ckpt`` was written;
+        with another number of ranks (or a checkpoint of an older version) the generators are
+        reseeded from (seed, rank, iteration) instead, and the task starts its state afresh."""
+        ranks = ckpt.get("ranks") or []
+        if len(ranks) != self.world_size:
+            if self.is_main:
+                print(f"langnav: warning: checkpoint written by {len(ranks) or 'an unknown number of'} rank(s), resumed on {self.world_size}: "
+                      "samplers reseeded, so the continuation is not the run that was interrupted", file=sys.stderr)
             torch.manual_seed(self.cfg.seed + 1000 * self.rank + 7919 * iteration)
             return np.random.default_rng(self.cfg.seed + self.rank + 7919 * iteration)
+        mine = ranks[self.rank]
+        self.task.load_state_dict(mine.get("task_state", {}), model)
+        saved = mine["generators"]
         rng.bit_generator.state = saved["numpy"]
         np.random.set_state(saved["numpy_global"])
         version, internal, gauss = saved["python"]
@@ -452,17 +466,17 @@ class Trainer:
         torch.distributed.all_reduce(t)
         return bool(t.item() > 0)
 
-    def _save(self, path: Path, model, optim, state, *, resumable: bool = False) -> None:
-        """A checkpoint (:mod:`langnav.checkpoints`); ``resumable`` adds what exact resume needs."""
+    def _save(self, path: Path, model, optim, state, *, ranks: list[dict[str, Any]] | None = None) -> None:
+        """A checkpoint (:mod:`langnav.checkpoints`); ``ranks`` (every rank's generators and task
+        state) is what exact resume needs beyond the weights."""
         extra: dict[str, Any] = {}
         if self._ema is not None and model is not self._ema.module:
             # "model" is always the weights to evaluate; the raw ones are kept for --resume.
             extra["train_model"] = model.state_dict()
             extra["ema"] = self._ema.state_dict()
             model = self._ema.module
-        if resumable:
-            extra["generators"] = self._generators()
-            extra["task_state"] = self.task.state_dict()
+        if ranks is not None:
+            extra["ranks"] = ranks
         save_checkpoint(
             path,
             {

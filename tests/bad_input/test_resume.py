@@ -84,3 +84,31 @@ def test_signal_writes_a_checkpoint_and_resume_is_exact(signal: str, tmp_path: P
     assert read_checkpoint(run / "checkpoints" / "last.pt")["state"]["iteration"] == 13  # nothing since the last checkpoint lost
     assert langnav([*TOY, "--resume"], run).returncode == 0
     assert_same_run(straight, run)
+
+
+def torchrun(args: list[str], run: Path, *, fault_at: int = 0) -> subprocess.CompletedProcess:
+    """``langnav ARGS --out RUN`` on two gloo ranks; every rank SIGKILLs itself after step ``fault_at``."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "GLOO_SOCKET_IFNAME": "lo", "FAULT_AT_STEP": str(fault_at), "FAULT_SIGNAL": "SIGKILL"}
+    cmd = [str(Path(sys.executable).with_name("torchrun")), "--nproc_per_node", "2", "--master_addr", "127.0.0.1", "--master_port", str(port),
+           str(FAULTS), *args, "--out", str(run)]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.fault("kill and resume", expect="result")
+def test_ddp_killed_mid_run_resumes_bit_for_bit(tmp_path: Path):
+    """Under DDP (no preemption: that one depends on wall-clock time) every rank gets its own
+    generators back, so two ranks resume exactly too."""
+    straight = tmp_path / "straight"
+    done = torchrun(TOY, straight)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run = tmp_path / "killed"
+    assert torchrun(TOY, run, fault_at=15).returncode != 0
+    assert read_checkpoint(run / "checkpoints" / "last.pt")["state"]["iteration"] == 10
+    resumed = torchrun([*TOY, "--resume"], run)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert_same_run(straight, run)
