@@ -35,3 +35,9 @@ class DataError(LangnavError, ValueError):
 
 class InvalidActionError(LangnavError, ValueError):
     """An action the environment cannot take in the current state."""
+
+
+class InvalidArgumentError(LangnavError, ValueError):
+    """An argument of an API call that cannot be honoured: an index out of range, a non-finite angle,
+    a sampling request no data can satisfy. The message names the argument, the value and the
+    valid range."""

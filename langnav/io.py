@@ -20,6 +20,8 @@ def read_json(path: str | PathLike[str], what: str, expect: type = list) -> Any:
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         where = f"line {err.lineno}, column {err.colno}: {err.msg}" if isinstance(err, json.JSONDecodeError) else str(err)
         raise DataError(f"not valid JSON ({where})", file=file) from None
+    except RecursionError:
+        raise DataError("not valid JSON (nested too deeply)", file=file) from None
     if not isinstance(data, expect):
         raise DataError(f"expected a JSON {'list' if expect is list else 'object'} ({what})", file=file)
     return data

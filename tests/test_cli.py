@@ -133,7 +133,10 @@ def test_success_radius_flag(tmp_path: Path, gen_data: dict, capsys) -> None:
     assert run([*base, "--metrics", str(m50), "--success-radius", "50"], capsys)[0] == 0
     assert json.loads(m3.read_text())["SR"] == 0.0
     assert json.loads(m50.read_text())["SR"] == 1.0
-    expect_error([*base, "--success-radius", "0"], capsys, "--success-radius")
+    with pytest.raises(SystemExit) as info:  # argparse's usage error, naming the flag
+        main(["eval", "r2r", *base, "--success-radius", "0"])
+    assert info.value.code == 2
+    assert "argument --success-radius: must be a finite number > 0, got 0.0" in capsys.readouterr().err
 
 
 def test_test_split_writes_results_without_scoring(tmp_path: Path, gen_data: dict, capsys) -> None:

@@ -91,7 +91,8 @@ def test_on_policy_stage_on_a_task_without_collect_names_the_task(tmp_path: Path
     assert "'toy' has no collect()" in err and "rl" in err
     assert not run.exists()
     assert main(["train", "toy", "--out", str(run), "--set", "train.stages=[{name: x, loop: offline}]"]) == 2
-    assert "unknown loop 'offline'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "'train.stages[0].loop' must be one of 'supervised', 'on_policy', 'mixed', got 'offline'" in err
 
 
 def test_speaker_landmark_weight_comes_from_loss_weights():

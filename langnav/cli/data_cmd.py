@@ -3,23 +3,27 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
+from langnav.config import field_flag, non_negative_int
 from langnav.errors import LangnavError
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``data`` and its commands."""
+    """Register ``data`` and its commands (their numbers accept what the config fields they set
+    accept: ``--houses`` as ``SynthConfig.houses``, ``--routes`` as ``AugmentConfig.routes``)."""
+    from langnav.tasks.speaker.augment import AugmentConfig
+    from langnav.world.houses.synth import MAX_HOUSES, MAX_ROUTES, SynthConfig
+
     p = sub.add_parser("data", help="generate, export and inspect datasets")
     cmds = p.add_subparsers(dest="data_command", metavar="COMMAND", required=True)
     s = cmds.add_parser("synth", help="generate procedural houses and export them in the real formats")
-    s.add_argument("--houses", type=int, default=60, help="number of houses (split train / val_unseen / test)")
-    s.add_argument("--seed", type=int, default=0, help="seed of the whole dataset")
+    s.add_argument("--houses", type=field_flag(SynthConfig, "houses"), default=60, help=f"number of houses, 3..{MAX_HOUSES} (split train / val_unseen / test)")
+    s.add_argument("--seed", type=non_negative_int, default=0, help="seed of the whole dataset")
     s.add_argument("--out", type=Path, required=True, help="output folder")
-    s.add_argument("--train-routes", type=int, default=None, help="routes in train (default 2000)")
-    s.add_argument("--val-routes", type=int, default=None, help="routes in each evaluation split (default 300)")
+    s.add_argument("--train-routes", type=field_flag(SynthConfig, "train_routes"), default=None, help=f"routes in train (default 2000, at most {MAX_ROUTES})")
+    s.add_argument("--val-routes", type=field_flag(SynthConfig, "val_routes"), default=None, help=f"routes in each evaluation split (default 300, at most {MAX_ROUTES})")
     s.add_argument("--features", choices=("tsv", "hdf5", "both"), default="tsv", help="view feature layout to write")
     s.add_argument("--priors", type=Path, default=None, help="room/object priors YAML (default: the shipped table)")
     s.set_defaults(func=run_synth)
@@ -29,17 +33,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     st.set_defaults(func=run_stats)
     a = cmds.add_parser("augment", help="write speaker instructions for new routes in the training buildings (R2R format)")
     a.add_argument("--speaker", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
-    a.add_argument("--routes", type=int, default=2000, help="routes to sample (default 2000)")
+    flag = lambda name: field_flag(AugmentConfig, name)
+    a.add_argument("--routes", type=flag("routes"), default=2000, help=f"routes to sample (default 2000, at most {MAX_ROUTES})")
     a.add_argument("--out", type=Path, required=True, help="R2R JSON to write")
-    a.add_argument("--min-hops", type=int, default=3, help="fewest edges per route (default 3, as R2R)")
-    a.add_argument("--max-hops", type=int, default=6, help="most edges per route (default 6, as R2R)")
-    a.add_argument("--instructions", type=int, default=1, help="instructions per route")
+    a.add_argument("--min-hops", type=flag("min_hops"), default=3, help="fewest edges per route (default 3, as R2R)")
+    a.add_argument("--max-hops", type=flag("max_hops"), default=6, help="most edges per route (default 6, as R2R)")
+    a.add_argument("--instructions", type=flag("instructions"), default=1, help="instructions per route")
     a.add_argument("--decode", choices=("greedy", "sample", "beam"), default="sample", help="how the speaker writes (default sample)")
-    a.add_argument("--temperature", type=float, default=1.0, help="sampling temperature")
-    a.add_argument("--beam", type=int, default=4, help="beam size for --decode beam")
-    a.add_argument("--grounding", type=float, help="landmark bias weight of a speaker with a landmark head (default: its config's)")
-    a.add_argument("--env-dropout", type=float, default=0.0, help="drop feature channels per building (Tan et al. 2019)")
-    a.add_argument("--seed", type=int, default=0)
+    a.add_argument("--temperature", type=flag("temperature"), default=None, help="sampling temperature of --decode sample (default 1)")
+    a.add_argument("--beam", type=flag("beam"), default=None, help="beam size of --decode beam (default 4)")
+    a.add_argument("--grounding", type=flag("grounding"), help="landmark bias weight of a speaker with a landmark head (default: its config's)")
+    a.add_argument("--env-dropout", type=flag("env_dropout"), default=0.0, help="drop feature channels per building, in [0, 1) (Tan et al. 2019)")
+    a.add_argument("--seed", type=non_negative_int, default=0)
     a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
     a.add_argument("--r2r-dir", type=Path, help="real R2R files (default: the speaker run's)")
     a.set_defaults(func=run_augment)
@@ -47,6 +52,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run_synth(args: argparse.Namespace) -> int:
     """Body of ``langnav data synth``."""
+    from langnav.config import validate
+    from langnav.files import check_writable
     from langnav.world.houses.synth import SynthConfig, build, export
 
     config = SynthConfig(houses=args.houses, seed=args.seed, priors=str(args.priors) if args.priors else None)
@@ -54,8 +61,10 @@ def run_synth(args: argparse.Namespace) -> int:
         config.train_routes = args.train_routes
     if args.val_routes is not None:
         config.val_routes = args.val_routes
+    validate(config, source="langnav data synth")
+    check_writable(args.out, folder=True)  # before minutes of generation, not after
     t0 = time.perf_counter()
-    data = build(config)
+    data = build(config, progress=True)
     paths = export(data, args.out, features=args.features)
     for split in data.items:
         print(f"{split:>10}: {len(data.split_houses[split])} houses, {len(data.items[split])} routes -> {paths[split]}")
@@ -65,9 +74,12 @@ def run_synth(args: argparse.Namespace) -> int:
 
 def run_stats(args: argparse.Namespace) -> int:
     """Body of ``langnav data stats``."""
+    from langnav.files import check_writable, make_parents, write_json
     from langnav.tasks.r2r.stats import format_stats, r2r_files, split_stats, world_stats
     from langnav.world import load_world
 
+    if args.json:
+        check_writable(args.json)
     conn = args.dir / "connectivity"
     if not conn.is_dir():
         raise LangnavError(f"{args.dir}: no connectivity/ folder")
@@ -79,25 +91,32 @@ def run_stats(args: argparse.Namespace) -> int:
         out[split] = split_stats(world, file)
         print(format_stats(f"{file.name}", out[split]))
     if args.json:
-        args.json.write_text(json.dumps(out, indent=2) + "\n")
+        write_json(make_parents(args.json), out, indent=2)
     return 0
 
 
 def run_augment(args: argparse.Namespace) -> int:
     """Body of ``langnav data augment``."""
+    from langnav.config import validate
+    from langnav.files import check_writable
     from langnav.tasks.r2r.dataset import load_r2r
     from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
 
-    if args.routes < 1:
-        raise LangnavError(f"--routes must be at least 1, not {args.routes}")
-    if not 0 <= args.env_dropout < 1:
-        raise LangnavError(f"--env-dropout must be in [0, 1), not {args.env_dropout}")
+    if args.beam is not None and args.decode != "beam":
+        raise LangnavError(f"--beam needs --decode beam (the speaker decodes with --decode {args.decode})")
+    if args.temperature is not None and args.decode != "sample":
+        raise LangnavError(f"--temperature needs --decode sample (--decode {args.decode} does not sample)")
+    if args.max_hops < args.min_hops:
+        raise LangnavError(f"--max-hops {args.max_hops} must be at least --min-hops {args.min_hops}")
     config = AugmentConfig(
-        routes=args.routes, min_hops=args.min_hops, max_hops=args.max_hops, instructions=args.instructions,
-        decode=args.decode, temperature=args.temperature, beam=args.beam, grounding=args.grounding, env_dropout=args.env_dropout, seed=args.seed,
+        routes=args.routes, min_hops=args.min_hops, max_hops=args.max_hops, instructions=args.instructions, decode=args.decode,
+        temperature=1.0 if args.temperature is None else args.temperature, beam=4 if args.beam is None else args.beam,
+        grounding=args.grounding, env_dropout=args.env_dropout, seed=args.seed,
     )
+    validate(config, source="langnav data augment")
+    check_writable(args.out)  # before the speaker runs, not after
     t0 = time.perf_counter()
-    items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None)
+    items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None, progress=True)
     write_augmented(args.out, items)
     n = sum(len(it["instructions"]) for it in items)
     load_r2r(args.out)  # the file must read back as R2R

@@ -24,6 +24,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def os_error_line(err: OSError) -> str:
+    """``<path>: <reason>`` of an ``OSError`` (both paths of a rename or copy)."""
+    reason = err.strerror or str(err)
+    if isinstance(err, IsADirectoryError):
+        reason = "is a folder, not a file"
+    paths = [str(p) for p in (err.filename, err.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the process exit code (0 ok, 2 bad input or usage)."""
     parser = build_parser()
@@ -32,6 +41,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except LangnavError as err:
         print(f"langnav: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a user path that is a folder, missing or unwritable, met by any command
+        print(f"langnav: error: {os_error_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("langnav: interrupted", file=sys.stderr)

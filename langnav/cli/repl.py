@@ -1,15 +1,20 @@
 """``langnav repl``: type instructions, watch a trained follower move through a house.
 
 The house is procedural (``--house-seed``) or a real scan (``--connectivity DIR --scan NAME``).
-Commands: ``:help``, ``:where``, ``:reset``, ``:map [FILE]``, ``:quit``; anything else is an
-instruction. No input crashes it: errors are printed and the prompt returns.
+Commands: ``:help``, ``:where``, ``:go K``, ``:goto VIEWPOINT``, ``:turn DEGREES``, ``:reset``,
+``:map [FILE]``, ``:quit``; anything else is an instruction. No input crashes it: a command whose
+argument cannot be honoured (a missing or extra argument, a bad number, an index out of range, an
+unknown viewpoint, an unwritable map file), undecodable bytes, Ctrl-C, and even a bug each print
+one line and the prompt returns; only ``:quit`` and the end of input (Ctrl-D) leave.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
@@ -20,10 +25,18 @@ from langnav.errors import LangnavError
 HELP = """commands:
   <instruction>   run the agent on it from where it stands (e.g. "walk into the hallway and stop")
   :where          where the agent is: room, heading, navigable neighbours
+  :go K           step to neighbour K of the :where list
+  :goto VIEWPOINT stand at a viewpoint (its id or a unique start of it)
+  :turn DEGREES   turn in place (positive turns right)
   :reset          back to the start viewpoint
-  :map [FILE]     save a top-down map of the last trajectory (default repl_map.png)
+  :map [FILE]     save a top-down map of the last trajectory (.png, .jpg or .bmp; default repl_map.png)
   :help           this text
   :quit           leave (also Ctrl-D)"""
+
+MAX_LINE_CHARS = 10_000
+"""Longest input line read (an instruction of R2R length has about 30 words, 200 characters)."""
+ECHO_CHARS = 40
+"""How much of a bad argument an error message repeats."""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -86,10 +99,57 @@ class Session:
 
     def reset(self) -> None:
         """Put the agent back at the start, facing its first neighbour."""
-        self.viewpoint = self.start
-        nb = self.world.nbr_heading[self.start]
-        self.heading = float(nb[0]) if self.world.degree[self.start] else 0.0
-        self.trajectory = [self.start]
+        self.stand(self.start)
+
+    def stand(self, v: int) -> None:
+        """Put the agent at local viewpoint ``v``, facing its first neighbour; a new trajectory."""
+        self.viewpoint = v
+        nb = self.world.nbr_heading[v]
+        self.heading = float(nb[0]) if self.world.degree[v] else 0.0
+        self.trajectory = [v]
+
+    def go(self, arg: str) -> str:
+        """``:go K``: step to the K-th neighbour of :meth:`where`, facing the way it went."""
+        v = self.viewpoint
+        degree = int(self.world.degree[v])
+        if degree == 0:
+            raise LangnavError(":go: this viewpoint has no navigable neighbour; use :goto or :reset")
+        k = _integer(arg, ":go K", f"1..{degree}")
+        if not 1 <= k <= degree:
+            raise LangnavError(f":go K: neighbour {k} is not in 1..{degree} (see :where)")
+        self.viewpoint = int(self.world.neighbours[v, k - 1])
+        self.heading = float(self.world.nbr_heading[v, k - 1])
+        self.trajectory.append(self.viewpoint)
+        return self.where()
+
+    def goto(self, arg: str) -> str:
+        """``:goto VIEWPOINT``: stand at a viewpoint given by its id or a unique start of it."""
+        if not arg:
+            raise LangnavError(":goto needs a VIEWPOINT id (see :where for the current one)")
+        scan = self.world.scans[0]
+        if arg in scan.index:
+            v = scan.index[arg]
+        else:
+            hits = [i for i, vp in enumerate(scan.viewpoints) if str(vp).startswith(arg)]
+            if len(hits) != 1:
+                what = "no viewpoint id starts" if not hits else f"{len(hits)} viewpoint ids start"
+                raise LangnavError(f":goto: {what} with {_echo(arg)} in scan {scan.name}")
+            v = hits[0]
+        self.stand(v)
+        return self.where()
+
+    def turn(self, arg: str) -> str:
+        """``:turn DEGREES``: turn in place, positive to the right."""
+        if not arg:
+            raise LangnavError(":turn needs DEGREES (positive turns right, e.g. :turn 90)")
+        try:
+            degrees = float(arg)
+        except ValueError:
+            degrees = math.nan
+        if not math.isfinite(degrees):
+            raise LangnavError(f":turn DEGREES: {_echo(arg)} is not a finite number of degrees")
+        self.heading = (self.heading + math.radians(degrees)) % (2 * math.pi)
+        return self.where()
 
     def room(self, v: int) -> str:
         """Room type of viewpoint ``v`` (procedural) or '' for real scans."""
@@ -111,8 +171,13 @@ class Session:
     def follow(self, text: str) -> str:
         """Run the follower on an instruction from the current pose; returns the step log."""
         from langnav.tasks.runner import argmax, run_episodes
+        from langnav.text.tokenizer import tokenize
 
         scan = self.world.scans[0]
+        limit = self.task.config.text.max_length
+        words = len(tokenize(text))
+        if limit is not None and words + 1 > limit:  # (+1: the end token)
+            raise LangnavError(f"instruction of {words} tokens: the follower reads at most {limit - 1}; shorten it")
         tokens, lengths = self.task.encode_texts([text])
         with self.torch.no_grad():  # an episode with no goal: the agent walks until it stops
             agent = self.task.agent(self.model, tokens, lengths)
@@ -133,6 +198,13 @@ class Session:
 
     def save_map(self, path: Path) -> str:
         """Write a top-down PNG of the house (or scan graph) with the last trajectory."""
+        from langnav.files import write_bytes
+        from langnav.world.houses.render import IMAGE_SUFFIXES
+
+        if "\x00" in str(path):
+            raise LangnavError(":map FILE: a file name cannot contain a NUL character")
+        if path.suffix.lower() not in IMAGE_SUFFIXES:
+            raise LangnavError(f":map FILE: {_echo(str(path))} must end in {', '.join(IMAGE_SUFFIXES)}")
         if self.house is not None:
             from langnav.world.houses.render import render_house
 
@@ -154,48 +226,127 @@ class Session:
             ax.scatter(pos[t[:1], 0], pos[t[:1], 1], s=60, color="green", zorder=3)
             ax.set_aspect("equal")
             ax.set_title(f"{scan.name} (geometry-only)")
-            fig.savefig(path, dpi=100)
-            plt.close(fig)
+            buffer = io.BytesIO()
+            try:
+                fig.savefig(buffer, dpi=100, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
+            finally:
+                plt.close(fig)
+            write_bytes(path, buffer.getvalue())
         return f"saved map to {path}"
 
     def handle(self, line: str) -> str | None:
-        """Answer one input line; None means quit."""
+        """Answer one input line; None means quit. A command that cannot be honoured raises a
+        :class:`LangnavError` (or an ``OSError`` from the map file) with one line to print."""
         line = line.strip()
         if not line:
             return ""
+        if len(line) > MAX_LINE_CHARS:
+            raise LangnavError(f"input of {len(line)} characters: at most {MAX_LINE_CHARS} are read")
         if line.startswith(":"):
             cmd, _, rest = line.partition(" ")
+            rest = rest.strip()
             if cmd in (":quit", ":q", ":exit"):
+                _no_argument(cmd, rest)
                 return None
-            if cmd == ":help":
-                return HELP
-            if cmd == ":where":
-                return self.where()
-            if cmd == ":reset":
-                self.reset()
-                return "back at the start\n" + self.where()
+            plain: dict[str, Callable[[], str]] = {":help": lambda: HELP, ":where": self.where, ":reset": self._reset_reply}
+            if cmd in plain:
+                _no_argument(cmd, rest)
+                return plain[cmd]()
+            if cmd == ":go":
+                return self.go(rest)
+            if cmd == ":goto":
+                return self.goto(rest)
+            if cmd == ":turn":
+                return self.turn(rest)
             if cmd == ":map":
-                return self.save_map(Path(rest.strip() or "repl_map.png"))
-            return f"unknown command {cmd}; type :help"
+                return self.save_map(Path(rest or "repl_map.png"))
+            return f"unknown command {_cut(cmd)}; type :help"
         return self.follow(line)
+
+    def _reset_reply(self) -> str:
+        self.reset()
+        return "back at the start\n" + self.where()
+
+
+def _no_argument(cmd: str, rest: str) -> None:
+    if rest:
+        raise LangnavError(f"{cmd} takes no argument (got {_echo(rest)})")
+
+
+def _integer(arg: str, usage: str, valid: str) -> int:
+    """``arg`` as an int; a one-line LangnavError saying what ``usage`` expects otherwise."""
+    if not arg:
+        raise LangnavError(f"{usage}: give a number in {valid}")
+    try:
+        return int(arg)
+    except ValueError:
+        raise LangnavError(f"{usage}: {_echo(arg)} is not a whole number (valid: {valid})") from None
+
+
+def _cut(text: str) -> str:
+    """``text`` cut to :data:`ECHO_CHARS` characters."""
+    return text if len(text) <= ECHO_CHARS else text[: ECHO_CHARS - 3] + "..."
+
+
+def _echo(text: str) -> str:
+    """``text`` quoted for an error message, cut to :data:`ECHO_CHARS` characters."""
+    return repr(_cut(text))
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text if len(text) <= 500 else text[:497] + "..."
+
+
+def _print(text: str, out: TextIO, **kw) -> None:
+    """print, falling back to escapes when ``out`` cannot encode some character (e.g. an ASCII terminal)."""
+    try:
+        print(text, file=out, **kw)
+    except UnicodeEncodeError:
+        print(text.encode("ascii", "backslashreplace").decode("ascii"), file=out, **kw)
 
 
 def run_repl(args: argparse.Namespace, stdin: TextIO = sys.stdin, out: TextIO = sys.stdout) -> int:
     """Body of ``langnav repl``."""
     session = Session(args, out)
-    print("langnav repl — type an instruction, or :help", file=out)
-    print(session.where(), file=out)
+    reconfigure = getattr(stdin, "reconfigure", None)
+    if reconfigure is not None:
+        try:  # bytes that are not UTF-8 become U+FFFD instead of stopping the loop
+            reconfigure(errors="replace")
+        except (ValueError, OSError):
+            pass
+    _print("langnav repl — type an instruction, or :help", out)
+    _print(session.where(), out)
     while True:
-        print("> ", end="", file=out, flush=True)
-        line = stdin.readline()
+        _print("> ", out, end="", flush=True)
+        try:
+            line = stdin.readline(MAX_LINE_CHARS + 2)
+            if len(line) > MAX_LINE_CHARS and not line.endswith("\n"):
+                while line and not line.endswith("\n"):  # drop the rest of an over-long line
+                    line = stdin.readline(1 << 16)
+                reply = f"error: input line longer than {MAX_LINE_CHARS} characters: at most {MAX_LINE_CHARS} are read; not run"
+                _print(reply, out, flush=True)
+                continue
+        except KeyboardInterrupt:
+            _print("\n(interrupted; :quit or Ctrl-D leaves)", out, flush=True)
+            continue
+        except UnicodeDecodeError:
+            _print("error: the input is not UTF-8 text", out, flush=True)
+            continue
+        except (OSError, ValueError):  # a closed or broken input stream: as at its end
+            line = ""
         if not line:
-            print("", file=out)
+            _print("", out)
             return 0
         try:
             reply = session.handle(line)
+        except KeyboardInterrupt:
+            reply = "(interrupted)"
         except (LangnavError, OSError, ValueError) as err:
-            reply = f"error: {err}"
+            reply = f"error: {_one_line(err)}"
+        except Exception as err:  # noqa: BLE001  (the promise: no input stops the REPL; a bug says so in one line)
+            reply = f"error: internal error ({type(err).__name__}: {_one_line(err)}); please report it"
         if reply is None:
             return 0
         if reply:
-            print(reply, file=out, flush=True)
+            _print(reply, out, flush=True)

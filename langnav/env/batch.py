@@ -18,6 +18,14 @@ visited flags and trajectories are per agent, and a restart overwrites the agent
 memory stays within B × twice the longest live episode over any number of partial resets. Invalid
 actions raise :class:`~langnav.errors.InvalidActionError`; ``action_mask`` says which actions are
 valid.
+
+Arguments are checked as Gymnasium's ``Discrete`` checks an action: actions, viewpoints and goals
+must be integers (integral floats are accepted, 0.7 is an error rather than STOP) within range, one
+per agent; headings must be finite and elevations within ±90°. Each failure is one
+:class:`~langnav.errors.InvalidActionError` (actions) or
+:class:`~langnav.errors.InvalidArgumentError` (everything else) naming the argument, the agent, the
+value and the valid range. The checks are a few reductions over the batch; an int64 action array,
+what a policy hands over, skips the conversion entirely.
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from langnav.errors import InvalidActionError
+from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, heading_index, view_index, wrap_angle
 
@@ -53,6 +61,8 @@ STOP = 0
 """The STOP action, index 0 in both action spaces."""
 IGNORE = -1
 """Action value allowed (and ignored) for agents whose episode has ended."""
+MAX_ABS_ELEVATION = math.pi / 2
+"""Largest elevation magnitude accepted (radians): straight up or straight down."""
 
 
 @dataclass
@@ -124,9 +134,9 @@ class BatchNavEnv:
     # ----- episode control ----------------------------------------------------------------
     def reset(self, viewpoints: np.ndarray, headings: np.ndarray | None = None, elevations: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Start one episode per agent at global ``viewpoints`` with the given headings (radians)."""
-        vp = np.asarray(viewpoints, dtype=np.int64).ravel()
+        vp = integer_array(viewpoints, "reset: viewpoints", InvalidArgumentError).ravel()
         if vp.size == 0:
-            raise ValueError("reset needs at least one agent")
+            raise InvalidArgumentError("reset: viewpoints is empty; reset needs at least one agent")
         b = len(vp)
         rows = np.arange(b)
         vp, head, elev = self._start_poses(rows, vp, headings, elevations, "reset")
@@ -167,7 +177,7 @@ class BatchNavEnv:
         per step however many agents restart.
         """
         if self.batch_size == 0:
-            raise ValueError("reset_agents restarts agents of a running batch: call reset first")
+            raise InvalidArgumentError("reset_agents restarts agents of a running batch: call reset first")
         idx = self._agent_indices(agents)
         vp, head, elev = self._start_poses(idx, viewpoints, headings, elevations, "reset_agents")
         # New arrays rather than in-place writes: observations already returned keep their values.
@@ -203,19 +213,19 @@ class BatchNavEnv:
         b = self.batch_size
         if a.dtype == bool:
             if a.shape != (b,):
-                raise ValueError(f"reset_agents: an agent mask needs shape ({b},), not {a.shape}")
+                raise InvalidArgumentError(f"reset_agents: an agent mask needs shape ({b},), not {a.shape}")
             return np.flatnonzero(a)
         if a.size and a.dtype.kind not in "iu":
-            raise ValueError(f"reset_agents: agents must be integer indices or a bool mask, not {a.dtype}")
+            raise InvalidArgumentError(f"reset_agents: agents must be integer indices or a bool mask, not {a.dtype}")
         a = a.astype(np.int64).ravel()
         try:
             counts = np.bincount(a, minlength=b)  # raises on negative indices
         except ValueError:
             counts = np.zeros(b + 1)
         if len(counts) > b:
-            raise ValueError(f"reset_agents: agent {a[np.argmax((a < 0) | (a >= b))]} is not in the batch (agents 0..{b - 1})")
+            raise InvalidArgumentError(f"reset_agents: agent {a[np.argmax((a < 0) | (a >= b))]} is not in the batch (agents 0..{b - 1})")
         if a.size and counts.max() > 1:
-            raise ValueError(f"reset_agents: agent {np.argmax(counts > 1)} is given more than once")
+            raise InvalidArgumentError(f"reset_agents: agent {np.argmax(counts > 1)} is given more than once")
         return a
 
     def _start_poses(
@@ -223,16 +233,25 @@ class BatchNavEnv:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Validated (viewpoint, heading in [0, 2π), elevation) arrays of new episodes of ``agents``."""
         n, last = len(agents), self.world.num_viewpoints - 1
-        vp = np.asarray(viewpoints, dtype=np.int64).ravel()
+        vp = integer_array(viewpoints, f"{what}: viewpoints", InvalidArgumentError).ravel()
         if len(vp) != n:
-            raise ValueError(f"{what}: {len(vp)} viewpoints for {n} agents")
+            raise InvalidArgumentError(f"{what}: {len(vp)} viewpoints for {n} agents")
         if n and (vp.min() < 0 or vp.max() > last):
             i = int(np.argmax((vp < 0) | (vp > last)))
-            raise ValueError(f"{what}: agent {agents[i]}: viewpoint index {vp[i]} is not in 0..{last}")
-        head = np.zeros(n) if headings is None else np.asarray(headings, dtype=np.float64).ravel()
-        elev = np.zeros(n) if elevations is None else np.asarray(elevations, dtype=np.float64).ravel()
+            raise InvalidArgumentError(f"{what}: agent {agents[i]}: viewpoint index {vp[i]} is not in 0..{last}")
+        head = np.zeros(n) if headings is None else _float_array(headings, f"{what}: headings").ravel()
+        elev = np.zeros(n) if elevations is None else _float_array(elevations, f"{what}: elevations").ravel()
         if head.shape != (n,) or elev.shape != (n,):
-            raise ValueError(f"{what}: headings and elevations need one value per agent ({n})")
+            raise InvalidArgumentError(f"{what}: headings and elevations need one value per agent ({n})")
+        # (a sum is the cheapest test; only a non-finite sum, or overflow of huge values, looks closer)
+        if n and headings is not None and not math.isfinite(head.sum()) and not np.isfinite(head).all():
+            i = int(np.argmax(~np.isfinite(head)))
+            raise InvalidArgumentError(f"{what}: agent {agents[i]}: heading {head[i]} is not a finite number of radians")
+        if n and elevations is not None and not np.abs(elev).max() <= MAX_ABS_ELEVATION:  # (NaN fails too)
+            i = int(np.argmax(~(np.abs(elev) <= MAX_ABS_ELEVATION)))
+            raise InvalidArgumentError(
+                f"{what}: agent {agents[i]}: elevation {elev[i]} is not within -pi/2..pi/2 radians"
+            )
         return vp, np.mod(head, 2 * math.pi), elev
 
     def step(self, actions: np.ndarray, *, observe: bool = True) -> tuple[dict[str, np.ndarray] | None, np.ndarray, np.ndarray]:
@@ -242,11 +261,15 @@ class BatchNavEnv:
         ``max_steps`` now. Agents that ended earlier must be given STOP or ``IGNORE`` (-1). With
         ``observe=False`` the observation is None (call :meth:`observe` once restarts are done).
         """
+        a = actions
+        if not (isinstance(a, np.ndarray) and a.dtype == np.int64):  # the int64 array of a policy skips this
+            a = integer_array(actions, "step: actions", InvalidActionError)
+        if a.shape != (self.batch_size,) or not self.batch_size:
+            if not self.batch_size:
+                raise InvalidActionError("step before reset: call reset(viewpoints) first")
+            raise InvalidActionError(f"step: expected {self.batch_size} actions (one per agent), got shape {a.shape}")
         if self._stale and self.config.action_space == "low_level":
             self.observe()  # FORWARD's targets belong to the current poses
-        a = np.asarray(actions, dtype=np.int64)
-        if a.shape != (self.batch_size,):
-            raise InvalidActionError(f"expected {self.batch_size} actions, got shape {a.shape}")
         active = ~self.done
         if np.count_nonzero(self.done):  # (count_nonzero costs a fraction of .any() on small arrays)
             ended_bad = self.done & (a != STOP) & (a != IGNORE)
@@ -331,6 +354,8 @@ class BatchNavEnv:
         stood at that candidate in this episode; ``action_mask`` (B, num_actions); and
         ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
         """
+        if not self.batch_size:
+            raise InvalidArgumentError("observe before reset: call reset(viewpoints) first")
         self._stale = False
         vp = self.viewpoint
         f = np.take(self._cand_static, vp, axis=0)
@@ -377,7 +402,7 @@ class BatchNavEnv:
         Low-level: FORWARD when the next hop is the forward target, else look towards its elevation,
         else turn towards its heading. Ended agents get -1.
         """
-        goals = np.asarray(goals, dtype=np.int64)
+        goals = self._goals(goals)
         vp = self.viewpoint
         nxt = self.world.next_hop(vp, goals)
         at_goal = vp == goals
@@ -390,6 +415,32 @@ class BatchNavEnv:
             act = self._low_level_teacher(vp, nxt, goals)
         act = np.where(at_goal, STOP, act)
         return np.where(self.done, IGNORE, act).astype(np.int64)
+
+    def _goals(self, goals: np.ndarray) -> np.ndarray:
+        """Validated global goal indices, one per agent, each in the scan its agent stands in."""
+        if not self.batch_size:
+            raise InvalidArgumentError("shortest_path_actions before reset: call reset(viewpoints) first")
+        g = integer_array(goals, "shortest_path_actions: goals", InvalidArgumentError)
+        b, last = self.batch_size, self.world.num_viewpoints - 1
+        if g.shape != (b,):
+            raise InvalidArgumentError(f"shortest_path_actions: expected {b} goals (one per agent), got shape {g.shape}")
+        if g.min() < 0 or g.max() > last:
+            i = int(np.argmax((g < 0) | (g > last)))
+            raise InvalidArgumentError(f"shortest_path_actions: agent {i}: goal index {g[i]} is not in 0..{last}")
+        other = self.world.scan_of[g] != self.world.scan_of[self.viewpoint]
+        if other.any():
+            i = int(np.argmax(other))
+            raise InvalidArgumentError(
+                f"shortest_path_actions: agent {i} at {self._where(i)}: goal index {g[i]} is in another scan "
+                f"({self.world.scan_name_of(int(g[i]))}, indices {self._scan_range(int(g[i]))}); "
+                f"goals of this agent are {self._scan_range(int(self.viewpoint[i]))}"
+            )
+        return g
+
+    def _scan_range(self, g: int) -> str:
+        s = int(self.world.scan_of[g])
+        lo = int(self.world.offsets[s])
+        return f"{lo}..{lo + int(self.world.sizes[s]) - 1}"
 
     def _low_level_teacher(self, vp: np.ndarray, nxt: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Turn / look towards the nearest camera pose whose FORWARD reaches the next hop.
@@ -434,16 +485,22 @@ class BatchNavEnv:
     # ----- trajectories -------------------------------------------------------------------
     def trajectory_indices(self) -> list[np.ndarray]:
         """Per agent, the global viewpoints of its current episode, start first (one entry per action taken)."""
+        self._require_started("trajectory_indices")
         vps, _, _, length = self._trajectories.episodes()
         return np.split(vps, np.cumsum(length)[:-1])
 
     def trajectories(self) -> list[list[list]]:
         """Per agent, its current episode in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
+        self._require_started("trajectories")
         vps, heads, elevs, length = self._trajectories.episodes()
         ids = self.world.viewpoint_ids(vps)
         heads, elevs = heads.tolist(), elevs.tolist()
         ends = np.cumsum(length).tolist()
         return [[list(t) for t in zip(ids[lo:hi], heads[lo:hi], elevs[lo:hi])] for lo, hi in zip([0, *ends[:-1]], ends)]
+
+    def _require_started(self, what: str) -> None:
+        if not self.batch_size:
+            raise InvalidArgumentError(f"{what} before reset: call reset(viewpoints) first")
 
     def _where(self, i: int) -> str:
         g = int(self.viewpoint[i])
@@ -456,6 +513,50 @@ _LEVEL_VIEW = int(view_index(0.0, 0.0))
 _MOVE_RECORD = np.dtype([("viewpoint", np.int64), ("heading", np.float64), ("rotation", np.complex64), ("view", np.int64)])
 """The pose after a panoramic move to a (viewpoint, slot): the neighbour, the heading facing it,
 that heading as :func:`_rotation` and the view index at elevation 0."""
+
+
+def integer_array(values, what: str, error: type[Exception] = InvalidArgumentError) -> np.ndarray:
+    """``values`` as an int64 array; ``error`` naming ``what`` unless every value is an integer.
+
+    Integer arrays pass; floats pass when integral (2.0, not 0.7, NaN or inf), as a float array
+    holding indices is common; booleans, strings and other objects are refused.
+    """
+    if isinstance(values, np.ndarray) and values.dtype == np.int64:
+        return values
+    a = np.asarray(values)
+    kind = a.dtype.kind
+    if kind in "iu":
+        if kind == "u" and a.size and a.max() > np.iinfo(np.int64).max:
+            raise error(f"{what}: value {a.max()} is out of range")
+        return a.astype(np.int64, copy=False)
+    if kind == "f":
+        if not a.size:
+            return a.astype(np.int64)
+        with np.errstate(invalid="ignore"):
+            frac = np.mod(a, 1.0)  # NaN for NaN and inf
+        bad = ~(frac == 0) | (np.abs(a) > 2.0**62)
+        if bad.any():
+            i = np.unravel_index(int(np.argmax(bad)), a.shape) if a.ndim else ()
+            where = f"[{', '.join(map(str, i))}]" if a.ndim else ""
+            raise error(f"{what}{where} = {a[i].item()!r} is not an integer")
+        return a.astype(np.int64)
+    if a.size == 0 and kind != "b":  # [] has dtype float64 already; this is e.g. an empty object array
+        return a.astype(np.int64)
+    name = {"b": "booleans", "U": "strings", "S": "bytes", "c": "complex numbers", "O": "Python objects"}.get(kind, str(a.dtype))
+    raise error(f"{what} must be integers, not {name} ({_short(values)})")
+
+
+def _float_array(values, what: str) -> np.ndarray:
+    """``values`` as a float64 array; an :class:`InvalidArgumentError` naming ``what`` if they are not numbers."""
+    a = np.asarray(values)
+    if a.dtype.kind not in "iuf":
+        raise InvalidArgumentError(f"{what} must be numbers (radians), not {_short(values)}")
+    return a.astype(np.float64, copy=False)
+
+
+def _short(values) -> str:
+    text = repr(values)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _rotation(angle: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.features.base import FeatureStore
+from langnav.files import atomic_open
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS
 
@@ -175,7 +176,7 @@ def write_tsv(
     """Write ``(scan, viewpoint, features_36xD)`` rows in the R2R TSV layout; returns the row count."""
     dim: int | None = None
     count = 0
-    with open(path, "w", newline="", encoding="utf-8") as handle:
+    with atomic_open(path, "w", newline="") as handle:  # a bad row midway leaves no half-written file
         writer = csv.writer(handle, delimiter="\t", lineterminator="\n", quoting=csv.QUOTE_NONE)
         for scan, viewpoint, features in rows:
             arr = _as_views(scan, viewpoint, features, dim)

@@ -16,10 +16,12 @@ Invalid actions are masked to −inf.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
 
+from langnav.config import DropoutRate, Width
 from langnav.models.encoder import InstructionEncoder, SoftAttention
 from langnav.models.outputs import StepOutput
 
@@ -30,21 +32,21 @@ NUM_LOW_LEVEL = 6
 class FollowerConfig:
     """Architecture of the follower."""
 
-    action_space: str = "panoramic"
+    action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
-    word_dim: int = 128
+    word_dim: Width = 128
     """Word embedding size (overridden by pretrained vectors' size)."""
-    hidden: int = 256
+    hidden: Width = 256
     """Encoder context and decoder state size."""
     bidirectional: bool = True
     """Bidirectional instruction encoder."""
-    prev_action_dim: int = 32
+    prev_action_dim: Width = 32
     """Size of the previous-action embedding (the thesis compares 32, 200, 500, 800)."""
-    view_dim: int = 128
+    view_dim: Width = 128
     """Size views and candidates are projected to."""
-    dropout: float = 0.5
+    dropout: DropoutRate = 0.5
     """Dropout on words, context and the attended state."""
-    feature_dropout: float = 0.2
+    feature_dropout: DropoutRate = 0.2
     """Dropout on visual features."""
     visited_flag: bool = True
     """Add to each candidate a flag for "already stood there in this episode" (the agent's own

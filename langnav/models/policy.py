@@ -13,10 +13,12 @@ The critic is a linear head on the state. Invalid actions are masked to −inf.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import nn
 
+from langnav.config import Width
 from langnav.models.outputs import StepOutput
 
 
@@ -24,9 +26,9 @@ from langnav.models.outputs import StepOutput
 class CandidatePolicyConfig:
     """Sizes of :class:`CandidatePolicy`."""
 
-    hidden: int = 128
+    hidden: Width = 128
     """GRU state and embedding size."""
-    action_space: str = "panoramic"
+    action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
 
 

@@ -21,34 +21,37 @@ given instructions (for pragmatic re-ranking, log P(instruction | route); never 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from langnav.config import DropoutRate, NonNegFloat, Range, Width
 
 
 @dataclass
 class SpeakerConfig:
     """Architecture of the speaker."""
 
-    word_dim: int = 128
+    word_dim: Width = 128
     """Word embedding size (overridden by pretrained vectors' size)."""
-    hidden: int = 256
+    hidden: Width = 256
     """Route encoder and decoder size."""
-    step_dim: int = 128
+    step_dim: Width = 128
     """Size route steps are projected to."""
-    dropout: float = 0.3
+    dropout: DropoutRate = 0.3
     """Dropout on words, encoded steps and the decoder output."""
-    feature_dropout: float = 0.2
+    feature_dropout: DropoutRate = 0.2
     """Dropout on the step features."""
-    max_words: int = 80
+    max_words: Annotated[int, Range(ge=2, le=1000)] = 80
     """Longest instruction decoded (tokens, including ``<EOS>``)."""
     view_attention: bool = True
     """Also attend over the 36 views of every step (landmarks beside the route)."""
     landmark_head: bool = True
     """Give the speaker a landmark head where the world has object annotations (its loss term is
     ``landmark``, weighted by the stage's ``loss_weights``)."""
-    grounding: float = 3.0
+    grounding: NonNegFloat = 3.0
     """Default decoding bias: ``grounding * log p(landmark)`` on category words (0: off; only
     speakers with a landmark head have one). 3 was chosen on the procedural val_seen routes."""
 

@@ -13,26 +13,36 @@ runs one of three loops (``StageConfig.loop``):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
+
+from langnav.config import DropoutRate, NonNegFloat, NonNegInt, PosFloat, PosInt, Probability, Range
+
+MAX_ENVS = 4096
+"""Most parallel environments per process (``ppo.num_envs``); beyond it a rollout's tensors
+outgrow the memory of the machines this runs on."""
+MAX_ROLLOUT_STEPS = 4096
+"""Most steps per environment and collect (``ppo.rollout_steps``), for the same reason."""
 
 
 @dataclass
 class OptimConfig:
     """Adam with weight decay, gradient clipping and a learning-rate schedule."""
 
-    lr: float = 1e-3
+    lr: PosFloat = 1e-3
     """Peak learning rate."""
-    weight_decay: float = 0.0
+    weight_decay: NonNegFloat = 0.0
     """Adam weight decay (L2)."""
-    grad_clip: float = 5.0
+    grad_clip: NonNegFloat = 5.0
     """Clip the gradient norm to this (0: no clipping)."""
-    schedule: str = "constant"
+    schedule: Literal["constant", "cosine", "step"] = "constant"
     """``"constant"``, ``"cosine"`` (to 10% over all iterations) or ``"step"`` (×0.5 every ``step_every``)."""
-    step_every: int = 2000
+    step_every: PosInt = 2000
     """Iterations between halvings for the ``step`` schedule."""
-    warmup: int = 0
+    warmup: NonNegInt = 0
     """Linear warm-up iterations."""
-    ema: float = 0.0
+    ema: DropoutRate = 0.0
     """Decay of an exponential moving average of the weights, which is then what is evaluated and
     saved as the model (0: off; e.g. 0.999)."""
 
@@ -41,38 +51,38 @@ class OptimConfig:
 class PPOConfig:
     """The on-policy update (PPO, or A2C with ``algo: a2c``) and its rollouts."""
 
-    algo: str = "ppo"
+    algo: Literal["ppo", "a2c"] = "ppo"
     """``"ppo"`` (clipped ratio, ``epochs`` × ``minibatches``) or ``"a2c"`` (one epoch, one
     minibatch, no clipping: synchronous advantage actor-critic)."""
-    rollout_steps: int = 32
+    rollout_steps: Annotated[int, Range(ge=1, le=MAX_ROLLOUT_STEPS)] = 32
     """Steps each parallel environment runs per collect."""
-    num_envs: int = 32
+    num_envs: Annotated[int, Range(ge=1, le=MAX_ENVS)] = 32
     """Parallel environments (agents of the batched env) per process."""
-    gamma: float = 0.99
+    gamma: Probability = 0.99
     """Discount."""
-    gae_lambda: float = 0.95
+    gae_lambda: Probability = 0.95
     """λ of generalised advantage estimation (1: Monte-Carlo returns)."""
-    clip: float = 0.2
+    clip: PosFloat = 0.2
     """PPO ratio clip ε."""
     value_clip: bool = False
     """Clip the value update to ±``clip`` around the collect-time value."""
-    value_coef: float = 0.5
+    value_coef: NonNegFloat = 0.5
     """Weight of the value loss."""
-    entropy_coef: float = 0.01
+    entropy_coef: NonNegFloat = 0.01
     """Weight of the entropy bonus."""
-    epochs: int = 4
+    epochs: PosInt = 4
     """Passes over each rollout."""
-    minibatches: int = 2
+    minibatches: PosInt = 2
     """Minibatches per pass (split over environments, so recurrent sequences stay whole)."""
     normalize_advantage: bool = True
     """Normalise advantages to zero mean, unit variance per minibatch."""
     preempt: bool = False
     """DD-PPO straggler preemption: a rank stops collecting once ``sync_fraction`` of the ranks have
     finished their rollout (Wijmans et al. 2020)."""
-    sync_fraction: float = 0.6
+    sync_fraction: Annotated[float, Range(gt=0, le=1)] = 0.6
     """Share of ranks that must finish before the others are preempted (rounded up to whole ranks:
     with 2 ranks 0.6 means both, so nothing is ever preempted; 0.5 preempts the slower one)."""
-    min_collect: float = 0.25
+    min_collect: Probability = 0.25
     """A preempted rank still collects at least this share of ``rollout_steps``."""
 
 
@@ -82,19 +92,19 @@ class StageConfig:
 
     name: str = "train"
     """Stage name (shown in logs and checkpoints)."""
-    loop: str = "supervised"
+    loop: Literal["supervised", "on_policy", "mixed"] = "supervised"
     """``"supervised"``, ``"on_policy"`` or ``"mixed"`` (see the module docstring)."""
-    iterations: int = 1000
+    iterations: NonNegInt = 1000
     """Iterations in this stage (supervised: optimiser steps; on-policy: collect + update rounds)."""
-    env_steps: int = 0
+    env_steps: NonNegInt = 0
     """On-policy stages: end the stage once this many env steps were collected (summed over DD-PPO
     ranks) instead of after ``iterations`` (0: use ``iterations``)."""
-    feedback: str = "teacher"
+    feedback: Literal["teacher", "student", "mix"] = "teacher"
     """How the agent acts while learning: ``"teacher"`` forcing, ``"student"`` (sample from the
     policy, teacher labels every step), ``"mix"`` (teacher with probability ``teacher_prob``)."""
-    teacher_prob: float = 0.5
+    teacher_prob: Probability = 0.5
     """Probability of following the teacher in ``mix`` feedback."""
-    lr_scale: float = 1.0
+    lr_scale: PosFloat = 1.0
     """Multiplier on the optimiser's learning rate during this stage."""
     data: str = "train"
     """Which training data the task draws from (e.g. ``"train"``, ``"augmented"``)."""
@@ -104,32 +114,42 @@ class StageConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """On-policy settings (``on_policy`` and ``mixed`` stages)."""
 
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """A size in env steps only means something to an on-policy loop."""
+        if self.env_steps and self.loop == "supervised":
+            yield "env_steps", "must be 0 in a 'supervised' stage (it sizes on-policy stages; set 'iterations')"
+
 
 @dataclass
 class TrainConfig:
     """The training loop."""
 
-    seed: int = 0
+    seed: NonNegInt = 0
     """Seed of torch, numpy and data order (each DDP rank adds its rank)."""
-    batch_size: int = 64
+    batch_size: PosInt = 64
     """Episodes per optimiser step (per process under DDP)."""
     stages: list[StageConfig] = field(default_factory=lambda: [StageConfig()])
     """The curriculum."""
     optim: OptimConfig = field(default_factory=OptimConfig)
     """Optimiser."""
-    eval_every: int = 500
+    eval_every: PosInt = 500
     """Evaluate the validation splits every this many iterations (and at the end)."""
-    checkpoint_every: int = 500
+    checkpoint_every: PosInt = 500
     """Write ``checkpoints/last.pt`` every this many iterations."""
     select_metric: str = "val_unseen/SR"
     """Validation metric that picks ``checkpoints/best.pt`` (``split/KEY``; higher is better)."""
-    patience: int = 0
+    patience: NonNegInt = 0
     """Stop after this many evaluations without improvement (0: never stop early)."""
-    log_every: int = 50
+    log_every: PosInt = 50
     """Write a CSV log row every this many iterations."""
     tensorboard: bool = False
     """Also log to TensorBoard (when it is installed)."""
-    threads: int = 0
+    threads: NonNegInt = 0
     """torch intra-op threads (0: leave torch's default)."""
-    time_limit_min: float = 0.0
+    time_limit_min: NonNegFloat = 0.0
     """Stop training (after a final evaluation) past this many minutes (0: no limit)."""
+
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """A curriculum needs a stage."""
+        if not self.stages:
+            yield "stages", "must hold at least one stage"

@@ -2,19 +2,34 @@
 
 A changed connectivity file has a different hash, so its stale entry is simply never read again.
 The cache folder is ``$LANGNAV_CACHE_DIR`` or ``~/.cache/langnav``.
+
+The cache only ever costs or saves time, never correctness: an entry that cannot be used as it is
+(empty, truncated, random bytes, a bad CRC, unreadable, missing arrays, wrong shapes or dtypes —
+whatever the caller's ``check`` finds) is reported in one warning line on stderr and recomputed,
+and the fresh arrays replace it. A folder where an entry belongs is reported the same way and left
+alone (the scan is computed uncached). A cache folder that cannot be written is reported once per
+process and the arrays are used uncached.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 CACHE_VERSION = "graph-v1"
 """Bumped whenever the cached arrays change meaning, so old entries are ignored."""
+
+EntryCheck = Callable[[dict[str, np.ndarray]], "str | None"]
+"""Checks a loaded entry: None when usable, else what is wrong with it (one phrase)."""
+
+_unwritable: set[str] = set()  # cache folders already reported as unwritable by this process
 
 
 def cache_dir() -> Path:
@@ -30,26 +45,64 @@ def content_key(data: bytes) -> str:
     return h.hexdigest()
 
 
-def load_entry(kind: str, key: str) -> dict[str, np.ndarray] | None:
-    """The cached arrays for ``key``, or None when absent or unreadable."""
-    path = cache_dir() / kind / f"{key}.npz"
-    if not path.exists():
+def entry_path(kind: str, key: str) -> Path:
+    """Where the entry ``key`` of ``kind`` lives."""
+    return cache_dir() / kind / f"{key}.npz"
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr."""
+    print(f"langnav: warning: {message}", file=sys.stderr)
+
+
+def load_entry(kind: str, key: str, check: EntryCheck | None = None) -> dict[str, np.ndarray] | None:
+    """The cached arrays for ``key``, or None when absent or damaged (damage is warned about)."""
+    try:
+        path = entry_path(kind, key)
+    except RuntimeError:  # no home folder to put the cache in
         return None
+    if not os.path.lexists(path):
+        return None
+    if path.is_dir():
+        warn(f"{path}: a folder where a graph cache entry belongs; computing the scan uncached (remove the folder to cache it)")
+        return None
+    reason: str | None
     try:
         with np.load(path, allow_pickle=False) as z:
-            return {name: z[name] for name in z.files}
-    except (OSError, ValueError, KeyError):
-        return None  # a truncated or foreign file: recompute and overwrite it
+            entry = {name: z[name] for name in z.files}
+        reason = check(entry) if check is not None else None
+    except OSError as err:
+        reason = f"cannot read it ({err.strerror or err})"
+    except Exception as err:  # noqa: BLE001  (whatever np.load makes of damaged bytes: BadZipFile, EOFError, ValueError, zlib.error, ...)
+        reason = f"not a readable .npz ({type(err).__name__}: {err})"[:200]
+    if reason is None:
+        return entry
+    warn(f"{path}: damaged graph cache entry ({reason}); recomputing it")
+    return None
 
 
-def save_entry(kind: str, key: str, arrays: dict[str, np.ndarray]) -> None:
-    """Store arrays under ``key`` atomically (write to a temp file, then rename)."""
-    folder = cache_dir() / kind
+def save_entry(kind: str, key: str, arrays: dict[str, np.ndarray]) -> bool:
+    """Store arrays under ``key`` atomically (temp file, then rename); False when the cache
+    folder cannot be written (said once per folder: the arrays are then simply not cached)."""
+    tmp: str | None = None
     try:
+        folder = cache_dir() / kind
+        target = folder / f"{key}.npz"
         folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        if target.is_dir():
+            return False  # load_entry said so already
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{key}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             np.savez(f, **arrays)
-        os.replace(tmp, folder / f"{key}.npz")
-    except OSError:
-        pass  # a read-only or full cache folder only costs speed
+        os.replace(tmp, target)
+        return True
+    except (OSError, RuntimeError) as err:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        where = str(os.environ.get("LANGNAV_CACHE_DIR") or "~/.cache/langnav")
+        if where not in _unwritable:
+            _unwritable.add(where)
+            reason = getattr(err, "strerror", None) or str(err)
+            warn(f"graph cache {where} cannot be written ({reason}); continuing without caching (set LANGNAV_CACHE_DIR to a writable folder)")
+        return False

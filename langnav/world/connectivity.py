@@ -9,17 +9,26 @@ an edge i–j exists when either item marks the other unobstructed and both are 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.files import path_error, write_json, write_text
 from langnav.world.cache import content_key, load_entry, save_entry
 from langnav.world.scan import ARRAY_FIELDS, Scan
 from langnav.world.world import World
 
 SUFFIX = "_connectivity.json"
+MAX_COORDINATE_M = 1e6
+"""Largest viewpoint coordinate accepted, in metres (Matterport buildings span tens of metres;
+beyond this, distances between viewpoints lose their precision in float32)."""
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 def scan_names(directory: str | Path) -> list[str]:
@@ -58,7 +67,7 @@ def load_scan(path: str | Path, *, cache: bool = True) -> Scan:
         raise DataError(f"cannot read connectivity file ({err.strerror})", file=path) from None
     key = content_key(data)
     if cache:
-        entry = load_entry("graphs", key)
+        entry = load_entry("graphs", key, check_entry)
         if entry is not None:
             return _scan_from_entry(name, entry)
     scan = parse_connectivity(data, name=name, file=str(path))
@@ -73,6 +82,10 @@ def parse_connectivity(data: bytes | str, *, name: str, file: str = "<memory>") 
         items = json.loads(data)
     except json.JSONDecodeError as err:
         raise DataError(f"not valid JSON (line {err.lineno}, column {err.colno}: {err.msg})", file=file) from None
+    except UnicodeDecodeError as err:
+        raise DataError(f"not valid JSON (not UTF-8 text: {err.reason} at byte {err.start})", file=file) from None
+    except RecursionError:
+        raise DataError("not valid JSON (nested too deeply)", file=file) from None
     if not isinstance(items, list) or not items:
         raise DataError("expected a non-empty JSON list of viewpoint items", file=file)
     n = len(items)
@@ -96,14 +109,16 @@ def parse_connectivity(data: bytes | str, *, name: str, file: str = "<memory>") 
         seen[vp] = i
         ids.append(vp)
         pose = item.get("pose")
-        if not isinstance(pose, list) or len(pose) != 16:
+        if not isinstance(pose, list) or len(pose) != 16 or not all(_is_number(x) for x in pose):
             raise DataError("'pose' must be a list of 16 numbers", file=file, record=rec)
         try:
             poses[i] = pose
-        except (TypeError, ValueError):
-            raise DataError("'pose' must be a list of 16 numbers", file=file, record=rec) from None
+        except OverflowError:
+            raise DataError("'pose' has a number too large for a float", file=file, record=rec) from None
         if not np.isfinite(poses[i]).all():
             raise DataError("'pose' has a non-finite value", file=file, record=rec)
+        if np.abs(poses[i][[3, 7, 11]]).max() > MAX_COORDINATE_M:
+            raise DataError(f"'pose' puts the viewpoint more than {MAX_COORDINATE_M:g} m from the origin", file=file, record=rec)
         inc = item.get("included")
         if not isinstance(inc, bool):
             raise DataError("'included' must be true or false", file=file, record=rec)
@@ -112,14 +127,24 @@ def parse_connectivity(data: bytes | str, *, name: str, file: str = "<memory>") 
             flags = item.get(key)
             if not isinstance(flags, list) or len(flags) != n:
                 raise DataError(f"'{key}' must be a list of {n} booleans (one per item)", file=file, record=rec)
+            # Python bools give a bool array; anything else (0/1, "false", null, lists) does not,
+            # so "false" is never read as true.
             try:
-                target[i] = np.asarray(flags, dtype=bool)
-            except (TypeError, ValueError):
-                raise DataError(f"'{key}' must hold booleans", file=file, record=rec) from None
+                row = np.asarray(flags)
+            except (TypeError, ValueError):  # ragged nesting
+                row = None
+            if row is None or row.dtype != bool or row.shape != (n,):
+                raise DataError(f"'{key}' must hold booleans (true / false)", file=file, record=rec)
+            target[i] = row
         height = item.get("height", 0.0)
-        if not isinstance(height, (int, float)) or isinstance(height, bool):
+        if not _is_number(height):
             raise DataError("'height' must be a number", file=file, record=rec)
-        heights[i] = height
+        try:
+            heights[i] = height
+        except OverflowError:
+            raise DataError("'height' is too large for a float", file=file, record=rec) from None
+        if not math.isfinite(heights[i]):
+            raise DataError("'height' must be a finite number", file=file, record=rec)
 
     keep = np.flatnonzero(included)
     if len(keep) == 0:
@@ -167,12 +192,63 @@ def dump_connectivity(scan: Scan) -> list[dict]:
 
 
 def write_connectivity(scans: Sequence[Scan], directory: str | Path) -> None:
-    """Write ``<scan>_connectivity.json`` files and ``scans.txt`` for the given scans."""
+    """Write ``<scan>_connectivity.json`` files (strict JSON) and ``scans.txt``, each atomically."""
     directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise path_error(directory, err, "cannot create the folder") from None
     for scan in scans:
-        (directory / f"{scan.name}{SUFFIX}").write_text(json.dumps(dump_connectivity(scan)))
-    (directory / "scans.txt").write_text("".join(f"{s.name}\n" for s in scans))
+        write_json(directory / f"{scan.name}{SUFFIX}", dump_connectivity(scan))
+    write_text(directory / "scans.txt", "".join(f"{s.name}\n" for s in scans))
+
+
+ENTRY_LAYOUT: dict[str, tuple[str, str]] = {
+    "viewpoints": ("U", "n"),
+    "positions": ("float64", "n3"),
+    "heights": ("float64", "n"),
+    "edges": ("int32", "e2"),
+    "visible": ("int32", "v2"),
+    "distances": ("float32", "nn"),
+    "hops": ("int16", "nn"),
+    "next_hop": ("int32", "nn"),
+    "neighbours": ("int32", "nk"),
+    "nbr_heading": ("float32", "nk"),
+    "nbr_elevation": ("float32", "nk"),
+    "nbr_distance": ("float32", "nk"),
+    "degree": ("int32", "n"),
+}
+"""dtype (``"U"``: any unicode string) and shape (n viewpoints, k neighbour slots, e / v free) of
+every array of a cache entry, as :func:`_entry_from_scan` stores them."""
+
+
+def check_entry(entry: dict[str, np.ndarray]) -> str | None:
+    """What makes a cached entry unusable (a missing array, a wrong dtype or shape, an index out of
+    range), or None. Cheap: a few reductions per array, far less than recomputing."""
+    missing = [name for name in ENTRY_LAYOUT if name not in entry]
+    if missing:
+        return f"missing array {missing[0]!r}"
+    vp = entry["viewpoints"]
+    if vp.ndim != 1 or not len(vp):
+        return "'viewpoints' must be a non-empty 1-d array"
+    n = len(vp)
+    k = entry["neighbours"].shape[1] if entry["neighbours"].ndim == 2 else -1
+    for name, (dtype, shape) in ENTRY_LAYOUT.items():
+        a = entry[name]
+        if (a.dtype.kind != "U") if dtype == "U" else (a.dtype != np.dtype(dtype)):
+            return f"{name!r} has dtype {a.dtype}, expected {dtype}"
+        want = tuple({"n": n, "k": k, "3": 3, "2": 2}.get(c, a.shape[i] if i < a.ndim else -1) for i, c in enumerate(shape))
+        if a.shape != want:
+            return f"{name!r} has shape {a.shape}, expected {want}"
+    for name, lo in (("edges", 0), ("visible", 0), ("next_hop", -1), ("neighbours", -1)):
+        a = entry[name]
+        if a.size and (a.min() < lo or a.max() >= n):
+            return f"{name!r} holds an index outside {lo}..{n - 1}"
+    if not np.isfinite(entry["positions"]).all():
+        return "'positions' has a non-finite value"
+    if not np.array_equal(entry["degree"], (entry["neighbours"] >= 0).sum(axis=1)):
+        return "'degree' does not match 'neighbours'"
+    return None
 
 
 def _entry_from_scan(scan: Scan) -> dict[str, np.ndarray]:

@@ -14,7 +14,11 @@ Actions are those of :class:`~langnav.env.BatchNavEnv` (panoramic: 0 STOP, k a n
 low-level: :class:`~langnav.env.LowLevelAction`). ``observation["action_mask"]`` and
 :meth:`GraphNavEnv.action_masks` tell which are valid. Since Gymnasium samples actions from the
 whole ``Discrete`` space, an invalid action is by default a no-op costing ``invalid_penalty``
-(``info["invalid_action"]`` is set); ``invalid_action="raise"`` raises instead.
+(``info["invalid_action"]`` is set); ``invalid_action="raise"`` raises instead. What is not an
+action of that space at all (0.7, NaN, an array, an index outside ``0..n-1``) is always an
+:class:`~langnav.errors.InvalidActionError`, as for any Gymnasium env; reset options that cannot be
+honoured (an unknown key, an index out of range, a goal in another scan or unreachable, a
+non-finite heading) and a hop range no route has are :class:`~langnav.errors.InvalidArgumentError`.
 """
 
 from __future__ import annotations
@@ -27,12 +31,39 @@ import numpy as np
 from gymnasium import spaces
 
 from langnav.env import CANDIDATE_DIM, BatchNavEnv, EnvConfig
-from langnav.errors import InvalidActionError
+from langnav.env.batch import integer_array
+from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.features import FeatureStore, GeometryFeatures
 from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
 from langnav.tasks.pointnav.task import PointNavTaskConfig
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS, wrap_angle
+
+
+RESET_OPTIONS = frozenset({"start", "goal", "heading"})
+"""Keys ``GraphNavEnv.reset`` understands in ``options``."""
+
+
+def _route_starts(world: World, min_hops: int, max_hops: int) -> np.ndarray:
+    """Global viewpoints with a goal ``min_hops``..``max_hops`` edges away; an
+    :class:`InvalidArgumentError` naming the request when the range is impossible in ``world``."""
+    for name, value in (("min_hops", min_hops), ("max_hops", max_hops)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise InvalidArgumentError(f"GraphNavEnv: {name} must be a whole number of edges >= 0, not {value!r}")
+    if min_hops > max_hops:
+        raise InvalidArgumentError(f"GraphNavEnv: min_hops {min_hops} > max_hops {max_hops}: no route length satisfies both")
+    starts = []
+    longest = 0
+    for k, scan in enumerate(world.scans):
+        longest = max(longest, int(scan.hops.max(initial=0)))
+        rows = ((scan.hops >= min_hops) & (scan.hops <= max_hops)).any(axis=1)
+        starts.append(np.flatnonzero(rows) + int(world.offsets[k]))
+    out = np.concatenate(starts)
+    if not len(out):
+        raise InvalidArgumentError(
+            f"GraphNavEnv: no route of {min_hops}..{max_hops} edges in this world (its longest shortest path has {longest} edges)"
+        )
+    return out
 
 
 class GraphNavEnv(gym.Env):
@@ -71,6 +102,9 @@ class GraphNavEnv(gym.Env):
             world = random_world(4, seed=0)
         if invalid_action not in ("noop", "raise"):
             raise ValueError("invalid_action must be 'noop' or 'raise'")
+        if not (isinstance(invalid_penalty, (int, float)) and math.isfinite(invalid_penalty)):
+            raise InvalidArgumentError(f"GraphNavEnv: invalid_penalty must be a finite number, not {invalid_penalty!r}")
+        self._starts = _route_starts(world, min_hops, max_hops)
         self.world = world
         store = features or GeometryFeatures()
         self._table = store.table(world)
@@ -100,19 +134,34 @@ class GraphNavEnv(gym.Env):
                 "action_mask": spaces.MultiBinary(n_act),
             }
         )
-        # Starts from which a goal in range exists, per scan row of the hop table.
         self._goal: int = -1
         self._last_obs: dict[str, np.ndarray] | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
-        """Start an episode; ``options`` may give ``start``, ``goal`` (global indices) and ``heading``."""
+        """Start an episode; ``options`` may give ``start``, ``goal`` (global indices) and ``heading``.
+
+        A ``start`` alone gets a sampled goal ``min_hops``..``max_hops`` edges away; a ``goal``
+        needs a ``start``."""
         super().reset(seed=seed)
-        options = options or {}
-        if "start" in options and "goal" in options:
-            start, goal = int(options["start"]), int(options["goal"])
+        options = dict(options or {})
+        unknown = sorted(set(options) - RESET_OPTIONS, key=str)
+        if unknown:
+            raise InvalidArgumentError(f"reset: unknown option {unknown[0]!r}; options: {', '.join(sorted(RESET_OPTIONS))}")
+        if "goal" in options and "start" not in options:
+            raise InvalidArgumentError("reset: option 'goal' needs a 'start' too")
+        if "start" in options:
+            start = self._option_index(options, "start")
+            goal = self._option_index(options, "goal") if "goal" in options else self._sample_goal(start)
+            self._check_route(start, goal)
         else:
             start, goal = self._sample_route()
-        heading = float(options.get("heading", self.np_random.uniform(0, 2 * math.pi)))
+        if "heading" in options:
+            heading = options["heading"]
+            if isinstance(heading, bool) or not isinstance(heading, (int, float, np.integer, np.floating)) or not math.isfinite(heading):
+                raise InvalidArgumentError(f"reset: option 'heading' must be a finite number of radians, not {heading!r}")
+            heading = float(heading)
+        else:
+            heading = float(self.np_random.uniform(0, 2 * math.pi))
         self._goal = goal
         obs = self._env.reset(np.array([start]), np.array([heading]))
         self._dist = float(self.world.distance(np.array([start]), np.array([goal]))[0])
@@ -120,9 +169,11 @@ class GraphNavEnv(gym.Env):
 
     def step(self, action: int) -> tuple[dict, float, bool, bool, dict]:
         """Take one action; returns (obs, reward, terminated, truncated, info)."""
-        a = int(action)
+        if self._last_obs is None:
+            raise InvalidActionError("step before reset: call reset() first")
+        a = self._action_index(action)
         mask = self._last_obs["action_mask"]
-        if not (0 <= a < len(mask)) or not mask[a]:
+        if not mask[a]:
             if self.invalid_action == "raise":
                 raise InvalidActionError(f"action {a} is not valid here (valid: {np.flatnonzero(mask).tolist()})")
             fresh = {key: value.copy() for key, value in self._last_obs.items()}
@@ -143,6 +194,62 @@ class GraphNavEnv(gym.Env):
         return self._env.trajectories()[0]
 
     # ----- helpers ----------------------------------------------------------------------------
+    def _action_index(self, action: Any) -> int:
+        """``action`` as an index of the action space; an InvalidActionError unless it is one."""
+        n = int(self.action_space.n)
+        if isinstance(action, (bool, np.bool_)):
+            raise InvalidActionError(f"action must be an integer in 0..{n - 1}, not the boolean {action!r}")
+        if isinstance(action, (int, np.integer)):
+            a = int(action)
+        else:
+            arr = np.asarray(action) if isinstance(action, (float, np.floating, np.ndarray)) else None
+            if arr is None or arr.shape != ():
+                shape = f"an array of shape {arr.shape}" if arr is not None else type(action).__name__
+                raise InvalidActionError(f"action must be one integer in 0..{n - 1}, not {shape} ({action!r:.60})")
+            try:
+                a = int(integer_array(arr, "action", InvalidActionError))
+            except InvalidActionError as err:
+                raise InvalidActionError(f"{err}; valid actions are 0..{n - 1}") from None
+        if not 0 <= a < n:
+            raise InvalidActionError(f"action {a} is outside the action space Discrete({n}): valid actions are 0..{n - 1}")
+        return a
+
+    def _option_index(self, options: dict[str, Any], key: str) -> int:
+        """A viewpoint index of the reset options, checked against the world."""
+        value = options[key]
+        last = self.world.num_viewpoints - 1
+        if isinstance(value, (bool, np.bool_)) or np.ndim(value) != 0:
+            raise InvalidArgumentError(f"reset: option {key!r} must be one viewpoint index in 0..{last}, not {value!r:.60}")
+        g = int(integer_array(value, f"reset: option {key!r}"))
+        if not 0 <= g <= last:
+            raise InvalidArgumentError(f"reset: option {key!r}: viewpoint index {g} is not in 0..{last}")
+        return g
+
+    def _check_route(self, start: int, goal: int) -> None:
+        w = self.world
+        if w.scan_of[start] != w.scan_of[goal]:
+            s = int(w.scan_of[start])
+            lo, hi = int(w.offsets[s]), int(w.offsets[s] + w.sizes[s] - 1)
+            raise InvalidArgumentError(
+                f"reset: option 'goal': viewpoint index {goal} is in scan {w.scan_name_of(goal)}, the start "
+                f"{start} in {w.scan_name_of(start)}: goals for this start are {lo}..{hi}"
+            )
+        if w.hops(np.array([start]), np.array([goal]))[0] < 0:
+            raise InvalidArgumentError(f"reset: option 'goal': viewpoint index {goal} cannot be reached from the start {start}")
+
+    def _sample_goal(self, start: int) -> int:
+        """A goal ``min_hops``..``max_hops`` edges from ``start``."""
+        w = self.world
+        s = int(w.scan_of[start])
+        lo, n = int(w.offsets[s]), int(w.sizes[s])
+        row = w.hops(np.full(n, start), lo + np.arange(n))
+        ok = np.flatnonzero((row >= self.min_hops) & (row <= self.max_hops))
+        if not len(ok):
+            raise InvalidArgumentError(
+                f"reset: option 'start': no viewpoint is {self.min_hops}..{self.max_hops} edges from viewpoint index {start}; give a 'goal' too"
+            )
+        return lo + int(self.np_random.choice(ok))
+
     def _sample_route(self) -> tuple[int, int]:
         w = self.world
         for _ in range(1000):
@@ -153,7 +260,9 @@ class GraphNavEnv(gym.Env):
             ok = np.flatnonzero((row >= self.min_hops) & (row <= self.max_hops))
             if len(ok):
                 return a, lo + int(self.np_random.choice(ok))
-        raise RuntimeError(f"no route of {self.min_hops}-{self.max_hops} hops found in this world")
+        # Few starts have a goal in range: draw among those (construction made sure there is one).
+        a = int(self._starts[self.np_random.integers(len(self._starts))])
+        return a, self._sample_goal(a)
 
     def _pack(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         vp = int(obs["viewpoint"][0])

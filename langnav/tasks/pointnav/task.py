@@ -18,20 +18,21 @@ episodes restart per agent as they end (STOP or ``task.max_steps``), so rollouts
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
 from torch import nn
 
+from langnav.config import PosFloat, PosInt
 from langnav.env import IGNORE, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
-from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
+from langnav.tasks.measures import REWARD_TERMS, StepMeasures, StopWithin, check_reward_weights, rewards
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
 from langnav.world import World
 from langnav.world.houses.synth import SynthConfig
@@ -47,14 +48,20 @@ goal's, its straight-line distance to the goal / 10 m."""
 class PointNavTaskConfig:
     """Episodes, success and rewards."""
 
-    success_radius: float = 3.0
+    success_radius: PosFloat = 3.0
     """STOP within this shortest-path distance (m) of the goal succeeds."""
-    max_steps: int = 30
+    max_steps: PosInt = 30
     """Actions before an episode is truncated."""
-    action_space: str = "panoramic"
+    action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
     rewards: dict[str, float] = field(default_factory=lambda: {"distance_progress": 1.0, "success": 2.5, "slack": -0.01})
     """Weights of the reward terms (:data:`langnav.tasks.measures.REWARD_TERMS`)."""
+
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """Reward weights must name reward terms."""
+        unknown = sorted(set(self.rewards) - set(REWARD_TERMS))
+        if unknown:
+            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(REWARD_TERMS)})"
 
 
 def _default_train() -> TrainConfig:
@@ -113,8 +120,6 @@ class PointNavTask(Task):
 
         t = self.config.task
         check_reward_weights(t.rewards)
-        if t.max_steps < 1:
-            raise LangnavError(f"task.max_steps must be at least 1, not {t.max_steps}")
         data = build(self.config.synth)
         self.world = w = data.world
         self.pairs = self._pairs(data.split_houses["train"])
@@ -273,7 +278,7 @@ class PointNavTask(Task):
         n_steps = len(acts) * envs
         logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
         logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
-        stack = lambda xs: torch.stack(xs)  # noqa: E731
+        stack = lambda xs: torch.stack(xs)
         return Rollout(
             obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
             rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,

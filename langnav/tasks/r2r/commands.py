@@ -5,12 +5,50 @@ agent, or evaluate a follower checkpoint, optionally with pragmatic re-ranking) 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
+from langnav.config import Probability, Range, flag_type, non_negative_int, positive_float
 from langnav.errors import LangnavError
+from langnav.files import check_writable, make_parents, write_json
+
+DEFAULT_LAMBDA = 0.95
+"""Speaker weight λ of ``--pragmatic`` (Fried et al. 2018)."""
+MAX_PRAGMATIC = 100
+"""Most follower routes ``--pragmatic K`` proposes per episode (each is a rollout and a speaker score)."""
+MAX_GEN_SCANS = 1000
+"""Most generated graphs of ``langnav eval r2r`` without ``--connectivity`` (about 3 ms each)."""
+MAX_GEN_EPISODES = 200_000
+"""Most sampled routes of ``langnav eval r2r`` without ``--data``."""
+
+NEEDS = (
+    ("split", "--split", "checkpoint", "--checkpoint"),
+    ("r2r_dir", "--r2r-dir", "checkpoint", "--checkpoint"),
+    ("features", "--features", "checkpoint", "--checkpoint"),
+    ("vocab", "--vocab", "checkpoint", "--checkpoint"),
+    ("pragmatic", "--pragmatic", "checkpoint", "--checkpoint"),
+    ("pragmatic", "--pragmatic", "speaker", "--speaker"),
+    ("speaker", "--speaker", "pragmatic", "--pragmatic K"),
+    ("lam", "--lambda", "pragmatic", "--pragmatic K"),
+    ("lambda_sweep", "--lambda-sweep", "pragmatic", "--pragmatic K"),
+    ("skip_invalid", "--skip-invalid", "data", "--data"),
+    ("no_cache", "--no-cache", "connectivity", "--connectivity"),
+)
+"""(flag, its name, the flag it needs, that one's name): ``langnav eval r2r`` flags that mean
+nothing without another (so they are an error instead of being silently ignored)."""
+EXCLUDES = (
+    ("agent", "--agent", "checkpoint", "--checkpoint"),
+    ("data", "--data", "checkpoint", "--checkpoint (give --r2r-dir and --split)"),
+    ("allow_partial", "--allow-partial", "checkpoint", "--checkpoint"),
+    ("allow_partial", "--allow-partial", "agent", "--agent (its results are complete)"),
+    ("gen_scans", "--gen-scans", "connectivity", "--connectivity (the graphs are read, not generated)"),
+    ("gen_scans", "--gen-scans", "checkpoint", "--checkpoint"),
+    ("gen_episodes", "--gen-episodes", "connectivity", "--connectivity (the episodes come from --data)"),
+    ("gen_episodes", "--gen-episodes", "checkpoint", "--checkpoint"),
+)
+"""(flag, its name, a flag it cannot go with, that one's name)."""
 
 
 def add_eval_options(r2r: argparse.ArgumentParser) -> None:
@@ -27,19 +65,19 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--r2r-dir", type=Path, help="with --checkpoint: folder holding R2R_<split>.json")
     r2r.add_argument("--features", type=Path, help="with --checkpoint: TSV / HDF5 view features (default: as in training)")
     r2r.add_argument("--vocab", type=Path, help="with --checkpoint: vocabulary file to check against the checkpoint's")
-    r2r.add_argument("--pragmatic", type=int, metavar="K", help="with --checkpoint and --speaker: re-rank K follower routes by the speaker")
+    r2r.add_argument("--pragmatic", type=flag_type(Annotated[int, Range(ge=1, le=MAX_PRAGMATIC)]), metavar="K", help=f"with --checkpoint and --speaker: re-rank K (at most {MAX_PRAGMATIC}) follower routes by the speaker")
     r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
-    r2r.add_argument("--lambda", dest="lam", type=float, default=0.95, help="speaker weight of --pragmatic (default 0.95)")
+    r2r.add_argument("--lambda", dest="lam", type=flag_type(Probability), default=None, help=f"speaker weight of --pragmatic, in [0, 1] (default {DEFAULT_LAMBDA})")
     r2r.add_argument("--lambda-sweep", help="with --pragmatic: also score these comma-separated λ on the same candidates (e.g. to choose λ on val_seen)")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
-    r2r.add_argument("--success-radius", type=float, default=None, help="success radius in metres (default 3.0)")
+    r2r.add_argument("--success-radius", type=positive_float, default=None, help="success radius in metres (default 3.0)")
     r2r.add_argument("--allow-partial", action="store_true", help="score the instr_ids present, report missing/unknown ones")
     r2r.add_argument("--skip-invalid", action="store_true", help="skip (and count) invalid records of --data instead of failing")
-    r2r.add_argument("--seed", type=int, default=0, help="seed of the random agent and of generated graphs")
-    r2r.add_argument("--gen-scans", type=int, default=8, help="generated graphs when no --connectivity is given")
-    r2r.add_argument("--gen-episodes", type=int, default=500, help="sampled routes when no --data is given")
+    r2r.add_argument("--seed", type=non_negative_int, default=0, help="seed of the random agent and of generated graphs")
+    r2r.add_argument("--gen-scans", type=flag_type(Annotated[int, Range(ge=1, le=MAX_GEN_SCANS)]), default=None, help=f"generated graphs when no --connectivity is given (default 8, at most {MAX_GEN_SCANS})")
+    r2r.add_argument("--gen-episodes", type=flag_type(Annotated[int, Range(ge=1, le=MAX_GEN_EPISODES)]), default=None, help=f"sampled routes when no --connectivity is given (default 500, at most {MAX_GEN_EPISODES})")
     r2r.add_argument("--no-cache", action="store_true", help="do not use the on-disk graph cache")
 
 
@@ -69,10 +107,10 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
     from langnav.tasks.r2r.evaluate import evaluate_results, format_table
     from langnav.tasks.r2r.results import load_results, write_results
 
+    check_flags(args)
+    args.lam = DEFAULT_LAMBDA if args.lam is None else args.lam
     config = R2RTaskConfig()
     if args.success_radius is not None:
-        if not args.success_radius > 0:
-            raise LangnavError("--success-radius must be positive")
         config.success_radius = args.success_radius
     if args.checkpoint is not None:
         return _eval_checkpoint(args, config)
@@ -82,7 +120,7 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
     if args.agent:
         results = run_baseline(args.agent, world, episodes, config, seed=args.seed)
         if args.results:
-            write_results(args.results, results)
+            write_results(make_parents(args.results), results)
             print(f"wrote {len(results)} trajectories to {args.results}")
         file = f"<{args.agent} agent>"
     else:
@@ -97,10 +135,41 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
     title = f"R2R evaluation: {args.agent + ' agent' if args.agent else args.results} on {source} (success radius {config.success_radius:g} m)"
     print(format_table(ev.summary, title))
     if args.metrics:
-        args.metrics.parent.mkdir(parents=True, exist_ok=True)
-        args.metrics.write_text(json.dumps(ev.summary, indent=2) + "\n")
+        write_json(make_parents(args.metrics), ev.summary, indent=2)
         print(f"wrote metrics to {args.metrics}")
     return 0
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """Flags that need another (:data:`NEEDS`) or cannot go with one (:data:`EXCLUDES`), the
+    numbers of ``--lambda-sweep``, and output paths that cannot be written: one clear error
+    before any work."""
+    given = lambda dest: getattr(args, dest) not in (None, False)
+    for dest, flag, other, other_flag in NEEDS:
+        if given(dest) and not given(other):
+            raise LangnavError(f"{flag} needs {other_flag}")
+    for dest, flag, other, other_flag in EXCLUDES:
+        if given(dest) and given(other):
+            raise LangnavError(f"{flag} is not used with {other_flag}")
+    lambda_sweep(args.lambda_sweep)
+    if args.metrics:
+        check_writable(args.metrics)
+    if args.results and (args.agent or args.checkpoint):  # --results is an output only then
+        check_writable(args.results)
+
+
+def lambda_sweep(text: str | None) -> list[float]:
+    """The λ values of ``--lambda-sweep`` (comma-separated, each in [0, 1])."""
+    if not text:
+        return []
+    try:
+        lams = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise LangnavError(f"--lambda-sweep takes comma-separated numbers, not {text!r}") from None
+    bad = [x for x in lams if not 0 <= x <= 1]  # NaN fails this too
+    if bad:
+        raise LangnavError(f"--lambda-sweep values must be in [0, 1], got {bad[0]!r}")
+    return lams
 
 
 def _eval_checkpoint(args: argparse.Namespace, config) -> int:
@@ -144,7 +213,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     else:
         results = task.predict(model, data)
     if args.results:
-        write_results(args.results, results)
+        write_results(make_parents(args.results), results)
         print(f"wrote {len(results)} trajectories to {args.results}")
     if not all(e.has_reference for e in data.episodes):
         print(f"{source}: no reference paths; results written, nothing to score")
@@ -168,8 +237,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
             summary["lambda_sweep"] = {f"{lam:g}": m for lam, m in sweep.items()}
     print(format_table(ev.summary, title))
     if args.metrics:
-        args.metrics.parent.mkdir(parents=True, exist_ok=True)
-        args.metrics.write_text(json.dumps(summary, indent=2) + "\n")
+        write_json(make_parents(args.metrics), summary, indent=2)
         print(f"wrote metrics to {args.metrics}")
     return 0
 
@@ -184,8 +252,6 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
 
     if not args.speaker:
         raise LangnavError("--pragmatic needs --speaker RUN/checkpoints/best.pt")
-    if args.pragmatic < 1:
-        raise LangnavError(f"--pragmatic K needs K >= 1, not {args.pragmatic}")
     s_cfg, s_tok, s_ckpt = load_speaker(args.speaker)
     dim = task.features.shape[2]
     if s_ckpt["extra"].get("feature_dim") != dim:
@@ -194,10 +260,7 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id,
                       landmark_classes=0 if head is None else int(head.shape[0]))
     speaker.load_state_dict(s_ckpt["model"])
-    try:
-        lams = [float(x) for x in args.lambda_sweep.split(",")] if args.lambda_sweep else []
-    except ValueError:
-        raise LangnavError(f"--lambda-sweep takes comma-separated numbers, not {args.lambda_sweep!r}") from None
+    lams = lambda_sweep(args.lambda_sweep)
     scored = score_candidates(task, model, speaker, s_tok, data, k=args.pragmatic, seed=args.seed)
     honest, chosen = rerank(task.world, data, scored, args.lam)
     return honest, chosen, {lam: rerank(task.world, data, scored, lam) for lam in lams}
@@ -214,9 +277,11 @@ def _load_episodes(args: argparse.Namespace):
     if args.connectivity is None:
         if args.data is not None:
             raise LangnavError("--data needs --connectivity DIR (the graphs of its scans)")
-        world = random_world(args.gen_scans, seed=args.seed)
-        routes = sample_routes(world, args.gen_episodes, np.random.default_rng(args.seed))
-        return world, routes_to_episodes(world, routes, np.random.default_rng(args.seed)), f"{args.gen_scans} generated graphs"
+        scans = 8 if args.gen_scans is None else args.gen_scans
+        episodes = 500 if args.gen_episodes is None else args.gen_episodes
+        world = random_world(scans, seed=args.seed)
+        routes = sample_routes(world, episodes, np.random.default_rng(args.seed))
+        return world, routes_to_episodes(world, routes, np.random.default_rng(args.seed)), f"{scans} generated graphs"
     if args.data is None:
         raise LangnavError("--connectivity needs --data R2R_x.json (the episodes to evaluate)")
     world = load_world(args.connectivity, cache=not args.no_cache)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.files import write_text
 from langnav.io import read_json
 from langnav.world import World
 
@@ -132,5 +133,6 @@ def episode_indices(world: World, episodes: list[R2REpisode]) -> tuple[np.ndarra
 
 
 def write_r2r(path: str | Path, items: list[dict]) -> None:
-    """Write R2R path records (``scan, path_id, path, heading, distance, instructions``) as JSON."""
-    Path(path).write_text(json.dumps(items, indent=1))
+    """Write R2R path records (``scan, path_id, path, heading, distance, instructions``) as JSON
+    (atomically)."""
+    write_text(path, json.dumps(items, indent=1))

@@ -1,17 +1,20 @@
 """R2R results files: ``[{"instr_id": ..., "trajectory": [[viewpoint, heading, elevation], ...]}]``.
 
-Reading validates the format; :func:`check_trajectories` checks the trajectories against the
-episodes and graphs (start at the episode start, every move along a navigable edge).
+Reading validates the format (headings and elevations must be finite numbers: JSON has no NaN, and
+Python's reader would otherwise let ``NaN`` / ``Infinity`` through); :func:`check_trajectories`
+checks the trajectories against the episodes and graphs (start at the episode start, every move
+along a navigable edge). Writing produces strict JSON, atomically, and refuses non-finite angles.
 """
 
 from __future__ import annotations
 
-import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.files import write_json
 from langnav.io import read_json
 from langnav.tasks.r2r.dataset import R2REpisode
 from langnav.world import World
@@ -39,21 +42,46 @@ def load_results(path: str | Path) -> dict[str, Trajectory]:
         if not isinstance(traj, list) or not traj:
             raise DataError("'trajectory' must be a non-empty list", file=file, record=rec)
         for t, step in enumerate(traj):
-            if not (
-                isinstance(step, list)
-                and len(step) == 3
-                and isinstance(step[0], str)
-                and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in step[1:])
-            ):
-                raise DataError(f"trajectory step {t} must be [viewpoint_id, heading, elevation]", file=file, record=rec)
+            fault = _step_fault(step)
+            if fault:
+                raise DataError(f"trajectory step {t} {fault}", file=file, record=rec)
         out[iid] = traj
     return out
 
 
+def _step_fault(step: object) -> str | None:
+    """What is wrong with one ``[viewpoint_id, heading, elevation]`` step, or None."""
+    if not (
+        isinstance(step, list)
+        and len(step) == 3
+        and isinstance(step[0], str)
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in step[1:])
+    ):
+        return "must be [viewpoint_id, heading, elevation]"
+    for name, x in zip(("heading", "elevation"), step[1:]):
+        if isinstance(x, int) and abs(x) > 1e300 or not math.isfinite(x):  # (a huge int would overflow isfinite)
+            return f"has a non-finite {name} ({x!r:.40}); angles are finite numbers of radians"
+    return None
+
+
+def _finite_angles(step: object) -> bool:
+    try:
+        return len(step) == 3 and all(math.isfinite(float(x)) for x in step[1:])  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
 def write_results(path: str | Path, results: dict[str, Trajectory]) -> None:
-    """Write {instr_id: trajectory} as an R2R results file."""
+    """Write {instr_id: trajectory} as an R2R results file (strict JSON, atomically)."""
+    for iid, traj in results.items():
+        for t, step in enumerate(traj):
+            if not _finite_angles(step):
+                raise DataError(
+                    f"trajectory step {t} ({step!r:.80}) needs a finite heading and elevation; nothing written",
+                    file=str(path), record=f"instr_id {iid}",
+                )
     items = [{"instr_id": k, "trajectory": v} for k, v in results.items()]
-    Path(path).write_text(json.dumps(items))
+    write_json(path, items)
 
 
 def match_results(results: dict[str, Trajectory], episodes: list[R2REpisode], *, file: str, allow_partial: bool = False) -> tuple[list[R2REpisode], list[str], list[str]]:

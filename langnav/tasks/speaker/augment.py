@@ -11,52 +11,70 @@ instructions as if the route were in a new building.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
 import torch
 
+from langnav.config import DropoutRate, NonNegFloat, NonNegInt, PosFloat, PosInt, Range, validate
+from langnav.errors import LangnavError
+from langnav.files import make_parents, write_text
 from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.tasks.speaker.task import SpeakerTask, load_speaker
+from langnav.world.houses.synth import MAX_INSTRUCTIONS, MAX_ROUTES
 from langnav.world.routes import sample_routes
+
+MAX_BEAM = 100
+"""Widest beam ``langnav data augment --beam`` and ``eval speaker --beam`` run (memory grows with it)."""
 
 
 @dataclass
 class AugmentConfig:
     """What ``langnav data augment`` samples and how the speaker describes it."""
 
-    routes: int = 2000
+    routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 2000
     """Routes to sample."""
-    min_hops: int = 3
+    min_hops: PosInt = 3
     """Fewest edges of a route (R2R routes have 4–7 viewpoints, 3–6 edges)."""
-    max_hops: int = 6
+    max_hops: PosInt = 6
     """Most edges of a route."""
-    min_distance_m: float = 5.0
+    min_distance_m: NonNegFloat = 5.0
     """Shortest route length kept (R2R routes are at least about 5 m)."""
-    instructions: int = 1
+    instructions: Annotated[int, Range(ge=1, le=MAX_INSTRUCTIONS)] = 1
     """Instructions written per route."""
-    decode: str = "sample"
+    decode: Literal["greedy", "sample", "beam"] = "sample"
     """``"greedy"``, ``"sample"`` or ``"beam"``."""
-    temperature: float = 1.0
+    temperature: PosFloat = 1.0
     """Sampling temperature."""
-    beam: int = 4
+    beam: Annotated[int, Range(ge=1, le=MAX_BEAM)] = 4
     """Beam size for ``decode="beam"``."""
-    min_words: int = 3
+    min_words: NonNegInt = 3
     """Shortest instruction written (words)."""
-    grounding: float | None = None
+    grounding: NonNegFloat | None = None
     """Landmark bias weight (speakers with a landmark head; None: the speaker's config)."""
-    env_dropout: float = 0.0
+    env_dropout: DropoutRate = 0.0
     """Probability of dropping a feature channel for a whole building (0: off)."""
-    seed: int = 0
+    seed: NonNegInt = 0
     """Seed of routes, headings, sampling and dropout masks."""
 
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """The route length range must not be empty."""
+        if self.max_hops < self.min_hops:
+            yield "max_hops", f"must be >= min_hops ({self.min_hops})"
 
-def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str | None = None, r2r_dir: str | None = None) -> list[dict]:
+
+def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str | None = None, r2r_dir: str | None = None, progress: bool = False) -> list[dict]:
     """R2R items for ``config.routes`` new routes in the speaker's training buildings.
 
-    The speaker run's own world is used unless ``connectivity`` / ``r2r_dir`` point elsewhere.
+    The speaker run's own world is used unless ``connectivity`` / ``r2r_dir`` point elsewhere;
+    ``progress`` shows a progress bar of the decoding on stderr.
     """
+    from tqdm import tqdm
+
+    validate(config)
     cfg, tokenizer, ckpt = load_speaker(checkpoint)
     if connectivity:
         cfg.data.world, cfg.data.connectivity = "real", str(connectivity)
@@ -68,6 +86,8 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     model = task.build_model()
     model.load_state_dict(ckpt["model"])
     model.eval()
+    if config.grounding is not None and model.landmark_head is None:
+        raise LangnavError(f"grounding needs a speaker with a landmark head, and {checkpoint} has none")
     world, features = task.data.world, task.data.features
 
     rng = np.random.default_rng(config.seed)
@@ -75,9 +95,12 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     scan_idx = np.array([world.scan_index(s) for s in train_scans])
     paths: list[np.ndarray] = []
     while len(paths) < config.routes:
+        before = len(paths)
         for p in sample_routes(world, config.routes, rng, min_hops=config.min_hops, max_hops=config.max_hops, scans=scan_idx):
             if float(world.distance(p[:-1], p[1:]).sum()) >= config.min_distance_m and len(paths) < config.routes:
                 paths.append(p)
+        if len(paths) == before:  # a whole round found nothing: asking again would never end
+            raise LangnavError(f"no route of {config.min_hops}-{config.max_hops} edges and at least {config.min_distance_m:g} m in the training buildings; relax min_hops / max_hops")
     headings = rng.uniform(0, 2 * np.pi, len(paths))
     if config.env_dropout > 0:
         keep = rng.random((len(world.scans), features.shape[2])) >= config.env_dropout
@@ -88,7 +111,7 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     gen = torch.Generator().manual_seed(config.seed)
     texts: list[list[str]] = [[] for _ in paths]
     with torch.no_grad():
-        for lo in range(0, len(paths), 256):
+        for lo in tqdm(range(0, len(paths), 256), desc="describing routes", unit="batch", disable=not progress, dynamic_ncols=True):
             idx = np.arange(lo, min(lo + 256, len(paths)))
             steps = int(route_len[idx].max())
             r, rl = torch.from_numpy(route[idx, :steps]), torch.from_numpy(route_len[idx])
@@ -117,7 +140,5 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
 
 
 def write_augmented(path: str | Path, items: list[dict]) -> None:
-    """Write augmented items as an R2R JSON file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(items) + "\n")
+    """Write augmented items as an R2R JSON file (atomically, creating missing folders)."""
+    write_text(make_parents(path), json.dumps(items) + "\n")

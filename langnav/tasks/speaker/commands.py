@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Annotated
 
+from langnav.config import NonNegFloat, Range, flag_type
 from langnav.errors import LangnavError
 
 
@@ -19,8 +21,10 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
     p.add_argument("--split", action="append", help="splits (default val_seen and val_unseen)")
-    p.add_argument("--beam", type=int, default=0, help="beam search with this width instead of greedy decoding")
-    p.add_argument("--grounding", type=float, help="landmark bias weight (default: the speaker's config)")
+    from langnav.tasks.speaker.augment import MAX_BEAM
+
+    p.add_argument("--beam", type=flag_type(Annotated[int, Range(ge=0, le=MAX_BEAM)]), default=0, help=f"beam search with this width (at most {MAX_BEAM}) instead of greedy decoding (0)")
+    p.add_argument("--grounding", type=flag_type(NonNegFloat), help="landmark bias weight of a speaker with a landmark head (default: the speaker's config)")
     p.add_argument("--follower", type=Path, help="follower checkpoint for the round trip")
     p.add_argument("--metrics", type=Path, help="write the metrics JSON here")
     p.add_argument("--results", type=Path, help="write the instructions (path_id, instruction, references) here")
@@ -30,13 +34,19 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     """Body of ``langnav eval speaker``."""
     import torch
 
+    from langnav.files import check_writable, make_parents, write_json
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
     from langnav.tasks.speaker.task import load_speaker_task
 
+    for path in (args.metrics, args.results):
+        if path:
+            check_writable(path)  # before the speaker runs, not after
     splits = args.split or ["val_seen", "val_unseen"]
     task, model = load_speaker_task(args.checkpoint, splits)
+    if args.grounding is not None and model.landmark_head is None:
+        raise LangnavError(f"--grounding needs a speaker with a landmark head, and {args.checkpoint} has none")
     follower = ftask = None
     if args.follower is not None:
         fcfg, ftok, fckpt = load_follower(args.follower)
@@ -70,7 +80,6 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     print(json.dumps(out))
     for path, obj in ((args.metrics, out), (args.results, rows)):
         if path:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(obj, indent=1) + "\n")
+            write_json(make_parents(path), obj, indent=1)
             print(f"wrote {path}")
     return 0

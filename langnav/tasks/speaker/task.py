@@ -13,7 +13,6 @@ the route (``landmarks``).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -264,9 +263,10 @@ class SpeakerTask(WorldFlags, Task):
         data = self.splits[split]
         hyps = self.describe(model, data)
         if results_path is not None:
-            results_path.parent.mkdir(parents=True, exist_ok=True)
+            from langnav.files import make_parents, write_json
+
             rows = [{"path_id": p, "instruction": h, "references": r} for p, h, r in zip(data.path_ids, hyps, data.references)]
-            results_path.write_text(json.dumps(rows, indent=1) + "\n")
+            write_json(make_parents(results_path), rows, indent=1)
         was = model.training
         model.eval()
         nll, words = 0.0, 0

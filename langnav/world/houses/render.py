@@ -8,6 +8,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from langnav.errors import LangnavError
+from langnav.files import write_bytes
 from langnav.world.houses.house import House
 
 PX_PER_M = 40
@@ -72,6 +74,21 @@ def render_house(
         cv2.circle(img, px(*pos[t[0], :2], int(floor[t[0]])), 6, (0, 170, 0), -1)
         cv2.circle(img, px(*pos[t[-1], :2], int(floor[t[-1]])), 6, (0, 0, 220), -1)
     if path is not None:
-        if not cv2.imwrite(str(path), img):
-            raise OSError(f"could not write {path}")
+        write_image(path, img)
     return img
+
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+"""File types a map can be written as."""
+
+
+def write_image(path: str | Path, img: np.ndarray) -> Path:
+    """Write a BGR image atomically, in the format its suffix names (one of :data:`IMAGE_SUFFIXES`)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in IMAGE_SUFFIXES:
+        raise LangnavError(f"{path}: a map is written as {', '.join(IMAGE_SUFFIXES)}, not {suffix or 'a name without a suffix'}")
+    ok, buf = cv2.imencode(suffix, img)
+    if not ok:
+        raise LangnavError(f"{path}: could not encode the map as {suffix}")
+    return write_bytes(path, buf.tobytes())

@@ -8,13 +8,19 @@ Everything is a pure function of :class:`SynthConfig`, so the same config gives 
 
 from __future__ import annotations
 
-import json
 import math
+import os
+import shutil
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
+from langnav.config import NonNegFloat, NonNegInt, PosInt, Range, validate
+from langnav.errors import LangnavError
+from langnav.files import check_writable, write_json
 from langnav.world.connectivity import write_connectivity
 from langnav.world.houses.annotate import describe_route
 from langnav.world.houses.house import House, generate_house
@@ -24,34 +30,55 @@ from langnav.world.world import World
 
 SPLITS = ("train", "val_seen", "val_unseen", "test")
 """Split names, in R2R's convention."""
+MAX_HOUSES = 1000
+"""Most houses a config may ask for: about 20 ms and 1.5 MB of view features each, so 1000 houses
+take a minute and 1.5 GB (R2R has 90 buildings)."""
+MAX_ROUTES = 200_000
+"""Most routes per split: about 1 ms each (R2R's train split has 4675 routes, its augmented data
+about 170k)."""
+MAX_INSTRUCTIONS = 100
+"""Most instructions per route (R2R has 3)."""
 
 
 @dataclass
 class SynthConfig:
     """Size and seed of the procedural benchmark."""
 
-    houses: int = 60
+    houses: Annotated[int, Range(ge=3, le=MAX_HOUSES)] = 60
     """Houses in all; divided into train / val_unseen / test by ``unseen_fraction`` and ``test_fraction``."""
-    seed: int = 0
+    seed: NonNegInt = 0
     """Seed of everything (house k uses seed ``seed * 100003 + k``)."""
-    unseen_fraction: float = 1 / 6
+    unseen_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as val_unseen."""
-    test_fraction: float = 1 / 6
+    test_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as test."""
-    train_routes: int = 2000
+    train_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 2000
     """Routes in train (spread evenly over the training houses)."""
-    val_routes: int = 300
+    val_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 300
     """Routes in each of val_seen, val_unseen and test."""
-    instructions_per_route: int = 3
+    instructions_per_route: Annotated[int, Range(ge=1, le=MAX_INSTRUCTIONS)] = 3
     """Instructions per route (R2R has 3)."""
-    min_hops: int = 3
+    min_hops: PosInt = 3
     """Fewest edges of a route (R2R: 3, i.e. 4 viewpoints)."""
-    max_hops: int = 6
+    max_hops: PosInt = 6
     """Most edges of a route."""
-    min_distance_m: float = 6.0
+    min_distance_m: NonNegFloat = 6.0
     """Shortest route length in metres (R2R routes average about 10 m)."""
     priors: str | None = None
     """Path of a priors YAML (None: the shipped table)."""
+
+    def split_sizes(self) -> tuple[int, int, int]:
+        """Houses in (train, val_unseen, test): each held-out split gets at least one."""
+        n_unseen = max(1, int(round(self.houses * self.unseen_fraction)))
+        n_test = max(1, int(round(self.houses * self.test_fraction)))
+        return self.houses - n_unseen - n_test, n_unseen, n_test
+
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """Routes need a length range; training needs a house."""
+        if self.max_hops < self.min_hops:
+            yield "max_hops", f"must be >= min_hops ({self.min_hops})"
+        if self.split_sizes()[0] < 1:
+            yield "houses", f"must leave a training house after unseen_fraction {self.unseen_fraction:g} and test_fraction {self.test_fraction:g}"
 
 
 @dataclass
@@ -74,23 +101,28 @@ class SynthData:
 
 
 def house_name(seed: int, k: int) -> str:
-    """Scan id of house k of a seed, 11 characters like Matterport's."""
-    return f"p{seed % 10000:04d}h{k:05d}"[:11]
+    """Scan id of house k of a seed: ``p<seed>h<k>``, zero-padded to 11 characters like Matterport's.
+
+    Unique per (seed, k): the digits are never cut, so seeds from 10000 and indices from 100000
+    give longer names (earlier versions cut them to 11 characters, and seed 10000 was named like
+    seed 0). Names of seeds below 10000 and indices below 100000 are unchanged."""
+    for value in (seed, k):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise LangnavError(f"house names need a seed and an index that are whole numbers >= 0, not ({seed!r}, {k!r})")
+    return f"p{int(seed):04d}h{int(k):05d}"
 
 
-def build(config: SynthConfig | None = None) -> SynthData:
-    """Generate the houses, split them and write routes with instructions for every split."""
-    config = config or SynthConfig()
-    if config.houses < 3:
-        raise ValueError("need at least 3 houses (train, val_unseen, test)")
+def build(config: SynthConfig | None = None, *, progress: bool = False) -> SynthData:
+    """Generate the houses, split them and write routes with instructions for every split
+    (``progress``: show progress bars on stderr)."""
+    from tqdm import tqdm
+
+    config = validate(config or SynthConfig())
     priors: Priors = load_priors(config.priors)
-    houses = [generate_house(house_name(config.seed, k), config.seed * 100003 + k, priors=priors) for k in range(config.houses)]
+    seeds = tqdm(range(config.houses), desc="houses", unit="house", disable=not progress, dynamic_ncols=True)
+    houses = [generate_house(house_name(config.seed, k), config.seed * 100003 + k, priors=priors) for k in seeds]
     names = [h.name for h in houses]
-    n_unseen = max(1, int(round(config.houses * config.unseen_fraction)))
-    n_test = max(1, int(round(config.houses * config.test_fraction)))
-    n_train = config.houses - n_unseen - n_test
-    if n_train < 1:
-        raise ValueError("no houses left for training; lower unseen_fraction / test_fraction")
+    n_train, n_unseen, _ = config.split_sizes()
     split_houses = {
         "train": names[:n_train],
         "val_seen": names[:n_train],
@@ -106,7 +138,7 @@ def build(config: SynthConfig | None = None) -> SynthData:
         count = config.train_routes if split == "train" else config.val_routes
         items = []
         members = split_houses[split]
-        for k in range(count):
+        for k in tqdm(range(count), desc=f"{split} routes", unit="route", disable=not progress, dynamic_ncols=True):
             house = by_name[members[k % len(members)]]
             route = _sample_route(house, config, rng, used)
             instructions = [describe_route(house, route, rng) for _ in range(config.instructions_per_route)]
@@ -134,36 +166,64 @@ def _sample_route(house: House, config: SynthConfig, rng: np.random.Generator, u
     ok = (hops >= config.min_hops) & (hops <= config.max_hops) & (dist >= config.min_distance_m)
     starts, goals = np.nonzero(ok)
     if len(starts) == 0:
-        raise ValueError(f"house {house.name} has no route of {config.min_hops}-{config.max_hops} edges")
+        raise LangnavError(
+            f"house {house.name} has no route of {config.min_hops}-{config.max_hops} edges and at least "
+            f"{config.min_distance_m:g} m; relax the synth config's min_hops / max_hops / min_distance_m"
+        )
     for _ in range(100):
         k = int(rng.integers(len(starts)))
         key = (house.name, int(starts[k]), int(goals[k]))
         if key not in used:
             break
+    else:  # nearly every route is taken: draw among the free ones, or say the request is impossible
+        free = [j for j in range(len(starts)) if (house.name, int(starts[j]), int(goals[j])) not in used]
+        if not free:
+            raise LangnavError(
+                f"house {house.name} has only {len(starts)} distinct routes of {config.min_hops}-{config.max_hops} edges "
+                f"and at least {config.min_distance_m:g} m, all taken: ask for fewer train_routes / val_routes or more houses"
+            )
+        k = free[int(rng.integers(len(free)))]
+        key = (house.name, int(starts[k]), int(goals[k]))
     used.add(key)
     world = World([scan])
     return shortest_paths(world, np.array([starts[k]]), np.array([goals[k]]))[0]
 
 
 def export(data: SynthData, out: str | Path, *, features: str = "tsv") -> dict[str, Path]:
-    """Write connectivity, R2R splits, annotations, view features and the config under ``out``."""
-    from langnav.features.procedural import ProceduralFeatures
+    """Write connectivity, R2R splits, annotations, view features and the config under ``out``.
 
+    Every file is written atomically; when the export fails, the folders it created are removed
+    again, so a failed export leaves nothing half-written behind."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out, folder=True)
+    created = out
+    while not created.parent.exists() and created.parent != created.parent.parent:
+        created = created.parent  # the outermost folder this export creates
+    fresh = not created.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        return _export(data, out, features)
+    except BaseException:
+        if fresh:
+            shutil.rmtree(created, ignore_errors=True)
+        raise
+
+
+def _export(data: SynthData, out: Path, features: str) -> dict[str, Path]:
+    from langnav.features.hdf5 import write_hdf5
+    from langnav.features.procedural import ProceduralFeatures
+    from langnav.features.tsv import write_tsv
+
     write_connectivity([h.scan for h in data.houses], out / "connectivity")
     paths: dict[str, Path] = {}
     for split, items in data.items.items():
-        paths[split] = out / f"R2R_{split}.json"
-        paths[split].write_text(json.dumps(items, indent=1))
+        paths[split] = write_json(out / f"R2R_{split}.json", items, indent=1)
     ann = out / "annotations"
     ann.mkdir(exist_ok=True)
     for h in data.houses:
-        (ann / f"{h.name}.json").write_text(json.dumps(h.annotations()))
+        write_json(ann / f"{h.name}.json", h.annotations())
     world = data.world
     table = ProceduralFeatures(data.houses).table(world)
-    from langnav.features.hdf5 import write_hdf5
-    from langnav.features.tsv import write_tsv
 
     def rows():
         for s, scan in enumerate(world.scans):
@@ -173,6 +233,12 @@ def export(data: SynthData, out: str | Path, *, features: str = "tsv") -> dict[s
     for layout, name, writer in (("tsv", "features.tsv", write_tsv), ("hdf5", "features.h5", write_hdf5)):
         if features in (layout, "both"):
             paths[f"features_{layout}"] = out / name
-            writer(out / name, rows())
-    (out / "synth_config.json").write_text(json.dumps({"config": asdict(data.config), "splits": data.split_houses}, indent=1))
+            # The writers open their own file: write a temporary sibling, then rename it.
+            tmp = out / f".{name}.tmp"
+            try:
+                writer(tmp, rows())
+                os.replace(tmp, out / name)
+            finally:
+                tmp.unlink(missing_ok=True)
+    write_json(out / "synth_config.json", {"config": asdict(data.config), "splits": data.split_houses}, indent=1)
     return paths
