@@ -30,9 +30,11 @@ what a policy hands over, skips the conversion entirely.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -130,6 +132,7 @@ class BatchNavEnv:
         self._half_vfov = math.radians(self.config.vfov_deg) / 2
         self.batch_size = 0
         self._stale = False  # state changed since the last observe (step / reset_agents with observe=False)
+        self._static = frozenset(vars(self)) - {"batch_size", "_stale"} | {"_static"}  # what state_dict leaves out
 
     # ----- episode control ----------------------------------------------------------------
     def reset(self, viewpoints: np.ndarray, headings: np.ndarray | None = None, elevations: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -483,6 +486,26 @@ class BatchNavEnv:
         return act
 
     # ----- trajectories -------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Every agent's episode state (poses, step counts, visited flags, trajectories): plain
+        values and numpy arrays, for exact resume. Tables built from the world are left out."""
+        state = {k: v for k, v in vars(self).items() if k not in self._static}
+        if "_trajectories" in state:
+            state["_trajectories"] = dict(vars(state["_trajectories"]))
+        return copy.deepcopy(state)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` into an env built on the same world and config."""
+        state = copy.deepcopy(state)
+        unknown = set(state) & self._static
+        if unknown:
+            raise InvalidArgumentError(f"env state_dict: {sorted(unknown)} are built from the world, not episode state")
+        trajectories = state.pop("_trajectories", None)
+        vars(self).update(state)
+        if trajectories is not None:
+            self._trajectories = _Trajectories.__new__(_Trajectories)
+            vars(self._trajectories).update(trajectories)
+
     def trajectory_indices(self) -> list[np.ndarray]:
         """Per agent, the global viewpoints of its current episode, start first (one entry per action taken)."""
         self._require_started("trajectory_indices")

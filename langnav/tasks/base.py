@@ -34,8 +34,6 @@ from torch import nn
 from langnav.errors import LangnavError
 from langnav.tasks.stages import StageConfig, TrainConfig
 
-LOOPS = ("supervised", "on_policy", "mixed")
-"""The loops a stage can run (see :mod:`langnav.tasks.stages`)."""
 ON_POLICY_TERMS = ("policy", "value", "entropy")
 """Loss terms of the on-policy update (weights in ``loss_weights`` as for the task's own)."""
 
@@ -201,16 +199,12 @@ class Task(ABC):
 
     # ----- checks the trainer runs before anything is written ------------------------------------
     def check_stages(self, *, terms: bool = True) -> None:
-        """Every stage's loop, sizes and (``terms``; needs ``setup``) loss weights fit this task;
+        """Every stage's loop and (``terms``; needs ``setup``) loss weights fit this task;
         errors name the stage and list the valid values."""
         for i, stage in enumerate(self.train_config.stages):
-            where = f"train.stages[{i}] ({stage.name})"
-            if stage.loop not in LOOPS:
-                raise LangnavError(f"{where}: unknown loop {stage.loop!r} ({', '.join(LOOPS)})")
+            where = f"train.stages[{i}] ({stage.name})"  # values and ranges: checked when the config was built
             if stage.loop != "supervised" and not self.on_policy:
                 raise LangnavError(f"{where}: loop {stage.loop!r} needs on-policy rollouts, and task {self.name!r} has no collect()")
-            if stage.iterations < 0 or stage.env_steps < 0:
-                raise LangnavError(f"{where}: iterations and env_steps must not be negative")
             if not terms:
                 continue
             names = list(self.loss_names(stage)) if stage.loop != "on_policy" else []

@@ -351,8 +351,6 @@ class Trainer:
         from langnav.training.onpolicy import compute_gae, explained_variance, ppo_terms
 
         p = stage.ppo
-        if p.algo not in ("ppo", "a2c"):
-            raise LangnavError(f"stage {stage.name!r}: unknown ppo.algo {p.algo!r} (ppo, a2c)")
         t0 = time.perf_counter()
         should_stop = self._preemption(state["iteration"], p) if (p.preempt and self.world_size > 1) else None
         model.eval()
@@ -426,8 +424,6 @@ class Trainer:
             scale = 0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * min(it, total) / max(1, total)))  # preempted collects can overrun the plan
         elif o.schedule == "step":
             scale = 0.5 ** (it // max(1, o.step_every))
-        elif o.schedule != "constant":
-            raise LangnavError(f"unknown lr schedule {o.schedule!r} (constant, cosine, step)")
         return o.lr * scale
 
     def _evaluate(self, model, state, optim, log_file, writer, it: int, stage: str) -> bool:

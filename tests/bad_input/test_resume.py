@@ -35,8 +35,9 @@ def langnav(args: list[str], run: Path, *, fault_at: int = 0, signal: str = "SIG
 
 
 def rows(path: Path) -> list[dict[str, str]]:
+    """A log's rows without its wall-clock columns (``*_per_s``)."""
     with open(path) as f:
-        return list(csv.DictReader(f))
+        return [{k: v for k, v in r.items() if not k.endswith("_per_s")} for r in csv.DictReader(f)]
 
 
 def assert_same_run(a: Path, b: Path) -> None:
@@ -49,6 +50,14 @@ def assert_same_run(a: Path, b: Path) -> None:
     assert rows(a / "eval.csv") == rows(b / "eval.csv")
     for metrics in sorted((a / "metrics").glob("*.json")):
         assert metrics.read_text() == (b / "metrics" / metrics.name).read_text(), metrics.name
+
+
+# PPO on point-goal navigation: episodes run on across collects, so the env is part of last.pt.
+POINTNAV = [
+    "train", "pointnav", "--set", "synth.houses=8", "--set", "synth.val_routes=20", "--set", "train.threads=1",
+    "--set", "train.stages=[{name: ppo, loop: on_policy, iterations: 12, ppo: {num_envs: 6, rollout_steps: 16, epochs: 2, minibatches: 2}}]",
+    "--set", "train.eval_every=6", "--set", "train.checkpoint_every=4", "--set", "train.log_every=1",
+]
 
 
 @pytest.fixture(scope="module")
@@ -110,5 +119,18 @@ def test_ddp_killed_mid_run_resumes_bit_for_bit(tmp_path: Path):
     assert torchrun(TOY, run, fault_at=15).returncode != 0
     assert read_checkpoint(run / "checkpoints" / "last.pt")["state"]["iteration"] == 10
     resumed = torchrun([*TOY, "--resume"], run)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert_same_run(straight, run)
+
+
+@pytest.mark.fault("kill and resume", expect="result")
+def test_on_policy_run_killed_mid_run_resumes_bit_for_bit(tmp_path: Path):
+    straight = tmp_path / "straight"
+    done = langnav(POINTNAV, straight)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run = tmp_path / "killed"
+    assert langnav(POINTNAV, run, fault_at=4 * 6 + 2).returncode == -9  # mid-update of iteration 7; last.pt at 4
+    assert read_checkpoint(run / "checkpoints" / "last.pt")["state"]["iteration"] == 4
+    resumed = langnav([*POINTNAV, "--resume"], run)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert_same_run(straight, run)

@@ -17,6 +17,7 @@ episodes restart per agent as they end (STOP or ``task.max_steps``), so rollouts
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -158,7 +159,7 @@ class PointNavTask(Task):
         """A fresh recurrent actor-critic."""
         from langnav.env import CANDIDATE_DIM
 
-        cfg = CandidatePolicyConfig(**{**vars(self.config.model), "action_space": self.config.task.action_space})
+        cfg = dataclasses.replace(self.config.model, action_space=self.config.task.action_space)
         return CandidatePolicy(cfg, CANDIDATE_DIM + CAND_EXTRA, GOAL_DIM)
 
     def inputs(self, obs: dict[str, np.ndarray], goals: np.ndarray) -> dict[str, torch.Tensor]:
@@ -202,6 +203,21 @@ class PointNavTask(Task):
             "first": np.ones(envs, dtype=bool), "dist": self.world.distance(starts, goals), "start_dist": self.world.distance(starts, goals),
             "walked": np.zeros(envs),
         }
+
+    def state_dict(self) -> dict[str, Any]:
+        """The episodes in progress, which continue across collects (env, recurrent state, goals)."""
+        if self._live is None:
+            return {}
+        return {**{k: v for k, v in self._live.items() if k != "env"}, "env": self._live["env"].state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any], model: nn.Module) -> None:
+        """Continue the episodes of :meth:`state_dict`."""
+        if not state:
+            self._live = None
+            return
+        env = BatchNavEnv(self.world, None, self.env_config)
+        env.load_state_dict(state["env"])
+        self._live = {**{k: v for k, v in state.items() if k != "env"}, "env": env}
 
     def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
         """``steps`` steps of ``envs`` agents; episodes carry over between calls (see module docstring)."""
