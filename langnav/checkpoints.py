@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from langnav.errors import LangnavError
-from langnav.files import atomic_open
+from langnav.io import atomic_open
 
 FORMAT = "langnav-checkpoint"
 VERSION = 1

@@ -1,13 +1,28 @@
-"""Reading the project's text formats with errors that name the file and the fault."""
+"""Reading and writing the project's files: errors name the file and the fault, and nothing is
+ever half-written.
+
+Reading: :func:`read_json` parses a JSON file of an expected shape, with one-line errors.
+
+Writing: every file langnav writes goes through :func:`atomic_open` (or the helpers on top of it):
+the content is written to a temporary file in the same folder and renamed over the target only once
+it is complete, so readers see the old file or the new one, never a mixture. Failures on the user's
+path (a folder where a file was expected, a missing or unwritable folder) become one
+:class:`~langnav.errors.LangnavError` naming the path.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
+import os
+import tempfile
+from collections.abc import Iterator
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-from langnav.errors import DataError
+from langnav.errors import DataError, LangnavError
 
 
 def read_json(path: str | PathLike[str], what: str, expect: type = list) -> Any:
@@ -25,3 +40,105 @@ def read_json(path: str | PathLike[str], what: str, expect: type = list) -> Any:
     if not isinstance(data, expect):
         raise DataError(f"expected a JSON {'list' if expect is list else 'object'} ({what})", file=file)
     return data
+
+
+
+def path_error(path: str | os.PathLike[str], err: OSError, doing: str = "cannot write") -> LangnavError:
+    """One line for an ``OSError`` on a user path: ``<path>: cannot write (<reason>)``."""
+    reason = err.strerror or str(err)
+    if isinstance(err, IsADirectoryError) or Path(path).is_dir():
+        reason = "is a folder, not a file"
+    return LangnavError(f"{path}: {doing} ({reason})")
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike[str], mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
+    """Open a temporary sibling of ``path`` for writing; rename it over ``path`` on success.
+
+    On any exception the temporary file is removed and ``path`` is untouched. ``mode`` is ``"w"`` or
+    ``"wb"``; ``kwargs`` go to :func:`open` (``newline``, ``encoding``)."""
+    if mode not in ("w", "wb"):
+        raise ValueError("atomic_open writes whole files: mode 'w' or 'wb'")
+    path = Path(path)
+    if path.is_dir():
+        raise LangnavError(f"{path}: cannot write (is a folder, not a file)")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as err:
+        raise path_error(path, err) from None
+    try:
+        if "b" not in mode:
+            kwargs.setdefault("encoding", "utf-8")
+        with os.fdopen(fd, mode, **kwargs) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as err:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(err, OSError):
+            raise path_error(path, err) from None
+        raise
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` atomically; returns the path."""
+    with atomic_open(path, "w") as f:
+        f.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by ``None`` (JSON has no NaN or infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
+def write_json(path: str | os.PathLike[str], obj: Any, *, indent: int | None = None) -> Path:
+    """Write ``obj`` as strict JSON (non-finite numbers as ``null``) atomically; returns the path."""
+    text = json.dumps(finite_json(obj), indent=indent, allow_nan=False)
+    return write_text(path, text + "\n")
+
+
+def check_writable(path: str | os.PathLike[str], *, folder: bool = False) -> Path:
+    """Fail before any work is done when ``path`` (a file, or with ``folder`` a folder) cannot be
+    written: it is a folder (a file), or its nearest existing parent is a file or not writable.
+    Missing parent folders are fine (the writer creates them); nothing is created here."""
+    path = Path(path)
+    if folder and path.exists() and not path.is_dir():
+        raise LangnavError(f"{path}: cannot write (a file, not a folder)")
+    if not folder and path.is_dir():
+        raise LangnavError(f"{path}: cannot write (is a folder, not a file)")
+    ancestor = path if folder else path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise LangnavError(f"{path}: cannot write ({ancestor} is a file, not a folder)")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise LangnavError(f"{path}: cannot write (permission denied in {ancestor})")
+    return path
+
+
+def make_parents(path: str | os.PathLike[str]) -> Path:
+    """Create the missing parent folders of the file ``path`` (after :func:`check_writable`);
+    returns the path."""
+    path = check_writable(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise path_error(path, err) from None
+    return path

@@ -53,7 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run_synth(args: argparse.Namespace) -> int:
     """Body of ``langnav data synth``."""
     from langnav.config import validate
-    from langnav.files import check_writable
+    from langnav.io import check_writable
     from langnav.world.houses.synth import SynthConfig, build, export
 
     config = SynthConfig(houses=args.houses, seed=args.seed, priors=str(args.priors) if args.priors else None)
@@ -74,7 +74,7 @@ def run_synth(args: argparse.Namespace) -> int:
 
 def run_stats(args: argparse.Namespace) -> int:
     """Body of ``langnav data stats``."""
-    from langnav.files import check_writable, make_parents, write_json
+    from langnav.io import check_writable, make_parents, write_json
     from langnav.tasks.r2r.stats import format_stats, r2r_files, split_stats, world_stats
     from langnav.world import load_world
 
@@ -98,7 +98,7 @@ def run_stats(args: argparse.Namespace) -> int:
 def run_augment(args: argparse.Namespace) -> int:
     """Body of ``langnav data augment``."""
     from langnav.config import validate
-    from langnav.files import check_writable
+    from langnav.io import check_writable
     from langnav.tasks.r2r.dataset import load_r2r
     from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
 

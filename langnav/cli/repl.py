@@ -198,7 +198,7 @@ class Session:
 
     def save_map(self, path: Path) -> str:
         """Write a top-down PNG of the house (or scan graph) with the last trajectory."""
-        from langnav.files import write_bytes
+        from langnav.io import write_bytes
         from langnav.world.houses.render import IMAGE_SUFFIXES
 
         if "\x00" in str(path):

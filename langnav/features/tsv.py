@@ -19,7 +19,7 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.features.base import FeatureStore
-from langnav.files import atomic_open
+from langnav.io import atomic_open
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS
 

@@ -237,7 +237,7 @@ class Task(ABC):
     @classmethod
     def run_eval(cls, args: Any) -> int:
         """Body of ``langnav eval TASK`` (default: evaluate a checkpoint on its splits)."""
-        from langnav.files import check_writable, make_parents, write_json
+        from langnav.io import check_writable, make_parents, write_json
 
         if args.metrics:
             check_writable(args.metrics)  # before the evaluation, not after

@@ -4,7 +4,7 @@ A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (g
 hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, and
 ``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
 ``resume=True`` continues it, ``force=True`` replaces it, anything else is an error. Every file is
-written atomically (:mod:`langnav.files`).
+written atomically (:mod:`langnav.io`).
 
 Resume is exact: ``last.pt`` holds the weights, the optimiser, the weight average,
 the Python / numpy / torch generator states (the numpy generator is what orders the data) and the
@@ -40,7 +40,7 @@ from torch import nn
 from langnav.checkpoints import save_checkpoint
 from langnav.config import to_dict
 from langnav.errors import LangnavError
-from langnav.files import atomic_open, path_error, write_json, write_text
+from langnav.io import atomic_open, path_error, write_json, write_text
 from langnav.tasks.base import Task, load_checkpoint
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
-from langnav.files import path_error, write_json, write_text
+from langnav.io import path_error, write_json, write_text
 from langnav.world.cache import content_key, load_entry, save_entry
 from langnav.world.scan import ARRAY_FIELDS, Scan
 from langnav.world.world import World

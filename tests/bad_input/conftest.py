@@ -13,6 +13,13 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Fuzzing draws the same examples on every run (a failure in CI reproduces locally); set
+# HYPOTHESIS_PROFILE=explore (and LANGNAV_FUZZ_EXAMPLES) for fresh random examples.
+settings.register_profile("langnav", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "langnav"))
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -17,7 +17,19 @@ OUT = "output paths"
 SMALL_SYNTH = ["--houses", "3", "--train-routes", "2", "--val-routes", "1"]
 GEN = ["--agent", "stop", "--gen-scans", "2", "--gen-episodes", "5"]
 
-root_only = pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root may write anywhere: chmod cannot make a folder unwritable")
+def lock(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make ``folder`` unwritable: chmod 555, and for root (whom permissions do not stop) the same
+    answer from ``os.access``, which is what langnav asks before it writes."""
+    folder.chmod(0o555)
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        real = os.access
+
+        def access(path, mode, *args, **kwargs):
+            if mode & os.W_OK and Path(path).resolve() == folder.resolve():
+                return False
+            return real(path, mode, *args, **kwargs)
+
+        monkeypatch.setattr(os, "access", access)
 
 
 @pytest.fixture(scope="module")
@@ -76,13 +88,12 @@ def test_output_file_whose_parent_is_a_file(command, tmp_path, synth_dir, capsys
 
 
 @pytest.mark.fault(OUT, expect="error")
-@root_only
 @pytest.mark.parametrize("command", FILE_COMMANDS)
-def test_output_file_in_an_unwritable_folder(command, tmp_path, synth_dir, capsys):
+def test_output_file_in_an_unwritable_folder(command, tmp_path, synth_dir, capsys, monkeypatch):
     work = _setup(tmp_path)
     locked = work / "locked"
     locked.mkdir()
-    locked.chmod(0o555)
+    lock(locked, monkeypatch)
     try:
         code, _, err = run_cli(_commands(tmp_path, synth_dir)[command](locked / "out.json"), capsys)
     finally:
@@ -127,11 +138,10 @@ def test_output_folder_whose_parent_is_a_file(command, tmp_path, capsys):
 
 
 @pytest.mark.fault(OUT, expect="error")
-@root_only
-def test_synth_into_an_unwritable_folder(tmp_path, capsys):
+def test_synth_into_an_unwritable_folder(tmp_path, capsys, monkeypatch):
     locked = tmp_path / "locked"
     locked.mkdir()
-    locked.chmod(0o555)
+    lock(locked, monkeypatch)
     try:
         code, _, err = run_cli(["data", "synth", "--out", locked / "data", *SMALL_SYNTH], capsys)
     finally:

@@ -12,7 +12,7 @@ import numpy as np
 
 from langnav.config import Probability, Range, flag_type, non_negative_int, positive_float
 from langnav.errors import LangnavError
-from langnav.files import check_writable, make_parents, write_json
+from langnav.io import check_writable, make_parents, write_json
 
 DEFAULT_LAMBDA = 0.95
 """Speaker weight λ of ``--pragmatic`` (Fried et al. 2018)."""

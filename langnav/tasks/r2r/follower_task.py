@@ -491,7 +491,7 @@ def _real(d: R2RDataConfig, run_dir: Path | None):
     if seen_file.exists():
         raw["val_seen"] = [e for e in load_r2r(seen_file, world).episodes if e.scan not in held_set]
     if run_dir is not None:
-        from langnav.files import make_parents, write_text
+        from langnav.io import make_parents, write_text
 
         split_dir = Path(run_dir) / "data"
         items = json.loads((r2r / "R2R_train.json").read_text())

@@ -14,8 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
-from langnav.files import write_json
-from langnav.io import read_json
+from langnav.io import read_json, write_json
 from langnav.tasks.r2r.dataset import R2REpisode
 from langnav.world import World
 

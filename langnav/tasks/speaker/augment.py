@@ -21,7 +21,7 @@ import torch
 
 from langnav.config import DropoutRate, NonNegFloat, NonNegInt, PosFloat, PosInt, Range, validate
 from langnav.errors import LangnavError
-from langnav.files import make_parents, write_text
+from langnav.io import make_parents, write_text
 from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.tasks.speaker.task import SpeakerTask, load_speaker
 from langnav.world.houses.synth import MAX_INSTRUCTIONS, MAX_ROUTES

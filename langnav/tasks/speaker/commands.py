@@ -34,7 +34,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     """Body of ``langnav eval speaker``."""
     import torch
 
-    from langnav.files import check_writable, make_parents, write_json
+    from langnav.io import check_writable, make_parents, write_json
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip

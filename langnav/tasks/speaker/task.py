@@ -263,7 +263,7 @@ class SpeakerTask(WorldFlags, Task):
         data = self.splits[split]
         hyps = self.describe(model, data)
         if results_path is not None:
-            from langnav.files import make_parents, write_json
+            from langnav.io import make_parents, write_json
 
             rows = [{"path_id": p, "instruction": h, "references": r} for p, h, r in zip(data.path_ids, hyps, data.references)]
             write_json(make_parents(results_path), rows, indent=1)

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from langnav.errors import LangnavError
-from langnav.files import write_bytes
+from langnav.io import write_bytes
 from langnav.world.houses.house import House
 
 PX_PER_M = 40

@@ -20,7 +20,7 @@ import numpy as np
 
 from langnav.config import NonNegFloat, NonNegInt, PosInt, Range, validate
 from langnav.errors import LangnavError
-from langnav.files import check_writable, write_json
+from langnav.io import check_writable, write_json
 from langnav.world.connectivity import write_connectivity
 from langnav.world.houses.annotate import describe_route
 from langnav.world.houses.house import House, generate_house
