@@ -2,8 +2,9 @@
 
     python scripts/reliability_table.py [pytest args...]
 
-One row per fault class: how many cases, what a correct outcome is (one clear line and exit code
-!= 0, or a correct result), and how many cases ended that way. Exit code: pytest's.
+One row per fault class: how many cases, how many ended in one clear error line (exit code != 0)
+and how many in a correct result, as each test expects (``@pytest.mark.fault(CLASS, expect=...)``),
+and any case that did not. Exit code: pytest's.
 """
 
 from __future__ import annotations
@@ -25,20 +26,20 @@ def main(argv: list[str]) -> int:
         env = {**os.environ, "LANGNAV_RELIABILITY_REPORT": str(report), "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
         code = subprocess.call([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(ROOT / "tests" / "bad_input"), *argv], cwd=ROOT, env=env)
         rows = [json.loads(line) for line in report.read_text().splitlines()] if report.exists() else []
-    table: dict[tuple[str, str], dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
+    table: dict[str, dict[str, list[str]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
-        table[(r["class"], r["expect"])][r["outcome"]].append(r["case"])
-    print("\n| class | cases | correct outcome | held | failed / skipped |")
-    print("|---|---:|---|---:|---|")
-    total = held = 0
-    for (cls, expect), outcomes in sorted(table.items()):
+        held = r["outcome"] == "passed"
+        table[r["class"]][r["expect"] if held else r["outcome"]].append(r["case"])
+    print("\n| class | cases | clear error: one line naming the culprit, exit != 0, nothing half-written | correct result | failed or skipped |")
+    print("|---|---:|---:|---:|---|")
+    totals = [0, 0, 0]
+    for cls, outcomes in sorted(table.items()):
+        errors, results = len(outcomes.get("error", [])), len(outcomes.get("result", []))
+        bad = "; ".join(f"{k}: {', '.join(v)}" for k, v in outcomes.items() if k not in ("error", "result")) or "-"
         n = sum(len(v) for v in outcomes.values())
-        ok = len(outcomes.get("passed", []))
-        total, held = total + n, held + ok
-        what = "one clear line, exit != 0, nothing half-written" if expect == "error" else "correct result"
-        bad = "; ".join(f"{k}: {', '.join(v)}" for k, v in outcomes.items() if k != "passed") or "-"
-        print(f"| {cls} | {n} | {what} | {ok} | {bad} |")
-    print(f"| **all** | **{total}** | | **{held}** | |")
+        totals = [totals[0] + n, totals[1] + errors, totals[2] + results]
+        print(f"| {cls} | {n} | {errors} | {results} | {bad} |")
+    print(f"| **all** | **{totals[0]}** | **{totals[1]}** | **{totals[2]}** | |")
     return code
 
 
