@@ -112,9 +112,9 @@ def house_name(seed: int, k: int) -> str:
     return f"p{int(seed):04d}h{int(k):05d}"
 
 
-def build(config: SynthConfig | None = None, *, progress: bool = False) -> SynthData:
-    """Generate the houses, split them and write routes with instructions for every split
-    (``progress``: show progress bars on stderr)."""
+def build_houses(config: SynthConfig | None = None, *, progress: bool = False) -> SynthData:
+    """Generate the houses and split them by building, without routes (``items`` stays empty):
+    what tasks that sample their own episodes (RoomNav) need."""
     from tqdm import tqdm
 
     config = validate(config or SynthConfig())
@@ -129,7 +129,16 @@ def build(config: SynthConfig | None = None, *, progress: bool = False) -> Synth
         "val_unseen": names[n_train : n_train + n_unseen],
         "test": names[n_train + n_unseen :],
     }
-    data = SynthData(config, houses, split_houses)
+    return SynthData(config, houses, split_houses)
+
+
+def build(config: SynthConfig | None = None, *, progress: bool = False) -> SynthData:
+    """Generate the houses, split them and write routes with instructions for every split
+    (``progress``: show progress bars on stderr)."""
+    from tqdm import tqdm
+
+    data = build_houses(config, progress=progress)
+    config, houses, split_houses = data.config, data.houses, data.split_houses
     rng = np.random.default_rng(config.seed)
     by_name = {h.name: h for h in houses}
     used: set[tuple[str, int, int]] = set()

@@ -1,0 +1,30 @@
+"""RoomNav ("go to the kitchen"): room labels, episodes, difficulty, metrics and layout statistics.
+
+The data side of the task; the Semantically Grounded Navigator and ``langnav train roomnav`` build
+on it. Modules: :mod:`~langnav.tasks.roomnav.rooms` (the room of every viewpoint),
+:mod:`~langnav.tasks.roomnav.episodes` (sampling), :mod:`~langnav.tasks.roomnav.difficulty`
+(easy / medium / hard), :mod:`~langnav.tasks.roomnav.metrics` (SR, SR_stop, SPL, non-stop SPL,
+steps) and :mod:`~langnav.tasks.roomnav.layout` (next-room entropy of the houses).
+"""
+
+from langnav.tasks.roomnav.difficulty import Difficulty
+from langnav.tasks.roomnav.episodes import (
+    RoomNavData,
+    RoomNavDataConfig,
+    RoomNavEpisode,
+    build_episodes,
+    sample_episodes,
+)
+from langnav.tasks.roomnav.layout import LayoutEntropy, layout_entropy, next_room_types
+from langnav.tasks.roomnav.metrics import (
+    SUMMARY_KEYS,
+    EnterRoom,
+    episode_metrics,
+    roomnav_metrics,
+)
+from langnav.tasks.roomnav.rooms import NO_ROOM, RoomMap
+
+__all__ = [
+    "NO_ROOM", "SUMMARY_KEYS", "Difficulty", "EnterRoom", "LayoutEntropy", "RoomMap", "RoomNavData", "RoomNavDataConfig",
+    "RoomNavEpisode", "build_episodes", "episode_metrics", "layout_entropy", "next_room_types", "roomnav_metrics", "sample_episodes",
+]
