@@ -73,14 +73,18 @@ def run_episodes(
 # ----- choosers ------------------------------------------------------------------------------------
 class Teacher:
     """The shortest-path action towards global ``goals`` (STOP there). ``target`` keeps this
-    step's teacher actions, so an imitation loss can reuse them."""
+    step's teacher actions, so an imitation loss can reuse them.
 
-    def __init__(self, goals: np.ndarray) -> None:
+    ``goals`` is one array for the whole episode, or a function of the env giving each step's
+    goals (e.g. the nearest of several targets from where each agent stands now)."""
+
+    def __init__(self, goals: np.ndarray | Callable[[BatchNavEnv], np.ndarray]) -> None:
         self.goals = goals
         self.target: np.ndarray | None = None
 
     def __call__(self, out: StepOutput | None, env: BatchNavEnv) -> np.ndarray:
-        self.target = env.shortest_path_actions(self.goals)
+        goals = self.goals(env) if callable(self.goals) else self.goals
+        self.target = env.shortest_path_actions(goals)
         return self.target
 
 
@@ -105,7 +109,7 @@ class Mix(Teacher):
     """Per agent and step: the teacher with probability ``teacher_prob``, else a policy sample
     (``target`` keeps the teacher's actions of this step)."""
 
-    def __init__(self, goals: np.ndarray, teacher_prob: float, rng: np.random.Generator) -> None:
+    def __init__(self, goals: np.ndarray | Callable[[BatchNavEnv], np.ndarray], teacher_prob: float, rng: np.random.Generator) -> None:
         super().__init__(goals)
         self.teacher_prob, self.rng, self.draw = teacher_prob, rng, sample()
 

@@ -25,6 +25,8 @@ from langnav.world.generated import random_world
 from langnav.world.houses.synth import SynthConfig, build_houses
 from langnav.world.routes import shortest_path
 
+from .conftest import assert_clear_error, run_cli
+
 
 @pytest.fixture(scope="module")
 def synth():
@@ -248,3 +250,75 @@ def test_difficulty_round_trip_with_extra_keys(tmp_path) -> None:
     assert d.codes(np.array([1.0, 1.0 + 1e-12])).tolist() == [0, 2]
     with pytest.raises(LangnavError):
         Difficulty.fit([])
+
+
+# ----- the task: checkpoints and config values -------------------------------------------------------
+TINY_TASK = ["--set", "synth.houses=4", "--set", "synth.seed=5", "--set", "data.train_episodes=20", "--set", "data.val_episodes=8"]
+
+
+@pytest.mark.fault("roomnav checkpoint")
+def test_eval_with_a_checkpoint_of_another_task(tmp_path, capsys) -> None:
+    from langnav.checkpoints import save_checkpoint
+
+    ckpt = tmp_path / "pointnav.pt"
+    save_checkpoint(ckpt, {"task": "pointnav", "model": {}, "config": {}, "extra": {}})
+    code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", tmp_path / "m.json"], capsys)
+    assert_clear_error(code, err, str(ckpt), "not a 'roomnav' checkpoint", "pointnav")
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.fault("roomnav config values")
+@pytest.mark.parametrize(
+    "overrides, culprit",
+    [
+        (["task.max_steps=0"], "task.max_steps"),
+        (["task.action_space=diagonal"], "task.action_space"),
+        (["model.dropout=1.0"], "model.dropout"),
+        (["model.hidden=-4"], "model.hidden"),
+        (["data.min_distance_m=5", "data.max_distance_m=2"], "max_distance_m"),
+        (["task.max_lenght=10"], "task.max_length"),
+    ],
+    ids=["max_steps", "action_space", "dropout", "hidden", "distance_range", "typo"],
+)
+def test_train_refuses_invalid_config_values(tmp_path, capsys, overrides, culprit) -> None:
+    run = tmp_path / "run"
+    flags = [a for o in overrides for a in ("--set", o)]
+    code, _, err = run_cli(["train", "roomnav", "--out", run, *TINY_TASK, *flags], capsys)
+    assert_clear_error(code, err, culprit)
+    assert not run.exists()
+
+
+@pytest.mark.fault("roomnav config values")
+def test_unknown_loss_term_lists_the_task_terms(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    stages = "train.stages=[{name: teacher, iterations: 1, loss_weights: {cp_nxt: 0.5}}]"
+    code, _, err = run_cli(["train", "roomnav", "--out", run, *TINY_TASK, "--set", stages], capsys)
+    assert_clear_error(code, err, "unknown loss term 'cp_nxt'", "action")
+    assert not run.exists()
+
+
+@pytest.mark.fault("roomnav config values")
+def test_python_api_task_constructor_validates() -> None:
+    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+
+    cfg = RoomNavConfig()
+    cfg.task.max_steps = 0
+    with pytest.raises(ConfigError) as err:
+        RoomNavTask(cfg)
+    one_line(err, "'task.max_steps'")
+
+
+@pytest.mark.fault("roomnav checkpoint")
+@pytest.mark.parametrize("change, culprit", [({"vocab_hash": "deadbeef"}, "vocabulary deadbeef"), ({"feature_dim": 7}, "7-d features")], ids=["vocabulary", "features"])
+def test_eval_with_a_checkpoint_that_does_not_fit(tmp_path, capsys, change, culprit) -> None:
+    from langnav.checkpoints import save_checkpoint
+    from langnav.config import apply_overrides, parse_set, to_dict
+    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+
+    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set(TINY_TASK[1::2])))
+    task.setup(None)
+    ckpt = tmp_path / "other.pt"
+    payload = {"task": "roomnav", "model": task.build_model().state_dict(), "config": to_dict(task.config), "extra": {**task.checkpoint_extra(), **change}}
+    save_checkpoint(ckpt, payload)
+    code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen"], capsys)
+    assert_clear_error(code, err, str(ckpt), culprit)

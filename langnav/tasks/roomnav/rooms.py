@@ -143,6 +143,26 @@ class RoomMap:
         """Whether each global viewpoint is inside a room of the matching type id (broadcasting)."""
         return self.vp_type[np.asarray(viewpoints, dtype=np.int64)] == np.asarray(types, dtype=np.int64)
 
+    def nearest_of_type(self) -> np.ndarray:
+        """(V, T) table: for each viewpoint and type id, the global viewpoint inside a room of that
+        type nearest it by geodesic distance in its house (the lowest index among equals, as the
+        episodes choose their goal), or :data:`NO_ROOM` where the house has no reachable one.
+
+        A viewpoint inside a room of type t is its own nearest of type t. One block per house."""
+        world = self.world
+        out = np.full((world.num_viewpoints, len(self.types)), NO_ROOM, dtype=np.int64)
+        for s in range(len(world.scans)):
+            rows = self.scan_slice(s)
+            vp_type = self.vp_type[rows]
+            dist = world.scans[s].distances
+            for t in np.unique(vp_type[vp_type >= 0]):
+                tgt = np.flatnonzero(vp_type == t)
+                d = dist[:, tgt]
+                k = np.argmin(d, axis=1)
+                reachable = np.isfinite(d[np.arange(len(d)), k])
+                out[rows, t] = np.where(reachable, tgt[k] + rows.start, NO_ROOM)
+        return out
+
     def type_sequence(self, path: np.ndarray) -> tuple[int, ...]:
         """Type ids of the rooms a path of global viewpoints passes through, in order: viewpoints
         inside no room skipped, consecutive repeats merged."""
