@@ -2,10 +2,9 @@
 
     OMP_NUM_THREADS=1 python scripts/bench_env_ab.py --against bb8a527 [--rounds 8 --seconds 1.5]
 
-``langnav/env/batch.py`` of the other commit is loaded beside the current one; both run the same
-R2R-length workload as ``bench_env.py`` (batch 512, random navigable actions, every agent
-restarted through ``reset_agents`` after a random 6–15 steps, one observation per step) in
-alternating rounds, so both see the same machine state. Prints agent-steps/s per round (process
+``langnav/env/batch.py`` of the other commit is loaded beside the current one; both run
+``bench_env.py``'s R2R-length workload (batch 512, random navigable actions, every agent restarted
+through ``reset_agents`` after a random 6–15 steps, one observation per step) in alternating rounds, so both see the same machine state. Prints agent-steps/s per round (process
 CPU time) and the median ratio current / other.
 """
 
@@ -13,15 +12,14 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import math
 import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from bench_env import Stopwatch, steps_per_s  # scripts/ is on sys.path when run as a script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,29 +37,8 @@ def load_other(commit: str):
 
 
 def rate(module, world, seconds: float, batch: int, seed: int) -> float:
-    rng = np.random.default_rng(seed)
-    env = module.BatchNavEnv(world, None, module.EnvConfig())
-    pool = np.flatnonzero(world.degree > 0)
-    obs = env.reset(pool[rng.integers(len(pool), size=batch)], rng.uniform(0, 2 * math.pi, batch))
-    budget = rng.integers(6, 16, batch)
-    steps, start = 0, time.process_time()
-    while time.process_time() - start < seconds:
-        pick = rng.random((50, batch))
-        starts = pool[rng.integers(len(pool), size=50 * batch // 6)]
-        headings = rng.uniform(0, 2 * math.pi, len(starts))
-        lengths = rng.integers(6, 16, len(starts))
-        used = 0
-        for t in range(50):
-            env.step((pick[t] * world.degree[obs["viewpoint"]]).astype(np.int64) + 1, observe=False)
-            ended = np.flatnonzero(env.steps >= budget)
-            if len(ended):
-                new = slice(used, used + len(ended))
-                used = new.stop
-                env.reset_agents(ended, starts[new], headings[new], observe=False)
-                budget[ended] = lengths[new]
-            obs = env.observe()
-        steps += 50
-    return batch * steps / (time.process_time() - start)
+    """:func:`bench_env.steps_per_s` (R2R-length episodes) of an env built from ``module``."""
+    return steps_per_s(module.BatchNavEnv(world, None, module.EnvConfig()), batch, np.random.default_rng(seed), Stopwatch(), seconds=seconds)
 
 
 def main() -> int:

@@ -167,20 +167,17 @@ def candidate_pairs(rooms: RoomMap, scan: int, targets: np.ndarray, config: Room
             f"house {name} has no room of a target type (its rooms: {', '.join(rooms.types[k] for k in present) or 'none'}; "
             f"targets: {', '.join(rooms.types[k] for k in targets)})"
         )
-    dist = world.scans[scan].distances
     out: list[tuple[np.ndarray, ...]] = []
     for t in asked:
-        tgt = np.flatnonzero(vp_type == t)
         starts = inside[vp_type[inside] != t]
         if not len(starts):
             continue
-        d = dist[np.ix_(starts, tgt)]
-        k = np.argmin(d, axis=1)
-        near = d[np.arange(len(starts)), k].astype(np.float64)
+        goal, near = rooms.nearest(scan, int(t), starts)
+        near = near.astype(np.float64)
         ok = np.isfinite(near) & (near >= config.min_distance_m)
         if config.max_distance_m:
             ok &= near <= config.max_distance_m
-        out.append((starts[ok], np.full(int(ok.sum()), t), tgt[k[ok]], near[ok]))
+        out.append((starts[ok], np.full(int(ok.sum()), t), goal[ok], near[ok]))
     if not out:
         raise DataError(
             f"house {name} has no RoomNav episode: every inside viewpoint is in a room of the only target type "

@@ -74,18 +74,15 @@ def transitions(rooms: RoomMap, scans: Sequence[str], targets: np.ndarray | None
         rows = rooms.scan_slice(s)
         vp_type = rooms.vp_type[rows]
         inside = np.flatnonzero(vp_type >= 0)
-        dist = world.scans[s].distances
         present = np.unique(vp_type[inside])
         if targets is not None:
             present = np.intersect1d(present, targets)
         for t in present:
-            tgt = np.flatnonzero(vp_type == t)
             src = inside[vp_type[inside] != t]
             if not len(src):
                 continue
-            d = dist[np.ix_(src, tgt)]
-            near = tgt[np.argmin(d, axis=1)]
-            ok = np.isfinite(d.min(axis=1))
+            near, dist = rooms.nearest(s, int(t), src)
+            ok = np.isfinite(dist)
             starts.append(src[ok] + rows.start)
             goals.append(near[ok] + rows.start)
             tgt_types.append(np.full(int(ok.sum()), t, dtype=np.int64))

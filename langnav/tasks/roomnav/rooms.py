@@ -143,6 +143,15 @@ class RoomMap:
         """Whether each global viewpoint is inside a room of the matching type id (broadcasting)."""
         return self.vp_type[np.asarray(viewpoints, dtype=np.int64)] == np.asarray(types, dtype=np.int64)
 
+    def nearest(self, scan: int, type_id: int, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For scan-local viewpoints ``sources`` of scan ``scan``: the scan-local viewpoint inside a
+        room of type ``type_id`` nearest each by geodesic distance (the lowest index among equals)
+        and that distance (inf where none is reachable). The house must have such a room."""
+        targets = np.flatnonzero(self.vp_type[self.scan_slice(scan)] == type_id)
+        d = self.world.scans[scan].distances[np.ix_(sources, targets)]
+        k = np.argmin(d, axis=1)
+        return targets[k], d[np.arange(len(sources)), k]
+
     def nearest_of_type(self) -> np.ndarray:
         """(V, T) table: for each viewpoint and type id, the global viewpoint inside a room of that
         type nearest it by geodesic distance in its house (the lowest index among equals, as the
@@ -154,13 +163,9 @@ class RoomMap:
         for s in range(len(world.scans)):
             rows = self.scan_slice(s)
             vp_type = self.vp_type[rows]
-            dist = world.scans[s].distances
             for t in np.unique(vp_type[vp_type >= 0]):
-                tgt = np.flatnonzero(vp_type == t)
-                d = dist[:, tgt]
-                k = np.argmin(d, axis=1)
-                reachable = np.isfinite(d[np.arange(len(d)), k])
-                out[rows, t] = np.where(reachable, tgt[k] + rows.start, NO_ROOM)
+                near, dist = self.nearest(s, int(t), np.arange(len(vp_type)))
+                out[rows, t] = np.where(np.isfinite(dist), near + rows.start, NO_ROOM)
         return out
 
     def type_sequence(self, path: np.ndarray) -> tuple[int, ...]:
