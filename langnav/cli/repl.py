@@ -1,6 +1,8 @@
 """``langnav repl``: type instructions, watch a trained follower move through a house.
 
 The house is procedural (``--house-seed``) or a real scan (``--connectivity DIR --scan NAME``).
+With ``--task roomnav`` the checkpoint is a RoomNav navigator and a line names a room to go to
+("go to the kitchen"; :mod:`langnav.cli.repl_roomnav`); the pose commands are the same.
 Commands: ``:help``, ``:where``, ``:go K``, ``:goto VIEWPOINT``, ``:turn DEGREES``, ``:reset``,
 ``:map [FILE]``, ``:quit``; anything else is an instruction. No input crashes it: a command whose
 argument cannot be honoured (a missing or extra argument, a bad number, an index out of range, an
@@ -41,8 +43,9 @@ ECHO_CHARS = 40
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``repl``."""
-    p = sub.add_parser("repl", help="type instructions and watch a trained follower move")
-    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt)")
+    p = sub.add_parser("repl", help="type instructions and watch a trained follower (or RoomNav navigator) move")
+    p.add_argument("--task", choices=("r2r", "roomnav"), default="r2r", help="what the checkpoint is: an R2R follower (default) or a RoomNav navigator (type \"go to the kitchen\")")
+    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav")
     p.add_argument("--house-seed", type=int, default=0, help="seed of the procedural house")
     p.add_argument("--connectivity", type=Path, help="real scans: connectivity folder")
     p.add_argument("--scan", help="real scans: scan id")
@@ -52,19 +55,32 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 class Session:
-    """The REPL's state: a one-house world, a follower, the agent's pose and last trajectory."""
+    """The REPL's state: a one-house world, a follower, the agent's pose and last trajectory.
+
+    Subclasses (the RoomNav session) replace :meth:`load`, :meth:`follow`, :attr:`help_text` and
+    may extend :meth:`status` and :meth:`default_start`; the pose commands are shared."""
+
+    help_text = HELP
+    """What ``:help`` prints."""
 
     def __init__(self, args: argparse.Namespace, out: TextIO = sys.stdout) -> None:
+        self.out = out
+        self.house = None
+        self.load(args)
+        scan = self.world.scans[0]
+        self.start = scan.local_index(args.start) if args.start else self.default_start()
+        self.reset()
+
+    def load(self, args: argparse.Namespace) -> None:
+        """Read the follower checkpoint and build its world, features and model."""
         import torch
 
         from langnav.env import BatchNavEnv, EnvConfig
         from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
         from langnav.world import World
 
-        self.out = out
         cfg, tokenizer, ckpt = load_follower(args.checkpoint)
         self.task = R2RFollowerTask(cfg)
-        self.house = None
         if args.connectivity:
             from langnav.features import GeometryFeatures
             from langnav.world import load_world
@@ -93,9 +109,10 @@ class Session:
         self.model.load_state_dict(ckpt["model"])
         self.model.eval()
         self.torch = torch
-        scan = world.scans[0]
-        self.start = scan.local_index(args.start) if args.start else int(np.argmax(scan.degree > 0))
-        self.reset()
+
+    def default_start(self) -> int:
+        """Where the agent starts without ``--start``: the first viewpoint with a neighbour."""
+        return int(np.argmax(self.world.scans[0].degree > 0))
 
     def reset(self) -> None:
         """Put the agent back at the start, facing its first neighbour."""
@@ -167,6 +184,10 @@ class Session:
             extra = f", {self.room(n)}" if self.house else ""
             lines.append(f"  {k + 1}. {self.world.nbr_distance[v, k]:.1f} m {side} ({rel:+.0f}°{extra})")
         return "\n".join(lines)
+
+    def status(self) -> str:
+        """What ``:where`` (and the banner) prints: :meth:`where`."""
+        return self.where()
 
     def follow(self, text: str) -> str:
         """Run the follower on an instruction from the current pose; returns the step log."""
@@ -248,7 +269,7 @@ class Session:
             if cmd in (":quit", ":q", ":exit"):
                 _no_argument(cmd, rest)
                 return None
-            plain: dict[str, Callable[[], str]] = {":help": lambda: HELP, ":where": self.where, ":reset": self._reset_reply}
+            plain: dict[str, Callable[[], str]] = {":help": lambda: self.help_text, ":where": self.status, ":reset": self._reset_reply}
             if cmd in plain:
                 _no_argument(cmd, rest)
                 return plain[cmd]()
@@ -306,9 +327,23 @@ def _print(text: str, out: TextIO, **kw) -> None:
         print(text.encode("ascii", "backslashreplace").decode("ascii"), file=out, **kw)
 
 
+def make_session(args: argparse.Namespace, out: TextIO = sys.stdout) -> Session:
+    """The session of ``args.task`` (``r2r`` when absent): the follower's or RoomNav's."""
+    if getattr(args, "task", "r2r") == "roomnav":
+        from langnav.cli.repl_roomnav import RoomNavSession
+
+        return RoomNavSession(args, out)
+    try:
+        return Session(args, out)
+    except LangnavError as err:
+        if str(err).endswith("checkpoint (task roomnav)"):  # load_checkpoint's words for another task's file
+            raise LangnavError(f"{err}; run a RoomNav checkpoint with --task roomnav") from None
+        raise
+
+
 def run_repl(args: argparse.Namespace, stdin: TextIO = sys.stdin, out: TextIO = sys.stdout) -> int:
     """Body of ``langnav repl``."""
-    session = Session(args, out)
+    session = make_session(args, out)
     reconfigure = getattr(stdin, "reconfigure", None)
     if reconfigure is not None:
         try:  # bytes that are not UTF-8 become U+FFFD instead of stopping the loop
@@ -316,7 +351,7 @@ def run_repl(args: argparse.Namespace, stdin: TextIO = sys.stdin, out: TextIO = 
         except (ValueError, OSError):
             pass
     _print("langnav repl — type an instruction, or :help", out)
-    _print(session.where(), out)
+    _print(session.status(), out)
     while True:
         _print("> ", out, end="", flush=True)
         try:

@@ -16,7 +16,7 @@ from langnav.errors import DataError
 from langnav.features.base import FeatureStore
 from langnav.world import Scan, World
 from langnav.world.houses.house import House
-from langnav.world.houses.perception import PERCEPTION_DIM, ViewBoxes, perception_features, view_boxes
+from langnav.world.houses.perception import PERCEPTION_DIM, ViewBoxes, perception_features, raw_features, view_boxes
 from langnav.world.houses.priors import Priors, load_priors
 
 
@@ -25,14 +25,18 @@ class ProceduralFeatures(FeatureStore):
 
     name = "procedural"
 
-    def __init__(self, houses: Iterable[House], priors: Priors | None = None) -> None:
+    def __init__(self, houses: Iterable[House], priors: Priors | None = None, *, room_types: bool = True) -> None:
         self._houses: dict[str, House] = {}
         for h in houses:
             if h.name in self._houses:
                 raise ValueError(f"two houses are called {h.name!r}")
             self._houses[h.name] = h
         self._priors = priors or load_priors()
+        self.room_types = room_types
+        """Whether the features hold the image fraction of each room type (see
+        :func:`perception_features`; ``False``: surfaces, depth and objects only)."""
         self._features: dict[str, np.ndarray] = {}
+        self._raw: dict[str, np.ndarray] = {}
         self._boxes: dict[str, ViewBoxes] = {}
 
     @property
@@ -62,25 +66,41 @@ class ProceduralFeatures(FeatureStore):
     def features(self, name: str) -> np.ndarray:
         """Features (n, 36, dim) float32 of house ``name`` in its local viewpoint order (computed once)."""
         if name not in self._features:
-            feats = perception_features(self._house(name), self.boxes(name), self._priors)
+            feats = perception_features(self._house(name), priors=self._priors, room_types=self.room_types, raw=self.raw(name))
             feats.setflags(write=False)
             self._features[name] = feats
         return self._features[name]
 
+    def raw(self, name: str) -> np.ndarray:
+        """Readable, noise-free per-view vectors of house ``name`` (:func:`raw_features`; computed once)."""
+        if name not in self._raw:
+            raw = raw_features(self._house(name), self.boxes(name), self._priors)
+            raw.setflags(write=False)
+            self._raw[name] = raw
+        return self._raw[name]
+
+    def room_fractions(self, world: World) -> np.ndarray:
+        """(V, 36, T) image fraction of each room type in every view of ``world`` (the ground
+        truth that room recognition learns from), in the world's viewpoint order."""
+        T = len(self._priors.room_types)
+        return np.concatenate([self._order(s, self.raw(s.name)[..., :T]) for s in world.scans]).astype(np.float32, copy=False)
+
     def _aligned(self, scan: Scan) -> np.ndarray:
         """The house features reordered to the scan's viewpoint order."""
-        house = self._house(scan.name)
-        feats = self.features(scan.name)
-        ids = house.scan.viewpoints
+        return self._order(scan, self.features(scan.name))
+
+    def _order(self, scan: Scan, per_house: np.ndarray) -> np.ndarray:
+        """Rows of ``per_house`` (the house's local viewpoint order) in the scan's viewpoint order."""
+        ids = self._house(scan.name).scan.viewpoints
         if len(ids) == len(scan.viewpoints) and np.array_equal(ids, scan.viewpoints):
-            return feats
+            return per_house
         local = {str(v): i for i, v in enumerate(ids)}
         order = np.empty(scan.num_viewpoints, dtype=np.int64)
         for k, vp in enumerate(scan.viewpoints):
             if str(vp) not in local:
                 raise DataError(f"viewpoint {vp} is not in procedural house {scan.name!r}", record=f"{scan.name}/{vp}")
             order[k] = local[str(vp)]
-        return feats[order]
+        return per_house[order]
 
     def table(self, world: World) -> np.ndarray:
         """Features of every viewpoint of ``world``, shape (V, 36, dim) float32."""

@@ -234,6 +234,10 @@ class Task(ABC):
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default: the task's validation splits)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
 
+    def apply_eval_options(self, args: Any) -> None:
+        """Apply this task's own ``langnav eval`` flags (from :meth:`add_eval_options`) once the
+        task is set up from the checkpoint."""
+
     @classmethod
     def run_eval(cls, args: Any) -> int:
         """Body of ``langnav eval TASK`` (default: evaluate a checkpoint on its splits)."""
@@ -242,6 +246,7 @@ class Task(ABC):
         if args.metrics:
             check_writable(args.metrics)  # before the evaluation, not after
         task, model = cls.from_checkpoint(args.checkpoint)
+        task.apply_eval_options(args)
         splits = args.split or task.eval_splits()
         out = {}
         with torch.no_grad():
@@ -256,12 +261,18 @@ class Task(ABC):
         return 0
 
     @classmethod
+    def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
+        """The config a checkpoint was trained with, as overrides of today's defaults (a task
+        whose defaults changed fills in what older checkpoints did not write)."""
+        return ckpt["config"]
+
+    @classmethod
     def from_checkpoint(cls, checkpoint: str | Path) -> tuple[Task, nn.Module]:
         """The task set up from a checkpoint's config, with the trained model (eval mode)."""
         from langnav.config import apply_overrides
 
         ckpt = load_checkpoint(checkpoint, cls.name)
-        task = cls(apply_overrides(cls.config_class(), ckpt["config"], source=str(checkpoint)))
+        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=str(checkpoint)))
         task.setup(None)
         task.check_checkpoint(ckpt.get("extra", {}), str(checkpoint))
         model = task.build_model()

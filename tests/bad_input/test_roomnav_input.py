@@ -322,3 +322,81 @@ def test_eval_with_a_checkpoint_that_does_not_fit(tmp_path, capsys, change, culp
     save_checkpoint(ckpt, payload)
     code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen"], capsys)
     assert_clear_error(code, err, str(ckpt), culprit)
+
+
+# ----- self-supervised imitation at evaluation (--sil-*) ------------------------------------------------
+def _saved_roomnav_checkpoint(tmp_path, name: str, **heads: bool):
+    """A roomnav checkpoint of a fresh tiny model with exactly the given heads on."""
+    from langnav.checkpoints import save_checkpoint
+    from langnav.config import apply_overrides, parse_set, to_dict
+    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+
+    switches = [f"model.{h}={str(heads.get(h, False)).lower()}" for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn")]
+    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set([*TINY_TASK[1::2], "model.hidden=16", "model.re_hidden=16", *switches])))
+    task.setup(None)
+    assert task.config.model.heads == [h for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn") if heads.get(h)]
+    ckpt = tmp_path / name
+    save_checkpoint(ckpt, {"task": "roomnav", "model": task.build_model().state_dict(), "config": to_dict(task.config), "extra": task.checkpoint_extra()})
+    return ckpt
+
+
+@pytest.mark.fault("roomnav config values")
+@pytest.mark.parametrize(
+    "flag, value, message",
+    [
+        ("--sil-steps", "-1", ">= 0"),
+        ("--sil-steps", "abc", "expects an integer, got 'abc'"),
+        ("--sil-steps", "2.5", "expects an integer"),
+        ("--sil-steps", "501", "<= 500"),
+        ("--sil-updates", "0", ">= 1"),
+        ("--sil-noise", "-0.1", ""),
+        ("--sil-noise", "nan", ""),
+    ],
+    ids=["negative steps", "steps not a number", "fractional steps", "too many steps", "no updates", "negative noise", "nan noise"],
+)
+def test_eval_refuses_bad_sil_flags(tmp_path, capsys, flag: str, value: str, message: str) -> None:
+    metrics = tmp_path / "out" / "m.json"
+    code, out, err = run_cli(["eval", "roomnav", "--checkpoint", tmp_path / "missing.pt", flag, value, "--metrics", metrics], capsys)
+    assert code == 2, (code, err)
+    line = assert_clear_error(code, err, f"argument {flag}", message)
+    assert "missing.pt" not in line  # the flag is refused before the checkpoint is read
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.fault("roomnav checkpoint")
+@pytest.mark.parametrize(
+    "heads, culprits",
+    [
+        ({}, ("room recognizer",)),
+        ({"cp_next": True, "cp_rs": True, "sg_crd": True, "sg_pn": True}, ("room recognizer", "model.re")),
+        ({"re": True, "cp_next": True}, ("model.sg_crd", "model.sg_pn")),
+    ],
+    ids=["baseline", "without RE", "RE without a grounding head"],
+)
+def test_sil_on_a_checkpoint_it_cannot_adapt(tmp_path, capsys, heads: dict, culprits: tuple[str, ...]) -> None:
+    from .conftest import assert_nothing_written
+
+    ckpt = _saved_roomnav_checkpoint(tmp_path, "no_re.pt", **heads)
+    out_dir = tmp_path / "out"
+    metrics = out_dir / "m.json"
+    code, out, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--sil-steps", "20", "--metrics", metrics], capsys)
+    assert code == 2
+    line = assert_clear_error(code, err, str(ckpt), *culprits)
+    assert len([x for x in err.strip().splitlines() if x.strip()]) == 1, err
+    assert line.startswith("langnav: error: ")
+    assert not metrics.exists()
+    assert_nothing_written(out_dir, set())
+    assert "val_unseen:" not in out
+
+
+@pytest.mark.fault("roomnav checkpoint", expect="result")
+def test_sil_steps_zero_is_no_sil_even_without_the_recognizer(tmp_path, capsys) -> None:
+    """``--sil-steps 0`` (the documented "none") evaluates a baseline checkpoint as without the flag."""
+    ckpt = _saved_roomnav_checkpoint(tmp_path, "base.pt")
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--sil-steps", "0", "--metrics", a], capsys)
+    assert code == 0, err
+    code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", b], capsys)
+    assert code == 0, err
+    got = json.loads(a.read_text())
+    assert got == json.loads(b.read_text()) and "sil_steps" not in got["val_unseen"]

@@ -50,8 +50,10 @@ from langnav.tasks.roomnav.episodes import (
     RoomNavEpisode,
     build_episodes,
 )
+from langnav.tasks.roomnav.labels import current_room_labels, passed_questions, sector_labels, sequence_targets
 from langnav.tasks.roomnav.metrics import episode_metrics, roomnav_metrics
 from langnav.tasks.roomnav.rooms import RoomMap
+from langnav.tasks.roomnav.sil import SILConfig
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.text.vocab import Tokenizer
 from langnav.world.geometry import VIEW_HEADINGS, wrap_angle
@@ -72,6 +74,11 @@ class RoomNavTaskConfig:
     """Actions an agent may take before its episode is truncated."""
     max_length: Annotated[int, Range(ge=2, le=200)] = 20
     """Instruction tokens kept (including ``<EOS>``); the paraphrases have at most 10 words."""
+    perception: Literal["objects", "full"] = "objects"
+    """What a view's feature holds: ``"objects"`` — surfaces, depth and the objects in view, so which
+    room the agent sees must be inferred from its contents, as from an image; ``"full"`` — also the
+    image fraction of each room type (the follower's procedural features), which gives rooms away
+    and makes the task much easier (see the docs on sizing the task)."""
 
 
 def _default_train() -> TrainConfig:
@@ -91,17 +98,24 @@ def _default_train() -> TrainConfig:
     )
 
 
+def _full_model() -> RoomNavigatorConfig:
+    return RoomNavigatorConfig(cp_next=True, cp_rs=True, re=True, sg_crd=True, sg_pn=True)
+
+
 @dataclass
 class RoomNavConfig:
-    """Everything ``langnav train roomnav`` reads (the default is the baseline navigator)."""
+    """Everything ``langnav train roomnav`` reads (the default is the full navigator)."""
 
     synth: SynthConfig = field(default_factory=SynthConfig)
     """Procedural houses (their routes are not used: RoomNav samples its own episodes)."""
     data: RoomNavDataConfig = field(default_factory=RoomNavDataConfig)
     """Episodes per split, target room types, distance range."""
     task: RoomNavTaskConfig = field(default_factory=RoomNavTaskConfig)
-    model: RoomNavigatorConfig = field(default_factory=RoomNavigatorConfig)
+    model: RoomNavigatorConfig = field(default_factory=_full_model)
+    """The full Semantically Grounded Navigator by default (every head on; ``--preset baseline`` for none)."""
     train: TrainConfig = field(default_factory=_default_train)
+    sil: SILConfig = field(default_factory=SILConfig)
+    """Self-supervised imitation at evaluation (off unless ``steps > 0``)."""
 
 
 @dataclass
@@ -122,13 +136,13 @@ class EpisodeSet:
 
 @dataclass
 class BatchResult:
-    """What one batch of episodes gives: the summed imitation loss, the decisions it sums over, the
-    env (trajectories) and which agents ended with STOP."""
+    """What one batch of episodes gives: the loss terms (each a mean; empty without learning),
+    the env (trajectories), which agents ended with STOP and the room types each stood in."""
 
-    loss: torch.Tensor
-    decisions: int
+    terms: dict[str, torch.Tensor]
     env: BatchNavEnv
     stopped: np.ndarray
+    passed: np.ndarray
 
 
 @register_task
@@ -140,15 +154,31 @@ class RoomNavTask(Task):
     eval_help = "evaluate a RoomNav checkpoint (SR, SR_stop, SPL, non-stop SPL, steps, SR by difficulty)"
     config_class = RoomNavConfig
 
+    @classmethod
+    def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
+        """A checkpoint written before the heads existed (no head switches in its model section,
+        no ``task.perception``) is the baseline navigator on the full perception features."""
+        config = dict(ckpt["config"])
+        model = dict(config.get("model") or {})
+        if isinstance(ckpt["config"].get("model"), dict) and "re" not in model:
+            model.update(dict.fromkeys(("cp_next", "cp_rs", "re", "sg_crd", "sg_pn"), False))
+            config["model"] = model
+            config["task"] = {"perception": "full", **dict(config.get("task") or {})}
+        return config
+
     def __init__(self, config: RoomNavConfig | None = None) -> None:
         super().__init__(config)
         self.rooms: RoomMap | None = None
         self.tokenizer: Tokenizer | None = None
         self.features: np.ndarray | None = None
+        self.room_views: np.ndarray | None = None
+        """(V, 36, T) ground-truth image fraction of each room type per view (labels, never an input)."""
         self.difficulty: Difficulty | None = None
         self.nearest: np.ndarray | None = None
         """(V, T) nearest target viewpoint of each room type from each viewpoint (the teacher's goals)."""
         self.splits: dict[str, EpisodeSet] = {}
+        self.checkpoint_file = "the model"
+        """The checkpoint the model came from, for error messages (set by :meth:`check_checkpoint`)."""
 
     @property
     def config(self) -> RoomNavConfig:
@@ -166,8 +196,14 @@ class RoomNavTask(Task):
         data = build_episodes(synth, self.config.data)
         self.rooms = data.rooms
         world = data.rooms.world
-        self.features = ProceduralFeatures(synth.houses).table(world)
+        store = ProceduralFeatures(synth.houses, room_types=self.config.task.perception == "full")
+        self.features = store.table(world)
+        self.room_views = store.room_fractions(world)
         self.nearest = self.rooms.nearest_of_type()
+        self.crd_labels = current_room_labels(self.rooms)
+        self.house_types = np.zeros((len(world.scans), len(self.rooms.types)), dtype=bool)
+        for k in range(len(world.scans)):
+            self.house_types[k, self.rooms.types_in(k)] = True
         train = data.episodes["train"]
         self.tokenizer = Tokenizer.build([e.instruction for e in train] + list(self.rooms.types), min_count=1)
         self.difficulty = Difficulty.fit(train)
@@ -208,14 +244,22 @@ class RoomNavTask(Task):
     def build_model(self) -> nn.Module:
         """A fresh base navigator sized for this vocabulary, these features and the action space."""
         cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag)
-        return RoomNavigator(self.config.model, len(self.tokenizer), int(self.features.shape[2]), cand_dim, self.config.task.action_space)
+        return RoomNavigator(self.config.model, len(self.tokenizer), int(self.features.shape[2]), cand_dim, self.config.task.action_space, room_tokens=self.room_tokens())
+
+    def room_tokens(self) -> torch.Tensor:
+        """(T, W) token ids of each room type's name (no ``<EOS>``), 0-padded."""
+        ids = [self.tokenizer.encode(t, eos=False) for t in self.rooms.types]
+        out = torch.zeros(len(ids), max(len(i) for i in ids), dtype=torch.long)
+        for k, i in enumerate(ids):
+            out[k, : len(i)] = torch.tensor(i)
+        return out
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary (hash and tokens), feature size and the difficulty thresholds."""
         return {
             "vocab_hash": self.tokenizer.hash,
             "vocab": list(self.tokenizer.tokens),
-            "features": "procedural perception",
+            "features": f"procedural perception ({self.config.task.perception})",
             "feature_dim": int(self.features.shape[2]),
             "difficulty": {"easy_max": self.difficulty.easy_max, "medium_max": self.difficulty.medium_max, "episodes": self.difficulty.episodes},
         }
@@ -223,9 +267,16 @@ class RoomNavTask(Task):
     def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
         """A checkpoint must use this vocabulary and feature size; its difficulty thresholds (those
         of its training run) grade this evaluation."""
+        self.checkpoint_file = file
         self.tokenizer.check(extra.get("vocab_hash", "?"), file=file)
         if extra.get("feature_dim") != int(self.features.shape[2]):
             raise LangnavError(f"{file}: built for {extra.get('feature_dim')}-d features, these are {self.features.shape[2]}-d (procedural perception)")
+        ours = f"procedural perception ({self.config.task.perception})"
+        theirs = extra.get("features", ours)
+        if theirs == "procedural perception":  # written before task.perception existed: the full features
+            theirs = "procedural perception (full)"
+        if theirs != ours:
+            raise LangnavError(f"{file}: trained on {extra.get('features')}, this evaluation has {ours} (set task.perception to match)")
         saved = extra.get("difficulty")
         if isinstance(saved, dict):
             try:
@@ -239,10 +290,20 @@ class RoomNavTask(Task):
         type nearest to where it stands now."""
         return lambda env: self.nearest[env.viewpoint, targets]
 
-    def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None) -> BatchResult:
+    def rollout(
+        self,
+        model: nn.Module,
+        data: EpisodeSet,
+        index: np.ndarray,
+        *,
+        feedback: str,
+        teacher_prob: float = 0.5,
+        rng: np.random.Generator | None = None,
+    ) -> BatchResult:
         """Run a batch of episodes with ``feedback`` ``teacher``, ``student`` (samples), ``mix``
-        or ``argmax`` (no loss)."""
+        or ``argmax`` (no loss), and sum the loss terms of the model's heads (:meth:`loss_names`)."""
         from langnav.tasks import runner
+        from langnav.tasks.roomnav.layout import next_room_types
 
         rng = rng or np.random.default_rng()
         goals = self.teacher_goals(data.targets[index])
@@ -250,65 +311,168 @@ class RoomNavTask(Task):
         if feedback not in choosers:
             raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
         choose = choosers[feedback]()
-        agent = NavigatorAgent(model, data.tokens[index], data.lengths[index], visited=self.config.model.visited_flag)
-        acc = {"loss": torch.zeros(()), "decisions": 0}
+        learn = feedback != "argmax"
+        cfg: RoomNavigatorConfig = model.config
+        plan_targets = None
+        if learn and cfg.cp_rs:
+            plan_targets = torch.from_numpy(sequence_targets(self.rooms, [data.episodes[i].room_sequence for i in index], cfg.max_rooms))
+        agent = NavigatorAgent(model, data.tokens[index], data.lengths[index], visited=cfg.visited_flag, plan_targets=plan_targets)
+        sums = {name: torch.zeros(()) for name in self.head_terms(cfg)}
+        counts = dict.fromkeys(sums, 0)
         stopped = np.zeros(len(index), dtype=bool)
+        passed = np.zeros((len(index), len(self.rooms.types)), dtype=bool)
+        last: dict[str, torch.Tensor] = {}
+
+        def add(name: str, value: torch.Tensor, count: int) -> None:
+            sums[name] = sums[name] + value
+            counts[name] += count
 
         def on_step(out: StepOutput, act: np.ndarray, obs: dict[str, np.ndarray], env: BatchNavEnv) -> None:
-            stopped[(act == STOP) & ~env.done] = True
-            if feedback == "argmax":
+            active = ~env.done
+            stopped[(act == STOP) & active] = True
+            vp = env.viewpoint
+            passed[active] |= self.crd_labels[vp[active]] > 0
+            if not learn:
                 return
+            rows = torch.from_numpy(np.flatnonzero(active))
+            here = vp[active]
             known = getattr(choose, "target", None)  # the teacher's actions, when the chooser has them
             target = known if known is not None else env.shortest_path_actions(goals(env))  # -1 for ended agents
-            acc["loss"] = acc["loss"] + F.cross_entropy(out.logits, torch.from_numpy(target), ignore_index=-1, reduction="sum")
-            acc["decisions"] += int((~env.done).sum())
+            add("action", F.cross_entropy(out.logits, torch.from_numpy(target), ignore_index=-1, reduction="sum"), len(rows))
+            if cfg.sg_pn:
+                mask = torch.from_numpy(active)[:, None]
+                last["stage1"] = torch.where(mask, out.extras["stage1"], last["stage1"]) if "stage1" in last else out.extras["stage1"]
+            if cfg.re:
+                re_logits = out.extras["re_logits"][rows]
+                current = torch.from_numpy(self.rooms.vp_type[here])
+                rel = torch.from_numpy(wrap_angle(VIEW_HEADINGS[None, :] - obs["heading"][active][:, None]).astype(np.float32))
+                sectors = sector_labels(torch.from_numpy(self.room_views[here]), rel)
+                bce = F.binary_cross_entropy_with_logits(re_logits[:, 1:], sectors, reduction="sum") / 3
+                add("recognizer", F.cross_entropy(re_logits[:, 0], current, ignore_index=-1, reduction="sum") + bce, len(rows))
+            if cfg.sg_crd:
+                crd = torch.from_numpy(self.crd_labels[here])
+                add("current_room", F.binary_cross_entropy_with_logits(out.extras["crd_logits"][rows], crd, reduction="sum"), len(rows))
+            if cfg.cp_next:
+                nxt = next_room_types(self.rooms, here, goals(env)[active])
+                add("next_room", F.cross_entropy(out.extras["next_logits"][rows], torch.from_numpy(nxt), ignore_index=-1, reduction="sum"), int((nxt >= 0).sum()))
 
         env = runner.run_episodes(self.env, agent, choose, data.starts[index], data.headings[index], on_step=on_step)
-        return BatchResult(acc["loss"], acc["decisions"], env, stopped)
+        if learn and cfg.cp_rs:
+            logits = agent.plan_logits
+            add("room_sequence", F.cross_entropy(logits.flatten(0, 1), plan_targets.flatten(), ignore_index=-1, reduction="sum"), int((plan_targets >= 0).sum()))
+        if learn and cfg.sg_pn:
+            present = self.house_types[self.rooms.world.scan_of[data.starts[index]]]
+            rooms, answers = passed_questions(passed, present, rng)
+            logits = model.passed_logits(last["stage1"], torch.from_numpy(rooms))
+            add("passed_room", F.binary_cross_entropy_with_logits(logits, torch.from_numpy(answers), reduction="sum"), len(index))
+        terms = {name: sums[name] / max(1, counts[name]) for name in sums} if learn else {}
+        return BatchResult(terms, env, stopped, passed)
+
+    @staticmethod
+    def head_terms(cfg: RoomNavigatorConfig) -> list[str]:
+        """Loss terms of a navigator config: ``action`` and one per head switched on."""
+        names = {"cp_next": "next_room", "cp_rs": "room_sequence", "re": "recognizer", "sg_crd": "current_room", "sg_pn": "passed_room"}
+        return ["action"] + [names[h] for h in cfg.heads]
 
     def loss_names(self, stage: StageConfig) -> list[str]:
-        """``action``: cross-entropy of the teacher's action per decision."""
-        return ["action"]
+        """``action`` (cross-entropy of the teacher's action per decision) and, per head switched
+        on: ``next_room`` (CP_Nxt, cross-entropy per decision with a next room), ``room_sequence``
+        (CP_RS, cross-entropy per decoded room), ``recognizer`` (RE: current-room cross-entropy
+        plus the sectors' mean multi-label cross-entropy, per decision), ``current_room``
+        (SG_CRD, multi-label cross-entropy per decision) and ``passed_room`` (SG_PN, binary
+        cross-entropy per episode)."""
+        return self.head_terms(self.config.model)
 
     def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-        """The imitation term on a random batch of training episodes (and their success to log)."""
+        """The loss terms on a random batch of training episodes (and their success to log)."""
         data = self.split_for(stage)
         index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
         roll = self.rollout(model, data, index, feedback=stage.feedback, teacher_prob=stage.teacher_prob, rng=rng)
         eps = [data.episodes[i] for i in index]
         per = episode_metrics(self.rooms, eps, roll.env.trajectory_indices(), stopped=roll.stopped)
-        return {"action": roll.loss / max(1, roll.decisions)}, {"train_SR": float(per["SR"].mean())}
+        return roll.terms, {"train_SR": float(per["SR"].mean())}
 
     # ----- evaluation -------------------------------------------------------------------------
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy episodes on a split: :func:`roomnav_metrics` (and the R2R-format results file when asked)."""
+        """Greedy episodes on a split: :func:`roomnav_metrics` (and the R2R-format results file when asked).
+
+        With ``sil.steps > 0`` each house of the split first adapts a copy of the model by
+        self-supervised imitation (:func:`~langnav.tasks.roomnav.sil.adapt`) on its episodes, and
+        that copy navigates them; the metrics then also hold ``sil_steps``."""
         from langnav.tasks.r2r.results import write_results
+        from langnav.tasks.roomnav.sil import adapt, check_model
 
         data = self.splits[split]
+        sil = self.config.sil
+        if sil.steps:
+            check_model(model, self.checkpoint_file)
+            scans = np.array([e.scan for e in data.episodes])
+            batches = [(np.flatnonzero(scans == s), s) for s in dict.fromkeys(scans.tolist())]
+        else:
+            batches = [(np.arange(lo, min(lo + EVAL_BATCH, len(data))), None) for lo in range(0, len(data), EVAL_BATCH)]
         was = model.training
         model.eval()
+        order: list[np.ndarray] = []
         trajectories: list[np.ndarray] = []
         stopped: list[np.ndarray] = []
         results: dict[str, list] = {}
-        with torch.no_grad():
-            for lo in range(0, len(data), EVAL_BATCH):
-                index = np.arange(lo, min(lo + EVAL_BATCH, len(data)))
-                roll = self.rollout(model, data, index, feedback="argmax")
-                trajectories += roll.env.trajectory_indices()
-                stopped.append(roll.stopped)
-                if results_path is not None:
-                    for i, traj in zip(index, roll.env.trajectories()):
-                        results[data.episodes[i].episode_id] = traj
+        for index, scan in batches:
+            navigator = adapt(self, model, data, index, sil, scan, file=self.checkpoint_file) if scan is not None else model
+            with torch.no_grad():
+                roll = self.rollout(navigator, data, index, feedback="argmax")
+            order.append(index)
+            trajectories += roll.env.trajectory_indices()
+            stopped.append(roll.stopped)
+            if results_path is not None:
+                for i, traj in zip(index, roll.env.trajectories()):
+                    results[data.episodes[i].episode_id] = traj
         model.train(was)
         if results_path is not None:
             write_results(results_path, results)
-        return roomnav_metrics(self.rooms, data.episodes, trajectories, self.difficulty, stopped=np.concatenate(stopped) if stopped else None)
+        episodes = [data.episodes[i] for i in np.concatenate(order)] if order else []
+        metrics = roomnav_metrics(self.rooms, episodes, trajectories, self.difficulty, stopped=np.concatenate(stopped) if stopped else None)
+        if sil.steps:
+            metrics["sil_steps"] = sil.steps
+        return metrics
+
+    @classmethod
+    def add_eval_options(cls, parser: Any) -> None:
+        """The default flags and self-supervised imitation's."""
+        from langnav.config import field_flag
+        from langnav.tasks.roomnav.sil import SILConfig
+
+        super().add_eval_options(parser)
+        parser.add_argument("--sil-steps", type=field_flag(SILConfig, "steps"), default=None, help="self-supervised imitation: explore this many steps per episode in each house, adapt, then navigate (default 0: none)")
+        parser.add_argument("--sil-noise", type=field_flag(SILConfig, "re_noise"), default=None, help="standard deviation of the perception noise on the room recognizer's input during SIL (default 0.1)")
+        parser.add_argument("--sil-updates", type=field_flag(SILConfig, "updates"), default=None, help="Adam steps on the pseudo-labels per house (default 5)")
+
+    def apply_eval_options(self, args: Any) -> None:
+        """``--sil-*`` into the ``sil`` section of the config."""
+        for flag, key in (("sil_steps", "steps"), ("sil_noise", "re_noise"), ("sil_updates", "updates")):
+            value = getattr(args, flag, None)
+            if value is not None:
+                setattr(self.config.sil, key, value)
 
 
 class NavigatorAgent:
-    """The base navigator as a runner agent: instructions encoded once, LSTM state and previous action kept."""
+    """The navigator as a runner agent: instructions encoded once, the room-sequence plan decoded
+    at the first step (and, with ``plan_targets``, CP_RS's teacher-forced logits for its loss),
+    LSTM state and previous action kept.
 
-    def __init__(self, model: RoomNavigator, tokens: np.ndarray, lengths: np.ndarray, *, visited: bool = True) -> None:
+    ``re_noise`` adds Gaussian noise of that standard deviation to what the room recognizer sees
+    (drawn from ``generator``), the perception noise of self-supervised imitation."""
+
+    def __init__(
+        self,
+        model: RoomNavigator,
+        tokens: np.ndarray,
+        lengths: np.ndarray,
+        *,
+        visited: bool = True,
+        plan_targets: torch.Tensor | None = None,
+        re_noise: float = 0.0,
+        generator: torch.Generator | None = None,
+    ) -> None:
         self.model = model
         tokens_t, lengths_t = torch.from_numpy(tokens), torch.from_numpy(lengths)
         self.instruction = model.encode(tokens_t[:, : int(lengths_t.max())], lengths_t)
@@ -316,12 +480,28 @@ class NavigatorAgent:
         self.prev = model.start_action(len(lengths))
         self.rows = torch.arange(len(lengths))
         self.visited = visited
+        self.plan_targets = plan_targets
+        self.plan: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.plan_logits: torch.Tensor | None = None
+        """CP_RS's logits (B, L, T + 1) once the plan is made."""
+        self.re_noise = re_noise
+        self.generator = generator
 
     def act(self, obs: dict[str, np.ndarray]) -> StepOutput:
         """Logits of this step."""
         pano, _, cand, mask = follower_inputs(obs, visited=self.visited)
         rel = torch.from_numpy(wrap_angle(VIEW_HEADINGS[None, :] - obs["heading"][:, None]).astype(np.float32))
-        return self.model.step(self.instruction, self.state, self.prev, pano, rel, cand, mask)
+        if self.model.decoder is not None and self.plan is None:
+            # the navigator attends over the greedy decoding, as it will at evaluation; the
+            # teacher-forced pass on the true sequence is only what CP_RS's loss reads
+            states, logits, plan_mask = self.model.plan(self.instruction, pano, rel)
+            self.plan, self.plan_logits = (states, plan_mask), logits
+            if self.plan_targets is not None:
+                self.plan_logits = self.model.plan(self.instruction, pano, rel, self.plan_targets)[1]
+        re_pano = None
+        if self.re_noise > 0 and self.model.recognizer is not None:
+            re_pano = pano + self.re_noise * torch.randn(pano.shape, generator=self.generator)
+        return self.model.step(self.instruction, self.state, self.prev, pano, rel, cand, mask, plan=self.plan, re_panorama=re_pano)
 
     def advance(self, out: StepOutput, actions: np.ndarray) -> None:
         """Keep the new state; the chosen action becomes the previous-action input."""
@@ -329,4 +509,3 @@ class NavigatorAgent:
         a_t = torch.from_numpy(np.maximum(actions, 0))
         options = out.extras["options"]
         self.prev = options[self.rows, a_t] if options.numel() else a_t
-

@@ -437,9 +437,24 @@ def projection(raw: int, dim: int = PERCEPTION_DIM) -> np.ndarray:
     return m
 
 
-def perception_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | None = None) -> np.ndarray:
-    """Projected, noisy features of every view (n, 36, PERCEPTION_DIM) float32."""
-    raw = raw_features(house, boxes, priors).astype(np.float64)
+def perception_features(
+    house: House,
+    boxes: ViewBoxes | None = None,
+    priors: Priors | None = None,
+    *,
+    room_types: bool = True,
+    raw: np.ndarray | None = None,
+) -> np.ndarray:
+    """Projected, noisy features of every view (n, 36, PERCEPTION_DIM) float32.
+
+    With ``room_types=False`` the first ``T`` raw entries (the image fraction of each room type)
+    are left out before the projection (:func:`projection` of the shorter vector): the camera then
+    sees surfaces, depth and objects only, and which room it looks at must be inferred from them,
+    as from a real image. ``raw`` reuses a :func:`raw_features` result of the same house."""
+    priors = priors or load_priors()
+    raw = (raw if raw is not None else raw_features(house, boxes, priors)).astype(np.float64)
+    if not room_types:
+        raw = raw[..., len(priors.room_types) :]
     feats = raw @ projection(raw.shape[-1])
     seed = int(house.seed) % (2**63)
     for i in range(len(feats)):

@@ -1,0 +1,9 @@
+# Base navigator + common-sense planning: the next-room head (CP_Nxt, fed to stage 2) and the
+# room-sequence decoder (CP_RS) whose states the actions attend over. The "+ CP" row.
+#   langnav train roomnav --preset cp --out RUN
+model:
+  cp_next: true
+  cp_rs: true
+  re: false
+  sg_crd: false
+  sg_pn: false

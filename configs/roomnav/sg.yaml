@@ -1,0 +1,10 @@
+# Base navigator + semantic grounding: the room recognizer (RE, fed to stage 2), current-room
+# detection (SG_CRD) and the passed-room question (SG_PN) on the stage-1 state. The "+ SG" row, and
+# with `langnav eval roomnav --sil-steps 20` the "+ SG + SIL" row.
+#   langnav train roomnav --preset sg --out RUN
+model:
+  cp_next: false
+  cp_rs: false
+  re: true
+  sg_crd: true
+  sg_pn: true

@@ -1,0 +1,207 @@
+"""RoomNav: the Semantically Grounded Navigator's Table 1 on unseen houses, the SIL sweep, the PCA plot.
+
+Trains the presets ``baseline``, ``cp`` (CP_Nxt + CP_RS), ``sg`` (RE + SG_CRD + SG_PN) and ``full``
+(all heads; the default of ``langnav train roomnav``) once per seed — normal run folders, one torch
+thread each, ``--jobs`` at a time; finished runs are reused — and evaluates each best checkpoint
+(chosen on val_unseen, as every λ was) on the held-out ``test`` houses, without and with
+self-supervised imitation (``langnav eval roomnav --sil-steps T``). Rows:
+
+* Baseline; + CP; + SG; + SG + SIL (t = 20); + CP + SG; + CP + SG + SIL (t = 20);
+* the SIL exploration sweep t ∈ {0, 20, 40, 60} on the full model (and on + SG).
+
+Each cell is the mean over seeds with a 95 % bootstrap CI (scipy.stats.bootstrap, percentile). The
+script prints and writes ``roomnav_table1.md`` / ``.json`` and checks the issue's targets: full +
+SIL ≥ 1.3 × baseline SR; CP's gain larger on medium / hard than on easy; SIL at t = 20 above no SIL.
+It also writes ``roomnav_sil_pca.png``: a 2-d PCA of the room-word embeddings (the navigator's word
+embeddings averaged over each room name) of the first seed's full model before and after SIL in
+the first test house.
+
+    python scripts/reproduce_roomnav.py --seeds 0,1,2 --runs runs/roomnav_table --out-dir docs/tables
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+PRESETS = ("baseline", "cp", "sg", "full")
+ROWS = (
+    ("Baseline", "baseline", 0),
+    ("+ CP (CP_Nxt + CP_RS)", "cp", 0),
+    ("+ SG (RE + SG_CRD + SG_PN)", "sg", 0),
+    ("+ SG + SIL", "sg", 20),
+    ("+ CP + SG", "full", 0),
+    ("+ CP + SG + SIL", "full", 20),
+)
+REFERENCE = {"Baseline": 0.25, "+ CP (CP_Nxt + CP_RS)": 0.30, "+ SG (RE + SG_CRD + SG_PN)": 0.28, "+ SG + SIL": 0.36, "+ CP + SG + SIL": 0.39}
+"""Unseen-test SR of the reference study (House3D; '+ CP' is its '+ CS')."""
+COLUMNS = ("SR", "SPL", "nonstop_SPL", "steps", "SR_easy", "SR_medium", "SR_hard")
+SPLIT = "test"
+
+
+def bin_path(name: str) -> str:
+    return str(Path(sys.executable).parent / name)
+
+
+def call(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+
+
+def train(preset: str, seed: int, runs: Path) -> tuple[Path, float]:
+    """Train one preset and seed (skipped when its metrics exist); the run folder and minutes."""
+    out = runs / f"{preset}_s{seed}"
+    if (out / "metrics" / "val_unseen.json").exists():
+        return out, float("nan")
+    t0 = time.time()
+    call([bin_path("langnav"), "train", "roomnav", "--preset", preset, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
+    return out, (time.time() - t0) / 60
+
+
+def evaluate(run: Path, sil: int) -> dict[str, float]:
+    """Test-split metrics of a run's best checkpoint with SIL of ``sil`` steps (cached in the run folder)."""
+    path = run / "metrics" / f"{SPLIT}_sil{sil}.json"
+    if not path.exists():
+        call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-steps", str(sil), "--metrics", str(path)])
+    return json.loads(path.read_text())[SPLIT]
+
+
+def ci(values: list[float]) -> tuple[float, float, float]:
+    """Mean and 95 % bootstrap CI (percentile) over seeds."""
+    from scipy.stats import bootstrap
+
+    v = np.asarray(values, dtype=np.float64)
+    if len(v) < 2 or np.all(v == v[0]):
+        return float(v.mean()), float(v.mean()), float(v.mean())
+    res = bootstrap((v,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile", random_state=0)
+    return float(v.mean()), float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def cell(values: list[float], digits: int = 3) -> str:
+    m, lo, hi = ci(values)
+    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def pca_plot(run: Path, path: Path, sil: int) -> str:
+    """Room-word embeddings of ``run``'s best model before and after SIL in the first test house."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import torch
+
+    from langnav.tasks.roomnav.sil import adapt
+    from langnav.tasks.roomnav.task import RoomNavTask
+
+    torch.set_num_threads(1)
+    task, model = RoomNavTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    task.config.sil.steps = sil
+    data = task.splits[SPLIT]
+    scans = np.array([e.scan for e in data.episodes])
+    scan = scans[0]
+    index = np.flatnonzero(scans == scan)
+    with torch.no_grad():
+        before = model.room_embeddings().numpy()
+    adapted = adapt(task, model, data, index, task.config.sil, str(scan))
+    with torch.no_grad():
+        after = adapted.room_embeddings().numpy()
+    both = np.concatenate([before, after])
+    centre = both.mean(0)
+    _, _, vt = np.linalg.svd(both - centre, full_matrices=False)
+    b2, a2 = (before - centre) @ vt[:2].T, (after - centre) @ vt[:2].T
+    fig, ax = plt.subplots(figsize=(7, 6))
+    ax.scatter(b2[:, 0], b2[:, 1], color="tab:blue", label="trained")
+    ax.scatter(a2[:, 0], a2[:, 1], color="tab:orange", label=f"after SIL (t = {sil}, house {scan})")
+    for k, name in enumerate(task.rooms.types):
+        ax.annotate("", xy=a2[k], xytext=b2[k], arrowprops={"arrowstyle": "->", "color": "0.5"})
+        ax.annotate(name, b2[k], fontsize=8)
+    ax.set_title("Room-word embeddings (PCA), before and after self-supervised imitation")
+    ax.set_xlabel("PC 1")
+    ax.set_ylabel("PC 2")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    shift = float(np.linalg.norm(after - before, axis=1).mean() / np.linalg.norm(before, axis=1).mean())
+    return f"{path} (mean relative shift of a room embedding: {shift:.4f})"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--runs", type=Path, default=Path("runs/roomnav_table"))
+    p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
+    p.add_argument("--sil", default="0,20,40,60", help="SIL exploration steps of the sweep")
+    p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
+    args = p.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    sweep = [int(t) for t in args.sil.split(",")]
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+
+    jobs = [(preset, seed) for seed in seeds for preset in PRESETS]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        trained = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
+    minutes = {preset: [trained[(preset, s)][1] for s in seeds] for preset in PRESETS}
+    evals = [(preset, seed, t) for seed in seeds for preset, t in {(r[1], r[2]) for r in ROWS} | {(pr, t) for pr in ("sg", "full") for t in sweep}]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        metrics = dict(zip(evals, pool.map(lambda e: evaluate(trained[(e[0], e[1])][0], e[2]), evals)))
+
+    def values(preset: str, t: int, key: str) -> list[float]:
+        return [float(metrics[(preset, s, t)][key]) for s in seeds]
+
+    lines = [
+        f"RoomNav on the unseen `{SPLIT}` houses: mean [95 % bootstrap CI] over seeds {args.seeds} "
+        f"({metrics[(ROWS[0][1], seeds[0], 0)]['n']} episodes each); best checkpoint by val_unseen SR; SIL = t exploration steps per episode.",
+        "",
+        "| model | SIL t | " + " | ".join(COLUMNS) + " | reference SR |",
+        "|---|---|" + "---|" * len(COLUMNS) + "---|",
+    ]
+    table: dict[str, dict] = {}
+    for name, preset, t in ROWS:
+        row = {key: ci(values(preset, t, key)) for key in COLUMNS}
+        table[name] = {"preset": preset, "sil_steps": t, **{k: {"mean": v[0], "low": v[1], "high": v[2]} for k, v in row.items()}}
+        cells = [cell(values(preset, t, key), 2 if key == "steps" else 3) for key in COLUMNS]
+        lines.append(f"| {name} | {t} | " + " | ".join(cells) + f" | {REFERENCE.get(name, '—')} |")
+    lines += ["", "SIL exploration sweep (test SR; mean [95 % CI] over seeds):", "", "| model | " + " | ".join(f"t = {t}" for t in sweep) + " |", "|---|" + "---|" * len(sweep)]
+    sweep_out: dict[str, dict] = {}
+    for preset in ("sg", "full"):
+        lines.append(f"| {preset} | " + " | ".join(cell(values(preset, t, "SR")) for t in sweep) + " |")
+        sweep_out[preset] = {t: dict(zip(("mean", "low", "high"), ci(values(preset, t, "SR")))) for t in sweep}
+
+    base = np.mean(values("baseline", 0, "SR"))
+    full_sil = np.mean(values("full", 20, "SR"))
+    gain = {d: np.mean(values("cp", 0, f"SR_{d}")) - np.mean(values("baseline", 0, f"SR_{d}")) for d in ("easy", "medium", "hard")}
+    sil_gain = {pr: np.mean(values(pr, 20, "SR")) - np.mean(values(pr, 0, "SR")) for pr in ("sg", "full")}
+    checks = {
+        "full + SIL >= 1.3 x baseline SR": (full_sil / base if base else float("inf"), bool(full_sil >= 1.3 * base)),
+        "CP gain on medium and hard > on easy": (gain, bool(gain["medium"] > gain["easy"] and gain["hard"] > gain["easy"])),
+        "SIL t=20 > no SIL (full)": (sil_gain["full"], bool(sil_gain["full"] > 0)),
+        "SIL t=20 > no SIL (+ SG)": (sil_gain["sg"], bool(sil_gain["sg"] > 0)),
+    }
+    lines += ["", "Targets:", ""]
+    for what, (value, ok) in checks.items():
+        shown = {k: round(float(v), 3) for k, v in value.items()} if isinstance(value, dict) else round(float(value), 3)
+        lines.append(f"- {what}: {shown} — {'holds' if ok else 'does NOT hold'}")
+    train_min = {pr: [m for m in v if m == m] for pr, v in minutes.items()}
+    if any(train_min.values()):
+        lines += ["", "Training minutes per run (one torch thread, two runs at a time): " + ", ".join(f"{pr} {np.mean(v):.1f}" for pr, v in train_min.items() if v)]
+    pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 20)
+    lines += ["", f"PCA of the room-word embeddings before / after SIL: {pca}"]
+    text = "\n".join(lines)
+    print(text)
+    (args.out_dir / "roomnav_table1.md").write_text(text + "\n")
+    (args.out_dir / "roomnav_table1.json").write_text(json.dumps({"seeds": seeds, "split": SPLIT, "rows": table, "sil_sweep": sweep_out, "checks": {k: v[1] for k, v in checks.items()}}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
