@@ -128,7 +128,7 @@ class RoomNavSession(Session):
         extra = ckpt.get("extra") or {}
         if not isinstance(ckpt.get("config"), dict) or not isinstance(extra.get("vocab"), list) or "model" not in ckpt:
             raise LangnavError(f"{path}: damaged RoomNav checkpoint (no config, vocabulary or weights)")
-        cfg = apply_overrides(RoomNavConfig(), ckpt["config"], source=str(path))
+        cfg = apply_overrides(RoomNavConfig(), RoomNavTask.saved_config(ckpt), source=str(path))
         tokenizer = Tokenizer(list(extra["vocab"]))
         priors = load_priors(cfg.synth.priors)
         self.house = generate_house(f"repl{args.house_seed}", args.house_seed, priors=priors)

@@ -344,13 +344,13 @@ def _saved_roomnav_checkpoint(tmp_path, name: str, **heads: bool):
 @pytest.mark.parametrize(
     "flag, value, message",
     [
-        ("--sil-steps", "-1", ">= 0"),
+        ("--sil-steps", "-1", "must be an integer in [0, 500], got -1"),
         ("--sil-steps", "abc", "expects an integer, got 'abc'"),
         ("--sil-steps", "2.5", "expects an integer"),
-        ("--sil-steps", "501", "<= 500"),
-        ("--sil-updates", "0", ">= 1"),
-        ("--sil-noise", "-0.1", ""),
-        ("--sil-noise", "nan", ""),
+        ("--sil-steps", "501", "got 501"),
+        ("--sil-updates", "0", "must be an integer in [1, 1000], got 0"),
+        ("--sil-noise", "-0.1", "must be a finite number >= 0, got -0.1"),
+        ("--sil-noise", "nan", "finite"),
     ],
     ids=["negative steps", "steps not a number", "fractional steps", "too many steps", "no updates", "negative noise", "nan noise"],
 )
@@ -400,3 +400,12 @@ def test_sil_steps_zero_is_no_sil_even_without_the_recognizer(tmp_path, capsys) 
     assert code == 0, err
     got = json.loads(a.read_text())
     assert got == json.loads(b.read_text()) and "sil_steps" not in got["val_unseen"]
+
+
+@pytest.mark.fault("roomnav config values")
+def test_training_with_sil_on_a_model_without_the_recognizer_is_refused_before_anything_runs(tmp_path, capsys) -> None:
+    """``sil.steps`` on a run whose model cannot be adapted fails at once, not at the first evaluation."""
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "roomnav", "--preset", "baseline", "--out", run, *TINY_TASK, "--set", "sil.steps=5"], capsys)
+    assert_clear_error(code, err, "sil.steps", "model.re")
+    assert not run.exists() or not any(run.iterdir())

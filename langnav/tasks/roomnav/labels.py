@@ -72,6 +72,6 @@ def passed_questions(passed: np.ndarray, present: np.ndarray, rng: np.random.Gen
     answer = np.where(yes_ok & no_ok, rng.random(B) < 0.5, yes_ok)
     pool = np.where(answer[:, None], passed, no)
     pool[~pool.any(1)] = True  # never happens for a real episode; keeps the draw defined
-    weights = pool / pool.sum(1, keepdims=True)
-    rooms = (weights.cumsum(1) > rng.random(B)[:, None]).argmax(1)
+    counts = pool.cumsum(1)  # whole numbers: the draw is exact
+    rooms = (counts > (rng.random(B) * counts[:, -1])[:, None]).argmax(1)
     return rooms.astype(np.int64), answer.astype(np.float32)

@@ -121,7 +121,10 @@ def adapt(task: RoomNavTask, model: RoomNavigator, data: EpisodeSet, index: np.n
     rooms, answers = passed_questions(passed, present, rng)
     rooms_t, answers_t = torch.from_numpy(rooms), torch.from_numpy(answers)
 
-    with torch.enable_grad():  # evaluation may run under no_grad
+    # evaluation may run under no_grad; the replay's dropout draws from a generator seeded here,
+    # not from (and without disturbing) the global one
+    with torch.enable_grad(), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
         adapted = _fit(model, actions, pseudo, rooms_t, answers_t, tokens, lengths, starts, headings, env, config)
     adapted.eval()
     return adapted

@@ -7,21 +7,29 @@ instructions plus every room-type name (so no room word is ever ``<UNK>``). The 
 thresholds are fitted on the training episodes and written to ``RUN/difficulty.json``; they are
 kept in every checkpoint and evaluation grades every split with them.
 
-Model: the base navigator (:class:`~langnav.models.roomnav.RoomNavigator`), trained by imitation.
-The teacher takes, at every step, the shortest-path action towards the target viewpoint *nearest
-to where the agent stands* (:meth:`RoomMap.nearest_of_type`; at the start this is the episode's
-``goal``), so it says STOP as soon as the agent is inside a room of the target type, and after a
-student's detour it leads to whichever target room is now closest. Loss terms (weighted by a
-stage's ``loss_weights``): ``action``, the cross-entropy of the teacher's action per decision.
-The semantic-grounding and common-sense heads of issue 12 will add their own named terms.
+Perception (``task.perception``): by default (``"objects"``) a view's feature holds surfaces, depth
+and the objects in view but not which room type the pixels belong to, so the agent must infer rooms
+from their contents, as from an image; ``"full"`` adds the room-type fractions (the follower's
+features), with which the task is nearly solved by walking towards the room seen through a door.
+The ground-truth room fractions per view (``room_views``) are labels only, never an input.
+
+Model: the Semantically Grounded Navigator (:class:`~langnav.models.roomnav.RoomNavigator`), every
+head on by default (presets ``baseline``, ``cp``, ``sg``, ``full`` switch them), trained by
+imitation. The teacher takes, at every step, the shortest-path action towards the target viewpoint
+*nearest to where the agent stands* (:meth:`RoomMap.nearest_of_type`; at the start this is the
+episode's ``goal``), so it says STOP as soon as the agent is inside a room of the target type, and
+after a student's detour it leads to whichever target room is now closest. Loss terms (weighted by a
+stage's ``loss_weights``; :meth:`RoomNavTask.loss_names`): ``action`` and one per head switched on
+(``next_room``, ``room_sequence``, ``recognizer``, ``current_room``, ``passed_room``), their labels
+from :mod:`langnav.tasks.roomnav.labels` and :func:`~langnav.tasks.roomnav.layout.next_room_types`.
 
 Evaluation: greedy episodes on ``val_seen`` / ``val_unseen`` (and ``test`` on request) scored by
 :func:`~langnav.tasks.roomnav.metrics.roomnav_metrics` (keys ``n, SR, SR_stop, SPL, nonstop_SPL,
 steps, SR_easy, SR_medium, SR_hard``; success = entering a room of the target type); the
 trajectories go to an R2R-format results file when asked.
 
-The default config is the baseline navigator (the preset ``configs/roomnav/baseline.yaml`` writes it
-out); when the heads land the default becomes the full model and the baseline stays a preset.
+With ``sil.steps > 0`` (``langnav eval roomnav --sil-steps T``) each house is first adapted to by
+self-supervised imitation (:mod:`langnav.tasks.roomnav.sil`).
 """
 
 from __future__ import annotations
@@ -150,7 +158,7 @@ class RoomNavTask(Task):
     """The RoomNav plug-in (see the module docstring)."""
 
     name = "roomnav"
-    description = 'RoomNav: "go to the kitchen" in the procedural houses (base navigator, imitation learning)'
+    description = 'RoomNav: "go to the kitchen" in the procedural houses (Semantically Grounded Navigator, imitation; SIL at evaluation)'
     eval_help = "evaluate a RoomNav checkpoint (SR, SR_stop, SPL, non-stop SPL, steps, SR by difficulty)"
     config_class = RoomNavConfig
 
@@ -168,6 +176,14 @@ class RoomNavTask(Task):
 
     def __init__(self, config: RoomNavConfig | None = None) -> None:
         super().__init__(config)
+        m = self.config.model
+        if self.config.sil.steps and not (m.re and (m.sg_crd or m.sg_pn)):
+            from langnav.config import ConfigError
+
+            raise ConfigError(
+                f"config key 'sil.steps' is {self.config.sil.steps}: self-supervised imitation needs the room recognizer "
+                "(model.re) and current-room detection or the passed-room question (model.sg_crd / model.sg_pn)"
+            )
         self.rooms: RoomMap | None = None
         self.tokenizer: Tokenizer | None = None
         self.features: np.ndarray | None = None
