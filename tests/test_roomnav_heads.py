@@ -381,6 +381,8 @@ def test_preset_switches_exactly_its_heads(name: str):
     cfg = apply_overrides(RoomNavConfig(), load_yaml_overrides(path), source=str(path))  # as `--preset NAME` applies it
     assert cfg.model.heads == PRESET_HEADS[name], (name, cfg.model.heads)
     assert RoomNavTask(cfg).loss_names(cfg.train.stages[0]) == ["action"] + [TERM_OF[h] for h in PRESET_HEADS[name]]
+    for stage in cfg.train.stages:  # a weight naming a term that is off would stop the run at its start
+        assert set(stage.loss_weights) <= set(RoomNavTask(cfg).loss_names(stage)), (name, stage.name, stage.loss_weights)
 
 
 def test_unknown_preset_lists_the_known_ones():

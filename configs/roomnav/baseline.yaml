@@ -9,3 +9,7 @@ model:
   re: false
   sg_crd: false
   sg_pn: false
+train:
+  stages:
+    - {name: teacher, iterations: 600, feedback: teacher}
+    - {name: mix, iterations: 600, feedback: mix, teacher_prob: 0.5}

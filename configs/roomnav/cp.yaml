@@ -7,3 +7,7 @@ model:
   re: false
   sg_crd: false
   sg_pn: false
+train:  # the default stages with the CP terms' weights only
+  stages:
+    - {name: teacher, iterations: 600, feedback: teacher, loss_weights: {next_room: 0.5, room_sequence: 0.5}}
+    - {name: mix, iterations: 600, feedback: mix, teacher_prob: 0.5, loss_weights: {next_room: 0.5, room_sequence: 0.5}}

@@ -8,3 +8,7 @@ model:
   re: true
   sg_crd: true
   sg_pn: true
+train:  # the default stages with the SG terms' weights only
+  stages:
+    - {name: teacher, iterations: 600, feedback: teacher, loss_weights: {recognizer: 1.0, current_room: 0.5, passed_room: 0.5}}
+    - {name: mix, iterations: 600, feedback: mix, teacher_prob: 0.5, loss_weights: {recognizer: 1.0, current_room: 0.5, passed_room: 0.5}}

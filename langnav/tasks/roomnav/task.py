@@ -89,6 +89,13 @@ class RoomNavTaskConfig:
     and makes the task much easier (see the docs on sizing the task)."""
 
 
+HEAD_WEIGHTS = {"next_room": 0.5, "room_sequence": 0.5, "recognizer": 1.0, "current_room": 0.5, "passed_room": 0.5}
+"""λ of each head's loss term in the default (full-model) stages, chosen on val_unseen from the grid
+λ_CP = λ_SG ∈ {0.25, 0.5, 1} (and the mixed pairs) in docs/results.md; ``action`` has λ = 1. The
+recognizer's outputs are detached, so its λ only scales its own learning rate and stays 1. A
+preset without some head lists only its own terms (a weight naming a term that is off is an error)."""
+
+
 def _default_train() -> TrainConfig:
     return TrainConfig(
         batch_size=64,
@@ -96,8 +103,8 @@ def _default_train() -> TrainConfig:
         # probability 1/2), as the follower trains: the mix shows the agent the states its own
         # mistakes lead to, and the nearest-target teacher labels them.
         stages=[
-            StageConfig(name="teacher", iterations=600, feedback="teacher"),
-            StageConfig(name="mix", iterations=600, feedback="mix", teacher_prob=0.5),
+            StageConfig(name="teacher", iterations=600, feedback="teacher", loss_weights=dict(HEAD_WEIGHTS)),
+            StageConfig(name="mix", iterations=600, feedback="mix", teacher_prob=0.5, loss_weights=dict(HEAD_WEIGHTS)),
         ],
         eval_every=300,
         checkpoint_every=300,
