@@ -14,7 +14,7 @@ script prints and writes ``roomnav_table1.md`` / ``.json`` and checks the issue'
 SIL ≥ 1.3 × baseline SR; CP's gain larger on medium / hard than on easy; SIL at t = 20 above no SIL.
 It also writes ``roomnav_sil_pca.png``: a 2-d PCA of the room-word embeddings (the navigator's word
 embeddings averaged over each room name) of the first seed's full model before and after SIL in
-the first test house.
+the first test house, and ``roomnav_curves.png``: val_unseen SR against training iterations per preset.
 
     python scripts/reproduce_roomnav.py --seeds 0,1,2 --runs runs/roomnav_table --out-dir docs/tables
 """
@@ -26,7 +26,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -60,11 +59,11 @@ def call(cmd: list[str]) -> None:
 def train(preset: str, seed: int, runs: Path) -> tuple[Path, float]:
     """Train one preset and seed (skipped when its metrics exist); the run folder and minutes."""
     out = runs / f"{preset}_s{seed}"
-    if (out / "metrics" / "val_unseen.json").exists():
-        return out, float("nan")
-    t0 = time.time()
-    call([bin_path("langnav"), "train", "roomnav", "--preset", preset, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
-    return out, (time.time() - t0) / 60
+    done = out / "metrics" / "val_unseen.json"
+    if not done.exists():
+        call([bin_path("langnav"), "train", "roomnav", "--preset", preset, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
+    # wall-clock minutes from the run's first file to its final metrics (also for a reused run)
+    return out, (done.stat().st_mtime - (out / "command.txt").stat().st_mtime) / 60
 
 
 def evaluate(run: Path, sil: int) -> dict[str, float]:
@@ -135,6 +134,37 @@ def pca_plot(run: Path, path: Path, sil: int) -> str:
     return f"{path} (mean relative shift of a room embedding: {shift:.4f})"
 
 
+def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
+    """val_unseen SR against training iterations, mean over seeds, one line per preset (from eval.csv)."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    finals = []
+    for preset in PRESETS:
+        runs = []
+        for s in seeds:
+            with open(trained[(preset, s)][0] / "eval.csv") as f:
+                rows = list(csv.DictReader(f))
+            runs.append([(int(r["iteration"]), float(r["val_unseen/SR"])) for r in rows])
+        its = np.array([i for i, _ in runs[0]])
+        sr = np.array([[v for _, v in r] for r in runs]).mean(0)
+        ax.plot(its, sr, marker="o", label=preset)
+        finals.append(f"{preset} {sr[-2]:.3f} -> {sr[-1]:.3f}" if len(sr) > 1 else f"{preset} {sr[-1]:.3f}")
+    ax.set_xlabel("training iteration")
+    ax.set_ylabel("val_unseen SR (mean over seeds)")
+    ax.set_title("RoomNav learning curves")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return f"{path} (val_unseen SR at the last two evaluations: {', '.join(finals)})"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="0,1,2")
@@ -191,9 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     for what, (value, ok) in checks.items():
         shown = {k: round(float(v), 3) for k, v in value.items()} if isinstance(value, dict) else round(float(value), 3)
         lines.append(f"- {what}: {shown} — {'holds' if ok else 'does NOT hold'}")
-    train_min = {pr: [m for m in v if m == m] for pr, v in minutes.items()}
-    if any(train_min.values()):
-        lines += ["", "Training minutes per run (one torch thread, two runs at a time): " + ", ".join(f"{pr} {np.mean(v):.1f}" for pr, v in train_min.items() if v)]
+    lines += ["", f"Training minutes per run (one torch thread, {args.jobs} runs at a time; mean, max over seeds): " + ", ".join(f"{pr} {np.mean(v):.1f} ({max(v):.1f})" for pr, v in minutes.items())]
+    lines += ["", f"Learning curves: {curves_plot(trained, seeds, args.out_dir / 'roomnav_curves.png')}"]
     pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 20)
     lines += ["", f"PCA of the room-word embeddings before / after SIL: {pca}"]
     text = "\n".join(lines)

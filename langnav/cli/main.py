@@ -21,6 +21,9 @@ def build_parser() -> argparse.ArgumentParser:
     eval_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
     repl.add_parser(sub)
+    from langnav.tasks.prior.task import add_parser as add_prior
+
+    add_prior(sub)
     return parser
 
 

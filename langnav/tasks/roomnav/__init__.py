@@ -1,11 +1,12 @@
 """RoomNav ("go to the kitchen"): room labels, episodes, difficulty, metrics and layout statistics.
 
 The data side of the task, and the task plug-in itself (:mod:`~langnav.tasks.roomnav.task`:
-``langnav train roomnav`` / ``langnav eval roomnav``, the base navigator trained by imitation; not
-imported here, so the data side needs no model). Modules: :mod:`~langnav.tasks.roomnav.rooms` (the room of every viewpoint),
+``langnav train roomnav`` / ``langnav eval roomnav``, the Semantically Grounded Navigator trained by
+imitation, with self-supervised imitation in :mod:`~langnav.tasks.roomnav.sil`; not imported here, so the data side needs no model). Modules: :mod:`~langnav.tasks.roomnav.rooms` (the room of every viewpoint),
 :mod:`~langnav.tasks.roomnav.episodes` (sampling), :mod:`~langnav.tasks.roomnav.difficulty`
 (easy / medium / hard), :mod:`~langnav.tasks.roomnav.metrics` (SR, SR_stop, SPL, non-stop SPL,
-steps) and :mod:`~langnav.tasks.roomnav.layout` (next-room entropy of the houses).
+steps), :mod:`~langnav.tasks.roomnav.layout` (next-room entropy of the houses) and
+:mod:`~langnav.tasks.roomnav.labels` (the heads' labels).
 """
 
 from langnav.tasks.roomnav.difficulty import Difficulty

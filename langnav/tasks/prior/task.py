@@ -1,0 +1,218 @@
+"""The object→room prior as a trainer plug-in: ``langnav train prior`` / ``langnav eval prior``, and
+``langnav prior OBJECT`` (rooms ranked for one object, by a trained prior or by GloVe).
+
+Data (:mod:`langnav.tasks.prior.data`): object-presence examples of the procedural houses' views (or
+rooms) — train from the training houses, ``val`` from the unseen validation houses, ``test`` from
+the unseen test houses — or, with ``data.csv``, the rows of a user CSV split at random 80 / 10 / 10
+(seeded). Model: :class:`~langnav.models.prior.ObjectRoomPrior`. Training: batches of 32 drawn
+balanced by room (a room, uniformly, then one of its examples), Adam 1e-3, cross-entropy (term
+``room``), evaluation every 100 iterations, early stopping after 10 evaluations without a better
+``val/accuracy`` (the best checkpoint is kept). Metrics per split: ``n``, ``accuracy``,
+``balanced_accuracy`` (mean of the per-room accuracies) and ``accuracy_<room>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from langnav.config import NonNegInt, Probability
+from langnav.errors import LangnavError
+from langnav.models.prior import ObjectRoomPrior, PriorModelConfig
+from langnav.tasks.base import Task, register_task
+from langnav.tasks.prior.data import PRIOR_ROOMS, PriorExamples, house_examples, nearest_names, read_csv
+from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.world.houses.synth import SynthConfig
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class PriorDataConfig:
+    """Where the examples come from."""
+
+    unit: Literal["view", "room"] = "view"
+    """An example is the objects one horizontal view sees (``"view"``) or all the objects of a room (``"room"``)."""
+    csv: str = ""
+    """A user CSV of ``objects,room`` rows instead of the houses (objects ';'-separated)."""
+    csv_val_fraction: Probability = 0.1
+    """Share of the CSV rows held out for ``val`` (and as many for ``test``)."""
+    seed: NonNegInt = 0
+    """Seed of the CSV split."""
+
+
+def _default_train() -> TrainConfig:
+    return TrainConfig(
+        batch_size=32,
+        stages=[StageConfig(name="prior", iterations=4000)],
+        eval_every=100,
+        checkpoint_every=500,
+        log_every=100,
+        select_metric="val/accuracy",
+        patience=10,
+        threads=1,
+    )
+
+
+@dataclass
+class PriorConfig:
+    """Everything ``langnav train prior`` reads."""
+
+    synth: SynthConfig = field(default_factory=SynthConfig)
+    """Procedural houses (the examples' source unless ``data.csv`` is set)."""
+    data: PriorDataConfig = field(default_factory=PriorDataConfig)
+    model: PriorModelConfig = field(default_factory=PriorModelConfig)
+    train: TrainConfig = field(default_factory=_default_train)
+
+
+@register_task
+class PriorTask(Task):
+    """The object→room prior plug-in (see the module docstring)."""
+
+    name = "prior"
+    description = 'object→room prior ("where is a toothbrush?"): an MLP from object presence to the room'
+    eval_help = "evaluate an object→room prior checkpoint (accuracy, balanced accuracy, per room)"
+    config_class = PriorConfig
+
+    def __init__(self, config: PriorConfig | None = None) -> None:
+        super().__init__(config)
+        self.splits: dict[str, PriorExamples] = {}
+        self.categories: tuple[str, ...] = ()
+        self.rooms: tuple[str, ...] = PRIOR_ROOMS
+
+    @property
+    def config(self) -> PriorConfig:
+        """The full config."""
+        return self._config
+
+    def setup(self, run_dir: Path | None) -> None:
+        """Build the examples of every split."""
+        from langnav.world.houses.priors import load_priors
+
+        cfg = self.config
+        priors = load_priors(cfg.synth.priors)
+        self.categories = tuple(priors.categories)
+        if cfg.data.csv:
+            rows = read_csv(cfg.data.csv, categories=self.categories, rooms=self.rooms)
+            rng = np.random.default_rng(cfg.data.seed)
+            order = rng.permutation(len(rows))
+            k = int(round(cfg.data.csv_val_fraction * len(rows)))
+            parts = {"val": order[:k], "test": order[k : 2 * k], "train": order[2 * k :]}
+            if not len(parts["train"]) or not k:
+                raise LangnavError(f"{cfg.data.csv}: {len(rows)} rows are too few to hold out {cfg.data.csv_val_fraction:g} of them for val and test")
+            self.splits = {s: PriorExamples(rows.x[i], rows.y[i], [rows.source[j] for j in i], rows.categories, rows.rooms) for s, i in parts.items()}
+        else:
+            from langnav.world.houses.synth import build_houses
+
+            synth = build_houses(cfg.synth)
+            by_name = {h.name: h for h in synth.houses}
+            houses = {"train": synth.split_houses["train"], "val": synth.split_houses["val_unseen"], "test": synth.split_houses["test"]}
+            self.splits = {s: house_examples([by_name[n] for n in names], unit=cfg.data.unit, rooms=self.rooms, priors=priors) for s, names in houses.items()}
+        for split, ex in self.splits.items():
+            if not len(ex):
+                raise LangnavError(f"prior: the {split} split has no example (no view of a {', '.join(self.rooms)} sees an object)")
+        self._by_room = [np.flatnonzero(self.splits["train"].y == r) for r in range(len(self.rooms))]
+
+    def eval_splits(self) -> list[str]:
+        """Every split (all are small): train, val (picks the checkpoint) and test."""
+        return list(SPLITS)
+
+    def build_model(self) -> nn.Module:
+        """A fresh prior MLP."""
+        return ObjectRoomPrior(self.config.model, len(self.categories), len(self.rooms))
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Category and room names (the input and output layout)."""
+        return {"categories": list(self.categories), "rooms": list(self.rooms)}
+
+    def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
+        """The checkpoint must use these categories and rooms."""
+        if list(extra.get("categories", [])) != list(self.categories) or list(extra.get("rooms", [])) != list(self.rooms):
+            raise LangnavError(f"{file}: built for other object categories or rooms than this prior's ({len(self.categories)} categories, rooms {', '.join(self.rooms)})")
+
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """``room``: cross-entropy of the room."""
+        return ["room"]
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """One room-balanced batch: a room uniformly among those with examples, then one of its examples."""
+        rooms = [r for r, idx in enumerate(self._by_room) if len(idx)]
+        picked = rng.choice(rooms, size=self.config.train.batch_size)
+        index = np.array([self._by_room[r][rng.integers(len(self._by_room[r]))] for r in picked])
+        ex = self.splits["train"]
+        logits = model(torch.from_numpy(ex.x[index]))
+        y = torch.from_numpy(ex.y[index])
+        return {"room": F.cross_entropy(logits, y)}, {"train_accuracy": float((logits.argmax(1) == y).float().mean())}
+
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """Accuracy, balanced accuracy and per-room accuracy on a split."""
+        ex = self.splits[split]
+        was = model.training
+        model.eval()
+        with torch.no_grad():
+            pred = model(torch.from_numpy(ex.x)).argmax(1).numpy()
+        model.train(was)
+        out: dict[str, float] = {"n": len(ex), "accuracy": float((pred == ex.y).mean())}
+        per = {}
+        for r, room in enumerate(self.rooms):
+            mask = ex.y == r
+            if mask.any():
+                per[room] = float((pred[mask] == r).mean())
+        out["balanced_accuracy"] = float(np.mean(list(per.values())))
+        out.update({f"accuracy_{room.replace(' ', '_')}": v for room, v in per.items()})
+        return out
+
+    def rank(self, model: nn.Module, objects: list[str]) -> np.ndarray:
+        """Room probabilities (R,) for a set of objects present together."""
+        x = np.zeros((1, len(self.categories)), np.float32)
+        x[0, [self.object_index(o) for o in objects]] = 1.0
+        model.eval()
+        with torch.no_grad():
+            return model(torch.from_numpy(x)).softmax(1)[0].numpy()
+
+    def object_index(self, name: str) -> int:
+        """Category index of an object name; an error listing the known ones, nearest first, when unknown."""
+        name = name.strip().lower()
+        if name in self.categories:
+            return self.categories.index(name)
+        raise LangnavError(f"unknown object {name!r}; known objects (nearest first): {', '.join(nearest_names(name, self.categories, len(self.categories)))}")
+
+
+# ----- ``langnav prior OBJECT`` ----------------------------------------------------------------------
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register ``langnav prior``."""
+    p = sub.add_parser("prior", help='rank the rooms where an object is likely ("where is a toothbrush?")')
+    p.add_argument("objects", nargs="+", help="object category names, e.g. toothbrush (several: seen together); quote names of two words")
+    p.add_argument("--checkpoint", type=Path, help="a trained prior (RUN/checkpoints/best.pt); default: the zero-shot GloVe prior")
+    p.set_defaults(func=run_prior)
+
+
+def run_prior(args: argparse.Namespace) -> int:
+    """Print the rooms ranked by the trained or the GloVe prior."""
+    if args.checkpoint:
+        task, model = PriorTask.from_checkpoint(args.checkpoint)
+        probs = task.rank(model, list(args.objects))
+        rooms = task.rooms
+        how = f"trained prior {args.checkpoint}"
+    else:
+        from langnav.tasks.prior.glove import glove_prior
+        from langnav.world.houses.priors import load_priors
+
+        categories = tuple(load_priors().categories)
+        for o in args.objects:
+            if o.strip().lower() not in categories:
+                raise LangnavError(f"unknown object {o!r}; known objects (nearest first): {', '.join(nearest_names(o, categories, len(categories)))}")
+        rooms = PRIOR_ROOMS
+        probs = glove_prior([o.strip().lower() for o in args.objects], rooms).mean(0)
+        how = "zero-shot GloVe prior"
+    print(f"{' + '.join(args.objects)} ({how}):")
+    for k in np.argsort(-probs):
+        print(f"  {rooms[k]:<12} {probs[k]:.3f}")
+    return 0
