@@ -134,6 +134,30 @@ def pca_plot(run: Path, path: Path, sil: int) -> str:
     return f"{path} (mean relative shift of a room embedding: {shift:.4f})"
 
 
+def recognizer_accuracy(run: Path, noise: float) -> str:
+    """RE's current-room accuracy at every inside viewpoint of each split's houses, clean and with SIL's noise."""
+    import torch
+
+    from langnav.tasks.roomnav.task import RoomNavTask
+    from langnav.world.geometry import VIEW_HEADINGS, wrap_angle
+
+    torch.set_num_threads(1)
+    task, model = RoomNavTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    world = task.rooms.world
+    names = np.array(world.scan_names)[world.scan_of]
+    parts = []
+    for split in ("val_seen", "val_unseen", SPLIT):
+        scans = sorted({e.scan for e in task.splits[split].episodes})
+        idx = np.flatnonzero(np.isin(names, scans) & (task.rooms.vp_type >= 0))
+        pano = torch.from_numpy(task.features[idx])
+        rel = torch.from_numpy(wrap_angle(VIEW_HEADINGS[None, :] - np.zeros((len(idx), 1))).astype(np.float32))
+        gen = torch.Generator().manual_seed(0)
+        with torch.no_grad():
+            acc = [float((model.recognize(pano + s * torch.randn(pano.shape, generator=gen), rel)[:, 0].argmax(1).numpy() == task.rooms.vp_type[idx]).mean()) for s in (0.0, noise)]
+        parts.append(f"{split} {acc[0]:.3f} / {acc[1]:.3f}")
+    return f"RE current-room accuracy ({run.name}; clean / with noise {noise:g}): " + ", ".join(parts)
+
+
 def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
     """val_unseen SR against training iterations, mean over seeds, one line per preset (from eval.csv)."""
     import csv
@@ -222,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         shown = {k: round(float(v), 3) for k, v in value.items()} if isinstance(value, dict) else round(float(value), 3)
         lines.append(f"- {what}: {shown} — {'holds' if ok else 'does NOT hold'}")
     lines += ["", f"Training minutes per run (one torch thread, {args.jobs} runs at a time; mean, max over seeds): " + ", ".join(f"{pr} {np.mean(v):.1f} ({max(v):.1f})" for pr, v in minutes.items())]
+    lines += ["", recognizer_accuracy(trained[("full", seeds[0])][0], 0.1)]
     lines += ["", f"Learning curves: {curves_plot(trained, seeds, args.out_dir / 'roomnav_curves.png')}"]
     pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 20)
     lines += ["", f"PCA of the room-word embeddings before / after SIL: {pca}"]

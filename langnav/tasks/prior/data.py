@@ -111,7 +111,7 @@ def read_csv(path: str | Path, *, categories: Sequence[str], rooms: Sequence[str
     cat_index = {c: k for k, c in enumerate(categories)}
     room_index = {r: k for k, r in enumerate(rooms)}
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet "CSV UTF-8") is not part of the header
     except UnicodeDecodeError:
         raise DataError(f"{path}: not UTF-8 text") from None
     reader = csv.DictReader(text.splitlines())

@@ -14,6 +14,7 @@ balanced by room (a room, uniformly, then one of its examples), Adam 1e-3, cross
 from __future__ import annotations
 
 import argparse
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -86,6 +87,9 @@ class PriorTask(Task):
         self.splits: dict[str, PriorExamples] = {}
         self.categories: tuple[str, ...] = ()
         self.rooms: tuple[str, ...] = PRIOR_ROOMS
+        self.csv_digest = ""
+        """SHA-256 of the CSV the examples came from ("" for the houses): a checkpoint evaluated
+        on an edited CSV would score a different split."""
 
     @property
     def config(self) -> PriorConfig:
@@ -105,8 +109,11 @@ class PriorTask(Task):
             order = rng.permutation(len(rows))
             k = int(round(cfg.data.csv_val_fraction * len(rows)))
             parts = {"val": order[:k], "test": order[k : 2 * k], "train": order[2 * k :]}
-            if not len(parts["train"]) or not k:
-                raise LangnavError(f"{cfg.data.csv}: {len(rows)} rows are too few to hold out {cfg.data.csv_val_fraction:g} of them for val and test")
+            if not k:
+                raise LangnavError(f"{cfg.data.csv}: data.csv_val_fraction {cfg.data.csv_val_fraction:g} of {len(rows)} rows holds out no row for val and test (raise it or add rows)")
+            if not len(parts["train"]):
+                raise LangnavError(f"{cfg.data.csv}: {len(rows)} rows are too few to hold out {cfg.data.csv_val_fraction:g} of them for val and for test and keep some to train on")
+            self.csv_digest = hashlib.sha256(Path(cfg.data.csv).read_bytes()).hexdigest()
             self.splits = {s: PriorExamples(rows.x[i], rows.y[i], [rows.source[j] for j in i], rows.categories, rows.rooms) for s, i in parts.items()}
         else:
             from langnav.world.houses.synth import build_houses
@@ -130,12 +137,14 @@ class PriorTask(Task):
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Category and room names (the input and output layout)."""
-        return {"categories": list(self.categories), "rooms": list(self.rooms)}
+        return {"categories": list(self.categories), "rooms": list(self.rooms), "csv_sha256": self.csv_digest}
 
     def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
         """The checkpoint must use these categories and rooms."""
         if list(extra.get("categories", [])) != list(self.categories) or list(extra.get("rooms", [])) != list(self.rooms):
             raise LangnavError(f"{file}: built for other object categories or rooms than this prior's ({len(self.categories)} categories, rooms {', '.join(self.rooms)})")
+        if extra.get("csv_sha256", "") != self.csv_digest:
+            raise LangnavError(f"{file}: trained on {self.config.data.csv or 'the houses'} as it was then; the file has changed since, so its val / test split would not be the one held out")
 
     def loss_names(self, stage: StageConfig) -> list[str]:
         """``room``: cross-entropy of the room."""
@@ -169,6 +178,25 @@ class PriorTask(Task):
         out.update({f"accuracy_{room.replace(' ', '_')}": v for room, v in per.items()})
         return out
 
+    @classmethod
+    def for_ranking(cls, checkpoint: str | Path) -> tuple[PriorTask, nn.Module]:
+        """The task and trained model of a checkpoint without its data (categories and rooms come
+        from the checkpoint): what ranking rooms for objects needs, however the prior was trained."""
+        from langnav.config import apply_overrides
+        from langnav.tasks.base import load_checkpoint
+
+        ckpt = load_checkpoint(checkpoint, cls.name, "an object→room prior")
+        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=str(checkpoint)))
+        extra = ckpt.get("extra") or {}
+        try:
+            task.categories, task.rooms = tuple(str(c) for c in extra["categories"]), tuple(str(r) for r in extra["rooms"])
+            model = task.build_model()
+            model.load_state_dict(ckpt["model"])
+        except (KeyError, TypeError, RuntimeError) as err:
+            raise LangnavError(f"{checkpoint}: damaged object→room prior checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None
+        model.eval()
+        return task, model
+
     def rank(self, model: nn.Module, objects: list[str]) -> np.ndarray:
         """Room probabilities (R,) for a set of objects present together."""
         x = np.zeros((1, len(self.categories)), np.float32)
@@ -197,7 +225,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run_prior(args: argparse.Namespace) -> int:
     """Print the rooms ranked by the trained or the GloVe prior."""
     if args.checkpoint:
-        task, model = PriorTask.from_checkpoint(args.checkpoint)
+        task, model = PriorTask.for_ranking(args.checkpoint)
         probs = task.rank(model, list(args.objects))
         rooms = task.rooms
         how = f"trained prior {args.checkpoint}"
