@@ -44,8 +44,8 @@ ECHO_CHARS = 40
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``repl``."""
     p = sub.add_parser("repl", help="type instructions and watch a trained follower (or RoomNav navigator) move")
-    p.add_argument("--task", choices=("r2r", "roomnav"), default="r2r", help="what the checkpoint is: an R2R follower (default) or a RoomNav navigator (type \"go to the kitchen\")")
-    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav")
+    p.add_argument("--task", choices=("r2r", "roomnav", "refexp"), default="r2r", help="what the checkpoint is: an R2R follower (default), a RoomNav navigator (type \"go to the kitchen\") or a referring-expression listener (type \"the red mug on the left\")")
+    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav, or a listener (langnav train refexp) one with --task refexp")
     p.add_argument("--house-seed", type=int, default=0, help="seed of the procedural house")
     p.add_argument("--connectivity", type=Path, help="real scans: connectivity folder")
     p.add_argument("--scan", help="real scans: scan id")
@@ -328,16 +328,22 @@ def _print(text: str, out: TextIO, **kw) -> None:
 
 
 def make_session(args: argparse.Namespace, out: TextIO = sys.stdout) -> Session:
-    """The session of ``args.task`` (``r2r`` when absent): the follower's or RoomNav's."""
-    if getattr(args, "task", "r2r") == "roomnav":
+    """The session of ``args.task`` (``r2r`` when absent): the follower's, RoomNav's or the listener's."""
+    task = getattr(args, "task", "r2r")
+    if task == "roomnav":
         from langnav.cli.repl_roomnav import RoomNavSession
 
         return RoomNavSession(args, out)
+    if task == "refexp":
+        from langnav.cli.repl_refexp import RefexpSession
+
+        return RefexpSession(args, out)
     try:
         return Session(args, out)
     except LangnavError as err:
-        if str(err).endswith("checkpoint (task roomnav)"):  # load_checkpoint's words for another task's file
-            raise LangnavError(f"{err}; run a RoomNav checkpoint with --task roomnav") from None
+        for other, what in (("roomnav", "a RoomNav"), ("refexp", "a listener")):
+            if str(err).endswith(f"checkpoint (task {other})"):  # load_checkpoint's words for another task's file
+                raise LangnavError(f"{err}; run {what} checkpoint with --task {other}") from None
         raise
 
 

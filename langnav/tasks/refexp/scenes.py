@@ -161,6 +161,11 @@ def to_arrays(scenes: Sequence[dict], houses: dict[str, House], config: SceneCon
     priors = priors or load_priors()
     if not scenes:
         raise DataError("no referring-expression scene: no view sees enough objects (scenes.kinds / sparse_max / dense_min)")
+    for s in scenes:
+        if not len(s["objects"]):
+            raise DataError("no candidate object (a scene needs at least one, its target)", record=f"scene {s['id']}")
+        if not 0 <= int(s["target"]) < len(s["objects"]):
+            raise DataError(f"target {s['target']} is not one of its {len(s['objects'])} candidates", record=f"scene {s['id']}")
     cats = {c: k for k, c in enumerate(priors.categories)}
     C = len(cats)
     S, K = len(scenes), max(len(s["objects"]) for s in scenes)

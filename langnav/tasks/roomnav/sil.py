@@ -5,8 +5,8 @@ For one house and a batch of its episodes (:func:`adapt`):
 1. **explore** — from each episode's start, with its instruction, the trained model walks
    ``steps`` actions, sampling its policy with STOP ruled out (no gradient). The room recognizer
    (RE) labels every viewpoint it observes, from a panorama with Gaussian perception noise of
-   standard deviation ``re_noise``: its most likely current room is the **pseudo-label** of
-   current-room detection (SG_CRD), and the set of rooms it named along the walk answers the
+   standard deviation ``re_noise``: its most likely current room, where at least
+   ``min_confidence`` probable, is the **pseudo-label** of current-room detection (SG_CRD), and the set of rooms it named along the walk answers the
    passed-room question (SG_PN, one question per episode, yes / no drawn with probability 1/2);
 2. **update** — a copy of the model replays the same walks (the env is deterministic) and takes
    ``updates`` Adam steps on SG_CRD + SG_PN against the pseudo-labels, updating only
@@ -32,7 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from langnav.config import NonNegFloat, NonNegInt, PosFloat, Range
+from langnav.config import NonNegFloat, NonNegInt, PosFloat, Probability, Range
 from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.tasks.roomnav.labels import passed_questions
@@ -54,6 +54,9 @@ class SILConfig:
     """Learning rate of those steps."""
     re_noise: NonNegFloat = 0.1
     """Standard deviation of the Gaussian noise on the room recognizer's input (feature units)."""
+    min_confidence: Probability = 0.0
+    """Only RE predictions at least this probable become pseudo-labels (0: every one); the
+    self-training answer to a recognizer that is wrong a third of the time in unseen houses."""
     seed: NonNegInt = 0
     """Seed of the exploration, the noise and the questions."""
 
@@ -106,10 +109,11 @@ def adapt(task: RoomNavTask, model: RoomNavigator, data: EpisodeSet, index: np.n
 
     def record(out, act, obs, env_: BatchNavEnv) -> None:
         active = ~env_.done
-        room = out.extras["re_logits"][:, 0].argmax(-1).numpy()
+        prob, room = out.extras["re_logits"][:, 0].softmax(-1).max(-1)
+        room, sure = room.numpy(), prob.numpy() >= config.min_confidence
         actions.append(act.copy())
-        pseudo.append(np.where(active, room, -1))
-        passed[np.flatnonzero(active), room[active]] = True
+        pseudo.append(np.where(active & sure, room, -1))
+        passed[np.flatnonzero(active & sure), room[active & sure]] = True
 
     was = model.training
     model.eval()

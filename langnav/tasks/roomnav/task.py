@@ -469,10 +469,11 @@ class RoomNavTask(Task):
         parser.add_argument("--sil-noise", type=field_flag(SILConfig, "re_noise"), default=None, help="standard deviation of the perception noise on the room recognizer's input during SIL (default 0.1)")
         parser.add_argument("--sil-updates", type=field_flag(SILConfig, "updates"), default=None, help="Adam steps on the pseudo-labels per house (default 5)")
         parser.add_argument("--sil-lr", type=field_flag(SILConfig, "lr"), default=None, help="learning rate of those steps (default 1e-3)")
+        parser.add_argument("--sil-confidence", type=field_flag(SILConfig, "min_confidence"), default=None, help="only RE predictions at least this probable become pseudo-labels (default 0: all)")
 
     def apply_eval_options(self, args: Any) -> None:
         """``--sil-*`` into the ``sil`` section of the config."""
-        for flag, key in (("sil_steps", "steps"), ("sil_noise", "re_noise"), ("sil_updates", "updates"), ("sil_lr", "lr")):
+        for flag, key in (("sil_steps", "steps"), ("sil_noise", "re_noise"), ("sil_updates", "updates"), ("sil_lr", "lr"), ("sil_confidence", "min_confidence")):
             value = getattr(args, flag, None)
             if value is not None:
                 setattr(self.config.sil, key, value)
