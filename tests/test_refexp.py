@@ -363,12 +363,6 @@ def test_visual_negatives_same_category_only_when_available() -> None:
     assert (visual_negatives(category, mask, target, rng, 1.0) == 1).all()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: when use_same is False visual_negatives draws from *all* other candidates "
-    "(same category included), so a same-category negative comes with probability "
-    "p + (1-p)*n_same/n_others (0.667 here), not same_category_prob",
-)
 @pytest.mark.parametrize("p", [0.5, 0.0])
 def test_visual_negatives_same_category_about_half_the_time(p: float) -> None:
     rng = np.random.default_rng(2)
@@ -419,11 +413,12 @@ def test_hinge_is_positive_otherwise_with_the_right_value() -> None:
     negative = torch.tensor([1, 0])
     m = 0.1
     vis, lang = hinge_loss(ex, cands, target, negative, margin=m)
+    assert vis.requires_grad and lang.requires_grad
     # visual: scene 0 relu(0.1 + 0.8 - 0.6) = 0.3; scene 1 relu(0.1 + 0 - 1) = 0 -> mean 0.15
-    assert float(vis) == pytest.approx(0.15, abs=1e-6)
+    assert float(vis.detach()) == pytest.approx(0.15, abs=1e-6)
     # language (B = 2: the other scene's expression): scene 0 relu(0.1 + e1.c0[0] - 0.6) = relu(0.1+0.8-0.6) = 0.3;
     # scene 1 relu(0.1 + e0.c1[1] - 1) = 0 -> mean 0.15
-    assert float(lang) == pytest.approx(0.15, abs=1e-6)
+    assert float(lang.detach()) == pytest.approx(0.15, abs=1e-6)
     (vis + lang).backward()
     assert ex.grad.abs().sum() > 0 and cands.grad.abs().sum() > 0
     assert torch.isfinite(ex.grad).all() and torch.isfinite(cands.grad).all()
@@ -522,7 +517,7 @@ def test_listener_gradients_flow_through_both_losses(task) -> None:
             assert set(terms) == set(task.loss_names(StageConfig(name="listener")))
             assert 0.0 <= info["train_accuracy"] <= 1.0
             loss = sum(terms.values())
-            assert torch.isfinite(loss) and float(loss) > 0
+            assert torch.isfinite(loss) and float(loss.detach()) > 0
             loss.backward()
             grads = {n: p.grad for n, p in model.named_parameters()}
             assert all(g is not None and torch.isfinite(g).all() for n, g in grads.items() if not n.startswith("embedding")), kind
@@ -576,9 +571,10 @@ def test_hinge_weights_scale_the_terms(task) -> None:
     try:
         torch.manual_seed(0)
         model = task.build_model().eval()
-        base, _ = task.losses(model, StageConfig(), np.random.default_rng(5))
-        task.config.loss.visual_weight, task.config.loss.language_weight = 2.0, 0.0
-        weighted, _ = task.losses(model, StageConfig(), np.random.default_rng(5))
+        with torch.no_grad():
+            base, _ = task.losses(model, StageConfig(), np.random.default_rng(5))
+            task.config.loss.visual_weight, task.config.loss.language_weight = 2.0, 0.0
+            weighted, _ = task.losses(model, StageConfig(), np.random.default_rng(5))
     finally:
         task.config.loss.kind, task.config.loss.visual_weight, task.config.loss.language_weight = "ce", 1.0, 1.0
     assert float(weighted["visual_hinge"]) == pytest.approx(2 * float(base["visual_hinge"]), rel=1e-5)

@@ -32,14 +32,18 @@ def softmax_loss(scores: torch.Tensor, target: torch.Tensor, scale: float) -> to
 
 
 def visual_negatives(category: np.ndarray, mask: np.ndarray, target: np.ndarray, rng: np.random.Generator, same_category_prob: float = 0.5) -> np.ndarray:
-    """(B,) a negative candidate per scene (−1 when the scene has no other candidate)."""
+    """(B,) a negative candidate per scene (−1 when the scene has no other candidate): of the
+    target's category with probability ``same_category_prob`` when the scene has candidates of
+    both kinds, else of the only kind it has (as Yu et al.'s loader samples)."""
     B, K = mask.shape
     rows = np.arange(B)
     others = mask.copy()
     others[rows, target] = False
     same = others & (category == category[rows, target][:, None])
-    use_same = same.any(1) & (rng.random(B) < same_category_prob)
-    pool = np.where(use_same[:, None], same, others)
+    different = others & ~same
+    # same category with probability p where both exist; otherwise whichever kind the scene has
+    use_same = same.any(1) & (~different.any(1) | (rng.random(B) < same_category_prob))
+    pool = np.where(use_same[:, None], same, different)
     counts = pool.cumsum(1)
     total = counts[:, -1]
     pick = (counts > (rng.random(B) * total)[:, None]).argmax(1)
@@ -51,7 +55,7 @@ def hinge_loss(expressions: torch.Tensor, candidates: torch.Tensor, target: torc
 
     ``expressions`` (B, J) and ``candidates`` (B, K, J) are unit vectors; ``negative`` (B,) the
     visual negatives (−1: none); the language negative of scene i is the expression of scene
-    ``(i + shift) mod B`` (a batch of distinct scenes, so another target)."""
+    ``(i - shift) mod B`` (``torch.roll``; a batch of distinct scenes, so another target)."""
     rows = torch.arange(len(target))
     pos_vec = candidates[rows, target]
     pos = (expressions * pos_vec).sum(-1)

@@ -74,6 +74,10 @@ class SceneConfig:
         bad = [k for k in self.kinds if k not in KINDS]
         if bad or not self.kinds:
             yield "kinds", f"must list some of {', '.join(KINDS)}"
+        if len(set(self.kinds)) != len(self.kinds):
+            yield "kinds", "must not list a kind twice"
+        if self.sparse_max < 2:
+            yield "sparse_max", "must be at least 2 (a sparse scene has two or more candidates)"
         if self.dense_max < self.dense_min:
             yield "dense_max", f"must be >= dense_min ({self.dense_min})"
 
