@@ -54,8 +54,15 @@ def cell(values) -> str:
     return f"{100 * m:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
-def by_count(run: Path) -> dict[int, tuple[int, int]]:
-    """(right, total) of test scenes per candidate count, from the run's best checkpoint."""
+RELATIONAL = r"\b(left|right|next|nearest|closest|farthest|furthest|from the|of the two|larger|smaller|bigger)\b"
+"""Words of the expressions that compare the target with other candidates (position, distance, size)."""
+
+
+def by_count(run: Path) -> tuple[dict[int, tuple[int, int]], tuple[float, float, int]]:
+    """(right, total) of test scenes per candidate count, and the accuracy on relational /
+    comparative expressions, on the others, and how many are relational (best checkpoint)."""
+    import re
+
     import torch
 
     from langnav.tasks.refexp.task import RefexpTask
@@ -64,7 +71,9 @@ def by_count(run: Path) -> dict[int, tuple[int, int]]:
     task, model = RefexpTask.from_checkpoint(run / "checkpoints" / "best.pt")
     s = task.splits["test"]
     right = task.predict(model, "test") == s.target
-    return {int(c): (int(right[s.count == c].sum()), int((s.count == c).sum())) for c in np.unique(s.count)}
+    rel = np.array([bool(re.search(RELATIONAL, e)) for e in s.expressions])
+    counts = {int(c): (int(right[s.count == c].sum()), int((s.count == c).sum())) for c in np.unique(s.count)}
+    return counts, (float(right[rel].mean()), float(right[~rel].mean()), int(rel.sum()))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -106,13 +115,18 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    relational = []
     for loss in LOSSES:
         counts: dict[int, list[int]] = {}
+        split = []
         for s in seeds:
-            for c, (r, t) in by_count(runs[(loss, s)]).items():
+            per_count, rel = by_count(runs[(loss, s)])
+            split.append(rel)
+            for c, (r, t) in per_count.items():
                 counts.setdefault(c, [0, 0])
                 counts[c][0] += r
                 counts[c][1] += t
+        relational.append(f"{loss}: relational {cell([r[0] for r in split])}, others {cell([r[1] for r in split])}")
         xs = sorted(c for c in counts if counts[c][1] >= 20)
         ax.plot(xs, [counts[c][0] / counts[c][1] for c in xs], marker="o", label=loss)
     ax.set_xlabel("candidates in the scene")
@@ -124,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     fig.savefig(plot, dpi=100)
     plt.close(fig)
     lines += ["", f"Accuracy against candidate count (counts with >= 20 scenes): {plot}"]
+    lines += ["", f"Expressions that compare the target with other candidates ({split[0][2]} of {n}: left / right, nearest, larger, ...) against the others (%, mean [95 % CI]):", ""]
+    lines += [f"- {r}" for r in relational]
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "listener.md").write_text(text + "\n")
