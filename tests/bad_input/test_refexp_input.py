@@ -219,3 +219,19 @@ def test_good_checkpoint_evaluates(refexp_run, tmp_path, capsys) -> None:
     code, out, err = run_cli(eval_args(refexp_run / "checkpoints" / "best.pt", metrics), capsys)
     assert code == 0, err
     assert json.loads(metrics.read_text())["test"] == json.loads((refexp_run / "metrics" / "test.json").read_text())
+
+
+@pytest.mark.fault("refexp scenes")
+@pytest.mark.parametrize("objects, target, culprit", [([], 0, "no candidate object"), ([0, 1], 5, "target 5 is not one of its 2 candidates")], ids=["no candidates", "target outside"])
+def test_a_scene_without_candidates_is_named(objects, target, culprit) -> None:
+    """A scene built by hand (or a loader) with no candidate, or a target that is none of them, is
+    refused naming the scene, before any array is made."""
+    import numpy as np
+
+    from langnav.errors import DataError
+    from langnav.tasks.refexp.scenes import SceneConfig, to_arrays
+
+    scene = {"id": "h1_sparse_3_4", "house": "h1", "kind": "sparse", "objects": np.array(objects, dtype=np.int64), "boxes": np.zeros((len(objects), 4)), "distance": np.ones(len(objects)), "target": target, "expression": "the cup", "width": 640}
+    with pytest.raises(DataError) as err:
+        to_arrays([scene], {}, SceneConfig(), np.random.default_rng(0))
+    assert str(err.value).startswith("scene h1_sparse_3_4: ") and culprit in str(err.value)
