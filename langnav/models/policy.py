@@ -1,8 +1,8 @@
 """A recurrent actor-critic over navigation candidates, for goal-directed tasks trained on-policy.
 
 Per step every candidate (its relative geometry, the visited flag and its bearing relative to the
-goal) is embedded by an MLP; the goal (distance and bearing relative to the agent) and the
-embedding of the action taken last enter a GRU cell. Actions are scored against the GRU state:
+goal) is embedded by an MLP; the goal (distance and bearing relative to the agent, or any goal vector) and the
+embedding of the action taken last enter a GRU or LSTM cell. Actions are scored against its state:
 
 * panoramic — a bilinear score of each candidate's embedding; STOP from the state and the goal;
 * low-level — a linear layer over the six actions (the candidates still inform the state).
@@ -30,6 +30,9 @@ class CandidatePolicyConfig:
     """GRU state and embedding size."""
     action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
+    recurrent: Literal["gru", "lstm"] = "gru"
+    """The recurrent cell. An LSTM's (h, c) travel as one (B, 2·hidden) tensor, so rollouts keep
+    one state tensor either way; the heads read h."""
 
 
 class CandidatePolicy(nn.Module):
@@ -47,7 +50,7 @@ class CandidatePolicy(nn.Module):
         h = config.hidden
         self.cand = nn.Sequential(nn.Linear(cand_dim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
         self.goal = nn.Sequential(nn.Linear(goal_dim, h), nn.ReLU())
-        self.cell = nn.GRUCell(3 * h, h)
+        self.cell = nn.LSTMCell(3 * h, h) if config.recurrent == "lstm" else nn.GRUCell(3 * h, h)
         self.stop_prev = nn.Parameter(torch.zeros(h))
         self.start_prev = nn.Parameter(torch.zeros(h))
         self.query = nn.Linear(h, h)
@@ -57,8 +60,8 @@ class CandidatePolicy(nn.Module):
         self.critic = nn.Sequential(nn.Linear(2 * h, h), nn.ReLU(), nn.Linear(h, 1))
 
     def initial_state(self, batch: int) -> torch.Tensor:
-        """The recurrent state before an episode's first step (B, hidden)."""
-        return torch.zeros(batch, self.config.hidden)
+        """The recurrent state before an episode's first step (B, hidden; LSTM: B, 2·hidden)."""
+        return torch.zeros(batch, self.config.hidden * (2 if self.config.recurrent == "lstm" else 1))
 
     def initial_prev(self, batch: int) -> torch.Tensor:
         """The previous-action input of an episode's first step (B, hidden)."""
@@ -79,11 +82,16 @@ class CandidatePolicy(nn.Module):
         c = self.cand(cand) * cand_mask.unsqueeze(-1)
         pooled = c.sum(1) / cand_mask.sum(1, keepdim=True).clamp(min=1)
         g = self.goal(goal)
-        hidden = self.cell(torch.cat([g, pooled, prev], -1), hidden)
-        hg = torch.cat([hidden, g], -1)
+        x = torch.cat([g, pooled, prev], -1)
+        if self.config.recurrent == "lstm":
+            h, c_state = self.cell(x, tuple(hidden.chunk(2, dim=-1)))
+            hidden = torch.cat([h, c_state], -1)
+        else:
+            h = hidden = self.cell(x, hidden)
+        hg = torch.cat([h, g], -1)
         stop = self.stop(hg)
         if self.low_level is None:
-            scores = torch.bmm(c, self.query(hidden).unsqueeze(2)).squeeze(2)
+            scores = torch.bmm(c, self.query(h).unsqueeze(2)).squeeze(2)
             logits = torch.cat([stop, scores], 1)
         else:
             logits = self.low_level(hg)

@@ -1,0 +1,54 @@
+"""ObjectNav metrics of trajectories.
+
+With ``S`` the episode's success viewpoints (:mod:`langnav.tasks.objectnav.episodes`), ``d(v)``
+the geodesic distance from viewpoint v to the nearest of S, ``v_0`` the start, ``v_T`` the final
+viewpoint, ``p`` the length walked (metres, summed over the trajectory's moves):
+
+* **SR** — success: the agent said STOP at a viewpoint of S (``v_T ∈ S``); an episode cut by the
+  step limit fails;
+* **SPL** — success weighted by path length, ``SR · d(v_0) / max(p, d(v_0))`` (Anderson et al. 2018);
+* **SoftSPL** — ``(1 − d(v_T) / d(v_0)) · d(v_0) / max(p, d(v_0))``, progress towards success
+  instead of success, clipped to [0, 1] (Datta et al. 2020, as Habitat defines it);
+* **DTS** — distance to success, ``d(v_T)`` in metres (0 on success).
+
+:func:`objectnav_metrics` averages them over episodes (keys ``n, SR, SPL, SoftSPL, DTS``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavEpisode, goal_distances
+
+
+def episode_metrics(data: ObjectNavData, episodes: Sequence[ObjectNavEpisode], trajectories: Sequence[np.ndarray], stopped: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-episode SR, SPL, SoftSPL and DTS for global-viewpoint trajectories (start first) and
+    whether each ended with STOP."""
+    world = data.world
+    cat = {c: k for k, c in enumerate(data.categories)}
+    n = len(episodes)
+    out = {k: np.zeros(n) for k in ("SR", "SPL", "SoftSPL", "DTS")}
+    for i, (ep, traj) in enumerate(zip(episodes, trajectories)):
+        traj = np.asarray(traj, dtype=np.int64)
+        s = world.scan_index(ep.scan)
+        lo = int(world.offsets[s])
+        targets = data.success[(s, cat[ep.category])] - lo
+        d = goal_distances(world, s, targets)
+        d0 = float(d[traj[0] - lo])
+        dT = float(d[traj[-1] - lo])
+        p = float(world.distance(traj[:-1], traj[1:]).sum()) if len(traj) > 1 else 0.0
+        ratio = d0 / max(p, d0) if d0 > 0 else 1.0
+        success = bool(stopped[i]) and dT == 0.0
+        out["SR"][i] = success
+        out["SPL"][i] = success * ratio
+        out["SoftSPL"][i] = float(np.clip(1.0 - dT / d0, 0.0, 1.0)) * ratio if d0 > 0 else float(success)
+        out["DTS"][i] = dT
+    return out
+
+
+def objectnav_metrics(data: ObjectNavData, episodes: Sequence[ObjectNavEpisode], trajectories: Sequence[np.ndarray], stopped: np.ndarray) -> dict[str, float]:
+    """``n, SR, SPL, SoftSPL, DTS`` averaged over episodes."""
+    per = episode_metrics(data, episodes, trajectories, stopped)
+    return {"n": len(episodes), **{k: float(v.mean()) if len(v) else 0.0 for k, v in per.items()}}

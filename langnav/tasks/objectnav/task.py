@@ -1,0 +1,535 @@
+"""Object search ("find a toilet") trained with PPO / DD-PPO: ``langnav train objectnav`` / ``langnav eval objectnav``.
+
+Episodes, success viewpoints and metrics: :mod:`langnav.tasks.objectnav.episodes` and
+:mod:`~langnav.tasks.objectnav.metrics` (success = STOP at a viewpoint that sees an instance of
+the goal category within the success distance; a walk cut by the step limit fails).
+
+**Inputs** (``task.inputs``; the detector ``task.detector``: ``gt`` or ``noisy``,
+:mod:`~langnav.tasks.objectnav.detector`). Each candidate carries the env's relative geometry, the
+visited flag and the features of the view it lies in: the geometry of that view (surface shares,
+door gaps, depth histogram, mean and minimum depth — 15 values) and
+
+* ``goalseg`` — the detector's share of the goal category in that view (one value), or
+* ``full`` — the detector's share of every category.
+
+The goal vector is the goal category one-hot (its embedding is the policy's first layer), the pose
+relative to the start (offset in the start's frame / 10 m, cos and sin of the turn since), whether
+the goal has been detected yet and its largest share in the current panorama.
+
+**Rewards** (named terms, weights ``task.rewards``; ``task.reward`` picks a recipe of
+:data:`RECIPES`): ``slack`` 1 per step; ``success`` 1 on a successful STOP; ``progress`` the metres of
+geodesic distance to the nearest success viewpoint gained; ``progress_after_seen`` the same once the
+goal has been detected; ``exploration`` the growth of the share of the house seen
+(:mod:`~langnav.tasks.objectnav.coverage`); ``exploration_until_seen`` the same until the goal is
+first detected; ``goal_seen`` 1 at that moment. The goal counts as detected when its share of a view
+of the current panorama exceeds ``task.seen_share`` (3 %) — by the detector, so a false detection
+can end the exploration phase, as in the reference. ExploreTillSeen is
+``slack −0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10``.
+
+Training episodes restart per agent as they end; evaluation runs the split's episodes greedily.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from torch import nn
+
+from langnav.config import PosFloat, PosInt, Probability
+from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
+from langnav.errors import LangnavError
+from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
+from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.objectnav.coverage import Coverage, visibility
+from langnav.tasks.objectnav.detector import DetectorConfig, noisy_detections, true_detections
+from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
+from langnav.tasks.objectnav.metrics import episode_metrics, objectnav_metrics
+from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.world.houses.synth import SynthConfig
+
+GEOMETRY_DIM = 15
+"""Per-view geometry values (surfaces, door gaps, depth histogram, mean and minimum depth)."""
+REWARD_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen")
+RECIPES: dict[str, dict[str, float]] = {
+    "explore_till_seen": {"slack": -0.01, "exploration_until_seen": 25.0, "goal_seen": 3.0, "progress_after_seen": 1.0, "success": 10.0},
+    "dense": {"slack": -0.01, "progress": 1.0, "success": 10.0},
+    "sparse": {"success": 10.0},
+    "sparse_explore": {"slack": -0.01, "exploration": 25.0, "success": 10.0},
+}
+"""Reward recipes (``--reward``): the reference's ExploreTillSeen, dense path efficiency, sparse
+success, and sparse success with an exploration bonus throughout."""
+
+
+@dataclass
+class ObjectNavTaskConfig:
+    """Inputs, detector, rewards, step limit."""
+
+    action_space: Literal["panoramic", "low_level"] = "panoramic"
+    """``"panoramic"`` or ``"low_level"`` (raise ``max_steps`` about threefold)."""
+    max_steps: PosInt = 40
+    """Actions before an episode is truncated."""
+    inputs: Literal["goalseg", "full"] = "goalseg"
+    """``goalseg`` (geometry + the goal category's share per view) or ``full`` (every category's)."""
+    detector: Literal["noisy", "gt"] = "noisy"
+    """Where the category shares come from: the noisy detector or the ground truth."""
+    detector_settings: DetectorConfig = field(default_factory=DetectorConfig)
+    reward: Literal["explore_till_seen", "dense", "sparse", "sparse_explore"] = "explore_till_seen"
+    """The reward recipe (:data:`RECIPES`) when ``rewards`` is empty."""
+    rewards: dict[str, float] = field(default_factory=dict)
+    """Weights of the reward terms (empty: the recipe's)."""
+    seen_share: Probability = 0.03
+    """The goal counts as detected when it covers more than this share of a view."""
+
+    def invalid_fields(self):
+        """Reward weights name reward terms."""
+        unknown = sorted(set(self.rewards) - set(REWARD_TERMS))
+        if unknown:
+            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(REWARD_TERMS)})"
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """The reward weights in force."""
+        return dict(self.rewards) if self.rewards else dict(RECIPES[self.reward])
+
+
+def _default_train() -> TrainConfig:
+    return TrainConfig(
+        batch_size=32,
+        stages=[StageConfig(name="ppo", loop="on_policy", iterations=0, env_steps=600_000, ppo=PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))],
+        optim=OptimConfig(lr=2.5e-4, grad_clip=0.5),
+        eval_every=25,
+        checkpoint_every=25,
+        log_every=5,
+        select_metric="val_seen/SR",
+        threads=1,
+    )
+
+
+@dataclass
+class ObjectNavConfig:
+    """Everything ``langnav train objectnav`` reads."""
+
+    synth: SynthConfig = field(default_factory=lambda: SynthConfig(train_routes=1, val_routes=1, instructions_per_route=1))
+    data: ObjectNavDataConfig = field(default_factory=ObjectNavDataConfig)
+    task: ObjectNavTaskConfig = field(default_factory=ObjectNavTaskConfig)
+    model: CandidatePolicyConfig = field(default_factory=lambda: CandidatePolicyConfig(hidden=256, recurrent="lstm"))
+    train: TrainConfig = field(default_factory=_default_train)
+
+
+@register_task
+class ObjectNavTask(Task):
+    """Object search trained on-policy (see the module docstring)."""
+
+    name = "objectnav"
+    description = 'object search ("find a toilet") on the procedural houses, trained with PPO / DD-PPO'
+    eval_help = "evaluate an object-search checkpoint (SR, SPL, SoftSPL, DTS)"
+    config_class = ObjectNavConfig
+
+    def __init__(self, config: ObjectNavConfig | None = None) -> None:
+        super().__init__(config)
+        self.data: ObjectNavData | None = None
+        self._live: dict[str, Any] | None = None
+
+    # ----- data ---------------------------------------------------------------------------------
+    def setup(self, run_dir: Path | None) -> None:
+        """Houses, episodes, success table, per-view geometry and detections, visibility tables."""
+        from langnav.features.procedural import ProceduralFeatures
+        from langnav.world.houses.priors import load_priors
+        from langnav.world.houses.synth import build_houses
+
+        cfg = self.config
+        priors = load_priors(cfg.synth.priors)
+        synth = build_houses(cfg.synth)
+        self.data = build_episodes(synth, cfg.data)
+        self.world = world = synth.world
+        self.categories = self.data.categories
+        self.cat_index = {c: k for k, c in enumerate(self.categories)}
+        store = ProceduralFeatures(synth.houses, priors)
+        T = len(priors.room_types)
+        used = {n for names in self.data.split_houses.values() for n in names}
+        by_name = {h.name: h for h in synth.houses}
+        geom = np.zeros((world.num_viewpoints, 36, GEOMETRY_DIM), np.float32)
+        det = np.zeros((world.num_viewpoints, 36, len(priors.categories)), np.float32)
+        tables: list[np.ndarray | None] = [None] * len(world.scans)
+        for s, scan in enumerate(world.scans):
+            if scan.name not in used:
+                continue
+            rows = slice(int(world.offsets[s]), int(world.offsets[s]) + scan.num_viewpoints)
+            raw = store.raw(scan.name)
+            geom[rows] = raw[..., T : T + GEOMETRY_DIM]
+            truth = true_detections(raw, priors)
+            det[rows] = truth if cfg.task.detector == "gt" else noisy_detections(by_name[scan.name], truth, cfg.task.detector_settings, priors)
+            tables[s] = visibility(by_name[scan.name])
+        keep = [priors.categories.index(c) for c in self.categories] if list(self.categories) != list(priors.categories) else slice(None)
+        self.geometry, self.detections = geom, np.ascontiguousarray(det[..., keep])
+        self.success_table = self.data.success_table()
+        self.dts_table, self.near_table = self._goal_tables()
+        self.coverage_tables = tables
+        self.splits = self.data.episodes
+        self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
+
+    def eval_splits(self) -> list[str]:
+        """val_seen (training houses) and val_unseen (unseen houses)."""
+        return ["val_seen", "val_unseen"]
+
+    # ----- model and inputs ---------------------------------------------------------------------
+    def view_dim(self) -> int:
+        """Per-view features beyond geometry: 1 (goalseg) or every category (full)."""
+        return 1 if self.config.task.inputs == "goalseg" else len(self.categories)
+
+    def build_model(self) -> nn.Module:
+        """A fresh recurrent actor-critic."""
+        cfg = dataclasses.replace(self.config.model, action_space=self.config.task.action_space)
+        return CandidatePolicy(cfg, CANDIDATE_DIM + 1 + GEOMETRY_DIM + self.view_dim(), len(self.categories) + 6)
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Categories and inputs (the input layout)."""
+        return {"categories": list(self.categories), "inputs": self.config.task.inputs}
+
+    def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
+        """Same categories and inputs."""
+        if list(extra.get("categories", [])) != list(self.categories):
+            raise LangnavError(f"{file}: trained for other goal categories than this config's ({len(self.categories)})")
+
+    def goal_shares(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """(B, 36) detected share of each agent's goal in each view of its viewpoint."""
+        return self.detections[viewpoints, :, goals] ** 2  # the detector reports sqrt(share)
+
+    def inputs(self, obs: dict[str, np.ndarray], live: dict[str, Any]) -> dict[str, torch.Tensor]:
+        """Policy inputs: candidates with their view features, the goal vector, the masks."""
+        vp, goals = obs["viewpoint"], live["goals"]
+        views = np.maximum(obs["cand_view"], 0)
+        mask = obs["cand_mask"]
+        g = self.geometry[vp[:, None], views]
+        if self.config.task.inputs == "goalseg":
+            v = self.detections[vp[:, None], views, goals[:, None]][..., None]
+        else:
+            v = self.detections[vp[:, None], views]
+        cand = np.concatenate([obs["cand_features"], obs["cand_visited"][..., None].astype(np.float32), g, v], -1) * mask[..., None]
+        w = self.world
+        delta = w.positions[vp] - w.positions[live["starts"]]
+        c0, s0 = np.cos(live["start_heading"]), np.sin(live["start_heading"])
+        fwd, right = delta[:, 0] * s0 + delta[:, 1] * c0, delta[:, 0] * c0 - delta[:, 1] * s0
+        turn = obs["heading"] - live["start_heading"]
+        onehot = np.zeros((len(vp), len(self.categories)), np.float32)
+        onehot[np.arange(len(vp)), goals] = 1.0
+        here = self.goal_shares(vp, goals).max(1)
+        goal = np.concatenate([onehot, np.stack([fwd / 10.0, right / 10.0, np.cos(turn), np.sin(turn), live["seen"].astype(np.float64), here], 1).astype(np.float32)], 1)
+        return {
+            "cand": torch.from_numpy(cand.astype(np.float32)),
+            "cand_mask": torch.from_numpy(mask),
+            "goal": torch.from_numpy(goal),
+            "action_mask": torch.from_numpy(obs["action_mask"]),
+        }
+
+    # ----- episodes in progress -----------------------------------------------------------------
+    def _goal_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """(V, C) geodesic distance from every viewpoint to the nearest success viewpoint of each
+        goal category in its house (inf where none), and that viewpoint (-1 where none)."""
+        w = self.world
+        dist = np.full((w.num_viewpoints, len(self.categories)), np.inf)
+        near = np.full((w.num_viewpoints, len(self.categories)), -1, dtype=np.int64)
+        for (s, g), vps in self.data.success.items():
+            lo, n = int(w.offsets[s]), int(w.sizes[s])
+            d = w.scans[s].distances[:, vps - lo]
+            k = np.argmin(d, axis=1)
+            dist[lo : lo + n, g] = d[np.arange(n), k]
+            near[lo : lo + n, g] = vps[k]
+        return dist, near
+
+    def dts(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Geodesic distance from each viewpoint to the nearest success viewpoint of its goal."""
+        return self.dts_table[viewpoints, goals]
+
+    def nearest_success(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The success viewpoint of each goal nearest each viewpoint (geodesic)."""
+        return self.near_table[viewpoints, goals]
+
+    def _episode_arrays(self, episodes: list[ObjectNavEpisode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return (
+            np.array([e.start for e in episodes], np.int64),
+            np.array([self.cat_index[e.category] for e in episodes], np.int64),
+            np.array([e.heading for e in episodes], np.float64),
+        )
+
+    def _begin(self, live: dict[str, Any], idx: np.ndarray, starts: np.ndarray, goals: np.ndarray, headings: np.ndarray) -> None:
+        """(Re)start agents ``idx`` of ``live`` on new episodes."""
+        live["starts"][idx], live["goals"][idx], live["start_heading"][idx] = starts, goals, headings
+        live["dist"][idx] = live["start_dist"][idx] = self.dts(starts, goals)
+        live["walked"][idx] = 0.0
+        live["seen"][idx] = False
+        live["coverage"].reset(idx, starts, batch=len(live["goals"]))
+
+    def _new_live(self, model: CandidatePolicy, n: int) -> dict[str, Any]:
+        env = BatchNavEnv(self.world, None, self.env_config)
+        w = self.world
+        live = {
+            "env": env, "starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "dist": np.zeros(n),
+            "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
+            "hidden": model.initial_state(n), "prev": model.initial_prev(n).detach().clone(), "first": np.ones(n, bool),
+        }
+        return live
+
+    def step_rewards(self, live: dict[str, Any], here: np.ndarray, after: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Weighted reward and every term's value for one step (module docstring)."""
+        weights = self.config.task.weights
+        d_after = self.dts(after, live["goals"])
+        gained = live["dist"] - d_after
+        explored = live["coverage"].step(after)
+        was_seen = live["seen"].copy()
+        now_seen = self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share
+        live["seen"] |= now_seen
+        success = stopped & self.success_table[here, live["goals"]]
+        terms = {
+            "slack": np.ones(len(here)),
+            "success": success.astype(np.float64),
+            "progress": gained,
+            "progress_after_seen": np.where(was_seen, gained, 0.0),
+            "exploration": explored,
+            "exploration_until_seen": np.where(was_seen, 0.0, explored),
+            "goal_seen": (~was_seen & now_seen).astype(np.float64),
+        }
+        live["dist"] = d_after
+        total = sum(w * terms[k] for k, w in weights.items())
+        return np.asarray(total, dtype=np.float64), {k: terms[k] for k in weights}
+
+    def reward_names(self) -> list[str]:
+        """The weighted reward terms."""
+        return list(self.config.task.weights)
+
+    # ----- on-policy ----------------------------------------------------------------------------
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
+        """``steps`` steps of ``envs`` agents on training episodes; episodes carry over between calls."""
+        train = self.splits["train"]
+        live = self._live
+        if live is None or live["env"].batch_size != envs:
+            live = self._live = self._new_live(model, envs)
+            pick = [train[i] for i in rng.integers(len(train), size=envs)]
+            starts, goals, heads = self._episode_arrays(pick)
+            live["obs"] = live["env"].reset(starts, heads)
+            self._begin(live, np.arange(envs), starts, goals, heads)
+        env = live["env"]
+        state0 = (live["hidden"].clone(), live["prev"].clone())
+        rows = torch.arange(envs)
+        keys = ("cand", "cand_mask", "goal", "action_mask")
+        obs_steps: dict[str, list] = {k: [] for k in keys}
+        acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
+        term_sums = dict.fromkeys(self.reward_names(), 0.0)
+        ended = succeeded = 0
+        spl_sum = 0.0
+        for t in range(steps):
+            x = self.inputs(live["obs"], live)
+            out = model(live["hidden"], live["prev"], **x)
+            dist = torch.distributions.Categorical(logits=out.logits)
+            a = dist.sample()
+            for k in keys:
+                obs_steps[k].append(x[k])
+            acts.append(a)
+            logps.append(dist.log_prob(a))
+            vals.append(out.value)
+            firsts.append(torch.from_numpy(live["first"].copy()))
+            here = env.viewpoint.copy()
+            _, stopped, truncated = env.step(a.numpy(), observe=False)
+            live["walked"] += np.where(env.viewpoint != here, self.world.distance(here, env.viewpoint), 0.0)
+            r, terms = self.step_rewards(live, here, env.viewpoint.copy(), stopped)
+            for k, v in terms.items():
+                term_sums[k] += float(v.sum())
+            done = stopped | truncated
+            cut = torch.zeros(envs)
+            if truncated.any():  # bootstrap from the state the step limit cut
+                idx = np.flatnonzero(truncated)
+                xt = self.inputs(env.observe(), live)
+                prev_t = out.extras["options"][rows, a]
+                sub = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()})
+                cut[idx] = sub.value
+            rews.append(torch.from_numpy(r.astype(np.float32)))
+            dones.append(torch.from_numpy(done))
+            truncs.append(torch.from_numpy(truncated))
+            cut_vals.append(cut)
+            live["hidden"] = out.hidden
+            live["prev"] = out.extras["options"][rows, a]
+            live["first"] = done.copy()
+            if done.any():
+                idx = np.flatnonzero(done)
+                win = stopped[idx] & self.success_table[here[idx], live["goals"][idx]]
+                ended += len(idx)
+                succeeded += int(win.sum())
+                spl_sum += float(np.sum(win * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
+                pick = [train[i] for i in rng.integers(len(train), size=len(idx))]
+                starts, goals, heads = self._episode_arrays(pick)
+                env.reset_agents(idx, starts, heads, observe=False)
+                self._begin(live, idx, starts, goals, heads)
+                h = live["hidden"].clone()
+                h[idx] = model.initial_state(len(idx))
+                p = live["prev"].clone()
+                p[idx] = model.initial_prev(len(idx))
+                live["hidden"], live["prev"] = h, p
+            live["obs"] = env.observe()
+            if should_stop is not None and should_stop(t):
+                break
+        last = model(live["hidden"], live["prev"], **self.inputs(live["obs"], live)).value
+        n_steps = len(acts) * envs
+        logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
+        logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
+        stack = torch.stack
+        return Rollout(
+            obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
+            rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
+            env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
+        )
+
+    def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Re-run the recurrent policy over the batch's sequences (state reset at episode starts)."""
+        t_len, n = batch.shape
+        hidden, prev = batch.hidden
+        rows = torch.arange(n)
+        init_h, init_p = model.initial_state(n), model.initial_prev(n)
+        logps, vals, ents = [], [], []
+        for t in range(t_len):
+            first = batch.episode_starts[t].unsqueeze(1)
+            hidden = torch.where(first, init_h, hidden)
+            prev = torch.where(first, init_p, prev)
+            out = model(hidden, prev, **{k: v[t] for k, v in batch.obs.items()})
+            dist = torch.distributions.Categorical(logits=out.logits)
+            a = batch.actions[t]
+            logps.append(dist.log_prob(a))
+            vals.append(out.value)
+            ents.append(dist.entropy())
+            hidden = out.hidden
+            prev = out.extras["options"][rows, a]
+        return torch.stack(logps), torch.stack(vals), torch.stack(ents)
+
+    # ----- evaluation ---------------------------------------------------------------------------
+    def rollout_split(self, split: str, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
+        """Run a split's episodes with ``choose(obs, live, env) -> actions``; the env and who stopped."""
+        episodes = self.splits[split]
+        n = len(episodes)
+        env = BatchNavEnv(self.world, None, self.env_config)
+        live = {"starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "seen": np.zeros(n, bool)}
+        starts, goals, heads = self._episode_arrays(episodes)
+        live["starts"], live["goals"], live["start_heading"] = starts, goals, heads
+        obs = env.reset(starts, heads)
+        stopped = np.zeros(n, dtype=bool)
+        while not env.done.all():
+            a = choose(obs, live, env)
+            obs, stop_now, _ = env.step(np.where(env.done, IGNORE, a))
+            stopped |= stop_now
+            live["seen"] |= self.goal_shares(env.viewpoint, goals).max(1) > self.config.task.seen_share
+        return env, stopped
+
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """Greedy episodes of a split: ``n, SR, SPL, SoftSPL, DTS``."""
+        n = len(self.splits[split])
+        was = model.training
+        model.eval()
+        state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
+        rows = torch.arange(n)
+
+        def greedy(obs, live, env):
+            with torch.no_grad():
+                out = model(state["hidden"], state["prev"], **self.inputs(obs, live))
+            a = out.logits.argmax(1)
+            state["hidden"], state["prev"] = out.hidden, out.extras["options"][rows, a]
+            return a.numpy()
+
+        env, stopped = self.rollout_split(split, greedy)
+        model.train(was)
+        return self.score(split, env, stopped, results_path)
+
+    def score(self, split: str, env: BatchNavEnv, stopped: np.ndarray, results_path: Path | None = None) -> dict[str, float]:
+        """Metrics of a finished split rollout (and its R2R-format results file when asked)."""
+        episodes = self.splits[split]
+        if results_path is not None:
+            from langnav.tasks.r2r.results import write_results
+
+            write_results(results_path, dict(zip([e.episode_id for e in episodes], env.trajectories())))
+        return objectnav_metrics(self.data, episodes, env.trajectory_indices(), stopped)
+
+    def baseline(self, split: str, agent: str, rng: np.random.Generator) -> tuple[BatchNavEnv, np.ndarray]:
+        """``random``: a random walk that STOPs once the detector reports the goal in the current
+        panorama (above ``seen_share``); ``oracle``: the shortest path to the nearest success
+        viewpoint, then STOP (panoramic actions)."""
+        if self.config.task.action_space != "panoramic":
+            raise LangnavError(f"--agent {agent} needs task.action_space panoramic")
+        if agent == "random":
+
+            def choose(obs, live, env):
+                here = self.goal_shares(obs["viewpoint"], live["goals"]).max(1) > self.config.task.seen_share
+                mask = obs["action_mask"].copy()
+                mask[:, STOP] = False
+                pick = np.array([rng.choice(np.flatnonzero(m)) if m.any() else STOP for m in mask])
+                return np.where(here, STOP, pick)
+
+            return self.rollout_split(split, choose)
+        if agent == "oracle":
+            starts, goals, _ = self._episode_arrays(self.splits[split])
+            targets = self.nearest_success(starts, goals)
+            return self.rollout_split(split, lambda obs, live, env: env.shortest_path_actions(targets))
+        raise LangnavError(f"unknown agent {agent!r} (random, oracle)")
+
+    # ----- CLI ----------------------------------------------------------------------------------
+    @classmethod
+    def add_eval_options(cls, parser: Any) -> None:
+        """A checkpoint or a baseline agent, splits, results and metrics files."""
+        parser.add_argument("--checkpoint", type=Path, help="checkpoint of an objectnav run (RUN/checkpoints/best.pt)")
+        parser.add_argument("--agent", choices=("random", "oracle"), help="a baseline instead of a checkpoint: random exploration, or the shortest path to the nearest instance")
+        parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
+        parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
+        parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+        parser.add_argument("--seed", type=int, default=0, help="seed of the random agent")
+
+    @classmethod
+    def run_eval(cls, args: Any) -> int:
+        """Evaluate a checkpoint or a baseline agent."""
+        import json
+
+        from langnav.io import check_writable, make_parents, write_json
+
+        if bool(args.checkpoint) == bool(args.agent):
+            raise LangnavError("give exactly one of --checkpoint CKPT and --agent random|oracle")
+        for path in (args.metrics, args.results):
+            if path:
+                check_writable(path)
+        if args.checkpoint:
+            task, model = cls.from_checkpoint(args.checkpoint)
+        else:
+            task, model = cls(), None
+            task.setup(None)
+        splits = args.split or task.eval_splits()
+        if args.results and len(splits) != 1:
+            raise LangnavError("--results takes one --split")
+        out = {}
+        for split in splits:
+            if split not in task.splits:
+                raise LangnavError(f"task 'objectnav' has no split {split!r}; splits: {', '.join(task.splits)}")
+            if model is not None:
+                out[split] = task.evaluate(model, split, args.results)
+            else:
+                env, stopped = task.baseline(split, args.agent, np.random.default_rng(args.seed))
+                out[split] = task.score(split, env, stopped, args.results)
+            print(f"{split}: {json.dumps(out[split])}")
+        if args.metrics:
+            write_json(make_parents(args.metrics), out, indent=2)
+            print(f"wrote metrics to {args.metrics}")
+        return 0
+
+    @classmethod
+    def add_train_options(cls, parser: Any) -> None:
+        """``--reward``, ``--inputs``, ``--detector``."""
+        parser.add_argument("--reward", choices=tuple(RECIPES), help="reward recipe (default explore_till_seen)")
+        parser.add_argument("--inputs", choices=("goalseg", "full"), help="what the agent sees of the objects (default goalseg)")
+        parser.add_argument("--detector", choices=("noisy", "gt"), help="noisy detector or ground truth (default noisy)")
+
+    @classmethod
+    def apply_train_options(cls, config: ObjectNavConfig, args: Any) -> None:
+        """Apply the flags."""
+        for flag, key in (("reward", "reward"), ("inputs", "inputs"), ("detector", "detector")):
+            if getattr(args, flag, None):
+                setattr(config.task, key, getattr(args, flag))

@@ -1,0 +1,87 @@
+"""The object-search task plug-in: baselines, reward terms, a tiny PPO run through the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from langnav.cli.main import main
+from langnav.config import apply_overrides, parse_set
+from langnav.tasks.objectnav.task import RECIPES, REWARD_TERMS, ObjectNavConfig, ObjectNavTask
+
+TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
+
+
+@pytest.fixture(scope="module")
+def task() -> ObjectNavTask:
+    t = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(TINY)))
+    t.setup(None)
+    return t
+
+
+def test_oracle_finds_every_goal_and_random_walk_rarely_does(task: ObjectNavTask) -> None:
+    rng = np.random.default_rng(0)
+    env, stopped = task.baseline("val_unseen", "oracle", rng)
+    oracle = task.score("val_unseen", env, stopped)
+    assert oracle["SR"] == 1.0 and oracle["DTS"] == 0.0 and oracle["SPL"] > 0.999
+    env, stopped = task.baseline("val_unseen", "random", rng)
+    rand = task.score("val_unseen", env, stopped)
+    assert set(rand) == {"n", "SR", "SPL", "SoftSPL", "DTS"} and rand["SR"] < 0.6 and rand["DTS"] > 0
+
+
+def test_distance_table_matches_the_success_viewpoints(task: ObjectNavTask) -> None:
+    eps = task.splits["val_seen"]
+    starts, goals, _ = task._episode_arrays(eps)
+    assert np.allclose(task.dts(starts, goals), [e.start_dts_m for e in eps])
+    near = task.nearest_success(starts, goals)
+    assert task.success_table[near, goals].all()
+
+
+def test_explore_till_seen_switches_from_exploring_to_progress(task: ObjectNavTask) -> None:
+    """Before the goal is detected only exploration pays; the moment it is, goal_seen fires once;
+    after, progress pays and exploration does not."""
+    model = task.build_model()
+    live = task._new_live(model, 1)
+    ep = task.splits["train"][0]
+    starts, goals, heads = task._episode_arrays([ep])
+    task._begin(live, np.arange(1), starts, goals, heads)
+    path = list(np.flatnonzero(task.success_table[:, goals[0]]))
+    target = task.nearest_success(starts, goals)[0]
+    from langnav.world.routes import shortest_paths
+
+    route = shortest_paths(task.world, starts, np.array([target]))[0]
+    assert path  # the goal has success viewpoints
+    seen_at = None
+    for k, (a, b) in enumerate(zip(route[:-1], route[1:])):
+        was = bool(live["seen"][0])
+        _, terms = task.step_rewards(live, np.array([a]), np.array([b]), np.array([False]))
+        if not was:
+            assert terms["progress_after_seen"][0] == 0.0
+        else:
+            assert terms["exploration_until_seen"][0] == 0.0
+        if live["seen"][0] and seen_at is None:
+            seen_at = k
+            assert terms["goal_seen"][0] == 1.0
+        elif seen_at is not None and k > seen_at:
+            assert terms["goal_seen"][0] == 0.0
+    assert set(RECIPES["explore_till_seen"]) <= set(REWARD_TERMS)
+
+
+def test_tiny_ppo_run_and_eval_through_the_cli(tmp_path, capsys) -> None:
+    run = tmp_path / "run"
+    sets = [x for kv in TINY for x in ("--set", kv)]
+    stage = "train.stages=[{name: ppo, loop: on_policy, iterations: 2, ppo: {num_envs: 4, rollout_steps: 8}}]"
+    code = main(["train", "objectnav", "--out", str(run), *sets, "--set", stage, "--set", "train.eval_every=1", "--reward", "dense", "--inputs", "full", "--detector", "gt"])
+    assert code == 0
+    m = json.loads((run / "metrics" / "val_unseen.json").read_text())
+    assert set(m) == {"n", "SR", "SPL", "SoftSPL", "DTS"} and m["n"] == 20
+    out = tmp_path / "m.json"
+    assert main(["eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", "val_unseen", "--metrics", str(out)]) == 0
+    assert json.loads(out.read_text())["val_unseen"] == m
+
+
+def test_eval_needs_exactly_one_of_checkpoint_and_agent(capsys) -> None:
+    assert main(["eval", "objectnav"]) == 2
+    assert "exactly one of --checkpoint" in capsys.readouterr().err
