@@ -20,6 +20,7 @@ from langnav.cli.repl import run_repl
 from langnav.cli.repl_roomnav import HELP, RoomNavSession, named_room_type, named_room_types
 from langnav.errors import LangnavError
 from langnav.world.houses.priors import load_priors
+from repl_recorder import Recorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 HEADS = ["--set", "model.cp_next=true", "--set", "model.cp_rs=true", "--set", "model.re=true", "--set", "model.sg_crd=true", "--set", "model.sg_pn=true"]
@@ -54,25 +55,6 @@ def repl_args(checkpoint: Path, **kw) -> argparse.Namespace:
 @pytest.fixture(scope="module")
 def session(checkpoint: Path) -> RoomNavSession:
     return RoomNavSession(repl_args(checkpoint), out=io.StringIO())
-
-
-class Recorder(io.StringIO):
-    """An output stream cut at each prompt: ``replies`` holds what followed each input line."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.chunks = [""]
-
-    def write(self, text: str) -> int:
-        if text == "> ":
-            self.chunks.append("")
-        else:
-            self.chunks[-1] += text
-        return super().write(text)
-
-    @property
-    def replies(self) -> list[str]:
-        return [c.strip("\n") for c in self.chunks[1:]]
 
 
 def drive(checkpoint: Path, lines: list[str], **kw) -> tuple[str, list[str]]:

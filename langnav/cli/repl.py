@@ -24,16 +24,19 @@ import numpy as np
 
 from langnav.errors import LangnavError
 
-HELP = """commands:
-  <instruction>   run the agent on it from where it stands (e.g. "walk into the hallway and stop")
-  :where          where the agent is: room, heading, navigable neighbours
-  :go K           step to neighbour K of the :where list
+POSE_HELP = """  :go K           step to neighbour K of the :where list
   :goto VIEWPOINT stand at a viewpoint (its id or a unique start of it)
   :turn DEGREES   turn in place (positive turns right)
   :reset          back to the start viewpoint
   :map [FILE]     save a top-down map of the last trajectory (.png, .jpg or .bmp; default repl_map.png)
   :help           this text
   :quit           leave (also Ctrl-D)"""
+"""The pose, map and leaving commands every navigating REPL session shares (the end of its help)."""
+
+HELP = """commands:
+  <instruction>   run the agent on it from where it stands (e.g. "walk into the hallway and stop")
+  :where          where the agent is: room, heading, navigable neighbours
+""" + POSE_HELP
 
 MAX_LINE_CHARS = 10_000
 """Longest input line read (an instruction of R2R length has about 30 words, 200 characters)."""
@@ -220,12 +223,8 @@ class Session:
     def save_map(self, path: Path) -> str:
         """Write a top-down PNG of the house (or scan graph) with the last trajectory."""
         from langnav.io import write_bytes
-        from langnav.world.houses.render import IMAGE_SUFFIXES
 
-        if "\x00" in str(path):
-            raise LangnavError(":map FILE: a file name cannot contain a NUL character")
-        if path.suffix.lower() not in IMAGE_SUFFIXES:
-            raise LangnavError(f":map FILE: {_echo(str(path))} must end in {', '.join(IMAGE_SUFFIXES)}")
+        image_path(path, ":map")
         if self.house is not None:
             from langnav.world.houses.render import render_house
 
@@ -287,6 +286,19 @@ class Session:
     def _reset_reply(self) -> str:
         self.reset()
         return "back at the start\n" + self.where()
+
+
+def image_path(path: Path, command: str) -> str:
+    """The lower-cased suffix of an image file a command is to write; a one-line error for a NUL
+    in the name or a suffix that is not an image format's."""
+    from langnav.world.houses.render import IMAGE_SUFFIXES
+
+    if "\x00" in str(path):
+        raise LangnavError(f"{command} FILE: a file name cannot contain a NUL character")
+    suffix = path.suffix.lower()
+    if suffix not in IMAGE_SUFFIXES:
+        raise LangnavError(f"{command} FILE: {_echo(str(path))} must end in {', '.join(IMAGE_SUFFIXES)}")
+    return suffix
 
 
 def _no_argument(cmd: str, rest: str) -> None:

@@ -25,7 +25,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from langnav.cli.repl import MAX_LINE_CHARS, Session, _cut, _echo, _integer, _no_argument
+from langnav.cli.repl import MAX_LINE_CHARS, Session, _cut, _integer, _no_argument, image_path
 from langnav.errors import LangnavError
 
 HELP = """commands (referring expressions):
@@ -301,13 +301,8 @@ class RefexpSession(Session):
         import cv2
 
         from langnav.io import write_bytes
-        from langnav.world.houses.render import IMAGE_SUFFIXES
 
-        if "\x00" in str(path):
-            raise LangnavError(":show FILE: a file name cannot contain a NUL character")
-        suffix = path.suffix.lower()
-        if suffix not in IMAGE_SUFFIXES:
-            raise LangnavError(f":show FILE: {_echo(str(path))} must end in {', '.join(IMAGE_SUFFIXES)}")
+        suffix = image_path(path, ":show")
         img = self.image(self.current)
         ok, buf = cv2.imencode(suffix, img)
         if not ok:

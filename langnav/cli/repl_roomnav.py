@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from langnav.cli.repl import Session, _echo
+from langnav.cli.repl import POSE_HELP, Session, _echo
 from langnav.errors import LangnavError
 
 HELP = """commands (RoomNav):
@@ -35,13 +35,7 @@ HELP = """commands (RoomNav):
                   step and its heads' beliefs (e.g. "go to the kitchen", "find the living room",
                   or just "bedroom"; :where lists the room types of this house)
   :where          where the agent is: room, heading, navigable neighbours; the house's room types
-  :go K           step to neighbour K of the :where list
-  :goto VIEWPOINT stand at a viewpoint (its id or a unique start of it)
-  :turn DEGREES   turn in place (positive turns right)
-  :reset          back to the start viewpoint
-  :map [FILE]     save a top-down map of the last trajectory (.png, .jpg or .bmp; default repl_map.png)
-  :help           this text
-  :quit           leave (also Ctrl-D)"""
+""" + POSE_HELP
 
 _WORD = re.compile(r"[a-z0-9]+")
 ACTION_NAMES = ("STOP", "turn left", "turn right", "look up", "look down", "forward")

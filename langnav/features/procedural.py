@@ -25,7 +25,7 @@ class ProceduralFeatures(FeatureStore):
 
     name = "procedural"
 
-    def __init__(self, houses: Iterable[House], priors: Priors | None = None, *, room_types: bool = True) -> None:
+    def __init__(self, houses: Iterable[House], priors: Priors | None = None, *, room_types: bool = True, keep_raw: bool = False) -> None:
         self._houses: dict[str, House] = {}
         for h in houses:
             if h.name in self._houses:
@@ -35,6 +35,9 @@ class ProceduralFeatures(FeatureStore):
         self.room_types = room_types
         """Whether the features hold the image fraction of each room type (see
         :func:`perception_features`; ``False``: surfaces, depth and objects only)."""
+        self.keep_raw = keep_raw
+        """Keep each house's raw vectors once computed (for :meth:`raw` / :meth:`room_fractions`
+        after :meth:`table`); off, they are dropped once projected, which saves their memory."""
         self._features: dict[str, np.ndarray] = {}
         self._raw: dict[str, np.ndarray] = {}
         self._boxes: dict[str, ViewBoxes] = {}
@@ -72,12 +75,15 @@ class ProceduralFeatures(FeatureStore):
         return self._features[name]
 
     def raw(self, name: str) -> np.ndarray:
-        """Readable, noise-free per-view vectors of house ``name`` (:func:`raw_features`; computed once)."""
-        if name not in self._raw:
-            raw = raw_features(self._house(name), self.boxes(name), self._priors)
-            raw.setflags(write=False)
+        """Readable, noise-free per-view vectors of house ``name`` (:func:`raw_features`; kept
+        with ``keep_raw``, otherwise computed on each call)."""
+        if name in self._raw:
+            return self._raw[name]
+        raw = raw_features(self._house(name), self.boxes(name), self._priors)
+        raw.setflags(write=False)
+        if self.keep_raw:
             self._raw[name] = raw
-        return self._raw[name]
+        return raw
 
     def room_fractions(self, world: World) -> np.ndarray:
         """(V, 36, T) image fraction of each room type in every view of ``world`` (the ground

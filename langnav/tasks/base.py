@@ -239,21 +239,29 @@ class Task(ABC):
         task is set up from the checkpoint."""
 
     @classmethod
+    def eval_setup(cls, args: Any) -> tuple[Task, Callable[[str], dict[str, float]]]:
+        """What ``langnav eval TASK`` evaluates: the task, and the metrics of a split (default:
+        the checkpoint's model, with the task's own eval flags applied)."""
+        task, model = cls.from_checkpoint(args.checkpoint)
+        task.apply_eval_options(args)
+        return task, lambda split: task.evaluate(model, split)
+
+    @classmethod
     def run_eval(cls, args: Any) -> int:
-        """Body of ``langnav eval TASK`` (default: evaluate a checkpoint on its splits)."""
+        """Body of ``langnav eval TASK``: :meth:`eval_setup`, then every split asked for (default:
+        the task's validation splits), printed and written to ``--metrics``."""
         from langnav.io import check_writable, make_parents, write_json
 
         if args.metrics:
             check_writable(args.metrics)  # before the evaluation, not after
-        task, model = cls.from_checkpoint(args.checkpoint)
-        task.apply_eval_options(args)
+        task, evaluate = cls.eval_setup(args)
         splits = args.split or task.eval_splits()
         out = {}
         with torch.no_grad():
             for split in splits:
                 if split not in task.eval_splits() and split not in getattr(task, "splits", {}):
                     raise LangnavError(f"task {cls.name!r} has no split {split!r}; splits: {', '.join(task.eval_splits())}")
-                out[split] = task.evaluate(model, split)
+                out[split] = evaluate(split)
                 print(f"{split}: {json.dumps(out[split])}")
         if args.metrics:
             write_json(make_parents(args.metrics), out, indent=2)

@@ -18,6 +18,7 @@ from langnav.cli.repl import MAX_LINE_CHARS, Session, run_repl
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
+from repl_recorder import Recorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -44,25 +45,6 @@ def repl_args(checkpoint: Path) -> argparse.Namespace:
 @pytest.fixture(scope="module")
 def session(checkpoint: Path) -> Session:
     return Session(repl_args(checkpoint), out=io.StringIO())
-
-
-class Recorder(io.StringIO):
-    """An output stream that cuts what is printed at each prompt: ``replies`` after the banner."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.chunks = [""]
-
-    def write(self, text: str) -> int:
-        if text == "> ":
-            self.chunks.append("")
-        else:
-            self.chunks[-1] += text
-        return super().write(text)
-
-    @property
-    def replies(self) -> list[str]:
-        return [c.strip("\n") for c in self.chunks[1:]]
 
 
 def drive(checkpoint: Path, lines: list[str] | bytes) -> list[str]:

@@ -307,104 +307,36 @@ class ObjectNavTask(Task):
     # ----- on-policy ----------------------------------------------------------------------------
     def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
         """``steps`` steps of ``envs`` agents on training episodes; episodes carry over between calls."""
+        from langnav.tasks import candidate_rollout
+
         train = self.splits["train"]
         live = self._live
         if live is None or live["env"].batch_size != envs:
             live = self._live = self._new_live(model, envs)
-            pick = [train[i] for i in rng.integers(len(train), size=envs)]
-            starts, goals, heads = self._episode_arrays(pick)
+            starts, goals, heads = self._episode_arrays([train[i] for i in rng.integers(len(train), size=envs)])
             live["obs"] = live["env"].reset(starts, heads)
             self._begin(live, np.arange(envs), starts, goals, heads)
         env = live["env"]
-        state0 = (live["hidden"].clone(), live["prev"].clone())
-        rows = torch.arange(envs)
-        keys = ("cand", "cand_mask", "goal", "action_mask")
-        obs_steps: dict[str, list] = {k: [] for k in keys}
-        acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
-        term_sums = dict.fromkeys(self.reward_names(), 0.0)
-        ended = succeeded = 0
-        spl_sum = 0.0
-        for t in range(steps):
-            x = self.inputs(live["obs"], live)
-            out = model(live["hidden"], live["prev"], **x)
-            dist = torch.distributions.Categorical(logits=out.logits)
-            a = dist.sample()
-            for k in keys:
-                obs_steps[k].append(x[k])
-            acts.append(a)
-            logps.append(dist.log_prob(a))
-            vals.append(out.value)
-            firsts.append(torch.from_numpy(live["first"].copy()))
-            here = env.viewpoint.copy()
-            _, stopped, truncated = env.step(a.numpy(), observe=False)
-            live["walked"] += np.where(env.viewpoint != here, self.world.distance(here, env.viewpoint), 0.0)
+
+        def step(here: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
             r, terms = self.step_rewards(live, here, env.viewpoint.copy(), stopped)
-            for k, v in terms.items():
-                term_sums[k] += float(v.sum())
-            done = stopped | truncated
-            cut = torch.zeros(envs)
-            if truncated.any():  # bootstrap from the state the step limit cut
-                idx = np.flatnonzero(truncated)
-                xt = self.inputs(env.observe(), live)
-                prev_t = out.extras["options"][rows, a]
-                sub = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()})
-                cut[idx] = sub.value
-            rews.append(torch.from_numpy(r.astype(np.float32)))
-            dones.append(torch.from_numpy(done))
-            truncs.append(torch.from_numpy(truncated))
-            cut_vals.append(cut)
-            live["hidden"] = out.hidden
-            live["prev"] = out.extras["options"][rows, a]
-            live["first"] = done.copy()
-            if done.any():
-                idx = np.flatnonzero(done)
-                win = stopped[idx] & self.success_table[here[idx], live["goals"][idx]]
-                ended += len(idx)
-                succeeded += int(win.sum())
-                spl_sum += float(np.sum(win * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
-                pick = [train[i] for i in rng.integers(len(train), size=len(idx))]
-                starts, goals, heads = self._episode_arrays(pick)
-                env.reset_agents(idx, starts, heads, observe=False)
-                self._begin(live, idx, starts, goals, heads)
-                h = live["hidden"].clone()
-                h[idx] = model.initial_state(len(idx))
-                p = live["prev"].clone()
-                p[idx] = model.initial_prev(len(idx))
-                live["hidden"], live["prev"] = h, p
-            live["obs"] = env.observe()
-            if should_stop is not None and should_stop(t):
-                break
-        last = model(live["hidden"], live["prev"], **self.inputs(live["obs"], live)).value
-        n_steps = len(acts) * envs
-        logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
-        logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
-        stack = torch.stack
-        return Rollout(
-            obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
-            rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
-            env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
+            return r, terms, stopped & self.success_table[here, live["goals"]]
+
+        def restart(idx: np.ndarray) -> None:
+            starts, goals, heads = self._episode_arrays([train[i] for i in rng.integers(len(train), size=len(idx))])
+            env.reset_agents(idx, starts, heads, observe=False)
+            self._begin(live, idx, starts, goals, heads)
+
+        return candidate_rollout.collect(
+            model, live, steps, self.world, inputs=lambda obs: self.inputs(obs, live), step=step, restart=restart,
+            reward_names=self.reward_names(), should_stop=should_stop,
         )
 
     def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Re-run the recurrent policy over the batch's sequences (state reset at episode starts)."""
-        t_len, n = batch.shape
-        hidden, prev = batch.hidden
-        rows = torch.arange(n)
-        init_h, init_p = model.initial_state(n), model.initial_prev(n)
-        logps, vals, ents = [], [], []
-        for t in range(t_len):
-            first = batch.episode_starts[t].unsqueeze(1)
-            hidden = torch.where(first, init_h, hidden)
-            prev = torch.where(first, init_p, prev)
-            out = model(hidden, prev, **{k: v[t] for k, v in batch.obs.items()})
-            dist = torch.distributions.Categorical(logits=out.logits)
-            a = batch.actions[t]
-            logps.append(dist.log_prob(a))
-            vals.append(out.value)
-            ents.append(dist.entropy())
-            hidden = out.hidden
-            prev = out.extras["options"][rows, a]
-        return torch.stack(logps), torch.stack(vals), torch.stack(ents)
+        from langnav.tasks.candidate_rollout import evaluate_actions
+
+        return evaluate_actions(model, batch)
 
     # ----- evaluation ---------------------------------------------------------------------------
     def rollout_split(self, split: str, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
@@ -486,39 +418,23 @@ class ObjectNavTask(Task):
         parser.add_argument("--seed", type=int, default=0, help="seed of the random agent")
 
     @classmethod
-    def run_eval(cls, args: Any) -> int:
-        """Evaluate a checkpoint or a baseline agent."""
-        import json
-
-        from langnav.io import check_writable, make_parents, write_json
+    def eval_setup(cls, args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
+        """A checkpoint's greedy policy or a baseline agent (``--agent``), with ``--results``."""
+        from langnav.io import check_writable
 
         if bool(args.checkpoint) == bool(args.agent):
             raise LangnavError("give exactly one of --checkpoint CKPT and --agent random|oracle")
-        for path in (args.metrics, args.results):
-            if path:
-                check_writable(path)
+        if args.results:
+            if args.split is None or len(args.split) != 1:
+                raise LangnavError("--results takes one --split")
+            check_writable(args.results)
         if args.checkpoint:
             task, model = cls.from_checkpoint(args.checkpoint)
-        else:
-            task, model = cls(), None
-            task.setup(None)
-        splits = args.split or task.eval_splits()
-        if args.results and len(splits) != 1:
-            raise LangnavError("--results takes one --split")
-        out = {}
-        for split in splits:
-            if split not in task.splits:
-                raise LangnavError(f"task 'objectnav' has no split {split!r}; splits: {', '.join(task.splits)}")
-            if model is not None:
-                out[split] = task.evaluate(model, split, args.results)
-            else:
-                env, stopped = task.baseline(split, args.agent, np.random.default_rng(args.seed))
-                out[split] = task.score(split, env, stopped, args.results)
-            print(f"{split}: {json.dumps(out[split])}")
-        if args.metrics:
-            write_json(make_parents(args.metrics), out, indent=2)
-            print(f"wrote metrics to {args.metrics}")
-        return 0
+            return task, lambda split: task.evaluate(model, split, args.results)
+        task = cls()
+        task.setup(None)
+        rng = np.random.default_rng(args.seed)
+        return task, lambda split: task.score(split, *task.baseline(split, args.agent, rng), args.results)
 
     @classmethod
     def add_train_options(cls, parser: Any) -> None:

@@ -221,106 +221,38 @@ class PointNavTask(Task):
 
     def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
         """``steps`` steps of ``envs`` agents; episodes carry over between calls (see module docstring)."""
+        from langnav.tasks import candidate_rollout
+
         live = self._live
         if live is None or live["env"].batch_size != envs:
             self._start(model, envs, rng)
             live = self._live
         env, weights = live["env"], self.config.task.rewards
-        state0 = (live["hidden"].clone(), live["prev"].clone())
-        rows = torch.arange(envs)
-        keys = ("cand", "cand_mask", "goal", "action_mask")
-        obs_steps: dict[str, list] = {k: [] for k in keys}
-        acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
-        term_sums = {k: 0.0 for k in weights}
-        ended = succeeded = 0
-        spl_sum = 0.0
-        for t in range(steps):
-            x = self.inputs(live["obs"], live["goals"])
-            out = model(live["hidden"], live["prev"], **x)
-            dist = torch.distributions.Categorical(logits=out.logits)
-            a = dist.sample()
-            for k in keys:
-                obs_steps[k].append(x[k])
-            acts.append(a)
-            logps.append(dist.log_prob(a))
-            vals.append(out.value)
-            firsts.append(torch.from_numpy(live["first"].copy()))
-            here = env.viewpoint.copy()
-            _, stopped, truncated = env.step(a.numpy(), observe=False)  # one observation per step, restarts folded in
-            moved = env.viewpoint != here
-            live["walked"] += np.where(moved, self.world.distance(here, env.viewpoint), 0.0)
+
+        def step(here: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
             d_after = self.world.distance(env.viewpoint, live["goals"])
             ok = self.success.within(d_after)
             r, terms = rewards(weights, StepMeasures(live["dist"], d_after, stopped, ok, np.ones(envs, dtype=bool)))
-            for k, v in terms.items():
-                term_sums[k] += float(v.sum())
             live["dist"] = d_after
-            done = stopped | truncated
-            cut = torch.zeros(envs)
-            if truncated.any():  # bootstrap from the state the step limit cut
-                idx = np.flatnonzero(truncated)
-                xt = self.inputs(env.observe(), live["goals"])
-                prev_t = out.extras["options"][rows, a]
-                sub = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()})
-                cut[idx] = sub.value
-            rews.append(torch.from_numpy(r.astype(np.float32)))
-            dones.append(torch.from_numpy(done))
-            truncs.append(torch.from_numpy(truncated))
-            cut_vals.append(cut)
-            live["hidden"] = out.hidden
-            live["prev"] = out.extras["options"][rows, a]
-            live["first"] = done.copy()
-            if done.any():
-                idx = np.flatnonzero(done)
-                win = stopped[idx] & ok[idx]
-                ended += len(idx)
-                succeeded += int(win.sum())
-                spl_sum += float(np.sum(win * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
-                starts, goals, heads = self._sample(len(idx), rng)
-                env.reset_agents(idx, starts, heads, observe=False)
-                live["goals"][idx] = goals
-                live["dist"][idx] = live["start_dist"][idx] = self.world.distance(starts, goals)
-                live["walked"][idx] = 0.0
-                h = live["hidden"].clone()
-                h[idx] = model.initial_state(len(idx))
-                p = live["prev"].clone()
-                p[idx] = model.initial_prev(len(idx))
-                live["hidden"], live["prev"] = h, p
-            live["obs"] = env.observe()
-            if should_stop is not None and should_stop(t):
-                break
-        x = self.inputs(live["obs"], live["goals"])
-        last = model(live["hidden"], live["prev"], **x).value
-        n_steps = len(acts) * envs
-        logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
-        logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
-        stack = lambda xs: torch.stack(xs)
-        return Rollout(
-            obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
-            rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
-            env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
+            return r, terms, stopped & ok
+
+        def restart(idx: np.ndarray) -> None:
+            starts, goals, heads = self._sample(len(idx), rng)
+            env.reset_agents(idx, starts, heads, observe=False)
+            live["goals"][idx] = goals
+            live["dist"][idx] = live["start_dist"][idx] = self.world.distance(starts, goals)
+            live["walked"][idx] = 0.0
+
+        return candidate_rollout.collect(
+            model, live, steps, self.world, inputs=lambda obs: self.inputs(obs, live["goals"]), step=step, restart=restart,
+            reward_names=list(weights), should_stop=should_stop,
         )
 
     def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Re-run the recurrent policy over the batch's sequences (state reset at episode starts)."""
-        t_len, n = batch.shape
-        hidden, prev = batch.hidden  # the state and previous-action input before step 0
-        rows = torch.arange(n)
-        init_h, init_p = model.initial_state(n), model.initial_prev(n)
-        logps, vals, ents = [], [], []
-        for t in range(t_len):
-            first = batch.episode_starts[t].unsqueeze(1)
-            hidden = torch.where(first, init_h, hidden)
-            prev = torch.where(first, init_p, prev)
-            out = model(hidden, prev, **{k: v[t] for k, v in batch.obs.items()})
-            dist = torch.distributions.Categorical(logits=out.logits)
-            a = batch.actions[t]
-            logps.append(dist.log_prob(a))
-            vals.append(out.value)
-            ents.append(dist.entropy())
-            hidden = out.hidden
-            prev = out.extras["options"][rows, a]
-        return torch.stack(logps), torch.stack(vals), torch.stack(ents)
+        from langnav.tasks.candidate_rollout import evaluate_actions
+
+        return evaluate_actions(model, batch)
 
     # ----- evaluation ---------------------------------------------------------------------------
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:

@@ -219,7 +219,7 @@ class RoomNavTask(Task):
         data = build_episodes(synth, self.config.data)
         self.rooms = data.rooms
         world = data.rooms.world
-        store = ProceduralFeatures(synth.houses, room_types=self.config.task.perception == "full")
+        store = ProceduralFeatures(synth.houses, room_types=self.config.task.perception == "full", keep_raw=True)  # room_fractions reuses them
         self.features = store.table(world)
         self.room_views = store.room_fractions(world)
         self.nearest = self.rooms.nearest_of_type()
