@@ -1,6 +1,6 @@
 """langnav: language-conditioned navigation learning on navigation graphs, CPU-first.
 
-Importing the package registers its Gymnasium environments (``langnav/GraphNav-v0``).
+Importing the package registers its Gymnasium environments (``langnav/GraphNav-v0``, ``langnav/ObjectNav-v0``).
 """
 
 __version__ = "0.1.0"

@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import langnav  # noqa: F401  (registers the environments)
 from langnav.env import LowLevelAction
 from langnav.errors import InvalidActionError
-from langnav.registration import ENV_IDS, register_envs
+from langnav.registration import ENV_IDS, POINTNAV_ENV_IDS, register_envs
 from langnav.world.generated import random_world
 
 SPACES = ("panoramic", "low_level")
@@ -43,7 +43,7 @@ def assert_same(a, b) -> None:
 
 
 def test_ids_registered() -> None:
-    assert ENV_IDS
+    assert set(POINTNAV_ENV_IDS) < set(ENV_IDS)
     register_envs()  # idempotent
     register_envs()
     for env_id in ENV_IDS:
@@ -52,7 +52,7 @@ def test_ids_registered() -> None:
 
 
 @pytest.mark.parametrize("space", SPACES)
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_check_env(env_id: str, space: str) -> None:
     env = gym.make(env_id, action_space=space)
     with warnings.catch_warnings():
@@ -65,7 +65,7 @@ def test_check_env(env_id: str, space: str) -> None:
 
 
 @pytest.mark.parametrize("space", SPACES)
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_observations_stay_in_observation_space(env_id: str, space: str) -> None:
     """Every observation of a long rollout lies inside observation_space (float32 rounding included)."""
     env = gym.make(env_id, action_space=space)
@@ -81,7 +81,7 @@ def test_observations_stay_in_observation_space(env_id: str, space: str) -> None
 
 
 @pytest.mark.parametrize("space", SPACES)
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_seeded_determinism(env_id: str, space: str) -> None:
     a = rollout(gym.make(env_id, action_space=space), seed=123, steps=120)
     b = rollout(gym.make(env_id, action_space=space), seed=123, steps=120)
@@ -95,7 +95,7 @@ def test_seeded_determinism(env_id: str, space: str) -> None:
 
 
 @pytest.mark.parametrize("space", SPACES)
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_pickle_mid_episode(env_id: str, space: str) -> None:
     env = gym.make(env_id, action_space=space)
     env.action_space.seed(0)
@@ -128,7 +128,7 @@ def _valid_non_stop(obs) -> int:
     return int(valid[valid > 0][0])
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_make_vec_sync(env_id: str) -> None:
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync")
     obs, info = venv.reset(seed=0)
@@ -154,7 +154,7 @@ def _teacher_panoramic(env) -> int:
     return int(u.world.candidate_slot(np.array([vp]), nxt)[0]) + 1
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_teacher_gets_success_reward(env_id: str) -> None:
     env = gym.make(env_id)
     world = env.unwrapped.world
@@ -186,7 +186,7 @@ def test_teacher_gets_success_reward(env_id: str) -> None:
         assert steps == int(world.hops(np.array([start]), np.array([goal]))[0]) + 1
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_low_level_teacher_gets_success_reward(env_id: str) -> None:
     env = gym.make(env_id, action_space="low_level")
     obs, info = env.reset(seed=4)
@@ -203,7 +203,7 @@ def test_low_level_teacher_gets_success_reward(env_id: str) -> None:
     assert r == pytest.approx(u.success_reward)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_stop_far_from_goal_no_bonus(env_id: str) -> None:
     env = gym.make(env_id, min_hops=5, max_hops=7)
     obs, info = env.reset(seed=3)
@@ -212,7 +212,7 @@ def test_stop_far_from_goal_no_bonus(env_id: str) -> None:
     assert term and r == 0.0
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_invalid_action_noop_and_raise(env_id: str) -> None:
     env = gym.make(env_id)
     obs, info = env.reset(seed=0)
@@ -243,7 +243,7 @@ def test_invalid_action_noop_and_raise(env_id: str) -> None:
         gym.make(env_id, invalid_action="explode")
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_step_limit_truncates(env_id: str) -> None:
     env = gym.make(env_id)
     limit = env.spec.max_episode_steps
@@ -257,14 +257,14 @@ def test_step_limit_truncates(env_id: str) -> None:
 
 def test_custom_world() -> None:
     world = random_world(2, seed=5, cells=20)
-    env = gym.make(ENV_IDS[0], world=world, min_hops=2, max_hops=3)
+    env = gym.make(POINTNAV_ENV_IDS[0], world=world, min_hops=2, max_hops=3)
     obs, info = env.reset(seed=0)
     assert info["scan"] in world.scan_names
     assert obs["cand_mask"].shape == (world.max_degree,)
     assert env.action_space.n == world.max_degree + 1
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", POINTNAV_ENV_IDS)
 def test_invalid_noop_returns_fresh_observation(env_id: str) -> None:
     """Gymnasium's contract: every step returns new observation data (users keep old ones)."""
     env = gym.make(env_id).unwrapped

@@ -33,7 +33,7 @@ def test_oracle_finds_every_goal_and_random_walk_rarely_does(task: ObjectNavTask
 
 def test_distance_table_matches_the_success_viewpoints(task: ObjectNavTask) -> None:
     eps = task.splits["val_seen"]
-    starts, goals, _ = task._episode_arrays(eps)
+    starts, goals, _ = task.episode_arrays(eps)
     assert np.allclose(task.dts(starts, goals), [e.start_dts_m for e in eps])
     near = task.nearest_success(starts, goals)
     assert task.success_table[near, goals].all()
@@ -45,8 +45,8 @@ def test_explore_till_seen_switches_from_exploring_to_progress(task: ObjectNavTa
     model = task.build_model()
     live = task._new_live(model, 1)
     ep = task.splits["train"][0]
-    starts, goals, heads = task._episode_arrays([ep])
-    task._begin(live, np.arange(1), starts, goals, heads)
+    starts, goals, heads = task.episode_arrays([ep])
+    task.begin_episodes(live, np.arange(1), starts, goals, heads)
     path = list(np.flatnonzero(task.success_table[:, goals[0]]))
     target = task.nearest_success(starts, goals)[0]
     from langnav.world.routes import shortest_paths
@@ -85,3 +85,42 @@ def test_tiny_ppo_run_and_eval_through_the_cli(tmp_path, capsys) -> None:
 def test_eval_needs_exactly_one_of_checkpoint_and_agent(capsys) -> None:
     assert main(["eval", "objectnav"]) == 2
     assert "exactly one of --checkpoint" in capsys.readouterr().err
+
+
+def test_presets_build_and_the_default_preset_is_the_default() -> None:
+    """configs/objectnav: every preset is a valid config; ``default`` spells out the code's
+    defaults and ``thda`` is what ``--thda`` makes of them."""
+    import dataclasses
+
+    from langnav.config import load_yaml_overrides, validate
+    from langnav.resources import preset_names, preset_path
+    from langnav.tasks.objectnav.task import thda_stages
+
+    names = preset_names("objectnav")
+    assert {"default", "thda", "ddp", "reference"} <= set(names)
+    built = {}
+    for name in names:
+        cfg = apply_overrides(ObjectNavConfig(), load_yaml_overrides(preset_path("objectnav", name)))
+        built[name] = validate(cfg)
+    assert dataclasses.asdict(built["default"]) == dataclasses.asdict(ObjectNavConfig())
+    split = thda_stages(ObjectNavConfig().train.stages)
+    assert [(s.data, s.env_steps, s.ppo) for s in built["thda"].train.stages] == [(s.data, s.env_steps, s.ppo) for s in split]
+    ddp = built["ddp"].train.stages[0]
+    assert ddp.ppo.num_envs * 2 == ObjectNavConfig().train.stages[0].ppo.num_envs and ddp.ppo.preempt
+
+
+def test_a_subset_of_goal_categories_keeps_their_detector_channels() -> None:
+    """data.categories picks goal categories: the detections of each keep their own channel."""
+    from langnav.world.houses.priors import load_priors
+
+    sub = ["toilet", "sink", "bed"]
+    t = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set([*TINY, f"data.categories=[{', '.join(sub)}]"])))
+    t.setup(None)
+    full = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(TINY)))
+    full.setup(None)
+    assert list(t.categories) == sub and t.detections.shape[2] == 3
+    cats = list(load_priors().categories)
+    for k, c in enumerate(sub):
+        assert np.array_equal(t.detections[..., k], full.detections[..., cats.index(c)])
+        assert np.array_equal(t.proximity[..., k], full.proximity[..., cats.index(c)])
+    assert {e.category for e in t.splits["train"]} <= set(sub)

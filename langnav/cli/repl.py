@@ -2,7 +2,10 @@
 
 The house is procedural (``--house-seed``) or a real scan (``--connectivity DIR --scan NAME``).
 With ``--task roomnav`` the checkpoint is a RoomNav navigator and a line names a room to go to
-("go to the kitchen"; :mod:`langnav.cli.repl_roomnav`); the pose commands are the same.
+("go to the kitchen"; :mod:`langnav.cli.repl_roomnav`); with ``--task objectnav`` an object-search
+agent and a line names an object to find ("find a toilet", in the checkpoint's own houses,
+``--house NAME``; :mod:`langnav.cli.repl_objectnav`); the pose commands are the same. With
+``--task refexp`` a listener ranks the objects of a scene (:mod:`langnav.cli.repl_refexp`).
 Commands: ``:help``, ``:where``, ``:go K``, ``:goto VIEWPOINT``, ``:turn DEGREES``, ``:reset``,
 ``:map [FILE]``, ``:quit``; anything else is an instruction. No input crashes it: a command whose
 argument cannot be honoured (a missing or extra argument, a bad number, an index out of range, an
@@ -46,10 +49,11 @@ ECHO_CHARS = 40
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``repl``."""
-    p = sub.add_parser("repl", help="type instructions and watch a trained follower (or RoomNav navigator) move")
-    p.add_argument("--task", choices=("r2r", "roomnav", "refexp"), default="r2r", help="what the checkpoint is: an R2R follower (default), a RoomNav navigator (type \"go to the kitchen\") or a referring-expression listener (type \"the red mug on the left\")")
-    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav, or a listener (langnav train refexp) one with --task refexp")
-    p.add_argument("--house-seed", type=int, default=0, help="seed of the procedural house")
+    p = sub.add_parser("repl", help="type instructions and watch a trained follower (or RoomNav navigator, object-search agent) move")
+    p.add_argument("--task", choices=("r2r", "roomnav", "refexp", "objectnav"), default="r2r", help="what the checkpoint is: an R2R follower (default), a RoomNav navigator (type \"go to the kitchen\"), a referring-expression listener (type \"the red mug on the left\") or an object-search agent (type \"find a toilet\")")
+    p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav, a listener (langnav train refexp) one with --task refexp, an object-search (langnav train objectnav) one with --task objectnav")
+    p.add_argument("--house-seed", type=int, default=0, help="seed of the procedural house (not with --task objectnav, which searches the checkpoint's own houses: see --house)")
+    p.add_argument("--house", help="--task objectnav: the house of the checkpoint's benchmark to search in, by name or a unique start or end of it (default: its first unseen house; :house lists them)")
     p.add_argument("--connectivity", type=Path, help="real scans: connectivity folder")
     p.add_argument("--scan", help="real scans: scan id")
     p.add_argument("--start", help="start viewpoint id (default: the first viewpoint)")
@@ -340,22 +344,31 @@ def _print(text: str, out: TextIO, **kw) -> None:
 
 
 def make_session(args: argparse.Namespace, out: TextIO = sys.stdout) -> Session:
-    """The session of ``args.task`` (``r2r`` when absent): the follower's, RoomNav's or the listener's."""
+    """The session of ``args.task`` (``r2r`` when absent): the follower's, RoomNav's, the
+    listener's or the object-search agent's."""
     task = getattr(args, "task", "r2r")
-    if task == "roomnav":
-        from langnav.cli.repl_roomnav import RoomNavSession
+    if task == "objectnav":
+        from langnav.cli.repl_objectnav import ObjectNavSession
 
-        return RoomNavSession(args, out)
-    if task == "refexp":
-        from langnav.cli.repl_refexp import RefexpSession
-
-        return RefexpSession(args, out)
+        return ObjectNavSession(args, out)
+    if getattr(args, "house", None):
+        raise LangnavError("--house picks a house of an object-search checkpoint (--task objectnav); the other tasks take --house-seed")
     try:
+        if task == "roomnav":
+            from langnav.cli.repl_roomnav import RoomNavSession
+
+            return RoomNavSession(args, out)
+        if task == "refexp":
+            from langnav.cli.repl_refexp import RefexpSession
+
+            return RefexpSession(args, out)
         return Session(args, out)
     except LangnavError as err:
-        for other, what in (("roomnav", "a RoomNav"), ("refexp", "a listener")):
+        for other, what in (("roomnav", "a RoomNav"), ("refexp", "a listener"), ("objectnav", "an object-search")):
             if str(err).endswith(f"checkpoint (task {other})"):  # load_checkpoint's words for another task's file
                 raise LangnavError(f"{err}; run {what} checkpoint with --task {other}") from None
+        if str(err).endswith("it holds a 'objectnav' model"):  # the RoomNav and listener sessions' words
+            raise LangnavError(f"{err}; run it with --task objectnav") from None
         raise
 
 

@@ -538,6 +538,27 @@ _MOVE_RECORD = np.dtype([("viewpoint", np.int64), ("heading", np.float64), ("rot
 that heading as :func:`_rotation` and the view index at elevation 0."""
 
 
+def action_index(action, n: int) -> int:
+    """``action`` as an index of ``Discrete(n)``; an InvalidActionError unless it is one
+    (integral floats and 0-d arrays pass; 0.7, NaN, booleans, strings and arrays do not)."""
+    if isinstance(action, (bool, np.bool_)):
+        raise InvalidActionError(f"action must be an integer in 0..{n - 1}, not the boolean {action!r}")
+    if isinstance(action, (int, np.integer)):
+        a = int(action)
+    else:
+        arr = np.asarray(action) if isinstance(action, (float, np.floating, np.ndarray)) else None
+        if arr is None or arr.shape != ():
+            shape = f"an array of shape {arr.shape}" if arr is not None else type(action).__name__
+            raise InvalidActionError(f"action must be one integer in 0..{n - 1}, not {shape} ({action!r:.60})")
+        try:
+            a = int(integer_array(arr, "action", InvalidActionError))
+        except InvalidActionError as err:
+            raise InvalidActionError(f"{err}; valid actions are 0..{n - 1}") from None
+    if not 0 <= a < n:
+        raise InvalidActionError(f"action {a} is outside the action space Discrete({n}): valid actions are 0..{n - 1}")
+    return a
+
+
 def integer_array(values, what: str, error: type[Exception] = InvalidArgumentError) -> np.ndarray:
     """``values`` as an int64 array; ``error`` naming ``what`` unless every value is an integer.
 

@@ -79,25 +79,63 @@ class CandidatePolicy(nn.Module):
             logits, the new state, the value, and ``extras["options"]`` (B, A, H): each action's
             embedding (STOP first), to feed back as ``prev``.
         """
-        c = self.cand(cand) * cand_mask.unsqueeze(-1)
-        pooled = c.sum(1) / cand_mask.sum(1, keepdim=True).clamp(min=1)
-        g = self.goal(goal)
-        x = torch.cat([g, pooled, prev], -1)
+        c, g, pooled = self._encode(cand, cand_mask, goal)
         if self.config.recurrent == "lstm":
-            h, c_state = self.cell(x, tuple(hidden.chunk(2, dim=-1)))
+            h, c_state = self.cell(torch.cat([g, pooled, prev], -1), tuple(hidden.chunk(2, dim=-1)))
             hidden = torch.cat([h, c_state], -1)
         else:
-            h = hidden = self.cell(x, hidden)
+            h = hidden = self.cell(torch.cat([g, pooled, prev], -1), hidden)
+        logits, value = self._heads(h, g, c, action_mask)
+        return StepOutput(logits, hidden, value, {"options": self._options(c)})
+
+    def _encode(self, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Candidate embeddings (masked), goal embedding and the mean candidate, over any leading dims."""
+        c = self.cand(cand) * cand_mask.unsqueeze(-1)
+        pooled = c.sum(-2) / cand_mask.sum(-1, keepdim=True).clamp(min=1)
+        return c, self.goal(goal), pooled
+
+    def _heads(self, h: torch.Tensor, g: torch.Tensor, c: torch.Tensor, action_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Masked action logits and the value from the state, over any leading dims."""
         hg = torch.cat([h, g], -1)
-        stop = self.stop(hg)
         if self.low_level is None:
-            scores = torch.bmm(c, self.query(h).unsqueeze(2)).squeeze(2)
-            logits = torch.cat([stop, scores], 1)
+            scores = (c * self.query(h).unsqueeze(-2)).sum(-1)
+            logits = torch.cat([self.stop(hg), scores], -1)
         else:
             logits = self.low_level(hg)
-        logits = logits.masked_fill(~action_mask, float("-inf"))
+        return logits.masked_fill(~action_mask, float("-inf")), self.critic(hg).squeeze(-1)
+
+    def _options(self, c: torch.Tensor) -> torch.Tensor:
+        """Each action's embedding (STOP first), the next step's ``prev`` once gathered."""
         if self.action_embedding is None:
-            options = torch.cat([self.stop_prev.expand(c.shape[0], 1, -1), c], 1)
-        else:
-            options = self.action_embedding.weight.expand(c.shape[0], -1, -1)
-        return StepOutput(logits, hidden, self.critic(hg).squeeze(1), {"options": options})
+            return torch.cat([self.stop_prev.expand(*c.shape[:-2], 1, -1), c], -2)
+        return self.action_embedding.weight.expand(*c.shape[:-2], -1, -1)
+
+    def forward_sequence(
+        self, hidden: torch.Tensor, prev: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, *, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Logits (T, n, A) and values (T, n) of ``T`` steps of ``n`` agents taking ``actions``, as
+        :meth:`forward` step by step gives them, with the state and previous action reset where
+        ``starts`` (T, n) is set. Everything but the recurrent cell runs batched over the steps.
+
+        Args:
+            hidden, prev: the state and previous-action input before step 0.
+            actions, starts: (T, n); the inputs as :meth:`forward`'s with a leading T.
+        """
+        c, g, pooled = self._encode(cand, cand_mask, goal)
+        options = self._options(c)
+        taken = options.gather(2, actions[..., None, None].expand(-1, -1, 1, options.shape[-1])).squeeze(2)
+        prevs = torch.cat([prev.unsqueeze(0), taken[:-1]], 0)
+        first = starts.unsqueeze(-1)
+        prevs = torch.where(first, self.initial_prev(1), prevs)
+        x = torch.cat([g, pooled, prevs], -1)
+        init = self.initial_state(hidden.shape[0])
+        states = []
+        for t in range(x.shape[0]):
+            hidden = torch.where(first[t], init, hidden)
+            if self.config.recurrent == "lstm":
+                h, c_state = self.cell(x[t], tuple(hidden.chunk(2, dim=-1)))
+                hidden = torch.cat([h, c_state], -1)
+            else:
+                h = hidden = self.cell(x[t], hidden)
+            states.append(h)
+        return self._heads(torch.stack(states), g, c, action_mask)

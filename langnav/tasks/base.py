@@ -188,9 +188,10 @@ class Task(ABC):
         """Names of the task's reward terms (weighted in its config, each logged)."""
         return []
 
-    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None, data: str = "train") -> Rollout:
         """Run the policy for ``steps`` steps of ``envs`` parallel environments (episodes carry
-        over between calls). ``should_stop(t)`` after step t asks to end early (DD-PPO preemption)."""
+        over between calls) on the episodes of ``data`` (the stage's ``data``). ``should_stop(t)``
+        after step t asks to end early (DD-PPO preemption)."""
         raise LangnavError(f"task {self.name!r} has no on-policy rollouts (collect); use 'loop: supervised' stages")
 
     def evaluate_actions(self, model: nn.Module, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

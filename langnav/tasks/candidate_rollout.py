@@ -116,22 +116,9 @@ def collect(
 
 def evaluate_actions(model: CandidatePolicy, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(log_prob, value, entropy), each (T, n), of the batch's actions: the recurrent policy re-run
-    over its sequences, its state reset at episode starts."""
-    t_len, n = batch.shape
+    over its sequences (:meth:`~langnav.models.policy.CandidatePolicy.forward_sequence`), its state
+    reset at episode starts."""
     hidden, prev = batch.hidden  # the state and previous-action input before step 0
-    rows = torch.arange(n)
-    init_h, init_p = model.initial_state(n), model.initial_prev(n)
-    logps, vals, ents = [], [], []
-    for t in range(t_len):
-        first = batch.episode_starts[t].unsqueeze(1)
-        hidden = torch.where(first, init_h, hidden)
-        prev = torch.where(first, init_p, prev)
-        out = model(hidden, prev, **{k: v[t] for k, v in batch.obs.items()})
-        dist = torch.distributions.Categorical(logits=out.logits)
-        a = batch.actions[t]
-        logps.append(dist.log_prob(a))
-        vals.append(out.value)
-        ents.append(dist.entropy())
-        hidden = out.hidden
-        prev = out.extras["options"][rows, a]
-    return torch.stack(logps), torch.stack(vals), torch.stack(ents)
+    logits, values = model.forward_sequence(hidden, prev, batch.actions, batch.episode_starts, **batch.obs)
+    dist = torch.distributions.Categorical(logits=logits)
+    return dist.log_prob(batch.actions), values, dist.entropy()

@@ -1,8 +1,9 @@
 """The one trainer: every task's loop, optimiser, stages, checkpoints, logging and DDP.
 
 A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (git SHA, vocabulary
-hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt``, and
-``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
+hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt`` (and, with several
+stages, ``checkpoints/stage_<i>_<name>.pt`` at the end of each, evaluated there — a pre-trained-only
+model, say), and ``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
 ``resume=True`` continues it, ``force=True`` replaces it, anything else is an error. Every file is
 written atomically (:mod:`langnav.io`).
 
@@ -242,9 +243,13 @@ class Trainer:
             best = f"{state['best']:.3f}" if state["best"] > -math.inf else "-"
             bar.set_postfix(loss=f"{row.get('loss', float('nan')):.3f}", best=best, refresh=False)
             out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
+            running = state["stage"]
             finished = not self._next_stage(state)
-            if it % self.cfg.eval_every == 0 or finished or out_of_time:
+            stage_over = finished or state["stage"] != running
+            if it % self.cfg.eval_every == 0 or stage_over or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
+            if stage_over and len(self.cfg.stages) > 1 and self.is_main:  # e.g. a pre-trained-only model to evaluate
+                self._save(self.run_dir / "checkpoints" / f"stage_{running}_{stage.name}.pt", model, optim, state)
             interrupted = self._agree(self._signalled is not None)
             stop_early = self._agree(stop_early)
             if it % self.cfg.checkpoint_every == 0 or finished or stop_early or interrupted:
@@ -355,7 +360,7 @@ class Trainer:
         should_stop = self._preemption(state["iteration"], p) if (p.preempt and self.world_size > 1) else None
         model.eval()
         with torch.no_grad():
-            rollout = self.task.collect(model, p.rollout_steps, rng, envs=p.num_envs, should_stop=should_stop)
+            rollout = self.task.collect(model, p.rollout_steps, rng, envs=p.num_envs, should_stop=should_stop, data=stage.data)
         if should_stop is not None:
             self._store.add(f"collected/{state['iteration']}", 1)
         collect_s = time.perf_counter() - t0
@@ -390,6 +395,7 @@ class Trainer:
         logs = {k: v / updates for k, v in sums.items()}
         logs["explained_variance"] = explained_variance(rollout.values.flatten(), rollout.returns.flatten())
         logs["collect_steps_per_s"] = rollout.env_steps / max(collect_s, 1e-9)
+        logs["train_steps_per_s"] = steps / max(time.perf_counter() - t0, 1e-9)  # collect + update, every rank's steps
         return {**logs, **rollout.logs}
 
     def _preemption(self, iteration: int, p) -> Any:

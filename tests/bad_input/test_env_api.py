@@ -16,7 +16,7 @@ import pytest
 import langnav  # noqa: F401  (registers the environments)
 from langnav.env import BatchNavEnv, EnvConfig, LowLevelAction
 from langnav.errors import InvalidActionError, InvalidArgumentError, LangnavError
-from langnav.registration import ENV_IDS
+from langnav.registration import POINTNAV_ENV_IDS
 from langnav.world.generated import random_world
 
 NAN, INF = math.nan, math.inf
@@ -210,7 +210,7 @@ def test_bad_agent_indices(world, agents, message: str) -> None:
 
 
 # ----- Gymnasium envs ------------------------------------------------------------------------------
-@pytest.fixture(params=ENV_IDS)
+@pytest.fixture(params=POINTNAV_ENV_IDS)
 def gym_env(request):
     env = gym.make(request.param, world=random_world(2, seed=5, cells=20), min_hops=1, max_hops=3)
     env.reset(seed=0)
@@ -261,7 +261,7 @@ def test_gym_integral_actions_are_accepted(gym_env, kind) -> None:
 
 @pytest.mark.fault("gym env actions")
 def test_gym_step_before_reset() -> None:
-    env = gym.make(ENV_IDS[0], world=random_world(2, seed=5, cells=20), min_hops=1, max_hops=3).unwrapped
+    env = gym.make(POINTNAV_ENV_IDS[0], world=random_world(2, seed=5, cells=20), min_hops=1, max_hops=3).unwrapped
     with pytest.raises(InvalidActionError) as info:
         env.step(0)
     one_line(info.value, "call reset")
@@ -310,7 +310,7 @@ def test_gym_unreachable_goal() -> None:
 
     pos = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [5.0, 0.0, 0.0], [6.0, 0.0, 0.0]])
     scan = Scan(name="two_parts", viewpoints=np.array(["a", "b", "c", "d"]), positions=pos, heights=np.zeros(4), edges=np.array([[0, 1], [2, 3]]), visible=np.zeros((0, 2), dtype=np.int32))
-    env = gym.make(ENV_IDS[0], world=World([scan]), min_hops=1, max_hops=1).unwrapped
+    env = gym.make(POINTNAV_ENV_IDS[0], world=World([scan]), min_hops=1, max_hops=1).unwrapped
     with pytest.raises(InvalidArgumentError) as info:
         env.reset(seed=0, options={"start": 0, "goal": 3})
     one_line(info.value, "viewpoint index 3 cannot be reached from the start 0")

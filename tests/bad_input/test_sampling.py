@@ -8,7 +8,7 @@ import pytest
 
 import langnav  # noqa: F401  (registers the environments)
 from langnav.errors import InvalidArgumentError, LangnavError
-from langnav.registration import ENV_IDS
+from langnav.registration import POINTNAV_ENV_IDS
 from langnav.world.generated import random_world
 from langnav.world.routes import check_route_request, sample_routes
 
@@ -75,7 +75,7 @@ def test_route_length_no_pair_reaches(world) -> None:
 )
 def test_gym_env_impossible_hops(kwargs: dict, message: str) -> None:
     with pytest.raises(InvalidArgumentError) as info:
-        gym.make(ENV_IDS[0], world=random_world(2, seed=5, cells=20), **kwargs)
+        gym.make(POINTNAV_ENV_IDS[0], world=random_world(2, seed=5, cells=20), **kwargs)
     assert message in str(info.value)
 
 
@@ -84,7 +84,7 @@ def test_gym_env_rare_routes_still_found() -> None:
     """Only the longest routes qualify: the sampler still finds them (no RuntimeError after 1000 tries)."""
     world = random_world(2, seed=5, cells=20)
     top = longest(world)
-    env = gym.make(ENV_IDS[0], world=world, min_hops=top, max_hops=top).unwrapped
+    env = gym.make(POINTNAV_ENV_IDS[0], world=world, min_hops=top, max_hops=top).unwrapped
     for seed in range(5):
         env.reset(seed=seed)
         assert int(world.hops(env._env.viewpoint, np.array([env._goal]))[0]) == top

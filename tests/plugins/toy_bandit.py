@@ -53,7 +53,7 @@ class BanditTask(Task):
     def losses(self, model, stage, rng):
         return {"imitation": nn.functional.cross_entropy(model.logits[None], torch.tensor([BEST]))}, {}
 
-    def collect(self, model, steps, rng, *, envs=32, should_stop=None) -> Rollout:
+    def collect(self, model, steps, rng, *, envs=32, should_stop=None, data="train") -> Rollout:
         dist = torch.distributions.Categorical(logits=model.logits.expand(steps, envs, ARMS))
         a = dist.sample()
         ones = torch.ones(steps, envs, dtype=torch.bool)

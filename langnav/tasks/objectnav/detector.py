@@ -13,6 +13,13 @@ Noisy (:func:`noisy_detections`, :class:`DetectorConfig`), per (viewpoint, view)
   toilet, so false detections look like real ones), otherwise any category;
 * a visible category kept is reported with its share times a factor in [0.7, 1.3].
 
+**Distances** (:func:`true_distances`, :func:`detected_distances`): the depth sensor's reading at a
+detection — the distance from the camera to the nearest visible instance of the category in the
+view (ground truth), times a factor in [0.85, 1.15] for a kept detection of the noisy detector, and
+the view's mean depth (times the same factor) for a false positive, which lies on whatever surface
+the detector mistook. This is what depth + a goal mask give an agent in the continuous world: how
+far the detected goal is.
+
 Every draw comes from a generator seeded by (``seed``, house seed, viewpoint), so a house's
 detections are the same in training and evaluation and independent of the batch.
 """
@@ -27,6 +34,7 @@ import numpy as np
 from langnav.config import NonNegInt, Probability
 from langnav.errors import InvalidArgumentError
 from langnav.world.houses.house import House
+from langnav.world.houses.perception import NUM_VIEWS, ViewBoxes
 from langnav.world.houses.priors import Priors, load_priors
 
 DEFAULT_CONFUSABLE = (
@@ -76,6 +84,31 @@ def true_detections(raw: np.ndarray, priors: Priors | None = None) -> np.ndarray
     priors = priors or load_priors()
     T = len(priors.room_types)
     return np.ascontiguousarray(raw[..., T + 15 :], dtype=np.float32)
+
+
+def true_distances(house: House, boxes: ViewBoxes, priors: Priors | None = None) -> np.ndarray:
+    """(n, 36, C) distance (m) from each view's camera to the nearest visible instance of each
+    category, ``inf`` where none is visible."""
+    priors = priors or load_priors()
+    index = {c: k for k, c in enumerate(priors.categories)}
+    C = len(index)
+    n = boxes.num_viewpoints
+    out = np.full(n * NUM_VIEWS * C, np.inf)
+    if len(boxes.objects):
+        cat = np.array([index[o.category] for o in house.objects], dtype=np.int64)
+        np.minimum.at(out, boxes.owners() * C + cat[boxes.objects], boxes.distance.astype(np.float64))
+    return out.reshape(n, NUM_VIEWS, C).astype(np.float32)
+
+
+def detected_distances(house: House, truth: np.ndarray, detections: np.ndarray, distances: np.ndarray, view_depth: np.ndarray, config: DetectorConfig) -> np.ndarray:
+    """(n, 36, C) distance (m) the noisy detector reports with each detection (module docstring):
+    ``inf`` where it reports nothing. ``truth`` and ``detections`` are the true and detected shares,
+    ``distances`` :func:`true_distances`, ``view_depth`` (n, 36) each view's mean depth (m)."""
+    out = np.where(truth > 0, distances, view_depth[..., None]).astype(np.float64)
+    seed = int(house.seed) % (2**63)
+    for i in range(len(out)):
+        out[i] *= np.random.default_rng([config.seed, seed, i, 1]).uniform(0.85, 1.15, out[i].shape)
+    return np.where(detections > 0, out, np.inf).astype(np.float32)
 
 
 def noisy_detections(house: House, truth: np.ndarray, config: DetectorConfig, priors: Priors | None = None) -> np.ndarray:

@@ -80,6 +80,11 @@ class ObjectNavEpisode:
     category: str
     start_dts_m: float
     """Geodesic distance from the start to the nearest success viewpoint (what SPL divides by)."""
+    layout: int = -1
+    """THDA: the insertion layout of the house (-1: the house as it is)."""
+    inserted: int = -1
+    """THDA: the inserted goal searched for (a slot of the task's goal tables; -1: the house's own
+    objects of ``category``)."""
 
 
 @dataclass

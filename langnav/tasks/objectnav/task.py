@@ -7,14 +7,23 @@ the goal category within the success distance; a walk cut by the step limit fail
 **Inputs** (``task.inputs``; the detector ``task.detector``: ``gt`` or ``noisy``,
 :mod:`~langnav.tasks.objectnav.detector`). Each candidate carries the env's relative geometry, the
 visited flag and the features of the view it lies in: the geometry of that view (surface shares,
-door gaps, depth histogram, mean and minimum depth — 15 values) and
+door gaps, depth histogram, mean and minimum depth — 15 values), the proximity ``1 / (1 + d)`` of
+the nearest detection of the goal in that view (``d`` its depth reading; 0 when none: the graph's
+stand-in for the depth image under a goal mask) and
 
 * ``goalseg`` — the detector's share of the goal category in that view (one value), or
 * ``full`` — the detector's share of every category.
 
-The goal vector is the goal category one-hot (its embedding is the policy's first layer), the pose
-relative to the start (offset in the start's frame / 10 m, cos and sin of the turn since), whether
-the goal has been detected yet and its largest share in the current panorama.
+The goal vector is the goal's one-hot over the goal vocabulary (the house set's categories, then
+THDA's inserted ones, so a pre-trained model fine-tunes unchanged; its embedding is the policy's
+first layer), the pose relative to the start (offset in the start's frame / 10 m, cos and sin of
+the turn since), whether the goal has been detected yet, its largest share in the current panorama
+and the largest proximity of a detection of it there.
+
+Goals are slots of :class:`~langnav.tasks.objectnav.goals.GoalTables`: the house set's categories,
+then the objects THDA inserts (:mod:`~langnav.tasks.objectnav.thda`; the ``thda`` data of a stage,
+goalseg inputs only). ``--thda`` pre-trains on those for half the env steps and fine-tunes on the
+houses' own objects for the rest.
 
 **Rewards** (named terms, weights ``task.rewards``; ``task.reward`` picks a recipe of
 :data:`RECIPES`): ``slack`` 1 per step; ``success`` 1 on a successful STOP; ``progress`` the metres of
@@ -48,10 +57,13 @@ from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
 from langnav.tasks.objectnav.coverage import Coverage, visibility
-from langnav.tasks.objectnav.detector import DetectorConfig, noisy_detections, true_detections
+from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
 from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
-from langnav.tasks.objectnav.metrics import episode_metrics, objectnav_metrics
+from langnav.tasks.objectnav.goals import GoalTables, InsertedGoals
+from langnav.tasks.objectnav.metrics import objectnav_metrics
+from langnav.tasks.objectnav.thda import INSERTED_CATEGORIES, THDAConfig
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.world.houses.perception import MAX_DEPTH_M
 from langnav.world.houses.synth import SynthConfig
 
 GEOMETRY_DIM = 15
@@ -65,6 +77,12 @@ RECIPES: dict[str, dict[str, float]] = {
 }
 """Reward recipes (``--reward``): the reference's ExploreTillSeen, dense path efficiency, sparse
 success, and sparse success with an exploration bonus throughout."""
+BASELINES = {
+    "random": "a random walk that STOPs once the detector reports the goal in its panorama (above task.seen_share)",
+    "random_near": "a random walk that STOPs once the detector reports the goal within the success distance",
+    "oracle": "the shortest path to the nearest success viewpoint, then STOP",
+}
+"""The agents of ``langnav eval objectnav --agent``."""
 
 
 @dataclass
@@ -119,7 +137,10 @@ class ObjectNavConfig:
     synth: SynthConfig = field(default_factory=lambda: SynthConfig(train_routes=1, val_routes=1, instructions_per_route=1))
     data: ObjectNavDataConfig = field(default_factory=ObjectNavDataConfig)
     task: ObjectNavTaskConfig = field(default_factory=ObjectNavTaskConfig)
-    model: CandidatePolicyConfig = field(default_factory=lambda: CandidatePolicyConfig(hidden=256, recurrent="lstm"))
+    thda: THDAConfig = field(default_factory=THDAConfig)
+    model: CandidatePolicyConfig = field(default_factory=lambda: CandidatePolicyConfig(hidden=128, recurrent="lstm"))
+    """One LSTM layer of 128 (the reference: 2 × 512; 128 trains twice as fast as 256 on a CPU
+    core and learns as well here)."""
     train: TrainConfig = field(default_factory=_default_train)
 
 
@@ -157,6 +178,7 @@ class ObjectNavTask(Task):
         by_name = {h.name: h for h in synth.houses}
         geom = np.zeros((world.num_viewpoints, 36, GEOMETRY_DIM), np.float32)
         det = np.zeros((world.num_viewpoints, 36, len(priors.categories)), np.float32)
+        far = np.full((world.num_viewpoints, 36, len(priors.categories)), np.inf, np.float32)
         tables: list[np.ndarray | None] = [None] * len(world.scans)
         for s, scan in enumerate(world.scans):
             if scan.name not in used:
@@ -164,15 +186,41 @@ class ObjectNavTask(Task):
             rows = slice(int(world.offsets[s]), int(world.offsets[s]) + scan.num_viewpoints)
             raw = store.raw(scan.name)
             geom[rows] = raw[..., T : T + GEOMETRY_DIM]
+            house = by_name[scan.name]
             truth = true_detections(raw, priors)
-            det[rows] = truth if cfg.task.detector == "gt" else noisy_detections(by_name[scan.name], truth, cfg.task.detector_settings, priors)
+            dist = true_distances(house, store.boxes(scan.name), priors)
+            if cfg.task.detector == "gt":
+                det[rows], far[rows] = truth, dist
+            else:
+                det[rows] = noisy_detections(house, truth, cfg.task.detector_settings, priors)
+                far[rows] = detected_distances(house, truth, det[rows], dist, geom[rows, :, 13] * MAX_DEPTH_M, cfg.task.detector_settings)
             tables[s] = visibility(by_name[scan.name])
-        keep = [priors.categories.index(c) for c in self.categories] if list(self.categories) != list(priors.categories) else slice(None)
+        keep = [list(priors.categories).index(c) for c in self.categories] if list(self.categories) != list(priors.categories) else slice(None)
         self.geometry, self.detections = geom, np.ascontiguousarray(det[..., keep])
+        self.proximity = np.ascontiguousarray(1.0 / (1.0 + far[..., keep]))  # 0 where nothing is detected
         self.success_table = self.data.success_table()
         self.dts_table, self.near_table = self._goal_tables()
+        self.vocabulary = list(self.categories) + list(INSERTED_CATEGORIES)
+        for i, st in enumerate(cfg.train.stages):
+            if st.loop != "supervised" and st.data not in ("train", "thda"):
+                raise LangnavError(f"train.stages[{i}] ({st.name}): objectnav has no training data {st.data!r}; available: train, thda")
+        inserted = InsertedGoals.empty()
+        if any(st.data == "thda" for st in cfg.train.stages):
+            if cfg.task.inputs != "goalseg":
+                raise LangnavError(f"THDA (a stage with data 'thda') needs task.inputs goalseg, not {cfg.task.inputs!r}: inserted categories have no channel of their own in the full inputs")
+            from langnav.tasks.objectnav.thda import build_inserted
+
+            depth = {n: geom[int(world.offsets[world.scan_index(n)]) : int(world.offsets[world.scan_index(n)]) + by_name[n].scan.num_viewpoints, :, 13] * MAX_DEPTH_M for n in self.data.split_houses["train"]}
+            parts, self.splits_thda, self.thda_skipped = build_inserted(
+                [by_name[n] for n in self.data.split_houses["train"]], world, priors, depth, vocabulary=self.vocabulary, data=cfg.data, thda=cfg.thda,
+                detector=None if cfg.task.detector == "gt" else cfg.task.detector_settings,
+            )
+            inserted = InsertedGoals.stack(parts)
+        self.goals = GoalTables(self.detections, self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
         self.coverage_tables = tables
-        self.splits = self.data.episodes
+        self.splits = dict(self.data.episodes)
+        if len(self.goals.inserted):
+            self.splits["thda"] = self.splits_thda
         self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
 
     def eval_splits(self) -> list[str]:
@@ -181,13 +229,14 @@ class ObjectNavTask(Task):
 
     # ----- model and inputs ---------------------------------------------------------------------
     def view_dim(self) -> int:
-        """Per-view features beyond geometry: 1 (goalseg) or every category (full)."""
-        return 1 if self.config.task.inputs == "goalseg" else len(self.categories)
+        """Per-view features beyond geometry: the goal's proximity and its share (goalseg) or
+        every category's share (full)."""
+        return 2 if self.config.task.inputs == "goalseg" else 1 + len(self.categories)
 
     def build_model(self) -> nn.Module:
         """A fresh recurrent actor-critic."""
         cfg = dataclasses.replace(self.config.model, action_space=self.config.task.action_space)
-        return CandidatePolicy(cfg, CANDIDATE_DIM + 1 + GEOMETRY_DIM + self.view_dim(), len(self.categories) + 6)
+        return CandidatePolicy(cfg, CANDIDATE_DIM + 1 + GEOMETRY_DIM + self.view_dim(), len(self.vocabulary) + 7)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and inputs (the input layout)."""
@@ -199,8 +248,8 @@ class ObjectNavTask(Task):
             raise LangnavError(f"{file}: trained for other goal categories than this config's ({len(self.categories)})")
 
     def goal_shares(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """(B, 36) detected share of each agent's goal in each view of its viewpoint."""
-        return self.detections[viewpoints, :, goals] ** 2  # the detector reports sqrt(share)
+        """(B, 36) detected share of each agent's goal (slot) in each view of its viewpoint."""
+        return self.goals.goal_share(viewpoints, goals) ** 2  # the detector reports sqrt(share)
 
     def inputs(self, obs: dict[str, np.ndarray], live: dict[str, Any]) -> dict[str, torch.Tensor]:
         """Policy inputs: candidates with their view features, the goal vector, the masks."""
@@ -208,20 +257,23 @@ class ObjectNavTask(Task):
         views = np.maximum(obs["cand_view"], 0)
         mask = obs["cand_mask"]
         g = self.geometry[vp[:, None], views]
+        near = self.goals.goal_proximity(vp, goals, views)[..., None]
         if self.config.task.inputs == "goalseg":
-            v = self.detections[vp[:, None], views, goals[:, None]][..., None]
+            v = self.goals.goal_share(vp, goals, views)[..., None]
         else:
             v = self.detections[vp[:, None], views]
-        cand = np.concatenate([obs["cand_features"], obs["cand_visited"][..., None].astype(np.float32), g, v], -1) * mask[..., None]
+        cand = np.concatenate([obs["cand_features"], obs["cand_visited"][..., None].astype(np.float32), g, near, v], -1) * mask[..., None]
         w = self.world
         delta = w.positions[vp] - w.positions[live["starts"]]
         c0, s0 = np.cos(live["start_heading"]), np.sin(live["start_heading"])
         fwd, right = delta[:, 0] * s0 + delta[:, 1] * c0, delta[:, 0] * c0 - delta[:, 1] * s0
         turn = obs["heading"] - live["start_heading"]
-        onehot = np.zeros((len(vp), len(self.categories)), np.float32)
-        onehot[np.arange(len(vp)), goals] = 1.0
+        onehot = np.zeros((len(vp), len(self.vocabulary)), np.float32)
+        onehot[np.arange(len(vp)), self.goals.category(goals)] = 1.0
         here = self.goal_shares(vp, goals).max(1)
-        goal = np.concatenate([onehot, np.stack([fwd / 10.0, right / 10.0, np.cos(turn), np.sin(turn), live["seen"].astype(np.float64), here], 1).astype(np.float32)], 1)
+        closest = self.goals.goal_proximity(vp, goals).max(1)
+        state = [fwd / 10.0, right / 10.0, np.cos(turn), np.sin(turn), live["seen"].astype(np.float64), here, closest]
+        goal = np.concatenate([onehot, np.stack(state, 1).astype(np.float32)], 1)
         return {
             "cand": torch.from_numpy(cand.astype(np.float32)),
             "cand_mask": torch.from_numpy(mask),
@@ -246,20 +298,25 @@ class ObjectNavTask(Task):
 
     def dts(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Geodesic distance from each viewpoint to the nearest success viewpoint of its goal."""
-        return self.dts_table[viewpoints, goals]
+        return self.goals.distance(viewpoints, goals)
 
     def nearest_success(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The success viewpoint of each goal nearest each viewpoint (geodesic)."""
-        return self.near_table[viewpoints, goals]
+        return self.goals.nearest(viewpoints, goals)
 
-    def _episode_arrays(self, episodes: list[ObjectNavEpisode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def is_success(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """(B,) bool: STOP at each viewpoint would find its goal (slot)."""
+        return self.goals.is_success(viewpoints, goals)
+
+    def episode_arrays(self, episodes: list[ObjectNavEpisode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Start viewpoints, goal slots and start headings of ``episodes``."""
         return (
             np.array([e.start for e in episodes], np.int64),
-            np.array([self.cat_index[e.category] for e in episodes], np.int64),
+            np.array([self.cat_index[e.category] if e.inserted < 0 else len(self.categories) + e.inserted for e in episodes], np.int64),
             np.array([e.heading for e in episodes], np.float64),
         )
 
-    def _begin(self, live: dict[str, Any], idx: np.ndarray, starts: np.ndarray, goals: np.ndarray, headings: np.ndarray) -> None:
+    def begin_episodes(self, live: dict[str, Any], idx: np.ndarray, starts: np.ndarray, goals: np.ndarray, headings: np.ndarray) -> None:
         """(Re)start agents ``idx`` of ``live`` on new episodes."""
         live["starts"][idx], live["goals"][idx], live["start_heading"][idx] = starts, goals, headings
         live["dist"][idx] = live["start_dist"][idx] = self.dts(starts, goals)
@@ -267,15 +324,22 @@ class ObjectNavTask(Task):
         live["seen"][idx] = False
         live["coverage"].reset(idx, starts, batch=len(live["goals"]))
 
-    def _new_live(self, model: CandidatePolicy, n: int) -> dict[str, Any]:
-        env = BatchNavEnv(self.world, None, self.env_config)
+    def episode_state(self, n: int) -> dict[str, Any]:
+        """The per-agent state of ``n`` episodes that :meth:`inputs`, :meth:`step_rewards` and
+        :meth:`begin_episodes` read and write (starts, goals, start headings, distances, metres
+        walked, whether the goal was detected, the coverage of the house)."""
         w = self.world
-        live = {
-            "env": env, "starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "dist": np.zeros(n),
+        return {
+            "starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "dist": np.zeros(n),
             "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
+        }
+
+    def _new_live(self, model: CandidatePolicy, n: int) -> dict[str, Any]:
+        """:meth:`episode_state` plus the env and the policy's state, for training rollouts."""
+        return {
+            **self.episode_state(n), "env": BatchNavEnv(self.world, None, self.env_config),
             "hidden": model.initial_state(n), "prev": model.initial_prev(n).detach().clone(), "first": np.ones(n, bool),
         }
-        return live
 
     def step_rewards(self, live: dict[str, Any], here: np.ndarray, after: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Weighted reward and every term's value for one step (module docstring)."""
@@ -286,7 +350,7 @@ class ObjectNavTask(Task):
         was_seen = live["seen"].copy()
         now_seen = self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share
         live["seen"] |= now_seen
-        success = stopped & self.success_table[here, live["goals"]]
+        success = stopped & self.is_success(here, live["goals"])
         terms = {
             "slack": np.ones(len(here)),
             "success": success.astype(np.float64),
@@ -305,27 +369,31 @@ class ObjectNavTask(Task):
         return list(self.config.task.weights)
 
     # ----- on-policy ----------------------------------------------------------------------------
-    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
-        """``steps`` steps of ``envs`` agents on training episodes; episodes carry over between calls."""
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None, data: str = "train") -> Rollout:
+        """``steps`` steps of ``envs`` agents on the episodes of ``data`` (``train``, or ``thda`` for
+        inserted objects); episodes carry over between calls of the same data."""
         from langnav.tasks import candidate_rollout
 
-        train = self.splits["train"]
+        if data not in ("train", "thda") or data not in self.splits:
+            raise LangnavError(f"objectnav: no training data {data!r}; available: {', '.join(k for k in ('train', 'thda') if k in self.splits)}")
+        train = self.splits[data]
         live = self._live
-        if live is None or live["env"].batch_size != envs:
+        if live is None or live["env"].batch_size != envs or live.get("data") != data:
             live = self._live = self._new_live(model, envs)
-            starts, goals, heads = self._episode_arrays([train[i] for i in rng.integers(len(train), size=envs)])
+            live["data"] = data
+            starts, goals, heads = self.episode_arrays([train[i] for i in rng.integers(len(train), size=envs)])
             live["obs"] = live["env"].reset(starts, heads)
-            self._begin(live, np.arange(envs), starts, goals, heads)
+            self.begin_episodes(live, np.arange(envs), starts, goals, heads)
         env = live["env"]
 
         def step(here: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
             r, terms = self.step_rewards(live, here, env.viewpoint.copy(), stopped)
-            return r, terms, stopped & self.success_table[here, live["goals"]]
+            return r, terms, stopped & self.is_success(here, live["goals"])
 
         def restart(idx: np.ndarray) -> None:
-            starts, goals, heads = self._episode_arrays([train[i] for i in rng.integers(len(train), size=len(idx))])
+            starts, goals, heads = self.episode_arrays([train[i] for i in rng.integers(len(train), size=len(idx))])
             env.reset_agents(idx, starts, heads, observe=False)
-            self._begin(live, idx, starts, goals, heads)
+            self.begin_episodes(live, idx, starts, goals, heads)
 
         return candidate_rollout.collect(
             model, live, steps, self.world, inputs=lambda obs: self.inputs(obs, live), step=step, restart=restart,
@@ -339,15 +407,15 @@ class ObjectNavTask(Task):
         return evaluate_actions(model, batch)
 
     # ----- evaluation ---------------------------------------------------------------------------
-    def rollout_split(self, split: str, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
-        """Run a split's episodes with ``choose(obs, live, env) -> actions``; the env and who stopped."""
-        episodes = self.splits[split]
-        n = len(episodes)
+    def rollout(self, starts: np.ndarray, goals: np.ndarray, headings: np.ndarray, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
+        """Run episodes (start viewpoints, goal slots, headings) to the end with
+        ``choose(obs, live, env) -> actions`` (``live``: :meth:`episode_state`); the env and who
+        STOPped."""
+        n = len(starts)
         env = BatchNavEnv(self.world, None, self.env_config)
-        live = {"starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "seen": np.zeros(n, bool)}
-        starts, goals, heads = self._episode_arrays(episodes)
-        live["starts"], live["goals"], live["start_heading"] = starts, goals, heads
-        obs = env.reset(starts, heads)
+        live = self.episode_state(n)
+        live["starts"], live["goals"], live["start_heading"] = starts, goals, headings
+        obs = env.reset(starts, headings)
         stopped = np.zeros(n, dtype=bool)
         while not env.done.all():
             a = choose(obs, live, env)
@@ -356,22 +424,32 @@ class ObjectNavTask(Task):
             live["seen"] |= self.goal_shares(env.viewpoint, goals).max(1) > self.config.task.seen_share
         return env, stopped
 
-    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy episodes of a split: ``n, SR, SPL, SoftSPL, DTS``."""
-        n = len(self.splits[split])
-        was = model.training
-        model.eval()
+    def rollout_split(self, split: str, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
+        """:meth:`rollout` of a split's episodes."""
+        return self.rollout(*self.episode_arrays(self.splits[split]), choose)
+
+    def greedy(self, model: nn.Module, n: int, on_step: Callable[[dict[str, np.ndarray], dict[str, Any], torch.Tensor, torch.Tensor], None] | None = None):
+        """A ``choose`` for :meth:`rollout`: the policy's most likely action, its recurrent state
+        carried between steps; ``on_step(obs, live, logits, actions)`` sees every decision."""
         state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
         rows = torch.arange(n)
 
-        def greedy(obs, live, env):
+        def choose(obs, live, env):
             with torch.no_grad():
                 out = model(state["hidden"], state["prev"], **self.inputs(obs, live))
             a = out.logits.argmax(1)
             state["hidden"], state["prev"] = out.hidden, out.extras["options"][rows, a]
+            if on_step is not None:
+                on_step(obs, live, out.logits, a)
             return a.numpy()
 
-        env, stopped = self.rollout_split(split, greedy)
+        return choose
+
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """Greedy episodes of a split: ``n, SR, SPL, SoftSPL, DTS``."""
+        was = model.training
+        model.eval()
+        env, stopped = self.rollout_split(split, self.greedy(model, len(self.splits[split])))
         model.train(was)
         return self.score(split, env, stopped, results_path)
 
@@ -385,15 +463,18 @@ class ObjectNavTask(Task):
         return objectnav_metrics(self.data, episodes, env.trajectory_indices(), stopped)
 
     def baseline(self, split: str, agent: str, rng: np.random.Generator) -> tuple[BatchNavEnv, np.ndarray]:
-        """``random``: a random walk that STOPs once the detector reports the goal in the current
-        panorama (above ``seen_share``); ``oracle``: the shortest path to the nearest success
-        viewpoint, then STOP (panoramic actions)."""
+        """A baseline's rollout of a split (panoramic actions; :data:`BASELINES`)."""
         if self.config.task.action_space != "panoramic":
             raise LangnavError(f"--agent {agent} needs task.action_space panoramic")
-        if agent == "random":
+        if agent in ("random", "random_near"):
+            near = 1.0 / (1.0 + self.config.data.success_distance_m)
 
             def choose(obs, live, env):
-                here = self.goal_shares(obs["viewpoint"], live["goals"]).max(1) > self.config.task.seen_share
+                vp, goals = obs["viewpoint"], live["goals"]
+                if agent == "random":
+                    here = self.goal_shares(vp, goals).max(1) > self.config.task.seen_share
+                else:
+                    here = self.goals.goal_proximity(vp, goals).max(1) >= near
                 mask = obs["action_mask"].copy()
                 mask[:, STOP] = False
                 pick = np.array([rng.choice(np.flatnonzero(m)) if m.any() else STOP for m in mask])
@@ -401,17 +482,17 @@ class ObjectNavTask(Task):
 
             return self.rollout_split(split, choose)
         if agent == "oracle":
-            starts, goals, _ = self._episode_arrays(self.splits[split])
+            starts, goals, _ = self.episode_arrays(self.splits[split])
             targets = self.nearest_success(starts, goals)
             return self.rollout_split(split, lambda obs, live, env: env.shortest_path_actions(targets))
-        raise LangnavError(f"unknown agent {agent!r} (random, oracle)")
+        raise LangnavError(f"unknown agent {agent!r} ({', '.join(BASELINES)})")
 
     # ----- CLI ----------------------------------------------------------------------------------
     @classmethod
     def add_eval_options(cls, parser: Any) -> None:
         """A checkpoint or a baseline agent, splits, results and metrics files."""
         parser.add_argument("--checkpoint", type=Path, help="checkpoint of an objectnav run (RUN/checkpoints/best.pt)")
-        parser.add_argument("--agent", choices=("random", "oracle"), help="a baseline instead of a checkpoint: random exploration, or the shortest path to the nearest instance")
+        parser.add_argument("--agent", choices=tuple(BASELINES), help="a baseline instead of a checkpoint: " + "; ".join(f"{k}: {v}" for k, v in BASELINES.items()))
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
         parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -423,7 +504,7 @@ class ObjectNavTask(Task):
         from langnav.io import check_writable
 
         if bool(args.checkpoint) == bool(args.agent):
-            raise LangnavError("give exactly one of --checkpoint CKPT and --agent random|oracle")
+            raise LangnavError(f"give exactly one of --checkpoint CKPT and --agent {'|'.join(BASELINES)}")
         if args.results:
             if args.split is None or len(args.split) != 1:
                 raise LangnavError("--results takes one --split")
@@ -438,14 +519,34 @@ class ObjectNavTask(Task):
 
     @classmethod
     def add_train_options(cls, parser: Any) -> None:
-        """``--reward``, ``--inputs``, ``--detector``."""
+        """``--reward``, ``--inputs``, ``--detector``, ``--thda``."""
         parser.add_argument("--reward", choices=tuple(RECIPES), help="reward recipe (default explore_till_seen)")
         parser.add_argument("--inputs", choices=("goalseg", "full"), help="what the agent sees of the objects (default goalseg)")
         parser.add_argument("--detector", choices=("noisy", "gt"), help="noisy detector or ground truth (default noisy)")
+        parser.add_argument("--thda", action="store_true", help="pre-train on inserted objects (THDA) for the first half of the first stage's env steps, then fine-tune on the houses' own objects for the rest (checkpoints/stage_0_thda.pt is the pre-trained-only model)")
 
     @classmethod
     def apply_train_options(cls, config: ObjectNavConfig, args: Any) -> None:
-        """Apply the flags."""
+        """Apply the flags (``--thda`` splits the first on-policy stage in two, same budget)."""
         for flag, key in (("reward", "reward"), ("inputs", "inputs"), ("detector", "detector")):
             if getattr(args, flag, None):
                 setattr(config.task, key, getattr(args, flag))
+        if getattr(args, "thda", False):
+            config.train.stages = thda_stages(config.train.stages)
+
+
+def thda_stages(stages: list[StageConfig]) -> list[StageConfig]:
+    """The first stage split in two of half its env steps each: ``thda`` on inserted objects, then
+    ``finetune`` on the houses' own objects (the later stages follow); an error when there is no
+    on-policy stage sized in env steps or a stage already draws THDA data."""
+    if not stages or stages[0].loop != "on_policy" or stages[0].env_steps < 2:
+        raise LangnavError("--thda splits the first stage, which must be an on-policy stage sized in env_steps")
+    if any(st.data == "thda" for st in stages):
+        raise LangnavError("--thda: a stage already trains on data 'thda'; give either --thda or such stages")
+    first = stages[0]
+    half = first.env_steps // 2
+    return [
+        dataclasses.replace(first, name="thda", data="thda", env_steps=half),
+        dataclasses.replace(first, name="finetune", data="train", env_steps=first.env_steps - half),
+        *stages[1:],
+    ]

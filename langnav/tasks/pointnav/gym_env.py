@@ -31,7 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from langnav.env import CANDIDATE_DIM, BatchNavEnv, EnvConfig
-from langnav.env.batch import integer_array
+from langnav.env.batch import action_index, integer_array
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.features import FeatureStore, GeometryFeatures
 from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
@@ -196,23 +196,7 @@ class GraphNavEnv(gym.Env):
     # ----- helpers ----------------------------------------------------------------------------
     def _action_index(self, action: Any) -> int:
         """``action`` as an index of the action space; an InvalidActionError unless it is one."""
-        n = int(self.action_space.n)
-        if isinstance(action, (bool, np.bool_)):
-            raise InvalidActionError(f"action must be an integer in 0..{n - 1}, not the boolean {action!r}")
-        if isinstance(action, (int, np.integer)):
-            a = int(action)
-        else:
-            arr = np.asarray(action) if isinstance(action, (float, np.floating, np.ndarray)) else None
-            if arr is None or arr.shape != ():
-                shape = f"an array of shape {arr.shape}" if arr is not None else type(action).__name__
-                raise InvalidActionError(f"action must be one integer in 0..{n - 1}, not {shape} ({action!r:.60})")
-            try:
-                a = int(integer_array(arr, "action", InvalidActionError))
-            except InvalidActionError as err:
-                raise InvalidActionError(f"{err}; valid actions are 0..{n - 1}") from None
-        if not 0 <= a < n:
-            raise InvalidActionError(f"action {a} is outside the action space Discrete({n}): valid actions are 0..{n - 1}")
-        return a
+        return action_index(action, int(self.action_space.n))
 
     def _option_index(self, options: dict[str, Any], key: str) -> int:
         """A viewpoint index of the reset options, checked against the world."""
@@ -292,3 +276,4 @@ class GraphNavEnv(gym.Env):
             "distance_to_goal": self._dist_to_goal(vp),
             "invalid_action": invalid,
         }
+

@@ -219,10 +219,12 @@ class PointNavTask(Task):
         env.load_state_dict(state["env"])
         self._live = {**{k: v for k, v in state.items() if k != "env"}, "env": env}
 
-    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None) -> Rollout:
+    def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None, data: str = "train") -> Rollout:
         """``steps`` steps of ``envs`` agents; episodes carry over between calls (see module docstring)."""
         from langnav.tasks import candidate_rollout
 
+        if data != "train":
+            raise LangnavError(f"pointnav: no training data {data!r}; available: train")
         live = self._live
         if live is None or live["env"].batch_size != envs:
             self._start(model, envs, rng)

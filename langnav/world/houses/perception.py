@@ -418,14 +418,18 @@ def raw_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | 
     out[:, :, T + 13] = np.tile(d12.mean(axis=2) / MAX_DEPTH_M, (1, NUM_ELEVATIONS))
     out[:, :, T + 14] = np.tile(d12.min(axis=2) / MAX_DEPTH_M, (1, NUM_ELEVATIONS))
     if len(boxes.objects):
-        _, _, _, cat = _object_arrays(house, priors)
-        b = boxes.boxes.astype(np.float64)
-        box_area = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) / (IMAGE_W * IMAGE_H)
-        obj_area = np.bincount(
-            boxes.owners() * C + cat[boxes.objects], weights=box_area, minlength=n * NUM_VIEWS * C
-        ).reshape(n, NUM_VIEWS, C)
-        out[:, :, T + 15 :] = np.sqrt(obj_area)
+        out[:, :, T + 15 :] = category_shares(boxes, _object_arrays(house, priors)[3], C)
     return out.astype(np.float32)
+
+
+def category_shares(boxes: ViewBoxes, category: np.ndarray, num_categories: int) -> np.ndarray:
+    """(n, 36, C) square root of the image share of each category's boxes per view; ``category``
+    holds the category index of every object ``boxes.objects`` refers to."""
+    n, C = boxes.num_viewpoints, num_categories
+    b = boxes.boxes.astype(np.float64)
+    box_area = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) / (IMAGE_W * IMAGE_H)
+    area = np.bincount(boxes.owners() * C + category[boxes.objects], weights=box_area, minlength=n * NUM_VIEWS * C)
+    return np.sqrt(area.reshape(n, NUM_VIEWS, C))
 
 
 @lru_cache(maxsize=4)

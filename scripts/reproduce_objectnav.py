@@ -1,0 +1,253 @@
+"""Object search: the reference's Table 2 (rewards and inputs) and Table 3 (THDA) on the graph,
+random-exploration baselines, and training throughput with DD-PPO over 2 ranks beside 1.
+
+Trains every configuration once per seed — normal run folders under ``--runs``, one torch thread
+each, ``--jobs`` at a time; finished runs are reused — and evaluates each best checkpoint (chosen
+on val_seen SR, the training houses) on ``val_seen`` (training houses, held-out starts: the
+"train" column) and on the held-out ``test`` houses (the "unseen" column; never used to choose
+anything). THDA's zero-shot row is the same run's ``checkpoints/stage_0_thda.pt``, the model at the
+end of pre-training on inserted objects.
+
+* Table 2: dense path efficiency, sparse success, sparse + exploration, ExploreTillSeen — each with
+  full inputs (every category's share) — then ExploreTillSeen with GoalSeg from the noisy detector
+  (the default) and from the ground truth.
+* Table 3: GoalSeg (the default); + THDA + fine-tune; + THDA zero-shot.
+* Baselines (``langnav eval objectnav --agent``): ``random`` (a random walk that stops at the first
+  detection of the goal), ``random_near`` (stops at the first detection within the success
+  distance), one run per seed; ``oracle``.
+* Throughput: env steps per second of training (collect + update; ``train_steps_per_s`` of the
+  runs' logs, median over logged iterations) of a default run alone on one rank, and of DD-PPO over
+  two ranks (``torchrun --nproc_per_node 2``, ``--preset ddp``), both ``--throughput-steps`` long
+  and run one after the other with nothing else on the machine.
+
+Each cell: mean [95 % bootstrap CI] over seeds. Prints and writes ``objectnav_tables.md`` /
+``.json`` and ``objectnav_curves.png`` (val_seen and val_unseen SR against env steps, mean over
+seeds), and checks the issue's targets.
+
+    python scripts/reproduce_objectnav.py --seeds 0,1,2 --runs runs/objectnav_table --out-dir docs/tables
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell, ci  # noqa: E402
+
+RUNS = {
+    "dense_full": ["--reward", "dense", "--inputs", "full"],
+    "sparse_full": ["--reward", "sparse", "--inputs", "full"],
+    "sparse_explore_full": ["--reward", "sparse_explore", "--inputs", "full"],
+    "ets_full": ["--inputs", "full"],
+    "ets_goalseg": [],
+    "ets_goalseg_gt": ["--detector", "gt"],
+    "thda": ["--thda"],
+}
+"""Training configurations: ``langnav train objectnav`` flags."""
+TABLE2 = (
+    ("Dense path efficiency (full inputs)", "dense_full", "best.pt", 10.2, 95.7),
+    ("Sparse success (full inputs)", "sparse_full", "best.pt", 0.0, 0.0),
+    ("Sparse success + exploration (full inputs)", "sparse_explore_full", "best.pt", 10.8, 78.9),
+    ("ExploreTillSeen (full inputs)", "ets_full", "best.pt", 14.5, 85.0),
+    ("ExploreTillSeen (GoalSeg, noisy detector)", "ets_goalseg", "best.pt", 20.0, 79.2),
+    ("ExploreTillSeen (GoalSeg, ground truth)", "ets_goalseg_gt", "best.pt", 40.7, 97.2),
+)
+"""Rows: label, run, checkpoint, the reference's val SR and train SR (%)."""
+TABLE3 = (
+    ("GoalSeg", "ets_goalseg", "best.pt", 20.0, None),
+    ("+ THDA + fine-tune", "thda", "best.pt", 28.4, None),
+    ("+ THDA zero-shot (pre-trained only)", "thda", "stage_0_thda.pt", 11.4, None),
+)
+BASELINE_AGENTS = ("random", "random_near")
+SEEN, UNSEEN = "val_seen", "test"
+COLUMNS = ((SEEN, "SR"), (SEEN, "SPL"), (UNSEEN, "SR"), (UNSEEN, "SPL"), (UNSEEN, "SoftSPL"), (UNSEEN, "DTS"))
+
+
+def bin_path(name: str) -> str:
+    return str(Path(sys.executable).parent / name)
+
+
+def call(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+
+
+def train(key: str, seed: int, runs: Path) -> Path:
+    """Train one configuration and seed (skipped when its metrics exist); the run folder."""
+    out = runs / f"{key}_s{seed}"
+    if not (out / "metrics" / "val_unseen.json").exists():
+        call([bin_path("langnav"), "train", "objectnav", *RUNS[key], "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
+    return out
+
+
+def evaluate(run: Path, checkpoint: str) -> dict[str, dict[str, float]]:
+    """val_seen and test metrics of one checkpoint of a run (cached in the run folder)."""
+    path = run / "metrics" / f"table_{Path(checkpoint).stem}.json"
+    if not path.exists():
+        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(run / "checkpoints" / checkpoint), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path)])
+    return json.loads(path.read_text())
+
+
+def baseline(agent: str, seed: int, runs: Path) -> dict[str, dict[str, float]]:
+    path = runs / "baselines" / f"{agent}_s{seed}.json"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        call([bin_path("langnav"), "eval", "objectnav", "--agent", agent, "--seed", str(seed), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path)])
+    return json.loads(path.read_text())
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def throughput(runs: Path, steps: int) -> dict[str, dict[str, float]]:
+    """Training env steps/s on one rank and with DD-PPO over two, each run alone."""
+    out = {}
+    for mode in ("single", "ddp"):
+        folder = runs / f"throughput_{mode}"
+        if not (folder / "metrics" / "val_unseen.json").exists():
+            args = ["train", "objectnav", "--out", str(folder), "--force", "--set", "train.threads=1", "--set", "train.eval_every=100000", "--set", "train.log_every=1"]
+            if mode == "ddp":
+                args += ["--preset", "ddp"]
+            stage = "{name: ppo, loop: on_policy, iterations: 0, env_steps: %d, ppo: {num_envs: %d, rollout_steps: 64%s}}" % (steps, 16 if mode == "ddp" else 32, ", preempt: true, sync_fraction: 0.5" if mode == "ddp" else "")
+            args += ["--set", f"train.stages=[{stage}]"]
+            cmd = [bin_path("torchrun"), "--nproc_per_node", "2", "--master_port", str(free_port()), "-m", "langnav", *args] if mode == "ddp" else [bin_path("langnav"), *args]
+            t0 = time.time()
+            call(cmd)
+            (folder / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
+        with open(folder / "log.csv") as f:
+            rates = [float(r["train_steps_per_s"]) for r in csv.DictReader(f)][1:]
+        out[mode] = {"env_steps_per_s": float(np.median(rates)), "wall_s": float((folder / "wall_s.txt").read_text())}
+    return out
+
+
+def curves_plot(folders: dict[str, list[Path]], path: Path) -> str:
+    """val_seen and val_unseen SR against env steps (mean over seeds), one line per configuration."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    for key, runs in folders.items():
+        curves = []
+        for run in runs:
+            with open(run / "eval.csv") as f:
+                rows = list(csv.DictReader(f))
+            curves.append([(float(r["env_steps"]), float(r["val_seen/SR"]), float(r["val_unseen/SR"])) for r in rows])
+        n = min(len(c) for c in curves)
+        arr = np.array([c[:n] for c in curves]).mean(0)
+        for ax, col in zip(axes, (1, 2)):
+            ax.plot(arr[:, 0], arr[:, col], marker=".", label=key)
+    for ax, split in zip(axes, ("val_seen (training houses)", "val_unseen (unseen houses)")):
+        ax.set_xlabel("env steps")
+        ax.set_title(f"{split} SR, mean over seeds")
+    axes[0].set_ylabel("SR")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return str(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--runs", type=Path, default=Path("runs/objectnav_table"))
+    p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
+    p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
+    p.add_argument("--throughput-steps", type=int, default=65536, help="env steps of each throughput run (0: skip)")
+    args = p.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+
+    jobs = [(key, seed) for seed in seeds for key in RUNS]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        folders = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
+    evals = sorted({(key, ckpt, s) for rows in (TABLE2, TABLE3) for _, key, ckpt, _, _ in rows for s in seeds})
+    with ThreadPoolExecutor(args.jobs) as pool:
+        metrics = dict(zip(evals, pool.map(lambda e: evaluate(folders[(e[0], e[2])], e[1]), evals)))
+    base_jobs = [(a, s) for a in BASELINE_AGENTS for s in seeds]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        base = dict(zip(base_jobs, pool.map(lambda b: baseline(b[0], b[1], args.runs), base_jobs)))
+    oracle = baseline("oracle", 0, args.runs)
+
+    def vals(key: str, ckpt: str, split: str, m: str) -> list[float]:
+        return [float(metrics[(key, ckpt, s)][split][m]) for s in seeds]
+
+    def bvals(agent: str, split: str, m: str) -> list[float]:
+        return [float(base[(agent, s)][split][m]) for s in seeds]
+
+    def digits(m: str) -> int:
+        return 2 if m == "DTS" else 3
+
+    head = "| " + " | ".join(f"{'train' if sp == SEEN else 'unseen'} {m}" for sp, m in COLUMNS) + " |"
+    n = metrics[evals[0]][UNSEEN]["n"]
+    lines = [
+        f"Object search on the graph: mean [95 % bootstrap CI] over seeds {args.seeds}; 'train' = `{SEEN}` (training houses, held-out starts), "
+        f"'unseen' = `{UNSEEN}` houses ({n} episodes each); best checkpoint by val_seen SR. Reference SR in % (val / train).",
+        "",
+    ]
+    out: dict[str, dict] = {"seeds": seeds, "tables": {}}
+    for title, rows in (("Table 2 — rewards and inputs", TABLE2), ("Table 3 — THDA (GoalSeg, noisy detector)", TABLE3)):
+        lines += [f"**{title}**", "", "| model " + head + " reference val / train |", "|---" + "|---" * (len(COLUMNS) + 1) + "|"]
+        table = {}
+        for label, key, ckpt, ref_val, ref_train in rows:
+            cells = [cell(vals(key, ckpt, sp, m), digits(m)) for sp, m in COLUMNS]
+            ref = f"{ref_val}" + (f" / {ref_train}" if ref_train is not None else "")
+            lines.append(f"| {label} | " + " | ".join(cells) + f" | {ref} |")
+            table[label] = {"run": key, "checkpoint": ckpt, **{f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(vals(key, ckpt, sp, m)))) for sp, m in COLUMNS}}
+        out["tables"][title] = table
+        lines.append("")
+    lines += ["**Baselines**", "", "| agent " + head, "|---" + "|---" * len(COLUMNS) + "|"]
+    for agent in BASELINE_AGENTS:
+        lines.append(f"| {agent} | " + " | ".join(cell(bvals(agent, sp, m), digits(m)) for sp, m in COLUMNS) + " |")
+    lines.append("| oracle | " + " | ".join(f"{oracle[sp][m]:.{digits(m)}f}" for sp, m in COLUMNS) + " |")
+    out["baselines"] = {a: {f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(bvals(a, sp, m)))) for sp, m in COLUMNS} for a in BASELINE_AGENTS}
+
+    def mean(key: str, ckpt: str = "best.pt") -> float:
+        return float(np.mean(vals(key, ckpt, UNSEEN, "SR")))
+
+    rand, rand_near = float(np.mean(bvals("random", UNSEEN, "SR"))), float(np.mean(bvals("random_near", UNSEEN, "SR")))
+    checks = {
+        "ExploreTillSeen > dense reward (full inputs), unseen SR": (mean("ets_full") - mean("dense_full"), mean("ets_full") > mean("dense_full")),
+        "sparse success alone stays near 0 (unseen SR < 0.05)": (mean("sparse_full"), mean("sparse_full") < 0.05),
+        "ground-truth GoalSeg > noisy, unseen SR": (mean("ets_goalseg_gt") - mean("ets_goalseg"), mean("ets_goalseg_gt") > mean("ets_goalseg")),
+        "THDA + fine-tune > no THDA, unseen SR": (mean("thda") - mean("ets_goalseg"), mean("thda") > mean("ets_goalseg")),
+        "default recipe unseen SR >= 3 x random": (mean("ets_goalseg") / rand if rand else float("inf"), mean("ets_goalseg") >= 3 * rand),
+        "(stronger) default recipe unseen SR vs random_near": (mean("ets_goalseg") / rand_near if rand_near else float("inf"), mean("ets_goalseg") >= 3 * rand_near),
+    }
+    lines += ["", "Targets:", ""]
+    for what, (value, ok) in checks.items():
+        lines.append(f"- {what}: {value:.3f} — {'holds' if ok else 'does NOT hold'}")
+    out["checks"] = {k: bool(v[1]) for k, v in checks.items()}
+    if args.throughput_steps:
+        tp = throughput(args.runs, args.throughput_steps)
+        ratio = tp["ddp"]["env_steps_per_s"] / tp["single"]["env_steps_per_s"]
+        lines += ["", f"Training throughput (collect + update, {args.throughput_steps} env steps, run alone): one rank {tp['single']['env_steps_per_s']:.0f} env-steps/s; "
+                  f"DD-PPO over 2 ranks {tp['ddp']['env_steps_per_s']:.0f} env-steps/s ({ratio:.2f}x); wall {tp['single']['wall_s']:.0f} s / {tp['ddp']['wall_s']:.0f} s with set-up."]  # fmt: skip
+        out["throughput"] = tp
+    lines += ["", f"Learning curves: {curves_plot({k: [folders[(k, s)] for s in seeds] for k in RUNS}, args.out_dir / 'objectnav_curves.png')}"]
+    text = "\n".join(lines)
+    print(text)
+    (args.out_dir / "objectnav_tables.md").write_text(text + "\n")
+    (args.out_dir / "objectnav_tables.json").write_text(json.dumps(out, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
