@@ -25,6 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell as _cell  # noqa: E402
+from tableutil import ci  # noqa: E402
+
+
+def cell(values) -> str:
+    """Percent, one decimal."""
+    return _cell(values, 1, 100.0)
+
+
 LOSSES = ("ce", "hinge", "both")
 COLUMNS = ("accuracy", "accuracy_sparse", "accuracy_dense")
 
@@ -37,21 +47,6 @@ def train(loss: str, seed: int, runs: Path) -> Path:
         if proc.returncode != 0:
             raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
     return out
-
-
-def ci(values) -> tuple[float, float, float]:
-    from scipy.stats import bootstrap
-
-    v = np.asarray(values, dtype=np.float64)
-    if len(v) < 2 or np.all(v == v[0]):
-        return float(v.mean()), float(v.mean()), float(v.mean())
-    res = bootstrap((v,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile", random_state=0)
-    return float(v.mean()), float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
-def cell(values) -> str:
-    m, lo, hi = ci(values)
-    return f"{100 * m:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
 
 
 RELATIONAL = r"\b(left|right|next|nearest|closest|farthest|furthest|from the|of the two|larger|smaller|bigger)\b"

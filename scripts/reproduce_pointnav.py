@@ -27,6 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell  # noqa: E402
+
 SPLITS = ("val_seen", "val_unseen")
 
 
@@ -63,14 +66,8 @@ def run(mode: str, seed: int, runs: Path, env_steps: int) -> Path:
 
 
 def ci(values: list[float]) -> str:
-    """mean [95 % bootstrap CI] (scipy.stats.bootstrap, percentile; a single value has none)."""
-    from scipy.stats import bootstrap
-
-    v = np.asarray(values, dtype=np.float64)
-    if len(v) < 2 or np.all(v == v[0]):
-        return f"{v.mean():.3f}"
-    res = bootstrap((v,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile", random_state=0)
-    return f"{v.mean():.3f} [{res.confidence_interval.low:.3f}, {res.confidence_interval.high:.3f}]"
+    """mean [95 % bootstrap CI] (:mod:`tableutil`); one value or equal values: the mean."""
+    return cell(values, 3, single=True)
 
 
 def curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -23,6 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell  # noqa: E402
+
 THESIS = {"train": 0.737, "val": 0.707, "test": 0.717}
 
 
@@ -37,13 +40,8 @@ def train(seed: int, runs: Path) -> Path:
 
 
 def ci(values: list[float]) -> str:
-    from scipy.stats import bootstrap
-
-    v = np.asarray(values, dtype=np.float64)
-    if len(v) < 2 or np.all(v == v[0]):
-        return f"{100 * v.mean():.1f}"
-    res = bootstrap((v,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile", random_state=0)
-    return f"{100 * v.mean():.1f} [{100 * res.confidence_interval.low:.1f}, {100 * res.confidence_interval.high:.1f}]"
+    """mean [95 % bootstrap CI] (:mod:`tableutil`); one value or equal values: the mean."""
+    return cell(values, 1, 100.0, single=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,6 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell, ci  # noqa: E402
+
 PRESETS = ("baseline", "cp", "sg", "full")
 ROWS = (
     ("Baseline", "baseline", 0),
@@ -72,22 +75,6 @@ def evaluate(run: Path, sil: int) -> dict[str, float]:
     if not path.exists():
         call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-steps", str(sil), "--metrics", str(path)])
     return json.loads(path.read_text())[SPLIT]
-
-
-def ci(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95 % bootstrap CI (percentile) over seeds."""
-    from scipy.stats import bootstrap
-
-    v = np.asarray(values, dtype=np.float64)
-    if len(v) < 2 or np.all(v == v[0]):
-        return float(v.mean()), float(v.mean()), float(v.mean())
-    res = bootstrap((v,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile", random_state=0)
-    return float(v.mean()), float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
-def cell(values: list[float], digits: int = 3) -> str:
-    m, lo, hi = ci(values)
-    return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
 def pca_plot(run: Path, path: Path, sil: int) -> str:

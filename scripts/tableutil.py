@@ -19,9 +19,9 @@ def ci(values) -> tuple[float, float, float]:
 
 
 def cell(values, digits: int = 3, scale: float = 1.0, *, single: bool = False) -> str:
-    """``mean [low, high]`` of ``values`` times ``scale``; only the mean when there is no interval
-    and ``single`` is set."""
+    """``mean [low, high]`` of ``values`` times ``scale``; only the mean when ``single`` is set and
+    there is no interval (one value, or equal values)."""
     m, lo, hi = (scale * x for x in ci(values))
-    if single and len(np.asarray(values)) < 2:
+    if single and lo == hi:
         return f"{m:.{digits}f}"
     return f"{m:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"

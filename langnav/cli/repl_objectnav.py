@@ -35,6 +35,7 @@ import numpy as np
 from langnav.cli.repl import MAX_LINE_CHARS, POSE_HELP, Session, _echo, image_path
 from langnav.cli.repl_roomnav import ACTION_NAMES, _article, named_room_types
 from langnav.errors import LangnavError
+from langnav.tasks.objectnav.maps import INSTANCE_BGR, SUCCESS_BGR, plural
 
 HELP = """commands (object search):
   <object>        name an object and the agent searches for it from where it stands, printing each
@@ -52,26 +53,9 @@ SHOWN_HOUSES = 8
 """Most houses an error naming "houses with one" lists."""
 SHOWN_FALSE = 3
 """Most categories a false detection's "the view shows ..." names."""
-_IRREGULAR = {"mouse": "mice", "knife": "knives", "shelf": "shelves", "person": "people"}
-
-_MAP_TITLE_PX = 30
-"""Height of :func:`~langnav.world.houses.render.render_house`'s title band above the floors (its pixel mapping)."""
-_INSTANCE, _SUCCESS, _TEXT = (200, 0, 200), (200, 160, 0), (0, 0, 0)
-"""BGR colours of the goal's instances, its success viewpoints and the legend."""
-
-
-def plural(name: str) -> str:
-    """The plural of an object name ("cup" → "cups", "wine glass" → "wine glasses", "knife" → "knives")."""
-    head, _, last = name.rpartition(" ")
-    if last in _IRREGULAR:
-        out = _IRREGULAR[last]
-    elif last.endswith(("s", "sh", "ch", "x", "z")):
-        out = last + "es"
-    elif last.endswith("y") and last[-2:-1] not in ("a", "e", "i", "o", "u", ""):
-        out = last[:-1] + "ies"
-    else:
-        out = last + "s"
-    return f"{head} {out}" if head else out
+_INSTANCE, _SUCCESS = INSTANCE_BGR, SUCCESS_BGR
+"""BGR colours of the goal's instances and its success viewpoints on ``:map``
+(:mod:`langnav.tasks.objectnav.maps` draws it)."""
 
 
 def named_categories(text: str, categories: Sequence[str]) -> list[str]:
@@ -165,6 +149,7 @@ class ObjectNavSession(Session):
         ground truth of what each view shows (to judge the detector)."""
         from langnav.features.procedural import ProceduralFeatures
         from langnav.tasks.objectnav.detector import true_detections
+        from langnav.tasks.objectnav.maps import instance_numbers
         from langnav.world import World
 
         task = self.task
@@ -182,7 +167,7 @@ class ObjectNavSession(Session):
         self.world = World([scan])
         self.goal: int | None = None
         """Category index of the last search (drawn by :map)."""
-        self.instance = {o.index: k for cat in {o.category for o in house.objects} for k, o in enumerate((o for o in house.objects if o.category == cat), 1)}
+        self.instance = instance_numbers(house)
         """Object index → its number among the instances of its category (1, 2, ...)."""
 
     def house_named(self, arg: str, what: str) -> str:
@@ -387,50 +372,21 @@ class ObjectNavSession(Session):
 
     # ----- the map ------------------------------------------------------------------------------
     def map_pixel(self, x: float, y: float, floor: int) -> tuple[int, int]:
-        """The pixel of a point (m) of a floor on :func:`~langnav.world.houses.render.render_house`'s map."""
-        from langnav.world.houses.render import PX_PER_M
+        """The pixel of a point (m) of a floor of the current house on :meth:`map_image`."""
+        from langnav.tasks.objectnav.maps import map_pixel
 
-        rooms = self.house.plan.rooms
-        x_min = min(r.x0 for r in rooms) - 1
-        x_max, y_max = max(r.x1 for r in rooms) + 1, max(r.y1 for r in rooms) + 1
-        floor_w = int((x_max - x_min) * PX_PER_M)
-        return int((x - x_min) * PX_PER_M) + floor * floor_w, int((y_max - y) * PX_PER_M) + _MAP_TITLE_PX
+        return map_pixel(self.house, x, y, floor)
 
     def map_image(self) -> np.ndarray:
         """BGR map: the house, the last trajectory and, after a search, the goal's instances
-        (numbered) and success viewpoints, with a legend band below."""
-        import cv2
+        (numbered) and success viewpoints, with a legend band below
+        (:func:`~langnav.tasks.objectnav.maps.goal_map`)."""
+        from langnav.tasks.objectnav.maps import goal_map
 
-        from langnav.world.houses.render import render_house
-
-        house = self.house
-        img = render_house(house, trajectory=self.trajectory)
         if self.goal is None:
-            legend = "red: the last trajectory (green: its start)"
-        else:
-            name = self.task.categories[self.goal]
-            pos = house.scan.positions
-            success = self.task.data.success[(self.scan_id, self.goal)] - self.offset
-            for v in success:
-                cv2.circle(img, self.map_pixel(pos[v, 0], pos[v, 1], int(house.vp_floor[v])), 9, _SUCCESS, 2, cv2.LINE_AA)
-            instances = [o for o in house.objects if o.category == name]
-            for o in instances:
-                p = self.map_pixel(o.x, o.y, house.plan.rooms[o.room].floor)
-                cv2.circle(img, p, 6, _INSTANCE, -1, cv2.LINE_AA)
-                cv2.putText(img, str(self.instance[o.index]), (p[0] + 7, p[1] - 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _INSTANCE, 1, cv2.LINE_AA)
-            legend = f"magenta: the {len(instances)} {plural(name) if len(instances) != 1 else name} (numbered); cyan rings: the {len(success)} viewpoints that see one; red: the search (green: its start)"
-        lines, line = [], ""
-        for word in legend.split():
-            trial = f"{line} {word}".strip()
-            if line and cv2.getTextSize(trial, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)[0][0] > img.shape[1] - 10:
-                lines.append(line)
-                trial = word
-            line = trial
-        lines.append(line)
-        band = np.full((18 * len(lines) + 6, img.shape[1], 3), 255, np.uint8)
-        for i, text in enumerate(lines):
-            cv2.putText(band, text, (5, 16 + 18 * i), cv2.FONT_HERSHEY_SIMPLEX, 0.4, _TEXT, 1, cv2.LINE_AA)
-        return np.ascontiguousarray(np.concatenate([img, band], axis=0))
+            return goal_map(self.house, self.trajectory, path_name="the last trajectory")
+        success = self.task.data.success[(self.scan_id, self.goal)] - self.offset
+        return goal_map(self.house, self.trajectory, category=self.task.categories[self.goal], success=success.tolist())
 
     def save_map(self, path: Path) -> str:
         """``:map [FILE]``: write :meth:`map_image`."""

@@ -490,32 +490,58 @@ class ObjectNavTask(Task):
     # ----- CLI ----------------------------------------------------------------------------------
     @classmethod
     def add_eval_options(cls, parser: Any) -> None:
-        """A checkpoint or a baseline agent, splits, results and metrics files."""
+        """A checkpoint or a baseline agent, splits, results and metrics files, the failure report."""
         parser.add_argument("--checkpoint", type=Path, help="checkpoint of an objectnav run (RUN/checkpoints/best.pt)")
         parser.add_argument("--agent", choices=tuple(BASELINES), help="a baseline instead of a checkpoint: " + "; ".join(f"{k}: {v}" for k, v in BASELINES.items()))
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
         parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
         parser.add_argument("--seed", type=int, default=0, help="seed of the random agent")
+        from langnav.tasks.objectnav.failures import add_failure_options
+
+        add_failure_options(parser)
 
     @classmethod
     def eval_setup(cls, args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
-        """A checkpoint's greedy policy or a baseline agent (``--agent``), with ``--results``."""
+        """A checkpoint's greedy policy or a baseline agent (``--agent``), with ``--results``;
+        ``--failures DIR`` adds the failure-mode report, ``--failures-from RESULTS`` classifies a
+        results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`)."""
         from langnav.io import check_writable
+        from langnav.tasks.objectnav import failures as fm
 
+        if getattr(args, "failures_from", None):
+            return fm.failures_from_setup(cls, args)
         if bool(args.checkpoint) == bool(args.agent):
             raise LangnavError(f"give exactly one of --checkpoint CKPT and --agent {'|'.join(BASELINES)}")
         if args.results:
             if args.split is None or len(args.split) != 1:
                 raise LangnavError("--results takes one --split")
             check_writable(args.results)
+        settings = None
+        if getattr(args, "failures", None) or getattr(args, "failures_set", None):
+            settings = fm.failure_config(args)  # bad settings fail before the evaluation
+            check_writable(args.failures, folder=True)
         if args.checkpoint:
             task, model = cls.from_checkpoint(args.checkpoint)
-            return task, lambda split: task.evaluate(model, split, args.results)
-        task = cls()
-        task.setup(None)
-        rng = np.random.default_rng(args.seed)
-        return task, lambda split: task.score(split, *task.baseline(split, args.agent, rng), args.results)
+            if settings is None:
+                return task, lambda split: task.evaluate(model, split, args.results)
+
+            def run(split: str) -> tuple[BatchNavEnv, np.ndarray]:  # task.evaluate's rollout (the model is in eval mode)
+                return task.rollout_split(split, task.greedy(model, len(task.splits[split])))
+
+            source = f"checkpoint {args.checkpoint} (greedy)"
+        else:
+            task = cls()
+            task.setup(None)
+            rng = np.random.default_rng(args.seed)
+
+            def run(split: str) -> tuple[BatchNavEnv, np.ndarray]:
+                return task.baseline(split, args.agent, rng)
+
+            if settings is None:
+                return task, lambda split: task.score(split, *run(split), args.results)
+            source = f"baseline agent {args.agent} (seed {args.seed})"
+        return task, fm.with_failures(task, args, run, source, settings)
 
     @classmethod
     def add_train_options(cls, parser: Any) -> None:

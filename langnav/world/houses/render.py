@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import cv2
@@ -20,6 +20,29 @@ _ROOM_COLOURS = [
 ]
 
 
+TITLE_PX = 30
+"""Height of the title band above the floors."""
+
+
+def _frame(house: House) -> tuple[float, float, int, int]:
+    """(x_min, y_max) of the drawn area (m) and the width and height (px) of one floor's panel."""
+    xs = np.array([[r.x0, r.x1] for r in house.plan.rooms])
+    ys = np.array([[r.y0, r.y1] for r in house.plan.rooms])
+    x_min, x_max, y_min, y_max = xs.min() - 1, xs.max() + 1, ys.min() - 1, ys.max() + 1
+    return float(x_min), float(y_max), int((x_max - x_min) * PX_PER_M), int((y_max - y_min) * PX_PER_M)
+
+
+def pixel_of(house: House) -> Callable[[float, float, int], tuple[int, int]]:
+    """The pixel ``(column, row)`` of a point ``(x, y)`` (m) of floor ``f`` on :func:`render_house`'s
+    map of ``house`` (floors side by side, below the title band)."""
+    x_min, y_max, fw, _ = _frame(house)
+
+    def px(x: float, y: float, f: int) -> tuple[int, int]:
+        return int((x - x_min) * PX_PER_M) + f * fw, int((y_max - y) * PX_PER_M) + TITLE_PX
+
+    return px
+
+
 def render_house(
     house: House,
     path: str | Path | None = None,
@@ -35,15 +58,9 @@ def render_house(
     """
     plan = house.plan
     pos = house.scan.positions
-    xs = np.array([[r.x0, r.x1] for r in plan.rooms])
-    ys = np.array([[r.y0, r.y1] for r in plan.rooms])
-    x_min, x_max, y_min, y_max = xs.min() - 1, xs.max() + 1, ys.min() - 1, ys.max() + 1
-    fw, fh = int((x_max - x_min) * PX_PER_M), int((y_max - y_min) * PX_PER_M)
-    img = np.full((fh + 30, fw * plan.floors, 3), 255, dtype=np.uint8)
-
-    def px(x: float, y: float, f: int) -> tuple[int, int]:
-        return int((x - x_min) * PX_PER_M) + f * fw, int((y_max - y) * PX_PER_M) + 30
-
+    _, _, fw, fh = _frame(house)
+    img = np.full((fh + TITLE_PX, fw * plan.floors, 3), 255, dtype=np.uint8)
+    px = pixel_of(house)
     types = sorted({r.type for r in plan.rooms})
     for r in plan.rooms:
         colour = _ROOM_COLOURS[types.index(r.type) % len(_ROOM_COLOURS)]
