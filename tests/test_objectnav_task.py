@@ -82,6 +82,20 @@ def test_tiny_ppo_run_and_eval_through_the_cli(tmp_path, capsys) -> None:
     assert json.loads(out.read_text())["val_unseen"] == m
 
 
+def test_low_level_actions_train_and_evaluate(tmp_path) -> None:
+    """The low-level action space: the policy has six actions, episodes run to STOP or the limit."""
+    run = tmp_path / "run"
+    sets = [x for kv in [*TINY, "task.action_space=low_level", "task.max_steps=60"] for x in ("--set", kv)]
+    stage = "train.stages=[{name: ppo, loop: on_policy, iterations: 2, ppo: {num_envs: 4, rollout_steps: 8}}]"
+    assert main(["train", "objectnav", "--out", str(run), *sets, "--set", stage, "--set", "train.eval_every=1000"]) == 0
+    task, model = ObjectNavTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    assert task.env_config.action_space == "low_level" and model.low_level is not None and model.low_level.out_features == 6
+    env, stopped = task.rollout_split("val_unseen", task.greedy(model, len(task.splits["val_unseen"])))
+    assert env.done.all() and not stopped.all()  # every episode ended; an untrained agent does not always STOP
+    m = task.score("val_unseen", env, stopped)
+    assert m["n"] == 20 and 0.0 <= m["SR"] <= float(stopped.mean())
+
+
 def test_eval_needs_exactly_one_of_checkpoint_and_agent(capsys) -> None:
     assert main(["eval", "objectnav"]) == 2
     assert "exactly one of --checkpoint" in capsys.readouterr().err

@@ -161,3 +161,20 @@ def test_stage_checkpoints_and_zero_shot_model(tmp_path):
     assert [r.split(",")[1] for r in rows[1:]] == ["thda", "ppo"]  # evaluated at the end of each stage
     assert main(["eval", "objectnav", "--checkpoint", str(out / "checkpoints" / "stage_0_thda.pt"), "--split", "val_unseen", "--metrics", str(tmp_path / "m.json")]) == 0
 
+
+
+def test_thda_flag_pretrains_then_fine_tunes(tmp_path):
+    """``--thda`` splits the first stage: THDA data, then the houses' own objects, same budget."""
+    import yaml
+
+    from langnav.cli.main import main
+
+    out = tmp_path / "run"
+    stage = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 8}}]"
+    args = ["train", "objectnav", "--thda", "--out", str(out)]
+    for s in [*TINY, stage, "train.eval_every=1000"]:
+        args += ["--set", s]
+    assert main(args) == 0
+    stages = yaml.safe_load((out / "config.yaml").read_text())["train"]["stages"]
+    assert [(s["name"], s["data"], s["env_steps"]) for s in stages] == [("thda", "thda", 64), ("finetune", "train", 64)]
+    assert (out / "checkpoints" / "stage_0_thda.pt").exists()
