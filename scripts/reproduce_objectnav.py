@@ -10,9 +10,7 @@ end of pre-training on inserted objects.
 
 * Table 2: dense path efficiency, sparse success, sparse + exploration, ExploreTillSeen — each with
   full inputs (every category's share) — then ExploreTillSeen with GoalSeg from the noisy detector
-  (the default) and from the ground truth; and two rows that put the exploration reward on the
-  reference's per-step scale: its weight 25 times 40 / 500 (our step limit over the reference's)
-  = 2, for sparse + exploration and ExploreTillSeen.
+  (the default) and from the ground truth.
 * Table 3: GoalSeg (the default); + THDA + fine-tune; + THDA zero-shot.
 * Baselines (``langnav eval objectnav --agent``): ``random`` (a random walk that stops at the first
   detection of the goal), ``random_near`` (stops at the first detection within the success
@@ -55,8 +53,6 @@ RUNS = {
     "ets_goalseg": [],
     "ets_goalseg_gt": ["--detector", "gt"],
     "thda": ["--thda"],
-    "ets_scaled_full": ["--inputs", "full", "--set", "task.rewards={slack: -0.01, exploration_until_seen: 2.0, goal_seen: 3.0, progress_after_seen: 1.0, success: 10.0}"],
-    "sparse_explore_scaled_full": ["--inputs", "full", "--set", "task.rewards={slack: -0.01, exploration: 2.0, success: 10.0}"],
 }
 """Training configurations: ``langnav train objectnav`` flags."""
 TABLE2 = (
@@ -66,8 +62,6 @@ TABLE2 = (
     ("ExploreTillSeen (full inputs)", "ets_full", "best.pt", 14.5, 85.0),
     ("ExploreTillSeen (GoalSeg, noisy detector)", "ets_goalseg", "best.pt", 20.0, 79.2),
     ("ExploreTillSeen (GoalSeg, ground truth)", "ets_goalseg_gt", "best.pt", 40.7, 97.2),
-    ("Sparse + exploration, r_expl 25 → 2 (full inputs)", "sparse_explore_scaled_full", "best.pt", None, None),
-    ("ExploreTillSeen, r_expl 25 → 2 (full inputs)", "ets_scaled_full", "best.pt", None, None),
 )
 """Rows: label, run, checkpoint, the reference's val SR and train SR (%)."""
 TABLE3 = (

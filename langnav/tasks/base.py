@@ -317,7 +317,7 @@ def load_checkpoint(path: str | Path, task: str, what: str | None = None) -> dic
 
 # ----- the registry --------------------------------------------------------------------------------
 _TASKS: dict[str, type[Task]] = {}
-BUILTIN_TASKS = ("langnav.tasks.r2r.follower_task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.task")
+BUILTIN_TASKS = ("langnav.tasks.r2r.follower_task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.task", "langnav.tasks.objectnav.verifier")
 """Modules of the built-in tasks (imported on the first registry lookup)."""
 ENTRY_POINT_GROUP = "langnav.tasks"
 """Entry-point group through which other packages register tasks."""

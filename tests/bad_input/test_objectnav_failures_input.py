@@ -13,7 +13,7 @@ import pytest
 
 from langnav.config import ConfigError, apply_overrides, parse_set
 from langnav.errors import DataError
-from langnav.tasks.objectnav.failures import MODES, UNCLASSIFIED, FailureAnalysis, FailureReport, read_results
+from langnav.tasks.objectnav.failures import MODES, UNCLASSIFIED, FailureAnalysis, FailureReport, detector_fault, read_results
 from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
@@ -226,3 +226,19 @@ def test_unknown_setting_names_the_nearest() -> None:
 
     with pytest.raises(ConfigError, match="trapped_viewpoints"):
         apply_overrides(FailureConfig(), parse_set(["trapped_viewpoint=3"]))
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_shares_above_one_from_overlapping_boxes_are_classified(task) -> None:
+    """A view's share is the sum of its boxes' areas, so overlapping boxes give more than 1: that is
+    a detector output like any other, not a fault (a proximity above 1 is)."""
+    env, stopped = task.baseline("val_unseen", "random", np.random.default_rng(0))
+    analysis = FailureAnalysis(task)
+    traces = analysis.traces(task.splits["val_unseen"], env.trajectory_indices(), stopped)
+    t = traces[0]
+    t.shares = t.shares.copy()
+    t.shares[0, 3] = 1.4
+    assert detector_fault(t) is None
+    t.proximity = t.proximity.copy()
+    t.proximity[0, 3] = 1.25
+    assert "proximity at step 0, view 3 is 1.25, not a number in [0, 1]" in detector_fault(t)

@@ -202,16 +202,17 @@ class HouseTruth:
 def detector_fault(trace: EpisodeTrace) -> str | None:
     """Why an episode's detector outputs cannot be used, or None."""
     steps = len(trace.trajectory)
-    for name, arr in (("shares", trace.shares), ("proximity", trace.proximity)):
+    # shares are summed box areas (overlapping boxes can exceed the view), so only proximity is capped at 1
+    for name, arr, top in (("shares", trace.shares, np.inf), ("proximity", trace.proximity, 1.0)):
         if arr is None:
             return f"no detector outputs ({name} missing)"
         a = np.asarray(arr)
         if a.shape != (steps, 36):
             return f"detector {name} of shape {a.shape}, expected ({steps}, 36): one panorama per trajectory step"
-        bad = ~np.isfinite(a) | (a < 0) | (a > 1)
+        bad = ~np.isfinite(a) | (a < 0) | (a > top)
         if bad.any():
             t, k = (int(x) for x in np.argwhere(bad)[0])
-            return f"detector {name} at step {t}, view {k} is {float(a[t, k])!r}, not a number in [0, 1]"
+            return f"detector {name} at step {t}, view {k} is {float(a[t, k])!r}, " + ("not a number in [0, 1]" if top == 1.0 else "not a finite number >= 0")
     return None
 
 

@@ -428,9 +428,14 @@ class ObjectNavTask(Task):
         """:meth:`rollout` of a split's episodes."""
         return self.rollout(*self.episode_arrays(self.splits[split]), choose)
 
-    def greedy(self, model: nn.Module, n: int, on_step: Callable[[dict[str, np.ndarray], dict[str, Any], torch.Tensor, torch.Tensor], None] | None = None):
+    def greedy(
+        self, model: nn.Module, n: int, on_step: Callable[[dict[str, np.ndarray], dict[str, Any], torch.Tensor, torch.Tensor], None] | None = None,
+        gate: Callable[[dict[str, np.ndarray], dict[str, Any], torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+    ):
         """A ``choose`` for :meth:`rollout`: the policy's most likely action, its recurrent state
-        carried between steps; ``on_step(obs, live, logits, actions)`` sees every decision."""
+        carried between steps; ``gate(obs, live, logits, actions) -> actions`` may replace actions
+        before they are taken (the verifier-gated STOP, :mod:`~langnav.tasks.objectnav.verifier`);
+        ``on_step(obs, live, logits, actions)`` sees every decision as taken."""
         state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
         rows = torch.arange(n)
 
@@ -438,6 +443,8 @@ class ObjectNavTask(Task):
             with torch.no_grad():
                 out = model(state["hidden"], state["prev"], **self.inputs(obs, live))
             a = out.logits.argmax(1)
+            if gate is not None:
+                a = gate(obs, live, out.logits, a)
             state["hidden"], state["prev"] = out.hidden, out.extras["options"][rows, a]
             if on_step is not None:
                 on_step(obs, live, out.logits, a)
@@ -490,7 +497,8 @@ class ObjectNavTask(Task):
     # ----- CLI ----------------------------------------------------------------------------------
     @classmethod
     def add_eval_options(cls, parser: Any) -> None:
-        """A checkpoint or a baseline agent, splits, results and metrics files, the failure report."""
+        """A checkpoint or a baseline agent, splits, results and metrics files, the failure report,
+        the verifier-gated STOP."""
         parser.add_argument("--checkpoint", type=Path, help="checkpoint of an objectnav run (RUN/checkpoints/best.pt)")
         parser.add_argument("--agent", choices=tuple(BASELINES), help="a baseline instead of a checkpoint: " + "; ".join(f"{k}: {v}" for k, v in BASELINES.items()))
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
@@ -498,17 +506,27 @@ class ObjectNavTask(Task):
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
         parser.add_argument("--seed", type=int, default=0, help="seed of the random agent")
         from langnav.tasks.objectnav.failures import add_failure_options
+        from langnav.tasks.objectnav.verifier import add_gate_options
 
         add_failure_options(parser)
+        add_gate_options(parser)
 
     @classmethod
     def eval_setup(cls, args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
         """A checkpoint's greedy policy or a baseline agent (``--agent``), with ``--results``;
         ``--failures DIR`` adds the failure-mode report, ``--failures-from RESULTS`` classifies a
-        results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`)."""
+        results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`);
+        ``--verifier VER_CKPT`` gates the checkpoint's STOPs and reports both runs
+        (:mod:`~langnav.tasks.objectnav.verifier`)."""
         from langnav.io import check_writable
         from langnav.tasks.objectnav import failures as fm
 
+        if getattr(args, "verifier", None):
+            from langnav.tasks.objectnav.verifier import gated_eval_setup
+
+            return gated_eval_setup(cls, args)
+        if getattr(args, "gate_action", None) or getattr(args, "gate_patience", None) is not None:
+            raise LangnavError("--gate-action and --gate-patience set the verifier-gated STOP: give --verifier VER_CKPT too")
         if getattr(args, "failures_from", None):
             return fm.failures_from_setup(cls, args)
         if bool(args.checkpoint) == bool(args.agent):

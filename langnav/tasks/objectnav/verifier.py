@@ -1,0 +1,468 @@
+"""The ObjectNav success verifier: ``langnav train verifier --agent AGENT_CKPT`` and the verifier-gated STOP.
+
+**Data** (:mod:`~langnav.tasks.objectnav.verifier_data`): the agent is rolled out greedily over its
+training houses' episodes and over fresh episodes of the unseen houses; negatives are the final
+observations of its failed episodes, positives views that truly show the target within the success
+distance, matched to the negatives by house and category. Inputs come from the agent's detector,
+turned into class shares by ``data.input`` (``--input``: ``argmax``, ``sampled`` or ``weighted``;
+:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values. The class balance
+and the sources of the negatives go to ``RUN/verifier_data.json`` and the training log.
+
+**Models** (:mod:`langnav.models.verifier`, ``--head``): ``dot`` (default), ``concat``, ``sge``
+(per-category logistic regression on the target's share, scikit-learn, C = 0.1, class weights
+inversely proportional to frequency; a category with a single class among the training examples
+uses the pooled regression) and ``sge_single`` (one regression over all categories). The learned
+heads train with cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
+batches of 128 drawn at random, evaluated every 100 iterations; ``val_seen/balanced_accuracy``
+picks the checkpoint and stops training after 10 evaluations without a better one. The SGE heads
+are fitted in their one iteration.
+
+The default input is ``weighted``: it is the one that keeps the most of what the detector knows
+(``argmax`` drops the weak evidence of misses and throws away how unsure a false positive is, and
+``sampled`` adds sampling noise to the same expectation); ``scripts/reproduce_verifier.py`` measures
+all three.
+
+**Metrics** per split (``train``, ``val_seen``, ``unseen``; ``metrics/<split>.json``): ``n``,
+``n_positive``, ``n_negative``, ``accuracy``, ``positive_accuracy`` (positives accepted),
+``negative_accuracy`` (negatives rejected), ``balanced_accuracy`` (their mean),
+``false_detection_rejected`` (negatives from false-detection failures rejected), and per category
+``<metric>/<category>`` for the four accuracies (a class the category lacks in the split has none;
+its balanced accuracy is then the accuracy of the class it has).
+
+**The gate** (``langnav eval objectnav --checkpoint CKPT --verifier VER_CKPT``): when the greedy
+policy picks STOP, the verifier reads the view the training data used as final observation (by the
+rule of ``data.view``) at the current viewpoint with the evaluated agent's own detector; when it
+says no, the STOP becomes the policy's next-best action (``--gate-action next_best``) or the
+best-scoring move to a neighbour not yet visited, the next best when every neighbour was
+(``explore``; panoramic actions only, else next-best). ``--gate-patience K`` lets the K+1-th
+STOP of an episode through whatever the verifier says (0: the verifier always decides). Each split
+reports SR / SPL / SoftSPL / DTS with the gate, the same without it (``*_without_gate``), the
+vetoed STOPs, and the false-detection failures of both runs (classified by
+:mod:`~langnav.tasks.objectnav.failures`) and their change.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from langnav.errors import LangnavError
+from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
+from langnav.tasks.base import Task, load_checkpoint, register_task
+from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
+from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data
+from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
+
+GATE_ACTIONS = ("next_best", "explore")
+"""What a vetoed STOP becomes (module docstring)."""
+SGE_C = 0.1
+"""Inverse L2 strength of the SGE logistic regressions (the reference's)."""
+
+
+def _default_train() -> TrainConfig:
+    return TrainConfig(
+        batch_size=128,
+        stages=[StageConfig(name="verifier", iterations=6000)],
+        optim=OptimConfig(lr=3e-4, grad_clip=0.0),
+        eval_every=100,
+        checkpoint_every=1000,
+        log_every=100,
+        select_metric="val_seen/balanced_accuracy",
+        patience=10,
+        threads=1,
+    )
+
+
+@dataclass
+class VerifierConfig:
+    """Everything ``langnav train verifier`` reads."""
+
+    data: VerifierDataConfig = field(default_factory=VerifierDataConfig)
+    semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
+    model: VerifierModelConfig = field(default_factory=VerifierModelConfig)
+    train: TrainConfig = field(default_factory=_default_train)
+
+
+def verifier_metrics(pred: np.ndarray, label: np.ndarray, target: np.ndarray, categories: list[str], modes: list[str] | None = None) -> dict[str, float]:
+    """Accuracy, positive / negative / balanced accuracy, overall and per category (module docstring)."""
+    pred, label, target = (np.asarray(x, np.int64) for x in (pred, label, target))
+
+    def rates(mask: np.ndarray) -> dict[str, float]:
+        pos, neg = mask & (label == 1), mask & (label == 0)
+        out = {"accuracy": float((pred[mask] == label[mask]).mean()) if mask.any() else float("nan")}
+        out["positive_accuracy"] = float((pred[pos] == 1).mean()) if pos.any() else float("nan")
+        out["negative_accuracy"] = float((pred[neg] == 0).mean()) if neg.any() else float("nan")
+        present = [out[k] for k, m in (("positive_accuracy", pos), ("negative_accuracy", neg)) if m.any()]
+        out["balanced_accuracy"] = float(np.mean(present)) if present else float("nan")
+        return out
+
+    every = np.ones(len(label), bool)
+    out: dict[str, float] = {"n": int(len(label)), "n_positive": int((label == 1).sum()), "n_negative": int((label == 0).sum()), **rates(every)}
+    if modes is not None:
+        fd = np.array([m == "false_detection" for m in modes], bool) & (label == 0)
+        out["false_detection_rejected"] = float((pred[fd] == 0).mean()) if fd.any() else float("nan")
+    for c in np.unique(target).tolist():
+        for k, v in rates(target == c).items():
+            out[f"{k}/{categories[c]}"] = v
+    return out
+
+
+@register_task
+class VerifierTask(Task):
+    """The success verifier (see the module docstring)."""
+
+    name = "verifier"
+    description = "success verifier for object search: does the final view show the target? (dot / concat heads, SGE baseline)"
+    eval_help = "evaluate a success-verifier checkpoint (accuracy, balanced accuracy, per category)"
+    config_class = VerifierConfig
+
+    def __init__(self, config: VerifierConfig | None = None) -> None:
+        super().__init__(config)
+        self.splits: dict[str, VerifierExamples] = {}
+        self.stats: dict[str, dict[str, Any]] = {}
+        self.categories: list[str] = []
+        self._sge_fitted = False
+
+    @property
+    def config(self) -> VerifierConfig:
+        """The full config."""
+        return self._config
+
+    # ----- data ---------------------------------------------------------------------------------
+    def setup(self, run_dir: Path | None) -> None:
+        """Roll the agent, build the examples of every split, report the class balance."""
+        from langnav.tasks.objectnav.failures import FailureAnalysis
+        from langnav.tasks.objectnav.semantics import TaskSemantics
+        from langnav.world.houses.synth import build_houses
+
+        cfg = self.config
+        self.agent_task, self.agent = agent_task, agent = load_agent(cfg.data.agent)
+        houses = build_houses(agent_task.config.synth).houses
+        semantics = TaskSemantics(agent_task, houses, cfg.semantics, ground_truth=cfg.data.semantics == "gt")
+        analysis = FailureAnalysis(agent_task, houses=houses)
+        self.splits, self.stats = build_verifier_data(agent_task, agent, cfg.data, semantics, analysis)
+        self.categories = list(agent_task.categories)
+        self.detector = "gt" if semantics.ground_truth else agent_task.config.task.detector
+        self.world = agent_task.world
+        share = float(self.splits["train"].label.mean())
+        if not 0.0 < share < 1.0:
+            raise LangnavError(f"verifier data: the training split's {len(self.splits['train'])} examples are all {'positive' if share else 'negative'}; roll more episodes (data.train_episodes) or lower data.val_fraction")
+        self.class_weights = torch.tensor([share, 1.0 - share], dtype=torch.float32)  # 1 − class share: [negative, positive]
+        print("verifier data: " + "; ".join(f"{s} {st['n']} ({st['positives']} positive, {st['negatives']} negative: {st['negatives_false_detection']} false detections)" for s, st in self.stats.items()), file=sys.stderr)
+        if run_dir is not None:
+            from langnav.io import write_json
+
+            write_json(Path(run_dir) / "verifier_data.json", {"agent": str(cfg.data.agent), "detector": self.detector, "input": cfg.data.input, "view": cfg.data.view, "splits": self.stats}, indent=2)
+
+    def eval_splits(self) -> list[str]:
+        """train, val_seen (picks the checkpoint) and unseen (the unseen houses)."""
+        return list(SPLITS)
+
+    # ----- model --------------------------------------------------------------------------------
+    def build_model(self) -> nn.Module:
+        """A fresh verifier of ``model.head``."""
+        from langnav.tasks.objectnav.task import GEOMETRY_DIM
+
+        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM)
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Categories and the input layout (what the gate needs to read the checkpoint alone)."""
+        return {
+            "categories": list(self.categories), "input": self.config.data.input, "view": self.config.data.view,
+            "head": self.config.model.head, "detector": getattr(self, "detector", ""), "agent": str(self.config.data.agent),
+        }  # fmt: skip
+
+    def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
+        """Same categories."""
+        if list(extra.get("categories", [])) != list(self.categories):
+            raise LangnavError(f"{file}: a verifier of other goal categories ({len(extra.get('categories', []))}) than this agent's ({len(self.categories)})")
+
+    def inputs(self, ex: VerifierExamples, index: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(shares, geometry, target) tensors of examples (all, or at ``index``)."""
+        sel = slice(None) if index is None else index
+        return (
+            torch.from_numpy(ex.shares[self.config.data.input][sel]),
+            torch.from_numpy(ex.geometry[sel]),
+            torch.from_numpy(ex.target[sel]),
+        )
+
+    # ----- training -----------------------------------------------------------------------------
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """``cross_entropy`` (dot, concat) or ``sge`` (the fit; no gradient)."""
+        return ["sge"] if self.config.model.head.startswith("sge") else ["cross_entropy"]
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """A random batch's class-weighted cross-entropy, or the SGE fit (once)."""
+        train = self.splits["train"]
+        if isinstance(model, SGEVerifier):
+            if not self._sge_fitted:
+                fit_sge(model, train, self.config.data.input, len(self.categories))
+                self._sge_fitted = True
+            return {"sge": sum((p * 0.0).sum() for p in model.parameters())}, {}
+        index = rng.integers(len(train), size=self.config.train.batch_size)
+        logits = model(*self.inputs(train, index))
+        y = torch.from_numpy(train.label[index])
+        loss = F.cross_entropy(logits, y, weight=self.class_weights)
+        return {"cross_entropy": loss}, {"train_accuracy": float((logits.argmax(1) == y).float().mean())}
+
+    def load_state_dict(self, state: dict[str, Any], model: nn.Module) -> None:
+        """A resumed SGE run is already fitted (its weights come from the checkpoint)."""
+        self._sge_fitted = isinstance(model, SGEVerifier)
+
+    # ----- evaluation ---------------------------------------------------------------------------
+    def predict(self, model: nn.Module, ex: VerifierExamples) -> np.ndarray:
+        """(N, 2) probabilities [not found, found]."""
+        was = model.training
+        model.eval()
+        with torch.no_grad():
+            p = model(*self.inputs(ex)).softmax(1).numpy()
+        model.train(was)
+        return p
+
+    def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
+        """The metrics of a split (module docstring); ``results_path`` gets every example's prediction."""
+        ex = self.splits[split]
+        prob = self.predict(model, ex)
+        pred = prob.argmax(1)
+        if results_path is not None:
+            from langnav.io import write_json
+
+            ids = self.world.viewpoint_ids(ex.viewpoint)
+            write_json(results_path, [
+                {"viewpoint": v, "view": int(k), "house": h, "target": self.categories[int(t)], "label": int(y), "found": float(p), "source": s, "episode": e, "mode": m}
+                for v, k, h, t, y, p, s, e, m in zip(ids, ex.view, ex.house, ex.target, ex.label, prob[:, 1], ex.source, ex.episode, ex.mode)
+            ])  # fmt: skip
+        return verifier_metrics(pred, ex.label, ex.target, self.categories, ex.mode)
+
+    def report(self, results: dict[str, dict[str, Any]], run_dir: Path) -> str:
+        """Balanced accuracy of every split and the class balance."""
+        lines = [f"{s}: balanced accuracy {m.get('balanced_accuracy', float('nan')):.3f} (positives {m.get('positive_accuracy', float('nan')):.3f}, negatives {m.get('negative_accuracy', float('nan')):.3f}; n {m.get('n')}) -> {run_dir / 'metrics' / (s + '.json')}" for s, m in results.items()]
+        return "\n".join(lines + [f"class balance: {run_dir / 'verifier_data.json'}"])
+
+    # ----- CLI ----------------------------------------------------------------------------------
+    @classmethod
+    def add_train_options(cls, parser: Any) -> None:
+        """``--agent``, ``--head``, ``--input``, ``--view``."""
+        parser.add_argument("--agent", type=Path, metavar="AGENT_CKPT", help="checkpoint of the object-search agent whose failures are the negatives (RUN/checkpoints/best.pt of langnav train objectnav)")
+        parser.add_argument("--head", choices=HEADS, help="verifier head (default dot)")
+        parser.add_argument("--input", choices=CONVERSIONS, help="how the detector's probabilities become the input (default weighted)")
+        parser.add_argument("--view", choices=("detected", "faced"), help="the final observation: the view of the largest detection of the goal (default) or the faced view")
+
+    @classmethod
+    def apply_train_options(cls, config: VerifierConfig, args: Any) -> None:
+        """Apply the flags; ``--head sge``/``sge_single`` make the curriculum one fitting iteration."""
+        if getattr(args, "agent", None):
+            config.data.agent = str(args.agent)
+        if getattr(args, "head", None):
+            config.model.head = args.head
+        if getattr(args, "input", None):
+            config.data.input = args.input
+        if getattr(args, "view", None):
+            config.data.view = args.view
+        if config.model.head.startswith("sge"):
+            config.train.stages = [StageConfig(name="sge_fit", iterations=1)]
+
+
+def fit_sge(model: SGEVerifier, train: VerifierExamples, kind: str, num_categories: int) -> None:
+    """Fit the SGE logistic regressions (scikit-learn; module docstring) and copy them into ``model``."""
+    from sklearn.linear_model import LogisticRegression
+
+    x = train.shares[kind][np.arange(len(train)), train.target].astype(np.float64)[:, None]
+    y = train.label
+
+    def fit(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
+        lr = LogisticRegression(C=SGE_C, class_weight="balanced", max_iter=1000)
+        lr.fit(xs, ys)
+        return float(lr.coef_[0, 0]), float(lr.intercept_[0])
+
+    if len(np.unique(y)) < 2:
+        raise LangnavError(f"SGE: the training examples are all {'positive' if y.all() else 'negative'}; nothing to fit")
+    pooled = fit(x, y)
+    weight, bias = np.full(num_categories, pooled[0]), np.full(num_categories, pooled[1])
+    if not model.single:
+        for c in range(num_categories):
+            m = train.target == c
+            if len(np.unique(y[m])) == 2:
+                weight[c], bias[c] = fit(x[m], y[m])
+    model.set_coefficients(torch.tensor(weight, dtype=torch.float32), torch.tensor(bias, dtype=torch.float32))
+
+
+def load_agent(path: str | Path) -> tuple[Any, nn.Module]:
+    """An object-search agent's task (set up) and policy; a clear error for a missing file or
+    another task's checkpoint."""
+    from langnav.tasks.objectnav.task import ObjectNavTask
+
+    if not str(path):
+        raise LangnavError("langnav train verifier needs the object-search agent whose failures are the negatives: give --agent AGENT_CKPT (config data.agent)")
+    load_checkpoint(path, "objectnav", "an object-search agent ('objectnav')")
+    return ObjectNavTask.from_checkpoint(path)
+
+
+# ----- the gate -----------------------------------------------------------------------------------------
+@dataclass
+class LoadedVerifier:
+    """A trained verifier read from its checkpoint alone (no data)."""
+
+    model: nn.Module
+    categories: list[str]
+    input: str
+    view: str
+    semantics: SemanticsConfig
+    path: str
+
+
+def load_verifier(path: str | Path) -> LoadedVerifier:
+    """A verifier checkpoint's model and input layout; errors name the file."""
+    from langnav.config import apply_overrides
+    from langnav.tasks.objectnav.task import GEOMETRY_DIM
+
+    ckpt = load_checkpoint(path, VerifierTask.name, "a success-verifier ('verifier')")
+    extra = ckpt.get("extra") or {}
+    try:
+        cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=str(path))
+        categories = [str(c) for c in extra["categories"]]
+        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM)
+        model.load_state_dict(ckpt["model"])
+        kind, view = str(extra["input"]), str(extra["view"])
+    except (KeyError, TypeError, RuntimeError, ValueError) as err:
+        raise LangnavError(f"{path}: damaged success-verifier checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None
+    if kind not in CONVERSIONS:
+        raise LangnavError(f"{path}: unknown input conversion {kind!r}; conversions: {', '.join(CONVERSIONS)}")
+    model.eval()
+    return LoadedVerifier(model, categories, kind, view, cfg.semantics, str(path))
+
+
+class VerifierGate:
+    """A ``gate`` for :meth:`~langnav.tasks.objectnav.task.ObjectNavTask.greedy`: vetoes the STOPs the
+    verifier rejects (module docstring).
+
+    Args:
+        task: the evaluated agent's set-up task.
+        verifier: the loaded verifier (same categories as the task).
+        action: ``next_best`` or ``explore``.
+        patience: vetoes per episode before a STOP goes through unchecked (0: no limit).
+        n: the batch size of the rollout.
+    """
+
+    def __init__(self, task: Any, verifier: LoadedVerifier, *, action: str = "next_best", patience: int = 0, n: int, houses: Any = None) -> None:
+        from langnav.tasks.objectnav.semantics import TaskSemantics
+
+        if action not in GATE_ACTIONS:
+            raise LangnavError(f"unknown gate action {action!r}; gate actions: {', '.join(GATE_ACTIONS)}")
+        if list(verifier.categories) != list(task.categories):
+            raise LangnavError(f"{verifier.path}: a verifier of other goal categories ({len(verifier.categories)}: {', '.join(verifier.categories[:3])}, …) than the agent's ({len(task.categories)}: {', '.join(task.categories[:3])}, …); train it with this agent's checkpoint (langnav train verifier --agent)")
+        if houses is None:
+            from langnav.world.houses.synth import build_houses
+
+            houses = build_houses(task.config.synth).houses
+        self.task, self.verifier, self.action, self.patience = task, verifier, action, patience
+        self.semantics = TaskSemantics(task, houses, verifier.semantics)
+        self.vetoes = np.zeros(n, np.int64)
+        """Vetoed STOPs per episode."""
+
+    def accepts(self, viewpoints: np.ndarray, views: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """(B,) bool: the verifier says the goal is found in these views."""
+        shares = np.sqrt(np.maximum(self.semantics.views(viewpoints, views, self.verifier.input), 0.0)).astype(np.float32)
+        geometry = self.task.geometry[viewpoints, views].astype(np.float32)
+        with torch.no_grad():
+            logits = self.verifier.model(torch.from_numpy(shares), torch.from_numpy(geometry), torch.from_numpy(np.asarray(goals, np.int64)))
+        return (logits.argmax(1) == 1).numpy()
+
+    def __call__(self, obs: dict[str, np.ndarray], live: dict[str, Any], logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """The actions with every rejected STOP replaced."""
+        from langnav.env import STOP
+
+        stop = actions.numpy() == STOP
+        own = live["goals"] < len(self.task.categories)  # inserted (THDA) goals: the verifier knows no such category
+        ask = stop & own
+        if self.patience:
+            ask &= self.vetoes < self.patience
+        idx = np.flatnonzero(ask)
+        if not len(idx):
+            return actions
+        vp, goals = obs["viewpoint"][idx], live["goals"][idx]
+        views = attended_views(self.task, vp, goals, obs["view_index"][idx], self.verifier.view)
+        reject = idx[~self.accepts(vp, views, goals)]
+        if not len(reject):
+            return actions
+        alt = logits[reject].clone()
+        alt[:, STOP] = float("-inf")
+        if self.action == "explore" and self.task.config.task.action_space == "panoramic":
+            fresh = alt.clone()
+            fresh[:, 1:][torch.from_numpy(obs["cand_visited"][reject])] = float("-inf")
+            alt = torch.where(torch.isfinite(fresh.max(1, keepdim=True).values), fresh, alt)
+        ok = torch.isfinite(alt.max(1).values).numpy()  # a STOP with nowhere to go stays
+        out = actions.clone()
+        out[torch.from_numpy(reject[ok])] = alt[torch.from_numpy(ok)].argmax(1)
+        self.vetoes[reject[ok]] += 1
+        return out
+
+
+def add_gate_options(parser: Any) -> None:
+    """``--verifier``, ``--gate-action``, ``--gate-patience`` of ``langnav eval objectnav``."""
+    parser.add_argument("--verifier", type=Path, metavar="VER_CKPT", help="gate the greedy policy's STOP with a success verifier (RUN/checkpoints/best.pt of langnav train verifier); reports SR / SPL with and without the gate")
+    parser.add_argument("--gate-action", choices=GATE_ACTIONS, help="what a vetoed STOP becomes: the policy's next-best action (default) or its best move to an unvisited neighbour")
+    parser.add_argument("--gate-patience", type=int, help="vetoes per episode before a STOP goes through unchecked (default 0: no limit)")
+
+
+def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str, float]]]:
+    """``langnav eval objectnav --checkpoint CKPT --verifier VER_CKPT``: every split evaluated
+    without and with the gate, with the false-detection failures of both (module docstring)."""
+    from langnav.io import check_writable
+    from langnav.tasks.objectnav import failures as fm
+    from langnav.world.houses.synth import build_houses
+
+    if not args.checkpoint or getattr(args, "agent", None):
+        raise LangnavError("--verifier gates a checkpoint's greedy policy: give --checkpoint CKPT (not --agent)")
+    if getattr(args, "failures_from", None):
+        raise LangnavError("--verifier runs the agent; --failures-from reads a results file instead: give one of them")
+    patience = 0 if args.gate_patience is None else int(args.gate_patience)
+    if patience < 0:
+        raise LangnavError(f"--gate-patience must be 0 or more, got {patience}")
+    action = args.gate_action or "next_best"
+    if args.results:
+        if args.split is None or len(args.split) != 1:
+            raise LangnavError("--results takes one --split")
+        check_writable(args.results)
+    settings = None
+    if getattr(args, "failures", None) or getattr(args, "failures_set", None):
+        settings = fm.failure_config(args)
+        check_writable(args.failures, folder=True)
+    verifier = load_verifier(args.verifier)  # before the agent: a wrong file fails fast
+    task, model = cls.from_checkpoint(args.checkpoint)
+    houses = build_houses(task.config.synth).houses
+    VerifierGate(task, verifier, action=action, patience=patience, n=0, houses=houses)  # checks the categories before any rollout
+    analysis = fm.FailureAnalysis(task, settings, houses=houses)
+    report = fm.FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
+
+    def evaluate(split: str) -> dict[str, float]:
+        n = len(task.splits[split])
+        env0, stopped0 = task.rollout_split(split, task.greedy(model, n))
+        base = task.score(split, env0, stopped0)
+        gate = VerifierGate(task, verifier, action=action, patience=patience, n=n, houses=houses)
+        env, stopped = task.rollout_split(split, task.greedy(model, n, gate=gate))
+        gated = task.score(split, env, stopped, args.results)
+        fd = [sum(v.mode == "false_detection" for v in analysis.analyse_split(split, e.trajectory_indices(), s).verdicts) for e, s in ((env0, stopped0), (env, stopped))]
+        failed = [int(round(base["n"] * (1 - base["SR"]))), int(round(gated["n"] * (1 - gated["SR"])))]
+        out = dict(gated)
+        out.update({f"{k}_without_gate": base[k] for k in ("SR", "SPL", "SoftSPL", "DTS")})
+        out.update({
+            "vetoes": int(gate.vetoes.sum()), "vetoed_episodes": int((gate.vetoes > 0).sum()),
+            "false_detections": fd[1], "false_detections_without_gate": fd[0], "false_detection_change": fd[1] - fd[0],
+            "false_detection_share": fd[1] / failed[1] if failed[1] else 0.0, "false_detection_share_without_gate": fd[0] / failed[0] if failed[0] else 0.0,
+        })  # fmt: skip
+        print(f"{split}: SR {base['SR']:.3f} -> {gated['SR']:.3f} with the gate, SPL {base['SPL']:.3f} -> {gated['SPL']:.3f}; false detections {fd[0]} -> {fd[1]}; {out['vetoes']} STOPs vetoed")
+        if report is not None:
+            print(fm.summary_line(report.add(split, env.trajectory_indices(), stopped)))
+            print(f"wrote the failure report to {report.folder / 'failures.md'}")
+        return out
+
+    return task, evaluate

@@ -1,0 +1,319 @@
+"""Examples for the success verifier: views that do and do not show the target, from a trained agent.
+
+An example is one view — a (global viewpoint, view index) pair — and a target category, labelled 1
+when an instance of the target is truly visible in that view within the success distance (the house
+annotations: :func:`~langnav.world.houses.perception.view_boxes` via the failure analysis' ground
+truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.episodes`), else 0.
+
+**Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
+:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`): the final viewpoint and the view the
+agent attends to there (``view``):
+
+* ``detected`` (default) — the view of the final panorama in which the agent's detector reports the
+  largest share of the goal; the view the agent faces when it reports none. In the panoramic action
+  space the agent never turns to look at what it stops for: its heading is the direction of its last
+  move, and with the trained agents only ~2 % of the successful STOPs face a view that shows the
+  goal, against ~96 % for the view of the largest detection (the continuous world's agent turns to
+  the goal before it stops);
+* ``faced`` — the view the agent faces.
+
+Failed STOPs are never at a success viewpoint, so their final view never shows the target within the
+success distance. An episode cut by the step limit can end at one, and its attended view can show
+the target: those are left out (counted as ``excluded_in_view``), so no negative is mislabelled.
+Each negative records its episode's failure mode (:mod:`~langnav.tasks.objectnav.failures`), so
+the false detections among them are counted.
+
+**Positives** are drawn matched to the negatives: for each negative, ``positives_per_negative``
+views of the same house that show an instance of the same category within the success distance
+(any of the 36 views; without replacement while the house has unused ones). Matching by house and
+category keeps the category prior and the house out of what separates the classes: the verifier has
+to read the view.
+
+**Splits by house.** ``train`` and ``val_seen`` come from the agent's training houses — its
+``train`` split's episodes (all of them by default), their examples split at random into
+``val_seen`` (``val_fraction``, which picks the checkpoint) and ``train``; ``unseen`` from the
+unseen validation houses (``val_unseen``; the test houses stay untouched), on ``unseen_episodes``
+episodes drawn afresh like the task's own — a uniform (start, goal) pair whose nearest success
+viewpoint is ``min_distance_m``–``max_distance_m`` away, evenly over the houses, uniform heading —
+from a generator seeded with ``seed`` (so they may repeat pairs of the task's val_unseen split).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+import numpy as np
+
+from langnav.config import NonNegInt, PosFloat, PosInt, Range
+from langnav.errors import LangnavError
+from langnav.tasks.objectnav.episodes import ObjectNavEpisode
+from langnav.tasks.objectnav.semantics import CONVERSIONS
+
+if TYPE_CHECKING:
+    from torch import nn
+
+    from langnav.tasks.objectnav.failures import FailureAnalysis
+    from langnav.tasks.objectnav.semantics import TaskSemantics
+    from langnav.tasks.objectnav.task import ObjectNavTask
+
+SPLITS = ("train", "val_seen", "unseen")
+"""The verifier's splits: training houses (train, val_seen) and unseen houses."""
+VIEW_RULES = ("detected", "faced")
+"""Which view of the final viewpoint is the final observation (module docstring)."""
+
+
+@dataclass
+class VerifierDataConfig:
+    """Where the examples come from."""
+
+    agent: str = ""
+    """Checkpoint of the object-search agent whose failures are the negatives (``--agent``)."""
+    input: Literal["argmax", "sampled", "weighted"] = "weighted"
+    """How the detector's probabilities become the input (:mod:`~langnav.tasks.objectnav.semantics`)."""
+    semantics: Literal["agent", "gt"] = "agent"
+    """``agent``: the agent's detector (noisy or ground truth, as it was trained); ``gt``: ground truth."""
+    view: Literal["detected", "faced"] = "detected"
+    """The final observation's view (module docstring)."""
+    train_episodes: NonNegInt = 0
+    """Episodes of the agent's train split rolled out (0: all of them)."""
+    unseen_episodes: PosInt = 1400
+    """Episodes rolled out in the unseen houses."""
+    positives_per_negative: PosFloat = 1.0
+    """Positives drawn per negative (matched by house and category)."""
+    val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
+    """Share of the training houses' examples held out as ``val_seen``."""
+    seed: NonNegInt = 0
+    """Seed of the unseen episodes, the positives and the val_seen split."""
+
+
+@dataclass
+class VerifierExamples:
+    """Examples of one split (arrays of length N)."""
+
+    shares: dict[str, np.ndarray]
+    """Per conversion, (N, C + 1) square roots of the view's class shares (background last)."""
+    geometry: np.ndarray
+    """(N, 15) the view's geometry values (task.geometry)."""
+    target: np.ndarray
+    """(N,) target category index."""
+    label: np.ndarray
+    """(N,) 1: the target is truly visible within the success distance, 0: not."""
+    viewpoint: np.ndarray
+    view: np.ndarray
+    house: list[str]
+    source: list[str]
+    """``positive``, ``failed_stop`` or ``truncated`` (the episode a negative ends)."""
+    episode: list[str] = field(default_factory=list)
+    """The episode id of a negative ("" for positives)."""
+    mode: list[str] = field(default_factory=list)
+    """A negative's failure mode ("" for positives)."""
+
+    def __len__(self) -> int:
+        return len(self.label)
+
+    def subset(self, index: np.ndarray) -> VerifierExamples:
+        """The examples at ``index``."""
+        index = np.asarray(index, np.int64)
+        pick = lambda xs: [xs[i] for i in index]  # noqa: E731
+        return VerifierExamples(
+            {k: v[index] for k, v in self.shares.items()}, self.geometry[index], self.target[index], self.label[index],
+            self.viewpoint[index], self.view[index], pick(self.house), pick(self.source), pick(self.episode), pick(self.mode),
+        )  # fmt: skip
+
+    @staticmethod
+    def concat(parts: Sequence[VerifierExamples]) -> VerifierExamples:
+        """The parts one after the other."""
+        cat = lambda name: [x for p in parts for x in getattr(p, name)]  # noqa: E731
+        return VerifierExamples(
+            {k: np.concatenate([p.shares[k] for p in parts]) for k in parts[0].shares},
+            np.concatenate([p.geometry for p in parts]), np.concatenate([p.target for p in parts]), np.concatenate([p.label for p in parts]),
+            np.concatenate([p.viewpoint for p in parts]), np.concatenate([p.view for p in parts]),
+            cat("house"), cat("source"), cat("episode"), cat("mode"),
+        )  # fmt: skip
+
+    def balance(self) -> dict[str, Any]:
+        """Class balance and where the negatives come from."""
+        neg = [i for i, y in enumerate(self.label) if y == 0]
+        sources = [self.source[i] for i in neg]
+        modes = [self.mode[i] for i in neg]
+        return {
+            "n": len(self), "positives": int(self.label.sum()), "negatives": len(neg),
+            "positive_share": float(self.label.mean()) if len(self) else math.nan,
+            "houses": len(set(self.house)), "categories": int(len(np.unique(self.target))),
+            "negatives_failed_stop": sources.count("failed_stop"), "negatives_truncated": sources.count("truncated"),
+            "negatives_false_detection": modes.count("false_detection"),
+        }  # fmt: skip
+
+
+def attended_views(task: ObjectNavTask, viewpoints: np.ndarray, goals: np.ndarray, faced: np.ndarray, rule: str) -> np.ndarray:
+    """(B,) the view of each viewpoint that is the observation under ``rule`` (:data:`VIEW_RULES`):
+    the largest detected share of the goal (the faced view where none is reported) or the faced view."""
+    if rule not in VIEW_RULES:
+        raise LangnavError(f"unknown final-observation view {rule!r}; views: {', '.join(VIEW_RULES)}")
+    faced = np.asarray(faced, np.int64)
+    if rule == "faced":
+        return faced
+    share = task.goal_shares(np.asarray(viewpoints, np.int64), np.asarray(goals, np.int64))
+    return np.where(share.max(1) > 0, share.argmax(1), faced)
+
+
+def unseen_episodes(task: ObjectNavTask, count: int, rng: np.random.Generator) -> list[ObjectNavEpisode]:
+    """``count`` episodes in the unseen validation houses, drawn as the task draws its own (module
+    docstring); the same (start, goal) pair may recur once a house's pairs are used up."""
+    cfg = task.config.data
+    w = task.world
+    houses = list(task.data.split_houses["val_unseen"])
+    quota = np.full(len(houses), count // len(houses), dtype=np.int64)
+    quota[: count % len(houses)] += 1
+    out: list[ObjectNavEpisode] = []
+    for name, q in zip(houses, quota.tolist()):
+        s = w.scan_index(name)
+        lo, n = int(w.offsets[s]), int(w.sizes[s])
+        d = task.dts_table[lo : lo + n]  # (n, C)
+        ok = np.isfinite(d) & (d >= cfg.min_distance_m) & (d <= cfg.max_distance_m)
+        starts, cats = np.nonzero(ok)
+        if not len(starts):
+            raise LangnavError(f"house {name} has no (start, goal) pair {cfg.min_distance_m:g}..{cfg.max_distance_m:g} m from a success viewpoint")
+        take = rng.choice(len(starts), size=q, replace=q > len(starts))
+        for k in take:
+            out.append(ObjectNavEpisode(
+                episode_id=f"verifier_unseen_{len(out)}", split="verifier_unseen", scan=name, start=int(starts[k] + lo),
+                heading=round(float(rng.uniform(0.0, 2 * math.pi)), 3), category=task.categories[int(cats[k])], start_dts_m=float(d[starts[k], cats[k]]),
+            ))  # fmt: skip
+    return out
+
+
+@dataclass
+class Rolled:
+    """The agent's greedy episodes and how they ended."""
+
+    episodes: list[ObjectNavEpisode]
+    goals: np.ndarray
+    trajectories: list[np.ndarray]
+    final: np.ndarray
+    """(n,) final global viewpoint."""
+    faced: np.ndarray
+    """(n,) view faced at the end."""
+    stopped: np.ndarray
+    success: np.ndarray
+
+
+def roll(task: ObjectNavTask, model: nn.Module, episodes: list[ObjectNavEpisode]) -> Rolled:
+    """Greedy episodes of the agent (one batch)."""
+    import torch
+
+    starts, goals, heads = task.episode_arrays(episodes)
+    with torch.no_grad():
+        env, stopped = task.rollout(starts, goals, heads, task.greedy(model, len(episodes)))
+    final = env.viewpoint.copy()
+    return Rolled(episodes, goals, env.trajectory_indices(), final, env.observe()["view_index"].astype(np.int64), stopped, stopped & task.is_success(final, goals))
+
+
+class ExampleBuilder:
+    """Turns views into examples: labels from the house annotations, inputs from the semantics.
+
+    Args:
+        task: the agent's set-up task.
+        semantics: the class shares of every view.
+        analysis: the failure analysis of the task (its ground truth labels the views).
+    """
+
+    def __init__(self, task: ObjectNavTask, semantics: TaskSemantics, analysis: FailureAnalysis) -> None:
+        self.task, self.semantics, self.analysis = task, semantics, analysis
+        self.radius = task.config.data.success_distance_m
+
+    def near(self, viewpoints: np.ndarray, views: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """(B,) bool: an instance of the target is truly in the view within the success distance."""
+        w = self.task.world
+        out = np.zeros(len(viewpoints), bool)
+        for i, (v, k, c) in enumerate(zip(viewpoints.tolist(), views.tolist(), targets.tolist())):
+            truth = self.analysis.truth(int(w.scan_of[v]))
+            out[i] = truth.distance[v - truth.offset, k, c] <= self.radius
+        return out
+
+    def positive_pool(self, scan: int, category: int) -> np.ndarray:
+        """(M, 2) global viewpoint and view of every view of the scan that shows the category within the success distance."""
+        truth = self.analysis.truth(scan)
+        local, view = np.nonzero(truth.distance[:, :, category] <= self.radius)
+        return np.stack([local + truth.offset, view], 1).astype(np.int64)
+
+    def examples(self, viewpoints: np.ndarray, views: np.ndarray, targets: np.ndarray, labels: np.ndarray, source: list[str], episode: list[str], mode: list[str]) -> VerifierExamples:
+        """Examples of these views (inputs of every conversion)."""
+        viewpoints, views, targets = (np.asarray(x, np.int64) for x in (viewpoints, views, targets))
+        shares = {k: np.sqrt(np.maximum(self.semantics.views(viewpoints, views, k), 0.0)).astype(np.float32) for k in CONVERSIONS}
+        names = self.task.world.scan_names
+        house = [names[int(s)] for s in self.task.world.scan_of[viewpoints]]
+        geometry = self.task.geometry[viewpoints, views].astype(np.float32) if len(viewpoints) else np.zeros((0, self.task.geometry.shape[-1]), np.float32)
+        return VerifierExamples(shares, geometry, targets, np.asarray(labels, np.int64), viewpoints, views, house, list(source), list(episode), list(mode))
+
+    def from_failures(self, rolled: Rolled, rule: str) -> tuple[VerifierExamples, dict[str, Any]]:
+        """Negatives: the final observations of the failed episodes (module docstring), with their modes."""
+        task = self.task
+        failed = np.flatnonzero(~rolled.success)
+        views = attended_views(task, rolled.final[failed], rolled.goals[failed], rolled.faced[failed], rule)
+        in_view = self.near(rolled.final[failed], views, rolled.goals[failed])
+        keep = failed[~in_view]
+        traces = self.analysis.traces([rolled.episodes[i] for i in keep], [rolled.trajectories[i] for i in keep], rolled.stopped[keep])
+        modes = [self.analysis.classify(t).mode for t in traces]
+        ex = self.examples(
+            rolled.final[keep], views[~in_view], rolled.goals[keep], np.zeros(len(keep)),
+            ["failed_stop" if rolled.stopped[i] else "truncated" for i in keep], [rolled.episodes[i].episode_id for i in keep], modes,
+        )  # fmt: skip
+        stats = {"episodes": len(rolled.episodes), "agent_SR": float(rolled.success.mean()), "failed": len(failed), "excluded_in_view": int(in_view.sum())}
+        return ex, stats
+
+    def matched_positives(self, negatives: VerifierExamples, per_negative: float, rng: np.random.Generator) -> VerifierExamples:
+        """Positives matched to the negatives by house and category (module docstring)."""
+        w = self.task.world
+        n = int(round(per_negative * len(negatives)))
+        order = np.concatenate([rng.permutation(len(negatives)) for _ in range(math.ceil(per_negative))])[:n] if len(negatives) else np.zeros(0, np.int64)
+        pools: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        picks = []
+        for i in order.tolist():
+            key = (int(w.scan_of[negatives.viewpoint[i]]), int(negatives.target[i]))
+            if key not in pools:
+                pool = self.positive_pool(*key)
+                pools[key] = (pool, rng.permutation(len(pool)))
+            pool, perm = pools[key]
+            if not len(pool):
+                continue
+            if not len(perm):  # every view used: draw again
+                perm = rng.permutation(len(pool))
+            picks.append((*pool[perm[0]], key[1]))
+            pools[key] = (pool, perm[1:])
+        p = np.array(picks, np.int64).reshape(-1, 3)
+        k = len(p)
+        return self.examples(p[:, 0], p[:, 1], p[:, 2], np.ones(k), ["positive"] * k, [""] * k, [""] * k)
+
+
+def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierDataConfig, semantics: TaskSemantics, analysis: FailureAnalysis) -> tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]]:
+    """The examples of every split (:data:`SPLITS`) and their statistics (class balance, episodes,
+    the agent's SR on them, negatives left out)."""
+    rng = np.random.default_rng(config.seed)
+    builder = ExampleBuilder(task, semantics, analysis)
+    train_eps = list(task.splits["train"])
+    if config.train_episodes:
+        train_eps = train_eps[: config.train_episodes]
+    stats: dict[str, dict[str, Any]] = {}
+    out: dict[str, VerifierExamples] = {}
+    for part, episodes in (("seen", train_eps), ("unseen", unseen_episodes(task, config.unseen_episodes, rng))):
+        negatives, rolled_stats = builder.from_failures(roll(task, model, episodes), config.view)
+        if not len(negatives):
+            raise LangnavError(f"verifier data: the agent failed no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so there are no negatives; roll more episodes")
+        positives = builder.matched_positives(negatives, config.positives_per_negative, rng)
+        both = VerifierExamples.concat([negatives, positives])
+        if part == "unseen":
+            out["unseen"] = both
+            stats["unseen"] = rolled_stats
+            continue
+        perm = rng.permutation(len(both))
+        k = max(1, int(round(config.val_fraction * len(both))))
+        out["val_seen"], out["train"] = both.subset(np.sort(perm[:k])), both.subset(np.sort(perm[k:]))
+        stats["train"] = dict(rolled_stats)
+        stats["val_seen"] = {"held_out_from": "train"}
+    for split in SPLITS:
+        stats[split] = {**out[split].balance(), **stats[split]}
+    return {s: out[s] for s in SPLITS}, stats

@@ -1,0 +1,174 @@
+"""ObjectNav success verifier: the reference's verifier table (SGE variants vs concat vs dot heads ×
+the three input conversions, balanced accuracy on unseen houses) and the verifier-gated STOP.
+
+For every seed k it takes the object-search agents ``ets_goalseg_s<k>`` (noisy detector) and
+``ets_goalseg_gt_s<k>`` (ground truth) of ``--agent-runs`` (``scripts/reproduce_objectnav.py``
+trains them; an agent seed that does not exist yet falls back to seed 0's agent, and the table
+says so), trains every verifier row with ``langnav train verifier --agent … --set train.seed=k
+--set data.seed=k`` (normal run folders under ``--runs``, one torch thread, ``--jobs`` at a time;
+finished runs are reused) and reads ``metrics/unseen.json`` — the unseen validation houses, never
+used to choose anything (``val_seen``, held-out examples of the training houses, picks the
+checkpoint).
+
+Gate: ``langnav eval objectnav --checkpoint <noisy agent> --verifier <dot, weighted>
+--split val_seen --split test`` with ``--gate-action next_best`` and ``explore``: SR / SPL with and
+without the gate, and the false-detection failures of both runs (test: the held-out houses of the
+object-search tables).
+
+Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and writes
+``verifier_table.md`` / ``.json`` and checks the issue's targets (the best learned verifier ≥ SGE
++ 10 points balanced accuracy; the gate raises the noisy-detector agent's SR).
+
+    python scripts/reproduce_verifier.py --seeds 0,1,2 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import cell  # noqa: E402
+
+ROWS = (
+    ("SGE, per category (ground-truth semantics)", "gt", "sge", "weighted", 50.2),
+    ("SGE, single regression (ground-truth semantics)", "gt", "sge_single", "weighted", 48.0),
+    ("SGE, per category (predicted probabilities)", "noisy", "sge", "weighted", 54.2),
+    ("SGE, per category (argmax)", "noisy", "sge", "argmax", 53.3),
+    ("SGE, per category (5 sampled masks)", "noisy", "sge", "sampled", None),
+    ("SGE, single regression (predicted probabilities)", "noisy", "sge_single", "weighted", None),
+    ("SGE, single regression (argmax)", "noisy", "sge_single", "argmax", None),
+    ("concat head, argmax", "noisy", "concat", "argmax", None),
+    ("concat head, 5 sampled masks", "noisy", "concat", "sampled", None),
+    ("concat head, probability-weighted", "noisy", "concat", "weighted", None),
+    ("dot head, argmax", "noisy", "dot", "argmax", None),
+    ("dot head, 5 sampled masks", "noisy", "dot", "sampled", None),
+    ("dot head, probability-weighted", "noisy", "dot", "weighted", None),
+)
+"""Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%)."""
+AGENTS = {"noisy": "ets_goalseg", "gt": "ets_goalseg_gt"}
+GATE_VERIFIER = ("dot", "weighted")
+GATE_ACTIONS = ("next_best", "explore")
+GATE_SPLITS = ("val_seen", "test")
+
+
+def bin_path(name: str) -> str:
+    return str(Path(sys.executable).parent / name)
+
+
+def call(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+
+
+def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, int]:
+    """The agent of a seed (seed 0's when that seed's run has no best checkpoint yet) and the seed used."""
+    for s in (seed, 0):
+        ckpt = agent_runs / f"{AGENTS[detector]}_s{s}" / "checkpoints" / "best.pt"
+        if ckpt.exists():
+            return ckpt, s
+    raise SystemExit(f"no agent checkpoint {agent_runs / f'{AGENTS[detector]}_s{seed}'}/checkpoints/best.pt: train it with scripts/reproduce_objectnav.py")
+
+
+def train(detector: str, head: str, kind: str, seed: int, agent_runs: Path, runs: Path) -> dict:
+    """One verifier row and seed (skipped when its metrics exist): its unseen and val_seen metrics and data stats."""
+    agent, used = agent_checkpoint(agent_runs, detector, seed)
+    out = runs / f"{detector}_{head}_{kind}_s{seed}"
+    if not (out / "metrics" / "unseen.json").exists():
+        call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
+              "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", "--force"])  # fmt: skip
+    read = lambda name: json.loads((out / name).read_text())  # noqa: E731
+    return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
+
+
+def gate(seed: int, action: str, agent_runs: Path, runs: Path) -> dict:
+    """The gated evaluation of the noisy agent of a seed with its dot / weighted verifier (cached)."""
+    agent, _ = agent_checkpoint(agent_runs, "noisy", seed)
+    verifier = runs / f"noisy_{GATE_VERIFIER[0]}_{GATE_VERIFIER[1]}_s{seed}" / "checkpoints" / "best.pt"
+    path = runs / "gate" / f"{action}_s{seed}.json"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action,
+              *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path)])  # fmt: skip
+    return json.loads(path.read_text())
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--agent-runs", type=Path, default=Path("runs/objectnav_table"))
+    p.add_argument("--runs", type=Path, default=Path("runs/verifier_table"))
+    p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time (each one torch thread)")
+    args = p.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+
+    jobs = sorted({(det, head, kind, s) for _, det, head, kind, _ in ROWS for s in seeds})
+    with ThreadPoolExecutor(args.jobs) as pool:
+        results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs), jobs)))
+    gate_jobs = [(s, a) for s in seeds for a in GATE_ACTIONS]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
+
+    def vals(det: str, head: str, kind: str, split: str, key: str) -> list[float]:
+        return [float(results[(det, head, kind, s)][split][key]) for s in seeds]
+
+    fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, s), r in results.items() if r["agent_seed"] != s})
+    first = results[jobs[0]]["data"]["splits"]
+    lines = [
+        f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}.",
+        "Negatives: the final observations of the agent's failed episodes; positives: views showing the target within the success distance, matched by house and category.",
+        f"Examples per split (seed {seeds[0]}, noisy agent): " + ", ".join(f"{s} {first[s]['n']} ({100 * first[s]['positive_share']:.0f} % positive)" for s in ("train", "val_seen", "unseen")) + " (reference: 4,433 train / 1,109 val).",
+        *([f"Agents missing for some seeds (seed 0's agent used): {'; '.join(fallbacks)}."] if fallbacks else []),
+        "",
+        "| verifier | unseen balanced acc. | unseen positives | unseen negatives | false detections rejected | val_seen balanced acc. | reference |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    table = {}
+    for label, det, head, kind, ref in ROWS:
+        row = {k: vals(det, head, kind, "unseen", k) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected")}
+        row["val_seen_balanced_accuracy"] = vals(det, head, kind, "val_seen", "balanced_accuracy")
+        table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, s)]["run"] for s in seeds]}
+        lines.append(f"| {label} | " + " | ".join(cell(row[k], 1, 100) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
+
+    lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its {GATE_VERIFIER[0]} / {GATE_VERIFIER[1]} verifier (val_seen: training houses; test: unseen houses).", "",
+              "| gate action | split | SR without | SR with gate | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    gate_table = {}
+    for action in GATE_ACTIONS:
+        for split in GATE_SPLITS:
+            g = {k: [float(gates[(s, action)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
+            gate_table[f"{action}/{split}"] = g
+            lines.append(f"| {action} | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
+
+    def mean(xs: list[float]) -> float:
+        return sum(xs) / len(xs)
+
+    sge = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if det == "noisy" and head.startswith("sge"))
+    learned = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if head in ("dot", "concat"))
+    dot = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "dot")
+    concat = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "concat")
+    raised = {a: mean(gate_table[f"{a}/test"]["SR"]) - mean(gate_table[f"{a}/test"]["SR_without_gate"]) for a in GATE_ACTIONS}
+    checks = {
+        "best learned verifier >= best SGE (predicted semantics) + 10 points": learned >= sge + 0.10,
+        "dot head beats concat": dot > concat,
+        "the gate raises the noisy agent's unseen (test) SR": any(v > 0 for v in raised.values()),
+    }
+    lines += ["", f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; dot {100 * dot:.1f} vs concat {100 * concat:.1f}; "
+              + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items()) + ".", ""]  # fmt: skip
+    lines += [f"- [{'x' if ok else ' '}] {name}" for name, ok in checks.items()]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    (args.out_dir / "verifier_table.md").write_text(text)
+    (args.out_dir / "verifier_table.json").write_text(json.dumps({"seeds": seeds, "table": table, "gate": gate_table, "checks": checks, "data": first}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
