@@ -32,9 +32,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import socket
-import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -43,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell, ci  # noqa: E402
+from tableutil import bin_path, call, cell, ci  # noqa: E402
 
 RUNS = {
     "dense_full": ["--reward", "dense", "--inputs", "full"],
@@ -72,16 +70,6 @@ TABLE3 = (
 BASELINE_AGENTS = ("random", "random_near")
 SEEN, UNSEEN = "val_seen", "test"
 COLUMNS = ((SEEN, "SR"), (SEEN, "SPL"), (UNSEEN, "SR"), (UNSEEN, "SPL"), (UNSEEN, "SoftSPL"), (UNSEEN, "DTS"))
-
-
-def bin_path(name: str) -> str:
-    return str(Path(sys.executable).parent / name)
-
-
-def call(cmd: list[str]) -> None:
-    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    if proc.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
 def train(key: str, seed: int, runs: Path) -> Path:

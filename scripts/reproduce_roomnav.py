@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -32,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell, ci  # noqa: E402
+from tableutil import bin_path, call, cell, ci  # noqa: E402
 
 PRESETS = ("baseline", "cp", "sg", "full")
 ROWS = (
@@ -47,16 +45,6 @@ REFERENCE = {"Baseline": 0.25, "+ CP (CP_Nxt + CP_RS)": 0.30, "+ SG (RE + SG_CRD
 """Unseen-test SR of the reference study (House3D; '+ CP' is its '+ CS')."""
 COLUMNS = ("SR", "SPL", "nonstop_SPL", "steps", "SR_easy", "SR_medium", "SR_hard")
 SPLIT = "test"
-
-
-def bin_path(name: str) -> str:
-    return str(Path(sys.executable).parent / name)
-
-
-def call(cmd: list[str]) -> None:
-    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    if proc.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
 def train(preset: str, seed: int, runs: Path) -> tuple[Path, float]:

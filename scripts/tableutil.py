@@ -1,9 +1,26 @@
-"""Shared statistics of the reproduction scripts: mean and 95 % bootstrap CI over seeds, and the
-table cell that shows them."""
+"""Shared parts of the reproduction scripts: mean and 95 % bootstrap CI over seeds, the table cell
+that shows them, and running a ``langnav`` command of this environment on one torch thread."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
+
+
+def bin_path(name: str) -> str:
+    """A console script of this Python environment (``langnav``, ``torchrun``)."""
+    return str(Path(sys.executable).parent / name)
+
+
+def call(cmd: list[str]) -> None:
+    """Run ``cmd`` with one OpenMP thread; exit with its last stderr lines if it fails."""
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
 def ci(values) -> tuple[float, float, float]:
