@@ -11,7 +11,7 @@ used to choose anything (``val_seen``, held-out examples of the training houses,
 checkpoint).
 
 Gate: ``langnav eval objectnav --checkpoint <noisy agent> --verifier <dot, weighted>
---split val_seen --split test`` with ``--gate-action next_best`` and ``explore``: SR / SPL with and
+--split val_seen --split test`` with ``--gate-action next_best`` and ``explore`` (and next_best with ``--gate-patience 1``): SR / SPL with and
 without the gate, and the false-detection failures of both runs (test: the held-out houses of the
 object-search tables).
 
@@ -53,7 +53,8 @@ ROWS = (
 """Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%)."""
 AGENTS = {"noisy": "ets_goalseg", "gt": "ets_goalseg_gt"}
 GATE_VERIFIER = ("dot", "weighted")
-GATE_ACTIONS = ("next_best", "explore")
+GATE_VARIANTS = (("next_best", 0), ("explore", 0), ("next_best", 1))
+"""(gate action, patience) of the gated evaluations (patience 1: the second STOP of an episode goes through)."""
 GATE_SPLITS = ("val_seen", "test")
 
 
@@ -87,14 +88,14 @@ def train(detector: str, head: str, kind: str, seed: int, agent_runs: Path, runs
     return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
 
 
-def gate(seed: int, action: str, agent_runs: Path, runs: Path) -> dict:
+def gate(seed: int, action: str, patience: int, agent_runs: Path, runs: Path) -> dict:
     """The gated evaluation of the noisy agent of a seed with its dot / weighted verifier (cached)."""
     agent, _ = agent_checkpoint(agent_runs, "noisy", seed)
     verifier = runs / f"noisy_{GATE_VERIFIER[0]}_{GATE_VERIFIER[1]}_s{seed}" / "checkpoints" / "best.pt"
-    path = runs / "gate" / f"{action}_s{seed}.json"
+    path = runs / "gate" / f"{action}_p{patience}_s{seed}.json"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action,
+        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action, "--gate-patience", str(patience),
               *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path)])  # fmt: skip
     return json.loads(path.read_text())
 
@@ -113,15 +114,20 @@ def main(argv: list[str] | None = None) -> int:
     jobs = sorted({(det, head, kind, s) for _, det, head, kind, _ in ROWS for s in seeds})
     with ThreadPoolExecutor(args.jobs) as pool:
         results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs), jobs)))
-    gate_jobs = [(s, a) for s in seeds for a in GATE_ACTIONS]
+    gate_jobs = [(s, a, k) for s in seeds for a, k in GATE_VARIANTS]
     with ThreadPoolExecutor(args.jobs) as pool:
         gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
 
     def vals(det: str, head: str, kind: str, split: str, key: str) -> list[float]:
-        return [float(results[(det, head, kind, s)][split][key]) for s in seeds]
+        """One value per seed (NaN where the metric has none, e.g. no false detections to reject)."""
+        return [float("nan") if results[(det, head, kind, s)][split].get(key) is None else float(results[(det, head, kind, s)][split][key]) for s in seeds]
+
+    def show(values: list[float], digits: int = 1, scale: float = 100.0) -> str:
+        finite = [v for v in values if v == v]
+        return cell(finite, digits, scale) if finite else "—"
 
     fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, s), r in results.items() if r["agent_seed"] != s})
-    first = results[jobs[0]]["data"]["splits"]
+    first = results[("noisy", *GATE_VERIFIER, seeds[0])]["data"]["splits"]
     lines = [
         f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}.",
         "Negatives: the final observations of the agent's failed episodes; positives: views showing the target within the success distance, matched by house and category.",
@@ -136,29 +142,31 @@ def main(argv: list[str] | None = None) -> int:
         row = {k: vals(det, head, kind, "unseen", k) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected")}
         row["val_seen_balanced_accuracy"] = vals(det, head, kind, "val_seen", "balanced_accuracy")
         table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, s)]["run"] for s in seeds]}
-        lines.append(f"| {label} | " + " | ".join(cell(row[k], 1, 100) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
+        lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
 
     lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its {GATE_VERIFIER[0]} / {GATE_VERIFIER[1]} verifier (val_seen: training houses; test: unseen houses).", "",
-              "| gate action | split | SR without | SR with gate | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+              "| gate action (patience) | split | SR without | SR with gate | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     gate_table = {}
-    for action in GATE_ACTIONS:
+    for action, patience in GATE_VARIANTS:
         for split in GATE_SPLITS:
-            g = {k: [float(gates[(s, action)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
-            gate_table[f"{action}/{split}"] = g
-            lines.append(f"| {action} | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
+            g = {k: [float(gates[(s, action, patience)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
+            gate_table[f"{action}_p{patience}/{split}"] = g
+            lines.append(f"| {action} ({patience or 'none'}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
 
     def mean(xs: list[float]) -> float:
-        return sum(xs) / len(xs)
+        xs = [x for x in xs if x == x]
+        return sum(xs) / len(xs) if xs else float("nan")
 
     sge = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if det == "noisy" and head.startswith("sge"))
     learned = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if head in ("dot", "concat"))
     dot = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "dot")
     concat = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "concat")
-    raised = {a: mean(gate_table[f"{a}/test"]["SR"]) - mean(gate_table[f"{a}/test"]["SR_without_gate"]) for a in GATE_ACTIONS}
+    raised = {f"{a}_p{k}": mean(gate_table[f"{a}_p{k}/test"]["SR"]) - mean(gate_table[f"{a}_p{k}/test"]["SR_without_gate"]) for a, k in GATE_VARIANTS}
+    chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR"]))  # the variant best on the training houses, not on test
     checks = {
         "best learned verifier >= best SGE (predicted semantics) + 10 points": learned >= sge + 0.10,
         "dot head beats concat": dot > concat,
-        "the gate raises the noisy agent's unseen (test) SR": any(v > 0 for v in raised.values()),
+        f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR": raised[chosen] > 0,
     }
     lines += ["", f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; dot {100 * dot:.1f} vs concat {100 * concat:.1f}; "
               + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items()) + ".", ""]  # fmt: skip
@@ -166,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     (args.out_dir / "verifier_table.md").write_text(text)
-    (args.out_dir / "verifier_table.json").write_text(json.dumps({"seeds": seeds, "table": table, "gate": gate_table, "checks": checks, "data": first}, indent=2) + "\n")
+    clean = json.loads(json.dumps({"seeds": seeds, "table": table, "gate": gate_table, "checks": checks, "data": first}).replace("NaN", "null"))
+    (args.out_dir / "verifier_table.json").write_text(json.dumps(clean, indent=2) + "\n")
     return 0
 
 

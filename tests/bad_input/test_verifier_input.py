@@ -137,8 +137,9 @@ def test_missing_verifier_file(agents, tmp_path: Path, capsys) -> None:
     [
         (["--gate-action", "explore"], ("--gate-action", "--verifier VER_CKPT")),
         (["--gate-patience", "2"], ("--gate-patience", "--verifier VER_CKPT")),
+        (["--gate-threshold", "0.3"], ("--gate-threshold", "--verifier VER_CKPT")),
     ],
-    ids=["gate action alone", "gate patience alone"],
+    ids=["gate action alone", "gate patience alone", "gate threshold alone"],
 )
 def test_gate_flags_without_a_verifier(agents, capsys, args, culprits) -> None:
     code, err = evaluate(["--checkpoint", agents["all"], *args], capsys)
@@ -159,9 +160,10 @@ def test_unknown_gate_action_lists_them(agents, verifier: Path, capsys) -> None:
 
 
 @pytest.mark.fault(FAULT, expect="error")
-def test_negative_gate_patience(agents, verifier: Path, capsys) -> None:
-    code, err = evaluate(["--checkpoint", agents["all"], "--verifier", verifier, "--gate-patience", "-1"], capsys)
-    assert_clear_error(code, err, "--gate-patience", "-1")
+@pytest.mark.parametrize("flag, value", [("--gate-patience", "-1"), ("--gate-threshold", "1.5"), ("--gate-threshold", "0")], ids=["negative patience", "threshold above 1", "threshold 0"])
+def test_gate_settings_out_of_range(agents, verifier: Path, capsys, flag: str, value: str) -> None:
+    code, err = evaluate(["--checkpoint", agents["all"], "--verifier", verifier, flag, value], capsys)
+    assert_clear_error(code, err, flag, value)
 
 
 @pytest.mark.fault(FAULT, expect="result")

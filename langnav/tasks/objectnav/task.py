@@ -525,8 +525,8 @@ class ObjectNavTask(Task):
             from langnav.tasks.objectnav.verifier import gated_eval_setup
 
             return gated_eval_setup(cls, args)
-        if getattr(args, "gate_action", None) or getattr(args, "gate_patience", None) is not None:
-            raise LangnavError("--gate-action and --gate-patience set the verifier-gated STOP: give --verifier VER_CKPT too")
+        if getattr(args, "gate_action", None) or getattr(args, "gate_patience", None) is not None or getattr(args, "gate_threshold", None) is not None:
+            raise LangnavError("--gate-action, --gate-patience and --gate-threshold set the verifier-gated STOP: give --verifier VER_CKPT too")
         if getattr(args, "failures_from", None):
             return fm.failures_from_setup(cls, args)
         if bool(args.checkpoint) == bool(args.agent):

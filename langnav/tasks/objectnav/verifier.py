@@ -35,7 +35,9 @@ rule of ``data.view``) at the current viewpoint with the evaluated agent's own d
 says no, the STOP becomes the policy's next-best action (``--gate-action next_best``) or the
 best-scoring move to a neighbour not yet visited, the next best when every neighbour was
 (``explore``; panoramic actions only, else next-best). ``--gate-patience K`` lets the K+1-th
-STOP of an episode through whatever the verifier says (0: the verifier always decides). Each split
+STOP of an episode through whatever the verifier says (0: the verifier always decides);
+``--gate-threshold P`` vetoes when the verifier's probability of "found" is below P (0.5, its
+argmax, by default; on the training houses' val_seen episodes 0.5 and no patience did best). Each split
 reports SR / SPL / SoftSPL / DTS with the gate, the same without it (``*_without_gate``), the
 vetoed STOPs, and the false-detection failures of both runs (classified by
 :mod:`~langnav.tasks.objectnav.failures`) and their change.
@@ -352,7 +354,7 @@ class VerifierGate:
         n: the batch size of the rollout.
     """
 
-    def __init__(self, task: Any, verifier: LoadedVerifier, *, action: str = "next_best", patience: int = 0, n: int, houses: Any = None) -> None:
+    def __init__(self, task: Any, verifier: LoadedVerifier, *, action: str = "next_best", patience: int = 0, threshold: float = 0.5, n: int, houses: Any = None) -> None:
         from langnav.tasks.objectnav.semantics import TaskSemantics
 
         if action not in GATE_ACTIONS:
@@ -363,18 +365,21 @@ class VerifierGate:
             from langnav.world.houses.synth import build_houses
 
             houses = build_houses(task.config.synth).houses
-        self.task, self.verifier, self.action, self.patience = task, verifier, action, patience
+        if not 0.0 < threshold < 1.0:
+            raise LangnavError(f"--gate-threshold must lie strictly between 0 and 1, got {threshold:g}")
+        self.task, self.verifier, self.action, self.patience, self.threshold = task, verifier, action, patience, threshold
         self.semantics = TaskSemantics(task, houses, verifier.semantics)
         self.vetoes = np.zeros(n, np.int64)
         """Vetoed STOPs per episode."""
 
     def accepts(self, viewpoints: np.ndarray, views: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """(B,) bool: the verifier says the goal is found in these views."""
+        """(B,) bool: the verifier's probability that the goal is found in these views is at least
+        the threshold (0.5: its argmax)."""
         shares = np.sqrt(np.maximum(self.semantics.views(viewpoints, views, self.verifier.input), 0.0)).astype(np.float32)
         geometry = self.task.geometry[viewpoints, views].astype(np.float32)
         with torch.no_grad():
             logits = self.verifier.model(torch.from_numpy(shares), torch.from_numpy(geometry), torch.from_numpy(np.asarray(goals, np.int64)))
-        return (logits.argmax(1) == 1).numpy()
+        return (logits.softmax(1)[:, 1] >= self.threshold).numpy()
 
     def __call__(self, obs: dict[str, np.ndarray], live: dict[str, Any], logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """The actions with every rejected STOP replaced."""
@@ -411,6 +416,7 @@ def add_gate_options(parser: Any) -> None:
     parser.add_argument("--verifier", type=Path, metavar="VER_CKPT", help="gate the greedy policy's STOP with a success verifier (RUN/checkpoints/best.pt of langnav train verifier); reports SR / SPL with and without the gate")
     parser.add_argument("--gate-action", choices=GATE_ACTIONS, help="what a vetoed STOP becomes: the policy's next-best action (default) or its best move to an unvisited neighbour")
     parser.add_argument("--gate-patience", type=int, help="vetoes per episode before a STOP goes through unchecked (default 0: no limit)")
+    parser.add_argument("--gate-threshold", type=float, help="veto a STOP when the verifier's probability that the goal is found is below this (default 0.5: its argmax)")
 
 
 def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str, float]]]:
@@ -428,6 +434,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     if patience < 0:
         raise LangnavError(f"--gate-patience must be 0 or more, got {patience}")
     action = args.gate_action or "next_best"
+    threshold = 0.5 if args.gate_threshold is None else float(args.gate_threshold)
     if args.results:
         if args.split is None or len(args.split) != 1:
             raise LangnavError("--results takes one --split")
@@ -439,7 +446,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     verifier = load_verifier(args.verifier)  # before the agent: a wrong file fails fast
     task, model = cls.from_checkpoint(args.checkpoint)
     houses = build_houses(task.config.synth).houses
-    VerifierGate(task, verifier, action=action, patience=patience, n=0, houses=houses)  # checks the categories before any rollout
+    VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=0, houses=houses)  # checks the settings and categories before any rollout
     analysis = fm.FailureAnalysis(task, settings, houses=houses)
     report = fm.FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
 
@@ -447,7 +454,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
         n = len(task.splits[split])
         env0, stopped0 = task.rollout_split(split, task.greedy(model, n))
         base = task.score(split, env0, stopped0)
-        gate = VerifierGate(task, verifier, action=action, patience=patience, n=n, houses=houses)
+        gate = VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=n, houses=houses)
         env, stopped = task.rollout_split(split, task.greedy(model, n, gate=gate))
         gated = task.score(split, env, stopped, args.results)
         fd = [sum(v.mode == "false_detection" for v in analysis.analyse_split(split, e.trajectory_indices(), s).verdicts) for e, s in ((env0, stopped0), (env, stopped))]
