@@ -10,7 +10,8 @@ end of pre-training on inserted objects.
 
 * Table 2: dense path efficiency, sparse success, sparse + exploration, ExploreTillSeen — each with
   full inputs (every category's share) — then ExploreTillSeen with GoalSeg from the noisy detector
-  (the default) and from the ground truth.
+  (the default) and from the ground truth; and ExploreTillSeen with the exploration weight on the
+  reference's per-step scale (25 × 40 / 500, our step limit over the reference's, = 2).
 * Table 3: GoalSeg (the default); + THDA + fine-tune; + THDA zero-shot.
 * Baselines (``langnav eval objectnav --agent``): ``random`` (a random walk that stops at the first
   detection of the goal), ``random_near`` (stops at the first detection within the success
@@ -51,6 +52,7 @@ RUNS = {
     "ets_goalseg": [],
     "ets_goalseg_gt": ["--detector", "gt"],
     "thda": ["--thda"],
+    "ets_scaled_full": ["--inputs", "full", "--set", "task.rewards={slack: -0.01, exploration_until_seen: 2.0, goal_seen: 3.0, progress_after_seen: 1.0, success: 10.0}"],
 }
 """Training configurations: ``langnav train objectnav`` flags."""
 TABLE2 = (
@@ -60,6 +62,7 @@ TABLE2 = (
     ("ExploreTillSeen (full inputs)", "ets_full", "best.pt", 14.5, 85.0),
     ("ExploreTillSeen (GoalSeg, noisy detector)", "ets_goalseg", "best.pt", 20.0, 79.2),
     ("ExploreTillSeen (GoalSeg, ground truth)", "ets_goalseg_gt", "best.pt", 40.7, 97.2),
+    ("ExploreTillSeen, exploration weight 25 → 2 (full inputs)", "ets_scaled_full", "best.pt", None, None),
 )
 """Rows: label, run, checkpoint, the reference's val SR and train SR (%)."""
 TABLE3 = (
@@ -213,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     rand, rand_near = float(np.mean(bvals("random", UNSEEN, "SR"))), float(np.mean(bvals("random_near", UNSEEN, "SR")))
     checks = {
         "ExploreTillSeen > dense reward (full inputs), unseen SR": (mean("ets_full") - mean("dense_full"), mean("ets_full") > mean("dense_full")),
+        "(ExploreTillSeen with the exploration weight scaled to the graph > dense, unseen SR)": (mean("ets_scaled_full") - mean("dense_full"), mean("ets_scaled_full") > mean("dense_full")),
         "sparse success alone stays near 0 (unseen SR < 0.05)": (mean("sparse_full"), mean("sparse_full") < 0.05),
         "ground-truth GoalSeg > noisy, unseen SR": (mean("ets_goalseg_gt") - mean("ets_goalseg"), mean("ets_goalseg_gt") > mean("ets_goalseg")),
         "THDA + fine-tune > no THDA, unseen SR": (mean("thda") - mean("ets_goalseg"), mean("thda") > mean("ets_goalseg")),

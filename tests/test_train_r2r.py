@@ -287,7 +287,9 @@ def test_teacher_then_student_stages(tmp_path: Path):
     assert [(int(r["iteration"]), r["stage"]) for r in log] == [(1, "teacher"), (10, "teacher"), (20, "teacher"), (30, "student"), (40, "student")]
     assert [float(r["lr"]) for r in log] == pytest.approx([1e-3, 1e-3, 1e-3, 5e-4, 5e-4])
     ev = read_csv(tmp_path / "eval.csv")
-    assert [(int(r["iteration"]), r["stage"]) for r in ev] == [(40, "student")]
+    assert [(int(r["iteration"]), r["stage"]) for r in ev] == [(20, "teacher"), (40, "student")]  # every stage's end is evaluated
+    for name, it in (("stage_0_teacher.pt", 20), ("stage_1_student.pt", 40)):  # and kept
+        assert read_checkpoint(tmp_path / "checkpoints" / name)["state"]["iteration"] == it
 
 
 def test_unknown_feedback_fails(tmp_path: Path):
