@@ -26,14 +26,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell  # noqa: E402
+from tableutil import bin_path, call, cell  # noqa: E402
 
 ROWS = (
     ("SGE, per category (ground-truth semantics)", "gt", "sge", "weighted", 50.2),
@@ -56,16 +54,6 @@ GATE_VERIFIER = ("dot", "weighted")
 GATE_VARIANTS = (("next_best", 0), ("explore", 0), ("next_best", 1))
 """(gate action, patience) of the gated evaluations (patience 1: the second STOP of an episode goes through)."""
 GATE_SPLITS = ("val_seen", "test")
-
-
-def bin_path(name: str) -> str:
-    return str(Path(sys.executable).parent / name)
-
-
-def call(cmd: list[str]) -> None:
-    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    if proc.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
 def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, int]:
