@@ -389,7 +389,7 @@ def test_weights_of_another_input_layout_are_one_clear_error(checkpoint: Path, t
     ckpt["model"][name] = torch.zeros(ckpt["model"][name].shape[0], ckpt["model"][name].shape[1] + 3)
     other = tmp_path / "other_layout.pt"
     save_checkpoint(other, ckpt)
-    with pytest.raises(LangnavError, match=r"its weights do not fit the agent its config describes \(.*size mismatch.*\); it was trained with another input layout: retrain it$"):
+    with pytest.raises(LangnavError, match=r"its weights do not fit the objectnav model its config builds \(.*size mismatch.*\); it was saved by a version of langnav with other inputs or layers: retrain it$"):
         ObjectNavSession(repl_args(other))
 
 

@@ -124,11 +124,7 @@ class ObjectNavSession(Session):
             raise LangnavError(f"{path}: not an object-search checkpoint: it holds a {held!r} model{hint}")
         if not isinstance(ckpt.get("config"), dict) or "model" not in ckpt:
             raise LangnavError(f"{path}: damaged object-search checkpoint (no config or weights)")
-        try:
-            task, model = ObjectNavTask.from_checkpoint(path)
-        except RuntimeError as err:  # load_state_dict: the input layout changed since it was trained
-            first = str(err).strip().splitlines()[-1].strip() if str(err).strip() else type(err).__name__
-            raise LangnavError(f"{path}: its weights do not fit the agent its config describes ({first}); it was trained with another input layout: retrain it") from None
+        task, model = ObjectNavTask.from_checkpoint(path)  # weights of another input layout: a LangnavError saying so
         self.task, self.model = task, model
         self.priors = load_priors(task.config.synth.priors)
         split_houses = task.data.split_houses

@@ -285,7 +285,14 @@ class Task(ABC):
         task.setup(None)
         task.check_checkpoint(ckpt.get("extra", {}), str(checkpoint))
         model = task.build_model()
-        model.load_state_dict(ckpt["model"])
+        try:
+            model.load_state_dict(ckpt["model"])
+        except RuntimeError as err:  # missing, unexpected or differently shaped weights
+            lines = [x.strip() for x in str(err).strip().splitlines() if x.strip()]
+            raise LangnavError(
+                f"{checkpoint}: its weights do not fit the {cls.name} model its config builds ({lines[-1] if lines else type(err).__name__}); "
+                "it was saved by a version of langnav with other inputs or layers: retrain it"
+            ) from None
         model.eval()
         return task, model
 

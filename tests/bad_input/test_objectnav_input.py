@@ -198,3 +198,28 @@ def test_no_confusable_pairs_gives_random_false_positives(truth) -> None:
     false = (out > 0) & ~visible
     assert false.sum(-1).min() == 1 and false.sum(-1).max() == 1  # exactly one per view
     np.testing.assert_array_equal((out > 0) & visible, visible)
+
+
+@pytest.mark.fault("damaged checkpoint", expect="error")
+def test_checkpoint_of_another_input_layout_is_one_clear_error(tmp_path, capsys) -> None:
+    """An object-search checkpoint whose weights no longer fit the inputs (an older version's)."""
+    import torch
+
+    from langnav.checkpoints import read_checkpoint, save_checkpoint
+    from langnav.cli.main import main
+
+    run = tmp_path / "run"
+    tiny = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16", "train.eval_every=1000",
+            "train.stages=[{name: ppo, loop: on_policy, iterations: 1, ppo: {num_envs: 4, rollout_steps: 8}}]"]  # fmt: skip
+    assert main(["train", "objectnav", "--out", str(run), *sum((["--set", s] for s in tiny), [])]) == 0
+    path = run / "checkpoints" / "best.pt"
+    ckpt = read_checkpoint(path)
+    w = ckpt["model"]["goal.0.weight"]
+    ckpt["model"]["goal.0.weight"] = torch.zeros(w.shape[0], w.shape[1] - 12)  # the goal vector before THDA's vocabulary
+    old = tmp_path / "old.pt"
+    save_checkpoint(old, ckpt)
+    capsys.readouterr()
+    assert main(["eval", "objectnav", "--checkpoint", str(old), "--split", "val_unseen"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and len(err.splitlines()) == 1
+    assert str(old) in err and "do not fit the objectnav model" in err and "size mismatch" in err and "retrain it" in err
