@@ -80,13 +80,17 @@ class CandidatePolicy(nn.Module):
             embedding (STOP first), to feed back as ``prev``.
         """
         c, g, pooled = self._encode(cand, cand_mask, goal)
-        if self.config.recurrent == "lstm":
-            h, c_state = self.cell(torch.cat([g, pooled, prev], -1), tuple(hidden.chunk(2, dim=-1)))
-            hidden = torch.cat([h, c_state], -1)
-        else:
-            h = hidden = self.cell(torch.cat([g, pooled, prev], -1), hidden)
+        h, hidden = self._step(torch.cat([g, pooled, prev], -1), hidden)
         logits, value = self._heads(h, g, c, action_mask)
         return StepOutput(logits, hidden, value, {"options": self._options(c)})
+
+    def _step(self, x: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One recurrent step: the heads' input h and the new state (an LSTM's (h, c) as one tensor)."""
+        if self.config.recurrent == "lstm":
+            h, c_state = self.cell(x, tuple(hidden.chunk(2, dim=-1)))
+            return h, torch.cat([h, c_state], -1)
+        hidden = self.cell(x, hidden)
+        return hidden, hidden
 
     def _encode(self, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Candidate embeddings (masked), goal embedding and the mean candidate, over any leading dims."""
@@ -131,11 +135,6 @@ class CandidatePolicy(nn.Module):
         init = self.initial_state(hidden.shape[0])
         states = []
         for t in range(x.shape[0]):
-            hidden = torch.where(first[t], init, hidden)
-            if self.config.recurrent == "lstm":
-                h, c_state = self.cell(x[t], tuple(hidden.chunk(2, dim=-1)))
-                hidden = torch.cat([h, c_state], -1)
-            else:
-                h = hidden = self.cell(x[t], hidden)
+            h, hidden = self._step(x[t], torch.where(first[t], init, hidden))
             states.append(h)
         return self._heads(torch.stack(states), g, c, action_mask)

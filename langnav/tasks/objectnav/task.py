@@ -180,6 +180,7 @@ class ObjectNavTask(Task):
         det = np.zeros((world.num_viewpoints, 36, len(priors.categories)), np.float32)
         far = np.full((world.num_viewpoints, 36, len(priors.categories)), np.inf, np.float32)
         tables: list[np.ndarray | None] = [None] * len(world.scans)
+        view_depth: dict[str, np.ndarray] = {}  # (n, 36) mean depth (m) per view, per house
         for s, scan in enumerate(world.scans):
             if scan.name not in used:
                 continue
@@ -187,14 +188,15 @@ class ObjectNavTask(Task):
             raw = store.raw(scan.name)
             geom[rows] = raw[..., T : T + GEOMETRY_DIM]
             house = by_name[scan.name]
+            view_depth[scan.name] = geom[rows, :, 13] * MAX_DEPTH_M
             truth = true_detections(raw, priors)
             dist = true_distances(house, store.boxes(scan.name), priors)
             if cfg.task.detector == "gt":
                 det[rows], far[rows] = truth, dist
             else:
                 det[rows] = noisy_detections(house, truth, cfg.task.detector_settings, priors)
-                far[rows] = detected_distances(house, truth, det[rows], dist, geom[rows, :, 13] * MAX_DEPTH_M, cfg.task.detector_settings)
-            tables[s] = visibility(by_name[scan.name])
+                far[rows] = detected_distances(house, truth, det[rows], dist, view_depth[scan.name], cfg.task.detector_settings)
+            tables[s] = visibility(house)
         keep = [list(priors.categories).index(c) for c in self.categories] if list(self.categories) != list(priors.categories) else slice(None)
         self.geometry, self.detections = geom, np.ascontiguousarray(det[..., keep])
         self.proximity = np.ascontiguousarray(1.0 / (1.0 + far[..., keep]))  # 0 where nothing is detected
@@ -204,23 +206,21 @@ class ObjectNavTask(Task):
         for i, st in enumerate(cfg.train.stages):
             if st.loop != "supervised" and st.data not in ("train", "thda"):
                 raise LangnavError(f"train.stages[{i}] ({st.name}): objectnav has no training data {st.data!r}; available: train, thda")
+        self.splits = dict(self.data.episodes)
         inserted = InsertedGoals.empty()
         if any(st.data == "thda" for st in cfg.train.stages):
             if cfg.task.inputs != "goalseg":
                 raise LangnavError(f"THDA (a stage with data 'thda') needs task.inputs goalseg, not {cfg.task.inputs!r}: inserted categories have no channel of their own in the full inputs")
             from langnav.tasks.objectnav.thda import build_inserted
 
-            depth = {n: geom[int(world.offsets[world.scan_index(n)]) : int(world.offsets[world.scan_index(n)]) + by_name[n].scan.num_viewpoints, :, 13] * MAX_DEPTH_M for n in self.data.split_houses["train"]}
-            parts, self.splits_thda, self.thda_skipped = build_inserted(
-                [by_name[n] for n in self.data.split_houses["train"]], world, priors, depth, vocabulary=self.vocabulary, data=cfg.data, thda=cfg.thda,
+            train = self.data.split_houses["train"]
+            parts, self.splits["thda"], _ = build_inserted(
+                [by_name[n] for n in train], world, priors, {n: view_depth[n] for n in train}, vocabulary=self.vocabulary, data=cfg.data, thda=cfg.thda,
                 detector=None if cfg.task.detector == "gt" else cfg.task.detector_settings,
             )
             inserted = InsertedGoals.stack(parts)
         self.goals = GoalTables(self.detections, self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
         self.coverage_tables = tables
-        self.splits = dict(self.data.episodes)
-        if len(self.goals.inserted):
-            self.splits["thda"] = self.splits_thda
         self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
 
     def eval_splits(self) -> list[str]:
