@@ -1,4 +1,4 @@
-"""``langnav data synth``, ``langnav data stats`` and ``langnav data augment``."""
+"""``langnav data synth``, ``langnav data stats``, ``langnav data augment`` and ``langnav data hzg``."""
 
 from __future__ import annotations
 
@@ -48,6 +48,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
     a.add_argument("--r2r-dir", type=Path, help="real R2R files (default: the speaker run's)")
     a.set_defaults(func=run_augment)
+    from langnav.tasks.objectnav.hzg import HZGConfig
+
+    hz = cmds.add_parser("hzg", help="build the heterogeneous zone graph of object search from exploration of its training houses")
+    hflag = lambda name: field_flag(HZGConfig, name)
+    hz.add_argument("--out", type=Path, required=True, help="HZG JSON to write (a picture of one room type's graph goes beside it, .png)")
+    hz.add_argument("--k", type=hflag("k"), default=HZGConfig.k, help=f"zones per room type (default {HZGConfig.k})")
+    hz.add_argument("--walks", type=hflag("walks_per_house"), default=HZGConfig.walks_per_house, help=f"random walks per training house (default {HZGConfig.walks_per_house})")
+    hz.add_argument("--steps", type=hflag("walk_steps"), default=HZGConfig.walk_steps, help=f"panoramic steps per walk (default {HZGConfig.walk_steps})")
+    hz.add_argument("--min-count", type=hflag("min_count"), default=HZGConfig.min_count, help=f"keep relations seen at least this often (default {HZGConfig.min_count})")
+    hz.add_argument("--seed", type=non_negative_int, default=0, help="seed of the walks and of k-means")
+    hz.add_argument("--room", default="kitchen", help="room type of the picture (default kitchen)")
+    hz.add_argument("--preset", help="an objectnav preset whose houses and detector to use (default: the objectnav defaults)")
+    hz.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="objectnav config override (e.g. task.detector=gt)")
+    hz.set_defaults(func=run_hzg)
 
 
 def run_synth(args: argparse.Namespace) -> int:
@@ -122,4 +136,42 @@ def run_augment(args: argparse.Namespace) -> int:
     load_r2r(args.out)  # the file must read back as R2R
     print(f"wrote {len(items)} routes, {n} instructions to {args.out} in {time.perf_counter() - t0:.1f} s")
     print(f"example: {items[0]['instructions'][0]}")
+    return 0
+
+
+def run_hzg(args: argparse.Namespace) -> int:
+    """Body of ``langnav data hzg``."""
+    from langnav.config import apply_overrides, load_yaml_overrides, parse_set, validate
+    from langnav.io import check_writable
+    from langnav.resources import preset_path
+    from langnav.tasks.objectnav.hzg import HZGConfig, build_hzg, draw_room_graph, load_hzg, save_hzg
+    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+
+    config = HZGConfig(k=args.k, walks_per_house=args.walks, walk_steps=args.steps, min_count=args.min_count, seed=args.seed)
+    validate(config, source="langnav data hzg")
+    cfg = ObjectNavConfig()
+    if args.preset:
+        path = preset_path("objectnav", args.preset)
+        apply_overrides(cfg, load_yaml_overrides(path), source=str(path))
+    apply_overrides(cfg, parse_set(args.overrides), source="--set")
+    cfg.model.graph = "none"  # the graph is what is being built
+    picture = args.out.with_suffix(".png")
+    check_writable(args.out)
+    check_writable(picture)
+    t0 = time.perf_counter()
+    task = ObjectNavTask(cfg)
+    task.setup(None)
+    graph = build_hzg(task, config)
+    if args.room not in graph["adjacency"]:
+        raise LangnavError(f"--room {args.room!r}: no observation of that room type; observed: {', '.join(sorted(graph['adjacency']))}")
+    save_hzg(graph, args.out)
+    load_hzg(args.out)  # reads back
+    draw_room_graph(graph, args.room, picture)
+    zones = sum(len(z) for z in graph["zones"].values())
+    print(
+        f"{len(graph['houses'])} training houses, {graph['poses']} poses, {graph['observations']} observations -> {zones} zones "
+        f"({len(graph['zones'])} room types x {config.k}), {len(graph['zone_edges'])} zone relations, {len(graph['object_edges'])} object relations, "
+        f"{sum(len(e) for e in graph['adjacency'].values())} room-type co-occurrences"
+    )
+    print(f"wrote {args.out} and {picture} in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -67,21 +67,22 @@ class CandidatePolicy(nn.Module):
         """The previous-action input of an episode's first step (B, hidden)."""
         return self.start_prev.expand(batch, -1)
 
-    def forward(self, hidden: torch.Tensor, prev: torch.Tensor, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor) -> StepOutput:
+    def forward(self, hidden: torch.Tensor, prev: torch.Tensor, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor, **extra: torch.Tensor) -> StepOutput:
         """One decision.
 
         Args:
             hidden: (B, H) state; prev: (B, H) embedding of the last action (``extras["options"]``
                 of the last step, gathered at the action taken, or :meth:`initial_prev`).
-            cand: (B, K, cand_dim); cand_mask: (B, K); goal: (B, goal_dim); action_mask: (B, A).
+            cand: (B, K, cand_dim); cand_mask: (B, K); goal: (B, goal_dim); action_mask: (B, A);
+                ``extra``: further inputs a subclass's :meth:`_encode` reads (e.g. scene-graph nodes).
 
         Returns:
             logits, the new state, the value, and ``extras["options"]`` (B, A, H): each action's
             embedding (STOP first), to feed back as ``prev``.
         """
-        c, g, pooled = self._encode(cand, cand_mask, goal)
+        c, g, pooled, value_bias = self._encode(cand, cand_mask, goal, **extra)
         h, hidden = self._step(torch.cat([g, pooled, prev], -1), hidden)
-        logits, value = self._heads(h, g, c, action_mask)
+        logits, value = self._heads(h, g, c, action_mask, value_bias)
         return StepOutput(logits, hidden, value, {"options": self._options(c)})
 
     def _step(self, x: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -92,21 +93,23 @@ class CandidatePolicy(nn.Module):
         hidden = self.cell(x, hidden)
         return hidden, hidden
 
-    def _encode(self, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Candidate embeddings (masked), goal embedding and the mean candidate, over any leading dims."""
+    def _encode(self, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
+        """Candidate embeddings (masked), goal embedding, the mean candidate and a term added to
+        the value (None here; subclasses may add one), over any leading dims."""
         c = self.cand(cand) * cand_mask.unsqueeze(-1)
         pooled = c.sum(-2) / cand_mask.sum(-1, keepdim=True).clamp(min=1)
-        return c, self.goal(goal), pooled
+        return c, self.goal(goal), pooled, None
 
-    def _heads(self, h: torch.Tensor, g: torch.Tensor, c: torch.Tensor, action_mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Masked action logits and the value from the state, over any leading dims."""
+    def _heads(self, h: torch.Tensor, g: torch.Tensor, c: torch.Tensor, action_mask: torch.Tensor, value_bias: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Masked action logits and the value from the state (plus ``value_bias``), over any leading dims."""
         hg = torch.cat([h, g], -1)
         if self.low_level is None:
             scores = (c * self.query(h).unsqueeze(-2)).sum(-1)
             logits = torch.cat([self.stop(hg), scores], -1)
         else:
             logits = self.low_level(hg)
-        return logits.masked_fill(~action_mask, float("-inf")), self.critic(hg).squeeze(-1)
+        value = self.critic(hg).squeeze(-1)
+        return logits.masked_fill(~action_mask, float("-inf")), value if value_bias is None else value + value_bias
 
     def _options(self, c: torch.Tensor) -> torch.Tensor:
         """Each action's embedding (STOP first), the next step's ``prev`` once gathered."""
@@ -115,7 +118,8 @@ class CandidatePolicy(nn.Module):
         return self.action_embedding.weight.expand(*c.shape[:-2], -1, -1)
 
     def forward_sequence(
-        self, hidden: torch.Tensor, prev: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, *, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor
+        self, hidden: torch.Tensor, prev: torch.Tensor, actions: torch.Tensor, starts: torch.Tensor, *, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor, action_mask: torch.Tensor,
+        **extra: torch.Tensor,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Logits (T, n, A) and values (T, n) of ``T`` steps of ``n`` agents taking ``actions``, as
         :meth:`forward` step by step gives them, with the state and previous action reset where
@@ -125,7 +129,7 @@ class CandidatePolicy(nn.Module):
             hidden, prev: the state and previous-action input before step 0.
             actions, starts: (T, n); the inputs as :meth:`forward`'s with a leading T.
         """
-        c, g, pooled = self._encode(cand, cand_mask, goal)
+        c, g, pooled, value_bias = self._encode(cand, cand_mask, goal, **extra)
         options = self._options(c)
         taken = options.gather(2, actions[..., None, None].expand(-1, -1, 1, options.shape[-1])).squeeze(2)
         prevs = torch.cat([prev.unsqueeze(0), taken[:-1]], 0)
@@ -137,4 +141,4 @@ class CandidatePolicy(nn.Module):
         for t in range(x.shape[0]):
             h, hidden = self._step(x[t], torch.where(first[t], init, hidden))
             states.append(h)
-        return self._heads(torch.stack(states), g, c, action_mask)
+        return self._heads(torch.stack(states), g, c, action_mask, value_bias)

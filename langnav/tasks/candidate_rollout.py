@@ -30,7 +30,8 @@ from langnav.models.policy import CandidatePolicy
 from langnav.tasks.base import Rollout
 
 OBS_KEYS = ("cand", "cand_mask", "goal", "action_mask")
-"""The policy inputs a rollout keeps per step."""
+"""The policy inputs every task gives; a rollout keeps these and any further ones ``inputs``
+returns (e.g. a scene-graph policy's nodes) per step."""
 
 
 def collect(
@@ -51,7 +52,7 @@ def collect(
     envs = env.batch_size
     state0 = (live["hidden"].clone(), live["prev"].clone())
     rows = torch.arange(envs)
-    obs_steps: dict[str, list] = {k: [] for k in OBS_KEYS}
+    obs_steps: dict[str, list] = {}
     acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
     term_sums = dict.fromkeys(reward_names, 0.0)
     ended = succeeded = 0
@@ -61,8 +62,8 @@ def collect(
         out = model(live["hidden"], live["prev"], **x)
         dist = torch.distributions.Categorical(logits=out.logits)
         a = dist.sample()
-        for k in OBS_KEYS:
-            obs_steps[k].append(x[k])
+        for k, v in x.items():
+            obs_steps.setdefault(k, []).append(v)
         acts.append(a)
         logps.append(dist.log_prob(a))
         vals.append(out.value)

@@ -30,7 +30,9 @@ houses' own objects for the rest.
 geodesic distance to the nearest success viewpoint gained; ``progress_after_seen`` the same once the
 goal has been detected; ``exploration`` the growth of the share of the house seen
 (:mod:`~langnav.tasks.objectnav.coverage`); ``exploration_until_seen`` the same until the goal is
-first detected; ``goal_seen`` 1 at that moment. The goal counts as detected when its share of a view
+first detected; ``goal_seen`` 1 at that moment; ``largest_goal_box`` the goal's largest detected
+image share in the panorama when it exceeds every earlier one of the episode (RTNet's box-area
+reward); ``idle`` 1 on a step that neither succeeds nor pays ``largest_goal_box``. The goal counts as detected when its share of a view
 of the current panorama exceeds ``task.seen_share`` (3 %) — by the detector, so a false detection
 can end the exploration phase, as in the reference. ExploreTillSeen is
 ``slack −0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10``.
@@ -54,7 +56,8 @@ from torch import nn
 from langnav.config import PosFloat, PosInt, Probability
 from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
-from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
+from langnav.models.policy import CandidatePolicy
+from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
 from langnav.tasks.base import Rollout, Task, register_task
 from langnav.tasks.objectnav.coverage import Coverage, visibility
 from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
@@ -68,15 +71,17 @@ from langnav.world.houses.synth import SynthConfig
 
 GEOMETRY_DIM = 15
 """Per-view geometry values (surfaces, door gaps, depth histogram, mean and minimum depth)."""
-REWARD_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen")
+REWARD_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen", "largest_goal_box", "idle")
 RECIPES: dict[str, dict[str, float]] = {
     "explore_till_seen": {"slack": -0.01, "exploration_until_seen": 25.0, "goal_seen": 3.0, "progress_after_seen": 1.0, "success": 10.0},
     "dense": {"slack": -0.01, "progress": 1.0, "success": 10.0},
     "sparse": {"success": 10.0},
     "sparse_explore": {"slack": -0.01, "exploration": 25.0, "success": 10.0},
+    "rtnet": {"success": 5.0, "largest_goal_box": 1.0, "idle": -0.01},
 }
 """Reward recipes (``--reward``): the reference's ExploreTillSeen, dense path efficiency, sparse
-success, and sparse success with an exploration bonus throughout."""
+success, sparse success with an exploration bonus throughout, and RTNet's (+5 on success, the goal's
+box area when it is the largest seen this episode, −0.01 otherwise)."""
 BASELINES = {
     "random": "a random walk that STOPs once the detector reports the goal in its panorama (above task.seen_share)",
     "random_near": "a random walk that STOPs once the detector reports the goal within the success distance",
@@ -98,7 +103,7 @@ class ObjectNavTaskConfig:
     detector: Literal["noisy", "gt"] = "noisy"
     """Where the category shares come from: the noisy detector or the ground truth."""
     detector_settings: DetectorConfig = field(default_factory=DetectorConfig)
-    reward: Literal["explore_till_seen", "dense", "sparse", "sparse_explore"] = "explore_till_seen"
+    reward: Literal["explore_till_seen", "dense", "sparse", "sparse_explore", "rtnet"] = "explore_till_seen"
     """The reward recipe (:data:`RECIPES`) when ``rewards`` is empty."""
     rewards: dict[str, float] = field(default_factory=dict)
     """Weights of the reward terms (empty: the recipe's)."""
@@ -138,9 +143,9 @@ class ObjectNavConfig:
     data: ObjectNavDataConfig = field(default_factory=ObjectNavDataConfig)
     task: ObjectNavTaskConfig = field(default_factory=ObjectNavTaskConfig)
     thda: THDAConfig = field(default_factory=THDAConfig)
-    model: CandidatePolicyConfig = field(default_factory=lambda: CandidatePolicyConfig(hidden=128, recurrent="lstm"))
+    model: ObjectNavModelConfig = field(default_factory=lambda: ObjectNavModelConfig(hidden=128, recurrent="lstm"))
     """One LSTM layer of 128 (the reference: 2 × 512; 128 trains twice as fast as 256 on a CPU
-    core and learns as well here)."""
+    core and learns as well here); ``graph`` adds a scene-graph encoder (:mod:`langnav.models.scene_graph`)."""
     train: TrainConfig = field(default_factory=_default_train)
 
 
@@ -221,7 +226,30 @@ class ObjectNavTask(Task):
             inserted = InsertedGoals.stack(parts)
         self.goals = GoalTables(self.detections, self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
         self.coverage_tables = tables
+        self.room_types = list(priors.room_types)
+        self._scene_nodes(synth.houses, store, used)
+        if cfg.model.graph != "none" and "thda" in self.splits:
+            raise LangnavError(f"model.graph {cfg.model.graph!r} with THDA: inserted objects have no detection nodes; train the scene-graph policy without --thda")
         self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
+
+    def _scene_nodes(self, houses, store, used: set[str]) -> None:
+        """The detection nodes of every viewpoint (:mod:`~langnav.tasks.objectnav.detections`) and
+        the room type of every viewpoint (−1 outside the houses used)."""
+        from langnav.tasks.objectnav.detections import house_nodes, stack_tables
+
+        w, index = self.world, {c: k for k, c in enumerate(self.categories)}
+        rooms = {r: k for k, r in enumerate(self.room_types)}
+        self.viewpoint_room = np.full(w.num_viewpoints, -1, np.int64)
+        parts = []
+        by_name = {h.name: h for h in houses}
+        for s, scan in enumerate(w.scans):
+            if scan.name not in used:
+                continue
+            house, lo = by_name[scan.name], int(w.offsets[s])
+            rows = slice(lo, lo + scan.num_viewpoints)
+            self.viewpoint_room[rows] = [rooms[house.room_type(i)] for i in range(scan.num_viewpoints)]
+            parts.append((lo, house_nodes(house, store.boxes(scan.name), self.detections[rows], self.proximity[rows], index, seed=self.config.task.detector_settings.seed)))
+        self.nodes = stack_tables(parts, w.num_viewpoints)
 
     def eval_splits(self) -> list[str]:
         """val_seen (training houses) and val_unseen (unseen houses)."""
@@ -234,18 +262,55 @@ class ObjectNavTask(Task):
         return 2 if self.config.task.inputs == "goalseg" else 1 + len(self.categories)
 
     def build_model(self) -> nn.Module:
-        """A fresh recurrent actor-critic."""
+        """A fresh recurrent actor-critic (with the scene-graph encoder of ``model.graph``)."""
         cfg = dataclasses.replace(self.config.model, action_space=self.config.task.action_space)
-        return CandidatePolicy(cfg, CANDIDATE_DIM + 1 + GEOMETRY_DIM + self.view_dim(), len(self.vocabulary) + 7)
+        dims = (CANDIDATE_DIM + 1 + GEOMETRY_DIM + self.view_dim(), len(self.vocabulary) + 7)
+        if cfg.graph == "none":
+            return CandidatePolicy(cfg, *dims)
+        from dataclasses import asdict
+
+        from langnav.models.scene_graph import SceneGraphPolicy
+        from langnav.tasks.objectnav.hzg import graph_arrays
+
+        arrays = graph_arrays(self.scene_graph(), self.vocabulary, self.room_types, source=cfg.graph_source, fraction=cfg.hzg_fraction)
+        return SceneGraphPolicy(cfg, *dims, **asdict(arrays), glove=self.category_vectors())
+
+    def scene_graph(self) -> dict[str, Any]:
+        """The HZG of ``model.hzg`` (or the one a checkpoint carries), checked against this task's
+        categories and training houses."""
+        from langnav.tasks.objectnav.hzg import check_hzg, load_hzg
+
+        graph, source = getattr(self, "_hzg", None), getattr(self, "_hzg_source", None)
+        if graph is None:
+            path = self.config.model.hzg
+            if not path:
+                raise LangnavError(f"model.graph {self.config.model.graph!r} needs an HZG: build one with `langnav data hzg --out hzg.json` and give --set model.hzg=hzg.json")
+            graph, source = load_hzg(path), str(path)
+        check_hzg(graph, list(self.categories), list(self.data.split_houses["train"]), source)
+        self._hzg, self._hzg_source = graph, source
+        return graph
+
+    def category_vectors(self) -> np.ndarray:
+        """(vocabulary, 50) GloVe vector of every goal-vocabulary name (mean over its words)."""
+        from langnav.tasks.prior.glove import name_vector
+        from langnav.text.embeddings import glove_package_vectors
+
+        vectors = glove_package_vectors()
+        return np.stack([name_vector(c, vectors) for c in self.vocabulary]).astype(np.float32)
 
     def checkpoint_extra(self) -> dict[str, Any]:
-        """Categories and inputs (the input layout)."""
-        return {"categories": list(self.categories), "inputs": self.config.task.inputs}
+        """Categories and inputs (the input layout), and the HZG of a scene-graph policy."""
+        extra = {"categories": list(self.categories), "inputs": self.config.task.inputs}
+        if self.config.model.graph != "none":
+            extra["hzg"] = self.scene_graph()
+        return extra
 
     def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
-        """Same categories and inputs."""
+        """Same categories and inputs; a scene-graph checkpoint brings its HZG."""
         if list(extra.get("categories", [])) != list(self.categories):
             raise LangnavError(f"{file}: trained for other goal categories than this config's ({len(self.categories)})")
+        if "hzg" in extra:
+            self._hzg, self._hzg_source = extra["hzg"], f"{file} (its HZG)"
 
     def goal_shares(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """(B, 36) detected share of each agent's goal (slot) in each view of its viewpoint."""
@@ -274,11 +339,35 @@ class ObjectNavTask(Task):
         closest = self.goals.goal_proximity(vp, goals).max(1)
         state = [fwd / 10.0, right / 10.0, np.cos(turn), np.sin(turn), live["seen"].astype(np.float64), here, closest]
         goal = np.concatenate([onehot, np.stack(state, 1).astype(np.float32)], 1)
-        return {
+        out = {
             "cand": torch.from_numpy(cand.astype(np.float32)),
             "cand_mask": torch.from_numpy(mask),
             "goal": torch.from_numpy(goal),
             "action_mask": torch.from_numpy(obs["action_mask"]),
+        }
+        if self.config.model.graph != "none":
+            out.update(self.graph_inputs(vp, obs["heading"], goals, obs["cand_view"], mask))
+        return out
+
+    def graph_inputs(self, vp: np.ndarray, heading: np.ndarray, goals: np.ndarray, cand_view: np.ndarray, cand_mask: np.ndarray) -> dict[str, torch.Tensor]:
+        """A scene-graph policy's inputs: each viewpoint's detection nodes (category, and share,
+        proximity, box, heading relative to the agent as cos and sin, elevation), which of them lie
+        in each candidate's heading sector (rows normalised), and the goal's vocabulary index."""
+        from langnav.world.geometry import NUM_HEADINGS, VIEW_ELEVATIONS, VIEW_HEADINGS
+
+        n = self.nodes
+        cat, view = n.category[vp], n.view[vp]
+        rel = VIEW_HEADINGS[view] - np.asarray(heading)[:, None]
+        feat = np.concatenate([n.share[vp][..., None], n.proximity[vp][..., None], n.box[vp], np.cos(rel)[..., None], np.sin(rel)[..., None], VIEW_ELEVATIONS[view][..., None]], -1)
+        present = cat >= 0
+        feat = np.where(present[..., None], feat, 0.0)
+        sector = (np.maximum(cand_view, 0) % NUM_HEADINGS)[:, :, None] == (view % NUM_HEADINGS)[:, None, :]
+        w = (sector & present[:, None, :] & cand_mask[:, :, None]).astype(np.float32)
+        w /= np.maximum(w.sum(-1, keepdims=True), 1.0)
+        assert feat.shape[-1] == NODE_FEATURES
+        return {
+            "node_cat": torch.from_numpy(cat), "node_feat": torch.from_numpy(feat.astype(np.float32)), "node_cand": torch.from_numpy(w),
+            "goal_cat": torch.from_numpy(self.goals.category(goals).astype(np.int64)),
         }
 
     # ----- episodes in progress -----------------------------------------------------------------
@@ -322,16 +411,18 @@ class ObjectNavTask(Task):
         live["dist"][idx] = live["start_dist"][idx] = self.dts(starts, goals)
         live["walked"][idx] = 0.0
         live["seen"][idx] = False
+        live["best_box"][idx] = self.goal_shares(starts, goals).max(1)
         live["coverage"].reset(idx, starts, batch=len(live["goals"]))
 
     def episode_state(self, n: int) -> dict[str, Any]:
         """The per-agent state of ``n`` episodes that :meth:`inputs`, :meth:`step_rewards` and
         :meth:`begin_episodes` read and write (starts, goals, start headings, distances, metres
-        walked, whether the goal was detected, the coverage of the house)."""
+        walked, whether the goal was detected, its largest detected share so far, the coverage of
+        the house)."""
         w = self.world
         return {
             "starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "dist": np.zeros(n),
-            "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
+            "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "best_box": np.zeros(n), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
         }
 
     def _new_live(self, model: CandidatePolicy, n: int) -> dict[str, Any]:
@@ -351,6 +442,9 @@ class ObjectNavTask(Task):
         now_seen = self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share
         live["seen"] |= now_seen
         success = stopped & self.is_success(here, live["goals"])
+        box = self.goal_shares(after, live["goals"]).max(1)
+        larger = box > live["best_box"]
+        live["best_box"] = np.maximum(live["best_box"], box)
         terms = {
             "slack": np.ones(len(here)),
             "success": success.astype(np.float64),
@@ -359,6 +453,8 @@ class ObjectNavTask(Task):
             "exploration": explored,
             "exploration_until_seen": np.where(was_seen, 0.0, explored),
             "goal_seen": (~was_seen & now_seen).astype(np.float64),
+            "largest_goal_box": np.where(larger, box, 0.0),
+            "idle": (~success & ~larger).astype(np.float64),
         }
         live["dist"] = d_after
         total = sum(w * terms[k] for k, w in weights.items())
@@ -367,6 +463,27 @@ class ObjectNavTask(Task):
     def reward_names(self) -> list[str]:
         """The weighted reward terms."""
         return list(self.config.task.weights)
+
+    # ----- supervised terms of a mixed stage ----------------------------------------------------
+    def loss_names(self, stage: StageConfig) -> list[str]:
+        """``relation``: RTNet's relation head against the HZG (0 for a model without one, so one
+        preset serves every row of the scene-graph ablation)."""
+        return ["relation"]
+
+    def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """The relation term on the panoramas of ``train.batch_size`` random training viewpoints,
+        each with the goal of a random training episode and a random heading."""
+        if self.config.model.graph != "rtnet":
+            return {"relation": torch.zeros(())}, {}
+        w = self.world
+        train = self.splits["train"]
+        B = self.config.train.batch_size
+        episodes = [train[i] for i in rng.integers(len(train), size=B)]
+        scan = w.scan_of[np.array([e.start for e in episodes])]
+        vp = (w.offsets[scan] + rng.random(B) * w.sizes[scan]).astype(np.int64)
+        _, goals, _ = self.episode_arrays(episodes)
+        x = self.graph_inputs(vp, rng.uniform(0, 2 * math.pi, B), goals, np.zeros((B, 1), np.int64), np.zeros((B, 1), bool))
+        return {"relation": model.relation_loss(**x)}, {}
 
     # ----- on-policy ----------------------------------------------------------------------------
     def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None, data: str = "train") -> Rollout:

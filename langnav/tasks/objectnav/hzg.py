@@ -1,0 +1,375 @@
+"""The heterogeneous zone graph (HZG): which objects go together where, learned from exploration.
+
+Built by ``langnav data hzg --out hzg.json`` from **exploration logs** of the training houses:
+random walks (``walks_per_house`` × ``walk_steps`` panoramic steps from random starts), or any log
+of (viewpoint, heading) poses (:func:`build_hzg`'s ``poses``). Every pose of a log yields 12
+*observations*, one per heading sector of its panorama (the sector's three elevations together):
+the bag of categories the detector reports there (:class:`~langnav.tasks.objectnav.detections.NodeTable`),
+the pose, and the room type of the viewpoint (the house annotation).
+
+* **Zones**: per room type, k-means (``k`` clusters) over the binary bags of that room type's
+  observations; a zone is its centroid (how often each category is seen in it) and its size. A room
+  type with fewer distinct observations than ``k`` is an error naming it; a room type never
+  observed has no zones.
+* **Object relations** (directed, category a → category b, "b is <rel> of a"), from pairs of
+  detections: each detection is placed in 3-D from its view's heading and elevation, its box centre
+  and its depth reading. In the same view, in the frame of that view: ``left`` / ``right`` (lateral
+  offset beyond 0.3 m), ``front`` / ``behind`` (b nearer / farther by 0.5 m), ``above`` / ``below``
+  (0.3 m), and anywhere in the same panorama ``near`` (within ``near_m``). All seven are derivable
+  on the graph, because a detection carries a box and a depth reading.
+* **Zone relations** (directed, zone a → zone b): at one pose, b in the sector 30–150° clockwise of
+  a's is ``right``, counter-clockwise ``left``, opposite ``behind``, the neighbouring sector
+  ``near``; a step of the walk from a sector of zone a to the heading it moved in seeing zone b
+  is ``front``. ``above`` / ``below`` are not derivable between zones (zones lie on one floor).
+* **Adjacency**: one channel per room type — how often two categories are seen in the same
+  observation of that room type — plus the self-connection channel (the identity), and, for the
+  co-occurrence-only ablation, the same counted over all observations regardless of room.
+
+Every count is kept when seen at least ``min_count`` (3) times and max–min normalised per channel
+(over all its entries, zeros included: a kept edge weighs count / max).
+
+The file names the house set (the training houses) and the categories; a policy built on another
+house set or category list gets a :class:`LangnavError` naming both (:func:`check_hzg`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from langnav.config import NonNegInt, PosFloat, PosInt
+from langnav.errors import DataError, LangnavError
+from langnav.world.geometry import NUM_HEADINGS, VIEW_ELEVATIONS, VIEW_HEADINGS
+
+FORMAT = "langnav-hzg"
+VERSION = 1
+OBJECT_RELATIONS = ("left", "right", "front", "behind", "above", "below", "near")
+"""Directed object relations (b relative to a)."""
+ZONE_RELATIONS = ("left", "right", "front", "behind", "near")
+"""Directed zone relations (``above`` / ``below`` are not derivable between zones)."""
+HFOV = VFOV = math.radians(60.0)
+CAMERA_HEIGHT_M = 1.5
+
+
+@dataclass
+class HZGConfig:
+    """How ``langnav data hzg`` explores and clusters."""
+
+    k: PosInt = 4
+    """Zones per room type."""
+    walks_per_house: PosInt = 16
+    """Random walks per training house."""
+    walk_steps: PosInt = 40
+    """Panoramic steps per walk."""
+    min_count: PosInt = 3
+    """Keep a relation or co-occurrence seen at least this often."""
+    near_m: PosFloat = 1.5
+    """Two detections within this distance (m) are ``near``."""
+    seed: NonNegInt = 0
+    """Seed of the walks and of k-means."""
+
+
+# ----- exploration ---------------------------------------------------------------------------------
+def random_walk_poses(world, starts: np.ndarray, steps: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(viewpoints, headings), each (steps + 1, B): random panoramic walks (never STOP) from ``starts``."""
+    from langnav.env import STOP, BatchNavEnv, EnvConfig
+
+    env = BatchNavEnv(world, None, EnvConfig(action_space="panoramic", max_steps=steps + 1, panorama=False))
+    obs = env.reset(starts, rng.uniform(0, 2 * math.pi, len(starts)))
+    vps, heads = [env.viewpoint.copy()], [env.heading.copy()]
+    for _ in range(steps):
+        mask = obs["action_mask"].copy()
+        mask[:, STOP] = False
+        score = np.where(mask, rng.random(mask.shape), -1.0)
+        a = np.where(mask.any(1), score.argmax(1), STOP)
+        obs, _, _ = env.step(a)
+        vps.append(env.viewpoint.copy())
+        heads.append(env.heading.copy())
+    return np.stack(vps), np.stack(heads)
+
+
+def _sector_bags(nodes, viewpoints: np.ndarray, num_categories: int) -> np.ndarray:
+    """(P, 12, C) bool: category detected in each heading sector of each viewpoint."""
+    cat, view, mask = nodes.category[viewpoints], nodes.view[viewpoints], nodes.mask[viewpoints]
+    bags = np.zeros((len(viewpoints), NUM_HEADINGS, num_categories), bool)
+    p, k = np.nonzero(mask)
+    bags[p, view[p, k] % NUM_HEADINGS, cat[p, k]] = True
+    return bags
+
+
+def _points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
+    """(P, N, 3) 3-D position of every node (box centre at its depth reading)."""
+    view, box, prox = nodes.view[viewpoints], nodes.box[viewpoints], nodes.proximity[viewpoints]
+    depth = np.where(prox > 0, 1.0 / np.maximum(prox, 1e-6) - 1.0, 0.0)
+    cx, cy = (box[..., 0] + box[..., 2]) / 2, (box[..., 1] + box[..., 3]) / 2
+    head = VIEW_HEADINGS[view] + (cx - 0.5) * HFOV
+    elev = VIEW_ELEVATIONS[view] - (cy - 0.5) * VFOV
+    flat = depth * np.cos(elev)
+    offset = np.stack([flat * np.sin(head), flat * np.cos(head), depth * np.sin(elev)], -1)
+    cam = world.positions[viewpoints][:, None, :] + np.array([0.0, 0.0, CAMERA_HEIGHT_M])
+    return cam + offset
+
+
+def object_relation_counts(nodes, world, viewpoints: np.ndarray, num_categories: int, near_m: float) -> np.ndarray:
+    """(C, C, 7) counts of each directed relation (b relative to a) over the panoramas of ``viewpoints``."""
+    C = num_categories
+    counts = np.zeros((C, C, len(OBJECT_RELATIONS)), np.int64)
+    pts = _points(nodes, world, viewpoints)
+    cat, view, mask = nodes.category[viewpoints], nodes.view[viewpoints], nodes.mask[viewpoints]
+    N = cat.shape[1]
+    ia, ib = np.nonzero(~np.eye(N, dtype=bool))
+    ok = mask[:, ia] & mask[:, ib] & (cat[:, ia] != cat[:, ib])
+    p, e = np.nonzero(ok)
+    a, b = cat[p, ia[e]], cat[p, ib[e]]
+    d = pts[p, ib[e]] - pts[p, ia[e]]
+    near = np.linalg.norm(d, axis=1) < near_m
+    np.add.at(counts, (a[near], b[near], OBJECT_RELATIONS.index("near")), 1)
+    same = view[p, ia[e]] == view[p, ib[e]]
+    h = VIEW_HEADINGS[view[p, ia[e]]]
+    fwd = d[:, 0] * np.sin(h) + d[:, 1] * np.cos(h)
+    lat = d[:, 0] * np.cos(h) - d[:, 1] * np.sin(h)
+    for rel, hit in (("right", lat > 0.3), ("left", lat < -0.3), ("behind", fwd > 0.5), ("front", fwd < -0.5), ("above", d[:, 2] > 0.3), ("below", d[:, 2] < -0.3)):
+        sel = same & hit
+        np.add.at(counts, (a[sel], b[sel], OBJECT_RELATIONS.index(rel)), 1)
+    return counts
+
+
+def normalise(counts: np.ndarray, min_count: int, axis_channels: int = -1) -> np.ndarray:
+    """Counts below ``min_count`` dropped, then each channel (last axis) max–min normalised."""
+    kept = np.where(counts >= min_count, counts, 0).astype(np.float64)
+    flat = np.moveaxis(kept, axis_channels, 0).reshape(kept.shape[axis_channels], -1)
+    lo, hi = flat.min(1), flat.max(1)
+    scale = np.where(hi > lo, hi - lo, 1.0)
+    shape = [1] * kept.ndim
+    shape[axis_channels] = -1
+    return ((kept - lo.reshape(shape)) / scale.reshape(shape)).astype(np.float32)
+
+
+def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+    """The HZG (a JSON-ready dict) of a set-up object-search task's training houses, from random
+    walks (or ``poses`` = (viewpoints, headings) of shape (T, B), consecutive rows a walk)."""
+    from sklearn.cluster import KMeans
+
+    w, nodes = task.world, task.nodes
+    rng = np.random.default_rng(config.seed)
+    houses = list(task.data.split_houses["train"])
+    if poses is None:
+        starts, scan_index = [], {sc.name: i for i, sc in enumerate(w.scans)}
+        for name in houses:
+            s = scan_index[name]
+            starts.append(int(w.offsets[s]) + rng.integers(int(w.sizes[s]), size=config.walks_per_house))
+        poses = random_walk_poses(w, np.concatenate(starts), config.walk_steps, rng)
+    vps, heads = poses
+    C, rooms = len(task.categories), list(task.room_types)
+    flat = vps.reshape(-1)
+    bags = _sector_bags(nodes, flat, C)  # (P, 12, C)
+    room = task.viewpoint_room[flat]  # (P,) room type index (-1: none)
+    obs_bag = bags.reshape(-1, C)
+    obs_room = np.repeat(room, NUM_HEADINGS)
+    # zones
+    zones: dict[str, list[dict[str, Any]]] = {}
+    zone_of = np.full(len(obs_bag), -1, np.int64)  # global zone id per observation
+    zone_ids: list[tuple[str, int]] = []
+    for r, name in enumerate(rooms):
+        sel = np.flatnonzero(obs_room == r)
+        if not len(sel):
+            continue
+        X = obs_bag[sel].astype(np.float32)
+        distinct = len(np.unique(X, axis=0))
+        if config.k > distinct:
+            raise LangnavError(
+                f"hzg: k={config.k} zones per room type, but room type {name!r} has only {distinct} distinct observations "
+                f"({len(sel)} in all) in the exploration log of houses {', '.join(houses)}; lower --k or explore more (--walks, --steps)"
+            )
+        km = KMeans(n_clusters=config.k, n_init=4, random_state=config.seed).fit(X)
+        base = len(zone_ids)
+        zone_of[sel] = base + km.labels_
+        zones[name] = [{"centroid": [round(float(x), 4) for x in km.cluster_centers_[z]], "count": int((km.labels_ == z).sum())} for z in range(config.k)]
+        zone_ids += [(name, z) for z in range(config.k)]
+    Z = len(zone_ids)
+    zrel = np.zeros((max(Z, 1), max(Z, 1), len(ZONE_RELATIONS)), np.int64)
+    zs = zone_of.reshape(-1, NUM_HEADINGS)  # (P, 12)
+    for d in range(1, NUM_HEADINGS):
+        a, b = zs, np.roll(zs, -d, axis=1)  # b: d sectors clockwise of a
+        rel = "near" if d in (1, NUM_HEADINGS - 1) else "right" if d <= 5 else "behind" if d == 6 else "left"
+        ok = (a >= 0) & (b >= 0)
+        np.add.at(zrel, (a[ok], b[ok], ZONE_RELATIONS.index(rel)), 1)
+        if rel == "near":  # neighbouring sectors are also left / right of each other
+            np.add.at(zrel, (a[ok], b[ok], ZONE_RELATIONS.index("right" if d == 1 else "left")), 1)
+    T, B = vps.shape
+    if T > 1:  # front: the sector faced before a move -> the sector faced after it
+        sector = (np.round(np.mod(heads, 2 * math.pi) / (2 * math.pi / NUM_HEADINGS)).astype(np.int64) % NUM_HEADINGS)
+        zg = zs.reshape(T, B, NUM_HEADINGS)
+        moved = vps[1:] != vps[:-1]
+        before = np.take_along_axis(zg[:-1], sector[:-1, :, None], 2)[..., 0]
+        after = np.take_along_axis(zg[1:], sector[1:, :, None], 2)[..., 0]
+        ok = moved & (before >= 0) & (after >= 0)
+        np.add.at(zrel, (before[ok], after[ok], ZONE_RELATIONS.index("front")), 1)
+    # object relations and adjacency
+    orel = object_relation_counts(nodes, w, flat, C, config.near_m)
+    pair = obs_bag[:, :, None] & obs_bag[:, None, :]
+    adjacency: dict[str, list] = {}
+    for r, name in enumerate(rooms):
+        sel = obs_room == r
+        if not sel.any():
+            continue
+        cnt = pair[sel].sum(0)
+        np.fill_diagonal(cnt, 0)
+        adjacency[name] = _edges(normalise(cnt[..., None], config.min_count)[..., 0])
+    co = pair.sum(0)
+    np.fill_diagonal(co, 0)
+    return {
+        "format": FORMAT, "version": VERSION, "categories": list(task.categories), "room_types": rooms, "houses": houses,
+        "settings": asdict(config), "observations": int(len(obs_bag)), "poses": int(len(flat)),
+        "object_relations": list(OBJECT_RELATIONS), "zone_relations": list(ZONE_RELATIONS),
+        "zones": zones,
+        "zone_edges": [[*zone_ids[a], *zone_ids[b], ZONE_RELATIONS[k], v] for a, b, k, v in _edges3(normalise(zrel, config.min_count)[:Z, :Z])],
+        "object_edges": [[task.categories[a], task.categories[b], OBJECT_RELATIONS[k], v] for a, b, k, v in _edges3(normalise(orel, config.min_count))],
+        "adjacency": {room_name: [[task.categories[a], task.categories[b], v] for a, b, v in e] for room_name, e in adjacency.items()},
+        "cooccurrence": [[task.categories[a], task.categories[b], v] for a, b, v in _edges(normalise(co[..., None], config.min_count)[..., 0])],
+    }
+
+
+def _edges(m: np.ndarray) -> list:
+    a, b = np.nonzero(m > 0)
+    return [[int(i), int(j), round(float(m[i, j]), 4)] for i, j in zip(a, b)]
+
+
+def _edges3(m: np.ndarray) -> list:
+    a, b, k = np.nonzero(m > 0)
+    return [[int(i), int(j), int(r), round(float(m[i, j, r]), 4)] for i, j, r in zip(a, b, k)]
+
+
+# ----- files -------------------------------------------------------------------------------------
+def save_hzg(graph: dict[str, Any], path: str | Path) -> None:
+    """Write the HZG as JSON."""
+    from langnav.io import make_parents
+
+    make_parents(Path(path)).write_text(json.dumps(graph))
+
+
+def load_hzg(path: str | Path) -> dict[str, Any]:
+    """Read an HZG file; a file that is not one is a :class:`DataError` naming it and the fault."""
+    p = Path(path)
+    try:
+        graph = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise DataError("no such HZG file (build one with `langnav data hzg --out FILE`)", file=str(p)) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DataError(f"not an HZG JSON file ({err})", file=str(p)) from None
+    if not isinstance(graph, dict) or graph.get("format") != FORMAT:
+        raise DataError(f"not an HZG file (no \"format\": {FORMAT!r}; build one with `langnav data hzg`)", file=str(p))
+    missing = [k for k in ("categories", "room_types", "houses", "zones", "zone_edges", "object_edges", "adjacency", "cooccurrence") if k not in graph]
+    if missing:
+        raise DataError(f"HZG file lacks {', '.join(missing)}", file=str(p))
+    return graph
+
+
+def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], source: str) -> None:
+    """The HZG was built for these categories and training houses, else an error naming both."""
+    if list(graph["categories"]) != list(categories):
+        theirs, ours = list(graph["categories"]), list(categories)
+        diff = sorted(set(theirs) ^ set(ours))
+        detail = f"differing: {', '.join(diff[:6])}" if diff else "same names in another order"
+        raise LangnavError(f"{source}: the HZG was built for {len(theirs)} categories and this task has {len(ours)} ({detail}); rebuild it with `langnav data hzg` for this config")
+    if list(graph["houses"]) != list(houses):
+        raise LangnavError(
+            f"{source}: the HZG was built from houses {', '.join(graph['houses'][:4])}{' …' if len(graph['houses']) > 4 else ''} "
+            f"but this task trains in {', '.join(houses[:4])}{' …' if len(houses) > 4 else ''}: another house set; rebuild it with `langnav data hzg` for this config"
+        )
+
+
+@dataclass
+class GraphArrays:
+    """The dense arrays a scene-graph policy holds, over the goal vocabulary (inserted categories
+    have no edges)."""
+
+    adjacency: np.ndarray
+    """(R + 1, V, V) one channel per room type, then the self connection."""
+    relations: np.ndarray
+    """(V, V, 7) object relations (b relative to a)."""
+    zones: np.ndarray
+    """(Z, V) zone centroids."""
+    zone_room: np.ndarray
+    """(Z,) room type index of each zone."""
+
+
+def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[str], *, source: str = "cooccurrence", fraction: float = 1.0, seed: int = 0) -> GraphArrays:
+    """Dense arrays of an HZG. ``source="cooccurrence"`` keeps one room-blind co-occurrence channel
+    (and the self channel), no relations and no zones; ``fraction`` < 1 keeps that share of every
+    edge set (the same seeded draw, so a smaller share is a subset of a larger one)."""
+    index = {c: i for i, c in enumerate(vocabulary)}
+    V, R = len(vocabulary), len(room_types)
+    keep = (lambda n: np.random.default_rng(seed).random(n) < fraction) if fraction < 1 else (lambda n: np.ones(n, bool))
+    adj = np.zeros((R + 1, V, V), np.float32)
+    rel = np.zeros((V, V, len(OBJECT_RELATIONS)), np.float32)
+    zones = np.zeros((0, V), np.float32)
+    zone_room = np.zeros(0, np.int64)
+    if source == "cooccurrence":
+        edges = graph["cooccurrence"]
+        for (a, b, v), k in zip(edges, keep(len(edges))):
+            if k:
+                adj[:R, index[a], index[b]] = v
+    else:
+        for r, name in enumerate(room_types):
+            edges = graph["adjacency"].get(name, [])
+            for (a, b, v), k in zip(edges, keep(len(edges))):
+                if k:
+                    adj[r, index[a], index[b]] = v
+        edges = graph["object_edges"]
+        for (a, b, name, v), k in zip(edges, keep(len(edges))):
+            if k:
+                rel[index[a], index[b], OBJECT_RELATIONS.index(name)] = v
+        cats = [index[c] for c in graph["categories"]]
+        z, zr = [], []
+        for r, name in enumerate(room_types):
+            for zone in graph["zones"].get(name, []):
+                row = np.zeros(V, np.float32)
+                row[cats] = zone["centroid"]
+                z.append(row)
+                zr.append(r)
+        if z:
+            zones, zone_room = np.stack(z), np.array(zr, np.int64)
+    adj[R] = np.eye(V, dtype=np.float32)
+    return GraphArrays(adj, rel, zones, zone_room)
+
+
+def draw_room_graph(graph: dict[str, Any], room: str, path: str | Path, *, top: int = 40) -> None:
+    """A picture of one room type's graph: its ``top`` strongest co-occurrence edges between
+    categories, each category coloured by the zone it is most frequent in."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import networkx as nx
+
+    if room not in graph["adjacency"]:
+        raise LangnavError(f"hzg picture: room type {room!r} has no graph; room types observed: {', '.join(sorted(graph['adjacency']))}")
+    edges = sorted((e for e in graph["adjacency"][room] if e[0] < e[1]), key=lambda e: -e[2])[:top]  # co-occurrence is symmetric
+    g = nx.Graph()
+    for a, b, v in edges:
+        if g.has_edge(a, b):
+            g[a][b]["weight"] = max(g[a][b]["weight"], v)
+        else:
+            g.add_edge(a, b, weight=v)
+    cats = graph["categories"]
+    zones = graph["zones"].get(room, [])
+    colour = {}
+    for n in g.nodes:
+        i = cats.index(n)
+        colour[n] = int(np.argmax([z["centroid"][i] for z in zones])) if zones else 0
+    fig, ax = plt.subplots(figsize=(8, 7))
+    pos = nx.spring_layout(g, seed=0, weight="weight")
+    nx.draw_networkx_edges(g, pos, ax=ax, width=[1 + 3 * g[a][b]["weight"] for a, b in g.edges], alpha=0.5)
+    nx.draw_networkx_nodes(g, pos, ax=ax, node_color=[colour[n] for n in g.nodes], cmap="tab10", vmin=0, vmax=9, node_size=500)
+    nx.draw_networkx_labels(g, pos, ax=ax, font_size=8)
+    ax.set_title(f"HZG, {room}: its {len(zones)} zones (colour: the zone an object is most frequent in)\nand its {len(edges)} strongest co-occurrences (width: strength)", fontsize=10)
+    ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
