@@ -385,7 +385,7 @@ def test_softspl_is_clipped_when_the_agent_walks_away(data):
 
 def test_empty_episode_list_gives_zeros(data):
     m = objectnav_metrics(data, [], [], np.zeros(0, dtype=bool))
-    assert m == {"n": 0, "SR": 0.0, "SPL": 0.0, "SoftSPL": 0.0, "DTS": 0.0}
+    assert m == {"n": 0, "SR": 0.0, "SPL": 0.0, "SoftSPL": 0.0, "DTS": 0.0, "SPL_long": 0.0, "n_long": 0}
 
 
 # ----- detector ------------------------------------------------------------------------------------
@@ -518,3 +518,31 @@ def test_confusion_partners_rejects_an_unknown_category(priors):
     text = str(err.value)
     assert "'sofa/unicorn'" in text and "unknown category 'unicorn'" in text
     assert all(c in text for c in cats)
+
+
+def test_spl_long_averages_only_episodes_whose_optimal_path_is_long(data):
+    """SPL_long is SPL over the episodes whose shortest path to success has more than 5 edges."""
+    from langnav.tasks.objectnav.metrics import LONG_STEPS, episode_metrics
+
+    eps = [e for split in ("val_seen", "val_unseen") for e in data.episodes[split]][:80]
+    world = data.world
+    best, hops = [], []
+    for e in eps:
+        s = world.scan_index(e.scan)
+        lo = int(world.offsets[s])
+        targets = data.success[(s, data.categories.index(e.category))] - lo
+        b = targets[np.argmin(world.scans[s].distances[e.start - lo, targets])]
+        best.append(lo + b)
+        hops.append(world.scans[s].hops[e.start - lo, b])
+    long = np.array(hops) > LONG_STEPS
+    assert long.any() and (~long).any()
+    # succeed on the short episodes only (straight to the nearest success viewpoint), fail the long ones
+    trajs = [np.array([e.start]) if lg else np.array([e.start, b]) for e, b, lg in zip(eps, best, long)]
+    stopped = np.ones(len(eps), dtype=bool)
+    per = episode_metrics(data, eps, trajs, stopped)
+    assert list(per["optimal_steps"]) == hops
+    m = objectnav_metrics(data, eps, trajs, stopped)
+    assert m["n_long"] == int(long.sum()) and m["SPL_long"] == 0.0 and m["SPL"] == pytest.approx((~long).mean())
+    trajs = [np.array([e.start, b]) if lg else np.array([e.start]) for e, b, lg in zip(eps, best, long)]
+    m = objectnav_metrics(data, eps, trajs, stopped)
+    assert m["SPL_long"] == pytest.approx(1.0) and m["SPL"] == pytest.approx(long.mean())

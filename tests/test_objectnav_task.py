@@ -28,7 +28,7 @@ def test_oracle_finds_every_goal_and_random_walk_rarely_does(task: ObjectNavTask
     assert oracle["SR"] == 1.0 and oracle["DTS"] == 0.0 and oracle["SPL"] > 0.999
     env, stopped = task.baseline("val_unseen", "random", rng)
     rand = task.score("val_unseen", env, stopped)
-    assert set(rand) == {"n", "SR", "SPL", "SoftSPL", "DTS"} and rand["SR"] < 0.6 and rand["DTS"] > 0
+    assert set(rand) == {"n", "SR", "SPL", "SoftSPL", "DTS", "SPL_long", "n_long"} and rand["SR"] < 0.6 and rand["DTS"] > 0
 
 
 def test_distance_table_matches_the_success_viewpoints(task: ObjectNavTask) -> None:
@@ -76,7 +76,7 @@ def test_tiny_ppo_run_and_eval_through_the_cli(tmp_path, capsys) -> None:
     code = main(["train", "objectnav", "--out", str(run), *sets, "--set", stage, "--set", "train.eval_every=1", "--reward", "dense", "--inputs", "full", "--detector", "gt"])
     assert code == 0
     m = json.loads((run / "metrics" / "val_unseen.json").read_text())
-    assert set(m) == {"n", "SR", "SPL", "SoftSPL", "DTS"} and m["n"] == 20
+    assert set(m) == {"n", "SR", "SPL", "SoftSPL", "DTS", "SPL_long", "n_long"} and m["n"] == 20
     out = tmp_path / "m.json"
     assert main(["eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", "val_unseen", "--metrics", str(out)]) == 0
     assert json.loads(out.read_text())["val_unseen"] == m

@@ -18,6 +18,8 @@ train:
   batch_size: 32
   optim: {lr: 7.0e-4, grad_clip: 0.5}
   select_metric: val_seen/SR
+  eval_every: 100      # iterations of 512 env steps (PPO's are 2,048)
+  checkpoint_every: 100
   stages:
     - name: a2c
       loop: mixed

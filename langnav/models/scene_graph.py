@@ -3,8 +3,10 @@
 Both extend :class:`~langnav.models.policy.CandidatePolicy` with a graph encoder over the
 detector's object *nodes* of the current panorama (:mod:`langnav.tasks.objectnav.detections`) and
 the heterogeneous zone graph (:mod:`langnav.tasks.objectnav.hzg`), held as buffers. Its outputs
-enter the actor-critic in three places: a per-candidate feature (the encoded nodes lying in the
-candidate's heading sector, pooled) added to the candidate's embedding, a graph embedding added to
+enter the actor-critic in three places: a per-candidate feature added to the candidate's embedding
+(the encoded nodes lying in the candidate's heading sector, averaged, and the strongest tie of
+any of them to the goal: the graph's weight between the two categories for the GCN, the relation
+head's seven predicted relations for RTNet), a graph embedding added to
 the goal embedding (so it reaches the recurrent cell, the STOP head and the critic), and a scalar
 of that embedding added to the value.
 
@@ -168,9 +170,12 @@ class SceneGraphPolicy(CandidatePolicy):
                 self.decoder_mlp = nn.Sequential(nn.Linear(2 * d, 2 * d), nn.ReLU(), nn.Linear(2 * d, d))
             self.relation_head = nn.Linear(d, self.relations.shape[-1])
             out_dim = d
-        self.to_cand = nn.Linear(out_dim, h)
+        self.to_cand = nn.Linear(out_dim + (1 if config.graph == "gcn" else self.relations.shape[-1]), h)
         self.to_goal = nn.Linear(2 * out_dim, h)
         self.to_value = nn.Linear(2 * out_dim, 1)
+        for layer in (self.to_cand, self.to_goal, self.to_value):  # the fusion starts as the plain actor-critic and learns to use the graph
+            nn.init.zeros_(layer.weight)
+            nn.init.zeros_(layer.bias)
 
     # ----- the graph -----------------------------------------------------------------------------
     def room_graph(self, bag: torch.Tensor) -> torch.Tensor:
@@ -195,14 +200,16 @@ class SceneGraphPolicy(CandidatePolicy):
         B, V = cat.shape[0], self.glove.shape[0]
         mask = cat >= 0
         safe = cat.clamp(min=0)
-        bag = torch.zeros(B, V).scatter_(1, safe, mask.float())
+        bag = torch.zeros(B, V).scatter_reduce_(1, safe, mask.float(), reduce="amax")  # padding (clamped to 0) must not erase category 0
         graph = self.room_graph(bag)
         if self.kind == "gcn":
-            nodes, emb, extra = self._gcn(safe, mask, feat, goal, graph)
+            nodes, prior, emb, extra = self._gcn(safe, mask, feat, goal, graph)
         else:
-            nodes, emb, extra = self._rtnet(safe, mask, feat, goal, graph)
+            nodes, prior, emb, extra = self._rtnet(safe, mask, feat, goal, graph)
         cand = node_cand.reshape(B, -1, N)
-        per_cand = torch.bmm(cand, nodes)
+        inside = (cand > 0).unsqueeze(-1)  # (B, K, N, 1)
+        strongest = torch.where(inside, prior.unsqueeze(1), torch.zeros(())).amax(2)  # (B, K, P): the strongest tie to the goal in each candidate's sector
+        per_cand = torch.cat([torch.bmm(cand, nodes), strongest], -1)
         return per_cand.reshape(*lead, -1, per_cand.shape[-1]), emb.reshape(*lead, -1), extra
 
     def _gcn(self, cat, mask, feat, goal, graph):
@@ -219,7 +226,8 @@ class SceneGraphPolicy(CandidatePolicy):
         node = torch.gather(hdn, 1, cat.unsqueeze(-1).expand(-1, -1, hdn.shape[-1]))
         nodes = self.node_out(torch.cat([node, feat], -1)) * mask.unsqueeze(-1)
         pooled = nodes.sum(1) / mask.sum(1, keepdim=True).clamp(min=1)
-        return nodes, torch.cat([hdn[rows, goal], pooled], -1), None
+        tie = torch.gather(norm, 1, cat.unsqueeze(-1).expand(-1, -1, V)).gather(2, goal.view(B, 1, 1).expand(-1, N, 1))  # graph weight node -> goal
+        return nodes, tie * mask.unsqueeze(-1), torch.cat([hdn[rows, goal], pooled], -1), None
 
     def _rtnet(self, cat, mask, feat, goal, graph):
         B, N = cat.shape
@@ -261,7 +269,9 @@ class SceneGraphPolicy(CandidatePolicy):
         pooled = to_goal.sum(1) / mask.sum(1, keepdim=True).clamp(min=1)
         a = torch.cat([cat, cat[:, ia]], 1)
         b = torch.cat([goal.unsqueeze(1).expand(-1, N), cat[:, ib]], 1)
-        return to_goal, torch.cat([tokens[:, 0], pooled], -1), (self.relation_head(edges), a, b, q_mask)
+        logits = self.relation_head(edges)
+        prior = torch.sigmoid(logits[:, :N]) * mask.unsqueeze(-1)  # each node's predicted relations to the goal
+        return to_goal, prior, torch.cat([tokens[:, 0], pooled], -1), (logits, a, b, q_mask)
 
     def relation_loss(self, node_cat: torch.Tensor, node_feat: torch.Tensor, node_cand: torch.Tensor, goal_cat: torch.Tensor) -> torch.Tensor:
         """Binary cross-entropy of the relation head's logits against the HZG's relation strengths

@@ -11,7 +11,7 @@ reports), its depth reading and an image box:
   the image (seeded by house, viewpoint and view), since the detector mistook *something* there.
 
 Each viewpoint keeps its :data:`MAX_NODES` largest detections (sorted by share); a panorama of the
-procedural houses holds about 5 on average. Boxes are normalised to [0, 1] by the image size.
+procedural houses holds 14.4 on average once capped, and about two thirds have more than 16. Boxes are normalised to [0, 1] by the image size.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ the pose, and the room type of the viewpoint (the house annotation).
   co-occurrence-only ablation, the same counted over all observations regardless of room.
 
 Every count is kept when seen at least ``min_count`` (3) times and max–min normalised per channel
-(over all its entries, zeros included: a kept edge weighs count / max).
+(over all its entries, whose minimum is the 0 of a pair never seen: a kept edge weighs count / max).
 
 The file names the house set (the training houses) and the categories; a policy built on another
 house set or category list gets a :class:`LangnavError` naming both (:func:`check_hzg`).
@@ -139,15 +139,12 @@ def object_relation_counts(nodes, world, viewpoints: np.ndarray, num_categories:
     return counts
 
 
-def normalise(counts: np.ndarray, min_count: int, axis_channels: int = -1) -> np.ndarray:
-    """Counts below ``min_count`` dropped, then each channel (last axis) max–min normalised."""
+def normalise(counts: np.ndarray, min_count: int) -> np.ndarray:
+    """Counts below ``min_count`` dropped, then each channel (last axis) max–min normalised over
+    all its entries: the minimum is the 0 of an unseen pair, so a kept count weighs count / max."""
     kept = np.where(counts >= min_count, counts, 0).astype(np.float64)
-    flat = np.moveaxis(kept, axis_channels, 0).reshape(kept.shape[axis_channels], -1)
-    lo, hi = flat.min(1), flat.max(1)
-    scale = np.where(hi > lo, hi - lo, 1.0)
-    shape = [1] * kept.ndim
-    shape[axis_channels] = -1
-    return ((kept - lo.reshape(shape)) / scale.reshape(shape)).astype(np.float32)
+    hi = kept.reshape(-1, kept.shape[-1]).max(0) if kept.size else np.zeros(kept.shape[-1])
+    return (kept / np.where(hi > 0, hi, 1.0)).astype(np.float32)
 
 
 def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
@@ -267,16 +264,61 @@ def load_hzg(path: str | Path) -> dict[str, Any]:
     missing = [k for k in ("categories", "room_types", "houses", "zones", "zone_edges", "object_edges", "adjacency", "cooccurrence") if k not in graph]
     if missing:
         raise DataError(f"HZG file lacks {', '.join(missing)}", file=str(p))
+    fault = _fault(graph)
+    if fault:
+        raise DataError(f"not a valid HZG: {fault}", file=str(p))
     return graph
 
 
-def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], source: str) -> None:
-    """The HZG was built for these categories and training houses, else an error naming both."""
+def _fault(graph: dict[str, Any]) -> str | None:
+    """What is wrong inside an HZG dict (None: nothing)."""
+    cats, rooms = graph["categories"], graph["room_types"]
+    if not (isinstance(cats, list) and cats and all(isinstance(c, str) for c in cats)):
+        return "'categories' must be a non-empty list of names"
+    if not (isinstance(rooms, list) and all(isinstance(r, str) for r in rooms)):
+        return "'room_types' must be a list of names"
+    if not isinstance(graph["houses"], list):
+        return "'houses' must be a list of house names"
+    known, room_set = set(cats), set(rooms)
+
+    def weight(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= float(v) <= 1.0
+
+    for key in ("zones", "adjacency"):
+        if not isinstance(graph[key], dict):
+            return f"{key!r} must map room types to lists"
+        extra = sorted(set(graph[key]) - room_set)
+        if extra:
+            return f"{key!r} names room type {extra[0]!r}, which is not in 'room_types'"
+    for room, zones in graph["zones"].items():
+        for z, zone in enumerate(zones if isinstance(zones, list) else [None]):
+            if not isinstance(zone, dict) or not isinstance(zone.get("centroid"), list) or len(zone["centroid"]) != len(cats):
+                return f"zone {z} of {room!r} needs a 'centroid' of {len(cats)} values (one per category)"
+    checks = [("object_edges", graph["object_edges"], 4, OBJECT_RELATIONS)] + [(f"adjacency[{r!r}]", e, 3, None) for r, e in graph["adjacency"].items()] + [("cooccurrence", graph["cooccurrence"], 3, None)]
+    for name, edges, width, relations in checks:
+        if not isinstance(edges, list):
+            return f"{name!r} must be a list of edges"
+        for i, e in enumerate(edges):
+            if not isinstance(e, list) or len(e) != width:
+                return f"{name} edge {i} must be [a, b, {'relation, ' if relations else ''}weight], got {e!r}"
+            if e[0] not in known or e[1] not in known:
+                return f"{name} edge {i} names category {e[0] if e[0] not in known else e[1]!r}, which is not in 'categories'"
+            if relations and e[2] not in relations:
+                return f"{name} edge {i} has relation {e[2]!r}; relations: {', '.join(relations)}"
+            if not weight(e[-1]):
+                return f"{name} edge {i} has weight {e[-1]!r}, not a number in [0, 1]"
+    return None
+
+
+def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], source: str, room_types: list[str] | None = None) -> None:
+    """The HZG was built for these categories, room types and training houses, else an error naming both."""
     if list(graph["categories"]) != list(categories):
         theirs, ours = list(graph["categories"]), list(categories)
         diff = sorted(set(theirs) ^ set(ours))
         detail = f"differing: {', '.join(diff[:6])}" if diff else "same names in another order"
         raise LangnavError(f"{source}: the HZG was built for {len(theirs)} categories and this task has {len(ours)} ({detail}); rebuild it with `langnav data hzg` for this config")
+    if room_types is not None and list(graph["room_types"]) != list(room_types):
+        raise LangnavError(f"{source}: the HZG was built for room types {', '.join(graph['room_types'])} and this task has {', '.join(room_types)}; rebuild it with `langnav data hzg` for this config")
     if list(graph["houses"]) != list(houses):
         raise LangnavError(
             f"{source}: the HZG was built from houses {', '.join(graph['houses'][:4])}{' …' if len(graph['houses']) > 4 else ''} "
@@ -299,7 +341,7 @@ class GraphArrays:
     """(Z,) room type index of each zone."""
 
 
-def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[str], *, source: str = "cooccurrence", fraction: float = 1.0, seed: int = 0) -> GraphArrays:
+def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[str], *, source: str = "hzg", fraction: float = 1.0, seed: int = 0) -> GraphArrays:
     """Dense arrays of an HZG. ``source="cooccurrence"`` keeps one room-blind co-occurrence channel
     (and the self channel), no relations and no zones; ``fraction`` < 1 keeps that share of every
     edge set (the same seeded draw, so a smaller share is a subset of a larger one)."""

@@ -286,7 +286,7 @@ class ObjectNavTask(Task):
             if not path:
                 raise LangnavError(f"model.graph {self.config.model.graph!r} needs an HZG: build one with `langnav data hzg --out hzg.json` and give --set model.hzg=hzg.json")
             graph, source = load_hzg(path), str(path)
-        check_hzg(graph, list(self.categories), list(self.data.split_houses["train"]), source)
+        check_hzg(graph, list(self.categories), list(self.data.split_houses["train"]), source, self.room_types)
         self._hzg, self._hzg_source = graph, source
         return graph
 

@@ -1,0 +1,313 @@
+"""The scene-graph HZG on bad input: an HZG of another house set or category list, more zones than
+observations, a scene-graph policy without an HZG, files that are not HZGs, impossible layer
+settings, THDA with a scene graph and bad ``langnav data hzg`` flags each give one clear error
+naming the culprit; legitimate edge cases give a correct result."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+import torch
+
+from langnav.config import ConfigError, apply_overrides, parse_set
+from langnav.errors import DataError, LangnavError
+from langnav.tasks.objectnav.hzg import HZGConfig, build_hzg, check_hzg, graph_arrays, load_hzg, save_hzg
+from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+
+from .conftest import assert_clear_error, run_cli
+
+FAULT = "scene-graph HZG"
+TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
+GRAPH = ["model.graph_dim=16", "model.layers=1-1-4"]
+SETS = [x for kv in TINY for x in ("--set", kv)]
+OTHER_HOUSES = ["p9999h00000", "p9999h00001"]
+
+
+def _config(*extra: str) -> ObjectNavConfig:
+    return apply_overrides(ObjectNavConfig(), parse_set([*TINY, *extra]))
+
+
+def _graph_task(hzg: str = "", *extra: str, graph: str = "rtnet") -> ObjectNavTask:
+    t = ObjectNavTask(_config(*GRAPH, f"model.graph={graph}", f"model.hzg={hzg}", *extra))
+    t.setup(None)
+    return t
+
+
+@pytest.fixture(scope="module")
+def task() -> ObjectNavTask:
+    t = ObjectNavTask(_config())
+    t.setup(None)
+    return t
+
+
+@pytest.fixture(scope="module")
+def hzg(task):
+    return build_hzg(task, HZGConfig(k=2, walks_per_house=4, walk_steps=10))
+
+
+def _write(tmp_path, graph, name="hzg.json"):
+    path = tmp_path / name
+    save_hzg(graph, path)
+    return path
+
+
+# ----- another house set or category list ----------------------------------------------------------
+@pytest.mark.fault(FAULT, expect="error")
+def test_hzg_of_another_house_set_names_both_sets(task, hzg, tmp_path, capsys):
+    path = _write(tmp_path, dict(hzg, houses=OTHER_HOUSES))
+    ours = ", ".join(task.data.split_houses["train"])
+    with pytest.raises(LangnavError, match=rf"{re.escape(str(path))}: the HZG was built from houses {', '.join(OTHER_HOUSES)} but this task trains in {re.escape(ours)}: another house set"):
+        _graph_task(str(path)).build_model()
+    # the same through the CLI: one line, nothing written
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "objectnav", "--out", run, *SETS, "--set", "model.graph=gcn", "--set", f"model.hzg={path}"], capsys)
+    assert_clear_error(code, err, str(path), OTHER_HOUSES[0], ours, "langnav data hzg")
+    assert not (run / "checkpoints").exists()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_hzg_missing_a_category_names_both_counts_and_the_category(task, hzg, tmp_path):
+    cats = list(hzg["categories"])
+    gone = cats[-1]  # a consistent HZG of a house set without the last category
+    zones = {r: [dict(z, centroid=z["centroid"][:-1]) for z in zs] for r, zs in hzg["zones"].items()}
+    keep = lambda edges: [e for e in edges if gone not in e[:2]]  # noqa: E731
+    path = _write(tmp_path, dict(hzg, categories=cats[:-1], zones=zones, object_edges=keep(hzg["object_edges"]), cooccurrence=keep(hzg["cooccurrence"]),
+                                 adjacency={r: keep(e) for r, e in hzg["adjacency"].items()}))
+    n = len(cats)
+    with pytest.raises(LangnavError, match=rf"{re.escape(str(path))}: the HZG was built for {n - 1} categories and this task has {n} \(differing: {re.escape(cats[-1])}\)"):
+        _graph_task(str(path), graph="gcn").build_model()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_hzg_with_a_renamed_or_reordered_category(task, hzg):
+    cats = list(task.categories)
+    renamed = [*cats[:-1], "dragon"]
+    differing = ", ".join(sorted([cats[-1], "dragon"]))
+    with pytest.raises(LangnavError, match=rf"hzg.json: the HZG was built for {len(cats)} categories and this task has {len(cats)} \(differing: {re.escape(differing)}\); rebuild it with `langnav data hzg`"):
+        check_hzg(dict(hzg, categories=renamed), cats, list(hzg["houses"]), "hzg.json")
+    swapped = [cats[1], cats[0], *cats[2:]]
+    with pytest.raises(LangnavError, match=r"hzg.json: .*\(same names in another order\)"):
+        check_hzg(dict(hzg, categories=swapped), cats, list(hzg["houses"]), "hzg.json")
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_checkpoint_carrying_an_hzg_of_another_house_set(hzg, tmp_path):
+    """The HZG a checkpoint carries is checked too, and the error names the checkpoint."""
+    from langnav.checkpoints import save_checkpoint
+    from langnav.config import to_dict
+
+    path = _write(tmp_path, hzg)
+    t = _graph_task(str(path), graph="gcn")
+    extra = t.checkpoint_extra()
+    extra["hzg"] = dict(extra["hzg"], houses=OTHER_HOUSES)
+    ckpt = tmp_path / "gcn.pt"
+    save_checkpoint(ckpt, {"task": "objectnav", "model": t.build_model().state_dict(), "optim": {}, "state": {}, "config": to_dict(t.config), "extra": extra})
+    with pytest.raises(LangnavError, match=rf"{re.escape(str(ckpt))} \(its HZG\): the HZG was built from houses {OTHER_HOUSES[0]}"):
+        ObjectNavTask.from_checkpoint(ckpt)
+
+
+# ----- building ------------------------------------------------------------------------------------
+@pytest.mark.fault(FAULT, expect="error")
+def test_more_zones_than_observations_names_the_room_type(task):
+    with pytest.raises(LangnavError, match=r"k=500 zones per room type, but room type '[a-z ]+' has only \d+ distinct observations .* lower --k"):
+        build_hzg(task, HZGConfig(k=500, walks_per_house=2, walk_steps=5))
+    r = int(np.bincount(task.viewpoint_room[task.viewpoint_room >= 0]).argmax())
+    vp = np.flatnonzero(task.viewpoint_room == r)
+    vp = vp[np.isin(task.world.scan_of[vp], [task.world.scan_index(h) for h in task.data.split_houses["train"]])][:2]
+    with pytest.raises(LangnavError, match=rf"room type {task.room_types[r]!r} has only \d+ distinct observations \(24 in all\)"):
+        build_hzg(task, HZGConfig(k=25), (vp[:, None], np.zeros((2, 1))))
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_cli_more_zones_than_observations(tmp_path, capsys):
+    out = tmp_path / "hzg.json"
+    code, _, err = run_cli(["data", "hzg", "--out", out, "--k", "500", "--walks", "2", "--steps", "5", *SETS], capsys)
+    assert_clear_error(code, err, "k=500", "room type", "lower --k")
+    assert not out.exists() and not out.with_suffix(".png").exists()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_cli_picture_of_an_unobserved_room_type(tmp_path, capsys):
+    out = tmp_path / "hzg.json"
+    code, _, err = run_cli(["data", "hzg", "--out", out, "--k", "1", "--walks", "2", "--steps", "5", "--room", "throne room", *SETS], capsys)
+    assert_clear_error(code, err, "--room 'throne room'", "observed:")
+    assert not out.exists()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize(("flag", "value"), [("--k", "0"), ("--walks", "0"), ("--steps", "-3"), ("--min-count", "x"), ("--seed", "-1")])
+def test_cli_out_of_range_flag_is_a_usage_error(flag, value, tmp_path, capsys):
+    out = tmp_path / "hzg.json"
+    code, _, err = run_cli(["data", "hzg", "--out", out, flag, value], capsys)
+    assert code == 2
+    assert_clear_error(code, err, f"argument {flag}", value)
+    assert not out.exists()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_cli_without_out_is_a_usage_error(capsys):
+    code, _, err = run_cli(["data", "hzg", "--k", "2"], capsys)
+    assert code == 2 and "--out" in err
+
+
+# ----- no HZG, or a file that is not one ------------------------------------------------------------
+@pytest.mark.fault(FAULT, expect="error")
+def test_scene_graph_policy_without_an_hzg_says_how_to_build_one(tmp_path, capsys):
+    with pytest.raises(LangnavError, match=r"model.graph 'rtnet' needs an HZG: build one with `langnav data hzg --out hzg.json` and give --set model.hzg=hzg.json"):
+        _graph_task().build_model()
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "objectnav", "--out", run, *SETS, "--set", "model.graph=gcn"], capsys)
+    assert_clear_error(code, err, "model.graph 'gcn'", "langnav data hzg")
+    assert not (run / "checkpoints").exists()
+
+
+def _not_json(path):
+    path.write_text("{not json")
+
+
+def _binary(path):
+    path.write_bytes(b"\xff\xfe\x00\x81garbage")
+
+
+def _empty(path):
+    path.write_text("")
+
+
+def _a_list(path):
+    path.write_text("[1, 2, 3]")
+
+
+def _no_format(path):
+    path.write_text(json.dumps({"categories": [], "houses": []}))
+
+
+def _folder(path):
+    path.mkdir()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize(
+    ("make", "fault"),
+    [
+        (_not_json, "not an HZG JSON file"), (_binary, "not an HZG JSON file"), (_empty, "not an HZG JSON file"), (_folder, "not an HZG JSON file"),
+        (_a_list, "not an HZG file"), (_no_format, "not an HZG file"), (None, "no such HZG file"),
+    ],
+)  # fmt: skip
+def test_file_that_is_not_an_hzg_names_the_file(make, fault, tmp_path):
+    path = tmp_path / "hzg.json"
+    if make is not None:
+        make(path)
+    with pytest.raises(DataError, match=fault) as err:
+        load_hzg(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_hzg_lacking_keys_names_them(hzg, tmp_path):
+    partial = {k: v for k, v in hzg.items() if k not in ("zones", "adjacency")}
+    path = _write(tmp_path, partial)
+    with pytest.raises(DataError, match=r"HZG file lacks zones, adjacency") as err:
+        load_hzg(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_not_an_hzg_through_the_cli(tmp_path, capsys):
+    path = tmp_path / "hzg.json"
+    path.write_text("{not json")
+    code, _, err = run_cli(["train", "objectnav", "--out", tmp_path / "run", *SETS, "--set", "model.graph=rtnet", "--set", f"model.hzg={path}"], capsys)
+    assert_clear_error(code, err, str(path), "not an HZG JSON file")
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("edit", ["unknown category", "unknown relation", "short edge"])
+def test_hzg_with_malformed_edges_names_the_file(hzg, task, edit, tmp_path):
+    bad = json.loads(json.dumps(hzg))
+    cats = bad["categories"]
+    if edit == "unknown category":
+        bad["object_edges"].append(["dragon", cats[0], "near", 1.0])
+    elif edit == "unknown relation":
+        bad["object_edges"].append([cats[1], cats[0], "inside", 1.0])
+    else:
+        bad["cooccurrence"].append([cats[1]])
+    path = _write(tmp_path, bad)
+    with pytest.raises(DataError, match=str(path)):
+        graph = load_hzg(path)
+        for source in ("hzg", "cooccurrence"):
+            graph_arrays(graph, task.vocabulary, task.room_types, source=source)
+
+
+# ----- settings ------------------------------------------------------------------------------------
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("layers", ["1-x-4", "0-1-4", "1-1", "1-1-0", "six"])
+def test_bad_layer_counts_name_the_key(layers):
+    with pytest.raises(ConfigError, match=rf"'model.layers' must be 'E-D-H' with positive integers .*{layers!r}"):
+        ObjectNavTask(_config(f"model.layers={layers}"))
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_graph_width_not_divisible_by_heads_names_the_key():
+    with pytest.raises(ConfigError, match=r"'model.graph_dim' must be divisible by the 3 heads of layers '1-1-3', got 16"):
+        ObjectNavTask(_config("model.layers=1-1-3", "model.graph_dim=16"))
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize(("key", "value"), [("model.graph", "gat"), ("model.graph_source", "wordnet"), ("model.hzg_fraction", "0"), ("model.hzg_fraction", "1.5"), ("model.pair_nodes", "0"), ("model.graph_dropout", "1.5")])
+def test_out_of_range_graph_setting_names_the_key(key, value):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        ObjectNavTask(_config(f"{key}={value}"))
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_scene_graph_with_thda_is_refused_at_setup(hzg, tmp_path):
+    path = _write(tmp_path, hzg)
+    stage = "train.stages=[{name: thda, loop: on_policy, data: thda, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 8}}]"
+    t = ObjectNavTask(_config(*GRAPH, "model.graph=rtnet", f"model.hzg={path}", stage, "thda.layouts_per_house=2", "thda.episodes=10"))
+    with pytest.raises(LangnavError, match=r"model.graph 'rtnet' with THDA: inserted objects have no detection nodes; train the scene-graph policy without --thda"):
+        t.setup(None)
+
+
+# ----- legitimate edge cases ------------------------------------------------------------------------
+@pytest.mark.fault(FAULT, expect="result")
+def test_as_many_zones_as_distinct_observations(task):
+    """k equal to a room type's distinct observations: one zone per distinct bag, each of its count."""
+    r = int(np.bincount(task.viewpoint_room[task.viewpoint_room >= 0]).argmax())
+    train = [task.world.scan_index(h) for h in task.data.split_houses["train"]]
+    vp = np.flatnonzero((task.viewpoint_room == r) & np.isin(task.world.scan_of, train))[:1]
+    poses = (vp[:, None], np.zeros((1, 1)))
+    nodes = task.nodes
+    bags = {tuple(sorted({int(c) for c, v in zip(nodes.category[vp[0]], nodes.view[vp[0]]) if c >= 0 and v % 12 == s})) for s in range(12)}
+    g = build_hzg(task, HZGConfig(k=len(bags)), poses)
+    zones = g["zones"][task.room_types[r]]
+    assert len(zones) == len(bags) and sum(z["count"] for z in zones) == 12
+    assert {tuple(i for i, x in enumerate(z["centroid"]) if x > 0) for z in zones} == bags
+    assert all(set(z["centroid"]) <= {0.0, 1.0} for z in zones)  # each zone is one bag exactly
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_a_tiny_edge_fraction_and_the_cooccurrence_graph_still_act(hzg, tmp_path):
+    path = _write(tmp_path, hzg)
+    t = _graph_task(str(path), "model.hzg_fraction=0.01", "model.graph_source=cooccurrence")
+    model = t.build_model().eval()
+    assert model.zones.shape[0] == 0 and not model.relations.any()
+    live = t._new_live(model, 3)
+    starts, goals, heads = t.episode_arrays(t.splits["train"][:3])
+    obs = live["env"].reset(starts, heads)
+    t.begin_episodes(live, np.arange(3), starts, goals, heads)
+    x = t.inputs(obs, live)
+    with torch.no_grad():
+        out = model(model.initial_state(3), model.initial_prev(3), **x)
+    assert torch.isfinite(out.logits[x["action_mask"]]).all() and torch.isfinite(out.value).all()
+    loss = model.relation_loss(**{k: x[k] for k in ("node_cat", "node_feat", "node_cand", "goal_cat")})
+    assert torch.isfinite(loss)  # no relations: every soft label is 0, still a finite loss
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_room_types_never_observed_have_no_zones_and_zero_channels(task, hzg):
+    arrays = graph_arrays(hzg, task.vocabulary, task.room_types, source="hzg")
+    unseen = [r for r, name in enumerate(task.room_types) if name not in hzg["zones"]]
+    assert unseen and not np.isin(arrays.zone_room, unseen).any()
+    assert not arrays.adjacency[unseen].any()
