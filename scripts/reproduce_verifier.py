@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     first = results[("noisy", *GATE_VERIFIER, seeds[0])]["data"]["splits"]
     lines = [
         f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}.",
-        "Negatives: the final observations of the agent's failed episodes; positives: views showing the target within the success distance, matched by house and category.",
+        f"Negatives: the final observations of the agent's failed episodes ({'those that ended with STOP' if first['unseen'].get('negatives_truncated', 0) == 0 else 'failed STOPs and episodes cut by the step limit'}); positives: views showing the target within the success distance, matched by house and category.",
         f"Examples per split (seed {seeds[0]}, noisy agent): " + ", ".join(f"{s} {first[s]['n']} ({100 * first[s]['positive_share']:.0f} % positive)" for s in ("train", "val_seen", "unseen")) + " (reference: 4,433 train / 1,109 val).",
         *([f"Agents missing for some seeds (seed 0's agent used): {'; '.join(fallbacks)}."] if fallbacks else []),
         "",

@@ -332,9 +332,10 @@ def test_a_smaller_edge_fraction_keeps_a_subset_of_a_larger_one(task, hzg):
 
 # ----- the policies --------------------------------------------------------------------------------
 def _wake(model: SceneGraphPolicy, seed: int = 0) -> SceneGraphPolicy:
-    """Random weights in the fusion layers (they start at zero), so the graph reaches the outputs."""
+    """Open the fusion gates (they start at zero) with random fusion weights, so the graph reaches the outputs."""
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
+        model.gates.fill_(1.0)
         for layer in (model.to_cand, model.to_goal, model.to_value):
             layer.weight.copy_(0.3 * torch.randn(layer.weight.shape, generator=g))
     return model
@@ -601,6 +602,33 @@ def test_cli_builds_an_hzg_trains_rtnet_and_the_checkpoint_carries_it(tmp_path, 
     code = main(["eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", "val_seen", "--metrics", str(metrics)])
     assert code == 0, capsys.readouterr().err
     assert json.loads(metrics.read_text())["val_seen"]["n"] == 20
+    # learned exploration: the trained agent's greedy episodes are the log, in its own houses
+    learned = tmp_path / "learned.json"
+    code = main(["data", "hzg", "--out", str(learned), "--k", "1", "--walks", "3", "--agent", str(run / "checkpoints" / "best.pt")])
+    assert code == 0, capsys.readouterr().err
+    g2 = load_hzg(learned)
+    assert g2["exploration"] == "agent episodes" and g2["houses"] == graph["houses"] and g2["categories"] == graph["categories"]
+    assert 3 * len(g2["houses"]) <= g2["poses"] <= 3 * len(g2["houses"]) * 41 and g2["observations"] == 12 * g2["poses"]
+    assert main(["data", "hzg", "--out", str(tmp_path / "x.json"), "--agent", str(run / "checkpoints" / "best.pt"), "--set", "task.detector=gt"]) == 2
+    assert "give either --agent or --preset" in capsys.readouterr().err
+
+
+def test_trajectory_poses_are_the_episodes_viewpoints_and_headings(task):
+    from langnav.env import STOP, BatchNavEnv, EnvConfig
+
+    env = BatchNavEnv(task.world, None, EnvConfig(action_space="panoramic", max_steps=5, panorama=False))
+    starts = np.array([e.start for e in task.splits["train"][:3]])
+    obs = env.reset(starts, np.zeros(3))
+    heads = [env.heading.copy()]
+    for _ in range(3):
+        mask = obs["action_mask"].copy()
+        mask[:, STOP] = False
+        obs, _, _ = env.step(np.where(mask.any(1), mask.argmax(1), STOP))
+        heads.append(env.heading.copy())
+    poses = env.trajectory_poses()
+    for b, (vps, hs) in enumerate(poses):
+        assert np.array_equal(vps, env.trajectory_indices()[b]) and vps[0] == starts[b] and len(hs) == len(vps)
+        assert hs[-1] == pytest.approx(heads[-1][b])
 
 
 def test_checkpoint_extra_carries_the_hzg_and_check_checkpoint_takes_it(graph_tasks, task, tmp_path):

@@ -512,6 +512,13 @@ class BatchNavEnv:
         vps, _, _, length = self._trajectories.episodes()
         return np.split(vps, np.cumsum(length)[:-1])
 
+    def trajectory_poses(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per agent, (global viewpoints, headings) of its current episode, start first."""
+        self._require_started("trajectory_poses")
+        vps, heads, _, length = self._trajectories.episodes()
+        cut = np.cumsum(length)[:-1]
+        return list(zip(np.split(vps, cut), np.split(np.asarray(heads, np.float64), cut)))
+
     def trajectories(self) -> list[list[list]]:
         """Per agent, its current episode in the R2R results format ``[[viewpoint, heading, elevation], ...]``."""
         self._require_started("trajectories")

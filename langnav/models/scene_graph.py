@@ -173,9 +173,7 @@ class SceneGraphPolicy(CandidatePolicy):
         self.to_cand = nn.Linear(out_dim + (1 if config.graph == "gcn" else self.relations.shape[-1]), h)
         self.to_goal = nn.Linear(2 * out_dim, h)
         self.to_value = nn.Linear(2 * out_dim, 1)
-        for layer in (self.to_cand, self.to_goal, self.to_value):  # the fusion starts as the plain actor-critic and learns to use the graph
-            nn.init.zeros_(layer.weight)
-            nn.init.zeros_(layer.bias)
+        self.gates = nn.Parameter(torch.zeros(3))  # cand, goal, value: the fusion starts as the plain actor-critic (ReZero)
 
     # ----- the graph -----------------------------------------------------------------------------
     def room_graph(self, bag: torch.Tensor) -> torch.Tensor:
@@ -287,6 +285,6 @@ class SceneGraphPolicy(CandidatePolicy):
     def _encode(self, cand, cand_mask, goal, node_cat=None, node_feat=None, node_cand=None, goal_cat=None):
         c, g, pooled, _ = super()._encode(cand, cand_mask, goal)
         per_cand, emb, _ = self.graph_features(node_cat, node_feat, node_cand, goal_cat)
-        c = (c + self.to_cand(per_cand)) * cand_mask.unsqueeze(-1)
+        c = (c + self.gates[0] * self.to_cand(per_cand)) * cand_mask.unsqueeze(-1)
         pooled = c.sum(-2) / cand_mask.sum(-1, keepdim=True).clamp(min=1)
-        return c, g + self.to_goal(emb), pooled, self.to_value(emb).squeeze(-1)
+        return c, g + self.gates[1] * self.to_goal(emb), pooled, self.gates[2] * self.to_value(emb).squeeze(-1)

@@ -1,8 +1,9 @@
 """The heterogeneous zone graph (HZG): which objects go together where, learned from exploration.
 
 Built by ``langnav data hzg --out hzg.json`` from **exploration logs** of the training houses:
-random walks (``walks_per_house`` × ``walk_steps`` panoramic steps from random starts), or any log
-of (viewpoint, heading) poses (:func:`build_hzg`'s ``poses``). Every pose of a log yields 12
+random walks (``walks_per_house`` × ``walk_steps`` panoramic steps from random starts), a trained
+object-search agent's greedy episodes on training episodes (``--agent CKPT``: learned
+exploration), or any log of (viewpoint, heading) poses (:func:`build_hzg`'s ``poses`` / ``walks``). Every pose of a log yields 12
 *observations*, one per heading sector of its panorama (the sector's three elevations together):
 the bag of categories the detector reports there (:class:`~langnav.tasks.objectnav.detections.NodeTable`),
 the pose, and the room type of the viewpoint (the house annotation).
@@ -147,23 +148,30 @@ def normalise(counts: np.ndarray, min_count: int) -> np.ndarray:
     return (kept / np.where(hi > 0, hi, 1.0)).astype(np.float32)
 
 
-def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, Any]:
+def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None, walks: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, Any]:
     """The HZG (a JSON-ready dict) of a set-up object-search task's training houses, from random
-    walks (or ``poses`` = (viewpoints, headings) of shape (T, B), consecutive rows a walk)."""
+    walks, or ``poses`` = (viewpoints, headings) of shape (T, B) (B walks of T poses), or ``walks``
+    = a list of (viewpoints, headings) of any lengths (e.g. an agent's episodes)."""
     from sklearn.cluster import KMeans
 
     w, nodes = task.world, task.nodes
+    exploration = "random walks" if walks is None and poses is None else "given poses" if walks is None else "agent episodes"
     rng = np.random.default_rng(config.seed)
     houses = list(task.data.split_houses["train"])
-    if poses is None:
-        starts, scan_index = [], {sc.name: i for i, sc in enumerate(w.scans)}
-        for name in houses:
-            s = scan_index[name]
-            starts.append(int(w.offsets[s]) + rng.integers(int(w.sizes[s]), size=config.walks_per_house))
-        poses = random_walk_poses(w, np.concatenate(starts), config.walk_steps, rng)
-    vps, heads = poses
+    if walks is None:
+        if poses is None:
+            starts, scan_index = [], {sc.name: i for i, sc in enumerate(w.scans)}
+            for name in houses:
+                s = scan_index[name]
+                starts.append(int(w.offsets[s]) + rng.integers(int(w.sizes[s]), size=config.walks_per_house))
+            poses = random_walk_poses(w, np.concatenate(starts), config.walk_steps, rng)
+        walks = [(poses[0][:, b], poses[1][:, b]) for b in range(poses[0].shape[1])]
+    if not walks or not sum(len(v) for v, _ in walks):
+        raise LangnavError("hzg: the exploration log is empty")
+    flat = np.concatenate([np.asarray(v, np.int64) for v, _ in walks])
+    heads = np.concatenate([np.asarray(h, np.float64) for _, h in walks])
+    walk_id = np.repeat(np.arange(len(walks)), [len(v) for v, _ in walks])
     C, rooms = len(task.categories), list(task.room_types)
-    flat = vps.reshape(-1)
     bags = _sector_bags(nodes, flat, C)  # (P, 12, C)
     room = task.viewpoint_room[flat]  # (P,) room type index (-1: none)
     obs_bag = bags.reshape(-1, C)
@@ -198,15 +206,12 @@ def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | No
         np.add.at(zrel, (a[ok], b[ok], ZONE_RELATIONS.index(rel)), 1)
         if rel == "near":  # neighbouring sectors are also left / right of each other
             np.add.at(zrel, (a[ok], b[ok], ZONE_RELATIONS.index("right" if d == 1 else "left")), 1)
-    T, B = vps.shape
-    if T > 1:  # front: the sector faced before a move -> the sector faced after it
-        sector = (np.round(np.mod(heads, 2 * math.pi) / (2 * math.pi / NUM_HEADINGS)).astype(np.int64) % NUM_HEADINGS)
-        zg = zs.reshape(T, B, NUM_HEADINGS)
-        moved = vps[1:] != vps[:-1]
-        before = np.take_along_axis(zg[:-1], sector[:-1, :, None], 2)[..., 0]
-        after = np.take_along_axis(zg[1:], sector[1:, :, None], 2)[..., 0]
-        ok = moved & (before >= 0) & (after >= 0)
-        np.add.at(zrel, (before[ok], after[ok], ZONE_RELATIONS.index("front")), 1)
+    # front: the sector faced before a move of a walk -> the sector faced after it
+    sector = np.round(np.mod(heads, 2 * math.pi) / (2 * math.pi / NUM_HEADINGS)).astype(np.int64) % NUM_HEADINGS
+    step = np.flatnonzero((walk_id[1:] == walk_id[:-1]) & (flat[1:] != flat[:-1]))
+    before, after = zs[step, sector[step]], zs[step + 1, sector[step + 1]]
+    ok = (before >= 0) & (after >= 0)
+    np.add.at(zrel, (before[ok], after[ok], ZONE_RELATIONS.index("front")), 1)
     # object relations and adjacency
     orel = object_relation_counts(nodes, w, flat, C, config.near_m)
     pair = obs_bag[:, :, None] & obs_bag[:, None, :]
@@ -222,7 +227,7 @@ def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | No
     np.fill_diagonal(co, 0)
     return {
         "format": FORMAT, "version": VERSION, "categories": list(task.categories), "room_types": rooms, "houses": houses,
-        "settings": asdict(config), "observations": int(len(obs_bag)), "poses": int(len(flat)),
+        "settings": asdict(config), "exploration": exploration, "observations": int(len(obs_bag)), "poses": int(len(flat)),
         "object_relations": list(OBJECT_RELATIONS), "zone_relations": list(ZONE_RELATIONS),
         "zones": zones,
         "zone_edges": [[*zone_ids[a], *zone_ids[b], ZONE_RELATIONS[k], v] for a, b, k, v in _edges3(normalise(zrel, config.min_count)[:Z, :Z])],

@@ -6,7 +6,10 @@ annotations: :func:`~langnav.world.houses.perception.view_boxes` via the failure
 truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.episodes`), else 0.
 
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
-:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`): the final viewpoint and the view the
+:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — by default those that ended with
+STOP (``negatives``: the agent claimed success there; with ``all`` also the episodes the step limit
+cut, whose final views show the goal in only ~10 % of cases against ~55 % for failed STOPs, so they
+make the classes separable by the detector's reading alone) — the final viewpoint and the view the
 agent attends to there (``view``):
 
 * ``detected`` (default) — the view of the final panorama in which the agent's detector reports the
@@ -77,10 +80,15 @@ class VerifierDataConfig:
     """``agent``: the agent's detector (noisy or ground truth, as it was trained); ``gt``: ground truth."""
     view: Literal["detected", "faced"] = "detected"
     """The final observation's view (module docstring)."""
+    negatives: Literal["stopped", "all"] = "stopped"
+    """Which failed episodes give negatives: ``stopped`` — those that ended with STOP, where the
+    agent claimed success (what a verifier is asked to judge, and what the gate acts on); ``all`` —
+    also those cut by the step limit (their final views rarely show the goal at all, so they are
+    easy negatives that any detector reading separates)."""
     train_episodes: NonNegInt = 0
     """Episodes of the agent's train split rolled out (0: all of them)."""
-    unseen_episodes: PosInt = 1400
-    """Episodes rolled out in the unseen houses."""
+    unseen_episodes: PosInt = 4000
+    """Episodes rolled out in the unseen houses (4,000: about 500 failed STOPs of a trained agent)."""
     positives_per_negative: PosFloat = 1.0
     """Positives drawn per negative (matched by house and category)."""
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
@@ -249,10 +257,11 @@ class ExampleBuilder:
         geometry = self.task.geometry[viewpoints, views].astype(np.float32) if len(viewpoints) else np.zeros((0, self.task.geometry.shape[-1]), np.float32)
         return VerifierExamples(shares, geometry, targets, np.asarray(labels, np.int64), viewpoints, views, house, list(source), list(episode), list(mode))
 
-    def from_failures(self, rolled: Rolled, rule: str) -> tuple[VerifierExamples, dict[str, Any]]:
-        """Negatives: the final observations of the failed episodes (module docstring), with their modes."""
+    def from_failures(self, rolled: Rolled, rule: str, negatives: str = "stopped") -> tuple[VerifierExamples, dict[str, Any]]:
+        """Negatives: the final observations of the failed episodes (those that ended with STOP, or
+        ``negatives="all"`` of them; module docstring), with their modes."""
         task = self.task
-        failed = np.flatnonzero(~rolled.success)
+        failed = np.flatnonzero(~rolled.success & (rolled.stopped if negatives == "stopped" else True))
         views = attended_views(task, rolled.final[failed], rolled.goals[failed], rolled.faced[failed], rule)
         in_view = self.near(rolled.final[failed], views, rolled.goals[failed])
         keep = failed[~in_view]
@@ -262,7 +271,10 @@ class ExampleBuilder:
             rolled.final[keep], views[~in_view], rolled.goals[keep], np.zeros(len(keep)),
             ["failed_stop" if rolled.stopped[i] else "truncated" for i in keep], [rolled.episodes[i].episode_id for i in keep], modes,
         )  # fmt: skip
-        stats = {"episodes": len(rolled.episodes), "agent_SR": float(rolled.success.mean()), "failed": len(failed), "excluded_in_view": int(in_view.sum())}
+        stats = {
+            "episodes": len(rolled.episodes), "agent_SR": float(rolled.success.mean()), "failed": int((~rolled.success).sum()),
+            "failed_stop": int((~rolled.success & rolled.stopped).sum()), "excluded_in_view": int(in_view.sum()),
+        }  # fmt: skip
         return ex, stats
 
     def matched_positives(self, negatives: VerifierExamples, per_negative: float, rng: np.random.Generator) -> VerifierExamples:
@@ -300,7 +312,7 @@ def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierD
     stats: dict[str, dict[str, Any]] = {}
     out: dict[str, VerifierExamples] = {}
     for part, episodes in (("seen", train_eps), ("unseen", unseen_episodes(task, config.unseen_episodes, rng))):
-        negatives, rolled_stats = builder.from_failures(roll(task, model, episodes), config.view)
+        negatives, rolled_stats = builder.from_failures(roll(task, model, episodes), config.view, config.negatives)
         if not len(negatives):
             raise LangnavError(f"verifier data: the agent failed no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so there are no negatives; roll more episodes")
         positives = builder.matched_positives(negatives, config.positives_per_negative, rng)
