@@ -20,6 +20,8 @@ Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and wr
 + 10 points balanced accuracy; the gate raises the noisy-detector agent's SR).
 
     python scripts/reproduce_verifier.py --seeds 0,1,2 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
+    python scripts/reproduce_verifier.py --seeds 0,1,2 --runs runs/verifier_table_stopped --name verifier_table_failed_stops \
+        --set data.negatives=stopped --set data.depth_readings=true --set data.unseen_episodes=4000
 """
 
 from __future__ import annotations
@@ -65,13 +67,13 @@ def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, 
     raise SystemExit(f"no agent checkpoint {agent_runs / f'{AGENTS[detector]}_s{seed}'}/checkpoints/best.pt: train it with scripts/reproduce_objectnav.py")
 
 
-def train(detector: str, head: str, kind: str, seed: int, agent_runs: Path, runs: Path) -> dict:
+def train(detector: str, head: str, kind: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = ()) -> dict:
     """One verifier row and seed (skipped when its metrics exist): its unseen and val_seen metrics and data stats."""
     agent, used = agent_checkpoint(agent_runs, detector, seed)
     out = runs / f"{detector}_{head}_{kind}_s{seed}"
     if not (out / "metrics" / "unseen.json").exists():
         call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
-              "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", "--force"])  # fmt: skip
+              "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
     read = lambda name: json.loads((out / name).read_text())  # noqa: E731
     return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
 
@@ -95,13 +97,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=Path, default=Path("runs/verifier_table"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--jobs", type=int, default=1, help="runs at a time (each one torch thread)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="a verifier config override for every run, e.g. data.negatives=stopped (give each table its own --runs)")
+    p.add_argument("--name", default="verifier_table", help="file name of the table in --out-dir (default verifier_table)")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
     jobs = sorted({(det, head, kind, s) for _, det, head, kind, _ in ROWS for s in seeds})
     with ThreadPoolExecutor(args.jobs) as pool:
-        results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs), jobs)))
+        results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs, args.sets), jobs)))
     gate_jobs = [(s, a, k) for s in seeds for a, k in GATE_VARIANTS]
     with ThreadPoolExecutor(args.jobs) as pool:
         gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
@@ -117,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, s), r in results.items() if r["agent_seed"] != s})
     first = results[("noisy", *GATE_VERIFIER, seeds[0])]["data"]["splits"]
     lines = [
-        f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}.",
+        f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}" + (f"; settings: {', '.join(args.sets)}." if args.sets else "."),
         f"Negatives: the final observations of the agent's failed episodes ({'those that ended with STOP' if first['unseen'].get('negatives_truncated', 0) == 0 else 'failed STOPs and episodes cut by the step limit'}); positives: views showing the target within the success distance, matched by house and category.",
         f"Examples per split (seed {seeds[0]}, noisy agent): " + ", ".join(f"{s} {first[s]['n']} ({100 * first[s]['positive_share']:.0f} % positive)" for s in ("train", "val_seen", "unseen")) + " (reference: 4,433 train / 1,109 val).",
         *([f"Agents missing for some seeds (seed 0's agent used): {'; '.join(fallbacks)}."] if fallbacks else []),
@@ -161,9 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     lines += [f"- [{'x' if ok else ' '}] {name}" for name, ok in checks.items()]
     text = "\n".join(lines) + "\n"
     print(text)
-    (args.out_dir / "verifier_table.md").write_text(text)
+    (args.out_dir / f"{args.name}.md").write_text(text)
     clean = json.loads(json.dumps({"seeds": seeds, "table": table, "gate": gate_table, "checks": checks, "data": first}).replace("NaN", "null"))
-    (args.out_dir / "verifier_table.json").write_text(json.dumps(clean, indent=2) + "\n")
+    (args.out_dir / f"{args.name}.json").write_text(json.dumps(clean, indent=2) + "\n")
     return 0
 
 

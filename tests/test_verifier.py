@@ -132,6 +132,8 @@ def test_labels_match_the_house_annotations(task: VerifierTask) -> None:
             i = by_id[e]
             assert not rolled.success[i] and rolled.final[i] == v and views[i] == k and rolled.goals[i] == c
             assert s == ("failed_stop" if rolled.stopped[i] else "truncated")
+    for ex in task.splits.values():  # the default geometry input: the view's 15 values
+        assert np.array_equal(ex.geometry, at.geometry[ex.viewpoint, ex.view].astype(np.float32))
     # positives are matched to negatives by house and target (train and val_seen are one draw)
     for ex in (VerifierExamples.concat([task.splits["train"], task.splits["val_seen"]]), task.splits["unseen"]):
         neg = sorted((h, int(c)) for h, c, y in zip(ex.house, ex.target, ex.label) if y == 0)
@@ -224,6 +226,25 @@ def test_train_verifier_writes_the_metrics(run: Path, agent: Path, tmp_path: Pat
     m = json.loads((sge / "metrics" / "unseen.json").read_text())
     assert 0.0 <= m["balanced_accuracy"] <= 1.0 and json.loads((sge / "verifier_data.json").read_text())["splits"] == data["splits"]
     assert (sge / "log.csv").read_text().count("\n") == 2  # header and the one iteration
+
+
+def test_failed_stop_negatives_with_depth_readings(agent: Path, tmp_path: Path, capsys) -> None:
+    """``data.negatives=stopped`` keeps only failed STOPs; ``data.depth_readings`` adds every
+    category's depth reading to the geometry, and the gate of such a checkpoint feeds it the same."""
+    out = tmp_path / "stopped"
+    extra = ["data.negatives=stopped", "data.depth_readings=true", "data.unseen_episodes=120"]
+    assert main(["train", "verifier", "--agent", str(agent), "--out", str(out), *sets([*VERIFIER[1:], *extra])]) == 0, capsys.readouterr().err
+    data = json.loads((out / "verifier_data.json").read_text())["splits"]
+    for split in ("train", "unseen"):
+        assert data[split]["negatives_truncated"] == 0 and data[split]["negatives_failed_stop"] == data[split]["negatives"] > 0
+    from langnav.tasks.objectnav.verifier import load_verifier
+
+    loaded = load_verifier(out / "checkpoints" / "best.pt")
+    assert loaded.depth_readings and loaded.model.compress.in_features == 4 * (len(loaded.categories) + 1) + 15 + len(loaded.categories)
+    capsys.readouterr()
+    m = tmp_path / "gate.json"
+    assert main(["eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(out / "checkpoints" / "best.pt"), "--split", "val_seen", "--metrics", str(m)]) == 0, capsys.readouterr().err
+    assert "SR_without_gate" in json.loads(m.read_text())["val_seen"]
 
 
 # ----- the gate ----------------------------------------------------------------------------------------

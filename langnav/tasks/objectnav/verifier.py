@@ -5,7 +5,9 @@ training houses' episodes and over fresh episodes of the unseen houses; negative
 observations of its failed episodes, positives views that truly show the target within the success
 distance, matched to the negatives by house and category. Inputs come from the agent's detector,
 turned into class shares by ``data.input`` (``--input``: ``argmax``, ``sampled`` or ``weighted``;
-:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values. The class balance
+:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values (and with
+``data.depth_readings`` every category's depth reading there,
+:func:`~langnav.tasks.objectnav.verifier_data.view_geometry`). The class balance
 and the sources of the negatives go to ``RUN/verifier_data.json`` and the training log.
 
 **Models** (:mod:`langnav.models.verifier`, ``--head``): ``dot`` (default), ``concat``, ``sge``
@@ -60,7 +62,7 @@ from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, load_checkpoint, register_task
 from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
-from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data
+from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data, view_geometry
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
 
 GATE_ACTIONS = ("next_best", "explore")
@@ -173,7 +175,7 @@ class VerifierTask(Task):
         """A fresh verifier of ``model.head``."""
         from langnav.tasks.objectnav.task import GEOMETRY_DIM
 
-        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM)
+        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM + (len(self.categories) if self.config.data.depth_readings else 0))
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and the input layout (what the gate needs to read the checkpoint alone)."""
@@ -319,6 +321,8 @@ class LoadedVerifier:
     view: str
     semantics: SemanticsConfig
     path: str
+    depth_readings: bool = False
+    """Its geometry input holds every category's depth reading (``data.depth_readings``)."""
 
 
 def load_verifier(path: str | Path) -> LoadedVerifier:
@@ -331,7 +335,7 @@ def load_verifier(path: str | Path) -> LoadedVerifier:
     try:
         cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=str(path))
         categories = [str(c) for c in extra["categories"]]
-        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM)
+        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM + (len(categories) if cfg.data.depth_readings else 0))
         model.load_state_dict(ckpt["model"])
         kind, view = str(extra["input"]), str(extra["view"])
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
@@ -339,7 +343,7 @@ def load_verifier(path: str | Path) -> LoadedVerifier:
     if kind not in CONVERSIONS:
         raise LangnavError(f"{path}: unknown input conversion {kind!r}; conversions: {', '.join(CONVERSIONS)}")
     model.eval()
-    return LoadedVerifier(model, categories, kind, view, cfg.semantics, str(path))
+    return LoadedVerifier(model, categories, kind, view, cfg.semantics, str(path), cfg.data.depth_readings)
 
 
 class VerifierGate:
@@ -376,7 +380,7 @@ class VerifierGate:
         """(B,) bool: the verifier's probability that the goal is found in these views is at least
         the threshold (0.5: its argmax)."""
         shares = np.sqrt(np.maximum(self.semantics.views(viewpoints, views, self.verifier.input), 0.0)).astype(np.float32)
-        geometry = self.task.geometry[viewpoints, views].astype(np.float32)
+        geometry = view_geometry(self.task, viewpoints, views, self.verifier.depth_readings)
         with torch.no_grad():
             logits = self.verifier.model(torch.from_numpy(shares), torch.from_numpy(geometry), torch.from_numpy(np.asarray(goals, np.int64)))
         return (logits.softmax(1)[:, 1] >= self.threshold).numpy()

@@ -6,11 +6,10 @@ annotations: :func:`~langnav.world.houses.perception.view_boxes` via the failure
 truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.episodes`), else 0.
 
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
-:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — by default those that ended with
-STOP (``negatives``: the agent claimed success there; with ``all`` also the episodes the step limit
-cut, whose final views show the goal in only ~10 % of cases against ~55 % for failed STOPs, so they
-make the classes separable by the detector's reading alone) — the final viewpoint and the view the
-agent attends to there (``view``):
+:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
+stopped`` only those that ended with STOP (where the agent claimed success; the episodes the step
+limit cut have final views that show the goal in only ~10 % of cases, against ~55 % for failed
+STOPs) — the final viewpoint and the view the agent attends to there (``view``):
 
 * ``detected`` (default) — the view of the final panorama in which the agent's detector reports the
   largest share of the goal; the view the agent faces when it reports none. In the panoramic action
@@ -80,15 +79,20 @@ class VerifierDataConfig:
     """``agent``: the agent's detector (noisy or ground truth, as it was trained); ``gt``: ground truth."""
     view: Literal["detected", "faced"] = "detected"
     """The final observation's view (module docstring)."""
-    negatives: Literal["stopped", "all"] = "stopped"
-    """Which failed episodes give negatives: ``stopped`` — those that ended with STOP, where the
-    agent claimed success (what a verifier is asked to judge, and what the gate acts on); ``all`` —
-    also those cut by the step limit (their final views rarely show the goal at all, so they are
-    easy negatives that any detector reading separates)."""
+    negatives: Literal["all", "stopped"] = "all"
+    """Which failed episodes give negatives: ``all`` — every failed episode, also those cut by the
+    step limit; ``stopped`` — only those that ended with STOP, where the agent claimed success
+    (what a gate acts on). The step-limit endings' final views rarely show the goal (~10 % against
+    ~55 % for failed STOPs), so ``all`` holds many easy negatives; ``scripts/reproduce_verifier.py``
+    measures both."""
+    depth_readings: bool = False
+    """Add to the view's 15 geometry values every category's depth reading there
+    (:func:`view_geometry`): what tells an object within the success distance from one just beyond it."""
     train_episodes: NonNegInt = 0
     """Episodes of the agent's train split rolled out (0: all of them)."""
-    unseen_episodes: PosInt = 4000
-    """Episodes rolled out in the unseen houses (4,000: about 500 failed STOPs of a trained agent)."""
+    unseen_episodes: PosInt = 1400
+    """Episodes rolled out in the unseen houses (``negatives: stopped`` wants more: 4,000 give a
+    trained agent's ~200–500 failed STOPs)."""
     positives_per_negative: PosFloat = 1.0
     """Positives drawn per negative (matched by house and category)."""
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
@@ -104,7 +108,8 @@ class VerifierExamples:
     shares: dict[str, np.ndarray]
     """Per conversion, (N, C + 1) square roots of the view's class shares (background last)."""
     geometry: np.ndarray
-    """(N, 15) the view's geometry values (task.geometry)."""
+    """(N, 15) the view's geometry values (task.geometry), then with ``depth_readings`` the depth
+    reading of each category's detection there (N, 15 + C; :func:`view_geometry`)."""
     target: np.ndarray
     """(N,) target category index."""
     label: np.ndarray
@@ -154,6 +159,23 @@ class VerifierExamples:
             "negatives_failed_stop": sources.count("failed_stop"), "negatives_truncated": sources.count("truncated"),
             "negatives_false_detection": modes.count("false_detection"),
         }  # fmt: skip
+
+
+def geometry_dim(task: ObjectNavTask, depth_readings: bool = False) -> int:
+    """Values per view of :func:`view_geometry`."""
+    return task.geometry.shape[-1] + (task.proximity.shape[-1] if depth_readings else 0)
+
+
+def view_geometry(task: ObjectNavTask, viewpoints: np.ndarray, views: np.ndarray, depth_readings: bool = False) -> np.ndarray:
+    """(B, 15) the geometry of each view — surfaces, door gaps, depth histogram, mean and minimum
+    depth — and with ``depth_readings`` (B, 15 + C), per category, the depth reading of the
+    detector's detection there as a proximity ``1 / (1 + d)`` (0: none): the depth under each
+    category's mask."""
+    viewpoints, views = np.asarray(viewpoints, np.int64), np.asarray(views, np.int64)
+    if not len(viewpoints):
+        return np.zeros((0, geometry_dim(task, depth_readings)), np.float32)
+    parts = [task.geometry[viewpoints, views]] + ([task.proximity[viewpoints, views]] if depth_readings else [])
+    return np.concatenate(parts, -1).astype(np.float32)
 
 
 def attended_views(task: ObjectNavTask, viewpoints: np.ndarray, goals: np.ndarray, faced: np.ndarray, rule: str) -> np.ndarray:
@@ -229,8 +251,8 @@ class ExampleBuilder:
         analysis: the failure analysis of the task (its ground truth labels the views).
     """
 
-    def __init__(self, task: ObjectNavTask, semantics: TaskSemantics, analysis: FailureAnalysis) -> None:
-        self.task, self.semantics, self.analysis = task, semantics, analysis
+    def __init__(self, task: ObjectNavTask, semantics: TaskSemantics, analysis: FailureAnalysis, depth_readings: bool = False) -> None:
+        self.task, self.semantics, self.analysis, self.depth_readings = task, semantics, analysis, depth_readings
         self.radius = task.config.data.success_distance_m
 
     def near(self, viewpoints: np.ndarray, views: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -254,10 +276,10 @@ class ExampleBuilder:
         shares = {k: np.sqrt(np.maximum(self.semantics.views(viewpoints, views, k), 0.0)).astype(np.float32) for k in CONVERSIONS}
         names = self.task.world.scan_names
         house = [names[int(s)] for s in self.task.world.scan_of[viewpoints]]
-        geometry = self.task.geometry[viewpoints, views].astype(np.float32) if len(viewpoints) else np.zeros((0, self.task.geometry.shape[-1]), np.float32)
+        geometry = view_geometry(self.task, viewpoints, views, self.depth_readings)
         return VerifierExamples(shares, geometry, targets, np.asarray(labels, np.int64), viewpoints, views, house, list(source), list(episode), list(mode))
 
-    def from_failures(self, rolled: Rolled, rule: str, negatives: str = "stopped") -> tuple[VerifierExamples, dict[str, Any]]:
+    def from_failures(self, rolled: Rolled, rule: str, negatives: str = "all") -> tuple[VerifierExamples, dict[str, Any]]:
         """Negatives: the final observations of the failed episodes (those that ended with STOP, or
         ``negatives="all"`` of them; module docstring), with their modes."""
         task = self.task
@@ -305,7 +327,7 @@ def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierD
     """The examples of every split (:data:`SPLITS`) and their statistics (class balance, episodes,
     the agent's SR on them, negatives left out)."""
     rng = np.random.default_rng(config.seed)
-    builder = ExampleBuilder(task, semantics, analysis)
+    builder = ExampleBuilder(task, semantics, analysis, config.depth_readings)
     train_eps = list(task.splits["train"])
     if config.train_episodes:
         train_eps = train_eps[: config.train_episodes]
