@@ -76,57 +76,77 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
     p.add_argument("--rows", default="", help="comma-separated row keys to run (default: all)")
+    p.add_argument("--report", action="store_true", help="train nothing: the table of the finished runs (each row over the seeds it has)")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = [r for r in ROWS if not args.rows or r[1] in args.rows.split(",")]
     args.runs.mkdir(parents=True, exist_ok=True)
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    hzg = build_hzg(args.runs)
+    hzg = None if args.report else build_hzg(args.runs)
 
     jobs = [(key, flags, seed) for seed in seeds for _, key, flags in rows]
-    with ThreadPoolExecutor(args.jobs) as pool:
-        folders = dict(zip([(k, s) for k, _, s in jobs], pool.map(lambda j: train(j[0], j[1], j[2], args.runs, hzg), jobs)))
+    if args.report:  # no training: every row over the seeds whose runs are finished
+        jobs = [(k, f, s) for k, f, s in jobs if (args.runs / f"{k}_s{s}" / "checkpoints" / "best.pt").exists() and (args.runs / f"{k}_s{s}" / "metrics" / "val_unseen.json").exists()]
+        folders = {(k, s): args.runs / f"{k}_s{s}" for k, _, s in jobs}
+    else:
+        with ThreadPoolExecutor(args.jobs) as pool:
+            folders = dict(zip([(k, s) for k, _, s in jobs], pool.map(lambda j: train(j[0], j[1], j[2], args.runs, hzg), jobs)))
     with ThreadPoolExecutor(args.jobs) as pool:
         metrics = dict(zip(folders, pool.map(evaluate, folders.values())))
+    have = {key: [s for s in seeds if (key, s) in metrics] for _, key, _ in rows}
+    rows = [r for r in rows if have[r[1]]]
 
     def vals(key: str, split: str, m: str) -> list[float]:
-        return [float(metrics[(key, s)][split][m]) for s in seeds]
+        return [float(metrics[(key, s)][split][m]) for s in have[key]]
 
     def minutes(key: str) -> list[float]:
-        return [float((folders[(key, s)] / "wall_s.txt").read_text()) / 60 for s in seeds if (folders[(key, s)] / "wall_s.txt").exists()]
+        return [float((folders[(key, s)] / "wall_s.txt").read_text()) / 60 for s in have[key] if (folders[(key, s)] / "wall_s.txt").exists()]
 
     first = metrics[next(iter(metrics))]
     lines = [
         f"Scene-graph object search on the unseen `{UNSEEN}` houses ({first[UNSEEN]['n']} episodes, {first[UNSEEN]['n_long']} with an optimal path "
-        f"longer than 5 steps): mean [95 % bootstrap CI] over seeds {args.seeds}; `{SEEN}` = training houses, held-out starts; best checkpoint by "
-        "val_seen SR. Every row: `--preset rtnet` (the reference's reward, PPO, 400,000 env steps) with one change.",
+        f"longer than 5 steps): mean [95 % bootstrap CI] over seeds (the last column says which); `{SEEN}` = training houses, held-out starts; best "
+        "checkpoint by val_seen SR. Every row: `--preset rtnet` (the reference's reward, PPO, 400,000 env steps) with one change. Minutes: "
+        "wall time of one training run, one torch thread, two runs side by side on the 2 cores.",
         "",
-        "| model | unseen SR | unseen SPL | unseen SPL (optimal > 5 steps) | train SR | minutes per run |",
-        "|---|---|---|---|---|---|",
+        "| model | unseen SR | unseen SPL | unseen SPL (optimal > 5 steps) | train SR | minutes per run | seeds |",
+        "|---|---|---|---|---|---|---|",
     ]
     table = {}
     for label, key, _ in rows:
-        cells = [cell(vals(key, sp, m)) for sp, m in COLUMNS]
+        cells = [cell(vals(key, sp, m), single=True) for sp, m in COLUMNS]
         mins = minutes(key)
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {np.mean(mins):.1f} |" if mins else f"| {label} | " + " | ".join(cells) + " | — |")
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {np.mean(mins):.1f} | " if mins else f"| {label} | " + " | ".join(cells) + " | — | ")
+        lines[-1] += ",".join(str(s) for s in have[key]) + " |"
         table[key] = {f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(vals(key, sp, m)))) for sp, m in COLUMNS}
         table[key]["minutes"] = float(np.mean(mins)) if mins else None
+        table[key]["seeds"] = have[key]
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "scene_graph_table.md").write_text(text + "\n")
     (args.out_dir / "scene_graph_table.json").write_text(json.dumps({"seeds": seeds, "rows": table}, indent=2) + "\n")
 
     keys = {key for _, key, _ in rows}
-    print("\nTargets:")
+
+    def common(*ks: str) -> list[int]:
+        """The seeds every one of these rows has (comparisons are made on them only)."""
+        return [s for s in seeds if all((k, s) in metrics for k in ks)]
+
+    def mean_on(key: str, on: list[int]) -> float:
+        return float(np.mean([metrics[(key, s)][UNSEEN]["SR"] for s in on]))
+
+    print("\nTargets (each comparison on the seeds both rows have):")
     if {"rtnet", "none"} <= keys:
-        a, b = np.mean(vals("rtnet", UNSEEN, "SR")), np.mean(vals("none", UNSEEN, "SR"))
-        print(f"  HZG + RTNet beats no graph on unseen SR: {a:.3f} vs {b:.3f} ({a - b:+.3f}) -> {'holds' if a > b else 'does not hold'}")
+        on = common("rtnet", "none")
+        a, b = mean_on("rtnet", on), mean_on("none", on)
+        print(f"  HZG + RTNet beats no graph on unseen SR (seeds {on}): {a:.3f} vs {b:.3f} ({a - b:+.3f}) -> {'holds' if a > b else 'does not hold'}")
     fr = [k for k in ("hzg25", "hzg50", "hzg75", "rtnet") if k in keys]
     if len(fr) > 1:
-        sr = [np.mean(vals(k, UNSEEN, "SR")) for k in fr]
+        on = common(*fr)
+        sr = [mean_on(k, on) for k in fr]
         slope = np.polyfit([{"hzg25": 0.25, "hzg50": 0.5, "hzg75": 0.75, "rtnet": 1.0}[k] for k in fr], sr, 1)[0]
         worse = [f"{fr[i + 1]} < {fr[i]}" for i in range(len(fr) - 1) if sr[i + 1] < sr[i]]
-        print(f"  more graph is not worse: SR {' / '.join(f'{k} {v:.3f}' for k, v in zip(fr, sr))}; slope {slope:+.3f} per unit of graph "
+        print(f"  more graph is not worse (seeds {on}): SR {' / '.join(f'{k} {v:.3f}' for k, v in zip(fr, sr))}; slope {slope:+.3f} per unit of graph "
               f"-> {'holds' if slope >= 0 else 'does not hold'}{' (but ' + ', '.join(worse) + ')' if worse and slope >= 0 else ''}")
     budget = [m for key in keys for m in minutes(key)]
     if budget:
