@@ -233,23 +233,35 @@ class ObjectNavTask(Task):
         self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
 
     def _scene_nodes(self, houses, store, used: set[str]) -> None:
-        """The detection nodes of every viewpoint (:mod:`~langnav.tasks.objectnav.detections`) and
-        the room type of every viewpoint (−1 outside the houses used)."""
-        from langnav.tasks.objectnav.detections import house_nodes, stack_tables
-
-        w, index = self.world, {c: k for k, c in enumerate(self.categories)}
+        """The room type of every viewpoint (−1 outside the houses used); the detection nodes
+        (:attr:`nodes`) are built on first use, as only scene-graph policies and the HZG read them."""
+        w = self.world
         rooms = {r: k for k, r in enumerate(self.room_types)}
         self.viewpoint_room = np.full(w.num_viewpoints, -1, np.int64)
-        parts = []
+        self._node_houses = []
         by_name = {h.name: h for h in houses}
         for s, scan in enumerate(w.scans):
             if scan.name not in used:
                 continue
             house, lo = by_name[scan.name], int(w.offsets[s])
-            rows = slice(lo, lo + scan.num_viewpoints)
-            self.viewpoint_room[rows] = [rooms[house.room_type(i)] for i in range(scan.num_viewpoints)]
-            parts.append((lo, house_nodes(house, store.boxes(scan.name), self.detections[rows], self.proximity[rows], index, seed=self.config.task.detector_settings.seed)))
-        self.nodes = stack_tables(parts, w.num_viewpoints)
+            self.viewpoint_room[lo : lo + scan.num_viewpoints] = [rooms[house.room_type(i)] for i in range(scan.num_viewpoints)]
+            self._node_houses.append((lo, house, store.boxes(scan.name)))
+        self._nodes = None
+
+    @property
+    def nodes(self):
+        """The detection nodes of every viewpoint (:class:`~langnav.tasks.objectnav.detections.NodeTable`,
+        empty outside the houses used; built once)."""
+        if self._nodes is None:
+            from langnav.tasks.objectnav.detections import house_nodes, stack_tables
+
+            index, seed = {c: k for k, c in enumerate(self.categories)}, self.config.task.detector_settings.seed
+            parts = []
+            for lo, house, boxes in self._node_houses:
+                rows = slice(lo, lo + house.scan.num_viewpoints)
+                parts.append((lo, house_nodes(house, boxes, self.detections[rows], self.proximity[rows], index, seed=seed)))
+            self._nodes = stack_tables(parts, self.world.num_viewpoints)
+        return self._nodes
 
     def eval_splits(self) -> list[str]:
         """val_seen (training houses) and val_unseen (unseen houses)."""
