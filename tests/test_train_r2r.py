@@ -294,7 +294,7 @@ def test_teacher_then_student_stages(tmp_path: Path):
 
 def test_unknown_feedback_fails(tmp_path: Path):
     cfg = tiny_config(stages=(("odd", 5, "sideways"),))
-    with pytest.raises(LangnavError, match=r"'train\.stages\[0\]\.feedback' must be one of 'teacher', 'student', 'mix', got 'sideways'"):
+    with pytest.raises(LangnavError, match=r"'train\.stages\[0\]\.feedback' must be one of 'teacher', 'student', 'mix', 'il_rl', got 'sideways'"):
         Trainer(R2RFollowerTask(cfg), tmp_path, command=["x"]).fit()  # the task constructor validates its config
 
 

@@ -51,6 +51,10 @@ class FollowerConfig:
     visited_flag: bool = True
     """Add to each candidate a flag for "already stood there in this episode" (the agent's own
     memory of its path; it helps most when the features cannot tell places apart)."""
+    progress_monitor: bool = False
+    """A progress-monitor head (Ma et al. 2019): from the instruction-attended context and the
+    state it predicts the normalised progress towards the goal, 1 − d_t / d_0, in [−1, 1]
+    (``extras["progress"]``); trained as the ``progress`` loss term."""
 
 
 class Follower(nn.Module):
@@ -65,6 +69,7 @@ class Follower(nn.Module):
         *,
         embeddings: torch.Tensor | None = None,
         freeze_embeddings: bool = False,
+        critic: bool = False,
     ) -> None:
         super().__init__()
         self.config = config
@@ -90,6 +95,9 @@ class Follower(nn.Module):
         self.attn_out = nn.Linear(2 * c.hidden, c.hidden)
         self.drop = nn.Dropout(c.dropout)
         self.cand_score = nn.Linear(c.hidden, c.view_dim, bias=False)
+        # A value head (IL + RL stages) and the progress monitor read the attended state.
+        self.critic = nn.Sequential(nn.Linear(c.hidden, c.hidden // 2), nn.ReLU(), nn.Linear(c.hidden // 2, 1)) if critic else None
+        self.progress = nn.Linear(2 * c.hidden, 1) if c.progress_monitor else None
 
     def encode(self, tokens: torch.Tensor, lengths: torch.Tensor):
         """Encode instructions: (context, mask, initial state)."""
@@ -123,8 +131,9 @@ class Follower(nn.Module):
         Returns:
             logits (B, A) with invalid actions at −inf, the new (h, c) state, and extras
             ``options``: the per-action projected features (B, A, view_dim) to feed back as the
-            next previous action (panoramic; an empty tensor for low-level), and ``attended``:
-            the instruction-attended state (B, hidden) that auxiliary heads read.
+            next previous action (panoramic; an empty tensor for low-level), ``attended``: the
+            instruction-attended state (B, hidden) that auxiliary heads read, and with the
+            progress monitor ``progress`` (B,) in [−1, 1]. ``value`` (B,) when built with a critic.
         """
         h, c = state
         views = self.view_proj(torch.cat([panorama, view_angles], dim=-1))
@@ -146,4 +155,8 @@ class Follower(nn.Module):
             options = torch.empty(0, device=h.device)
             logits = self.logits(h_tilde)
         logits = logits.masked_fill(~action_mask, float("-inf"))
-        return StepOutput(logits, (h, c), extras={"options": options, "attended": h_tilde})
+        extras = {"options": options, "attended": h_tilde}
+        if self.progress is not None:
+            extras["progress"] = torch.tanh(self.progress(torch.cat([attended, h], dim=-1))).squeeze(1)
+        value = self.critic(h_tilde).squeeze(1) if self.critic is not None else None
+        return StepOutput(logits, (h, c), value=value, extras=extras)

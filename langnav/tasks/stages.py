@@ -99,9 +99,13 @@ class StageConfig:
     env_steps: NonNegInt = 0
     """On-policy stages: end the stage once this many env steps were collected (summed over DD-PPO
     ranks) instead of after ``iterations`` (0: use ``iterations``)."""
-    feedback: Literal["teacher", "student", "mix"] = "teacher"
+    feedback: Literal["teacher", "student", "mix", "il_rl"] = "teacher"
     """How the agent acts while learning: ``"teacher"`` forcing, ``"student"`` (sample from the
-    policy, teacher labels every step), ``"mix"`` (teacher with probability ``teacher_prob``)."""
+    policy, teacher labels every step), ``"mix"`` (teacher with probability ``teacher_prob``), or
+    ``"il_rl"`` (the R2R follower: teacher forcing for the ``imitation`` term plus a sampled
+    rollout for advantage actor-critic terms ``policy`` / ``value`` / ``entropy``, each iteration,
+    as R2R-EnvDrop trains; ``ppo.gamma``, ``value_coef``, ``entropy_coef`` and
+    ``normalize_advantage`` apply)."""
     teacher_prob: Probability = 0.5
     """Probability of following the teacher in ``mix`` feedback."""
     lr_scale: PosFloat = 1.0

@@ -33,6 +33,7 @@ NEEDS = (
     ("speaker", "--speaker", "pragmatic", "--pragmatic K"),
     ("lam", "--lambda", "pragmatic", "--pragmatic K"),
     ("lambda_sweep", "--lambda-sweep", "pragmatic", "--pragmatic K"),
+    ("progress_weight", "--progress-weight", "pragmatic", "--pragmatic K"),
     ("skip_invalid", "--skip-invalid", "data", "--data"),
     ("no_cache", "--no-cache", "connectivity", "--connectivity"),
 )
@@ -69,6 +70,7 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
     r2r.add_argument("--lambda", dest="lam", type=flag_type(Probability), default=None, help=f"speaker weight of --pragmatic, in [0, 1] (default {DEFAULT_LAMBDA})")
     r2r.add_argument("--lambda-sweep", help="with --pragmatic: also score these comma-separated λ on the same candidates (e.g. to choose λ on val_seen)")
+    r2r.add_argument("--progress-weight", type=float, default=None, metavar="MU", help="with --pragmatic and a follower with a progress monitor: add MU x its predicted progress at each route's end to the score")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -226,7 +228,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         def score(trajectories: dict) -> dict:
             return evaluate_results(task.world, data.episodes, trajectories, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
 
-        title += f", pragmatic K={args.pragmatic} λ={args.lam}, trajectories include the exploration"
+        title += f", pragmatic K={args.pragmatic} λ={args.lam}" + (f" μ={args.progress_weight:g}" if args.progress_weight else "") + ", trajectories include the exploration"
         chosen = score(extra)
         print(format_table(chosen, "the chosen routes alone (as if the candidates were explored beforehand)"))
         summary = {**summary, "chosen_only": chosen}
@@ -262,8 +264,11 @@ def _pragmatic(task, model, data, args: argparse.Namespace):
     speaker.load_state_dict(s_ckpt["model"])
     lams = lambda_sweep(args.lambda_sweep)
     scored = score_candidates(task, model, speaker, s_tok, data, k=args.pragmatic, seed=args.seed)
-    honest, chosen = rerank(task.world, data, scored, args.lam)
-    return honest, chosen, {lam: rerank(task.world, data, scored, lam) for lam in lams}
+    mu = args.progress_weight or 0.0
+    if mu and scored.progress is None:
+        raise LangnavError(f"--progress-weight: {args.checkpoint} has no progress monitor (train with model.progress_monitor=true)")
+    honest, chosen = rerank(task.world, data, scored, args.lam, mu=mu)
+    return honest, chosen, {lam: rerank(task.world, data, scored, lam, mu=mu) for lam in lams}
 
 
 def _load_episodes(args: argparse.Namespace):

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Literal
 
-from langnav.config import NonNegInt, PosFloat, PosInt
+from langnav.config import NonNegFloat, NonNegInt, PosFloat, PosInt
 
 
 @dataclass
@@ -20,6 +21,14 @@ class R2RTaskConfig:
     """Fewest moves the random baseline makes (R2R routes have 4–6 edges)."""
     random_max_steps: NonNegInt = 6
     """Most moves the random baseline makes."""
+    step_reward: Literal["sign", "distance"] = "sign"
+    """IL + RL stages: the reward of a move, the reduction of the shortest-path distance to the
+    goal — its sign (±1, 0 when unchanged; as R2R-EnvDrop) or in metres."""
+    success_reward: NonNegFloat = 3.0
+    """IL + RL stages: the reward of a STOP within ``success_radius`` of the goal."""
+    failure_penalty: NonNegFloat = 3.0
+    """IL + RL stages: the penalty of a STOP farther away (truncated episodes get none; their
+    return is bootstrapped from the critic)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """The random baseline's range of moves must not be empty."""

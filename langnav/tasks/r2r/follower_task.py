@@ -67,6 +67,10 @@ class R2RDataConfig:
     augmented: str | None = None
     """R2R file of extra (e.g. speaker-written) training data: splits ``augmented`` and
     ``train+augmented`` for stages to draw from (``langnav data augment`` writes one)."""
+    augmented_share: Annotated[float, Range(ge=0, le=1)] | None = None
+    """Stages drawing from ``train+augmented``: the share of every batch taken from the augmented
+    episodes (e.g. 0.5, R2R-EnvDrop's alternation of real and augmented batches); None: batches
+    drawn uniformly over the union, so the larger set dominates."""
     env_dropout: DropoutRate = 0.0
     """Training only: drop each feature channel with this probability, the same channels for a
     whole episode (environmental dropout, Tan et al. 2019)."""
@@ -146,6 +150,8 @@ class R2RFollowerTask(WorldFlags, Task):
         self.feature_name = ""
         self.houses: dict[str, Any] = {}
         """The procedural houses by scan name (their object annotations); empty on real R2R."""
+        self.last_progress: torch.Tensor | None = None
+        """The progress monitor's loss of the last training rollout (None without the monitor)."""
 
     @property
     def config(self) -> R2RFollowerConfig:
@@ -251,7 +257,12 @@ class R2RFollowerTask(WorldFlags, Task):
         from langnav.env import CANDIDATE_DIM
 
         cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag)
-        return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze)
+        return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze, critic=self.reinforced)
+
+    @property
+    def reinforced(self) -> bool:
+        """Whether a stage trains with IL + RL (the follower then has a critic head)."""
+        return any(s.feedback == "il_rl" for s in self.config.train.stages)
 
     def embeddings(self) -> tuple[torch.Tensor | None, bool]:
         """Initial word embeddings for this vocabulary (None when learned) and whether to freeze them."""
@@ -299,11 +310,15 @@ class R2RFollowerTask(WorldFlags, Task):
             tokens[i, : len(s)] = s
         return tokens, lengths
 
-    def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None) -> tuple[torch.Tensor, int, BatchNavEnv]:
+    def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None, drop: np.ndarray | None = None) -> tuple[torch.Tensor, int, BatchNavEnv]:
         """Run a batch of episodes; returns (summed imitation loss, decisions, env with trajectories).
 
-        ``feedback``: ``teacher``, ``student`` (samples), ``mix`` or ``argmax`` (no loss)."""
+        ``feedback``: ``teacher``, ``student`` (samples), ``mix`` or ``argmax`` (no loss). With the
+        progress monitor, ``self.last_progress`` holds the rollout's progress loss afterwards.
+        ``drop``: an environmental-dropout mask (default: drawn when ``data.env_dropout`` is set
+        and the model trains)."""
         from langnav.tasks import runner
+        from langnav.tasks.r2r.reinforce import ProgressTargets
 
         core = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
         rng = rng or np.random.default_rng()
@@ -312,13 +327,11 @@ class R2RFollowerTask(WorldFlags, Task):
         if feedback not in choosers:
             raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
         choose = choosers[feedback]()
-        drop = None
-        p = self.config.data.env_dropout
-        if p > 0 and feedback != "argmax" and core.training:
-            keep = rng.random((len(index), 1, self.features.shape[2])) >= p
-            drop = (keep / (1.0 - p)).astype(np.float32)
+        if drop is None and feedback != "argmax" and core.training:
+            drop = self.feature_drop(len(index), rng)
         agent = self.agent(core, data.tokens[index], data.lengths[index], drop=drop)
         loss = {"total": torch.zeros(()), "decisions": 0}
+        progress = ProgressTargets(self.world, data.starts[index], goals) if core.progress is not None and feedback != "argmax" else None
 
         def imitation(out, act, obs, env) -> None:
             if feedback == "argmax":
@@ -327,21 +340,65 @@ class R2RFollowerTask(WorldFlags, Task):
             target = torch.from_numpy(known if known is not None else env.shortest_path_actions(goals))  # -1 for ended agents
             loss["total"] = loss["total"] + F.cross_entropy(out.logits, target, ignore_index=-1, reduction="sum")
             loss["decisions"] += int((~env.done).sum())
+            if progress is not None:
+                progress.add(out, env.viewpoint, ~env.done)
 
         env = runner.run_episodes(self.env, agent, choose, data.starts[index], data.headings[index], on_step=imitation)
+        self.last_progress = progress.loss() if progress is not None else None
         return loss["total"], loss["decisions"], env
 
+    def feature_drop(self, n: int, rng: np.random.Generator) -> np.ndarray | None:
+        """An environmental-dropout mask (n, 1, D) for ``n`` episodes (None when ``data.env_dropout`` is 0)."""
+        p = self.config.data.env_dropout
+        if p <= 0:
+            return None
+        keep = rng.random((n, 1, self.features.shape[2])) >= p
+        return (keep / (1.0 - p)).astype(np.float32)
+
     def loss_names(self, stage: StageConfig) -> list[str]:
-        """One term: ``imitation`` (cross-entropy against the teacher's action per decision)."""
-        return ["imitation"]
+        """``imitation`` (cross-entropy against the teacher's action per decision); in ``il_rl``
+        stages also ``policy``, ``value`` and ``entropy``; with the progress monitor ``progress``."""
+        names = ["imitation"]
+        if stage.feedback == "il_rl":
+            names += ["policy", "value", "entropy"]
+        if self.config.model.progress_monitor:
+            names.append("progress")
+        return names
 
     def losses(self, model: nn.Module, stage: StageConfig, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-        """Imitation loss on a random batch of training episodes."""
+        """The named loss terms on a random batch of training episodes (``il_rl``: a teacher-forced
+        and a sampled rollout of the same episodes in the same dropped-out features)."""
         data = self.split_for(stage)
-        index = rng.integers(0, len(data), size=min(self.config.train.batch_size, len(data)))
-        total, decisions, env = self.rollout(model, data, index, feedback=stage.feedback, teacher_prob=stage.teacher_prob, rng=rng)
-        reached = float(np.mean(self.success(self.world, env.viewpoint, data.goals[index])))
-        return {"imitation": total / max(1, decisions)}, {"train_SR": reached}
+        index = self.batch_index(data, rng)
+        core = model.module if isinstance(model, nn.parallel.DistributedDataParallel) else model
+        if stage.feedback != "il_rl":
+            total, decisions, env = self.rollout(model, data, index, feedback=stage.feedback, teacher_prob=stage.teacher_prob, rng=rng)
+            reached = float(np.mean(self.success(self.world, env.viewpoint, data.goals[index])))
+            terms = {"imitation": total / max(1, decisions)}
+            if self.last_progress is not None:
+                terms["progress"] = self.last_progress
+            return terms, {"train_SR": reached}
+        from langnav.tasks.r2r.reinforce import actor_critic_terms
+
+        drop = self.feature_drop(len(index), rng)
+        total, decisions, env = self.rollout(model, data, index, feedback="teacher", rng=rng, drop=drop)
+        il_progress = self.last_progress
+        terms, logs = actor_critic_terms(self, core, data, index, stage.ppo, rng, drop=drop)
+        terms["imitation"] = total / max(1, decisions)
+        if il_progress is not None:
+            terms["progress"] = 0.5 * (il_progress + terms["progress"])
+        return terms, logs
+
+    def batch_index(self, data: EpisodeSet, rng: np.random.Generator) -> np.ndarray:
+        """A random batch of episode indices of ``data`` (``train.batch_size`` of them; from
+        ``train+augmented`` with ``data.augmented_share`` of them augmented when that is set)."""
+        n = min(self.config.train.batch_size, len(data))
+        share = self.config.data.augmented_share
+        if share is None or data is not self.splits.get("train+augmented"):
+            return rng.integers(0, len(data), size=n)
+        real = len(self.splits["train"])
+        n_aug = int(round(share * n))
+        return np.concatenate([rng.integers(0, real, size=n - n_aug), rng.integers(real, len(data), size=n_aug)])
 
     @property
     def success(self) -> StopWithin:

@@ -3,7 +3,9 @@
 For each instruction the follower proposes ``K`` routes: its greedy route and ``K - 1`` routes
 sampled from its policy. Each route ``r`` is scored ``λ · log P_S(instruction | r) + (1 − λ) ·
 log P_F(r | instruction)`` and the best is taken. λ = 0 keeps the follower's own favourite among
-the candidates (its greedy route unless a sample is more probable).
+the candidates (its greedy route unless a sample is more probable). A follower with a progress
+monitor adds ``μ · p̂(r)``, the progress it predicted at the route's last decision (1: at the goal),
+so a route the follower itself believes complete is preferred (Ma et al. 2019); μ = 0 by default.
 
 Trajectories are reported honestly: an agent must walk a route to know where it leads, so the
 trajectory returned walks every distinct candidate, each time backtracking (along the shortest
@@ -34,6 +36,8 @@ class Candidates:
 
     paths: list[list[np.ndarray]]
     follower_logp: np.ndarray
+    progress: np.ndarray | None = None
+    """(B, K) the progress monitor's estimate at each route's last decision (None without one)."""
 
 
 def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np.ndarray, k: int, *, temperature: float = 1.0, seed: int = 0) -> Candidates:
@@ -46,11 +50,15 @@ def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np
     was = model.training
     model.eval()
     logp = torch.zeros(len(rep))
+    progress = torch.zeros(len(rep))
     rows = torch.arange(len(rep))
 
     def score(out, act, obs, env) -> None:
         lp = torch.log_softmax(out.logits, 1)
-        logp.add_(torch.where(torch.from_numpy(~env.done), lp[rows, torch.from_numpy(np.maximum(act, 0))], torch.zeros(())))
+        active = torch.from_numpy(~env.done)
+        logp.add_(torch.where(active, lp[rows, torch.from_numpy(np.maximum(act, 0))], torch.zeros(())))
+        if "progress" in out.extras:
+            progress.copy_(torch.where(active, out.extras["progress"], progress))
 
     with torch.no_grad():
         agent = task.agent(model, data.tokens[rep], data.lengths[rep])
@@ -58,7 +66,8 @@ def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np
         env = runner.run_episodes(task.env, agent, choose, data.starts[rep], data.headings[rep], on_step=score)
         paths = env.trajectory_indices()
     model.train(was)
-    return Candidates([paths[i * k : (i + 1) * k] for i in range(b)], logp.numpy().reshape(b, k))
+    has_progress = getattr(model, "progress", None) is not None
+    return Candidates([paths[i * k : (i + 1) * k] for i in range(b)], logp.numpy().reshape(b, k), progress.numpy().reshape(b, k) if has_progress else None)
 
 
 def speaker_scores(speaker: nn.Module, world: World, features: np.ndarray, cands: Candidates, data: EpisodeSet, index: np.ndarray, tokens_of: np.ndarray, lengths_of: np.ndarray) -> np.ndarray:
@@ -81,9 +90,14 @@ def speaker_scores(speaker: nn.Module, world: World, features: np.ndarray, cands
     return out.numpy().reshape(b, k)
 
 
-def choose(follower_logp: np.ndarray, speaker_logp: np.ndarray, lam: float) -> np.ndarray:
-    """Index of the best candidate per episode under λ·log P_S + (1 − λ)·log P_F."""
-    return np.argmax(lam * speaker_logp + (1.0 - lam) * follower_logp, axis=1)
+def choose(follower_logp: np.ndarray, speaker_logp: np.ndarray, lam: float, *, progress: np.ndarray | None = None, mu: float = 0.0) -> np.ndarray:
+    """Index of the best candidate per episode under λ·log P_S + (1 − λ)·log P_F (+ μ·progress)."""
+    score = lam * speaker_logp + (1.0 - lam) * follower_logp
+    if mu:
+        if progress is None:
+            raise ValueError("progress re-ranking (mu != 0) needs a follower with a progress monitor")
+        score = score + mu * progress
+    return np.argmax(score, axis=1)
 
 
 def exploration_path(world: World, candidates: list[np.ndarray], chosen: int) -> np.ndarray:
@@ -125,6 +139,8 @@ class ScoredCandidates:
     paths: list[list[np.ndarray]]
     follower_logp: np.ndarray
     speaker_logp: np.ndarray
+    progress: np.ndarray | None = None
+    """(N, K) progress estimates at each route's last decision (a follower with a progress monitor)."""
 
 
 def score_candidates(
@@ -143,19 +159,22 @@ def score_candidates(
     padded, lens = pad_batch([speaker_tokenizer.encode(e.instruction, speaker.config.max_words) for e in data.episodes])
     tokens, lengths = np.array(padded, dtype=np.int64), np.array(lens, dtype=np.int64)
     paths: list[list[np.ndarray]] = []
-    f_logp, s_logp = [], []
+    f_logp, s_logp, prog = [], [], []
     for lo in range(0, len(data), batch):
         index = np.arange(lo, min(lo + batch, len(data)))
         cands = propose(task, follower, data, index, k, temperature=temperature, seed=seed + lo)
         paths += cands.paths
         f_logp.append(cands.follower_logp)
+        prog.append(cands.progress)
         s_logp.append(speaker_scores(speaker, task.world, task.features, cands, data, index, tokens[index], lengths[index]))
-    return ScoredCandidates(paths, np.concatenate(f_logp), np.concatenate(s_logp))
+    progress = np.concatenate(prog) if prog and prog[0] is not None else None
+    return ScoredCandidates(paths, np.concatenate(f_logp), np.concatenate(s_logp), progress)
 
 
-def rerank(world: World, data: EpisodeSet, scored: ScoredCandidates, lam: float) -> tuple[dict[str, list], dict[str, list]]:
-    """Trajectories per instr_id for one λ: (honest walks that include the exploration, chosen routes alone)."""
-    best = choose(scored.follower_logp, scored.speaker_logp, lam)
+def rerank(world: World, data: EpisodeSet, scored: ScoredCandidates, lam: float, *, mu: float = 0.0) -> tuple[dict[str, list], dict[str, list]]:
+    """Trajectories per instr_id for one λ (and progress weight μ): (honest walks that include the
+    exploration, chosen routes alone)."""
+    best = choose(scored.follower_logp, scored.speaker_logp, lam, progress=scored.progress, mu=mu)
     honest: dict[str, list] = {}
     chosen_only: dict[str, list] = {}
     for i, ep in enumerate(data.episodes):
@@ -174,9 +193,11 @@ def pragmatic_predict(
     *,
     k: int,
     lam: float = 0.95,
+    mu: float = 0.0,
     **options,
 ) -> tuple[dict[str, list], dict[str, list]]:
     """Re-ranked trajectories per instr_id: (honest walks that include the exploration, chosen
-    routes alone); ``options`` (temperature, batch, seed) go to :func:`score_candidates`."""
+    routes alone); ``mu`` weighs the progress monitor's estimate; ``options`` (temperature, batch,
+    seed) go to :func:`score_candidates`."""
     scored = score_candidates(task, follower, speaker, speaker_tokenizer, data, k=k, **options)
-    return rerank(task.world, data, scored, lam)
+    return rerank(task.world, data, scored, lam, mu=mu)

@@ -1,0 +1,137 @@
+"""Reinforcement and progress terms of the R2R follower (the second-generation recipe).
+
+* :func:`actor_critic_terms` — one sampled rollout of a batch of episodes and its advantage
+  actor-critic terms ``policy``, ``value`` and ``entropy`` (R2R-EnvDrop, Tan et al. 2019): the
+  reward of a move is the reduction of the shortest-path distance to the goal (its sign, or in
+  metres), a STOP earns ``success_reward`` within the success radius and ``−failure_penalty``
+  elsewhere, and a truncated episode's return is bootstrapped from the critic's value of the state
+  the step limit cut. Returns are discounted Monte-Carlo returns over each episode.
+* :class:`ProgressTargets` — the progress monitor's targets (Ma et al. 2019): at every decision
+  ``1 − d_t / d_0`` clipped to [−1, 1], d the shortest-path distance to the goal.
+
+The imitation term these are summed with comes from the task's teacher-forced rollout
+(:meth:`~langnav.tasks.r2r.follower_task.R2RFollowerTask.rollout`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from langnav.env import STOP
+from langnav.tasks.stages import PPOConfig
+
+
+class ProgressTargets:
+    """The progress monitor's squared error, summed over the decisions of one rollout.
+
+    ``add(out, obs_viewpoints, active)`` is called once per decision with the step's output (its
+    ``extras["progress"]``), where each agent stands and which agents still act."""
+
+    def __init__(self, world, starts: np.ndarray, goals: np.ndarray) -> None:
+        self.world, self.goals = world, goals
+        self.d0 = np.maximum(world.distance(starts, goals), 1e-6)
+        self.total = torch.zeros(())
+        self.decisions = 0
+
+    def targets(self, viewpoints: np.ndarray) -> np.ndarray:
+        """``1 − d_t / d_0`` in [−1, 1] for agents at ``viewpoints``."""
+        return np.clip(1.0 - self.world.distance(viewpoints, self.goals) / self.d0, -1.0, 1.0).astype(np.float32)
+
+    def add(self, out, viewpoints: np.ndarray, active: np.ndarray) -> None:
+        """Accumulate this decision's squared error over the ``active`` agents."""
+        pred = out.extras["progress"]
+        err = (pred - torch.from_numpy(self.targets(viewpoints))) ** 2
+        self.total = self.total + (err * torch.from_numpy(active.astype(np.float32))).sum()
+        self.decisions += int(active.sum())
+
+    def loss(self) -> torch.Tensor:
+        """Mean squared error per decision."""
+        return self.total / max(1, self.decisions)
+
+
+def step_rewards(
+    world,
+    viewpoints: np.ndarray,
+    actions: np.ndarray,
+    active: np.ndarray,
+    goals: np.ndarray,
+    *,
+    radius: float,
+    kind: str,
+    success: float,
+    failure: float,
+) -> np.ndarray:
+    """(T, B) rewards of a rollout: ``viewpoints`` (T + 1, B) where each agent stood before each
+    decision and at the end, ``actions`` (T, B), ``active`` (T, B) (see the module docstring)."""
+    d = world.distance(viewpoints.ravel(), np.tile(goals, len(viewpoints))).reshape(viewpoints.shape)
+    gain = d[:-1] - d[1:]
+    move = np.sign(gain) if kind == "sign" else gain
+    stop = np.where(d[:-1] <= radius, success, -failure)
+    return np.where(active, np.where(actions == STOP, stop, move), 0.0).astype(np.float32)
+
+
+def discounted_returns(rewards: torch.Tensor, active: torch.Tensor, bootstrap: torch.Tensor, gamma: float) -> torch.Tensor:
+    """(T, B) returns of each agent's active steps: ``G_t = r_t + γ G_{t+1}`` backwards from
+    ``bootstrap`` (B,) after its last active step (0 for episodes that stopped)."""
+    out = torch.zeros_like(rewards)
+    g = bootstrap.clone()
+    for t in range(len(rewards) - 1, -1, -1):
+        g = torch.where(active[t], rewards[t] + gamma * g, g)
+        out[t] = g
+    return out
+
+
+def actor_critic_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.random.Generator, *, drop: np.ndarray | None = None) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+    """The ``policy`` / ``value`` / ``entropy`` terms (coefficients of ``ppo`` applied) of one
+    sampled rollout of episodes ``index`` of ``data``, and logs (sampled SR, mean return)."""
+    from langnav.tasks import runner
+
+    cfg = task.config.task
+    goals = data.goals[index]
+    gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
+    agent = task.agent(model, data.tokens[index], data.lengths[index], drop=drop)
+    progress = ProgressTargets(task.world, data.starts[index], goals) if model.progress is not None else None
+    logps, values, entropies, actives, vps, acts = [], [], [], [], [], []
+
+    def record(out, act, obs, env) -> None:
+        active = ~env.done
+        dist = torch.distributions.Categorical(logits=out.logits)
+        logps.append(dist.log_prob(torch.from_numpy(np.maximum(act, 0))))
+        entropies.append(dist.entropy())
+        values.append(out.value)
+        actives.append(active)
+        vps.append(env.viewpoint.copy())
+        acts.append(act.copy())
+        if progress is not None:
+            progress.add(out, env.viewpoint, active)
+
+    env = runner.run_episodes(task.env, agent, runner.sample(generator=gen), data.starts[index], data.headings[index], on_step=record)
+    active = np.stack(actives)
+    actions = np.stack(acts)
+    vp = np.concatenate([np.stack(vps), env.viewpoint[None]])
+    rewards = step_rewards(task.world, vp, actions, active, goals, radius=cfg.success_radius, kind=cfg.step_reward, success=cfg.success_reward, failure=cfg.failure_penalty)
+    stopped = (active & (actions == STOP)).any(0)
+    bootstrap = torch.zeros(len(index))
+    if not stopped.all():  # truncated episodes: the critic's value of the state the step limit cut
+        with torch.no_grad():
+            bootstrap = torch.where(torch.from_numpy(stopped), bootstrap, agent.act(env.observe()).value)
+    mask = torch.from_numpy(active)
+    returns = discounted_returns(torch.from_numpy(rewards), mask, bootstrap, ppo.gamma)
+    value = torch.stack(values)
+    logp = torch.stack(logps)
+    adv = (returns - value).detach()[mask]
+    if ppo.normalize_advantage and adv.numel() > 1:
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    terms = {
+        "policy": -(logp[mask] * adv).mean(),
+        "value": ppo.value_coef * 0.5 * ((returns - value)[mask] ** 2).mean(),
+        "entropy": -ppo.entropy_coef * torch.stack(entropies)[mask].mean(),
+    }
+    if progress is not None:
+        terms["progress"] = progress.loss()
+    reached = task.success(task.world, env.viewpoint, goals)
+    logs: dict[str, Any] = {"train_SR_sampled": float(np.mean(reached)), "return": float(returns[0].mean())}
+    return terms, logs

@@ -1,0 +1,152 @@
+"""The second-generation R2R follower's parts: imitation + reinforcement (``il_rl`` stages), the
+progress monitor (loss term and re-ranking), and the share of augmented episodes per batch."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langnav.env import STOP
+from langnav.errors import LangnavError
+from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+from langnav.tasks.r2r.reinforce import ProgressTargets, discounted_returns, step_rewards
+from langnav.tasks.speaker.pragmatic import choose
+from langnav.training import StageConfig, Trainer
+from tests.test_train_r2r import tiny_config
+
+
+class _Line:
+    """A 4-viewpoint line world stand-in: distance |a − b| metres."""
+
+    def distance(self, a, b):
+        return np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+
+
+# ----- rewards and returns -----------------------------------------------------------------------
+def test_step_rewards_sign_and_distance():
+    # one agent walks 0 -> 1 -> 2 -> 1 and stops at 1 (goal 3, radius 1.5); another stops at once at 3
+    vp = np.array([[0, 3], [1, 3], [2, 3], [1, 3], [1, 3]])
+    act = np.array([[1, STOP], [1, -1], [2, -1], [STOP, -1]])
+    active = np.array([[True, True], [True, False], [True, False], [True, False]])
+    goals = np.array([3, 3])
+    r = step_rewards(_Line(), vp, act, active, goals, radius=1.5, kind="sign", success=3.0, failure=2.0)
+    assert r[:, 0].tolist() == [1.0, 1.0, -1.0, -2.0]  # closer, closer, away, STOP 2 m off
+    assert r[:, 1].tolist() == [3.0, 0.0, 0.0, 0.0]  # STOP at the goal; nothing once ended
+    vp2 = np.array([[0, 3], [2, 3], [2, 3]])
+    r = step_rewards(_Line(), vp2, np.array([[1, STOP], [STOP, -1]]), np.array([[True, True], [True, False]]), goals, radius=1.5, kind="distance", success=3.0, failure=2.0)
+    assert r[:, 0].tolist() == [2.0, 3.0]  # 2 m closer, then a STOP within the radius
+
+
+def test_discounted_returns_bootstrap_and_masks():
+    rewards = torch.tensor([[1.0, 1.0], [1.0, 0.0], [3.0, 0.0]])
+    active = torch.tensor([[True, True], [True, False], [True, False]])
+    boot = torch.tensor([0.0, 10.0])  # agent 1 was truncated after its first step
+    g = discounted_returns(rewards, active, boot, 0.5)
+    assert g[:, 0].tolist() == pytest.approx([1 + 0.5 * (1 + 0.5 * 3), 1 + 0.5 * 3, 3.0])
+    assert float(g[0, 1]) == pytest.approx(1 + 0.5 * 10)
+
+
+def test_progress_targets_run_from_zero_to_one():
+    p = ProgressTargets(_Line(), np.array([0, 0]), np.array([4, 2]))
+    assert p.targets(np.array([0, 0])).tolist() == [0.0, 0.0]
+    assert p.targets(np.array([2, 2])).tolist() == [0.5, 1.0]
+    assert p.targets(np.array([4, 0])).tolist() == [1.0, 0.0]
+    far = ProgressTargets(_Line(), np.array([3]), np.array([2]))
+    assert far.targets(np.array([0])).tolist() == [-1.0]  # clipped: three times as far as at the start
+
+
+# ----- IL + RL training ----------------------------------------------------------------------------
+def _read(path: Path) -> list[dict[str, str]]:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def il_rl_run(tmp_path_factory):
+    """Teacher forcing, then IL + RL with the progress monitor (a few seconds)."""
+    run = tmp_path_factory.mktemp("il-rl")
+    cfg = tiny_config(stages=(("teacher", 30, "teacher"), ("il_rl", 30, "il_rl")), **{"train.eval_every": 30, "train.checkpoint_every": 30, "train.log_every": 10, "model.progress_monitor": True, "data.env_dropout": 0.2})
+    cfg.train.stages[1].loss_weights = {"imitation": 0.2}
+    task = R2RFollowerTask(cfg)
+    Trainer(task, run, command=["test"]).fit()
+    return run, task
+
+
+def test_il_rl_logs_every_term(il_rl_run):
+    run, _ = il_rl_run
+    rows = _read(run / "log.csv")
+    rl = [r for r in rows if r["stage"] == "il_rl"]
+    assert rl, "no il_rl rows in log.csv"
+    for key in ("imitation_loss", "policy_loss", "value_loss", "entropy_loss", "progress_loss", "train_SR_sampled"):
+        assert rl[-1][key] not in ("", None), key
+        assert np.isfinite(float(rl[-1][key])), key
+    assert float(rl[-1]["entropy_loss"]) < 0  # a bonus: minus the entropy
+    teacher = [r for r in rows if r["stage"] == "teacher"]
+    assert teacher and teacher[0].get("policy_loss", "") in ("", None)
+
+
+def test_il_rl_checkpoint_has_a_critic_and_reloads(il_rl_run):
+    run, task = il_rl_run
+    cfg, tok, ckpt = load_follower(run / "checkpoints" / "best.pt")
+    assert any(k.startswith("critic.") for k in ckpt["model"])
+    assert any(k.startswith("progress.") for k in ckpt["model"])
+    again = R2RFollowerTask(cfg)
+    again.setup(None, splits=["val_seen"], tokenizer=tok)
+    model = again.build_model()
+    model.load_state_dict(ckpt["model"])
+    metrics = again.evaluate(model, "val_seen")
+    assert 0.0 <= metrics["SR"] <= 1.0
+
+
+def test_progress_monitor_learns(tmp_path: Path):
+    cfg = tiny_config(stages=(("teacher", 120, "teacher"),), **{"train.log_every": 10, "train.eval_every": 120, "model.progress_monitor": True})
+    Trainer(R2RFollowerTask(cfg), tmp_path, command=["test"]).fit()
+    rows = _read(tmp_path / "log.csv")
+    first, last = float(rows[0]["progress_loss"]), np.mean([float(r["progress_loss"]) for r in rows[-3:]])
+    assert last < 0.5 * first
+
+
+def test_rl_terms_only_in_il_rl_stages(tmp_path: Path):
+    cfg = tiny_config(stages=(("teacher", 5, "teacher"),))
+    cfg.train.stages[0].loss_weights = {"policy": 1.0}
+    with pytest.raises(LangnavError, match="unknown loss term 'policy'"):
+        Trainer(R2RFollowerTask(cfg), tmp_path, command=["test"]).fit()
+    cfg = tiny_config(stages=(("teacher", 5, "teacher"),))
+    cfg.train.stages[0].loss_weights = {"progress": 1.0}  # no progress monitor
+    with pytest.raises(LangnavError, match="unknown loss term 'progress'"):
+        Trainer(R2RFollowerTask(cfg), tmp_path / "b", command=["test"]).fit()
+
+
+def test_critic_only_when_a_stage_reinforces():
+    plain = R2RFollowerTask(tiny_config())
+    assert not plain.reinforced
+    assert R2RFollowerTask(tiny_config(stages=(("a", 1, "teacher"), ("b", 1, "il_rl")))).reinforced
+
+
+# ----- augmented share per batch -------------------------------------------------------------------
+def test_augmented_share_of_each_batch():
+    cfg = tiny_config(**{"data.augmented_share": 0.25, "train.batch_size": 40})
+    task = R2RFollowerTask(cfg)
+    task.setup(None, splits=["train"])
+    train = task.splits["train"]
+    task.splits["train+augmented"] = task.episode_set(train.episodes + train.episodes[:30])
+    rng = np.random.default_rng(0)
+    idx = task.batch_index(task.splits["train+augmented"], rng)
+    assert len(idx) == 40
+    assert int((idx >= len(train)).sum()) == 10
+    assert task.batch_index(train, rng).max() < len(train)  # other splits: uniform over themselves
+
+
+# ----- progress re-ranking -------------------------------------------------------------------------
+def test_choose_with_progress_weight():
+    f = np.log(np.array([[0.6, 0.4]]))
+    s = np.zeros((1, 2))
+    progress = np.array([[0.1, 0.9]])
+    assert choose(f, s, 0.0).tolist() == [0]
+    assert choose(f, s, 0.0, progress=progress, mu=1.0).tolist() == [1]
+    with pytest.raises(ValueError, match="progress monitor"):
+        choose(f, s, 0.0, mu=1.0)
