@@ -150,3 +150,55 @@ def test_choose_with_progress_weight():
     assert choose(f, s, 0.0, progress=progress, mu=1.0).tolist() == [1]
     with pytest.raises(ValueError, match="progress monitor"):
         choose(f, s, 0.0, mu=1.0)
+
+
+# ----- the graph map ---------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def graph_map_task():
+    cfg = tiny_config(**{"model.graph_map": True, "model.map_size": 24})
+    task = R2RFollowerTask(cfg)
+    task.setup(None, splits=["train", "val_seen"])
+    return task
+
+
+def test_graph_map_follower_walks_every_metre(graph_map_task):
+    from langnav.env.graph_map import GraphMapEnv
+
+    task = graph_map_task
+    assert isinstance(task.env, GraphMapEnv) and task.env.num_actions == 25
+    torch.manual_seed(0)
+    model = task.build_model()
+    data = task.splits["val_seen"]
+    index = np.arange(32)
+    _, _, env = task.rollout(model, data, index, feedback="student", rng=np.random.default_rng(0))
+    w = task.world
+    walked = []
+    for path in env.trajectory_indices():
+        hops = [(int(a), int(b)) for a, b in zip(path[:-1], path[1:]) if a != b]
+        assert all(w.adjacent(np.array([a]), np.array([b]))[0] for a, b in hops)  # every metre is walked
+        walked.append(sum(float(w.distance(np.array([a]), np.array([b]))[0]) for a, b in hops))
+    assert np.allclose(walked, env.walked, atol=1e-4)
+    assert int(env.steps.max()) <= task.config.task.max_steps
+    jumped = [len(p) - 1 > s for p, s in zip(env.trajectory_indices(), env.steps)]
+    assert any(jumped), "an untrained sampling policy should pick some far map node in 32 episodes"
+
+
+def test_graph_map_inputs_use_the_view_a_node_was_seen_in(graph_map_task):
+    from langnav.tasks.r2r.follower_task import follower_inputs
+
+    task = graph_map_task
+    obs = task.env.reset(task.splits["train"].starts[:4], task.splits["train"].headings[:4])
+    _, _, cand, _ = follower_inputs(obs, adjacent=True)
+    d = task.features.shape[2]
+    assert cand.shape == (4, 24, d + 6 + 1 + 1)
+    assert torch.equal(cand[..., :d], torch.from_numpy(obs["cand_view_features"]))
+    assert torch.equal(cand[..., -1], torch.from_numpy(obs["cand_adjacent"].astype(np.float32)))
+
+
+def test_graph_map_settings_are_checked():
+    task = R2RFollowerTask(tiny_config(**{"model.graph_map": True, "model.map_size": 2}))
+    with pytest.raises(LangnavError, match="map_size 2 is below the largest degree"):
+        task.setup(None, splits=["val_seen"])
+    task = R2RFollowerTask(tiny_config(**{"model.graph_map": True, "model.action_space": "low_level"}))
+    with pytest.raises(LangnavError, match="graph_map needs model.action_space: panoramic"):
+        task.setup(None, splits=["val_seen"])

@@ -109,7 +109,9 @@ class GraphMapEnv(BatchNavEnv):
         self._flat_view = self._cand_view.ravel()  # per (viewpoint, slot): view index of the slot
         self._hop2_node, self._hop2_dist, self._hop2_via = two_hop_table(world)
         self._static = self._static | (set(vars(self)) - built)  # built from the world, not episode state
-        self._map_batch = 0
+        self._map_batch = 0  # batch size the map tables are allocated for
+        self.walked = np.zeros(0)
+        """Metres each agent has walked this episode, every hop of every walk counted."""
 
     # ----- episode control ----------------------------------------------------------------
     def _start_visits(self, agents: np.ndarray, vp: np.ndarray) -> None:
@@ -248,19 +250,17 @@ class GraphMapEnv(BatchNavEnv):
         bad = active & ((a < 0) | (a > n))
         if np.count_nonzero(bad):
             i = int(np.argmax(bad))
-            raise InvalidActionError(
-                f"agent {i} at {self._where(i)}: map action {a[i]} is neither STOP (0) nor one of its "
-                f"{n[i]} map candidates (1..{n[i]}; map_size {self.map_size})"
-            )
+            valid = f"one of its {n[i]} map candidates (1..{n[i]}; map_size {self.map_size})" if n[i] else "a map candidate (it has none)"
+            raise InvalidActionError(f"agent {i} at {self._where(i)}: map action {a[i]} is neither STOP (0) nor {valid}")
         move = active & (a > STOP)
         col = np.clip(a - 1, 0, self.map_size - 1)
         last = self.viewpoint * self.max_candidates + col  # the move record of a neighbour's slot
         walked = self.walked + 0.0
         far = np.flatnonzero(move & (a > self.world.degree[self.viewpoint]))
         if far.size:
-            plans = [self._plan(int(i), int(self._cand_vp[i, col[i]])) for i in far]
-            self._walk(far, plans, walked)
-            last[far] = [p[-1] for p in plans]
+            moves, hops = self._plan(far, self._cand_vp[far, col[far]])
+            self._walk(far, moves, hops, walked)
+            last[far] = moves[np.arange(len(far)), hops - 1]
         to = np.take(self._move, last)
         self.walked = walked + np.where(move, np.take(self._nbr_distance, last), 0.0)
         self.viewpoint = np.where(move, to["viewpoint"], self.viewpoint)
@@ -277,66 +277,69 @@ class GraphMapEnv(BatchNavEnv):
         if agents.size:
             self._visit(agents, self.viewpoint[agents])
 
-    def _walk(self, agents: np.ndarray, plans: list[list[int]], walked: np.ndarray) -> None:
-        """Take every hop of the ``plans`` but the last, hop by hop across ``agents``: record each
-        viewpoint passed (facing the hop, elevation 0), visit it and add its length to ``walked``."""
-        hops = np.array([len(p) for p in plans])
+    def _walk(self, agents: np.ndarray, moves: np.ndarray, hops: np.ndarray, walked: np.ndarray) -> None:
+        """Take every hop of the planned ``moves`` but the last, hop by hop across ``agents``: record
+        each viewpoint passed (facing the hop, elevation 0), visit it and add its length to ``walked``."""
         moved = np.zeros(self.batch_size, dtype=bool)
         for r in range(int(hops.max()) - 1):
             sel = np.flatnonzero(hops > r + 1)
             who = agents[sel]
-            rec = np.take(self._move, [plans[j][r] for j in sel])
+            rec = np.take(self._move, moves[sel, r])
             vp, head, elev = self.viewpoint.copy(), self.heading.copy(), self.elevation.copy()
             vp[who], head[who], elev[who] = rec["viewpoint"], rec["heading"], 0.0
             moved[:] = False
             moved[who] = True
             self._trajectories.append(moved, vp, head, elev)
             self._visit(who, rec["viewpoint"])
-            walked[who] += np.take(self._nbr_distance, [plans[j][r] for j in sel])
+            walked[who] += np.take(self._nbr_distance, moves[sel, r])
 
-    def _plan(self, agent: int, target: int) -> list[int]:
-        """Move records (viewpoint * K + slot) of the shortest known path from ``agent``'s viewpoint to ``target``.
+    def _plan(self, agents: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shortest known paths of distinct ``agents`` from their viewpoints to ``targets``.
 
-        Descends the visited all-pairs table: from each visited viewpoint the next is the visited
-        one within two hops that keeps on a shortest path; a seen (unvisited) target is reached by
-        one hop from the visited neighbour that gives its known distance.
+        Returns the move records (viewpoint * K + slot) of each path's hops, (n, H) padded with -1,
+        and the number of hops (n,). All agents descend their visited all-pairs tables together:
+        from each visited viewpoint the next is the visited one within two hops that stays on a
+        shortest path (strictly nearer the target, so the descent ends); a seen, unvisited target
+        is one hop from the visited neighbour that gives its known distance.
         """
-        shift = int(self._visit_shift[agent, 0])
-        count = int(self._vis_count[agent])
-        vis = self._vis_nodes[agent, :count]
-        dist = self._dvv[agent, :count, :count]
-        here = int(self.viewpoint[agent])
-        p = int(self._vis_index[here + shift])
-        t = int(self._vis_index[target + shift])
-        tail = []
-        if t < 0:  # a seen node: its last hop leaves from a visited neighbour
-            nb = self.world.neighbours[target]
-            ok = nb >= 0
-            vi = self._vis_index[nb[ok] + shift]
-            cost = np.where(vi >= 0, dist[p, np.maximum(vi, 0)] + self._nbr_distance[target][ok], np.inf)
-            t = int(vi[np.argmin(cost)])
-            tail = [target]
-        nodes, used = [], {p}
-        while p != t:
-            g = vis[p]
-            n2 = self._hop2_node[g]
-            qi = np.where(n2 >= 0, np.take(self._vis_index, n2 + shift, mode="clip"), -1)
-            free = (qi >= 0) & ~np.isin(qi, list(used))
-            cost = np.where(free, self._hop2_dist[g] + dist[np.maximum(qi, 0), t], np.inf)
-            j = int(np.argmin(cost))
-            if not np.isfinite(cost[j]):  # the table guarantees a way; this would be a bookkeeping bug
-                raise RuntimeError(f"GraphMapEnv: agent {agent} has no known path from {self._where(agent)} to viewpoint {target}")
-            if self._hop2_via[g, j] >= 0:
-                nodes.append(int(self._hop2_via[g, j]))
-            p = int(qi[j])
-            nodes.append(int(vis[p]))
-            used.add(p)
-        moves, prev = [], here
-        for node in nodes + tail:
-            slot = int(np.argmax(self.world.neighbours[prev] == node))
-            moves.append(prev * self.max_candidates + slot)
-            prev = node
-        return moves
+        n, rows = len(agents), np.arange(len(agents))
+        shift = self._visit_shift[agents, 0]
+        here = self.viewpoint[agents]
+        p = self._vis_index[here + shift]
+        t = self._vis_index[targets + shift]
+        seen = t < 0
+        nb = np.take(self.world.neighbours, targets, axis=0)
+        vi = np.where(nb >= 0, np.take(self._vis_index, nb + shift[:, None], mode="clip"), -1)
+        cost = np.where(vi >= 0, self._dvv[agents[:, None], p[:, None], np.maximum(vi, 0)] + self._nbr_distance[targets], np.inf)
+        t = np.where(seen, vi[rows, cost.argmin(axis=1)], t)
+        steps = []
+        while True:
+            go = p != t
+            if not np.count_nonzero(go):
+                break
+            g = self._vis_nodes[agents, p]
+            n2 = np.take(self._hop2_node, g, axis=0)
+            qi = np.where(n2 >= 0, np.take(self._vis_index, n2 + shift[:, None], mode="clip"), -1)
+            dq = self._dvv[agents[:, None], np.maximum(qi, 0), t[:, None]]
+            nearer = (qi >= 0) & (dq < self._dvv[agents, p, t][:, None])
+            cost = np.where(nearer, np.take(self._hop2_dist, g, axis=0) + dq, np.inf)
+            j = cost.argmin(axis=1)
+            if not np.isfinite(cost[rows, j][go]).all():  # the tables guarantee a way; this would be a bookkeeping bug
+                i = int(agents[go & ~np.isfinite(cost[rows, j])][0])
+                raise RuntimeError(f"GraphMapEnv: agent {i} at {self._where(i)} has no known path to a map node")
+            q = np.where(go, qi[rows, j], p)
+            steps.append(np.where(go, self._hop2_via[g, j], -1))  # the seen viewpoint in between, if any
+            steps.append(np.where(go, self._vis_nodes[agents, q], -1))
+            p = q
+        steps.append(np.where(seen, targets, -1))
+        seq = np.stack(steps, axis=1)
+        seq = np.take_along_axis(seq, np.argsort(seq < 0, axis=1, kind="stable"), axis=1)  # hops first, gaps last
+        hops = np.count_nonzero(seq >= 0, axis=1)
+        seq = seq[:, : int(hops.max())]
+        valid = seq >= 0
+        prev = np.concatenate([here[:, None], seq[:, :-1]], axis=1)
+        slot = self.world.candidate_slot(np.where(valid, prev, 0), np.where(valid, seq, 0))
+        return np.where(valid, prev * self.max_candidates + slot, -1), hops
 
     # ----- observations -------------------------------------------------------------------
     def observe(self) -> dict[str, np.ndarray]:

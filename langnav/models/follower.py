@@ -16,12 +16,12 @@ Invalid actions are masked to −inf.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import torch
 from torch import nn
 
-from langnav.config import DropoutRate, Width
+from langnav.config import DropoutRate, Range, Width
 from langnav.models.encoder import InstructionEncoder, SoftAttention
 from langnav.models.outputs import StepOutput
 
@@ -51,6 +51,13 @@ class FollowerConfig:
     visited_flag: bool = True
     """Add to each candidate a flag for "already stood there in this episode" (the agent's own
     memory of its path; it helps most when the features cannot tell places apart)."""
+    graph_map: bool = False
+    """Global action space over a map of the explored graph (:class:`~langnav.env.graph_map.GraphMapEnv`):
+    the candidates are every viewpoint visited or seen so far (the current neighbours first), the
+    env walks the shortest known path to the chosen one, and each candidate carries a flag "a
+    neighbour of where I stand" (its distance is the known-path distance)."""
+    map_size: Annotated[int, Range(ge=1, le=256)] = 32
+    """Most map candidates per decision with ``graph_map`` (at least the world's largest degree)."""
     progress_monitor: bool = False
     """A progress-monitor head (Ma et al. 2019): from the instruction-attended context and the
     state it predicts the normalised progress towards the goal, 1 − d_t / d_0, in [−1, 1]

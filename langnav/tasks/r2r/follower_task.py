@@ -213,7 +213,22 @@ class R2RFollowerTask(WorldFlags, Task):
                 self.splits["train+augmented"] = self.episode_set(self.splits["train"].episodes + aug)
         if run_dir is not None:
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
-        self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
+        self.env = self.make_env()
+
+    def make_env(self) -> BatchNavEnv:
+        """The batched env of this task's world and features (a :class:`~langnav.env.graph_map.GraphMapEnv`
+        with ``model.graph_map``)."""
+        m = self.config.model
+        config = EnvConfig(action_space=m.action_space, max_steps=self.config.task.max_steps)
+        if m.graph_map:
+            from langnav.env.graph_map import GraphMapEnv
+
+            if m.action_space != "panoramic":
+                raise LangnavError("model.graph_map needs model.action_space: panoramic (map nodes are chosen like panoramic candidates)")
+            if m.map_size < self.world.max_degree:
+                raise LangnavError(f"model.map_size {m.map_size} is below the largest degree of this world ({self.world.max_degree}); every neighbour must fit")
+            return GraphMapEnv(self.world, self.features, config, map_size=m.map_size)
+        return BatchNavEnv(self.world, self.features, config)
 
     def setup_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval") -> None:
         """Evaluate-only set-up from files: a connectivity folder, one R2R file and optional features."""
@@ -227,7 +242,7 @@ class R2RFollowerTask(WorldFlags, Task):
             self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
         self.tokenizer = tokenizer
         self.splits[split] = self.episode_set(load_r2r(r2r_file, self.world).episodes)
-        self.env = BatchNavEnv(self.world, self.features, EnvConfig(action_space=self.config.model.action_space, max_steps=self.config.task.max_steps))
+        self.env = self.make_env()
 
     def _tokenizer(self, train: list[R2REpisode], run_dir: Path | None) -> Tokenizer:
         t = self.config.text
@@ -256,7 +271,7 @@ class R2RFollowerTask(WorldFlags, Task):
         emb, freeze = self.embeddings()
         from langnav.env import CANDIDATE_DIM
 
-        cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag)
+        cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag) + int(self.config.model.graph_map)
         return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze, critic=self.reinforced)
 
     @property
@@ -452,7 +467,7 @@ class FollowerAgent:
 
     def act(self, obs: dict[str, np.ndarray]) -> StepOutput:
         """Logits of this step (extras: ``options``, ``attended``)."""
-        pano, angles, cand, mask = follower_inputs(obs, visited=self.model.config.visited_flag, drop=self.drop)
+        pano, angles, cand, mask = follower_inputs(obs, visited=self.model.config.visited_flag, drop=self.drop, adjacent=self.model.config.graph_map)
         return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
 
     def advance(self, out: StepOutput, actions: np.ndarray) -> None:
@@ -483,23 +498,29 @@ def load_task_checkpoint(checkpoint: str | Path, task: str, config: Any, what: s
     return cfg, tokenizer, ckpt
 
 
-def follower_inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def follower_inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None, adjacent: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Model inputs from an observation: panorama, relative view angles, candidates, action mask.
 
     Each candidate is its view's feature, its relative geometry and (``visited``) the flag
-    "already stood there in this episode". ``drop`` (B, 1, D) scales the view features
-    (environmental dropout)."""
+    "already stood there in this episode"; on a graph map (``cand_view_features`` in ``obs``) the
+    view is the one it was seen in, and ``adjacent`` adds the flag "a neighbour of the current
+    viewpoint". ``drop`` (B, 1, D) scales the view features (environmental dropout)."""
     pano = obs["panorama"]
     if drop is not None:
         pano = pano * drop
     rel_h = VIEW_HEADINGS[None, :] - obs["heading"][:, None]
     rel_e = VIEW_ELEVATIONS[None, :] - obs["elevation"][:, None]
     angles = np.stack([np.sin(rel_h), np.cos(rel_h), np.sin(rel_e), np.cos(rel_e)], axis=-1).astype(np.float32)
-    view = np.maximum(obs["cand_view"], 0)
-    cand_feat = np.take_along_axis(pano, view[:, :, None], axis=1)
+    if "cand_view_features" in obs:
+        cand_feat = obs["cand_view_features"] if drop is None else obs["cand_view_features"] * drop
+    else:
+        view = np.maximum(obs["cand_view"], 0)
+        cand_feat = np.take_along_axis(pano, view[:, :, None], axis=1)
     parts = [cand_feat, obs["cand_features"]]
     if visited:
         parts.append(obs["cand_visited"][:, :, None].astype(np.float32))
+    if adjacent:
+        parts.append(obs["cand_adjacent"][:, :, None].astype(np.float32))
     cand = np.concatenate(parts, axis=-1)
     return torch.from_numpy(pano), torch.from_numpy(angles), torch.from_numpy(cand), torch.from_numpy(obs["action_mask"])
 

@@ -1,0 +1,207 @@
+"""Reproduce the second-generation R2R follower's ablation on real R2R, geometry only (issue 17).
+
+Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`` preset):
+
+* ``fast`` — the first-generation recipe (``--preset fast``);
+* ``il_rl`` — imitation + reinforcement (teacher forcing, then ``il_rl`` stages);
+* ``progress`` — the progress-monitor loss term;
+* ``graph_map`` — the global action space over the explored graph;
+* ``backtranslation`` — speaker-written routes described on feature-dropped views, half of every batch;
+* ``ema`` — an exponential moving average of the weights is what is evaluated and saved;
+* ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it).
+
+The back-translation rows first train a geometry-only speaker and write its augmented routes
+(``langnav train speaker``, ``langnav data augment --env-dropout``), once. Every run is one
+``langnav train r2r`` on one torch thread (``--jobs`` at a time); its wall time and peak resident
+memory (``os.wait4``) are recorded in the run folder. Model selection uses the package's held-out
+buildings (val_unseen) only. The final recipe is also re-ranked pragmatically (K routes, the
+speaker, λ). Writes ``r2r_v2_table.md`` / ``.json``: SR, SPL, nDTW and TL on both splits, mean ± std
+over the seeds each row has, and checks the issue's targets.
+
+    python scripts/reproduce_r2r_v2.py --connectivity ../shared/data/connectivity --r2r-dir ../shared/data/r2r \\
+        --seeds 0,1,2 --row-seeds 0 --jobs 2 --out-dir docs/tables
+    python scripts/reproduce_r2r_v2.py ... --report      # the table of the finished runs only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import bin_path  # noqa: E402
+
+SPLITS = ("val_unseen", "val_seen")
+KEYS = ("SR", "SPL", "nDTW", "TL")
+IL_RL_STAGES = "[{name: teacher, iterations: 2000, feedback: teacher}, {name: il_rl, iterations: 4000, feedback: il_rl, loss_weights: {imitation: 0.2}}]"
+ROWS = {
+    "fast": ("fast baseline", ["--preset", "fast"]),
+    "il_rl": ("+ IL + RL", ["--preset", "fast", "--set", f"train.stages={IL_RL_STAGES}", "--set", "train.time_limit_min=55"]),
+    "progress": ("+ progress monitor", ["--preset", "fast", "--set", "model.progress_monitor=true"]),
+    "graph_map": ("+ graph map", ["--preset", "fast", "--set", "model.graph_map=true"]),
+    "backtranslation": ("+ back-translation", ["--preset", "fast", "@bt"]),
+    "ema": ("+ weight average (EMA)", ["--preset", "fast", "--set", "train.optim.ema=0.999"]),
+    "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
+    "v2_bt": ("all", ["--preset", "v2", "@bt"]),
+}
+"""Row key: (label, flags of ``langnav train r2r``; ``@bt`` stands for the back-translation data)."""
+FINAL = "v2"
+"""The recipe run over ``--seeds`` and re-ranked pragmatically."""
+
+
+def run(cmd: list[str], done: Path, log: Path) -> dict[str, float] | None:
+    """Run ``cmd`` (one OpenMP thread, output to ``log``) unless ``done`` exists; its wall minutes
+    and peak resident memory (MB), also written beside ``log``."""
+    usage = log.with_suffix(".usage.json")
+    if done.exists():
+        return json.loads(usage.read_text()) if usage.exists() else None
+    log.parent.mkdir(parents=True, exist_ok=True)
+    print(f"[r2r-v2] {' '.join(cmd[1:])}", flush=True)
+    t0 = time.time()
+    with open(log, "w") as f:
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env={**os.environ, "OMP_NUM_THREADS": "1"})
+        _, status, rusage = os.wait4(proc.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"failed: {' '.join(cmd)}; see {log}")
+    out = {"minutes": (time.time() - t0) / 60, "peak_rss_mb": rusage.ru_maxrss / 1024}
+    usage.write_text(json.dumps(out) + "\n")
+    print(f"[r2r-v2] done in {out['minutes']:.1f} min, peak {out['peak_rss_mb']:.0f} MB -> {done}", flush=True)
+    return out
+
+
+def backtranslation(args, world: list[str]) -> Path:
+    """The speaker's augmented routes (trained and written once)."""
+    speaker = args.runs / "speaker"
+    run([bin_path("langnav"), "train", "speaker", "--out", str(speaker), *world, "--set", "train.threads=1", "--force",
+         "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"],
+        speaker / "metrics" / "val_unseen.json", args.runs / "speaker.log")
+    aug = args.runs / "augmented.json"
+    run([bin_path("langnav"), "data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes),
+         "--env-dropout", str(args.bt_dropout), "--out", str(aug)], aug, args.runs / "augment.log")
+    return aug
+
+
+def bt_flags(aug: Path, flags: list[str]) -> list[str]:
+    """``@bt`` → the augmented data, half of every batch, in every stage of the row's recipe."""
+    if "@bt" not in flags:
+        return flags
+    import yaml
+
+    from langnav.resources import preset_path
+
+    preset = flags[flags.index("--preset") + 1]
+    stages = yaml.safe_load(preset_path("r2r", preset).read_text())["train"]["stages"]
+    for s in stages:
+        s["data"] = "train+augmented"
+    rest = [f for f in flags if f != "@bt"]
+    return rest + ["--set", f"data.augmented={aug}", "--set", "data.augmented_share=0.5", "--set", f"train.stages={json.dumps(stages)}"]
+
+
+def train(key: str, seed: int, args, world: list[str], aug: Path | None) -> Path:
+    """One row and seed; the run folder."""
+    out = args.runs / f"{key}_s{seed}"
+    flags = bt_flags(aug, ROWS[key][1]) if aug else ROWS[key][1]
+    run([bin_path("langnav"), "train", "r2r", *flags, *world, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"],
+        out / "metrics" / "val_unseen.json", args.runs / f"{key}_s{seed}.log")
+    return out
+
+
+def pragmatic(run_dir: Path, split: str, args) -> Path:
+    """The final recipe's pragmatic re-ranking on one split."""
+    out = run_dir / "pragmatic" / f"{split}.json"
+    run([bin_path("langnav"), "eval", "r2r", "--checkpoint", str(run_dir / "checkpoints" / "best.pt"), "--split", split,
+         "--pragmatic", str(args.pragmatic), "--speaker", str(args.runs / "speaker" / "checkpoints" / "best.pt"),
+         "--lambda", str(args.lam), "--metrics", str(out)], out, out.with_suffix(".log"))
+    return out
+
+
+def stat(values: list[float], scale: float = 100.0, digits: int = 1) -> str:
+    """mean ± std (sample std over seeds; the mean alone for one seed)."""
+    v = np.asarray(values, dtype=float) * scale
+    return f"{v.mean():.{digits}f}" + (f" ± {v.std(ddof=1):.{digits}f}" if len(v) > 1 else "")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--connectivity", type=Path, default=Path("../shared/data/connectivity"))
+    p.add_argument("--r2r-dir", type=Path, default=Path("../shared/data/r2r"))
+    p.add_argument("--seeds", default="0,1,2", help=f"seeds of the final recipe ({FINAL})")
+    p.add_argument("--row-seeds", default="0", help="seeds of the other rows")
+    p.add_argument("--rows", default=",".join(ROWS), help="comma-separated row keys")
+    p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
+    p.add_argument("--runs", type=Path, default=Path("runs/r2r_v2"))
+    p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
+    p.add_argument("--speaker-iterations", type=int, default=2500)
+    p.add_argument("--routes", type=int, default=8000, help="back-translated routes")
+    p.add_argument("--bt-dropout", type=float, default=0.4, help="environmental dropout of the speaker's views")
+    p.add_argument("--pragmatic", type=int, default=8, help="routes re-ranked for the final recipe (0: none)")
+    p.add_argument("--lam", type=float, default=0.7, help="speaker weight of the re-ranking")
+    p.add_argument("--report", action="store_true", help="run nothing: the table of the finished runs")
+    args = p.parse_args(argv)
+    world = ["--connectivity", str(args.connectivity), "--r2r-dir", str(args.r2r_dir)]
+    rows = [r for r in args.rows.split(",") if r]
+    unknown = sorted(set(rows) - set(ROWS))
+    if unknown:
+        p.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
+    seeds_of = {k: [int(s) for s in (args.seeds if k == FINAL else args.row_seeds).split(",")] for k in rows}
+    jobs = [(k, s) for k in rows for s in seeds_of[k]]
+    needs_speaker = args.pragmatic > 0 or any("@bt" in ROWS[k][1] for k in rows)
+    if not args.report:
+        args.runs.mkdir(parents=True, exist_ok=True)
+        aug = backtranslation(args, world) if needs_speaker else None
+        with ThreadPoolExecutor(args.jobs) as pool:
+            list(pool.map(lambda j: train(j[0], j[1], args, world, aug), jobs))
+            if args.pragmatic and FINAL in rows:
+                list(pool.map(lambda js: pragmatic(args.runs / f"{FINAL}_s{js[0]}", js[1], args), [(s, sp) for s in seeds_of[FINAL] for sp in SPLITS]))
+    done = {(k, s) for k, s in jobs if (args.runs / f"{k}_s{s}" / "metrics" / "val_unseen.json").exists()}
+    header = "| row | seeds | " + " | ".join(f"{sp} {k}" for sp in SPLITS for k in KEYS) + " | min/run | peak MB |"
+    lines = [header, "|" + "---|" * (4 + len(SPLITS) * len(KEYS))]
+    table: dict[str, dict] = {}
+    for key in rows:
+        seeds = [s for s in seeds_of[key] if (key, s) in done]
+        if not seeds:
+            continue
+        folders = [args.runs / f"{key}_s{s}" for s in seeds]
+        m = {sp: [json.loads((f / "metrics" / f"{sp}.json").read_text()) for f in folders] for sp in SPLITS}
+        usage = [json.loads(u.read_text()) for u in (args.runs / f"{key}_s{s}.usage.json" for s in seeds) if u.exists()]
+        cells = [stat([x[k] for x in m[sp]], 1.0 if k == "TL" else 100.0, 2 if k == "TL" else 1) for sp in SPLITS for k in KEYS]
+        minutes = f"{np.mean([u['minutes'] for u in usage]):.0f}" if usage else "–"
+        peak = f"{max(u['peak_rss_mb'] for u in usage):.0f}" if usage else "–"
+        lines.append(f"| {ROWS[key][0]} | {','.join(map(str, seeds))} | " + " | ".join(cells) + f" | {minutes} | {peak} |")
+        table[key] = {"seeds": seeds, "metrics": m, "usage": usage}
+        prag = [f / "pragmatic" / "val_unseen.json" for f in folders]
+        if key == FINAL and all(x.exists() for x in prag):
+            pm = [json.loads(x.read_text()) for x in prag]
+            lines.append(f"| {ROWS[key][0]}, pragmatic K={args.pragmatic} λ={args.lam} (val_unseen, honest TL) | {','.join(map(str, seeds))} | "
+                         + " | ".join(stat([x[k] for x in pm], 1.0 if k == "TL" else 100.0, 2 if k == "TL" else 1) for k in KEYS) + " | " + " | ".join("" for _ in KEYS) + " | | |")
+            table[key]["pragmatic_val_unseen"] = pm
+    print("\n".join(lines))
+    final = table.get(FINAL)
+    if final:
+        sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
+        spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
+        print(f"\ntarget SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
+        print(f"target SPL >= 0.48: {spl:.3f} -> {'holds' if spl >= 0.48 else 'fails'}")
+        if "pragmatic_val_unseen" in final:
+            psr = np.mean([x["SR"] for x in final["pragmatic_val_unseen"]])
+            print(f"target pragmatic SR >= 0.60: {psr:.3f} -> {'holds' if psr >= 0.60 else 'fails'}")
+        if final["usage"]:
+            mins = max(u["minutes"] for u in final["usage"])
+            print(f"target training <= 60 min: longest run {mins:.1f} min -> {'holds' if mins <= 60 else 'fails'}")
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
+    (args.out_dir / "r2r_v2_table.md").write_text("\n".join(lines) + "\n" + foot)
+    (args.out_dir / "r2r_v2_table.json").write_text(json.dumps(table, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
