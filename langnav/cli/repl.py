@@ -82,7 +82,6 @@ class Session:
         """Read the follower checkpoint and build its world, features and model."""
         import torch
 
-        from langnav.env import BatchNavEnv, EnvConfig
         from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
         from langnav.world import World
 
@@ -111,7 +110,7 @@ class Session:
         self.world = world
         self.task.world, self.task.features, self.task.feature_name, self.task.tokenizer = world, features, name, tokenizer
         self.task.check_checkpoint(ckpt["extra"], str(args.checkpoint))
-        self.task.env = BatchNavEnv(world, features, EnvConfig(action_space=cfg.model.action_space, max_steps=cfg.task.max_steps))
+        self.task.env = self.task.make_env()  # a graph-map env for a graph-map follower
         self.model = self.task.build_model()
         self.model.load_state_dict(ckpt["model"])
         self.model.eval()

@@ -361,11 +361,7 @@ class BatchNavEnv:
             raise InvalidArgumentError("observe before reset: call reset(viewpoints) first")
         self._stale = False
         vp = self.viewpoint
-        f = np.take(self._cand_static, vp, axis=0)
-        z = f.view(np.complex64)  # (B, K, 3): heading pair, elevation pair, (distance, degree)
-        z[..., 0] *= self._rot[:, None]
-        if np.count_nonzero(self.elevation):
-            z[..., 1] *= _rotation(self.elevation)[:, None]
+        f = self._neighbour_features(vp)
         cand_vp = np.take(self.world.neighbours, vp, axis=0)
         cand_mask = cand_vp >= 0
         # empty slots (-1) land anywhere in range (clip), hence the mask
@@ -397,6 +393,16 @@ class BatchNavEnv:
         if self.features is not None and self.config.panorama:
             obs["panorama"] = np.take(self.features, vp, axis=0)
         return obs
+
+    def _neighbour_features(self, vp: np.ndarray) -> np.ndarray:
+        """(B, K, CANDIDATE_DIM) features of the neighbours of ``vp`` in each agent's frame: the
+        static table turned by the agent's heading (and elevation)."""
+        f = np.take(self._cand_static, vp, axis=0)
+        z = f.view(np.complex64)  # (B, K, 3): heading pair, elevation pair, (distance, degree)
+        z[..., 0] *= self._rot[:, None]
+        if np.count_nonzero(self.elevation):
+            z[..., 1] *= _rotation(self.elevation)[:, None]
+        return f
 
     # ----- shared navigation helpers -------------------------------------------------------
     def shortest_path_actions(self, goals: np.ndarray) -> np.ndarray:

@@ -60,7 +60,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from langnav.env.batch import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig, _rotation
+from langnav.env.batch import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import elevation_of, heading_of
@@ -354,14 +354,8 @@ class GraphMapEnv(BatchNavEnv):
         cand = self._cand_vp
         mask = cand >= 0
         adjacent = mask & (np.arange(m) < self.world.degree[vp][:, None])
-        # Neighbour slots as BatchNavEnv.observe computes them (its action mask is K + 1 wide, so
-        # it cannot be called as it is): the static table turned into the agent's frame.
         f = np.zeros((b, m, CANDIDATE_DIM), dtype=np.float32)
-        f[:, :k] = np.take(self._cand_static, vp, axis=0)
-        z = f[:, :k].view(np.complex64)
-        z[..., 0] *= self._rot[:, None]
-        if np.count_nonzero(self.elevation):
-            z[..., 1] *= _rotation(self.elevation)[:, None]
+        f[:, :k] = self._neighbour_features(vp)  # neighbour slots exactly as BatchNavEnv's
         view = np.full((b, m), -1, dtype=np.int64)
         view[:, :k] = np.take(self._cand_view, vp, axis=0)
         visited = np.zeros((b, m), dtype=bool)
