@@ -393,16 +393,9 @@ class R2RFollowerTask(WorldFlags, Task):
             if self.last_progress is not None:
                 terms["progress"] = self.last_progress
             return terms, {"train_SR": reached}
-        from langnav.tasks.r2r.reinforce import actor_critic_terms
+        from langnav.tasks.r2r.reinforce import il_rl_terms
 
-        drop = self.feature_drop(len(index), rng)
-        total, decisions, env = self.rollout(model, data, index, feedback="teacher", rng=rng, drop=drop)
-        il_progress = self.last_progress
-        terms, logs = actor_critic_terms(self, core, data, index, stage.ppo, rng, drop=drop)
-        terms["imitation"] = total / max(1, decisions)
-        if il_progress is not None:
-            terms["progress"] = 0.5 * (il_progress + terms["progress"])
-        return terms, logs
+        return il_rl_terms(self, core, data, index, stage.ppo, rng, drop=self.feature_drop(len(index), rng))
 
     def batch_index(self, data: EpisodeSet, rng: np.random.Generator) -> np.ndarray:
         """A random batch of episode indices of ``data`` (``train.batch_size`` of them; from

@@ -1,7 +1,8 @@
 """Reinforcement and progress terms of the R2R follower (the second-generation recipe).
 
-* :func:`actor_critic_terms` — one sampled rollout of a batch of episodes and its advantage
-  actor-critic terms ``policy``, ``value`` and ``entropy`` (R2R-EnvDrop, Tan et al. 2019): the
+* :func:`il_rl_terms` — a teacher-forced and a sampled rollout of a batch of episodes, run as one
+  batch: the ``imitation`` cross-entropy of the first and the advantage actor-critic terms
+  ``policy``, ``value`` and ``entropy`` of the second (R2R-EnvDrop, Tan et al. 2019): the
   reward of a move is the reduction of the shortest-path distance to the goal (its sign, or in
   metres), a STOP earns ``success_reward`` within the success radius and ``−failure_penalty``
   elsewhere, and a truncated episode's return is bootstrapped from the critic's value of the state
@@ -9,8 +10,6 @@
 * :class:`ProgressTargets` — the progress monitor's targets (Ma et al. 2019): at every decision
   ``1 − d_t / d_0`` clipped to [−1, 1], d the shortest-path distance to the goal.
 
-The imitation term these are summed with comes from the task's teacher-forced rollout
-(:meth:`~langnav.tasks.r2r.follower_task.R2RFollowerTask.rollout`).
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from langnav.env import STOP
 from langnav.tasks.stages import PPOConfig
@@ -84,54 +84,68 @@ def discounted_returns(rewards: torch.Tensor, active: torch.Tensor, bootstrap: t
     return out
 
 
-def actor_critic_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.random.Generator, *, drop: np.ndarray | None = None) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
-    """The ``policy`` / ``value`` / ``entropy`` terms (coefficients of ``ppo`` applied) of one
-    sampled rollout of episodes ``index`` of ``data``, and logs (sampled SR, mean return)."""
+def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.random.Generator, *, drop: np.ndarray | None = None) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+    """The terms of one IL + RL iteration on episodes ``index`` of ``data``: ``imitation``
+    (teacher forcing), ``policy`` / ``value`` / ``entropy`` (a sampled rollout; coefficients of
+    ``ppo`` applied) and, with the progress monitor, ``progress`` over both; and logs (the sampled
+    rollout's SR, its mean return).
+
+    Both rollouts run as one batch of 2B agents (the first B follow the teacher, the others sample),
+    so each decision is one forward pass; both see the same dropped-out features ``drop``."""
     from langnav.tasks import runner
 
     cfg = task.config.task
-    goals = data.goals[index]
+    n = len(index)
+    both = np.concatenate([index, index])
+    goals = data.goals[both]
     gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
-    agent = task.agent(model, data.tokens[index], data.lengths[index], drop=drop)
-    progress = ProgressTargets(task.world, data.starts[index], goals) if model.progress is not None else None
+    agent = task.agent(model, data.tokens[both], data.lengths[both], drop=None if drop is None else np.concatenate([drop, drop]))
+    teacher, draw = runner.Teacher(goals), runner.sample(generator=gen)
+    progress = ProgressTargets(task.world, data.starts[both], goals) if model.progress is not None else None
+    imitation = {"total": torch.zeros(()), "decisions": 0}
     logps, values, entropies, actives, vps, acts = [], [], [], [], [], []
+
+    def choose(out, env) -> np.ndarray:
+        return np.concatenate([teacher(out, env)[:n], draw(out, env)[n:]])
 
     def record(out, act, obs, env) -> None:
         active = ~env.done
-        dist = torch.distributions.Categorical(logits=out.logits)
-        logps.append(dist.log_prob(torch.from_numpy(np.maximum(act, 0))))
+        target = torch.from_numpy(teacher.target[:n])  # -1 for ended agents
+        imitation["total"] = imitation["total"] + F.cross_entropy(out.logits[:n], target, ignore_index=-1, reduction="sum")
+        imitation["decisions"] += int(active[:n].sum())
+        dist = torch.distributions.Categorical(logits=out.logits[n:])
+        logps.append(dist.log_prob(torch.from_numpy(np.maximum(act[n:], 0))))
         entropies.append(dist.entropy())
-        values.append(out.value)
-        actives.append(active)
-        vps.append(env.viewpoint.copy())
-        acts.append(act.copy())
+        values.append(out.value[n:])
+        actives.append(active[n:])
+        vps.append(env.viewpoint[n:].copy())
+        acts.append(act[n:].copy())
         if progress is not None:
             progress.add(out, env.viewpoint, active)
 
-    env = runner.run_episodes(task.env, agent, runner.sample(generator=gen), data.starts[index], data.headings[index], on_step=record)
+    env = runner.run_episodes(task.env, agent, choose, data.starts[both], data.headings[both], on_step=record)
     active = np.stack(actives)
     actions = np.stack(acts)
-    vp = np.concatenate([np.stack(vps), env.viewpoint[None]])
-    rewards = step_rewards(task.world, vp, actions, active, goals, radius=cfg.success_radius, kind=cfg.step_reward, success=cfg.success_reward, failure=cfg.failure_penalty)
+    vp = np.concatenate([np.stack(vps), env.viewpoint[None, n:]])
+    rewards = step_rewards(task.world, vp, actions, active, goals[n:], radius=cfg.success_radius, kind=cfg.step_reward, success=cfg.success_reward, failure=cfg.failure_penalty)
     stopped = (active & (actions == STOP)).any(0)
-    bootstrap = torch.zeros(len(index))
+    bootstrap = torch.zeros(n)
     if not stopped.all():  # truncated episodes: the critic's value of the state the step limit cut
         with torch.no_grad():
-            bootstrap = torch.where(torch.from_numpy(stopped), bootstrap, agent.act(env.observe()).value)
+            bootstrap = torch.where(torch.from_numpy(stopped), bootstrap, agent.act(env.observe()).value[n:])
     mask = torch.from_numpy(active)
     returns = discounted_returns(torch.from_numpy(rewards), mask, bootstrap, ppo.gamma)
     value = torch.stack(values)
-    logp = torch.stack(logps)
     adv = (returns - value).detach()[mask]
     if ppo.normalize_advantage and adv.numel() > 1:
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)
     terms = {
-        "policy": -(logp[mask] * adv).mean(),
+        "imitation": imitation["total"] / max(1, imitation["decisions"]),
+        "policy": -(torch.stack(logps)[mask] * adv).mean(),
         "value": ppo.value_coef * 0.5 * ((returns - value)[mask] ** 2).mean(),
         "entropy": -ppo.entropy_coef * torch.stack(entropies)[mask].mean(),
     }
     if progress is not None:
         terms["progress"] = progress.loss()
-    reached = task.success(task.world, env.viewpoint, goals)
-    logs: dict[str, Any] = {"train_SR_sampled": float(np.mean(reached)), "return": float(returns[0].mean())}
-    return terms, logs
+    reached = task.success(task.world, env.viewpoint[n:], goals[n:])
+    return terms, {"train_SR_sampled": float(np.mean(reached)), "return": float(returns[0].mean())}
