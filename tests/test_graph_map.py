@@ -17,15 +17,7 @@ from langnav.world import World
 from langnav.world.generated import random_world
 from langnav.world.geometry import view_index
 from langnav.world.routes import sample_routes
-from langnav.world.scan import Scan
-
-
-def make_world(positions, edges, name: str = "hand") -> World:
-    pos = np.asarray(positions, dtype=np.float64)
-    n = len(pos)
-    e = np.array(sorted((min(u, v), max(u, v)) for u, v in edges), dtype=np.int32).reshape(-1, 2)
-    scan = Scan(name, np.array([f"{name}_{i}" for i in range(n)]), pos, np.full(n, 1.5), e, np.zeros((0, 2), np.int32))
-    return World([scan])
+from tests.test_env import make_world
 
 
 @pytest.fixture(scope="module")

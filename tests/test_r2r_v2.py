@@ -3,7 +3,6 @@ progress monitor (loss term and re-ranking), and the share of augmented episodes
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
 from langnav.tasks.r2r.reinforce import ProgressTargets, discounted_returns, step_rewards
 from langnav.tasks.speaker.pragmatic import choose
 from langnav.training import StageConfig, Trainer
-from tests.test_train_r2r import tiny_config
+from tests.test_train_r2r import read_csv, tiny_config
 
 
 class _Line:
@@ -60,11 +59,6 @@ def test_progress_targets_run_from_zero_to_one():
 
 
 # ----- IL + RL training ----------------------------------------------------------------------------
-def _read(path: Path) -> list[dict[str, str]]:
-    with open(path) as f:
-        return list(csv.DictReader(f))
-
-
 @pytest.fixture(scope="module")
 def il_rl_run(tmp_path_factory):
     """Teacher forcing, then IL + RL with the progress monitor (a few seconds)."""
@@ -78,7 +72,7 @@ def il_rl_run(tmp_path_factory):
 
 def test_il_rl_logs_every_term(il_rl_run):
     run, _ = il_rl_run
-    rows = _read(run / "log.csv")
+    rows = read_csv(run / "log.csv")
     rl = [r for r in rows if r["stage"] == "il_rl"]
     assert rl, "no il_rl rows in log.csv"
     for key in ("imitation_loss", "policy_loss", "value_loss", "entropy_loss", "progress_loss", "train_SR_sampled"):
@@ -105,7 +99,7 @@ def test_il_rl_checkpoint_has_a_critic_and_reloads(il_rl_run):
 def test_progress_monitor_learns(tmp_path: Path):
     cfg = tiny_config(stages=(("teacher", 120, "teacher"),), **{"train.log_every": 10, "train.eval_every": 120, "model.progress_monitor": True})
     Trainer(R2RFollowerTask(cfg), tmp_path, command=["test"]).fit()
-    rows = _read(tmp_path / "log.csv")
+    rows = read_csv(tmp_path / "log.csv")
     first, last = float(rows[0]["progress_loss"]), np.mean([float(r["progress_loss"]) for r in rows[-3:]])
     assert last < 0.5 * first
 

@@ -311,13 +311,18 @@ class BatchNavEnv:
                 f"nor one of its {deg[i]} navigable neighbours (1..{deg[i]})"
             )
         move = active & (a > 0)
-        to = np.take(self._move, self.viewpoint * self.max_candidates + np.maximum(a - 1, 0))
+        self._apply_moves(move, self.viewpoint * self.max_candidates + np.maximum(a - 1, 0))
+        return move
+
+    def _apply_moves(self, move: np.ndarray, records: np.ndarray) -> None:
+        """Agents ``move`` take the panoramic move records ``records`` (viewpoint * K + slot): stand
+        at the neighbour, face it, level the view."""
+        to = np.take(self._move, records)
         self.viewpoint = np.where(move, to["viewpoint"], self.viewpoint)
         self.heading = np.where(move, to["heading"], self.heading)
         self.elevation = np.where(move, 0.0, self.elevation)
         self._rot = np.where(move, to["rotation"], self._rot)
         self._view = np.where(move, to["view"], self._view)
-        return move
 
     def _step_low_level(self, a: np.ndarray, active: np.ndarray) -> np.ndarray:
         valid = self._low_level_mask()

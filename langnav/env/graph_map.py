@@ -261,13 +261,8 @@ class GraphMapEnv(BatchNavEnv):
             moves, hops = self._plan(far, self._cand_vp[far, col[far]])
             self._walk(far, moves, hops, walked)
             last[far] = moves[np.arange(len(far)), hops - 1]
-        to = np.take(self._move, last)
         self.walked = walked + np.where(move, np.take(self._nbr_distance, last), 0.0)
-        self.viewpoint = np.where(move, to["viewpoint"], self.viewpoint)
-        self.heading = np.where(move, to["heading"], self.heading)
-        self.elevation = np.where(move, 0.0, self.elevation)
-        self._rot = np.where(move, to["rotation"], self._rot)
-        self._view = np.where(move, to["view"], self._view)
+        self._apply_moves(move, last)
         return move
 
     def _record(self, moved: np.ndarray) -> None:
