@@ -325,13 +325,12 @@ class R2RFollowerTask(WorldFlags, Task):
             tokens[i, : len(s)] = s
         return tokens, lengths
 
-    def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None, drop: np.ndarray | None = None) -> tuple[torch.Tensor, int, BatchNavEnv]:
+    def rollout(self, model: nn.Module, data: EpisodeSet, index: np.ndarray, *, feedback: str, teacher_prob: float = 0.5, rng: np.random.Generator | None = None) -> tuple[torch.Tensor, int, BatchNavEnv]:
         """Run a batch of episodes; returns (summed imitation loss, decisions, env with trajectories).
 
         ``feedback``: ``teacher``, ``student`` (samples), ``mix`` or ``argmax`` (no loss). With the
         progress monitor, ``self.last_progress`` holds the rollout's progress loss afterwards.
-        ``drop``: an environmental-dropout mask (default: drawn when ``data.env_dropout`` is set
-        and the model trains)."""
+        Training rollouts see environmental dropout when ``data.env_dropout`` is set."""
         from langnav.tasks import runner
         from langnav.tasks.r2r.reinforce import ProgressTargets
 
@@ -342,8 +341,7 @@ class R2RFollowerTask(WorldFlags, Task):
         if feedback not in choosers:
             raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
         choose = choosers[feedback]()
-        if drop is None and feedback != "argmax" and core.training:
-            drop = self.feature_drop(len(index), rng)
+        drop = self.feature_drop(len(index), rng) if feedback != "argmax" and core.training else None
         agent = self.agent(core, data.tokens[index], data.lengths[index], drop=drop)
         loss = {"total": torch.zeros(()), "decisions": 0}
         progress = ProgressTargets(self.world, data.starts[index], goals) if core.progress is not None and feedback != "argmax" else None
