@@ -41,10 +41,10 @@ from tableutil import bin_path  # noqa: E402
 
 SPLITS = ("val_unseen", "val_seen")
 KEYS = ("SR", "SPL", "nDTW", "TL")
-IL_RL_STAGES = "[{name: teacher, iterations: 2000, feedback: teacher}, {name: il_rl, iterations: 4000, feedback: il_rl, loss_weights: {imitation: 0.2}}]"
+IL_RL_STAGES = "[{name: teacher, iterations: 2000, feedback: teacher}, {name: il_rl, iterations: 4500, feedback: il_rl, loss_weights: {imitation: 0.2}, ppo: {gamma: 0.9, entropy_coef: 0.01}}]"
 ROWS = {
     "fast": ("fast baseline", ["--preset", "fast"]),
-    "il_rl": ("+ IL + RL", ["--preset", "fast", "--set", f"train.stages={IL_RL_STAGES}", "--set", "train.time_limit_min=55"]),
+    "il_rl": ("+ IL + RL", ["--preset", "fast", "--set", f"train.stages={IL_RL_STAGES}", "--set", "train.time_limit_min=55", "--set", "task.active_only=true"]),
     "progress": ("+ progress monitor", ["--preset", "fast", "--set", "model.progress_monitor=true"]),
     "graph_map": ("+ graph map", ["--preset", "fast", "--set", "model.graph_map=true"]),
     "backtranslation": ("+ back-translation", ["--preset", "fast", "@bt"]),

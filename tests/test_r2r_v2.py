@@ -196,3 +196,69 @@ def test_graph_map_settings_are_checked():
     task = R2RFollowerTask(tiny_config(**{"model.graph_map": True, "model.action_space": "low_level"}))
     with pytest.raises(LangnavError, match="graph_map needs model.action_space: panoramic"):
         task.setup(None, splits=["val_seen"])
+
+
+# ----- rollouts on the acting agents only ---------------------------------------------------------
+@pytest.mark.parametrize("graph_map", [False, True])
+def test_active_only_rollouts_decide_as_full_ones(il_rl_run, graph_map):
+    """Without dropout, running the model on the acting agents only gives the same decisions and
+    the same logits for them; ended agents get STOP-only logits."""
+    from langnav.tasks import runner
+
+    run, _ = il_rl_run
+    cfg, tok, ckpt = load_follower(run / "checkpoints" / "best.pt")
+    cfg.model.graph_map = graph_map
+    cfg.task.max_steps = 8
+    results = {}
+    for active_only in (False, True):
+        cfg.task.active_only = active_only
+        task = R2RFollowerTask(cfg)
+        task.setup(None, splits=["val_seen"], tokenizer=tok)
+        torch.manual_seed(0)
+        model = task.build_model()
+        if not graph_map:  # the map adds a candidate flag, so the trained weights do not fit; same random ones
+            model.load_state_dict(ckpt["model"])
+        model.eval()
+        data = task.splits["val_seen"]
+        index = np.arange(min(24, len(data)))
+        steps = []
+
+        def record(out, act, obs, env, steps=steps):
+            steps.append((out.logits.detach().clone(), (~env.done).copy()))
+
+        with torch.no_grad():
+            # the random map model seldom stops; the teacher's episodes end at different steps
+            choose = runner.Teacher(data.goals[index]) if graph_map else runner.argmax
+            env = runner.run_episodes(task.env, task.agent(model, data.tokens[index], data.lengths[index]), choose, data.starts[index], data.headings[index], on_step=record)
+        results[active_only] = (env.trajectories(), steps)
+    (full_traj, full_steps), (sub_traj, sub_steps) = results[False], results[True]
+    assert [[p[0] for p in t] for t in full_traj] == [[p[0] for p in t] for t in sub_traj]
+    assert len(full_steps) == len(sub_steps) > 1
+    ended_seen = False
+    for (a, active), (b, active_b) in zip(full_steps, sub_steps):
+        assert (active == active_b).all()
+        torch.testing.assert_close(a[active], b[active], rtol=1e-4, atol=1e-5)
+        if (~active).any():
+            ended_seen = True
+            assert (b[~active, 0] == 0).all() and torch.isinf(b[~active, 1:]).all()
+    assert ended_seen, "every agent acted to the last step; the test needs episodes that end early"
+
+
+def test_repeated_instructions_are_encoded_once(il_rl_run):
+    """``repeat=2`` drives 2N agents from N instructions; agent i + N reads instruction i."""
+    run, _ = il_rl_run
+    cfg, tok, ckpt = load_follower(run / "checkpoints" / "best.pt")
+    task = R2RFollowerTask(cfg)
+    task.setup(None, splits=["val_seen"], tokenizer=tok)
+    model = task.build_model()
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    data = task.splits["val_seen"]
+    index = np.arange(5)
+    with torch.no_grad():
+        once = task.agent(model, data.tokens[index], data.lengths[index], repeat=2)
+        both = np.concatenate([index, index])
+        twice = task.agent(model, data.tokens[both], data.lengths[both])
+    assert once.ctx.shape == twice.ctx.shape and once.state[0].shape == (10, cfg.model.hidden)
+    torch.testing.assert_close(once.ctx, twice.ctx)
+    torch.testing.assert_close(once.state[0], twice.state[0])

@@ -24,7 +24,7 @@ class Uniform:
     def __init__(self) -> None:
         self.advanced = 0
 
-    def act(self, obs):
+    def act(self, obs, active=None):
         mask = torch.from_numpy(obs["action_mask"])
         return StepOutput(torch.zeros(mask.shape).masked_fill(~mask, float("-inf")), None)
 

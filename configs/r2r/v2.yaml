@@ -4,7 +4,8 @@
 # The fast recipe's data, embeddings and step limit, then: teacher forcing, followed by imitation +
 # reinforcement (teacher-forced cross-entropy at weight 0.2 plus advantage actor-critic on sampled
 # rollouts, as R2R-EnvDrop), the progress-monitor loss, the global action space over the explored
-# graph, and a weight average that is what is evaluated and saved. One torch thread, 55-minute limit.
+# graph, and a weight average that is what is evaluated and saved. Rollouts run the follower on the
+# agents still acting only. One torch thread, 55-minute limit.
 data:
   world: real
 train:
@@ -12,7 +13,7 @@ train:
   threads: 1
   stages:
     - {name: teacher, iterations: 2000, feedback: teacher}
-    - {name: il_rl, iterations: 4000, feedback: il_rl, loss_weights: {imitation: 0.2}, ppo: {gamma: 0.9, entropy_coef: 0.01}}
+    - {name: il_rl, iterations: 4500, feedback: il_rl, loss_weights: {imitation: 0.2}, ppo: {gamma: 0.9, entropy_coef: 0.01}}
   eval_every: 1000
   checkpoint_every: 500
   time_limit_min: 55
@@ -22,5 +23,6 @@ model:
   graph_map: true
 task:
   max_steps: 15
+  active_only: true
 text:
   embeddings: glove

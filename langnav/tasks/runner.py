@@ -40,9 +40,11 @@ Chooser = Callable[[StepOutput | None, BatchNavEnv], np.ndarray]
 
 class Agent(Protocol):
     """What the runner drives: ``act`` decides from an observation, ``advance`` takes the chosen
-    actions (to update recurrent state and the previous-action input)."""
+    actions (to update recurrent state and the previous-action input). ``active`` (B,) marks the
+    agents whose episode has not ended; an agent may skip the others' computation (their
+    decisions are ignored)."""
 
-    def act(self, obs: dict[str, np.ndarray]) -> StepOutput: ...
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput: ...
 
     def advance(self, out: StepOutput, actions: np.ndarray) -> None: ...
 
@@ -60,7 +62,7 @@ def run_episodes(
     ``trajectories()`` and final state). ``on_step(out, actions, obs, env)`` runs before each step."""
     obs = env.reset(starts, headings)
     while not env.done.all():
-        out = agent.act(obs) if agent is not None else None
+        out = agent.act(obs, ~env.done) if agent is not None else None
         act = np.where(env.done, IGNORE, np.asarray(choose(out, env), dtype=np.int64))
         if on_step is not None:
             on_step(out, act, obs, env)

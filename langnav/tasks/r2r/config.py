@@ -30,6 +30,12 @@ class R2RTaskConfig:
     """IL + RL stages: the penalty of a STOP farther away (truncated episodes get none; their
     return is bootstrapped from the critic)."""
 
+    active_only: bool = False
+    """Rollouts run the follower only for the agents whose episode has not ended (the same
+    decisions, faster when episodes end at different steps, as sampled and IL + RL rollouts do;
+    dropout masks are then drawn for fewer agents, so runs differ from ``false`` in their random
+    draws). Off by default, so earlier runs reproduce bit for bit."""
+
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """The random baseline's range of moves must not be empty."""
         if self.random_max_steps < self.random_min_steps:

@@ -309,9 +309,10 @@ class R2RFollowerTask(WorldFlags, Task):
             raise LangnavError(f"{file}: built for {extra.get('feature_dim')}-d features ({extra.get('features')}), these are {self.features.shape[2]}-d ({self.feature_name})")
 
     # ----- rollouts ---------------------------------------------------------------------------
-    def agent(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None) -> FollowerAgent:
-        """A follower driving :func:`~langnav.tasks.runner.run_episodes` on these instructions."""
-        return FollowerAgent(model, tokens, lengths, drop=drop)
+    def agent(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None, repeat: int = 1) -> FollowerAgent:
+        """A follower driving :func:`~langnav.tasks.runner.run_episodes` on these instructions
+        (each ``repeat`` times, encoded once: agents ``i + k·N`` read instruction ``i``)."""
+        return FollowerAgent(model, tokens, lengths, drop=drop, active_only=self.config.task.active_only, repeat=repeat)
 
     def encode_texts(self, texts: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """Padded token ids (N, L) and lengths (N,) of instructions, as episode sets hold them."""
@@ -446,20 +447,37 @@ class R2RFollowerTask(WorldFlags, Task):
 
 
 class FollowerAgent:
-    """A follower as a runner agent: instructions encoded once, recurrent state and previous action kept."""
+    """A follower as a runner agent: instructions encoded once, recurrent state and previous action
+    kept. With ``repeat`` k the N instructions drive kN agents (agent ``i + j·N`` reads instruction
+    ``i``; one encoder pass). With ``active_only`` each decision runs the model on the agents still
+    acting only; the others keep their state and get STOP-only logits, zero values and zero extras."""
 
-    def __init__(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None) -> None:
+    def __init__(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None, active_only: bool = False, repeat: int = 1) -> None:
         self.model = model
         tokens, lengths = torch.from_numpy(tokens), torch.from_numpy(lengths)
-        self.ctx, self.ctx_mask, self.state = model.encode(tokens[:, : int(lengths.max())], lengths)
-        self.prev = model.start_action(len(lengths))
-        self.rows = torch.arange(len(lengths))
+        ctx, ctx_mask, (h, c) = model.encode(tokens[:, : int(lengths.max())], lengths)
+        if repeat > 1:
+            ctx, ctx_mask, h, c = (x.repeat(repeat, *([1] * (x.dim() - 1))) for x in (ctx, ctx_mask, h, c))
+        self.ctx, self.ctx_mask, self.state = ctx, ctx_mask, (h, c)
+        self.prev = model.start_action(len(h))
+        self.rows = torch.arange(len(h))
         self.drop = drop
+        self.active_only = active_only
+        self._subset: tuple[bytes, torch.Tensor, torch.Tensor] | None = None
 
-    def act(self, obs: dict[str, np.ndarray]) -> StepOutput:
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
         """Logits of this step (extras: ``options``, ``attended``)."""
         pano, angles, cand, mask = follower_inputs(obs, visited=self.model.config.visited_flag, drop=self.drop, adjacent=self.model.config.graph_map)
-        return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
+        if not self.active_only or active is None or active.all() or not active.any():
+            return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
+        rows = torch.from_numpy(np.flatnonzero(active))
+        key = active.tobytes()
+        if self._subset is None or self._subset[0] != key:  # the instruction context of the acting agents, kept while they are the same
+            self._subset = (key, self.ctx[rows], self.ctx_mask[rows])
+        _, ctx, ctx_mask = self._subset
+        h, c = self.state
+        sub = self.model.step(ctx, ctx_mask, (h[rows], c[rows]), self.prev[rows], pano[rows], angles[rows], cand[rows], mask[rows])
+        return _scatter(sub, rows, self.state)
 
     def advance(self, out: StepOutput, actions: np.ndarray) -> None:
         """Keep the new state; the chosen action's feature becomes the previous-action input."""
@@ -467,6 +485,21 @@ class FollowerAgent:
         a_t = torch.from_numpy(np.maximum(actions, 0))
         options = out.extras["options"]
         self.prev = options[self.rows, a_t] if options.numel() else a_t
+
+
+def _scatter(sub: StepOutput, rows: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor]) -> StepOutput:
+    """A decision of the agents ``rows`` as one of the whole batch (see :class:`FollowerAgent`)."""
+    batch = state[0].shape[0]
+
+    def full(x: torch.Tensor) -> torch.Tensor:
+        return x.new_zeros((batch, *x.shape[1:])).index_copy(0, rows, x)
+
+    ended = torch.full((batch, sub.logits.shape[1]), float("-inf"))
+    ended[:, 0] = 0.0  # STOP only, so a distribution over an ended agent's actions stays defined
+    logits = ended.index_copy(0, rows, sub.logits)
+    hidden = tuple(s.index_copy(0, rows, x) for s, x in zip(state, sub.hidden))
+    extras = {k: full(v) if v.dim() and v.shape[0] == len(rows) else v for k, v in sub.extras.items()}
+    return StepOutput(logits, hidden, value=None if sub.value is None else full(sub.value), extras=extras)
 
 
 def load_follower(checkpoint: str | Path) -> tuple[R2RFollowerConfig, Tokenizer, dict[str, Any]]:

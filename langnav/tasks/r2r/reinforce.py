@@ -91,7 +91,8 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     rollout's SR, its mean return).
 
     Both rollouts run as one batch of 2B agents (the first B follow the teacher, the others sample),
-    so each decision is one forward pass; both see the same dropped-out features ``drop``."""
+    so each decision is one forward pass, and the instructions are encoded once for both (the
+    same word dropout); both see the same dropped-out features ``drop``."""
     from langnav.tasks import runner
 
     cfg = task.config.task
@@ -99,7 +100,7 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     both = np.concatenate([index, index])
     goals = data.goals[both]
     gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
-    agent = task.agent(model, data.tokens[both], data.lengths[both], drop=None if drop is None else np.concatenate([drop, drop]))
+    agent = task.agent(model, data.tokens[index], data.lengths[index], drop=None if drop is None else np.concatenate([drop, drop]), repeat=2)
     teacher, draw = runner.Teacher(goals), runner.sample(generator=gen)
     progress = ProgressTargets(task.world, data.starts[both], goals) if model.progress is not None else None
     imitation = {"total": torch.zeros(()), "decisions": 0}

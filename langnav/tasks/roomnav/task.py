@@ -512,8 +512,8 @@ class NavigatorAgent:
         self.re_noise = re_noise
         self.generator = generator
 
-    def act(self, obs: dict[str, np.ndarray]) -> StepOutput:
-        """Logits of this step."""
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
+        """Logits of this step (every agent's; ``active`` is not used)."""
         pano, _, cand, mask = follower_inputs(obs, visited=self.visited)
         rel = torch.from_numpy(wrap_angle(VIEW_HEADINGS[None, :] - obs["heading"][:, None]).astype(np.float32))
         if self.model.decoder is not None and self.plan is None:
