@@ -8,7 +8,8 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
 * ``graph_map`` — the global action space over the explored graph;
 * ``backtranslation`` — speaker-written routes described on feature-dropped views, half of every batch;
 * ``ema`` — an exponential moving average of the weights is what is evaluated and saved;
-* ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it).
+* ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it);
+  ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked.
 
 The back-translation rows first train a geometry-only speaker and write its augmented routes
 (``langnav train speaker``, ``langnav data augment --env-dropout``), once. Every run is one
@@ -49,6 +50,7 @@ ROWS = {
     "graph_map": ("+ graph map", ["--preset", "fast", "--set", "model.graph_map=true"]),
     "backtranslation": ("+ back-translation", ["--preset", "fast", "@bt"]),
     "ema": ("+ weight average (EMA)", ["--preset", "fast", "--set", "train.optim.ema=0.999"]),
+    "v2_no_walk_cost": ("all but back-translation, no cost per metre walked", ["--preset", "v2", "--set", "task.walk_penalty=0"]),
     "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
     "v2_bt": ("all", ["--preset", "v2", "@bt"]),
 }

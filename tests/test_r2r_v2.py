@@ -12,7 +12,7 @@ import torch
 from langnav.env import STOP
 from langnav.errors import LangnavError
 from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
-from langnav.tasks.r2r.reinforce import ProgressTargets, discounted_returns, step_rewards
+from langnav.tasks.r2r.reinforce import ProgressTargets, discounted_returns, step_rewards, walked_metres
 from langnav.tasks.speaker.pragmatic import choose
 from langnav.training import StageConfig, Trainer
 from tests.test_train_r2r import read_csv, tiny_config
@@ -38,6 +38,19 @@ def test_step_rewards_sign_and_distance():
     vp2 = np.array([[0, 3], [2, 3], [2, 3]])
     r = step_rewards(_Line(), vp2, np.array([[1, STOP], [STOP, -1]]), np.array([[True, True], [True, False]]), goals, radius=1.5, kind="distance", success=3.0, failure=2.0)
     assert r[:, 0].tolist() == [2.0, 3.0]  # 2 m closer, then a STOP within the radius
+
+
+def test_walk_penalty_charges_every_metre_of_a_jump():
+    # one decision walks 1 m (0 -> 1), the next jumps 1 -> 3 over a known path of 4 m, then STOP at 3
+    vp = np.array([[0], [1], [3], [3]])
+    act = np.array([[1], [2], [STOP]])
+    active = np.ones((3, 1), bool)
+    walked = walked_metres(_Line(), vp, [np.array([0.0]), np.array([1.0]), np.array([5.0]), np.array([5.0])])
+    assert walked[:, 0].tolist() == [1.0, 4.0, 0.0]
+    r = step_rewards(_Line(), vp, act, active, np.array([3]), radius=0.5, kind="sign", success=3.0, failure=3.0, walked=walked, walk_penalty=0.25)
+    assert r[:, 0].tolist() == pytest.approx([1 - 0.25, 1 - 1.0, 3.0])
+    # without the env's count, a move walks the distance between its viewpoints
+    assert walked_metres(_Line(), vp, None)[:, 0].tolist() == [1.0, 2.0, 0.0]
 
 
 def test_discounted_returns_bootstrap_and_masks():

@@ -3,7 +3,8 @@
 #   langnav train r2r --preset v2 --connectivity DIR --r2r-dir DIR --out RUN
 # The fast recipe's data, embeddings and step limit, then: teacher forcing, followed by imitation +
 # reinforcement (teacher-forced cross-entropy at weight 0.2 plus advantage actor-critic on sampled
-# rollouts, as R2R-EnvDrop), the progress-monitor loss, the global action space over the explored
+# rollouts, as R2R-EnvDrop, with a cost of 0.2 per metre walked so that long jumps on the map do not
+# pay), the progress-monitor loss, the global action space over the explored
 # graph, and a weight average that is what is evaluated and saved. Rollouts run the follower on the
 # agents still acting only. One torch thread, 55-minute limit.
 data:
@@ -24,5 +25,6 @@ model:
 task:
   max_steps: 15
   active_only: true
+  walk_penalty: 0.2
 text:
   embeddings: glove

@@ -29,6 +29,10 @@ class R2RTaskConfig:
     failure_penalty: NonNegFloat = 3.0
     """IL + RL stages: the penalty of a STOP farther away (truncated episodes get none; their
     return is bootstrapped from the critic)."""
+    walk_penalty: NonNegFloat = 0.0
+    """IL + RL stages: a further reward of −``walk_penalty`` per metre a move walks. On a graph map
+    a jump walks the whole known path, and without a cost per metre the discount per decision makes
+    long jumps pay (fewer decisions to the goal)."""
 
     active_only: bool = False
     """Rollouts run the follower only for the agents whose episode has not ended (the same

@@ -63,14 +63,28 @@ def step_rewards(
     kind: str,
     success: float,
     failure: float,
+    walked: np.ndarray | None = None,
+    walk_penalty: float = 0.0,
 ) -> np.ndarray:
     """(T, B) rewards of a rollout: ``viewpoints`` (T + 1, B) where each agent stood before each
-    decision and at the end, ``actions`` (T, B), ``active`` (T, B) (see the module docstring)."""
+    decision and at the end, ``actions`` (T, B), ``active`` (T, B) (see the module docstring);
+    ``walked`` (T, B) the metres each decision walked, charged ``walk_penalty`` per metre."""
     d = world.distance(viewpoints.ravel(), np.tile(goals, len(viewpoints))).reshape(viewpoints.shape)
     gain = d[:-1] - d[1:]
     move = np.sign(gain) if kind == "sign" else gain
+    if walk_penalty and walked is not None:
+        move = move - walk_penalty * walked
     stop = np.where(d[:-1] <= radius, success, -failure)
     return np.where(active, np.where(actions == STOP, stop, move), 0.0).astype(np.float32)
+
+
+def walked_metres(world, viewpoints: np.ndarray, walked: list[np.ndarray] | None) -> np.ndarray:
+    """(T, B) metres walked by each decision: from the env's running count ``walked`` (T + 1
+    snapshots of (B,); the graph map counts every hop of a jump), else the shortest-path distance
+    between consecutive viewpoints (T + 1, B), which a move along one edge walks."""
+    if walked is not None:
+        return np.diff(np.stack(walked), axis=0)
+    return world.distance(viewpoints[:-1].ravel(), viewpoints[1:].ravel()).reshape(len(viewpoints) - 1, -1)
 
 
 def discounted_returns(rewards: torch.Tensor, active: torch.Tensor, bootstrap: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -104,7 +118,7 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     teacher, draw = runner.Teacher(goals), runner.sample(generator=gen)
     progress = ProgressTargets(task.world, data.starts[both], goals) if model.progress is not None else None
     imitation = {"total": torch.zeros(()), "decisions": 0}
-    logps, values, entropies, actives, vps, acts = [], [], [], [], [], []
+    logps, values, entropies, actives, vps, acts, walks = [], [], [], [], [], [], []
 
     def choose(out, env) -> np.ndarray:
         return np.concatenate([teacher(out, env)[:n], draw(out, env)[n:]])
@@ -121,6 +135,8 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
         actives.append(active[n:])
         vps.append(env.viewpoint[n:].copy())
         acts.append(act[n:].copy())
+        if hasattr(env, "walked"):
+            walks.append(env.walked[n:].copy())
         if progress is not None:
             progress.add(out, env.viewpoint, active)
 
@@ -128,7 +144,13 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     active = np.stack(actives)
     actions = np.stack(acts)
     vp = np.concatenate([np.stack(vps), env.viewpoint[None, n:]])
-    rewards = step_rewards(task.world, vp, actions, active, goals[n:], radius=cfg.success_radius, kind=cfg.step_reward, success=cfg.success_reward, failure=cfg.failure_penalty)
+    walked = None
+    if cfg.walk_penalty:
+        walked = walked_metres(task.world, vp, walks + [env.walked[n:].copy()] if hasattr(env, "walked") else None)
+    rewards = step_rewards(
+        task.world, vp, actions, active, goals[n:], radius=cfg.success_radius, kind=cfg.step_reward,
+        success=cfg.success_reward, failure=cfg.failure_penalty, walked=walked, walk_penalty=cfg.walk_penalty,
+    )
     stopped = (active & (actions == STOP)).any(0)
     bootstrap = torch.zeros(n)
     if not stopped.all():  # truncated episodes: the critic's value of the state the step limit cut
