@@ -118,7 +118,8 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     teacher, draw = runner.Teacher(goals), runner.sample(generator=gen)
     progress = ProgressTargets(task.world, data.starts[both], goals) if model.progress is not None else None
     imitation = {"total": torch.zeros(()), "decisions": 0}
-    logps, values, entropies, actives, vps, acts, walks = [], [], [], [], [], [], []
+    logps, values, entropies, actives, vps, acts = [], [], [], [], [], []
+    walks: list[np.ndarray] | None = [] if cfg.walk_penalty and hasattr(task.env, "walked") else None  # the graph map's running count
 
     def choose(out, env) -> np.ndarray:
         return np.concatenate([teacher(out, env)[:n], draw(out, env)[n:]])
@@ -135,7 +136,7 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
         actives.append(active[n:])
         vps.append(env.viewpoint[n:].copy())
         acts.append(act[n:].copy())
-        if hasattr(env, "walked"):
+        if walks is not None:
             walks.append(env.walked[n:].copy())
         if progress is not None:
             progress.add(out, env.viewpoint, active)
@@ -144,9 +145,7 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
     active = np.stack(actives)
     actions = np.stack(acts)
     vp = np.concatenate([np.stack(vps), env.viewpoint[None, n:]])
-    walked = None
-    if cfg.walk_penalty:
-        walked = walked_metres(task.world, vp, walks + [env.walked[n:].copy()] if hasattr(env, "walked") else None)
+    walked = walked_metres(task.world, vp, None if walks is None else walks + [env.walked[n:].copy()]) if cfg.walk_penalty else None
     rewards = step_rewards(
         task.world, vp, actions, active, goals[n:], radius=cfg.success_radius, kind=cfg.step_reward,
         success=cfg.success_reward, failure=cfg.failure_penalty, walked=walked, walk_penalty=cfg.walk_penalty,
