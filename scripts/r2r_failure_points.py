@@ -27,7 +27,8 @@ from langnav.world.connectivity import load_world
 
 def failure_points(world, refs: list[np.ndarray], trajectories: list[np.ndarray], radius: float) -> dict[str, np.ndarray]:
     """Per-episode arrays: ``success``, ``oracle``, ``left_at`` (index of the first hop that differs
-    from the reference; the reference's length when the trajectory follows all of it),
+    from the reference; when none differs, the shorter one's length: all of the reference when the
+    trajectory followed it to the goal, the trajectory's own length when it stopped on the way),
     ``first_right``, ``end_distance`` (m) and ``hop_ratio`` (trajectory hops / reference hops)."""
     out: dict[str, list] = {k: [] for k in ("success", "oracle", "left_at", "first_right", "end_distance", "hop_ratio")}
     for ref, tr in zip(refs, trajectories):
