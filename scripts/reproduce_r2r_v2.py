@@ -9,7 +9,10 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
 * ``backtranslation`` — speaker-written routes described on feature-dropped views, half of every batch;
 * ``ema`` — an exponential moving average of the weights is what is evaluated and saved;
 * ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it);
-  ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked.
+  ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked;
+* ``known_graph``, ``v2_known_graph`` — ``fast`` and ``v2`` in the pre-explored setting: the
+  building's navigation graph is known and each candidate carries what lies beyond it
+  (:mod:`langnav.env.known_graph`). These are not single-run results and are reported apart.
 
 The back-translation rows first train a geometry-only speaker and write its augmented routes
 (``langnav train speaker``, ``langnav data augment --env-dropout``), once. Every run is one
@@ -53,6 +56,8 @@ ROWS = {
     "v2_no_walk_cost": ("all but back-translation, no cost per metre walked", ["--preset", "v2", "--set", "task.walk_penalty=0"]),
     "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
     "v2_bt": ("all", ["--preset", "v2", "@bt"]),
+    "known_graph": ("fast + the known graph (pre-explored setting)", ["--preset", "fast", "--set", "model.known_graph=true"]),
+    "v2_known_graph": ("`--preset v2` + the known graph (pre-explored setting)", ["--preset", "v2", "--set", "model.known_graph=true"]),
 }
 """Row key: (label, flags of ``langnav train r2r``; ``@bt`` stands for the back-translation data)."""
 FINAL = "v2"

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from langnav.env.known_graph import neighbour_beyond_table
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, heading_index, view_index, wrap_angle
@@ -81,6 +82,9 @@ class EnvConfig:
     """Vertical field of view for FORWARD."""
     panorama: bool = True
     """Gather the feature store's 36-view panorama of each agent into every observation."""
+    known_graph: bool = False
+    """The building's navigation graph is known (the pre-explored setting): observations carry
+    ``cand_beyond``, what lies beyond each candidate (:mod:`langnav.env.known_graph`)."""
 
     def __post_init__(self) -> None:
         if self.action_space not in ("panoramic", "low_level"):
@@ -116,6 +120,7 @@ class BatchNavEnv:
         static[..., 4] = world.nbr_distance
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
+        self._beyond = neighbour_beyond_table(world) if self.config.known_graph else None
         # Random gathers from per-viewpoint tables dominate a step, so the tables are kept small
         # (views fit in one byte) and what a panoramic move sets is one record per (viewpoint, slot).
         self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1).astype(np.int8)
@@ -360,7 +365,8 @@ class BatchNavEnv:
         (B, K, 6) relative to the agent's view (see :data:`CANDIDATE_DIM`); ``cand_view`` (B, K)
         view index containing each candidate; ``cand_visited`` (B, K) whether the agent has already
         stood at that candidate in this episode; ``action_mask`` (B, num_actions); and
-        ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set.
+        ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set;
+        ``cand_beyond`` (B, K, :data:`~langnav.env.known_graph.BEYOND_DIM`) with ``config.known_graph``.
         """
         if not self.batch_size:
             raise InvalidArgumentError("observe before reset: call reset(viewpoints) first")
@@ -395,6 +401,8 @@ class BatchNavEnv:
             self._forward_target = np.where(in_view.any(axis=1), cand_vp[self._rows, best], -1)
             am = self._low_level_mask()
         obs["action_mask"] = am
+        if self._beyond is not None:
+            obs["cand_beyond"] = np.take(self._beyond, vp, axis=0)
         if self.features is not None and self.config.panorama:
             obs["panorama"] = np.take(self.features, vp, axis=0)
         return obs

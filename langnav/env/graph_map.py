@@ -47,6 +47,9 @@ key                     shape           meaning
 ``cand_adjacent``       (B, M) bool     candidate is a neighbour of the current viewpoint
 ``cand_path_distance``  (B, M) float32  known-path distance (m) from the current viewpoint
 ``action_mask``         (B, M + 1)      STOP and every filled candidate slot
+``cand_beyond``         (B, M, 5)       with ``config.known_graph``: what lies beyond each candidate
+                                        seen from the current viewpoint (:mod:`langnav.env.known_graph`;
+                                        zeros for empty slots)
 ======================  ==============  =========================================================
 
 Cost: distances are kept as an all-pairs table over each agent's visited viewpoints, updated by
@@ -61,6 +64,7 @@ from __future__ import annotations
 import numpy as np
 
 from langnav.env.batch import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
+from langnav.env.known_graph import BEYOND_DIM, beyond_features
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import elevation_of, heading_of
@@ -382,6 +386,12 @@ class GraphMapEnv(BatchNavEnv):
             "cand_path_distance": np.where(mask, self._cand_dist, 0.0).astype(np.float32),
             "action_mask": am,
         }
+        if self._beyond is not None:
+            beyond = np.zeros((b, m, BEYOND_DIM), dtype=np.float32)
+            beyond[:, :k] = np.take(self._beyond, vp, axis=0)
+            if fb.size:
+                beyond[fb, fs] = beyond_features(self.world, vp[fb], cand[fb, fs])
+            obs["cand_beyond"] = beyond
         if self.features is not None:
             seen = np.where(mask, np.take(self._seen_from, np.where(mask, cand + shift[:, None], 0)), 0)
             vf = self.features[seen // k, self._flat_view[seen]]

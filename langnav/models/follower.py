@@ -58,6 +58,10 @@ class FollowerConfig:
     neighbour of where I stand" (its distance is the known-path distance)."""
     map_size: Annotated[int, Range(ge=1, le=256)] = 32
     """Most map candidates per decision with ``graph_map`` (at least the world's largest degree)."""
+    known_graph: bool = False
+    """The pre-explored setting: the building's navigation graph is known, and each candidate also
+    carries what lies beyond it (:mod:`langnav.env.known_graph`). Results with it are not
+    single-run results of an agent that knows only what it has seen."""
     progress_monitor: bool = False
     """A progress-monitor head (Ma et al. 2019): from the instruction-attended context and the
     state it predicts the normalised progress towards the goal, 1 − d_t / d_0, in [−1, 1]

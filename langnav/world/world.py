@@ -102,6 +102,16 @@ class World:
         """Shortest-path distance in metres between global viewpoints (inf if unreachable)."""
         return self._distances[self._pair(a, b)]
 
+    def distance_rows(self, viewpoints: np.ndarray) -> np.ndarray:
+        """Shortest-path distances (m) from each global viewpoint to every viewpoint of its scan,
+        (N, largest scan) float32 indexed by scan-local viewpoint; inf past the scan's end."""
+        g = np.asarray(viewpoints, dtype=np.int64).ravel()
+        s = self.scan_of[g]
+        col = np.arange(int(self.sizes.max()))
+        inside = col < self.sizes[s, None]
+        flat = self.block_starts[s, None] + self.local_of[g, None] * self.sizes[s, None] + col
+        return np.where(inside, self._distances[np.where(inside, flat, 0)], np.inf).astype(np.float32)
+
     @property
     def max_distance(self) -> float:
         """The longest finite shortest-path distance between two viewpoints of one scan (m)."""

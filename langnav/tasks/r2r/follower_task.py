@@ -219,7 +219,7 @@ class R2RFollowerTask(WorldFlags, Task):
         """The batched env of this task's world and features (a :class:`~langnav.env.graph_map.GraphMapEnv`
         with ``model.graph_map``)."""
         m = self.config.model
-        config = EnvConfig(action_space=m.action_space, max_steps=self.config.task.max_steps)
+        config = EnvConfig(action_space=m.action_space, max_steps=self.config.task.max_steps, known_graph=m.known_graph)
         if m.graph_map:
             from langnav.env.graph_map import GraphMapEnv
 
@@ -270,8 +270,10 @@ class R2RFollowerTask(WorldFlags, Task):
         """A fresh follower sized for this task's vocabulary and features."""
         emb, freeze = self.embeddings()
         from langnav.env import CANDIDATE_DIM
+        from langnav.env.known_graph import BEYOND_DIM
 
-        cand_dim = CANDIDATE_DIM + int(self.config.model.visited_flag) + int(self.config.model.graph_map)
+        m = self.config.model
+        cand_dim = CANDIDATE_DIM + int(m.visited_flag) + int(m.graph_map) + BEYOND_DIM * int(m.known_graph)
         return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze, critic=self.reinforced)
 
     @property
@@ -467,7 +469,8 @@ class FollowerAgent:
 
     def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
         """Logits of this step (extras: ``options``, ``attended``)."""
-        pano, angles, cand, mask = follower_inputs(obs, visited=self.model.config.visited_flag, drop=self.drop, adjacent=self.model.config.graph_map)
+        cfg = self.model.config
+        pano, angles, cand, mask = follower_inputs(obs, visited=cfg.visited_flag, drop=self.drop, adjacent=cfg.graph_map, beyond=cfg.known_graph)
         if not self.active_only or active is None or active.all() or not active.any():
             return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
         rows = torch.from_numpy(np.flatnonzero(active))
@@ -522,13 +525,16 @@ def load_task_checkpoint(checkpoint: str | Path, task: str, config: Any, what: s
     return cfg, tokenizer, ckpt
 
 
-def follower_inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None, adjacent: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def follower_inputs(
+    obs: dict[str, np.ndarray], *, visited: bool = True, drop: np.ndarray | None = None, adjacent: bool = False, beyond: bool = False
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """Model inputs from an observation: panorama, relative view angles, candidates, action mask.
 
     Each candidate is its view's feature, its relative geometry and (``visited``) the flag
     "already stood there in this episode"; on a graph map (``cand_view_features`` in ``obs``) the
     view is the one it was seen in, and ``adjacent`` adds the flag "a neighbour of the current
-    viewpoint". ``drop`` (B, 1, D) scales the view features (environmental dropout)."""
+    viewpoint", and ``beyond`` (the pre-explored setting) what lies beyond each candidate
+    (``cand_beyond``). ``drop`` (B, 1, D) scales the view features (environmental dropout)."""
     pano = obs["panorama"]
     if drop is not None:
         pano = pano * drop
@@ -545,6 +551,8 @@ def follower_inputs(obs: dict[str, np.ndarray], *, visited: bool = True, drop: n
         parts.append(obs["cand_visited"][:, :, None].astype(np.float32))
     if adjacent:
         parts.append(obs["cand_adjacent"][:, :, None].astype(np.float32))
+    if beyond:
+        parts.append(obs["cand_beyond"])
     cand = np.concatenate(parts, axis=-1)
     return torch.from_numpy(pano), torch.from_numpy(angles), torch.from_numpy(cand), torch.from_numpy(obs["action_mask"])
 
