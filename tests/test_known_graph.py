@@ -10,7 +10,7 @@ import torch
 
 from langnav.env import BatchNavEnv, EnvConfig
 from langnav.env.graph_map import GraphMapEnv
-from langnav.env.known_graph import BEYOND_DIM, NEAR_M, beyond_features, neighbour_beyond_table
+from langnav.env.known_graph import BEYOND_DIM, NEAR_M, PairTable, beyond_features, neighbour_beyond_table
 from langnav.tasks.r2r.follower_task import R2RFollowerTask, follower_inputs
 from langnav.world import World
 from langnav.world.generated import random_world
@@ -101,3 +101,14 @@ def test_follower_reads_the_beyond_features():
     model = task.build_model()
     _, steps, _ = task.rollout(model, task.splits["train"], np.arange(8), feedback="student", rng=np.random.default_rng(0))
     assert steps > 0
+
+
+def test_pair_table_agrees_with_the_direct_computation():
+    w = random_world(3, seed=5, cells=40)
+    pairs = PairTable(w)
+    rng = np.random.default_rng(0)
+    here = rng.integers(0, w.num_viewpoints, 500)
+    s = w.scan_of[here]
+    cand = w.offsets[s] + rng.integers(0, w.sizes[s])
+    assert np.allclose(pairs(here, cand), beyond_features(w, here, cand), atol=1e-6)
+    assert np.allclose(neighbour_beyond_table(w, pairs), neighbour_beyond_table(w), atol=1e-6)

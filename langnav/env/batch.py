@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from langnav.env.known_graph import neighbour_beyond_table
+from langnav.env.known_graph import PairTable, neighbour_beyond_table
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, heading_index, view_index, wrap_angle
@@ -120,7 +120,8 @@ class BatchNavEnv:
         static[..., 4] = world.nbr_distance
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
-        self._beyond = neighbour_beyond_table(world) if self.config.known_graph else None
+        self._pairs = PairTable(world) if self.config.known_graph else None
+        self._beyond = neighbour_beyond_table(world, self._pairs) if self._pairs is not None else None
         # Random gathers from per-viewpoint tables dominate a step, so the tables are kept small
         # (views fit in one byte) and what a panoramic move sets is one record per (viewpoint, slot).
         self._cand_view = np.where(mask, view_index(world.nbr_heading, world.nbr_elevation), -1).astype(np.int8)

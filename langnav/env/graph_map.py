@@ -64,7 +64,7 @@ from __future__ import annotations
 import numpy as np
 
 from langnav.env.batch import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
-from langnav.env.known_graph import BEYOND_DIM, beyond_features
+from langnav.env.known_graph import BEYOND_DIM
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import elevation_of, heading_of
@@ -390,7 +390,7 @@ class GraphMapEnv(BatchNavEnv):
             beyond = np.zeros((b, m, BEYOND_DIM), dtype=np.float32)
             beyond[:, :k] = np.take(self._beyond, vp, axis=0)
             if fb.size:
-                beyond[fb, fs] = beyond_features(self.world, vp[fb], cand[fb, fs])
+                beyond[fb, fs] = self._pairs(vp[fb], cand[fb, fs])
             obs["cand_beyond"] = beyond
         if self.features is not None:
             seen = np.where(mask, np.take(self._seen_from, np.where(mask, cand + shift[:, None], 0)), 0)

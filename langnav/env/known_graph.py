@@ -52,21 +52,54 @@ def beyond_features(world: World, here: np.ndarray, cand: np.ndarray) -> np.ndar
         to_c = np.take_along_axis(ds, world.local_of[c][:, None], axis=1)  # d(s, c)
         beyond = np.isfinite(ds) & (to_c + dc <= ds + _TOL)
         beyond[np.arange(len(c)), world.local_of[c]] = False
-        n = beyond.sum(axis=1)
-        d = np.where(beyond, ds, 0.0)
-        f = out[lo : lo + _CHUNK]
-        f[:, 0] = np.log1p(n)
-        f[:, 1] = n / world.sizes[world.scan_of[c]]
-        f[:, 2] = d.max(axis=1) / 10.0
-        f[:, 3] = np.log1p((beyond & (ds <= NEAR_M)).sum(axis=1))
-        f[:, 4] = d.sum(axis=1) / np.maximum(n, 1) / 10.0
+        _fill(out[lo : lo + _CHUNK], beyond, ds, world.sizes[world.scan_of[c]])
     return out
 
 
-def neighbour_beyond_table(world: World) -> np.ndarray:
+class PairTable:
+    """Beyond features of every ordered pair of viewpoints of each scan, computed once, so that an
+    observation only gathers rows: (sum over scans of n², :data:`BEYOND_DIM`) float32, one
+    row-major n × n block per scan (about 35 MB for the 90 Matterport3D scans)."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.table = np.zeros((int((world.sizes**2).sum()), BEYOND_DIM), dtype=np.float32)
+        chunk = 16
+        for k, scan in enumerate(world.scans):
+            n = scan.num_viewpoints
+            dist = scan.distances.astype(np.float32)
+            block = self.table[world.block_starts[k] : world.block_starts[k] + n * n].reshape(n, n, BEYOND_DIM)
+            for lo in range(0, n, chunk):
+                ds = dist[lo : lo + chunk]  # (c, n): d(s, j) for the chunk's s
+                beyond = np.isfinite(ds)[:, None, :] & (ds[:, :, None] + dist[None, :, :] <= ds[:, None, :] + _TOL)  # (s, cand, j)
+                beyond[:, np.arange(n), np.arange(n)] = False  # j = cand
+                _fill(block[lo : lo + chunk], beyond, ds[:, None, :], n)
+
+    def __call__(self, here: np.ndarray, cand: np.ndarray) -> np.ndarray:
+        """Rows of the pairs (``here[i]``, ``cand[i]``), global viewpoints of one scan each."""
+        w = self.world
+        here, cand = np.asarray(here, dtype=np.int64), np.asarray(cand, dtype=np.int64)
+        s = w.scan_of[here]
+        return self.table[w.block_starts[s] + w.local_of[here] * w.sizes[s] + w.local_of[cand]]
+
+
+def _fill(out: np.ndarray, beyond: np.ndarray, ds: np.ndarray, n_scan: np.ndarray | int) -> None:
+    """Write the features of beyond sets ``beyond`` (..., j) with distances ``ds`` (..., j) from
+    the standpoint into ``out`` (..., BEYOND_DIM)."""
+    n = beyond.sum(axis=-1)
+    d = np.where(beyond, ds, 0.0)
+    out[..., 0] = np.log1p(n)
+    out[..., 1] = n / n_scan
+    out[..., 2] = d.max(axis=-1) / 10.0
+    out[..., 3] = np.log1p((beyond & (ds <= NEAR_M)).sum(axis=-1))
+    out[..., 4] = d.sum(axis=-1) / np.maximum(n, 1) / 10.0
+
+
+def neighbour_beyond_table(world: World, pairs: PairTable | None = None) -> np.ndarray:
     """Beyond features of every (viewpoint, neighbour slot) of ``world``, (V, K, :data:`BEYOND_DIM`)
-    float32 with K = ``world.max_degree``; empty slots are zeros."""
+    float32 with K = ``world.max_degree``; empty slots are zeros. Gathered from ``pairs`` when given."""
     table = np.zeros((*world.neighbours.shape, BEYOND_DIM), dtype=np.float32)
     vp, slot = np.nonzero(world.nbr_mask)
-    table[vp, slot] = beyond_features(world, vp, world.neighbours[vp, slot])
+    cand = world.neighbours[vp, slot]
+    table[vp, slot] = pairs(vp, cand) if pairs is not None else beyond_features(world, vp, cand)
     return table
