@@ -18,9 +18,11 @@ The back-translation rows first train a geometry-only speaker and write its augm
 (``langnav train speaker``, ``langnav data augment --env-dropout``), once. Every run is one
 ``langnav train r2r`` on one torch thread (``--jobs`` at a time); its wall time and peak resident
 memory (``os.wait4``) are recorded in the run folder. Model selection uses the package's held-out
-buildings (val_unseen) only. The final recipe is also re-ranked pragmatically (K routes, the
-speaker, λ). Writes ``r2r_v2_table.md`` / ``.json``: SR, SPL, nDTW and TL on both splits, mean ± std
-over the seeds each row has, and checks the issue's targets.
+buildings (val_unseen) only. The final recipe of each setting (``v2``, a single run that knows
+what it has seen; ``v2_known_graph``, pre-explored) runs over ``--seeds``, is re-ranked
+pragmatically (K routes, the speaker, λ) and is checked against the issue's targets. Writes
+``NAME.md`` / ``.json`` (``--name``, default ``r2r_v2_table``): SR, SPL, nDTW and TL on both
+splits, mean ± std over the seeds each row has.
 
     python scripts/reproduce_r2r_v2.py --connectivity ../shared/data/connectivity --r2r-dir ../shared/data/r2r \\
         --seeds 0,1,2 --row-seeds 0 --jobs 2 --out-dir docs/tables
@@ -60,8 +62,9 @@ ROWS = {
     "v2_known_graph": ("`--preset v2` + the known graph (pre-explored setting)", ["--preset", "v2", "--set", "model.known_graph=true"]),
 }
 """Row key: (label, flags of ``langnav train r2r``; ``@bt`` stands for the back-translation data)."""
-FINAL = "v2"
-"""The recipe run over ``--seeds`` and re-ranked pragmatically."""
+FINALS = {"v2": "single run: the agent knows what it has seen", "v2_known_graph": "pre-explored: the building's navigation graph is known"}
+"""The final recipe of each setting (row key: setting): run over ``--seeds``, re-ranked
+pragmatically, checked against the issue's targets."""
 
 
 def run(cmd: list[str], done: Path, log: Path) -> dict[str, float] | None:
@@ -140,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--connectivity", type=Path, default=Path("../shared/data/connectivity"))
     p.add_argument("--r2r-dir", type=Path, default=Path("../shared/data/r2r"))
-    p.add_argument("--seeds", default="0,1,2", help=f"seeds of the final recipe ({FINAL})")
+    p.add_argument("--seeds", default="0,1,2", help=f"seeds of the final recipes ({', '.join(FINALS)})")
     p.add_argument("--row-seeds", default="0", help="seeds of the other rows")
     p.add_argument("--rows", default=",".join(ROWS), help="comma-separated row keys")
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
@@ -151,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bt-dropout", type=float, default=0.4, help="environmental dropout of the speaker's views")
     p.add_argument("--pragmatic", type=int, default=8, help="routes re-ranked for the final recipe (0: none)")
     p.add_argument("--lam", type=float, default=0.7, help="speaker weight of the re-ranking")
+    p.add_argument("--name", default="r2r_v2_table", help="file name (no suffix) of the table in --out-dir")
     p.add_argument("--report", action="store_true", help="run nothing: the table of the finished runs")
     args = p.parse_args(argv)
     world = ["--connectivity", str(args.connectivity), "--r2r-dir", str(args.r2r_dir)]
@@ -158,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(rows) - set(ROWS))
     if unknown:
         p.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
-    seeds_of = {k: [int(s) for s in (args.seeds if k == FINAL else args.row_seeds).split(",")] for k in rows}
+    seeds_of = {k: [int(s) for s in (args.seeds if k in FINALS else args.row_seeds).split(",")] for k in rows}
     jobs = [(k, s) for k in rows for s in seeds_of[k]]
     needs_speaker = args.pragmatic > 0 or any("@bt" in ROWS[k][1] for k in rows)
     if not args.report:
@@ -166,8 +170,9 @@ def main(argv: list[str] | None = None) -> int:
         aug = backtranslation(args, world) if needs_speaker else None
         with ThreadPoolExecutor(args.jobs) as pool:
             list(pool.map(lambda j: train(j[0], j[1], args, world, aug), jobs))
-            if args.pragmatic and FINAL in rows:
-                list(pool.map(lambda js: pragmatic(args.runs / f"{FINAL}_s{js[0]}", js[1], args), [(s, sp) for s in seeds_of[FINAL] for sp in SPLITS]))
+            if args.pragmatic:
+                todo = [(k, s, sp) for k in rows if k in FINALS for s in seeds_of[k] for sp in SPLITS]
+                list(pool.map(lambda j: pragmatic(args.runs / f"{j[0]}_s{j[1]}", j[2], args), todo))
     done = {(k, s) for k, s in jobs if (args.runs / f"{k}_s{s}" / "metrics" / "val_unseen.json").exists()}
     header = "| row | seeds | " + " | ".join(f"{sp} {k}" for sp in SPLITS for k in KEYS) + " | min/run | peak MB |"
     lines = [header, "|" + "---|" * (4 + len(SPLITS) * len(KEYS))]
@@ -185,29 +190,36 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {ROWS[key][0]} | {','.join(map(str, seeds))} | " + " | ".join(cells) + f" | {minutes} | {peak} |")
         table[key] = {"seeds": seeds, "metrics": m, "usage": usage}
         prag = [f / "pragmatic" / "val_unseen.json" for f in folders]
-        if key == FINAL and all(x.exists() for x in prag):
+        if key in FINALS and all(x.exists() for x in prag):
             pm = [json.loads(x.read_text()) for x in prag]
             lines.append(f"| {ROWS[key][0]}, pragmatic K={args.pragmatic} λ={args.lam} (val_unseen, honest TL) | {','.join(map(str, seeds))} | "
                          + " | ".join(stat([x[k] for x in pm], 1.0 if k == "TL" else 100.0, 2 if k == "TL" else 1) for k in KEYS) + " | " + " | ".join("" for _ in KEYS) + " | | |")
             table[key]["pragmatic_val_unseen"] = pm
     print("\n".join(lines))
-    final = table.get(FINAL)
-    if final:
-        sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
-        spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
-        print(f"\ntarget SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
-        print(f"target SPL >= 0.48: {spl:.3f} -> {'holds' if spl >= 0.48 else 'fails'}")
-        if "pragmatic_val_unseen" in final:
-            psr = np.mean([x["SR"] for x in final["pragmatic_val_unseen"]])
-            print(f"target pragmatic SR >= 0.60: {psr:.3f} -> {'holds' if psr >= 0.60 else 'fails'}")
-        if final["usage"]:
-            mins = max(u["minutes"] for u in final["usage"])
-            print(f"target training <= 60 min: longest run {mins:.1f} min -> {'holds' if mins <= 60 else 'fails'}")
+    for key, setting in FINALS.items():
+        final = table.get(key)
+        if final:
+            print(f"\n{ROWS[key][0]} ({setting}), seeds {','.join(map(str, final['seeds']))}:")
+            check_targets(final)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
-    (args.out_dir / "r2r_v2_table.md").write_text("\n".join(lines) + "\n" + foot)
-    (args.out_dir / "r2r_v2_table.json").write_text(json.dumps(table, indent=1) + "\n")
+    (args.out_dir / f"{args.name}.md").write_text("\n".join(lines) + "\n" + foot)
+    (args.out_dir / f"{args.name}.json").write_text(json.dumps(table, indent=1) + "\n")
     return 0
+
+
+def check_targets(final: dict) -> None:
+    """Print the issue's targets for one final recipe's runs."""
+    sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
+    spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
+    print(f"target SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
+    print(f"target SPL >= 0.48: {spl:.3f} -> {'holds' if spl >= 0.48 else 'fails'}")
+    if "pragmatic_val_unseen" in final:
+        psr = np.mean([x["SR"] for x in final["pragmatic_val_unseen"]])
+        print(f"target pragmatic SR >= 0.60: {psr:.3f} -> {'holds' if psr >= 0.60 else 'fails'}")
+    if final["usage"]:
+        mins = max(u["minutes"] for u in final["usage"])
+        print(f"target training <= 60 min: longest run {mins:.1f} min -> {'holds' if mins <= 60 else 'fails'}")
 
 
 if __name__ == "__main__":
