@@ -22,7 +22,8 @@ buildings (val_unseen) only. The final recipe of each setting (``v2``, a single 
 what it has seen; ``v2_known_graph``, pre-explored) runs over ``--seeds``, is re-ranked
 pragmatically (K routes, the speaker, λ) and is checked against the issue's targets. Writes
 ``NAME.md`` / ``.json`` (``--name``, default ``r2r_v2_table``): SR, SPL, nDTW and TL on both
-splits, mean ± std over the seeds each row has.
+splits, mean ± std over the seeds each row has, and for each final recipe the 95 % bootstrap CI
+of its held-out SR and SPL.
 
     python scripts/reproduce_r2r_v2.py --connectivity ../shared/data/connectivity --r2r-dir ../shared/data/r2r \\
         --seeds 0,1,2 --row-seeds 0 --jobs 2 --out-dir docs/tables
@@ -43,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path  # noqa: E402
+from tableutil import bin_path, cell  # noqa: E402
 
 SPLITS = ("val_unseen", "val_seen")
 KEYS = ("SR", "SPL", "nDTW", "TL")
@@ -202,14 +203,28 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n{ROWS[key][0]} ({setting}), seeds {','.join(map(str, final['seeds']))}:")
             check_targets(final)
     args.out_dir.mkdir(parents=True, exist_ok=True)
+    for key in FINALS:
+        if key in table:
+            lines += ["", f"{ROWS[key][0]}, seeds {','.join(map(str, table[key]['seeds']))}:", *(f"- {x}" for x in interval_lines(table[key]))]
     foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
     (args.out_dir / f"{args.name}.md").write_text("\n".join(lines) + "\n" + foot)
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(table, indent=1) + "\n")
     return 0
 
 
+def interval_lines(final: dict) -> list[str]:
+    """Mean and 95 % bootstrap CI over the seeds of one final recipe's held-out SR and SPL
+    (greedy, and re-ranked where measured)."""
+    out = []
+    for name, metrics in (("greedy", final["metrics"]["val_unseen"]), ("pragmatic", final.get("pragmatic_val_unseen"))):
+        if metrics:
+            out.append(f"held-out {name}: SR {cell([x['SR'] for x in metrics], 1, 100.0)}, SPL {cell([x['SPL'] for x in metrics], 1, 100.0)} (mean [95 % bootstrap CI] over seeds)")
+    return out
+
+
 def check_targets(final: dict) -> None:
     """Print the issue's targets for one final recipe's runs."""
+    print("\n".join(interval_lines(final)))
     sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
     spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
     print(f"target SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
