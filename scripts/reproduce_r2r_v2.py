@@ -200,12 +200,11 @@ def main(argv: list[str] | None = None) -> int:
     for key, setting in FINALS.items():
         final = table.get(key)
         if final:
-            print(f"\n{ROWS[key][0]} ({setting}), seeds {','.join(map(str, final['seeds']))}:")
+            title, intervals = f"{ROWS[key][0]}, seeds {','.join(map(str, final['seeds']))}:", interval_lines(final)
+            print(f"\n{ROWS[key][0]} ({setting}), seeds {','.join(map(str, final['seeds']))}:", *intervals, sep="\n")
             check_targets(final)
+            lines += ["", title, *(f"- {x}" for x in intervals)]
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    for key in FINALS:
-        if key in table:
-            lines += ["", f"{ROWS[key][0]}, seeds {','.join(map(str, table[key]['seeds']))}:", *(f"- {x}" for x in interval_lines(table[key]))]
     foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
     (args.out_dir / f"{args.name}.md").write_text("\n".join(lines) + "\n" + foot)
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(table, indent=1) + "\n")
@@ -224,7 +223,6 @@ def interval_lines(final: dict) -> list[str]:
 
 def check_targets(final: dict) -> None:
     """Print the issue's targets for one final recipe's runs."""
-    print("\n".join(interval_lines(final)))
     sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
     spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
     print(f"target SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
