@@ -275,3 +275,41 @@ def test_repeated_instructions_are_encoded_once(il_rl_run):
     assert once.ctx.shape == twice.ctx.shape and once.state[0].shape == (10, cfg.model.hidden)
     torch.testing.assert_close(once.ctx, twice.ctx)
     torch.testing.assert_close(once.state[0], twice.state[0])
+
+
+# ----- repeatability -------------------------------------------------------------------------------
+_REPEAT_RUN = """
+import hashlib, sys
+from langnav.training import Trainer
+from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.checkpoints import read_checkpoint
+from tests.test_train_r2r import tiny_config
+cfg = tiny_config(stages=(("teacher", 20, "teacher"), ("il_rl", 20, "il_rl")), **{
+    "train.eval_every": 20, "train.checkpoint_every": 20, "train.log_every": 5, "train.optim.ema": 0.9,
+    "model.progress_monitor": True, "model.graph_map": True, "model.map_size": 24,
+    "data.env_dropout": 0.2, "task.active_only": True, "task.walk_penalty": 0.2})
+cfg.train.stages[1].loss_weights = {"imitation": 0.2}
+Trainer(R2RFollowerTask(cfg), sys.argv[1], command=["test"]).fit()
+state = read_checkpoint(sys.argv[1] + "/checkpoints/last.pt")["model"]
+print(hashlib.sha256(b"".join(v.numpy().tobytes() for _, v in sorted(state.items()))).hexdigest())
+"""
+
+
+def test_same_seed_repeats_bit_for_bit_across_hash_seeds(tmp_path: Path):
+    """Two runs of the v2 recipe's parts with one seed, in processes with different
+    ``PYTHONHASHSEED`` (set and dict orders), write the same log and the same weights."""
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    out = []
+    for hash_seed in ("1", "2"):
+        run = tmp_path / f"run{hash_seed}"
+        env = {**os.environ, "PYTHONHASHSEED": hash_seed, "PYTHONPATH": f"{root}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+        done = subprocess.run([sys.executable, "-c", _REPEAT_RUN, str(run)], env=env, cwd=root, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        out.append((done.stdout.split()[-1], read_csv(run / "log.csv")))
+    assert len(out[0][1]) >= 8 and any(r["stage"] == "il_rl" for r in out[0][1])
+    assert out[0][1] == out[1][1]
+    assert out[0][0] == out[1][0]
