@@ -7,6 +7,8 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
 * ``progress`` — the progress-monitor loss term;
 * ``graph_map`` — the global action space over the explored graph;
 * ``backtranslation`` — speaker-written routes described on feature-dropped views, half of every batch;
+  ``backtranslation_fifth`` a fifth of every batch; ``backtranslation_teacher`` half of every batch
+  of the teacher-forcing stage only (then the real routes alone);
 * ``ema`` — an exponential moving average of the weights is what is evaluated and saved;
 * ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it);
   ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked;
@@ -55,6 +57,8 @@ ROWS = {
     "progress": ("+ progress monitor", ["--preset", "fast", "--set", "model.progress_monitor=true"]),
     "graph_map": ("+ graph map", ["--preset", "fast", "--set", "model.graph_map=true"]),
     "backtranslation": ("+ back-translation", ["--preset", "fast", "@bt"]),
+    "backtranslation_fifth": ("+ back-translation, a fifth of every batch", ["--preset", "fast", "@bt:0.2"]),
+    "backtranslation_teacher": ("+ back-translation in teacher forcing only", ["--preset", "fast", "@bt:teacher"]),
     "ema": ("+ weight average (EMA)", ["--preset", "fast", "--set", "train.optim.ema=0.999"]),
     "v2_no_walk_cost": ("all but back-translation, no cost per metre walked", ["--preset", "v2", "--set", "task.walk_penalty=0"]),
     "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
@@ -62,7 +66,8 @@ ROWS = {
     "known_graph": ("fast + the known graph (pre-explored setting)", ["--preset", "fast", "--set", "model.known_graph=true"]),
     "v2_known_graph": ("`--preset v2` + the known graph (pre-explored setting)", ["--preset", "v2", "--set", "model.known_graph=true"]),
 }
-"""Row key: (label, flags of ``langnav train r2r``; ``@bt`` stands for the back-translation data)."""
+"""Row key: (label, flags of ``langnav train r2r``; ``@bt[:SHARE][:teacher]`` stands for the
+back-translation data, see :func:`bt_flags`)."""
 FINALS = {"v2": "single run: the agent knows what it has seen", "v2_known_graph": "pre-explored: the building's navigation graph is known"}
 """The final recipe of each setting (row key: setting): run over ``--seeds``, re-ranked
 pragmatically, checked against the issue's targets."""
@@ -101,19 +106,25 @@ def backtranslation(args, world: list[str]) -> Path:
 
 
 def bt_flags(aug: Path, flags: list[str]) -> list[str]:
-    """``@bt`` → the augmented data, half of every batch, in every stage of the row's recipe."""
-    if "@bt" not in flags:
+    """``@bt[:SHARE][:teacher]`` → the augmented data, SHARE (default 0.5) of every batch, in every
+    stage of the row's recipe or (``teacher``) in its teacher-forcing stages only."""
+    marks = [f for f in flags if f.startswith("@bt")]
+    if not marks:
         return flags
     import yaml
 
     from langnav.resources import preset_path
 
+    opts = marks[0].split(":")[1:]
+    teacher_only = "teacher" in opts
+    share = next((float(o) for o in opts if o != "teacher"), 0.5)
     preset = flags[flags.index("--preset") + 1]
     stages = yaml.safe_load(preset_path("r2r", preset).read_text())["train"]["stages"]
     for s in stages:
-        s["data"] = "train+augmented"
-    rest = [f for f in flags if f != "@bt"]
-    return rest + ["--set", f"data.augmented={aug}", "--set", "data.augmented_share=0.5", "--set", f"train.stages={json.dumps(stages)}"]
+        if not teacher_only or s.get("feedback", "teacher") == "teacher":
+            s["data"] = "train+augmented"
+    rest = [f for f in flags if f not in marks]
+    return rest + ["--set", f"data.augmented={aug}", "--set", f"data.augmented_share={share}", "--set", f"train.stages={json.dumps(stages)}"]
 
 
 def train(key: str, seed: int, args, world: list[str], aug: Path | None) -> Path:
@@ -165,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
     seeds_of = {k: [int(s) for s in (args.seeds if k in FINALS else args.row_seeds).split(",")] for k in rows}
     jobs = [(k, s) for k in rows for s in seeds_of[k]]
-    needs_speaker = args.pragmatic > 0 or any("@bt" in ROWS[k][1] for k in rows)
+    needs_speaker = args.pragmatic > 0 or any(f.startswith("@bt") for k in rows for f in ROWS[k][1])
     if not args.report:
         args.runs.mkdir(parents=True, exist_ok=True)
         aug = backtranslation(args, world) if needs_speaker else None

@@ -45,3 +45,21 @@ def test_report_gives_each_final_recipe_a_ci_and_checks_its_targets(tmp_path: Pa
     assert "longest run 49.0 min -> holds" in printed
     saved = json.loads((out / "t.json").read_text())
     assert saved["v2_known_graph"]["seeds"] == [0, 1, 2]
+
+
+def test_back_translation_rows_mix_the_augmented_routes_where_they_say(tmp_path: Path) -> None:
+    aug = tmp_path / "augmented.json"
+
+    def flags_of(key: str) -> dict[str, str]:
+        out = r2r_v2.bt_flags(aug, r2r_v2.ROWS[key][1])
+        assert not any(f.startswith("@bt") for f in out)
+        sets = [out[i + 1] for i, f in enumerate(out) if f == "--set"]
+        return dict(s.split("=", 1) for s in sets)
+
+    half = flags_of("backtranslation")
+    assert half["data.augmented"] == str(aug) and half["data.augmented_share"] == "0.5"
+    assert [s.get("data") for s in json.loads(half["train.stages"])] == ["train+augmented", "train+augmented"]
+    assert flags_of("backtranslation_fifth")["data.augmented_share"] == "0.2"
+    teacher = json.loads(flags_of("backtranslation_teacher")["train.stages"])
+    assert [(s["feedback"], s.get("data")) for s in teacher] == [("teacher", "train+augmented"), ("mix", None)]
+    assert r2r_v2.bt_flags(aug, r2r_v2.ROWS["fast"][1]) == r2r_v2.ROWS["fast"][1]
