@@ -5,7 +5,8 @@ For every episode of a results file (``langnav eval r2r … --results`` or a run
 with the reference path: whether the episode succeeded (ends within ``--radius`` metres of the goal), whether
 it passed within that radius (oracle success), at which hop it first left the reference path, and
 where it ended. Printed: the share of failures that passed the goal, the hop at which failures
-leave the reference, the first-move accuracy and the SR after a right and after a wrong first move.
+leave the reference, the first-move accuracy and the SR after a right and after a wrong first move,
+and the first-move accuracy by what the instruction's opening clause says (:func:`opening_kind`).
 
     python scripts/r2r_failure_points.py RUN/metrics/val_unseen_results.json \\
         --connectivity ../shared/data/connectivity --data ../shared/data/r2r/R2R_train.json
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -45,6 +47,31 @@ def failure_points(world, refs: list[np.ndarray], trajectories: list[np.ndarray]
         out["end_distance"].append(float(d[-1]))
         out["hop_ratio"].append(len(tr) / max(1, len(ref)))
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+OPENING_KINDS = {
+    "stairs": {"stairs", "staircase", "stair", "steps", "upstairs", "downstairs"},
+    "turn": {"turn", "left", "right", "around"},
+    "straight": {"straight", "forward", "ahead"},
+}
+"""Word sets of :func:`opening_kind`, checked in this order."""
+
+
+def opening_kind(instruction: str) -> str:
+    """What the instruction's opening clause (its words before the first ``,``, ``.``, ``and`` or
+    ``then``, at most 8) says about the first move: ``stairs`` if it names stairs or steps, else
+    ``turn`` if it names a turn (turn, left, right, around), else ``straight`` (straight, forward,
+    ahead), else ``other`` (it names only a room, an object or a doorway: "exit the bedroom")."""
+    words = []
+    for w in re.findall(r"[a-z]+|[,.]", instruction.lower()):
+        if w in (",", ".", "and", "then") and words:
+            break
+        if w not in (",", "."):
+            words.append(w)
+        if len(words) == 8:
+            break
+    found = set(words)
+    return next((kind for kind, vocab in OPENING_KINDS.items() if found & vocab), "other")
 
 
 def main() -> None:
@@ -79,6 +106,12 @@ def main() -> None:
         "SR_after_a_wrong_first_move": float(f["success"][~first].mean()),
         "hop_ratio_success": float(f["hop_ratio"][~fail].mean()),
         "hop_ratio_failure": float(f["hop_ratio"][fail].mean()),
+    }
+    kinds = np.array([opening_kind(e.instruction) for e in episodes])
+    figures["first_move_right_by_opening"] = {
+        k: {"share": round(float((kinds == k).mean()), 3), "first_move_right": round(float(first[kinds == k].mean()), 3), "SR": round(float(f["success"][kinds == k].mean()), 3)}
+        for k in (*OPENING_KINDS, "other")
+        if (kinds == k).any()
     }
     for k, v in figures.items():
         print(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}")

@@ -46,3 +46,12 @@ def test_wrong_first_move_is_found_and_the_failure_measured() -> None:
     assert beyond and world.distance(np.array([beyond[0]]), np.array([goal]))[0] > 0.5
     g = fp.failure_points(world, [ref], [np.append(ref, beyond[0])], radius=0.5)
     assert g["oracle"][0] and not g["success"][0] and g["left_at"][0] == len(ref)
+
+
+def test_opening_kind_reads_the_first_clause_only() -> None:
+    assert fp.opening_kind("Go up the stairs and turn left.") == "stairs"
+    assert fp.opening_kind("Turn around, walk past the sofa.") == "turn"
+    assert fp.opening_kind("Walk straight ahead past the table") == "straight"
+    assert fp.opening_kind("Exit the bedroom and turn right. Walk down the stairs.") == "other"  # turn and stairs come later
+    assert fp.opening_kind("Walk out of the big bright blue bedroom into the hall on the left") == "other"  # 'left' is word 12
+    assert fp.opening_kind("") == "other"
