@@ -10,7 +10,8 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
   ``backtranslation_fifth`` a fifth of every batch; ``backtranslation_teacher`` half of every batch
   of the teacher-forcing stage only (then the real routes alone);
 * ``ema`` — an exponential moving average of the weights is what is evaluated and saved;
-* ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it);
+* ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it,
+  ``v2_bt_teacher`` adds it to the teacher-forcing stage only);
   ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked;
 * ``known_graph``, ``v2_known_graph`` — ``fast`` and ``v2`` in the pre-explored setting: the
   building's navigation graph is known and each candidate carries what lies beyond it
@@ -63,6 +64,7 @@ ROWS = {
     "v2_no_walk_cost": ("all but back-translation, no cost per metre walked", ["--preset", "v2", "--set", "task.walk_penalty=0"]),
     "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
     "v2_bt": ("all", ["--preset", "v2", "@bt"]),
+    "v2_bt_teacher": ("all, back-translation in teacher forcing only", ["--preset", "v2", "@bt:teacher"]),
     "known_graph": ("fast + the known graph (pre-explored setting)", ["--preset", "fast", "--set", "model.known_graph=true"]),
     "v2_known_graph": ("`--preset v2` + the known graph (pre-explored setting)", ["--preset", "v2", "--set", "model.known_graph=true"]),
 }
