@@ -108,11 +108,12 @@ def main() -> None:
         "hop_ratio_failure": float(f["hop_ratio"][fail].mean()),
     }
     kinds = np.array([opening_kind(e.instruction) for e in episodes])
-    figures["first_move_right_by_opening"] = {
-        k: {"share": round(float((kinds == k).mean()), 3), "first_move_right": round(float(first[kinds == k].mean()), 3), "SR": round(float(f["success"][kinds == k].mean()), 3)}
-        for k in (*OPENING_KINDS, "other")
-        if (kinds == k).any()
-    }
+    by_opening = {}
+    for k in (*OPENING_KINDS, "other"):
+        m = kinds == k
+        if m.any():
+            by_opening[k] = {"share": round(float(m.mean()), 3), "first_move_right": round(float(first[m].mean()), 3), "SR": round(float(f["success"][m].mean()), 3)}
+    figures["first_move_right_by_opening"] = by_opening
     for k, v in figures.items():
         print(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}")
     if args.json:

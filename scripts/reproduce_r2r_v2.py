@@ -213,10 +213,10 @@ def main(argv: list[str] | None = None) -> int:
     for key, setting in FINALS.items():
         final = table.get(key)
         if final:
-            title, intervals = f"{ROWS[key][0]}, seeds {','.join(map(str, final['seeds']))}:", interval_lines(final)
-            print(f"\n{ROWS[key][0]} ({setting}), seeds {','.join(map(str, final['seeds']))}:", *intervals, sep="\n")
+            seeds, intervals = ",".join(map(str, final["seeds"])), interval_lines(final)
+            print(f"\n{ROWS[key][0]} ({setting}), seeds {seeds}:", *intervals, sep="\n")
             check_targets(final)
-            lines += ["", title, *(f"- {x}" for x in intervals)]
+            lines += ["", f"{ROWS[key][0]}, seeds {seeds}:", *(f"- {x}" for x in intervals)]
     args.out_dir.mkdir(parents=True, exist_ok=True)
     foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
     (args.out_dir / f"{args.name}.md").write_text("\n".join(lines) + "\n" + foot)

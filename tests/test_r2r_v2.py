@@ -3,6 +3,9 @@ progress monitor (loss term and re-ranking), and the share of augmented episodes
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -298,10 +301,6 @@ print(hashlib.sha256(b"".join(v.numpy().tobytes() for _, v in sorted(state.items
 def test_same_seed_repeats_bit_for_bit_across_hash_seeds(tmp_path: Path):
     """Two runs of the v2 recipe's parts with one seed, in processes with different
     ``PYTHONHASHSEED`` (set and dict orders), write the same log and the same weights."""
-    import os
-    import subprocess
-    import sys
-
     root = Path(__file__).resolve().parents[1]
     out = []
     for hash_seed in ("1", "2"):
