@@ -13,6 +13,8 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
 * ``v2`` — ``--preset v2`` (all of the above but back-translation; ``v2_bt`` adds it,
   ``v2_bt_teacher`` adds it to the teacher-forcing stage only);
   ``v2_no_walk_cost`` is it without the IL + RL reward's cost per metre walked;
+  ``v2_seen_beyond`` adds what lies beyond each candidate among the viewpoints visible from the
+  agent's standpoint (:mod:`langnav.env.seen_beyond`; still a single run);
 * ``known_graph``, ``v2_known_graph`` — ``fast`` and ``v2`` in the pre-explored setting: the
   building's navigation graph is known and each candidate carries what lies beyond it
   (:mod:`langnav.env.known_graph`). These are not single-run results and are reported apart.
@@ -63,6 +65,7 @@ ROWS = {
     "ema": ("+ weight average (EMA)", ["--preset", "fast", "--set", "train.optim.ema=0.999"]),
     "v2_no_walk_cost": ("all but back-translation, no cost per metre walked", ["--preset", "v2", "--set", "task.walk_penalty=0"]),
     "v2": ("all but back-translation (`--preset v2`)", ["--preset", "v2"]),
+    "v2_seen_beyond": ("all but back-translation, + what lies beyond each candidate among the seen viewpoints", ["--preset", "v2", "--set", "model.seen_beyond=true"]),
     "v2_bt": ("all", ["--preset", "v2", "@bt"]),
     "v2_bt_teacher": ("all, back-translation in teacher forcing only", ["--preset", "v2", "@bt:teacher"]),
     "known_graph": ("fast + the known graph (pre-explored setting)", ["--preset", "fast", "--set", "model.known_graph=true"]),

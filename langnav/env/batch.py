@@ -38,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from langnav.env.known_graph import PairTable, neighbour_beyond_table
+from langnav.env.known_graph import ConcatPairs, PairTable, neighbour_beyond_table
+from langnav.env.seen_beyond import SeenPairTable
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import ANGLE_STEP, NUM_VIEWS, heading_index, view_index, wrap_angle
@@ -85,10 +86,20 @@ class EnvConfig:
     known_graph: bool = False
     """The building's navigation graph is known (the pre-explored setting): observations carry
     ``cand_beyond``, what lies beyond each candidate (:mod:`langnav.env.known_graph`)."""
+    seen_beyond: bool = False
+    """Observations carry ``cand_beyond`` with what lies beyond each candidate among the viewpoints
+    visible from the current one (:mod:`langnav.env.seen_beyond`; after the known-graph features
+    when both are on)."""
 
     def __post_init__(self) -> None:
         if self.action_space not in ("panoramic", "low_level"):
             raise ValueError(f"action_space must be 'panoramic' or 'low_level', not {self.action_space!r}")
+
+
+def _beyond_pairs(world: World, config: EnvConfig) -> PairTable | ConcatPairs | None:
+    """The pair table(s) behind ``cand_beyond`` that ``config`` asks for, or None."""
+    tables = ([PairTable(world)] if config.known_graph else []) + ([SeenPairTable(world)] if config.seen_beyond else [])
+    return None if not tables else tables[0] if len(tables) == 1 else ConcatPairs(tables)
 
 
 class BatchNavEnv:
@@ -120,7 +131,7 @@ class BatchNavEnv:
         static[..., 4] = world.nbr_distance
         static[..., 5] = np.where(mask, world.degree[np.maximum(world.neighbours, 0)] / 10.0, 0.0)
         self._cand_static = static
-        self._pairs = PairTable(world) if self.config.known_graph else None
+        self._pairs = _beyond_pairs(world, self.config)
         self._beyond = neighbour_beyond_table(world, self._pairs) if self._pairs is not None else None
         # Random gathers from per-viewpoint tables dominate a step, so the tables are kept small
         # (views fit in one byte) and what a panoramic move sets is one record per (viewpoint, slot).
@@ -367,7 +378,7 @@ class BatchNavEnv:
         view index containing each candidate; ``cand_visited`` (B, K) whether the agent has already
         stood at that candidate in this episode; ``action_mask`` (B, num_actions); and
         ``panorama`` (B, 36, D) when the env has features and ``config.panorama`` is set;
-        ``cand_beyond`` (B, K, :data:`~langnav.env.known_graph.BEYOND_DIM`) with ``config.known_graph``.
+        ``cand_beyond`` (B, K, 5 per source) with ``config.known_graph`` and / or ``config.seen_beyond``.
         """
         if not self.batch_size:
             raise InvalidArgumentError("observe before reset: call reset(viewpoints) first")

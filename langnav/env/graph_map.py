@@ -47,9 +47,10 @@ key                     shape           meaning
 ``cand_adjacent``       (B, M) bool     candidate is a neighbour of the current viewpoint
 ``cand_path_distance``  (B, M) float32  known-path distance (m) from the current viewpoint
 ``action_mask``         (B, M + 1)      STOP and every filled candidate slot
-``cand_beyond``         (B, M, 5)       with ``config.known_graph``: what lies beyond each candidate
-                                        seen from the current viewpoint (:mod:`langnav.env.known_graph`;
-                                        zeros for empty slots)
+``cand_beyond``         (B, M, 5 / 10)  with ``config.known_graph`` and / or ``config.seen_beyond``:
+                                        what lies beyond each candidate seen from the current
+                                        viewpoint (:mod:`langnav.env.known_graph`,
+                                        :mod:`langnav.env.seen_beyond`; zeros for empty slots)
 ======================  ==============  =========================================================
 
 Cost: distances are kept as an all-pairs table over each agent's visited viewpoints, updated by
@@ -64,7 +65,6 @@ from __future__ import annotations
 import numpy as np
 
 from langnav.env.batch import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
-from langnav.env.known_graph import BEYOND_DIM
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.world import World
 from langnav.world.geometry import elevation_of, heading_of
@@ -387,7 +387,7 @@ class GraphMapEnv(BatchNavEnv):
             "action_mask": am,
         }
         if self._beyond is not None:
-            beyond = np.zeros((b, m, BEYOND_DIM), dtype=np.float32)
+            beyond = np.zeros((b, m, self._pairs.dim), dtype=np.float32)
             beyond[:, :k] = np.take(self._beyond, vp, axis=0)
             if fb.size:
                 beyond[fb, fs] = self._pairs(vp[fb], cand[fb, fs])

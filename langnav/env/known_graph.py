@@ -52,7 +52,7 @@ def beyond_features(world: World, here: np.ndarray, cand: np.ndarray) -> np.ndar
         to_c = np.take_along_axis(ds, world.local_of[c][:, None], axis=1)  # d(s, c)
         beyond = np.isfinite(ds) & (to_c + dc <= ds + _TOL)
         beyond[np.arange(len(c)), world.local_of[c]] = False
-        _fill(out[lo : lo + _CHUNK], beyond, ds, world.sizes[world.scan_of[c]])
+        fill_beyond(out[lo : lo + _CHUNK], beyond, ds, world.sizes[world.scan_of[c]])
     return out
 
 
@@ -60,6 +60,9 @@ class PairTable:
     """Beyond features of every ordered pair of viewpoints of each scan, computed once, so that an
     observation only gathers rows: (sum over scans of n², :data:`BEYOND_DIM`) float32, one
     row-major n × n block per scan (about 35 MB for the 90 Matterport3D scans)."""
+
+    dim = BEYOND_DIM
+    """Features per pair."""
 
     def __init__(self, world: World) -> None:
         self.world = world
@@ -73,7 +76,7 @@ class PairTable:
                 ds = dist[lo : lo + chunk]  # (c, n): d(s, j) for the chunk's s
                 beyond = np.isfinite(ds)[:, None, :] & (ds[:, :, None] + dist[None, :, :] <= ds[:, None, :] + _TOL)  # (s, cand, j)
                 beyond[:, np.arange(n), np.arange(n)] = False  # j = cand
-                _fill(block[lo : lo + chunk], beyond, ds[:, None, :], n)
+                fill_beyond(block[lo : lo + chunk], beyond, ds[:, None, :], n)
 
     def __call__(self, here: np.ndarray, cand: np.ndarray) -> np.ndarray:
         """Rows of the pairs (``here[i]``, ``cand[i]``), global viewpoints of one scan each."""
@@ -83,9 +86,9 @@ class PairTable:
         return self.table[w.block_starts[s] + w.local_of[here] * w.sizes[s] + w.local_of[cand]]
 
 
-def _fill(out: np.ndarray, beyond: np.ndarray, ds: np.ndarray, n_scan: np.ndarray | int) -> None:
+def fill_beyond(out: np.ndarray, beyond: np.ndarray, ds: np.ndarray, n_scan: np.ndarray | int) -> None:
     """Write the features of beyond sets ``beyond`` (..., j) with distances ``ds`` (..., j) from
-    the standpoint into ``out`` (..., BEYOND_DIM)."""
+    the standpoint into ``out`` (..., BEYOND_DIM); feature 1 divides the set's size by ``n_scan``."""
     n = beyond.sum(axis=-1)
     d = np.where(beyond, ds, 0.0)
     out[..., 0] = np.log1p(n)
@@ -95,10 +98,24 @@ def _fill(out: np.ndarray, beyond: np.ndarray, ds: np.ndarray, n_scan: np.ndarra
     out[..., 4] = d.sum(axis=-1) / np.maximum(n, 1) / 10.0
 
 
-def neighbour_beyond_table(world: World, pairs: PairTable | None = None) -> np.ndarray:
-    """Beyond features of every (viewpoint, neighbour slot) of ``world``, (V, K, :data:`BEYOND_DIM`)
-    float32 with K = ``world.max_degree``; empty slots are zeros. Gathered from ``pairs`` when given."""
-    table = np.zeros((*world.neighbours.shape, BEYOND_DIM), dtype=np.float32)
+class ConcatPairs:
+    """Several pair tables read as one: their features side by side, in the order given."""
+
+    def __init__(self, tables: list[PairTable]) -> None:
+        self.tables = tables
+        self.dim = sum(t.dim for t in tables)
+
+    def __call__(self, here: np.ndarray, cand: np.ndarray) -> np.ndarray:
+        """Rows of the pairs (``here[i]``, ``cand[i]``) of every table, concatenated."""
+        return np.concatenate([t(here, cand) for t in self.tables], axis=-1)
+
+
+def neighbour_beyond_table(world: World, pairs: PairTable | ConcatPairs | None = None) -> np.ndarray:
+    """Beyond features of every (viewpoint, neighbour slot) of ``world``, (V, K, D) float32 with
+    K = ``world.max_degree`` and D = ``pairs.dim`` (:data:`BEYOND_DIM` without ``pairs``); empty
+    slots are zeros. Gathered from ``pairs`` when given, else computed from the graph."""
+    dim = pairs.dim if pairs is not None else BEYOND_DIM
+    table = np.zeros((*world.neighbours.shape, dim), dtype=np.float32)
     vp, slot = np.nonzero(world.nbr_mask)
     cand = world.neighbours[vp, slot]
     table[vp, slot] = pairs(vp, cand) if pairs is not None else beyond_features(world, vp, cand)

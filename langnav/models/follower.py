@@ -62,6 +62,9 @@ class FollowerConfig:
     """The pre-explored setting: the building's navigation graph is known, and each candidate also
     carries what lies beyond it (:mod:`langnav.env.known_graph`). Results with it are not
     single-run results of an agent that knows only what it has seen."""
+    seen_beyond: bool = False
+    """Each candidate also carries what lies beyond it among the viewpoints visible from where the
+    agent stands (:mod:`langnav.env.seen_beyond`); still an agent that knows only what it has seen."""
     progress_monitor: bool = False
     """A progress-monitor head (Ma et al. 2019): from the instruction-attended context and the
     state it predicts the normalised progress towards the goal, 1 − d_t / d_0, in [−1, 1]

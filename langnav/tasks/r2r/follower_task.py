@@ -219,7 +219,7 @@ class R2RFollowerTask(WorldFlags, Task):
         """The batched env of this task's world and features (a :class:`~langnav.env.graph_map.GraphMapEnv`
         with ``model.graph_map``)."""
         m = self.config.model
-        config = EnvConfig(action_space=m.action_space, max_steps=self.config.task.max_steps, known_graph=m.known_graph)
+        config = EnvConfig(action_space=m.action_space, max_steps=self.config.task.max_steps, known_graph=m.known_graph, seen_beyond=m.seen_beyond)
         if m.graph_map:
             from langnav.env.graph_map import GraphMapEnv
 
@@ -273,7 +273,7 @@ class R2RFollowerTask(WorldFlags, Task):
         from langnav.env.known_graph import BEYOND_DIM
 
         m = self.config.model
-        cand_dim = CANDIDATE_DIM + int(m.visited_flag) + int(m.graph_map) + BEYOND_DIM * int(m.known_graph)
+        cand_dim = CANDIDATE_DIM + int(m.visited_flag) + int(m.graph_map) + BEYOND_DIM * (int(m.known_graph) + int(m.seen_beyond))
         return Follower(self.config.model, len(self.tokenizer), self.features.shape[2], cand_dim, embeddings=emb, freeze_embeddings=freeze, critic=self.reinforced)
 
     @property
@@ -470,7 +470,7 @@ class FollowerAgent:
     def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
         """Logits of this step (extras: ``options``, ``attended``)."""
         cfg = self.model.config
-        pano, angles, cand, mask = follower_inputs(obs, visited=cfg.visited_flag, drop=self.drop, adjacent=cfg.graph_map, beyond=cfg.known_graph)
+        pano, angles, cand, mask = follower_inputs(obs, visited=cfg.visited_flag, drop=self.drop, adjacent=cfg.graph_map, beyond=cfg.known_graph or cfg.seen_beyond)
         if not self.active_only or active is None or active.all() or not active.any():
             return self.model.step(self.ctx, self.ctx_mask, self.state, self.prev, pano, angles, cand, mask)
         rows = torch.from_numpy(np.flatnonzero(active))
@@ -533,8 +533,8 @@ def follower_inputs(
     Each candidate is its view's feature, its relative geometry and (``visited``) the flag
     "already stood there in this episode"; on a graph map (``cand_view_features`` in ``obs``) the
     view is the one it was seen in, and ``adjacent`` adds the flag "a neighbour of the current
-    viewpoint", and ``beyond`` (the pre-explored setting) what lies beyond each candidate
-    (``cand_beyond``). ``drop`` (B, 1, D) scales the view features (environmental dropout)."""
+    viewpoint", and ``beyond`` what lies beyond each candidate (``cand_beyond``: the known graph's
+    and / or the seen viewpoints'). ``drop`` (B, 1, D) scales the view features (environmental dropout)."""
     pano = obs["panorama"]
     if drop is not None:
         pano = pano * drop
