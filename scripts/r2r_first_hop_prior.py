@@ -80,8 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.all_buildings:
         held = set(heldout_scans([e.scan for e in episodes], args.heldout_count))
         episodes = [e for e in episodes if e.scan in held]
-    seen_paths: set[str] = set()
-    unique = [e for e in episodes if e.path_id not in seen_paths and not seen_paths.add(e.path_id)]
+    unique = list({e.path_id: e for e in episodes}.values())  # one episode per path (its instructions share it)
     _, _, paths = episode_indices(world, unique)
     keep = [i for i, p in enumerate(paths) if len(p) > 1]
     starts = np.array([paths[i][0] for i in keep])

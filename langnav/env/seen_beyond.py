@@ -42,7 +42,7 @@ class SeenPairTable(PairTable):
     """Seen-beyond features (see the module docstring) of every ordered pair of viewpoints of
     each scan, computed once: the same row-major n × n blocks as :class:`PairTable`."""
 
-    def __init__(self, world: World) -> None:  # noqa: D107 - the class docstring says it
+    def __init__(self, world: World) -> None:
         self.world = world
         self.table = np.zeros((int((world.sizes**2).sum()), PairTable.dim), dtype=np.float32)
         chunk = 32
