@@ -8,7 +8,9 @@ says so), trains every verifier row with ``langnav train verifier --agent … --
 --set data.seed=k`` (normal run folders under ``--runs``, one torch thread, ``--jobs`` at a time;
 finished runs are reused) and reads ``metrics/unseen.json`` — the unseen validation houses, never
 used to choose anything (``val_seen``, held-out examples of the training houses, picks the
-checkpoint).
+checkpoint). The concat and dot rows use the default inputs (the goal channel, an MLP encoder);
+three more rows measure the whole view — with the goal channel, and alone through the linear
+heads of the first port (``model.inputs=view``, ``model.encoder=[]``).
 
 Gate: ``langnav eval objectnav --checkpoint <noisy agent> --verifier <dot, weighted>
 --split val_seen --split test`` with ``--gate-action next_best`` and ``explore`` (and next_best with ``--gate-patience 1``): SR / SPL with and
@@ -21,7 +23,7 @@ Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and wr
 
     python scripts/reproduce_verifier.py --seeds 0,1,2 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
     python scripts/reproduce_verifier.py --seeds 0,1,2 --runs runs/verifier_table_stopped --name verifier_table_failed_stops \
-        --set data.negatives=stopped --set data.depth_readings=true --set data.unseen_episodes=4000
+        --set data.negatives=stopped --set data.unseen_episodes=4000
 """
 
 from __future__ import annotations
@@ -36,21 +38,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tableutil import bin_path, call, cell  # noqa: E402
 
 ROWS = (
-    ("SGE, per category (ground-truth semantics)", "gt", "sge", "weighted", 50.2),
-    ("SGE, single regression (ground-truth semantics)", "gt", "sge_single", "weighted", 48.0),
-    ("SGE, per category (predicted probabilities)", "noisy", "sge", "weighted", 54.2),
-    ("SGE, per category (argmax)", "noisy", "sge", "argmax", 53.3),
-    ("SGE, per category (5 sampled masks)", "noisy", "sge", "sampled", None),
-    ("SGE, single regression (predicted probabilities)", "noisy", "sge_single", "weighted", None),
-    ("SGE, single regression (argmax)", "noisy", "sge_single", "argmax", None),
-    ("concat head, argmax", "noisy", "concat", "argmax", None),
-    ("concat head, 5 sampled masks", "noisy", "concat", "sampled", None),
-    ("concat head, probability-weighted", "noisy", "concat", "weighted", None),
-    ("dot head, argmax", "noisy", "dot", "argmax", None),
-    ("dot head, 5 sampled masks", "noisy", "dot", "sampled", None),
-    ("dot head, probability-weighted", "noisy", "dot", "weighted", None),
+    ("SGE, per category (ground-truth semantics)", "gt", "sge", "weighted", 50.2, ""),
+    ("SGE, single regression (ground-truth semantics)", "gt", "sge_single", "weighted", 48.0, ""),
+    ("SGE, per category (predicted probabilities)", "noisy", "sge", "weighted", 54.2, ""),
+    ("SGE, per category (argmax)", "noisy", "sge", "argmax", 53.3, ""),
+    ("SGE, per category (5 sampled masks)", "noisy", "sge", "sampled", None, ""),
+    ("SGE, single regression (predicted probabilities)", "noisy", "sge_single", "weighted", None, ""),
+    ("SGE, single regression (argmax)", "noisy", "sge_single", "argmax", None, ""),
+    ("concat head, argmax", "noisy", "concat", "argmax", None, ""),
+    ("concat head, 5 sampled masks", "noisy", "concat", "sampled", None, ""),
+    ("concat head, probability-weighted", "noisy", "concat", "weighted", None, ""),
+    ("dot head, argmax", "noisy", "dot", "argmax", None, ""),
+    ("dot head, 5 sampled masks", "noisy", "dot", "sampled", None, ""),
+    ("dot head, probability-weighted", "noisy", "dot", "weighted", None, ""),
+    ("concat head, goal channel + whole view, probability-weighted", "noisy", "concat", "weighted", None, "goal_view"),
+    ("dot head, goal channel + whole view, probability-weighted", "noisy", "dot", "weighted", None, "goal_view"),
+    ("dot head, whole view, linear (the first port), probability-weighted", "noisy", "dot", "weighted", None, "view_linear"),
 )
-"""Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%)."""
+"""Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%), and
+the variant of the learned heads' inputs ("": the default goal channel and MLP encoder; :data:`VARIANTS`)."""
+VARIANTS = {"": [], "goal_view": ["model.inputs=goal_view"], "view_linear": ["model.inputs=view", "model.encoder=[]"]}
+"""Config overrides of each variant."""
 AGENTS = {"noisy": "ets_goalseg", "gt": "ets_goalseg_gt"}
 GATE_VERIFIER = ("dot", "weighted")
 GATE_VARIANTS = (("next_best", 0), ("explore", 0), ("next_best", 1))
@@ -67,10 +75,11 @@ def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, 
     raise SystemExit(f"no agent checkpoint {agent_runs / f'{AGENTS[detector]}_s{seed}'}/checkpoints/best.pt: train it with scripts/reproduce_objectnav.py")
 
 
-def train(detector: str, head: str, kind: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = ()) -> dict:
+def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = ()) -> dict:
     """One verifier row and seed (skipped when its metrics exist): its unseen and val_seen metrics and data stats."""
     agent, used = agent_checkpoint(agent_runs, detector, seed)
-    out = runs / f"{detector}_{head}_{kind}_s{seed}"
+    out = runs / f"{detector}_{head}_{kind}{'_' + variant if variant else ''}_s{seed}"
+    sets = [*VARIANTS[variant], *sets]
     if not (out / "metrics" / "unseen.json").exists():
         call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
               "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
@@ -104,23 +113,23 @@ def main(argv: list[str] | None = None) -> int:
     seeds = [int(s) for s in args.seeds.split(",")]
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
-    jobs = sorted({(det, head, kind, s) for _, det, head, kind, _ in ROWS for s in seeds})
+    jobs = sorted({(det, head, kind, var, s) for _, det, head, kind, _, var in ROWS for s in seeds})
     with ThreadPoolExecutor(args.jobs) as pool:
         results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs, args.sets), jobs)))
     gate_jobs = [(s, a, k) for s in seeds for a, k in GATE_VARIANTS]
     with ThreadPoolExecutor(args.jobs) as pool:
         gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
 
-    def vals(det: str, head: str, kind: str, split: str, key: str) -> list[float]:
+    def vals(det: str, head: str, kind: str, var: str, split: str, key: str) -> list[float]:
         """One value per seed (NaN where the metric has none, e.g. no false detections to reject)."""
-        return [float("nan") if results[(det, head, kind, s)][split].get(key) is None else float(results[(det, head, kind, s)][split][key]) for s in seeds]
+        return [float("nan") if results[(det, head, kind, var, s)][split].get(key) is None else float(results[(det, head, kind, var, s)][split][key]) for s in seeds]
 
     def show(values: list[float], digits: int = 1, scale: float = 100.0) -> str:
         finite = [v for v in values if v == v]
         return cell(finite, digits, scale) if finite else "—"
 
-    fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, s), r in results.items() if r["agent_seed"] != s})
-    first = results[("noisy", *GATE_VERIFIER, seeds[0])]["data"]["splits"]
+    fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, _, s), r in results.items() if r["agent_seed"] != s})
+    first = results[("noisy", *GATE_VERIFIER, "", seeds[0])]["data"]["splits"]
     lines = [
         f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}" + (f"; settings: {', '.join(args.sets)}." if args.sets else "."),
         f"Negatives: the final observations of the agent's failed episodes ({'those that ended with STOP' if first['unseen'].get('negatives_truncated', 0) == 0 else 'failed STOPs and episodes cut by the step limit'}); positives: views showing the target within the success distance, matched by house and category.",
@@ -131,20 +140,21 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---|---|---|---|---|---|",
     ]
     table = {}
-    for label, det, head, kind, ref in ROWS:
-        row = {k: vals(det, head, kind, "unseen", k) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected")}
-        row["val_seen_balanced_accuracy"] = vals(det, head, kind, "val_seen", "balanced_accuracy")
-        table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, s)]["run"] for s in seeds]}
+    for label, det, head, kind, ref, var in ROWS:
+        row = {k: vals(det, head, kind, var, "unseen", k) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected")}
+        row["val_seen_balanced_accuracy"] = vals(det, head, kind, var, "val_seen", "balanced_accuracy")
+        table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, var, s)]["run"] for s in seeds]}
         lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
 
     lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its {GATE_VERIFIER[0]} / {GATE_VERIFIER[1]} verifier (val_seen: training houses; test: unseen houses).", "",
-              "| gate action (patience) | split | SR without | SR with gate | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+              "| gate action (patience) | split | SR without | SR with gate | SR change (paired) | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     gate_table = {}
     for action, patience in GATE_VARIANTS:
         for split in GATE_SPLITS:
             g = {k: [float(gates[(s, action, patience)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
             gate_table[f"{action}_p{patience}/{split}"] = g
-            lines.append(f"| {action} ({patience or 'none'}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
+            g["SR_change"] = [b - a for a, b in zip(g["SR_without_gate"], g["SR"])]
+            lines.append(f"| {action} ({patience or 'none'}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SR_change", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
 
     def mean(xs: list[float]) -> float:
         xs = [x for x in xs if x == x]

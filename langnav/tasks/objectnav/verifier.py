@@ -140,6 +140,16 @@ class VerifierTask(Task):
         """The full config."""
         return self._config
 
+    @classmethod
+    def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
+        """A checkpoint written before the goal channel and the encoder (no ``model.inputs``) is a
+        linear head over the whole view; one written before the depth readings had none."""
+        config = dict(ckpt["config"])
+        if isinstance(config.get("model"), dict) and "inputs" not in config["model"]:
+            config["model"] = {**config["model"], "inputs": "view", "encoder": []}
+            config["data"] = {"depth_readings": False, **dict(config.get("data") or {})}
+        return config
+
     # ----- data ---------------------------------------------------------------------------------
     def setup(self, run_dir: Path | None) -> None:
         """Roll the agent, build the examples of every split, report the class balance."""
@@ -175,7 +185,8 @@ class VerifierTask(Task):
         """A fresh verifier of ``model.head``."""
         from langnav.tasks.objectnav.task import GEOMETRY_DIM
 
-        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM + (len(self.categories) if self.config.data.depth_readings else 0))
+        depth = self.config.data.depth_readings
+        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM + (len(self.categories) if depth else 0), depth)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and the input layout (what the gate needs to read the checkpoint alone)."""
@@ -335,7 +346,8 @@ def load_verifier(path: str | Path) -> LoadedVerifier:
     try:
         cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=str(path))
         categories = [str(c) for c in extra["categories"]]
-        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM + (len(categories) if cfg.data.depth_readings else 0))
+        depth = cfg.data.depth_readings
+        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM + (len(categories) if depth else 0), depth)
         model.load_state_dict(ckpt["model"])
         kind, view = str(extra["input"]), str(extra["view"])
     except (KeyError, TypeError, RuntimeError, ValueError) as err:

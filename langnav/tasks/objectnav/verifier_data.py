@@ -85,9 +85,11 @@ class VerifierDataConfig:
     (what a gate acts on). The step-limit endings' final views rarely show the goal (~10 % against
     ~55 % for failed STOPs), so ``all`` holds many easy negatives; ``scripts/reproduce_verifier.py``
     measures both."""
-    depth_readings: bool = False
+    depth_readings: bool = True
     """Add to the view's 15 geometry values every category's depth reading there
-    (:func:`view_geometry`): what tells an object within the success distance from one just beyond it."""
+    (:func:`view_geometry`; the goal's is the goal channel's second value,
+    :mod:`langnav.models.verifier`): what tells an object within the success distance from one
+    beyond it, and a false positive's surface from the goal."""
     train_episodes: NonNegInt = 0
     """Episodes of the agent's train split rolled out (0: all of them)."""
     unseen_episodes: PosInt = 1400
