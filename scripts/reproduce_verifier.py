@@ -6,16 +6,20 @@ For every seed k it takes the object-search agents ``ets_goalseg_s<k>`` (noisy d
 trains them; an agent seed that does not exist yet falls back to seed 0's agent, and the table
 says so), trains every verifier row with ``langnav train verifier --agent … --set train.seed=k
 --set data.seed=k`` (normal run folders under ``--runs``, one torch thread, ``--jobs`` at a time;
-finished runs are reused) and reads ``metrics/unseen.json`` — the unseen validation houses, never
+finished runs are reused; runs of the same agent and data settings share their examples through
+``--cache``) and reads ``metrics/unseen.json`` — the unseen validation houses, never
 used to choose anything (``val_seen``, held-out examples of the training houses, picks the
 checkpoint). The concat and dot rows use the default inputs (the goal channel, an MLP encoder);
 three more rows measure the whole view — with the goal channel, and alone through the linear
 heads of the first port (``model.inputs=view``, ``model.encoder=[]``).
 
-Gate: ``langnav eval objectnav --checkpoint <noisy agent> --verifier <dot, weighted>
---split val_seen --split test`` with ``--gate-action next_best`` and ``explore`` (and next_best with ``--gate-patience 1``): SR / SPL with and
-without the gate, and the false-detection failures of both runs (test: the held-out houses of the
-object-search tables).
+Gate (not with ``--no-gate``): a gate verifier per seed — the dot head on the weighted input,
+trained on the agent's own STOPs (``data.negatives=stopped``, ``data.positives=stops``) — then
+``langnav eval objectnav --checkpoint <noisy agent> --verifier <it> --split val_seen --split test``
+with ``--gate-action next_best`` and ``explore`` at ``--gate-threshold`` 0.5, 0.3 and 0.15: SR /
+SPL with and without the gate, and the false-detection failures of both runs (test: the held-out
+houses of the object-search tables). The variant with the largest SR gain on val_seen is the one
+checked on test.
 
 Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and writes
 ``verifier_table.md`` / ``.json`` and checks the issue's targets (the best learned verifier ≥ SGE
@@ -23,7 +27,7 @@ Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and wr
 
     python scripts/reproduce_verifier.py --seeds 0,1,2 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
     python scripts/reproduce_verifier.py --seeds 0,1,2 --runs runs/verifier_table_stopped --name verifier_table_failed_stops \
-        --set data.negatives=stopped --set data.unseen_episodes=4000
+        --set data.negatives=stopped --set data.unseen_episodes=4000 --no-gate
 """
 
 from __future__ import annotations
@@ -57,12 +61,16 @@ ROWS = (
 )
 """Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%), and
 the variant of the learned heads' inputs ("": the default goal channel and MLP encoder; :data:`VARIANTS`)."""
-VARIANTS = {"": [], "goal_view": ["model.inputs=goal_view"], "view_linear": ["model.inputs=view", "model.encoder=[]"]}
-"""Config overrides of each variant."""
+VARIANTS = {
+    "": [], "goal_view": ["model.inputs=goal_view"], "view_linear": ["model.inputs=view", "model.encoder=[]"],
+    "gate": ["data.negatives=stopped", "data.positives=stops", "data.unseen_episodes=4000"],
+}  # fmt: skip
+"""Config overrides of each variant; ``gate``: the gate's verifier, trained on the agent's own STOPs."""
 AGENTS = {"noisy": "ets_goalseg", "gt": "ets_goalseg_gt"}
-GATE_VERIFIER = ("dot", "weighted")
-GATE_VARIANTS = (("next_best", 0), ("explore", 0), ("next_best", 1))
-"""(gate action, patience) of the gated evaluations (patience 1: the second STOP of an episode goes through)."""
+GATE_VERIFIER = ("dot", "weighted", "gate")
+"""Head, input conversion and variant of the gate's verifier."""
+GATE_VARIANTS = tuple((action, 0, threshold) for action in ("next_best", "explore") for threshold in (0.5, 0.3, 0.15))
+"""(gate action, patience, threshold) of the gated evaluations; the one best on val_seen is checked on test."""
 GATE_SPLITS = ("val_seen", "test")
 
 
@@ -75,11 +83,11 @@ def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, 
     raise SystemExit(f"no agent checkpoint {agent_runs / f'{AGENTS[detector]}_s{seed}'}/checkpoints/best.pt: train it with scripts/reproduce_objectnav.py")
 
 
-def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = ()) -> dict:
+def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = (), cache: Path | None = None) -> dict:
     """One verifier row and seed (skipped when its metrics exist): its unseen and val_seen metrics and data stats."""
     agent, used = agent_checkpoint(agent_runs, detector, seed)
     out = runs / f"{detector}_{head}_{kind}{'_' + variant if variant else ''}_s{seed}"
-    sets = [*VARIANTS[variant], *sets]
+    sets = [*VARIANTS[variant], *sets, *([f"data.cache={cache}"] if cache else [])]
     if not (out / "metrics" / "unseen.json").exists():
         call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
               "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
@@ -87,15 +95,16 @@ def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_ru
     return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
 
 
-def gate(seed: int, action: str, patience: int, agent_runs: Path, runs: Path) -> dict:
-    """The gated evaluation of the noisy agent of a seed with its dot / weighted verifier (cached)."""
+def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Path, runs: Path) -> dict:
+    """The gated evaluation of the noisy agent of a seed with its gate verifier (cached)."""
     agent, _ = agent_checkpoint(agent_runs, "noisy", seed)
-    verifier = runs / f"noisy_{GATE_VERIFIER[0]}_{GATE_VERIFIER[1]}_s{seed}" / "checkpoints" / "best.pt"
-    path = runs / "gate" / f"{action}_p{patience}_s{seed}.json"
+    head, kind, variant = GATE_VERIFIER
+    verifier = runs / f"noisy_{head}_{kind}_{variant}_s{seed}" / "checkpoints" / "best.pt"
+    path = runs / "gate" / f"{action}_p{patience}_t{threshold:g}_s{seed}.json"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action, "--gate-patience", str(patience),
-              *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path)])  # fmt: skip
+              "--gate-threshold", str(threshold), *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path)])  # fmt: skip
     return json.loads(path.read_text())
 
 
@@ -109,16 +118,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="a verifier config override for every run, e.g. data.negatives=stopped (give each table its own --runs)")
     p.add_argument("--name", default="verifier_table", help="file name of the table in --out-dir (default verifier_table)")
+    p.add_argument("--cache", type=Path, default=Path("runs/verifier_cache"), help="where the runs keep the examples they share (data.cache)")
+    p.add_argument("--no-gate", action="store_true", help="the verifier table only (the gate's verifier and evaluations do not depend on --set)")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
     jobs = sorted({(det, head, kind, var, s) for _, det, head, kind, _, var in ROWS for s in seeds})
     with ThreadPoolExecutor(args.jobs) as pool:
-        results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs, args.sets), jobs)))
-    gate_jobs = [(s, a, k) for s in seeds for a, k in GATE_VARIANTS]
-    with ThreadPoolExecutor(args.jobs) as pool:
-        gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
+        results = dict(zip(jobs, pool.map(lambda j: train(*j, args.agent_runs, args.runs, args.sets, args.cache), jobs)))
+    gates, gate_verifiers = {}, {}
+    if not args.no_gate:
+        with ThreadPoolExecutor(args.jobs) as pool:
+            gate_verifiers = dict(zip(seeds, pool.map(lambda s: train("noisy", *GATE_VERIFIER, s, args.agent_runs, args.runs, cache=args.cache), seeds)))
+        gate_jobs = [(s, *v) for s in seeds for v in GATE_VARIANTS]
+        with ThreadPoolExecutor(args.jobs) as pool:
+            gates = dict(zip(gate_jobs, pool.map(lambda g: gate(*g, args.agent_runs, args.runs), gate_jobs)))
 
     def vals(det: str, head: str, kind: str, var: str, split: str, key: str) -> list[float]:
         """One value per seed (NaN where the metric has none, e.g. no false detections to reject)."""
@@ -129,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         return cell(finite, digits, scale) if finite else "—"
 
     fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, _, s), r in results.items() if r["agent_seed"] != s})
-    first = results[("noisy", *GATE_VERIFIER, "", seeds[0])]["data"]["splits"]
+    first = results[("noisy", "dot", "weighted", "", seeds[0])]["data"]["splits"]
     lines = [
         f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}" + (f"; settings: {', '.join(args.sets)}." if args.sets else "."),
         f"Negatives: the final observations of the agent's failed episodes ({'those that ended with STOP' if first['unseen'].get('negatives_truncated', 0) == 0 else 'failed STOPs and episodes cut by the step limit'}); positives: views showing the target within the success distance, matched by house and category.",
@@ -146,15 +161,20 @@ def main(argv: list[str] | None = None) -> int:
         table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, var, s)]["run"] for s in seeds]}
         lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
 
-    lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its {GATE_VERIFIER[0]} / {GATE_VERIFIER[1]} verifier (val_seen: training houses; test: unseen houses).", "",
-              "| gate action (patience) | split | SR without | SR with gate | SR change (paired) | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    gate_table = {}
-    for action, patience in GATE_VARIANTS:
+    gate_table: dict[str, dict[str, list[float]]] = {}
+    if gates:
+        gv = {k: [float(gate_verifiers[s]["unseen"][k]) for s in seeds] for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy")}
+        lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its gate verifier — the {GATE_VERIFIER[0]} head, {GATE_VERIFIER[1]} input, trained on the agent's own STOPs "
+                  f"({', '.join(VARIANTS['gate'])}): balanced accuracy on the unseen houses' STOPs {cell(gv['balanced_accuracy'], 1, 100)} "
+                  f"(successful STOPs accepted {cell(gv['positive_accuracy'], 1, 100)}, failed STOPs rejected {cell(gv['negative_accuracy'], 1, 100)}). "
+                  "val_seen: the training houses' episodes; test: the unseen houses of the object-search tables.", "",
+                  "| gate action (patience, threshold) | split | SR without | SR with gate | SR change (paired) | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for action, patience, threshold in GATE_VARIANTS if gates else ():
         for split in GATE_SPLITS:
-            g = {k: [float(gates[(s, action, patience)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
-            gate_table[f"{action}_p{patience}/{split}"] = g
+            g = {k: [float(gates[(s, action, patience, threshold)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
             g["SR_change"] = [b - a for a, b in zip(g["SR_without_gate"], g["SR"])]
-            lines.append(f"| {action} ({patience or 'none'}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SR_change", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
+            gate_table[f"{action}_p{patience}_t{threshold:g}/{split}"] = g
+            lines.append(f"| {action} ({patience or 'none'}, {threshold:g}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SR_change", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
 
     def mean(xs: list[float]) -> float:
         xs = [x for x in xs if x == x]
@@ -164,15 +184,17 @@ def main(argv: list[str] | None = None) -> int:
     learned = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if head in ("dot", "concat"))
     dot = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "dot")
     concat = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "concat")
-    raised = {f"{a}_p{k}": mean(gate_table[f"{a}_p{k}/test"]["SR"]) - mean(gate_table[f"{a}_p{k}/test"]["SR_without_gate"]) for a, k in GATE_VARIANTS}
-    chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR"]))  # the variant best on the training houses, not on test
+    raised = {f"{a}_p{k}_t{t:g}": mean(gate_table[f"{a}_p{k}_t{t:g}/test"]["SR_change"]) for a, k, t in GATE_VARIANTS if gates}
     checks = {
         "best learned verifier >= best SGE (predicted semantics) + 10 points": learned >= sge + 0.10,
         "dot head beats concat": dot > concat,
-        f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR": raised[chosen] > 0,
     }
-    lines += ["", f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; dot {100 * dot:.1f} vs concat {100 * concat:.1f}; "
-              + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items()) + ".", ""]  # fmt: skip
+    summary = f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; dot {100 * dot:.1f} vs concat {100 * concat:.1f}"
+    if raised:
+        chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR_change"]))  # the variant best on the training houses, not on test
+        checks[f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR"] = raised[chosen] > 0
+        summary += "; " + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items())
+    lines += ["", summary + ".", ""]
     lines += [f"- [{'x' if ok else ' '}] {name}" for name, ok in checks.items()]
     text = "\n".join(lines) + "\n"
     print(text)

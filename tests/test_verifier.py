@@ -132,14 +132,43 @@ def test_labels_match_the_house_annotations(task: VerifierTask) -> None:
             i = by_id[e]
             assert not rolled.success[i] and rolled.final[i] == v and views[i] == k and rolled.goals[i] == c
             assert s == ("failed_stop" if rolled.stopped[i] else "truncated")
-    for ex in task.splits.values():  # the default geometry input: the view's 15 values
-        assert np.array_equal(ex.geometry, at.geometry[ex.viewpoint, ex.view].astype(np.float32))
+    for ex in task.splits.values():  # the default geometry input: the view's 15 values, then every category's depth reading
+        assert np.array_equal(ex.geometry, np.concatenate([at.geometry[ex.viewpoint, ex.view], at.proximity[ex.viewpoint, ex.view]], -1).astype(np.float32))
     # positives are matched to negatives by house and target (train and val_seen are one draw)
     for ex in (VerifierExamples.concat([task.splits["train"], task.splits["val_seen"]]), task.splits["unseen"]):
         neg = sorted((h, int(c)) for h, c, y in zip(ex.house, ex.target, ex.label) if y == 0)
         pos = {(h, int(c)) for h, c, y in zip(ex.house, ex.target, ex.label) if y == 1}
         assert pos <= set(neg)
     assert set(task.splits["unseen"].house).isdisjoint(task.splits["train"].house)
+
+
+def test_successful_stop_positives(task: VerifierTask) -> None:
+    """``data.positives=stops``: the final observations of the successful episodes, each truly
+    showing the target within the success distance; the rest of the successes are counted out."""
+    from langnav.tasks.objectnav.failures import FailureAnalysis
+    from langnav.tasks.objectnav.semantics import TaskSemantics
+    from langnav.tasks.objectnav.verifier_data import ExampleBuilder
+    from langnav.world.houses.synth import build_houses
+
+    at = task.agent_task
+    houses = build_houses(at.config.synth).houses
+    builder = ExampleBuilder(at, TaskSemantics(at, houses), FailureAnalysis(at, houses=houses), depth_readings=True)
+    from langnav.tasks.objectnav.verifier_data import Rolled
+
+    r = roll(at, task.agent, list(at.splits["train"]))  # the tiny agent rarely succeeds: move half of its episodes' ends to a success viewpoint
+    final = np.where(np.arange(len(r.final)) % 2 == 0, at.nearest_success(r.final, r.goals), r.final)
+    stopped = np.ones(len(final), bool)
+    rolled = Rolled(r.episodes, r.goals, r.trajectories, final, r.faced, stopped, stopped & at.is_success(final, r.goals))
+    assert rolled.success.sum() >= len(final) // 2 - 1
+    pos, excluded = builder.from_successes(rolled, "detected")
+    assert len(pos) + excluded == int(rolled.success.sum()) and len(pos)
+    by_id = {e.episode_id: i for i, e in enumerate(rolled.episodes)}
+    views = attended_views(at, rolled.final, rolled.goals, rolled.faced, "detected")
+    for v, k, c, e in zip(pos.viewpoint, pos.view, pos.target, pos.episode):
+        i = by_id[e]
+        assert rolled.success[i] and rolled.final[i] == v and views[i] == k and rolled.goals[i] == c
+    assert set(pos.source) == {"successful_stop"} and (pos.label == 1).all() and builder.near(pos.viewpoint, pos.view, pos.target).all()
+    assert pos.geometry.shape[1] == at.geometry.shape[-1] + len(at.categories)
 
 
 # ----- the models --------------------------------------------------------------------------------------
@@ -157,9 +186,11 @@ def toy(n: int, C: int, tied: bool, seed: int = 0) -> tuple[torch.Tensor, torch.
 
 @pytest.mark.parametrize("head, tied", [("dot", True), ("concat", False)])
 def test_heads_learn_a_separable_toy(head: str, tied: bool) -> None:
+    """Both heads over the whole view (the concat head's toy does not depend on the target, so the
+    goal channel alone could not solve it)."""
     torch.manual_seed(0)
     C = 5
-    model = Verifier(VerifierModelConfig(head=head), C + 1, C, 15)
+    model = Verifier(VerifierModelConfig(head=head, inputs="view"), C + 1, C, 15)
     x, geo, t, y = toy(2000, C, tied)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
     for _ in range(300):
@@ -171,6 +202,47 @@ def test_heads_learn_a_separable_toy(head: str, tied: bool) -> None:
     pred = model(xv, gv, tv).argmax(1)
     m = verifier_metrics(pred.numpy(), yv.numpy(), tv.numpy(), [f"c{k}" for k in range(C)])
     assert m["balanced_accuracy"] > 0.95, m
+
+
+def band_toy(n: int, C: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The goal detected in every view at a random depth; found only within 0.5-2 m: a band of the
+    goal's depth reading (proximity 1 / (1 + d)), with the other categories' readings as distractors."""
+    g = torch.Generator().manual_seed(seed)
+    target = torch.randint(0, C, (n,), generator=g)
+    shares = torch.rand(n, C + 1, generator=g) * 0.3
+    d = torch.rand(n, C, generator=g) * 5.0
+    geometry = torch.cat([torch.rand(n, 15, generator=g) * 0.1, 1.0 / (1.0 + d)], 1)
+    near = d[torch.arange(n), target]
+    return shares, geometry, target, ((near > 0.5) & (near <= 2.0)).long()
+
+
+@pytest.mark.parametrize("head", ["dot", "concat"])
+def test_goal_channel_needs_the_encoder_for_a_depth_band(head: str) -> None:
+    """Found = the goal's depth reading within a band: the MLP encoder over the goal channel learns
+    it, the linear head (no encoder) cannot; the goal channel reads the target's own reading."""
+    C = 4
+    x, geo, t, y = band_toy(3000, C)
+    xv, gv, tv, yv = band_toy(1000, C, seed=1)
+    acc = {}
+    for name, encoder in (("mlp", [32, 32]), ("linear", [])):
+        torch.manual_seed(0)
+        model = Verifier(VerifierModelConfig(head=head, encoder=encoder), C + 1, C, 15 + C, depth_readings=True)
+        assert model.encoder[0].in_features == 2 if encoder else len(model.encoder) == 0
+        opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+        for _ in range(400):
+            loss = torch.nn.functional.cross_entropy(model(x, geo, t), y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        acc[name] = verifier_metrics(model(xv, gv, tv).argmax(1).numpy(), yv.numpy(), tv.numpy(), [f"c{k}" for k in range(C)])["balanced_accuracy"]
+    assert acc["mlp"] > 0.95 and acc["linear"] < 0.8, acc
+
+
+def test_goal_channel_without_depth_readings_reads_the_share_only() -> None:
+    model = Verifier(VerifierModelConfig(encoder=[8]), 5, 4, 15)
+    assert model.encoder[0].in_features == 1 and model.depth_offset == -1
+    with pytest.raises(ValueError, match="depth readings"):
+        Verifier(VerifierModelConfig(), 5, 4, 3, depth_readings=True)
 
 
 def examples(shares: np.ndarray, target: np.ndarray, label: np.ndarray) -> VerifierExamples:
@@ -240,7 +312,7 @@ def test_failed_stop_negatives_with_depth_readings(agent: Path, tmp_path: Path, 
     from langnav.tasks.objectnav.verifier import load_verifier
 
     loaded = load_verifier(out / "checkpoints" / "best.pt")
-    assert loaded.depth_readings and loaded.model.compress.in_features == 4 * (len(loaded.categories) + 1) + 15 + len(loaded.categories)
+    assert loaded.depth_readings and loaded.model.encoder[0].in_features == 2  # the goal channel: share and depth reading
     capsys.readouterr()
     m = tmp_path / "gate.json"
     assert main(["eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(out / "checkpoints" / "best.pt"), "--split", "val_seen", "--metrics", str(m)]) == 0, capsys.readouterr().err
@@ -315,3 +387,31 @@ def test_eval_objectnav_with_the_verifier(run: Path, agent: Path, tmp_path: Path
     p = json.loads(plain.read_text())["val_unseen"]
     assert p["SR"] == m["SR_without_gate"] and p["SPL"] == m["SPL_without_gate"]
     assert "with the gate" in capsys.readouterr().out
+
+
+def test_verifier_data_cache_keys_and_errors(agent: Path, tmp_path: Path) -> None:
+    """Runs that differ in the input conversion share the cached examples; other data settings or
+    another agent do not; a damaged cache file is an error naming it."""
+    import dataclasses
+
+    from langnav.errors import LangnavError
+    from langnav.tasks.objectnav.verifier_data import VerifierDataConfig, cached_verifier_data
+
+    calls: list[int] = []
+
+    def build() -> tuple[dict, dict]:
+        calls.append(1)
+        return {"train": len(calls)}, {"train": {"n": len(calls)}}
+
+    cfg = VerifierDataConfig(agent=str(agent), cache=str(tmp_path / "cache"))
+    first = cached_verifier_data(build, agent, cfg, SemanticsConfig())
+    assert cached_verifier_data(build, agent, dataclasses.replace(cfg, input="argmax"), SemanticsConfig()) == first and len(calls) == 1
+    cached_verifier_data(build, agent, dataclasses.replace(cfg, seed=1), SemanticsConfig())
+    cached_verifier_data(build, agent, cfg, SemanticsConfig(samples=3))
+    assert len(calls) == 3 and len(list((tmp_path / "cache").glob("*.pkl"))) == 3
+    cached_verifier_data(build, agent, dataclasses.replace(cfg, cache=""), SemanticsConfig())
+    assert len(calls) == 4
+    for f in (tmp_path / "cache").glob("*.pkl"):
+        f.write_bytes(b"not a pickle")
+    with pytest.raises(LangnavError, match="unreadable verifier-data cache"):
+        cached_verifier_data(build, agent, cfg, SemanticsConfig())

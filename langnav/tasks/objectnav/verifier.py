@@ -62,7 +62,7 @@ from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, load_checkpoint, register_task
 from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
-from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data, view_geometry
+from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data, cached_verifier_data, view_geometry
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
 
 GATE_ACTIONS = ("next_best", "explore")
@@ -162,7 +162,7 @@ class VerifierTask(Task):
         houses = build_houses(agent_task.config.synth).houses
         semantics = TaskSemantics(agent_task, houses, cfg.semantics, ground_truth=cfg.data.semantics == "gt")
         analysis = FailureAnalysis(agent_task, houses=houses)
-        self.splits, self.stats = build_verifier_data(agent_task, agent, cfg.data, semantics, analysis)
+        self.splits, self.stats = cached_verifier_data(lambda: build_verifier_data(agent_task, agent, cfg.data, semantics, analysis), cfg.data.agent, cfg.data, cfg.semantics)
         self.categories = list(agent_task.categories)
         self.detector = "gt" if semantics.ground_truth else agent_task.config.task.detector
         self.world = agent_task.world

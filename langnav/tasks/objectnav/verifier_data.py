@@ -29,7 +29,12 @@ the false detections among them are counted.
 views of the same house that show an instance of the same category within the success distance
 (any of the 36 views; without replacement while the house has unused ones). Matching by house and
 category keeps the category prior and the house out of what separates the classes: the verifier has
-to read the view.
+to read the view. With ``positives: stops`` they are instead the final observations of the agent's
+**successful** episodes (those whose attended view truly shows the target within the success
+distance; the few that do not are left out, ``excluded_success_not_in_view``): the STOPs a gate
+has to let through. The agent stops near the edge of the success region, so these are harder
+than matched views, which lie anywhere within it; with ``negatives: stopped`` both classes are
+the agent's own STOPs, the distribution the gate decides on.
 
 **Splits by house.** ``train`` and ``val_seen`` come from the agent's training houses — its
 ``train`` split's episodes (all of them by default), their examples split at random into
@@ -44,6 +49,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
@@ -95,12 +101,19 @@ class VerifierDataConfig:
     unseen_episodes: PosInt = 1400
     """Episodes rolled out in the unseen houses (``negatives: stopped`` wants more: 4,000 give a
     trained agent's ~200–500 failed STOPs)."""
+    positives: Literal["matched", "stops"] = "matched"
+    """``matched`` — views showing the target, drawn per negative from its house and category;
+    ``stops`` — the final observations of the agent's successful episodes (module docstring)."""
     positives_per_negative: PosFloat = 1.0
-    """Positives drawn per negative (matched by house and category)."""
+    """``matched``: positives drawn per negative."""
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
     """Share of the training houses' examples held out as ``val_seen``."""
     seed: NonNegInt = 0
     """Seed of the unseen episodes, the positives and the val_seen split."""
+    cache: str = ""
+    """A folder that keeps the examples (:func:`cached_verifier_data`): runs that differ only in
+    the head, the input conversion or the training settings read them instead of rolling the agent
+    again ("": build them every time)."""
 
 
 @dataclass
@@ -120,7 +133,8 @@ class VerifierExamples:
     view: np.ndarray
     house: list[str]
     source: list[str]
-    """``positive``, ``failed_stop`` or ``truncated`` (the episode a negative ends)."""
+    """``positive`` (a matched view), ``successful_stop``, ``failed_stop`` or ``truncated`` (how
+    the example's episode ended)."""
     episode: list[str] = field(default_factory=list)
     """The episode id of a negative ("" for positives)."""
     mode: list[str] = field(default_factory=list)
@@ -301,6 +315,16 @@ class ExampleBuilder:
         }  # fmt: skip
         return ex, stats
 
+    def from_successes(self, rolled: Rolled, rule: str) -> tuple[VerifierExamples, int]:
+        """Positives: the final observations of the successful episodes whose attended view shows
+        the target within the success distance, and how many were left out (module docstring)."""
+        won = np.flatnonzero(rolled.success)
+        views = attended_views(self.task, rolled.final[won], rolled.goals[won], rolled.faced[won], rule)
+        ok = self.near(rolled.final[won], views, rolled.goals[won])
+        keep = won[ok]
+        k = len(keep)
+        return self.examples(rolled.final[keep], views[ok], rolled.goals[keep], np.ones(k), ["successful_stop"] * k, [rolled.episodes[i].episode_id for i in keep], [""] * k), int((~ok).sum())
+
     def matched_positives(self, negatives: VerifierExamples, per_negative: float, rng: np.random.Generator) -> VerifierExamples:
         """Positives matched to the negatives by house and category (module docstring)."""
         w = self.task.world
@@ -325,6 +349,46 @@ class ExampleBuilder:
         return self.examples(p[:, 0], p[:, 1], p[:, 2], np.ones(k), ["positive"] * k, [""] * k, [""] * k)
 
 
+def cache_key(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> str:
+    """A digest of what the examples depend on: the agent checkpoint's bytes, the data settings
+    but ``agent``, ``input`` and ``cache`` (every conversion is built), and the semantics settings."""
+    import dataclasses
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    with open(agent, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in ("agent", "input", "cache")}
+    h.update(json.dumps({"data": settings, "semantics": dataclasses.asdict(semantics), "format": 1}, sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def cached_verifier_data(build: Any, agent: str | Path, config: VerifierDataConfig, semantics_config: Any) -> tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]]:
+    """``build()`` (:func:`build_verifier_data`), kept in ``config.cache`` under
+    :func:`cache_key` and read back by a later call with the same key; no cache: ``build()``."""
+    import pickle
+
+    from langnav.io import atomic_open
+
+    if not config.cache:
+        return build()
+    folder = Path(config.cache)
+    path = folder / f"verifier_data_{cache_key(agent, config, semantics_config)}.pkl"
+    if path.exists():
+        try:
+            with open(path, "rb") as f:
+                return pickle.load(f)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
+            raise LangnavError(f"{path}: unreadable verifier-data cache ({type(err).__name__}: {err}); delete it to build the examples again") from None
+    out = build()
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_open(path, "wb") as f:
+        pickle.dump(out, f, protocol=pickle.HIGHEST_PROTOCOL)
+    return out
+
+
 def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierDataConfig, semantics: TaskSemantics, analysis: FailureAnalysis) -> tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]]:
     """The examples of every split (:data:`SPLITS`) and their statistics (class balance, episodes,
     the agent's SR on them, negatives left out)."""
@@ -336,10 +400,16 @@ def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierD
     stats: dict[str, dict[str, Any]] = {}
     out: dict[str, VerifierExamples] = {}
     for part, episodes in (("seen", train_eps), ("unseen", unseen_episodes(task, config.unseen_episodes, rng))):
-        negatives, rolled_stats = builder.from_failures(roll(task, model, episodes), config.view, config.negatives)
+        rolled = roll(task, model, episodes)
+        negatives, rolled_stats = builder.from_failures(rolled, config.view, config.negatives)
         if not len(negatives):
             raise LangnavError(f"verifier data: the agent failed no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so there are no negatives; roll more episodes")
-        positives = builder.matched_positives(negatives, config.positives_per_negative, rng)
+        if config.positives == "stops":
+            positives, rolled_stats["excluded_success_not_in_view"] = builder.from_successes(rolled, config.view)
+            if not len(positives):
+                raise LangnavError(f"verifier data: the agent succeeded in no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so data.positives=stops has no positives; roll more episodes or use data.positives=matched")
+        else:
+            positives = builder.matched_positives(negatives, config.positives_per_negative, rng)
         both = VerifierExamples.concat([negatives, positives])
         if part == "unseen":
             out["unseen"] = both
