@@ -57,6 +57,7 @@ ROWS = (
     ("dot head, probability-weighted", "noisy", "dot", "weighted", None, ""),
     ("concat head, goal channel + whole view, probability-weighted", "noisy", "concat", "weighted", None, "goal_view"),
     ("dot head, goal channel + whole view, probability-weighted", "noisy", "dot", "weighted", None, "goal_view"),
+    ("concat head, whole view, linear (the first port), probability-weighted", "noisy", "concat", "weighted", None, "view_linear"),
     ("dot head, whole view, linear (the first port), probability-weighted", "noisy", "dot", "weighted", None, "view_linear"),
 )
 """Rows: label, agent (detector), head, input conversion, the reference's balanced accuracy (%), and
@@ -184,12 +185,14 @@ def main(argv: list[str] | None = None) -> int:
     learned = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if head in ("dot", "concat"))
     dot = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "dot")
     concat = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "concat")
+    linear = {h: mean(table[label]["balanced_accuracy"]) for label, _, h, _, _, var in ROWS if var == "view_linear"}
     raised = {f"{a}_p{k}_t{t:g}": mean(gate_table[f"{a}_p{k}_t{t:g}/test"]["SR_change"]) for a, k, t in GATE_VARIANTS if gates}
     checks = {
         "best learned verifier >= best SGE (predicted semantics) + 10 points": learned >= sge + 0.10,
         "dot head beats concat": dot > concat,
     }
-    summary = f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; dot {100 * dot:.1f} vs concat {100 * concat:.1f}"
+    summary = (f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; best dot {100 * dot:.1f} vs best concat {100 * concat:.1f}; "
+               f"over the whole view with linear heads (the first port) dot {100 * linear['dot']:.1f} vs concat {100 * linear['concat']:.1f}")
     if raised:
         chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR_change"]))  # the variant best on the training houses, not on test
         checks[f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR"] = raised[chosen] > 0
