@@ -37,9 +37,9 @@ the target is tied in already (the channel *is* the target's).
 
 **Why ``goal`` is the default.** With the object-search agent's 8 training houses, every input
 that holds the other categories' channels lets a head learn the training houses' views instead of
-the rule: on the failed STOPs of ``ets_goalseg_s0`` an MLP over ``goal_view`` reaches 93 %
-balanced accuracy on held-out views of the training houses and 72 % on unseen houses, the same MLP
-over ``goal`` 86–89 % on both (``docs/results.md``, the verifier section).
+the rule. Over ``goal_view`` the heads reach 95–96 % balanced accuracy on held-out views of the
+training houses and 82–85 % on unseen houses; over ``goal`` 94–96 % and 94 %
+(``docs/results.md``, the verifier section).
 """
 
 from __future__ import annotations

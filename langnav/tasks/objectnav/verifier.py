@@ -2,19 +2,23 @@
 
 **Data** (:mod:`~langnav.tasks.objectnav.verifier_data`): the agent is rolled out greedily over its
 training houses' episodes and over fresh episodes of the unseen houses; negatives are the final
-observations of its failed episodes, positives views that truly show the target within the success
-distance, matched to the negatives by house and category. Inputs come from the agent's detector,
-turned into class shares by ``data.input`` (``--input``: ``argmax``, ``sampled`` or ``weighted``;
-:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values (and with
-``data.depth_readings`` every category's depth reading there,
-:func:`~langnav.tasks.objectnav.verifier_data.view_geometry`). The class balance
-and the sources of the negatives go to ``RUN/verifier_data.json`` and the training log.
+observations of its failed episodes (or of its failed STOPs only, ``data.negatives=stopped``),
+positives views that truly show the target within the success distance, matched to the negatives
+by house and category (or the final observations of its successful episodes,
+``data.positives=stops``). Inputs come from the agent's detector, turned into class shares by
+``data.input`` (``--input``: ``argmax``, ``sampled`` or ``weighted``;
+:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values and (``data.depth_readings``,
+on by default) every category's depth reading there
+(:func:`~langnav.tasks.objectnav.verifier_data.view_geometry`). The class balance and the sources
+of the examples go to ``RUN/verifier_data.json`` and the training log; ``data.cache`` keeps the
+examples for later runs of the same agent and data settings.
 
 **Models** (:mod:`langnav.models.verifier`, ``--head``): ``dot`` (default), ``concat``, ``sge``
 (per-category logistic regression on the target's share, scikit-learn, C = 0.1, class weights
 inversely proportional to frequency; a category with a single class among the training examples
 uses the pooled regression) and ``sge_single`` (one regression over all categories). The learned
-heads train with cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
+heads read the goal channel (the target's share and depth reading) through an MLP encoder by
+default (``model.inputs``, ``model.encoder``; the model module says why). They train with cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
 batches of 128 drawn at random, evaluated every 100 iterations; ``val_seen/balanced_accuracy``
 picks the checkpoint and stops training after 10 evaluations without a better one. The SGE heads
 are fitted in their one iteration.
@@ -39,7 +43,10 @@ best-scoring move to a neighbour not yet visited, the next best when every neigh
 (``explore``; panoramic actions only, else next-best). ``--gate-patience K`` lets the K+1-th
 STOP of an episode through whatever the verifier says (0: the verifier always decides);
 ``--gate-threshold P`` vetoes when the verifier's probability of "found" is below P (0.5, its
-argmax, by default; on the training houses' val_seen episodes 0.5 and no patience did best). Each split
+argmax, by default). The gate decides on the agent's own STOPs, which lie near the edge of the
+success region: a verifier trained on them (``data.negatives=stopped``, ``data.positives=stops``)
+suits it better than one trained on matched views, and ``scripts/reproduce_verifier.py`` picks the
+gate action and threshold on the training houses' val_seen episodes. Each split
 reports SR / SPL / SoftSPL / DTS with the gate, the same without it (``*_without_gate``), the
 vetoed STOPs, and the false-detection failures of both runs (classified by
 :mod:`~langnav.tasks.objectnav.failures`) and their change.
