@@ -184,6 +184,22 @@ def toy(n: int, C: int, tied: bool, seed: int = 0) -> tuple[torch.Tensor, torch.
     return shares, torch.rand(n, 15, generator=g) * 0.1, target, label.long()
 
 
+def fitted_accuracy(model: torch.nn.Module, train: tuple, held_out: tuple, steps: int) -> float:
+    """Balanced accuracy on ``held_out`` after ``steps`` full-batch Adam steps on ``train``
+    (each a (shares, geometry, target, label) tuple)."""
+    x, geo, t, y = train
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    for _ in range(steps):
+        loss = torch.nn.functional.cross_entropy(model(x, geo, t), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    xv, gv, tv, yv = held_out
+    with torch.no_grad():
+        pred = model(xv, gv, tv).argmax(1)
+    return verifier_metrics(pred.numpy(), yv.numpy(), tv.numpy(), [f"c{k}" for k in range(int(tv.max()) + 1)])["balanced_accuracy"]
+
+
 @pytest.mark.parametrize("head, tied", [("dot", True), ("concat", False)])
 def test_heads_learn_a_separable_toy(head: str, tied: bool) -> None:
     """Both heads over the whole view (the concat head's toy does not depend on the target, so the
@@ -191,17 +207,8 @@ def test_heads_learn_a_separable_toy(head: str, tied: bool) -> None:
     torch.manual_seed(0)
     C = 5
     model = Verifier(VerifierModelConfig(head=head, inputs="view"), C + 1, C, 15)
-    x, geo, t, y = toy(2000, C, tied)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
-    for _ in range(300):
-        loss = torch.nn.functional.cross_entropy(model(x, geo, t), y)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    xv, gv, tv, yv = toy(500, C, tied, seed=1)
-    pred = model(xv, gv, tv).argmax(1)
-    m = verifier_metrics(pred.numpy(), yv.numpy(), tv.numpy(), [f"c{k}" for k in range(C)])
-    assert m["balanced_accuracy"] > 0.95, m
+    acc = fitted_accuracy(model, toy(2000, C, tied), toy(500, C, tied, seed=1), 300)
+    assert acc > 0.95, acc
 
 
 def band_toy(n: int, C: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -221,20 +228,13 @@ def test_goal_channel_needs_the_encoder_for_a_depth_band(head: str) -> None:
     """Found = the goal's depth reading within a band: the MLP encoder over the goal channel learns
     it, the linear head (no encoder) cannot; the goal channel reads the target's own reading."""
     C = 4
-    x, geo, t, y = band_toy(3000, C)
-    xv, gv, tv, yv = band_toy(1000, C, seed=1)
+    train, held_out = band_toy(3000, C), band_toy(1000, C, seed=1)
     acc = {}
     for name, encoder in (("mlp", [32, 32]), ("linear", [])):
         torch.manual_seed(0)
         model = Verifier(VerifierModelConfig(head=head, encoder=encoder), C + 1, C, 15 + C, depth_readings=True)
         assert model.encoder[0].in_features == 2 if encoder else len(model.encoder) == 0
-        opt = torch.optim.Adam(model.parameters(), lr=1e-2)
-        for _ in range(400):
-            loss = torch.nn.functional.cross_entropy(model(x, geo, t), y)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-        acc[name] = verifier_metrics(model(xv, gv, tv).argmax(1).numpy(), yv.numpy(), tv.numpy(), [f"c{k}" for k in range(C)])["balanced_accuracy"]
+        acc[name] = fitted_accuracy(model, train, held_out, 400)
     assert acc["mlp"] > 0.95 and acc["linear"] < 0.8, acc
 
 
