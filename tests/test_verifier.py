@@ -415,3 +415,12 @@ def test_verifier_data_cache_keys_and_errors(agent: Path, tmp_path: Path) -> Non
         f.write_bytes(b"not a pickle")
     with pytest.raises(LangnavError, match="unreadable verifier-data cache"):
         cached_verifier_data(build, agent, cfg, SemanticsConfig())
+
+
+def test_checkpoints_from_before_the_goal_channel_read_as_the_linear_whole_view_head() -> None:
+    old = VerifierTask.saved_config({"config": {"model": {"head": "dot"}, "data": {"input": "argmax"}}})
+    assert old["model"] == {"head": "dot", "inputs": "view", "encoder": []} and old["data"] == {"depth_readings": False, "input": "argmax"}
+    with_depth = VerifierTask.saved_config({"config": {"model": {"head": "dot"}, "data": {"depth_readings": True}}})
+    assert with_depth["data"]["depth_readings"] is True
+    new = {"model": {"head": "concat", "inputs": "goal", "encoder": [8]}, "data": {}}
+    assert VerifierTask.saved_config({"config": new}) == new

@@ -18,7 +18,8 @@ examples for later runs of the same agent and data settings.
 inversely proportional to frequency; a category with a single class among the training examples
 uses the pooled regression) and ``sge_single`` (one regression over all categories). The learned
 heads read the goal channel (the target's share and depth reading) through an MLP encoder by
-default (``model.inputs``, ``model.encoder``; the model module says why). They train with cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
+default (``model.inputs``, ``model.encoder``; the model module says why). They train with
+cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
 batches of 128 drawn at random, evaluated every 100 iterations; ``val_seen/balanced_accuracy``
 picks the checkpoint and stops training after 10 evaluations without a better one. The SGE heads
 are fitted in their one iteration.

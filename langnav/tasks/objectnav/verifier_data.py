@@ -8,8 +8,9 @@ truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
 :meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
 stopped`` only those that ended with STOP (where the agent claimed success; the episodes the step
-limit cut have final views that show the goal in only ~10 % of cases, against ~55 % for failed
-STOPs) — the final viewpoint and the view the agent attends to there (``view``):
+limit cut mostly end facing nothing of the goal: for the trained agents of ``docs/results.md``,
+73–94 % of their final views carry almost none of its share, against 2–24 % for failed STOPs) —
+the final viewpoint and the view the agent attends to there (``view``):
 
 * ``detected`` (default) — the view of the final panorama in which the agent's detector reports the
   largest share of the goal; the view the agent faces when it reports none. In the panoramic action
@@ -49,8 +50,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
@@ -88,8 +89,8 @@ class VerifierDataConfig:
     negatives: Literal["all", "stopped"] = "all"
     """Which failed episodes give negatives: ``all`` — every failed episode, also those cut by the
     step limit; ``stopped`` — only those that ended with STOP, where the agent claimed success
-    (what a gate acts on). The step-limit endings' final views rarely show the goal (~10 % against
-    ~55 % for failed STOPs), so ``all`` holds many easy negatives; ``scripts/reproduce_verifier.py``
+    (what a gate acts on). The step-limit endings' final views mostly show nothing of the goal
+    (module docstring), so ``all`` holds many easy negatives; ``scripts/reproduce_verifier.py``
     measures both."""
     depth_readings: bool = True
     """Add to the view's 15 geometry values every category's depth reading there
@@ -113,7 +114,8 @@ class VerifierDataConfig:
     cache: str = ""
     """A folder that keeps the examples (:func:`cached_verifier_data`): runs that differ only in
     the head, the input conversion or the training settings read them instead of rolling the agent
-    again ("": build them every time)."""
+    again ("": build them every time). The key does not see the code: after changing how examples
+    are built, give a fresh folder."""
 
 
 @dataclass
