@@ -37,8 +37,8 @@ the target is tied in already (the channel *is* the target's).
 
 **Why ``goal`` is the default.** With the object-search agent's 8 training houses, every input
 that holds the other categories' channels lets a head learn the training houses' views instead of
-the rule. Over ``goal_view`` the heads reach 95–96 % balanced accuracy on held-out views of the
-training houses and 82–85 % on unseen houses; over ``goal`` 94–96 % and 94 %
+the rule. Over ``goal_view`` the heads reach 94 % balanced accuracy on held-out views of the
+training houses and 82–84 % on unseen houses; over ``goal`` 93–96 % and 93–94 %
 (``docs/results.md``, the verifier section).
 """
 

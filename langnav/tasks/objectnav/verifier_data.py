@@ -9,7 +9,7 @@ truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.
 :meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
 stopped`` only those that ended with STOP (where the agent claimed success; the episodes the step
 limit cut mostly end facing nothing of the goal: for the trained agents of ``docs/results.md``,
-73–94 % of their final views carry almost none of its share, against 2–24 % for failed STOPs) —
+73–94 % of their final views carry almost none of its share, against 2–29 % for failed STOPs) —
 the final viewpoint and the view the agent attends to there (``view``):
 
 * ``detected`` (default) — the view of the final panorama in which the agent's detector reports the
