@@ -191,10 +191,7 @@ class VerifierTask(Task):
     # ----- model --------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
         """A fresh verifier of ``model.head``."""
-        from langnav.tasks.objectnav.task import GEOMETRY_DIM
-
-        depth = self.config.data.depth_readings
-        return build_verifier(self.config.model, len(self.categories) + 1, len(self.categories), GEOMETRY_DIM + (len(self.categories) if depth else 0), depth)
+        return new_verifier(self.config.model, len(self.categories), self.config.data.depth_readings)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and the input layout (what the gate needs to read the checkpoint alone)."""
@@ -294,6 +291,14 @@ class VerifierTask(Task):
             config.train.stages = [StageConfig(name="sge_fit", iterations=1)]
 
 
+def new_verifier(config: VerifierModelConfig, num_categories: int, depth_readings: bool) -> nn.Module:
+    """A fresh verifier over the categories plus background, with the view's geometry values and,
+    with ``depth_readings``, every category's depth reading (:func:`view_geometry`)."""
+    from langnav.tasks.objectnav.task import GEOMETRY_DIM
+
+    return build_verifier(config, num_categories + 1, num_categories, GEOMETRY_DIM + (num_categories if depth_readings else 0), depth_readings)
+
+
 def fit_sge(model: SGEVerifier, train: VerifierExamples, kind: str, num_categories: int) -> None:
     """Fit the SGE logistic regressions (scikit-learn; module docstring) and copy them into ``model``."""
     from sklearn.linear_model import LogisticRegression
@@ -347,15 +352,13 @@ class LoadedVerifier:
 def load_verifier(path: str | Path) -> LoadedVerifier:
     """A verifier checkpoint's model and input layout; errors name the file."""
     from langnav.config import apply_overrides
-    from langnav.tasks.objectnav.task import GEOMETRY_DIM
 
     ckpt = load_checkpoint(path, VerifierTask.name, "a success-verifier ('verifier')")
     extra = ckpt.get("extra") or {}
     try:
         cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=str(path))
         categories = [str(c) for c in extra["categories"]]
-        depth = cfg.data.depth_readings
-        model = build_verifier(cfg.model, len(categories) + 1, len(categories), GEOMETRY_DIM + (len(categories) if depth else 0), depth)
+        model = new_verifier(cfg.model, len(categories), cfg.data.depth_readings)
         model.load_state_dict(ckpt["model"])
         kind, view = str(extra["input"]), str(extra["view"])
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
