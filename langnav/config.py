@@ -8,13 +8,20 @@ Fields declare the values they accept in their type, so a bad value fails when t
 built (one line naming the key, the value and what is allowed), never at first use:
 
 * a range as ``typing.Annotated`` metadata: ``lr: Annotated[float, Range(gt=0)] = 1e-3``, or one
-  of the aliases below (``batch_size: PosInt = 64``, ``dropout: Annotated[float, Range(ge=0, lt=1)]``);
+  of the aliases below (``batch_size: BatchSize = 64``, ``dropout: Annotated[float, Range(ge=0, lt=1)]``);
 * a choice as ``typing.Literal``: ``schedule: Literal["constant", "cosine", "step"] = "constant"``;
 * floats are always finite (no NaN or infinity) unless their range says ``finite=False``;
+* integers always have an upper bound too (``Seed``, ``Threads``, ``BatchSize``, ``Interval``,
+  ``Width``... below, or an explicit ``le=``), so a huge value is refused here, not met as an
+  allocation error or a crash; a test walks every task's config for an int without one;
 * rules between fields as a method ``invalid_fields(self)`` yielding ``(field, "must be ...")``.
 
 :func:`apply_overrides` checks the keys it sets; :func:`validate` checks a whole config (the task
 constructor calls it, so the Python API is covered too) including the rules between fields.
+
+Every YAML langnav reads (config files, ``--set`` values, the house priors) goes through
+:func:`read_yaml` / :func:`parse_yaml`: ``yaml.safe_load`` with the file size, the nesting and the
+values after alias expansion bounded, so a small hostile file cannot hang it.
 """
 
 from __future__ import annotations
@@ -68,15 +75,20 @@ class Range:
 
     def describe(self) -> str:
         """The bounds in words: ``">= 1"``, ``"> 0"``, ``"in [0, 1)"``."""
-        low = (f"[{self.ge:g}", self.ge) if self.ge is not None else (f"({self.gt:g}", self.gt) if self.gt is not None else None
-        high = (f"{self.le:g}]", self.le) if self.le is not None else (f"{self.lt:g})", self.lt) if self.lt is not None else None
+        low = (f"[{_bound(self.ge)}", self.ge) if self.ge is not None else (f"({_bound(self.gt)}", self.gt) if self.gt is not None else None
+        high = (f"{_bound(self.le)}]", self.le) if self.le is not None else (f"{_bound(self.lt)})", self.lt) if self.lt is not None else None
         if low and high:
             return f"in {low[0]}, {high[0]}"
         if low:
-            return f"{'>=' if self.ge is not None else '>'} {low[1]:g}"
+            return f"{'>=' if self.ge is not None else '>'} {_bound(low[1])}"
         if high:
-            return f"{'<=' if self.le is not None else '<'} {high[1]:g}"
+            return f"{'<=' if self.le is not None else '<'} {_bound(high[1])}"
         return "any value"
+
+
+def _bound(x: float) -> str:
+    """A bound in words: whole numbers in full (``4294967295``, not ``4.29497e+09``), others as ``:g``."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
 
 
 PosInt = Annotated[int, Range(ge=1)]
@@ -95,6 +107,41 @@ MAX_WIDTH = 8192
 """Largest layer size a model config accepts: one LSTM of this size already needs about 2 GB."""
 Width = Annotated[int, Range(ge=1, le=MAX_WIDTH)]
 """A layer or embedding size in [1, :data:`MAX_WIDTH`]."""
+
+# Every integer setting has an upper bound too (tests/bad_input/test_input_limits.py checks every
+# task's config): without one a typo reaches an allocation error, an overflow or a crash deep inside
+# numpy or torch instead of one line naming the key. The bounds are far beyond any real use.
+MAX_SEED = 2**32 - 1
+"""Largest seed: numpy's ``RandomState`` and most seeded libraries take [0, 2**32); the seeds langnav
+derives from it (``seed + 1000 * rank + 7919 * iteration``, ``seed * 100003 + k``) stay far inside
+torch's 64-bit seed range."""
+Seed = Annotated[int, Range(ge=0, le=MAX_SEED)]
+"""A random seed in [0, :data:`MAX_SEED`]."""
+MAX_THREADS = 256
+"""Most torch threads: more than a machine's cores only slow it down, and ``train.threads=100000``
+ended in a segmentation fault inside torch (issue 31)."""
+Threads = Annotated[int, Range(ge=0, le=MAX_THREADS)]
+"""A thread count in [0, :data:`MAX_THREADS`] (0: the library's default)."""
+MAX_ITERATIONS = 100_000_000
+"""Most iterations of a stage, and the longest interval in iterations (evaluation, logging, warm-up,
+patience): at 10 ms an iteration it is 12 days."""
+Iterations = Annotated[int, Range(ge=0, le=MAX_ITERATIONS)]
+"""A number of iterations in [0, :data:`MAX_ITERATIONS`] (0 often "off")."""
+Interval = Annotated[int, Range(ge=1, le=MAX_ITERATIONS)]
+"""Every this many iterations, in [1, :data:`MAX_ITERATIONS`]."""
+MAX_BATCH = 16_384
+"""Largest batch of episodes: a batch allocates its tensors once per episode (instructions, features,
+hidden states), and this many already need gigabytes for the larger models."""
+BatchSize = Annotated[int, Range(ge=1, le=MAX_BATCH)]
+"""Episodes (or examples) per optimiser step, in [1, :data:`MAX_BATCH`]."""
+MAX_EPISODE_STEPS = 10_000
+"""Most actions of an episode: rollouts allocate per step (the presets use 15 to 60)."""
+EpisodeSteps = Annotated[int, Range(ge=1, le=MAX_EPISODE_STEPS)]
+"""An episode's step limit in [1, :data:`MAX_EPISODE_STEPS`]."""
+MAX_EPISODES = 1_000_000
+"""Most episodes a generated split holds (the presets use up to 4,000; each episode is kept in memory)."""
+MAX_TOKENS = 1000
+"""Most tokens kept of an instruction or expression (R2R's longest has about 200 words)."""
 
 
 def _field_type(tp: Any) -> tuple[Any, list[Range]]:
@@ -164,27 +211,150 @@ def _where(source: str | None, key: str) -> str:
     return f"{source}: {key!r}" if source else f"config key {key!r}"
 
 
-def load_yaml_overrides(path: str | Path) -> dict[str, Any]:
-    """Read a YAML config file as a mapping of overrides."""
+# ----- reading YAML (config files, --set values, the house priors) -----------------------------------
+MAX_YAML_BYTES = 1 << 20
+"""Largest YAML file langnav reads (1 MiB; the presets are about 1 KB, the house priors 8 KB)."""
+MAX_YAML_NODES = 100_000
+"""Most values (scalars, lists, mappings) a YAML document may hold once its aliases are expanded;
+the presets hold under 100, a run's resolved config under 300, the house priors about 1,200."""
+MAX_YAML_DEPTH = 100
+"""Deepest nesting of lists and mappings in a YAML document (the presets and the priors nest at most
+5 deep; PyYAML recurses per level, so thousands of ``[`` would exhaust the stack)."""
+
+
+class YAMLFileError(ConfigError):
+    """A YAML input that cannot be read: ``str(err)`` is ``"<where>: <fault>"``, one line."""
+
+    def __init__(self, where: str, fault: str) -> None:
+        self.where = where
+        self.fault = fault
+        super().__init__(f"{where}: {fault}")
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a document too large once its aliases are expanded.
+
+    Anchors and aliases stay allowed (a stage list may reuse one ``ppo:`` block), but each alias
+    counts as every value it stands for, so the document's expanded size is counted exactly while
+    it is composed, before anything is built: a "billion laughs" document (each level aliasing the
+    previous one several times) fails at the first alias that crosses :data:`MAX_YAML_NODES`, in
+    time linear in the text. A recursive alias (a node that contains itself) is refused, and so is
+    nesting deeper than :data:`MAX_YAML_DEPTH` (it would exhaust the stack)."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._expanded = 0  # values so far, aliases expanded
+        self._sizes: dict[int, int] = {}  # id(node) -> expanded size, for complete nodes
+        self._open: list[str | None] = []  # anchors of the collections being composed
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102 (PyYAML hook)
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            if event.anchor in self._open:
+                raise yaml.composer.ComposerError(None, None, f"alias *{event.anchor} is inside the value it names (a recursive alias)", event.start_mark)
+            node = super().compose_node(parent, index)
+            self._count(self._size(node), event.start_mark, f" (alias *{event.anchor})")
+            return node
+        if len(self._open) >= MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"nested deeper than {MAX_YAML_DEPTH} levels", event.start_mark)
+        self._open.append(getattr(event, "anchor", None))
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._open.pop()
+        self._count(1, event.start_mark, "")
+        return node
+
+    def _size(self, node: Any) -> int:
+        """Values in a complete node with its aliases expanded (memoised: shared nodes count once each)."""
+        size = self._sizes.get(id(node))
+        if size is None:
+            if isinstance(node, yaml.SequenceNode):
+                size = 1 + sum(self._size(child) for child in node.value)
+            elif isinstance(node, yaml.MappingNode):
+                size = 1 + sum(self._size(k) + self._size(v) for k, v in node.value)
+            else:
+                size = 1
+            self._sizes[id(node)] = size
+        return size
+
+    def _count(self, values: int, mark: Any, what: str) -> None:
+        self._expanded += values
+        if self._expanded > MAX_YAML_NODES:
+            raise yaml.composer.ComposerError(None, None, f"more than {MAX_YAML_NODES} values once aliases are expanded{what}", mark)
+
+
+def _yaml_fault(err: yaml.YAMLError, text: str) -> str:
+    """A PyYAML error as one line: ``"line 3, column 7: <problem> (<context>)"``."""
+    if isinstance(err, yaml.MarkedYAMLError) and err.problem_mark is not None:
+        mark = err.problem_mark
+        problem = " ".join(str(err.problem).split())
+        context = " ".join(err.context.split()) if err.context else ""
+        # PyYAML's context reads before its problem when the problem starts "but found ..."
+        fault = f"{context}, {problem}" if context and problem.startswith("but ") else f"{problem} ({context})" if context else problem
+        return f"line {mark.line + 1}, column {mark.column + 1}: {fault}"
+    if isinstance(err, yaml.reader.ReaderError):
+        line = text.count("\n", 0, err.position) + 1
+        return f"line {line}: unacceptable character #x{err.character:04x} (control characters are not allowed)"
+    return " ".join(str(err).split())
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """The value of a YAML document, read like ``yaml.safe_load`` but with the expanded size and the
+    nesting bounded (see :class:`_BoundedLoader`); any fault is a :class:`YAMLFileError` naming
+    ``where`` (a file, a ``--set`` item), the line and the fault."""
+    loader = None
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read config ({err.strerror})") from None
+        loader = _BoundedLoader(text)  # its reader already refuses control characters
+        return loader.get_single_data()
     except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err})") from None
+        raise YAMLFileError(where, f"not valid YAML: {_yaml_fault(err, text)}") from None
+    except RecursionError:  # PyYAML's constructor recurses too; the depth bound keeps this unreachable
+        raise YAMLFileError(where, "not valid YAML: nested too deeply") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def read_yaml(path: str | Path, what: str = "config") -> Any:
+    """The value of the YAML file ``path`` (UTF-8, at most :data:`MAX_YAML_BYTES`), parsed by
+    :func:`parse_yaml`; a file that cannot be read (missing, a folder, too large, not UTF-8, not
+    YAML) is a :class:`YAMLFileError` ``"<path>: <fault>"`` (``what`` names the kind of file)."""
+    where = str(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_YAML_BYTES + 1)
+    except OSError as err:
+        raise YAMLFileError(where, f"cannot read {what} ({err.strerror or err})") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise YAMLFileError(where, f"larger than {MAX_YAML_BYTES} bytes, too large for a {what} file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise YAMLFileError(where, f"not a UTF-8 text file (byte 0x{data[err.start]:02x} on line {line})") from None
+    return parse_yaml(text, where)
+
+
+def load_yaml_overrides(path: str | Path) -> dict[str, Any]:
+    """Read a YAML config file as a mapping of overrides (an empty file: none), with
+    :func:`read_yaml`'s bounds; any fault is one :class:`ConfigError` line naming the file."""
+    data = read_yaml(path, "config") or {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of config keys")
+        got = "a list" if isinstance(data, list) else f"{data!r:.60}"
+        raise YAMLFileError(str(path), f"expected a mapping of config keys, got {got}")
     return data
 
 
-def parse_set(items: list[str]) -> dict[str, Any]:
-    """``["a.b=1", "c=[1, 2]"]`` → ``{"a.b": 1, "c": [1, 2]}`` (values parsed as YAML)."""
+def parse_set(items: list[str], flag: str = "--set") -> dict[str, Any]:
+    """``["a.b=1", "c=[1, 2]"]`` → ``{"a.b": 1, "c": [1, 2]}`` (values parsed as YAML by
+    :func:`parse_yaml`, so bounded alike; a fault names ``flag`` and the item's key)."""
     out: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = yaml.safe_load(raw) if raw.strip() else ""
+            raise ConfigError(f"{flag} expects key=value, got {item!r}")
+        out[key.strip()] = parse_yaml(raw, f"{flag} {key.strip()}") if raw.strip() else ""
     return out
 
 

@@ -7,7 +7,8 @@ Writing: every file langnav writes goes through :func:`atomic_open` (or the help
 the content is written to a temporary file in the same folder and renamed over the target only once
 it is complete, so readers see the old file or the new one, never a mixture. Failures on the user's
 path (a folder where a file was expected, a missing or unwritable folder) become one
-:class:`~langnav.errors.LangnavError` naming the path.
+:class:`~langnav.errors.LangnavError` naming the path. :func:`check_distinct` refuses, before any
+work, an output path that is one of the command's inputs or another of its outputs.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from os import PathLike
 from pathlib import Path
 from typing import IO, Any
@@ -37,6 +38,8 @@ def read_json(path: str | PathLike[str], what: str, expect: type = list) -> Any:
         raise DataError(f"not valid JSON ({where})", file=file) from None
     except RecursionError:
         raise DataError("not valid JSON (nested too deeply)", file=file) from None
+    except ValueError as err:  # an integer past Python's digit limit, say
+        raise DataError(f"not valid JSON ({err})", file=file) from None
     if not isinstance(data, expect):
         raise DataError(f"expected a JSON {'list' if expect is list else 'object'} ({what})", file=file)
     return data
@@ -142,3 +145,45 @@ def make_parents(path: str | os.PathLike[str]) -> Path:
     except OSError as err:
         raise path_error(path, err) from None
     return path
+
+
+def same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    """``a`` and ``b`` name one file: the same path once ``..``, relative parts and symlinks are
+    resolved, or (both existing) the same file under two names (a hard link)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:  # one of them does not exist (yet)
+        return False
+
+
+def check_distinct(inputs: Mapping[str, Any], outputs: Mapping[str, Any]) -> None:
+    """Fail before any work when an output of a command is one of its inputs, or two of its
+    outputs are one file (also through a symlink, a hard link, ``..`` or a relative path): one
+    error naming both flags and the path.
+
+    Keys name the flags (``"--metrics"``, ``"--out (its .png picture)"``); a value is a path,
+    several paths (a folder's files, a derived file beside the named one) or None (not given)."""
+
+    def pairs(flags: Mapping[str, Any]) -> list[tuple[str, Path]]:
+        out = []
+        for flag, value in flags.items():
+            if value is None:
+                continue
+            for p in [value] if isinstance(value, (str, os.PathLike)) else value:
+                if p is not None and str(p):
+                    out.append((flag, Path(p)))
+        return out
+
+    def also(a: Path, b: Path) -> str:
+        return " (the same file)" if str(a) == str(b) else f" (the same file as {b})"
+
+    ins, outs = pairs(inputs), pairs(outputs)
+    for i, (flag, path) in enumerate(outs):
+        for in_flag, in_path in ins:
+            if same_file(path, in_path):
+                raise LangnavError(f"{path}: {flag} would overwrite the input {in_flag}{also(path, in_path)}; give {flag} another path")
+        for other_flag, other in outs[:i]:
+            if same_file(path, other):
+                raise LangnavError(f"{path}: {other_flag} and {flag} name one file{'' if str(path) == str(other) else f' (also as {other})'}; one would overwrite the other: give them different paths")

@@ -107,9 +107,9 @@ def main(argv: list[str] | None = None) -> int:
 
     iterations, teacher_share = args.iterations, 0.5
     if args.preset:
-        import yaml
+        from langnav.config import read_yaml
 
-        preset = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "r2r" / f"{args.preset}.yaml").read_text())
+        preset = read_yaml(Path(__file__).resolve().parents[1] / "configs" / "r2r" / f"{args.preset}.yaml")
         lengths = [s["iterations"] for s in preset["train"]["stages"]]
         iterations, teacher_share = sum(lengths), lengths[0] / sum(lengths)
     variants = args.variants.split(",")

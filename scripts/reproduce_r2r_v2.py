@@ -116,15 +116,14 @@ def bt_flags(aug: Path, flags: list[str]) -> list[str]:
     marks = [f for f in flags if f.startswith("@bt")]
     if not marks:
         return flags
-    import yaml
-
+    from langnav.config import read_yaml
     from langnav.resources import preset_path
 
     opts = marks[0].split(":")[1:]
     teacher_only = "teacher" in opts
     share = next((float(o) for o in opts if o != "teacher"), 0.5)
     preset = flags[flags.index("--preset") + 1]
-    stages = yaml.safe_load(preset_path("r2r", preset).read_text())["train"]["stages"]
+    stages = read_yaml(preset_path("r2r", preset))["train"]["stages"]
     for s in stages:
         if not teacher_only or s.get("feedback", "teacher") == "teacher":
             s["data"] = "train+augmented"

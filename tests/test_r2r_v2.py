@@ -139,7 +139,8 @@ def test_critic_only_when_a_stage_reinforces():
 
 # ----- augmented share per batch -------------------------------------------------------------------
 def test_augmented_share_of_each_batch():
-    cfg = tiny_config(**{"data.augmented_share": 0.25, "train.batch_size": 40})
+    cfg = tiny_config(**{"train.batch_size": 40})
+    cfg.data.augmented_share = 0.25  # read with augmented data, which this test builds by hand
     task = R2RFollowerTask(cfg)
     task.setup(None, splits=["train"])
     train = task.splits["train"]

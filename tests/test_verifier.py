@@ -389,34 +389,6 @@ def test_eval_objectnav_with_the_verifier(run: Path, agent: Path, tmp_path: Path
     assert "with the gate" in capsys.readouterr().out
 
 
-def test_verifier_data_cache_keys_and_errors(agent: Path, tmp_path: Path) -> None:
-    """Runs that differ in the input conversion share the cached examples; other data settings or
-    another agent do not; a damaged cache file is an error naming it."""
-    import dataclasses
-
-    from langnav.errors import LangnavError
-    from langnav.tasks.objectnav.verifier_data import VerifierDataConfig, cached_verifier_data
-
-    calls: list[int] = []
-
-    def build() -> tuple[dict, dict]:
-        calls.append(1)
-        return {"train": len(calls)}, {"train": {"n": len(calls)}}
-
-    cfg = VerifierDataConfig(agent=str(agent), cache=str(tmp_path / "cache"))
-    first = cached_verifier_data(build, agent, cfg, SemanticsConfig())
-    assert cached_verifier_data(build, agent, dataclasses.replace(cfg, input="argmax"), SemanticsConfig()) == first and len(calls) == 1
-    cached_verifier_data(build, agent, dataclasses.replace(cfg, seed=1), SemanticsConfig())
-    cached_verifier_data(build, agent, cfg, SemanticsConfig(samples=3))
-    assert len(calls) == 3 and len(list((tmp_path / "cache").glob("*.pkl"))) == 3
-    cached_verifier_data(build, agent, dataclasses.replace(cfg, cache=""), SemanticsConfig())
-    assert len(calls) == 4
-    for f in (tmp_path / "cache").glob("*.pkl"):
-        f.write_bytes(b"not a pickle")
-    with pytest.raises(LangnavError, match="unreadable verifier-data cache"):
-        cached_verifier_data(build, agent, cfg, SemanticsConfig())
-
-
 def test_checkpoints_from_before_the_goal_channel_read_as_the_linear_whole_view_head() -> None:
     old = VerifierTask.saved_config({"config": {"model": {"head": "dot"}, "data": {"input": "argmax"}}})
     assert old["model"] == {"head": "dot", "inputs": "view", "encoder": []} and old["data"] == {"depth_readings": False, "input": "argmax"}

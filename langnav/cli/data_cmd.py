@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from langnav.config import field_flag, non_negative_int
+from langnav.config import field_flag
 from langnav.errors import LangnavError
 
 
@@ -20,7 +20,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     cmds = p.add_subparsers(dest="data_command", metavar="COMMAND", required=True)
     s = cmds.add_parser("synth", help="generate procedural houses and export them in the real formats")
     s.add_argument("--houses", type=field_flag(SynthConfig, "houses"), default=60, help=f"number of houses, 3..{MAX_HOUSES} (split train / val_unseen / test)")
-    s.add_argument("--seed", type=non_negative_int, default=0, help="seed of the whole dataset")
+    s.add_argument("--seed", type=field_flag(SynthConfig, "seed"), default=0, help="seed of the whole dataset")
     s.add_argument("--out", type=Path, required=True, help="output folder")
     s.add_argument("--train-routes", type=field_flag(SynthConfig, "train_routes"), default=None, help=f"routes in train (default 2000, at most {MAX_ROUTES})")
     s.add_argument("--val-routes", type=field_flag(SynthConfig, "val_routes"), default=None, help=f"routes in each evaluation split (default 300, at most {MAX_ROUTES})")
@@ -44,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--beam", type=flag("beam"), default=None, help="beam size of --decode beam (default 4)")
     a.add_argument("--grounding", type=flag("grounding"), help="landmark bias weight of a speaker with a landmark head (default: its config's)")
     a.add_argument("--env-dropout", type=flag("env_dropout"), default=0.0, help="drop feature channels per building, in [0, 1) (Tan et al. 2019)")
-    a.add_argument("--seed", type=non_negative_int, default=0)
+    a.add_argument("--seed", type=flag("seed"), default=0)
     a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
     a.add_argument("--r2r-dir", type=Path, help="real R2R files (default: the speaker run's)")
     a.set_defaults(func=run_augment)
@@ -57,7 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     hz.add_argument("--walks", type=hflag("walks_per_house"), default=HZGConfig.walks_per_house, help=f"random walks per training house (default {HZGConfig.walks_per_house})")
     hz.add_argument("--steps", type=hflag("walk_steps"), default=HZGConfig.walk_steps, help=f"panoramic steps per walk (default {HZGConfig.walk_steps})")
     hz.add_argument("--min-count", type=hflag("min_count"), default=HZGConfig.min_count, help=f"keep relations seen at least this often (default {HZGConfig.min_count})")
-    hz.add_argument("--seed", type=non_negative_int, default=0, help="seed of the walks and of k-means")
+    hz.add_argument("--seed", type=hflag("seed"), default=0, help="seed of the walks and of k-means")
     hz.add_argument("--room", default=None, help="room type of the picture (default: kitchen, or the most connected room type observed when no kitchen was)")
     hz.add_argument("--agent", type=Path, help="explore with this object-search checkpoint's greedy episodes (--walks of them per training house) instead of random walks; its run's houses and detector are used")
     hz.add_argument("--preset", help="an objectnav preset whose houses and detector to use (default: the objectnav defaults)")
@@ -69,6 +69,7 @@ def run_synth(args: argparse.Namespace) -> int:
     """Body of ``langnav data synth``."""
     from langnav.config import validate
     from langnav.io import check_writable
+    from langnav.outdir import Manifest, claim_folder
     from langnav.world.houses.synth import SynthConfig, build, export
 
     config = SynthConfig(houses=args.houses, seed=args.seed, priors=str(args.priors) if args.priors else None)
@@ -78,9 +79,22 @@ def run_synth(args: argparse.Namespace) -> int:
         config.val_routes = args.val_routes
     validate(config, source="langnav data synth")
     check_writable(args.out, folder=True)  # before minutes of generation, not after
+    claim_folder(args.out, "data", "--out")  # an earlier dataset's files go, a folder of other files is refused
+    old = Manifest.read(args.out, "data") if args.out.is_dir() else None
+    if args.priors and old is not None and old.owns(args.priors):
+        raise LangnavError(f"{args.priors}: --priors is a file of the earlier dataset in --out {args.out}, which this one replaces; copy it elsewhere first")
     t0 = time.perf_counter()
     data = build(config, progress=True)
-    paths = export(data, args.out, features=args.features)
+    if old is not None:
+        old.clear(note="--out")
+    manifest = Manifest(args.out, "data", "synth")
+    before = manifest.snapshot()
+    try:
+        paths = export(data, args.out, features=args.features)
+    finally:  # what was written is listed, also when the export failed (the next one clears it)
+        if args.out.is_dir():
+            manifest.record_changes(before)
+            manifest.save()
     for split in data.items:
         print(f"{split:>10}: {len(data.split_houses[split])} houses, {len(data.items[split])} routes -> {paths[split]}")
     print(f"wrote {args.out} in {time.perf_counter() - t0:.1f} s")
@@ -89,12 +103,14 @@ def run_synth(args: argparse.Namespace) -> int:
 
 def run_stats(args: argparse.Namespace) -> int:
     """Body of ``langnav data stats``."""
-    from langnav.io import check_writable, make_parents, write_json
+    from langnav.io import check_distinct, check_writable, make_parents, write_json
     from langnav.tasks.r2r.stats import format_stats, r2r_files, split_stats, world_stats
     from langnav.world import load_world
 
     if args.json:
         check_writable(args.json)
+        if args.dir.is_dir():
+            check_distinct({"DIR": [*r2r_files(args.dir), *(args.dir / "connectivity").glob("*_connectivity.json")]}, {"--json": args.json})
     conn = args.dir / "connectivity"
     if not conn.is_dir():
         raise LangnavError(f"{args.dir}: no connectivity/ folder")
@@ -113,7 +129,7 @@ def run_stats(args: argparse.Namespace) -> int:
 def run_augment(args: argparse.Namespace) -> int:
     """Body of ``langnav data augment``."""
     from langnav.config import validate
-    from langnav.io import check_writable
+    from langnav.io import check_distinct, check_writable
     from langnav.tasks.r2r.dataset import load_r2r
     from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
 
@@ -130,6 +146,15 @@ def run_augment(args: argparse.Namespace) -> int:
     )
     validate(config, source="langnav data augment")
     check_writable(args.out)  # before the speaker runs, not after
+    world = lambda conn, r2r: {"--connectivity": _files(conn, "*_connectivity.json"), "--r2r-dir": _files(r2r, "R2R_train.json") + _files(r2r, "R2R_val_seen.json")}  # noqa: E731
+    check_distinct({"--speaker": args.speaker, **world(args.connectivity, args.r2r_dir)}, {"--out": args.out})
+    if args.connectivity is None or args.r2r_dir is None:  # the speaker run's own world files are read too
+        from langnav.tasks.speaker.task import load_speaker
+
+        data = load_speaker(args.speaker)[0].data
+        if data.world == "real":
+            own = world(None if args.connectivity else data.connectivity and Path(data.connectivity), None if args.r2r_dir else data.r2r_dir and Path(data.r2r_dir))
+            check_distinct({f"{flag} of the speaker run": files for flag, files in own.items()}, {"--out": args.out})
     t0 = time.perf_counter()
     items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None, progress=True)
     write_augmented(args.out, items)
@@ -146,7 +171,7 @@ def run_hzg(args: argparse.Namespace) -> int:
     import torch
 
     from langnav.config import apply_overrides, load_yaml_overrides, parse_set, validate
-    from langnav.io import check_writable
+    from langnav.io import check_distinct, check_writable
     from langnav.resources import preset_path
     from langnav.tasks.objectnav.hzg import HZGConfig, build_hzg, draw_room_graph, load_hzg, save_hzg
     from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
@@ -156,8 +181,11 @@ def run_hzg(args: argparse.Namespace) -> int:
     if args.agent and (args.preset or args.overrides):
         raise LangnavError("--agent explores the houses of the agent's own run: give either --agent or --preset / --set")
     picture = args.out.with_suffix(".png")
+    if picture.name == args.out.name:
+        raise LangnavError(f"{args.out}: --out names the graph's JSON, and its picture goes beside it as {picture.name}: give --out another suffix (e.g. .json)")
     check_writable(args.out)
     check_writable(picture)
+    check_distinct({"--agent": args.agent}, {"--out": args.out, f"the picture beside --out ({picture.name})": picture})
     t0 = time.perf_counter()
     walks = None
     if args.agent:
@@ -194,3 +222,8 @@ def run_hzg(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out} and {picture} (the {room}) in {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _files(folder: Path | None, pattern: str) -> list[Path]:
+    """The files of ``folder`` a command reads (none when the folder is not given or missing)."""
+    return sorted(folder.glob(pattern)) if folder is not None and folder.is_dir() else []

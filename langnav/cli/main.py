@@ -40,6 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; returns the process exit code (0 ok, 2 bad input or usage)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]  # the command line as given (run folders record it)
     try:
         return int(args.func(args) or 0)
     except LangnavError as err:

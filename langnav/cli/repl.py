@@ -25,6 +25,7 @@ from typing import TextIO
 
 import numpy as np
 
+from langnav.config import Seed, flag_type
 from langnav.errors import LangnavError
 
 POSE_HELP = """  :go K           step to neighbour K of the :where list
@@ -52,7 +53,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("repl", help="type instructions and watch a trained follower (or RoomNav navigator, object-search agent) move")
     p.add_argument("--task", choices=("r2r", "roomnav", "refexp", "objectnav"), default="r2r", help="what the checkpoint is: an R2R follower (default), a RoomNav navigator (type \"go to the kitchen\"), a referring-expression listener (type \"the red mug on the left\") or an object-search agent (type \"find a toilet\")")
     p.add_argument("--checkpoint", type=Path, required=True, help="follower checkpoint (RUN/checkpoints/best.pt), or a RoomNav one with --task roomnav, a listener (langnav train refexp) one with --task refexp, an object-search (langnav train objectnav) one with --task objectnav")
-    p.add_argument("--house-seed", type=int, default=0, help="seed of the procedural house (not with --task objectnav, which searches the checkpoint's own houses: see --house)")
+    p.add_argument("--house-seed", type=flag_type(Seed), default=0, help="seed of the procedural house (not with --task objectnav, which searches the checkpoint's own houses: see --house)")
     p.add_argument("--house", help="--task objectnav: the house of the checkpoint's benchmark to search in, by name or a unique start or end of it (default: its first unseen house; :house lists them)")
     p.add_argument("--connectivity", type=Path, help="real scans: connectivity folder")
     p.add_argument("--scan", help="real scans: scan id")

@@ -106,7 +106,7 @@ class ObjectNavSession(Session):
     # ----- loading ----------------------------------------------------------------------------
     def load(self, args: argparse.Namespace) -> None:
         """Read the object-search checkpoint; set its task up and open the first house."""
-        from langnav.checkpoints import read_checkpoint
+        from langnav.checkpoints import check_payload, read_checkpoint
         from langnav.tasks.objectnav.task import ObjectNavTask
         from langnav.world.houses.priors import load_priors
         from langnav.world.houses.synth import build_houses
@@ -122,6 +122,7 @@ class ObjectNavSession(Session):
         if held != "objectnav":
             hint = {"r2r": "; run a follower without --task", "roomnav": "; run it with --task roomnav", "refexp": "; run it with --task refexp"}.get(str(held), "")
             raise LangnavError(f"{path}: not an object-search checkpoint: it holds a {held!r} model{hint}")
+        check_payload(ckpt, path)
         if not isinstance(ckpt.get("config"), dict) or "model" not in ckpt:
             raise LangnavError(f"{path}: damaged object-search checkpoint (no config or weights)")
         task, model = ObjectNavTask.from_checkpoint(path)  # weights of another input layout: a LangnavError saying so

@@ -88,8 +88,9 @@ class RefexpSession(Session):
         """Read the listener checkpoint; build the house, its scenes and the model."""
         import torch
 
-        from langnav.checkpoints import read_checkpoint
+        from langnav.checkpoints import check_payload, read_checkpoint
         from langnav.config import apply_overrides
+        from langnav.config_rules import saved_source
         from langnav.tasks.refexp.scenes import KINDS, house_scenes, to_arrays, visual_dim
         from langnav.tasks.refexp.task import RefexpConfig, RefexpTask
         from langnav.text.vocab import Tokenizer
@@ -110,10 +111,11 @@ class RefexpSession(Session):
         if held != "refexp":
             hint = {"r2r": "; run a follower without --task", "roomnav": "; run it with --task roomnav"}.get(str(held), "")
             raise LangnavError(f"{path}: not a referring-expression listener checkpoint: it holds a {held!r} model{hint}")
+        check_payload(ckpt, path, config=RefexpConfig())
         extra = ckpt.get("extra") or {}
         if not isinstance(ckpt.get("config"), dict) or not isinstance(extra.get("vocab"), list) or "model" not in ckpt:
             raise LangnavError(f"{path}: damaged listener checkpoint (no config, vocabulary or weights)")
-        cfg = apply_overrides(RefexpConfig(), RefexpTask.saved_config(ckpt), source=str(path))
+        cfg = apply_overrides(RefexpConfig(), RefexpTask.saved_config(ckpt), source=saved_source(path))
         self.config = cfg
         priors = load_priors(cfg.synth.priors)
         self.priors = priors

@@ -99,8 +99,9 @@ class RoomNavSession(Session):
         """Read the RoomNav checkpoint; build the house, its room labels, features and the model."""
         import torch
 
-        from langnav.checkpoints import read_checkpoint
+        from langnav.checkpoints import check_payload, read_checkpoint
         from langnav.config import apply_overrides
+        from langnav.config_rules import saved_source
         from langnav.env import BatchNavEnv, EnvConfig
         from langnav.features.procedural import ProceduralFeatures
         from langnav.tasks.roomnav.rooms import RoomMap
@@ -119,10 +120,11 @@ class RoomNavSession(Session):
         if held != "roomnav":
             hint = "; run a follower without --task roomnav" if held == "r2r" else ""
             raise LangnavError(f"{path}: not a RoomNav checkpoint: it holds a {held!r} model{hint}")
+        check_payload(ckpt, path, config=RoomNavConfig())
         extra = ckpt.get("extra") or {}
         if not isinstance(ckpt.get("config"), dict) or not isinstance(extra.get("vocab"), list) or "model" not in ckpt:
             raise LangnavError(f"{path}: damaged RoomNav checkpoint (no config, vocabulary or weights)")
-        cfg = apply_overrides(RoomNavConfig(), RoomNavTask.saved_config(ckpt), source=str(path))
+        cfg = apply_overrides(RoomNavConfig(), RoomNavTask.saved_config(ckpt), source=saved_source(path))
         tokenizer = Tokenizer(list(extra["vocab"]))
         priors = load_priors(cfg.synth.priors)
         self.house = generate_house(f"repl{args.house_seed}", args.house_seed, priors=priors)

@@ -39,8 +39,9 @@ def _resumed(cfg, args: argparse.Namespace):
     if args.resume and (args.out / "config.yaml").exists():
         # Resume from the run's own resolved config; flags given now override it.
         from langnav.config import apply_overrides, load_yaml_overrides
+        from langnav.config_rules import saved_source
 
-        apply_overrides(cfg, load_yaml_overrides(args.out / "config.yaml"), source=str(args.out / "config.yaml"))
+        apply_overrides(cfg, load_yaml_overrides(args.out / "config.yaml"), source=saved_source(args.out / "config.yaml"))
     return cfg
 
 
@@ -66,7 +67,7 @@ def run_train(args: argparse.Namespace) -> int:
     cfg = resolve_config(cls.name, _resumed(cls.config_class(), args), args)
     cls.apply_train_options(cfg, args)
     task = cls(cfg)
-    results = Trainer(task, args.out, resume=args.resume, force=args.force, command=["langnav", *sys.argv[1:]]).fit()
+    results = Trainer(task, args.out, resume=args.resume, force=args.force, command=["langnav", *getattr(args, "argv", sys.argv[1:])]).fit()
     report = task.report(results, args.out)
     if report:
         print(report)

@@ -8,19 +8,21 @@ object alone (a one-hot input) asks "where is a toothbrush?".
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import torch
 from torch import nn
 
-from langnav.config import DropoutRate
+from langnav.config import MAX_WIDTH, DropoutRate, Range
 
 
 @dataclass
 class PriorModelConfig:
     """Sizes of the prior MLP."""
 
-    hidden: list[int] = field(default_factory=lambda: [24, 12])
-    """Widths of the hidden layers (the thesis: 48 → 24 → 12 → 6 for its 48 categories)."""
+    hidden: list[Annotated[int, Range(le=MAX_WIDTH)]] = field(default_factory=lambda: [24, 12])
+    """Widths of the hidden layers, each in [1, :data:`~langnav.config.MAX_WIDTH`] (the thesis: 48 → 24
+    → 12 → 6 for its 48 categories)."""
     dropout: DropoutRate = 0.1
     """Dropout after each hidden layer."""
 

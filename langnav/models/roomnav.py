@@ -50,7 +50,7 @@ from typing import Annotated, Literal
 import torch
 from torch import nn
 
-from langnav.config import DropoutRate, PosInt, Range, Width
+from langnav.config import DropoutRate, Range, Width
 from langnav.models.encoder import InstructionEncoder, SoftAttention
 from langnav.models.outputs import StepOutput
 from langnav.models.room_heads import PassedRoomQuestion, RoomRecognizer, RoomSequenceDecoder
@@ -100,7 +100,7 @@ class RoomNavigatorConfig:
     """State size of the room-sequence decoder."""
     max_rooms: Annotated[int, Range(ge=2, le=32)] = 8
     """Most rooms the room-sequence decoder writes (longer sequences are cut, keeping the target end)."""
-    question_hidden: PosInt = 64
+    question_hidden: Width = 64
     """Hidden width of the passed-room question head."""
 
     @property

@@ -45,7 +45,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from langnav.config import PosInt, Probability, Range, Width
+from langnav.config import Probability, Range, Width
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 
 NODE_FEATURES = 9
@@ -72,8 +72,9 @@ class ObjectNavModelConfig(CandidatePolicyConfig):
     """RTNet ``encoder-decoder-heads`` layer counts (reference: ``6-6-8``, ``3-3-4``)."""
     graph_dim: Width = 64
     """Width of the graph encoder's tokens."""
-    pair_nodes: PosInt = 4
-    """RTNet decodes the edges among this many of the largest nodes (beside every node → goal)."""
+    pair_nodes: Annotated[int, Range(ge=1, le=256)] = 4
+    """RTNet decodes the edges among this many of the largest nodes (beside every node → goal), in
+    [1, 256] (more than a graph's nodes means all of them)."""
     graph_dropout: Probability = 0.0
     """Dropout inside the transformer layers."""
 

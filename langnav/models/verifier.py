@@ -45,12 +45,12 @@ training houses and 82–84 % on unseen houses; over ``goal`` 93–96 % and 93�
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Annotated, Literal
 
 import torch
 from torch import nn
 
-from langnav.config import PosInt
+from langnav.config import MAX_WIDTH, Range, Width
 
 HEADS = ("dot", "concat", "sge", "sge_single")
 """The verifier heads (module docstring)."""
@@ -65,16 +65,17 @@ class VerifierModelConfig:
     head: Literal["dot", "concat", "sge", "sge_single"] = "dot"
     """``dot``, ``concat``, ``sge`` (per-category logistic regression) or ``sge_single`` (one
     regression over all categories)."""
-    channel_dim: PosInt = 4
+    channel_dim: Width = 4
     """Size of each class channel's learned embedding."""
-    compression: PosInt = 32
+    compression: Width = 32
     """``dot``: size of the compressed view and of the positive / negative category embeddings."""
-    target_dim: PosInt = 32
+    target_dim: Width = 32
     """``concat``: size of the target embedding."""
     inputs: Literal["goal", "goal_view", "view"] = "goal"
     """What the learned heads read: the goal channel, it and the whole view, or the whole view (module docstring)."""
-    encoder: list[int] = field(default_factory=lambda: [64, 64])
-    """Hidden sizes of the MLP encoder of the visual features (``[]``: none, a linear verifier)."""
+    encoder: list[Annotated[int, Range(le=MAX_WIDTH)]] = field(default_factory=lambda: [64, 64])
+    """Hidden sizes of the MLP encoder of the visual features, each in [1, :data:`~langnav.config.MAX_WIDTH`]
+    (``[]``: none, a linear verifier)."""
 
     def invalid_fields(self):
         """Positive encoder sizes."""

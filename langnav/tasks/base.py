@@ -6,6 +6,9 @@ A task is a :class:`Task` subclass registered with :func:`register_task`. It sup
   a one-line ``description`` and its CLI options (``add_train_options`` / ``apply_train_options``,
   ``add_eval_options`` / ``run_eval``; presets live in ``configs/<task>/``);
 * data (``setup``), a model factory (``build_model``) and evaluation (``evaluate``, ``eval_splits``);
+* the settings it does not read, or reads only with another (``option_rules``,
+  :mod:`langnav.config_rules`: setting one is an error naming both), and the files its config
+  names (``input_files``: recorded by SHA-256, checked on eval and ``--resume``, :mod:`langnav.digests`);
 * for supervised stages, named loss terms (``losses``): the stage's ``loss_weights`` weight them,
   every term is logged;
 * for on-policy stages, ``collect`` (a :class:`Rollout`) and ``evaluate_actions``; rewards are the
@@ -34,6 +37,8 @@ from torch import nn
 from langnav.errors import LangnavError
 from langnav.tasks.stages import StageConfig, TrainConfig
 
+INPUT_FILES = "input_files"
+"""Key of the run's input digests in a checkpoint's ``extra`` and in ``meta.json``."""
 ON_POLICY_TERMS = ("policy", "value", "entropy")
 """Loss terms of the on-policy update (weights in ``loss_weights`` as for the task's own)."""
 
@@ -114,11 +119,16 @@ class Task(ABC):
     """One line for ``langnav eval --help`` (default: evaluate a checkpoint)."""
     config_class: ClassVar[type] = type(None)
     """The task's config dataclass; its ``train`` field is a :class:`TrainConfig`."""
+    option_rules: ClassVar[tuple[Any, ...]] = ()
+    """Fields this task never reads or reads only when another is on (:mod:`langnav.config_rules`):
+    setting one is an error naming both."""
 
     def __init__(self, config: Any = None) -> None:
         from langnav.config import validate
+        from langnav.config_rules import check_option_rules
 
         self._config = validate(config if config is not None else self.config_class())  # bad values fail here, not at first use
+        check_option_rules(self._config, self.option_rules, task=self.name)
 
     @property
     def config(self) -> Any:
@@ -148,11 +158,35 @@ class Task(ABC):
         """Splits evaluated during and at the end of training."""
 
     def checkpoint_extra(self) -> dict[str, Any]:
-        """Extra values stored in checkpoints (e.g. vocabulary hash and tokens)."""
+        """Extra values stored in checkpoints (e.g. vocabulary hash and tokens); the trainer adds
+        ``input_files`` (:meth:`input_digests`) beside them."""
         return {}
 
     def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
         """Raise when a checkpoint does not fit this task (e.g. another vocabulary)."""
+
+    # ----- the files a run depends on ------------------------------------------------------------
+    def input_files(self) -> dict[str, Path]:
+        """The files this task reads that its config names, by config key (default: none). Their
+        SHA-256 goes into every checkpoint and ``meta.json``, and eval and ``--resume`` refuse a
+        file that changed since (:mod:`langnav.digests`)."""
+        return {}
+
+    def input_digests(self) -> dict[str, dict[str, str]]:
+        """``{key: {"path", "sha256"}}`` of :meth:`input_files`, taken once (the files as this
+        run read them)."""
+        if self.__dict__.get("_input_digests") is None:
+            from langnav.digests import record
+
+            self._input_digests = record(self.input_files())
+        return self._input_digests
+
+    def check_inputs(self, extra: Any, file: str) -> None:
+        """Raise when an input recorded in a checkpoint's ``extra`` is missing or has another
+        SHA-256 now (checkpoints written before digests pass)."""
+        from langnav.digests import check
+
+        check(extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None, self.input_files(), where=file)
 
     def state_dict(self) -> dict[str, Any]:
         """What the task carries between iterations beyond the model and the samplers (e.g. the
@@ -250,11 +284,19 @@ class Task(ABC):
     @classmethod
     def run_eval(cls, args: Any) -> int:
         """Body of ``langnav eval TASK``: :meth:`eval_setup`, then every split asked for (default:
-        the task's validation splits), printed and written to ``--metrics``."""
-        from langnav.io import check_writable, make_parents, write_json
+        the task's validation splits), printed and written to ``--metrics``. The outputs
+        (``--metrics``, ``--results``, the files of a ``--failures`` report folder) may be neither
+        one of the inputs (every other path flag) nor each other."""
+        from langnav.io import check_distinct, check_writable, make_parents, write_json
+        from langnav.outdir import report_paths
 
         if args.metrics:
             check_writable(args.metrics)  # before the evaluation, not after
+        outputs = {"--metrics": args.metrics, "--results": getattr(args, "results", None)}
+        if getattr(args, "failures", None):
+            outputs["--failures"] = report_paths(args.failures)
+        inputs = {f"--{dest.replace('_', '-')}": v for dest, v in vars(args).items() if isinstance(v, Path) and f"--{dest}" not in outputs}
+        check_distinct(inputs, outputs)
         task, evaluate = cls.eval_setup(args)
         splits = args.split or task.eval_splits()
         out = {}
@@ -279,9 +321,11 @@ class Task(ABC):
     def from_checkpoint(cls, checkpoint: str | Path) -> tuple[Task, nn.Module]:
         """The task set up from a checkpoint's config, with the trained model (eval mode)."""
         from langnav.config import apply_overrides
+        from langnav.config_rules import saved_source
 
         ckpt = load_checkpoint(checkpoint, cls.name)
-        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=str(checkpoint)))
+        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint)))
+        task.check_inputs(ckpt.get("extra"), str(checkpoint))  # before set-up reads them
         task.setup(None)
         task.check_checkpoint(ckpt.get("extra", {}), str(checkpoint))
         model = task.build_model()
@@ -311,14 +355,20 @@ def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float]
     return total, {f"{name}_loss": float(value.detach()) for name, value in terms.items()}
 
 
-def load_checkpoint(path: str | Path, task: str, what: str | None = None) -> dict[str, Any]:
-    """A checkpoint of a ``task`` run as a dict, read safely (:mod:`langnav.checkpoints`); errors
-    name the file and say what it holds."""
-    from langnav.checkpoints import read_checkpoint
+def load_checkpoint(path: str | Path, task: str, what: str | None = None, *, resume: bool = False) -> dict[str, Any]:
+    """A checkpoint of a ``task`` run as a dict, read safely and its structure checked
+    (:mod:`langnav.checkpoints`; ``resume``: also what ``--resume`` needs); errors name the file
+    and say what it holds."""
+    from langnav.checkpoints import check_payload, read_checkpoint
 
     ckpt = read_checkpoint(path)
-    if ckpt.get("task") != task:
-        raise LangnavError(f"{path}: not {what or f'a {task!r}'} checkpoint (task {ckpt.get('task', '?')})")
+    held = ckpt.get("task")
+    if isinstance(held, str) and held != task:
+        raise LangnavError(f"{path}: not {what or f'a {task!r}'} checkpoint (task {held})")
+    cls = _TASKS.get(task)
+    # Names a missing or non-str task too; the saved config's sections are checked against today's config.
+    check_payload(ckpt, path, resume=resume, config=cls.config_class() if cls is not None else None)
+    ckpt.setdefault("extra", {})  # optional in the format; readers index it
     return ckpt
 
 

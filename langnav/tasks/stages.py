@@ -17,13 +17,17 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
-from langnav.config import DropoutRate, NonNegFloat, NonNegInt, PosFloat, PosInt, Probability, Range
+from langnav.config import BatchSize, DropoutRate, Interval, Iterations, NonNegFloat, PosFloat, Probability, Range, Seed, Threads
 
 MAX_ENVS = 4096
 """Most parallel environments per process (``ppo.num_envs``); beyond it a rollout's tensors
 outgrow the memory of the machines this runs on."""
 MAX_ROLLOUT_STEPS = 4096
 """Most steps per environment and collect (``ppo.rollout_steps``), for the same reason."""
+MAX_EPOCHS = 1000
+"""Most PPO passes over one rollout (the default is 4)."""
+MAX_ENV_STEPS = 10**12
+"""Most env steps of an on-policy stage (the presets use up to 600,000)."""
 
 
 @dataclass
@@ -38,9 +42,9 @@ class OptimConfig:
     """Clip the gradient norm to this (0: no clipping)."""
     schedule: Literal["constant", "cosine", "step"] = "constant"
     """``"constant"``, ``"cosine"`` (to 10% over all iterations) or ``"step"`` (×0.5 every ``step_every``)."""
-    step_every: PosInt = 2000
+    step_every: Interval = 2000
     """Iterations between halvings for the ``step`` schedule."""
-    warmup: NonNegInt = 0
+    warmup: Iterations = 0
     """Linear warm-up iterations."""
     ema: DropoutRate = 0.0
     """Decay of an exponential moving average of the weights, which is then what is evaluated and
@@ -70,9 +74,9 @@ class PPOConfig:
     """Weight of the value loss."""
     entropy_coef: NonNegFloat = 0.01
     """Weight of the entropy bonus."""
-    epochs: PosInt = 4
+    epochs: Annotated[int, Range(ge=1, le=MAX_EPOCHS)] = 4
     """Passes over each rollout."""
-    minibatches: PosInt = 2
+    minibatches: Annotated[int, Range(ge=1, le=MAX_ENVS)] = 2
     """Minibatches per pass (split over environments, so recurrent sequences stay whole)."""
     normalize_advantage: bool = True
     """Normalise advantages to zero mean, unit variance per minibatch."""
@@ -94,9 +98,9 @@ class StageConfig:
     """Stage name (shown in logs and checkpoints)."""
     loop: Literal["supervised", "on_policy", "mixed"] = "supervised"
     """``"supervised"``, ``"on_policy"`` or ``"mixed"`` (see the module docstring)."""
-    iterations: NonNegInt = 1000
+    iterations: Iterations = 1000
     """Iterations in this stage (supervised: optimiser steps; on-policy: collect + update rounds)."""
-    env_steps: NonNegInt = 0
+    env_steps: Annotated[int, Range(ge=0, le=MAX_ENV_STEPS)] = 0
     """On-policy stages: end the stage once this many env steps were collected (summed over DD-PPO
     ranks) instead of after ``iterations`` (0: use ``iterations``)."""
     feedback: Literal["teacher", "student", "mix", "il_rl"] = "teacher"
@@ -119,39 +123,48 @@ class StageConfig:
     """On-policy settings (``on_policy`` and ``mixed`` stages)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
-        """A size in env steps only means something to an on-policy loop."""
+        """A size in env steps only means something to an on-policy loop, and ``teacher_prob``
+        only to ``mix`` feedback (a value the user gave, not the default)."""
+        from langnav.config_rules import user_changed
+
         if self.env_steps and self.loop == "supervised":
             yield "env_steps", "must be 0 in a 'supervised' stage (it sizes on-policy stages; set 'iterations')"
+        if self.feedback != "mix" and user_changed(self, "teacher_prob"):
+            yield "teacher_prob", f"is only read with feedback 'mix' (this stage's feedback is {self.feedback!r}): drop it or set feedback: mix"
 
 
 @dataclass
 class TrainConfig:
     """The training loop."""
 
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of torch, numpy and data order (each DDP rank adds its rank)."""
-    batch_size: PosInt = 64
+    batch_size: BatchSize = 64
     """Episodes per optimiser step (per process under DDP)."""
     stages: list[StageConfig] = field(default_factory=lambda: [StageConfig()])
     """The curriculum."""
     optim: OptimConfig = field(default_factory=OptimConfig)
     """Optimiser."""
-    eval_every: PosInt = 500
+    eval_every: Interval = 500
     """Evaluate the validation splits every this many iterations (and at the end)."""
-    checkpoint_every: PosInt = 500
+    checkpoint_every: Interval = 500
     """Write ``checkpoints/last.pt`` every this many iterations."""
     select_metric: str = "val_unseen/SR"
     """Validation metric that picks ``checkpoints/best.pt`` (``split/KEY``; higher is better)."""
-    patience: NonNegInt = 0
+    patience: Iterations = 0
     """Stop after this many evaluations without improvement (0: never stop early)."""
-    log_every: PosInt = 50
+    log_every: Interval = 50
     """Write a CSV log row every this many iterations."""
     tensorboard: bool = False
     """Also log to TensorBoard (when it is installed)."""
-    threads: NonNegInt = 0
+    threads: Threads = 0
     """torch intra-op threads (0: leave torch's default)."""
     time_limit_min: NonNegFloat = 0.0
     """Stop training (after a final evaluation) past this many minutes (0: no limit)."""
+    nonfinite: Literal["stop", "skip"] = "stop"
+    """What a non-finite loss or gradient does: ``"stop"`` ends training with an error naming the
+    iteration and the loss terms, before the optimiser step, so the checkpoints keep the last good
+    weights; ``"skip"`` skips that optimiser step (logged as ``nonfinite_skipped``, with a warning)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """A curriculum needs a stage."""

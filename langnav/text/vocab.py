@@ -102,9 +102,11 @@ class Tokenizer:
     def load(cls, path: str | Path) -> Tokenizer:
         """Read a vocabulary file (one token per line)."""
         try:
-            lines = Path(path).read_text().splitlines()
+            lines = Path(path).read_text(encoding="utf-8-sig").splitlines()  # a byte-order mark is no token
         except OSError as err:
-            raise DataError(f"cannot read vocabulary ({err.strerror})", file=path) from None
+            raise DataError(f"cannot read vocabulary ({err.strerror or err})", file=path) from None
+        except UnicodeDecodeError as err:
+            raise DataError(f"not UTF-8 text ({err.reason} at byte {err.start})", file=path) from None
         try:
             return cls([line for line in lines if line != ""])
         except DataError as err:

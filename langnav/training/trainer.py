@@ -4,8 +4,12 @@ A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (g
 hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt`` (and, with several
 stages, ``checkpoints/stage_<i>_<name>.pt`` at the end of each, evaluated there — a pre-trained-only
 model, say), and ``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
-``resume=True`` continues it, ``force=True`` replaces it, anything else is an error. Every file is
-written atomically (:mod:`langnav.io`).
+``resume=True`` continues it, ``force=True`` replaces it (removing only the files langnav wrote there,
+as its marker lists: :mod:`langnav.training.run_folder`), anything else is an error. Every file is
+written atomically (:mod:`langnav.io`). A non-finite loss or gradient stops the run before the
+optimiser step with an error naming the iteration and the loss terms (``train.nonfinite: skip``
+skips the step instead, counted in the log), and a checkpoint is never written with non-finite
+weights, so ``last.pt`` and ``best.pt`` keep the last good ones.
 
 Resume is exact: ``last.pt`` holds the weights, the optimiser, the weight average,
 the Python / numpy / torch generator states (the numpy generator is what orders the data) and the
@@ -24,7 +28,6 @@ import csv
 import math
 import os
 import random
-import shutil
 import signal
 import subprocess
 import sys
@@ -42,7 +45,8 @@ from langnav.checkpoints import save_checkpoint
 from langnav.config import to_dict
 from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
-from langnav.tasks.base import Task, load_checkpoint
+from langnav.tasks.base import INPUT_FILES, Task, load_checkpoint
+from langnav.training.run_folder import RunFolder
 
 
 def seed_everything(seed: int) -> np.random.Generator:
@@ -63,6 +67,10 @@ def git_sha() -> str:
         return "unknown"
 
 
+class NonFiniteLossError(LangnavError):
+    """Training met a non-finite loss or gradient (``train.nonfinite: stop``)."""
+
+
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
@@ -70,6 +78,8 @@ class Trainer:
         if resume and force:
             raise LangnavError("--resume continues a run and --force replaces it: give one of them")
         self._ema = None
+        self._skipped = 0  # optimiser steps skipped for a non-finite loss (train.nonfinite: skip)
+        self._step_at: tuple[int, str] = (0, "")
         self._signalled: int | None = None
         self._resume_ckpt: dict[str, Any] = {}
         self.task = task
@@ -89,7 +99,7 @@ class Trainer:
 
     def _claim_run_dir(self) -> None:
         """Refuse to overwrite a run (see the module docstring); nothing is written here except
-        that ``force`` removes the old run."""
+        that ``force`` removes the old run's files (only those its marker lists)."""
         d = self.run_dir
         if d.exists() and not d.is_dir():
             raise LangnavError(f"{d}: run folder is a file")
@@ -98,18 +108,10 @@ class Trainer:
             if not last.is_file():
                 raise LangnavError(f"--resume: no checkpoint at {last}")
             # Read (and check) before anything is written, so a damaged last.pt changes nothing.
-            self._resume_ckpt = load_checkpoint(last, self.task.name, f"a {self.task.name!r} run's")
-            return
-        if not d.exists() or not any(d.iterdir()):
-            return
-        is_run = any((d / name).exists() for name in ("config.yaml", "meta.json", "checkpoints", "log.csv"))
-        if not self.force:
-            hint = "continue it with --resume, or replace it with --force" if is_run else "choose a new or empty folder"
-            raise LangnavError(f"{d}: folder is not empty ({'it holds a run' if is_run else 'not a langnav run'}); {hint}")
-        if not is_run:
-            raise LangnavError(f"{d}: --force replaces only a langnav run folder, and this one holds other files")
-        print(f"langnav: --force: replacing the run in {d}", file=sys.stderr)
-        shutil.rmtree(d)
+            self._resume_ckpt = load_checkpoint(last, self.task.name, f"a {self.task.name!r} run's", resume=True)
+            self.task.check_inputs(self._resume_ckpt.get("extra", {}), str(last))  # the files it read first: they explain the rest
+        # The marker says what langnav wrote here: --force removes only that (langnav.training.run_folder).
+        self._folder = RunFolder.claim(d, self.task.name, resume=self.resume, force=self.force, command=self.command, config=to_dict(self.task.config))
 
     def _write_run_files(self) -> None:
         (self.run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -124,6 +126,7 @@ class Trainer:
             "world_size": self.world_size,
             "torch": torch.__version__,
             **{k: v for k, v in self.task.checkpoint_extra().items() if isinstance(v, (str, int, float))},
+            "input_files": self.task.input_digests(),  # the files the run read, by SHA-256 (checked on --resume and eval)
         }
         write_json(self.run_dir / "meta.json", meta, indent=2)
 
@@ -146,13 +149,15 @@ class Trainer:
                     self.run_dir.mkdir(parents=True, exist_ok=True)
                 except OSError as err:
                     raise path_error(self.run_dir, err, "cannot create the run folder") from None
+                self._folder.begin()
             self.task.setup(self.run_dir if self.is_main else None)
             self.task.check_stages()
             if self.is_main:
                 self._write_run_files()
+                self._folder.commit(self.cfg.stages, self.task.eval_splits())
         except BaseException:
-            if created:  # nothing half-written: a run folder this call made goes again
-                shutil.rmtree(self.run_dir, ignore_errors=True)
+            if self.is_main:  # nothing half-written: what this call wrote goes again (and a folder it made)
+                self._folder.abandon(created)
             raise
         torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
         model = self.task.build_model()
@@ -166,7 +171,7 @@ class Trainer:
         last = self.run_dir / "checkpoints" / "last.pt"
         ckpt: dict[str, Any] = {}
         if self.resume:
-            ckpt = self._resume_ckpt if self.is_main else load_checkpoint(last, self.task.name)
+            ckpt = self._resume_ckpt if self.is_main else load_checkpoint(last, self.task.name, resume=True)
             self.task.check_checkpoint(ckpt.get("extra", {}), str(last))
             try:
                 model.load_state_dict(ckpt.get("train_model", ckpt["model"]))
@@ -226,15 +231,20 @@ class Trainer:
             for group in optim.param_groups:
                 group["lr"] = lr
             model.train()
+            self._step_at = (it + 1, stage.name)  # named by a non-finite loss's error
             if stage.loop == "supervised":
                 loss, logs = self.task.loss(model, stage, rng)
-                self._optimizer_step(model, optim, loss)
+                self._optimizer_step(model, optim, loss, logs)
                 logs = {"loss": float(loss.detach()), **logs}
             else:
                 logs = self._on_policy_iteration(model, optim, stage, state, rng)
             state["iteration"] = it = it + 1
             state["stage_progress"][state["stage"]][0] += 1
             bar.update(1)
+            if self.cfg.nonfinite == "skip":
+                state["nonfinite_skipped"] = state.get("nonfinite_skipped", 0) + self._skipped
+                self._skipped = 0
+                logs["nonfinite_skipped"] = state["nonfinite_skipped"]
             row = {"iteration": it, "stage": stage.name, "lr": lr, **({"env_steps": state["env_steps"]} if state["env_steps"] else {}), **logs}
             if self.is_main and (it % self.cfg.log_every == 0 or it == 1):
                 _append_csv(log_file, row)
@@ -305,7 +315,11 @@ class Trainer:
             torch.manual_seed(self.cfg.seed + 1000 * self.rank + 7919 * iteration)
             return np.random.default_rng(self.cfg.seed + self.rank + 7919 * iteration)
         mine = ranks[self.rank]
-        self.task.load_state_dict(mine.get("task_state", {}), model)
+        try:
+            self.task.load_state_dict(mine.get("task_state", {}), model)
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError, RuntimeError) as err:
+            last = self.run_dir / "checkpoints" / "last.pt"
+            raise LangnavError(f"{last}: damaged checkpoint: 'ranks'[{self.rank}].task_state does not fit task {self.task.name!r} ({type(err).__name__}: {err})") from None
         saved = mine["generators"]
         rng.bit_generator.state = saved["numpy"]
         np.random.set_state(saved["numpy_global"])
@@ -338,16 +352,43 @@ class Trainer:
                 total += stage.iterations
         return max(1, total)
 
-    def _optimizer_step(self, model: nn.Module, optim: torch.optim.Optimizer, loss: torch.Tensor) -> None:
+    def _optimizer_step(self, model: nn.Module, optim: torch.optim.Optimizer, loss: torch.Tensor, terms: dict[str, float] | None = None) -> None:
+        """Backward, (DDP) average, clip and step; a non-finite loss or gradient stops the run
+        before the step, or skips it with ``train.nonfinite: skip`` (:meth:`_nonfinite`)."""
         optim.zero_grad(set_to_none=True)
         loss.backward()
         if self.world_size > 1:
             self._average_gradients(model)
+        params = [p for p in model.parameters() if p.grad is not None]
         if self.cfg.optim.grad_clip > 0:
-            nn.utils.clip_grad_norm_(model.parameters(), self.cfg.optim.grad_clip)
+            norm = nn.utils.clip_grad_norm_(params, self.cfg.optim.grad_clip)
+        else:
+            norm = nn.utils.get_total_norm([p.grad for p in params]) if params else torch.zeros(())
+        bad_loss, bad_grad = not bool(torch.isfinite(loss.detach()).all()), not bool(torch.isfinite(norm))
+        if self._agree(bad_loss or bad_grad):
+            self._nonfinite(optim, loss, terms or {}, "loss" if bad_loss else "gradient" if bad_grad else "loss or gradient on another rank")
+            return
         optim.step()
         if self._ema is not None:
             self._ema.update_parameters(model)
+
+    def _nonfinite(self, optim: torch.optim.Optimizer, loss: torch.Tensor, terms: dict[str, float], what: str) -> None:
+        """A non-finite ``what`` at the current iteration: raise naming it and the loss terms
+        (``train.nonfinite: stop``), or skip the step with a warning and count it (``skip``)."""
+        optim.zero_grad(set_to_none=True)
+        it, stage = self._step_at
+        values = ", ".join(f"{k}={v:.4g}" for k, v in terms.items() if k.endswith("_loss")) or "no named terms"
+        where = f"iteration {it} (stage {stage})"
+        if self.cfg.nonfinite == "skip":
+            self._skipped += 1
+            if self.is_main:
+                print(f"langnav: warning: {where}: non-finite {what} (loss {float(loss.detach()):.4g}; {values}): optimiser step skipped", file=sys.stderr)
+            return
+        raise NonFiniteLossError(
+            f"{where}: the {what} is not finite (loss {float(loss.detach()):.4g}; {values}); stopped before the optimiser step, "
+            "so checkpoints/last.pt and best.pt keep the last good weights; lower train.optim.lr, set train.optim.grad_clip, "
+            "or skip such steps with train.nonfinite=skip"
+        )
 
     def _on_policy_iteration(self, model: nn.Module, optim, stage, state: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
         """Collect a rollout, compute GAE, run the PPO / A2C epochs (plus the supervised terms in a
@@ -388,7 +429,7 @@ class Trainer:
                     sup, extra = self.task.losses(model, stage, rng)
                     terms = {**terms, **sup}
                 loss, term_logs = weighted_sum(terms, stage.loss_weights, task=self.task.name)
-                self._optimizer_step(model, optim, loss)
+                self._optimizer_step(model, optim, loss, term_logs)
                 for k, v in {"loss": float(loss.detach()), **term_logs, **diag, **extra}.items():
                     sums[k] = sums.get(k, 0.0) + v
                 updates += 1
@@ -471,6 +512,12 @@ class Trainer:
     def _save(self, path: Path, model, optim, state, *, ranks: list[dict[str, Any]] | None = None) -> None:
         """A checkpoint (:mod:`langnav.checkpoints`); ``ranks`` (every rank's generators and task
         state) is what exact resume needs beyond the weights."""
+        bad = [name for name, p in model.named_parameters() if not bool(torch.isfinite(p).all())]
+        if bad:
+            raise NonFiniteLossError(
+                f"iteration {state['iteration']}: the weights are not finite ({bad[0]}{f' and {len(bad) - 1} more' if len(bad) > 1 else ''}); "
+                f"{path.name} not written, so the checkpoints keep the last good weights; lower train.optim.lr or set train.optim.grad_clip"
+            )
         extra: dict[str, Any] = {}
         if self._ema is not None and model is not self._ema.module:
             # "model" is always the weights to evaluate; the raw ones are kept for --resume.
@@ -488,9 +535,14 @@ class Trainer:
                 "optim": optim.state_dict(),
                 "state": state,
                 "config": to_dict(self.task.config),
-                "extra": self.task.checkpoint_extra(),
+                "extra": {**self.task.checkpoint_extra(), **self._input_extra()},
             },
         )
+
+    def _input_extra(self) -> dict[str, Any]:
+        """``{"input_files": …}``: the files the run read, by SHA-256 (checked on --resume and eval)."""
+        inputs = self.task.input_digests()
+        return {INPUT_FILES: inputs} if inputs else {}
 
     def _final(self, model) -> dict[str, dict[str, float]]:
         """Evaluate every split with best.pt; write metrics/<split>.json and results files."""

@@ -38,7 +38,12 @@ def scan_names(directory: str | Path) -> list[str]:
         raise DataError("connectivity folder does not exist", file=directory)
     listing = directory / "scans.txt"
     if listing.exists():
-        names = [line.strip() for line in listing.read_text().splitlines() if line.strip()]
+        try:
+            names = [line.strip() for line in listing.read_text(encoding="utf-8-sig").splitlines() if line.strip()]
+        except OSError as err:
+            raise DataError(f"cannot read the scan list ({err.strerror or err})", file=listing) from None
+        except UnicodeDecodeError as err:
+            raise DataError(f"not UTF-8 text ({err.reason} at byte {err.start})", file=listing) from None
     else:
         names = sorted(p.name[: -len(SUFFIX)] for p in directory.glob(f"*{SUFFIX}"))
     if not names:
@@ -86,6 +91,8 @@ def parse_connectivity(data: bytes | str, *, name: str, file: str = "<memory>") 
         raise DataError(f"not valid JSON (not UTF-8 text: {err.reason} at byte {err.start})", file=file) from None
     except RecursionError:
         raise DataError("not valid JSON (nested too deeply)", file=file) from None
+    except ValueError as err:  # an integer literal past Python's 4,300-digit limit
+        raise DataError(f"not valid JSON ({str(err).split(';')[0]})", file=file) from None
     if not isinstance(items, list) or not items:
         raise DataError("expected a non-empty JSON list of viewpoint items", file=file)
     n = len(items)

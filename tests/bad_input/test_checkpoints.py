@@ -173,3 +173,248 @@ def test_round_trip_keeps_every_value(tmp_path: Path):
     with pytest.raises(TypeError, match="checkpoint.model"):
         save_checkpoint(tmp_path / "d.pt", {"model": object()})
     assert not (tmp_path / "d.pt").exists()
+
+
+# ----- checkpoint structure: a valid digest over a payload of the wrong shape ---------------------------
+STRUCTURE = "checkpoint structure"
+
+
+def _sets(*pairs: str) -> list[str]:
+    return [x for kv in pairs for x in ("--set", kv)]
+
+
+OBJECTNAV_TINY = ("synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16", "train.threads=1")
+TASK_RUNS = {  # one tiny run per task besides the follower and the speaker (fixtures above)
+    "pointnav": _sets("synth.houses=8", "synth.val_routes=20", "train.threads=1", "train.eval_every=1000",
+                      "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 16}}]"),
+    "roomnav": _sets("synth.houses=4", "synth.seed=5", "data.train_episodes=20", "data.val_episodes=8", "train.threads=1",
+                     "train.stages=[{name: teacher, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
+    "prior": _sets("synth.houses=3", "synth.seed=1", "train.stages=[{name: prior, iterations: 4}]", "train.eval_every=4"),
+    "refexp": _sets("synth.houses=4", "scenes.scenes_per_house=20", "model.word_dim=16", "model.lstm_dim=32", "model.joint_dim=32", "train.batch_size=32",
+                    "train.stages=[{name: listener, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
+    "objectnav": _sets(*OBJECTNAV_TINY, "train.eval_every=1000",
+                       "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 16}}]"),
+    "verifier": _sets("data.unseen_episodes=40", "train.threads=1", "train.stages=[{name: verifier, iterations: 4}]"),
+}
+EVAL_ARGS = {"r2r": ["--split", "val_unseen"], "roomnav": ["--split", "val_unseen"]}
+REPL_ARGS = {"r2r": [], "roomnav": ["--task", "roomnav"], "refexp": ["--task", "refexp"], "objectnav": ["--task", "objectnav"]}
+
+
+@pytest.fixture(scope="module")
+def task_ckpts(tmp_path_factory, follower_ckpt: Path, speaker_ckpt: Path) -> dict[str, Path]:
+    """best.pt of a tiny run of every built-in task."""
+    from langnav.cli.main import main
+
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("task-runs")
+    out = {"r2r": follower_ckpt, "speaker": speaker_ckpt}
+    for name, args in TASK_RUNS.items():
+        agent = ["--agent", str(out["objectnav"])] if name == "verifier" else []
+        assert main(["train", name, *agent, "--out", str(root / name), *args]) == 0, name
+        out[name] = root / name / "checkpoints" / "best.pt"
+    return out
+
+
+def _edited(good: Path, path: Path, edit) -> Path:
+    """``good``'s payload changed by ``edit`` and saved with a valid digest at ``path``."""
+    ckpt = read_checkpoint(good)
+    edit(ckpt)
+    save_checkpoint(path, ckpt)
+    return path
+
+
+def _set(*keys_and_value):
+    *keys, value = keys_and_value
+
+    def edit(ckpt):
+        d = ckpt
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value
+
+    return edit
+
+
+def _drop(*keys):
+    def edit(ckpt):
+        d = ckpt
+        for k in keys[:-1]:
+            d = d[k]
+        del d[keys[-1]]
+
+    return edit
+
+
+COMMON_FAULTS = {
+    "no model": (_drop("model"), "'model' is missing, expected a mapping of parameter names to tensors"),
+    "model a string": (_set("model", "weights"), "'model' is a str, expected a mapping of parameter names to tensors"),
+    "config a string": (_set("config", "cfg"), "'config' is a str, expected a mapping of settings"),
+    "extra a list": (_set("extra", [1, 2]), "'extra' is a list, expected a mapping"),
+    "task a number": (_set("task", 3), "'task' is an int, expected the task's name"),
+}
+ALL_TASKS = ["r2r", "speaker", "pointnav", "roomnav", "prior", "refexp", "objectnav", "verifier"]
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", list(COMMON_FAULTS))
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_eval_names_the_structural_fault(task: str, fault: str, tmp_path: Path, capsys, task_ckpts):
+    edit, culprit = COMMON_FAULTS[fault]
+    bad = _edited(task_ckpts[task], tmp_path / "bad.pt", edit)
+    code, _, err = run_cli(["eval", task, "--checkpoint", bad, *EVAL_ARGS.get(task, [])], capsys)
+    assert_clear_error(code, err, str(bad), "damaged checkpoint", culprit)
+
+
+TASK_FAULTS = {  # (task, fault): (edit, culprit)
+    ("r2r", "a weight that is not a tensor"): (lambda c: c["model"].__setitem__(next(iter(c["model"])), [0.5]), "is a list, expected a tensor"),
+    ("r2r", "no extra"): (_drop("extra"), "'extra' lacks 'vocab' and 'vocab_hash'"),
+    ("r2r", "no vocabulary"): (_drop("extra", "vocab"), "'extra' lacks 'vocab'"),
+    ("r2r", "vocabulary a number"): (_set("extra", "vocab", 7), "'extra'.vocab is an int, expected a list of tokens"),
+    ("r2r", "vocabulary a mapping"): (_set("extra", "vocab", {"a": 1}), "'extra'.vocab is a dict"),
+    ("r2r", "vocabulary without its special tokens"): (_set("extra", "vocab", ["go", "left"]), "its vocabulary: a vocabulary must start with <PAD>"),
+    ("r2r", "vocabulary hash a number"): (_set("extra", "vocab_hash", 12), "'extra'.vocab_hash is an int"),
+    ("r2r", "feature size a string"): (_set("extra", "feature_dim", "96"), "'extra'.feature_dim is a str, expected a positive int"),
+    ("r2r", "config key of no version"): (_set("config", "zzz_setting", 1), "unknown config key 'zzz_setting'"),
+    ("r2r", "config value of the wrong type"): (_set("config", "train", "seed", "seven"), "'train.seed' expects an integer"),
+    ("speaker", "config section a string"): (_set("config", "model", "lstm"), "'config'.model is a str, expected a mapping (the 'model' section)"),
+    ("speaker", "no vocabulary hash"): (_drop("extra", "vocab_hash"), "'extra' lacks 'vocab_hash'"),
+    ("roomnav", "config section a string"): (_set("config", "model", "lstm"), "'config'.model is a str, expected a mapping"),
+    ("roomnav", "nested config section a list"): (_set("config", "train", "optim", [1]), "'config'.train.optim is a list"),
+    ("prior", "categories a number"): (_set("extra", "categories", 5), "'extra'.categories is an int, expected a list of category names"),
+    ("prior", "rooms a string"): (_set("extra", "rooms", "kitchen"), "'extra'.rooms is a str"),
+    ("refexp", "feature size negative"): (_set("extra", "visual_dim", -1), "'extra'.visual_dim is an int, expected a positive int"),
+    ("objectnav", "categories a number"): (_set("extra", "categories", 5), "'extra'.categories is an int"),
+    ("objectnav", "zone graph a string"): (_set("extra", "hzg", "hzg.json"), "'extra'.hzg is a str, expected a zone graph"),
+    ("verifier", "categories of numbers"): (_set("extra", "categories", [1, 2]), "'extra'.categories is a list, expected a list of category names"),
+}
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize(("task", "fault"), list(TASK_FAULTS), ids=[f"{t}-{f}" for t, f in TASK_FAULTS])
+def test_eval_names_the_key_a_task_reads(task: str, fault: str, tmp_path: Path, capsys, task_ckpts):
+    edit, culprit = TASK_FAULTS[task, fault]
+    bad = _edited(task_ckpts[task], tmp_path / "bad.pt", edit)
+    code, _, err = run_cli(["eval", task, "--checkpoint", bad, *EVAL_ARGS.get(task, [])], capsys)
+    assert_clear_error(code, err, str(bad), culprit)
+
+
+REPL_FAULTS = {
+    "model a string": (_set("model", "weights"), "'model' is a str"),
+    "config a string": (_set("config", "cfg"), "'config' is a str"),
+    "config section a string": (_set("config", "model", "lstm"), "'config'.model is a str"),
+}
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", list(REPL_FAULTS))
+@pytest.mark.parametrize("task", list(REPL_ARGS))
+def test_repl_names_the_structural_fault(task: str, fault: str, tmp_path: Path, capsys, monkeypatch, task_ckpts):
+    edit, culprit = REPL_FAULTS[fault]
+    bad = _edited(task_ckpts[task], tmp_path / "bad.pt", edit)
+    monkeypatch.setattr("sys.stdin", io.StringIO(":quit\n"))
+    code, _, err = run_cli(["repl", "--checkpoint", bad, *REPL_ARGS[task]], capsys)
+    assert_clear_error(code, err, str(bad), "damaged checkpoint", culprit)
+
+
+def _generators(ckpt):
+    return ckpt["ranks"][0]["generators"]
+
+
+RESUME_FAULTS = {
+    "state a string": (_set("state", "s"), "'state' is a str, expected the trainer's state"),
+    "iteration negative": (_set("state", "iteration", -4), "'state'.iteration is -4, expected a non-negative int"),
+    "iteration a string": (_set("state", "iteration", "4"), "'state'.iteration is '4'"),
+    "stage progress not pairs": (_set("state", "stage_progress", [[4]]), "'state'.stage_progress[0] is [4], expected [iterations, env steps]"),
+    "history a string": (_set("state", "history", "none"), "'state'.history is not a list of mappings"),
+    "best a string": (_set("state", "best", "high"), "'state'.best is 'high', expected a number"),
+    "optimiser a string": (_set("optim", "adam"), "'optim' is a str, expected an optimiser state"),
+    "optimiser groups a string": (_set("optim", "param_groups", "all"), "'optim'.param_groups is a str"),
+    "optimiser learning rate a string": (lambda c: c["optim"]["param_groups"][0].__setitem__("lr", "fast"), "'optim'.param_groups[0].lr is a str, expected a number"),
+    "ranks a string": (_set("ranks", "0"), "'ranks' is a str, expected a list with one mapping per rank"),
+    "rank without generators": (lambda c: c["ranks"][0].pop("generators"), "'ranks'[0].generators is missing"),
+    "task state a list": (lambda c: c["ranks"][0].__setitem__("task_state", []), "'ranks'[0].task_state is a list"),
+    "python state too short": (lambda c: _generators(c).__setitem__("python", (3, (1, 2, 3), None)), "'ranks'[0].generators.python is not a valid generator state"),
+    "python state a string": (lambda c: _generators(c).__setitem__("python", "mt"), "'ranks'[0].generators.python is not a Python random state"),
+    "numpy state of another bit generator": (lambda c: _generators(c).__setitem__("numpy", {"bit_generator": "MT19937", "state": {"key": [1], "pos": 0}}),
+                                             "'ranks'[0].generators.numpy is not a valid generator state"),
+    "numpy global state a string": (lambda c: _generators(c).__setitem__("numpy_global", "seed"), "'ranks'[0].generators.numpy_global is not a valid generator state"),
+    "torch state too short": (lambda c: _generators(c).__setitem__("torch", torch.zeros(3, dtype=torch.uint8)), "'ranks'[0].generators.torch is not a valid generator state"),
+    "torch state of floats": (lambda c: _generators(c).__setitem__("torch", torch.zeros(5056)), "'ranks'[0].generators.torch is a float32 tensor, expected a uint8 tensor"),
+}
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", list(RESUME_FAULTS))
+def test_resume_names_the_structural_fault(fault: str, tmp_path: Path, capsys, follower_ckpt: Path):
+    """A malformed generator state was a traceback in random.setstate / numpy / torch; now the
+    last.pt is refused before anything is written."""
+    edit, culprit = RESUME_FAULTS[fault]
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    last = _edited(follower_ckpt.with_name("last.pt"), run / "checkpoints" / "last.pt", edit)
+    before = sorted(p.name for p in run.rglob("*"))
+    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "data.synth.houses=6"], capsys)
+    assert_clear_error(code, err, str(last), "damaged checkpoint", culprit)
+    assert sorted(p.name for p in run.rglob("*")) == before
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("key", ["state", "optim"])
+def test_resume_requires_the_trainer_state(key: str, tmp_path: Path, follower_ckpt: Path):
+    """What --resume reads must be there (``load_checkpoint(..., resume=True)``); evaluation does not need it."""
+    from langnav.tasks.base import load_checkpoint
+
+    bad = _edited(follower_ckpt.with_name("last.pt"), tmp_path / "last.pt", _drop(key))
+    with pytest.raises(CheckpointError, match=rf"{bad}: damaged checkpoint: '{key}' is missing"):
+        load_checkpoint(bad, "r2r", resume=True)
+    assert "model" in load_checkpoint(bad, "r2r")
+
+
+@pytest.mark.fault(STRUCTURE, expect="result")
+@pytest.mark.parametrize("task", ALL_TASKS)
+def test_every_task_checkpoint_passes_the_structure_check(task: str, task_ckpts):
+    """No legitimate checkpoint is refused: best.pt and last.pt (with ranks) of every task."""
+    from langnav.checkpoints import check_payload
+    from langnav.tasks.base import get_task, load_checkpoint
+
+    for name in ("best.pt", "last.pt"):
+        path = task_ckpts[task].with_name(name)
+        ckpt = load_checkpoint(path, task, resume=True)
+        check_payload(ckpt, path, resume=True, config=get_task(task).config_class())
+    assert read_checkpoint(task_ckpts[task].with_name("last.pt"))["ranks"], "last.pt carries the generators"
+
+
+# Which task's checkpoint each command above reads in the role it is given.
+COMMAND_READS = {"eval r2r --checkpoint": "r2r", "eval speaker --checkpoint": "speaker", "eval pointnav --checkpoint": "pointnav", "repl --checkpoint": "r2r",
+                 "data augment --speaker": "speaker", "eval r2r --speaker (pragmatic)": "speaker", "eval speaker --follower (round trip)": "r2r"}  # fmt: skip
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", ["no model", "config a string"])
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_every_checkpoint_reader_names_the_structural_fault(command: str, fault: str, tmp_path: Path, capsys, task_ckpts):
+    """Second checkpoints (the pragmatic speaker, the round-trip follower, augment's speaker) go
+    through the same check as the first."""
+    edit, culprit = COMMON_FAULTS[fault]
+    bad = _edited(task_ckpts[COMMAND_READS[command]], tmp_path / "bad.pt", edit)
+    code, _, err = run_cli(COMMANDS[command](bad, {"follower": task_ckpts["r2r"], "speaker": task_ckpts["speaker"]}), capsys)
+    assert_clear_error(code, err, str(bad), "damaged checkpoint", culprit)
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", ["no model", "config a string"])
+def test_verifier_gate_names_the_structural_fault(fault: str, tmp_path: Path, capsys, task_ckpts):
+    edit, culprit = COMMON_FAULTS[fault]
+    bad = _edited(task_ckpts["verifier"], tmp_path / "bad.pt", edit)
+    code, _, err = run_cli(["eval", "objectnav", "--checkpoint", task_ckpts["objectnav"], "--verifier", bad], capsys)
+    assert_clear_error(code, err, str(bad), "damaged checkpoint", culprit)
+
+
+@pytest.mark.fault(STRUCTURE)
+@pytest.mark.parametrize("fault", ["no model", "config a string"])
+def test_verifier_training_agent_names_the_structural_fault(fault: str, tmp_path: Path, capsys, task_ckpts):
+    edit, culprit = COMMON_FAULTS[fault]
+    bad = _edited(task_ckpts["objectnav"], tmp_path / "agent.pt", edit)
+    code, _, err = run_cli(["train", "verifier", "--agent", bad, "--out", tmp_path / "run", *TASK_RUNS["verifier"]], capsys)
+    assert_clear_error(code, err, str(bad), "damaged checkpoint", culprit)
+    assert not (tmp_path / "run").exists()

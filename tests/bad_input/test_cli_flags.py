@@ -31,6 +31,18 @@ def _eval_speaker(tmp: Path, *flags: str) -> list:
     return ["eval", "speaker", "--checkpoint", tmp / "speaker.pt", "--metrics", tmp / "m.json", *flags]
 
 
+def _eval_objectnav(tmp: Path, *flags: str) -> list:
+    return ["eval", "objectnav", "--metrics", tmp / "m.json", *flags]
+
+
+def _repl(tmp: Path, *flags: str) -> list:
+    return ["repl", "--checkpoint", tmp / "follower.pt", *flags]
+
+
+def _hzg(tmp: Path, *flags: str) -> list:
+    return ["data", "hzg", "--out", tmp / "hzg.json", *flags]
+
+
 # (command builder, flags, flag named, what it says)
 BAD_VALUES = [
     (_synth, ["--houses", "0"], "--houses", "in [3, 1000], got 0"),
@@ -39,11 +51,13 @@ BAD_VALUES = [
     (_synth, ["--houses", "many"], "--houses", "expects an integer"),
     (_synth, ["--train-routes", "0"], "--train-routes", "got 0"),
     (_synth, ["--val-routes", "-5"], "--val-routes", "got -5"),
-    (_synth, ["--seed", "-1"], "--seed", ">= 0"),
+    (_synth, ["--seed", "-1"], "--seed", "in [0, 4294967295], got -1"),
+    (_synth, ["--seed", str(2**40)], "--seed", f"in [0, 4294967295], got {2**40}"),
     (_augment, ["--routes", "-5"], "--routes", "got -5"),
     (_augment, ["--routes", "0"], "--routes", "got 0"),
     (_augment, ["--instructions", "0"], "--instructions", "got 0"),
-    (_augment, ["--min-hops", "0"], "--min-hops", ">= 1"),
+    (_augment, ["--min-hops", "0"], "--min-hops", "in [1, 100], got 0"),
+    (_augment, ["--max-hops", "1000000"], "--max-hops", "in [1, 100], got 1000000"),
     (_augment, ["--temperature", "nan"], "--temperature", "got nan"),
     (_augment, ["--temperature", "0"], "--temperature", "> 0"),
     (_augment, ["--temperature", "inf"], "--temperature", "got inf"),
@@ -51,13 +65,26 @@ BAD_VALUES = [
     (_augment, ["--env-dropout", "1"], "--env-dropout", "in [0, 1)"),
     (_augment, ["--env-dropout", "nan"], "--env-dropout", "got nan"),
     (_augment, ["--grounding", "-1"], "--grounding", ">= 0"),
-    (_augment, ["--seed", "-2"], "--seed", ">= 0"),
+    (_augment, ["--seed", "-2"], "--seed", "in [0, 4294967295], got -2"),
     (_eval_r2r, ["--agent", "stop", "--success-radius", "0"], "--success-radius", "> 0"),
     (_eval_r2r, ["--agent", "stop", "--success-radius", "nan"], "--success-radius", "got nan"),
     (_eval_r2r, ["--agent", "stop", "--success-radius", "inf"], "--success-radius", "got inf"),
     (_eval_r2r, ["--agent", "stop", "--gen-scans", "0"], "--gen-scans", "got 0"),
     (_eval_r2r, ["--agent", "stop", "--gen-episodes", "-5"], "--gen-episodes", "got -5"),
-    (_eval_r2r, ["--agent", "stop", "--seed", "-3"], "--seed", ">= 0"),
+    (_eval_r2r, ["--agent", "stop", "--seed", "-3"], "--seed", "in [0, 4294967295], got -3"),
+    (_eval_r2r, ["--agent", "stop", "--seed", str(2**64)], "--seed", f"got {2**64}"),
+    (_eval_r2r, ["--pragmatic", "2", "--progress-weight", "nan"], "--progress-weight", "got nan"),
+    (_eval_objectnav, ["--agent", "random", "--seed", "-3"], "--seed", "in [0, 4294967295], got -3"),
+    (_eval_objectnav, ["--agent", "random", "--seed", str(2**40)], "--seed", f"got {2**40}"),
+    (_eval_objectnav, ["--verifier", "ver.pt", "--gate-patience", "-1"], "--gate-patience", "in [0, 10000], got -1"),
+    (_eval_objectnav, ["--verifier", "ver.pt", "--gate-threshold", "nan"], "--gate-threshold", "got nan"),
+    (_eval_objectnav, ["--verifier", "ver.pt", "--gate-threshold", "1.5"], "--gate-threshold", "in (0, 1), got 1.5"),
+    (_eval_objectnav, ["--verifier", "ver.pt", "--gate-threshold", "0"], "--gate-threshold", "in (0, 1), got 0"),
+    (_repl, ["--house-seed", "-1"], "--house-seed", "in [0, 4294967295], got -1"),
+    (_repl, ["--house-seed", str(2**40)], "--house-seed", f"got {2**40}"),
+    (_hzg, ["--seed", "-1"], "--seed", "in [0, 4294967295], got -1"),
+    (_hzg, ["--steps", "1000000000"], "--steps", "in [1, 9999], got 1000000000"),
+    (_hzg, ["--walks", "1000000000"], "--walks", "in [1, 100000], got 1000000000"),
     (_eval_r2r, ["--pragmatic", "0"], "--pragmatic", "got 0"),
     (_eval_r2r, ["--lambda", "1.5"], "--lambda", "in [0, 1]"),
     (_eval_r2r, ["--lambda", "nan"], "--lambda", "got nan"),

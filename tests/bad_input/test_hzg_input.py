@@ -311,3 +311,179 @@ def test_room_types_never_observed_have_no_zones_and_zero_channels(task, hzg):
     unseen = [r for r, name in enumerate(task.room_types) if name not in hzg["zones"]]
     assert unseen and not np.isin(arrays.zone_room, unseen).any()
     assert not arrays.adjacency[unseen].any()
+
+
+# ----- numbers inside the file: finite, in range, pointing at what exists -----------------------------
+def _first_zone(graph) -> tuple[str, dict]:
+    room = next(r for r, zs in graph["zones"].items() if zs)
+    return room, graph["zones"][room][0]
+
+
+def _nan_centroid(g):
+    _first_zone(g)[1]["centroid"][0] = float("nan")
+
+
+def _inf_centroid(g):
+    _first_zone(g)[1]["centroid"][1] = float("inf")
+
+
+def _centroid_above_one(g):
+    _first_zone(g)[1]["centroid"][0] = 1.5
+
+
+def _centroid_text(g):
+    _first_zone(g)[1]["centroid"][0] = "0.5"
+
+
+def _negative_count(g):
+    _first_zone(g)[1]["count"] = -3
+
+
+def _zone_edge_index_out_of_range(g):
+    room = _first_zone(g)[0]
+    g["zone_edges"].append([room, 0, room, len(g["zones"][room]), "near", 0.5])
+
+
+def _zone_edge_negative_index(g):
+    room = _first_zone(g)[0]
+    g["zone_edges"].append([room, -1, room, 0, "near", 0.5])
+
+
+def _zone_edge_unknown_room(g):
+    room = _first_zone(g)[0]
+    g["zone_edges"].append(["dungeon", 0, room, 0, "near", 0.5])
+
+
+def _zone_edge_bad_relation(g):
+    room = _first_zone(g)[0]
+    g["zone_edges"].append([room, 0, room, 0, "above", 0.5])
+
+
+def _zone_edge_nan_weight(g):
+    room = _first_zone(g)[0]
+    g["zone_edges"].append([room, 0, room, 0, "near", float("nan")])
+
+
+def _zone_edge_short(g):
+    g["zone_edges"].append([1, 2])
+
+
+def _object_edge_nan_weight(g):
+    cats = g["categories"]
+    g["object_edges"].append([cats[0], cats[1], "near", float("nan")])
+
+
+def _adjacency_weight_above_one(g):
+    room = next(iter(g["adjacency"]))
+    cats = g["categories"]
+    g["adjacency"][room].append([cats[0], cats[1], 2.0])
+
+
+def _cooccurrence_negative(g):
+    cats = g["categories"]
+    g["cooccurrence"].append([cats[0], cats[1], -0.5])
+
+
+def _edge_category_a_list(g):
+    cats = g["categories"]
+    g["cooccurrence"].append([[cats[0]], cats[1], 0.5])
+
+
+def _duplicate_category(g):
+    g["categories"][1] = g["categories"][0]
+
+
+def _house_a_number(g):
+    g["houses"][0] = 7
+
+
+NUMERIC_FAULTS = {
+    "NaN centroid": (_nan_centroid, "centroid value nan"),
+    "infinite centroid": (_inf_centroid, "centroid value inf"),
+    "centroid above 1": (_centroid_above_one, "centroid value 1.5"),
+    "centroid as text": (_centroid_text, "centroid value '0.5'"),
+    "negative zone count": (_negative_count, "count -3"),
+    "zone index out of range": (_zone_edge_index_out_of_range, "zone_edges edge"),
+    "negative zone index": (_zone_edge_negative_index, "zone -1"),
+    "zone edge of an unknown room": (_zone_edge_unknown_room, "'dungeon'"),
+    "zone edge relation 'above'": (_zone_edge_bad_relation, "relation 'above'"),
+    "NaN zone-edge weight": (_zone_edge_nan_weight, "weight nan"),
+    "short zone edge": (_zone_edge_short, "zone_edges edge"),
+    "NaN object-edge weight": (_object_edge_nan_weight, "weight nan"),
+    "adjacency weight above 1": (_adjacency_weight_above_one, "weight 2.0"),
+    "negative co-occurrence": (_cooccurrence_negative, "weight -0.5"),
+    "edge category a list": (_edge_category_a_list, "not in 'categories'"),
+    "category named twice": (_duplicate_category, "twice"),
+    "house a number": (_house_a_number, "'houses'"),
+}
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("fault", list(NUMERIC_FAULTS))
+def test_hzg_number_out_of_range_names_file_record_and_fault(fault, hzg, tmp_path):
+    """JSON reads NaN and Infinity; a zone graph holding one (or a weight outside [0, 1], an index
+    past the zones) used to pass the loader and break training."""
+    edit, culprit = NUMERIC_FAULTS[fault]
+    bad = json.loads(json.dumps(hzg))
+    edit(bad)
+    path = _write(tmp_path, bad)
+    with pytest.raises(DataError, match=re.escape(culprit)) as err:
+        load_hzg(path)
+    assert str(err.value).startswith(f"{path}: not a valid HZG: ")
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_nan_centroid_through_the_cli(hzg, tmp_path, capsys):
+    bad = json.loads(json.dumps(hzg))
+    _nan_centroid(bad)
+    path = _write(tmp_path, bad)
+    code, _, err = run_cli(["train", "objectnav", "--out", tmp_path / "run", *SETS, "--set", "model.graph=rtnet", "--set", f"model.hzg={path}"], capsys)
+    assert_clear_error(code, err, str(path), "centroid value nan")
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_checkpoint_carrying_a_nan_hzg_names_the_checkpoint(task, hzg):
+    """The HZG a scene-graph checkpoint carries is validated as a file's is."""
+    bad = json.loads(json.dumps(hzg))
+    _nan_centroid(bad)
+    with pytest.raises(DataError, match=r"gcn\.pt \(its HZG\): not a valid HZG: zone 0 of .* centroid value nan"):
+        task.check_checkpoint({"categories": list(task.categories), "hzg": bad}, "gcn.pt")
+    with pytest.raises(DataError, match=r"gcn\.pt \(its HZG\): not an HZG file"):
+        task.check_checkpoint({"categories": list(task.categories), "hzg": "hzg.json"}, "gcn.pt")
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("how", ["deeply nested", "unreadable", "BOM then JSON"])
+def test_hzg_file_that_cannot_be_read_names_the_file(how, hzg, tmp_path, monkeypatch):
+    from pathlib import Path
+
+    path = tmp_path / "hzg.json"
+    if how == "deeply nested":
+        path.write_text("[" * 100_000)  # json.loads: RecursionError
+        fault = "nested too deeply"
+    elif how == "unreadable":
+        save_hzg(hzg, path)
+        real = Path.read_text
+
+        def denied(self, *a, **k):
+            if self == path:
+                raise PermissionError(13, "Permission denied", str(self))
+            return real(self, *a, **k)
+
+        monkeypatch.setattr(Path, "read_text", denied)
+        fault = "Permission denied"
+    else:
+        path.write_bytes(b"\xef\xbb\xbf" + json.dumps(hzg).encode())
+        fault = "not an HZG JSON file"
+    with pytest.raises(DataError, match=fault) as err:
+        load_hzg(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_built_hzg_passes_its_own_checks(hzg, tmp_path):
+    """What `langnav data hzg` writes is valid under every new check (no legitimate graph refused)."""
+    path = _write(tmp_path, hzg)
+    assert load_hzg(path) == json.loads(json.dumps(hzg))
+    assert hzg["zone_edges"], "the fixture HZG has zone edges to check"

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import torch
 from torch import nn
 
+from langnav.config import Range
 from langnav.tasks.base import Task, register_task
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
 
@@ -20,6 +22,8 @@ class ToyConfig:
     train: TrainConfig = field(default_factory=lambda: TrainConfig(batch_size=32, stages=[StageConfig(name="fit", iterations=200)], eval_every=100, checkpoint_every=100, select_metric="val/neg_mse", optim=OptimConfig(lr=0.05)))
     noise: float = 0.05
     """Noise on the targets."""
+    nan_at: Annotated[int, Range(ge=0, le=10**6)] = 0
+    """Make the loss NaN at this training batch (1-based; 0: never) — the non-finite tests."""
 
 
 @register_task
@@ -44,6 +48,9 @@ class ToyTask(Task):
         x = torch.from_numpy(rng.uniform(-1, 1, (self.train_config.batch_size, 1)).astype(np.float32))
         y = 2 * x + 1 + self.config.noise * torch.randn_like(x)
         err = model(x) - y
+        self.batches = getattr(self, "batches", 0) + 1
+        if self.batches == self.config.nan_at:
+            err = err * float("nan")
         return {"mse": (err**2).mean(), "l1": err.abs().mean()}, {"batch": float(len(x))}
 
     def eval_splits(self) -> list[str]:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from langnav.config import NonNegInt, Probability
+from langnav.config import Probability, Seed
 from langnav.errors import InvalidArgumentError
 from langnav.world.houses.house import House
 from langnav.world.houses.perception import NUM_VIEWS, ViewBoxes
@@ -57,7 +57,7 @@ class DetectorConfig:
     """Share of false positives that are the confusable partner of a visible category."""
     confusable: list[str] = field(default_factory=lambda: list(DEFAULT_CONFUSABLE))
     """Confusable pairs as ``"a/b"``."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the detector's noise."""
 
 

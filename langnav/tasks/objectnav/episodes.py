@@ -30,7 +30,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import NonNegInt, PosFloat, Range, validate
+from langnav.config import PosFloat, Range, Seed, validate
 from langnav.errors import DataError, InvalidArgumentError
 from langnav.world.houses.house import House
 from langnav.world.houses.perception import view_boxes
@@ -59,7 +59,7 @@ class ObjectNavDataConfig:
     """Shortest geodesic distance (m) from the start to the nearest success viewpoint."""
     max_distance_m: PosFloat = 20.0
     """Longest such distance (m)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the episode sampling."""
 
     def invalid_fields(self):

@@ -90,7 +90,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 
-from langnav.config import NonNegFloat, NonNegInt, PosInt, Probability, Range
+from langnav.config import MAX_EPISODE_STEPS, NonNegFloat, Probability, Range, Seed
 from langnav.errors import DataError, LangnavError
 from langnav.tasks.objectnav.episodes import ObjectNavEpisode
 
@@ -136,20 +136,20 @@ class FailureConfig:
     """``last_mile`` / ``attention``: moving toward the goal means getting at least this much closer
     (m, geodesic) to the success region than where it was first truly seen (smaller gains are the
     differences between neighbouring viewpoints, not a move toward it)."""
-    trapped_viewpoints: PosInt = 4
+    trapped_viewpoints: Annotated[int, Range(ge=1, le=MAX_EPISODE_STEPS)] = 4
     """``trapped``: at most this many distinct viewpoints in a walk that ran out of steps."""
     trapped_radius_m: NonNegFloat = 2.5
     """``trapped``: or never farther than this (m, straight line) from the start: about one
     viewpoint spacing (2.25 m)."""
     explore_coverage: Probability = 0.5
     """``explore``: the share of the house's viewpoints seen that counts as covering the house."""
-    loop_visits: Annotated[int, Range(ge=2)] = 3
+    loop_visits: Annotated[int, Range(ge=2, le=MAX_EPISODE_STEPS)] = 3
     """``loop``: arrivals at one viewpoint that make a loop."""
     resamples: Annotated[int, Range(ge=100, le=1_000_000)] = 10_000
     """Bootstrap resamples of the episodes."""
     confidence: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.95
     """Confidence level of the intervals."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the bootstrap and of the choice of each mode's sample episode."""
 
 
@@ -662,9 +662,29 @@ class FailureReport:
     """
 
     def __init__(self, analysis: FailureAnalysis, folder: Path, splits: Sequence[str], source: str) -> None:
+        from langnav.outdir import claim_folder
+
         self.analysis, self.folder, self.splits, self.source = analysis, Path(folder), list(splits), source
         self.results: dict[str, SplitFailures] = {}
         self.maps: dict[str, dict[str, tuple[str, str]]] = {}
+        # An earlier langnav report here is cleared at the first write, a folder of other files refused now.
+        claim_folder(self.folder, "report", "--failures")
+        self._manifest: Any = None
+
+    def files(self) -> list[str]:
+        """Every file name the report may write (for the check that no other output or input is one)."""
+        return ["failures.md", "failures.json", *(self.map_name(split, mode) for split in self.splits for mode in MODES)]
+
+    def _record(self, *names: str) -> None:
+        """List ``names`` in the folder's marker before they are written (the first call clears
+        the earlier report: :mod:`langnav.outdir`)."""
+        from langnav.outdir import start_folder
+
+        if self._manifest is None:
+            self._manifest = start_folder(self.folder, "report", self.analysis.task.name, "--failures")
+        if not set(names) <= self._manifest.files:
+            self._manifest.add(*names)
+            self._manifest.save()
 
     def map_name(self, split: str, mode: str) -> str:
         """The file name of a mode's sample map."""
@@ -682,7 +702,7 @@ class FailureReport:
             traces = a.traces(episodes, trajectories, stopped)
         result = a.analyse(split, traces)
         self.results[split] = result
-        self.folder.mkdir(parents=True, exist_ok=True)
+        self._record()
         rng = np.random.default_rng([a.config.seed, self.splits.index(split) if split in self.splits else len(self.splits)])
         self.maps[split] = {}
         for mode in MODES:
@@ -691,6 +711,7 @@ class FailureReport:
                 continue
             v = of_mode[int(rng.integers(len(of_mode)))]
             name = self.map_name(split, mode)
+            self._record(name)
             write_image(self.folder / name, a.sample_map(split, v))
             self.maps[split][mode] = (name, v.episode_id)
         self.write()
@@ -745,6 +766,7 @@ class FailureReport:
         """Write ``failures.md`` and ``failures.json``; returns their paths."""
         from langnav.io import write_json, write_text
 
+        self._record("failures.md", "failures.json")
         return [write_text(self.folder / "failures.md", self.markdown()), write_json(self.folder / "failures.json", self.to_json(), indent=2)]
 
 
@@ -832,7 +854,7 @@ def failure_config(args: Any) -> FailureConfig:
     for item in items:
         if "=" not in item or not item.partition("=")[0].strip():
             raise LangnavError(f"--failures-set expects KEY=VALUE, got {item!r} (keys: {', '.join(f.name for f in dataclasses.fields(FailureConfig))})")
-    return validate(apply_overrides(FailureConfig(), parse_set(items), source="--failures-set"), source="--failures-set")
+    return validate(apply_overrides(FailureConfig(), parse_set(items, "--failures-set"), source="--failures-set"), source="--failures-set")
 
 
 def failures_from_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
@@ -861,6 +883,7 @@ def failures_from_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavT
         task.setup(None)
         source = f"results file {args.failures_from} (houses and detector of the default config)"
     report = FailureReport(FailureAnalysis(task, config), args.failures, args.split, source)
+    check_report_paths(report, args)
 
     def evaluate(split: str) -> dict[str, float]:
         trajectories, stopped = read_results(task, split, args.failures_from)
@@ -872,11 +895,22 @@ def failures_from_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavT
     return task, evaluate
 
 
+def check_report_paths(report: FailureReport, args: Any) -> None:
+    """No other output (``--metrics``, ``--results``) and no input of the command is a file of
+    the ``--failures`` report."""
+    from langnav.io import check_distinct
+
+    inputs = {flag: getattr(args, dest, None) for dest, flag in (("checkpoint", "--checkpoint"), ("failures_from", "--failures-from"), ("verifier", "--verifier"))}
+    outputs = {"--metrics": getattr(args, "metrics", None), "--results": getattr(args, "results", None), "--failures": [report.folder / n for n in report.files()]}
+    check_distinct(inputs, outputs)
+
+
 def with_failures(task: ObjectNavTask, args: Any, run: Callable[[str], tuple[Any, np.ndarray]], source: str, config: FailureConfig) -> Callable[[str], dict[str, float]]:
     """A split evaluation that runs the agent (``run(split) -> (env, stopped)``), scores it (and
     writes ``--results``) and adds the split to the ``--failures`` report."""
     splits = args.split or task.eval_splits()
     report = FailureReport(FailureAnalysis(task, config), args.failures, splits, source)
+    check_report_paths(report, args)
 
     def evaluate(split: str) -> dict[str, float]:
         env, stopped = run(split)

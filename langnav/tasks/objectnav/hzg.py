@@ -37,13 +37,14 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
-from langnav.config import NonNegInt, PosFloat, PosInt
+from langnav.config import MAX_EPISODE_STEPS, PosFloat, Range, Seed
 from langnav.errors import DataError, LangnavError
 from langnav.world.geometry import NUM_HEADINGS, VIEW_ELEVATIONS, VIEW_HEADINGS
 
@@ -61,17 +62,17 @@ CAMERA_HEIGHT_M = 1.5
 class HZGConfig:
     """How ``langnav data hzg`` explores and clusters."""
 
-    k: PosInt = 4
-    """Zones per room type."""
-    walks_per_house: PosInt = 16
-    """Random walks per training house."""
-    walk_steps: PosInt = 40
-    """Panoramic steps per walk."""
-    min_count: PosInt = 3
+    k: Annotated[int, Range(ge=1, le=1000)] = 4
+    """Zones per room type (at most 1,000)."""
+    walks_per_house: Annotated[int, Range(ge=1, le=100_000)] = 16
+    """Random walks per training house (at most 100,000)."""
+    walk_steps: Annotated[int, Range(ge=1, le=MAX_EPISODE_STEPS - 1)] = 40
+    """Panoramic steps per walk (at most :data:`~langnav.config.MAX_EPISODE_STEPS` - 1)."""
+    min_count: Annotated[int, Range(ge=1, le=10**9)] = 3
     """Keep a relation or co-occurrence seen at least this often."""
     near_m: PosFloat = 1.5
     """Two detections within this distance (m) are ``near``."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the walks and of k-means."""
 
 
@@ -262,17 +263,33 @@ def load_hzg(path: str | Path) -> dict[str, Any]:
         graph = json.loads(p.read_text())
     except FileNotFoundError:
         raise DataError("no such HZG file (build one with `langnav data hzg --out FILE`)", file=str(p)) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+    except IsADirectoryError:
+        raise DataError("not an HZG JSON file (it is a folder)", file=str(p)) from None
+    except OSError as err:
+        raise DataError(f"cannot read the HZG file ({err.strerror or err})", file=str(p)) from None
+    except UnicodeDecodeError as err:
+        raise DataError(f"not an HZG JSON file (not UTF-8 text: {err.reason} at byte {err.start})", file=str(p)) from None
+    except json.JSONDecodeError as err:
         raise DataError(f"not an HZG JSON file ({err})", file=str(p)) from None
+    except ValueError as err:  # an integer literal past Python's 4,300-digit limit
+        raise DataError(f"not an HZG JSON file ({str(err).split(';')[0]})", file=str(p)) from None
+    except (RecursionError, MemoryError):
+        raise DataError("not an HZG JSON file (nested too deeply or too large to read)", file=str(p)) from None
+    validate_hzg(graph, str(p))
+    return graph
+
+
+def validate_hzg(graph: Any, source: str) -> None:
+    """Refuse a dict that is not a well-formed HZG (a file's or one a checkpoint carries): a
+    :class:`DataError` naming ``source`` and the fault (record and key)."""
     if not isinstance(graph, dict) or graph.get("format") != FORMAT:
-        raise DataError(f"not an HZG file (no \"format\": {FORMAT!r}; build one with `langnav data hzg`)", file=str(p))
+        raise DataError(f"not an HZG file (no \"format\": {FORMAT!r}; build one with `langnav data hzg`)", file=source)
     missing = [k for k in ("categories", "room_types", "houses", "zones", "zone_edges", "object_edges", "adjacency", "cooccurrence") if k not in graph]
     if missing:
-        raise DataError(f"HZG file lacks {', '.join(missing)}", file=str(p))
+        raise DataError(f"HZG file lacks {', '.join(missing)}", file=source)
     fault = _fault(graph)
     if fault:
-        raise DataError(f"not a valid HZG: {fault}", file=str(p))
-    return graph
+        raise DataError(f"not a valid HZG: {fault}", file=source)
 
 
 def _fault(graph: dict[str, Any]) -> str | None:
@@ -282,12 +299,16 @@ def _fault(graph: dict[str, Any]) -> str | None:
         return "'categories' must be a non-empty list of names"
     if not (isinstance(rooms, list) and all(isinstance(r, str) for r in rooms)):
         return "'room_types' must be a list of names"
-    if not isinstance(graph["houses"], list):
+    if not (isinstance(graph["houses"], list) and all(isinstance(h, str) for h in graph["houses"])):
         return "'houses' must be a list of house names"
+    for key, names in (("categories", cats), ("room_types", rooms)):
+        twice = sorted(n for n, times in Counter(names).items() if times > 1)
+        if twice:
+            return f"{key!r} names {twice[0]!r} twice"
     known, room_set = set(cats), set(rooms)
 
-    def weight(v) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= float(v) <= 1.0
+    def weight(v) -> bool:  # NaN and infinities fail the comparison; no float() of a huge int
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0
 
     for key in ("zones", "adjacency"):
         if not isinstance(graph[key], dict):
@@ -299,6 +320,28 @@ def _fault(graph: dict[str, Any]) -> str | None:
         for z, zone in enumerate(zones if isinstance(zones, list) else [None]):
             if not isinstance(zone, dict) or not isinstance(zone.get("centroid"), list) or len(zone["centroid"]) != len(cats):
                 return f"zone {z} of {room!r} needs a 'centroid' of {len(cats)} values (one per category)"
+            bad = next((i for i, v in enumerate(zone["centroid"]) if not weight(v)), None)
+            if bad is not None:
+                return f"zone {z} of {room!r} has centroid value {zone['centroid'][bad]!r} for {cats[bad]!r}, not a number in [0, 1] (a share of observations)"
+            count = zone.get("count", 0)
+            if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+                return f"zone {z} of {room!r} has count {count!r}, not a non-negative integer"
+    zone_edges = graph["zone_edges"]
+    if not isinstance(zone_edges, list):
+        return "'zone_edges' must be a list of edges"
+    for i, e in enumerate(zone_edges):
+        if not isinstance(e, list) or len(e) != 6:
+            return f"zone_edges edge {i} must be [room a, zone a, room b, zone b, relation, weight], got {e!r}"
+        for room, z in ((e[0], e[1]), (e[2], e[3])):
+            zones = graph["zones"].get(room) if isinstance(room, str) else None
+            if not isinstance(zones, list):
+                return f"zone_edges edge {i} names room type {room!r}, which has no zones"
+            if isinstance(z, bool) or not isinstance(z, int) or not 0 <= z < len(zones):
+                return f"zone_edges edge {i} names zone {z!r} of {room!r}, which has zones 0..{len(zones) - 1}"
+        if e[4] not in ZONE_RELATIONS:
+            return f"zone_edges edge {i} has relation {e[4]!r}; relations: {', '.join(ZONE_RELATIONS)}"
+        if not weight(e[5]):
+            return f"zone_edges edge {i} has weight {e[5]!r}, not a number in [0, 1]"
     checks = [("object_edges", graph["object_edges"], 4, OBJECT_RELATIONS)] + [(f"adjacency[{r!r}]", e, 3, None) for r, e in graph["adjacency"].items()] + [("cooccurrence", graph["cooccurrence"], 3, None)]
     for name, edges, width, relations in checks:
         if not isinstance(edges, list):
@@ -306,8 +349,8 @@ def _fault(graph: dict[str, Any]) -> str | None:
         for i, e in enumerate(edges):
             if not isinstance(e, list) or len(e) != width:
                 return f"{name} edge {i} must be [a, b, {'relation, ' if relations else ''}weight], got {e!r}"
-            if e[0] not in known or e[1] not in known:
-                return f"{name} edge {i} names category {e[0] if e[0] not in known else e[1]!r}, which is not in 'categories'"
+            if not (isinstance(e[0], str) and e[0] in known and isinstance(e[1], str) and e[1] in known):
+                return f"{name} edge {i} names category {e[0] if not (isinstance(e[0], str) and e[0] in known) else e[1]!r}, which is not in 'categories'"
             if relations and e[2] not in relations:
                 return f"{name} edge {i} has relation {e[2]!r}; relations: {', '.join(relations)}"
             if not weight(e[-1]):

@@ -49,11 +49,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated
 
 import numpy as np
 
-from langnav.config import PosInt, Probability
+from langnav.config import Probability, Range
 from langnav.errors import LangnavError
 
 if TYPE_CHECKING:
@@ -77,8 +77,8 @@ class SemanticsConfig:
     partner_share: Probability = 0.6
     """Share of the remaining probability that goes to confusable partners (true detections) or to
     the visible category a false positive was confused with."""
-    samples: PosInt = 5
-    """Sampled masks averaged by the ``sampled`` conversion."""
+    samples: Annotated[int, Range(ge=1, le=1000)] = 5
+    """Sampled masks averaged by the ``sampled`` conversion (at most 1,000: each is a mask in memory)."""
 
     def invalid_fields(self):
         """Each confidence range is two probabilities, low first."""

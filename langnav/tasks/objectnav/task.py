@@ -37,7 +37,9 @@ of the current panorama exceeds ``task.seen_share`` (3 %) — by the detector, s
 can end the exploration phase, as in the reference. ExploreTillSeen is
 ``slack −0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10``.
 
-Training episodes restart per agent as they end; evaluation runs the split's episodes greedily.
+Training episodes restart per agent as they end and carry over between collects; the ones in flight
+are part of ``last.pt`` (:meth:`ObjectNavTask.state_dict`), so ``--resume`` continues them exactly.
+Evaluation runs the split's episodes greedily.
 """
 
 from __future__ import annotations
@@ -53,12 +55,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import PosFloat, PosInt, Probability
+from langnav.config import EpisodeSteps, PosFloat, Probability, Seed, flag_type
+from langnav.config_rules import ROUTE_FIELDS, Derived, Needs, unused
 from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
-from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.base import INPUT_FILES, Rollout, Task, register_task
 from langnav.tasks.objectnav.coverage import Coverage, visibility
 from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
 from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
@@ -96,7 +99,7 @@ class ObjectNavTaskConfig:
 
     action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"`` (raise ``max_steps`` about threefold)."""
-    max_steps: PosInt = 40
+    max_steps: EpisodeSteps = 40
     """Actions before an episode is truncated."""
     inputs: Literal["goalseg", "full"] = "goalseg"
     """``goalseg`` (geometry + the goal category's share per view) or ``full`` (every category's)."""
@@ -149,6 +152,26 @@ class ObjectNavConfig:
     train: TrainConfig = field(default_factory=_default_train)
 
 
+GRAPHS = ("gcn", "rtnet")
+
+
+def _thda_stage(stages: list[StageConfig]) -> bool:
+    return any(st.data != "train" for st in stages)  # thda (data that do not exist: setup's error says which do)
+
+
+OPTION_RULES = (
+    Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),
+    *unused("synth", ROUTE_FIELDS, "object search builds only the houses and samples its own episodes: see data.*"),
+    Needs("task.detector_settings.*", "task.detector", ("noisy",), keep=("seed",)),  # the seed also draws the scene-graph nodes
+    Needs("task.reward", "task.rewards", test=lambda weights: not weights, wants="is empty (given weights replace the recipe)"),
+    Needs("thda.*", "train.stages", test=_thda_stage, wants="has a stage with data 'thda' (--thda)"),
+    *(Needs(f"model.{k}", "model.graph", GRAPHS) for k in ("hzg", "graph_source", "hzg_fraction", "graph_dim")),
+    *(Needs(f"model.{k}", "model.graph", ("rtnet",)) for k in ("attention", "layers", "pair_nodes", "graph_dropout")),
+    Needs("model.graph_dropout", "model.attention", (True,)),
+)
+"""Settings object search does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
 @register_task
 class ObjectNavTask(Task):
     """Object search trained on-policy (see the module docstring)."""
@@ -157,6 +180,7 @@ class ObjectNavTask(Task):
     description = 'object search ("find a toilet") on the procedural houses, trained with PPO / DD-PPO'
     eval_help = "evaluate an object-search checkpoint (SR, SPL, SoftSPL, DTS)"
     config_class = ObjectNavConfig
+    option_rules = OPTION_RULES
 
     def __init__(self, config: ObjectNavConfig | None = None) -> None:
         super().__init__(config)
@@ -310,6 +334,20 @@ class ObjectNavTask(Task):
         vectors = glove_package_vectors()
         return np.stack([name_vector(c, vectors) for c in self.vocabulary]).astype(np.float32)
 
+    def input_files(self) -> dict[str, Path]:
+        """The prior table and a scene-graph policy's HZG file."""
+        cfg = self.config
+        files = {"synth.priors": Path(cfg.synth.priors)} if cfg.synth.priors else {}
+        if cfg.model.graph != "none" and cfg.model.hzg:
+            files["model.hzg"] = Path(cfg.model.hzg)
+        return files
+
+    def check_inputs(self, extra: Any, file: str) -> None:
+        """As every task's, except that a checkpoint carrying its HZG uses that copy, not the file."""
+        if isinstance(extra, dict) and "hzg" in extra and isinstance(extra.get(INPUT_FILES), dict):
+            extra = {**extra, INPUT_FILES: {k: v for k, v in extra[INPUT_FILES].items() if k != "model.hzg"}}
+        super().check_inputs(extra, file)
+
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and inputs (the input layout), and the HZG of a scene-graph policy."""
         extra = {"categories": list(self.categories), "inputs": self.config.task.inputs}
@@ -322,6 +360,9 @@ class ObjectNavTask(Task):
         if list(extra.get("categories", [])) != list(self.categories):
             raise LangnavError(f"{file}: trained for other goal categories than this config's ({len(self.categories)})")
         if "hzg" in extra:
+            from langnav.tasks.objectnav.hzg import validate_hzg
+
+            validate_hzg(extra["hzg"], f"{file} (its HZG)")  # a checkpoint's HZG is checked as a file's is
             self._hzg, self._hzg_source = extra["hzg"], f"{file} (its HZG)"
 
     def goal_shares(self, viewpoints: np.ndarray, goals: np.ndarray) -> np.ndarray:
@@ -443,6 +484,35 @@ class ObjectNavTask(Task):
             **self.episode_state(n), "env": BatchNavEnv(self.world, None, self.env_config),
             "hidden": model.initial_state(n), "prev": model.initial_prev(n).detach().clone(), "first": np.ones(n, bool),
         }
+
+    def state_dict(self) -> dict[str, Any]:
+        """The training episodes in flight, which continue across collects: the env, its last
+        observation, the policy's recurrent state and previous action, which data they are drawn
+        from and :meth:`episode_state` (the coverage as each agent's seen set). Everything else
+        the task holds is rebuilt by :meth:`setup` from the config (the detector's noise and THDA's
+        insertions are seeded per house)."""
+        live = self._live
+        if live is None:
+            return {}
+        out = {k: v for k, v in live.items() if k not in ("env", "coverage")}
+        out["obs"] = dict(live["obs"])
+        out["env"] = live["env"].state_dict()
+        out["coverage"] = [s.copy() for s in live["coverage"].seen]
+        return out
+
+    def load_state_dict(self, state: dict[str, Any], model: nn.Module) -> None:
+        """Continue the episodes of :meth:`state_dict` (after :meth:`setup`)."""
+        if not state:
+            self._live = None
+            return
+        missing = sorted({"env", "obs", "coverage", "data", "hidden", "prev", "first", *self.episode_state(0)} - set(state))
+        if missing:
+            raise LangnavError(f"objectnav: the saved episodes in flight lack {', '.join(missing)}; resume with the langnav version that wrote the checkpoint")
+        env = BatchNavEnv(self.world, None, self.env_config)
+        env.load_state_dict(state["env"])
+        coverage = Coverage(self.coverage_tables, self.world.offsets, self.world.scan_of)
+        coverage.seen = [np.array(s, dtype=bool) for s in state["coverage"]]
+        self._live = {**{k: v for k, v in state.items() if k not in ("env", "coverage")}, "env": env, "coverage": coverage}
 
     def step_rewards(self, live: dict[str, Any], here: np.ndarray, after: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Weighted reward and every term's value for one step (module docstring)."""
@@ -633,7 +703,7 @@ class ObjectNavTask(Task):
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
         parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
-        parser.add_argument("--seed", type=int, default=0, help="seed of the random agent")
+        parser.add_argument("--seed", type=flag_type(Seed), default=0, help="seed of the random agent")
         from langnav.tasks.objectnav.failures import add_failure_options
         from langnav.tasks.objectnav.verifier import add_gate_options
 

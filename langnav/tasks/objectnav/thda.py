@@ -27,7 +27,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import NonNegInt, PosFloat, PosInt, Range, validate
+from langnav.config import MAX_EPISODES, PosFloat, Range, Seed, validate
 from langnav.errors import InvalidArgumentError
 from langnav.tasks.objectnav.detector import DetectorConfig, true_distances
 from langnav.tasks.objectnav.episodes import ObjectNavDataConfig, ObjectNavEpisode, goal_distances
@@ -60,9 +60,9 @@ class THDAConfig:
     """Most copies of a category in a layout (1 .. this, uniformly)."""
     offset_m: PosFloat = 0.5
     """Distance (m) of an inserted object from the free viewpoint it stands by."""
-    episodes: PosInt = 4000
+    episodes: Annotated[int, Range(ge=1, le=MAX_EPISODES)] = 4000
     """Pre-training episodes (the ``thda`` data of a stage)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the layouts and episodes."""
     categories: list[str] = field(default_factory=lambda: list(INSERTED_CATEGORIES))
     """Categories to insert (names of :data:`INSERTED_CATEGORIES`)."""

@@ -59,13 +59,15 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.config import MAX_EPISODE_STEPS, Range, flag_type
+from langnav.config_rules import Needs, saved_source
 from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, load_checkpoint, register_task
@@ -127,6 +129,17 @@ def verifier_metrics(pred: np.ndarray, label: np.ndarray, target: np.ndarray, ca
     return out
 
 
+LEARNED_HEADS = ("dot", "concat")
+OPTION_RULES = (
+    *(Needs(f"model.{k}", "model.head", LEARNED_HEADS, wants="is 'dot' or 'concat' (SGE is a logistic regression on the goal channel)") for k in ("channel_dim", "inputs", "encoder")),
+    Needs("model.compression", "model.head", ("dot",)),
+    Needs("model.target_dim", "model.head", ("concat",)),
+    Needs("model.channel_dim", "model.inputs", ("goal_view", "view"), wants="reads the whole view ('goal_view' or 'view')"),
+    Needs("data.positives_per_negative", "data.positives", ("matched",)),
+)
+"""Settings the verifier does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
 @register_task
 class VerifierTask(Task):
     """The success verifier (see the module docstring)."""
@@ -135,6 +148,7 @@ class VerifierTask(Task):
     description = "success verifier for object search: does the final view show the target? (dot / concat heads, SGE baseline)"
     eval_help = "evaluate a success-verifier checkpoint (accuracy, balanced accuracy, per category)"
     config_class = VerifierConfig
+    option_rules = OPTION_RULES
 
     def __init__(self, config: VerifierConfig | None = None) -> None:
         super().__init__(config)
@@ -193,6 +207,10 @@ class VerifierTask(Task):
         """A fresh verifier of ``model.head``."""
         return new_verifier(self.config.model, len(self.categories), self.config.data.depth_readings)
 
+    def input_files(self) -> dict[str, Path]:
+        """The object-search agent's checkpoint (the source of every example)."""
+        return {"data.agent": Path(self.config.data.agent)} if self.config.data.agent else {}
+
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and the input layout (what the gate needs to read the checkpoint alone)."""
         return {
@@ -233,9 +251,15 @@ class VerifierTask(Task):
         loss = F.cross_entropy(logits, y, weight=self.class_weights)
         return {"cross_entropy": loss}, {"train_accuracy": float((logits.argmax(1) == y).float().mean())}
 
+    def state_dict(self) -> dict[str, Any]:
+        """Whether the SGE head has been fitted (it is, once, in its first iteration). Nothing else
+        carries over: batches come from the trainer's generator, the examples from :meth:`setup`."""
+        return {"sge_fitted": self._sge_fitted}
+
     def load_state_dict(self, state: dict[str, Any], model: nn.Module) -> None:
-        """A resumed SGE run is already fitted (its weights come from the checkpoint)."""
-        self._sge_fitted = isinstance(model, SGEVerifier)
+        """A resumed SGE run is already fitted (its weights come from the checkpoint; a checkpoint
+        without the flag comes after the fit, which is the first iteration)."""
+        self._sge_fitted = bool(state.get("sge_fitted", isinstance(model, SGEVerifier)))
 
     # ----- evaluation ---------------------------------------------------------------------------
     def predict(self, model: nn.Module, ex: VerifierExamples) -> np.ndarray:
@@ -356,7 +380,7 @@ def load_verifier(path: str | Path) -> LoadedVerifier:
     ckpt = load_checkpoint(path, VerifierTask.name, "a success-verifier ('verifier')")
     extra = ckpt.get("extra") or {}
     try:
-        cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=str(path))
+        cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=saved_source(path))
         categories = [str(c) for c in extra["categories"]]
         model = new_verifier(cfg.model, len(categories), cfg.data.depth_readings)
         model.load_state_dict(ckpt["model"])
@@ -442,8 +466,8 @@ def add_gate_options(parser: Any) -> None:
     """``--verifier``, ``--gate-action``, ``--gate-patience`` of ``langnav eval objectnav``."""
     parser.add_argument("--verifier", type=Path, metavar="VER_CKPT", help="gate the greedy policy's STOP with a success verifier (RUN/checkpoints/best.pt of langnav train verifier); reports SR / SPL with and without the gate")
     parser.add_argument("--gate-action", choices=GATE_ACTIONS, help="what a vetoed STOP becomes: the policy's next-best action (default) or its best move to an unvisited neighbour")
-    parser.add_argument("--gate-patience", type=int, help="vetoes per episode before a STOP goes through unchecked (default 0: no limit)")
-    parser.add_argument("--gate-threshold", type=float, help="veto a STOP when the verifier's probability that the goal is found is below this (default 0.5: its argmax)")
+    parser.add_argument("--gate-patience", type=flag_type(Annotated[int, Range(ge=0, le=MAX_EPISODE_STEPS)]), help="vetoes per episode before a STOP goes through unchecked (default 0: no limit)")
+    parser.add_argument("--gate-threshold", type=flag_type(Annotated[float, Range(gt=0, lt=1)]), help="veto a STOP when the verifier's probability that the goal is found is below this (default 0.5: its argmax)")
 
 
 def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str, float]]]:
@@ -476,6 +500,8 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=0, houses=houses)  # checks the settings and categories before any rollout
     analysis = fm.FailureAnalysis(task, settings, houses=houses)
     report = fm.FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
+    if report is not None:
+        fm.check_report_paths(report, args)
 
     def evaluate(split: str) -> dict[str, float]:
         n = len(task.splits[split])

@@ -49,6 +49,7 @@ from a generator seeded with ``seed`` (so they may repeat pairs of the task's va
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,7 +57,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 
-from langnav.config import NonNegInt, PosFloat, PosInt, Range
+from langnav.config import MAX_EPISODES, PosFloat, Range, Seed
 from langnav.errors import LangnavError
 from langnav.tasks.objectnav.episodes import ObjectNavEpisode
 from langnav.tasks.objectnav.semantics import CONVERSIONS
@@ -97,9 +98,9 @@ class VerifierDataConfig:
     (:func:`view_geometry`; the goal's is the goal channel's second value,
     :mod:`langnav.models.verifier`): what tells an object within the success distance from one
     beyond it, and a false positive's surface from the goal."""
-    train_episodes: NonNegInt = 0
+    train_episodes: Annotated[int, Range(ge=0, le=MAX_EPISODES)] = 0
     """Episodes of the agent's train split rolled out (0: all of them)."""
-    unseen_episodes: PosInt = 1400
+    unseen_episodes: Annotated[int, Range(ge=1, le=MAX_EPISODES)] = 1400
     """Episodes rolled out in the unseen houses (``negatives: stopped`` wants more: 4,000 give a
     trained agent's ~200–500 failed STOPs)."""
     positives: Literal["matched", "stops"] = "matched"
@@ -109,10 +110,11 @@ class VerifierDataConfig:
     """``matched``: positives drawn per negative."""
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
     """Share of the training houses' examples held out as ``val_seen``."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the unseen episodes, the positives and the val_seen split."""
     cache: str = ""
-    """A folder that keeps the examples (:func:`cached_verifier_data`): runs that differ only in
+    """A folder that keeps the examples (:func:`cached_verifier_data`; data only, ``.npz`` with a
+    JSON header, checked against the settings that built it): runs that differ only in
     the head, the input conversion or the training settings read them instead of rolling the agent
     again ("": build them every time). The key does not see the code: after changing how examples
     are built, give a fresh folder."""
@@ -351,9 +353,8 @@ class ExampleBuilder:
         return self.examples(p[:, 0], p[:, 1], p[:, 2], np.ones(k), ["positive"] * k, [""] * k, [""] * k)
 
 
-def cache_key(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> str:
-    """A digest of what the examples depend on: the agent checkpoint's bytes, the data settings
-    but ``agent``, ``input`` and ``cache`` (every conversion is built), and the semantics settings."""
+def _key_parts(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> tuple[str, str, dict[str, Any]]:
+    """(:func:`cache_key`, the agent checkpoint's SHA-256, the settings the key digests)."""
     import dataclasses
     import hashlib
     import json
@@ -362,32 +363,179 @@ def cache_key(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> 
     with open(agent, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
+    agent_sha256 = h.copy().hexdigest()
     settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in ("agent", "input", "cache")}
-    h.update(json.dumps({"data": settings, "semantics": dataclasses.asdict(semantics), "format": 1}, sort_keys=True).encode())
-    return h.hexdigest()[:20]
+    keyed = {"data": settings, "semantics": dataclasses.asdict(semantics), "format": 1}
+    h.update(json.dumps(keyed, sort_keys=True).encode())
+    return h.hexdigest()[:20], agent_sha256, keyed
+
+
+def cache_key(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> str:
+    """A digest of what the examples depend on: the agent checkpoint's bytes, the data settings
+    but ``agent``, ``input`` and ``cache`` (every conversion is built), and the semantics settings."""
+    return _key_parts(agent, config, semantics)[0]
+
+
+# ----- the example cache: one .npz of plain arrays, its structure in a JSON header -----------------------
+CACHE_FORMAT = "langnav-verifier-data"
+"""The ``format`` of a cache file's header."""
+CACHE_VERSION = 2
+"""Layout of the cache file (1 was a pickle, ``verifier_data_<key>.pkl``: never read, never unpickled)."""
+ARRAY_FIELDS = ("geometry", "target", "label", "viewpoint", "view")
+"""The array fields of :class:`VerifierExamples` besides ``shares`` (one per conversion)."""
+LIST_FIELDS = ("house", "source", "episode", "mode")
+"""The string-list fields of :class:`VerifierExamples`, kept in the header."""
+_NUMERIC_KINDS = "biuf"  # bool, signed and unsigned integers, floats: no objects, no strings
+
+
+class _CacheFault(Exception):
+    """Why a cache file cannot be used; ``built_otherwise``: it is whole, but of another key."""
+
+    def __init__(self, reason: str, built_otherwise: bool = False) -> None:
+        super().__init__(reason)
+        self.built_otherwise = built_otherwise
+
+
+def _encode_cache(out: tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]], header: dict[str, Any]) -> dict[str, np.ndarray]:
+    """The arrays of a cache file (``header`` completed with the splits' structure and the statistics)."""
+    import json
+
+    splits, stats = out
+    arrays: dict[str, np.ndarray] = {}
+    layout: dict[str, Any] = {}
+    for split, ex in splits.items():
+        named = {f"{split}.shares.{k}": v for k, v in ex.shares.items()} | {f"{split}.{f}": getattr(ex, f) for f in ARRAY_FIELDS}
+        for name, a in named.items():
+            if not isinstance(a, np.ndarray) or a.dtype.kind not in _NUMERIC_KINDS:
+                raise TypeError(f"verifier-data cache: {name} is not a numeric array ({type(a).__name__} {getattr(a, 'dtype', '')})")
+        arrays |= named
+        layout[split] = {
+            "n": len(ex), "conversions": list(ex.shares),
+            "arrays": {name: [a.dtype.str, list(a.shape)] for name, a in named.items()},
+            **{f: list(getattr(ex, f)) for f in LIST_FIELDS},
+        }  # fmt: skip
+    text = json.dumps({**header, "splits": layout, "stats": stats})
+    arrays["header"] = np.frombuffer(text.encode("utf-8"), np.uint8)
+    return arrays
+
+
+def _decode_cache(path: Path, header_expected: dict[str, Any]) -> tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]]:
+    """The examples and statistics of the cache file ``path``; :class:`_CacheFault` when it is not
+    exactly a cache of ``header_expected`` (format, version, key, agent, settings) as written."""
+    import json
+    import zipfile
+
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    if magic not in (b"PK\x03\x04", b"PK\x05\x06"):
+        raise _CacheFault(f"not an .npz archive: it begins {magic!r} (a pickle is never unpickled)")
+    z = np.load(path, allow_pickle=False)  # and should it have become a pickle since: refused, never run
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise _CacheFault("a single .npy array, not an .npz archive")
+    with z:
+        for info in z.zip.infolist():  # stored as np.savez writes them: what is read is no larger than the file
+            if info.compress_type != zipfile.ZIP_STORED or info.file_size != info.compress_size:
+                raise _CacheFault(f"member {info.filename} is compressed (np.savez stores its arrays)")
+        if "header" not in z.files:
+            raise _CacheFault("no header")
+        raw = z["header"]
+        if raw.dtype != np.uint8 or raw.ndim != 1:
+            raise _CacheFault(f"header of dtype {raw.dtype} and shape {raw.shape}, expected UTF-8 bytes")
+        try:
+            header = json.loads(raw.tobytes().decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError) as err:
+            raise _CacheFault(f"header is not JSON ({type(err).__name__})") from None
+        if not isinstance(header, dict):
+            raise _CacheFault("header is not a JSON object")
+        for name, want in header_expected.items():
+            if header.get(name) != want:
+                raise _CacheFault(f"its {name} does not match this run's", built_otherwise=name not in ("format", "version"))
+        layout, stats = header.get("splits"), header.get("stats")
+        if not isinstance(layout, dict) or not isinstance(stats, dict):
+            raise _CacheFault("header without the splits' layout and statistics")
+        members = {"header"}
+        splits: dict[str, VerifierExamples] = {}
+        for split, lay in layout.items():
+            if not isinstance(lay, dict) or not isinstance(lay.get("n"), int) or not isinstance(lay.get("arrays"), dict) or not isinstance(lay.get("conversions"), list):
+                raise _CacheFault(f"split {split}: malformed layout")
+            n = lay["n"]
+            for f in LIST_FIELDS:
+                values = lay.get(f)
+                if not isinstance(values, list) or len(values) != n or not all(isinstance(v, str) for v in values):
+                    raise _CacheFault(f"split {split}: {f} is not {n} strings")
+            names = [f"{split}.shares.{k}" for k in lay["conversions"]] + [f"{split}.{f}" for f in ARRAY_FIELDS]
+            if sorted(names) != sorted(lay["arrays"]):
+                raise _CacheFault(f"split {split}: arrays {sorted(lay['arrays'])}, expected {sorted(names)}")
+            loaded: dict[str, np.ndarray] = {}
+            for name in names:
+                if name not in z.files:
+                    raise _CacheFault(f"no array {name}")
+                a = z[name]
+                dtype, shape = lay["arrays"][name]
+                if a.dtype.kind not in _NUMERIC_KINDS or a.dtype.str != dtype or list(a.shape) != shape:
+                    raise _CacheFault(f"{name} is {a.dtype.str} {list(a.shape)}, the header says {dtype} {shape}")
+                two_d = name.startswith(f"{split}.shares.") or name == f"{split}.geometry"
+                if a.ndim != (2 if two_d else 1) or a.shape[0] != n:
+                    raise _CacheFault(f"{name} has shape {list(a.shape)} for {n} examples")
+                loaded[name] = a
+            members |= set(names)
+            splits[split] = VerifierExamples(
+                {k: loaded[f"{split}.shares.{k}"] for k in lay["conversions"]}, *(loaded[f"{split}.{f}"] for f in ARRAY_FIELDS),
+                *(list(lay[f]) for f in LIST_FIELDS),
+            )  # fmt: skip
+        extra = sorted(set(z.files) - members)
+        if extra:
+            raise _CacheFault(f"unexpected arrays {', '.join(extra)}")
+    return splits, stats
 
 
 def cached_verifier_data(build: Any, agent: str | Path, config: VerifierDataConfig, semantics_config: Any) -> tuple[dict[str, VerifierExamples], dict[str, dict[str, Any]]]:
-    """``build()`` (:func:`build_verifier_data`), kept in ``config.cache`` under
-    :func:`cache_key` and read back by a later call with the same key; no cache: ``build()``."""
-    import pickle
+    """``build()`` (:func:`build_verifier_data`), kept in ``config.cache`` as
+    ``verifier_data_<key>.npz`` (:func:`cache_key`) and read back by a later call with the same key;
+    no cache: ``build()``.
+
+    The file holds data only — numeric arrays, read with ``allow_pickle=False``, and a JSON header
+    with the strings, the statistics and what built it (:data:`CACHE_FORMAT`, :data:`CACHE_VERSION`,
+    the key, the agent checkpoint's SHA-256, the settings) — so reading it never runs code. As with
+    the graph cache (:mod:`langnav.world.cache`), the cache only ever costs or saves time: a file that
+    is not exactly what this call would write (damaged, truncated, compressed, arrays of another shape
+    or dtype, built with another key, an old or planted pickle) is reported in one warning line naming
+    it, and the examples are built again and replace it. Something other than a file where the cache
+    belongs (a folder, a FIFO) is reported the same way and left alone; a folder that cannot be written
+    is reported and the examples are used uncached."""
+    import json
 
     from langnav.io import atomic_open
+    from langnav.world.cache import warn
 
     if not config.cache:
         return build()
     folder = Path(config.cache)
-    path = folder / f"verifier_data_{cache_key(agent, config, semantics_config)}.pkl"
+    key, agent_sha256, settings = _key_parts(agent, config, semantics_config)
+    path = folder / f"verifier_data_{key}.npz"
+    header = json.loads(json.dumps({"format": CACHE_FORMAT, "version": CACHE_VERSION, "key": key, "agent_sha256": agent_sha256, "settings": settings}))
+    if os.path.lexists(path) and not path.is_file():
+        warn(f"{path}: not a file where the verifier-data cache belongs; building the examples uncached (remove it to cache them)")
+        return build()
     if path.exists():
         try:
-            with open(path, "rb") as f:
-                return pickle.load(f)
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
-            raise LangnavError(f"{path}: unreadable verifier-data cache ({type(err).__name__}: {err}); delete it to build the examples again") from None
+            return _decode_cache(path, header)
+        except _CacheFault as fault:
+            what = "built otherwise" if fault.built_otherwise else "damaged"
+            reason = str(fault)
+        except OSError as err:
+            what, reason = "damaged", f"cannot read it ({err.strerror or err})"
+        except Exception as err:  # noqa: BLE001  (whatever np.load makes of damaged bytes: BadZipFile, EOFError, ValueError, zlib.error, ...)
+            what, reason = "damaged", f"not a readable .npz ({type(err).__name__}: {err})"
+        warn(f"{path}: {what} verifier-data cache ({reason[:200]}); building the examples again")
     out = build()
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_open(path, "wb") as f:
-        pickle.dump(out, f, protocol=pickle.HIGHEST_PROTOCOL)
+    arrays = _encode_cache(out, header)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_open(path, "wb") as f:
+            np.savez(f, allow_pickle=False, **arrays)
+    except (OSError, LangnavError) as err:
+        warn(f"{folder}: cannot write the verifier-data cache ({getattr(err, 'strerror', None) or err}); continuing without it")
     return out
 
 

@@ -28,7 +28,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import PosFloat, PosInt
+from langnav.config import EpisodeSteps, PosFloat
+from langnav.config_rules import Derived
 from langnav.env import IGNORE, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
@@ -51,7 +52,7 @@ class PointNavTaskConfig:
 
     success_radius: PosFloat = 3.0
     """STOP within this shortest-path distance (m) of the goal succeeds."""
-    max_steps: PosInt = 30
+    max_steps: EpisodeSteps = 30
     """Actions before an episode is truncated."""
     action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
@@ -106,6 +107,7 @@ class PointNavTask(Task):
     name = "pointnav"
     description = "point-goal navigation on the procedural houses, trained on-policy (PPO / DD-PPO)"
     config_class = PointNavConfig
+    option_rules = (Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),)
 
     def __init__(self, config: PointNavConfig | None = None) -> None:
         super().__init__(config)
@@ -149,6 +151,10 @@ class PointNavTask(Task):
         if not len(pairs):
             raise LangnavError("no start/goal pairs in the training houses; relax synth.min_hops / min_distance_m")
         return pairs
+
+    def input_files(self) -> dict[str, Path]:
+        """The prior table the houses are generated from."""
+        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
 
     def eval_splits(self) -> list[str]:
         """val_seen (training houses, new routes) and val_unseen (unseen houses)."""

@@ -114,6 +114,8 @@ def read_csv(path: str | Path, *, categories: Sequence[str], rooms: Sequence[str
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark (spreadsheet "CSV UTF-8") is not part of the header
     except UnicodeDecodeError:
         raise DataError(f"{path}: not UTF-8 text") from None
+    except OSError as err:  # missing, a folder, unreadable, a symlink loop
+        raise DataError(f"{path}: cannot read the CSV file ({err.strerror or err})") from None
     reader = csv.DictReader(text.splitlines())
     missing = {"objects", "room"} - set(reader.fieldnames or [])
     if missing:

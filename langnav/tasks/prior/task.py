@@ -24,7 +24,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config import NonNegInt, Probability
+from langnav.config import Probability, Seed
+from langnav.config_rules import ROUTE_FIELDS, Needs, is_set, unused
 from langnav.errors import LangnavError
 from langnav.models.prior import ObjectRoomPrior, PriorModelConfig
 from langnav.tasks.base import Task, register_task
@@ -45,7 +46,7 @@ class PriorDataConfig:
     """A user CSV of ``objects,room`` rows instead of the houses (objects ';'-separated)."""
     csv_val_fraction: Probability = 0.1
     """Share of the CSV rows held out for ``val`` (and as many for ``test``)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the CSV split."""
 
 
@@ -73,6 +74,14 @@ class PriorConfig:
     train: TrainConfig = field(default_factory=_default_train)
 
 
+OPTION_RULES = (
+    *unused("synth", ROUTE_FIELDS, "the prior's examples are the houses' views or rooms, not routes"),
+    *(Needs(f"data.{k}", "data.csv", test=is_set, wants="names a CSV") for k in ("csv_val_fraction", "seed")),
+    Needs("data.unit", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)"),
+)
+"""Settings the prior does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
 @register_task
 class PriorTask(Task):
     """The object→room prior plug-in (see the module docstring)."""
@@ -81,6 +90,7 @@ class PriorTask(Task):
     description = 'object→room prior ("where is a toothbrush?"): an MLP from object presence to the room'
     eval_help = "evaluate an object→room prior checkpoint (accuracy, balanced accuracy, per room)"
     config_class = PriorConfig
+    option_rules = OPTION_RULES
 
     def __init__(self, config: PriorConfig | None = None) -> None:
         super().__init__(config)
@@ -135,6 +145,13 @@ class PriorTask(Task):
         """A fresh prior MLP."""
         return ObjectRoomPrior(self.config.model, len(self.categories), len(self.rooms))
 
+    def input_files(self) -> dict[str, Path]:
+        """The prior table and the CSV of examples."""
+        files = {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
+        if self.config.data.csv:
+            files["data.csv"] = Path(self.config.data.csv)
+        return files
+
     def checkpoint_extra(self) -> dict[str, Any]:
         """Category and room names (the input and output layout)."""
         return {"categories": list(self.categories), "rooms": list(self.rooms), "csv_sha256": self.csv_digest}
@@ -183,10 +200,11 @@ class PriorTask(Task):
         """The task and trained model of a checkpoint without its data (categories and rooms come
         from the checkpoint): what ranking rooms for objects needs, however the prior was trained."""
         from langnav.config import apply_overrides
+        from langnav.config_rules import saved_source
         from langnav.tasks.base import load_checkpoint
 
         ckpt = load_checkpoint(checkpoint, cls.name, "an object→room prior")
-        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=str(checkpoint)))
+        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint)))
         extra = ckpt.get("extra") or {}
         try:
             task.categories, task.rooms = tuple(str(c) for c in extra["categories"]), tuple(str(r) for r in extra["rooms"])

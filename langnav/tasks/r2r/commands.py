@@ -10,9 +10,9 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import Probability, Range, flag_type, non_negative_int, positive_float
+from langnav.config import Probability, Range, Seed, finite_float, flag_type, positive_float
 from langnav.errors import LangnavError
-from langnav.io import check_writable, make_parents, write_json
+from langnav.io import check_distinct, check_writable, make_parents, write_json
 
 DEFAULT_LAMBDA = 0.95
 """Speaker weight λ of ``--pragmatic`` (Fried et al. 2018)."""
@@ -70,14 +70,14 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
     r2r.add_argument("--lambda", dest="lam", type=flag_type(Probability), default=None, help=f"speaker weight of --pragmatic, in [0, 1] (default {DEFAULT_LAMBDA})")
     r2r.add_argument("--lambda-sweep", help="with --pragmatic: also score these comma-separated λ on the same candidates (e.g. to choose λ on val_seen)")
-    r2r.add_argument("--progress-weight", type=float, default=None, metavar="MU", help="with --pragmatic and a follower with a progress monitor: add MU x its predicted progress at each route's end to the score")
+    r2r.add_argument("--progress-weight", type=finite_float, default=None, metavar="MU", help="with --pragmatic and a follower with a progress monitor: add MU x its predicted progress at each route's end to the score")
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
     r2r.add_argument("--success-radius", type=positive_float, default=None, help="success radius in metres (default 3.0)")
     r2r.add_argument("--allow-partial", action="store_true", help="score the instr_ids present, report missing/unknown ones")
     r2r.add_argument("--skip-invalid", action="store_true", help="skip (and count) invalid records of --data instead of failing")
-    r2r.add_argument("--seed", type=non_negative_int, default=0, help="seed of the random agent and of generated graphs")
+    r2r.add_argument("--seed", type=flag_type(Seed), default=0, help="seed of the random agent and of generated graphs")
     r2r.add_argument("--gen-scans", type=flag_type(Annotated[int, Range(ge=1, le=MAX_GEN_SCANS)]), default=None, help=f"generated graphs when no --connectivity is given (default 8, at most {MAX_GEN_SCANS})")
     r2r.add_argument("--gen-episodes", type=flag_type(Annotated[int, Range(ge=1, le=MAX_GEN_EPISODES)]), default=None, help=f"sampled routes when no --connectivity is given (default 500, at most {MAX_GEN_EPISODES})")
     r2r.add_argument("--no-cache", action="store_true", help="do not use the on-disk graph cache")
@@ -144,8 +144,8 @@ def run_eval_r2r(args: argparse.Namespace) -> int:
 
 def check_flags(args: argparse.Namespace) -> None:
     """Flags that need another (:data:`NEEDS`) or cannot go with one (:data:`EXCLUDES`), the
-    numbers of ``--lambda-sweep``, and output paths that cannot be written: one clear error
-    before any work."""
+    numbers of ``--lambda-sweep``, and output paths that cannot be written or that name an input
+    or each other: one clear error before any work."""
     given = lambda dest: getattr(args, dest) not in (None, False)
     for dest, flag, other, other_flag in NEEDS:
         if given(dest) and not given(other):
@@ -156,8 +156,14 @@ def check_flags(args: argparse.Namespace) -> None:
     lambda_sweep(args.lambda_sweep)
     if args.metrics:
         check_writable(args.metrics)
-    if args.results and (args.agent or args.checkpoint):  # --results is an output only then
+    results_out = bool(args.results and (args.agent or args.checkpoint))  # --results is an output only then
+    if results_out:
         check_writable(args.results)
+    inputs = {flag: getattr(args, dest) for dest, flag in (("checkpoint", "--checkpoint"), ("speaker", "--speaker"), ("data", "--data"), ("vocab", "--vocab"), ("features", "--features"))}
+    inputs["--results"] = None if results_out else args.results
+    inputs["--connectivity"] = sorted(args.connectivity.glob("*_connectivity.json")) if args.connectivity and args.connectivity.is_dir() else None
+    inputs["--r2r-dir"] = args.r2r_dir / f"R2R_{args.split}.json" if args.r2r_dir and args.split else None  # the file it reads
+    check_distinct(inputs, {"--metrics": args.metrics, "--results": args.results if results_out else None})
 
 
 def lambda_sweep(text: str | None) -> list[float]:

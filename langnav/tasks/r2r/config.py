@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
-from langnav.config import NonNegFloat, NonNegInt, PosFloat, PosInt
+from langnav.config import MAX_EPISODE_STEPS, EpisodeSteps, NonNegFloat, PosFloat, Range
 
 
 @dataclass
@@ -15,11 +15,11 @@ class R2RTaskConfig:
 
     success_radius: PosFloat = 3.0
     """An episode succeeds when the agent stops within this shortest-path distance (m) of the goal."""
-    max_steps: PosInt = 30
+    max_steps: EpisodeSteps = 30
     """Panoramic actions an agent may take before its episode is truncated."""
-    random_min_steps: NonNegInt = 4
+    random_min_steps: Annotated[int, Range(ge=0, le=MAX_EPISODE_STEPS)] = 4
     """Fewest moves the random baseline makes (R2R routes have 4–6 edges)."""
-    random_max_steps: NonNegInt = 6
+    random_max_steps: Annotated[int, Range(ge=0, le=MAX_EPISODE_STEPS)] = 6
     """Most moves the random baseline makes."""
     step_reward: Literal["sign", "distance"] = "sign"
     """IL + RL stages: the reward of a move, the reduction of the shortest-path distance to the

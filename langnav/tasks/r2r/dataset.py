@@ -8,6 +8,7 @@ whose ``path`` holds only the start viewpoint loads too; its episodes have no re
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -79,6 +80,13 @@ def load_r2r(path: str | Path, world: World | None = None, *, skip_invalid: bool
     return R2RDataset(file=file, episodes=episodes, skipped=skipped)
 
 
+def _finite(x: object) -> bool:
+    """A finite number that a float holds (a huge JSON integer is not: float() would overflow)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    return abs(x) <= 1e300 if isinstance(x, int) else math.isfinite(x)
+
+
 def _parse_item(item: object, i: int, file: str, world: World | None) -> list[R2REpisode]:
     rec = f"item {i}"
     if not isinstance(item, dict):
@@ -94,11 +102,11 @@ def _parse_item(item: object, i: int, file: str, world: World | None) -> list[R2
     if not isinstance(route, list) or not route or not all(isinstance(v, str) for v in route):
         raise DataError("'path' must be a non-empty list of viewpoint ids", file=file, record=rec)
     heading = item.get("heading", 0.0)
-    if isinstance(heading, bool) or not isinstance(heading, (int, float)) or not np.isfinite(heading):
+    if not _finite(heading):
         raise DataError("'heading' must be a finite number (radians)", file=file, record=rec)
     distance = item.get("distance")
-    if distance is not None and (isinstance(distance, bool) or not isinstance(distance, (int, float))):
-        raise DataError("'distance' must be a number", file=file, record=rec)
+    if distance is not None and (not _finite(distance) or distance < 0):
+        raise DataError(f"'distance' must be a number (finite, metres, >= 0), got {distance!r:.40}", file=file, record=rec)
     instructions = item.get("instructions")
     if instructions is None and isinstance(item.get("instruction"), str):
         instructions = [item["instruction"]]

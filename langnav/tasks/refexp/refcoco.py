@@ -13,6 +13,17 @@ The layout is the one of the refer API (lichengunc/refer)::
   (``os.system``, ``numpy.ndarray``, ...) is refused with a :class:`~langnav.errors.DataError`
   naming the file and that global before anything in it runs. Python-2 byte strings are decoded
   as UTF-8 (Latin-1 where they are not valid UTF-8), dict keys included.
+
+  A pickle can reference one list from many places, and nest such lists: a few kilobytes (a "billion
+  laughs") then stand for more values than memory holds once the references are expanded, as the
+  decoding and every later walk over the refs do. Every value of a pickle costs at least one byte of
+  the file unless it is such a reference, and a real refs file holds each ref, sentence and token
+  list once (50,000 refs laid out as RefCOCO's, pickled with protocol 0 to 4: 0.11 to 0.19 values per
+  byte, repeated tokens shared as Python shares them), so the decoding counts the values
+  it visits, every reference expanded, and refuses a file with more than
+  ``max(REFS_MIN_VALUES, REFS_VALUES_PER_BYTE * size in bytes)`` (:func:`refs_value_limit`:
+  100,000 and 2 per byte) with a :class:`~langnav.errors.DataError` naming the file, before
+  anything is built from it.
 * ``instances.json`` is COCO-style: ``images`` (``id``, ``width``, ``height``), ``annotations``
   (``id``, ``image_id``, ``category_id``, ``bbox`` = ``[x, y, w, h]`` in pixels) and
   ``categories`` (``id``, ``name``).
@@ -55,6 +66,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import pickle
 from collections.abc import Sequence
 from os import PathLike
@@ -76,6 +88,12 @@ BOX_TOLERANCE = 1.0
 
 TSV_HEADER = "ann_id"
 """First field of an optional header line of a TSV feature file."""
+
+REFS_VALUES_PER_BYTE = 2
+"""Values a refs file may hold per byte of its size once shared references are expanded (module docstring)."""
+
+REFS_MIN_VALUES = 100_000
+"""Values any refs file may hold once shared references are expanded, however small it is."""
 
 _SPARSE = KINDS.index("sparse")
 
@@ -99,20 +117,41 @@ class _RefsUnpickler(pickle.Unpickler):
         raise DataError("refused to unpickle: the pickle asks for a persistent object", file=self._path)
 
 
-def _decode(obj: Any) -> Any:
-    """``obj`` with every bytes (Python-2 str) decoded to str, in dict keys too."""
-    if isinstance(obj, bytes):
-        try:
-            return obj.decode("utf-8")
-        except UnicodeDecodeError:
-            return obj.decode("latin-1")
-    if isinstance(obj, dict):
-        return {_decode(k): _decode(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_decode(v) for v in obj]
-    if isinstance(obj, tuple):
-        return tuple(_decode(v) for v in obj)
-    return obj
+class _Expanded(Exception):
+    """More values than :func:`refs_value_limit` allows once shared references are expanded."""
+
+
+def refs_value_limit(size_bytes: int) -> int:
+    """How many values a refs file of ``size_bytes`` bytes may hold once shared references are
+    expanded: ``max(REFS_MIN_VALUES, REFS_VALUES_PER_BYTE * size_bytes)``."""
+    return max(REFS_MIN_VALUES, REFS_VALUES_PER_BYTE * size_bytes)
+
+
+def _decode(obj: Any, limit: int) -> Any:
+    """``obj`` with every bytes (Python-2 str) decoded to str, in dict keys too; raises
+    :class:`_Expanded` once it has visited more than ``limit`` values (every container, key and
+    scalar counts, as often as it is referenced)."""
+    left = limit
+
+    def walk(obj: Any) -> Any:
+        nonlocal left
+        left -= 1
+        if left < 0:
+            raise _Expanded
+        if isinstance(obj, bytes):
+            try:
+                return obj.decode("utf-8")
+            except UnicodeDecodeError:
+                return obj.decode("latin-1")
+        if isinstance(obj, dict):
+            return {walk(k): walk(v) for k, v in obj.items()}
+        if isinstance(obj, list):
+            return [walk(v) for v in obj]
+        if isinstance(obj, tuple):
+            return tuple(walk(v) for v in obj)
+        return obj
+
+    return walk(obj)
 
 
 def read_refs(path: str | PathLike[str]) -> list[dict]:
@@ -120,6 +159,8 @@ def read_refs(path: str | PathLike[str]) -> list[dict]:
     path = Path(path)
     try:
         with open(path, "rb") as handle:
+            size = os.fstat(handle.fileno()).st_size
+            limit = refs_value_limit(size)
             data = _RefsUnpickler(handle, path).load()
     except DataError:
         raise
@@ -130,9 +171,15 @@ def read_refs(path: str | PathLike[str]) -> list[dict]:
     except Exception as err:  # UnpicklingError, EOFError, ValueError, ... from a corrupt stream
         raise DataError(f"not a readable pickle ({type(err).__name__}: {err})", file=path) from None
     try:
-        data = _decode(data)
+        data = _decode(data, limit)
     except RecursionError:
         raise DataError("refs nested too deeply", file=path) from None
+    except _Expanded:
+        raise DataError(
+            f"more than {limit:,} values once shared references are expanded (the limit for a file of {size:,} bytes: "
+            f"{REFS_VALUES_PER_BYTE} per byte, at least {REFS_MIN_VALUES:,}); a real refs file holds each ref, sentence and list once",
+            file=path,
+        ) from None
     if not isinstance(data, list):
         raise DataError(f"expected a list of ref dicts, found {type(data).__name__}", file=path)
     return data

@@ -30,7 +30,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import NonNegFloat, NonNegInt, PosInt, Range
+from langnav.config import NonNegFloat, Range, Seed
 from langnav.errors import DataError
 from langnav.world.geometry import NUM_HEADINGS
 from langnav.world.houses.annotate import refer_to_object
@@ -47,24 +47,24 @@ LOCATION_DIM = 5
 class SceneConfig:
     """How many scenes of which size."""
 
-    scenes_per_house: PosInt = 150
+    scenes_per_house: Annotated[int, Range(ge=1, le=100_000)] = 150
     """Scenes of each kind per house (fewer where the house has fewer views of that size)."""
     kinds: list[str] = field(default_factory=lambda: list(KINDS))
     """Which kinds to build (``sparse``, ``dense``)."""
-    sparse_max: PosInt = 4
-    """Most candidates of a sparse scene (at least 2)."""
+    sparse_max: Annotated[int, Range(ge=1, le=1000)] = 4
+    """Most candidates of a sparse scene (at least 2; at most 1,000, as ``dense_max``)."""
     dense_views: Annotated[int, Range(ge=2, le=12)] = 5
     """Neighbouring horizontal views side by side in a dense scene (5: a 300°-wide image)."""
-    dense_min: PosInt = 10
+    dense_min: Annotated[int, Range(ge=1, le=1000)] = 10
     """Fewest candidates of a dense scene."""
-    dense_max: PosInt = 20
-    """Most candidates of a dense scene (the nearest kept)."""
+    dense_max: Annotated[int, Range(ge=1, le=1000)] = 20
+    """Most candidates of a dense scene (the nearest kept; at most 1,000)."""
     distractor_kinds: list[str] = field(default_factory=lambda: ["sparse"])
     """Kinds whose target always has another candidate of its category (RefCOCO's rule: every
     image holds two or more objects of the referred category, so the category alone is not enough)."""
     colour_noise: NonNegFloat = 0.08
     """Standard deviation of the noise on each colour channel (0..1 scale)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the scene sampling, the targets and the expressions."""
 
     def invalid_fields(self):

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import NonNegFloat, PosFloat, Probability
+from langnav.config import MAX_TOKENS, NonNegFloat, PosFloat, Probability, Range
+from langnav.config_rules import ROUTE_FIELDS, Needs, unused
 from langnav.errors import LangnavError
 from langnav.models.listener import Listener, ListenerConfig
 from langnav.tasks.base import Task, register_task
@@ -75,9 +76,18 @@ class RefexpConfig:
     scenes: SceneConfig = field(default_factory=SceneConfig)
     loss: RefexpLossConfig = field(default_factory=RefexpLossConfig)
     model: ListenerConfig = field(default_factory=ListenerConfig)
-    max_length: int = 24
-    """Expression tokens kept (the annotator's expressions have at most about 12 words)."""
+    max_length: Annotated[int, Range(ge=2, le=MAX_TOKENS)] = 24
+    """Expression tokens kept, ``<EOS>`` included (2 to :data:`~langnav.config.MAX_TOKENS`; the
+    annotator's expressions have at most about 12 words)."""
     train: TrainConfig = field(default_factory=_default_train)
+
+
+OPTION_RULES = (
+    *unused("synth", ROUTE_FIELDS, "the listener's scenes are views of the houses, not routes"),
+    Needs("loss.scale", "loss.kind", ("ce", "both")),
+    *(Needs(f"loss.{k}", "loss.kind", ("hinge", "both")) for k in ("margin", "visual_weight", "language_weight", "same_category_prob")),
+)
+"""Settings the listener does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
 
 @register_task
@@ -88,6 +98,7 @@ class RefexpTask(Task):
     description = 'referring expressions: pick the object "the small red mug left of the sink" means (listener; CE or hinge loss)'
     eval_help = "evaluate a listener checkpoint (accuracy, on sparse and dense scenes)"
     config_class = RefexpConfig
+    option_rules = OPTION_RULES
 
     def __init__(self, config: RefexpConfig | None = None) -> None:
         super().__init__(config)
@@ -145,6 +156,10 @@ class RefexpTask(Task):
             matrix, _ = embedding_matrix(self.tokenizer, glove_package_vectors())
             embeddings = torch.from_numpy(matrix)
         return Listener(self.config.model, len(self.tokenizer), self.visual_dim, LOCATION_DIM, embeddings=embeddings)
+
+    def input_files(self) -> dict[str, Path]:
+        """The prior table the houses are generated from."""
+        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature size."""

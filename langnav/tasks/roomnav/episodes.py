@@ -42,7 +42,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import NonNegFloat, NonNegInt, Range, validate
+from langnav.config import NonNegFloat, Range, Seed, validate
 from langnav.errors import DataError, InvalidArgumentError
 from langnav.tasks.roomnav.rooms import RoomMap
 from langnav.world.houses.annotate import room_command
@@ -67,7 +67,7 @@ class RoomNavDataConfig:
     """Shortest geodesic distance (m) from the start to the nearest target viewpoint."""
     max_distance_m: NonNegFloat = 0.0
     """Longest geodesic distance (m) to the nearest target viewpoint (0: no limit)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the episode sampling (starts, targets, headings, instruction paraphrases)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from langnav.config import NonNegFloat, NonNegInt, PosFloat, Probability, Range
+from langnav.config import NonNegFloat, PosFloat, Probability, Range, Seed
 from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.tasks.roomnav.labels import passed_questions
@@ -57,7 +57,7 @@ class SILConfig:
     min_confidence: Probability = 0.0
     """Only RE predictions at least this probable become pseudo-labels (0: every one); the
     self-training answer to a recognizer that is wrong a third of the time in unseen houses."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of the exploration, the noise and the questions."""
 
 

@@ -30,6 +30,11 @@ trajectories go to an R2R-format results file when asked.
 
 With ``sil.steps > 0`` (``langnav eval roomnav --sil-steps T``) each house is first adapted to by
 self-supervised imitation (:mod:`langnav.tasks.roomnav.sil`).
+
+Nothing carries over between iterations (the task has no :meth:`~langnav.tasks.base.Task.state_dict`):
+each batch, the mix feedback's coins and the passed-room questions are drawn from the trainer's
+generators, student samples from torch's, SIL's draws from generators seeded per house, so
+``--resume`` continues exactly (``tests/bad_input/test_resume_tasks.py``).
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from langnav.config import Range
+from langnav.config_rules import ROUTE_FIELDS, Needs, unused
 from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.outputs import StepOutput
@@ -160,6 +166,16 @@ class BatchResult:
     passed: np.ndarray
 
 
+OPTION_RULES = (
+    *unused("synth", ROUTE_FIELDS, "RoomNav builds only the houses and samples its own episodes: see data.*"),
+    Needs("sil.*", "sil.steps", test=lambda steps: steps > 0, wants="is > 0 (self-supervised imitation on)"),
+    *(Needs(f"model.{k}", "model.cp_rs", (True,)) for k in ("room_dim", "rs_hidden", "max_rooms")),
+    Needs("model.question_hidden", "model.sg_pn", (True,)),
+    Needs("model.cand_dim", "task.action_space", ("panoramic",)),
+)
+"""Settings RoomNav does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
 @register_task
 class RoomNavTask(Task):
     """The RoomNav plug-in (see the module docstring)."""
@@ -168,6 +184,7 @@ class RoomNavTask(Task):
     description = 'RoomNav: "go to the kitchen" in the procedural houses (Semantically Grounded Navigator, imitation; SIL at evaluation)'
     eval_help = "evaluate a RoomNav checkpoint (SR, SR_stop, SPL, non-stop SPL, steps, SR by difficulty)"
     config_class = RoomNavConfig
+    option_rules = OPTION_RULES
 
     @classmethod
     def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
@@ -276,6 +293,10 @@ class RoomNavTask(Task):
         for k, i in enumerate(ids):
             out[k, : len(i)] = torch.tensor(i)
         return out
+
+    def input_files(self) -> dict[str, Path]:
+        """The prior table the houses are generated from."""
+        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary (hash and tokens), feature size and the difficulty thresholds."""
@@ -477,6 +498,9 @@ class RoomNavTask(Task):
             value = getattr(args, flag, None)
             if value is not None:
                 setattr(self.config.sil, key, value)
+        given = [f"--{flag.replace('_', '-')}" for flag in ("sil_noise", "sil_updates", "sil_lr", "sil_confidence") if getattr(args, flag, None) is not None]
+        if given and not self.config.sil.steps:
+            raise LangnavError(f"{given[0]} is only read with self-supervised imitation on, and sil.steps is 0: give --sil-steps N too, or drop {given[0]}")
 
 
 class NavigatorAgent:

@@ -19,12 +19,13 @@ from typing import Annotated, Literal
 import numpy as np
 import torch
 
-from langnav.config import DropoutRate, NonNegFloat, NonNegInt, PosFloat, PosInt, Range, validate
+from langnav.config import MAX_TOKENS, DropoutRate, NonNegFloat, PosFloat, Range, Seed, validate
+from langnav.config_rules import Needs, changed_without
 from langnav.errors import LangnavError
 from langnav.io import make_parents, write_text
 from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.tasks.speaker.task import SpeakerTask, load_speaker
-from langnav.world.houses.synth import MAX_INSTRUCTIONS, MAX_ROUTES
+from langnav.world.houses.synth import MAX_HOPS, MAX_INSTRUCTIONS, MAX_ROUTES
 from langnav.world.routes import sample_routes
 
 MAX_BEAM = 100
@@ -37,9 +38,9 @@ class AugmentConfig:
 
     routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 2000
     """Routes to sample."""
-    min_hops: PosInt = 3
+    min_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 3
     """Fewest edges of a route (R2R routes have 4–7 viewpoints, 3–6 edges)."""
-    max_hops: PosInt = 6
+    max_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 6
     """Most edges of a route."""
     min_distance_m: NonNegFloat = 5.0
     """Shortest route length kept (R2R routes are at least about 5 m)."""
@@ -51,19 +52,25 @@ class AugmentConfig:
     """Sampling temperature."""
     beam: Annotated[int, Range(ge=1, le=MAX_BEAM)] = 4
     """Beam size for ``decode="beam"``."""
-    min_words: NonNegInt = 3
+    min_words: Annotated[int, Range(ge=0, le=MAX_TOKENS)] = 3
     """Shortest instruction written (words)."""
     grounding: NonNegFloat | None = None
     """Landmark bias weight (speakers with a landmark head; None: the speaker's config)."""
     env_dropout: DropoutRate = 0.0
     """Probability of dropping a feature channel for a whole building (0: off)."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of routes, headings, sampling and dropout masks."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
-        """The route length range must not be empty."""
+        """The route length range must not be empty; ``beam`` and ``temperature`` are read only
+        by their decoding."""
         if self.max_hops < self.min_hops:
             yield "max_hops", f"must be >= min_hops ({self.min_hops})"
+        yield from changed_without(self, DECODE_RULES)
+
+
+DECODE_RULES = (Needs("beam", "decode", ("beam",)), Needs("temperature", "decode", ("sample",)))
+"""Settings of one decoding only (:mod:`langnav.config_rules`)."""
 
 
 def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str | None = None, r2r_dir: str | None = None, progress: bool = False) -> list[dict]:

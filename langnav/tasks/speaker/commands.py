@@ -34,7 +34,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     """Body of ``langnav eval speaker``."""
     import torch
 
-    from langnav.io import check_writable, make_parents, write_json
+    from langnav.io import check_distinct, check_writable, make_parents, write_json
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
@@ -43,6 +43,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     for path in (args.metrics, args.results):
         if path:
             check_writable(path)  # before the speaker runs, not after
+    check_distinct({"--checkpoint": args.checkpoint, "--follower": args.follower}, {"--metrics": args.metrics, "--results": args.results})
     splits = args.split or ["val_seen", "val_unseen"]
     task, model = load_speaker_task(args.checkpoint, splits)
     if args.grounding is not None and model.landmark_head is None:

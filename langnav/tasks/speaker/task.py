@@ -22,11 +22,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.config_rules import Needs, unused
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.base import Task, register_task
 from langnav.tasks.r2r.commands import WorldFlags
 from langnav.tasks.r2r.config import R2RTaskConfig
-from langnav.tasks.r2r.follower_task import R2RDataConfig, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
+from langnav.tasks.r2r.follower_task import DATA_RULES, RL_FIELDS, R2RDataConfig, data_input_files, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
@@ -74,6 +75,14 @@ class RouteSet:
         return len(self.instr_route)
 
 
+OPTION_RULES = (
+    *DATA_RULES,
+    *unused("task", RL_FIELDS, "they are the follower's IL + RL rewards; the speaker has no RL stage"),
+    Needs("model.grounding", "model.landmark_head", (True,)),
+)
+"""Settings the speaker does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
 @register_task
 class SpeakerTask(WorldFlags, Task):
     """The speaker plug-in (see the module docstring)."""
@@ -81,6 +90,7 @@ class SpeakerTask(WorldFlags, Task):
     name = "speaker"
     description = "speaker: route -> instruction (for augmentation and pragmatic re-ranking)"
     config_class = SpeakerTaskConfig
+    option_rules = OPTION_RULES
 
     def __init__(self, config: SpeakerTaskConfig | None = None) -> None:
         super().__init__(config)
@@ -188,6 +198,10 @@ class SpeakerTask(WorldFlags, Task):
         words = landmark_words(tok.tokens, self.categories, self.exclude) if classes else None
         return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb,
                        freeze_embeddings=freeze, landmark_classes=classes, landmark_words=words)
+
+    def input_files(self) -> dict[str, Path]:
+        """World, episode, feature, augmented-data, vocabulary and vector files, as the follower's."""
+        return data_input_files(self.config.data, self.config.text)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature store (as the follower's)."""
@@ -309,6 +323,7 @@ def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[Speake
     """A speaker task set up on ``splits`` with the trained model of ``checkpoint`` (eval mode)."""
     cfg, tok, ckpt = load_speaker(checkpoint)
     task = SpeakerTask(cfg)
+    task.check_inputs(ckpt["extra"], str(checkpoint))  # the run's world, episode and feature files, before set-up reads them
     task.setup(None, splits=splits, tokenizer=tok)
     task.check_checkpoint(ckpt["extra"], str(checkpoint))
     model = task.build_model()

@@ -6,12 +6,12 @@ The default table is ``priors.yaml`` beside this module; pass another file to
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-import yaml
-
+from langnav.config import YAMLFileError, read_yaml
 from langnav.errors import DataError
 
 DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
@@ -62,11 +62,66 @@ def load_priors(path: str | Path | None = None) -> Priors:
 @lru_cache(maxsize=8)
 def _load(path: str) -> Priors:
     try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except OSError as err:
-        raise DataError(f"cannot read priors ({err.strerror})", file=path) from None
-    except yaml.YAMLError as err:
-        raise DataError(f"not valid YAML ({err})", file=path) from None
+        priors = _parse(path)
+    except DataError:
+        raise
+    except (TypeError, KeyError, ValueError, AttributeError, IndexError, OverflowError) as err:  # a section of the wrong shape
+        raise DataError(f"malformed prior table ({type(err).__name__}: {str(err)[:200]}); compare it with the shipped priors.yaml", file=path) from None
+    fault = _value_fault(priors)
+    if fault:
+        raise DataError(fault, file=path)
+    return priors
+
+
+def _whole(x: object) -> int:
+    """``x`` as an int; a fraction (2.5 objects, a colour channel of 200.7) is a ValueError, not truncated."""
+    if isinstance(x, bool) or not isinstance(x, (int, float, str)) or (isinstance(x, float) and not x.is_integer()):
+        raise ValueError(f"{x!r} is not a whole number")
+    return int(x)
+
+
+def _finite(x: float) -> bool:
+    return math.isfinite(x)
+
+
+def _value_fault(p: Priors) -> str | None:
+    """The first number of a parsed table outside its range (None: every one is in range)."""
+    for name, (lo, hi) in p.room_sizes.items():
+        if not (_finite(lo) and _finite(hi) and 0 < lo <= hi):
+            return f"rooms.{name}: size [{lo:g}, {hi:g}] must be two finite lengths, 0 < shorter <= longer (m)"
+    for fname, (_, optional) in p.floors.items():
+        for r, prob in optional.items():
+            if not 0.0 <= prob <= 1.0:
+                return f"floors.{fname}.optional.{r}: probability {prob:g} is not in [0, 1]"
+    for pair, v in p.adjacency.items():
+        if not _finite(v):
+            return f"adjacency.{'|'.join(sorted(pair))}: {v} is not a finite number"
+    for pair, v in p.connect.items():
+        if not 0.0 <= v <= 1.0:
+            return f"connect.{'|'.join(sorted(pair))}: probability {v:g} is not in [0, 1]"
+    for rname, table in p.objects.items():
+        for cat, (prob, count) in table.items():
+            if not 0.0 <= prob <= 1.0:
+                return f"objects.{rname}.{cat}: probability {prob:g} is not in [0, 1]"
+            if not 1 <= count <= 1000:
+                return f"objects.{rname}.{cat}: max count {count} is not in 1..1000"
+    for c in p.categories.values():
+        if not (_finite(c.size) and c.size > 0 and _finite(c.height) and c.height >= 0):
+            return f"categories.{c.name}: size {c.size:g} must be > 0 and height {c.height:g} >= 0 (m), both finite"
+    for name, rgb in p.colours.items():
+        if len(rgb) != 3 or not all(0 <= x <= 255 for x in rgb):
+            return f"colours.{name}: {list(rgb)} is not three values in 0..255"
+    for name, scale in p.sizes.items():
+        if not (_finite(scale) and scale > 0):
+            return f"sizes.{name}: scale {scale:g} must be a finite number > 0"
+    return None
+
+
+def _parse(path: str) -> Priors:
+    try:  # bounded like every YAML langnav reads: size, nesting, expanded aliases, UTF-8
+        raw = read_yaml(path, "priors")
+    except YAMLFileError as err:
+        raise DataError(err.fault, file=path) from None
     if not isinstance(raw, dict):
         raise DataError("expected a mapping at the top level", file=path)
     unknown = set(raw) - _KEYS
@@ -101,7 +156,7 @@ def _load(path: str) -> Priors:
         for cat in table:
             if cat not in categories:
                 raise DataError(f"unknown object category {cat!r}", file=path, record=f"objects.{rname}")
-        objects[rname] = {cat: (float(v[0]), int(v[1])) for cat, v in table.items()}
+        objects[rname] = {cat: (float(v[0]), _whole(v[1])) for cat, v in table.items()}
     for c in categories.values():
         if c.placement not in ("wall", "center", "any"):
             raise DataError(f"placement must be wall, center or any, not {c.placement!r}", file=path, record=f"categories.{c.name}")
@@ -113,6 +168,6 @@ def _load(path: str) -> Priors:
         private={room(k, "private"): room(v, "private") for k, v in (raw["private"] or {}).items()},
         objects=objects,
         categories=categories,
-        colours={k: tuple(int(x) for x in v) for k, v in raw["colours"].items()},
+        colours={k: tuple(_whole(x) for x in v) for k, v in raw["colours"].items()},
         sizes={k: float(v) for k, v in raw["sizes"].items()},
     )

@@ -18,7 +18,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import NonNegFloat, NonNegInt, PosInt, Range, validate
+from langnav.config import NonNegFloat, Range, Seed, validate
 from langnav.errors import LangnavError
 from langnav.io import check_writable, write_json
 from langnav.world.connectivity import write_connectivity
@@ -38,6 +38,8 @@ MAX_ROUTES = 200_000
 about 170k)."""
 MAX_INSTRUCTIONS = 100
 """Most instructions per route (R2R has 3)."""
+MAX_HOPS = 100
+"""Most edges of a sampled route (R2R's have 3 to 6)."""
 
 
 @dataclass
@@ -46,7 +48,7 @@ class SynthConfig:
 
     houses: Annotated[int, Range(ge=3, le=MAX_HOUSES)] = 60
     """Houses in all; divided into train / val_unseen / test by ``unseen_fraction`` and ``test_fraction``."""
-    seed: NonNegInt = 0
+    seed: Seed = 0
     """Seed of everything (house k uses seed ``seed * 100003 + k``)."""
     unseen_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as val_unseen."""
@@ -58,9 +60,9 @@ class SynthConfig:
     """Routes in each of val_seen, val_unseen and test."""
     instructions_per_route: Annotated[int, Range(ge=1, le=MAX_INSTRUCTIONS)] = 3
     """Instructions per route (R2R has 3)."""
-    min_hops: PosInt = 3
+    min_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 3
     """Fewest edges of a route (R2R: 3, i.e. 4 viewpoints)."""
-    max_hops: PosInt = 6
+    max_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 6
     """Most edges of a route."""
     min_distance_m: NonNegFloat = 6.0
     """Shortest route length in metres (R2R routes average about 10 m)."""

@@ -1,0 +1,372 @@
+"""Every option is read or refused (:mod:`langnav.config_rules`), and a run's input files are checked.
+
+* A setting another one overwrites, or that no part of the task reads, is an error naming both.
+* A setting read only when another is on is an error naming both when that one is off.
+* Defaults, presets and a run's saved config (checkpoint, ``config.yaml``) never trigger a rule.
+* The files a run reads are recorded by SHA-256 (checkpoint and ``meta.json``); eval and
+  ``--resume`` refuse a changed or missing one, naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+
+from langnav.config import ConfigError, apply_overrides, load_yaml_overrides, to_dict
+from langnav.config_rules import check_rule_fields, saved_source
+from langnav.errors import LangnavError
+
+from .conftest import assert_clear_error, assert_nothing_written, run_cli
+
+UNREAD = "options overwritten or unread"
+NEEDS = "options needing another"
+CHANGED = "changed inputs"
+
+# (task, --set items, the key set, the key or words it depends on)
+UNREAD_CASES = [
+    ("pointnav", ["model.action_space=low_level"], "'model.action_space'", "'task.action_space'"),
+    ("objectnav", ["model.action_space=low_level"], "'model.action_space'", "'task.action_space'"),
+    ("objectnav", ["synth.train_routes=5"], "'synth.train_routes'", "not read by task 'objectnav'"),
+    ("roomnav", ["synth.instructions_per_route=2"], "'synth.instructions_per_route'", "not read by task 'roomnav'"),
+    ("refexp", ["synth.val_routes=10"], "'synth.val_routes'", "not read by task 'refexp'"),
+    ("prior", ["synth.min_hops=2"], "'synth.min_hops'", "not read by task 'prior'"),
+    ("speaker", ["task.success_reward=1.0"], "'task.success_reward'", "no RL stage"),
+]
+NEED_CASES = [
+    ("objectnav", ["task.detector=gt", "task.detector_settings.miss_rate=0.5"], "'task.detector_settings.miss_rate'", "'task.detector'"),
+    ("objectnav", ["thda.episodes=100"], "'thda.episodes'", "'train.stages'"),
+    ("objectnav", ["model.layers=2-2-4"], "'model.layers'", "'model.graph'"),
+    ("objectnav", ["model.graph=gcn", "model.pair_nodes=2"], "'model.pair_nodes'", "'model.graph'"),
+    ("objectnav", ["task.rewards={success: 1.0}", "task.reward=dense"], "'task.reward'", "'task.rewards'"),
+    ("r2r", ["data.augmented_share=0.5"], "'data.augmented_share'", "'data.augmented'"),
+    ("r2r", ["task.walk_penalty=0.2"], "'task.walk_penalty'", "il_rl"),
+    ("r2r", ["model.map_size=16"], "'model.map_size'", "'model.graph_map'"),
+    ("r2r", ["data.connectivity=somewhere"], "'data.connectivity'", "'data.world'"),
+    ("r2r", ["data.synth.houses=9", "data.world=real"], "'data.synth.houses'", "'data.world'"),
+    ("r2r", ["text.embeddings=glove", "model.word_dim=64"], "'model.word_dim'", "'text.embeddings'"),
+    ("r2r", ["text.vocab=v.txt", "text.min_count=2"], "'text.min_count'", "'text.vocab'"),
+    ("speaker", ["model.landmark_head=false", "model.grounding=1.0"], "'model.grounding'", "'model.landmark_head'"),
+    ("roomnav", ["sil.lr=0.01"], "'sil.lr'", "'sil.steps'"),
+    ("roomnav", ["model.cp_rs=false", "model.rs_hidden=32"], "'model.rs_hidden'", "'model.cp_rs'"),
+    ("roomnav", ["task.action_space=low_level", "model.cand_dim=32"], "'model.cand_dim'", "'task.action_space'"),
+    ("refexp", ["loss.margin=0.2"], "'loss.margin'", "'loss.kind'"),
+    ("refexp", ["loss.kind=hinge", "loss.scale=5"], "'loss.scale'", "'loss.kind'"),
+    ("prior", ["data.seed=3"], "'data.seed'", "'data.csv'"),
+    ("verifier", ["model.head=concat", "model.compression=8"], "'model.compression'", "'model.head'"),
+    ("verifier", ["model.head=sge", "model.encoder=[8]"], "'model.encoder'", "'model.head'"),
+    ("verifier", ["data.positives=stops", "data.positives_per_negative=2"], "'data.positives_per_negative'", "'data.positives'"),
+]
+
+
+def _ids(cases):
+    return [f"{t}:{'+'.join(items)}" for t, items, _, _ in cases]
+
+
+def _train(task: str, tmp_path: Path, items: list[str]) -> list:
+    return ["train", task, "--out", tmp_path / "run", *(a for item in items for a in ("--set", item))]
+
+
+@pytest.mark.fault(UNREAD, expect="error")
+@pytest.mark.parametrize("task, items, key, other", UNREAD_CASES, ids=_ids(UNREAD_CASES))
+def test_a_setting_no_one_reads_is_an_error_naming_both(task, items, key, other, tmp_path, capsys):
+    code, _, err = run_cli(_train(task, tmp_path, items), capsys)
+    line = assert_clear_error(code, err, "--set", key, other)
+    assert line.startswith("langnav: error: ")
+    assert_nothing_written(tmp_path, set())
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+@pytest.mark.parametrize("task, items, key, other", NEED_CASES, ids=_ids(NEED_CASES))
+def test_a_setting_without_the_one_it_needs_is_an_error_naming_both(task, items, key, other, tmp_path, capsys):
+    code, _, err = run_cli(_train(task, tmp_path, items), capsys)
+    line = assert_clear_error(code, err, "--set", key, other, "only read when")
+    assert line.startswith("langnav: error: ")
+    assert_nothing_written(tmp_path, set())
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+def test_teacher_prob_without_mix_feedback_is_an_error(tmp_path, capsys):
+    code, _, err = run_cli(_train("r2r", tmp_path, ["train.stages=[{name: t, iterations: 5, teacher_prob: 0.3}]"]), capsys)
+    assert_clear_error(code, err, "--set", "'train.stages[0].teacher_prob'", "only read with feedback 'mix'", "'teacher'")
+    assert_nothing_written(tmp_path, set())
+
+
+@pytest.mark.fault(NEEDS, expect="result")
+def test_teacher_prob_in_a_saved_config_or_at_its_default_passes(tmp_path):
+    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+
+    stages = [{"name": "t", "iterations": 5, "feedback": "teacher", "teacher_prob": 0.3}]
+    R2RFollowerTask(apply_overrides(R2RFollowerConfig(), {"train.stages": stages}, source=saved_source(tmp_path / "old.pt")))
+    R2RFollowerTask(apply_overrides(R2RFollowerConfig(), {"train.stages": [{**stages[0], "teacher_prob": 0.5}]}, source="--set"))
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+def test_the_error_names_the_yaml_file_that_set_it(tmp_path, capsys):
+    path = tmp_path / "mine.yaml"
+    path.write_text("task:\n  detector: gt\n  detector_settings: {false_positive_rate: 0.3}\n")
+    code, _, err = run_cli(["train", "objectnav", "--out", tmp_path / "run", "--config", path], capsys)
+    assert_clear_error(code, err, str(path), "'task.detector_settings.false_positive_rate'", "'task.detector'", "'noisy'")
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+def test_python_api_overrides_are_checked_too():
+    from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+
+    with pytest.raises(ConfigError, match=r"'model.action_space' is not read by task 'pointnav': 'task.action_space' sets it"):
+        PointNavTask(apply_overrides(PointNavConfig(), {"model.action_space": "low_level"}))
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+def test_roomnav_sil_eval_flags_without_sil_steps_are_an_error():
+    from langnav.tasks.roomnav.task import RoomNavTask
+
+    args = argparse.Namespace(sil_steps=None, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None)
+    with pytest.raises(LangnavError, match=r"--sil-noise is only read with self-supervised imitation on.*--sil-steps"):
+        RoomNavTask().apply_eval_options(args)
+    RoomNavTask().apply_eval_options(argparse.Namespace(sil_steps=2, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None))
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+@pytest.mark.parametrize("fields, key, other", [({"beam": 8}, "'beam'", "'decode'"), ({"decode": "beam", "temperature": 0.5}, "'temperature'", "'decode'")], ids=["beam", "temperature"])
+def test_python_api_decoding_settings_of_another_decoding_are_an_error(fields, key, other):
+    from langnav.config import validate
+    from langnav.tasks.speaker.augment import AugmentConfig
+
+    with pytest.raises(ConfigError, match=rf"{key} is only read when {other}"):
+        validate(AugmentConfig(**fields))
+    validate(AugmentConfig(decode="beam", beam=8))
+    validate(AugmentConfig(decode="sample", temperature=0.5))
+
+
+# ----- what stays valid ------------------------------------------------------------------------------
+SATISFIED = [
+    ("pointnav", {"task.action_space": "low_level"}),
+    ("objectnav", {"task.detector": "noisy", "task.detector_settings.miss_rate": 0.5}),
+    ("objectnav", {"task.detector": "gt", "task.detector_settings.seed": 3}),  # the seed also draws the graph nodes
+    ("objectnav", {"model.graph": "rtnet", "model.layers": "2-2-4", "model.hzg": "hzg.json"}),
+    ("objectnav", {"thda.episodes": 100, "train.stages": [{"name": "t", "loop": "on_policy", "data": "thda", "iterations": 0, "env_steps": 64}]}),
+    ("r2r", {"data.augmented_share": 0.5, "data.augmented": "aug.json"}),  # in either order
+    ("r2r", {"task.walk_penalty": 0.2, "train.stages": [{"name": "rl", "iterations": 5, "feedback": "il_rl"}]}),
+    ("r2r", {"data.world": "real", "data.connectivity": "c", "data.r2r_dir": "r", "data.heldout_count": 3}),
+    ("roomnav", {"sil.steps": 3, "sil.lr": 0.01}),
+    ("refexp", {"loss.kind": "both", "loss.margin": 0.2, "loss.scale": 5.0}),
+    ("prior", {"data.csv": "rows.csv", "data.seed": 2}),
+    ("verifier", {"model.head": "dot", "model.compression": 8}),
+]
+
+
+@pytest.mark.fault(NEEDS, expect="result")
+@pytest.mark.parametrize("task, items", SATISFIED, ids=[f"{t}:{'+'.join(i)}" for t, i in SATISFIED])
+def test_a_setting_with_the_one_it_needs_is_accepted(task, items):
+    from langnav.tasks.base import get_task
+
+    cls = get_task(task)
+    cls(apply_overrides(cls.config_class(), items, source="--set"))
+
+
+def _task_configs():
+    """(task, name, config) for every task's default and every preset."""
+    from langnav.resources import preset_names, preset_path
+    from langnav.tasks.base import get_task, task_names
+
+    out = []
+    for task in task_names():
+        cls = get_task(task)
+        out.append((task, "default", cls.config_class()))
+        for name in preset_names(task):
+            path = preset_path(task, name)
+            out.append((task, name, apply_overrides(cls.config_class(), load_yaml_overrides(path), source=str(path))))
+    return out
+
+
+@pytest.mark.fault(UNREAD, expect="result")
+def test_every_rule_names_fields_of_its_task():
+    from langnav.tasks.base import get_task, task_names
+
+    for task in task_names():
+        cls = get_task(task)
+        check_rule_fields(cls.config_class(), cls.option_rules)
+
+
+@pytest.mark.fault(UNREAD, expect="result")
+def test_every_default_preset_and_saved_config_passes_the_rules(tmp_path):
+    """A saved config sets every field: applied as a checkpoint's (tagged, as eval and ``--resume``
+    do), or given back as a user's ``--config`` (untagged: it writes the defaults out), it passes."""
+    import yaml
+
+    from langnav.tasks.base import get_task
+
+    for task, name, cfg in _task_configs():
+        cls = get_task(task)
+        cls(cfg)
+        saved = to_dict(cfg)
+        cls(apply_overrides(cls.config_class(), saved, source=saved_source(tmp_path / "last.pt")))
+        path = tmp_path / f"{task}_{name}.yaml"
+        path.write_text(yaml.safe_dump(saved, sort_keys=False))
+        again = apply_overrides(cls.config_class(), load_yaml_overrides(path), source=str(path))
+        cls(again)
+
+
+@pytest.mark.fault(UNREAD, expect="result")
+def test_a_saved_config_with_an_unread_value_still_loads(tmp_path):
+    """A checkpoint written before the rules, trained with a setting that did nothing, loads."""
+    from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+
+    old = to_dict(PointNavConfig())
+    old["model"]["action_space"] = "low_level"
+    PointNavTask(apply_overrides(PointNavConfig(), old, source=saved_source(tmp_path / "old.pt")))
+    PointNavTask(apply_overrides(PointNavConfig(), old, source=saved_source(tmp_path / "config.yaml")))  # --resume
+
+
+@pytest.mark.fault(UNREAD, expect="error")
+def test_resume_checks_what_the_user_sets_over_the_saved_config(tmp_path):
+    import yaml
+
+    from langnav.cli.train_cmd import _resumed, resolve_config
+    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump(to_dict(ObjectNavConfig()), sort_keys=False))
+
+    def args(*items: str) -> argparse.Namespace:
+        return argparse.Namespace(resume=True, out=run, preset=None, config=[], overrides=list(items))
+
+    ok = args("task.max_steps=50")
+    ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavConfig(), ok), ok))
+    bad = args("task.detector=gt", "task.detector_settings.miss_rate=0.4")
+    with pytest.raises(ConfigError, match=r"--set: 'task.detector_settings.miss_rate' is only read when 'task.detector' is 'noisy'"):
+        ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavConfig(), bad), bad))
+
+
+@pytest.mark.fault(UNREAD, expect="result")
+def test_the_speakers_follower_built_from_a_saved_config_passes():
+    """The speaker sets up its data through a follower built of its own saved sections (no model)."""
+    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.speaker.task import SpeakerTaskConfig
+
+    saved = to_dict(SpeakerTaskConfig())
+    saved["data"].update(world="real", connectivity="c", r2r_dir="r")
+    c = apply_overrides(SpeakerTaskConfig(), saved, source="run/config.yaml")
+    R2RFollowerTask(R2RFollowerConfig(train=c.train, task=c.task, data=c.data, text=c.text))
+
+
+# ----- the run's input files ---------------------------------------------------------------------------
+ROWS = "objects,room\n" + "toothbrush;sink,bathroom\nbed,bedroom\noven,kitchen\n" * 8
+PRIOR = ["--set", "synth.houses=3", "--set", "train.stages=[{name: prior, iterations: 4}]", "--set", "train.eval_every=4",
+         "--set", "train.checkpoint_every=4", "--set", "train.log_every=2"]  # fmt: skip
+
+
+@pytest.fixture()
+def prior_run(tmp_path, capsys):
+    csv = tmp_path / "rows.csv"
+    csv.write_text(ROWS)
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "prior", "--out", run, "--set", f"data.csv={csv}", *PRIOR], capsys)
+    assert code == 0, err
+    return run, csv
+
+
+def _eval(run: Path, tmp_path: Path) -> list:
+    return ["eval", "prior", "--checkpoint", run / "checkpoints" / "best.pt", "--metrics", tmp_path / "m.json"]
+
+
+def _resume(run: Path, csv: Path) -> list:
+    return ["train", "prior", "--out", run, "--resume", "--set", f"data.csv={csv}", *PRIOR]
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_a_run_records_its_inputs_and_unchanged_inputs_pass(prior_run, tmp_path, capsys):
+    from langnav.checkpoints import read_checkpoint
+
+    run, csv = prior_run
+    digest = hashlib.sha256(csv.read_bytes()).hexdigest()
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["input_files"] == {"data.csv": {"path": str(csv), "sha256": digest}}
+    assert read_checkpoint(run / "checkpoints" / "best.pt")["extra"]["input_files"] == meta["input_files"]
+    code, _, err = run_cli(_eval(run, tmp_path), capsys)
+    assert code == 0, err
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+@pytest.mark.parametrize("command", ["eval", "resume"])
+def test_an_input_changed_by_one_byte_is_refused(command, prior_run, tmp_path, capsys):
+    run, csv = prior_run
+    csv.write_bytes(csv.read_bytes() + b"\n")
+    code, _, err = run_cli(_eval(run, tmp_path) if command == "eval" else _resume(run, csv), capsys)
+    assert_clear_error(code, err, "'data.csv'", str(csv), "SHA-256", "has changed since the run recorded it")
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+def test_a_missing_input_is_refused(prior_run, tmp_path, capsys):
+    run, csv = prior_run
+    csv.unlink()
+    code, _, err = run_cli(_eval(run, tmp_path), capsys)
+    assert_clear_error(code, err, "'data.csv'", str(csv), "missing")
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_a_checkpoint_without_digests_still_loads(prior_run, tmp_path, capsys):
+    from langnav.checkpoints import read_checkpoint, save_checkpoint
+
+    run, _ = prior_run
+    best = run / "checkpoints" / "best.pt"
+    ckpt = read_checkpoint(best)
+    del ckpt["extra"]["input_files"]
+    save_checkpoint(best, ckpt)
+    code, _, err = run_cli(_eval(run, tmp_path), capsys)
+    assert code == 0, err
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+def test_a_folder_digest_covers_its_files(tmp_path):
+    from langnav.digests import check, path_sha256, record
+
+    folder = tmp_path / "connectivity"
+    folder.mkdir()
+    (folder / "a_connectivity.json").write_text("[]")
+    (folder / "b_connectivity.json").write_text("[1]")
+    recorded = record({"data.connectivity": folder})
+    check(recorded, {"data.connectivity": folder}, where="last.pt")
+    (folder / "b_connectivity.json").write_text("[2, 3]")
+    assert path_sha256(folder) != recorded["data.connectivity"]["sha256"]
+    with pytest.raises(LangnavError, match=r"last.pt: the run's input 'data.connectivity' .*connectivity\) has changed"):
+        check(recorded, {"data.connectivity": folder}, where="last.pt")
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_a_scene_graph_checkpoint_carrying_its_hzg_does_not_need_the_file(tmp_path):
+    """The HZG is recorded, but a checkpoint that carries its own copy is evaluated with that copy."""
+    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+
+    hzg = tmp_path / "hzg.json"
+    hzg.write_text("{}")
+    task = ObjectNavTask(apply_overrides(ObjectNavConfig(), {"model.graph": "gcn", "model.hzg": str(hzg)}))
+    recorded = task.input_digests()
+    assert set(recorded) == {"model.hzg"}
+    hzg.write_text('{"changed": 1}')
+    task.check_inputs({"input_files": recorded, "hzg": {}}, "best.pt")
+    with pytest.raises(LangnavError, match="'model.hzg'"):
+        task.check_inputs({"input_files": recorded}, "best.pt")
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_every_task_names_its_input_files():
+    from langnav.tasks.base import get_task
+
+    cases = {
+        "r2r": ({"data.features": "f.tsv", "data.augmented": "aug.json", "text.vocab": "v.txt"}, {"data.features", "data.augmented", "text.vocab"}),
+        "speaker": ({"data.augmented": "aug.json", "text.embeddings": "vectors.txt"}, {"data.augmented", "text.embeddings"}),
+        "prior": ({"data.csv": "rows.csv", "synth.priors": "p.yaml"}, {"data.csv", "synth.priors"}),
+        "verifier": ({"data.agent": "agent.pt"}, {"data.agent"}),
+        "roomnav": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
+        "refexp": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
+        "pointnav": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
+    }
+    for task, (items, keys) in cases.items():
+        cls = get_task(task)
+        assert set(cls(apply_overrides(cls.config_class(), items)).input_files()) == keys, task
