@@ -19,17 +19,28 @@ preset or :func:`~langnav.config.apply_overrides` (the ``_config_sources`` the c
 records); defaults never do. A run's saved config (a checkpoint's ``config``, a run folder's
 ``config.yaml`` on ``--resume``) sets every field, so it is not the user setting them: every
 reader of a saved config applies it with :func:`saved_source`, and the rules skip those values.
+
+A curriculum stage's own rules (its ``ppo`` settings in a stage that runs no rollout) are declared
+beside the stage (:meth:`~langnav.tasks.stages.TrainConfig.option_errors`) and checked here too.
+
+A task's own ``langnav train`` flags (``--reward``, ``--head``...) set their keys with
+:func:`apply_flag`: the flag is recorded as the keys' source, so the rules name it, and a key the
+user also gave another value with ``--set`` or ``--config`` is an error naming both. A preset
+(applied with :func:`preset_source`) is a starting point the flag overrides; so is a run's saved
+config. Setting a key twice is not an error in general: ``--config`` files layer, ``--set``
+overrides them and both override a preset or ``--resume``'s config, as documented; only a flag,
+which says the same thing as a ``--set`` in other words, must not silently contradict one.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from langnav.config import ConfigError, field_names
+from langnav.config import ConfigError, apply_overrides, field_names
 
 class SavedSource(str):
     """The source of values restored from a run's saved config (the file name, tagged)."""
@@ -38,6 +49,16 @@ class SavedSource(str):
 def saved_source(path: Any) -> SavedSource:
     """The ``source=`` to apply a run's saved config with, so the option rules skip its values."""
     return SavedSource(str(path))
+
+
+class PresetSource(str):
+    """The source of values from a preset (the file name, tagged): a task flag may override them."""
+
+
+def preset_source(path: Any) -> PresetSource:
+    """The ``source=`` to apply a preset with: the rules check its values, and a task flag given
+    with it wins (:func:`apply_flag`)."""
+    return PresetSource(str(path))
 
 
 @dataclass(frozen=True)
@@ -137,20 +158,46 @@ def rule_errors(cfg: Any, rules: Iterable[Rule], *, task: str = "this task") -> 
             elif isinstance(rule, Derived):
                 yield f"{where} is not read by task {task!r} ({rule.why}); drop it"
             else:
-                on = repr(get(cfg, rule.on))
+                on, by = repr(get(cfg, rule.on)), user_source(cfg, rule.on)
                 now = f", and {rule.on} is {on}" if len(on) <= 60 else " (not so here)"
+                now += f" (set by {by})" if by and by != source else ""
+                drop = source if source.startswith("--") and source != "--set" else repr(key)  # a task flag (apply_flag)
                 yield (f"{where} is only read when {rule.on!r} {rule.describe()}{now}, so "
-                       f"{key} = {get(cfg, key)!r} would do nothing: set {rule.on!r} accordingly, or drop {key!r}")
+                       f"{key} = {get(cfg, key)!r} would do nothing: set {rule.on!r} accordingly, or drop {drop}")
 
 
 def _same(a: Any, b: Any) -> bool:
     return a == b and type(a) is type(b)
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def check_option_rules(cfg: Any, rules: Iterable[Rule], *, task: str = "this task") -> None:
-    """Raise a :class:`~langnav.config.ConfigError` for the first field set against a rule."""
+    """Raise a :class:`~langnav.config.ConfigError` for the first field set against a rule (the
+    task's ``rules``, then the curriculum's own, :meth:`~langnav.tasks.stages.TrainConfig.option_errors`)."""
     for message in rule_errors(cfg, rules, task=task):
         raise ConfigError(message)
+    for message in getattr(getattr(cfg, "train", None), "option_errors", lambda: ())():
+        raise ConfigError(message)
+
+
+def apply_flag(cfg: Any, flag: str, values: Mapping[str, Any], *, source: str | None = None, shown: str | None = None) -> Any:
+    """Set the dotted keys a task flag stands for (``{"task.reward": "dense"}`` for ``--reward
+    dense``) with the flag as their source (``source``, default ``flag``), so the option rules and
+    the value checks name it; returns ``cfg``. A key the user also set to another value through
+    ``--set`` or ``--config`` is a :class:`~langnav.config.ConfigError` naming both (the flag would
+    silently win; ``shown`` describes the flag's value there); a preset's value
+    (:func:`preset_source`), a saved config's and a default are overridden."""
+    for key, value in values.items():
+        before, given = get(cfg, key), user_source(cfg, key)
+        apply_overrides(cfg, {key: value}, source=source or flag)
+        after = get(cfg, key)
+        if given is not None and not isinstance(given, PresetSource) and not _same(before, after):
+            raise ConfigError(f"{flag} sets {key!r} to {shown or _short(after)}, but {given} sets it to {_short(before)}: give one of them, or the same value")
+    return cfg
 
 
 def check_rule_fields(cfg: Any, rules: Iterable[Rule]) -> None:

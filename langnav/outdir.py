@@ -35,6 +35,10 @@ from langnav.errors import LangnavError
 FORMAT_VERSION = 1
 """Version of the marker's layout (a newer one is refused, not guessed at)."""
 KINDS = ("run", "report", "data")
+PATTERNS = frozenset({"tb/events.out.tfevents.*"})
+"""The only ``patterns`` a marker may hold: the names of files a library chooses that langnav writes
+(TensorBoard's, :mod:`langnav.training.run_folder`). Any other (``*``, say) would make
+:meth:`Manifest.clear` remove files langnav did not write, so a marker holding one is refused."""
 
 
 def marker_name(kind: str) -> str:
@@ -101,6 +105,9 @@ class Manifest:
             if not isinstance(value, list):
                 raise LangnavError(f"{marker}: {key!r} is not a list (the marker is damaged; remove the folder yourself)")
             lists[key] = {_entry(marker, v) for v in value}
+        unknown = sorted(lists["patterns"] - PATTERNS)
+        if unknown:
+            raise LangnavError(f"{marker}: pattern {unknown[0]!r} is not one langnav writes (the marker is damaged; remove the folder yourself)")
         task, id_, created = data.get("task"), data.get("id"), data.get("created")
         if not all(isinstance(v, str) for v in (task, id_, created)):
             raise LangnavError(f"{marker}: 'task', 'id' and 'created' must be strings (the marker is damaged)")

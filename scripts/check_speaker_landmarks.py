@@ -32,6 +32,12 @@ def main(argv: list[str] | None = None) -> int:
 
     splits = args.split or ["val_seen", "val_unseen"]
     task, model = load_speaker_task(args.speaker, splits)
+    from langnav.errors import LangnavError
+
+    try:
+        task.check_outputs({"--json": args.json}, {"--speaker": args.speaker})  # nor a file the speaker run reads
+    except LangnavError as err:
+        raise SystemExit(str(err)) from None
     if not task.data.houses:
         raise SystemExit(f"{args.speaker}: the landmark check needs a speaker of the procedural houses")
     out = {}

@@ -82,6 +82,13 @@ def main() -> None:
     p.add_argument("--radius", type=float, default=3.0)
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = p.parse_args()
+    from langnav.errors import LangnavError
+    from langnav.io import check_distinct
+
+    try:
+        check_distinct({"RESULTS": args.results, "--data": args.data, "--connectivity": sorted(args.connectivity.glob("*.json")) if args.connectivity.is_dir() else None}, {"--json": args.json})
+    except LangnavError as err:
+        raise SystemExit(str(err)) from None
 
     results = load_results(args.results)
     data = load_r2r(args.data)
@@ -99,7 +106,7 @@ def main() -> None:
         "SR": float(f["success"].mean()),
         "failures": int(fail.sum()),
         "failures_that_passed_the_goal": float(f["oracle"][fail].mean()),
-        "failure_end_distance_quartiles_m": np.percentile(f["end_distance"][fail], [25, 50, 75]).round(2).tolist(),
+        "failure_end_distance_quartiles_m": np.percentile(f["end_distance"][fail], [25, 50, 75]).round(2).tolist() if fail.any() else None,
         "failures_leaving_the_reference_at_hop": {str(k) + ("+" if k == 7 else ""): int(v) for k, v in sorted(left.items())},
         "first_move_right": float(first.mean()),
         "SR_after_a_right_first_move": float(f["success"][first].mean()),

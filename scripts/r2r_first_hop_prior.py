@@ -73,6 +73,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--heldout-count", type=int, default=11, help="as data.heldout_count of the follower task")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     args = ap.parse_args(argv)
+    from langnav.errors import LangnavError
+    from langnav.io import check_distinct
+
+    try:
+        check_distinct({"--data": args.data, "--connectivity": sorted(args.connectivity.glob("*.json")) if args.connectivity.is_dir() else None}, {"--json": args.json})
+    except LangnavError as err:
+        raise SystemExit(str(err)) from None
 
     world = load_world(args.connectivity)
     data = load_r2r(args.data, world)

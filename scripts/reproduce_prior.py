@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell  # noqa: E402
+from tableutil import cell, check_out  # noqa: E402
 
 THESIS = {"train": 0.737, "val": 0.707, "test": 0.717}
 
@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
+    check_out(args.out, [args.runs / f"prior_s{s}" for s in seeds])
     runs = [train(s, args.runs) for s in seeds]
     lines = [f"Object→room prior (view presence vectors of the procedural houses; seeds {args.seeds}; % , mean [95 % bootstrap CI]):", "", "| split | n | accuracy | balanced accuracy | thesis (Table 2.1) |", "|---|---|---|---|---|"]
     for split in ("train", "val", "test"):

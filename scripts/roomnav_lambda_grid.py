@@ -45,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="also write the table here")
     p.add_argument("--jobs", type=int, default=2)
     args = p.parse_args(argv)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from tableutil import check_out
+
+    check_out(args.out, [args.runs / f"cp{cp:g}_sg{sg:g}" for cp, sg in GRID])
     with ThreadPoolExecutor(args.jobs) as pool:
         results = list(pool.map(lambda g: run(g[0], g[1], args.runs), GRID))
     lines = ["| λ_CP | λ_SG | val_unseen SR | SPL | SR_easy | SR_medium | SR_hard |", "|---|---|---|---|---|---|---|"]

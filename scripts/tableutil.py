@@ -23,6 +23,17 @@ def call(cmd: list[str]) -> None:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
 
 
+def check_out(out: Path | None, folders: list[Path], flag: str = "--out") -> None:
+    """Exit before any work when ``out`` lies in one of the run ``folders`` the script trains or
+    reads (it would overwrite a checkpoint or the metrics a finished run is recognised by)."""
+    if out is None:
+        return
+    target = Path(out).resolve()
+    for folder in folders:
+        if target.is_relative_to(Path(folder).resolve()):
+            raise SystemExit(f"{out}: {flag} is inside the run folder {folder}, whose files the script reads; give {flag} a path outside it")
+
+
 def ci(values) -> tuple[float, float, float]:
     """Mean and 95 % bootstrap CI (scipy.stats.bootstrap, percentile, 9,999 resamples, seeded);
     the CI of a single value or of equal values is the value itself."""

@@ -431,7 +431,7 @@ def test_csv_training_through_the_cli(tmp_path, capsys) -> None:
     csv = write_csv(tmp_path / "data.csv")
     run = tmp_path / "run"
     code, out, err = run_cli(
-        ["train", "prior", "--out", run, "--set", f"data.csv={csv}", "--set", "synth.houses=3",
+        ["train", "prior", "--out", run, "--set", f"data.csv={csv}",
          "--set", "train.stages=[{name: prior, iterations: 200}]", "--set", "train.eval_every=50"],
         capsys,
     )

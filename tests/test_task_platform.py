@@ -109,12 +109,15 @@ def test_speaker_landmark_weight_comes_from_loss_weights():
 # ----- the on-policy and mixed loops (a bandit registered from tests/plugins) -------------------------
 import toy_bandit  # noqa: E402,F401  (registers "bandit")
 
-BANDIT_STAGE = "{{name: {name}, loop: {loop}, iterations: {iterations}, env_steps: {env_steps}, ppo: {{algo: {algo}, num_envs: 16, rollout_steps: 8}}}}"
+BANDIT_STAGE = "{{name: {name}, loop: {loop}, iterations: {iterations}, env_steps: {env_steps}{ppo}}}"
+BANDIT_PPO = ", ppo: {{algo: {algo}, num_envs: 16, rollout_steps: 8}}"
+"""The PPO settings of an on-policy or mixed stage (a supervised one reads none: an error)."""
 
 
 def bandit(tmp_path: Path, *stages: dict, extra: tuple[str, ...] = ()) -> Path:
     run = tmp_path / "run"
-    spec = ", ".join(BANDIT_STAGE.format(**{"name": "rl", "loop": "on_policy", "iterations": 40, "env_steps": 0, "algo": "ppo", **s}) for s in stages)
+    stages = tuple({"name": "rl", "loop": "on_policy", "iterations": 40, "env_steps": 0, "algo": "ppo", **s} for s in stages)
+    spec = ", ".join(BANDIT_STAGE.format(**s, ppo="" if s["loop"] == "supervised" else BANDIT_PPO.format(**s)) for s in stages)
     assert main(["train", "bandit", "--out", str(run), "--set", f"train.stages=[{spec}]", "--set", "train.log_every=1", *extra]) == 0
     return run
 

@@ -294,7 +294,7 @@ def test_train_verifier_writes_the_metrics(run: Path, agent: Path, tmp_path: Pat
     assert json.loads((run / "meta.json").read_text())["task"] == "verifier"
     # the SGE head through the CLI: one fitting iteration, the same data
     sge = tmp_path / "sge"
-    assert main(["train", "verifier", "--agent", str(agent), "--out", str(sge), "--head", "sge", "--input", "argmax", *sets(VERIFIER)]) == 0
+    assert main(["train", "verifier", "--agent", str(agent), "--out", str(sge), "--head", "sge", "--input", "argmax", *sets(VERIFIER[:1])]) == 0  # no stages: SGE fits in one
     m = json.loads((sge / "metrics" / "unseen.json").read_text())
     assert 0.0 <= m["balanced_accuracy"] <= 1.0 and json.loads((sge / "verifier_data.json").read_text())["splits"] == data["splits"]
     assert (sge / "log.csv").read_text().count("\n") == 2  # header and the one iteration

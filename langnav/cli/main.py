@@ -52,6 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("langnav: interrupted", file=sys.stderr)
         return 130
+    except MemoryError as err:  # an input far larger than it should be (an endless device file, say): one line
+        detail = f" ({err})" if str(err) else ""
+        print(f"langnav: error: out of memory{detail}; is an input file much larger than it should be?", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

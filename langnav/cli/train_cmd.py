@@ -46,13 +46,16 @@ def _resumed(cfg, args: argparse.Namespace):
 
 
 def resolve_config(task: str, cfg, args: argparse.Namespace):
-    """Apply preset, YAML files and --set overrides (in that order) to a default config."""
+    """Apply preset, YAML files and --set overrides (in that order) to a default config. The task's
+    own flags come after (``Task.apply_train_options``, :func:`~langnav.config_rules.apply_flag`):
+    they override the preset, and contradicting a --config or --set is an error naming both."""
     from langnav.config import apply_overrides, load_yaml_overrides, parse_set
+    from langnav.config_rules import preset_source
     from langnav.resources import preset_path
 
     if args.preset:
         path = preset_path(task, args.preset)
-        apply_overrides(cfg, load_yaml_overrides(path), source=str(path))
+        apply_overrides(cfg, load_yaml_overrides(path), source=preset_source(path))
     for path in args.config:
         apply_overrides(cfg, load_yaml_overrides(path), source=str(path))
     apply_overrides(cfg, parse_set(args.overrides), source="--set")

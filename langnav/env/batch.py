@@ -264,7 +264,9 @@ class BatchNavEnv:
         if head.shape != (n,) or elev.shape != (n,):
             raise InvalidArgumentError(f"{what}: headings and elevations need one value per agent ({n})")
         # (a sum is the cheapest test; only a non-finite sum, or overflow of huge values, looks closer)
-        if n and headings is not None and not math.isfinite(head.sum()) and not np.isfinite(head).all():
+        with np.errstate(over="ignore"):  # (finite headings near 1e308 may overflow the sum: no warning)
+            total = head.sum() if n and headings is not None else 0.0
+        if n and headings is not None and not math.isfinite(total) and not np.isfinite(head).all():
             i = int(np.argmax(~np.isfinite(head)))
             raise InvalidArgumentError(f"{what}: agent {agents[i]}: heading {head[i]} is not a finite number of radians")
         if n and elevations is not None and not np.abs(elev).max() <= MAX_ABS_ELEVATION:  # (NaN fails too)

@@ -20,6 +20,10 @@ from langnav.features.tsv import FeatureRow, _as_views, _missing_error
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS
 
+MAX_FEATURE_DIM = 1 << 16
+"""Largest feature size D of one view (ResNet features are 2048): a dataset's shape is a header
+field, so a tiny file may claim any size and the table of every viewpoint is allocated from it."""
+
 
 def dataset_name(scan: str, viewpoint: str) -> str:
     """Name of the dataset holding one viewpoint's features."""
@@ -87,6 +91,8 @@ def _check_dataset(ds: object, key: str, dim: int | None, file: Path) -> int:
     if shape is None or len(shape) != 2 or shape[0] != NUM_VIEWS or shape[1] == 0 or (dim is not None and shape[1] != dim):
         want = f"({NUM_VIEWS}, {dim})" if dim is not None else f"({NUM_VIEWS}, D)"
         raise DataError(f"shape {shape}, expected {want}", file=file, record=record)
+    if shape[1] > MAX_FEATURE_DIM:
+        raise DataError(f"shape {shape}: feature size {shape[1]} exceeds {MAX_FEATURE_DIM}", file=file, record=record)
     if not np.issubdtype(ds.dtype, np.floating):
         raise DataError(f"dtype {ds.dtype} is not a float type", file=file, record=record)
     return int(shape[1])

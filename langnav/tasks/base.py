@@ -188,6 +188,18 @@ class Task(ABC):
 
         check(extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None, self.input_files(), where=file)
 
+    def check_outputs(self, outputs: Mapping[str, Any], inputs: Mapping[str, Any] | None = None) -> None:
+        """Refuse outputs that name one of :meth:`input_files` (a folder: the files directly in
+        it) or one of ``inputs`` (:func:`langnav.io.check_distinct`): the run's own files are not
+        flags, so an eval's ``--metrics`` could otherwise overwrite the CSV or graph it reads."""
+        from langnav.io import check_distinct
+
+        files: dict[str, Any] = dict(inputs or {})
+        for key, path in self.input_files().items():
+            path = Path(path)
+            files[f"{key} (a file the run reads)"] = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else path
+        check_distinct(files, outputs)
+
     def state_dict(self) -> dict[str, Any]:
         """What the task carries between iterations beyond the model and the samplers (e.g. the
         episodes an on-policy task continues across collects), for exact ``--resume``. Plain values
@@ -298,6 +310,7 @@ class Task(ABC):
         inputs = {f"--{dest.replace('_', '-')}": v for dest, v in vars(args).items() if isinstance(v, Path) and f"--{dest}" not in outputs}
         check_distinct(inputs, outputs)
         task, evaluate = cls.eval_setup(args)
+        task.check_outputs(outputs, inputs)  # the files its config names, known once it is set up
         splits = args.split or task.eval_splits()
         out = {}
         with torch.no_grad():

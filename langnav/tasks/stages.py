@@ -14,7 +14,7 @@ runs one of three loops (``StageConfig.loop``):
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Annotated, Literal
 
 from langnav.config import BatchSize, DropoutRate, Interval, Iterations, NonNegFloat, PosFloat, Probability, Range, Seed, Threads
@@ -89,6 +89,22 @@ class PPOConfig:
     min_collect: Probability = 0.25
     """A preempted rank still collects at least this share of ``rollout_steps``."""
 
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """A2C runs one epoch of one minibatch and clips no value update: the PPO-only settings,
+        given by the user, would do nothing."""
+        from langnav.config_rules import user_changed
+
+        if self.algo == "a2c":
+            for name in ("epochs", "minibatches", "value_clip"):
+                if user_changed(self, name):
+                    yield name, "is only read when 'algo' is 'ppo' (A2C runs one epoch of one minibatch and clips nothing): drop it or set algo: ppo"
+
+
+IL_RL_PPO_FIELDS = ("gamma", "value_coef", "entropy_coef", "normalize_advantage")
+"""The ``ppo`` settings a supervised stage with feedback ``il_rl`` reads (its advantage
+actor-critic terms, :func:`langnav.tasks.r2r.reinforce.il_rl_terms`); a supervised stage with any
+other feedback reads none."""
+
 
 @dataclass
 class StageConfig:
@@ -132,6 +148,13 @@ class StageConfig:
         if self.feedback != "mix" and user_changed(self, "teacher_prob"):
             yield "teacher_prob", f"is only read with feedback 'mix' (this stage's feedback is {self.feedback!r}): drop it or set feedback: mix"
 
+    def ppo_read(self) -> tuple[str, ...]:
+        """The ``ppo`` settings this stage reads: all of them in an ``on_policy`` or ``mixed`` loop,
+        :data:`IL_RL_PPO_FIELDS` in a supervised stage with feedback ``il_rl``, else none."""
+        if self.loop != "supervised":
+            return tuple(f.name for f in fields(PPOConfig))
+        return IL_RL_PPO_FIELDS if self.feedback == "il_rl" else ()
+
 
 @dataclass
 class TrainConfig:
@@ -170,3 +193,21 @@ class TrainConfig:
         """A curriculum needs a stage."""
         if not self.stages:
             yield "stages", "must hold at least one stage"
+
+    def option_errors(self, prefix: str = "train.") -> Iterator[str]:
+        """One message per ``ppo`` setting the user gave a stage that does not read it
+        (:meth:`StageConfig.ppo_read`; checked with the task's rules, :mod:`langnav.config_rules`):
+        PPO settings in a stage that runs no rollout would do nothing."""
+        from langnav.config_rules import user_changed, user_source
+
+        for i, stage in enumerate(self.stages):
+            read = stage.ppo_read()
+            for name in (f.name for f in fields(stage.ppo)):
+                if name in read or not user_changed(stage.ppo, name):
+                    continue
+                yield (
+                    f"{user_source(stage.ppo, name)}: '{prefix}stages[{i}].ppo.{name}' is only read when the stage's 'loop' is 'on_policy' or 'mixed'"
+                    f" (ppo.{', '.join(IL_RL_PPO_FIELDS)} also with feedback 'il_rl'), and stage {stage.name!r} is {stage.loop!r}"
+                    f" with feedback {stage.feedback!r}, so ppo.{name} = "
+                    f"{getattr(stage.ppo, name)!r} would do nothing: drop it, or set the stage's loop (or feedback) accordingly"
+                )

@@ -49,6 +49,10 @@ def load_vectors(path: str | Path, *, binary: bool | None = None):
     if binary is None:
         binary = name.endswith(".bin")
     try:
+        _check_header(path, binary)
+    except (OSError, EOFError) as err:  # (a damaged .gz: BadGzipFile, EOFError)
+        raise DataError(f"cannot read the word-vector file ({getattr(err, 'strerror', None) or err or type(err).__name__})", file=path) from None
+    try:
         if binary:
             vectors = KeyedVectors.load_word2vec_format(str(path), binary=True)
         else:
@@ -67,6 +71,21 @@ def load_vectors(path: str | Path, *, binary: bool | None = None):
     if len(bad):
         raise DataError(f"the vector of {vectors.index_to_key[bad[0]]!r} has a non-finite value ({len(bad)} word(s) in all)", file=path)
     return vectors
+
+
+def _check_header(path: Path, binary: bool) -> None:
+    """A word2vec header (``COUNT DIM``) is an allocation of COUNT x DIM floats before any vector is
+    read: refuse one that the file is too small to hold (a value takes at least 4 bytes in a binary
+    file and 2 in a text one; gzip expands at most about 1032-fold)."""
+    opener = gzip.open if path.name.endswith(".gz") else open
+    with opener(path, "rb") as f:
+        first = f.readline(256).split()
+    if len(first) != 2 or not all(x.isdigit() for x in first):
+        return  # GloVe text has no header (its first line is a vector)
+    count, dim = int(first[0]), int(first[1])
+    room = path.stat().st_size * (1032 if path.name.endswith(".gz") else 1)
+    if count * dim * (4 if binary else 2) > room:
+        raise DataError(f"the header claims {count} vectors of {dim} values, more than the file's {path.stat().st_size} bytes can hold", file=path)
 
 
 def train_word2vec(texts: Iterable[str], *, dim: int = 50, epochs: int = 20, seed: int = 0, min_count: int = 1):

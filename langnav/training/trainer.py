@@ -71,6 +71,22 @@ class NonFiniteLossError(LangnavError):
     """Training met a non-finite loss or gradient (``train.nonfinite: stop``)."""
 
 
+def _distributed_env() -> tuple[int, int]:
+    """``WORLD_SIZE`` and ``RANK`` (torchrun's; 1 and 0 without it), checked: one clear error
+    for a value that is no whole number or a rank outside 0..WORLD_SIZE-1."""
+    values = {}
+    for name, default in (("WORLD_SIZE", "1"), ("RANK", "0")):
+        text = os.environ.get(name, default)
+        try:
+            values[name] = int(text)
+        except ValueError:
+            raise LangnavError(f"environment variable {name}={text!r} is not a whole number (torchrun sets it)") from None
+    world, rank = values["WORLD_SIZE"], values["RANK"]
+    if not 1 <= world <= 4096 or not 0 <= rank < world:
+        raise LangnavError(f"environment variables WORLD_SIZE={world} RANK={rank}: need 1 <= WORLD_SIZE <= 4096 and 0 <= RANK < WORLD_SIZE")
+    return world, rank
+
+
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
@@ -88,14 +104,16 @@ class Trainer:
         self.resume = resume
         self.force = force
         self.command = command if command is not None else sys.argv
-        self.world_size = int(os.environ.get("WORLD_SIZE", "1"))
-        self.rank = int(os.environ.get("RANK", "0"))
+        self.world_size, self.rank = _distributed_env()
         self.is_main = self.rank == 0
 
     # ----- set-up -----------------------------------------------------------------------------
     def _init_distributed(self) -> None:
         if self.world_size > 1 and not torch.distributed.is_initialized():
-            torch.distributed.init_process_group("gloo")
+            try:
+                torch.distributed.init_process_group("gloo")
+            except (ValueError, RuntimeError) as err:  # a rendezvous variable missing or wrong (torchrun sets them)
+                raise LangnavError(f"WORLD_SIZE={self.world_size}: cannot join the process group ({str(err).splitlines()[0]}); start distributed runs with torchrun") from None
 
     def _claim_run_dir(self) -> None:
         """Refuse to overwrite a run (see the module docstring); nothing is written here except
@@ -152,6 +170,8 @@ class Trainer:
                 self._folder.begin()
             self.task.setup(self.run_dir if self.is_main else None)
             self.task.check_stages()
+            torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
+            model = self.task.build_model()  # (here: a word-vector file it reads may be refused too)
             if self.is_main:
                 self._write_run_files()
                 self._folder.commit(self.cfg.stages, self.task.eval_splits())
@@ -159,8 +179,6 @@ class Trainer:
             if self.is_main:  # nothing half-written: what this call wrote goes again (and a folder it made)
                 self._folder.abandon(created)
             raise
-        torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
-        model = self.task.build_model()
         if self.world_size > 1:
             torch.manual_seed(self.cfg.seed + 1000 * self.rank)  # then each rank its own dropout and action samples
         optim = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=self.cfg.optim.lr, weight_decay=self.cfg.optim.weight_decay)

@@ -39,11 +39,19 @@ def scan_names(directory: str | Path) -> list[str]:
     listing = directory / "scans.txt"
     if listing.exists():
         try:
-            names = [line.strip() for line in listing.read_text(encoding="utf-8-sig").splitlines() if line.strip()]
+            lines = [(i, line.strip()) for i, line in enumerate(listing.read_text(encoding="utf-8-sig").splitlines(), 1) if line.strip()]
         except OSError as err:
             raise DataError(f"cannot read the scan list ({err.strerror or err})", file=listing) from None
         except UnicodeDecodeError as err:
             raise DataError(f"not UTF-8 text ({err.reason} at byte {err.start})", file=listing) from None
+        first: dict[str, int] = {}
+        for line, name in lines:
+            if "/" in name or "\\" in name or name in (".", ".."):
+                raise DataError(f"scan name {name!r} is a path, not a scan id of this folder", file=listing, record=f"line {line}")
+            if name in first:
+                raise DataError(f"scan {name!r} is listed twice (also on line {first[name]})", file=listing, record=f"line {line}")
+            first[name] = line
+        names = [name for _, name in lines]
     else:
         names = sorted(p.name[: -len(SUFFIX)] for p in directory.glob(f"*{SUFFIX}"))
     if not names:

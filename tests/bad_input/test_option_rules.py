@@ -59,6 +59,14 @@ NEED_CASES = [
     ("verifier", ["model.head=concat", "model.compression=8"], "'model.compression'", "'model.head'"),
     ("verifier", ["model.head=sge", "model.encoder=[8]"], "'model.encoder'", "'model.head'"),
     ("verifier", ["data.positives=stops", "data.positives_per_negative=2"], "'data.positives_per_negative'", "'data.positives'"),
+    ("roomnav", ["model.re=false", "model.re_hidden=16"], "'model.re_hidden'", "'model.re'"),
+    ("prior", ["data.csv=rows.csv", "synth.houses=3"], "'synth.houses'", "'data.csv'"),
+    ("prior", ["data.csv=rows.csv", "synth.seed=1"], "'synth.seed'", "'data.csv'"),
+    ("r2r", ["train.stages=[{name: t, iterations: 5, ppo: {gamma: 0.9}}]"], "'train.stages[0].ppo.gamma'", "'loop'"),
+    ("r2r", ["train.stages=[{name: rl, iterations: 5, feedback: il_rl, ppo: {clip: 0.1}}]"], "'train.stages[0].ppo.clip'", "feedback 'il_rl'"),
+    ("objectnav", ["train.stages=[{name: rl, loop: on_policy, iterations: 5, ppo: {num_envs: 4}}, {name: w, iterations: 5, ppo: {num_envs: 4}}]"],
+     "'train.stages[1].ppo.num_envs'", "stage 'w' is 'supervised'"),
+    ("pointnav", ["train.stages=[{name: a, loop: on_policy, iterations: 5, ppo: {algo: a2c, epochs: 8}}]"], "'train.stages[0].ppo.epochs'", "'algo'"),
 ]
 
 
@@ -156,6 +164,12 @@ SATISFIED = [
     ("refexp", {"loss.kind": "both", "loss.margin": 0.2, "loss.scale": 5.0}),
     ("prior", {"data.csv": "rows.csv", "data.seed": 2}),
     ("verifier", {"model.head": "dot", "model.compression": 8}),
+    ("roomnav", {"model.re": True, "model.re_hidden": 16}),
+    ("prior", {"data.csv": "rows.csv", "synth.priors": "p.yaml"}),  # the prior table names the categories either way
+    ("prior", {"synth.houses": 3, "synth.seed": 1}),
+    ("r2r", {"train.stages": [{"name": "rl", "iterations": 5, "feedback": "il_rl", "ppo": {"gamma": 0.9, "entropy_coef": 0.02, "value_coef": 1.0, "normalize_advantage": False}}]}),
+    ("objectnav", {"train.stages": [{"name": "rl", "loop": "mixed", "iterations": 5, "ppo": {"clip": 0.1, "num_envs": 4}}]}),
+    ("pointnav", {"train.stages": [{"name": "a", "loop": "on_policy", "iterations": 5, "ppo": {"algo": "ppo", "epochs": 8, "value_clip": True}}]}),
 ]
 
 
@@ -257,7 +271,7 @@ def test_the_speakers_follower_built_from_a_saved_config_passes():
 
 # ----- the run's input files ---------------------------------------------------------------------------
 ROWS = "objects,room\n" + "toothbrush;sink,bathroom\nbed,bedroom\noven,kitchen\n" * 8
-PRIOR = ["--set", "synth.houses=3", "--set", "train.stages=[{name: prior, iterations: 4}]", "--set", "train.eval_every=4",
+PRIOR = ["--set", "train.stages=[{name: prior, iterations: 4}]", "--set", "train.eval_every=4",
          "--set", "train.checkpoint_every=4", "--set", "train.log_every=2"]  # fmt: skip
 
 
@@ -370,3 +384,194 @@ def test_every_task_names_its_input_files():
     for task, (items, keys) in cases.items():
         cls = get_task(task)
         assert set(cls(apply_overrides(cls.config_class(), items)).input_files()) == keys, task
+
+
+# ----- a task's own flags (--reward, --head, --connectivity...) --------------------------------------
+FLAG_CONFLICTS = [  # (task, the flag and its value, --set items, the key both set)
+    ("objectnav", ["--reward", "dense"], ["task.reward=sparse"], "'task.reward'"),
+    ("objectnav", ["--detector", "gt"], ["task.detector=noisy"], "'task.detector'"),
+    ("objectnav", ["--inputs", "full"], ["task.inputs=goalseg"], "'task.inputs'"),
+    ("refexp", ["--loss", "hinge"], ["loss.kind=ce"], "'loss.kind'"),
+    ("refexp", ["--scenes", "dense"], ["scenes.kinds=[sparse]"], "'scenes.kinds'"),
+    ("r2r", ["--connectivity", "c", "--r2r-dir", "r"], ["data.world=procedural"], "'data.world'"),
+    ("r2r", ["--features", "f.tsv"], ["data.features=g.tsv"], "'data.features'"),
+    ("speaker", ["--r2r-dir", "r", "--connectivity", "c"], ["data.world=real", "data.r2r_dir=elsewhere"], "'data.r2r_dir'"),
+    ("verifier", ["--agent", "a.pt"], ["data.agent=b.pt"], "'data.agent'"),
+    ("verifier", ["--head", "concat"], ["model.head=dot"], "'model.head'"),
+    ("verifier", ["--input", "argmax"], ["data.input=weighted"], "'data.input'"),
+    ("verifier", ["--view", "faced"], ["data.view=detected"], "'data.view'"),
+    ("verifier", ["--head", "sge"], ["train.stages=[{name: v, iterations: 3}]"], "'train.stages'"),  # SGE is fitted in one iteration
+]
+
+
+@pytest.mark.fault(UNREAD, expect="error")
+@pytest.mark.parametrize("task, flag, items, key", FLAG_CONFLICTS, ids=[f"{t}:{' '.join(f)}+{'+'.join(i)}" for t, f, i, _ in FLAG_CONFLICTS])
+def test_a_task_flag_contradicting_a_set_of_its_key_is_an_error_naming_both(task, flag, items, key, tmp_path, capsys):
+    code, _, err = run_cli([*_train(task, tmp_path, items), *flag], capsys)
+    line = assert_clear_error(code, err, flag[0], "--set", key, "give one of them")
+    assert line.startswith("langnav: error: ")
+    assert_nothing_written(tmp_path, set())
+
+
+@pytest.mark.fault(UNREAD, expect="error")
+def test_a_task_flag_contradicting_a_config_file_names_the_file(tmp_path, capsys):
+    path = tmp_path / "mine.yaml"
+    path.write_text("task:\n  reward: sparse\n")
+    code, _, err = run_cli(["train", "objectnav", "--out", tmp_path / "run", "--config", path, "--reward", "dense"], capsys)
+    assert_clear_error(code, err, "--reward", str(path), "'task.reward'", "'sparse'", "'dense'")
+    assert not (tmp_path / "run").exists()
+
+
+def _flagged(cls, tmp_path: Path, *, preset: str | None = None, items: tuple[str, ...] = (), resume: bool = False, **flags):
+    """The task built as ``langnav train`` builds it: (saved config,) preset, --set, then the task's flags."""
+    from langnav.cli.train_cmd import _resumed, resolve_config
+
+    args = argparse.Namespace(resume=resume, out=tmp_path, preset=preset, config=[], overrides=list(items), **flags)
+    cfg = resolve_config(cls.name, _resumed(cls.config_class(), args), args)
+    cls.apply_train_options(cfg, args)
+    return cls(cfg)
+
+
+@pytest.mark.fault(UNREAD, expect="result")
+def test_a_task_flag_overrides_a_preset_and_a_saved_config_and_may_repeat_a_set(tmp_path):
+    import yaml
+
+    from langnav.config_rules import user_source
+    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.verifier import VerifierTask
+
+    none = {"reward": None, "inputs": None, "detector": None, "thda": False}
+    task = _flagged(ObjectNavTask, tmp_path, preset="rtnet", **{**none, "reward": "dense"})  # the preset's reward is rtnet
+    assert task.config.task.reward == "dense" and user_source(task.config, "task.reward") == "--reward"
+    task = _flagged(ObjectNavTask, tmp_path, items=("task.reward=dense", "task.detector=gt"), **{**none, "reward": "dense", "detector": "gt"})
+    assert (task.config.task.reward, task.config.task.detector) == ("dense", "gt")
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(to_dict(apply_overrides(ObjectNavConfig(), {"task.reward": "sparse"})), sort_keys=False))
+    assert _flagged(ObjectNavTask, tmp_path, resume=True, **{**none, "reward": "dense"}).config.task.reward == "dense"  # --resume with a flag
+    # --thda splits the stages given (it never contradicts them) and makes the THDA settings read
+    task = _flagged(ObjectNavTask, tmp_path / "t", items=("thda.episodes=100",), **{**none, "thda": True})
+    assert [s.data for s in task.config.train.stages] == ["thda", "train"] and user_source(task.config, "train.stages") == "--thda"
+    # SGE with no stages given: its one fitting iteration, whichever way the head was chosen
+    for items, head in (((), "sge"), (("model.head=sge_single",), None)):
+        task = _flagged(VerifierTask, tmp_path / "v", items=items, agent=None, head=head, input=None, view=None)
+        assert [(s.name, s.iterations) for s in task.config.train.stages] == [("sge_fit", 1)]
+
+
+@pytest.mark.fault(NEEDS, expect="error")
+def test_the_rules_name_the_task_flag_that_set_a_key(tmp_path, capsys):
+    code, _, err = run_cli([*_train("objectnav", tmp_path, ["task.rewards={success: 1.0}"]), "--reward", "dense"], capsys)
+    assert_clear_error(code, err, "--reward: 'task.reward' is only read when 'task.rewards'", "(set by --set)", "drop --reward")
+    code, _, err = run_cli([*_train("objectnav", tmp_path, ["task.detector_settings.miss_rate=0.5"]), "--detector", "gt"], capsys)
+    assert_clear_error(code, err, "--set: 'task.detector_settings.miss_rate'", "'task.detector'", "(set by --detector)")
+    code, _, err = run_cli([*_train("refexp", tmp_path, ["loss.margin=0.3"]), "--loss", "ce"], capsys)
+    assert_clear_error(code, err, "--set: 'loss.margin'", "'loss.kind'", "(set by --loss)")
+    assert_nothing_written(tmp_path, set())
+
+
+@pytest.mark.fault(NEEDS, expect="result")
+def test_ppo_settings_of_a_saved_supervised_stage_still_load(tmp_path):
+    """A checkpoint or ``config.yaml`` written before the rule, with PPO settings in every stage."""
+    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+
+    stages = [{"name": "t", "iterations": 5, "ppo": {"gamma": 0.5, "clip": 0.1}}]
+    R2RFollowerTask(apply_overrides(R2RFollowerConfig(), {"train.stages": stages}, source=saved_source(tmp_path / "old.pt")))
+
+
+# ----- the inputs an evaluation reads from the run's config ------------------------------------------
+FOLLOWER_TINY = {"data.synth": {"houses": 6, "train_routes": 60, "val_routes": 20}, "train.batch_size": 8, "train.threads": 1,
+                 "train.eval_every": 4, "train.checkpoint_every": 4, "model.hidden": 16, "model.view_dim": 8, "model.word_dim": 8}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def follower_run(tmp_path_factory):
+    """(best.pt, features file, augmented file) of a 4-iteration follower trained on both files,
+    and a speaker checkpoint of the same houses and features (for the round trip and augmentation)."""
+    from langnav.features.tsv import write_tsv
+    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
+    from langnav.tasks.stages import StageConfig
+    from langnav.training import Trainer
+    from langnav.world.houses.synth import build
+
+    root = tmp_path_factory.mktemp("follower-inputs")
+    probe = R2RFollowerTask(apply_overrides(R2RFollowerConfig(), FOLLOWER_TINY, source="test"))
+    probe.setup(None)
+    w = probe.world
+    features = root / "features.tsv"
+    write_tsv(features, [(w.scan_name_of(g), w.viewpoint_id(g), probe.features[g]) for g in range(len(probe.features))])
+    augmented = root / "augmented.json"
+    augmented.write_text(json.dumps(build(probe.config.data.synth).items["train"][:12]))
+    cfg = apply_overrides(R2RFollowerConfig(), {**FOLLOWER_TINY, "data.features": str(features), "data.augmented": str(augmented)}, source="test")
+    cfg.train.stages = [StageConfig(name="teacher", iterations=4, feedback="teacher")]
+    Trainer(R2RFollowerTask(cfg), root / "follower").fit()
+    speaker = apply_overrides(SpeakerTaskConfig(), {k: v for k, v in FOLLOWER_TINY.items() if k != "model.view_dim"} | {"model.step_dim": 8, "data.features": str(features)}, source="test")
+    speaker.train.stages = [StageConfig(name="speaker", iterations=4)]
+    Trainer(SpeakerTask(speaker), root / "speaker").fit()
+    return root / "follower" / "checkpoints" / "best.pt", features, augmented, root / "speaker" / "checkpoints" / "best.pt"
+
+
+def _eval_r2r(ckpt: Path, *more) -> list:
+    return ["eval", "r2r", "--checkpoint", ckpt, "--split", "val_seen", *more]
+
+
+class _Changed:
+    """One byte appended to a file for the duration of a ``with`` block (the fixture's files are shared)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.data = path, path.read_bytes()
+
+    def __enter__(self) -> Path:
+        self.path.write_bytes(self.data + b"\n")
+        return self.path
+
+    def __exit__(self, *exc) -> None:
+        self.path.write_bytes(self.data)
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_eval_r2r_of_a_run_with_unchanged_inputs_passes(follower_run, capsys):
+    ckpt, features, augmented, _ = follower_run
+    code, _, err = run_cli(_eval_r2r(ckpt), capsys)
+    assert code == 0, err
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+@pytest.mark.parametrize("which, key", [(2, "'data.augmented'"), (1, "'data.features'")], ids=["augmented", "features"])
+def test_eval_r2r_refuses_a_changed_input_the_checkpoint_relies_on(follower_run, which, key, tmp_path, capsys):
+    ckpt = follower_run[0]
+    with _Changed(follower_run[which]) as path:
+        code, _, err = run_cli(_eval_r2r(ckpt, "--metrics", tmp_path / "m.json"), capsys)
+    assert_clear_error(code, err, str(ckpt), key, str(path), "has changed since the run recorded it")
+    assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.fault(CHANGED, expect="result")
+def test_eval_r2r_does_not_check_an_input_a_flag_replaces(follower_run, tmp_path, capsys):
+    """``--features`` replaces the run's features file: that one may have changed, the flag's is read."""
+    ckpt, features, _, _ = follower_run
+    mine = tmp_path / "mine.tsv"
+    mine.write_bytes(features.read_bytes())
+    with _Changed(features):
+        code, _, err = run_cli(_eval_r2r(ckpt, "--features", mine), capsys)
+    assert code == 0, err
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+def test_eval_speaker_refuses_a_changed_input_of_its_round_trip_follower(follower_run, capsys):
+    follower, _, augmented, speaker = follower_run
+    with _Changed(augmented):
+        code, _, err = run_cli(["eval", "speaker", "--checkpoint", speaker, "--follower", follower, "--split", "val_seen"], capsys)
+    assert_clear_error(code, err, str(follower), "'data.augmented'", "has changed")
+
+
+@pytest.mark.fault(CHANGED, expect="error")
+def test_augmenting_with_a_speaker_refuses_its_changed_features(follower_run, tmp_path, capsys):
+    from langnav.tasks.speaker.augment import AugmentConfig, augment
+
+    _, features, _, speaker = follower_run
+    assert len(augment(speaker, AugmentConfig(routes=2))) == 2
+    with _Changed(features):
+        with pytest.raises(LangnavError, match=r"best.pt: the run's input 'data.features' .*has changed since the run recorded it"):
+            augment(speaker, AugmentConfig(routes=2))
+        code, _, err = run_cli(["data", "augment", "--speaker", speaker, "--routes", "2", "--out", tmp_path / "aug.json"], capsys)
+    assert_clear_error(code, err, str(speaker), "'data.features'", "has changed")
+    assert not (tmp_path / "aug.json").exists()

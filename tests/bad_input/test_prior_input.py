@@ -30,7 +30,7 @@ def one_error_line(code: int, err: str, *culprits: str) -> str:
 def train_on(tmp_path, capsys, csv, *more: str):
     run = tmp_path / "run"
     before = {str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")}
-    code, out, err = run_cli(["train", "prior", "--out", run, *HOUSES, "--set", f"data.csv={csv}", *more], capsys)
+    code, out, err = run_cli(["train", "prior", "--out", run, "--set", f"data.csv={csv}", *more], capsys)  # no house is built from a CSV
     return code, out, err, run, before
 
 

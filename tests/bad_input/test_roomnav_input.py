@@ -332,7 +332,8 @@ def _saved_roomnav_checkpoint(tmp_path, name: str, **heads: bool):
     from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
 
     switches = [f"model.{h}={str(heads.get(h, False)).lower()}" for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn")]
-    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set([*TINY_TASK[1::2], "model.hidden=16", "model.re_hidden=16", *switches])))
+    sizes = ["model.hidden=16", *(["model.re_hidden=16"] if heads.get("re") else [])]  # the recognizer's width means nothing without it
+    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set([*TINY_TASK[1::2], *sizes, *switches])))
     task.setup(None)
     assert task.config.model.heads == [h for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn") if heads.get(h)]
     ckpt = tmp_path / name

@@ -703,7 +703,7 @@ class ObjectNavTask(Task):
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
         parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
-        parser.add_argument("--seed", type=flag_type(Seed), default=0, help="seed of the random agent")
+        parser.add_argument("--seed", type=flag_type(Seed), default=None, help="seed of the random agent (default 0; with --agent only)")
         from langnav.tasks.objectnav.failures import add_failure_options
         from langnav.tasks.objectnav.verifier import add_gate_options
 
@@ -720,6 +720,9 @@ class ObjectNavTask(Task):
         from langnav.io import check_writable
         from langnav.tasks.objectnav import failures as fm
 
+        if args.seed is not None and not args.agent:  # a checkpoint's greedy policy and --failures-from draw nothing
+            raise LangnavError("--seed seeds a baseline --agent's walk: give --agent random|random_near, or drop --seed")
+        seed = 0 if args.seed is None else args.seed
         if getattr(args, "verifier", None):
             from langnav.tasks.objectnav.verifier import gated_eval_setup
 
@@ -750,14 +753,14 @@ class ObjectNavTask(Task):
         else:
             task = cls()
             task.setup(None)
-            rng = np.random.default_rng(args.seed)
+            rng = np.random.default_rng(seed)
 
             def run(split: str) -> tuple[BatchNavEnv, np.ndarray]:
                 return task.baseline(split, args.agent, rng)
 
             if settings is None:
                 return task, lambda split: task.score(split, *run(split), args.results)
-            source = f"baseline agent {args.agent} (seed {args.seed})"
+            source = f"baseline agent {args.agent} (seed {seed})"
         return task, fm.with_failures(task, args, run, source, settings)
 
     @classmethod
@@ -770,12 +773,17 @@ class ObjectNavTask(Task):
 
     @classmethod
     def apply_train_options(cls, config: ObjectNavConfig, args: Any) -> None:
-        """Apply the flags (``--thda`` splits the first on-policy stage in two, same budget)."""
-        for flag, key in (("reward", "reward"), ("inputs", "inputs"), ("detector", "detector")):
+        """Apply the flags (``--thda`` splits the first on-policy stage in two, same budget): each
+        key with its flag as the source (:func:`~langnav.config_rules.apply_flag`: a ``--set`` of
+        the same key with another value is an error naming both)."""
+        from langnav.config import apply_overrides
+        from langnav.config_rules import apply_flag
+
+        for flag in ("reward", "inputs", "detector"):
             if getattr(args, flag, None):
-                setattr(config.task, key, getattr(args, flag))
-        if getattr(args, "thda", False):
-            config.train.stages = thda_stages(config.train.stages)
+                apply_flag(config, f"--{flag}", {f"task.{flag}": getattr(args, flag)})
+        if getattr(args, "thda", False):  # splits the stages given, so never contradicts them
+            apply_overrides(config, {"train.stages": thda_stages(config.train.stages)}, source="--thda")
 
 
 def thda_stages(stages: list[StageConfig]) -> list[StageConfig]:

@@ -302,17 +302,19 @@ class VerifierTask(Task):
 
     @classmethod
     def apply_train_options(cls, config: VerifierConfig, args: Any) -> None:
-        """Apply the flags; ``--head sge``/``sge_single`` make the curriculum one fitting iteration."""
-        if getattr(args, "agent", None):
-            config.data.agent = str(args.agent)
-        if getattr(args, "head", None):
-            config.model.head = args.head
-        if getattr(args, "input", None):
-            config.data.input = args.input
-        if getattr(args, "view", None):
-            config.data.view = args.view
+        """Apply the flags; ``--head sge``/``sge_single`` make the curriculum one fitting iteration.
+        Each key gets its flag as the source (:func:`~langnav.config_rules.apply_flag`): a ``--set``
+        or ``--config`` of the same key with another value is an error naming both, and so are
+        stages given with an SGE head (they would be replaced by the fit)."""
+        from langnav.config_rules import apply_flag, user_source
+
+        for flag, key in (("agent", "data.agent"), ("head", "model.head"), ("input", "data.input"), ("view", "data.view")):
+            if getattr(args, flag, None):
+                apply_flag(config, f"--{flag}", {key: str(getattr(args, flag))})
         if config.model.head.startswith("sge"):
-            config.train.stages = [StageConfig(name="sge_fit", iterations=1)]
+            by = "--head" if getattr(args, "head", None) else user_source(config, "model.head") or "model.head"
+            apply_flag(config, f"{by} (model.head {config.model.head!r})", {"train.stages": [StageConfig(name="sge_fit", iterations=1)]}, source=by,
+                       shown="one fitting iteration ([{name: sge_fit, iterations: 1}]; the SGE head is fitted, not trained)")
 
 
 def new_verifier(config: VerifierModelConfig, num_categories: int, depth_readings: bool) -> nn.Module:

@@ -78,6 +78,8 @@ OPTION_RULES = (
     *unused("synth", ROUTE_FIELDS, "the prior's examples are the houses' views or rooms, not routes"),
     *(Needs(f"data.{k}", "data.csv", test=is_set, wants="names a CSV") for k in ("csv_val_fraction", "seed")),
     Needs("data.unit", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)"),
+    # With a CSV no house is built (setup); the prior table still names the object categories.
+    Needs("synth.*", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)", keep=("priors", *ROUTE_FIELDS)),
 )
 """Settings the prior does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 

@@ -655,8 +655,15 @@ def _real(d: R2RDataConfig, run_dir: Path | None):
     world = load_world(d.connectivity)
     r2r = Path(d.r2r_dir)
     train = load_r2r(r2r / "R2R_train.json", world).episodes
+    scans = {e.scan for e in train}
     held = d.heldout_scans or heldout_scans([e.scan for e in train], d.heldout_count)
     held_set = set(held)
+    unknown = sorted(held_set - scans)
+    if unknown:
+        raise LangnavError(f"data.heldout_scans: {unknown[0]!r} is not a building of {r2r / 'R2R_train.json'} ({len(scans)} buildings)")
+    if scans and held_set >= scans:
+        what = "data.heldout_scans" if d.heldout_scans else f"data.heldout_count {d.heldout_count}"
+        raise LangnavError(f"{what}: holds out all {len(scans)} buildings of {r2r / 'R2R_train.json'}, which leaves none to train on")
     raw = {"train": [e for e in train if e.scan not in held_set], "val_unseen": [e for e in train if e.scan in held_set]}
     seen_file = r2r / "R2R_val_seen.json"
     if seen_file.exists():

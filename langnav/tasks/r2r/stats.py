@@ -46,6 +46,9 @@ def split_stats(world: World, file: Path) -> dict[str, float]:
         steps.append(len(g) - 1)
     words = [len(tokenize(e.instruction)) for e in data.episodes]
     vocab = Counter(t for e in data.episodes for t in tokenize(e.instruction))
+    if not paths:  # an empty split (``[]``): counts of 0, no means or extremes
+        return {"paths": 0, "instructions": 0, "houses": 0, "route_m_mean": None, "route_steps_mean": None, "route_steps_min": None,
+                "route_steps_max": None, "instruction_words_mean": None, "vocabulary": 0, "vocabulary_min5": 0}  # fmt: skip
     return {
         "paths": len(paths),
         "instructions": len(data.episodes),

@@ -249,8 +249,11 @@ class RefexpTask(Task):
 
     @classmethod
     def apply_train_options(cls, config: RefexpConfig, args: Any) -> None:
-        """Apply ``--loss`` and ``--scenes``."""
+        """Apply ``--loss`` and ``--scenes`` (:func:`~langnav.config_rules.apply_flag`: a ``--set``
+        of the same key with another value is an error naming both)."""
+        from langnav.config_rules import apply_flag
+
         if getattr(args, "loss", None):
-            config.loss.kind = args.loss
+            apply_flag(config, "--loss", {"loss.kind": args.loss})
         if getattr(args, "scenes", None):
-            config.scenes.kinds = list(KINDS) if args.scenes == "both" else [args.scenes]
+            apply_flag(config, "--scenes", {"scenes.kinds": list(KINDS) if args.scenes == "both" else [args.scenes]})

@@ -171,6 +171,7 @@ OPTION_RULES = (
     Needs("sil.*", "sil.steps", test=lambda steps: steps > 0, wants="is > 0 (self-supervised imitation on)"),
     *(Needs(f"model.{k}", "model.cp_rs", (True,)) for k in ("room_dim", "rs_hidden", "max_rooms")),
     Needs("model.question_hidden", "model.sg_pn", (True,)),
+    Needs("model.re_hidden", "model.re", (True,)),
     Needs("model.cand_dim", "task.action_space", ("panoramic",)),
 )
 """Settings RoomNav does not read, or reads only with another (:mod:`langnav.config_rules`)."""

@@ -35,6 +35,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     import torch
 
     from langnav.io import check_distinct, check_writable, make_parents, write_json
+    from langnav.tasks.r2r.commands import check_recorded_inputs
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
@@ -46,6 +47,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     check_distinct({"--checkpoint": args.checkpoint, "--follower": args.follower}, {"--metrics": args.metrics, "--results": args.results})
     splits = args.split or ["val_seen", "val_unseen"]
     task, model = load_speaker_task(args.checkpoint, splits)
+    task.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor a file the speaker run reads
     if args.grounding is not None and model.landmark_head is None:
         raise LangnavError(f"--grounding needs a speaker with a landmark head, and {args.checkpoint} has none")
     follower = ftask = None
@@ -54,6 +56,8 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
         if fcfg.data.world != task.config.data.world:
             raise LangnavError(f"{args.follower}: a follower of the {fcfg.data.world} world cannot walk {task.config.data.world} routes")
         ftask = R2RFollowerTask(fcfg)
+        check_recorded_inputs(ftask, fckpt, args.follower, replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
+        ftask.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor one the follower run reads
         ftask.setup(None, splits=splits, tokenizer=ftok)
         ftask.check_checkpoint(fckpt["extra"], str(args.follower))
         follower = ftask.build_model()

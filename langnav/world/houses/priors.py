@@ -18,6 +18,13 @@ DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
 """The table shipped with langnav."""
 
 _KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
+ROOM_SIDE_M = (0.5, 100.0)
+"""Shortest and longest side of a room type (m): viewpoints and wall pairs grow with the area, so
+a 1 KB table of 3 km bedrooms would not finish (the shipped rooms are 1.8 to 6 m)."""
+MAX_ROOMS_PER_FLOOR = 64
+"""Most rooms a floor lists (required and optional; the shipped floors list 11 and 10)."""
+MAX_OBJECTS_PER_ROOM = 1000
+"""Most objects a room type may hold: the sum of its categories' max counts (the shipped kitchen's is 40)."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +96,11 @@ def _value_fault(p: Priors) -> str | None:
     for name, (lo, hi) in p.room_sizes.items():
         if not (_finite(lo) and _finite(hi) and 0 < lo <= hi):
             return f"rooms.{name}: size [{lo:g}, {hi:g}] must be two finite lengths, 0 < shorter <= longer (m)"
-    for fname, (_, optional) in p.floors.items():
+        if not ROOM_SIDE_M[0] <= lo <= hi <= ROOM_SIDE_M[1]:
+            return f"rooms.{name}: size [{lo:g}, {hi:g}] is outside {ROOM_SIDE_M[0]:g}..{ROOM_SIDE_M[1]:g} m"
+    for fname, (required, optional) in p.floors.items():
+        if len(required) + len(optional) > MAX_ROOMS_PER_FLOOR:
+            return f"floors.{fname}: {len(required)} required and {len(optional)} optional rooms, more than {MAX_ROOMS_PER_FLOOR}"
         for r, prob in optional.items():
             if not 0.0 <= prob <= 1.0:
                 return f"floors.{fname}.optional.{r}: probability {prob:g} is not in [0, 1]"
@@ -105,6 +116,9 @@ def _value_fault(p: Priors) -> str | None:
                 return f"objects.{rname}.{cat}: probability {prob:g} is not in [0, 1]"
             if not 1 <= count <= 1000:
                 return f"objects.{rname}.{cat}: max count {count} is not in 1..1000"
+        total = sum(count for _, count in table.values())
+        if total > MAX_OBJECTS_PER_ROOM:
+            return f"objects.{rname}: max counts add up to {total} objects, more than {MAX_OBJECTS_PER_ROOM}"
     for c in p.categories.values():
         if not (_finite(c.size) and c.size > 0 and _finite(c.height) and c.height >= 0):
             return f"categories.{c.name}: size {c.size:g} must be > 0 and height {c.height:g} >= 0 (m), both finite"

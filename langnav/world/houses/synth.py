@@ -122,7 +122,10 @@ def build_houses(config: SynthConfig | None = None, *, progress: bool = False) -
     config = validate(config or SynthConfig())
     priors: Priors = load_priors(config.priors)
     seeds = tqdm(range(config.houses), desc="houses", unit="house", disable=not progress, dynamic_ncols=True)
-    houses = [generate_house(house_name(config.seed, k), config.seed * 100003 + k, priors=priors) for k in seeds]
+    try:
+        houses = [_generate(house_name(config.seed, k), config.seed * 100003 + k, priors, config.priors) for k in seeds]
+    finally:
+        seeds.close()  # (at once: an error line printed next is the last line on stderr)
     names = [h.name for h in houses]
     n_train, n_unseen, _ = config.split_sizes()
     split_houses = {
@@ -132,6 +135,19 @@ def build_houses(config: SynthConfig | None = None, *, progress: bool = False) -
         "test": names[n_train + n_unseen :],
     }
     return SynthData(config, houses, split_houses)
+
+
+def _generate(name: str, seed: int, priors: Priors, table: str | None) -> House:
+    """One house; a layout that a user's prior table makes impossible (a room with no possible door,
+    a graph in pieces) is a :class:`DataError` naming the table (with the shipped one, a bug)."""
+    try:
+        return generate_house(name, seed, priors=priors)
+    except RuntimeError as err:
+        if table is None:
+            raise
+        from langnav.errors import DataError
+
+        raise DataError(f"house {name} cannot be laid out from this prior table ({err})", file=table) from None
 
 
 def build(config: SynthConfig | None = None, *, progress: bool = False) -> SynthData:
