@@ -246,6 +246,7 @@ class _BoundedLoader(yaml.SafeLoader):
         self._expanded = 0  # values so far, aliases expanded
         self._sizes: dict[int, int] = {}  # id(node) -> expanded size, for complete nodes
         self._open: list[str | None] = []  # anchors of the collections being composed
+        self._checked: set[int] = set()  # mappings whose keys were checked (before a merge flattens them)
 
     def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102 (PyYAML hook)
         event = self.peek_event()
@@ -264,6 +265,21 @@ class _BoundedLoader(yaml.SafeLoader):
             self._open.pop()
         self._count(1, event.start_mark, "")
         return node
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:  # noqa: D102 (PyYAML hook)
+        # A key given twice in one mapping is refused (PyYAML keeps the last in silence, so a
+        # repeated ``seed:`` would drop the first); keys a ``<<`` merge brings may be overridden.
+        if isinstance(node, yaml.MappingNode) and id(node) not in self._checked:
+            self._checked.add(id(node))
+            first: dict[tuple[str, str], int] = {}
+            for key, _ in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                    if (key.tag, key.value) in first:
+                        raise yaml.constructor.ConstructorError(
+                            None, None, f"key {key.value!r} is given twice in one mapping (first on line {first[key.tag, key.value] + 1})", key.start_mark
+                        )
+                    first[key.tag, key.value] = key.start_mark.line
+        return super().construct_mapping(node, deep)
 
     def _size(self, node: Any) -> int:
         """Values in a complete node with its aliases expanded (memoised: shared nodes count once each)."""

@@ -105,6 +105,9 @@ class Session:
             from langnav.features.procedural import ProceduralFeatures
             from langnav.world.houses import generate_house
 
+            for flag, value in (("--scan", args.scan), ("--features", args.features)):
+                if value:  # read only with a real scan: not ignored in silence
+                    raise LangnavError(f"{flag} is read with a real scan: give --connectivity DIR too (without it the house is procedural, --house-seed)")
             self.house = generate_house(f"repl{args.house_seed}", args.house_seed)
             world = World([self.house.scan])
             features, name = ProceduralFeatures([self.house]).table(world), "procedural perception"

@@ -544,6 +544,17 @@ def test_eval_r2r_refuses_a_changed_input_the_checkpoint_relies_on(follower_run,
     assert not (tmp_path / "m.json").exists()
 
 
+@pytest.mark.fault("output paths", expect="error")
+@pytest.mark.parametrize("flag, which", [("--metrics", 1), ("--results", 2)], ids=["metrics-over-features", "results-over-augmented"])
+def test_eval_r2r_never_writes_over_a_file_the_run_reads(follower_run, flag, which, capsys):
+    """The run's features and augmented data are not flags of the eval, but its outputs may not replace them."""
+    ckpt, target = follower_run[0], follower_run[which]
+    before = target.read_bytes()
+    code, _, err = run_cli(_eval_r2r(ckpt, flag, target), capsys)
+    assert_clear_error(code, err, str(target), flag, "a file the run reads")
+    assert target.read_bytes() == before
+
+
 @pytest.mark.fault(CHANGED, expect="result")
 def test_eval_r2r_does_not_check_an_input_a_flag_replaces(follower_run, tmp_path, capsys):
     """``--features`` replaces the run's features file: that one may have changed, the flag's is read."""

@@ -15,7 +15,6 @@ import warnings
 from pathlib import Path
 
 import h5py
-import numpy as np
 import pytest
 
 from langnav.errors import DataError
@@ -86,6 +85,8 @@ PRIOR_BOMBS = {
     "3 km bedrooms": (BEDROOM, "bedroom:      {size: [3000, 5000]}", "rooms.bedroom: size [3000, 5000] is outside 0.5..100 m"),
     "1 nm bedrooms": (BEDROOM, "bedroom:      {size: [1e-9, 1e-9]}", "rooms.bedroom: size [1e-09, 1e-09] is outside 0.5..100 m"),
     "5000 bedrooms a floor": (UPPER, "required: [" + ", ".join(["bedroom"] * 5000) + "]", "floors.upper: 5000 required and 7 optional rooms, more than 64"),
+    "a 1000 km bench": ("  bench: [1.4, 0.25, wall]", "  bench: [1000000, 1e9, wall]", "categories.bench: size 1e+06 and height 1e+09 must be at most 100 m"),
+    "large = 1e300": ("large: 1.3}", "large: 1e300}", "sizes.large: scale 1e+300 must be a finite number in (0, 10]"),
     "25000 kitchen objects": ("kitchen:      {", "kitchen:      {" + ", ".join(f"{c}: [1.0, 1000]" for c in ("cup", "bowl", "plate", "bottle", "knife")) + ", xx: 0, ", None),
 }
 
@@ -112,12 +113,13 @@ def test_prior_table_whose_houses_would_not_fit_in_memory_is_refused(case, tmp_p
 
 @pytest.mark.fault(HUGE, expect="result")
 def test_the_shipped_prior_table_is_well_inside_the_limits():
-    from langnav.world.houses.priors import MAX_OBJECTS_PER_ROOM, MAX_ROOMS_PER_FLOOR, ROOM_SIDE_M
+    from langnav.world.houses.priors import MAX_OBJECTS_PER_ROOM, MAX_ROOMS_PER_FLOOR, MAX_SIZE_SCALE, ROOM_SIDE_M
 
     p = load_priors()
     assert ROOM_SIDE_M[0] <= min(min(s) for s in p.room_sizes.values()) and max(max(s) for s in p.room_sizes.values()) <= ROOM_SIDE_M[1]
     assert max(len(r) + len(o) for r, o in p.floors.values()) <= MAX_ROOMS_PER_FLOOR
     assert max(sum(c for _, c in t.values()) for t in p.objects.values()) <= MAX_OBJECTS_PER_ROOM
+    assert max(p.sizes.values()) <= MAX_SIZE_SCALE and max(max(c.size, c.height) for c in p.categories.values()) <= ROOM_SIDE_M[1]
 
 
 @pytest.mark.fault(CONTRACTS, expect="error")
@@ -396,3 +398,43 @@ def test_force_refuses_a_marker_with_a_pattern_langnav_never_writes(pattern, pri
     code, _, err = run_cli(["train", "prior", "--out", run, "--force", "--set", "train.stages=[{name: prior, iterations: 2}]", "--set", "train.threads=1"], capsys)
     assert_clear_error(code, err, str(marker), repr(pattern), "not one langnav writes")
     assert files(run) == before
+
+
+@pytest.mark.fault(HUGE, expect="error")
+def test_verifier_positives_per_negative_is_bounded(tmp_path, capsys):
+    # ceil(ratio) permutations of the negatives are drawn: 1e300 would never finish
+    code, _, err = run_cli(["train", "verifier", "--out", tmp_path / "run", "--set", "data.positives_per_negative=1e300"], capsys)
+    assert_clear_error(code, err, "data.positives_per_negative", "(0, 100]")
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.fault("options needing another", expect="error")
+@pytest.mark.parametrize("flag", ["--scan", "--features"])
+def test_repl_real_scan_flag_without_connectivity_is_refused(flag, real, tmp_path, capsys, monkeypatch):
+    import io
+
+    run = tmp_path / "run"
+    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--set", "data.heldout_count=1", *TINY_R2R], capsys)
+    assert code == 0, err
+    monkeypatch.setattr(sys, "stdin", io.StringIO(":quit\n"))
+    value = "p0000h00000" if flag == "--scan" else str(real / "features.h5")
+    code, _, err = run_cli(["repl", "--checkpoint", run / "checkpoints" / "best.pt", flag, value], capsys)
+    assert_clear_error(code, err, flag, "--connectivity")
+
+
+# ----- a YAML key given twice ---------------------------------------------------------------------
+@pytest.mark.fault("config files", expect="error")
+def test_config_key_given_twice_in_one_mapping_is_refused(tmp_path, capsys):
+    config = tmp_path / "c.yaml"
+    config.write_text("train:\n  seed: 1\n  threads: 1\n  seed: 2\n")
+    code, _, err = run_cli(["train", "prior", "--out", tmp_path / "run", "--config", config], capsys)
+    assert_clear_error(code, err, str(config), "line 4", "key 'seed' is given twice in one mapping (first on line 2)")
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.fault("config files", expect="result")
+def test_a_merged_key_may_still_be_overridden():
+    from langnav.config import parse_yaml
+
+    assert parse_yaml("base: &b {seed: 1, threads: 1}\ntrain:\n  <<: *b\n  seed: 2\n", "x")["train"] == {"seed": 2, "threads": 1}
+    assert parse_yaml("a: &x {<<: {k: 1}, k: 2}\nb: *x\n", "x") == {"a": {"k": 2}, "b": {"k": 2}}

@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 
-from langnav.config import MAX_EPISODES, PosFloat, Range, Seed
+from langnav.config import MAX_EPISODES, Range, Seed
 from langnav.errors import LangnavError
 from langnav.tasks.objectnav.episodes import ObjectNavEpisode
 from langnav.tasks.objectnav.semantics import CONVERSIONS
@@ -106,8 +106,9 @@ class VerifierDataConfig:
     positives: Literal["matched", "stops"] = "matched"
     """``matched`` — views showing the target, drawn per negative from its house and category;
     ``stops`` — the final observations of the agent's successful episodes (module docstring)."""
-    positives_per_negative: PosFloat = 1.0
-    """``matched``: positives drawn per negative."""
+    positives_per_negative: Annotated[float, Range(gt=0, le=100)] = 1.0
+    """``matched``: positives drawn per negative (at most 100: the draw makes that many permutations
+    of the negatives)."""
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
     """Share of the training houses' examples held out as ``val_seen``."""
     seed: Seed = 0

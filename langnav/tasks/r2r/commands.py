@@ -199,6 +199,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     if args.success_radius is not None:
         cfg.task.success_radius = config.success_radius
     task = R2RFollowerTask(cfg)
+    task.check_outputs({"--metrics": args.metrics, "--results": args.results})  # never over a file the run reads
     if args.r2r_dir:
         file = args.r2r_dir / f"R2R_{args.split}.json"
         if not file.exists():

@@ -23,6 +23,8 @@ ROOM_SIDE_M = (0.5, 100.0)
 a 1 KB table of 3 km bedrooms would not finish (the shipped rooms are 1.8 to 6 m)."""
 MAX_ROOMS_PER_FLOOR = 64
 """Most rooms a floor lists (required and optional; the shipped floors list 11 and 10)."""
+MAX_SIZE_SCALE = 10.0
+"""Largest size word scale (``sizes``; the shipped ``large`` is 1.3): sizes are multiplied by it."""
 MAX_OBJECTS_PER_ROOM = 1000
 """Most objects a room type may hold: the sum of its categories' max counts (the shipped kitchen's is 40)."""
 
@@ -122,12 +124,14 @@ def _value_fault(p: Priors) -> str | None:
     for c in p.categories.values():
         if not (_finite(c.size) and c.size > 0 and _finite(c.height) and c.height >= 0):
             return f"categories.{c.name}: size {c.size:g} must be > 0 and height {c.height:g} >= 0 (m), both finite"
+        if c.size > ROOM_SIDE_M[1] or c.height > ROOM_SIDE_M[1]:
+            return f"categories.{c.name}: size {c.size:g} and height {c.height:g} must be at most {ROOM_SIDE_M[1]:g} m (the longest room side)"
     for name, rgb in p.colours.items():
         if len(rgb) != 3 or not all(0 <= x <= 255 for x in rgb):
             return f"colours.{name}: {list(rgb)} is not three values in 0..255"
     for name, scale in p.sizes.items():
-        if not (_finite(scale) and scale > 0):
-            return f"sizes.{name}: scale {scale:g} must be a finite number > 0"
+        if not (_finite(scale) and 0 < scale <= MAX_SIZE_SCALE):
+            return f"sizes.{name}: scale {scale:g} must be a finite number in (0, {MAX_SIZE_SCALE:g}]"
     return None
 
 
