@@ -438,3 +438,12 @@ def test_a_merged_key_may_still_be_overridden():
 
     assert parse_yaml("base: &b {seed: 1, threads: 1}\ntrain:\n  <<: *b\n  seed: 2\n", "x")["train"] == {"seed": 2, "threads": 1}
     assert parse_yaml("a: &x {<<: {k: 1}, k: 2}\nb: *x\n", "x") == {"a": {"k": 2}, "b": {"k": 2}}
+
+
+@pytest.mark.fault(UNREAD, expect="error")
+def test_eval_r2r_connectivity_with_a_checkpoint_but_no_r2r_dir_is_refused(tmp_path, capsys):
+    """Without ``--r2r-dir`` a checkpoint is evaluated on its run's own world: ``--connectivity`` would be ignored."""
+    ckpt = tmp_path / "best.pt"
+    ckpt.write_bytes(b"never read")
+    code, _, err = run_cli(["eval", "r2r", "--checkpoint", ckpt, "--split", "val_seen", "--connectivity", tmp_path], capsys)
+    assert_clear_error(code, err, "--connectivity", "--checkpoint", "--r2r-dir")

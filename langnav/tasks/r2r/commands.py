@@ -156,6 +156,8 @@ def check_flags(args: argparse.Namespace) -> None:
     for dest, flag, other, other_flag in EXCLUDES:
         if given(dest) and given(other):
             raise LangnavError(f"{flag} is not used with {other_flag}")
+    if given("checkpoint") and given("connectivity") and not given("r2r_dir"):
+        raise LangnavError("--connectivity with --checkpoint is read only with --r2r-dir (without it the run's own world and episodes are used)")
     lambda_sweep(args.lambda_sweep)
     if args.metrics:
         check_writable(args.metrics)
