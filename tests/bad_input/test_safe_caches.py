@@ -294,13 +294,9 @@ def test_a_pickle_inside_an_npz_at_the_cache_is_never_run(setting, tmp_path: Pat
 
 
 # ----- the same through `langnav train verifier`, on a tiny agent ----------------------------------------
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
-STAGE = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 16}}]"
+from tests.bad_input.test_verifier_input import STAGE, TINY, sets  # noqa: E402  (the verifier suite's tiny agent)
+
 VERIFIER = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 20}]"]
-
-
-def sets(items: list[str]) -> list[str]:
-    return [x for kv in items for x in ("--set", kv)]
 
 
 @pytest.fixture(scope="module")
