@@ -25,7 +25,7 @@ import dataclasses
 import importlib
 import json
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -181,12 +181,16 @@ class Task(ABC):
             self._input_digests = record(self.input_files())
         return self._input_digests
 
-    def check_inputs(self, extra: Any, file: str) -> None:
+    def check_inputs(self, extra: Any, file: str, *, replaced: Iterable[str] = (), keep: Iterable[str] | None = None) -> None:
         """Raise when an input recorded in a checkpoint's ``extra`` is missing or has another
-        SHA-256 now (checkpoints written before digests pass)."""
+        SHA-256 now (checkpoints written before digests pass). An evaluation that reads some of
+        them from flags instead checks the rest: every input but those ``replaced`` (or only those
+        in ``keep``)."""
         from langnav.digests import check
 
-        check(extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None, self.input_files(), where=file)
+        skip, only = set(replaced), None if keep is None else set(keep)
+        files = {k: p for k, p in self.input_files().items() if k not in skip and (only is None or k in only)}
+        check(extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None, files, where=file)
 
     def check_outputs(self, outputs: Mapping[str, Any], inputs: Mapping[str, Any] | None = None) -> None:
         """Refuse outputs that name one of :meth:`input_files` (a folder: the files directly in

@@ -212,13 +212,13 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
             raise LangnavError("--r2r-dir needs --connectivity DIR")
         # Read here of the run's own inputs: its graphs and features unless a flag replaces them, and
         # its word vectors (the model is built with them before its weights are loaded).
-        check_recorded_inputs(task, ckpt, args.checkpoint, keep={"data.connectivity", "data.features", "text.embeddings"}, replaced=_replaced(args))
+        task.check_inputs(ckpt.get("extra"), str(args.checkpoint), keep={"data.connectivity", "data.features", "text.embeddings"}, replaced=_replaced(args))
         task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.data.features, split=args.split)
         source = str(file)
     else:
         # The run's world, episodes and augmented data are read as it trained (the vocabulary comes
         # from the checkpoint, so text.vocab is not); its features unless --features replaces them.
-        check_recorded_inputs(task, ckpt, args.checkpoint, replaced={"text.vocab", *(["data.features"] if args.features else [])})
+        task.check_inputs(ckpt.get("extra"), str(args.checkpoint), replaced={"text.vocab", *(["data.features"] if args.features else [])})
         if args.features:
             cfg.data.features = str(args.features)
         task.setup(None, splits=[args.split], tokenizer=tokenizer)
@@ -265,20 +265,6 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
 def _replaced(args: argparse.Namespace) -> set[str]:
     """The run's recorded inputs that ``--connectivity`` and ``--features`` replace (with ``--r2r-dir``)."""
     return {key for key, flag in (("data.connectivity", args.connectivity), ("data.features", args.features)) if flag}
-
-
-def check_recorded_inputs(task, ckpt: dict, checkpoint: str | Path, *, replaced: set[str] = frozenset(), keep: set[str] | None = None) -> None:
-    """The run's recorded inputs (``extra.input_files`` of ``ckpt``) that an evaluation still reads
-    from the run's config have the SHA-256 the run recorded (:func:`langnav.digests.check`): every
-    input of ``task`` (or those of ``keep``) except those ``replaced`` by a flag. A changed or
-    missing one is an error naming the checkpoint, the key and the file."""
-    from collections.abc import Mapping
-
-    from langnav.digests import check
-
-    extra = ckpt.get("extra")
-    files = {k: p for k, p in task.input_files().items() if k not in replaced and (keep is None or k in keep)}
-    check(extra.get("input_files") if isinstance(extra, Mapping) else None, files, where=str(checkpoint))
 
 
 def _pragmatic(task, model, data, args: argparse.Namespace):

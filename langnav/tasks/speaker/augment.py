@@ -81,8 +81,6 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     """
     from tqdm import tqdm
 
-    from langnav.tasks.r2r.commands import check_recorded_inputs
-
     validate(config)
     cfg, tokenizer, ckpt = load_speaker(checkpoint)
     if connectivity:
@@ -93,7 +91,7 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     # The run's own inputs that are read here: all but those the arguments replace (and the
     # vocabulary file: the checkpoint carries it).
     replaced = {k for k in task.input_files() if (connectivity and k == "data.connectivity") or (r2r_dir and k.startswith("data.r2r_dir/"))}
-    check_recorded_inputs(task, ckpt, checkpoint, replaced={"text.vocab", *replaced})
+    task.check_inputs(ckpt.get("extra"), str(checkpoint), replaced={"text.vocab", *replaced})
     task.setup(None, splits=["train"], tokenizer=tokenizer)
     task.check_checkpoint(ckpt["extra"], str(checkpoint))
     model = task.build_model()

@@ -35,7 +35,6 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
     import torch
 
     from langnav.io import check_distinct, check_writable, make_parents, write_json
-    from langnav.tasks.r2r.commands import check_recorded_inputs
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
@@ -56,7 +55,7 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
         if fcfg.data.world != task.config.data.world:
             raise LangnavError(f"{args.follower}: a follower of the {fcfg.data.world} world cannot walk {task.config.data.world} routes")
         ftask = R2RFollowerTask(fcfg)
-        check_recorded_inputs(ftask, fckpt, args.follower, replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
+        ftask.check_inputs(fckpt.get("extra"), str(args.follower), replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
         ftask.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor one the follower run reads
         ftask.setup(None, splits=splits, tokenizer=ftok)
         ftask.check_checkpoint(fckpt["extra"], str(args.follower))
