@@ -181,8 +181,8 @@ def naive_steps_per_s(world, batch: int, rng: np.random.Generator, clock: Stopwa
 def score_time(world, rng: np.random.Generator, num: int = 2349) -> tuple[float, str]:
     """Seconds to validate and score ``num`` random-agent trajectories with every metric."""
     from langnav.tasks.r2r.baselines import run_baseline
-    from langnav.tasks.r2r.dataset import load_r2r
-    from langnav.tasks.r2r.evaluate import evaluate_results
+    from langnav.tasks.kit.episodes import load_r2r
+    from langnav.tasks.kit.evaluate import evaluate_results
     from langnav.tasks.r2r.synthetic import routes_to_episodes
     from langnav.world.routes import sample_routes
 

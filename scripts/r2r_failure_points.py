@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from langnav.tasks.r2r.dataset import episode_indices, load_r2r
-from langnav.tasks.r2r.results import check_trajectories, load_results, match_results
+from langnav.tasks.kit.episodes import episode_indices, load_r2r
+from langnav.tasks.kit.results import check_trajectories, load_results, match_results
 from langnav.world.connectivity import load_world
 
 

@@ -34,8 +34,8 @@ from scipy.stats import bootstrap
 from langnav.env.known_graph import PairTable
 from langnav.env.seen_beyond import SeenPairTable
 from langnav.features.geometry import GeometryFeatures
-from langnav.tasks.r2r.dataset import episode_indices, load_r2r
-from langnav.tasks.r2r.follower_task import heldout_scans
+from langnav.tasks.kit.episodes import episode_indices, load_r2r
+from langnav.tasks.kit.route_data import heldout_scans
 from langnav.world.connectivity import load_world
 from langnav.world.geometry import view_index
 

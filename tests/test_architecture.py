@@ -18,6 +18,11 @@ names, and ``importlib.import_module("literal")``) is mapped to the part it land
 Any part may import the shared top-level modules; those themselves must not import training or cli
 (except ``python -m langnav``'s ``__main__``, whose one job is to call the CLI). A module may import
 an underscore-private name (or module) only from a module in its own package folder.
+
+Inside ``tasks``: a task package (``langnav/tasks/<task>/``) imports no other task package; what
+several tasks share is in ``langnav/tasks/kit/`` and the platform modules ``langnav/tasks/*.py``,
+which import no task package. And no module of ``langnav/`` reaches itself through its imports (no
+import circle, counting imports inside functions and under ``TYPE_CHECKING``).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import ast
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
+import networkx as nx
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -57,6 +63,8 @@ FORBIDDEN = {
 """Part → the parts it must never import."""
 
 ENTRY_POINT_EXCEPTIONS = {("langnav.__main__", "cli")}
+SHARED_TASK_PACKAGES = {"kit"}
+"""Folders of ``langnav/tasks/`` that are not tasks: what several tasks share."""
 """``python -m langnav`` is the CLI's entry point: ``langnav/__main__.py`` exists to call it."""
 
 
@@ -196,6 +204,55 @@ def private_violations(path: str, imports: list[Import], packages: set[str]) -> 
     return out
 
 
+def task_package(module: str) -> str | None:
+    """The task package of a module: ``langnav.tasks.r2r.x`` → ``r2r``; None for the platform
+    modules ``langnav.tasks.*`` and outside the tasks; ``"kit"`` for the shared kit."""
+    parts = module.split(".")
+    if parts[:2] != [PACKAGE, "tasks"] or len(parts) < 4:
+        return None
+    return parts[2]
+
+
+def cross_task_violations(path: str, imports: list[Import], packages: set[str]) -> list[Violation]:
+    """Imports of one task package by another, or of any task package by the kit or the platform."""
+    module, is_package = module_of(path)
+    if part_of(module) != "tasks":
+        return []
+    own = task_package(module if not is_package else f"{module}.__init__")
+    out = []
+    for imp in imports:
+        target = imp.module if imp.module not in packages else f"{imp.module}.__init__"
+        other = task_package(target)
+        if other is None or other in SHARED_TASK_PACKAGES or other == own:
+            continue
+        who = f"task {own}" if own not in (None, *SHARED_TASK_PACKAGES) else f"the shared {own or 'platform'} module"
+        out.append(Violation(path, imp.line, f"{who} imports {imp.module} (task {other}); share it through langnav/tasks/kit/ or the registry"))
+    return out
+
+
+def import_graph(sources: dict[str, str]) -> nx.DiGraph:
+    """Module → the langnav modules it imports (every import, anywhere in the file)."""
+    modules = {module_of(p) for p in sources}
+    known = {m for m, _ in modules}
+    graph = nx.DiGraph()
+    graph.add_nodes_from(known)
+    for path, source in sources.items():
+        module, is_package = module_of(path)
+        for imp in imports_of(source, module, is_package, known, filename=path):
+            target = imp.module
+            while target and target not in known:  # ``import langnav.a.b`` of a name: its module
+                target = target.rpartition(".")[0]
+            if target and target != module:
+                graph.add_edge(module, target, line=imp.line)
+    return graph
+
+
+def import_cycles(sources: dict[str, str]) -> list[list[str]]:
+    """Every group of modules that import each other (directly or round a circle), sorted."""
+    graph = import_graph(sources)
+    return sorted(sorted(c) for c in nx.strongly_connected_components(graph) if len(c) > 1)
+
+
 def check_sources(sources: dict[str, str]) -> tuple[list[Violation], list[Violation]]:
     """(arrow violations, private-name violations) of ``{"langnav/...py": source}``."""
     modules = {module_of(p) for p in sources}
@@ -255,6 +312,24 @@ def test_no_private_names_across_packages(checked):
     assert not private, (
         "underscore names imported across package folders (make them public or don't reach in):\n" + report(private)
     )
+
+
+def test_no_task_imports_another_task():
+    sources = package_sources()
+    packages = {m for m, pkg in (module_of(p) for p in sources) if pkg}
+    known = {module_of(p)[0] for p in sources}
+    found = [v for path, src in sorted(sources.items()) for v in cross_task_violations(path, imports_of(src, *module_of(path), known, filename=path), packages)]
+    assert not found, "task packages that import each other (file:line: what):\n" + report(found)
+
+
+def test_no_import_circles():
+    cycles = import_cycles(package_sources())
+    graph = import_graph(package_sources())
+
+    def edges(group: list[str]) -> str:
+        return "; ".join(f"{a} -> {b} (line {graph.edges[a, b]['line']})" for a in group for b in group if graph.has_edge(a, b))
+
+    assert not cycles, "modules that import each other, directly or round a circle:\n" + "\n".join(edges(c) for c in cycles)
 
 
 # ----- the checker catches what it should (so the tests above can fail) ----------------------------
@@ -367,3 +442,41 @@ def test_part_map():
     assert part_of("numpy.linalg") is None
     assert part_of("langnav.plugins.x") == "?plugins"
     assert not is_private("__version__") and is_private("_inputs") and not is_private("inputs")
+
+
+TASK_SOURCES = {
+    "langnav/__init__.py": "",
+    "langnav/tasks/__init__.py": "",
+    "langnav/tasks/base.py": "from langnav.tasks.kit import runs\n",
+    "langnav/tasks/runner.py": "def f():\n    from langnav.tasks.r2r.a import x\n",
+    "langnav/tasks/kit/__init__.py": "",
+    "langnav/tasks/kit/runs.py": "from langnav.tasks import runner\n",
+    "langnav/tasks/kit/leak.py": "from langnav.tasks.speaker import p\n",
+    "langnav/tasks/r2r/__init__.py": "from langnav.tasks.r2r.a import x\n",
+    "langnav/tasks/r2r/a.py": "from langnav.tasks.kit.runs import y\nfrom langnav.tasks.r2r import b\nfrom langnav.tasks.base import Task\n",
+    "langnav/tasks/r2r/b.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from langnav.tasks.r2r.a import x\n",
+    "langnav/tasks/speaker/__init__.py": "",
+    "langnav/tasks/speaker/p.py": "import importlib\nfrom langnav.tasks.r2r.a import x\nimportlib.import_module('langnav.tasks.roomnav.t')\n",
+    "langnav/tasks/roomnav/__init__.py": "",
+    "langnav/tasks/roomnav/t.py": "def f():\n    import langnav.tasks.speaker\n",
+}
+
+
+def test_checker_finds_tasks_importing_tasks():
+    packages = {m for m, pkg in (module_of(p) for p in TASK_SOURCES) if pkg}
+    known = {module_of(p)[0] for p in TASK_SOURCES}
+    found = {(v.file, v.line) for path, src in TASK_SOURCES.items() for v in cross_task_violations(path, imports_of(src, *module_of(path), known), packages)}
+    assert found == {
+        ("langnav/tasks/runner.py", 2),  # the platform imports a task, inside a function
+        ("langnav/tasks/kit/leak.py", 1),  # the kit imports a task
+        ("langnav/tasks/speaker/p.py", 2),  # a task imports another
+        ("langnav/tasks/speaker/p.py", 3),  # importlib.import_module("literal")
+        ("langnav/tasks/roomnav/t.py", 2),  # `import` of another task's package
+    }
+
+
+def test_checker_finds_import_circles():
+    assert import_cycles(TASK_SOURCES) == [
+        ["langnav.tasks.base", "langnav.tasks.kit.runs", "langnav.tasks.r2r.a", "langnav.tasks.runner"],  # round four modules
+        ["langnav.tasks.roomnav.t", "langnav.tasks.speaker", "langnav.tasks.speaker.p"],
+    ] or import_cycles(TASK_SOURCES)

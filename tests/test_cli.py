@@ -14,7 +14,7 @@ import pytest
 
 from langnav.cli.main import main
 from langnav.tasks.metrics import SUMMARY_KEYS
-from langnav.tasks.r2r.dataset import write_r2r
+from langnav.tasks.kit.episodes import write_r2r
 from langnav.world import write_connectivity
 from langnav.world.generated import random_world
 from langnav.world.routes import sample_routes

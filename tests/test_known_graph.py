@@ -11,7 +11,8 @@ import torch
 from langnav.env import BatchNavEnv, EnvConfig
 from langnav.env.graph_map import GraphMapEnv
 from langnav.env.known_graph import BEYOND_DIM, NEAR_M, PairTable, beyond_features, neighbour_beyond_table
-from langnav.tasks.r2r.follower_task import R2RFollowerTask, follower_inputs
+from langnav.tasks.kit.model_inputs import follower_inputs
+from langnav.tasks.r2r.follower_task import R2RFollowerTask
 from langnav.world import World
 from langnav.world.generated import random_world
 from tests.test_env import make_world

@@ -343,3 +343,16 @@ def test_vectorised_matches_naive_on_random_graphs(seed: int) -> None:
     # The random set must exercise both outcomes, or the comparison proves little.
     assert 0 < got["SR"].sum() < len(refs)
     assert np.ptp(got["nDTW"]) > 0.1
+
+
+def test_one_spl_convention_for_every_task():
+    from langnav.tasks.measures import path_weight, soft_spl, spl
+
+    shortest = np.array([4.0, 4.0, 0.0, 0.0, 4.0])
+    walked = np.array([8.0, 2.0, 0.0, 3.0, 8.0])
+    success = np.array([True, True, True, True, False])
+    np.testing.assert_array_equal(path_weight(shortest, walked), [0.5, 1.0, 1.0, 0.0, 0.5])  # l = L = 0 weighs 1
+    np.testing.assert_array_equal(spl(success, shortest, walked), [0.5, 1.0, 1.0, 0.0, 0.0])  # a failure is 0
+    remaining = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(soft_spl(success, shortest, walked, remaining), [0.5, 1.0, 1.0, 1.0, 0.375])  # l = 0: success
+    assert spl(np.array([False]), np.array([np.inf]), np.array([5.0]))[0] == 0.0  # an unreachable goal, no NaN

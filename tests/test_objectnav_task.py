@@ -9,7 +9,7 @@ import pytest
 
 from langnav.cli.main import main
 from langnav.config import apply_overrides, parse_set
-from langnav.tasks.objectnav.task import RECIPES, REWARD_TERMS, ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.task import RECIPES, SEARCH_TERMS, ObjectNavConfig, ObjectNavTask
 
 TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
 
@@ -66,7 +66,7 @@ def test_explore_till_seen_switches_from_exploring_to_progress(task: ObjectNavTa
             assert terms["goal_seen"][0] == 1.0
         elif seen_at is not None and k > seen_at:
             assert terms["goal_seen"][0] == 0.0
-    assert set(RECIPES["explore_till_seen"]) <= set(REWARD_TERMS)
+    assert set(RECIPES["explore_till_seen"]) <= set(SEARCH_TERMS)
 
 
 def test_tiny_ppo_run_and_eval_through_the_cli(tmp_path, capsys) -> None:

@@ -17,7 +17,7 @@ import pytest
 
 from langnav.cli.main import main
 from langnav.errors import LangnavError
-from langnav.tasks.measures import REWARD_TERMS, StepMeasures, StopWithin, rewards
+from langnav.tasks.measures import GOAL_TERMS, REWARD_TERMS, StepMeasures, StopWithin, rewards
 from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
 
 TORCHRUN = str(Path(sys.executable).with_name("torchrun"))
@@ -47,7 +47,9 @@ def test_reward_terms_are_named_weighted_and_checked():
     np.testing.assert_allclose(total, [1.0 - 0.01, 2.5 - 0.01])
     with pytest.raises(LangnavError) as info:
         rewards({"progress": 1.0}, ms)
-    assert "unknown reward term 'progress'" in str(info.value) and all(k in str(info.value) for k in REWARD_TERMS)
+    assert "unknown reward term 'progress'" in str(info.value) and all(k in str(info.value) for k in GOAL_TERMS)  # the terms a goal task offers
+    assert set(GOAL_TERMS) < set(REWARD_TERMS)  # one registry: object search's and the follower's terms are in it too
+    np.testing.assert_allclose(rewards({"progress": 1.0}, ms, terms=("progress",))[0], [1.0, 0.0])
 
 
 def test_unknown_reward_term_fails_before_anything_is_written(tmp_path: Path, capsys):

@@ -12,10 +12,10 @@ import pytest
 from langnav.errors import DataError, LangnavError
 from langnav.tasks.metrics import SUMMARY_KEYS
 from langnav.tasks.r2r.baselines import AGENTS, run_baseline
-from langnav.tasks.r2r.config import R2RTaskConfig
-from langnav.tasks.r2r.dataset import episode_indices, load_r2r, write_r2r
-from langnav.tasks.r2r.evaluate import evaluate_results, format_table
-from langnav.tasks.r2r.results import check_trajectories, load_results, match_results, write_results
+from langnav.tasks.kit.route_config import R2RTaskConfig
+from langnav.tasks.kit.episodes import episode_indices, load_r2r, write_r2r
+from langnav.tasks.kit.evaluate import evaluate_results, format_table
+from langnav.tasks.kit.results import check_trajectories, load_results, match_results, write_results
 from langnav.world import World, load_world
 from langnav.world.generated import random_world
 from langnav.world.routes import sample_routes

@@ -195,7 +195,7 @@ def test_graph_map_follower_walks_every_metre(graph_map_task):
 
 
 def test_graph_map_inputs_use_the_view_a_node_was_seen_in(graph_map_task):
-    from langnav.tasks.r2r.follower_task import follower_inputs
+    from langnav.tasks.kit.model_inputs import follower_inputs
 
     task = graph_map_task
     obs = task.env.reset(task.splits["train"].starts[:4], task.splits["train"].headings[:4])

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from langnav.cli.repl import HELP, Session, run_repl
+from langnav.cli.repl import run_repl
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+from langnav.tasks.r2r.repl import HELP, FollowerSession
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
 
@@ -147,11 +148,11 @@ def test_repl_missing_checkpoint_exits_2(tmp_path: Path):
 
 # ----- Session.handle --------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def session(checkpoint: Path) -> Session:
-    return Session(repl_args(checkpoint), out=io.StringIO())
+def session(checkpoint: Path) -> FollowerSession:
+    return FollowerSession(repl_args(checkpoint), out=io.StringIO())
 
 
-def test_handle_commands(session: Session):
+def test_handle_commands(session: FollowerSession):
     session.reset()
     assert session.handle("") == ""
     assert session.handle("   \n") == ""
@@ -162,7 +163,7 @@ def test_handle_commands(session: Session):
     assert session.handle(":nope") == "unknown command :nope; type :help"
 
 
-def test_handle_where_lists_every_neighbour(session: Session):
+def test_handle_where_lists_every_neighbour(session: FollowerSession):
     session.reset()
     text = session.handle(":where")
     lines = text.splitlines()
@@ -175,7 +176,7 @@ def test_handle_where_lists_every_neighbour(session: Session):
         assert re.match(rf"  {k}\. \d+\.\d m (ahead|left|right|behind) \([+-]\d+°, [a-z ]+\)$", line), line
 
 
-def test_handle_instruction_moves_the_agent(session: Session):
+def test_handle_instruction_moves_the_agent(session: FollowerSession):
     session.reset()
     out = session.handle("walk out of the room and go down the hallway, then stop.")
     assert out.splitlines()[-1].startswith("stopped at ")
@@ -195,7 +196,7 @@ def test_handle_instruction_moves_the_agent(session: Session):
     assert session.trajectory == first
 
 
-def test_handle_reset_and_map(session: Session, tmp_path: Path):
+def test_handle_reset_and_map(session: FollowerSession, tmp_path: Path):
     session.handle("turn left and walk into the kitchen")
     reply = session.handle(":reset")
     assert reply.startswith("back at the start\nat viewpoint")

@@ -21,7 +21,7 @@ import torch
 from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.cli.main import main
 from langnav.cli.repl import run_repl
-from langnav.cli.repl_objectnav import HELP, ObjectNavSession, named_categories, plural
+from langnav.tasks.objectnav.repl import HELP, ObjectNavSession, named_categories, plural
 from langnav.errors import LangnavError
 from langnav.features.procedural import ProceduralFeatures
 from langnav.tasks.objectnav.detector import true_detections
@@ -321,7 +321,7 @@ def test_house_lists_and_switches_houses(checkpoint: Path, session: ObjectNavSes
 def test_map_draws_the_path_the_instances_and_the_success_viewpoints(checkpoint: Path, session: ObjectNavSession, tmp_path: Path):
     import cv2
 
-    from langnav.cli import repl_objectnav
+    from langnav.tasks.objectnav import repl as repl_objectnav
 
     plain, searched = tmp_path / "plain.png", tmp_path / "searched.png"
     goal = session.findable()[0]
@@ -364,20 +364,22 @@ def test_help_where_and_pose_commands(checkpoint: Path, session: ObjectNavSessio
 # ----- wrong checkpoints and options --------------------------------------------------------------------
 @pytest.mark.parametrize(
     "held, hint",
-    [("r2r", "; run a follower without --task"), ("roomnav", "; run it with --task roomnav"), ("refexp", "; run it with --task refexp"), ("pointnav", "")],
+    [("r2r", "; run it with --task r2r"), ("roomnav", "; run it with --task roomnav"), ("refexp", "; run it with --task refexp"), ("pointnav", "; langnav repl has no session for it (sessions: objectnav, r2r, refexp, roomnav)")],
 )
 def test_another_task_checkpoint_with_task_objectnav_is_one_clear_error(tmp_path: Path, capsys, held: str, hint: str):
     fake = tmp_path / f"{held}.pt"
     save_checkpoint(fake, {"task": held, "model": {}, "config": {}, "extra": {}})
     assert main(["repl", "--task", "objectnav", "--checkpoint", str(fake)]) == 2
-    assert capsys.readouterr().err == f"langnav: error: {fake}: not an object-search checkpoint: it holds a {held!r} model{hint}\n"
+    assert capsys.readouterr().err == f"langnav: error: {fake}: not an object-search agent checkpoint: it holds a {held!r} model{hint}\n"
 
 
 def test_an_objectnav_checkpoint_with_another_task_is_one_clear_error_with_the_hint(checkpoint: Path, capsys):
-    assert main(["repl", "--checkpoint", str(checkpoint)]) == 2
-    assert capsys.readouterr().err == f"langnav: error: {checkpoint}: not an R2R follower checkpoint (task objectnav); run an object-search checkpoint with --task objectnav\n"
+    assert main(["repl", "--checkpoint", str(checkpoint)]) == 0  # without --task its own session (stdin is closed under pytest: the loop ends)
+    assert "\nthis house has: " in capsys.readouterr().out
+    assert main(["repl", "--task", "r2r", "--checkpoint", str(checkpoint)]) == 2
+    assert capsys.readouterr().err == f"langnav: error: {checkpoint}: not an R2R follower checkpoint: it holds a 'objectnav' model; run it with --task objectnav\n"
     assert main(["repl", "--task", "roomnav", "--checkpoint", str(checkpoint)]) == 2
-    assert capsys.readouterr().err == f"langnav: error: {checkpoint}: not a RoomNav checkpoint: it holds a 'objectnav' model; run it with --task objectnav\n"
+    assert capsys.readouterr().err == f"langnav: error: {checkpoint}: not a RoomNav navigator checkpoint: it holds a 'objectnav' model; run it with --task objectnav\n"
     assert main(["repl", "--task", "refexp", "--checkpoint", str(checkpoint)]) == 2
     err = capsys.readouterr().err
     assert err.endswith("it holds a 'objectnav' model; run it with --task objectnav\n") and err.count("\n") == 1
@@ -393,7 +395,7 @@ def test_weights_of_another_input_layout_are_one_clear_error(checkpoint: Path, t
         ObjectNavSession(repl_args(other))
 
 
-def test_options_of_other_tasks_are_refused_and_house_and_start_pick_the_pose(checkpoint: Path, session: ObjectNavSession, capsys):
+def test_options_of_other_tasks_are_refused_and_house_and_start_pick_the_pose(checkpoint: Path, session: ObjectNavSession, tmp_path: Path, capsys):
     with pytest.raises(LangnavError, match=r"--connectivity is for real scans"):
         ObjectNavSession(repl_args(checkpoint, connectivity=Path("conn"), scan="x"))
     with pytest.raises(LangnavError, match=r"pick one with --house NAME"):
@@ -401,7 +403,11 @@ def test_options_of_other_tasks_are_refused_and_house_and_start_pick_the_pose(ch
     with pytest.raises(LangnavError, match=r"^--house: no house of this checkpoint is called 'nowhere'; its houses: "):
         ObjectNavSession(repl_args(checkpoint, house="nowhere"))
     assert main(["repl", "--checkpoint", str(checkpoint), "--house", "x"]) == 2
-    assert "--house picks a house of an object-search checkpoint" in capsys.readouterr().err
+    assert capsys.readouterr().err.startswith("langnav: error: --house: no house of this checkpoint is called 'x'; its houses: ")
+    follower = tmp_path / "follower.pt"
+    save_checkpoint(follower, {"task": "r2r", "model": {}, "config": {}, "extra": {}})
+    assert main(["repl", "--checkpoint", str(follower), "--house", "x"]) == 2
+    assert capsys.readouterr().err == "langnav: error: --house is read with an object-search agent checkpoint (--task objectnav); this is an R2R follower checkpoint (--task r2r), which does not read it\n"
     test_house = next(n for n in session.houses if session.split_of[n] == "test")
     scan = session.task.world.scan(test_house)
     other = ObjectNavSession(repl_args(checkpoint, house=test_house, start=str(scan.viewpoints[-1])))

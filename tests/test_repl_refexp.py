@@ -19,7 +19,7 @@ import torch
 from langnav.checkpoints import save_checkpoint
 from langnav.cli.main import main
 from langnav.cli.repl import run_repl
-from langnav.cli.repl_refexp import HELP, RefexpSession, image_side, unknown_note
+from langnav.tasks.refexp.repl import HELP, RefexpSession, image_side, unknown_note
 from langnav.errors import LangnavError
 from langnav.world.houses.perception import IMAGE_H, IMAGE_W
 from repl_recorder import Recorder
@@ -233,7 +233,7 @@ def test_pose_and_unknown_commands_are_one_line(session: RefexpSession):
 
 
 # ----- wrong checkpoints and options -----------------------------------------------------------------
-@pytest.mark.parametrize(("held", "hint"), [("roomnav", "; run it with --task roomnav"), ("r2r", "; run a follower without --task")])
+@pytest.mark.parametrize(("held", "hint"), [("roomnav", "; run it with --task roomnav"), ("r2r", "; run it with --task r2r")])
 def test_another_task_checkpoint_with_task_refexp_is_one_clear_error(tmp_path: Path, capsys, held: str, hint: str):
     fake = tmp_path / f"{held}.pt"
     save_checkpoint(fake, {"task": held, "model": {}, "config": {}, "extra": {}})
@@ -242,10 +242,10 @@ def test_another_task_checkpoint_with_task_refexp_is_one_clear_error(tmp_path: P
     assert err == f"langnav: error: {fake}: not a referring-expression listener checkpoint: it holds a {held!r} model{hint}\n"
 
 
-def test_a_listener_checkpoint_without_task_refexp_is_one_clear_error(checkpoint: Path, capsys):
-    assert main(["repl", "--checkpoint", str(checkpoint)]) == 2
-    err = capsys.readouterr().err
-    assert err == f"langnav: error: {checkpoint}: not an R2R follower checkpoint (task refexp); run a listener checkpoint with --task refexp\n"
+def test_without_task_a_listener_checkpoint_opens_the_listener_session(checkpoint: Path, capsys):
+    assert main(["repl", "--checkpoint", str(checkpoint), "--house-seed", "1"]) == 0  # (stdin is closed under pytest: the loop ends)
+    out = capsys.readouterr().out
+    assert out.startswith("langnav repl") and "\nscene 1/" in out
 
 
 def test_real_scan_options_start_and_negative_seeds_are_refused(checkpoint: Path):

@@ -17,7 +17,7 @@ import torch
 from langnav.checkpoints import save_checkpoint
 from langnav.cli.main import main
 from langnav.cli.repl import run_repl
-from langnav.cli.repl_roomnav import HELP, RoomNavSession, named_room_type, named_room_types
+from langnav.tasks.roomnav.repl import HELP, RoomNavSession, named_room_type, named_room_types
 from langnav.errors import LangnavError
 from langnav.world.houses.priors import load_priors
 from repl_recorder import Recorder
@@ -174,14 +174,16 @@ def test_a_follower_checkpoint_with_task_roomnav_is_one_clear_error(tmp_path: Pa
     save_checkpoint(fake, {"task": "r2r", "model": {}, "config": {}, "extra": {}})
     assert main(["repl", "--task", "roomnav", "--checkpoint", str(fake)]) == 2
     err = capsys.readouterr().err
-    assert err == f"langnav: error: {fake}: not a RoomNav checkpoint: it holds a 'r2r' model; run a follower without --task roomnav\n"
+    assert err == f"langnav: error: {fake}: not a RoomNav navigator checkpoint: it holds a 'r2r' model; run it with --task r2r\n"
 
 
-def test_a_roomnav_checkpoint_without_task_roomnav_is_one_clear_error(checkpoint: Path, capsys):
-    assert main(["repl", "--checkpoint", str(checkpoint)]) == 2
+def test_without_task_a_roomnav_checkpoint_opens_the_roomnav_session(checkpoint: Path, capsys):
+    assert main(["repl", "--checkpoint", str(checkpoint), "--house-seed", "1"]) == 0  # (stdin is closed under pytest: the loop ends)
+    out = capsys.readouterr().out
+    assert out.startswith("langnav repl") and "\nthis house has: " in out
+    assert main(["repl", "--task", "roomnav", "--checkpoint", str(checkpoint), "--house", "x"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "Traceback" not in err
-    assert err == f"langnav: error: {checkpoint}: not an R2R follower checkpoint (task roomnav); run a RoomNav checkpoint with --task roomnav\n"
+    assert err == "langnav: error: --house is read with an object-search agent checkpoint (--task objectnav); this is a RoomNav navigator checkpoint (--task roomnav), which does not read it\n"
 
 
 def test_real_scan_options_are_refused(checkpoint: Path):

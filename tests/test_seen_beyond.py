@@ -12,7 +12,8 @@ from langnav.env import BatchNavEnv, EnvConfig
 from langnav.env.graph_map import GraphMapEnv
 from langnav.env.known_graph import BEYOND_DIM, PairTable, neighbour_beyond_table
 from langnav.env.seen_beyond import SLACK_M, SeenPairTable
-from langnav.tasks.r2r.follower_task import R2RFollowerTask, follower_inputs
+from langnav.tasks.kit.model_inputs import follower_inputs
+from langnav.tasks.r2r.follower_task import R2RFollowerTask
 from langnav.world import Scan, World
 from langnav.world.generated import random_world
 from tests.test_train_r2r import tiny_config

@@ -10,8 +10,8 @@ import pytest
 from langnav.cli.main import main
 from langnav.features import HDF5Features, ProceduralFeatures, TSVFeatures
 from langnav.tasks.r2r.baselines import run_baseline
-from langnav.tasks.r2r.dataset import load_r2r
-from langnav.tasks.r2r.evaluate import evaluate_results
+from langnav.tasks.kit.episodes import load_r2r
+from langnav.tasks.kit.evaluate import evaluate_results
 from langnav.world import load_world
 from langnav.world.houses.synth import SPLITS, SynthConfig, build, export
 
@@ -68,10 +68,10 @@ def test_export_round_trip(small, exported):
 
 def test_oracle_and_random_on_every_split(small):
     world = small.world
-    from langnav.tasks.r2r.follower_task import _episodes_from_items
+    from langnav.tasks.kit.episodes import episodes_from_items
 
     for split in SPLITS:
-        eps = _episodes_from_items(small.items[split])
+        eps = episodes_from_items(small.items[split])
         for agent, check in (("shortest", lambda m: m["SR"] == 1.0), ("random", lambda m: m["SR"] <= 0.2)):
             res = run_baseline(agent, world, eps, seed=0)
             metrics = evaluate_results(world, eps, res, success_radius=3.0).summary

@@ -21,9 +21,9 @@ from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.config import apply_overrides, load_yaml_overrides, to_dict
 from langnav.errors import LangnavError
 from langnav.tasks.r2r.baselines import run_baseline
-from langnav.tasks.r2r.evaluate import evaluate_results
+from langnav.tasks.kit.evaluate import evaluate_results
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask, load_follower
-from langnav.tasks.r2r.results import load_results
+from langnav.tasks.kit.results import load_results
 from langnav.text.vocab import Tokenizer, VocabularyMismatch
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig

@@ -11,8 +11,11 @@ from langnav.errors import LangnavError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``langnav`` argument parser with every subcommand."""
+    """The ``langnav`` argument parser with every subcommand: ``data``, ``eval``, ``train``, ``repl``
+    and the top-level commands the tasks declare (:mod:`langnav.tasks.commands`)."""
     from langnav.cli import data_cmd, eval_cmd, repl, train_cmd
+    from langnav.cli.declared import add_command
+    from langnav.tasks.commands import commands
 
     parser = argparse.ArgumentParser(prog="langnav", description="Language-conditioned navigation on navigation graphs.")
     parser.add_argument("--version", action="version", version=f"langnav {__version__}")
@@ -21,9 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     eval_cmd.add_parser(sub)
     train_cmd.add_parser(sub)
     repl.add_parser(sub)
-    from langnav.tasks.prior.task import add_parser as add_prior
-
-    add_prior(sub)
+    for command in commands(None):
+        add_command(sub, command)
     return parser
 
 

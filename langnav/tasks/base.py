@@ -119,6 +119,12 @@ class Task(ABC):
     """One line for ``langnav eval --help`` (default: evaluate a checkpoint)."""
     config_class: ClassVar[type] = type(None)
     """The task's config dataclass; its ``train`` field is a :class:`TrainConfig`."""
+    eval_commands: ClassVar[str] = ""
+    """Dotted name of the module that holds this task's ``langnav eval`` command, for a task whose
+    command needs more than the task (a report, another task's run): its functions
+    ``add_eval_options(parser)``, ``eval_setup(cls, args)`` and ``run_eval(args)``, where defined,
+    replace the defaults below. It is imported when the command runs, so the task module never
+    imports it (the command module imports the task, one way)."""
     option_rules: ClassVar[tuple[Any, ...]] = ()
     """Fields this task never reads or reads only when another is on (:mod:`langnav.config_rules`):
     setting one is an error naming both."""
@@ -279,8 +285,18 @@ class Task(ABC):
         return "\n".join(f"{split} (best checkpoint): {json.dumps(m)} -> {run_dir / 'metrics' / (split + '.json')}" for split, m in results.items())
 
     @classmethod
+    def eval_command(cls, name: str) -> Callable[..., Any] | None:
+        """The function ``name`` of the task's :attr:`eval_commands` module (None without one)."""
+        if not cls.eval_commands:
+            return None
+        return getattr(importlib.import_module(cls.eval_commands), name, None)
+
+    @classmethod
     def add_eval_options(cls, parser: Any) -> None:
         """Flags of ``langnav eval TASK`` (default: a checkpoint, splits and a metrics file)."""
+        custom = cls.eval_command("add_eval_options")
+        if custom is not None:
+            return custom(parser)
         parser.add_argument("--checkpoint", type=Path, required=True, help="checkpoint of a run of this task (RUN/checkpoints/best.pt)")
         parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default: the task's validation splits)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
@@ -293,6 +309,9 @@ class Task(ABC):
     def eval_setup(cls, args: Any) -> tuple[Task, Callable[[str], dict[str, float]]]:
         """What ``langnav eval TASK`` evaluates: the task, and the metrics of a split (default:
         the checkpoint's model, with the task's own eval flags applied)."""
+        custom = cls.eval_command("eval_setup")
+        if custom is not None:
+            return custom(cls, args)
         task, model = cls.from_checkpoint(args.checkpoint)
         task.apply_eval_options(args)
         return task, lambda split: task.evaluate(model, split)
@@ -306,6 +325,9 @@ class Task(ABC):
         from langnav.io import check_distinct, check_writable, make_parents, write_json
         from langnav.outdir import report_paths
 
+        custom = cls.eval_command("run_eval")
+        if custom is not None:
+            return int(custom(args) or 0)
         if args.metrics:
             check_writable(args.metrics)  # before the evaluation, not after
         outputs = {"--metrics": args.metrics, "--results": getattr(args, "results", None)}
@@ -335,27 +357,15 @@ class Task(ABC):
         return ckpt["config"]
 
     @classmethod
-    def from_checkpoint(cls, checkpoint: str | Path) -> tuple[Task, nn.Module]:
-        """The task set up from a checkpoint's config, with the trained model (eval mode)."""
-        from langnav.config import apply_overrides
-        from langnav.config_rules import saved_source
-
-        ckpt = load_checkpoint(checkpoint, cls.name)
-        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint)))
-        task.check_inputs(ckpt.get("extra"), str(checkpoint))  # before set-up reads them
+    def from_checkpoint(cls, checkpoint: str | Path, what: str | None = None) -> tuple[Task, nn.Module]:
+        """The task set up from a checkpoint's config, with the trained model (eval mode);
+        ``what`` names the kind of checkpoint in errors (:func:`load_run`)."""
+        run = load_run(checkpoint, cls, what)
+        task = run.task
+        task.check_inputs(run.extra, str(checkpoint))  # before set-up reads them
         task.setup(None)
-        task.check_checkpoint(ckpt.get("extra", {}), str(checkpoint))
-        model = task.build_model()
-        try:
-            model.load_state_dict(ckpt["model"])
-        except RuntimeError as err:  # missing, unexpected or differently shaped weights
-            lines = [x.strip() for x in str(err).strip().splitlines() if x.strip()]
-            raise LangnavError(
-                f"{checkpoint}: its weights do not fit the {cls.name} model its config builds ({lines[-1] if lines else type(err).__name__}); "
-                "it was saved by a version of langnav with other inputs or layers: retrain it"
-            ) from None
-        model.eval()
-        return task, model
+        task.check_checkpoint(run.extra, str(checkpoint))
+        return task, run.load_model(task.build_model())
 
 
 def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float], *, task: str = "task") -> tuple[torch.Tensor, dict[str, float]]:
@@ -387,6 +397,63 @@ def load_checkpoint(path: str | Path, task: str, what: str | None = None, *, res
     check_payload(ckpt, path, resume=resume, config=cls.config_class() if cls is not None else None)
     ckpt.setdefault("extra", {})  # optional in the format; readers index it
     return ckpt
+
+
+@dataclass
+class Run:
+    """A run's checkpoint, read and checked by :func:`load_run`: the task built from its saved
+    config (not set up: :meth:`Task.from_checkpoint` sets it up, a caller that needs only the
+    model restores what it needs from :attr:`extra`) and the raw checkpoint."""
+
+    path: Path
+    task: Task
+    checkpoint: dict[str, Any]
+
+    @property
+    def extra(self) -> dict[str, Any]:
+        """What the task stored beside the weights (:meth:`Task.checkpoint_extra`)."""
+        return self.checkpoint["extra"]
+
+    def tokenizer(self) -> Any:
+        """The run's vocabulary (a :class:`~langnav.text.vocab.Tokenizer`), checked against its hash."""
+        from langnav.text.vocab import Tokenizer
+
+        missing = [k for k in ("vocab", "vocab_hash") if k not in self.extra]  # their types: load_checkpoint
+        if missing:
+            raise LangnavError(f"{self.path}: damaged checkpoint: 'extra' lacks {' and '.join(repr(k) for k in missing)} (the run's vocabulary)")
+        try:
+            tokenizer = Tokenizer(self.extra["vocab"])
+        except LangnavError as err:
+            raise LangnavError(f"{self.path}: damaged checkpoint: its vocabulary: {err}") from None
+        tokenizer.check(self.extra["vocab_hash"], file=str(self.path))
+        return tokenizer
+
+    def load_model(self, model: nn.Module) -> nn.Module:
+        """``model`` (built by the task) with the run's weights, in eval mode; weights that do not
+        fit are an error naming the file."""
+        try:
+            model.load_state_dict(self.checkpoint["model"])
+        except RuntimeError as err:  # missing, unexpected or differently shaped weights
+            lines = [x.strip() for x in str(err).strip().splitlines() if x.strip()]
+            raise LangnavError(
+                f"{self.path}: its weights do not fit the {self.task.name} model its config builds ({lines[-1] if lines else type(err).__name__}); "
+                "it was saved by a version of langnav with other inputs or layers: retrain it"
+            ) from None
+        model.eval()
+        return model
+
+
+def load_run(checkpoint: str | Path, task: str | type[Task], what: str | None = None) -> Run:
+    """The one way to open a run's checkpoint: read safely and checked (:func:`load_checkpoint`;
+    ``what`` names the kind of checkpoint in errors), its saved config over today's defaults
+    (:meth:`Task.saved_config`), and the task built from it (:class:`Run`)."""
+    from langnav.config import apply_overrides
+    from langnav.config_rules import saved_source
+
+    cls = get_task(task) if isinstance(task, str) else task
+    ckpt = load_checkpoint(checkpoint, cls.name, what)
+    config = apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint))
+    return Run(Path(checkpoint), cls(config), ckpt)
 
 
 # ----- the registry --------------------------------------------------------------------------------

@@ -49,6 +49,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from langnav.tasks import measures
 from langnav.tasks.measures import StopWithin
 from langnav.world.world import World
 
@@ -116,10 +117,7 @@ def episode_metrics(
         sr = StopWithin(radius).within(ne).astype(np.float64)  # the one success rule (boundary counts)
         osr = (to_goal.min(axis=0) <= radius).astype(np.float64)
         tl = trj_step.reshape(max(qmax - 1, 0), num).sum(axis=0)
-        denom = np.maximum(tl, shortest)
-        ratio = np.where(denom > 0, shortest / np.where(denom > 0, denom, 1.0), 1.0)
-        # SR = 0 must give SPL = 0 even when the ratio is undefined (unreachable goal).
-        spl = np.where(sr > 0, ratio, 0.0)
+        spl = measures.spl(sr > 0, shortest, tl)  # 0 for a failure, even towards an unreachable goal
 
         dtw = _dtw(cost, ref_len, trj_len)
         ndtw = np.exp(-dtw / (ref_len * radius))

@@ -150,3 +150,21 @@ def follow(routes: np.ndarray) -> Chooser:
         return np.where(moving, slot + 1, STOP)
 
     return choose
+
+
+FEEDBACK = ("teacher", "student", "mix", "argmax")
+"""The ``feedback`` of a supervised rollout (:func:`feedback_chooser`)."""
+
+
+def feedback_chooser(feedback: str, goals: np.ndarray, *, teacher_prob: float = 0.5, rng: np.random.Generator | None = None) -> Chooser:
+    """The chooser of a rollout's ``feedback`` towards ``goals``: ``teacher`` (:class:`Teacher`),
+    ``student`` (:func:`sample`), ``mix`` (:class:`Mix` with ``teacher_prob``) or ``argmax``."""
+    if feedback == "teacher":
+        return Teacher(goals)
+    if feedback == "argmax":
+        return argmax
+    if feedback == "student":
+        return sample()
+    if feedback == "mix":
+        return Mix(goals, teacher_prob, rng)
+    raise LangnavError(f"unknown feedback {feedback!r} ({', '.join(FEEDBACK)})")

@@ -110,3 +110,12 @@ def embedding_matrix(tokenizer: Tokenizer, vectors, *, seed: int = 0) -> tuple[n
             matrix[tokenizer.index[t]] = vectors[t]
             found += 1
     return matrix, found / max(1, len(words))
+
+
+def name_vector(name: str, vectors) -> np.ndarray:
+    """Mean word vector of the words of a name such as ``"dining room"`` or ``"teddy-bear"`` (words the
+    vectors lack are skipped)."""
+    words = [w for w in name.lower().replace("-", " ").split() if w in vectors.key_to_index]
+    if not words:
+        raise LangnavError(f"GloVe knows no word of {name!r}")
+    return np.mean([vectors[w] for w in words], axis=0)

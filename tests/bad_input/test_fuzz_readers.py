@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 
 from langnav.errors import LangnavError
 from langnav.tasks.r2r.baselines import run_baseline
-from langnav.tasks.r2r.evaluate import evaluate_results
-from langnav.tasks.r2r.results import load_results, write_results
+from langnav.tasks.kit.evaluate import evaluate_results
+from langnav.tasks.kit.results import load_results, write_results
 from langnav.tasks.r2r.synthetic import routes_to_episodes
 from langnav.world import World
 from langnav.world.connectivity import dump_connectivity, load_scan

@@ -31,13 +31,13 @@ def _connectivity(path: Path):
 
 
 def _r2r(path: Path):
-    from langnav.tasks.r2r.dataset import load_r2r
+    from langnav.tasks.kit.episodes import load_r2r
 
     return load_r2r(path)
 
 
 def _results(path: Path):
-    from langnav.tasks.r2r.results import load_results
+    from langnav.tasks.kit.results import load_results
 
     return load_results(path)
 
@@ -219,7 +219,7 @@ def test_r2r_distance_must_be_finite_and_not_negative(distance: float, shown: st
     import json
 
     from langnav.errors import DataError
-    from langnav.tasks.r2r.dataset import load_r2r
+    from langnav.tasks.kit.episodes import load_r2r
 
     path = tmp_path / "R2R_val.json"
     item = {"scan": "s", "path_id": 1, "path": ["a", "b"], "heading": 0.0, "distance": distance, "instructions": ["go"]}

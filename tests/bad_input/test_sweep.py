@@ -347,7 +347,7 @@ def test_stats_of_an_empty_split_are_counts_of_zero(real, tmp_path, capsys):
 
 @pytest.mark.fault(CONTRACTS, expect="error")
 def test_memory_exhausted_by_an_input_is_one_line(real, tmp_path, capsys, monkeypatch):
-    import langnav.tasks.r2r.results as results
+    import langnav.tasks.kit.results as results
 
     def endless(*args, **kwargs):  # what reading /dev/zero as a results file ends in
         raise MemoryError

@@ -785,7 +785,7 @@ def read_results(task: ObjectNavTask, split: str, path: str | Path) -> tuple[lis
     and the record: instr_ids that are no episode of the split (and which split or task they may
     belong to), episodes without a trajectory, unknown viewpoints, a wrong start, a jump between
     non-adjacent viewpoints, more moves than the step limit."""
-    from langnav.tasks.r2r.results import load_results
+    from langnav.tasks.kit.results import load_results
 
     file = str(path)
     results = load_results(path)

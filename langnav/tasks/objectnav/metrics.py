@@ -23,6 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from langnav.tasks.measures import soft_spl, spl
 from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavEpisode, goal_distances
 
 LONG_STEPS = 5
@@ -36,6 +37,7 @@ def episode_metrics(data: ObjectNavData, episodes: Sequence[ObjectNavEpisode], t
     cat = {c: k for k, c in enumerate(data.categories)}
     n = len(episodes)
     out = {k: np.zeros(n) for k in ("SR", "SPL", "SoftSPL", "DTS", "optimal_steps")}
+    start, walked = np.zeros(n), np.zeros(n)
     for i, (ep, traj) in enumerate(zip(episodes, trajectories)):
         traj = np.asarray(traj, dtype=np.int64)
         s = world.scan_index(ep.scan)
@@ -47,13 +49,11 @@ def episode_metrics(data: ObjectNavData, episodes: Sequence[ObjectNavEpisode], t
             scan = world.scans[s]
             out["optimal_steps"][i] = scan.hops[traj[0] - lo, targets[np.argmin(scan.distances[traj[0] - lo, targets])]]
         dT = float(d[traj[-1] - lo])
-        p = float(world.distance(traj[:-1], traj[1:]).sum()) if len(traj) > 1 else 0.0
-        ratio = d0 / max(p, d0) if d0 > 0 else 1.0
-        success = bool(stopped[i]) and dT == 0.0
-        out["SR"][i] = success
-        out["SPL"][i] = success * ratio
-        out["SoftSPL"][i] = float(np.clip(1.0 - dT / d0, 0.0, 1.0)) * ratio if d0 > 0 else float(success)
-        out["DTS"][i] = dT
+        start[i], out["DTS"][i] = d0, dT
+        walked[i] = float(world.distance(traj[:-1], traj[1:]).sum()) if len(traj) > 1 else 0.0
+        out["SR"][i] = bool(stopped[i]) and dT == 0.0
+    out["SPL"] = spl(out["SR"], start, walked)
+    out["SoftSPL"] = soft_spl(out["SR"], start, walked, out["DTS"])
     return out
 
 

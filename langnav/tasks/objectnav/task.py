@@ -55,13 +55,14 @@ import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import EpisodeSteps, PosFloat, Probability, Seed, flag_type
+from langnav.config import EpisodeSteps, Probability
 from langnav.config_rules import ROUTE_FIELDS, Derived, Needs, unused
 from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
 from langnav.tasks.base import INPUT_FILES, Rollout, Task, register_task
+from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.objectnav.coverage import Coverage, visibility
 from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
 from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
@@ -74,7 +75,8 @@ from langnav.world.houses.synth import SynthConfig
 
 GEOMETRY_DIM = 15
 """Per-view geometry values (surfaces, door gaps, depth histogram, mean and minimum depth)."""
-REWARD_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen", "largest_goal_box", "idle")
+SEARCH_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen", "largest_goal_box", "idle")
+"""The reward terms of object search (:data:`langnav.tasks.measures.REWARD_TERMS`)."""
 RECIPES: dict[str, dict[str, float]] = {
     "explore_till_seen": {"slack": -0.01, "exploration_until_seen": 25.0, "goal_seen": 3.0, "progress_after_seen": 1.0, "success": 10.0},
     "dense": {"slack": -0.01, "progress": 1.0, "success": 10.0},
@@ -115,9 +117,9 @@ class ObjectNavTaskConfig:
 
     def invalid_fields(self):
         """Reward weights name reward terms."""
-        unknown = sorted(set(self.rewards) - set(REWARD_TERMS))
+        unknown = sorted(set(self.rewards) - set(SEARCH_TERMS))
         if unknown:
-            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(REWARD_TERMS)})"
+            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(SEARCH_TERMS)})"
 
     @property
     def weights(self) -> dict[str, float]:
@@ -179,6 +181,7 @@ class ObjectNavTask(Task):
     name = "objectnav"
     description = 'object search ("find a toilet") on the procedural houses, trained with PPO / DD-PPO'
     eval_help = "evaluate an object-search checkpoint (SR, SPL, SoftSPL, DTS)"
+    eval_commands = "langnav.tasks.objectnav.commands"
     config_class = ObjectNavConfig
     option_rules = OPTION_RULES
 
@@ -328,8 +331,7 @@ class ObjectNavTask(Task):
 
     def category_vectors(self) -> np.ndarray:
         """(vocabulary, 50) GloVe vector of every goal-vocabulary name (mean over its words)."""
-        from langnav.tasks.prior.glove import name_vector
-        from langnav.text.embeddings import glove_package_vectors
+        from langnav.text.embeddings import glove_package_vectors, name_vector
 
         vectors = glove_package_vectors()
         return np.stack([name_vector(c, vectors) for c in self.vocabulary]).astype(np.float32)
@@ -518,29 +520,18 @@ class ObjectNavTask(Task):
         """Weighted reward and every term's value for one step (module docstring)."""
         weights = self.config.task.weights
         d_after = self.dts(after, live["goals"])
-        gained = live["dist"] - d_after
         explored = live["coverage"].step(after)
         was_seen = live["seen"].copy()
         now_seen = self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share
         live["seen"] |= now_seen
-        success = stopped & self.is_success(here, live["goals"])
         box = self.goal_shares(after, live["goals"]).max(1)
         larger = box > live["best_box"]
         live["best_box"] = np.maximum(live["best_box"], box)
-        terms = {
-            "slack": np.ones(len(here)),
-            "success": success.astype(np.float64),
-            "progress": gained,
-            "progress_after_seen": np.where(was_seen, gained, 0.0),
-            "exploration": explored,
-            "exploration_until_seen": np.where(was_seen, 0.0, explored),
-            "goal_seen": (~was_seen & now_seen).astype(np.float64),
-            "largest_goal_box": np.where(larger, box, 0.0),
-            "idle": (~success & ~larger).astype(np.float64),
-        }
+        measures = StepMeasures(live["dist"], d_after, stopped, self.is_success(here, live["goals"]), np.ones(len(here), dtype=bool),
+                                extra={"explored": explored, "was_seen": was_seen, "now_seen": now_seen, "box": box, "larger": larger})
         live["dist"] = d_after
-        total = sum(w * terms[k] for k, w in weights.items())
-        return np.asarray(total, dtype=np.float64), {k: terms[k] for k in weights}
+        total, terms = rewards(weights, measures, terms=SEARCH_TERMS)
+        return np.asarray(total, dtype=np.float64), terms
 
     def reward_names(self) -> list[str]:
         """The weighted reward terms."""
@@ -663,7 +654,7 @@ class ObjectNavTask(Task):
         """Metrics of a finished split rollout (and its R2R-format results file when asked)."""
         episodes = self.splits[split]
         if results_path is not None:
-            from langnav.tasks.r2r.results import write_results
+            from langnav.tasks.kit.results import write_results
 
             write_results(results_path, dict(zip([e.episode_id for e in episodes], env.trajectories())))
         return objectnav_metrics(self.data, episodes, env.trajectory_indices(), stopped)
@@ -694,75 +685,6 @@ class ObjectNavTask(Task):
         raise LangnavError(f"unknown agent {agent!r} ({', '.join(BASELINES)})")
 
     # ----- CLI ----------------------------------------------------------------------------------
-    @classmethod
-    def add_eval_options(cls, parser: Any) -> None:
-        """A checkpoint or a baseline agent, splits, results and metrics files, the failure report,
-        the verifier-gated STOP."""
-        parser.add_argument("--checkpoint", type=Path, help="checkpoint of an objectnav run (RUN/checkpoints/best.pt)")
-        parser.add_argument("--agent", choices=tuple(BASELINES), help="a baseline instead of a checkpoint: " + "; ".join(f"{k}: {v}" for k, v in BASELINES.items()))
-        parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
-        parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
-        parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
-        parser.add_argument("--seed", type=flag_type(Seed), default=None, help="seed of the random agent (default 0; with --agent only)")
-        from langnav.tasks.objectnav.failures import add_failure_options
-        from langnav.tasks.objectnav.verifier import add_gate_options
-
-        add_failure_options(parser)
-        add_gate_options(parser)
-
-    @classmethod
-    def eval_setup(cls, args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
-        """A checkpoint's greedy policy or a baseline agent (``--agent``), with ``--results``;
-        ``--failures DIR`` adds the failure-mode report, ``--failures-from RESULTS`` classifies a
-        results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`);
-        ``--verifier VER_CKPT`` gates the checkpoint's STOPs and reports both runs
-        (:mod:`~langnav.tasks.objectnav.verifier`)."""
-        from langnav.io import check_writable
-        from langnav.tasks.objectnav import failures as fm
-
-        if args.seed is not None and not args.agent:  # a checkpoint's greedy policy and --failures-from draw nothing
-            raise LangnavError("--seed seeds a baseline --agent's walk: give --agent random|random_near, or drop --seed")
-        seed = 0 if args.seed is None else args.seed
-        if getattr(args, "verifier", None):
-            from langnav.tasks.objectnav.verifier import gated_eval_setup
-
-            return gated_eval_setup(cls, args)
-        if getattr(args, "gate_action", None) or getattr(args, "gate_patience", None) is not None or getattr(args, "gate_threshold", None) is not None:
-            raise LangnavError("--gate-action, --gate-patience and --gate-threshold set the verifier-gated STOP: give --verifier VER_CKPT too")
-        if getattr(args, "failures_from", None):
-            return fm.failures_from_setup(cls, args)
-        if bool(args.checkpoint) == bool(args.agent):
-            raise LangnavError(f"give exactly one of --checkpoint CKPT and --agent {'|'.join(BASELINES)}")
-        if args.results:
-            if args.split is None or len(args.split) != 1:
-                raise LangnavError("--results takes one --split")
-            check_writable(args.results)
-        settings = None
-        if getattr(args, "failures", None) or getattr(args, "failures_set", None):
-            settings = fm.failure_config(args)  # bad settings fail before the evaluation
-            check_writable(args.failures, folder=True)
-        if args.checkpoint:
-            task, model = cls.from_checkpoint(args.checkpoint)
-            if settings is None:
-                return task, lambda split: task.evaluate(model, split, args.results)
-
-            def run(split: str) -> tuple[BatchNavEnv, np.ndarray]:  # task.evaluate's rollout (the model is in eval mode)
-                return task.rollout_split(split, task.greedy(model, len(task.splits[split])))
-
-            source = f"checkpoint {args.checkpoint} (greedy)"
-        else:
-            task = cls()
-            task.setup(None)
-            rng = np.random.default_rng(seed)
-
-            def run(split: str) -> tuple[BatchNavEnv, np.ndarray]:
-                return task.baseline(split, args.agent, rng)
-
-            if settings is None:
-                return task, lambda split: task.score(split, *run(split), args.results)
-            source = f"baseline agent {args.agent} (seed {seed})"
-        return task, fm.with_failures(task, args, run, source, settings)
-
     @classmethod
     def add_train_options(cls, parser: Any) -> None:
         """``--reward``, ``--inputs``, ``--detector``, ``--thda``."""

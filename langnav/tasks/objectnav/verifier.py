@@ -67,10 +67,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from langnav.config import MAX_EPISODE_STEPS, Range, flag_type
-from langnav.config_rules import Needs, saved_source
+from langnav.config_rules import Needs
 from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
-from langnav.tasks.base import Task, load_checkpoint, register_task
+from langnav.tasks.base import Task, load_run, register_task
 from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
 from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data, cached_verifier_data, view_geometry
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
@@ -356,8 +356,7 @@ def load_agent(path: str | Path) -> tuple[Any, nn.Module]:
 
     if not str(path):
         raise LangnavError("langnav train verifier needs the object-search agent whose failures are the negatives: give --agent AGENT_CKPT (config data.agent)")
-    load_checkpoint(path, "objectnav", "an object-search agent ('objectnav')")
-    return ObjectNavTask.from_checkpoint(path)
+    return ObjectNavTask.from_checkpoint(path, "an object-search agent ('objectnav')")
 
 
 # ----- the gate -----------------------------------------------------------------------------------------
@@ -377,15 +376,12 @@ class LoadedVerifier:
 
 def load_verifier(path: str | Path) -> LoadedVerifier:
     """A verifier checkpoint's model and input layout; errors name the file."""
-    from langnav.config import apply_overrides
-
-    ckpt = load_checkpoint(path, VerifierTask.name, "a success-verifier ('verifier')")
-    extra = ckpt.get("extra") or {}
+    run = load_run(path, VerifierTask, "a success-verifier ('verifier')")
+    cfg, extra = run.task.config, run.extra
     try:
-        cfg = apply_overrides(VerifierConfig(), VerifierTask.saved_config(ckpt), source=saved_source(path))
         categories = [str(c) for c in extra["categories"]]
         model = new_verifier(cfg.model, len(categories), cfg.data.depth_readings)
-        model.load_state_dict(ckpt["model"])
+        model.load_state_dict(run.checkpoint["model"])
         kind, view = str(extra["input"]), str(extra["view"])
     except (KeyError, TypeError, RuntimeError, ValueError) as err:
         raise LangnavError(f"{path}: damaged success-verifier checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None

@@ -34,7 +34,7 @@ from langnav.env import IGNORE, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
-from langnav.tasks.measures import REWARD_TERMS, StepMeasures, StopWithin, check_reward_weights, rewards
+from langnav.tasks.measures import GOAL_TERMS, StepMeasures, StopWithin, check_reward_weights, rewards, spl
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
 from langnav.world import World
 from langnav.world.houses.synth import SynthConfig
@@ -57,13 +57,13 @@ class PointNavTaskConfig:
     action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` or ``"low_level"``."""
     rewards: dict[str, float] = field(default_factory=lambda: {"distance_progress": 1.0, "success": 2.5, "slack": -0.01})
-    """Weights of the reward terms (:data:`langnav.tasks.measures.REWARD_TERMS`)."""
+    """Weights of the reward terms (:data:`langnav.tasks.measures.GOAL_TERMS`)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """Reward weights must name reward terms."""
-        unknown = sorted(set(self.rewards) - set(REWARD_TERMS))
+        unknown = sorted(set(self.rewards) - set(GOAL_TERMS))
         if unknown:
-            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(REWARD_TERMS)})"
+            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(GOAL_TERMS)})"
 
 
 def _default_train() -> TrainConfig:
@@ -242,7 +242,7 @@ class PointNavTask(Task):
             ok = self.success.within(d_after)
             r, terms = rewards(weights, StepMeasures(live["dist"], d_after, stopped, ok, np.ones(envs, dtype=bool)))
             live["dist"] = d_after
-            return r, terms, stopped & ok
+            return r, {k: float(weights[k]) * v for k, v in terms.items()}, stopped & ok  # logged weighted
 
         def restart(idx: np.ndarray) -> None:
             starts, goals, heads = self._sample(len(idx), rng)
@@ -265,8 +265,8 @@ class PointNavTask(Task):
     # ----- evaluation ---------------------------------------------------------------------------
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
         """Greedy episodes of a split; the R2R metrics (SR counts :attr:`success`)."""
-        from langnav.tasks.r2r.evaluate import evaluate_results
-        from langnav.tasks.r2r.results import write_results
+        from langnav.tasks.kit.evaluate import evaluate_results
+        from langnav.tasks.kit.results import write_results
 
         data = self.splits[split]
         env = BatchNavEnv(self.world, None, self.env_config)
@@ -293,12 +293,11 @@ class PointNavTask(Task):
         shortest = self.world.distance(data.starts, data.goals)
         tl = np.asarray(ev.per_episode["TL"], dtype=np.float64)
         ndtw = np.asarray(ev.per_episode["nDTW"], dtype=np.float64)
-        spl = win * shortest / np.maximum(tl, shortest)
-        return {**ev.summary, "SR": float(win.mean()), "SPL": float(spl.mean()), "SDTW": float(np.mean(win * ndtw)), "stopped": float(stopped.mean())}
+        return {**ev.summary, "SR": float(win.mean()), "SPL": float(spl(win, shortest, tl).mean()), "SDTW": float(np.mean(win * ndtw)), "stopped": float(stopped.mean())}
 
 
 def _episodes(items: list[dict]):
-    from langnav.tasks.r2r.dataset import R2REpisode
+    from langnav.tasks.kit.episodes import R2REpisode
 
     return [R2REpisode(f"{it['path_id']}_0", it["scan"], str(it["path_id"]), tuple(it["path"]), float(it["heading"]), "", it.get("distance")) for it in items]
 

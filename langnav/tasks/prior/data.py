@@ -62,7 +62,7 @@ def _empty(categories: Sequence[str], rooms: Sequence[str]) -> PriorExamples:
 
 def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequence[str] = PRIOR_ROOMS, priors: Priors | None = None) -> PriorExamples:
     """Presence examples of ``houses`` per ``unit`` ``"view"`` or ``"room"`` (module docstring)."""
-    from langnav.tasks.roomnav.rooms import inside_room
+    from langnav.world.houses.house import inside_room
 
     priors = priors or load_priors()
     categories = tuple(priors.categories)

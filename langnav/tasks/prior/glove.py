@@ -14,18 +14,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from langnav.errors import LangnavError
+from langnav.text.embeddings import name_vector
 
 TEMPERATURE = 0.1
 """Softmax temperature over cosine similarities (cosines of related words differ by ~0.1-0.3)."""
-
-
-def name_vector(name: str, vectors) -> np.ndarray:
-    """Mean GloVe vector of the words of ``name`` (words GloVe lacks are skipped)."""
-    words = [w for w in name.lower().replace("-", " ").split() if w in vectors.key_to_index]
-    if not words:
-        raise LangnavError(f"GloVe knows no word of {name!r}")
-    return np.mean([vectors[w] for w in words], axis=0)
 
 
 def glove_prior(objects: Sequence[str], rooms: Sequence[str], vectors=None, *, temperature: float = TEMPERATURE) -> np.ndarray:

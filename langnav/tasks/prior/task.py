@@ -29,6 +29,7 @@ from langnav.config_rules import ROUTE_FIELDS, Needs, is_set, unused
 from langnav.errors import LangnavError
 from langnav.models.prior import ObjectRoomPrior, PriorModelConfig
 from langnav.tasks.base import Task, register_task
+from langnav.tasks.commands import Command, register_command
 from langnav.tasks.prior.data import PRIOR_ROOMS, PriorExamples, house_examples, nearest_names, read_csv
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.world.houses.synth import SynthConfig
@@ -201,17 +202,14 @@ class PriorTask(Task):
     def for_ranking(cls, checkpoint: str | Path) -> tuple[PriorTask, nn.Module]:
         """The task and trained model of a checkpoint without its data (categories and rooms come
         from the checkpoint): what ranking rooms for objects needs, however the prior was trained."""
-        from langnav.config import apply_overrides
-        from langnav.config_rules import saved_source
-        from langnav.tasks.base import load_checkpoint
+        from langnav.tasks.base import load_run
 
-        ckpt = load_checkpoint(checkpoint, cls.name, "an object→room prior")
-        task = cls(apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint)))
-        extra = ckpt.get("extra") or {}
+        run = load_run(checkpoint, cls, "an object→room prior")
+        task, extra = run.task, run.extra
         try:
             task.categories, task.rooms = tuple(str(c) for c in extra["categories"]), tuple(str(r) for r in extra["rooms"])
             model = task.build_model()
-            model.load_state_dict(ckpt["model"])
+            model.load_state_dict(run.checkpoint["model"])
         except (KeyError, TypeError, RuntimeError) as err:
             raise LangnavError(f"{checkpoint}: damaged object→room prior checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None
         model.eval()
@@ -234,12 +232,10 @@ class PriorTask(Task):
 
 
 # ----- ``langnav prior OBJECT`` ----------------------------------------------------------------------
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Register ``langnav prior``."""
-    p = sub.add_parser("prior", help='rank the rooms where an object is likely ("where is a toothbrush?")')
+def add_prior_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``langnav prior``."""
     p.add_argument("objects", nargs="+", help="object category names, e.g. toothbrush (several: seen together); quote names of two words")
     p.add_argument("--checkpoint", type=Path, help="a trained prior (RUN/checkpoints/best.pt); default: the zero-shot GloVe prior")
-    p.set_defaults(func=run_prior)
 
 
 def run_prior(args: argparse.Namespace) -> int:
@@ -264,3 +260,7 @@ def run_prior(args: argparse.Namespace) -> int:
     for k in np.argsort(-probs):
         print(f"  {rooms[k]:<12} {probs[k]:.3f}")
     return 0
+
+
+PRIOR_COMMAND = register_command(Command("prior", 'rank the rooms where an object is likely ("where is a toothbrush?")', add_prior_arguments, run_prior))
+"""``langnav prior OBJECT ...`` (a top-level command)."""

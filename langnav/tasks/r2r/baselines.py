@@ -12,9 +12,9 @@ import numpy as np
 
 from langnav.env import IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
-from langnav.tasks.r2r.config import R2RTaskConfig
-from langnav.tasks.r2r.dataset import R2REpisode
-from langnav.tasks.r2r.results import Trajectory
+from langnav.tasks.kit.route_config import R2RTaskConfig
+from langnav.tasks.kit.episodes import R2REpisode
+from langnav.tasks.kit.results import Trajectory
 from langnav.world import World
 
 AGENTS = ("stop", "random", "shortest")

@@ -83,34 +83,12 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--no-cache", action="store_true", help="do not use the on-disk graph cache")
 
 
-def add_world_flags(p: argparse.ArgumentParser) -> None:
-    """``--connectivity``, ``--r2r-dir``, ``--features`` of ``langnav train r2r|speaker``."""
-    p.add_argument("--connectivity", type=Path, help="real R2R: folder of <scan>_connectivity.json")
-    p.add_argument("--r2r-dir", type=Path, help="real R2R: folder with R2R_train.json and R2R_val_seen.json")
-    p.add_argument("--features", type=Path, help="TSV / HDF5 view features (default: geometry-only on real R2R)")
-
-
-def apply_world_flags(cfg, args: argparse.Namespace) -> None:
-    """Point a config's ``data`` at real R2R when the world flags are given
-    (:func:`~langnav.config_rules.apply_flag`: a ``--set`` of the same key with another value is an
-    error naming both)."""
-    from langnav.config_rules import apply_flag
-
-    if args.connectivity or args.r2r_dir:
-        if not (args.connectivity and args.r2r_dir):
-            raise LangnavError("real R2R needs both --connectivity DIR and --r2r-dir DIR")
-        apply_flag(cfg, "--connectivity", {"data.world": "real", "data.connectivity": str(args.connectivity)})
-        apply_flag(cfg, "--r2r-dir", {"data.r2r_dir": str(args.r2r_dir)})
-    if args.features:
-        apply_flag(cfg, "--features", {"data.features": str(args.features)})
-
-
-def run_eval_r2r(args: argparse.Namespace) -> int:
+def run_eval(args: argparse.Namespace) -> int:
     """Body of ``langnav eval r2r``."""
     from langnav.tasks.r2r.baselines import run_baseline
-    from langnav.tasks.r2r.config import R2RTaskConfig
-    from langnav.tasks.r2r.evaluate import evaluate_results, format_table
-    from langnav.tasks.r2r.results import load_results, write_results
+    from langnav.tasks.kit.route_config import R2RTaskConfig
+    from langnav.tasks.kit.evaluate import evaluate_results, format_table
+    from langnav.tasks.kit.results import load_results, write_results
 
     check_flags(args)
     args.lam = DEFAULT_LAMBDA if args.lam is None else args.lam
@@ -188,9 +166,9 @@ def lambda_sweep(text: str | None) -> list[float]:
 def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     """``langnav eval r2r --checkpoint``: greedy decoding of a trained follower on one split."""
 
-    from langnav.tasks.r2r.evaluate import evaluate_results, format_table
+    from langnav.tasks.kit.evaluate import evaluate_results, format_table
     from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
-    from langnav.tasks.r2r.results import write_results
+    from langnav.tasks.kit.results import write_results
     from langnav.text.vocab import Tokenizer
 
     if not args.split:
@@ -268,35 +246,27 @@ def _replaced(args: argparse.Namespace) -> set[str]:
 
 
 def _pragmatic(task, model, data, args: argparse.Namespace):
-    """Speaker re-ranking of K follower routes (langnav.tasks.speaker.pragmatic): the --lambda
-    trajectories (honest, chosen alone) and those of every --lambda-sweep value."""
-    from langnav.models.speaker import Speaker
-    from langnav.tasks.speaker.pragmatic import rerank, score_candidates
-    from langnav.tasks.speaker.routes import step_dim, view_dim
-    from langnav.tasks.speaker.task import load_speaker
+    """Speaker re-ranking of K follower routes (the speaker task's ``score_routes`` and ``rerank``,
+    reached through the registry): the --lambda trajectories (honest, chosen alone) and those of
+    every --lambda-sweep value."""
+    from langnav.tasks.base import load_run
 
     if not args.speaker:
         raise LangnavError("--pragmatic needs --speaker RUN/checkpoints/best.pt")
-    s_cfg, s_tok, s_ckpt = load_speaker(args.speaker)
-    dim = task.features.shape[2]
-    if s_ckpt["extra"].get("feature_dim") != dim:
-        raise LangnavError(f"{args.speaker}: speaker built for {s_ckpt['extra'].get('feature_dim')}-d features, the follower's are {dim}-d")
-    head = s_ckpt["model"].get("landmark_head.weight")  # scoring needs no landmark words
-    speaker = Speaker(s_cfg.model, len(s_tok), step_dim(dim), view_dim(dim), bos_id=s_tok.bos_id, eos_id=s_tok.eos_id,
-                      landmark_classes=0 if head is None else int(head.shape[0]))
-    speaker.load_state_dict(s_ckpt["model"])
+    run = load_run(args.speaker, "speaker", "a speaker")
+    speaker = run.task
     lams = lambda_sweep(args.lambda_sweep)
-    scored = score_candidates(task, model, speaker, s_tok, data, k=args.pragmatic, seed=args.seed)
+    scored = speaker.score_routes(run, task, model, data, k=args.pragmatic, seed=args.seed)
     mu = args.progress_weight or 0.0
     if mu and scored.progress is None:
         raise LangnavError(f"--progress-weight: {args.checkpoint} has no progress monitor (train with model.progress_monitor=true)")
-    honest, chosen = rerank(task.world, data, scored, args.lam, mu=mu)
-    return honest, chosen, {lam: rerank(task.world, data, scored, lam, mu=mu) for lam in lams}
+    honest, chosen = speaker.rerank(task.world, data, scored, args.lam, mu=mu)
+    return honest, chosen, {lam: speaker.rerank(task.world, data, scored, lam, mu=mu) for lam in lams}
 
 
 def _load_episodes(args: argparse.Namespace):
     """World and episodes from real data flags, or generated graphs with sampled routes."""
-    from langnav.tasks.r2r.dataset import load_r2r
+    from langnav.tasks.kit.episodes import load_r2r
     from langnav.tasks.r2r.synthetic import routes_to_episodes
     from langnav.world import load_world
     from langnav.world.generated import random_world
@@ -319,17 +289,3 @@ def _load_episodes(args: argparse.Namespace):
     if not data.episodes:
         raise LangnavError(f"{args.data}: no episodes")
     return world, data.episodes, str(args.data)
-
-
-class WorldFlags:
-    """Mix-in for tasks on the R2R data (follower, speaker): the world flags of ``langnav train``."""
-
-    @classmethod
-    def add_train_options(cls, parser: argparse.ArgumentParser) -> None:
-        """``--connectivity``, ``--r2r-dir``, ``--features`` (real R2R)."""
-        add_world_flags(parser)
-
-    @classmethod
-    def apply_train_options(cls, config, args: argparse.Namespace) -> None:
-        """Real R2R when the world flags are given."""
-        apply_world_flags(config, args)

@@ -14,13 +14,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from langnav.env import STOP
+from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.stages import PPOConfig
 
 
@@ -52,6 +51,10 @@ class ProgressTargets:
         return self.total / max(1, self.decisions)
 
 
+ROUTE_TERMS = ("distance_progress_sign", "distance_progress", "success", "failure", "walked")
+"""The reward terms of the follower's IL + RL stages."""
+
+
 def step_rewards(
     world,
     viewpoints: np.ndarray,
@@ -68,14 +71,23 @@ def step_rewards(
 ) -> np.ndarray:
     """(T, B) rewards of a rollout: ``viewpoints`` (T + 1, B) where each agent stood before each
     decision and at the end, ``actions`` (T, B), ``active`` (T, B) (see the module docstring);
-    ``walked`` (T, B) the metres each decision walked, charged ``walk_penalty`` per metre."""
+    ``walked`` (T, B) the metres each decision walked, charged ``walk_penalty`` per metre. The
+    terms are those of :data:`langnav.tasks.measures.REWARD_TERMS`: ``distance_progress_sign``
+    (``kind`` ``sign``) or ``distance_progress`` (``distance``) weighted 1, ``success`` weighted
+    ``success``, ``failure`` weighted −``failure`` and ``walked`` weighted −``walk_penalty``."""
     d = world.distance(viewpoints.ravel(), np.tile(goals, len(viewpoints))).reshape(viewpoints.shape)
-    gain = d[:-1] - d[1:]
-    move = np.sign(gain) if kind == "sign" else gain
-    if walk_penalty and walked is not None:
-        move = move - walk_penalty * walked
-    stop = np.where(d[:-1] <= radius, success, -failure)
-    return np.where(active, np.where(actions == STOP, stop, move), 0.0).astype(np.float32)
+    measures = StepMeasures(d[:-1], d[1:], active & (actions == STOP), d[:-1] <= radius, active, walked=walked)
+    weights = reward_weights(kind, success=success, failure=failure, walk_penalty=walk_penalty if walked is not None else 0.0)
+    total, _ = rewards(weights, measures, terms=ROUTE_TERMS)
+    return total.astype(np.float32)
+
+
+def reward_weights(kind: str, *, success: float, failure: float, walk_penalty: float = 0.0) -> dict[str, float]:
+    """The follower's reward recipe as term weights (the ``task`` settings of an IL + RL stage)."""
+    weights = {"distance_progress_sign" if kind == "sign" else "distance_progress": 1.0, "success": float(success), "failure": -float(failure)}
+    if walk_penalty:
+        weights["walked"] = -float(walk_penalty)
+    return weights
 
 
 def walked_metres(world, viewpoints: np.ndarray, walked: list[np.ndarray] | None) -> np.ndarray:

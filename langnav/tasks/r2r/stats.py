@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from langnav.tasks.r2r.dataset import load_r2r
+from langnav.tasks.commands import Command, register_command
+from langnav.tasks.kit.episodes import load_r2r
 from langnav.text import tokenize
 from langnav.world import World
 
@@ -70,3 +72,38 @@ def format_stats(title: str, stats: dict[str, float]) -> str:
     for k, v in stats.items():
         lines.append(f"  {k.ljust(width)}  {v:.2f}" if isinstance(v, float) else f"  {k.ljust(width)}  {v}")
     return "\n".join(lines)
+
+
+# ----- the command ---------------------------------------------------------------------------------
+def add_stats_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``langnav data stats``."""
+    p.add_argument("dir", type=Path, help="folder with connectivity/ and R2R_*.json (or r2r/R2R_*.json)")
+    p.add_argument("--json", type=Path, default=None, help="also write the statistics as JSON")
+
+
+def run_stats(args: argparse.Namespace) -> int:
+    """Body of ``langnav data stats``."""
+    from langnav.errors import LangnavError
+    from langnav.io import check_distinct, check_writable, make_parents, write_json
+    from langnav.world import load_world
+
+    if args.json:
+        check_writable(args.json)
+        if args.dir.is_dir():
+            check_distinct({"DIR": [*r2r_files(args.dir), *(args.dir / "connectivity").glob("*_connectivity.json")]}, {"--json": args.json})
+    conn = args.dir / "connectivity"
+    if not conn.is_dir():
+        raise LangnavError(f"{args.dir}: no connectivity/ folder")
+    world = load_world(conn)
+    out = {"world": world_stats(world)}
+    print(format_stats(f"graphs in {conn}", out["world"]))
+    for file in r2r_files(args.dir):
+        split = file.stem[len("R2R_") :]
+        out[split] = split_stats(world, file)
+        print(format_stats(f"{file.name}", out[split]))
+    if args.json:
+        write_json(make_parents(args.json), out, indent=2)
+    return 0
+
+
+STATS = register_command(Command("stats", "print houses, graph sizes, route and instruction statistics", add_stats_arguments, run_stats, group="data"))

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from langnav.tasks.r2r.dataset import R2REpisode
+from langnav.tasks.kit.episodes import R2REpisode
 from langnav.world import World
 
 

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from langnav.errors import DataError
+from langnav.tasks.measures import spl
 from langnav.tasks.roomnav.difficulty import LEVELS, Difficulty
 from langnav.tasks.roomnav.episodes import RoomNavEpisode
 from langnav.tasks.roomnav.rooms import RoomMap
@@ -110,8 +111,8 @@ def episode_metrics(
     return {
         "SR": sr.astype(np.float64),
         "SR_stop": sr_stop.astype(np.float64),
-        "SPL": np.where(sr_stop, _ratio(shortest, tl), 0.0),
-        "nonstop_SPL": np.where(sr, _ratio(shortest, tl_entry), 0.0),
+        "SPL": spl(sr_stop, shortest, tl),
+        "nonstop_SPL": spl(sr, shortest, tl_entry),
         "steps": (lengths - 1).astype(np.float64),
     }
 
@@ -138,12 +139,6 @@ def roomnav_metrics(
 
 
 # ----- helpers ---------------------------------------------------------------------------------
-def _ratio(shortest: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """``l / max(L, l)``, 1 where both are 0."""
-    denom = np.maximum(length, shortest)
-    return np.where(denom > 0, shortest / np.where(denom > 0, denom, 1.0), 1.0)
-
-
 def _flatten(world, episodes: Sequence[RoomNavEpisode], trajectories) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Trajectories concatenated: (viewpoints, episode of each, length of each), checked."""
     lengths = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))

@@ -27,13 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from langnav.errors import DataError, InvalidArgumentError
-from langnav.world.houses.house import House
+from langnav.world.houses.house import NO_ROOM, House, inside_room
 from langnav.world.houses.priors import load_priors
 from langnav.world.world import World
-
-NO_ROOM = -1
-"""Room (and room type) of a viewpoint inside no room: a doorway or a stair flight."""
-
 
 @dataclass(frozen=True, eq=False)
 class RoomMap:
@@ -178,19 +174,3 @@ class RoomMap:
         keep = np.ones(len(t), dtype=bool)
         keep[1:] = t[1:] != t[:-1]
         return tuple(int(x) for x in t[keep])
-
-
-def inside_room(house: House) -> np.ndarray:
-    """Local room index of each viewpoint of a house, or :data:`NO_ROOM` for doorways, stair
-    flights and any viewpoint whose position is not in exactly its own room's outline."""
-    pos = house.scan.positions
-    rooms = house.rooms
-    boxes = np.array([[r.x0, r.y0, r.x1, r.y1] for r in rooms], dtype=np.float64).reshape(-1, 4)
-    floors = np.array([r.floor for r in rooms], dtype=np.int64)
-    x, y = pos[:, 0:1], pos[:, 1:2]
-    within = (x > boxes[None, :, 0]) & (x < boxes[None, :, 2]) & (y > boxes[None, :, 1]) & (y < boxes[None, :, 3])
-    within &= floors[None, :] == np.asarray(house.vp_floor)[:, None]
-    own = within[np.arange(len(pos)), np.asarray(house.vp_room)]
-    ok = (np.asarray(house.vp_kind) == "room") & own & (within.sum(axis=1) == 1)
-    return np.where(ok, np.asarray(house.vp_room, dtype=np.int64), NO_ROOM)
-

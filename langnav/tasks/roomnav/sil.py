@@ -26,7 +26,7 @@ from __future__ import annotations
 import copy
 import zlib
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any, Protocol
 
 import numpy as np
 import torch
@@ -35,11 +35,21 @@ import torch.nn.functional as F
 from langnav.config import NonNegFloat, PosFloat, Probability, Range, Seed
 from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
+from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.roomnav.labels import passed_questions
 
 if TYPE_CHECKING:
     from langnav.models.roomnav import RoomNavigator
-    from langnav.tasks.roomnav.task import EpisodeSet, RoomNavTask
+    from langnav.tasks.roomnav.rooms import RoomMap
+
+
+class NavigationTask(Protocol):
+    """What self-supervised imitation reads of the RoomNav task (:class:`~langnav.tasks.roomnav.task.RoomNavTask`)."""
+
+    rooms: RoomMap
+    features: np.ndarray
+    house_types: np.ndarray
+    config: Any
 
 
 @dataclass
@@ -87,10 +97,10 @@ def explore_chooser(generator: torch.Generator):
     return choose
 
 
-def adapt(task: RoomNavTask, model: RoomNavigator, data: EpisodeSet, index: np.ndarray, config: SILConfig, scan: str, *, file: str = "the model") -> RoomNavigator:
+def adapt(task: NavigationTask, model: RoomNavigator, data: EpisodeSet, index: np.ndarray, config: SILConfig, scan: str, *, file: str = "the model") -> RoomNavigator:
     """A copy of ``model`` adapted by SIL on the episodes ``index`` of one house (module docstring)."""
     from langnav.tasks import runner
-    from langnav.tasks.roomnav.task import NavigatorAgent
+    from langnav.tasks.roomnav.agent import NavigatorAgent
 
     check_model(model, file)
     cfg = model.config
@@ -137,7 +147,7 @@ def adapt(task: RoomNavTask, model: RoomNavigator, data: EpisodeSet, index: np.n
 def _fit(model, actions, pseudo, rooms_t, answers_t, tokens, lengths, starts, headings, env, config):
     """Step 2 of :func:`adapt`: replay the walks on a copy and fit the pseudo-labels."""
     from langnav.tasks import runner
-    from langnav.tasks.roomnav.task import NavigatorAgent
+    from langnav.tasks.roomnav.agent import NavigatorAgent
 
     cfg = model.config
     adapted = copy.deepcopy(model)

@@ -56,7 +56,8 @@ from langnav.errors import LangnavError
 from langnav.models.outputs import StepOutput
 from langnav.models.roomnav import RoomNavigator, RoomNavigatorConfig
 from langnav.tasks.base import Task, register_task
-from langnav.tasks.r2r.follower_task import follower_inputs
+from langnav.tasks.kit.episodes import EpisodeSet
+from langnav.tasks.roomnav.agent import NavigatorAgent
 from langnav.tasks.roomnav.difficulty import FILE_NAME as DIFFICULTY_FILE
 from langnav.tasks.roomnav.difficulty import Difficulty
 from langnav.tasks.roomnav.episodes import (
@@ -137,22 +138,6 @@ class RoomNavConfig:
     train: TrainConfig = field(default_factory=_default_train)
     sil: SILConfig = field(default_factory=SILConfig)
     """Self-supervised imitation at evaluation (off unless ``steps > 0``)."""
-
-
-@dataclass
-class EpisodeSet:
-    """Episodes of one split as arrays ready for batched rollouts."""
-
-    episodes: list[RoomNavEpisode]
-    tokens: np.ndarray
-    lengths: np.ndarray
-    starts: np.ndarray
-    headings: np.ndarray
-    targets: np.ndarray
-    """Target room-type id of each episode."""
-
-    def __len__(self) -> int:
-        return len(self.episodes)
 
 
 @dataclass
@@ -268,7 +253,7 @@ class RoomNavTask(Task):
             lengths,
             np.array([e.start for e in episodes], dtype=np.int64),
             np.array([e.heading for e in episodes], dtype=np.float64),
-            self.rooms.type_ids(e.target for e in episodes),
+            targets=self.rooms.type_ids(e.target for e in episodes),
         )
 
     def eval_splits(self) -> list[str]:
@@ -352,10 +337,7 @@ class RoomNavTask(Task):
 
         rng = rng or np.random.default_rng()
         goals = self.teacher_goals(data.targets[index])
-        choosers = {"teacher": lambda: runner.Teacher(goals), "argmax": lambda: runner.argmax, "student": runner.sample, "mix": lambda: runner.Mix(goals, teacher_prob, rng)}
-        if feedback not in choosers:
-            raise LangnavError(f"unknown feedback {feedback!r} (teacher, student, mix, argmax)")
-        choose = choosers[feedback]()
+        choose = runner.feedback_chooser(feedback, goals, teacher_prob=teacher_prob, rng=rng)
         learn = feedback != "argmax"
         cfg: RoomNavigatorConfig = model.config
         plan_targets = None
@@ -444,7 +426,7 @@ class RoomNavTask(Task):
         With ``sil.steps > 0`` each house of the split first adapts a copy of the model by
         self-supervised imitation (:func:`~langnav.tasks.roomnav.sil.adapt`) on its episodes, and
         that copy navigates them; the metrics then also hold ``sil_steps``."""
-        from langnav.tasks.r2r.results import write_results
+        from langnav.tasks.kit.results import write_results
         from langnav.tasks.roomnav.sil import adapt, check_model
 
         data = self.splits[split]
@@ -502,60 +484,3 @@ class RoomNavTask(Task):
         given = [f"--{flag.replace('_', '-')}" for flag in ("sil_noise", "sil_updates", "sil_lr", "sil_confidence") if getattr(args, flag, None) is not None]
         if given and not self.config.sil.steps:
             raise LangnavError(f"{given[0]} is only read with self-supervised imitation on, and sil.steps is 0: give --sil-steps N too, or drop {given[0]}")
-
-
-class NavigatorAgent:
-    """The navigator as a runner agent: instructions encoded once, the room-sequence plan decoded
-    at the first step (and, with ``plan_targets``, CP_RS's teacher-forced logits for its loss),
-    LSTM state and previous action kept.
-
-    ``re_noise`` adds Gaussian noise of that standard deviation to what the room recognizer sees
-    (drawn from ``generator``), the perception noise of self-supervised imitation."""
-
-    def __init__(
-        self,
-        model: RoomNavigator,
-        tokens: np.ndarray,
-        lengths: np.ndarray,
-        *,
-        visited: bool = True,
-        plan_targets: torch.Tensor | None = None,
-        re_noise: float = 0.0,
-        generator: torch.Generator | None = None,
-    ) -> None:
-        self.model = model
-        tokens_t, lengths_t = torch.from_numpy(tokens), torch.from_numpy(lengths)
-        self.instruction = model.encode(tokens_t[:, : int(lengths_t.max())], lengths_t)
-        self.state = model.initial_state(len(lengths))
-        self.prev = model.start_action(len(lengths))
-        self.rows = torch.arange(len(lengths))
-        self.visited = visited
-        self.plan_targets = plan_targets
-        self.plan: tuple[torch.Tensor, torch.Tensor] | None = None
-        self.plan_logits: torch.Tensor | None = None
-        """CP_RS's logits (B, L, T + 1) once the plan is made."""
-        self.re_noise = re_noise
-        self.generator = generator
-
-    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
-        """Logits of this step (every agent's; ``active`` is not used)."""
-        pano, _, cand, mask = follower_inputs(obs, visited=self.visited)
-        rel = torch.from_numpy(wrap_angle(VIEW_HEADINGS[None, :] - obs["heading"][:, None]).astype(np.float32))
-        if self.model.decoder is not None and self.plan is None:
-            # the navigator attends over the greedy decoding, as it will at evaluation; the
-            # teacher-forced pass on the true sequence is only what CP_RS's loss reads
-            states, logits, plan_mask = self.model.plan(self.instruction, pano, rel)
-            self.plan, self.plan_logits = (states, plan_mask), logits
-            if self.plan_targets is not None:
-                self.plan_logits = self.model.plan(self.instruction, pano, rel, self.plan_targets)[1]
-        re_pano = None
-        if self.re_noise > 0 and self.model.recognizer is not None:
-            re_pano = pano + self.re_noise * torch.randn(pano.shape, generator=self.generator)
-        return self.model.step(self.instruction, self.state, self.prev, pano, rel, cand, mask, plan=self.plan, re_panorama=re_pano)
-
-    def advance(self, out: StepOutput, actions: np.ndarray) -> None:
-        """Keep the new state; the chosen action becomes the previous-action input."""
-        self.state = out.hidden
-        a_t = torch.from_numpy(np.maximum(actions, 0))
-        options = out.extras["options"]
-        self.prev = options[self.rows, a_t] if options.numel() else a_t

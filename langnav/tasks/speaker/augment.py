@@ -24,7 +24,8 @@ from langnav.config_rules import Needs, changed_without
 from langnav.errors import LangnavError
 from langnav.io import make_parents, write_text
 from langnav.tasks.speaker.routes import panorama_views, route_features
-from langnav.tasks.speaker.task import SpeakerTask, load_speaker
+from langnav.tasks.base import load_run
+from langnav.tasks.speaker.task import SpeakerTask
 from langnav.world.houses.synth import MAX_HOPS, MAX_INSTRUCTIONS, MAX_ROUTES
 from langnav.world.routes import sample_routes
 
@@ -82,7 +83,8 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     from tqdm import tqdm
 
     validate(config)
-    cfg, tokenizer, ckpt = load_speaker(checkpoint)
+    run = load_run(checkpoint, SpeakerTask, "a speaker")
+    cfg = run.task.config
     if connectivity:
         cfg.data.world, cfg.data.connectivity = "real", str(connectivity)
     if r2r_dir:
@@ -91,12 +93,11 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     # The run's own inputs that are read here: all but those the arguments replace (and the
     # vocabulary file: the checkpoint carries it).
     replaced = {k for k in task.input_files() if (connectivity and k == "data.connectivity") or (r2r_dir and k.startswith("data.r2r_dir/"))}
-    task.check_inputs(ckpt.get("extra"), str(checkpoint), replaced={"text.vocab", *replaced})
+    task.check_inputs(run.extra, str(checkpoint), replaced={"text.vocab", *replaced})
+    tokenizer = run.tokenizer()
     task.setup(None, splits=["train"], tokenizer=tokenizer)
-    task.check_checkpoint(ckpt["extra"], str(checkpoint))
-    model = task.build_model()
-    model.load_state_dict(ckpt["model"])
-    model.eval()
+    task.check_checkpoint(run.extra, str(checkpoint))
+    model = run.load_model(task.build_model())
     if config.grounding is not None and model.landmark_head is None:
         raise LangnavError(f"grounding needs a speaker with a landmark head, and {checkpoint} has none")
     world, features = task.data.world, task.data.features

@@ -1,4 +1,5 @@
-"""The speaker's command-line hook ``langnav eval speaker``: BLEU-4, landmark grounding and the round trip of a trained speaker."""
+"""The speaker's commands: ``langnav eval speaker`` (BLEU-4, landmark grounding and the round trip of a
+trained speaker) and ``langnav data augment`` (speaker instructions for new routes)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Annotated
 
 from langnav.config import NonNegFloat, Range, flag_type
 from langnav.errors import LangnavError
+from langnav.tasks.commands import Command, register_command
 
 
 def add_eval_options(p: argparse.ArgumentParser) -> None:
@@ -30,12 +32,12 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--results", type=Path, help="write the instructions (path_id, instruction, references) here")
 
 
-def run_eval_speaker(args: argparse.Namespace) -> int:
+def run_eval(args: argparse.Namespace) -> int:
     """Body of ``langnav eval speaker``."""
     import torch
 
     from langnav.io import check_distinct, check_writable, make_parents, write_json
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+    from langnav.tasks.base import load_run
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
     from langnav.tasks.speaker.task import load_speaker_task
@@ -51,16 +53,16 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
         raise LangnavError(f"--grounding needs a speaker with a landmark head, and {args.checkpoint} has none")
     follower = ftask = None
     if args.follower is not None:
-        fcfg, ftok, fckpt = load_follower(args.follower)
-        if fcfg.data.world != task.config.data.world:
-            raise LangnavError(f"{args.follower}: a follower of the {fcfg.data.world} world cannot walk {task.config.data.world} routes")
-        ftask = R2RFollowerTask(fcfg)
-        ftask.check_inputs(fckpt.get("extra"), str(args.follower), replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
+        run = load_run(args.follower, "r2r", "an R2R follower")  # the follower task, through the registry
+        ftask = run.task
+        if ftask.config.data.world != task.config.data.world:
+            raise LangnavError(f"{args.follower}: a follower of the {ftask.config.data.world} world cannot walk {task.config.data.world} routes")
+        ftask.check_inputs(run.extra, str(args.follower), replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
         ftask.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor one the follower run reads
-        ftask.setup(None, splits=splits, tokenizer=ftok)
-        ftask.check_checkpoint(fckpt["extra"], str(args.follower))
+        ftask.setup(None, splits=splits, tokenizer=run.tokenizer())
+        ftask.check_checkpoint(run.extra, str(args.follower))
         follower = ftask.build_model()
-        follower.load_state_dict(fckpt["model"])
+        follower.load_state_dict(run.checkpoint["model"])
     out, rows = {}, {}
     for split in splits:
         data = task.splits[split]
@@ -87,3 +89,76 @@ def run_eval_speaker(args: argparse.Namespace) -> int:
             write_json(make_parents(path), obj, indent=1)
             print(f"wrote {path}")
     return 0
+
+
+# ----- langnav data augment ------------------------------------------------------------------------
+def add_augment_arguments(a: argparse.ArgumentParser) -> None:
+    """Flags of ``langnav data augment`` (its numbers accept what the ``AugmentConfig`` fields they set accept)."""
+    from langnav.config import field_flag
+    from langnav.tasks.speaker.augment import AugmentConfig
+    from langnav.world.houses.synth import MAX_ROUTES
+
+    flag = lambda name: field_flag(AugmentConfig, name)  # noqa: E731
+    a.add_argument("--speaker", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
+    a.add_argument("--routes", type=flag("routes"), default=2000, help=f"routes to sample (default 2000, at most {MAX_ROUTES})")
+    a.add_argument("--out", type=Path, required=True, help="R2R JSON to write")
+    a.add_argument("--min-hops", type=flag("min_hops"), default=3, help="fewest edges per route (default 3, as R2R)")
+    a.add_argument("--max-hops", type=flag("max_hops"), default=6, help="most edges per route (default 6, as R2R)")
+    a.add_argument("--instructions", type=flag("instructions"), default=1, help="instructions per route")
+    a.add_argument("--decode", choices=("greedy", "sample", "beam"), default="sample", help="how the speaker writes (default sample)")
+    a.add_argument("--temperature", type=flag("temperature"), default=None, help="sampling temperature of --decode sample (default 1)")
+    a.add_argument("--beam", type=flag("beam"), default=None, help="beam size of --decode beam (default 4)")
+    a.add_argument("--grounding", type=flag("grounding"), help="landmark bias weight of a speaker with a landmark head (default: its config's)")
+    a.add_argument("--env-dropout", type=flag("env_dropout"), default=0.0, help="drop feature channels per building, in [0, 1) (Tan et al. 2019)")
+    a.add_argument("--seed", type=flag("seed"), default=0)
+    a.add_argument("--connectivity", type=Path, help="real R2R graphs (default: the speaker run's world)")
+    a.add_argument("--r2r-dir", type=Path, help="real R2R files (default: the speaker run's)")
+
+
+def run_augment(args: argparse.Namespace) -> int:
+    """Body of ``langnav data augment``."""
+    import time
+
+    from langnav.config import validate
+    from langnav.io import check_distinct, check_writable
+    from langnav.tasks.kit.episodes import load_r2r
+    from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
+
+    if args.beam is not None and args.decode != "beam":
+        raise LangnavError(f"--beam needs --decode beam (the speaker decodes with --decode {args.decode})")
+    if args.temperature is not None and args.decode != "sample":
+        raise LangnavError(f"--temperature needs --decode sample (--decode {args.decode} does not sample)")
+    if args.max_hops < args.min_hops:
+        raise LangnavError(f"--max-hops {args.max_hops} must be at least --min-hops {args.min_hops}")
+    config = AugmentConfig(
+        routes=args.routes, min_hops=args.min_hops, max_hops=args.max_hops, instructions=args.instructions, decode=args.decode,
+        temperature=1.0 if args.temperature is None else args.temperature, beam=4 if args.beam is None else args.beam,
+        grounding=args.grounding, env_dropout=args.env_dropout, seed=args.seed,
+    )
+    validate(config, source="langnav data augment")
+    check_writable(args.out)  # before the speaker runs, not after
+    world = lambda conn, r2r: {"--connectivity": _files(conn, "*_connectivity.json"), "--r2r-dir": _files(r2r, "R2R_train.json") + _files(r2r, "R2R_val_seen.json")}  # noqa: E731
+    check_distinct({"--speaker": args.speaker, **world(args.connectivity, args.r2r_dir)}, {"--out": args.out})
+    if args.connectivity is None or args.r2r_dir is None:  # the speaker run's own world files are read too
+        from langnav.tasks.speaker.task import load_speaker
+
+        data = load_speaker(args.speaker)[0].data
+        if data.world == "real":
+            own = world(None if args.connectivity else data.connectivity and Path(data.connectivity), None if args.r2r_dir else data.r2r_dir and Path(data.r2r_dir))
+            check_distinct({f"{flag} of the speaker run": files for flag, files in own.items()}, {"--out": args.out})
+    t0 = time.perf_counter()
+    items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None, progress=True)
+    write_augmented(args.out, items)
+    n = sum(len(it["instructions"]) for it in items)
+    load_r2r(args.out)  # the file must read back as R2R
+    print(f"wrote {len(items)} routes, {n} instructions to {args.out} in {time.perf_counter() - t0:.1f} s")
+    print(f"example: {items[0]['instructions'][0]}")
+    return 0
+
+
+def _files(folder: Path | None, pattern: str) -> list[Path]:
+    """The files of ``folder`` a command reads (none when the folder is not given or missing)."""
+    return sorted(folder.glob(pattern)) if folder is not None and folder.is_dir() else []
+
+
+AUGMENT = register_command(Command("augment", "write speaker instructions for new routes in the training buildings (R2R format)", add_augment_arguments, run_augment, group="data"))

@@ -23,7 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask
+from langnav.tasks.kit.episodes import EpisodeSet
+from langnav.tasks.kit.route_data import RouteFollower
 from langnav.tasks.speaker.routes import panorama_views, route_features
 from langnav.text.vocab import pad_batch
 from langnav.world import World
@@ -40,7 +41,7 @@ class Candidates:
     """(B, K) the progress monitor's estimate at each route's last decision (None without one)."""
 
 
-def propose(task: R2RFollowerTask, model: nn.Module, data: EpisodeSet, index: np.ndarray, k: int, *, temperature: float = 1.0, seed: int = 0) -> Candidates:
+def propose(task: RouteFollower, model: nn.Module, data: EpisodeSet, index: np.ndarray, k: int, *, temperature: float = 1.0, seed: int = 0) -> Candidates:
     """The follower's greedy route plus ``k - 1`` sampled routes for each episode of ``index``."""
     from langnav.tasks import runner
 
@@ -144,7 +145,7 @@ class ScoredCandidates:
 
 
 def score_candidates(
-    task: R2RFollowerTask,
+    task: RouteFollower,
     follower: nn.Module,
     speaker: nn.Module,
     speaker_tokenizer,
@@ -185,7 +186,7 @@ def rerank(world: World, data: EpisodeSet, scored: ScoredCandidates, lam: float,
 
 
 def pragmatic_predict(
-    task: R2RFollowerTask,
+    task: RouteFollower,
     follower: nn.Module,
     speaker: nn.Module,
     speaker_tokenizer,

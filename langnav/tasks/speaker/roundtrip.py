@@ -13,8 +13,9 @@ from collections.abc import Mapping
 
 from torch import nn
 
-from langnav.tasks.r2r.evaluate import evaluate_results
-from langnav.tasks.r2r.follower_task import EpisodeSet, R2RFollowerTask
+from langnav.tasks.kit.evaluate import evaluate_results
+from langnav.tasks.kit.episodes import EpisodeSet
+from langnav.tasks.kit.route_data import RouteFollower
 
 
 def one_per_route(data: EpisodeSet) -> list:
@@ -28,7 +29,7 @@ def one_per_route(data: EpisodeSet) -> list:
     return out
 
 
-def round_trip(task: R2RFollowerTask, follower: nn.Module, data: EpisodeSet, texts: Mapping[str, str]) -> dict[str, dict[str, float]]:
+def round_trip(task: RouteFollower, follower: nn.Module, data: EpisodeSet, texts: Mapping[str, str]) -> dict[str, dict[str, float]]:
     """R2R metrics of ``follower`` on the speaker's ``texts`` (by path_id) and on the first human
     instruction of the same routes: ``{"speaker": ..., "human": ...}``."""
     human = one_per_route(data)

@@ -1,7 +1,7 @@
 """The speaker as a trainer plug-in: routes of the R2R splits → their instructions.
 
-It reads the same worlds, features and vocabulary as the follower (the R2R data set-up is shared
-by composition: a :class:`~langnav.tasks.r2r.follower_task.R2RFollowerTask` loads them). Training
+It reads the same worlds, features and vocabulary as the follower (the kit's R2R route data,
+:class:`~langnav.tasks.kit.route_data.RouteSource`, loads them). Training
 is teacher-forced word cross-entropy; evaluation decodes one instruction per route greedily and
 scores corpus BLEU-4 (sacrebleu) against all of that route's reference instructions.
 
@@ -22,14 +22,17 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.errors import LangnavError
 from langnav.config_rules import Needs, unused
 from langnav.models.speaker import Speaker, SpeakerConfig
-from langnav.tasks.base import Task, register_task
-from langnav.tasks.r2r.commands import WorldFlags
-from langnav.tasks.r2r.config import R2RTaskConfig
-from langnav.tasks.r2r.follower_task import DATA_RULES, RL_FIELDS, R2RDataConfig, data_input_files, R2RFollowerConfig, R2RFollowerTask, TextConfig, load_task_checkpoint
+from langnav.tasks.base import Run, Task, load_run, register_task
+from langnav.tasks.kit.route_config import DATA_RULES, RL_FIELDS, R2RDataConfig, R2RTaskConfig, TextConfig, data_input_files
+from langnav.tasks.kit.episodes import EpisodeSet
+from langnav.tasks.kit.route_data import RouteFollower, RouteSource
+from langnav.tasks.kit.world_flags import WorldFlags
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
+from langnav.tasks.speaker.pragmatic import ScoredCandidates, rerank, score_candidates
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.text.vocab import Tokenizer
@@ -94,7 +97,7 @@ class SpeakerTask(WorldFlags, Task):
 
     def __init__(self, config: SpeakerTaskConfig | None = None) -> None:
         super().__init__(config)
-        self.data: R2RFollowerTask | None = None
+        self.data: RouteSource | None = None
         self.splits: dict[str, RouteSet] = {}
         self.categories: list[str] = []
         self.colours: list[str] = []
@@ -112,20 +115,17 @@ class SpeakerTask(WorldFlags, Task):
 
     # ----- command line -----------------------------------------------------------------------
     eval_help = "score a trained speaker: BLEU-4, landmarks, round trip through a follower"
+    eval_commands = "langnav.tasks.speaker.commands"
 
     @classmethod
-    def add_eval_options(cls, parser) -> None:
-        """Flags of ``langnav eval speaker``."""
-        from langnav.tasks.speaker.commands import add_eval_options
-
-        add_eval_options(parser)
-
-    @classmethod
-    def run_eval(cls, args) -> int:
-        """Body of ``langnav eval speaker``."""
-        from langnav.tasks.speaker.commands import run_eval_speaker
-
-        return run_eval_speaker(args)
+    def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
+        """The checkpoint's config, upgraded from older versions (:func:`_upgrade_config`); a
+        speaker saved without a landmark head gets ``model.landmark_head = false`` so it is rebuilt
+        without one."""
+        config = _upgrade_config(ckpt["config"])
+        if not any(k.startswith("landmark_head.") for k in ckpt["model"]):
+            config = {**config, "model": {**config.get("model", {}), "landmark_head": False}}
+        return config
 
     @property
     def tokenizer(self) -> Tokenizer:
@@ -135,8 +135,8 @@ class SpeakerTask(WorldFlags, Task):
     def setup(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
         """Load world, features, vocabulary and episodes as the follower does; build route features."""
         c = self.config
-        self.data = R2RFollowerTask(R2RFollowerConfig(train=c.train, task=c.task, data=c.data, text=c.text))
-        self.data.setup(run_dir, splits=splits, tokenizer=tokenizer)
+        self.data = RouteSource(c)
+        self.data.load_routes(run_dir, splits=splits, tokenizer=tokenizer)
         for name, eps in self.data.splits.items():
             self.splits[name] = self.route_set(eps.episodes)
         if self.data.houses:
@@ -296,6 +296,26 @@ class SpeakerTask(WorldFlags, Task):
             out["landmarks"] = self.landmark_share(data, hyps)
         return out
 
+    # ----- pragmatic inference: a follower's routes re-ranked (langnav eval r2r --pragmatic) -----------
+    def score_routes(self, run: Run, follower_task: RouteFollower, follower: nn.Module, data: EpisodeSet, *, k: int, seed: int = 0) -> ScoredCandidates:
+        """K routes the follower proposes for every episode of ``data``, scored by both models
+        (:func:`~langnav.tasks.speaker.pragmatic.score_candidates`); the speaker is ``run``'s,
+        rebuilt from its checkpoint alone (no data set-up, no landmark words)."""
+        dim = int(follower_task.features.shape[2])
+        if run.extra.get("feature_dim") != dim:
+            raise LangnavError(f"{run.path}: speaker built for {run.extra.get('feature_dim')}-d features, the follower's are {dim}-d")
+        tok = run.tokenizer()
+        head = run.checkpoint["model"].get("landmark_head.weight")  # scoring needs no landmark words
+        speaker = Speaker(self.config.model, len(tok), step_dim(dim), view_dim(dim), bos_id=tok.bos_id, eos_id=tok.eos_id,
+                          landmark_classes=0 if head is None else int(head.shape[0]))
+        speaker.load_state_dict(run.checkpoint["model"])
+        return score_candidates(follower_task, follower, speaker, tok, data, k=k, seed=seed)
+
+    @staticmethod
+    def rerank(world, data: EpisodeSet, scored: ScoredCandidates, lam: float, *, mu: float = 0.0) -> tuple[dict[str, list], dict[str, list]]:
+        """Trajectories of one λ (and progress weight μ): :func:`~langnav.tasks.speaker.pragmatic.rerank`."""
+        return rerank(world, data, scored, lam, mu=mu)
+
     def landmark_share(self, data: RouteSet, texts: list[str], *, with_colour: bool = False) -> float:
         """Share of the objects named in ``texts`` (one per route) that are on or beside the route."""
         return self.landmark_check(data.paths, texts, with_colour=with_colour).share
@@ -311,25 +331,20 @@ class SpeakerTask(WorldFlags, Task):
 
 
 def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, dict[str, Any]]:
-    """Config, tokenizer and raw checkpoint of a speaker run (errors name the file). A speaker
-    saved without a landmark head gets ``model.landmark_head = false`` so it is rebuilt without one."""
-    cfg, tok, ckpt = load_task_checkpoint(checkpoint, "speaker", SpeakerTaskConfig(), "a speaker", upgrade=_upgrade_config)
-    if not any(k.startswith("landmark_head.") for k in ckpt["model"]):
-        cfg.model.landmark_head = False
-    return cfg, tok, ckpt
+    """Config, tokenizer and raw checkpoint of a speaker run (errors name the file;
+    :meth:`SpeakerTask.saved_config` upgrades older configs)."""
+    run = load_run(checkpoint, SpeakerTask, "a speaker")
+    return run.task.config, run.tokenizer(), run.checkpoint
 
 
 def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[SpeakerTask, Speaker]:
     """A speaker task set up on ``splits`` with the trained model of ``checkpoint`` (eval mode)."""
-    cfg, tok, ckpt = load_speaker(checkpoint)
-    task = SpeakerTask(cfg)
-    task.check_inputs(ckpt["extra"], str(checkpoint))  # the run's world, episode and feature files, before set-up reads them
-    task.setup(None, splits=splits, tokenizer=tok)
-    task.check_checkpoint(ckpt["extra"], str(checkpoint))
-    model = task.build_model()
-    model.load_state_dict(ckpt["model"])
-    model.eval()
-    return task, model
+    run = load_run(checkpoint, SpeakerTask, "a speaker")
+    task = run.task
+    task.check_inputs(run.extra, str(checkpoint))  # the run's world, episode and feature files, before set-up reads them
+    task.setup(None, splits=splits, tokenizer=run.tokenizer())
+    task.check_checkpoint(run.extra, str(checkpoint))
+    return task, run.load_model(task.build_model())
 
 
 def _upgrade_config(config: dict[str, Any]) -> dict[str, Any]:

@@ -307,3 +307,22 @@ def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps
         if len(vps) == 0 or np.min(np.hypot(vps[:, 0] - x, vps[:, 1] - y)) > 0.45:
             break
     return best
+
+
+NO_ROOM = -1
+"""Room (and room type) of a viewpoint inside no room: a doorway or a stair flight."""
+
+
+def inside_room(house: House) -> np.ndarray:
+    """Local room index of each viewpoint of a house, or :data:`NO_ROOM` for doorways, stair
+    flights and any viewpoint whose position is not in exactly its own room's outline."""
+    pos = house.scan.positions
+    rooms = house.rooms
+    boxes = np.array([[r.x0, r.y0, r.x1, r.y1] for r in rooms], dtype=np.float64).reshape(-1, 4)
+    floors = np.array([r.floor for r in rooms], dtype=np.int64)
+    x, y = pos[:, 0:1], pos[:, 1:2]
+    within = (x > boxes[None, :, 0]) & (x < boxes[None, :, 2]) & (y > boxes[None, :, 1]) & (y < boxes[None, :, 3])
+    within &= floors[None, :] == np.asarray(house.vp_floor)[:, None]
+    own = within[np.arange(len(pos)), np.asarray(house.vp_room)]
+    ok = (np.asarray(house.vp_kind) == "room") & own & (within.sum(axis=1) == 1)
+    return np.where(ok, np.asarray(house.vp_room, dtype=np.int64), NO_ROOM)

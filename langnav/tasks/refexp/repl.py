@@ -1,4 +1,4 @@
-"""``langnav repl --task refexp``: type a referring expression, see which object a trained listener picks.
+"""``langnav repl`` with a referring-expression listener: type an expression, see which object it picks.
 
 The house is procedural (``--house-seed``; the priors of the checkpoint's run). Its scenes are built
 as the listener's were (:func:`~langnav.tasks.refexp.scenes.house_scenes` with the checkpoint's
@@ -11,22 +11,22 @@ lacks read as ``<UNK>``, and the reply says which. Every scene came with the ann
 expression and target; ``:answer`` shows them (and what the listener picks on that expression).
 
 Commands: ``:scene [K]``, ``:next``, ``:prev``, ``:answer``, ``:show [FILE]``, ``:help``,
-``:quit``. As in the follower REPL (:func:`langnav.cli.repl.run_repl`) no input crashes it: a
-command that cannot be honoured prints one line and the prompt returns.
+``:quit``. The session has no pose (:class:`langnav.tasks.repl.Session` with ``navigates = False``):
+the pose commands say so. A command that cannot be honoured prints one line and the prompt returns.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
 
 import numpy as np
 
-from langnav.cli.repl import MAX_LINE_CHARS, Session, _cut, _integer, _no_argument, image_path
 from langnav.errors import LangnavError
+from langnav.tasks.commands import register_session
+from langnav.tasks.repl import HOUSE_SEED, REAL_SCAN_FLAGS, START, Session, cut, image_path, integer
 
 HELP = """commands (referring expressions):
   <expression>    a referring expression for the current scene (e.g. "the small red mug on the
@@ -40,8 +40,7 @@ HELP = """commands (referring expressions):
   :quit           leave (also Ctrl-D)"""
 
 DEFAULT_IMAGE = "refexp_scene.png"
-POSE_COMMANDS = (":go", ":goto", ":turn", ":reset", ":map")
-"""The follower REPL's pose commands, which this one does not have."""
+__all__ = ["DEFAULT_IMAGE", "HELP", "RefexpSession", "image_side", "unknown_note"]
 SHOWN_UNKNOWN = 8
 """Most unknown words an expression's note lists."""
 MASK_SCALE = 4
@@ -65,71 +64,65 @@ def unknown_note(tokens: list[str], unknown: list[str]) -> str:
     vocabulary (xyzzy, plugh); they read as <UNK>`` (each unknown word listed once)."""
     n, total = len(unknown), len(tokens)
     distinct = list(dict.fromkeys(unknown))
-    shown = ", ".join(_cut(w) for w in distinct[:SHOWN_UNKNOWN]) + (f", … {len(distinct) - SHOWN_UNKNOWN} more" if len(distinct) > SHOWN_UNKNOWN else "")
+    shown = ", ".join(cut(w) for w in distinct[:SHOWN_UNKNOWN]) + (f", … {len(distinct) - SHOWN_UNKNOWN} more" if len(distinct) > SHOWN_UNKNOWN else "")
     verb, pronoun = ("is", "it reads") if n == 1 else ("are", "they read")
     return f"{n} of {total} word{'' if total == 1 else 's'} {verb} not in the listener's vocabulary ({shown}); {pronoun} as <UNK>"
 
 
+@register_session
 class RefexpSession(Session):
     """The REPL's state for a referring-expression listener: one house, its scenes, the listener,
     the scene shown and the listener's last choice in it (see the module docstring)."""
 
+    task_name = "refexp"
+    what = "a referring-expression listener"
+    example = '"the red mug on the left"'
+    flags = (HOUSE_SEED,)
     help_text = HELP
+    navigates = False
+    no_pose = "this REPL shows scenes, not a pose"
+    refusals = {
+        **dict.fromkeys(REAL_SCAN_FLAGS, "--task refexp builds its scenes in a procedural house (--house-seed): {option} is for real scans"),
+        START: "--task refexp shows scenes, not a pose: --start has no use here (move between scenes with :scene K)",
+    }
 
-    def __init__(self, args: argparse.Namespace, out: TextIO = sys.stdout) -> None:
-        self.out = out
-        self.load(args)
+    def begin(self, args: argparse.Namespace) -> None:
+        """The first scene, no choice made yet."""
         self.current = 0
         self.last_choice: dict[int, int] = {}
         """Scene index → the candidate the listener last chose there (drawn by :show)."""
+
+    def plain_commands(self) -> dict[str, Callable[[], str]]:
+        """``:help``, ``:where`` (the current scene), ``:next``, ``:prev`` and ``:answer``."""
+        return {**super().plain_commands(), ":next": lambda: self.step(1), ":prev": lambda: self.step(-1), ":answer": self.answer}
+
+    def commands(self) -> dict[str, Callable[[str], str]]:
+        """``:scene [K]`` and ``:show [FILE]``."""
+        return {**super().commands(), ":scene": self.go_scene, ":show": lambda rest: self.show(Path(rest or DEFAULT_IMAGE))}
 
     # ----- loading ----------------------------------------------------------------------------
     def load(self, args: argparse.Namespace) -> None:
         """Read the listener checkpoint; build the house, its scenes and the model."""
         import torch
 
-        from langnav.checkpoints import check_payload, read_checkpoint
-        from langnav.config import apply_overrides
-        from langnav.config_rules import saved_source
+        from langnav.tasks.base import load_run
         from langnav.tasks.refexp.scenes import KINDS, house_scenes, to_arrays, visual_dim
-        from langnav.tasks.refexp.task import RefexpConfig, RefexpTask
-        from langnav.text.vocab import Tokenizer
+        from langnav.tasks.refexp.task import RefexpTask
         from langnav.world.houses import generate_house
         from langnav.world.houses.priors import load_priors
 
-        for flag, value in (("--connectivity", getattr(args, "connectivity", None)), ("--scan", getattr(args, "scan", None)), ("--features", getattr(args, "features", None))):
-            if value:
-                raise LangnavError(f"--task refexp builds its scenes in a procedural house (--house-seed): {flag} is for real scans")
-        if getattr(args, "start", None):
-            raise LangnavError("--task refexp shows scenes, not a pose: --start has no use here (move between scenes with :scene K)")
         seed = int(getattr(args, "house_seed", 0) or 0)
         if seed < 0:
             raise LangnavError(f"--house-seed {seed}: a house seed is a whole number >= 0")
-        path = Path(args.checkpoint)
-        ckpt = read_checkpoint(path)
-        held = ckpt.get("task", "?")
-        if held != "refexp":
-            hint = {"r2r": "; run a follower without --task", "roomnav": "; run it with --task roomnav"}.get(str(held), "")
-            raise LangnavError(f"{path}: not a referring-expression listener checkpoint: it holds a {held!r} model{hint}")
-        check_payload(ckpt, path, config=RefexpConfig())
-        extra = ckpt.get("extra") or {}
-        if not isinstance(ckpt.get("config"), dict) or not isinstance(extra.get("vocab"), list) or "model" not in ckpt:
-            raise LangnavError(f"{path}: damaged listener checkpoint (no config, vocabulary or weights)")
-        cfg = apply_overrides(RefexpConfig(), RefexpTask.saved_config(ckpt), source=saved_source(path))
-        self.config = cfg
+        run = load_run(args.checkpoint, RefexpTask, self.what)
+        self.task = task = run.task
+        self.config = cfg = task.config
         priors = load_priors(cfg.synth.priors)
         self.priors = priors
-        self.task = task = RefexpTask(cfg)
-        task.tokenizer = Tokenizer(list(extra["vocab"]))
+        task.tokenizer = run.tokenizer()
         task.visual_dim = visual_dim(priors)
-        task.check_checkpoint(extra, str(path))
-        self.model = task.build_model()
-        try:
-            self.model.load_state_dict(ckpt["model"])
-        except RuntimeError as err:
-            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-            raise LangnavError(f"{path}: its weights do not fit the listener its config describes ({first})") from None
-        self.model.eval()
+        task.check_checkpoint(run.extra, str(run.path))
+        self.model = run.load_model(task.build_model())
         self.torch = torch
 
         self.house = generate_house(f"repl{seed}", seed, priors=priors)
@@ -194,7 +187,7 @@ class RefexpSession(Session):
                 raise LangnavError(f":scene {arg}: this house has no {arg} scene")
             self.current = hits[0]
         elif arg:
-            k = _integer(arg, ":scene K", f"1..{n}, sparse or dense")
+            k = integer(arg, ":scene K", f"1..{n}, sparse or dense")
             if not 1 <= k <= n:
                 raise LangnavError(f":scene K: scene {k} is not in 1..{n}")
             self.current = k - 1
@@ -314,32 +307,6 @@ class RefexpSession(Session):
         chosen = "; the listener's last choice in red" if self.current in self.last_choice else ""
         return f"saved scene {self.current + 1} ({img.shape[1]}×{img.shape[0]}, {n} numbered boxes{chosen}) to {path}"
 
-    # ----- the loop ---------------------------------------------------------------------------
-    def handle(self, line: str) -> str | None:
-        """Answer one input line; None means quit. A command that cannot be honoured raises a
-        :class:`LangnavError` (or an ``OSError`` from the image file) with one line to print."""
-        line = line.strip()
-        if not line:
-            return ""
-        if len(line) > MAX_LINE_CHARS:
-            raise LangnavError(f"input of {len(line)} characters: at most {MAX_LINE_CHARS} are read")
-        if not line.startswith(":"):
-            return self.refer(line)
-        cmd, _, rest = line.partition(" ")
-        rest = rest.strip()
-        if cmd in (":quit", ":q", ":exit"):
-            _no_argument(cmd, rest)
-            return None
-        if cmd in (":scene", ":where"):
-            if cmd == ":where":
-                _no_argument(cmd, rest)
-            return self.go_scene(rest)
-        plain: dict[str, Any] = {":help": lambda: self.help_text, ":next": lambda: self.step(1), ":prev": lambda: self.step(-1), ":answer": self.answer}
-        if cmd in plain:
-            _no_argument(cmd, rest)
-            return plain[cmd]()
-        if cmd == ":show":
-            return self.show(Path(rest or DEFAULT_IMAGE))
-        if cmd in POSE_COMMANDS:
-            return f"{cmd} is not available here: this REPL shows scenes, not a pose (see :help)"
-        return f"unknown command {_cut(cmd)}; type :help"
+    def follow(self, text: str) -> str:
+        """A line that is not a ``:command`` is a referring expression: :meth:`refer`."""
+        return self.refer(text)

@@ -1,4 +1,4 @@
-"""``langnav repl --task roomnav``: name a room, watch a trained RoomNav navigator go there.
+"""``langnav repl`` with a RoomNav navigator: name a room, watch it go there.
 
 The house is procedural (``--house-seed``; the priors of the checkpoint's run), perceived as the
 navigator was trained to (``task.perception``). A line that is not a ``:command`` is a command such
@@ -12,23 +12,23 @@ guesses, SG_CRD's current room and CP_Nxt's next room (CP_RS's room plan once at
 target type (RoomNav's success, :class:`~langnav.tasks.roomnav.metrics.EnterRoom`).
 
 A command that names no room of this house is an error listing the house's room types; the
-pose commands (``:where``, ``:go``, ``:goto``, ``:turn``, ``:reset``, ``:map``) are the follower
-REPL's (:class:`langnav.cli.repl.Session`).
+pose commands (``:where``, ``:go``, ``:goto``, ``:turn``, ``:reset``, ``:map``) are
+:class:`langnav.tasks.repl.Session`'s.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import re
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from langnav.cli.repl import POSE_HELP, Session, _echo
 from langnav.errors import LangnavError
+from langnav.tasks.commands import register_session
+from langnav.tasks.repl import ACTION_NAMES, HOUSE_SEED, POSE_HELP, REAL_SCAN_FLAGS, START, Session, article, echo
+from langnav.tasks.repl import named_phrases as named_room_types
 
 HELP = """commands (RoomNav):
   <room command>  name a room and the navigator walks there from where it stands, printing each
@@ -37,38 +37,7 @@ HELP = """commands (RoomNav):
   :where          where the agent is: room, heading, navigable neighbours; the house's room types
 """ + POSE_HELP
 
-_WORD = re.compile(r"[a-z0-9]+")
-ACTION_NAMES = ("STOP", "turn left", "turn right", "look up", "look down", "forward")
-"""Low-level actions by id (:class:`~langnav.env.batch.LowLevelAction`)."""
-
-
-def _words(text: str) -> list[str]:
-    """The lower-cased words of ``text`` (the tokenizer's tokens without punctuation)."""
-    from langnav.text.tokenizer import tokenize
-
-    return [t for t in tokenize(text) if _WORD.fullmatch(t)]
-
-
-def named_room_types(text: str, types: Sequence[str]) -> list[str]:
-    """Room types of ``types`` that ``text`` names, in order of first mention, without repeats.
-
-    Words are matched lower-cased, ignoring punctuation ("Living-room" names "living room"); at
-    each word the longest type name starting there wins, so "living room" is one type, not a
-    "room" of another."""
-    words = _words(text)
-    names = sorted(((tuple(_words(t)), t) for t in types), key=lambda p: -len(p[0]))
-    found: list[str] = []
-    i = 0
-    while i < len(words):
-        for name, t in names:
-            if name and tuple(words[i : i + len(name)]) == name:
-                if t not in found:
-                    found.append(t)
-                i += len(name)
-                break
-        else:
-            i += 1
-    return found
+__all__ = ["ACTION_NAMES", "HELP", "RoomNavSession", "named_room_type", "named_room_types"]
 
 
 def named_room_type(text: str, types: Sequence[str], house_types: Sequence[str]) -> str:
@@ -77,72 +46,52 @@ def named_room_type(text: str, types: Sequence[str], house_types: Sequence[str])
     has = ", ".join(house_types)
     found = named_room_types(text, types)
     if not found:
-        raise LangnavError(f"no room of this house is named in {_echo(text)}; this house has: {has}")
+        raise LangnavError(f"no room of this house is named in {echo(text)}; this house has: {has}")
     if len(found) > 1:
-        raise LangnavError(f"{_echo(text)} names {len(found)} rooms ({', '.join(found)}); name the one room to go to")
+        raise LangnavError(f"{echo(text)} names {len(found)} rooms ({', '.join(found)}); name the one room to go to")
     if found[0] not in house_types:
         raise LangnavError(f"this house has no {found[0]}; it has: {has}")
     return found[0]
 
 
-def _article(word: str) -> str:
-    return f"an {word}" if word[:1] in "aeiou" else f"a {word}"
-
-
+@register_session
 class RoomNavSession(Session):
     """The REPL's state for a RoomNav navigator: a one-house world with its room labels, the
     navigator, the agent's pose and last trajectory (see the module docstring)."""
 
+    task_name = "roomnav"
+    what = "a RoomNav navigator"
+    example = '"go to the kitchen"'
+    flags = (HOUSE_SEED, START)
     help_text = HELP
+    refusals = dict.fromkeys(REAL_SCAN_FLAGS, "--task roomnav runs in a procedural house (--house-seed): {option} is for real scans, which carry no room labels")
 
     def load(self, args: argparse.Namespace) -> None:
         """Read the RoomNav checkpoint; build the house, its room labels, features and the model."""
         import torch
 
-        from langnav.checkpoints import check_payload, read_checkpoint
-        from langnav.config import apply_overrides
-        from langnav.config_rules import saved_source
         from langnav.env import BatchNavEnv, EnvConfig
         from langnav.features.procedural import ProceduralFeatures
+        from langnav.tasks.base import load_run
         from langnav.tasks.roomnav.rooms import RoomMap
-        from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
-        from langnav.text.vocab import Tokenizer
+        from langnav.tasks.roomnav.task import RoomNavTask
         from langnav.world import World
         from langnav.world.houses import generate_house
         from langnav.world.houses.priors import load_priors
 
-        for flag, value in (("--connectivity", args.connectivity), ("--scan", args.scan), ("--features", getattr(args, "features", None))):
-            if value:
-                raise LangnavError(f"--task roomnav runs in a procedural house (--house-seed): {flag} is for real scans, which carry no room labels")
-        path = Path(args.checkpoint)
-        ckpt = read_checkpoint(path)
-        held = ckpt.get("task", "?")
-        if held != "roomnav":
-            hint = "; run a follower without --task roomnav" if held == "r2r" else ""
-            raise LangnavError(f"{path}: not a RoomNav checkpoint: it holds a {held!r} model{hint}")
-        check_payload(ckpt, path, config=RoomNavConfig())
-        extra = ckpt.get("extra") or {}
-        if not isinstance(ckpt.get("config"), dict) or not isinstance(extra.get("vocab"), list) or "model" not in ckpt:
-            raise LangnavError(f"{path}: damaged RoomNav checkpoint (no config, vocabulary or weights)")
-        cfg = apply_overrides(RoomNavConfig(), RoomNavTask.saved_config(ckpt), source=saved_source(path))
-        tokenizer = Tokenizer(list(extra["vocab"]))
+        run = load_run(args.checkpoint, RoomNavTask, self.what)
+        self.task = task = run.task
+        cfg = task.config
         priors = load_priors(cfg.synth.priors)
         self.house = generate_house(f"repl{args.house_seed}", args.house_seed, priors=priors)
         world = World([self.house.scan])
         self.world = world
         self.rooms = RoomMap.from_houses(world, [self.house], types=priors.room_types)
         features = ProceduralFeatures([self.house], room_types=cfg.task.perception == "full").table(world)
-        self.task = task = RoomNavTask(cfg)
-        task.rooms, task.tokenizer, task.features = self.rooms, tokenizer, features
-        task.check_checkpoint(extra, str(path))
+        task.rooms, task.tokenizer, task.features = self.rooms, run.tokenizer(), features
+        task.check_checkpoint(run.extra, str(run.path))
         self.env = task.env = BatchNavEnv(world, features, EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps))
-        self.model = task.build_model()
-        try:
-            self.model.load_state_dict(ckpt["model"])
-        except RuntimeError as err:
-            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-            raise LangnavError(f"{path}: its weights do not fit the navigator its config describes ({first})") from None
-        self.model.eval()
+        self.model = run.load_model(task.build_model())
         self.torch = torch
 
     def default_start(self) -> int:
@@ -175,7 +124,7 @@ class RoomNavSession(Session):
         """Run the navigator on a room command from the current pose; returns the step log."""
         from langnav.tasks import runner
         from langnav.tasks.roomnav.metrics import EnterRoom
-        from langnav.tasks.roomnav.task import NavigatorAgent
+        from langnav.tasks.roomnav.agent import NavigatorAgent
         from langnav.text.tokenizer import tokenize
 
         target = named_room_type(text, self.rooms.types, self.house_types())
@@ -203,7 +152,7 @@ class RoomNavSession(Session):
                 passed = float(self.model.passed_logits(stage1, self.torch.tensor([target_id])).sigmoid()[0])
         scan = self.world.scans[0]
         path = [int(v) for v in env.trajectory_indices()[0]]
-        lines = [f"target: {_article(target)} (from {scan.viewpoints[self.viewpoint]} in the {self.room(self.viewpoint)})"]
+        lines = [f"target: {article(target)} (from {scan.viewpoints[self.viewpoint]} in the {self.room(self.viewpoint)})"]
         if agent.plan_logits is not None:
             lines.append(f"  CP_RS plan: {self._plan(agent.plan_logits[0])}")
         if not self.model.config.heads:
@@ -221,7 +170,7 @@ class RoomNavSession(Session):
             if beliefs:
                 lines.append(f"      beliefs in the {self.room(d['viewpoint'])}: {beliefs}")
         if passed is not None:
-            lines.append(f"  SG_PN: passed {_article(target)}? {'yes' if passed >= 0.5 else 'no'} ({passed:.0%} yes)")
+            lines.append(f"  SG_PN: passed {article(target)}? {'yes' if passed >= 0.5 else 'no'} ({passed:.0%} yes)")
         if not decisions or decisions[-1]["action"] != 0:
             lines.append(f"  (the step limit of {cfg.task.max_steps} actions ended the episode)")
         heading = float(env.heading[0])
@@ -232,7 +181,7 @@ class RoomNavSession(Session):
             reached += " (it started in one)"
         self.viewpoint, self.heading, self.trajectory = path[-1], heading, path
         end = self.viewpoint
-        lines.append(f"stopped at {scan.viewpoints[end]} in the {self.room(end)}, heading {math.degrees(heading) % 360:.0f}°, after {moves} move{'' if moves == 1 else 's'} — reached {_article(target)}: {reached}")
+        lines.append(f"stopped at {scan.viewpoints[end]} in the {self.room(end)}, heading {math.degrees(heading) % 360:.0f}°, after {moves} move{'' if moves == 1 else 's'} — reached {article(target)}: {reached}")
         return "\n".join(lines)
 
     def _top(self, probs) -> str:

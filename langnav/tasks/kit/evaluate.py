@@ -8,8 +8,8 @@ import numpy as np
 
 from langnav.errors import LangnavError
 from langnav.tasks.metrics import episode_metrics, summarize
-from langnav.tasks.r2r.dataset import R2REpisode, episode_indices
-from langnav.tasks.r2r.results import Trajectory, check_trajectories, match_results
+from langnav.tasks.kit.episodes import R2REpisode, episode_indices
+from langnav.tasks.kit.results import Trajectory, check_trajectories, match_results
 from langnav.world import World
 
 

@@ -1,4 +1,4 @@
-"""``langnav repl --task objectnav``: name an object, watch a trained object-search agent look for it.
+"""``langnav repl`` with an object-search agent: name an object, watch it look for it.
 
 The houses are the checkpoint's own benchmark (its ``synth`` config: the training houses and the
 unseen val_unseen / test ones), perceived by the checkpoint's detector (noisy or ground truth,
@@ -19,23 +19,23 @@ path, the goal's instances (numbered as in the step log) and its success viewpoi
 
 An object this house has none of is an error naming the houses that have one (or, when none does,
 listing this house's objects); the pose commands (``:where``, ``:go``, ``:goto``, ``:turn``,
-``:reset``, ``:map``) are the follower REPL's (:class:`langnav.cli.repl.Session`).
+``:reset``, ``:map``) are :class:`langnav.tasks.repl.Session`'s.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from langnav.cli.repl import MAX_LINE_CHARS, POSE_HELP, Session, _echo, image_path
-from langnav.cli.repl_roomnav import ACTION_NAMES, _article, named_room_types
 from langnav.errors import LangnavError
+from langnav.tasks.commands import register_session
 from langnav.tasks.objectnav.maps import INSTANCE_BGR, SUCCESS_BGR, plural
+from langnav.tasks.repl import ACTION_NAMES, HOUSE_SEED, POSE_HELP, REAL_SCAN_FLAGS, START, Flag, Session, article, echo, image_path, named_phrases
 
 HELP = """commands (object search):
   <object>        name an object and the agent searches for it from where it stands, printing each
@@ -46,6 +46,10 @@ HELP = """commands (object search):
   :house [NAME]   list the checkpoint's houses, or go to house NAME (a unique start or end of its name)
 """ + POSE_HELP
 
+__all__ = ["HELP", "HOUSE", "ObjectNavSession", "named_categories", "plural"]
+
+HOUSE = Flag("--house", "the house of the checkpoint's benchmark to search in, by name or a unique start or end of it (default: its first unseen house; :house lists them)")
+"""The flag only this session reads."""
 SPLIT_ORDER = ("train", "val_unseen", "test")
 """The order houses are listed in (val_seen episodes are drawn in the training houses)."""
 SPLIT_NOTES = {"train": "seen in training", "val_unseen": "unseen in training", "test": "unseen in training"}
@@ -63,7 +67,7 @@ def named_categories(text: str, categories: Sequence[str]) -> list[str]:
     mention, without repeats; the longest name starting at a word wins ("wine glass", not "glass")."""
     alias = {plural(c): c for c in categories}
     alias.update({c: c for c in categories})
-    return list(dict.fromkeys(alias[a] for a in named_room_types(text, list(alias))))
+    return list(dict.fromkeys(alias[a] for a in named_phrases(text, list(alias))))
 
 
 @dataclass(frozen=True)
@@ -96,36 +100,34 @@ def _side(rel_degrees: float) -> str:
     return "behind"
 
 
+@register_session
 class ObjectNavSession(Session):
     """The REPL's state for an object-search agent: the checkpoint's task (houses, detector, goal
     tables), the policy, the current house, the agent's pose and last trajectory, and the goal of
     the last search (see the module docstring)."""
 
+    task_name = "objectnav"
+    what = "an object-search agent"
+    example = '"find a toilet"'
+    flags = (HOUSE, START)
     help_text = HELP
+    refusals = {
+        **dict.fromkeys(REAL_SCAN_FLAGS, "--task objectnav searches the procedural houses of the checkpoint's benchmark: {option} is for real scans, which carry no object annotations"),
+        HOUSE_SEED: "--task objectnav searches the houses of the checkpoint's benchmark, not a house of a seed: pick one with --house NAME (:house lists them)",
+    }
+
+    def commands(self) -> dict[str, Callable[[str], str]]:
+        """The pose commands and ``:house [NAME]``."""
+        return {**super().commands(), ":house": self.switch_house}
 
     # ----- loading ----------------------------------------------------------------------------
     def load(self, args: argparse.Namespace) -> None:
         """Read the object-search checkpoint; set its task up and open the first house."""
-        from langnav.checkpoints import check_payload, read_checkpoint
         from langnav.tasks.objectnav.task import ObjectNavTask
         from langnav.world.houses.priors import load_priors
         from langnav.world.houses.synth import build_houses
 
-        for flag, value in (("--connectivity", getattr(args, "connectivity", None)), ("--scan", getattr(args, "scan", None)), ("--features", getattr(args, "features", None))):
-            if value:
-                raise LangnavError(f"--task objectnav searches the procedural houses of the checkpoint's benchmark: {flag} is for real scans, which carry no object annotations")
-        if getattr(args, "house_seed", 0):
-            raise LangnavError("--task objectnav searches the houses of the checkpoint's benchmark, not a house of a seed: pick one with --house NAME (:house lists them)")
-        path = Path(args.checkpoint)
-        ckpt = read_checkpoint(path)
-        held = ckpt.get("task", "?")
-        if held != "objectnav":
-            hint = {"r2r": "; run a follower without --task", "roomnav": "; run it with --task roomnav", "refexp": "; run it with --task refexp"}.get(str(held), "")
-            raise LangnavError(f"{path}: not an object-search checkpoint: it holds a {held!r} model{hint}")
-        check_payload(ckpt, path)
-        if not isinstance(ckpt.get("config"), dict) or "model" not in ckpt:
-            raise LangnavError(f"{path}: damaged object-search checkpoint (no config or weights)")
-        task, model = ObjectNavTask.from_checkpoint(path)  # weights of another input layout: a LangnavError saying so
+        task, model = ObjectNavTask.from_checkpoint(args.checkpoint, self.what)  # weights of another input layout: a LangnavError saying so
         self.task, self.model = task, model
         self.priors = load_priors(task.config.synth.priors)
         split_houses = task.data.split_houses
@@ -176,8 +178,8 @@ class ObjectNavSession(Session):
             return hits[0]
         listed = ", ".join(self.houses)
         if hits:
-            raise LangnavError(f"{what}: {_echo(arg)} matches {len(hits)} houses ({', '.join(hits[:SHOWN_HOUSES])}); give more of the name")
-        raise LangnavError(f"{what}: no house of this checkpoint is called {_echo(arg)}; its houses: {listed}")
+            raise LangnavError(f"{what}: {echo(arg)} matches {len(hits)} houses ({', '.join(hits[:SHOWN_HOUSES])}); give more of the name")
+        raise LangnavError(f"{what}: no house of this checkpoint is called {echo(arg)}; its houses: {listed}")
 
     # ----- the house ----------------------------------------------------------------------------
     def findable(self) -> list[str]:
@@ -193,7 +195,7 @@ class ObjectNavSession(Session):
     def status(self) -> str:
         """:meth:`where`, the house and the objects it has to find."""
         has = self.findable()
-        example = f' (e.g. "find {_article(has[0])}")' if has else ""
+        example = f' (e.g. "find {article(has[0])}")' if has else ""
         return f"{self.where()}\n{self.house_line()}\nthis house has: {', '.join(has) or 'no object to find'}{example}"
 
     def list_houses(self) -> str:
@@ -224,12 +226,12 @@ class ObjectNavSession(Session):
         vocabulary = list(dict.fromkeys([*self.priors.categories, *task.categories]))
         found = named_categories(text, vocabulary)
         if not found:
-            raise LangnavError(f"no object of this house is named in {_echo(text)}; this house has: {listed}")
+            raise LangnavError(f"no object of this house is named in {echo(text)}; this house has: {listed}")
         if len(found) > 1:
-            raise LangnavError(f"{_echo(text)} names {len(found)} objects ({', '.join(found)}); name the one object to find")
+            raise LangnavError(f"{echo(text)} names {len(found)} objects ({', '.join(found)}); name the one object to find")
         name = found[0]
         if name not in task.cat_index:
-            raise LangnavError(f"the agent was not trained to find {_article(name)}; this house has: {listed}")
+            raise LangnavError(f"the agent was not trained to find {article(name)}; this house has: {listed}")
         if name in has:
             return task.cat_index[name]
         present = any(o.category == name for o in self.house.objects)
@@ -238,7 +240,7 @@ class ObjectNavSession(Session):
         if not others:
             raise LangnavError(f"{lead}, nor does any other house of this checkpoint have one to find; this house has: {listed}")
         shown = ", ".join(f"{n} ({self.split_of[n]})" for n in others[:SHOWN_HOUSES]) + (f", … {len(others) - SHOWN_HOUSES} more" if len(others) > SHOWN_HOUSES else "")
-        raise LangnavError(f"{lead}; houses with {_article(name)} to find: {shown} (:house NAME goes there)")
+        raise LangnavError(f"{lead}; houses with {article(name)} to find: {shown} (:house NAME goes there)")
 
     # ----- the search ---------------------------------------------------------------------------
     def search(self, goal: int) -> tuple[list[Decision], np.ndarray, bool, float]:
@@ -268,7 +270,7 @@ class ObjectNavSession(Session):
         g0 = self.offset + self.viewpoint
         d0 = float(task.dts(np.array([g0]), np.array([c]))[0])
         if not math.isfinite(d0):
-            raise LangnavError(f"no viewpoint that sees {_article(name)} can be reached from here; :goto or :reset to another place first")
+            raise LangnavError(f"no viewpoint that sees {article(name)} can be reached from here; :goto or :reset to another place first")
         decisions, path, stopped, heading = self.search(c)
         local = [int(g) - self.offset for g in path]
         episode = ObjectNavEpisode(episode_id="repl_0", split="repl", scan=self.house.name, start=g0, heading=self.heading, category=name, start_dts_m=d0)
@@ -279,7 +281,7 @@ class ObjectNavSession(Session):
         rooms = ", ".join(f"the {r}" for r in dict.fromkeys(self.house.plan.rooms[o.room].type for o in instances))
         count = len(task.data.success[(self.scan_id, c)])
         lines = [
-            f"target: {_article(name)} — {len(instances)} in this house (in {rooms}), seen within {task.config.data.success_distance_m:g} m from {count} viewpoint{'' if count == 1 else 's'}; "
+            f"target: {article(name)} — {len(instances)} in this house (in {rooms}), seen within {task.config.data.success_distance_m:g} m from {count} viewpoint{'' if count == 1 else 's'}; "
             f"from {self.world.scans[0].viewpoints[self.viewpoint]} in the {self.room(self.viewpoint)}, {d0:.1f} m to the nearest of them"
         ]
         scan = self.world.scans[0]
@@ -303,7 +305,7 @@ class ObjectNavSession(Session):
         end = self.viewpoint
         lines.append(
             f"{'stopped' if stopped else 'ended'} at {scan.viewpoints[end]} in the {self.room(end)}, heading {_degrees(heading)}°, after {moves} move{'' if moves == 1 else 's'} — "
-            f"found {_article(name)}: {found} (SR {m['SR']:.0f}, SPL {m['SPL']:.2f}, SoftSPL {m['SoftSPL']:.2f}, DTS {m['DTS']:.1f} m; walked {walked:.1f} m, shortest {d0:.1f} m)"
+            f"found {article(name)}: {found} (SR {m['SR']:.0f}, SPL {m['SPL']:.2f}, SoftSPL {m['SoftSPL']:.2f}, DTS {m['DTS']:.1f} m; walked {walked:.1f} m, shortest {d0:.1f} m)"
         )
         return "\n".join(lines)
 
@@ -327,7 +329,7 @@ class ObjectNavSession(Session):
         """``toilet 2 at 1.8 m``: the nearest instance of ``category`` in view ``k`` of local viewpoint ``v``."""
         hits = self.shows(v, k, category)
         if not hits:  # a share without a box cannot happen (the shares are the boxes'); say so rather than fail
-            return f"{_article(category)} (no box recorded)"
+            return f"{article(category)} (no box recorded)"
         _, num, dist = hits[0]
         return f"{category} {num} at {dist:.1f} m"
 
@@ -359,7 +361,7 @@ class ObjectNavSession(Session):
         if len(false_views):
             k = near if not truth[near] and detected[near] else int(false_views[np.argmax(share[false_views])])
             seen = list(dict.fromkeys(cat for cat, _, _ in self.shows(v, k)))
-            what = ", ".join(_article(x) for x in seen[:SHOWN_FALSE]) if seen else "no object"
+            what = ", ".join(article(x) for x in seen[:SHOWN_FALSE]) if seen else "no object"
             false_part = f"view {k} shows {what}"
         if not len(false_views):
             return f"{text} — true: {true_part}"
@@ -395,13 +397,4 @@ class ObjectNavSession(Session):
         if self.goal is None:
             return f"saved map to {path}"
         name = self.task.categories[self.goal]
-        return f"saved map to {path} (the search for {_article(name)}, its instances and success viewpoints marked)"
-
-    # ----- the loop -----------------------------------------------------------------------------
-    def handle(self, line: str) -> str | None:
-        """:meth:`Session.handle` plus ``:house [NAME]``."""
-        stripped = line.strip()
-        cmd, _, rest = stripped.partition(" ")
-        if cmd == ":house" and len(stripped) <= MAX_LINE_CHARS:
-            return self.switch_house(rest.strip())
-        return super().handle(line)
+        return f"saved map to {path} (the search for {article(name)}, its instances and success viewpoints marked)"

@@ -15,7 +15,7 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.io import read_json, write_json
-from langnav.tasks.r2r.dataset import R2REpisode
+from langnav.tasks.kit.episodes import R2REpisode
 from langnav.world import World
 
 Trajectory = list[list]

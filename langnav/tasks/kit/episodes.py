@@ -1,4 +1,4 @@
-"""R2R JSON: one episode per instruction, instr_id ``"<path_id>_<k>"``.
+"""Episodes: R2R JSON (one episode per instruction, instr_id ``"<path_id>_<k>"``) and episode sets.
 
 An R2R file is a list of paths: ``scan``, ``path_id``, ``path`` (viewpoint ids, start first),
 ``heading`` (start heading, radians), ``distance`` (m, optional) and ``instructions``. A test split
@@ -143,3 +143,35 @@ def write_r2r(path: str | Path, items: list[dict]) -> None:
     """Write R2R path records (``scan, path_id, path, heading, distance, instructions``) as JSON
     (atomically)."""
     write_text(path, json.dumps(items, indent=1))
+
+
+def episodes_from_items(items: list[dict]) -> list[R2REpisode]:
+    """R2R records (``path_id``, ``scan``, ``path``, ``heading``, ``instructions``, optional
+    ``distance``) as one episode per instruction, ``instr_id`` ``"<path_id>_<k>"``."""
+    return [
+        R2REpisode(f"{it['path_id']}_{k}", it["scan"], str(it["path_id"]), tuple(it["path"]), float(it["heading"]), text, it.get("distance"))
+        for it in items
+        for k, text in enumerate(it["instructions"])
+    ]
+
+
+@dataclass
+class EpisodeSet:
+    """The instruction episodes of one split as arrays ready for batched rollouts: each episode's
+    instruction tokens, start viewpoint (global index) and heading, and what it must reach —
+    a goal viewpoint (``goals``, route following) or a target class (``targets``, e.g. a room type)."""
+
+    episodes: list
+    tokens: np.ndarray
+    """(N, L) int64 token ids, 0-padded."""
+    lengths: np.ndarray
+    """(N,) tokens of each instruction (``<EOS>`` included)."""
+    starts: np.ndarray
+    headings: np.ndarray
+    goals: np.ndarray | None = None
+    """(N,) global goal viewpoint of each episode (tasks with a goal viewpoint)."""
+    targets: np.ndarray | None = None
+    """(N,) target class id of each episode (tasks with a target class)."""
+
+    def __len__(self) -> int:
+        return len(self.episodes)

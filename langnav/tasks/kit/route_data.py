@@ -1,0 +1,258 @@
+"""The data of the tasks on R2R routes (the follower and the speaker): world, view features,
+vocabulary and the episode set of every split.
+
+Worlds: the procedural houses (default; splits train / val_seen / val_unseen / test, perception
+features) or real R2R (``data.connectivity`` + ``data.r2r_dir``; geometry-only features unless
+``data.features`` names a TSV / HDF5 file). On real R2R, whole buildings of ``R2R_train.json`` are
+held out as ``val_unseen`` (``data.heldout_scans`` or the ``data.heldout_count`` buildings that
+sort first by hash of their id); ``val_seen`` is ``R2R_val_seen.json`` without those buildings.
+
+:class:`RouteData` is a mix-in of a task whose config has ``data`` (:class:`R2RDataConfig`),
+``text`` (:class:`TextConfig`) and ``train`` (its seed); :class:`RouteSource` holds the same
+data for a task that builds its own split format from it (the speaker's routes).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from langnav.errors import LangnavError
+from langnav.tasks.kit.episodes import EpisodeSet, R2REpisode, episodes_from_items, load_r2r
+from langnav.tasks.kit.route_config import R2RDataConfig, data_input_files
+from langnav.text.vocab import Tokenizer
+from langnav.world import World
+from langnav.world.houses.synth import SynthConfig
+
+
+class RouteData:
+    """The R2R data of a task (see the module docstring): ``world``, ``features`` (V, 36, D) and
+    their ``feature_name``, ``tokenizer``, ``splits`` (an :class:`EpisodeSet` each) and, on the
+    procedural houses, ``houses`` by scan name. Reads ``self.config.data``, ``.text`` and
+    ``.train.seed``; call :meth:`clear_routes` in ``__init__``."""
+
+    config: Any
+
+    def clear_routes(self) -> None:
+        """No data loaded yet."""
+        self.world: World | None = None
+        self.tokenizer: Tokenizer | None = None
+        self.splits: dict[str, EpisodeSet] = {}
+        self.features: np.ndarray | None = None
+        self.feature_name = ""
+        self.houses: dict[str, Any] = {}
+        """The procedural houses by scan name (their object annotations); empty on real R2R."""
+
+    def load_routes(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
+        """Load the world, features, vocabulary and episodes (and write split files to ``run_dir``)."""
+        d = self.config.data
+        if d.world == "procedural":
+            raw, world, features, name, houses = _procedural(d)
+            self.houses = {h.name: h for h in houses}
+        elif d.world == "real":
+            raw, world, features, name = _real(d, run_dir)
+        else:
+            raise LangnavError(f"data.world must be 'procedural' or 'real', not {d.world!r}")
+        self.world, self.features, self.feature_name = world, features, name
+        if d.zero_features:
+            self.features = np.zeros_like(features)
+        self.tokenizer = tokenizer or self._tokenizer(raw.get("train", []), run_dir)
+        wanted = splits or list(raw)
+        for split in wanted:
+            if split not in raw:
+                raise LangnavError(f"no split {split!r}; available: {', '.join(raw)}")
+            eps = raw[split]
+            if split == "train" and d.train_fraction < 1.0:
+                rng = np.random.default_rng(self.config.train.seed)
+                keep = rng.permutation(len(eps))[: max(1, int(round(len(eps) * d.train_fraction)))]
+                eps = [eps[i] for i in sorted(keep)]
+            self.splits[split] = self.episode_set(eps)
+        if d.augmented:
+            aug = load_r2r(d.augmented, self.world).episodes
+            self.splits["augmented"] = self.episode_set(aug)
+            if "train" in self.splits:
+                self.splits["train+augmented"] = self.episode_set(self.splits["train"].episodes + aug)
+        if run_dir is not None:
+            self.tokenizer.save(Path(run_dir) / "vocab.txt")
+
+    def load_route_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval") -> None:
+        """Evaluate-only data from files: a connectivity folder, one R2R file and optional features."""
+        from langnav.features import GeometryFeatures
+        from langnav.world import load_world
+
+        self.world = load_world(connectivity)
+        if features:
+            self.features, self.feature_name = file_features(str(features), self.world)
+        else:
+            self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
+        self.tokenizer = tokenizer
+        self.splits[split] = self.episode_set(load_r2r(r2r_file, self.world).episodes)
+
+    def _tokenizer(self, train: list[R2REpisode], run_dir: Path | None) -> Tokenizer:
+        t = self.config.text
+        if t.vocab:
+            return Tokenizer.load(t.vocab)
+        if self.config.data.world == "procedural" and self.config.data.synth == SynthConfig():
+            from langnav.resources import vocab_file
+
+            return Tokenizer.load(vocab_file("procedural"))
+        if not train:
+            raise LangnavError("no training instructions to build a vocabulary from; pass text.vocab")
+        return Tokenizer.build([e.instruction for e in train], min_count=t.min_count)
+
+    def episode_set(self, eps: list[R2REpisode]) -> EpisodeSet:
+        """Episodes as token and index arrays for batched rollouts."""
+        w = self.world
+        tokens, lengths = self.encode_texts([e.instruction for e in eps])
+        starts = np.array([w.global_index(e.scan, e.path[0]) for e in eps], dtype=np.int64)
+        goals = np.array([w.global_index(e.scan, e.path[-1]) for e in eps], dtype=np.int64)
+        headings = np.array([e.heading for e in eps], dtype=np.float64)
+        return EpisodeSet(eps, tokens, lengths, starts, headings, goals=goals)
+
+    def encode_texts(self, texts: list[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Padded token ids (N, L) and lengths (N,) of instructions, as episode sets hold them."""
+        tok = self.tokenizer
+        ids = [tok.encode(t, self.config.text.max_length) for t in texts]
+        if self.config.data.unk_instructions:
+            ids = [[tok.unk_id] * (len(s) - 1) + [tok.eos_id] for s in ids]
+        lengths = np.array([len(s) for s in ids], dtype=np.int64)
+        tokens = np.zeros((len(ids), max(1, int(lengths.max(initial=1)))), dtype=np.int64)
+        for i, s in enumerate(ids):
+            tokens[i, : len(s)] = s
+        return tokens, lengths
+
+    def embeddings(self) -> tuple[torch.Tensor | None, bool]:
+        """Initial word embeddings for this vocabulary (None when learned) and whether to freeze them."""
+        from langnav.text.embeddings import embedding_matrix, glove_package_vectors, load_vectors, train_word2vec
+
+        t = self.config.text
+        if t.embeddings == "learned":
+            return None, False
+        if t.embeddings == "glove":
+            vectors = glove_package_vectors()
+        elif t.embeddings == "word2vec":
+            train = self.splits.get("train")
+            texts = [e.instruction for e in train.episodes] if train else []
+            vectors = train_word2vec(texts, seed=self.config.train.seed)
+        else:
+            vectors = load_vectors(t.embeddings)
+        matrix, coverage = embedding_matrix(self.tokenizer, vectors, seed=self.config.train.seed)
+        print(f"embeddings {t.embeddings}: {100 * coverage:.1f}% of the {len(self.tokenizer)}-word vocabulary found")
+        return torch.from_numpy(matrix), t.freeze_embeddings
+
+    def input_files(self) -> dict[str, Path]:
+        """World, episode, feature, augmented-data, vocabulary and vector files (:func:`data_input_files`)."""
+        return data_input_files(self.config.data, self.config.text)
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        """Vocabulary (hash and tokens) and the feature store used."""
+        return {"vocab_hash": self.tokenizer.hash, "vocab": list(self.tokenizer.tokens), "features": self.feature_name, "feature_dim": int(self.features.shape[2])}
+
+    def check_checkpoint(self, extra: dict[str, Any], file: str) -> None:
+        """A checkpoint must use this vocabulary and feature size."""
+        self.tokenizer.check(extra.get("vocab_hash", "?"), file=file)
+        if extra.get("feature_dim") != int(self.features.shape[2]):
+            raise LangnavError(f"{file}: built for {extra.get('feature_dim')}-d features ({extra.get('features')}), these are {self.features.shape[2]}-d ({self.feature_name})")
+
+
+class RouteFollower(Protocol):
+    """What a task that uses a route follower reads of it (the speaker's round trip and pragmatic
+    inference take the ``r2r`` task of a follower run, :func:`~langnav.tasks.base.load_run`)."""
+
+    world: World
+    features: np.ndarray
+    env: Any
+    splits: dict[str, EpisodeSet]
+    config: Any
+
+    def agent(self, model: nn.Module, tokens: np.ndarray, lengths: np.ndarray, *, drop: np.ndarray | None = None, repeat: int = 1) -> Any:
+        """A runner agent of the follower on these instructions."""
+
+    def episode_set(self, eps: list[R2REpisode]) -> EpisodeSet:
+        """Episodes as arrays for batched rollouts."""
+
+    def predict(self, model: nn.Module, data: EpisodeSet, batch: int = 256) -> dict[str, list]:
+        """Greedy trajectories keyed by instr_id."""
+
+
+class RouteSource(RouteData):
+    """The R2R data of a config with ``data``, ``text`` and ``train`` sections, on its own."""
+
+    def __init__(self, config: Any) -> None:
+        self.config = config
+        self.clear_routes()
+
+
+def _procedural(d: R2RDataConfig):
+    from langnav.features.procedural import ProceduralFeatures
+    from langnav.world.houses.synth import build
+
+    data = build(d.synth)
+    world = data.world
+    if d.features:
+        features, name = file_features(d.features, world)
+    else:
+        features, name = ProceduralFeatures(data.houses).table(world), "procedural perception"
+    raw = {}
+    for split, items in data.items.items():
+        raw[split] = episodes_from_items(items)
+    return raw, world, features, name, data.houses
+
+
+def heldout_scans(scans: list[str], count: int) -> list[str]:
+    """The ``count`` scans that sort first by the MD5 of their id (a fixed, seed-free choice)."""
+    return sorted(sorted(set(scans), key=lambda s: hashlib.md5(s.encode()).hexdigest())[:count])
+
+
+def _real(d: R2RDataConfig, run_dir: Path | None):
+    from langnav.world import load_world
+
+    if not d.connectivity or not d.r2r_dir:
+        raise LangnavError("real R2R needs --connectivity DIR and --r2r-dir DIR")
+    world = load_world(d.connectivity)
+    r2r = Path(d.r2r_dir)
+    train = load_r2r(r2r / "R2R_train.json", world).episodes
+    scans = {e.scan for e in train}
+    held = d.heldout_scans or heldout_scans([e.scan for e in train], d.heldout_count)
+    held_set = set(held)
+    unknown = sorted(held_set - scans)
+    if unknown:
+        raise LangnavError(f"data.heldout_scans: {unknown[0]!r} is not a building of {r2r / 'R2R_train.json'} ({len(scans)} buildings)")
+    if scans and held_set >= scans:
+        what = "data.heldout_scans" if d.heldout_scans else f"data.heldout_count {d.heldout_count}"
+        raise LangnavError(f"{what}: holds out all {len(scans)} buildings of {r2r / 'R2R_train.json'}, which leaves none to train on")
+    raw = {"train": [e for e in train if e.scan not in held_set], "val_unseen": [e for e in train if e.scan in held_set]}
+    seen_file = r2r / "R2R_val_seen.json"
+    if seen_file.exists():
+        raw["val_seen"] = [e for e in load_r2r(seen_file, world).episodes if e.scan not in held_set]
+    if run_dir is not None:
+        from langnav.io import make_parents, write_text
+
+        split_dir = Path(run_dir) / "data"
+        items = json.loads((r2r / "R2R_train.json").read_text())
+        write_text(make_parents(split_dir / "R2R_val_unseen.json"), json.dumps([it for it in items if it["scan"] in held_set]))
+        write_text(split_dir / "heldout_scans.txt", "".join(f"{s}\n" for s in held))
+    if d.features:
+        features, name = file_features(d.features, world)
+    else:
+        from langnav.features import GeometryFeatures
+
+        features, name = GeometryFeatures().table(world), "geometry-only (no images)"
+    return raw, world, features, name
+
+
+def file_features(path: str, world: World) -> tuple[np.ndarray, str]:
+    """A TSV / HDF5 view-feature file as a (V, 36, D) table of the world, and its name."""
+    if path.endswith((".h5", ".hdf5")):
+        from langnav.features.hdf5 import HDF5Features
+
+        return HDF5Features(path).table(world), f"HDF5 {path}"
+    from langnav.features.tsv import TSVFeatures
+
+    return TSVFeatures(path).table(world), f"TSV {path}"
