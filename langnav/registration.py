@@ -2,7 +2,7 @@
 
 Entry points are strings, so registering (on ``import langnav``) imports nothing but gymnasium:
 each env lives with the task whose success measure and rewards it uses (``langnav/GraphNav-v0``:
-:mod:`langnav.tasks.pointnav.gym_env`; ``langnav/ObjectNav-v0``: :mod:`langnav.tasks.objectnav.gym_env`),
+:mod:`langnav.tasks.pointnav.gym_env`; ``langnav/ObjectNav-v0``: :mod:`langnav.tasks.objectnav.search.gym_env`),
 and importing the world or the env never loads a task."""
 
 from __future__ import annotations
@@ -25,4 +25,4 @@ def register_envs() -> None:
     if "langnav/GraphNav-v0" not in gym.registry:
         gym.register(id="langnav/GraphNav-v0", entry_point="langnav.tasks.pointnav.gym_env:GraphNavEnv", max_episode_steps=30)
     if "langnav/ObjectNav-v0" not in gym.registry:
-        gym.register(id="langnav/ObjectNav-v0", entry_point="langnav.tasks.objectnav.gym_env:ObjectNavEnv", max_episode_steps=OBJECTNAV_MAX_STEPS)
+        gym.register(id="langnav/ObjectNav-v0", entry_point="langnav.tasks.objectnav.search.gym_env:ObjectNavEnv", max_episode_steps=OBJECTNAV_MAX_STEPS)

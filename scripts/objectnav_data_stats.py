@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from langnav.features.procedural import ProceduralFeatures
-from langnav.tasks.objectnav.detector import DetectorConfig, noisy_detections, true_detections
-from langnav.tasks.objectnav.episodes import build_episodes
+from langnav.tasks.objectnav.search.detector import DetectorConfig, noisy_detections, true_detections
+from langnav.tasks.objectnav.search.episodes import build_episodes
 from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.synth import SynthConfig, build_houses
 

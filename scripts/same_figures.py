@@ -31,8 +31,14 @@ and checkpoints every quarter of the run), so the five jobs take about 5-8 minut
 and still train, evaluate, checkpoint and write the final metrics; without it a job is the
 documented command and takes minutes (R2R about 6-11).
 
+``--new REV`` runs a commit instead of the working tree as the new side (in a second worktree),
+so a check is not disturbed by edits made while it runs; ``--new-setting KEY`` declares a config
+setting the change adds (e.g. ``train.device``): present only in the new configs, it is not a
+difference, while any other config difference still is.
+
     python scripts/same_figures.py --base HEAD --quick
     python scripts/same_figures.py --base cc38d37 --jobs r2r,pointnav --keep runs/same_figures
+    python scripts/same_figures.py --base cc38d37 --new HEAD --new-setting train.device
 
 Prints one row per job (files compared, ``same`` or ``differs: <file> <key>``, the wall time of
 the base and of the new run) and the other differing files below it; exits 0 when every job is
@@ -149,7 +155,7 @@ def _roomnav_stages(iterations: int) -> str:
 
 
 def _objectnav_stage(env_steps: int) -> str:
-    """The default object-search PPO stage (``langnav/tasks/objectnav/task.py``) of ``env_steps``."""
+    """The default object-search PPO stage (``langnav/tasks/objectnav/search/task.py``) of ``env_steps``."""
     return _stages(f"{{name: ppo, loop: on_policy, iterations: 0, env_steps: {env_steps}, ppo: {{num_envs: 32, rollout_steps: 64, epochs: 4, minibatches: 2}}}}")
 
 
@@ -228,6 +234,9 @@ SKIP_FOLDERS = frozenset({"tb"})
 FILE_ORDER = ("config.yaml", "vocab.txt", "log.csv", "eval.csv", "checkpoints/", "metrics/")
 """Which difference is reported first: where a divergence shows earliest, then what follows from it."""
 CHECKPOINT_ORDER = ("model", "optim")
+NEW_SETTINGS: set[str] = set()
+"""Config settings the change adds (``--new-setting``): present only in the new run's config, they
+are not a difference (everything else of the config still is)."""
 """Payload sections compared first (then the rest in file order)."""
 
 
@@ -249,6 +258,8 @@ def compare_values(base: Any, new: Any, where: str = "") -> str | None:
         extra = [k for k in new if k not in base and not is_timing(str(k))]
         for key in keys + extra:
             path = f"{where}.{key}" if where else str(key)
+            if key not in base and any(path == s or path.endswith(f".{s}") for s in NEW_SETTINGS):
+                continue  # a setting the change adds, declared with --new-setting
             if key not in new or key not in base:
                 return f"{path} (only in {'base' if key in base else 'new'})"
             found = compare_values(base[key], new[key], path)
@@ -613,10 +624,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated jobs (default: {','.join(JOBS)})")
     p.add_argument("--quick", action="store_true", help="small budgets (about 5-8 minutes for the five jobs on 2 cores)")
     p.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the run folders in DIR/<job>/{base,new} (default: a temporary folder, deleted)")
+    p.add_argument("--new", default=None, metavar="REV", help="run this commit as the new side (default: the working tree as it is)")
+    p.add_argument("--new-setting", action="append", default=[], metavar="KEY", help="a config setting the change adds (e.g. train.device): only in the new config, it is no difference (repeatable)")
     args = p.parse_args(argv)
+    NEW_SETTINGS.update(args.new_setting)
     try:
         jobs = parse_jobs(args.jobs)
         commit = resolve_commit(args.base)
+        new_commit = resolve_commit(args.new) if args.new else None
     except ValueError as err:
         p.error(str(err))
     if args.keep is not None and (args.keep.is_file() or (args.keep.is_dir() and any(args.keep.iterdir()))):
@@ -629,11 +644,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     results: list[JobResult] = []
     t0 = time.monotonic()
     try:
-        with worktree(commit, tmp / "base-tree") as base_root:
+        with worktree(commit, tmp / "base-tree") as base_root, (worktree(new_commit, tmp / "new-tree") if new_commit else contextlib.nullcontext(REPO)) as new_root:
             try:
-                sides = (Side("base", base_root, tmp / "cache-base"), Side("new", REPO, tmp / "cache-new"))
+                sides = (Side("base", base_root, tmp / "cache-base"), Side("new", new_root, tmp / "cache-new"))
                 runs = args.keep.resolve() if args.keep is not None else tmp / "runs"
-                print(f"base {commit[:12]} (worktree {base_root}) against the working tree of {REPO}; {'quick' if args.quick else 'full'} budgets; runs in {runs}", flush=True)
+                print(f"base {commit[:12]} (worktree {base_root}) against {f'{new_commit[:12]} (worktree {new_root})' if new_commit else f'the working tree of {REPO}'}; {'quick' if args.quick else 'full'} budgets; runs in {runs}", flush=True)
                 print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
                 for job in jobs:
                     print(f"[{job.name}] running base and new ...", flush=True)

@@ -12,20 +12,20 @@ import pytest
 
 from langnav.errors import InvalidArgumentError
 from langnav.features.procedural import ProceduralFeatures
-from langnav.tasks.objectnav.detector import (
+from langnav.tasks.objectnav.search.detector import (
     DEFAULT_CONFUSABLE,
     DetectorConfig,
     confusion_partners,
     noisy_detections,
     true_detections,
 )
-from langnav.tasks.objectnav.episodes import (
+from langnav.tasks.objectnav.search.episodes import (
     SPLITS,
     ObjectNavDataConfig,
     build_episodes,
     success_viewpoints,
 )
-from langnav.tasks.objectnav.metrics import episode_metrics, objectnav_metrics
+from langnav.tasks.objectnav.search.metrics import episode_metrics, objectnav_metrics
 from langnav.world.houses.perception import IMAGE_H, IMAGE_W, NUM_VIEWS, view_boxes
 from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses
@@ -522,7 +522,7 @@ def test_confusion_partners_rejects_an_unknown_category(priors):
 
 def test_spl_long_averages_only_episodes_whose_optimal_path_is_long(data):
     """SPL_long is SPL over the episodes whose shortest path to success has more than 5 edges."""
-    from langnav.tasks.objectnav.metrics import LONG_STEPS, episode_metrics
+    from langnav.tasks.objectnav.search.metrics import LONG_STEPS, episode_metrics
 
     eps = [e for split in ("val_seen", "val_unseen") for e in data.episodes[split]][:80]
     world = data.world

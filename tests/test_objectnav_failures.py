@@ -15,8 +15,10 @@ import torch
 
 from langnav.cli.main import main
 from langnav.config import apply_overrides, parse_set
-from langnav.tasks.objectnav.failures import MODES, SUCCESS, EpisodeTrace, FailureAnalysis, FailureConfig, bootstrap_table
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
+from langnav.tasks.objectnav.failures.rules import MODES, SUCCESS, EpisodeTrace, FailureConfig
+from langnav.tasks.objectnav.failures.statistics import bootstrap_table
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 from langnav.world.routes import shortest_path
 
 TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
@@ -55,7 +57,7 @@ class Scene:
         self.kind = np.asarray(self.truth.house.vp_kind)
 
     def episode(self, start: int):
-        from langnav.tasks.objectnav.episodes import ObjectNavEpisode
+        from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
 
         return ObjectNavEpisode(episode_id="hand_0", split="hand", scan=self.name, start=int(start), heading=0.0, category=self.category, start_dts_m=float(self.dts[start - self.lo]))
 

@@ -16,8 +16,8 @@ from langnav.config import apply_overrides, parse_set
 from langnav.env import LowLevelAction
 from langnav.errors import InvalidActionError
 from langnav.registration import ENV_IDS, OBJECTNAV_ENV_IDS
-from langnav.tasks.objectnav.gym_env import CUSTOM_EPISODE_ID, ObjectNavEnv
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask, ObjectNavTaskConfig
+from langnav.tasks.objectnav.search.gym_env import CUSTOM_EPISODE_ID, ObjectNavEnv
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask, ObjectNavTaskConfig
 from langnav.world.geometry import wrap_angle
 
 ENV_ID = "langnav/ObjectNav-v0"
@@ -217,7 +217,7 @@ def test_step_limit_truncates_with_final_metrics(task: ObjectNavTask) -> None:
 
 def test_metrics_match_the_task_metrics(task: ObjectNavTask) -> None:
     """The env's last-step metrics equal the task's scoring of the same walk."""
-    from langnav.tasks.objectnav.metrics import episode_metrics
+    from langnav.tasks.objectnav.search.metrics import episode_metrics
 
     env = make(task)
     rng = np.random.default_rng(1)

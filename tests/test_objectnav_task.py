@@ -9,7 +9,7 @@ import pytest
 
 from langnav.cli.main import main
 from langnav.config import apply_overrides, parse_set
-from langnav.tasks.objectnav.task import RECIPES, SEARCH_TERMS, ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.task import RECIPES, SEARCH_TERMS, ObjectNavConfig, ObjectNavTask
 
 TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
 
@@ -108,7 +108,7 @@ def test_presets_build_and_the_default_preset_is_the_default() -> None:
 
     from langnav.config import load_yaml_overrides, validate
     from langnav.resources import preset_names, preset_path
-    from langnav.tasks.objectnav.task import thda_stages
+    from langnav.tasks.objectnav.search.task import thda_stages
 
     names = preset_names("objectnav")
     assert {"default", "thda", "ddp", "reference"} <= set(names)

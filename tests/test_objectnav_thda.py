@@ -10,9 +10,9 @@ import pytest
 
 from langnav.config import apply_overrides, parse_set
 from langnav.errors import LangnavError
-from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, true_detections, true_distances
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask, thda_stages
-from langnav.tasks.objectnav.thda import INSERTED_CATEGORIES, THDAConfig, extended_priors, insert_layout
+from langnav.tasks.objectnav.search.detector import DetectorConfig, detected_distances, true_detections, true_distances
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask, thda_stages
+from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig, extended_priors, insert_layout
 from langnav.tasks.stages import StageConfig
 from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.priors import load_priors

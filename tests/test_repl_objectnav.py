@@ -21,10 +21,10 @@ import torch
 from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.cli.main import main
 from langnav.cli.repl import run_repl
-from langnav.tasks.objectnav.repl import HELP, ObjectNavSession, named_categories, plural
 from langnav.errors import LangnavError
 from langnav.features.procedural import ProceduralFeatures
-from langnav.tasks.objectnav.detector import true_detections
+from langnav.tasks.objectnav.repl import HELP, ObjectNavSession, named_categories, plural
+from langnav.tasks.objectnav.search.detector import true_detections
 from langnav.world.houses.render import render_house
 from repl_recorder import Recorder
 

@@ -16,8 +16,8 @@ from langnav.cli.main import main
 from langnav.config import apply_overrides, parse_set
 from langnav.errors import LangnavError
 from langnav.models.scene_graph import NODE_FEATURES, SceneGraphPolicy
-from langnav.tasks.objectnav.detections import MAX_NODES, NodeTable, house_nodes, stack_tables
-from langnav.tasks.objectnav.hzg import (
+from langnav.tasks.objectnav.scene_graph.detections import MAX_NODES, NodeTable, house_nodes, stack_tables
+from langnav.tasks.objectnav.scene_graph.hzg import (
     OBJECT_RELATIONS,
     HZGConfig,
     build_hzg,
@@ -27,7 +27,7 @@ from langnav.tasks.objectnav.hzg import (
     object_relation_counts,
     save_hzg,
 )
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 from langnav.world.geometry import NUM_HEADINGS
 from langnav.world.houses.perception import IMAGE_H, IMAGE_W, view_boxes
 from langnav.world.houses.priors import load_priors

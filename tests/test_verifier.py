@@ -15,9 +15,10 @@ import torch
 from langnav.cli.main import main
 from langnav.env import STOP
 from langnav.models.verifier import SGEVerifier, Verifier, VerifierModelConfig
-from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig, convert, house_semantics, partner_matrix, region_probabilities
-from langnav.tasks.objectnav.verifier import LoadedVerifier, VerifierGate, VerifierTask, fit_sge, verifier_metrics
-from langnav.tasks.objectnav.verifier_data import VerifierExamples, attended_views, roll
+from langnav.tasks.objectnav.verifier.data import VerifierExamples, attended_views, roll
+from langnav.tasks.objectnav.verifier.gate import LoadedVerifier, VerifierGate
+from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS, SemanticsConfig, convert, house_semantics, partner_matrix, region_probabilities
+from langnav.tasks.objectnav.verifier.task import VerifierTask, fit_sge, verifier_metrics
 from langnav.world.houses.perception import view_boxes
 
 TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
@@ -145,15 +146,15 @@ def test_labels_match_the_house_annotations(task: VerifierTask) -> None:
 def test_successful_stop_positives(task: VerifierTask) -> None:
     """``data.positives=stops``: the final observations of the successful episodes, each truly
     showing the target within the success distance; the rest of the successes are counted out."""
-    from langnav.tasks.objectnav.failures import FailureAnalysis
-    from langnav.tasks.objectnav.semantics import TaskSemantics
-    from langnav.tasks.objectnav.verifier_data import ExampleBuilder
+    from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
+    from langnav.tasks.objectnav.verifier.data import ExampleBuilder
+    from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
     from langnav.world.houses.synth import build_houses
 
     at = task.agent_task
     houses = build_houses(at.config.synth).houses
     builder = ExampleBuilder(at, TaskSemantics(at, houses), FailureAnalysis(at, houses=houses), depth_readings=True)
-    from langnav.tasks.objectnav.verifier_data import Rolled
+    from langnav.tasks.objectnav.verifier.data import Rolled
 
     r = roll(at, task.agent, list(at.splits["train"]))  # the tiny agent rarely succeeds: move half of its episodes' ends to a success viewpoint
     final = np.where(np.arange(len(r.final)) % 2 == 0, at.nearest_success(r.final, r.goals), r.final)
@@ -309,7 +310,7 @@ def test_failed_stop_negatives_with_depth_readings(agent: Path, tmp_path: Path, 
     data = json.loads((out / "verifier_data.json").read_text())["splits"]
     for split in ("train", "unseen"):
         assert data[split]["negatives_truncated"] == 0 and data[split]["negatives_failed_stop"] == data[split]["negatives"] > 0
-    from langnav.tasks.objectnav.verifier import load_verifier
+    from langnav.tasks.objectnav.verifier.gate import load_verifier
 
     loaded = load_verifier(out / "checkpoints" / "best.pt")
     assert loaded.depth_readings and loaded.model.encoder[0].in_features == 2  # the goal channel: share and depth reading

@@ -58,7 +58,7 @@ class Listener(nn.Module):
     def encode_expressions(self, tokens: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """(B, J) unit vectors of padded expressions (B, L) with their lengths (B,)."""
         out, _ = self.lstm(self.drop(self.embedding(tokens)))
-        last = out[torch.arange(len(lengths)), (lengths - 1).clamp(min=0)]
+        last = out[torch.arange(len(lengths), device=out.device), (lengths - 1).clamp(min=0)]
         return F.normalize(self.language(last), dim=-1)
 
     def encode_candidates(self, visual: torch.Tensor, location: torch.Tensor) -> torch.Tensor:

@@ -61,7 +61,7 @@ class CandidatePolicy(nn.Module):
 
     def initial_state(self, batch: int) -> torch.Tensor:
         """The recurrent state before an episode's first step (B, hidden; LSTM: B, 2·hidden)."""
-        return torch.zeros(batch, self.config.hidden * (2 if self.config.recurrent == "lstm" else 1))
+        return torch.zeros(batch, self.config.hidden * (2 if self.config.recurrent == "lstm" else 1), device=self.start_prev.device)
 
     def initial_prev(self, batch: int) -> torch.Tensor:
         """The previous-action input of an episode's first step (B, hidden)."""

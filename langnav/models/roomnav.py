@@ -215,16 +215,21 @@ class RoomNavigator(nn.Module):
         _, _, (h, _) = self.encoder(tokens, lengths)
         return h
 
+    @property
+    def device(self) -> torch.device:
+        """Where the weights are (the tensors the navigator makes go there too)."""
+        return next(self.parameters()).device
+
     def initial_state(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The LSTM state before an episode's first step."""
-        zeros = torch.zeros(batch, self.config.hidden)
+        zeros = torch.zeros(batch, self.config.hidden, device=self.device)
         return zeros, zeros.clone()
 
     def start_action(self, batch: int) -> torch.Tensor:
         """The previous-action input of the first step."""
         if self.action_space == "panoramic":
-            return torch.zeros(batch, self.config.cand_dim)
-        return torch.full((batch,), NUM_LOW_LEVEL, dtype=torch.long)
+            return torch.zeros(batch, self.config.cand_dim, device=self.device)
+        return torch.full((batch,), NUM_LOW_LEVEL, dtype=torch.long, device=self.device)
 
     def step(
         self,

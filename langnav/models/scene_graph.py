@@ -1,8 +1,8 @@
 """Scene-graph object-search policies: a plain graph network over the HZG, and RTNet.
 
 Both extend :class:`~langnav.models.policy.CandidatePolicy` with a graph encoder over the
-detector's object *nodes* of the current panorama (:mod:`langnav.tasks.objectnav.detections`) and
-the heterogeneous zone graph (:mod:`langnav.tasks.objectnav.hzg`), held as buffers. Its outputs
+detector's object *nodes* of the current panorama (:mod:`langnav.tasks.objectnav.scene_graph.detections`) and
+the heterogeneous zone graph (:mod:`langnav.tasks.objectnav.scene_graph.hzg`), held as buffers. Its outputs
 enter the actor-critic in three places: a per-candidate feature added to the candidate's embedding
 (the encoded nodes lying in the candidate's heading sector, averaged, and the strongest tie of
 any of them to the goal: the graph's weight between the two categories for the GCN, the relation
@@ -123,8 +123,8 @@ class BiasedEncoderLayer(nn.Module):
 def sinusoid(angle: torch.Tensor, elevation: torch.Tensor) -> torch.Tensor:
     """(…, PE_DIM) sinusoidal encoding of a direction: sin/cos of k·heading (k = 1..6) and of
     k·elevation (k = 1, 2)."""
-    k = torch.arange(1, 7, dtype=angle.dtype)
-    e = torch.arange(1, 3, dtype=angle.dtype)
+    k = torch.arange(1, 7, dtype=angle.dtype, device=angle.device)
+    e = torch.arange(1, 3, dtype=angle.dtype, device=angle.device)
     a = angle.unsqueeze(-1) * k
     b = elevation.unsqueeze(-1) * e
     return torch.cat([a.sin(), a.cos(), b.sin(), b.cos()], -1)
@@ -181,11 +181,11 @@ class SceneGraphPolicy(CandidatePolicy):
         """(B, V, V) the graph under the room belief of each panorama's bag (B, V)."""
         R = self.adjacency.shape[0] - 1
         if self.zones.shape[0] == 0:
-            mix = torch.full((bag.shape[0], R), 1.0 / R)
+            mix = torch.full((bag.shape[0], R), 1.0 / R, device=bag.device)
         else:
             dist = ((bag.unsqueeze(1) - self.zones.unsqueeze(0)) ** 2).sum(-1)  # (B, Z)
             pz = torch.softmax(-dist / self.zone_temperature.exp(), -1)
-            mix = torch.zeros(bag.shape[0], R).index_add_(1, self.zone_room, pz)
+            mix = torch.zeros(bag.shape[0], R, device=bag.device).index_add_(1, self.zone_room, pz)
         return torch.einsum("br,rij->bij", mix, self.adjacency[:R]) + self.adjacency[R]
 
     def graph_features(self, node_cat: torch.Tensor, node_feat: torch.Tensor, node_cand: torch.Tensor, goal_cat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -199,7 +199,7 @@ class SceneGraphPolicy(CandidatePolicy):
         B, V = cat.shape[0], self.glove.shape[0]
         mask = cat >= 0
         safe = cat.clamp(min=0)
-        bag = torch.zeros(B, V).scatter_reduce_(1, safe, mask.float(), reduce="amax")  # padding (clamped to 0) must not erase category 0
+        bag = torch.zeros(B, V, device=mask.device).scatter_reduce_(1, safe, mask.float(), reduce="amax")  # padding (clamped to 0) must not erase category 0
         graph = self.room_graph(bag)
         if self.kind == "gcn":
             nodes, prior, emb, extra = self._gcn(safe, mask, feat, goal, graph)
@@ -207,21 +207,21 @@ class SceneGraphPolicy(CandidatePolicy):
             nodes, prior, emb, extra = self._rtnet(safe, mask, feat, goal, graph)
         cand = node_cand.reshape(B, -1, N)
         inside = (cand > 0).unsqueeze(-1)  # (B, K, N, 1)
-        strongest = torch.where(inside, prior.unsqueeze(1), torch.zeros(())).amax(2)  # (B, K, P): the strongest tie to the goal in each candidate's sector
+        strongest = torch.where(inside, prior.unsqueeze(1), torch.zeros((), device=prior.device)).amax(2)  # (B, K, P): the strongest tie to the goal in each candidate's sector
         per_cand = torch.cat([torch.bmm(cand, nodes), strongest], -1)
         return per_cand.reshape(*lead, -1, per_cand.shape[-1]), emb.reshape(*lead, -1), extra
 
     def _gcn(self, cat, mask, feat, goal, graph):
         B, N = cat.shape
         V = self.glove.shape[0]
-        share = torch.zeros(B, V).scatter_reduce_(1, cat, feat[..., 0] * mask, reduce="amax")
+        share = torch.zeros(B, V, device=feat.device).scatter_reduce_(1, cat, feat[..., 0] * mask, reduce="amax")
         is_goal = F.one_hot(goal, V).float()
         x = torch.cat([self.glove.expand(B, -1, -1), share.unsqueeze(-1), is_goal.unsqueeze(-1)], -1)
         norm = graph / graph.sum(-1, keepdim=True).clamp(min=1e-6)
         hdn = F.relu(self.gcn_in(x))
         for lin, slf in zip(self.gcn, self.gcn_self):
             hdn = F.relu(slf(hdn) + torch.bmm(norm, lin(hdn)))
-        rows = torch.arange(B)
+        rows = torch.arange(B, device=feat.device)
         node = torch.gather(hdn, 1, cat.unsqueeze(-1).expand(-1, -1, hdn.shape[-1]))
         nodes = self.node_out(torch.cat([node, feat], -1)) * mask.unsqueeze(-1)
         pooled = nodes.sum(1) / mask.sum(1, keepdim=True).clamp(min=1)
@@ -236,7 +236,7 @@ class SceneGraphPolicy(CandidatePolicy):
         g_cat = self.glove[cat]
         g_goal = self.glove[goal]
         tokens = torch.cat([self.goal_in(g_goal).unsqueeze(1), self.node_in(torch.cat([feat, g_cat, pe], -1))], 1)  # (B, 1 + N, d)
-        pad = torch.cat([torch.zeros(B, 1, dtype=torch.bool), ~mask], 1)
+        pad = torch.cat([torch.zeros(B, 1, dtype=torch.bool, device=mask.device), ~mask], 1)
         cats = torch.cat([goal.unsqueeze(1), cat], 1)
         prior = torch.gather(graph, 1, cats.unsqueeze(-1).expand(-1, -1, graph.shape[-1]))
         prior = torch.gather(prior, 2, cats.unsqueeze(1).expand(-1, cats.shape[1], -1))  # (B, S, S)

@@ -129,7 +129,7 @@ class Verifier(nn.Module):
         """(B, D) the encoded visual features of ``inputs``."""
         parts = []
         if self.inputs != "view":
-            rows = torch.arange(len(target))
+            rows = torch.arange(len(target), device=target.device)
             parts.append(shares[rows, target][:, None])
             if self.depth_offset >= 0:
                 parts.append(geometry[rows, self.depth_offset + target][:, None])

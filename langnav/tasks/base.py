@@ -28,7 +28,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 import torch
@@ -108,9 +108,14 @@ def _index_state(state: Any, index: torch.Tensor) -> Any:
     return state[index]
 
 
-class Task(ABC):
+ConfigT = TypeVar("ConfigT")
+"""A task's config dataclass (``Task[MyConfig]`` types :attr:`Task.config`)."""
+
+
+class Task(ABC, Generic[ConfigT]):
     """A task plug-in (see the module docstring). Subclasses set ``name``, ``description`` and
-    ``config_class`` and are registered with :func:`register_task`."""
+    ``config_class`` and are registered with :func:`register_task`; ``class MyTask(Task[MyConfig])``
+    types :attr:`config`."""
 
     name: ClassVar[str] = "task"
     description: ClassVar[str] = ""
@@ -137,7 +142,7 @@ class Task(ABC):
         check_option_rules(self._config, self.option_rules, task=self.name)
 
     @property
-    def config(self) -> Any:
+    def config(self) -> ConfigT:
         """The task's full (resolved) config."""
         return self._config
 
@@ -458,7 +463,7 @@ def load_run(checkpoint: str | Path, task: str | type[Task], what: str | None = 
 
 # ----- the registry --------------------------------------------------------------------------------
 _TASKS: dict[str, type[Task]] = {}
-BUILTIN_TASKS = ("langnav.tasks.r2r.follower_task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.task", "langnav.tasks.objectnav.verifier")
+BUILTIN_TASKS = ("langnav.tasks.r2r.follower_task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.search.task", "langnav.tasks.objectnav.verifier.task")
 """Modules of the built-in tasks (imported on the first registry lookup)."""
 ENTRY_POINT_GROUP = "langnav.tasks"
 """Entry-point group through which other packages register tasks."""

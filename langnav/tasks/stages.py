@@ -156,6 +156,20 @@ class StageConfig:
         return IL_RL_PPO_FIELDS if self.feedback == "il_rl" else ()
 
 
+DEVICE_CHOICES = ("auto", "cpu", "cuda", "cuda:N")
+"""What ``train.device`` accepts (N: a GPU index)."""
+
+
+def device_fault(spec: str) -> str | None:
+    """Why ``spec`` is not a ``train.device`` value (None when it is one)."""
+    if spec in ("auto", "cpu", "cuda"):
+        return None
+    head, _, index = spec.partition(":")
+    if head == "cuda" and index.isdigit() and len(index) <= 4:
+        return None
+    return f"must be one of {', '.join(DEVICE_CHOICES)}, not {spec!r}"
+
+
 @dataclass
 class TrainConfig:
     """The training loop."""
@@ -182,6 +196,9 @@ class TrainConfig:
     """Also log to TensorBoard (when it is installed)."""
     threads: Threads = 0
     """torch intra-op threads (0: leave torch's default)."""
+    device: str = "auto"
+    """Where the model computes: ``auto`` (this process's GPU when torch sees one, else the CPU),
+    ``cpu``, ``cuda`` or ``cuda:N`` (:mod:`langnav.training.devices`)."""
     time_limit_min: NonNegFloat = 0.0
     """Stop training (after a final evaluation) past this many minutes (0: no limit)."""
     nonfinite: Literal["stop", "skip"] = "stop"
@@ -193,6 +210,9 @@ class TrainConfig:
         """A curriculum needs a stage."""
         if not self.stages:
             yield "stages", "must hold at least one stage"
+        fault = device_fault(self.device)
+        if fault:
+            yield "device", fault
 
     def option_errors(self, prefix: str = "train.") -> Iterator[str]:
         """One message per ``ppo`` setting the user gave a stage that does not read it

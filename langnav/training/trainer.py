@@ -46,6 +46,7 @@ from langnav.config import to_dict
 from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
 from langnav.tasks.base import INPUT_FILES, Task, load_checkpoint
+from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
 from langnav.training.run_folder import RunFolder
 
 
@@ -106,12 +107,16 @@ class Trainer:
         self.command = command if command is not None else sys.argv
         self.world_size, self.rank = _distributed_env()
         self.is_main = self.rank == 0
+        self.device = resolve_device(self.cfg.device)
+        """Where the model computes (``train.device``, :mod:`langnav.training.devices`)."""
 
     # ----- set-up -----------------------------------------------------------------------------
     def _init_distributed(self) -> None:
         if self.world_size > 1 and not torch.distributed.is_initialized():
             try:
-                torch.distributed.init_process_group("gloo")
+                if self.device.type == "cuda":
+                    torch.cuda.set_device(self.device)
+                torch.distributed.init_process_group(process_group_backend(self.device))
             except (ValueError, RuntimeError) as err:  # a rendezvous variable missing or wrong (torchrun sets them)
                 raise LangnavError(f"WORLD_SIZE={self.world_size}: cannot join the process group ({str(err).splitlines()[0]}); start distributed runs with torchrun") from None
 
@@ -171,7 +176,7 @@ class Trainer:
             self.task.setup(self.run_dir if self.is_main else None)
             self.task.check_stages()
             torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
-            model = self.task.build_model()  # (here: a word-vector file it reads may be refused too)
+            model = place(self.task.build_model(), self.device)  # (here: a word-vector file it reads may be refused too)
             if self.is_main:
                 self._write_run_files()
                 self._folder.commit(self.cfg.stages, self.task.eval_splits())
@@ -206,7 +211,7 @@ class Trainer:
         if self.cfg.optim.ema > 0:
             from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
-            ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema), use_buffers=True)
+            ema = AveragedModel(unwrap(model), multi_avg_fn=get_ema_multi_avg_fn(self.cfg.optim.ema), use_buffers=True)
             if "ema" in ckpt:
                 ema.load_state_dict(ckpt["ema"])  # with its update count, so the average continues
             elif self.resume:
@@ -388,7 +393,7 @@ class Trainer:
             return
         optim.step()
         if self._ema is not None:
-            self._ema.update_parameters(model)
+            self._ema.update_parameters(unwrap(model))
 
     def _nonfinite(self, optim: torch.optim.Optimizer, loss: torch.Tensor, terms: dict[str, float], what: str) -> None:
         """A non-finite ``what`` at the current iteration: raise naming it and the loss terms
@@ -427,7 +432,7 @@ class Trainer:
         compute_gae(rollout, p.gamma, p.gae_lambda)
         steps = rollout.env_steps
         if self.world_size > 1:
-            t = torch.tensor([float(steps)])
+            t = torch.tensor([float(steps)], device=self.device)
             torch.distributed.all_reduce(t)
             steps = int(t.item())
         state["env_steps"] += steps
@@ -497,7 +502,7 @@ class Trainer:
         if not self.is_main:
             return False
         if self._ema is not None:
-            model = self._ema.module
+            model = place(self._ema.module, self.device)
         model.eval()
         row: dict[str, Any] = {"iteration": it, "stage": stage, **({"env_steps": state["env_steps"]} if state["env_steps"] else {})}
         with torch.no_grad():
@@ -523,7 +528,7 @@ class Trainer:
     def _agree(self, flag: bool) -> bool:
         if self.world_size == 1:
             return flag
-        t = torch.tensor([1.0 if flag else 0.0])
+        t = torch.tensor([1.0 if flag else 0.0], device=self.device)
         torch.distributed.all_reduce(t)
         return bool(t.item() > 0)
 
@@ -537,11 +542,11 @@ class Trainer:
                 f"{path.name} not written, so the checkpoints keep the last good weights; lower train.optim.lr or set train.optim.grad_clip"
             )
         extra: dict[str, Any] = {}
-        if self._ema is not None and model is not self._ema.module:
+        if self._ema is not None and unwrap(model) is not self._ema.module:
             # "model" is always the weights to evaluate; the raw ones are kept for --resume.
             extra["train_model"] = model.state_dict()
-            extra["ema"] = self._ema.state_dict()
-            model = self._ema.module
+            extra["ema"] = move(self._ema.state_dict(), torch.device("cpu"))
+            model = place(self._ema.module, self.device)
         if ranks is not None:
             extra["ranks"] = ranks
         save_checkpoint(
@@ -550,7 +555,7 @@ class Trainer:
                 **extra,
                 "task": self.task.name,
                 "model": model.state_dict(),
-                "optim": optim.state_dict(),
+                "optim": move(optim.state_dict(), torch.device("cpu")),
                 "state": state,
                 "config": to_dict(self.task.config),
                 "extra": {**self.task.checkpoint_extra(), **self._input_extra()},

@@ -14,8 +14,8 @@ import torch
 
 from langnav.config import ConfigError, apply_overrides, parse_set
 from langnav.errors import DataError, LangnavError
-from langnav.tasks.objectnav.hzg import HZGConfig, build_hzg, check_hzg, graph_arrays, load_hzg, save_hzg
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig, build_hzg, check_hzg, graph_arrays, load_hzg, save_hzg
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
 from .conftest import assert_clear_error, run_cli
 

@@ -293,8 +293,8 @@ def test_integer_settings_of_other_tasks_are_bounded(task, item, key, tmp_path, 
 def _user_configs() -> list[tuple[str, type]]:
     """Every registered task's config class, and the configs that commands build from flags."""
     from langnav.tasks.base import get_task, task_names
-    from langnav.tasks.objectnav.failures import FailureConfig
-    from langnav.tasks.objectnav.hzg import HZGConfig
+    from langnav.tasks.objectnav.failures.rules import FailureConfig
+    from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig
     from langnav.tasks.speaker.augment import AugmentConfig
 
     return [(name, get_task(name).config_class) for name in task_names()] + [

@@ -49,7 +49,7 @@ def _prior_csv(path: Path):
 
 
 def _hzg(path: Path):
-    from langnav.tasks.objectnav.hzg import load_hzg
+    from langnav.tasks.objectnav.scene_graph.hzg import load_hzg
 
     return load_hzg(path)
 

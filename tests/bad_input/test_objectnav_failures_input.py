@@ -13,8 +13,11 @@ import pytest
 
 from langnav.config import ConfigError, apply_overrides, parse_set
 from langnav.errors import DataError
-from langnav.tasks.objectnav.failures import MODES, UNCLASSIFIED, FailureAnalysis, FailureReport, detector_fault, read_results
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
+from langnav.tasks.objectnav.failures.report import FailureReport
+from langnav.tasks.objectnav.failures.results import read_results
+from langnav.tasks.objectnav.failures.rules import MODES, UNCLASSIFIED, detector_fault
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
@@ -222,7 +225,7 @@ def test_report_folder_that_is_a_file(tmp_path, capsys) -> None:
 
 @pytest.mark.fault(FAULT, expect="error")
 def test_unknown_setting_names_the_nearest() -> None:
-    from langnav.tasks.objectnav.failures import FailureConfig
+    from langnav.tasks.objectnav.failures.rules import FailureConfig
 
     with pytest.raises(ConfigError, match="trapped_viewpoints"):
         apply_overrides(FailureConfig(), parse_set(["trapped_viewpoint=3"]))

@@ -14,8 +14,8 @@ import pytest
 import langnav  # noqa: F401  (registers the environments)
 from langnav.config import ConfigError, apply_overrides, parse_set
 from langnav.errors import InvalidActionError, InvalidArgumentError, LangnavError
-from langnav.tasks.objectnav.episodes import SPLITS
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.episodes import SPLITS
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
 ENV_ID = "langnav/ObjectNav-v0"
 ACTIONS = "objectnav gym actions"

@@ -241,7 +241,7 @@ def test_resume_checks_what_the_user_sets_over_the_saved_config(tmp_path):
     import yaml
 
     from langnav.cli.train_cmd import _resumed, resolve_config
-    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
     run = tmp_path / "run"
     run.mkdir()
@@ -355,7 +355,7 @@ def test_a_folder_digest_covers_its_files(tmp_path):
 @pytest.mark.fault(CHANGED, expect="result")
 def test_a_scene_graph_checkpoint_carrying_its_hzg_does_not_need_the_file(tmp_path):
     """The HZG is recorded, but a checkpoint that carries its own copy is evaluated with that copy."""
-    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
     hzg = tmp_path / "hzg.json"
     hzg.write_text("{}")
@@ -437,8 +437,8 @@ def test_a_task_flag_overrides_a_preset_and_a_saved_config_and_may_repeat_a_set(
     import yaml
 
     from langnav.config_rules import user_source
-    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
-    from langnav.tasks.objectnav.verifier import VerifierTask
+    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.verifier.task import VerifierTask
 
     none = {"reward": None, "inputs": None, "detector": None, "thda": False}
     task = _flagged(ObjectNavTask, tmp_path, preset="rtnet", **{**none, "reward": "dense"})  # the preset's reward is rtnet

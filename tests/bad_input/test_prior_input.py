@@ -288,7 +288,7 @@ def test_prior_checkpoint_of_other_categories(tmp_path, capsys, prior_checkpoint
     ckpt = tmp_path / "other.pt"
     save_checkpoint(ckpt, payload)
     code, out, err = run_cli(["prior", "toothbrush", "--checkpoint", ckpt], capsys)
-    one_error_line(code, err, str(ckpt), "damaged object→room prior checkpoint", "size mismatch")
+    one_error_line(code, err, str(ckpt), "its weights do not fit the prior model", "size mismatch")
     assert out == ""
 
 

@@ -30,8 +30,7 @@ import pytest
 
 import langnav
 from langnav.errors import DataError
-from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
-from langnav.tasks.objectnav.verifier_data import (
+from langnav.tasks.objectnav.verifier.data import (
     ARRAY_FIELDS,
     LIST_FIELDS,
     SPLITS,
@@ -40,6 +39,7 @@ from langnav.tasks.objectnav.verifier_data import (
     cache_key,
     cached_verifier_data,
 )
+from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS, SemanticsConfig
 from langnav.tasks.refexp.refcoco import REFS_MIN_VALUES, read_refs, refs_value_limit
 
 from .conftest import run_cli
@@ -316,7 +316,7 @@ def agent(tmp_path_factory) -> Path:
 def test_train_verifier_with_a_planted_cache_trains_as_without_one(agent: Path, tmp_path: Path, capsys) -> None:
     """The real examples: without a cache, through a planted pickle (rebuilt), and read back from
     the rebuilt cache, the examples' statistics and every metric are the same to the bit."""
-    from langnav.tasks.objectnav.verifier_data import VerifierDataConfig as Cfg
+    from langnav.tasks.objectnav.verifier.data import VerifierDataConfig as Cfg
 
     cache = tmp_path / "cache"
     sentinel = tmp_path / "pwned"

@@ -10,8 +10,8 @@ import pytest
 
 from langnav.config import ConfigError, apply_overrides, parse_set, validate
 from langnav.errors import InvalidArgumentError, LangnavError
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask, thda_stages
-from langnav.tasks.objectnav.thda import INSERTED_CATEGORIES, THDAConfig, extended_priors, insert_layout
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask, thda_stages
+from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig, extended_priors, insert_layout
 from langnav.tasks.stages import StageConfig
 from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses
@@ -102,8 +102,8 @@ def test_thda_flag_on_the_command_line_with_a_supervised_stage(tmp_path, capsys)
 @pytest.mark.fault(FAULT, expect="error")
 def test_insertions_no_start_can_use() -> None:
     """A distance range no inserted object's success viewpoints meet: a clear error, no empty data."""
-    from langnav.tasks.objectnav.episodes import ObjectNavDataConfig
-    from langnav.tasks.objectnav.thda import build_inserted
+    from langnav.tasks.objectnav.search.episodes import ObjectNavDataConfig
+    from langnav.tasks.objectnav.search.thda import build_inserted
 
     synth = build_houses(SynthConfig(houses=3, seed=5))
     depth = {h.name: np.full((h.scan.num_viewpoints, 36), 3.0) for h in synth.houses}

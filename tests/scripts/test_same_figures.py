@@ -123,3 +123,13 @@ def test_a_key_or_column_on_one_side_only_is_named_with_its_side(tmp_path: Path)
     assert sf.compare_csv(tmp_path / "a.csv", tmp_path / "b.csv") is None
     (tmp_path / "b.csv").write_text("iteration,loss,grad_norm\n1,0.5,2.0\n")
     assert sf.compare_csv(tmp_path / "a.csv", tmp_path / "b.csv") == "columns (grad_norm only in new)"
+
+
+def test_a_declared_new_setting_is_no_difference_but_anything_else_is(monkeypatch) -> None:
+    monkeypatch.setattr(sf, "NEW_SETTINGS", {"train.device"})
+    base = {"config": {"train": {"seed": 0}}}
+    assert sf.compare_values(base, {"config": {"train": {"seed": 0, "device": "auto"}}}) is None  # a checkpoint's config
+    assert sf.compare_values(base["config"], {"train": {"seed": 0, "device": "auto"}}) is None  # config.yaml
+    assert sf.compare_values(base, {"config": {"train": {"seed": 1, "device": "auto"}}}) == "config.train.seed"
+    assert sf.compare_values(base, {"config": {"train": {"seed": 0, "threads": 2}}}) == "config.train.threads (only in new)"
+    assert sf.compare_values({"train": {"seed": 0, "device": "cpu"}}, {"train": {"seed": 0}}) == "train.device (only in base)"  # a removed one still is

@@ -1,6 +1,6 @@
 """``langnav eval objectnav``: a checkpoint's greedy policy or a baseline agent, with the failure-mode
 report (:mod:`~langnav.tasks.objectnav.failures`) and the verifier-gated STOP
-(:mod:`~langnav.tasks.objectnav.verifier`). It sits above the search task, the failure analysis and
+(:mod:`~langnav.tasks.objectnav.verifier.gate`). It sits above the search task, the failure analysis and
 the verifier, which never import it (:attr:`~langnav.tasks.base.Task.eval_commands`)."""
 
 from __future__ import annotations
@@ -14,10 +14,9 @@ import numpy as np
 from langnav.config import Seed, flag_type
 from langnav.env import BatchNavEnv
 from langnav.errors import LangnavError
-from langnav.tasks.objectnav import failures as fm
-from langnav.tasks.objectnav.failures import add_failure_options
-from langnav.tasks.objectnav.task import BASELINES, ObjectNavTask
-from langnav.tasks.objectnav.verifier import add_gate_options, gated_eval_setup
+from langnav.tasks.objectnav.failures.cli import add_failure_options, failure_config, failures_from_setup, with_failures
+from langnav.tasks.objectnav.search.task import BASELINES, ObjectNavTask
+from langnav.tasks.objectnav.verifier.gate import add_gate_options, gated_eval_setup
 
 
 def add_eval_options(parser: Any) -> None:
@@ -38,7 +37,7 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
     ``--failures DIR`` adds the failure-mode report, ``--failures-from RESULTS`` classifies a
     results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`);
     ``--verifier VER_CKPT`` gates the checkpoint's STOPs and reports both runs
-    (:mod:`~langnav.tasks.objectnav.verifier`)."""
+    (:mod:`~langnav.tasks.objectnav.verifier.gate`)."""
     from langnav.io import check_writable
 
     if args.seed is not None and not args.agent:  # a checkpoint's greedy policy and --failures-from draw nothing
@@ -49,7 +48,7 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
     if getattr(args, "gate_action", None) or getattr(args, "gate_patience", None) is not None or getattr(args, "gate_threshold", None) is not None:
         raise LangnavError("--gate-action, --gate-patience and --gate-threshold set the verifier-gated STOP: give --verifier VER_CKPT too")
     if getattr(args, "failures_from", None):
-        return fm.failures_from_setup(cls, args)
+        return failures_from_setup(cls, args)
     if bool(args.checkpoint) == bool(args.agent):
         raise LangnavError(f"give exactly one of --checkpoint CKPT and --agent {'|'.join(BASELINES)}")
     if args.results:
@@ -58,7 +57,7 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
         check_writable(args.results)
     settings = None
     if getattr(args, "failures", None) or getattr(args, "failures_set", None):
-        settings = fm.failure_config(args)  # bad settings fail before the evaluation
+        settings = failure_config(args)  # bad settings fail before the evaluation
         check_writable(args.failures, folder=True)
     if args.checkpoint:
         task, model = cls.from_checkpoint(args.checkpoint)
@@ -80,4 +79,4 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
         if settings is None:
             return task, lambda split: task.score(split, *run(split), args.results)
         source = f"baseline agent {args.agent} (seed {seed})"
-    return task, fm.with_failures(task, args, run, source, settings)
+    return task, with_failures(task, args, run, source, settings)

@@ -1,7 +1,7 @@
-"""``langnav data hzg``: build the heterogeneous zone graph (:mod:`~langnav.tasks.objectnav.hzg`)
+"""``langnav data hzg``: build the heterogeneous zone graph (:mod:`~langnav.tasks.objectnav.scene_graph.hzg`)
 from random walks in the object-search task's training houses, or from a trained agent's episodes.
 
-It sits above the graph and the search task (:mod:`~langnav.tasks.objectnav.task`), which never
+It sits above the graph and the search task (:mod:`~langnav.tasks.objectnav.search.task`), which never
 import it; :mod:`langnav.tasks.commands` finds it."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from langnav.config import field_flag
 from langnav.errors import LangnavError
 from langnav.tasks.commands import Command, register_command
-from langnav.tasks.objectnav.hzg import HZGConfig, build_hzg, draw_room_graph, load_hzg, save_hzg
+from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig, build_hzg, draw_room_graph, load_hzg, save_hzg
 
 
 def add_hzg_arguments(hz: argparse.ArgumentParser) -> None:
@@ -40,7 +40,7 @@ def run_hzg(args: argparse.Namespace) -> int:
     from langnav.config import apply_overrides, load_yaml_overrides, parse_set, validate
     from langnav.io import check_distinct, check_writable
     from langnav.resources import preset_path
-    from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 
     config = HZGConfig(k=args.k, walks_per_house=args.walks, walk_steps=args.steps, min_count=args.min_count, seed=args.seed)
     validate(config, source="langnav data hzg")

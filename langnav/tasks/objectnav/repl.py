@@ -2,7 +2,7 @@
 
 The houses are the checkpoint's own benchmark (its ``synth`` config: the training houses and the
 unseen val_unseen / test ones), perceived by the checkpoint's detector (noisy or ground truth,
-:mod:`~langnav.tasks.objectnav.detector`); the REPL starts in the first unseen house (``--house
+:mod:`~langnav.tasks.objectnav.search.detector`); the REPL starts in the first unseen house (``--house
 NAME`` picks another, ``:house`` lists and switches). A line that is not a ``:command`` names the
 object to find — "find a toilet", "where is the sofa", "go find a cup" or just "toilet"
 (:func:`named_categories`) — and the agent searches greedily from where it stands, as
@@ -14,7 +14,7 @@ and, from the house annotations, whether the detection is **true** (an instance 
 that view: which one, how far) or **false** (what the view really shows), or that the detector
 **missed** an instance in view. The last line says whether the agent STOPped at a success
 viewpoint (one that sees an instance within the success distance) with the episode's SR, SPL,
-SoftSPL and DTS (:mod:`~langnav.tasks.objectnav.metrics`). ``:map`` draws the house with the
+SoftSPL and DTS (:mod:`~langnav.tasks.objectnav.search.metrics`). ``:map`` draws the house with the
 path, the goal's instances (numbered as in the step log) and its success viewpoints.
 
 An object this house has none of is an error naming the houses that have one (or, when none does,
@@ -34,7 +34,7 @@ import numpy as np
 
 from langnav.errors import LangnavError
 from langnav.tasks.commands import register_session
-from langnav.tasks.objectnav.maps import INSTANCE_BGR, SUCCESS_BGR, plural
+from langnav.tasks.objectnav.search.maps import INSTANCE_BGR, SUCCESS_BGR, plural
 from langnav.tasks.repl import ACTION_NAMES, HOUSE_SEED, POSE_HELP, REAL_SCAN_FLAGS, START, Flag, Session, article, echo, image_path, named_phrases
 
 HELP = """commands (object search):
@@ -59,7 +59,7 @@ SHOWN_FALSE = 3
 """Most categories a false detection's "the view shows ..." names."""
 _INSTANCE, _SUCCESS = INSTANCE_BGR, SUCCESS_BGR
 """BGR colours of the goal's instances and its success viewpoints on ``:map``
-(:mod:`langnav.tasks.objectnav.maps` draws it)."""
+(:mod:`langnav.tasks.objectnav.search.maps` draws it)."""
 
 
 def named_categories(text: str, categories: Sequence[str]) -> list[str]:
@@ -123,7 +123,7 @@ class ObjectNavSession(Session):
     # ----- loading ----------------------------------------------------------------------------
     def load(self, args: argparse.Namespace) -> None:
         """Read the object-search checkpoint; set its task up and open the first house."""
-        from langnav.tasks.objectnav.task import ObjectNavTask
+        from langnav.tasks.objectnav.search.task import ObjectNavTask
         from langnav.world.houses.priors import load_priors
         from langnav.world.houses.synth import build_houses
 
@@ -147,8 +147,8 @@ class ObjectNavSession(Session):
         """Make house ``name`` the current one: its one-scan world for the pose commands, and the
         ground truth of what each view shows (to judge the detector)."""
         from langnav.features.procedural import ProceduralFeatures
-        from langnav.tasks.objectnav.detector import true_detections
-        from langnav.tasks.objectnav.maps import instance_numbers
+        from langnav.tasks.objectnav.search.detector import true_detections
+        from langnav.tasks.objectnav.search.maps import instance_numbers
         from langnav.world import World
 
         task = self.task
@@ -261,8 +261,8 @@ class ObjectNavSession(Session):
 
     def follow(self, text: str) -> str:
         """Search for the object ``text`` names from the current pose; returns the step log."""
-        from langnav.tasks.objectnav.episodes import ObjectNavEpisode
-        from langnav.tasks.objectnav.metrics import episode_metrics
+        from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+        from langnav.tasks.objectnav.search.metrics import episode_metrics
 
         task = self.task
         c = self.target(text)
@@ -372,15 +372,15 @@ class ObjectNavSession(Session):
     # ----- the map ------------------------------------------------------------------------------
     def map_pixel(self, x: float, y: float, floor: int) -> tuple[int, int]:
         """The pixel of a point (m) of a floor of the current house on :meth:`map_image`."""
-        from langnav.tasks.objectnav.maps import map_pixel
+        from langnav.tasks.objectnav.search.maps import map_pixel
 
         return map_pixel(self.house, x, y, floor)
 
     def map_image(self) -> np.ndarray:
         """BGR map: the house, the last trajectory and, after a search, the goal's instances
         (numbered) and success viewpoints, with a legend band below
-        (:func:`~langnav.tasks.objectnav.maps.goal_map`)."""
-        from langnav.tasks.objectnav.maps import goal_map
+        (:func:`~langnav.tasks.objectnav.search.maps.goal_map`)."""
+        from langnav.tasks.objectnav.search.maps import goal_map
 
         if self.goal is None:
             return goal_map(self.house, self.trajectory, path_name="the last trajectory")

@@ -101,7 +101,7 @@ class GoalEpisodes:
 
 
 @register_task
-class PointNavTask(Task):
+class PointNavTask(Task[PointNavConfig]):
     """Point-goal navigation (see the module docstring)."""
 
     name = "pointnav"

@@ -86,7 +86,7 @@ OPTION_RULES = (
 
 
 @register_task
-class PriorTask(Task):
+class PriorTask(Task[PriorConfig]):
     """The object→room prior plug-in (see the module docstring)."""
 
     name = "prior"
@@ -103,11 +103,6 @@ class PriorTask(Task):
         self.csv_digest = ""
         """SHA-256 of the CSV the examples came from ("" for the houses): a checkpoint evaluated
         on an edited CSV would score a different split."""
-
-    @property
-    def config(self) -> PriorConfig:
-        """The full config."""
-        return self._config
 
     def setup(self, run_dir: Path | None) -> None:
         """Build the examples of every split."""
@@ -208,8 +203,7 @@ class PriorTask(Task):
         task, extra = run.task, run.extra
         try:
             task.categories, task.rooms = tuple(str(c) for c in extra["categories"]), tuple(str(r) for r in extra["rooms"])
-            model = task.build_model()
-            model.load_state_dict(run.checkpoint["model"])
+            model = run.load_model(task.build_model())
         except (KeyError, TypeError, RuntimeError) as err:
             raise LangnavError(f"{checkpoint}: damaged object→room prior checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None
         model.eval()

@@ -167,13 +167,15 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     """``langnav eval r2r --checkpoint``: greedy decoding of a trained follower on one split."""
 
     from langnav.tasks.kit.evaluate import evaluate_results, format_table
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+    from langnav.tasks.base import load_run
+    from langnav.tasks.r2r.follower_task import R2RFollowerTask
     from langnav.tasks.kit.results import write_results
     from langnav.text.vocab import Tokenizer
 
     if not args.split:
         raise LangnavError("--checkpoint needs --split NAME (e.g. val_unseen)")
-    cfg, tokenizer, ckpt = load_follower(args.checkpoint)
+    run = load_run(args.checkpoint, R2RFollowerTask, "an R2R follower")
+    cfg, tokenizer, extra = run.task.config, run.tokenizer(), run.extra
     if args.vocab:
         Tokenizer.load(args.vocab).check(tokenizer.hash, file=str(args.checkpoint))
     if args.success_radius is not None:
@@ -190,20 +192,19 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
             raise LangnavError("--r2r-dir needs --connectivity DIR")
         # Read here of the run's own inputs: its graphs and features unless a flag replaces them, and
         # its word vectors (the model is built with them before its weights are loaded).
-        task.check_inputs(ckpt.get("extra"), str(args.checkpoint), keep={"data.connectivity", "data.features", "text.embeddings"}, replaced=_replaced(args))
+        task.check_inputs(extra, str(args.checkpoint), keep={"data.connectivity", "data.features", "text.embeddings"}, replaced=_replaced(args))
         task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.data.features, split=args.split)
         source = str(file)
     else:
         # The run's world, episodes and augmented data are read as it trained (the vocabulary comes
         # from the checkpoint, so text.vocab is not); its features unless --features replaces them.
-        task.check_inputs(ckpt.get("extra"), str(args.checkpoint), replaced={"text.vocab", *(["data.features"] if args.features else [])})
+        task.check_inputs(extra, str(args.checkpoint), replaced={"text.vocab", *(["data.features"] if args.features else [])})
         if args.features:
             cfg.data.features = str(args.features)
         task.setup(None, splits=[args.split], tokenizer=tokenizer)
         source = f"{cfg.data.world} split {args.split}"
-    task.check_checkpoint(ckpt["extra"], str(args.checkpoint))
-    model = task.build_model()
-    model.load_state_dict(ckpt["model"])
+    task.check_checkpoint(extra, str(args.checkpoint))
+    model = run.load_model(task.build_model())
     data = task.splits[args.split]
     extra = sweep = None
     if args.pragmatic:

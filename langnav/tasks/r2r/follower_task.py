@@ -71,7 +71,7 @@ OPTION_RULES = (
 
 
 @register_task
-class R2RFollowerTask(WorldFlags, RouteData, Task):
+class R2RFollowerTask(WorldFlags, RouteData, Task[R2RFollowerConfig]):
     """The R2R follower plug-in (see the module docstring)."""
 
     name = "r2r"
@@ -84,11 +84,6 @@ class R2RFollowerTask(WorldFlags, RouteData, Task):
         self.clear_routes()
         self.last_progress: torch.Tensor | None = None
         """The progress monitor's loss of the last training rollout (None without the monitor)."""
-
-    @property
-    def config(self) -> R2RFollowerConfig:
-        """The full config."""
-        return self._config
 
     # ----- command line -----------------------------------------------------------------------
     eval_help = "score an R2R results file, run a baseline agent, or evaluate a follower checkpoint"

@@ -38,11 +38,12 @@ class FollowerSession(Session):
         """Read the follower checkpoint and build its world, features and model."""
         import torch
 
-        from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+        from langnav.tasks.base import load_run
+        from langnav.tasks.r2r.follower_task import R2RFollowerTask
         from langnav.world import World
 
-        cfg, tokenizer, ckpt = load_follower(args.checkpoint)
-        self.task = R2RFollowerTask(cfg)
+        run = load_run(args.checkpoint, R2RFollowerTask, "an R2R follower")
+        self.task, tokenizer = run.task, run.tokenizer()
         if args.connectivity:
             from langnav.features import GeometryFeatures
             from langnav.world import load_world
@@ -68,11 +69,9 @@ class FollowerSession(Session):
             features, name = ProceduralFeatures([self.house]).table(world), "procedural perception"
         self.world = world
         self.task.world, self.task.features, self.task.feature_name, self.task.tokenizer = world, features, name, tokenizer
-        self.task.check_checkpoint(ckpt["extra"], str(args.checkpoint))
+        self.task.check_checkpoint(run.extra, str(args.checkpoint))
         self.task.env = self.task.make_env()  # a graph-map env for a graph-map follower
-        self.model = self.task.build_model()
-        self.model.load_state_dict(ckpt["model"])
-        self.model.eval()
+        self.model = run.load_model(self.task.build_model())
         self.torch = torch
 
     def follow(self, text: str) -> str:

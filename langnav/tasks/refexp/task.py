@@ -91,7 +91,7 @@ OPTION_RULES = (
 
 
 @register_task
-class RefexpTask(Task):
+class RefexpTask(Task[RefexpConfig]):
     """The listener plug-in (see the module docstring)."""
 
     name = "refexp"
@@ -106,11 +106,6 @@ class RefexpTask(Task):
         self.tokens: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.tokenizer: Tokenizer | None = None
         self.visual_dim = 0
-
-    @property
-    def config(self) -> RefexpConfig:
-        """The full config."""
-        return self._config
 
     # ----- data -------------------------------------------------------------------------------
     def setup(self, run_dir: Path | None) -> None:

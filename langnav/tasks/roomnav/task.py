@@ -163,7 +163,7 @@ OPTION_RULES = (
 
 
 @register_task
-class RoomNavTask(Task):
+class RoomNavTask(Task[RoomNavConfig]):
     """The RoomNav plug-in (see the module docstring)."""
 
     name = "roomnav"
@@ -205,11 +205,6 @@ class RoomNavTask(Task):
         self.splits: dict[str, EpisodeSet] = {}
         self.checkpoint_file = "the model"
         """The checkpoint the model came from, for error messages (set by :meth:`check_checkpoint`)."""
-
-    @property
-    def config(self) -> RoomNavConfig:
-        """The full config."""
-        return self._config
 
     # ----- data -------------------------------------------------------------------------------
     def setup(self, run_dir: Path | None) -> None:

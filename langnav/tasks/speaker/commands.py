@@ -61,8 +61,7 @@ def run_eval(args: argparse.Namespace) -> int:
         ftask.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor one the follower run reads
         ftask.setup(None, splits=splits, tokenizer=run.tokenizer())
         ftask.check_checkpoint(run.extra, str(args.follower))
-        follower = ftask.build_model()
-        follower.load_state_dict(run.checkpoint["model"])
+        follower = run.load_model(ftask.build_model())
     out, rows = {}, {}
     for split in splits:
         data = task.splits[split]

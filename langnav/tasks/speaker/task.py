@@ -87,7 +87,7 @@ OPTION_RULES = (
 
 
 @register_task
-class SpeakerTask(WorldFlags, Task):
+class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
     """The speaker plug-in (see the module docstring)."""
 
     name = "speaker"
@@ -107,11 +107,6 @@ class SpeakerTask(WorldFlags, Task):
         """(V, C) bool: object categories on or beside a route step at each viewpoint (procedural)."""
         self.stop: np.ndarray | None = None
         """(V, C) bool: the same for the goal step."""
-
-    @property
-    def config(self) -> SpeakerTaskConfig:
-        """The full config."""
-        return self._config
 
     # ----- command line -----------------------------------------------------------------------
     eval_help = "score a trained speaker: BLEU-4, landmarks, round trip through a follower"
@@ -306,9 +301,8 @@ class SpeakerTask(WorldFlags, Task):
             raise LangnavError(f"{run.path}: speaker built for {run.extra.get('feature_dim')}-d features, the follower's are {dim}-d")
         tok = run.tokenizer()
         head = run.checkpoint["model"].get("landmark_head.weight")  # scoring needs no landmark words
-        speaker = Speaker(self.config.model, len(tok), step_dim(dim), view_dim(dim), bos_id=tok.bos_id, eos_id=tok.eos_id,
-                          landmark_classes=0 if head is None else int(head.shape[0]))
-        speaker.load_state_dict(run.checkpoint["model"])
+        speaker = run.load_model(Speaker(self.config.model, len(tok), step_dim(dim), view_dim(dim), bos_id=tok.bos_id, eos_id=tok.eos_id,
+                                         landmark_classes=0 if head is None else int(head.shape[0])))
         return score_candidates(follower_task, follower, speaker, tok, data, k=k, seed=seed)
 
     @staticmethod

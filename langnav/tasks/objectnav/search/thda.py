@@ -8,7 +8,7 @@ direction no wall blocks, at the category's height above the floor. Every house 
 ``layouts_per_house`` layouts, drawn from a generator seeded by (``seed``, house seed, layout).
 
 Each inserted category of a layout is one goal (an *inserted slot* of
-:class:`~langnav.tasks.objectnav.goals.GoalTables`), with the tables the house's own objects have:
+:class:`~langnav.tasks.objectnav.search.goals.GoalTables`), with the tables the house's own objects have:
 the detector's share and distance per view — the same noisy detector (misses, the share and depth
 factors, and false positives of the category at the rate a category not in view gets them), or the
 ground truth — and the success viewpoints, which see a copy within the success distance (the relaxed
@@ -29,8 +29,8 @@ import numpy as np
 
 from langnav.config import MAX_EPISODES, PosFloat, Range, Seed, validate
 from langnav.errors import InvalidArgumentError
-from langnav.tasks.objectnav.detector import DetectorConfig, true_distances
-from langnav.tasks.objectnav.episodes import ObjectNavDataConfig, ObjectNavEpisode, goal_distances
+from langnav.tasks.objectnav.search.detector import DetectorConfig, true_distances
+from langnav.tasks.objectnav.search.episodes import ObjectNavDataConfig, ObjectNavEpisode, goal_distances
 from langnav.world.houses.house import House, HouseObject
 from langnav.world.houses.perception import NUM_VIEWS, category_shares, view_boxes
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, segments_blocked
@@ -133,7 +133,7 @@ def build_inserted(
     thda: THDAConfig, detector: DetectorConfig | None,
 ) -> tuple[list[dict[str, np.ndarray]], list[ObjectNavEpisode], int]:
     """The inserted goals of ``houses`` (per-slot table dicts for
-    :meth:`~langnav.tasks.objectnav.goals.InsertedGoals.stack`), ``thda.episodes`` episodes (their
+    :meth:`~langnav.tasks.objectnav.search.goals.InsertedGoals.stack`), ``thda.episodes`` episodes (their
     ``inserted`` field indexes the slots) and how many goals were skipped. ``vocabulary`` is the
     goal vocabulary (inserted categories are looked up in it); ``detector`` None means ground truth;
     ``view_depth[house]`` is (n, 36) mean depth (m) per view."""

@@ -3,10 +3,10 @@
 An example is one view — a (global viewpoint, view index) pair — and a target category, labelled 1
 when an instance of the target is truly visible in that view within the success distance (the house
 annotations: :func:`~langnav.world.houses.perception.view_boxes` via the failure analysis' ground
-truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.episodes`), else 0.
+truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.search.episodes`), else 0.
 
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
-:meth:`~langnav.tasks.objectnav.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
+:meth:`~langnav.tasks.objectnav.search.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
 stopped`` only those that ended with STOP (where the agent claimed success; the episodes the step
 limit cut mostly end facing nothing of the goal: for the trained agents of ``docs/results.md``,
 73–94 % of their final views carry almost none of its share, against 2–29 % for failed STOPs) —
@@ -59,15 +59,15 @@ import numpy as np
 
 from langnav.config import MAX_EPISODES, Range, Seed
 from langnav.errors import LangnavError
-from langnav.tasks.objectnav.episodes import ObjectNavEpisode
-from langnav.tasks.objectnav.semantics import CONVERSIONS
+from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS
 
 if TYPE_CHECKING:
     from torch import nn
 
-    from langnav.tasks.objectnav.failures import FailureAnalysis
-    from langnav.tasks.objectnav.semantics import TaskSemantics
-    from langnav.tasks.objectnav.task import ObjectNavTask
+    from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
+    from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
 
 SPLITS = ("train", "val_seen", "unseen")
 """The verifier's splits: training houses (train, val_seen) and unseen houses."""
@@ -82,7 +82,7 @@ class VerifierDataConfig:
     agent: str = ""
     """Checkpoint of the object-search agent whose failures are the negatives (``--agent``)."""
     input: Literal["argmax", "sampled", "weighted"] = "weighted"
-    """How the detector's probabilities become the input (:mod:`~langnav.tasks.objectnav.semantics`)."""
+    """How the detector's probabilities become the input (:mod:`~langnav.tasks.objectnav.verifier.semantics`)."""
     semantics: Literal["agent", "gt"] = "agent"
     """``agent``: the agent's detector (noisy or ground truth, as it was trained); ``gt``: ground truth."""
     view: Literal["detected", "faced"] = "detected"

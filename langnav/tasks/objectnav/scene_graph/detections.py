@@ -2,7 +2,7 @@
 
 Scene-graph policies (:mod:`langnav.models.scene_graph`) reason over detected objects rather than
 per-view category shares. A node is one (view, category) the detector reports: its category, its
-view (heading and elevation), its square-root share (what :mod:`~langnav.tasks.objectnav.detector`
+view (heading and elevation), its square-root share (what :mod:`~langnav.tasks.objectnav.search.detector`
 reports), its depth reading and an image box:
 
 * a true detection — the union of the boxes of the category's instances visible in that view

@@ -1,7 +1,7 @@
 """Per-class probabilities behind the detector's reports, and three ways to turn them into view features.
 
 A segmentation network gives every pixel a probability vector over the categories and background;
-the object-search detector (:mod:`~langnav.tasks.objectnav.detector`) only reports, per
+the object-search detector (:mod:`~langnav.tasks.objectnav.search.detector`) only reports, per
 (viewpoint, view) and category, the square root of the share of the image it labels with that
 category. This module models the probabilities those reports would come with, per **region** of a
 view, so that the success verifier can be fed the three input conversions of the reference.
@@ -27,7 +27,7 @@ So true detections are confident, false positives plausible (a confusable partne
 argmax, a random one's loses it to background about half the time) and misses weak. When the
 regions' shares add up to more than 1 (boxes of different categories overlap) they are scaled to sum
 to 1 and the background has none. Every draw comes from a generator seeded by (detector ``seed``,
-house seed, viewpoint, 2) — the detector's own seeding (:func:`~langnav.tasks.objectnav.detector.noisy_detections`)
+house seed, viewpoint, 2) — the detector's own seeding (:func:`~langnav.tasks.objectnav.search.detector.noisy_detections`)
 with a stream of its own — so a house's probabilities are the same in every run and batch.
 **Ground truth**: the regions are the true instances, each one-hot on its category.
 
@@ -57,7 +57,7 @@ from langnav.config import Probability, Range
 from langnav.errors import LangnavError
 
 if TYPE_CHECKING:
-    from langnav.tasks.objectnav.task import ObjectNavTask
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
     from langnav.world.houses.house import House
 
 CONVERSIONS = ("argmax", "sampled", "weighted")
@@ -90,7 +90,7 @@ class SemanticsConfig:
 
 def partner_matrix(partners: Sequence[Sequence[int]], num_categories: int) -> np.ndarray:
     """(C, C) 0/1: category a is confusable with b (``partners`` as from
-    :func:`~langnav.tasks.objectnav.detector.confusion_partners`, restricted to the categories)."""
+    :func:`~langnav.tasks.objectnav.search.detector.confusion_partners`, restricted to the categories)."""
     m = np.zeros((num_categories, num_categories), np.float64)
     for a, bs in enumerate(partners):
         for b in bs:
@@ -191,7 +191,7 @@ class TaskSemantics:
     computed per house on first use.
 
     Args:
-        task: a set-up :class:`~langnav.tasks.objectnav.task.ObjectNavTask` (its categories, world
+        task: a set-up :class:`~langnav.tasks.objectnav.search.task.ObjectNavTask` (its categories, world
             and detector outputs ``task.detections``).
         houses: the task's houses (``build_houses(task.config.synth).houses``).
         config: the probability model.
@@ -201,7 +201,7 @@ class TaskSemantics:
 
     def __init__(self, task: ObjectNavTask, houses: Sequence[House], config: SemanticsConfig | None = None, *, ground_truth: bool = False) -> None:
         from langnav.config import validate
-        from langnav.tasks.objectnav.detector import confusion_partners
+        from langnav.tasks.objectnav.search.detector import confusion_partners
         from langnav.world.houses.priors import load_priors
 
         self.task = task
@@ -226,7 +226,7 @@ class TaskSemantics:
         """Every conversion's (n, 36, C + 1) shares of scan ``s`` of the task's world."""
         if s not in self._cache:
             from langnav.features.procedural import ProceduralFeatures
-            from langnav.tasks.objectnav.detector import true_detections
+            from langnav.tasks.objectnav.search.detector import true_detections
 
             task = self.task
             name = task.world.scan_names[s]

@@ -5,7 +5,7 @@ random walks (``walks_per_house`` × ``walk_steps`` panoramic steps from random 
 object-search agent's greedy episodes on training episodes (``--agent CKPT``: learned
 exploration), or any log of (viewpoint, heading) poses (:func:`build_hzg`'s ``poses`` / ``walks``). Every pose of a log yields 12
 *observations*, one per heading sector of its panorama (the sector's three elevations together):
-the bag of categories the detector reports there (:class:`~langnav.tasks.objectnav.detections.NodeTable`),
+the bag of categories the detector reports there (:class:`~langnav.tasks.objectnav.scene_graph.detections.NodeTable`),
 the pose, and the room type of the viewpoint (the house annotation).
 
 * **Zones**: per room type, k-means (``k`` clusters) over the binary bags of that room type's

@@ -1,11 +1,11 @@
 """Object search ("find a toilet") trained with PPO / DD-PPO: ``langnav train objectnav`` / ``langnav eval objectnav``.
 
-Episodes, success viewpoints and metrics: :mod:`langnav.tasks.objectnav.episodes` and
-:mod:`~langnav.tasks.objectnav.metrics` (success = STOP at a viewpoint that sees an instance of
+Episodes, success viewpoints and metrics: :mod:`langnav.tasks.objectnav.search.episodes` and
+:mod:`~langnav.tasks.objectnav.search.metrics` (success = STOP at a viewpoint that sees an instance of
 the goal category within the success distance; a walk cut by the step limit fails).
 
 **Inputs** (``task.inputs``; the detector ``task.detector``: ``gt`` or ``noisy``,
-:mod:`~langnav.tasks.objectnav.detector`). Each candidate carries the env's relative geometry, the
+:mod:`~langnav.tasks.objectnav.search.detector`). Each candidate carries the env's relative geometry, the
 visited flag and the features of the view it lies in: the geometry of that view (surface shares,
 door gaps, depth histogram, mean and minimum depth — 15 values), the proximity ``1 / (1 + d)`` of
 the nearest detection of the goal in that view (``d`` its depth reading; 0 when none: the graph's
@@ -20,8 +20,8 @@ first layer), the pose relative to the start (offset in the start's frame / 10 m
 the turn since), whether the goal has been detected yet, its largest share in the current panorama
 and the largest proximity of a detection of it there.
 
-Goals are slots of :class:`~langnav.tasks.objectnav.goals.GoalTables`: the house set's categories,
-then the objects THDA inserts (:mod:`~langnav.tasks.objectnav.thda`; the ``thda`` data of a stage,
+Goals are slots of :class:`~langnav.tasks.objectnav.search.goals.GoalTables`: the house set's categories,
+then the objects THDA inserts (:mod:`~langnav.tasks.objectnav.search.thda`; the ``thda`` data of a stage,
 goalseg inputs only). ``--thda`` pre-trains on those for half the env steps and fine-tunes on the
 houses' own objects for the rest.
 
@@ -29,7 +29,7 @@ houses' own objects for the rest.
 :data:`RECIPES`): ``slack`` 1 per step; ``success`` 1 on a successful STOP; ``progress`` the metres of
 geodesic distance to the nearest success viewpoint gained; ``progress_after_seen`` the same once the
 goal has been detected; ``exploration`` the growth of the share of the house seen
-(:mod:`~langnav.tasks.objectnav.coverage`); ``exploration_until_seen`` the same until the goal is
+(:mod:`~langnav.tasks.objectnav.search.coverage`); ``exploration_until_seen`` the same until the goal is
 first detected; ``goal_seen`` 1 at that moment; ``largest_goal_box`` the goal's largest detected
 image share in the panorama when it exceeds every earlier one of the episode (RTNet's box-area
 reward); ``idle`` 1 on a step that neither succeeds nor pays ``largest_goal_box``. The goal counts as detected when its share of a view
@@ -63,12 +63,12 @@ from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
 from langnav.tasks.base import INPUT_FILES, Rollout, Task, register_task
 from langnav.tasks.measures import StepMeasures, rewards
-from langnav.tasks.objectnav.coverage import Coverage, visibility
-from langnav.tasks.objectnav.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
-from langnav.tasks.objectnav.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
-from langnav.tasks.objectnav.goals import GoalTables, InsertedGoals
-from langnav.tasks.objectnav.metrics import objectnav_metrics
-from langnav.tasks.objectnav.thda import INSERTED_CATEGORIES, THDAConfig
+from langnav.tasks.objectnav.search.coverage import Coverage, visibility
+from langnav.tasks.objectnav.search.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
+from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
+from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
+from langnav.tasks.objectnav.search.metrics import objectnav_metrics
+from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
 from langnav.world.houses.perception import MAX_DEPTH_M
 from langnav.world.houses.synth import SynthConfig
@@ -175,7 +175,7 @@ OPTION_RULES = (
 
 
 @register_task
-class ObjectNavTask(Task):
+class ObjectNavTask(Task[ObjectNavConfig]):
     """Object search trained on-policy (see the module docstring)."""
 
     name = "objectnav"
@@ -243,7 +243,7 @@ class ObjectNavTask(Task):
         if any(st.data == "thda" for st in cfg.train.stages):
             if cfg.task.inputs != "goalseg":
                 raise LangnavError(f"THDA (a stage with data 'thda') needs task.inputs goalseg, not {cfg.task.inputs!r}: inserted categories have no channel of their own in the full inputs")
-            from langnav.tasks.objectnav.thda import build_inserted
+            from langnav.tasks.objectnav.search.thda import build_inserted
 
             train = self.data.split_houses["train"]
             parts, self.splits["thda"], _ = build_inserted(
@@ -277,10 +277,10 @@ class ObjectNavTask(Task):
 
     @property
     def nodes(self):
-        """The detection nodes of every viewpoint (:class:`~langnav.tasks.objectnav.detections.NodeTable`,
+        """The detection nodes of every viewpoint (:class:`~langnav.tasks.objectnav.scene_graph.detections.NodeTable`,
         empty outside the houses used; built once)."""
         if self._nodes is None:
-            from langnav.tasks.objectnav.detections import house_nodes, stack_tables
+            from langnav.tasks.objectnav.scene_graph.detections import house_nodes, stack_tables
 
             index, seed = {c: k for k, c in enumerate(self.categories)}, self.config.task.detector_settings.seed
             parts = []
@@ -309,7 +309,7 @@ class ObjectNavTask(Task):
         from dataclasses import asdict
 
         from langnav.models.scene_graph import SceneGraphPolicy
-        from langnav.tasks.objectnav.hzg import graph_arrays
+        from langnav.tasks.objectnav.scene_graph.hzg import graph_arrays
 
         arrays = graph_arrays(self.scene_graph(), self.vocabulary, self.room_types, source=cfg.graph_source, fraction=cfg.hzg_fraction)
         return SceneGraphPolicy(cfg, *dims, **asdict(arrays), glove=self.category_vectors())
@@ -317,7 +317,7 @@ class ObjectNavTask(Task):
     def scene_graph(self) -> dict[str, Any]:
         """The HZG of ``model.hzg`` (or the one a checkpoint carries), checked against this task's
         categories and training houses."""
-        from langnav.tasks.objectnav.hzg import check_hzg, load_hzg
+        from langnav.tasks.objectnav.scene_graph.hzg import check_hzg, load_hzg
 
         graph, source = getattr(self, "_hzg", None), getattr(self, "_hzg_source", None)
         if graph is None:
@@ -362,7 +362,7 @@ class ObjectNavTask(Task):
         if list(extra.get("categories", [])) != list(self.categories):
             raise LangnavError(f"{file}: trained for other goal categories than this config's ({len(self.categories)})")
         if "hzg" in extra:
-            from langnav.tasks.objectnav.hzg import validate_hzg
+            from langnav.tasks.objectnav.scene_graph.hzg import validate_hzg
 
             validate_hzg(extra["hzg"], f"{file} (its HZG)")  # a checkpoint's HZG is checked as a file's is
             self._hzg, self._hzg_source = extra["hzg"], f"{file} (its HZG)"
@@ -624,7 +624,7 @@ class ObjectNavTask(Task):
     ):
         """A ``choose`` for :meth:`rollout`: the policy's most likely action, its recurrent state
         carried between steps; ``gate(obs, live, logits, actions) -> actions`` may replace actions
-        before they are taken (the verifier-gated STOP, :mod:`~langnav.tasks.objectnav.verifier`);
+        before they are taken (the verifier-gated STOP, :mod:`~langnav.tasks.objectnav.verifier.gate`);
         ``on_step(obs, live, logits, actions)`` sees every decision as taken."""
         state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
         rows = torch.arange(n)

@@ -2,7 +2,7 @@
 
 An agent's goal is a *slot*. Slots ``0 .. C-1`` are the goal categories of the house set: their
 tables are indexed by (global viewpoint, category). Slots from ``C`` on are inserted goals (THDA,
-:mod:`langnav.tasks.objectnav.thda`): one category inserted into one layout of one house, with its
+:mod:`langnav.tasks.objectnav.search.thda`): one category inserted into one layout of one house, with its
 own rows of per-viewpoint tables, so a batch may mix both kinds and every lookup stays one
 vectorised gather.
 

@@ -1,6 +1,6 @@
 """``langnav/ObjectNav-v0``: one agent searching a procedural house for an object category, Gymnasium API.
 
-The env builds an :class:`~langnav.tasks.objectnav.task.ObjectNavTask` once (houses, episodes,
+The env builds an :class:`~langnav.tasks.objectnav.search.task.ObjectNavTask` once (houses, episodes,
 detections, success viewpoints; a few seconds for the default 60 houses — pass ``task=`` to share
 one set-up task between envs) and runs one agent on the episodes of one split (``train``,
 ``val_seen``, ``val_unseen`` or ``test``). Inputs, rewards and success are the task's, so an agent
@@ -20,7 +20,7 @@ trained here and one trained by ``langnav train objectnav`` see and are scored t
 * Success is STOP at a success viewpoint of the goal (``info["success"]``). STOP terminates; the
   registered step limit (the task's default ``max_steps``, 40) truncates — give ``gym.make``
   ``max_episode_steps`` when a config changes ``task.max_steps``.
-* ``info["metrics"]`` holds SR, SPL, SoftSPL and DTS (:mod:`~langnav.tasks.objectnav.metrics`) of
+* ``info["metrics"]`` holds SR, SPL, SoftSPL and DTS (:mod:`~langnav.tasks.objectnav.search.metrics`) of
   the episode as if it ended at this step: on its last step (STOP, or the one the time limit
   truncates) they are the episode's metrics. ``info["distance_to_success"]`` is the geodesic
   distance (m) to the nearest success viewpoint; ``viewpoint``, ``scan``, ``episode_id``,
@@ -52,9 +52,9 @@ from gymnasium import spaces
 from langnav.env import CANDIDATE_DIM, BatchNavEnv, EnvConfig
 from langnav.env.batch import action_index, integer_array
 from langnav.errors import InvalidActionError, InvalidArgumentError
-from langnav.tasks.objectnav.episodes import SPLITS, ObjectNavEpisode
-from langnav.tasks.objectnav.metrics import episode_metrics
-from langnav.tasks.objectnav.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.episodes import SPLITS, ObjectNavEpisode
+from langnav.tasks.objectnav.search.metrics import episode_metrics
+from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
 from langnav.world.geometry import NUM_VIEWS, wrap_angle
 
 RESET_OPTIONS = frozenset({"episode", "start", "category", "heading"})

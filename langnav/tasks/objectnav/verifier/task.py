@@ -1,15 +1,16 @@
-"""The ObjectNav success verifier: ``langnav train verifier --agent AGENT_CKPT`` and the verifier-gated STOP.
+"""The ObjectNav success verifier: ``langnav train verifier --agent AGENT_CKPT`` (the verifier-gated
+STOP that uses it: :mod:`~langnav.tasks.objectnav.verifier.gate`).
 
-**Data** (:mod:`~langnav.tasks.objectnav.verifier_data`): the agent is rolled out greedily over its
+**Data** (:mod:`~langnav.tasks.objectnav.verifier.data`): the agent is rolled out greedily over its
 training houses' episodes and over fresh episodes of the unseen houses; negatives are the final
 observations of its failed episodes (or of its failed STOPs only, ``data.negatives=stopped``),
 positives views that truly show the target within the success distance, matched to the negatives
 by house and category (or the final observations of its successful episodes,
 ``data.positives=stops``). Inputs come from the agent's detector, turned into class shares by
 ``data.input`` (``--input``: ``argmax``, ``sampled`` or ``weighted``;
-:mod:`~langnav.tasks.objectnav.semantics`), with the view's 15 geometry values and (``data.depth_readings``,
+:mod:`~langnav.tasks.objectnav.verifier.semantics`), with the view's 15 geometry values and (``data.depth_readings``,
 on by default) every category's depth reading there
-(:func:`~langnav.tasks.objectnav.verifier_data.view_geometry`). The class balance and the sources
+(:func:`~langnav.tasks.objectnav.verifier.data.view_geometry`). The class balance and the sources
 of the examples go to ``RUN/verifier_data.json`` and the training log; ``data.cache`` keeps the
 examples for later runs of the same agent and data settings.
 
@@ -35,48 +36,28 @@ all three.
 ``false_detection_rejected`` (negatives from false-detection failures rejected), and per category
 ``<metric>/<category>`` for the four accuracies (a class the category lacks in the split has none;
 its balanced accuracy is then the accuracy of the class it has).
-
-**The gate** (``langnav eval objectnav --checkpoint CKPT --verifier VER_CKPT``): when the greedy
-policy picks STOP, the verifier reads the view the training data used as final observation (by the
-rule of ``data.view``) at the current viewpoint with the evaluated agent's own detector; when it
-says no, the STOP becomes the policy's next-best action (``--gate-action next_best``) or the
-best-scoring move to a neighbour not yet visited, the next best when every neighbour was
-(``explore``; panoramic actions only, else next-best). ``--gate-patience K`` lets the K+1-th
-STOP of an episode through whatever the verifier says (0: the verifier always decides);
-``--gate-threshold P`` vetoes when the verifier's probability of "found" is below P (0.5, its
-argmax, by default). The gate decides on the agent's own STOPs, which lie near the edge of the
-success region: a verifier trained on them (``data.negatives=stopped``, ``data.positives=stops``)
-suits it better than one trained on matched views, and ``scripts/reproduce_verifier.py`` picks the
-gate action and threshold on the training houses' val_seen episodes. Each split
-reports SR / SPL / SoftSPL / DTS with the gate, the same without it (``*_without_gate``), the
-vetoed STOPs, and the false-detection failures of both runs (classified by
-:mod:`~langnav.tasks.objectnav.failures`) and their change.
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config import MAX_EPISODE_STEPS, Range, flag_type
 from langnav.config_rules import Needs
 from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
-from langnav.tasks.base import Task, load_run, register_task
-from langnav.tasks.objectnav.semantics import CONVERSIONS, SemanticsConfig
-from langnav.tasks.objectnav.verifier_data import SPLITS, VerifierDataConfig, VerifierExamples, attended_views, build_verifier_data, cached_verifier_data, view_geometry
+from langnav.tasks.base import Task, register_task
+from langnav.tasks.objectnav.verifier.data import SPLITS, VerifierDataConfig, VerifierExamples, build_verifier_data, cached_verifier_data
+from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS, SemanticsConfig
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
 
-GATE_ACTIONS = ("next_best", "explore")
-"""What a vetoed STOP becomes (module docstring)."""
 SGE_C = 0.1
 """Inverse L2 strength of the SGE logistic regressions (the reference's)."""
 
@@ -141,7 +122,7 @@ OPTION_RULES = (
 
 
 @register_task
-class VerifierTask(Task):
+class VerifierTask(Task[VerifierConfig]):
     """The success verifier (see the module docstring)."""
 
     name = "verifier"
@@ -157,11 +138,6 @@ class VerifierTask(Task):
         self.categories: list[str] = []
         self._sge_fitted = False
 
-    @property
-    def config(self) -> VerifierConfig:
-        """The full config."""
-        return self._config
-
     @classmethod
     def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
         """A checkpoint written before the goal channel and the encoder (no ``model.inputs``) is a
@@ -175,8 +151,8 @@ class VerifierTask(Task):
     # ----- data ---------------------------------------------------------------------------------
     def setup(self, run_dir: Path | None) -> None:
         """Roll the agent, build the examples of every split, report the class balance."""
-        from langnav.tasks.objectnav.failures import FailureAnalysis
-        from langnav.tasks.objectnav.semantics import TaskSemantics
+        from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
+        from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
         from langnav.world.houses.synth import build_houses
 
         cfg = self.config
@@ -320,7 +296,7 @@ class VerifierTask(Task):
 def new_verifier(config: VerifierModelConfig, num_categories: int, depth_readings: bool) -> nn.Module:
     """A fresh verifier over the categories plus background, with the view's geometry values and,
     with ``depth_readings``, every category's depth reading (:func:`view_geometry`)."""
-    from langnav.tasks.objectnav.task import GEOMETRY_DIM
+    from langnav.tasks.objectnav.search.task import GEOMETRY_DIM
 
     return build_verifier(config, num_categories + 1, num_categories, GEOMETRY_DIM + (num_categories if depth_readings else 0), depth_readings)
 
@@ -352,175 +328,8 @@ def fit_sge(model: SGEVerifier, train: VerifierExamples, kind: str, num_categori
 def load_agent(path: str | Path) -> tuple[Any, nn.Module]:
     """An object-search agent's task (set up) and policy; a clear error for a missing file or
     another task's checkpoint."""
-    from langnav.tasks.objectnav.task import ObjectNavTask
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
 
     if not str(path):
         raise LangnavError("langnav train verifier needs the object-search agent whose failures are the negatives: give --agent AGENT_CKPT (config data.agent)")
     return ObjectNavTask.from_checkpoint(path, "an object-search agent ('objectnav')")
-
-
-# ----- the gate -----------------------------------------------------------------------------------------
-@dataclass
-class LoadedVerifier:
-    """A trained verifier read from its checkpoint alone (no data)."""
-
-    model: nn.Module
-    categories: list[str]
-    input: str
-    view: str
-    semantics: SemanticsConfig
-    path: str
-    depth_readings: bool = False
-    """Its geometry input holds every category's depth reading (``data.depth_readings``)."""
-
-
-def load_verifier(path: str | Path) -> LoadedVerifier:
-    """A verifier checkpoint's model and input layout; errors name the file."""
-    run = load_run(path, VerifierTask, "a success-verifier ('verifier')")
-    cfg, extra = run.task.config, run.extra
-    try:
-        categories = [str(c) for c in extra["categories"]]
-        model = new_verifier(cfg.model, len(categories), cfg.data.depth_readings)
-        model.load_state_dict(run.checkpoint["model"])
-        kind, view = str(extra["input"]), str(extra["view"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as err:
-        raise LangnavError(f"{path}: damaged success-verifier checkpoint ({type(err).__name__}: {' '.join(str(err).split())[:300]})") from None
-    if kind not in CONVERSIONS:
-        raise LangnavError(f"{path}: unknown input conversion {kind!r}; conversions: {', '.join(CONVERSIONS)}")
-    model.eval()
-    return LoadedVerifier(model, categories, kind, view, cfg.semantics, str(path), cfg.data.depth_readings)
-
-
-class VerifierGate:
-    """A ``gate`` for :meth:`~langnav.tasks.objectnav.task.ObjectNavTask.greedy`: vetoes the STOPs the
-    verifier rejects (module docstring).
-
-    Args:
-        task: the evaluated agent's set-up task.
-        verifier: the loaded verifier (same categories as the task).
-        action: ``next_best`` or ``explore``.
-        patience: vetoes per episode before a STOP goes through unchecked (0: no limit).
-        n: the batch size of the rollout.
-    """
-
-    def __init__(self, task: Any, verifier: LoadedVerifier, *, action: str = "next_best", patience: int = 0, threshold: float = 0.5, n: int, houses: Any = None) -> None:
-        from langnav.tasks.objectnav.semantics import TaskSemantics
-
-        if action not in GATE_ACTIONS:
-            raise LangnavError(f"unknown gate action {action!r}; gate actions: {', '.join(GATE_ACTIONS)}")
-        if list(verifier.categories) != list(task.categories):
-            raise LangnavError(f"{verifier.path}: a verifier of other goal categories ({len(verifier.categories)}: {', '.join(verifier.categories[:3])}, …) than the agent's ({len(task.categories)}: {', '.join(task.categories[:3])}, …); train it with this agent's checkpoint (langnav train verifier --agent)")
-        if houses is None:
-            from langnav.world.houses.synth import build_houses
-
-            houses = build_houses(task.config.synth).houses
-        if not 0.0 < threshold < 1.0:
-            raise LangnavError(f"--gate-threshold must lie strictly between 0 and 1, got {threshold:g}")
-        self.task, self.verifier, self.action, self.patience, self.threshold = task, verifier, action, patience, threshold
-        self.semantics = TaskSemantics(task, houses, verifier.semantics)
-        self.vetoes = np.zeros(n, np.int64)
-        """Vetoed STOPs per episode."""
-
-    def accepts(self, viewpoints: np.ndarray, views: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """(B,) bool: the verifier's probability that the goal is found in these views is at least
-        the threshold (0.5: its argmax)."""
-        shares = np.sqrt(np.maximum(self.semantics.views(viewpoints, views, self.verifier.input), 0.0)).astype(np.float32)
-        geometry = view_geometry(self.task, viewpoints, views, self.verifier.depth_readings)
-        with torch.no_grad():
-            logits = self.verifier.model(torch.from_numpy(shares), torch.from_numpy(geometry), torch.from_numpy(np.asarray(goals, np.int64)))
-        return (logits.softmax(1)[:, 1] >= self.threshold).numpy()
-
-    def __call__(self, obs: dict[str, np.ndarray], live: dict[str, Any], logits: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """The actions with every rejected STOP replaced."""
-        from langnav.env import STOP
-
-        stop = actions.numpy() == STOP
-        own = live["goals"] < len(self.task.categories)  # inserted (THDA) goals: the verifier knows no such category
-        ask = stop & own
-        if self.patience:
-            ask &= self.vetoes < self.patience
-        idx = np.flatnonzero(ask)
-        if not len(idx):
-            return actions
-        vp, goals = obs["viewpoint"][idx], live["goals"][idx]
-        views = attended_views(self.task, vp, goals, obs["view_index"][idx], self.verifier.view)
-        reject = idx[~self.accepts(vp, views, goals)]
-        if not len(reject):
-            return actions
-        alt = logits[reject].clone()
-        alt[:, STOP] = float("-inf")
-        if self.action == "explore" and self.task.config.task.action_space == "panoramic":
-            fresh = alt.clone()
-            fresh[:, 1:][torch.from_numpy(obs["cand_visited"][reject])] = float("-inf")
-            alt = torch.where(torch.isfinite(fresh.max(1, keepdim=True).values), fresh, alt)
-        ok = torch.isfinite(alt.max(1).values).numpy()  # a STOP with nowhere to go stays
-        out = actions.clone()
-        out[torch.from_numpy(reject[ok])] = alt[torch.from_numpy(ok)].argmax(1)
-        self.vetoes[reject[ok]] += 1
-        return out
-
-
-def add_gate_options(parser: Any) -> None:
-    """``--verifier``, ``--gate-action``, ``--gate-patience`` of ``langnav eval objectnav``."""
-    parser.add_argument("--verifier", type=Path, metavar="VER_CKPT", help="gate the greedy policy's STOP with a success verifier (RUN/checkpoints/best.pt of langnav train verifier); reports SR / SPL with and without the gate")
-    parser.add_argument("--gate-action", choices=GATE_ACTIONS, help="what a vetoed STOP becomes: the policy's next-best action (default) or its best move to an unvisited neighbour")
-    parser.add_argument("--gate-patience", type=flag_type(Annotated[int, Range(ge=0, le=MAX_EPISODE_STEPS)]), help="vetoes per episode before a STOP goes through unchecked (default 0: no limit)")
-    parser.add_argument("--gate-threshold", type=flag_type(Annotated[float, Range(gt=0, lt=1)]), help="veto a STOP when the verifier's probability that the goal is found is below this (default 0.5: its argmax)")
-
-
-def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str, float]]]:
-    """``langnav eval objectnav --checkpoint CKPT --verifier VER_CKPT``: every split evaluated
-    without and with the gate, with the false-detection failures of both (module docstring)."""
-    from langnav.io import check_writable
-    from langnav.tasks.objectnav import failures as fm
-    from langnav.world.houses.synth import build_houses
-
-    if not args.checkpoint or getattr(args, "agent", None):
-        raise LangnavError("--verifier gates a checkpoint's greedy policy: give --checkpoint CKPT (not --agent)")
-    if getattr(args, "failures_from", None):
-        raise LangnavError("--verifier runs the agent; --failures-from reads a results file instead: give one of them")
-    patience = 0 if args.gate_patience is None else int(args.gate_patience)
-    if patience < 0:
-        raise LangnavError(f"--gate-patience must be 0 or more, got {patience}")
-    action = args.gate_action or "next_best"
-    threshold = 0.5 if args.gate_threshold is None else float(args.gate_threshold)
-    if args.results:
-        if args.split is None or len(args.split) != 1:
-            raise LangnavError("--results takes one --split")
-        check_writable(args.results)
-    settings = None
-    if getattr(args, "failures", None) or getattr(args, "failures_set", None):
-        settings = fm.failure_config(args)
-        check_writable(args.failures, folder=True)
-    verifier = load_verifier(args.verifier)  # before the agent: a wrong file fails fast
-    task, model = cls.from_checkpoint(args.checkpoint)
-    houses = build_houses(task.config.synth).houses
-    VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=0, houses=houses)  # checks the settings and categories before any rollout
-    analysis = fm.FailureAnalysis(task, settings, houses=houses)
-    report = fm.FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
-    if report is not None:
-        fm.check_report_paths(report, args)
-
-    def evaluate(split: str) -> dict[str, float]:
-        n = len(task.splits[split])
-        env0, stopped0 = task.rollout_split(split, task.greedy(model, n))
-        base = task.score(split, env0, stopped0)
-        gate = VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=n, houses=houses)
-        env, stopped = task.rollout_split(split, task.greedy(model, n, gate=gate))
-        gated = task.score(split, env, stopped, args.results)
-        fd = [sum(v.mode == "false_detection" for v in analysis.analyse_split(split, e.trajectory_indices(), s).verdicts) for e, s in ((env0, stopped0), (env, stopped))]
-        failed = [int(round(base["n"] * (1 - base["SR"]))), int(round(gated["n"] * (1 - gated["SR"])))]
-        out = dict(gated)
-        out.update({f"{k}_without_gate": base[k] for k in ("SR", "SPL", "SoftSPL", "DTS")})
-        out.update({
-            "vetoes": int(gate.vetoes.sum()), "vetoed_episodes": int((gate.vetoes > 0).sum()),
-            "false_detections": fd[1], "false_detections_without_gate": fd[0], "false_detection_change": fd[1] - fd[0],
-            "false_detection_share": fd[1] / failed[1] if failed[1] else 0.0, "false_detection_share_without_gate": fd[0] / failed[0] if failed[0] else 0.0,
-        })  # fmt: skip
-        print(f"{split}: SR {base['SR']:.3f} -> {gated['SR']:.3f} with the gate, SPL {base['SPL']:.3f} -> {gated['SPL']:.3f}; false detections {fd[0]} -> {fd[1]}; {out['vetoes']} STOPs vetoed")
-        if report is not None:
-            print(fm.summary_line(report.add(split, env.trajectory_indices(), stopped)))
-            print(f"wrote the failure report to {report.folder / 'failures.md'}")
-        return out
-
-    return task, evaluate
