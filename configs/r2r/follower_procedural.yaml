@@ -11,5 +11,3 @@ model:
   action_space: panoramic
   hidden: 256
   prev_action_dim: 32
-task:
-  max_steps: 15

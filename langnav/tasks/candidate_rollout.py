@@ -15,7 +15,8 @@ success at the start, SPL's denominator) — and calls back into the task for wh
 
 Episodes carry over between calls; a truncated episode's return is bootstrapped from the value of
 the state the step limit cut. :func:`evaluate_actions` re-runs the policy over a rollout's
-sequences for the PPO update.
+sequences for the PPO update. :class:`PolicyAgent` drives the policy through the episodic runner
+(:func:`langnav.tasks.runner.run_episodes`) for evaluation.
 """
 
 from __future__ import annotations
@@ -113,6 +114,25 @@ def collect(
         rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
         env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
     )
+
+
+class PolicyAgent:
+    """A candidate policy as an agent of :func:`~langnav.tasks.runner.run_episodes`: recurrent
+    state and previous-action input carried over the steps, inputs from ``inputs(obs)``."""
+
+    def __init__(self, model: CandidatePolicy, n: int, inputs: Callable[[dict[str, np.ndarray]], dict[str, torch.Tensor]]) -> None:
+        self.model, self.inputs = model, inputs
+        self.hidden, self.prev = model.initial_state(n), model.initial_prev(n)
+        self.rows = torch.arange(n)
+
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> Any:
+        """The policy's decision on this observation (every agent's; ``active`` is not used)."""
+        return self.model(self.hidden, self.prev, **self.inputs(obs))
+
+    def advance(self, out: Any, actions: np.ndarray) -> None:
+        """Keep the new state; the chosen candidate becomes the previous-action input (ended
+        agents, whose decisions are ignored, take candidate 0)."""
+        self.hidden, self.prev = out.hidden, out.extras["options"][self.rows, torch.from_numpy(np.maximum(actions, 0))]
 
 
 def evaluate_actions(model: CandidatePolicy, batch: Rollout) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

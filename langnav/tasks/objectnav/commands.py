@@ -14,7 +14,7 @@ import numpy as np
 from langnav.config import Seed, flag_type
 from langnav.env import BatchNavEnv
 from langnav.errors import LangnavError
-from langnav.tasks.objectnav.failures.cli import add_failure_options, failure_config, failures_from_setup, with_failures
+from langnav.tasks.objectnav.failures.cli import add_failure_options, eval_output_settings, failures_from_setup, with_failures
 from langnav.tasks.objectnav.search.task import BASELINES, ObjectNavTask
 from langnav.tasks.objectnav.verifier.gate import add_gate_options, gated_eval_setup
 
@@ -38,8 +38,6 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
     results file instead of running an agent (:mod:`~langnav.tasks.objectnav.failures`);
     ``--verifier VER_CKPT`` gates the checkpoint's STOPs and reports both runs
     (:mod:`~langnav.tasks.objectnav.verifier.gate`)."""
-    from langnav.io import check_writable
-
     if args.seed is not None and not args.agent:  # a checkpoint's greedy policy and --failures-from draw nothing
         raise LangnavError("--seed seeds a baseline --agent's walk: give --agent random|random_near, or drop --seed")
     seed = 0 if args.seed is None else args.seed
@@ -51,14 +49,7 @@ def eval_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Call
         return failures_from_setup(cls, args)
     if bool(args.checkpoint) == bool(args.agent):
         raise LangnavError(f"give exactly one of --checkpoint CKPT and --agent {'|'.join(BASELINES)}")
-    if args.results:
-        if args.split is None or len(args.split) != 1:
-            raise LangnavError("--results takes one --split")
-        check_writable(args.results)
-    settings = None
-    if getattr(args, "failures", None) or getattr(args, "failures_set", None):
-        settings = failure_config(args)  # bad settings fail before the evaluation
-        check_writable(args.failures, folder=True)
+    settings = eval_output_settings(args)
     if args.checkpoint:
         task, model = cls.from_checkpoint(args.checkpoint)
         if settings is None:

@@ -30,7 +30,7 @@ from torch import nn
 
 from langnav.config import EpisodeSteps, PosFloat
 from langnav.config_rules import Derived
-from langnav.env import IGNORE, BatchNavEnv, EnvConfig
+from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
@@ -268,21 +268,21 @@ class PointNavTask(Task[PointNavConfig]):
         from langnav.tasks.kit.evaluate import evaluate_results
         from langnav.tasks.kit.results import write_results
 
+        from langnav.tasks import runner
+        from langnav.tasks.candidate_rollout import PolicyAgent
+
         data = self.splits[split]
-        env = BatchNavEnv(self.world, None, self.env_config)
+        n = len(data.starts)
+        stopped = np.zeros(n, dtype=bool)
+
+        def record(out, act, obs, env) -> None:  # the agents that choose STOP end their episodes with it
+            stopped[act == STOP] = True
+
         was = model.training
         model.eval()
         with torch.no_grad():
-            obs = env.reset(data.starts, data.headings)
-            n = len(data.starts)
-            hidden, prev, rows = model.initial_state(n), model.initial_prev(n), torch.arange(n)
-            stopped = np.zeros(n, dtype=bool)
-            while not env.done.all():
-                out = model(hidden, prev, **self.inputs(obs, data.goals))
-                a = out.logits.argmax(1)
-                hidden, prev = out.hidden, out.extras["options"][rows, a]
-                obs, stop_now, _ = env.step(np.where(env.done, IGNORE, a.numpy()))
-                stopped |= stop_now
+            agent = PolicyAgent(model, n, lambda obs: self.inputs(obs, data.goals))
+            env = runner.run_episodes(BatchNavEnv(self.world, None, self.env_config), agent, runner.argmax, data.starts, data.headings, on_step=record)
         model.train(was)
         results = dict(zip(data.ids, env.trajectories()))
         if results_path is not None:

@@ -40,6 +40,22 @@ def failure_config(args: Any) -> FailureConfig:
     return validate(apply_overrides(FailureConfig(), parse_set(items, "--failures-set"), source="--failures-set"), source="--failures-set")
 
 
+def eval_output_settings(args: Any) -> FailureConfig | None:
+    """Check an evaluation's ``--results`` (one ``--split``, a writable file) and ``--failures``
+    folder before anything runs; the failure settings when a report is asked for, else None."""
+    from langnav.io import check_writable
+
+    if args.results:
+        if args.split is None or len(args.split) != 1:
+            raise LangnavError("--results takes one --split")
+        check_writable(args.results)
+    if not (getattr(args, "failures", None) or getattr(args, "failures_set", None)):
+        return None
+    settings = failure_config(args)  # bad settings fail before the evaluation
+    check_writable(args.failures, folder=True)
+    return settings
+
+
 def failures_from_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavTask, Callable[[str], dict[str, float]]]:
     """``--failures-from RESULTS``: the task of ``--checkpoint`` (or the default config) and a
     split evaluation that scores and classifies the file's trajectories."""

@@ -154,9 +154,8 @@ def add_gate_options(parser: Any) -> None:
 def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str, float]]]:
     """``langnav eval objectnav --checkpoint CKPT --verifier VER_CKPT``: every split evaluated
     without and with the gate, with the false-detection failures of both (module docstring)."""
-    from langnav.io import check_writable
     from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
-    from langnav.tasks.objectnav.failures.cli import check_report_paths, failure_config
+    from langnav.tasks.objectnav.failures.cli import check_report_paths, eval_output_settings
     from langnav.tasks.objectnav.failures.report import FailureReport, summary_line
     from langnav.world.houses.synth import build_houses
 
@@ -169,14 +168,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
         raise LangnavError(f"--gate-patience must be 0 or more, got {patience}")
     action = args.gate_action or "next_best"
     threshold = 0.5 if args.gate_threshold is None else float(args.gate_threshold)
-    if args.results:
-        if args.split is None or len(args.split) != 1:
-            raise LangnavError("--results takes one --split")
-        check_writable(args.results)
-    settings = None
-    if getattr(args, "failures", None) or getattr(args, "failures_set", None):
-        settings = failure_config(args)
-        check_writable(args.failures, folder=True)
+    settings = eval_output_settings(args)
     verifier = load_verifier(args.verifier)  # before the agent: a wrong file fails fast
     task, model = cls.from_checkpoint(args.checkpoint)
     houses = build_houses(task.config.synth).houses
