@@ -17,7 +17,7 @@ ENV_IDS = POINTNAV_ENV_IDS + OBJECTNAV_ENV_IDS
 """Every registered environment id."""
 OBJECTNAV_MAX_STEPS = 40
 """Step limit of ``langnav/ObjectNav-v0``: ``ObjectNavTaskConfig().max_steps`` (a literal here so
-registering imports no task; tests/test_objectnav_gym.py checks that the two agree)."""
+registering imports no task; tests/tasks/objectnav/test_objectnav_gym.py checks that the two agree)."""
 
 
 def register_envs() -> None:

@@ -1,12 +1,18 @@
-"""Shared fixtures: an isolated graph cache for the whole session and the real-data locations."""
+"""Shared fixtures: an isolated graph cache for the whole session, the real-data locations and a hand-made hall.
+
+The tiny configuration of each task is in :mod:`tests.helpers.tiny` (test modules need it at import
+time: in parametrize lists, CLI argument lists and module-scoped runs).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers.paths import REPO
+
 SHARED_DATA = REPO.parent / "shared" / "data"
 """Real data (90 Matterport graphs, R2R train / val_seen) lives beside the repository."""
 
@@ -71,3 +77,18 @@ def r2r_train(shared_data: Path) -> Path:
 def r2r_val_seen(shared_data: Path) -> Path:
     """Real ``R2R_val_seen.json`` (skips when absent)."""
     return _r2r_split(shared_data, "val_seen")
+
+
+@pytest.fixture(scope="module")
+def hall():
+    """0 at the origin; 1 two metres east, 2 and 3 six and nine metres east (behind 1), 4 six
+    metres north (not behind 1), 5 three metres east and 2 m north (not behind 1:
+    2 + sqrt(5) > sqrt(13) + SLACK_M), 6 eight metres east but not visible from 0.
+    Navigable: 0-1, 0-4, 1-2, 2-3, 1-5, 3-6. 0 sees 1, 2, 3, 4, 5; 1 sees everything."""
+    from langnav.world import Scan, World
+
+    pos = np.array([[0, 0, 0], [2, 0, 0], [6, 0, 0], [9, 0, 0], [0, 6, 0], [3, 2, 0], [8, 0, 0]], dtype=np.float64)
+    edges = np.array([(0, 1), (0, 4), (1, 2), (2, 3), (1, 5), (3, 6)], dtype=np.int32)
+    visible = [(0, j) for j in (1, 2, 3, 4, 5)] + [(1, j) for j in (0, 2, 3, 4, 5, 6)]
+    scan = Scan("hall", np.array([f"h{i}" for i in range(7)]), pos, np.full(7, 1.5), edges, np.array(visible, dtype=np.int32))
+    return World([scan])

@@ -8,8 +8,10 @@ import signal
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-import toy_task  # noqa: E402,F401  (registers "toy")
+# Run as a script, this file sees only its own folder on sys.path: add the repository root so that
+# the toy task imports under the one name the tests use (tests.plugins.toy_task).
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.plugins import toy_task  # noqa: E402,F401  (registers "toy")
 
 from langnav.cli.main import main  # noqa: E402
 from langnav.training.trainer import Trainer  # noqa: E402

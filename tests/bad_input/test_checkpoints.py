@@ -17,6 +17,7 @@ from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
+from tests.helpers.tiny import OBJECTNAV, PRIOR, REFEXP, ROOMNAV, sets
 
 from .conftest import assert_clear_error, run_cli
 
@@ -179,22 +180,15 @@ def test_round_trip_keeps_every_value(tmp_path: Path):
 STRUCTURE = "checkpoint structure"
 
 
-def _sets(*pairs: str) -> list[str]:
-    return [x for kv in pairs for x in ("--set", kv)]
-
-
-OBJECTNAV_TINY = ("synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16", "train.threads=1")
 TASK_RUNS = {  # one tiny run per task besides the follower and the speaker (fixtures above)
-    "pointnav": _sets("synth.houses=8", "synth.val_routes=20", "train.threads=1", "train.eval_every=1000",
-                      "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 16}}]"),
-    "roomnav": _sets("synth.houses=4", "synth.seed=5", "data.train_episodes=20", "data.val_episodes=8", "train.threads=1",
-                     "train.stages=[{name: teacher, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
-    "prior": _sets("synth.houses=3", "synth.seed=1", "train.stages=[{name: prior, iterations: 4}]", "train.eval_every=4"),
-    "refexp": _sets("synth.houses=4", "scenes.scenes_per_house=20", "model.word_dim=16", "model.lstm_dim=32", "model.joint_dim=32", "train.batch_size=32",
-                    "train.stages=[{name: listener, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
-    "objectnav": _sets(*OBJECTNAV_TINY, "train.eval_every=1000",
-                       "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 16}}]"),
-    "verifier": _sets("data.unseen_episodes=40", "train.threads=1", "train.stages=[{name: verifier, iterations: 4}]"),
+    "pointnav": sets("synth.houses=8", "synth.val_routes=20", "train.threads=1", "train.eval_every=1000",
+                     "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 16}}]"),
+    "roomnav": sets(*ROOMNAV, "train.threads=1", "train.stages=[{name: teacher, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
+    "prior": sets(*PRIOR, "train.stages=[{name: prior, iterations: 4}]", "train.eval_every=4"),
+    "refexp": sets(*REFEXP, "train.stages=[{name: listener, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
+    "objectnav": sets(*OBJECTNAV, "train.threads=1", "train.eval_every=1000",
+                      "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 16}}]"),
+    "verifier": sets("data.unseen_episodes=40", "train.threads=1", "train.stages=[{name: verifier, iterations: 4}]"),
 }
 EVAL_ARGS = {"r2r": ["--split", "val_unseen"], "roomnav": ["--split", "val_unseen"]}
 REPL_ARGS = {"r2r": [], "roomnav": ["--task", "roomnav"], "refexp": ["--task", "refexp"], "objectnav": ["--task", "objectnav"]}

@@ -12,35 +12,29 @@ import numpy as np
 import pytest
 import torch
 
-from langnav.config import ConfigError, apply_overrides, parse_set
+from langnav.config import ConfigError
 from langnav.errors import DataError, LangnavError
 from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig, build_hzg, check_hzg, graph_arrays, load_hzg, save_hzg
-from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.task import ObjectNavTask
+from tests.helpers.tiny import OBJECTNAV, objectnav_config, objectnav_task, sets
 
 from .conftest import assert_clear_error, run_cli
 
 FAULT = "scene-graph HZG"
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
 GRAPH = ["model.graph_dim=16", "model.layers=1-1-4"]
-SETS = [x for kv in TINY for x in ("--set", kv)]
+SETS = sets(*OBJECTNAV)
 OTHER_HOUSES = ["p9999h00000", "p9999h00001"]
 
 
-def _config(*extra: str) -> ObjectNavConfig:
-    return apply_overrides(ObjectNavConfig(), parse_set([*TINY, *extra]))
-
-
 def _graph_task(hzg: str = "", *extra: str, graph: str = "rtnet") -> ObjectNavTask:
-    t = ObjectNavTask(_config(*GRAPH, f"model.graph={graph}", f"model.hzg={hzg}", *extra))
+    t = ObjectNavTask(objectnav_config(*GRAPH, f"model.graph={graph}", f"model.hzg={hzg}", *extra))
     t.setup(None)
     return t
 
 
 @pytest.fixture(scope="module")
 def task() -> ObjectNavTask:
-    t = ObjectNavTask(_config())
-    t.setup(None)
-    return t
+    return objectnav_task()
 
 
 @pytest.fixture(scope="module")
@@ -245,27 +239,27 @@ def test_hzg_with_malformed_edges_names_the_file(hzg, task, edit, tmp_path):
 @pytest.mark.parametrize("layers", ["1-x-4", "0-1-4", "1-1", "1-1-0", "six"])
 def test_bad_layer_counts_name_the_key(layers):
     with pytest.raises(ConfigError, match=rf"'model.layers' must be 'E-D-H' with positive integers .*{layers!r}"):
-        ObjectNavTask(_config(f"model.layers={layers}"))
+        ObjectNavTask(objectnav_config(f"model.layers={layers}"))
 
 
 @pytest.mark.fault(FAULT, expect="error")
 def test_graph_width_not_divisible_by_heads_names_the_key():
     with pytest.raises(ConfigError, match=r"'model.graph_dim' must be divisible by the 3 heads of layers '1-1-3', got 16"):
-        ObjectNavTask(_config("model.layers=1-1-3", "model.graph_dim=16"))
+        ObjectNavTask(objectnav_config("model.layers=1-1-3", "model.graph_dim=16"))
 
 
 @pytest.mark.fault(FAULT, expect="error")
 @pytest.mark.parametrize(("key", "value"), [("model.graph", "gat"), ("model.graph_source", "wordnet"), ("model.hzg_fraction", "0"), ("model.hzg_fraction", "1.5"), ("model.pair_nodes", "0"), ("model.graph_dropout", "1.5")])
 def test_out_of_range_graph_setting_names_the_key(key, value):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
-        ObjectNavTask(_config(f"{key}={value}"))
+        ObjectNavTask(objectnav_config(f"{key}={value}"))
 
 
 @pytest.mark.fault(FAULT, expect="error")
 def test_scene_graph_with_thda_is_refused_at_setup(hzg, tmp_path):
     path = _write(tmp_path, hzg)
     stage = "train.stages=[{name: thda, loop: on_policy, data: thda, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 8}}]"
-    t = ObjectNavTask(_config(*GRAPH, "model.graph=rtnet", f"model.hzg={path}", stage, "thda.layouts_per_house=2", "thda.episodes=10"))
+    t = ObjectNavTask(objectnav_config(*GRAPH, "model.graph=rtnet", f"model.hzg={path}", stage, "thda.layouts_per_house=2", "thda.episodes=10"))
     with pytest.raises(LangnavError, match=r"model.graph 'rtnet' with THDA: inserted objects have no detection nodes; train the scene-graph policy without --thda"):
         t.setup(None)
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,9 +13,7 @@ import torch
 
 from langnav.checkpoints import read_checkpoint
 from tests.bad_input.conftest import assert_clear_error, run_cli
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-import toy_task  # noqa: E402,F401  (registers "toy")
+from tests.plugins import toy_task  # noqa: F401  (registers "toy")
 
 TOY = ["train", "toy", "--set", "train.stages=[{name: fit, iterations: 30}]", "--set", "train.eval_every=10",
        "--set", "train.checkpoint_every=10", "--set", "train.log_every=1", "--set", "train.threads=1"]

@@ -17,19 +17,17 @@ from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
 from langnav.tasks.objectnav.failures.report import FailureReport
 from langnav.tasks.objectnav.failures.results import read_results
 from langnav.tasks.objectnav.failures.rules import MODES, UNCLASSIFIED, detector_fault
-from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.task import ObjectNavTask
+from tests.helpers.tiny import objectnav_task
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
 FAULT = "objectnav failures"
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
 
 
 @pytest.fixture(scope="module")
 def task() -> ObjectNavTask:
-    t = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(TINY)))
-    t.setup(None)
-    return t
+    return objectnav_task()
 
 
 @pytest.fixture(scope="module")

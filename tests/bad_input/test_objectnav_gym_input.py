@@ -12,24 +12,22 @@ import numpy as np
 import pytest
 
 import langnav  # noqa: F401  (registers the environments)
-from langnav.config import ConfigError, apply_overrides, parse_set
+from langnav.config import ConfigError
 from langnav.errors import InvalidActionError, InvalidArgumentError, LangnavError
 from langnav.tasks.objectnav.search.episodes import SPLITS
 from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+from tests.helpers.tiny import OBJECTNAV_WORLD, objectnav_config, objectnav_task
 
 ENV_ID = "langnav/ObjectNav-v0"
 ACTIONS = "objectnav gym actions"
 OPTIONS = "objectnav gym reset options"
 ARGUMENTS = "objectnav gym arguments"
 NAN, INF = math.nan, math.inf
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20"]
 
 
 @pytest.fixture(scope="module")
 def task() -> ObjectNavTask:
-    t = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(TINY)))
-    t.setup(None)
-    return t
+    return objectnav_task(base=OBJECTNAV_WORLD)
 
 
 @pytest.fixture
@@ -240,7 +238,7 @@ def test_task_not_set_up() -> None:
 
 @pytest.mark.fault(ARGUMENTS)
 def test_bad_config_value_names_the_key() -> None:
-    cfg = apply_overrides(ObjectNavConfig(), parse_set(TINY))
+    cfg = objectnav_config(base=OBJECTNAV_WORLD)
     cfg.task.seen_share = 1.5
     with pytest.raises(ConfigError) as info:
         gym.make(ENV_ID, config=cfg)

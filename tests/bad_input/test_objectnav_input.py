@@ -18,6 +18,7 @@ from langnav.tasks.objectnav.search.metrics import episode_metrics
 from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses
 from langnav.world.routes import shortest_path
+from tests.helpers.tiny import OBJECTNAV, sets
 
 EPISODES = "objectnav episodes"
 DETECTOR = "objectnav detector"
@@ -209,9 +210,8 @@ def test_checkpoint_of_another_input_layout_is_one_clear_error(tmp_path, capsys)
     from langnav.cli.main import main
 
     run = tmp_path / "run"
-    tiny = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16", "train.eval_every=1000",
-            "train.stages=[{name: ppo, loop: on_policy, iterations: 1, ppo: {num_envs: 4, rollout_steps: 8}}]"]  # fmt: skip
-    assert main(["train", "objectnav", "--out", str(run), *sum((["--set", s] for s in tiny), [])]) == 0
+    stage = "train.stages=[{name: ppo, loop: on_policy, iterations: 1, ppo: {num_envs: 4, rollout_steps: 8}}]"
+    assert main(["train", "objectnav", "--out", str(run), *sets(*OBJECTNAV, "train.eval_every=1000", stage)]) == 0
     path = run / "checkpoints" / "best.pt"
     ckpt = read_checkpoint(path)
     w = ckpt["model"]["goal.0.weight"]

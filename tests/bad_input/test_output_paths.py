@@ -8,7 +8,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 from pathlib import Path
 
 import pytest
@@ -200,8 +199,7 @@ def test_any_os_error_escaping_a_command_is_one_line(error, says, tmp_path, synt
 
 
 # ----- an output is never an input, nor another output of the same command -------------------------------
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-import toy_task  # noqa: E402,F401  (registers "toy")
+from tests.plugins import toy_task  # noqa: E402,F401  (registers "toy")
 
 TOY_RUN = ["train", "toy", "--set", "train.stages=[{name: fit, iterations: 10}]", "--set", "train.eval_every=10", "--set", "train.checkpoint_every=10"]
 

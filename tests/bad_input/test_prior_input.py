@@ -11,11 +11,12 @@ import pytest
 from langnav.errors import DataError
 from langnav.tasks.prior.data import PRIOR_ROOMS, read_csv
 from langnav.world.houses.priors import load_priors
+from tests.helpers.tiny import PRIOR, sets
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
 CATEGORIES = tuple(load_priors().categories)
-HOUSES = ["--set", "synth.houses=3", "--set", "synth.seed=1"]
+HOUSES = sets(*PRIOR)
 
 
 def one_error_line(code: int, err: str, *culprits: str) -> str:

@@ -10,10 +10,11 @@ from pathlib import Path
 import pytest
 
 from langnav.checkpoints import read_checkpoint, save_checkpoint
+from tests.helpers.tiny import PRIOR, REFEXP, sets
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
-TINY = ["--set", "synth.houses=4", "--set", "scenes.scenes_per_house=20", "--set", "model.word_dim=16", "--set", "model.lstm_dim=32", "--set", "model.joint_dim=32", "--set", "train.batch_size=32"]
+TINY = sets(*REFEXP)
 
 
 def short(iterations: int) -> list[str]:
@@ -140,7 +141,7 @@ def eval_args(checkpoint: Path, metrics: Path) -> list:
 @pytest.mark.fault("refexp checkpoint")
 def test_checkpoint_of_another_task(tmp_path, capsys) -> None:
     prior = tmp_path / "prior"
-    code, _, err = run_cli(["train", "prior", "--out", prior, "--set", "synth.houses=3", "--set", "synth.seed=1", "--set", "train.stages=[{name: prior, iterations: 2}]", "--set", "train.eval_every=2"], capsys)
+    code, _, err = run_cli(["train", "prior", "--out", prior, *sets(*PRIOR, "train.stages=[{name: prior, iterations: 2}]", "train.eval_every=2")], capsys)
     assert code == 0, err
     ckpt = prior / "checkpoints" / "best.pt"
     before = snapshot(tmp_path)

@@ -1,6 +1,6 @@
 """REPL commands whose argument cannot be honoured: one clear line, and the prompt returns.
 
-The loop (:func:`langnav.cli.repl.run_repl`) is driven with scripted input, as ``tests/test_repl.py``
+The loop (:func:`langnav.cli.repl.run_repl`) is driven with scripted input, as ``tests/cli/test_repl.py``
 does; a hypothesis fuzz of random command lines checks that nothing stops it.
 """
 
@@ -18,7 +18,7 @@ from langnav.cli.repl import MAX_LINE_CHARS, Session, run_repl
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
-from repl_recorder import Recorder
+from tests.helpers.repl_recorder import Recorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

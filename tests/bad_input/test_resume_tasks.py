@@ -13,10 +13,7 @@ import pytest
 
 from langnav.checkpoints import read_checkpoint
 from tests.bad_input.test_resume import assert_same_run, langnav, rows
-
-
-def sets(*pairs: str) -> list[str]:
-    return [x for kv in pairs for x in ("--set", kv)]
+from tests.helpers.tiny import sets
 
 
 # Object search on six houses: 4 agents x 8 steps per collect, 2 epochs x 2 minibatches (4 optimiser

@@ -24,6 +24,7 @@ from langnav.world import World
 from langnav.world.generated import random_world
 from langnav.world.houses.synth import SynthConfig, build_houses
 from langnav.world.routes import shortest_path
+from tests.helpers.tiny import ROOMNAV, roomnav_config, sets
 
 from .conftest import assert_clear_error, run_cli
 
@@ -253,7 +254,7 @@ def test_difficulty_round_trip_with_extra_keys(tmp_path) -> None:
 
 
 # ----- the task: checkpoints and config values -------------------------------------------------------
-TINY_TASK = ["--set", "synth.houses=4", "--set", "synth.seed=5", "--set", "data.train_episodes=20", "--set", "data.val_episodes=8"]
+TINY_TASK = sets(*ROOMNAV)
 
 
 @pytest.mark.fault("roomnav checkpoint")
@@ -312,10 +313,10 @@ def test_python_api_task_constructor_validates() -> None:
 @pytest.mark.parametrize("change, culprit", [({"vocab_hash": "deadbeef"}, "vocabulary deadbeef"), ({"feature_dim": 7}, "7-d features")], ids=["vocabulary", "features"])
 def test_eval_with_a_checkpoint_that_does_not_fit(tmp_path, capsys, change, culprit) -> None:
     from langnav.checkpoints import save_checkpoint
-    from langnav.config import apply_overrides, parse_set, to_dict
-    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+    from langnav.config import to_dict
+    from langnav.tasks.roomnav.task import RoomNavTask
 
-    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set(TINY_TASK[1::2])))
+    task = RoomNavTask(roomnav_config())
     task.setup(None)
     ckpt = tmp_path / "other.pt"
     payload = {"task": "roomnav", "model": task.build_model().state_dict(), "config": to_dict(task.config), "extra": {**task.checkpoint_extra(), **change}}
@@ -328,12 +329,12 @@ def test_eval_with_a_checkpoint_that_does_not_fit(tmp_path, capsys, change, culp
 def _saved_roomnav_checkpoint(tmp_path, name: str, **heads: bool):
     """A roomnav checkpoint of a fresh tiny model with exactly the given heads on."""
     from langnav.checkpoints import save_checkpoint
-    from langnav.config import apply_overrides, parse_set, to_dict
-    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+    from langnav.config import to_dict
+    from langnav.tasks.roomnav.task import RoomNavTask
 
     switches = [f"model.{h}={str(heads.get(h, False)).lower()}" for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn")]
     sizes = ["model.hidden=16", *(["model.re_hidden=16"] if heads.get("re") else [])]  # the recognizer's width means nothing without it
-    task = RoomNavTask(apply_overrides(RoomNavConfig(), parse_set([*TINY_TASK[1::2], *sizes, *switches])))
+    task = RoomNavTask(roomnav_config(*sizes, *switches))
     task.setup(None)
     assert task.config.model.heads == [h for h in ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn") if heads.get(h)]
     ckpt = tmp_path / name

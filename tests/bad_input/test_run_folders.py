@@ -11,11 +11,10 @@ from pathlib import Path
 import pytest
 
 from langnav.errors import LangnavError
+from tests.helpers.tiny import ROOMNAV, sets
+from tests.plugins import toy_task  # noqa: F401  (registers "toy")
 
 from .conftest import assert_clear_error, run_cli
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-import toy_task  # noqa: E402,F401  (registers "toy")
 
 TOY = ["train", "toy", "--set", "train.stages=[{name: fit, iterations: 20}]", "--set", "train.eval_every=10", "--set", "train.checkpoint_every=10", "--set", "train.log_every=1"]
 
@@ -281,8 +280,7 @@ def test_failed_set_up_removes_the_folder_it_made(tmp_path: Path, capsys, monkey
 def test_the_marker_lists_every_file_of_a_real_run(tmp_path: Path, capsys):
     """RoomNav's set-up writes vocab.txt and difficulty.json: they are the run's like the trainer's files."""
     run = tmp_path / "run"
-    tiny = ["--set", "synth.houses=4", "--set", "synth.seed=5", "--set", "data.train_episodes=20", "--set", "data.val_episodes=8",
-            "--set", "train.stages=[{name: nav, iterations: 2}]", "--set", "train.eval_every=2", "--set", "train.checkpoint_every=2"]  # fmt: skip
+    tiny = sets(*ROOMNAV, "train.stages=[{name: nav, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2")
     code, _, err = run_cli(["train", "roomnav", *tiny, "--out", run], capsys)
     assert code == 0, err
     listed = set(json.loads((run / MARKER).read_text())["files"])

@@ -294,7 +294,8 @@ def test_a_pickle_inside_an_npz_at_the_cache_is_never_run(setting, tmp_path: Pat
 
 
 # ----- the same through `langnav train verifier`, on a tiny agent ----------------------------------------
-from tests.bad_input.test_verifier_input import STAGE, TINY, sets  # noqa: E402  (the verifier suite's tiny agent)
+from tests.bad_input.test_verifier_input import STAGE  # noqa: E402  (the verifier suite's tiny agent)
+from tests.helpers.tiny import OBJECTNAV, sets  # noqa: E402
 
 VERIFIER = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 20}]"]
 
@@ -308,7 +309,7 @@ def agent(tmp_path_factory) -> Path:
 
     torch.set_num_threads(1)
     run = tmp_path_factory.mktemp("safe-caches-agent") / "run"
-    assert main(["train", "objectnav", "--out", str(run), *sets(TINY), "--set", STAGE, "--set", "train.eval_every=1000"]) == 0
+    assert main(["train", "objectnav", "--out", str(run), *sets(*OBJECTNAV), "--set", STAGE, "--set", "train.eval_every=1000"]) == 0
     return run / "checkpoints" / "best.pt"
 
 
@@ -326,7 +327,7 @@ def test_train_verifier_with_a_planted_cache_trains_as_without_one(agent: Path, 
     results = []
     for name, extra in (("plain", []), ("planted", [f"data.cache={cache}"]), ("cached", [f"data.cache={cache}"])):
         run = tmp_path / name
-        code, _, err = run_cli(["train", "verifier", "--agent", agent, "--out", run, *sets([*VERIFIER, *extra])], capsys)
+        code, _, err = run_cli(["train", "verifier", "--agent", agent, "--out", run, *sets(*VERIFIER, *extra)], capsys)
         assert code == 0, err
         warned = [line for line in err.splitlines() if "warning" in line]
         if name == "planted":

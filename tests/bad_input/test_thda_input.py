@@ -8,21 +8,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from langnav.config import ConfigError, apply_overrides, parse_set, validate
+from langnav.config import ConfigError, validate
 from langnav.errors import InvalidArgumentError, LangnavError
-from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask, thda_stages
+from langnav.tasks.objectnav.search.task import ObjectNavTask, thda_stages
 from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig, extended_priors, insert_layout
 from langnav.tasks.stages import StageConfig
 from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses
+from tests.helpers.tiny import OBJECTNAV, objectnav_config, sets
 
 FAULT = "objectnav THDA"
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16", "thda.layouts_per_house=3", "thda.episodes=20"]
+THDA = ("thda.layouts_per_house=3", "thda.episodes=20")
 THDA_STAGE = "train.stages=[{name: thda, loop: on_policy, data: thda, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 8}}]"
 
 
 def _task(*extra: str) -> ObjectNavTask:
-    return ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set([*TINY, *extra])))
+    return ObjectNavTask(objectnav_config(*THDA, *extra))
 
 
 @pytest.mark.fault(FAULT, expect="error")
@@ -93,7 +94,7 @@ def test_thda_flag_beside_thda_stages() -> None:
 def test_thda_flag_on_the_command_line_with_a_supervised_stage(tmp_path, capsys) -> None:
     from langnav.cli.main import main
 
-    code = main(["train", "objectnav", "--thda", "--out", str(tmp_path / "run"), *sum((["--set", s] for s in TINY), []), "--set", "train.stages=[{name: sup, loop: supervised, iterations: 3}]"])
+    code = main(["train", "objectnav", "--thda", "--out", str(tmp_path / "run"), *sets(*OBJECTNAV, *THDA), "--set", "train.stages=[{name: sup, loop: supervised, iterations: 3}]"])
     assert code != 0
     assert "--thda splits the first stage" in capsys.readouterr().err
     assert not (tmp_path / "run" / "checkpoints").exists()

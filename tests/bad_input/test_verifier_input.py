@@ -12,16 +12,13 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.helpers.tiny import OBJECTNAV, sets
+
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
 FAULT = "objectnav verifier"
-TINY = ["synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16"]
 STAGE = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 64, ppo: {num_envs: 4, rollout_steps: 16}}]"
 VERIFIER = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 100}]"]
-
-
-def sets(items: list[str]) -> list[str]:
-    return [x for kv in items for x in ("--set", kv)]
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +30,7 @@ def agents(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("verifier-agents")
     out = {}
     for name, extra in (("all", []), ("eight", ["data.categories=[oven, vase, shelf, tv, fireplace, mirror, clock, bench]"])):
-        assert main(["train", "objectnav", "--out", str(root / name), *sets(TINY + extra), "--set", STAGE, "--set", "train.eval_every=1000"]) == 0
+        assert main(["train", "objectnav", "--out", str(root / name), *sets(*OBJECTNAV, *extra), "--set", STAGE, "--set", "train.eval_every=1000"]) == 0
         out[name] = root / name / "checkpoints" / "best.pt"
     return out
 
@@ -43,7 +40,7 @@ def verifier(agents: dict[str, Path], tmp_path_factory) -> Path:
     from langnav.cli.main import main
 
     run = tmp_path_factory.mktemp("verifier-run") / "run"
-    assert main(["train", "verifier", "--agent", str(agents["all"]), "--out", str(run), *sets(VERIFIER)]) == 0
+    assert main(["train", "verifier", "--agent", str(agents["all"]), "--out", str(run), *sets(*VERIFIER)]) == 0
     return run / "checkpoints" / "best.pt"
 
 
@@ -56,7 +53,7 @@ def train(args: list, tmp_path: Path, capsys) -> tuple[int, str, Path]:
 # ----- langnav train verifier ---------------------------------------------------------------------------
 @pytest.mark.fault(FAULT, expect="error")
 def test_agent_checkpoint_of_another_task(verifier: Path, tmp_path: Path, capsys) -> None:
-    code, err, run = train(["--agent", verifier, *sets(VERIFIER)], tmp_path, capsys)
+    code, err, run = train(["--agent", verifier, *sets(*VERIFIER)], tmp_path, capsys)
     assert_clear_error(code, err, str(verifier), "not an object-search agent ('objectnav') checkpoint", "task verifier")
     assert not run.exists()
 

@@ -1,4 +1,4 @@
-"""What several tasks share, so that no task imports another (``tests/test_architecture.py``):
+"""What several tasks share, so that no task imports another (``tests/package/test_architecture.py``):
 
 =======================  =========================================================================
 :mod:`.episodes`         R2R JSON episodes (load, write, validate) and :class:`~.episodes.EpisodeSet`,

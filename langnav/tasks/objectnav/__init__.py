@@ -1,7 +1,7 @@
 """Object search ("find a toilet"), split by study into subpackages that import one way only.
 
 Layers, lowest first: a module imports modules of its own layer and of the layers below it, never
-one above (``tests/test_objectnav_layers.py`` checks it on the source, imports inside functions and
+one above (``tests/package/test_objectnav_layers.py`` checks it on the source, imports inside functions and
 under ``TYPE_CHECKING`` included):
 
 1. ``scene_graph/`` — the detector's object nodes (:mod:`~langnav.tasks.objectnav.scene_graph.detections`)

@@ -1,0 +1,1 @@
+"""Code shared by the tests (not tests themselves): import it as ``tests.helpers.<module>``."""
