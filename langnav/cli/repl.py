@@ -20,7 +20,7 @@ from typing import TextIO
 from langnav.errors import LangnavError
 from langnav.tasks.repl import MAX_LINE_CHARS
 
-__all__ = ["MAX_LINE_CHARS", "Session", "add_parser", "make_session", "run_repl"]
+__all__ = ["MAX_LINE_CHARS", "add_parser", "make_session", "run_repl"]
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -61,10 +61,6 @@ def make_session(args: argparse.Namespace, out: TextIO | None = None):
     return cls(args, sys.stdout if out is None else out)
 
 
-Session = make_session
-"""``Session(args, out)``: what the loop calls to open a session (:func:`make_session`). The name
-is kept from before the sessions moved into the task packages, when ``langnav.cli.repl.Session``
-was a class: callers (and tests that hand the loop a session of their own) use it."""
 
 
 def _one_line(err: BaseException) -> str:
@@ -84,7 +80,7 @@ def run_repl(args: argparse.Namespace, stdin: TextIO | None = None, out: TextIO 
     """Body of ``langnav repl`` (reading ``stdin``, writing ``out``: default the process's, as they are when it runs)."""
     stdin = sys.stdin if stdin is None else stdin
     out = sys.stdout if out is None else out
-    session = Session(args, out)
+    session = make_session(args, out)
     reconfigure = getattr(stdin, "reconfigure", None)
     if reconfigure is not None:
         try:  # bytes that are not UTF-8 become U+FFFD instead of stopping the loop

@@ -130,6 +130,10 @@ class Task(ABC, Generic[ConfigT]):
     ``add_eval_options(parser)``, ``eval_setup(cls, args)`` and ``run_eval(args)``, where defined,
     replace the defaults below. It is imported when the command runs, so the task module never
     imports it (the command module imports the task, one way)."""
+    feedback_modes: ClassVar[tuple[str, ...]] = ()
+    """The ``feedback`` values this task's supervised losses read (e.g. the follower's rollouts
+    follow the teacher, samples or a mix); empty: they read none, and a stage that sets one is an
+    error (:meth:`check_stages`)."""
     option_rules: ClassVar[tuple[Any, ...]] = ()
     """Fields this task never reads or reads only when another is on (:mod:`langnav.config_rules`):
     setting one is an error naming both."""
@@ -263,10 +267,15 @@ class Task(ABC, Generic[ConfigT]):
     def check_stages(self, *, terms: bool = True) -> None:
         """Every stage's loop and (``terms``; needs ``setup``) loss weights fit this task;
         errors name the stage and list the valid values."""
+        from langnav.config_rules import user_changed, user_source
+
         for i, stage in enumerate(self.train_config.stages):
             where = f"train.stages[{i}] ({stage.name})"  # values and ranges: checked when the config was built
             if stage.loop != "supervised" and not self.on_policy:
                 raise LangnavError(f"{where}: loop {stage.loop!r} needs on-policy rollouts, and task {self.name!r} has no collect()")
+            if stage.loop != "on_policy" and stage.feedback not in self.feedback_modes and user_changed(stage, "feedback"):
+                reads = f"reads feedback {', '.join(self.feedback_modes)}" if self.feedback_modes else "reads no feedback"
+                raise LangnavError(f"{user_source(stage, 'feedback')}: {where}: feedback {stage.feedback!r} is not read: task {self.name!r} {reads}; drop it")
             if not terms:
                 continue
             names = list(self.loss_names(stage)) if stage.loop != "on_policy" else []

@@ -14,7 +14,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from langnav.cli.repl import MAX_LINE_CHARS, Session, run_repl
+from langnav.cli.repl import MAX_LINE_CHARS, make_session, run_repl
+from langnav.tasks.repl import Session
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.training import StageConfig, Trainer
 from langnav.world.houses.synth import SynthConfig
@@ -44,7 +45,7 @@ def repl_args(checkpoint: Path) -> argparse.Namespace:
 
 @pytest.fixture(scope="module")
 def session(checkpoint: Path) -> Session:
-    return Session(repl_args(checkpoint), out=io.StringIO())
+    return make_session(repl_args(checkpoint), out=io.StringIO())
 
 
 def drive(checkpoint: Path, lines: list[str] | bytes) -> list[str]:
@@ -63,12 +64,12 @@ def reply_to(session: Session, line: str) -> str:
     # the loop around an existing session: patch it in rather than building a new one
     import langnav.cli.repl as repl
 
-    real = repl.Session
-    repl.Session = lambda args, out: session  # type: ignore[assignment]
+    real = repl.make_session
+    repl.make_session = lambda args, out: session  # type: ignore[assignment]
     try:
         assert run_repl(argparse.Namespace(), stdin=script, out=out) == 0
     finally:
-        repl.Session = real  # type: ignore[assignment]
+        repl.make_session = real  # type: ignore[assignment]
     return out.replies[0]
 
 
@@ -182,12 +183,12 @@ def test_ctrl_c_and_broken_input_do_not_stop_it(session: Session) -> None:
             raise ValueError("I/O operation on closed file")
 
     out = io.StringIO()
-    real = repl.Session
-    repl.Session = lambda args, out: session  # type: ignore[assignment]
+    real = repl.make_session
+    repl.make_session = lambda args, out: session  # type: ignore[assignment]
     try:
         assert run_repl(argparse.Namespace(), stdin=Keyboard(), out=out) == 0
     finally:
-        repl.Session = real  # type: ignore[assignment]
+        repl.make_session = real  # type: ignore[assignment]
     text = out.getvalue()
     assert "(interrupted; :quit or Ctrl-D leaves)" in text and text.count("at viewpoint") == 2  # the banner, then :where
 
@@ -199,12 +200,12 @@ def test_an_ascii_terminal_gets_escapes(session: Session) -> None:
 
     raw = io.BytesIO()
     out = io.TextIOWrapper(raw, encoding="ascii")
-    real = repl.Session
-    repl.Session = lambda args, out: session  # type: ignore[assignment]
+    real = repl.make_session
+    repl.make_session = lambda args, out: session  # type: ignore[assignment]
     try:
         assert run_repl(argparse.Namespace(), stdin=io.StringIO(":ü\n:where\n"), out=out) == 0
     finally:
-        repl.Session = real  # type: ignore[assignment]
+        repl.make_session = real  # type: ignore[assignment]
     out.flush()
     text = raw.getvalue().decode("ascii")
     assert "unknown command :\\xfc" in text and "at viewpoint" in text
@@ -241,12 +242,12 @@ def test_fuzz_command_lines_never_stop_the_repl(session: Session, lines: list[st
     lines = [line for line in lines if line.strip() not in (":q", ":quit", ":exit")]  # leaving is an answer too
     script = io.TextIOWrapper(io.BytesIO(("".join(f"{line}\n" for line in lines) + ":quit\n").encode("utf-8", "surrogatepass")), encoding="utf-8")
     out = Recorder()
-    real = repl.Session
-    repl.Session = lambda args, out: session  # type: ignore[assignment]
+    real = repl.make_session
+    repl.make_session = lambda args, out: session  # type: ignore[assignment]
     try:
         assert run_repl(argparse.Namespace(), stdin=script, out=out) == 0
     finally:
-        repl.Session = real  # type: ignore[assignment]
+        repl.make_session = real  # type: ignore[assignment]
         session.reset()
     text = out.getvalue()
     assert "internal error" not in text and "Traceback" not in text

@@ -81,6 +81,15 @@ def test_unknown_loss_term_fails_before_anything_is_written(tmp_path: Path, caps
     assert not run.exists()
 
 
+def test_feedback_a_task_does_not_read_is_an_error_naming_the_stage(tmp_path: Path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "toy", "--out", str(run), "--set", "train.stages=[{name: fit, iterations: 5, feedback: mix, teacher_prob: 0.3}]"]) == 2
+    err = capsys.readouterr().err
+    assert "--set: train.stages[0] (fit): feedback 'mix' is not read: task 'toy' reads no feedback" in err
+    assert not run.exists()
+    assert main(["train", "toy", "--out", str(run), "--set", "train.stages=[{name: fit, iterations: 5, feedback: teacher}]", "--set", "train.log_every=5"]) == 0  # the default, spelled out
+
+
 def test_on_policy_stage_on_a_task_without_collect_names_the_task(tmp_path: Path, capsys):
     run = tmp_path / "run"
     assert main(["train", "toy", "--out", str(run), "--set", "train.stages=[{name: rl, loop: on_policy, iterations: 5}]"]) == 2

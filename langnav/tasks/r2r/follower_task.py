@@ -78,6 +78,7 @@ class R2RFollowerTask(WorldFlags, RouteData, Task[R2RFollowerConfig]):
     description = "R2R instruction follower (procedural houses, or real R2R with --connectivity / --r2r-dir)"
     config_class = R2RFollowerConfig
     option_rules = OPTION_RULES
+    feedback_modes = ("teacher", "student", "mix", "il_rl")
 
     def __init__(self, config: R2RFollowerConfig | None = None) -> None:
         super().__init__(config)

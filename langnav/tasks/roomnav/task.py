@@ -171,6 +171,7 @@ class RoomNavTask(Task[RoomNavConfig]):
     eval_help = "evaluate a RoomNav checkpoint (SR, SR_stop, SPL, non-stop SPL, steps, SR by difficulty)"
     config_class = RoomNavConfig
     option_rules = OPTION_RULES
+    feedback_modes = ("teacher", "student", "mix")
 
     @classmethod
     def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:

@@ -94,6 +94,7 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
     description = "speaker: route -> instruction (for augmentation and pragmatic re-ranking)"
     config_class = SpeakerTaskConfig
     option_rules = OPTION_RULES
+    feedback_modes = ("teacher",)
 
     def __init__(self, config: SpeakerTaskConfig | None = None) -> None:
         super().__init__(config)
