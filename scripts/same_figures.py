@@ -31,6 +31,10 @@ and checkpoints every quarter of the run), so the five jobs take about 5-8 minut
 and still train, evaluate, checkpoint and write the final metrics; without it a job is the
 documented command and takes minutes (R2R about 6-11).
 
+``--jobs`` picks jobs by name: besides the five documented figures, ``speaker``, ``prior``,
+``r2r_il_rl`` (the follower's IL + RL stage) and ``thda`` (object search with inserted objects)
+cover code paths those five do not train; ``all`` runs every job.
+
 ``--new REV`` runs a commit instead of the working tree as the new side (in a second worktree),
 so a check is not disturbed by edits made while it runs; ``--new-setting KEY`` declares a config
 setting the change adds (e.g. ``train.device``): present only in the new configs, it is not a
@@ -219,6 +223,39 @@ JOBS: dict[str, Job] = {
         ),
     )
 }
+"""The five deterministic documented figures (the default ``--jobs``)."""
+
+EXTRA_JOBS: dict[str, Job] = {
+    job.name: job
+    for job in (
+        # The speaker on the procedural houses (3,000 iterations); quick: 300.
+        Job(
+            "speaker",
+            full=("speaker", *COMMON),
+            quick=("speaker", *COMMON, *_sets(_stages("{name: speaker, iterations: 300, feedback: teacher}"), "train.log_every=50"), *_every(100)),
+        ),
+        # The object->room prior (4,000 iterations); quick: 400.
+        Job(
+            "prior",
+            full=("prior", *COMMON),
+            quick=("prior", *COMMON, *_sets(_stages("{name: prior, iterations: 400}"), "train.log_every=50"), *_every(100)),
+        ),
+        # The follower's IL + RL stage (R2R-EnvDrop's recipe, the v2 preset's rewards) on the procedural houses.
+        Job(
+            "r2r_il_rl",
+            full=("r2r", *COMMON, *_sets(_stages("{name: teacher, iterations: 600, feedback: teacher}", "{name: il_rl, iterations: 600, feedback: il_rl, loss_weights: {imitation: 0.2}}"))),
+            quick=("r2r", *COMMON, *_sets(_stages("{name: teacher, iterations: 60, feedback: teacher}", "{name: il_rl, iterations: 60, feedback: il_rl, loss_weights: {imitation: 0.2}}"), "train.log_every=10"), *_every(30)),
+        ),
+        # Object search pre-trained on inserted objects, then fine-tuned (--thda; 600,000 env steps); quick: 48 x 2,048.
+        Job(
+            "thda",
+            full=("objectnav", "--thda", *COMMON),
+            quick=("objectnav", "--thda", *COMMON, *_sets(_objectnav_stage(48 * 2048)), *_every(12)),
+        ),
+    )
+}
+"""Code paths the documented figures do not train (``--jobs speaker,prior,r2r_il_rl,thda`` or ``all``)."""
+ALL_JOBS = {**JOBS, **EXTRA_JOBS}
 
 
 # ----- comparing two run folders ----------------------------------------------------------------------
@@ -604,12 +641,15 @@ def table(results: Sequence[JobResult]) -> str:
 
 
 def parse_jobs(text: str) -> list[Job]:
-    """``r2r,pointnav`` → those jobs (``ValueError`` listing the known ones for an unknown name)."""
+    """``r2r,pointnav`` → those jobs, ``all`` → every job (``ValueError`` listing the known ones
+    for an unknown name)."""
     names = [n.strip() for n in text.split(",") if n.strip()]
-    unknown = [n for n in names if n not in JOBS]
+    if names == ["all"]:
+        names = list(ALL_JOBS)
+    unknown = [n for n in names if n not in ALL_JOBS]
     if unknown or not names:
-        raise ValueError(f"--jobs: unknown job {', '.join(unknown) or '(none given)'}; known: {', '.join(JOBS)}")
-    return [JOBS[n] for n in dict.fromkeys(names)]
+        raise ValueError(f"--jobs: unknown job {', '.join(unknown) or '(none given)'}; known: {', '.join(ALL_JOBS)}, or all")
+    return [ALL_JOBS[n] for n in dict.fromkeys(names)]
 
 
 def _terminate(signum: int, frame: Any) -> None:
@@ -621,7 +661,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     2 for bad arguments or a failed ``git worktree``, 130 when interrupted."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--base", required=True, help="commit to compare against (e.g. HEAD); the new side is this checkout's working tree")
-    p.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated jobs (default: {','.join(JOBS)})")
+    p.add_argument("--jobs", default=",".join(JOBS), help=f"comma-separated jobs (default, the documented figures: {','.join(JOBS)}; also {','.join(EXTRA_JOBS)}; or all)")
     p.add_argument("--quick", action="store_true", help="small budgets (about 5-8 minutes for the five jobs on 2 cores)")
     p.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the run folders in DIR/<job>/{base,new} (default: a temporary folder, deleted)")
     p.add_argument("--new", default=None, metavar="REV", help="run this commit as the new side (default: the working tree as it is)")
