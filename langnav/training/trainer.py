@@ -47,6 +47,7 @@ from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
 from langnav.tasks.base import INPUT_FILES, Task, load_checkpoint
 from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
+from langnav.training.state import TrainState
 from langnav.training.run_folder import RunFolder
 
 
@@ -190,7 +191,7 @@ class Trainer:
         total = self._planned_iterations()
         # stage_progress: [iterations, env steps] done in each stage, so a resumed run whose
         # curriculum was lengthened continues the stage it was in.
-        state = {"iteration": 0, "stage": 0, "stage_progress": [], "env_steps": 0, "best": -math.inf, "stale": 0, "history": []}
+        state = TrainState()
         last = self.run_dir / "checkpoints" / "last.pt"
         ckpt: dict[str, Any] = {}
         if self.resume:
@@ -201,11 +202,11 @@ class Trainer:
                 optim.load_state_dict(ckpt["optim"])
             except (KeyError, ValueError, RuntimeError) as err:
                 raise LangnavError(f"{last}: does not fit this run's model ({str(err).splitlines()[0]})") from None
-            state.update(ckpt["state"])
-            if not state["stage_progress"]:  # checkpoints of supervised-only versions
-                left = state["iteration"]
+            state = TrainState.from_dict(ckpt["state"])
+            if not state.stage_progress:  # checkpoints of supervised-only versions
+                left = state.iteration
                 for stage in self.cfg.stages:
-                    state["stage_progress"].append([min(left, stage.iterations), 0])
+                    state.stage_progress.append([min(left, stage.iterations), 0])
                     left -= min(left, stage.iterations)
         ema = None
         if self.cfg.optim.ema > 0:
@@ -219,15 +220,15 @@ class Trainer:
         self._ema = ema
         log_file = self.run_dir / "log.csv"
         if self.resume:
-            rng = self._restore(ckpt, model, rng, state["iteration"])
+            rng = self._restore(ckpt, model, rng, state.iteration)
             if self.is_main:  # rows past the checkpoint are written again by the continued run
                 for path in (log_file, self.run_dir / "eval.csv"):
-                    _truncate_csv(path, state["iteration"])
+                    _truncate_csv(path, state.iteration)
         self._rng = rng
         writer = _TensorBoard(self.run_dir) if (self.cfg.tensorboard and self.is_main) else None
         tty = sys.stderr.isatty()
         bar = tqdm(
-            total=total, initial=min(state["iteration"], total), disable=not self.is_main, desc=self.task.name,
+            total=total, initial=min(state.iteration, total), disable=not self.is_main, desc=self.task.name,
             dynamic_ncols=True, mininterval=0.5 if tty else 60.0,
         )
         handlers = self._catch_signals()
@@ -248,8 +249,8 @@ class Trainer:
         start_time = time.time()
         stop_early = False
         while not stop_early and self._next_stage(state):
-            stage = self.cfg.stages[state["stage"]]
-            it = state["iteration"]
+            stage = self.cfg.stages[state.stage]
+            it = state.iteration
             lr = self._lr(it, total) * stage.lr_scale
             for group in optim.param_groups:
                 group["lr"] = lr
@@ -261,24 +262,24 @@ class Trainer:
                 logs = {"loss": float(loss.detach()), **logs}
             else:
                 logs = self._on_policy_iteration(model, optim, stage, state, rng)
-            state["iteration"] = it = it + 1
-            state["stage_progress"][state["stage"]][0] += 1
+            state.iteration = it = it + 1
+            state.stage_progress[state.stage][0] += 1
             bar.update(1)
             if self.cfg.nonfinite == "skip":
-                state["nonfinite_skipped"] = state.get("nonfinite_skipped", 0) + self._skipped
+                state.nonfinite_skipped = (state.nonfinite_skipped or 0) + self._skipped
                 self._skipped = 0
-                logs["nonfinite_skipped"] = state["nonfinite_skipped"]
-            row = {"iteration": it, "stage": stage.name, "lr": lr, **({"env_steps": state["env_steps"]} if state["env_steps"] else {}), **logs}
+                logs["nonfinite_skipped"] = state.nonfinite_skipped
+            row = {"iteration": it, "stage": stage.name, "lr": lr, **({"env_steps": state.env_steps} if state.env_steps else {}), **logs}
             if self.is_main and (it % self.cfg.log_every == 0 or it == 1):
                 _append_csv(log_file, row)
                 if writer:
                     writer.log(row, it)
-            best = f"{state['best']:.3f}" if state["best"] > -math.inf else "-"
+            best = f"{state.best:.3f}" if state.best > -math.inf else "-"
             bar.set_postfix(loss=f"{row.get('loss', float('nan')):.3f}", best=best, refresh=False)
             out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
-            running = state["stage"]
+            running = state.stage
             finished = not self._next_stage(state)
-            stage_over = finished or state["stage"] != running
+            stage_over = finished or state.stage != running
             if it % self.cfg.eval_every == 0 or stage_over or out_of_time:
                 stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
             if stage_over and len(self.cfg.stages) > 1 and self.is_main:  # e.g. a pre-trained-only model to evaluate
@@ -351,17 +352,17 @@ class Trainer:
         torch.set_rng_state(saved["torch"])
         return rng
 
-    def _next_stage(self, state: dict[str, Any]) -> bool:
-        """Point ``state["stage"]`` at the first unfinished stage; False once every stage is done."""
-        progress = state["stage_progress"]
+    def _next_stage(self, state: TrainState) -> bool:
+        """Point ``state.stage`` at the first unfinished stage; False once every stage is done."""
+        progress = state.stage_progress
         progress += [[0, 0] for _ in range(len(self.cfg.stages) - len(progress))]
         for i, stage in enumerate(self.cfg.stages):
             iters, steps = progress[i]
             sized_in_steps = stage.loop != "supervised" and stage.env_steps > 0
             if (steps < stage.env_steps) if sized_in_steps else (iters < stage.iterations):
-                state["stage"] = i
+                state.stage = i
                 return True
-        state["stage"] = len(self.cfg.stages)
+        state.stage = len(self.cfg.stages)
         return False
 
     def _planned_iterations(self) -> int:
@@ -413,7 +414,7 @@ class Trainer:
             "or skip such steps with train.nonfinite=skip"
         )
 
-    def _on_policy_iteration(self, model: nn.Module, optim, stage, state: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
+    def _on_policy_iteration(self, model: nn.Module, optim, stage, state: TrainState, rng: np.random.Generator) -> dict[str, float]:
         """Collect a rollout, compute GAE, run the PPO / A2C epochs (plus the supervised terms in a
         ``mixed`` stage); returns the values to log."""
         from langnav.tasks.base import weighted_sum
@@ -421,12 +422,12 @@ class Trainer:
 
         p = stage.ppo
         t0 = time.perf_counter()
-        should_stop = self._preemption(state["iteration"], p) if (p.preempt and self.world_size > 1) else None
+        should_stop = self._preemption(state.iteration, p) if (p.preempt and self.world_size > 1) else None
         model.eval()
         with torch.no_grad():
             rollout = self.task.collect(model, p.rollout_steps, rng, envs=p.num_envs, should_stop=should_stop, data=stage.data)
         if should_stop is not None:
-            self._store.add(f"collected/{state['iteration']}", 1)
+            self._store.add(f"collected/{state.iteration}", 1)
         collect_s = time.perf_counter() - t0
         model.train()
         compute_gae(rollout, p.gamma, p.gae_lambda)
@@ -435,8 +436,8 @@ class Trainer:
             t = torch.tensor([float(steps)], device=self.device)
             torch.distributed.all_reduce(t)
             steps = int(t.item())
-        state["env_steps"] += steps
-        state["stage_progress"][state["stage"]][1] += steps
+        state.env_steps += steps
+        state.stage_progress[state.stage][1] += steps
         epochs, minibatches = (1, 1) if p.algo == "a2c" else (p.epochs, p.minibatches)
         n = rollout.shape[1]
         gen = torch.Generator().manual_seed(int(rng.integers(2**31)))
@@ -504,7 +505,7 @@ class Trainer:
         if self._ema is not None:
             model = place(self._ema.module, self.device)
         model.eval()
-        row: dict[str, Any] = {"iteration": it, "stage": stage, **({"env_steps": state["env_steps"]} if state["env_steps"] else {})}
+        row: dict[str, Any] = {"iteration": it, "stage": stage, **({"env_steps": state.env_steps} if state.env_steps else {})}
         with torch.no_grad():
             for split in self.task.eval_splits():
                 for k, v in self.task.evaluate(model, split).items():
@@ -512,18 +513,18 @@ class Trainer:
         metric = row.get(self.cfg.select_metric)
         if metric is None:
             raise LangnavError(f"select_metric {self.cfg.select_metric!r} is not among the evaluated values {sorted(row)}")
-        state["history"].append(row)
+        state.history.append(row)
         _append_csv(self.run_dir / "eval.csv", row)
         if writer:
             writer.log(row, it)
-        if metric > state["best"]:
-            state["best"], state["stale"] = float(metric), 0
+        if metric > state.best:
+            state.best, state.stale = float(metric), 0
             self._save(self.run_dir / "checkpoints" / "best.pt", model, optim, state)
         else:
-            state["stale"] += 1
+            state.stale += 1
         summary = "  ".join(f"{k}={v:.3f}" for k, v in row.items() if isinstance(v, float) and (k.endswith(("/SR", "/SPL")) or k == self.cfg.select_metric))
         print(f"\n[{self.task.name}] iteration {it}: {summary}", file=sys.stderr)
-        return bool(self.cfg.patience and state["stale"] >= self.cfg.patience)
+        return bool(self.cfg.patience and state.stale >= self.cfg.patience)
 
     def _agree(self, flag: bool) -> bool:
         if self.world_size == 1:
@@ -538,7 +539,7 @@ class Trainer:
         bad = [name for name, p in model.named_parameters() if not bool(torch.isfinite(p).all())]
         if bad:
             raise NonFiniteLossError(
-                f"iteration {state['iteration']}: the weights are not finite ({bad[0]}{f' and {len(bad) - 1} more' if len(bad) > 1 else ''}); "
+                f"iteration {state.iteration}: the weights are not finite ({bad[0]}{f' and {len(bad) - 1} more' if len(bad) > 1 else ''}); "
                 f"{path.name} not written, so the checkpoints keep the last good weights; lower train.optim.lr or set train.optim.grad_clip"
             )
         extra: dict[str, Any] = {}
@@ -556,7 +557,7 @@ class Trainer:
                 "task": self.task.name,
                 "model": model.state_dict(),
                 "optim": move(optim.state_dict(), torch.device("cpu")),
-                "state": state,
+                "state": state.to_dict(),
                 "config": to_dict(self.task.config),
                 "extra": {**self.task.checkpoint_extra(), **self._input_extra()},
             },
