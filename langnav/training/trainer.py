@@ -546,7 +546,7 @@ class Trainer:
         if self._ema is not None and unwrap(model) is not self._ema.module:
             # "model" is always the weights to evaluate; the raw ones are kept for --resume.
             extra["train_model"] = model.state_dict()
-            extra["ema"] = move(self._ema.state_dict(), torch.device("cpu"))
+            extra["ema"] = self._cpu(self._ema.state_dict())
             model = place(self._ema.module, self.device)
         if ranks is not None:
             extra["ranks"] = ranks
@@ -556,12 +556,16 @@ class Trainer:
                 **extra,
                 "task": self.task.name,
                 "model": model.state_dict(),
-                "optim": move(optim.state_dict(), torch.device("cpu")),
+                "optim": self._cpu(optim.state_dict()),
                 "state": state.to_dict(),
                 "config": to_dict(self.task.config),
                 "extra": {**self.task.checkpoint_extra(), **self._input_extra()},
             },
         )
+
+    def _cpu(self, state: dict[str, Any]) -> dict[str, Any]:
+        """A state dict of tensors on the device as CPU tensors (checkpoints load anywhere)."""
+        return state if self.device.type == "cpu" else move(state, torch.device("cpu"))
 
     def _input_extra(self) -> dict[str, Any]:
         """``{"input_files": …}``: the files the run read, by SHA-256 (checked on --resume and eval)."""

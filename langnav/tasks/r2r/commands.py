@@ -1,6 +1,6 @@
-"""The R2R tasks' command-line hooks: ``langnav eval r2r`` (score a results file, run a baseline
-agent, or evaluate a follower checkpoint, optionally with pragmatic re-ranking) and the world flags
-``langnav train r2r|speaker`` share (``--connectivity``, ``--r2r-dir``, ``--features``)."""
+"""``langnav eval r2r``: score a results file, run a baseline agent, or evaluate a follower
+checkpoint, optionally with pragmatic re-ranking by a speaker run (reached through the registry).
+The world flags of ``langnav train r2r|speaker`` are the kit's (:mod:`langnav.tasks.kit.world_flags`)."""
 
 from __future__ import annotations
 
@@ -85,10 +85,10 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
 
 def run_eval(args: argparse.Namespace) -> int:
     """Body of ``langnav eval r2r``."""
-    from langnav.tasks.r2r.baselines import run_baseline
-    from langnav.tasks.kit.route_config import R2RTaskConfig
     from langnav.tasks.kit.evaluate import evaluate_results, format_table
     from langnav.tasks.kit.results import load_results, write_results
+    from langnav.tasks.kit.route_config import R2RTaskConfig
+    from langnav.tasks.r2r.baselines import run_baseline
 
     check_flags(args)
     args.lam = DEFAULT_LAMBDA if args.lam is None else args.lam
@@ -165,11 +165,10 @@ def lambda_sweep(text: str | None) -> list[float]:
 
 def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     """``langnav eval r2r --checkpoint``: greedy decoding of a trained follower on one split."""
-
-    from langnav.tasks.kit.evaluate import evaluate_results, format_table
     from langnav.tasks.base import load_run
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask
+    from langnav.tasks.kit.evaluate import evaluate_results, format_table
     from langnav.tasks.kit.results import write_results
+    from langnav.tasks.r2r.follower_task import R2RFollowerTask
     from langnav.text.vocab import Tokenizer
 
     if not args.split:

@@ -20,7 +20,6 @@ from langnav.errors import LangnavError
 from langnav.models.follower import Follower, FollowerConfig
 from langnav.models.outputs import StepOutput
 from langnav.tasks.base import Task, load_run, register_task
-from langnav.tasks.measures import StopWithin
 from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.kit.evaluate import evaluate_results
 from langnav.tasks.kit.model_inputs import follower_inputs
@@ -28,6 +27,7 @@ from langnav.tasks.kit.results import write_results
 from langnav.tasks.kit.route_config import DATA_RULES, RL_FIELDS, R2RDataConfig, R2RTaskConfig, TextConfig
 from langnav.tasks.kit.route_data import RouteData
 from langnav.tasks.kit.world_flags import WorldFlags
+from langnav.tasks.measures import StopWithin
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.text.vocab import Tokenizer
 

@@ -22,12 +22,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.errors import LangnavError
 from langnav.config_rules import Needs, unused
+from langnav.errors import LangnavError
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.base import Run, Task, load_run, register_task
-from langnav.tasks.kit.route_config import DATA_RULES, RL_FIELDS, R2RDataConfig, R2RTaskConfig, TextConfig, data_input_files
 from langnav.tasks.kit.episodes import EpisodeSet
+from langnav.tasks.kit.route_config import DATA_RULES, RL_FIELDS, R2RDataConfig, R2RTaskConfig, TextConfig, data_input_files
 from langnav.tasks.kit.route_data import RouteFollower, RouteSource
 from langnav.tasks.kit.world_flags import WorldFlags
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
