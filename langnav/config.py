@@ -409,9 +409,10 @@ def _set(cfg: Any, key: str, value: Any, source: str, prefix: str = "") -> None:
     for i, part in enumerate(parts):
         names = [f.name for f in dataclasses.fields(target)]
         if part not in names:
+            moved = _moved_hint(cfg, prefix + key)
             valid = field_names(cfg)
             close = difflib.get_close_matches(key, valid, n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = f": {moved}" if moved else f"; did you mean {close[0]!r}?" if close else ""
             inside = f" in {prefix[:-1]!r}" if prefix else ""
             raise ConfigError(f"{source}: unknown config key {key!r}{inside}{hint}")
         if i < len(parts) - 1:
@@ -421,6 +422,16 @@ def _set(cfg: Any, key: str, value: Any, source: str, prefix: str = "") -> None:
     name = parts[-1]
     setattr(target, name, _convert(value, _hints(type(target))[name], prefix + key, source))
     target.__dict__.setdefault("_config_sources", {})[name] = source  # named by validate's errors
+
+
+def _moved_hint(cfg: Any, key: str) -> str | None:
+    """Words for a key the config class lists as moved (its ``moved_keys``, :mod:`langnav.config_moves`)."""
+    moves = getattr(type(cfg), "moved_keys", ())
+    if not moves:
+        return None
+    from langnav.config_moves import moved_hint
+
+    return moved_hint(key, moves)
 
 
 def _convert(value: Any, tp: Any, key: str, source: str | None, ranges: tuple[Range, ...] = ()) -> Any:

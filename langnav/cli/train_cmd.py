@@ -35,13 +35,15 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="replace the run already in RUN (without it an existing run is never overwritten)")
 
 
-def _resumed(cfg, args: argparse.Namespace):
+def _resumed(cls, args: argparse.Namespace):
+    cfg = cls.config_class()
     if args.resume and (args.out / "config.yaml").exists():
-        # Resume from the run's own resolved config; flags given now override it.
+        # Resume from the run's own resolved config (in today's shape); flags given now override it.
         from langnav.config import apply_overrides, load_yaml_overrides
         from langnav.config_rules import saved_source
 
-        apply_overrides(cfg, load_yaml_overrides(args.out / "config.yaml"), source=saved_source(args.out / "config.yaml"))
+        path = args.out / "config.yaml"
+        apply_overrides(cfg, cls.upgraded_config(load_yaml_overrides(path), str(path)), source=saved_source(path))
     return cfg
 
 
@@ -67,7 +69,7 @@ def run_train(args: argparse.Namespace) -> int:
     from langnav.training import Trainer
 
     cls = args.task_class
-    cfg = resolve_config(cls.name, _resumed(cls.config_class(), args), args)
+    cfg = resolve_config(cls.name, _resumed(cls, args), args)
     cls.apply_train_options(cfg, args)
     task = cls(cfg)
     results = Trainer(task, args.out, resume=args.resume, force=args.force, command=["langnav", *getattr(args, "argv", sys.argv[1:])]).fit()

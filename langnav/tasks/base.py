@@ -205,7 +205,12 @@ class Task(ABC, Generic[ConfigT]):
 
         skip, only = set(replaced), None if keep is None else set(keep)
         files = {k: p for k, p in self.input_files().items() if k not in skip and (only is None or k in only)}
-        check(extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None, files, where=file)
+        recorded = extra.get(INPUT_FILES) if isinstance(extra, Mapping) else None
+        if isinstance(recorded, Mapping):  # recorded under the keys of the config shape it was trained with
+            from langnav.config_moves import upgrade_keys
+
+            recorded = upgrade_keys(recorded, getattr(self.config_class, "moved_keys", ()))
+        check(recorded, files, where=file)
 
     def check_outputs(self, outputs: Mapping[str, Any], inputs: Mapping[str, Any] | None = None) -> None:
         """Refuse outputs that name one of :meth:`input_files` (a folder: the files directly in
@@ -367,8 +372,19 @@ class Task(ABC, Generic[ConfigT]):
     @classmethod
     def saved_config(cls, ckpt: dict[str, Any]) -> dict[str, Any]:
         """The config a checkpoint was trained with, as overrides of today's defaults (a task
-        whose defaults changed fills in what older checkpoints did not write)."""
+        whose defaults changed fills in what older checkpoints did not write). Keys that moved
+        since are moved afterwards (:meth:`upgraded_config`), so an override sees the shape the
+        checkpoint was written in."""
         return ckpt["config"]
+
+    @classmethod
+    def upgraded_config(cls, saved: Mapping[str, Any], where: str) -> dict[str, Any]:
+        """A saved config (a checkpoint's, after :meth:`saved_config`, or a run folder's
+        ``config.yaml``) in today's shape: the keys its config class lists in ``moved_keys``
+        moved (:func:`langnav.config_moves.upgrade_config`)."""
+        from langnav.config_moves import upgrade_config
+
+        return upgrade_config(saved, getattr(cls.config_class, "moved_keys", ()), where=where)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: str | Path, what: str | None = None) -> tuple[Task, nn.Module]:
@@ -466,7 +482,7 @@ def load_run(checkpoint: str | Path, task: str | type[Task], what: str | None = 
 
     cls = get_task(task) if isinstance(task, str) else task
     ckpt = load_checkpoint(checkpoint, cls.name, what)
-    config = apply_overrides(cls.config_class(), cls.saved_config(ckpt), source=saved_source(checkpoint))
+    config = apply_overrides(cls.config_class(), cls.upgraded_config(cls.saved_config(ckpt), str(checkpoint)), source=saved_source(checkpoint))
     return Run(Path(checkpoint), cls(config), ckpt)
 
 

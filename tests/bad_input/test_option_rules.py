@@ -251,10 +251,10 @@ def test_resume_checks_what_the_user_sets_over_the_saved_config(tmp_path):
         return argparse.Namespace(resume=True, out=run, preset=None, config=[], overrides=list(items))
 
     ok = args("task.max_steps=50")
-    ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavConfig(), ok), ok))
+    ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavTask, ok), ok))
     bad = args("task.detector=gt", "task.detector_settings.miss_rate=0.4")
     with pytest.raises(ConfigError, match=r"--set: 'task.detector_settings.miss_rate' is only read when 'task.detector' is 'noisy'"):
-        ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavConfig(), bad), bad))
+        ObjectNavTask(resolve_config("objectnav", _resumed(ObjectNavTask, bad), bad))
 
 
 @pytest.mark.fault(UNREAD, expect="result")
