@@ -427,7 +427,7 @@ def _flagged(cls, tmp_path: Path, *, preset: str | None = None, items: tuple[str
     from langnav.cli.train_cmd import _resumed, resolve_config
 
     args = argparse.Namespace(resume=resume, out=tmp_path, preset=preset, config=[], overrides=list(items), **flags)
-    cfg = resolve_config(cls.name, _resumed(cls.config_class(), args), args)
+    cfg = resolve_config(cls.name, _resumed(cls, args), args)
     cls.apply_train_options(cfg, args)
     return cls(cfg)
 
