@@ -43,6 +43,10 @@ class Moved:
     unless: Any = _ANY
     """A dropped key: the values a saved config may hold for it (a tuple of allowed values; by
     default any: the key was never read)."""
+    overwrite: bool = False
+    """The old key's value replaces one already under ``new`` (whose key existed in the old shape
+    too but was not read: the speaker's ``model.max_words`` over its old ``text.max_length``);
+    otherwise a value already under ``new`` wins (the config was written after the move)."""
 
 
 def moved(old_section: str, new_section: str | None, names: Iterable[str], **kw: Any) -> tuple[Moved, ...]:
@@ -99,8 +103,8 @@ def _prune(tree: dict[str, Any], moves: Iterable[Moved]) -> None:
 
 def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved], *, where: str = "saved config") -> dict[str, Any]:
     """A saved config (nested mappings) in today's shape: each moved key's value under its new key
-    (a value already under the new key wins: the config was written after the move), dropped keys
-    removed; the input is not changed. A dropped key whose value mattered is a
+    (a value already under the new key wins, the config was written after the move, unless the move
+    says ``overwrite``), dropped keys removed; the input is not changed. A dropped key whose value mattered is a
     :class:`~langnav.errors.LangnavError` naming ``where`` and the key."""
     tree = copy.deepcopy(dict(saved))
     moves = tuple(moves)
@@ -113,7 +117,7 @@ def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved], *, where: s
                 raise LangnavError(f"{where}: {move.old!r} is {value!r}, a setting this version no longer has ({move.why}); "
                                    f"the run cannot be reproduced with it: retrain it")
             continue
-        if not _has(tree, move.new):
+        if move.overwrite or not _has(tree, move.new):
             _put(tree, move.new, move.convert(value) if move.convert else value)
     _prune(tree, moves)
     return tree

@@ -35,6 +35,11 @@ documented command and takes minutes (R2R about 6-11).
 ``r2r_il_rl`` (the follower's IL + RL stage) and ``thda`` (object search with inserted objects)
 cover code paths those five do not train; ``all`` runs every job.
 
+``--upgrade-configs``: the change moved config keys (issue 32's ``world:`` and ``text:`` groups), so
+the base's saved configs (``config.yaml``, ``meta.json``'s config, every checkpoint's ``config`` and
+the keys of its recorded input files) are compared after the new tree's upgrade of them — what the
+new code does when it loads an old run — and must then equal the new run's exactly.
+
 ``--new REV`` runs a commit instead of the working tree as the new side (in a second worktree),
 so a check is not disturbed by edits made while it runs; ``--new-setting KEY`` declares a config
 setting the change adds (e.g. ``train.device``): present only in the new configs, it is not a
@@ -332,11 +337,43 @@ def _same_tensor(a: Any, b: Any) -> bool:
     return torch.equal(a, b)
 
 
-def compare_checkpoints(base: Path, new: Path) -> str | None:
-    """The first differing key of two checkpoints' payloads (``model...``, ``optim...``, then the rest)."""
+class ConfigUpgrade:
+    """The new tree's upgrade of a saved config of one task (``--upgrade-configs``): what its
+    ``load_run`` and ``--resume`` do to a config saved in an older shape (moved keys, and the
+    input-file keys of checkpoints, :mod:`langnav.config_moves`), run in a process of the new tree."""
+
+    SCRIPT = (
+        "import json, sys\n"
+        "from langnav.config_moves import upgrade_keys\n"
+        "from langnav.tasks.base import get_task\n"
+        "task = get_task(sys.argv[1]); req = json.load(sys.stdin)\n"
+        "moves = getattr(task.config_class, 'moved_keys', ())\n"
+        "json.dump({'config': task.upgraded_config(req['config'], 'base'), 'keys': upgrade_keys(req['keys'], moves)}, sys.stdout)\n"
+    )
+
+    def __init__(self, root: Path, task: str) -> None:
+        self.root, self.task = root, task
+
+    def __call__(self, config: Any, keys: Mapping[str, Any] | None = None) -> tuple[Any, Any]:
+        """``(config, keys)`` upgraded (``keys``: a checkpoint's ``extra.input_files``)."""
+        env = {**os.environ, "PYTHONPATH": str(self.root), "OMP_NUM_THREADS": "1"}
+        done = subprocess.run([sys.executable, "-c", self.SCRIPT, self.task], input=json.dumps({"config": config, "keys": dict(keys or {})}),
+                              capture_output=True, text=True, cwd=self.root, env=env, check=True)
+        out = json.loads(done.stdout)
+        return out["config"], (out["keys"] if keys is not None else None)
+
+
+def compare_checkpoints(base: Path, new: Path, upgrade: ConfigUpgrade | None = None) -> str | None:
+    """The first differing key of two checkpoints' payloads (``model...``, ``optim...``, then the
+    rest); with ``upgrade`` the base's config and input-file keys are upgraded first."""
     from langnav.checkpoints import read_checkpoint
 
     a, b = read_checkpoint(base), read_checkpoint(new)
+    if upgrade is not None and isinstance(a.get("config"), Mapping):
+        extra = dict(a.get("extra") or {})
+        a["config"], keys = upgrade(a["config"], extra.get("input_files") if isinstance(extra.get("input_files"), Mapping) else None)
+        if keys is not None:
+            a["extra"] = {**extra, "input_files": keys}
     order = [*CHECKPOINT_ORDER, *(k for k in {**a, **b} if k not in CHECKPOINT_ORDER)]
     return compare_values({k: a[k] for k in order if k in a}, {k: b[k] for k in order if k in b})
 
@@ -374,17 +411,23 @@ def compare_json(base: Path, new: Path) -> str | None:
     return compare_values(json.loads(base.read_text()), json.loads(new.read_text()))
 
 
-def compare_meta(base: Path, new: Path) -> str | None:
+def compare_meta(base: Path, new: Path, upgrade: ConfigUpgrade | None = None) -> str | None:
     """``meta.json``: only its ``config`` (the rest is the git SHA, the torch build, the host)."""
     a, b = json.loads(base.read_text()), json.loads(new.read_text())
-    return compare_values({"config": a.get("config")}, {"config": b.get("config")})
+    config = a.get("config")
+    if upgrade is not None and isinstance(config, Mapping):
+        config = upgrade(config)[0]
+    return compare_values({"config": config}, {"config": b.get("config")})
 
 
-def compare_yaml(base: Path, new: Path) -> str | None:
-    """The first differing key of two YAML files (``config.yaml``)."""
+def compare_yaml(base: Path, new: Path, upgrade: ConfigUpgrade | None = None) -> str | None:
+    """The first differing key of two YAML files (``config.yaml``, the base's upgraded with ``upgrade``)."""
     import yaml
 
-    return compare_values(yaml.safe_load(base.read_text()), yaml.safe_load(new.read_text()))
+    a = yaml.safe_load(base.read_text())
+    if upgrade is not None and base.name == "config.yaml" and isinstance(a, Mapping):
+        a = upgrade(a)[0]
+    return compare_values(a, yaml.safe_load(new.read_text()))
 
 
 def compare_bytes(base: Path, new: Path) -> str | None:
@@ -398,13 +441,18 @@ def compare_bytes(base: Path, new: Path) -> str | None:
     return "length"
 
 
-def comparer(relative: str) -> Callable[[Path, Path], str | None]:
-    """The comparison for a run-folder file, by its path relative to the run folder."""
+def comparer(relative: str, upgrade: ConfigUpgrade | None = None) -> Callable[[Path, Path], str | None]:
+    """The comparison for a run-folder file, by its path relative to the run folder (``upgrade``:
+    the base's saved configs are upgraded first, for the files that hold one)."""
     name = Path(relative).name
     if name == "meta.json":
-        return compare_meta
+        return lambda a, b: compare_meta(a, b, upgrade)
     suffix = Path(relative).suffix
-    return {".pt": compare_checkpoints, ".csv": compare_csv, ".json": compare_json, ".yaml": compare_yaml}.get(suffix, compare_bytes)
+    if suffix == ".pt":
+        return lambda a, b: compare_checkpoints(a, b, upgrade)
+    if suffix == ".yaml":
+        return lambda a, b: compare_yaml(a, b, upgrade)
+    return {".csv": compare_csv, ".json": compare_json}.get(suffix, compare_bytes)
 
 
 def run_files(run: Path) -> set[str]:
@@ -441,8 +489,9 @@ class Comparison:
         return "same" if self.same else f"differs: {self.differences[0][0]} {self.differences[0][1]}"
 
 
-def compare_runs(base: Path, new: Path) -> Comparison:
-    """Compare every file of two run folders (see the module docstring)."""
+def compare_runs(base: Path, new: Path, upgrade: ConfigUpgrade | None = None) -> Comparison:
+    """Compare every file of two run folders (see the module docstring; ``upgrade``: the base's
+    saved configs are upgraded to the new shape first)."""
     files_a, files_b = run_files(base), run_files(new)
     result = Comparison()
     for rel in sorted(files_a | files_b, key=_rank):
@@ -451,7 +500,7 @@ def compare_runs(base: Path, new: Path) -> Comparison:
             continue
         result.files += 1
         try:
-            found = comparer(rel)(base / rel, new / rel)
+            found = comparer(rel, upgrade)(base / rel, new / rel)
         except Exception as err:  # noqa: BLE001  (a file one side cannot read is a difference, reported as such)
             found = f"unreadable ({type(err).__name__}: {err})"[:200]
         if found:
@@ -609,8 +658,9 @@ class JobResult:
         return self.error is None and self.comparison is not None and self.comparison.same
 
 
-def run_pair(job: Job, sides: tuple[Side, Side], folder: Path, quick: bool, runner: Runner, pool: ThreadPoolExecutor) -> JobResult:
-    """Train ``job`` in both trees side by side and compare the run folders."""
+def run_pair(job: Job, sides: tuple[Side, Side], folder: Path, quick: bool, runner: Runner, pool: ThreadPoolExecutor, *, upgrade: bool = False) -> JobResult:
+    """Train ``job`` in both trees side by side and compare the run folders (``upgrade``: the
+    base's saved configs through the new tree's upgrade, :class:`ConfigUpgrade`)."""
     folder.mkdir(parents=True, exist_ok=True)
     logs = [folder / f"{side.name}.log" for side in sides]
     futures = [pool.submit(runner.run_job, side, job.commands(folder / side.name, quick), log) for side, log in zip(sides, logs)]
@@ -621,7 +671,8 @@ def run_pair(job: Job, sides: tuple[Side, Side], folder: Path, quick: bool, runn
     errors = [f"{side.name}: {o.error} (log: {log})\n{log_tail(log)}" for side, o, log in zip(sides, (base, new), logs) if o.error and o.error != Runner.STOPPED]
     if errors:
         return JobResult(job.name, None, base, new, "\n".join(errors))
-    return JobResult(job.name, compare_runs(folder / "base", folder / "new"), base, new)
+    upgrader = ConfigUpgrade(sides[1].root, job.full[0]) if upgrade else None
+    return JobResult(job.name, compare_runs(folder / "base", folder / "new", upgrader), base, new)
 
 
 def table(results: Sequence[JobResult]) -> str:
@@ -666,6 +717,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the run folders in DIR/<job>/{base,new} (default: a temporary folder, deleted)")
     p.add_argument("--new", default=None, metavar="REV", help="run this commit as the new side (default: the working tree as it is)")
     p.add_argument("--new-setting", action="append", default=[], metavar="KEY", help="a config setting the change adds (e.g. train.device): only in the new config, it is no difference (repeatable)")
+    p.add_argument("--upgrade-configs", action="store_true", help="the change moved config keys: compare the base's saved configs after the new tree's upgrade of them (what loading an old run does)")
     args = p.parse_args(argv)
     NEW_SETTINGS.update(args.new_setting)
     try:
@@ -692,7 +744,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
                 for job in jobs:
                     print(f"[{job.name}] running base and new ...", flush=True)
-                    result = run_pair(job, sides, runs / job.name, args.quick, runner, pool)
+                    result = run_pair(job, sides, runs / job.name, args.quick, runner, pool, upgrade=args.upgrade_configs)
                     status = "failed to run" if result.error else result.comparison.summary()
                     print(f"[{job.name}] {status} (base {minutes(result.base.wall_s)}, new {minutes(result.new.wall_s)})", flush=True)
                     results.append(result)

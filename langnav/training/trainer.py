@@ -20,6 +20,10 @@ an uninterrupted one would. Under DDP every rank's generators and task state are
 exit (a second signal acts at once). Under ``torchrun`` (``WORLD_SIZE`` > 1) the model
 runs one process per rank over gloo: each rank rolls out its own batch and the gradients are
 all-reduced before every optimiser step; only rank 0 evaluates, logs and saves.
+
+What happens after each iteration — the log row, evaluation with ``best.pt`` and early stopping,
+stage checkpoints and ``last.pt`` — is a list of callbacks (:mod:`langnav.training.callbacks`);
+``Trainer(..., callbacks=[...])`` adds a caller's own after them.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +51,7 @@ from langnav.config import to_dict
 from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
 from langnav.tasks.base import INPUT_FILES, Task, load_checkpoint
+from langnav.training.callbacks import DEFAULT_CALLBACKS, Callback, Step
 from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
 from langnav.training.state import TrainState
 from langnav.training.run_folder import RunFolder
@@ -92,7 +98,8 @@ def _distributed_env() -> tuple[int, int]:
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
-    def __init__(self, task: Task, run_dir: str | Path, *, resume: bool = False, force: bool = False, command: list[str] | None = None) -> None:
+    def __init__(self, task: Task, run_dir: str | Path, *, resume: bool = False, force: bool = False, command: list[str] | None = None,
+                 callbacks: Iterable[Callback] = ()) -> None:
         if resume and force:
             raise LangnavError("--resume continues a run and --force replaces it: give one of them")
         self._ema = None
@@ -110,6 +117,8 @@ class Trainer:
         self.is_main = self.rank == 0
         self.device = resolve_device(self.cfg.device)
         """Where the model computes (``train.device``, :mod:`langnav.training.devices`)."""
+        self.callbacks: list[Callback] = [cb() for cb in DEFAULT_CALLBACKS] + list(callbacks)
+        """What runs after each iteration (:mod:`langnav.training.callbacks`): the trainer's own, then the caller's."""
 
     # ----- set-up -----------------------------------------------------------------------------
     def _init_distributed(self) -> None:
@@ -232,8 +241,9 @@ class Trainer:
             dynamic_ncols=True, mininterval=0.5 if tty else 60.0,
         )
         handlers = self._catch_signals()
+        self._log_file, self._writer, self._bar = log_file, writer, bar
         try:
-            self._loop(model, optim, state, rng, total, last, log_file, writer, bar)
+            self._loop(model, optim, state, rng, total)
         finally:
             for signum, handler in handlers.items():
                 signal.signal(signum, handler)
@@ -245,7 +255,7 @@ class Trainer:
             torch.distributed.barrier()
         return final
 
-    def _loop(self, model, optim, state, rng, total, last, log_file, writer, bar) -> None:
+    def _loop(self, model, optim, state, rng, total) -> None:
         start_time = time.time()
         stop_early = False
         while not stop_early and self._next_stage(state):
@@ -264,37 +274,53 @@ class Trainer:
                 logs = self._on_policy_iteration(model, optim, stage, state, rng)
             state.iteration = it = it + 1
             state.stage_progress[state.stage][0] += 1
-            bar.update(1)
+            self._bar.update(1)
             if self.cfg.nonfinite == "skip":
                 state.nonfinite_skipped = (state.nonfinite_skipped or 0) + self._skipped
                 self._skipped = 0
                 logs["nonfinite_skipped"] = state.nonfinite_skipped
             row = {"iteration": it, "stage": stage.name, "lr": lr, **({"env_steps": state.env_steps} if state.env_steps else {}), **logs}
-            if self.is_main and (it % self.cfg.log_every == 0 or it == 1):
-                _append_csv(log_file, row)
-                if writer:
-                    writer.log(row, it)
-            best = f"{state.best:.3f}" if state.best > -math.inf else "-"
-            bar.set_postfix(loss=f"{row.get('loss', float('nan')):.3f}", best=best, refresh=False)
-            out_of_time = self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min
             running = state.stage
             finished = not self._next_stage(state)
-            stage_over = finished or state.stage != running
-            if it % self.cfg.eval_every == 0 or stage_over or out_of_time:
-                stop_early = self._evaluate(model, state, optim, log_file, writer, it, stage.name) or out_of_time
-            if stage_over and len(self.cfg.stages) > 1 and self.is_main:  # e.g. a pre-trained-only model to evaluate
-                self._save(self.run_dir / "checkpoints" / f"stage_{running}_{stage.name}.pt", model, optim, state)
-            interrupted = self._agree(self._signalled is not None)
-            stop_early = self._agree(stop_early)
-            if it % self.cfg.checkpoint_every == 0 or finished or stop_early or interrupted:
-                ranks = self._gather({"generators": self._generators(), "task_state": self.task.state_dict()})
-                if self.is_main:
-                    self._save(last, model, optim, state, ranks=ranks)
-            if interrupted:
+            step = Step(self, model, optim, state, stage, running, row, stage_over=finished or state.stage != running, finished=finished,
+                        out_of_time=self.cfg.time_limit_min > 0 and (time.time() - start_time) / 60 > self.cfg.time_limit_min)
+            for callback in self.callbacks:
+                callback.on_iteration(step)
+            step.interrupted = self._agree(self._signalled is not None)
+            step.stop = stop_early = self._agree(step.stop)
+            for callback in self.callbacks:
+                callback.on_agreed(step)
+            if step.interrupted:
                 name = signal.Signals(self._signalled).name if self._signalled else "a signal on another rank"
                 if self.is_main:
-                    print(f"\nlangnav: {name} at iteration {it}: saved {last}; continue with --resume", file=sys.stderr)
+                    print(f"\nlangnav: {name} at iteration {it}: saved {self.run_dir / 'checkpoints' / 'last.pt'}; continue with --resume", file=sys.stderr)
                 raise KeyboardInterrupt
+
+    # ----- what the callbacks call (langnav.training.callbacks) ----------------------------------
+    def log_row(self, row: dict[str, Any]) -> None:
+        """Append an iteration's row to ``log.csv`` (and TensorBoard)."""
+        _append_csv(self._log_file, row)
+        if self._writer:
+            self._writer.log(row, row["iteration"])
+
+    def show_progress(self, row: dict[str, Any], state: TrainState) -> None:
+        """The progress bar's loss and best value."""
+        best = f"{state.best:.3f}" if state.best > -math.inf else "-"
+        self._bar.set_postfix(loss=f"{row.get('loss', float('nan')):.3f}", best=best, refresh=False)
+
+    def evaluate_now(self, model, state: TrainState, optim, stage: str) -> bool:
+        """Evaluate (rank 0; :meth:`_evaluate`); whether to stop early."""
+        return self._evaluate(model, state, optim, self._log_file, self._writer, state.iteration, stage)
+
+    def save(self, path: Path, model, optim, state: TrainState) -> None:
+        """Write a checkpoint of the weights, optimiser and state (no per-rank generators)."""
+        self._save(path, model, optim, state)
+
+    def save_last(self, model, optim, state: TrainState) -> None:
+        """``checkpoints/last.pt`` with every rank's generators and task state (every rank calls it)."""
+        ranks = self._gather({"generators": self._generators(), "task_state": self.task.state_dict()})
+        if self.is_main:
+            self._save(self.run_dir / "checkpoints" / "last.pt", model, optim, state, ranks=ranks)
 
     def _catch_signals(self) -> dict[int, Any]:
         """SIGINT / SIGTERM set a flag the loop checks after each iteration (then a second signal
