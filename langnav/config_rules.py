@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from langnav.config import ConfigError, apply_overrides, field_names
@@ -211,11 +210,6 @@ def check_rule_fields(cfg: Any, rules: Iterable[Rule]) -> None:
 def unused(section: str, names: Iterable[str], why: str) -> tuple[Derived, ...]:
     """:class:`Derived` rules without ``by``: fields ``section.name`` no one reads (``why``)."""
     return tuple(Derived(f"{section}.{n}", why=why) for n in names)
-
-
-ROUTE_FIELDS = ("train_routes", "val_routes", "instructions_per_route", "min_hops", "max_hops", "min_distance_m")
-"""The route settings of :class:`~langnav.world.houses.synth.SynthConfig`: tasks that build only the
-houses (``build_houses``) and sample their own episodes never read them."""
 
 
 def changed_without(cfg: Any, rules: Iterable[Needs]) -> Iterator[tuple[str, str]]:

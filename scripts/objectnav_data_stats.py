@@ -1,9 +1,9 @@
 """ObjectNav on the procedural houses: how the success distance was fitted, the episodes, the detector.
 
-Prints, for the default houses: the graph's edge lengths; the share of objects seen from some
-viewpoint within d metres (line of sight) for several d; the default episodes per split with their
-start distances and the skipped (house, category) pairs; and the noisy detector's recall, precision
-and false-positive views against the ground truth.
+Prints, for object search's default houses (``ObjectNavConfig().world``): the graph's edge
+lengths; the share of objects seen from some viewpoint within d metres (line of sight) for several
+d; the default episodes per split with their start distances and the skipped (house, category)
+pairs; and the noisy detector's recall, precision and false-positive views against the ground truth.
 
     OMP_NUM_THREADS=1 python scripts/objectnav_data_stats.py
 """
@@ -15,12 +15,14 @@ import numpy as np
 from langnav.features.procedural import ProceduralFeatures
 from langnav.tasks.objectnav.search.detector import DetectorConfig, noisy_detections, true_detections
 from langnav.tasks.objectnav.search.episodes import build_episodes
+from langnav.tasks.objectnav.search.task import ObjectNavConfig
+from langnav.world.config import synth_config
 from langnav.world.houses.perception import view_boxes
-from langnav.world.houses.synth import SynthConfig, build_houses
+from langnav.world.houses.synth import build_houses
 
 
 def main() -> int:
-    synth = build_houses(SynthConfig())
+    synth = build_houses(synth_config(ObjectNavConfig().world))
     edges, nearest = [], []
     for h in synth.houses:
         sc = h.scan

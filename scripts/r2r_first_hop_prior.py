@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--connectivity", type=Path, required=True)
     ap.add_argument("--data", type=Path, required=True, help="an R2R file (e.g. R2R_train.json)")
     ap.add_argument("--all-buildings", action="store_true", help="every path of --data, not only the held-out buildings")
-    ap.add_argument("--heldout-count", type=int, default=11, help="as data.heldout_count of the follower task")
+    ap.add_argument("--heldout-count", type=int, default=11, help="as world.heldout_count of the follower task")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     args = ap.parse_args(argv)
     from langnav.errors import LangnavError

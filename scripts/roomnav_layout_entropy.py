@@ -3,7 +3,7 @@
     python scripts/roomnav_layout_entropy.py [--houses 60] [--seed 0] [--all-targets] [--json out.json]
 
 Estimates p(next room type | current room type, target room type) over every (inside viewpoint,
-target type) pair of the *training* houses of ``SynthConfig(houses, seed)`` and prints its
+target type) pair of the *training* houses of ``world: {houses, seed}`` and prints its
 conditional entropy against chance: uniform over the room types that can follow the current room
 in that house, and uniform over the types that follow the current room type in any training house;
 beside them H(next | current) and the marginal H(next). The held-out figures score the
@@ -22,8 +22,8 @@ from pathlib import Path
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--houses", type=int, default=60, help="houses in all (SynthConfig.houses; default 60)")
-    parser.add_argument("--seed", type=int, default=0, help="house seed (SynthConfig.seed)")
+    parser.add_argument("--houses", type=int, default=60, help="houses in all (a task's world.houses; default 60)")
+    parser.add_argument("--seed", type=int, default=0, help="house seed (a task's world.seed)")
     parser.add_argument("--all-targets", action="store_true", help="count every room type as a target, the hallway and stairs too")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
@@ -33,10 +33,11 @@ def main(argv: list[str] | None = None) -> int:
     from langnav.tasks.roomnav.episodes import RoomNavDataConfig, target_type_ids
     from langnav.tasks.roomnav.layout import layout_entropy
     from langnav.tasks.roomnav.rooms import RoomMap
-    from langnav.world.houses.synth import SynthConfig, build_houses
+    from langnav.world.config import WorldConfig, synth_config
+    from langnav.world.houses.synth import build_houses
 
     try:
-        data = build_houses(SynthConfig(houses=args.houses, seed=args.seed))
+        data = build_houses(synth_config(WorldConfig(houses=args.houses, seed=args.seed)))
         rooms = RoomMap.from_houses(data.world, data.houses)
         targets = None if args.all_targets else target_type_ids(rooms, RoomNavDataConfig())
         unseen = data.split_houses["val_unseen"] + data.split_houses["test"]

@@ -339,8 +339,10 @@ def _same_tensor(a: Any, b: Any) -> bool:
 
 class ConfigUpgrade:
     """The new tree's upgrade of a saved config of one task (``--upgrade-configs``): what its
-    ``load_run`` and ``--resume`` do to a config saved in an older shape (moved keys, and the
-    input-file keys of checkpoints, :mod:`langnav.config_moves`), run in a process of the new tree."""
+    ``load_run`` and ``--resume`` do to a config saved in an older shape — the keys moved
+    (:mod:`langnav.config_moves`) and the result applied over the new defaults, so keys the new
+    shape adds (``world.source`` of a task that had none) hold their defaults — and the input-file
+    keys of checkpoints renamed; run in a process of the new tree."""
 
     SCRIPT = (
         "import json, sys\n"
@@ -348,7 +350,10 @@ class ConfigUpgrade:
         "from langnav.tasks.base import get_task\n"
         "task = get_task(sys.argv[1]); req = json.load(sys.stdin)\n"
         "moves = getattr(task.config_class, 'moved_keys', ())\n"
-        "json.dump({'config': task.upgraded_config(req['config'], 'base'), 'keys': upgrade_keys(req['keys'], moves)}, sys.stdout)\n"
+        "from langnav.config import apply_overrides, to_dict\n"
+        "from langnav.config_rules import saved_source\n"
+        "config = to_dict(apply_overrides(task.config_class(), task.upgraded_config(req['config'], 'base'), source=saved_source('base')))\n"
+        "json.dump({'config': config, 'keys': upgrade_keys(req['keys'], moves)}, sys.stdout)\n"
     )
 
     def __init__(self, root: Path, task: str) -> None:

@@ -4,8 +4,8 @@
 # step), with a cosine learning-rate decay over both stages; the time limit stops training (after a
 # final evaluation) on a slower machine. One torch thread: on 2 cores the small LSTM runs as fast with
 # one thread as with two, and a second job can use the other core.
-data:
-  world: real
+world:
+  source: real
 train:
   batch_size: 64
   threads: 1

@@ -7,8 +7,8 @@
 # pay), the progress-monitor loss, the global action space over the explored
 # graph, and a weight average that is what is evaluated and saved. Rollouts run the follower on the
 # agents still acting only. One torch thread, 55-minute limit.
-data:
-  world: real
+world:
+  source: real
 train:
   batch_size: 64
   threads: 1

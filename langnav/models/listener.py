@@ -2,7 +2,7 @@
 
 Two branches into one joint space (Mao et al. 2016; Yu et al. 2017's listener without context):
 
-* **language**: word embeddings (learned, or initialised from GloVe), a 2-layer LSTM over the
+* **language**: word embeddings (learned, or initialised from given vectors such as GloVe's), a 2-layer LSTM over the
   expression, its top layer's state after the last word, then Dense–ReLU–Dense;
 * **vision**: per candidate its visual feature and its 5-d location ``[x1/W, y1/H, x2/W, y2/H,
   wh/WH]`` concatenated, then Dense–ReLU–Dense.
@@ -28,15 +28,14 @@ class ListenerConfig:
     """Sizes of the listener."""
 
     word_dim: Width = 64
-    """Word embedding size (GloVe: 50, set by the embeddings)."""
+    """Word embedding size (with pretrained embeddings, e.g. the refexp task's ``text.embeddings: glove``,
+    their size: 50)."""
     lstm_dim: Width = 128
     """State size of each of the two LSTM layers."""
     joint_dim: Width = 128
     """Size of the joint space (and of each branch's hidden layer)."""
     dropout: DropoutRate = 0.2
     """Dropout on the words and inside each branch."""
-    glove: bool = False
-    """Initialise the word embeddings from GloVe 6B-50d (``word_dim`` becomes 50)."""
 
 
 class Listener(nn.Module):

@@ -21,13 +21,12 @@ given instructions (for pragmatic re-ranking, log P(instruction | route); never 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config import DropoutRate, NonNegFloat, Range, Width
+from langnav.config import DropoutRate, NonNegFloat, Width
 
 
 @dataclass
@@ -44,8 +43,6 @@ class SpeakerConfig:
     """Dropout on words, encoded steps and the decoder output."""
     feature_dropout: DropoutRate = 0.2
     """Dropout on the step features."""
-    max_words: Annotated[int, Range(ge=2, le=1000)] = 80
-    """Longest instruction decoded (tokens, including ``<EOS>``)."""
     view_attention: bool = True
     """Also attend over the 36 views of every step (landmarks beside the route)."""
     landmark_head: bool = True
@@ -74,6 +71,8 @@ class Speaker(nn.Module):
         embeddings: optional initial word embedding matrix; ``freeze_embeddings`` keeps it fixed.
         landmark_classes: object categories of the landmark head (0: no head).
         landmark_words: (token id, category) pairs the grounding bias applies to.
+        max_words: longest instruction decoded by default (tokens, including ``<EOS>``; the
+            speaker task's ``text.max_length``).
     """
 
     def __init__(
@@ -89,10 +88,12 @@ class Speaker(nn.Module):
         freeze_embeddings: bool = False,
         landmark_classes: int = 0,
         landmark_words: list[tuple[int, int]] | None = None,
+        max_words: int,
     ) -> None:
         super().__init__()
         c = self.config = config
         self.bos_id, self.eos_id, self.vocab_size = bos_id, eos_id, vocab_size
+        self.max_words = max_words
         self.step_proj = nn.Sequential(nn.Dropout(c.feature_dropout), nn.Linear(feature_dim, c.step_dim), nn.ReLU())
         self.route_lstm = nn.LSTM(c.step_dim, c.hidden, batch_first=True)
         self.init_h = nn.Linear(c.hidden, c.hidden)
@@ -208,9 +209,9 @@ class Speaker(nn.Module):
     ) -> list[list[int]]:
         """Greedy (or sampled) instructions, one token list per route (``<EOS>`` not included).
 
-        ``<EOS>`` is not allowed before ``min_words`` words; ``grounding`` (default: the config's)
-        weighs the landmark bias."""
-        max_words = max_words or self.config.max_words
+        ``<EOS>`` is not allowed before ``min_words`` words; ``max_words`` (default: the model's)
+        bounds the tokens decoded; ``grounding`` (default: the config's) weighs the landmark bias."""
+        max_words = max_words or self.max_words
         memory, state = self.encode(route, route_len, views, self.config.grounding if grounding is None else grounding)
         b = route.shape[0]
         word = torch.full((b, 1), self.bos_id, dtype=torch.long, device=route.device)
@@ -249,8 +250,8 @@ class Speaker(nn.Module):
         """Beam search: per route, up to ``beam`` (tokens without EOS, log-prob) best first.
 
         Hypotheses may not end before ``min_words`` words. With a ``grounding`` bias (default:
-        the config's) the scores are of the biased distribution."""
-        max_words = max_words or self.config.max_words
+        the config's) the scores are of the biased distribution; ``max_words`` defaults to the model's."""
+        max_words = max_words or self.max_words
         b = route.shape[0]
         memory, (h, c) = self.encode(route, route_len, views, self.config.grounding if grounding is None else grounding)
         k = beam

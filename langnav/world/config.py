@@ -13,29 +13,24 @@ routes are those of the same settings as before the groups were split.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from typing import Annotated, Literal
 
-from langnav.config import NonNegFloat, Range, Seed
-from langnav.world.houses.synth import MAX_HOPS, MAX_HOUSES, MAX_INSTRUCTIONS, MAX_ROUTES, SynthConfig
+from langnav.config import Range
+from langnav.world.houses.synth import HouseConfig, RouteConfig, SynthConfig
+
+__all__ = ["HOUSE_FIELDS", "REAL_FIELDS", "ROUTE_FIELDS", "HouseConfig", "RouteConfig", "WorldConfig", "synth_config"]
 
 
 @dataclass
-class WorldConfig:
-    """Which buildings a task runs in, what their views show and how they split."""
+class WorldConfig(HouseConfig):
+    """Which buildings a task runs in, what their views show and how they split: the procedural
+    houses' keys (:class:`~langnav.world.houses.synth.HouseConfig`: houses, seed, unseen_fraction,
+    test_fraction, priors), then these."""
 
     source: Literal["procedural", "real"] = "procedural"
     """``"procedural"`` (the built-in houses) or ``"real"`` (connectivity graphs, e.g. Matterport3D's)."""
-    houses: Annotated[int, Range(ge=3, le=MAX_HOUSES)] = 60
-    """Procedural houses in all; divided into train / val_unseen / test by ``unseen_fraction`` and ``test_fraction``."""
-    seed: Seed = 0
-    """Seed of the procedural houses (house k uses seed ``seed * 100003 + k``)."""
-    unseen_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
-    """Share of procedural houses held out as val_unseen."""
-    test_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
-    """Share of procedural houses held out as test."""
-    priors: str | None = None
-    """Path of the priors YAML the procedural houses are drawn from (None: the shipped table)."""
     connectivity: str | None = None
     """Real world: folder of ``<scan>_connectivity.json``."""
     features: str | None = None
@@ -46,44 +41,16 @@ class WorldConfig:
     """Real world: how many training buildings to hold out when ``heldout_scans`` is empty (1 to
     1,000; real R2R has 61)."""
 
-    def invalid_fields(self):
-        """Training needs a house (the generator's own rule, checked here where the key is set)."""
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """Procedural houses: training needs a house."""
         if self.source == "procedural":
-            for name, rule in synth_config(self).invalid_fields():
-                if name in HOUSE_FIELDS:
-                    yield name, rule
+            yield from HouseConfig.invalid_fields(self)
 
 
-HOUSE_FIELDS = ("houses", "seed", "unseen_fraction", "test_fraction", "priors")
+HOUSE_FIELDS = tuple(f.name for f in fields(HouseConfig))
 """The ``world`` keys of the procedural houses (read when ``world.source`` is ``"procedural"``)."""
 REAL_FIELDS = ("connectivity", "heldout_scans", "heldout_count")
 """The ``world`` keys of a real world (read when ``world.source`` is ``"real"``)."""
-
-
-@dataclass
-class RouteConfig:
-    """The route rules of the procedural benchmark (``data:`` keys of the tasks whose episodes are
-    its routes); the defaults are R2R's."""
-
-    train_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 2000
-    """Routes in train (spread evenly over the training houses)."""
-    val_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 300
-    """Routes in each of val_seen, val_unseen and test."""
-    instructions_per_route: Annotated[int, Range(ge=1, le=MAX_INSTRUCTIONS)] = 3
-    """Instructions per route (R2R has 3)."""
-    min_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 3
-    """Fewest edges of a route (R2R: 3, i.e. 4 viewpoints)."""
-    max_hops: Annotated[int, Range(ge=1, le=MAX_HOPS)] = 6
-    """Most edges of a route."""
-    min_distance_m: NonNegFloat = 6.0
-    """Shortest route length in metres (R2R routes average about 10 m)."""
-
-    def invalid_fields(self):
-        """Routes need a length range."""
-        if self.max_hops < self.min_hops:
-            yield "max_hops", f"must be >= min_hops ({self.min_hops})"
-
-
 ROUTE_FIELDS = tuple(f.name for f in fields(RouteConfig))
 """The route keys (:class:`RouteConfig`'s fields)."""
 

@@ -16,12 +16,11 @@ from langnav.config import apply_overrides
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
 from langnav.training import StageConfig, Trainer
-from langnav.world.houses.synth import SynthConfig
 from tests.helpers.tiny import OBJECTNAV, PRIOR, REFEXP, ROOMNAV, sets
 
 from .conftest import assert_clear_error, run_cli
 
-TINY = {"data.synth": {"houses": 6, "train_routes": 60, "val_routes": 20}, "train.batch_size": 8, "train.threads": 1,
+TINY = {"world.houses": 6, "data.train_routes": 60, "data.val_routes": 20, "train.batch_size": 8, "train.threads": 1,
         "train.eval_every": 4, "train.checkpoint_every": 4}
 
 
@@ -99,7 +98,7 @@ def test_malicious_last_checkpoint_on_resume(tmp_path: Path, capsys, follower_ck
     (run / "checkpoints").mkdir(parents=True)
     evil, sentinel = malicious(run / "checkpoints")
     evil.rename(run / "checkpoints" / "last.pt")
-    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "data.synth.houses=6"], capsys)
+    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "world.houses=6"], capsys)
     assert_clear_error(code, err, "last.pt", "refused")
     assert not sentinel.exists()
 
@@ -145,7 +144,7 @@ def test_damaged_last_checkpoint_on_resume(how: str, tmp_path: Path, capsys, fol
     (run / "checkpoints").mkdir(parents=True)
     _damaged(follower_ckpt, tmp_path, how).rename(run / "checkpoints" / "last.pt")
     before = sorted(p.name for p in run.rglob("*"))
-    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "data.synth.houses=6"], capsys)
+    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "world.houses=6"], capsys)
     assert_clear_error(code, err, "last.pt")
     assert sorted(p.name for p in run.rglob("*")) == before  # nothing written, nothing lost
 
@@ -181,7 +180,7 @@ STRUCTURE = "checkpoint structure"
 
 
 TASK_RUNS = {  # one tiny run per task besides the follower and the speaker (fixtures above)
-    "pointnav": sets("synth.houses=8", "synth.val_routes=20", "train.threads=1", "train.eval_every=1000",
+    "pointnav": sets("world.houses=8", "data.val_routes=20", "train.threads=1", "train.eval_every=1000",
                      "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 16}}]"),
     "roomnav": sets(*ROOMNAV, "train.threads=1", "train.stages=[{name: teacher, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"),
     "prior": sets(*PRIOR, "train.stages=[{name: prior, iterations: 4}]", "train.eval_every=4"),
@@ -347,7 +346,7 @@ def test_resume_names_the_structural_fault(fault: str, tmp_path: Path, capsys, f
     (run / "checkpoints").mkdir(parents=True)
     last = _edited(follower_ckpt.with_name("last.pt"), run / "checkpoints" / "last.pt", edit)
     before = sorted(p.name for p in run.rglob("*"))
-    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "data.synth.houses=6"], capsys)
+    code, _, err = run_cli(["train", "r2r", "--out", run, "--resume", "--set", "world.houses=6"], capsys)
     assert_clear_error(code, err, str(last), "damaged checkpoint", culprit)
     assert sorted(p.name for p in run.rglob("*")) == before
 

@@ -138,11 +138,11 @@ def test_huge_flag_is_refused_before_any_work(builder, flags, flag, says, tmp_pa
 
 
 HUGE_SET = [
-    ("r2r", "data.synth.houses=1000000000", "data.synth.houses", "in [3, 1000]"),
-    ("r2r", "data.synth.train_routes=1000000000", "data.synth.train_routes", "in [1, 200000]"),
-    ("r2r", "data.synth.instructions_per_route=100000", "data.synth.instructions_per_route", "in [1, 100]"),
+    ("r2r", "world.houses=1000000000", "world.houses", "in [3, 1000]"),
+    ("r2r", "data.train_routes=1000000000", "data.train_routes", "in [1, 200000]"),
+    ("r2r", "data.instructions_per_route=100000", "data.instructions_per_route", "in [1, 100]"),
     ("r2r", "model.hidden=1000000000", "model.hidden", "in [1, 8192]"),
-    ("speaker", "model.max_words=1000000", "model.max_words", "in [2, 1000]"),
+    ("speaker", "text.max_length=1000000", "text.max_length", "in [2, 1000]"),
     ("pointnav", "train.stages=[{name: p, loop: on_policy, ppo: {num_envs: 1000000000}}]", "train.stages[0].ppo.num_envs", "in [1, 4096]"),
     ("pointnav", "train.stages=[{name: p, loop: on_policy, ppo: {rollout_steps: 1000000000}}]", "train.stages[0].ppo.rollout_steps", "in [1, 4096]"),
 ]

@@ -45,13 +45,13 @@ BAD_SET = [
     ("r2r", "model.action_space=teleport", "model.action_space", "'panoramic', 'low_level'"),
     ("r2r", "task.success_radius=0", "task.success_radius", "> 0"),
     ("r2r", "task.max_steps=0", "task.max_steps", "in [1, 10000]"),
-    ("r2r", "data.world=mars", "data.world", "'procedural', 'real'"),
+    ("r2r", "world.source=mars", "world.source", "'procedural', 'real'"),
     ("r2r", "data.env_dropout=1", "data.env_dropout", "in [0, 1)"),
     ("r2r", "data.train_fraction=0", "data.train_fraction", "in (0, 1]"),
-    ("r2r", "data.synth.houses=2", "data.synth.houses", "in [3, 1000]"),
-    ("r2r", "data.synth.min_distance_m=-1", "data.synth.min_distance_m", ">= 0"),
+    ("r2r", "world.houses=2", "world.houses", "in [3, 1000]"),
+    ("r2r", "data.min_distance_m=-1", "data.min_distance_m", ">= 0"),
     ("r2r", "text.max_length=1", "text.max_length", "in [2, 1000]"),
-    ("speaker", "model.max_words=0", "model.max_words", "got 0"),
+    ("speaker", "text.max_length=0", "text.max_length", "got 0"),
     ("speaker", "model.grounding=-1", "model.grounding", ">= 0"),
     ("speaker", "model.feature_dropout=.inf", "model.feature_dropout", "got inf"),
     ("pointnav", "train.stages=[{name: p, loop: on_policy, ppo: {gamma: 1.5}}]", "train.stages[0].ppo.gamma", "in [0, 1]"),
@@ -61,7 +61,7 @@ BAD_SET = [
     ("pointnav", "train.stages=[{name: p, loop: on_policy, ppo: {sync_fraction: 0}}]", "train.stages[0].ppo.sync_fraction", "in (0, 1]"),
     ("pointnav", "train.stages=[{name: p, loop: on_policy, env_steps: -100}]", "train.stages[0].env_steps", "in [0, 1000000000000]"),
     ("pointnav", "task.rewards={success: .inf}", "task.rewards.success", "got inf"),
-    ("pointnav", "synth.val_routes=0", "synth.val_routes", "got 0"),
+    ("pointnav", "data.val_routes=0", "data.val_routes", "got 0"),
 ]
 
 WRONG_TYPES = [
@@ -75,11 +75,11 @@ WRONG_TYPES = [
 
 # Rules between fields: checked once the whole config is built (a later override may fix them).
 CROSS_FIELD = [
-    ("r2r", ["data.synth.min_hops=7"], "data.synth.max_hops", "must be >= min_hops (7)"),
+    ("r2r", ["data.min_hops=7"], "data.max_hops", "must be >= min_hops (7)"),
     ("r2r", ["task.random_min_steps=9"], "task.random_max_steps", "must be >= random_min_steps (9)"),
     ("r2r", ["train.stages=[]"], "train.stages", "at least one stage"),
     ("r2r", ["train.stages=[{name: a, env_steps: 50}]"], "train.stages[0].env_steps", "'supervised' stage"),
-    ("r2r", ["data.synth.unseen_fraction=0.6", "data.synth.test_fraction=0.4"], "data.synth.houses", "training house"),
+    ("r2r", ["world.unseen_fraction=0.6", "world.test_fraction=0.4"], "world.houses", "training house"),
     ("pointnav", ["task.rewards={distance: 1.0}"], "task.rewards", "unknown reward term 'distance'"),
 ]
 
@@ -110,18 +110,18 @@ def test_rules_between_fields_fail_when_the_task_is_built(task, items, key, rule
 def test_a_rule_between_fields_waits_for_the_last_override(tmp_path):
     from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 
-    cfg = apply_overrides(R2RFollowerConfig(), parse_set(["data.synth.min_hops=7"]), source="--set")
-    apply_overrides(cfg, parse_set(["data.synth.max_hops=8"]), source="--set")
-    assert R2RFollowerTask(cfg).config.data.synth.max_hops == 8
+    cfg = apply_overrides(R2RFollowerConfig(), parse_set(["data.min_hops=7"]), source="--set")
+    apply_overrides(cfg, parse_set(["data.max_hops=8"]), source="--set")
+    assert R2RFollowerTask(cfg).config.data.max_hops == 8
 
 
 YAML_CASES = [
     ("train:\n  batch_size: -1\n", "train.batch_size", "got -1"),
     ("train:\n  optim: {lr: .nan}\n", "train.optim.lr", "got nan"),
     ("train:\n  stages:\n    - {name: a, loop: offline}\n", "train.stages[0].loop", "'supervised', 'on_policy', 'mixed'"),
-    ("data:\n  synth: {houses: 1000000000}\n", "data.synth.houses", "in [3, 1000]"),
+    ("world: {houses: 1000000000}\n", "world.houses", "in [3, 1000]"),
     ("model:\n  dropout: -0.5\n", "model.dropout", "in [0, 1)"),
-    ("data:\n  synth: {min_hops: 9}\n", "data.synth.max_hops", "must be >= min_hops (9)"),
+    ("data: {min_hops: 9}\n", "data.max_hops", "must be >= min_hops (9)"),
 ]
 
 
@@ -152,7 +152,7 @@ API_CASES = [
     ("r2r", {"train__optim__schedule": "linear"}, "train.optim.schedule"),
     ("r2r", {"model__hidden": 0}, "model.hidden"),
     ("r2r", {"task__success_radius": math.inf}, "task.success_radius"),
-    ("r2r", {"data__synth__houses": 10**9}, "data.synth.houses"),
+    ("r2r", {"world__houses": 10**9}, "world.houses"),
     ("r2r", {"train__batch_size": "64"}, "train.batch_size"),
     ("speaker", {"model__dropout": 1.0}, "model.dropout"),
     ("pointnav", {"task__max_steps": 0}, "task.max_steps"),

@@ -88,7 +88,7 @@ def test_on_policy_nan_policy_term_stops(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(onpolicy, "ppo_terms", nan_at_third)
     run = tmp_path / "run"
-    args = ["train", "pointnav", "--set", "synth.houses=4", "--set", "synth.val_routes=8", "--set", "train.threads=1",
+    args = ["train", "pointnav", "--set", "world.houses=4", "--set", "data.val_routes=8", "--set", "train.threads=1",
             "--set", "train.stages=[{name: ppo, loop: on_policy, iterations: 4, ppo: {num_envs: 4, rollout_steps: 8, epochs: 1, minibatches: 2}}]",
             "--set", "train.eval_every=4", "--set", "train.checkpoint_every=1", "--out", run]
     code, _, err = run_cli(args, capsys)

@@ -30,10 +30,19 @@ CHANGED = "changed inputs"
 UNREAD_CASES = [
     ("pointnav", ["model.action_space=low_level"], "'model.action_space'", "'task.action_space'"),
     ("objectnav", ["model.action_space=low_level"], "'model.action_space'", "'task.action_space'"),
-    ("objectnav", ["synth.train_routes=5"], "'synth.train_routes'", "not read by task 'objectnav'"),
-    ("roomnav", ["synth.instructions_per_route=2"], "'synth.instructions_per_route'", "not read by task 'roomnav'"),
-    ("refexp", ["synth.val_routes=10"], "'synth.val_routes'", "not read by task 'refexp'"),
-    ("prior", ["synth.min_hops=2"], "'synth.min_hops'", "not read by task 'prior'"),
+    ("objectnav", ["world.source=real"], "'world.source'", "not read by task 'objectnav'"),
+    ("objectnav", ["text.max_length=20"], "'text.max_length'", "not read by task 'objectnav'"),
+    ("verifier", ["world.houses=6"], "'world.houses'", "not read by task 'verifier'"),
+    ("verifier", ["text.min_count=1"], "'text.min_count'", "not read by task 'verifier'"),
+    ("roomnav", ["world.source=real"], "'world.source'", "not read by task 'roomnav'"),
+    ("roomnav", ["text.embeddings=glove"], "'text.embeddings'", "not read by task 'roomnav'"),
+    ("refexp", ["world.features=f.tsv"], "'world.features'", "not read by task 'refexp'"),
+    ("refexp", ["text.vocab=v.txt"], "'text.vocab'", "not read by task 'refexp'"),
+    ("refexp", ["text.freeze_embeddings=true"], "'text.freeze_embeddings'", "not read by task 'refexp'"),
+    ("prior", ["world.connectivity=c"], "'world.connectivity'", "not read by task 'prior'"),
+    ("prior", ["text.min_count=2"], "'text.min_count'", "not read by task 'prior'"),
+    ("pointnav", ["world.source=real"], "'world.source'", "not read by task 'pointnav'"),
+    ("pointnav", ["text.max_length=10"], "'text.max_length'", "not read by task 'pointnav'"),
     ("speaker", ["task.success_reward=1.0"], "'task.success_reward'", "no RL stage"),
 ]
 NEED_CASES = [
@@ -45,8 +54,11 @@ NEED_CASES = [
     ("r2r", ["data.augmented_share=0.5"], "'data.augmented_share'", "'data.augmented'"),
     ("r2r", ["task.walk_penalty=0.2"], "'task.walk_penalty'", "il_rl"),
     ("r2r", ["model.map_size=16"], "'model.map_size'", "'model.graph_map'"),
-    ("r2r", ["data.connectivity=somewhere"], "'data.connectivity'", "'data.world'"),
-    ("r2r", ["data.synth.houses=9", "data.world=real"], "'data.synth.houses'", "'data.world'"),
+    ("r2r", ["world.connectivity=somewhere"], "'world.connectivity'", "'world.source'"),
+    ("r2r", ["world.houses=9", "world.source=real"], "'world.houses'", "'world.source'"),
+    ("r2r", ["data.train_routes=9", "world.source=real"], "'data.train_routes'", "'world.source'"),
+    ("speaker", ["data.r2r_dir=somewhere"], "'data.r2r_dir'", "'world.source'"),
+    ("speaker", ["world.priors=p.yaml", "world.source=real"], "'world.priors'", "'world.source'"),
     ("r2r", ["text.embeddings=glove", "model.word_dim=64"], "'model.word_dim'", "'text.embeddings'"),
     ("r2r", ["text.vocab=v.txt", "text.min_count=2"], "'text.min_count'", "'text.vocab'"),
     ("speaker", ["model.landmark_head=false", "model.grounding=1.0"], "'model.grounding'", "'model.landmark_head'"),
@@ -60,8 +72,8 @@ NEED_CASES = [
     ("verifier", ["model.head=sge", "model.encoder=[8]"], "'model.encoder'", "'model.head'"),
     ("verifier", ["data.positives=stops", "data.positives_per_negative=2"], "'data.positives_per_negative'", "'data.positives'"),
     ("roomnav", ["model.re=false", "model.re_hidden=16"], "'model.re_hidden'", "'model.re'"),
-    ("prior", ["data.csv=rows.csv", "synth.houses=3"], "'synth.houses'", "'data.csv'"),
-    ("prior", ["data.csv=rows.csv", "synth.seed=1"], "'synth.seed'", "'data.csv'"),
+    ("prior", ["data.csv=rows.csv", "world.houses=3"], "'world.houses'", "'data.csv'"),
+    ("prior", ["data.csv=rows.csv", "world.seed=1"], "'world.seed'", "'data.csv'"),
     ("r2r", ["train.stages=[{name: t, iterations: 5, ppo: {gamma: 0.9}}]"], "'train.stages[0].ppo.gamma'", "'loop'"),
     ("r2r", ["train.stages=[{name: rl, iterations: 5, feedback: il_rl, ppo: {clip: 0.1}}]"], "'train.stages[0].ppo.clip'", "feedback 'il_rl'"),
     ("objectnav", ["train.stages=[{name: rl, loop: on_policy, iterations: 5, ppo: {num_envs: 4}}, {name: w, iterations: 5, ppo: {num_envs: 4}}]"],
@@ -159,14 +171,14 @@ SATISFIED = [
     ("objectnav", {"thda.episodes": 100, "train.stages": [{"name": "t", "loop": "on_policy", "data": "thda", "iterations": 0, "env_steps": 64}]}),
     ("r2r", {"data.augmented_share": 0.5, "data.augmented": "aug.json"}),  # in either order
     ("r2r", {"task.walk_penalty": 0.2, "train.stages": [{"name": "rl", "iterations": 5, "feedback": "il_rl"}]}),
-    ("r2r", {"data.world": "real", "data.connectivity": "c", "data.r2r_dir": "r", "data.heldout_count": 3}),
+    ("r2r", {"world.source": "real", "world.connectivity": "c", "data.r2r_dir": "r", "world.heldout_count": 3}),
     ("roomnav", {"sil.steps": 3, "sil.lr": 0.01}),
     ("refexp", {"loss.kind": "both", "loss.margin": 0.2, "loss.scale": 5.0}),
     ("prior", {"data.csv": "rows.csv", "data.seed": 2}),
     ("verifier", {"model.head": "dot", "model.compression": 8}),
     ("roomnav", {"model.re": True, "model.re_hidden": 16}),
-    ("prior", {"data.csv": "rows.csv", "synth.priors": "p.yaml"}),  # the prior table names the categories either way
-    ("prior", {"synth.houses": 3, "synth.seed": 1}),
+    ("prior", {"data.csv": "rows.csv", "world.priors": "p.yaml"}),  # the prior table names the categories either way
+    ("prior", {"world.houses": 3, "world.seed": 1}),
     ("r2r", {"train.stages": [{"name": "rl", "iterations": 5, "feedback": "il_rl", "ppo": {"gamma": 0.9, "entropy_coef": 0.02, "value_coef": 1.0, "normalize_advantage": False}}]}),
     ("objectnav", {"train.stages": [{"name": "rl", "loop": "mixed", "iterations": 5, "ppo": {"clip": 0.1, "num_envs": 4}}]}),
     ("pointnav", {"train.stages": [{"name": "a", "loop": "on_policy", "iterations": 5, "ppo": {"algo": "ppo", "epochs": 8, "value_clip": True}}]}),
@@ -264,9 +276,10 @@ def test_the_speakers_follower_built_from_a_saved_config_passes():
     from langnav.tasks.speaker.task import SpeakerTaskConfig
 
     saved = to_dict(SpeakerTaskConfig())
-    saved["data"].update(world="real", connectivity="c", r2r_dir="r")
+    saved["world"].update(source="real", connectivity="c")
+    saved["data"].update(r2r_dir="r")
     c = apply_overrides(SpeakerTaskConfig(), saved, source="run/config.yaml")
-    R2RFollowerTask(R2RFollowerConfig(train=c.train, task=c.task, data=c.data, text=c.text))
+    R2RFollowerTask(R2RFollowerConfig(train=c.train, task=c.task, world=c.world, data=c.data, text=c.text))
 
 
 # ----- the run's input files ---------------------------------------------------------------------------
@@ -373,13 +386,14 @@ def test_every_task_names_its_input_files():
     from langnav.tasks.base import get_task
 
     cases = {
-        "r2r": ({"data.features": "f.tsv", "data.augmented": "aug.json", "text.vocab": "v.txt"}, {"data.features", "data.augmented", "text.vocab"}),
+        "r2r": ({"world.features": "f.tsv", "data.augmented": "aug.json", "text.vocab": "v.txt"}, {"world.features", "data.augmented", "text.vocab"}),
         "speaker": ({"data.augmented": "aug.json", "text.embeddings": "vectors.txt"}, {"data.augmented", "text.embeddings"}),
-        "prior": ({"data.csv": "rows.csv", "synth.priors": "p.yaml"}, {"data.csv", "synth.priors"}),
+        "prior": ({"data.csv": "rows.csv", "world.priors": "p.yaml"}, {"data.csv", "world.priors"}),
         "verifier": ({"data.agent": "agent.pt"}, {"data.agent"}),
-        "roomnav": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
-        "refexp": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
-        "pointnav": ({"synth.priors": "p.yaml"}, {"synth.priors"}),
+        "objectnav": ({"world.priors": "p.yaml"}, {"world.priors"}),
+        "roomnav": ({"world.priors": "p.yaml"}, {"world.priors"}),
+        "refexp": ({"world.priors": "p.yaml"}, {"world.priors"}),
+        "pointnav": ({"world.priors": "p.yaml"}, {"world.priors"}),
     }
     for task, (items, keys) in cases.items():
         cls = get_task(task)
@@ -393,9 +407,9 @@ FLAG_CONFLICTS = [  # (task, the flag and its value, --set items, the key both s
     ("objectnav", ["--inputs", "full"], ["task.inputs=goalseg"], "'task.inputs'"),
     ("refexp", ["--loss", "hinge"], ["loss.kind=ce"], "'loss.kind'"),
     ("refexp", ["--scenes", "dense"], ["scenes.kinds=[sparse]"], "'scenes.kinds'"),
-    ("r2r", ["--connectivity", "c", "--r2r-dir", "r"], ["data.world=procedural"], "'data.world'"),
-    ("r2r", ["--features", "f.tsv"], ["data.features=g.tsv"], "'data.features'"),
-    ("speaker", ["--r2r-dir", "r", "--connectivity", "c"], ["data.world=real", "data.r2r_dir=elsewhere"], "'data.r2r_dir'"),
+    ("r2r", ["--connectivity", "c", "--r2r-dir", "r"], ["world.source=procedural"], "'world.source'"),
+    ("r2r", ["--features", "f.tsv"], ["world.features=g.tsv"], "'world.features'"),
+    ("speaker", ["--r2r-dir", "r", "--connectivity", "c"], ["world.source=real", "data.r2r_dir=elsewhere"], "'data.r2r_dir'"),
     ("verifier", ["--agent", "a.pt"], ["data.agent=b.pt"], "'data.agent'"),
     ("verifier", ["--head", "concat"], ["model.head=dot"], "'model.head'"),
     ("verifier", ["--input", "argmax"], ["data.input=weighted"], "'data.input'"),
@@ -477,7 +491,7 @@ def test_ppo_settings_of_a_saved_supervised_stage_still_load(tmp_path):
 
 
 # ----- the inputs an evaluation reads from the run's config ------------------------------------------
-FOLLOWER_TINY = {"data.synth": {"houses": 6, "train_routes": 60, "val_routes": 20}, "train.batch_size": 8, "train.threads": 1,
+FOLLOWER_TINY = {"world.houses": 6, "data.train_routes": 60, "data.val_routes": 20, "train.batch_size": 8, "train.threads": 1,
                  "train.eval_every": 4, "train.checkpoint_every": 4, "model.hidden": 16, "model.view_dim": 8, "model.word_dim": 8}  # fmt: skip
 
 
@@ -490,6 +504,7 @@ def follower_run(tmp_path_factory):
     from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
     from langnav.tasks.stages import StageConfig
     from langnav.training import Trainer
+    from langnav.world.config import synth_config
     from langnav.world.houses.synth import build
 
     root = tmp_path_factory.mktemp("follower-inputs")
@@ -499,11 +514,11 @@ def follower_run(tmp_path_factory):
     features = root / "features.tsv"
     write_tsv(features, [(w.scan_name_of(g), w.viewpoint_id(g), probe.features[g]) for g in range(len(probe.features))])
     augmented = root / "augmented.json"
-    augmented.write_text(json.dumps(build(probe.config.data.synth).items["train"][:12]))
-    cfg = apply_overrides(R2RFollowerConfig(), {**FOLLOWER_TINY, "data.features": str(features), "data.augmented": str(augmented)}, source="test")
+    augmented.write_text(json.dumps(build(synth_config(probe.config.world, probe.config.data)).items["train"][:12]))
+    cfg = apply_overrides(R2RFollowerConfig(), {**FOLLOWER_TINY, "world.features": str(features), "data.augmented": str(augmented)}, source="test")
     cfg.train.stages = [StageConfig(name="teacher", iterations=4, feedback="teacher")]
     Trainer(R2RFollowerTask(cfg), root / "follower").fit()
-    speaker = apply_overrides(SpeakerTaskConfig(), {k: v for k, v in FOLLOWER_TINY.items() if k != "model.view_dim"} | {"model.step_dim": 8, "data.features": str(features)}, source="test")
+    speaker = apply_overrides(SpeakerTaskConfig(), {k: v for k, v in FOLLOWER_TINY.items() if k != "model.view_dim"} | {"model.step_dim": 8, "world.features": str(features)}, source="test")
     speaker.train.stages = [StageConfig(name="speaker", iterations=4)]
     Trainer(SpeakerTask(speaker), root / "speaker").fit()
     return root / "follower" / "checkpoints" / "best.pt", features, augmented, root / "speaker" / "checkpoints" / "best.pt"
@@ -535,7 +550,7 @@ def test_eval_r2r_of_a_run_with_unchanged_inputs_passes(follower_run, capsys):
 
 
 @pytest.mark.fault(CHANGED, expect="error")
-@pytest.mark.parametrize("which, key", [(2, "'data.augmented'"), (1, "'data.features'")], ids=["augmented", "features"])
+@pytest.mark.parametrize("which, key", [(2, "'data.augmented'"), (1, "'world.features'")], ids=["augmented", "features"])
 def test_eval_r2r_refuses_a_changed_input_the_checkpoint_relies_on(follower_run, which, key, tmp_path, capsys):
     ckpt = follower_run[0]
     with _Changed(follower_run[which]) as path:
@@ -581,8 +596,8 @@ def test_augmenting_with_a_speaker_refuses_its_changed_features(follower_run, tm
     _, features, _, speaker = follower_run
     assert len(augment(speaker, AugmentConfig(routes=2))) == 2
     with _Changed(features):
-        with pytest.raises(LangnavError, match=r"best.pt: the run's input 'data.features' .*has changed since the run recorded it"):
+        with pytest.raises(LangnavError, match=r"best.pt: the run's input 'world.features' .*has changed since the run recorded it"):
             augment(speaker, AugmentConfig(routes=2))
         code, _, err = run_cli(["data", "augment", "--speaker", speaker, "--routes", "2", "--out", tmp_path / "aug.json"], capsys)
-    assert_clear_error(code, err, str(speaker), "'data.features'", "has changed")
+    assert_clear_error(code, err, str(speaker), "'world.features'", "has changed")
     assert not (tmp_path / "aug.json").exists()

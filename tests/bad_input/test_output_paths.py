@@ -359,7 +359,7 @@ def test_augment_out_that_is_the_speaker_runs_own_data_is_refused(tmp_path, caps
     r2r.mkdir()
     (r2r / "R2R_train.json").write_text("[]")
     cfg = speaker_task.SpeakerTaskConfig()
-    cfg.data.world, cfg.data.connectivity, cfg.data.r2r_dir = "real", str(tmp_path / "conn"), str(r2r)
+    cfg.world.source, cfg.world.connectivity, cfg.data.r2r_dir = "real", str(tmp_path / "conn"), str(r2r)
     monkeypatch.setattr(speaker_task, "load_speaker", lambda path: (cfg, None, {}))
     (tmp_path / "speaker.pt").write_bytes(b"a checkpoint")
     code, _, err = run_cli(["data", "augment", "--speaker", tmp_path / "speaker.pt", "--out", r2r / "R2R_train.json"], capsys)

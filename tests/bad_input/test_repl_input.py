@@ -18,7 +18,6 @@ from langnav.cli.repl import MAX_LINE_CHARS, make_session, run_repl
 from langnav.tasks.repl import Session
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
 from langnav.training import StageConfig, Trainer
-from langnav.world.houses.synth import SynthConfig
 from tests.helpers.repl_recorder import Recorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -29,7 +28,7 @@ def checkpoint(tmp_path_factory) -> Path:
     """best.pt of a 2-iteration run on three small procedural houses (only the loop matters here)."""
     run = tmp_path_factory.mktemp("repl-input-run")
     cfg = R2RFollowerConfig()
-    cfg.data.synth = SynthConfig(houses=3, train_routes=20, val_routes=5)
+    cfg.world.houses, cfg.data.train_routes, cfg.data.val_routes = 3, 20, 5
     cfg.model.hidden, cfg.model.view_dim, cfg.model.word_dim = 16, 8, 8
     cfg.train.batch_size = 4
     cfg.train.stages = [StageConfig(name="teacher", iterations=2)]

@@ -18,7 +18,7 @@ FAULTS = Path(__file__).parent / "_faults.py"
 
 # A tiny R2R follower on six procedural houses: 40 iterations, checkpoints every 10, evaluations every 20.
 R2R = [
-    "train", "r2r", "--set", "data.synth.houses=6", "--set", "data.synth.train_routes=150", "--set", "data.synth.val_routes=40",
+    "train", "r2r", "--set", "world.houses=6", "--set", "data.train_routes=150", "--set", "data.val_routes=40",
     "--set", "model.hidden=32", "--set", "model.view_dim=16", "--set", "model.word_dim=16", "--set", "train.batch_size=8",
     "--set", "train.stages=[{name: teacher, iterations: 20, feedback: teacher}, {name: student, iterations: 20, feedback: student}]",
     "--set", "train.eval_every=20", "--set", "train.checkpoint_every=10", "--set", "train.log_every=1", "--set", "train.threads=1",
@@ -54,7 +54,7 @@ def assert_same_run(a: Path, b: Path) -> None:
 
 # PPO on point-goal navigation: episodes run on across collects, so the env is part of last.pt.
 POINTNAV = [
-    "train", "pointnav", "--set", "synth.houses=8", "--set", "synth.val_routes=20", "--set", "train.threads=1",
+    "train", "pointnav", "--set", "world.houses=8", "--set", "data.val_routes=20", "--set", "train.threads=1",
     "--set", "train.stages=[{name: ppo, loop: on_policy, iterations: 12, ppo: {num_envs: 6, rollout_steps: 16, epochs: 2, minibatches: 2}}]",
     "--set", "train.eval_every=6", "--set", "train.checkpoint_every=4", "--set", "train.log_every=1",
 ]

@@ -19,7 +19,7 @@ from tests.helpers.tiny import sets
 # Object search on six houses: 4 agents x 8 steps per collect, 2 epochs x 2 minibatches (4 optimiser
 # steps per iteration); 8 iterations, checkpoints every 3, evaluations every 4. Episodes last up to
 # 10 steps, so some are in flight at every checkpoint.
-OBJECTNAV_TINY = ("synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=12", "model.hidden=16",
+OBJECTNAV_TINY = ("world.houses=6", "world.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=12", "model.hidden=16",
                   "task.max_steps=10", "train.threads=1", "train.eval_every=4", "train.checkpoint_every=3", "train.log_every=1")  # fmt: skip
 PPO_STAGE = "train.stages=[{name: ppo, loop: on_policy, iterations: 8, ppo: {num_envs: 4, rollout_steps: 8, epochs: 2, minibatches: 2}}]"
 OBJECTNAV = ["train", "objectnav", *sets(*OBJECTNAV_TINY, PPO_STAGE)]
@@ -69,7 +69,7 @@ def hzg(tmp_path_factory) -> Path:
     from langnav.cli.main import main
 
     out = tmp_path_factory.mktemp("hzg") / "hzg.json"
-    houses = [kv for kv in OBJECTNAV_TINY if kv.split("=")[0].split(".")[0] in ("synth", "data", "model")]
+    houses = [kv for kv in OBJECTNAV_TINY if kv.split("=")[0].split(".")[0] in ("world", "data", "model")]
     assert main(["data", "hzg", "--out", str(out), "--k", "2", "--walks", "4", "--steps", "10", *sets(*houses)]) == 0
     return out
 
@@ -90,7 +90,7 @@ def test_scene_graph_policy_killed_mid_update_resumes_bit_for_bit(graph: str, hz
 # generator, student feedback from torch's), teacher -> mix -> student; evaluations every 4
 # iterations adapt to each house by self-supervised imitation first (sil.steps > 0).
 ROOMNAV = ["train", "roomnav", *sets(
-    "synth.houses=6", "synth.seed=2", "data.train_episodes=40", "data.val_episodes=8", "train.batch_size=8", "train.threads=1",
+    "world.houses=6", "world.seed=2", "data.train_episodes=40", "data.val_episodes=8", "train.batch_size=8", "train.threads=1",
     "train.stages=[{name: teacher, iterations: 4, feedback: teacher}, {name: mix, iterations: 3, feedback: mix}, {name: student, iterations: 3, feedback: student}]",
     "train.eval_every=4", "train.checkpoint_every=4", "train.log_every=1", "task.max_steps=12",
     "model.word_dim=8", "model.instruction_dim=8", "model.visual_dim=8", "model.prev_action_dim=4", "model.cand_dim=8", "model.hidden=16",

@@ -277,7 +277,7 @@ def test_eval_with_a_checkpoint_of_another_task(tmp_path, capsys) -> None:
         (["model.dropout=1.0"], "model.dropout"),
         (["model.hidden=-4"], "model.hidden"),
         (["data.min_distance_m=5", "data.max_distance_m=2"], "max_distance_m"),
-        (["task.max_lenght=10"], "task.max_length"),
+        (["text.max_lenght=10"], "text.max_length"),
     ],
     ids=["max_steps", "action_space", "dropout", "hidden", "distance_range", "typo"],
 )

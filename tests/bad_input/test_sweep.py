@@ -66,7 +66,7 @@ def test_hdf5_features_claiming_a_huge_feature_size_are_refused(real, tmp_path, 
         for key in src:  # 4 MB of file, 36 x 2^28 floats claimed per viewpoint (chunked, never written)
             f.create_dataset(key, shape=(36, 2**28), dtype="f4", chunks=(36, 1024), compression="gzip")
     run = tmp_path / "run"
-    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--features", big, "--set", "data.heldout_count=1", *TINY_R2R], capsys)
+    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--features", big, "--set", "world.heldout_count=1", *TINY_R2R], capsys)
     assert_clear_error(code, err, str(big), "dataset p0000h", "feature size 268435456 exceeds 65536")
     assert not run.exists()
 
@@ -154,8 +154,8 @@ def test_scan_list_naming_a_scan_twice_or_a_path_is_one_line(listing, says, real
 @pytest.mark.fault(UNREAD, expect="error")
 def test_heldout_scan_that_is_no_training_building_is_refused_before_training(real, tmp_path, capsys):
     run = tmp_path / "run"
-    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--set", "data.heldout_scans=[p0000h0000O]", *TINY_R2R], capsys)
-    assert_clear_error(code, err, "data.heldout_scans", "'p0000h0000O' is not a building of", "R2R_train.json")
+    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--set", "world.heldout_scans=[p0000h0000O]", *TINY_R2R], capsys)
+    assert_clear_error(code, err, "world.heldout_scans", "'p0000h0000O' is not a building of", "R2R_train.json")
     assert not run.exists()
 
 
@@ -163,7 +163,7 @@ def test_heldout_scan_that_is_no_training_building_is_refused_before_training(re
 def test_heldout_count_that_holds_out_every_building_is_refused(real, tmp_path, capsys):
     run = tmp_path / "run"
     code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), *TINY_R2R], capsys)  # 11 of 2 buildings
-    assert_clear_error(code, err, "data.heldout_count 11", "holds out all 2 buildings", "none to train on")
+    assert_clear_error(code, err, "world.heldout_count 11", "holds out all 2 buildings", "none to train on")
     assert not run.exists()
 
 
@@ -210,7 +210,7 @@ def test_eval_speaker_output_over_the_speaker_runs_r2r_file_is_refused(real, tmp
     shutil.copytree(real, data)
     run = tmp_path / "speaker"
     stages = "train.stages=[{name: speaker, iterations: 2}]"
-    code, _, err = run_cli(["train", "speaker", "--out", run, *real_flags(data), "--set", "data.heldout_count=1", "--set", stages, "--set", "train.threads=1", "--set", "train.batch_size=8"], capsys)
+    code, _, err = run_cli(["train", "speaker", "--out", run, *real_flags(data), "--set", "world.heldout_count=1", "--set", stages, "--set", "train.threads=1", "--set", "train.batch_size=8"], capsys)
     assert code == 0, err
     train = data / "R2R_train.json"
     before = sha(train)
@@ -312,7 +312,7 @@ def test_word2vec_header_claiming_more_vectors_than_the_file_holds_is_refused(na
     vectors = tmp_path / name
     vectors.write_bytes(body)
     run = tmp_path / "run"
-    args = ["train", "r2r", "--out", run, *real_flags(real), "--set", "data.heldout_count=1", "--set", f"text.embeddings={vectors}"]
+    args = ["train", "r2r", "--out", run, *real_flags(real), "--set", "world.heldout_count=1", "--set", f"text.embeddings={vectors}"]
     args += VECTOR_RUN
     code, _, err = run_cli(args, capsys)
     assert_clear_error(code, err, str(vectors), "the header claims", "more than the file's")
@@ -324,7 +324,7 @@ def test_a_vector_file_refused_while_the_model_is_built_leaves_no_run_folder(rea
     vectors = tmp_path / "vectors.txt"
     vectors.write_text("3 300\nthe 0.1 0.2\nwalk 0.1 0.2\nleft 0.1 0.2\n" + " " * 2000)  # a header that fits, rows that do not
     run = tmp_path / "run"
-    args = ["train", "r2r", "--out", run, *real_flags(real), "--set", "data.heldout_count=1", "--set", f"text.embeddings={vectors}"]
+    args = ["train", "r2r", "--out", run, *real_flags(real), "--set", "world.heldout_count=1", "--set", f"text.embeddings={vectors}"]
     args += VECTOR_RUN
     code, _, err = run_cli(args, capsys)
     assert_clear_error(code, err, str(vectors), "not a word2vec/GloVe vector file")
@@ -414,7 +414,7 @@ def test_repl_real_scan_flag_without_connectivity_is_refused(flag, real, tmp_pat
     import io
 
     run = tmp_path / "run"
-    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--set", "data.heldout_count=1", *TINY_R2R], capsys)
+    code, _, err = run_cli(["train", "r2r", "--out", run, *real_flags(real), "--set", "world.heldout_count=1", *TINY_R2R], capsys)
     assert code == 0, err
     monkeypatch.setattr(sys, "stdin", io.StringIO(":quit\n"))
     value = "p0000h00000" if flag == "--scan" else str(real / "features.h5")

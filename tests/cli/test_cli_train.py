@@ -94,9 +94,9 @@ def test_tiny_cli_run_writes_the_run_folder(tiny_run):
         assert set(json.loads((run / "metrics" / f"{split}.json").read_text())) == R2R_KEYS
         assert f"{split} (best checkpoint)" in proc.stdout
     command = (run / "command.txt").read_text()
-    assert command.startswith("langnav train r2r --out ") and "data.synth.houses=6" in command
+    assert command.startswith("langnav train r2r --out ") and "world.houses=6" in command
     cfg = yaml.safe_load((run / "config.yaml").read_text())
-    assert cfg["data"]["synth"]["houses"] == 6 and cfg["train"]["stages"][0]["iterations"] == 60
+    assert cfg["world"]["houses"] == 6 and cfg["train"]["stages"][0]["iterations"] == 60
 
 
 def test_progress_bar_is_quiet_when_not_a_terminal(tiny_run):

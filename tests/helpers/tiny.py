@@ -29,8 +29,9 @@ def sets(*pairs: str) -> list[str]:
 
 # ----- R2R follower (and the speaker, on the same houses) ---------------------------------------------
 R2R_SYNTH = {"houses": 6, "train_routes": 150, "val_routes": 40}
-"""Six procedural houses, 150 training and 40 validation routes (the fields of ``SynthConfig``)."""
-R2R_WORLD = tuple(f"data.synth.{k}={v}" for k, v in R2R_SYNTH.items())
+"""Six procedural houses, 150 training and 40 validation routes (the fields of ``SynthConfig``:
+``world.houses`` and the route keys of ``data``)."""
+R2R_WORLD = (f"world.houses={R2R_SYNTH['houses']}", *(f"data.{k}={R2R_SYNTH[k]}" for k in ("train_routes", "val_routes")))
 R2R = (
     *R2R_WORLD,
     "model.hidden=64",
@@ -60,10 +61,10 @@ def speaker_config(iterations: int = 80) -> SpeakerTaskConfig:
     """A 64-unit speaker on the follower's houses (:data:`R2R_SYNTH`), trained ``iterations`` steps."""
     from langnav.tasks.speaker.task import SpeakerTaskConfig
     from langnav.training import StageConfig
-    from langnav.world.houses.synth import SynthConfig
 
     cfg = SpeakerTaskConfig()
-    cfg.data.synth = SynthConfig(**R2R_SYNTH)
+    cfg.world.houses = R2R_SYNTH["houses"]
+    cfg.data.train_routes, cfg.data.val_routes = R2R_SYNTH["train_routes"], R2R_SYNTH["val_routes"]
     cfg.model.hidden = 64
     cfg.model.word_dim = 32
     cfg.model.step_dim = 32
@@ -78,8 +79,8 @@ def speaker_config(iterations: int = 80) -> SpeakerTaskConfig:
 
 # ----- PointNav ------------------------------------------------------------------------------------
 POINTNAV = (
-    "synth.houses=8",
-    "synth.val_routes=40",
+    "world.houses=8",
+    "data.val_routes=40",
     "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 3000, ppo: {num_envs: 8, rollout_steps: 16, preempt: true, sync_fraction: 0.5}}]",
     "train.eval_every=10",
     "train.log_every=1",
@@ -88,7 +89,7 @@ POINTNAV = (
 
 
 # ----- RoomNav -------------------------------------------------------------------------------------
-ROOMNAV = ("synth.houses=4", "synth.seed=5", "data.train_episodes=20", "data.val_episodes=8")
+ROOMNAV = ("world.houses=4", "world.seed=5", "data.train_episodes=20", "data.val_episodes=8")
 """Four houses, 20 training and 8 validation episodes."""
 ROOMNAV_MODEL = dict(word_dim=8, instruction_dim=8, visual_dim=8, prev_action_dim=4, cand_dim=8, hidden=16, re_hidden=16, room_dim=4, rs_hidden=8, question_hidden=8, max_rooms=4)
 """A navigator a few thousand weights large (the fields of ``RoomNavigatorConfig``; the heads stay off)."""
@@ -102,19 +103,19 @@ def roomnav_config(*extra: str) -> RoomNavConfig:
 
 
 # ----- the object→room prior -----------------------------------------------------------------------
-PRIOR = ("synth.houses=3", "synth.seed=1")
+PRIOR = ("world.houses=3", "world.seed=1")
 """Three houses."""
 
 
 # ----- referring expressions -----------------------------------------------------------------------
-REFEXP_WORLD = ("synth.houses=4", "scenes.scenes_per_house=20")
+REFEXP_WORLD = ("world.houses=4", "scenes.scenes_per_house=20")
 REFEXP_MODEL = ("model.word_dim=16", "model.lstm_dim=32", "model.joint_dim=32")
 REFEXP = (*REFEXP_WORLD, *REFEXP_MODEL, "train.batch_size=32")
 """Four houses of 20 scenes each and a 32-unit listener."""
 
 
 # ----- ObjectNav -----------------------------------------------------------------------------------
-OBJECTNAV_WORLD = ("synth.houses=6", "synth.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20")
+OBJECTNAV_WORLD = ("world.houses=6", "world.seed=3", "data.train_houses=2", "data.train_episodes=60", "data.val_episodes=20")
 """Six houses (two of them for training), 60 training and 20 validation episodes."""
 OBJECTNAV = (*OBJECTNAV_WORLD, "model.hidden=16")
 """:data:`OBJECTNAV_WORLD` and a 16-unit policy."""

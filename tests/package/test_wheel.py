@@ -38,7 +38,7 @@ NOT_SOURCE = shutil.ignore_patterns(
 """What a build must not see: VCS data, environments, earlier build output, run folders, byte code."""
 
 TRAIN_SET = [
-    "data.world=procedural",  # the fast preset is for real R2R; the default procedural houses keep the shipped vocabulary
+    "world.source=procedural",  # the fast preset is for real R2R; the default procedural houses keep the shipped vocabulary
     "model.hidden=64",
     "train.batch_size=16",
     "train.stages=[{name: teacher, iterations: 5}]",

@@ -10,6 +10,7 @@ import yaml
 from langnav.config import ConfigError, apply_overrides, field_names, load_yaml_overrides, parse_set, to_dict
 from langnav.tasks.r2r.follower_task import R2RFollowerConfig
 from langnav.training.config import StageConfig
+from langnav.world.config import WorldConfig
 from langnav.world.houses.synth import SynthConfig
 
 
@@ -20,37 +21,37 @@ def cfg() -> R2RFollowerConfig:
 
 # ----- keys ------------------------------------------------------------------------------------
 def test_dotted_keys_reach_nested_dataclasses(cfg):
-    out = apply_overrides(cfg, {"train.optim.lr": 0.01, "data.synth.houses": 6, "model.hidden": 64, "train.batch_size": 8})
+    out = apply_overrides(cfg, {"train.optim.lr": 0.01, "world.houses": 6, "model.hidden": 64, "train.batch_size": 8})
     assert out is cfg
     assert cfg.train.optim.lr == 0.01
-    assert cfg.data.synth.houses == 6
+    assert cfg.world.houses == 6
     assert cfg.model.hidden == 64
     assert cfg.train.batch_size == 8
     # untouched siblings keep their defaults
-    assert cfg.data.synth.train_routes == SynthConfig().train_routes
+    assert cfg.data.train_routes == SynthConfig().train_routes
     assert cfg.train.optim.grad_clip == 5.0
 
 
 def test_nested_mappings_mean_the_same_as_dotted_keys(cfg):
-    apply_overrides(cfg, {"train": {"optim": {"lr": 0.01}, "batch_size": 8}, "data": {"synth": {"houses": 6}}})
-    dotted = apply_overrides(R2RFollowerConfig(), {"train.optim.lr": 0.01, "train.batch_size": 8, "data.synth.houses": 6})
+    apply_overrides(cfg, {"train": {"optim": {"lr": 0.01}, "batch_size": 8}, "world": {"houses": 6}})
+    dotted = apply_overrides(R2RFollowerConfig(), {"train.optim.lr": 0.01, "train.batch_size": 8, "world.houses": 6})
     assert to_dict(cfg) == to_dict(dotted)
     # a mixture of both styles
-    apply_overrides(cfg, {"train.optim": {"weight_decay": 0.5}, "data": {"synth.seed": 3}})
+    apply_overrides(cfg, {"train": {"optim.weight_decay": 0.5}, "world.seed": 3})
     assert cfg.train.optim.weight_decay == 0.5
-    assert cfg.data.synth.seed == 3
+    assert cfg.world.seed == 3
     assert cfg.train.optim.lr == 0.01
 
 
 def test_a_whole_section_can_be_a_mapping_value(cfg):
-    apply_overrides(cfg, {"data.synth": {"houses": 9, "val_routes": 7}})
-    assert isinstance(cfg.data.synth, SynthConfig)
-    assert (cfg.data.synth.houses, cfg.data.synth.val_routes) == (9, 7)
+    apply_overrides(cfg, {"world": {"houses": 9, "source": "procedural"}, "data": {"val_routes": 7}})
+    assert isinstance(cfg.world, WorldConfig)
+    assert (cfg.world.houses, cfg.data.val_routes) == (9, 7)
 
 
 def test_field_names_lists_every_leaf(cfg):
     names = field_names(cfg)
-    assert "train.batch_size" in names and "train.optim.lr" in names and "data.synth.houses" in names
+    assert "train.batch_size" in names and "train.optim.lr" in names and "world.houses" in names
     assert "train.optim" not in names  # sections are not leaves
     assert len(names) == len(set(names))
 
@@ -78,7 +79,7 @@ def test_str_for_int_fails_naming_the_key(cfg):
         ("train.optim.lr", False, "number"),
         ("train.tensorboard", 1, "true/false"),
         ("train.tensorboard", "maybe", "true/false"),
-        ("data.heldout_scans", "abc", "list"),
+        ("world.heldout_scans", "abc", "list"),
         ("train.optim", 3, "mapping"),
         ("train.stages", {"name": "x"}, "list"),
     ],
@@ -90,12 +91,12 @@ def test_wrong_types_fail_naming_the_key(cfg, key, value, expects):
 
 
 def test_optional_and_string_fields(cfg):
-    apply_overrides(cfg, {"text.vocab": "v.txt", "data.features": None, "text.embeddings": "glove"})
-    assert cfg.text.vocab == "v.txt" and cfg.data.features is None and cfg.text.embeddings == "glove"
+    apply_overrides(cfg, {"text.vocab": "v.txt", "world.features": None, "text.embeddings": "glove"})
+    assert cfg.text.vocab == "v.txt" and cfg.world.features is None and cfg.text.embeddings == "glove"
     apply_overrides(cfg, {"text.vocab": None})
     assert cfg.text.vocab is None
-    apply_overrides(cfg, {"data.heldout_scans": ["a", "b"]})
-    assert cfg.data.heldout_scans == ["a", "b"]
+    apply_overrides(cfg, {"world.heldout_scans": ["a", "b"]})
+    assert cfg.world.heldout_scans == ["a", "b"]
 
 
 def test_source_is_named_in_errors(cfg):
@@ -114,7 +115,7 @@ def test_unknown_key_suggests_nearest_name(cfg):
     [
         ({"trian": {"batch_size": 4}}, "train.batch_size"),
         ({"train.optim.lrr": 0.1}, "train.optim.lr"),
-        ({"data.synth.house": 6}, "data.synth.houses"),
+        ({"world.house": 6}, "world.houses"),
         ({"model": {"hiden": 64}}, "model.hidden"),
     ],
 )
@@ -152,9 +153,9 @@ def test_parse_set_malformed(item):
 
 
 def test_set_then_apply(cfg):
-    apply_overrides(cfg, parse_set(["train.batch_size=16", "train.optim.lr=0.003", "train.tensorboard=true", "data.heldout_scans=[a, b]"]), source="--set")
+    apply_overrides(cfg, parse_set(["train.batch_size=16", "train.optim.lr=0.003", "train.tensorboard=true", "world.heldout_scans=[a, b]"]), source="--set")
     assert cfg.train.batch_size == 16 and cfg.train.optim.lr == 0.003 and cfg.train.tensorboard is True
-    assert cfg.data.heldout_scans == ["a", "b"]
+    assert cfg.world.heldout_scans == ["a", "b"]
 
 
 def test_set_learning_rate_in_exponent_notation(cfg):
@@ -224,8 +225,8 @@ def test_stage_loss_weights_mapping(cfg):
 # ----- YAML files and round trips -----------------------------------------------------------------
 def test_load_yaml_overrides(tmp_path: Path):
     path = tmp_path / "c.yaml"
-    path.write_text("train:\n  batch_size: 8\ndata.synth.houses: 6\n")
-    assert load_yaml_overrides(path) == {"train": {"batch_size": 8}, "data.synth.houses": 6}
+    path.write_text("train:\n  batch_size: 8\nworld.houses: 6\n")
+    assert load_yaml_overrides(path) == {"train": {"batch_size": 8}, "world.houses": 6}
     empty = tmp_path / "empty.yaml"
     empty.write_text("")
     assert load_yaml_overrides(empty) == {}
@@ -260,11 +261,12 @@ def test_resolved_config_round_trips_through_yaml(tmp_path: Path):
     apply_overrides(
         cfg,
         {
-            "data.synth": {"houses": 6, "train_routes": 150},
+            "world.houses": 6,
+            "data.train_routes": 150,
             "model.hidden": 64,
             "train.optim.lr": 0.0001,
             "train.stages": [{"name": "t", "iterations": 3}, {"name": "s", "iterations": 2, "feedback": "student", "lr_scale": 0.5}],
-            "data.heldout_scans": ["x"],
+            "world.heldout_scans": ["x"],
             "text.vocab": "v.txt",
         },
     )

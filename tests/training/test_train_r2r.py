@@ -73,7 +73,7 @@ def test_meta_json(trained):
 def test_config_yaml_is_the_resolved_config(trained):
     run, task, _ = trained
     data = yaml.safe_load((run / "config.yaml").read_text())
-    assert data["data"]["synth"]["houses"] == 6
+    assert data["world"]["houses"] == 6 and data["data"]["train_routes"] == 150
     assert data["train"]["stages"][0]["iterations"] == 200
     back = apply_overrides(R2RFollowerConfig(), load_yaml_overrides(run / "config.yaml"))
     assert to_dict(back) == to_dict(task.config)

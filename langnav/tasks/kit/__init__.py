@@ -5,7 +5,7 @@
                          the episodes of a split as arrays for batched rollouts
 :mod:`.results`          the R2R results format (read, write, check against episodes and graphs)
 :mod:`.evaluate`         R2R metrics of a results file or of rollouts
-:mod:`.route_config`     the settings of tasks on R2R routes: task rules, data, vocabulary and words
+:mod:`.route_config`     the settings of tasks on R2R routes: task rules, data and routes, rules
 :mod:`.route_data`       their world, features, vocabulary and episode splits (procedural or real)
 :mod:`.model_inputs`     a navigator's inputs from a batched env observation
 :mod:`.world_flags`      ``--connectivity``, ``--r2r-dir``, ``--features`` of ``langnav train``

@@ -1,15 +1,17 @@
 """The data of the tasks on R2R routes (the follower and the speaker): world, view features,
 vocabulary and the episode set of every split.
 
-Worlds: the procedural houses (default; splits train / val_seen / val_unseen / test, perception
-features) or real R2R (``data.connectivity`` + ``data.r2r_dir``; geometry-only features unless
-``data.features`` names a TSV / HDF5 file). On real R2R, whole buildings of ``R2R_train.json`` are
-held out as ``val_unseen`` (``data.heldout_scans`` or the ``data.heldout_count`` buildings that
-sort first by hash of their id); ``val_seen`` is ``R2R_val_seen.json`` without those buildings.
+Worlds (``world.source``): the procedural houses (default; splits train / val_seen / val_unseen /
+test, perception features; their routes follow the route keys of ``data``) or real R2R
+(``world.connectivity`` + ``data.r2r_dir``; geometry-only features unless ``world.features`` names
+a TSV / HDF5 file). On real R2R, whole buildings of ``R2R_train.json`` are held out as
+``val_unseen`` (``world.heldout_scans`` or the ``world.heldout_count`` buildings that sort first by
+hash of their id); ``val_seen`` is ``R2R_val_seen.json`` without those buildings.
 
-:class:`RouteData` is a mix-in of a task whose config has ``data`` (:class:`R2RDataConfig`),
-``text`` (:class:`TextConfig`) and ``train`` (its seed); :class:`RouteSource` holds the same
-data for a task that builds its own split format from it (the speaker's routes).
+:class:`RouteData` is a mix-in of a task whose config has ``world``
+(:class:`~langnav.world.config.WorldConfig`), ``data`` (:class:`R2RDataConfig`), ``text``
+(:class:`~langnav.text.config.TextConfig`) and ``train`` (its seed); :class:`RouteSource` holds
+the same data for a task that builds its own split format from it (the speaker's routes).
 """
 
 from __future__ import annotations
@@ -28,14 +30,15 @@ from langnav.tasks.kit.episodes import EpisodeSet, R2REpisode, episodes_from_ite
 from langnav.tasks.kit.route_config import R2RDataConfig, data_input_files
 from langnav.text.vocab import Tokenizer
 from langnav.world import World
+from langnav.world.config import WorldConfig, synth_config
 from langnav.world.houses.synth import SynthConfig
 
 
 class RouteData:
     """The R2R data of a task (see the module docstring): ``world``, ``features`` (V, 36, D) and
     their ``feature_name``, ``tokenizer``, ``splits`` (an :class:`EpisodeSet` each) and, on the
-    procedural houses, ``houses`` by scan name. Reads ``self.config.data``, ``.text`` and
-    ``.train.seed``; call :meth:`clear_routes` in ``__init__``."""
+    procedural houses, ``houses`` by scan name. Reads ``self.config.world``, ``.data``, ``.text``
+    and ``.train.seed``; call :meth:`clear_routes` in ``__init__``."""
 
     config: Any
 
@@ -51,14 +54,14 @@ class RouteData:
 
     def load_routes(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
         """Load the world, features, vocabulary and episodes (and write split files to ``run_dir``)."""
-        d = self.config.data
-        if d.world == "procedural":
-            raw, world, features, name, houses = _procedural(d)
+        w, d = self.config.world, self.config.data
+        if w.source == "procedural":
+            raw, world, features, name, houses = _procedural(w, d)
             self.houses = {h.name: h for h in houses}
-        elif d.world == "real":
-            raw, world, features, name = _real(d, run_dir)
+        elif w.source == "real":
+            raw, world, features, name = _real(w, d, run_dir)
         else:
-            raise LangnavError(f"data.world must be 'procedural' or 'real', not {d.world!r}")
+            raise LangnavError(f"world.source must be 'procedural' or 'real', not {w.source!r}")
         self.world, self.features, self.feature_name = world, features, name
         if d.zero_features:
             self.features = np.zeros_like(features)
@@ -98,7 +101,8 @@ class RouteData:
         t = self.config.text
         if t.vocab:
             return Tokenizer.load(t.vocab)
-        if self.config.data.world == "procedural" and self.config.data.synth == SynthConfig():
+        world = self.config.world
+        if world.source == "procedural" and synth_config(world, self.config.data) == SynthConfig():  # the shipped houses and routes
             from langnav.resources import vocab_file
 
             return Tokenizer.load(vocab_file("procedural"))
@@ -148,7 +152,7 @@ class RouteData:
 
     def input_files(self) -> dict[str, Path]:
         """World, episode, feature, augmented-data, vocabulary and vector files (:func:`data_input_files`)."""
-        return data_input_files(self.config.data, self.config.text)
+        return data_input_files(self.config.world, self.config.data, self.config.text)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary (hash and tokens) and the feature store used."""
@@ -182,21 +186,21 @@ class RouteFollower(Protocol):
 
 
 class RouteSource(RouteData):
-    """The R2R data of a config with ``data``, ``text`` and ``train`` sections, on its own."""
+    """The R2R data of a config with ``world``, ``data``, ``text`` and ``train`` sections, on its own."""
 
     def __init__(self, config: Any) -> None:
         self.config = config
         self.clear_routes()
 
 
-def _procedural(d: R2RDataConfig):
+def _procedural(w: WorldConfig, d: R2RDataConfig):
     from langnav.features.procedural import ProceduralFeatures
     from langnav.world.houses.synth import build
 
-    data = build(d.synth)
+    data = build(synth_config(w, d))
     world = data.world
-    if d.features:
-        features, name = file_features(d.features, world)
+    if w.features:
+        features, name = file_features(w.features, world)
     else:
         features, name = ProceduralFeatures(data.houses).table(world), "procedural perception"
     raw = {}
@@ -210,22 +214,22 @@ def heldout_scans(scans: list[str], count: int) -> list[str]:
     return sorted(sorted(set(scans), key=lambda s: hashlib.md5(s.encode()).hexdigest())[:count])
 
 
-def _real(d: R2RDataConfig, run_dir: Path | None):
+def _real(w: WorldConfig, d: R2RDataConfig, run_dir: Path | None):
     from langnav.world import load_world
 
-    if not d.connectivity or not d.r2r_dir:
+    if not w.connectivity or not d.r2r_dir:
         raise LangnavError("real R2R needs --connectivity DIR and --r2r-dir DIR")
-    world = load_world(d.connectivity)
+    world = load_world(w.connectivity)
     r2r = Path(d.r2r_dir)
     train = load_r2r(r2r / "R2R_train.json", world).episodes
     scans = {e.scan for e in train}
-    held = d.heldout_scans or heldout_scans([e.scan for e in train], d.heldout_count)
+    held = w.heldout_scans or heldout_scans([e.scan for e in train], w.heldout_count)
     held_set = set(held)
     unknown = sorted(held_set - scans)
     if unknown:
-        raise LangnavError(f"data.heldout_scans: {unknown[0]!r} is not a building of {r2r / 'R2R_train.json'} ({len(scans)} buildings)")
+        raise LangnavError(f"world.heldout_scans: {unknown[0]!r} is not a building of {r2r / 'R2R_train.json'} ({len(scans)} buildings)")
     if scans and held_set >= scans:
-        what = "data.heldout_scans" if d.heldout_scans else f"data.heldout_count {d.heldout_count}"
+        what = "world.heldout_scans" if w.heldout_scans else f"world.heldout_count {w.heldout_count}"
         raise LangnavError(f"{what}: holds out all {len(scans)} buildings of {r2r / 'R2R_train.json'}, which leaves none to train on")
     raw = {"train": [e for e in train if e.scan not in held_set], "val_unseen": [e for e in train if e.scan in held_set]}
     seen_file = r2r / "R2R_val_seen.json"
@@ -238,8 +242,8 @@ def _real(d: R2RDataConfig, run_dir: Path | None):
         items = json.loads((r2r / "R2R_train.json").read_text())
         write_text(make_parents(split_dir / "R2R_val_unseen.json"), json.dumps([it for it in items if it["scan"] in held_set]))
         write_text(split_dir / "heldout_scans.txt", "".join(f"{s}\n" for s in held))
-    if d.features:
-        features, name = file_features(d.features, world)
+    if w.features:
+        features, name = file_features(w.features, world)
     else:
         from langnav.features import GeometryFeatures
 

@@ -17,7 +17,7 @@ def add_world_flags(p: argparse.ArgumentParser) -> None:
 
 
 def apply_world_flags(cfg, args: argparse.Namespace) -> None:
-    """Point a config's ``data`` at real R2R when the world flags are given
+    """Point a config's ``world`` (and ``data.r2r_dir``) at real R2R when the world flags are given
     (:func:`~langnav.config_rules.apply_flag`: a ``--set`` of the same key with another value is an
     error naming both)."""
     from langnav.config_rules import apply_flag
@@ -25,10 +25,10 @@ def apply_world_flags(cfg, args: argparse.Namespace) -> None:
     if args.connectivity or args.r2r_dir:
         if not (args.connectivity and args.r2r_dir):
             raise LangnavError("real R2R needs both --connectivity DIR and --r2r-dir DIR")
-        apply_flag(cfg, "--connectivity", {"data.world": "real", "data.connectivity": str(args.connectivity)})
+        apply_flag(cfg, "--connectivity", {"world.source": "real", "world.connectivity": str(args.connectivity)})
         apply_flag(cfg, "--r2r-dir", {"data.r2r_dir": str(args.r2r_dir)})
     if args.features:
-        apply_flag(cfg, "--features", {"data.features": str(args.features)})
+        apply_flag(cfg, "--features", {"world.features": str(args.features)})
 
 
 class WorldFlags:

@@ -1,6 +1,6 @@
 """``langnav repl`` with an object-search agent: name an object, watch it look for it.
 
-The houses are the checkpoint's own benchmark (its ``synth`` config: the training houses and the
+The houses are the checkpoint's own benchmark (its ``world`` config: the training houses and the
 unseen val_unseen / test ones), perceived by the checkpoint's detector (noisy or ground truth,
 :mod:`~langnav.tasks.objectnav.search.detector`); the REPL starts in the first unseen house (``--house
 NAME`` picks another, ``:house`` lists and switches). A line that is not a ``:command`` names the
@@ -125,14 +125,13 @@ class ObjectNavSession(Session):
         """Read the object-search checkpoint; set its task up and open the first house."""
         from langnav.tasks.objectnav.search.task import ObjectNavTask
         from langnav.world.houses.priors import load_priors
-        from langnav.world.houses.synth import build_houses
 
         task, model = ObjectNavTask.from_checkpoint(args.checkpoint, self.what)  # weights of another input layout: a LangnavError saying so
         self.task, self.model = task, model
-        self.priors = load_priors(task.config.synth.priors)
+        self.priors = load_priors(task.config.world.priors)
         split_houses = task.data.split_houses
         self.split_of = {n: split for split in SPLIT_ORDER for n in split_houses.get(split, [])}
-        generated = {h.name: h for h in build_houses(task.config.synth).houses}  # the houses task.setup built
+        generated = {h.name: h for h in task.build_houses().houses}  # the houses task.setup built
         self.houses = {n: generated[n] for n in self.split_of}
         self.findable_in = {n: [] for n in self.houses}
         for s, c in sorted(task.data.success, key=lambda k: (k[0], task.categories[k[1]])):

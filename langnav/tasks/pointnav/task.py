@@ -1,11 +1,12 @@
 """Point-goal navigation on the procedural houses, trained with PPO / DD-PPO: ``langnav train pointnav``.
 
 An episode starts at a viewpoint with a random heading; the goal is a viewpoint of the same house
-``synth.min_hops``..``synth.max_hops`` edges and at least ``synth.min_distance_m`` away (the rule of
-the R2R routes, so evaluation uses the benchmark's own val_seen / val_unseen routes, and val_unseen
-houses are never trained in). The agent sees its candidates (relative geometry, the visited flag,
-each candidate's bearing and straight-line distance to the goal) and the goal's straight-line
-distance, bearing and height relative to itself (GPS + compass); no view features.
+``data.min_hops``..``data.max_hops`` edges and at least ``data.min_distance_m`` away (the rule of
+the R2R routes, so evaluation uses the benchmark's own val_seen / val_unseen routes of the houses of
+``world``, and val_unseen houses are never trained in). The agent sees its candidates (relative
+geometry, the visited flag, each candidate's bearing and straight-line distance to the goal) and the
+goal's straight-line distance, bearing and height relative to itself (GPS + compass); no view
+features. It reads no ``text`` key (a point goal has no words).
 
 Success (the one measure, :class:`~langnav.tasks.measures.StopWithin`, shared with evaluation and
 the ``langnav/GraphNav-v0`` Gymnasium env) is STOP within ``task.success_radius`` of the goal; an
@@ -22,22 +23,26 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import EpisodeSteps, PosFloat
+from langnav.config import EpisodeSteps, PosFloat, Range
+from langnav.config_moves import Moved
 from langnav.config_rules import Derived
 from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import GOAL_TERMS, StepMeasures, StopWithin, check_reward_weights, rewards, spl
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.text.config import TextConfig
 from langnav.world import World
-from langnav.world.houses.synth import SynthConfig
+from langnav.world.config import RouteConfig, WorldConfig, synth_config
+from langnav.world.houses.synth import MAX_INSTRUCTIONS, MAX_ROUTES
 
 GOAL_DIM = 4
 """Goal vector: straight-line distance / 10 m, cos and sin of its bearing, height difference / 3 m."""
@@ -80,14 +85,36 @@ def _default_train() -> TrainConfig:
 
 
 @dataclass
+class PointNavDataConfig(RouteConfig):
+    """The route rules: the training start/goal pairs follow ``min_hops``, ``max_hops`` and
+    ``min_distance_m``; evaluation episodes are the houses' val_seen / val_unseen routes (the
+    routes and their instructions are drawn as the benchmark's, so all six keys decide them)."""
+
+    train_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 1
+    """Routes in train (drawn, though training samples its own start/goal pairs: they advance the
+    generator's random draws, so they decide the evaluation routes too)."""
+    val_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 300
+    """Routes in each of val_seen, val_unseen and test: the evaluation episodes of val_seen and val_unseen."""
+    instructions_per_route: Annotated[int, Range(ge=1, le=MAX_INSTRUCTIONS)] = 1
+    """Instructions drawn per route (never read by the agent; they advance the random draws)."""
+
+
+@dataclass
 class PointNavConfig:
     """Everything ``langnav train pointnav`` reads."""
 
     train: TrainConfig = field(default_factory=_default_train)
     model: CandidatePolicyConfig = field(default_factory=CandidatePolicyConfig)
     task: PointNavTaskConfig = field(default_factory=PointNavTaskConfig)
-    synth: SynthConfig = field(default_factory=lambda: SynthConfig(train_routes=1, val_routes=300, instructions_per_route=1))
-    """Procedural houses; evaluation episodes are their val_seen / val_unseen routes."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """Procedural houses."""
+    data: PointNavDataConfig = field(default_factory=PointNavDataConfig)
+    """The route rule of the episodes; evaluation episodes are the houses' val_seen / val_unseen routes."""
+    text: TextConfig = field(default_factory=TextConfig)
+    """Not read (every key refused): a point goal has no words."""
+
+    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves(routes="data")
+    """Where the keys of the older shape went (``synth.*``: houses to ``world``, routes to ``data``)."""
 
 
 @dataclass
@@ -107,7 +134,11 @@ class PointNavTask(Task[PointNavConfig]):
     name = "pointnav"
     description = "point-goal navigation on the procedural houses, trained on-policy (PPO / DD-PPO)"
     config_class = PointNavConfig
-    option_rules = (Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),)
+    option_rules = (
+        Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),
+        *procedural_only("point-goal navigation runs in the procedural houses and sees no view features"),
+        *no_text("point-goal navigation reads no language"),
+    )
 
     def __init__(self, config: PointNavConfig | None = None) -> None:
         super().__init__(config)
@@ -123,7 +154,7 @@ class PointNavTask(Task[PointNavConfig]):
 
         t = self.config.task
         check_reward_weights(t.rewards)
-        data = build(self.config.synth)
+        data = build(synth_config(self.config.world, self.config.data))
         self.world = w = data.world
         self.pairs = self._pairs(data.split_houses["train"])
         for split in ("val_seen", "val_unseen"):
@@ -139,7 +170,7 @@ class PointNavTask(Task[PointNavConfig]):
 
     def _pairs(self, scans: list[str]) -> np.ndarray:
         """(P, 2) global (start, goal) pairs of the training houses under the route rule."""
-        s = self.config.synth
+        s = self.config.data
         out = []
         for name in scans:
             k = self.world.scan_index(name)
@@ -149,12 +180,13 @@ class PointNavTask(Task[PointNavConfig]):
             out.append(np.stack([a, b], 1) + int(self.world.offsets[k]))
         pairs = np.concatenate(out)
         if not len(pairs):
-            raise LangnavError("no start/goal pairs in the training houses; relax synth.min_hops / min_distance_m")
+            raise LangnavError(f"no start/goal pairs of {s.min_hops}-{s.max_hops} edges and at least {s.min_distance_m:g} m in the training houses; "
+                               "relax data.min_hops / data.max_hops / data.min_distance_m")
         return pairs
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
+        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
 
     def eval_splits(self) -> list[str]:
         """val_seen (training houses, new routes) and val_unseen (unseen houses)."""

@@ -3,8 +3,10 @@
 
 Data (:mod:`langnav.tasks.prior.data`): object-presence examples of the procedural houses' views (or
 rooms) — train from the training houses, ``val`` from the unseen validation houses, ``test`` from
-the unseen test houses — or, with ``data.csv``, the rows of a user CSV split at random 80 / 10 / 10
-(seeded). Model: :class:`~langnav.models.prior.ObjectRoomPrior`. Training: batches of 32 drawn
+the unseen test houses (``world``) — or, with ``data.csv``, the rows of a user CSV split at random
+80 / 10 / 10 (seeded); the object categories are those of the prior table (``world.priors``) either
+way. The prior reads no ``text`` key (the zero-shot GloVe prior of ``langnav prior`` is a fixed
+baseline). Model: :class:`~langnav.models.prior.ObjectRoomPrior`. Training: batches of 32 drawn
 balanced by room (a room, uniformly, then one of its examples), Adam 1e-3, cross-entropy (term
 ``room``), evaluation every 100 iterations, early stopping after 10 evaluations without a better
 ``val/accuracy`` (the best checkpoint is kept). Metrics per split: ``n``, ``accuracy``,
@@ -17,7 +19,7 @@ import argparse
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -25,14 +27,17 @@ import torch.nn.functional as F
 from torch import nn
 
 from langnav.config import Probability, Seed
-from langnav.config_rules import ROUTE_FIELDS, Needs, is_set, unused
+from langnav.config_moves import Moved
+from langnav.config_rules import Needs, is_set
 from langnav.errors import LangnavError
 from langnav.models.prior import ObjectRoomPrior, PriorModelConfig
 from langnav.tasks.base import Task, register_task
 from langnav.tasks.commands import Command, register_command
+from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.prior.data import PRIOR_ROOMS, PriorExamples, house_examples, nearest_names, read_csv
 from langnav.tasks.stages import StageConfig, TrainConfig
-from langnav.world.houses.synth import SynthConfig
+from langnav.text.config import TextConfig
+from langnav.world.config import HOUSE_FIELDS, WorldConfig, synth_config
 
 SPLITS = ("train", "val", "test")
 
@@ -68,19 +73,26 @@ def _default_train() -> TrainConfig:
 class PriorConfig:
     """Everything ``langnav train prior`` reads."""
 
-    synth: SynthConfig = field(default_factory=SynthConfig)
-    """Procedural houses (the examples' source unless ``data.csv`` is set)."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """Procedural houses (the examples' source unless ``data.csv`` is set; ``world.priors`` names
+    the object categories either way)."""
+    text: TextConfig = field(default_factory=TextConfig)
+    """Not read (every key refused): the prior's input is object presence, not words."""
     data: PriorDataConfig = field(default_factory=PriorDataConfig)
     model: PriorModelConfig = field(default_factory=PriorModelConfig)
     train: TrainConfig = field(default_factory=_default_train)
 
+    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves()
+    """Where the keys of the older shape went (``synth.*``: houses to ``world``, routes dropped)."""
+
 
 OPTION_RULES = (
-    *unused("synth", ROUTE_FIELDS, "the prior's examples are the houses' views or rooms, not routes"),
+    *procedural_only("the prior's examples are the procedural houses' views or rooms, or data.csv's rows"),
+    *no_text("the prior's input is which objects are present, not words; the zero-shot GloVe prior is a fixed baseline, not a setting"),
     *(Needs(f"data.{k}", "data.csv", test=is_set, wants="names a CSV") for k in ("csv_val_fraction", "seed")),
     Needs("data.unit", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)"),
-    # With a CSV no house is built (setup); the prior table still names the object categories.
-    Needs("synth.*", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)", keep=("priors", *ROUTE_FIELDS)),
+    # With a CSV no house is built (setup); the prior table (world.priors) still names the object categories.
+    *(Needs(f"world.{k}", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)") for k in HOUSE_FIELDS if k != "priors"),
 )
 """Settings the prior does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
@@ -109,7 +121,7 @@ class PriorTask(Task[PriorConfig]):
         from langnav.world.houses.priors import load_priors
 
         cfg = self.config
-        priors = load_priors(cfg.synth.priors)
+        priors = load_priors(cfg.world.priors)
         self.categories = tuple(priors.categories)
         if cfg.data.csv:
             rows = read_csv(cfg.data.csv, categories=self.categories, rooms=self.rooms)
@@ -126,7 +138,7 @@ class PriorTask(Task[PriorConfig]):
         else:
             from langnav.world.houses.synth import build_houses
 
-            synth = build_houses(cfg.synth)
+            synth = build_houses(synth_config(cfg.world))
             by_name = {h.name: h for h in synth.houses}
             houses = {"train": synth.split_houses["train"], "val": synth.split_houses["val_unseen"], "test": synth.split_houses["test"]}
             self.splits = {s: house_examples([by_name[n] for n in names], unit=cfg.data.unit, rooms=self.rooms, priors=priors) for s, names in houses.items()}
@@ -145,7 +157,7 @@ class PriorTask(Task[PriorConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table and the CSV of examples."""
-        files = {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
+        files = {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
         if self.config.data.csv:
             files["data.csv"] = Path(self.config.data.csv)
         return files

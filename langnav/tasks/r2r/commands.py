@@ -186,22 +186,22 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         if not file.exists():
             found = sorted(p.stem[4:] for p in args.r2r_dir.glob("R2R_*.json"))
             raise LangnavError(f"{file}: no such split file (splits here: {', '.join(found) or 'none'})")
-        connectivity = args.connectivity or (cfg.data.connectivity and Path(cfg.data.connectivity))
+        connectivity = args.connectivity or (cfg.world.connectivity and Path(cfg.world.connectivity))
         if not connectivity:
             raise LangnavError("--r2r-dir needs --connectivity DIR")
         # Read here of the run's own inputs: its graphs and features unless a flag replaces them, and
         # its word vectors (the model is built with them before its weights are loaded).
-        task.check_inputs(extra, str(args.checkpoint), keep={"data.connectivity", "data.features", "text.embeddings"}, replaced=_replaced(args))
-        task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.data.features, split=args.split)
+        task.check_inputs(extra, str(args.checkpoint), keep={"world.connectivity", "world.features", "text.embeddings"}, replaced=_replaced(args))
+        task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.world.features, split=args.split)
         source = str(file)
     else:
         # The run's world, episodes and augmented data are read as it trained (the vocabulary comes
         # from the checkpoint, so text.vocab is not); its features unless --features replaces them.
-        task.check_inputs(extra, str(args.checkpoint), replaced={"text.vocab", *(["data.features"] if args.features else [])})
+        task.check_inputs(extra, str(args.checkpoint), replaced={"text.vocab", *(["world.features"] if args.features else [])})
         if args.features:
-            cfg.data.features = str(args.features)
+            cfg.world.features = str(args.features)
         task.setup(None, splits=[args.split], tokenizer=tokenizer)
-        source = f"{cfg.data.world} split {args.split}"
+        source = f"{cfg.world.source} split {args.split}"
     task.check_checkpoint(extra, str(args.checkpoint))
     model = run.load_model(task.build_model())
     data = task.splits[args.split]
@@ -242,7 +242,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
 
 def _replaced(args: argparse.Namespace) -> set[str]:
     """The run's recorded inputs that ``--connectivity`` and ``--features`` replace (with ``--r2r-dir``)."""
-    return {key for key, flag in (("data.connectivity", args.connectivity), ("data.features", args.features)) if flag}
+    return {key for key, flag in (("world.connectivity", args.connectivity), ("world.features", args.features)) if flag}
 
 
 def _pragmatic(task, model, data, args: argparse.Namespace):

@@ -6,13 +6,17 @@
   reward of a move is the reduction of the shortest-path distance to the goal (its sign, or in
   metres), a STOP earns ``success_reward`` within the success radius and ``−failure_penalty``
   elsewhere, and a truncated episode's return is bootstrapped from the critic's value of the state
-  the step limit cut. Returns are discounted Monte-Carlo returns over each episode.
+  the step limit cut. Returns are discounted Monte-Carlo returns over each episode, and the loss
+  terms are the package's one actor-critic (:func:`langnav.tasks.actor_critic.actor_critic_terms`,
+  A2C), as the trainer's on-policy stages use.
 * :class:`ProgressTargets` — the progress monitor's targets (Ma et al. 2019): at every decision
   ``1 − d_t / d_0`` clipped to [−1, 1], d the shortest-path distance to the goal.
 
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -21,6 +25,7 @@ import torch.nn.functional as F
 from langnav.env import STOP
 from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.stages import PPOConfig
+from langnav.tasks.actor_critic import actor_critic_terms, discounted_returns
 
 
 class ProgressTargets:
@@ -99,17 +104,6 @@ def walked_metres(world, viewpoints: np.ndarray, walked: list[np.ndarray] | None
     return world.distance(viewpoints[:-1].ravel(), viewpoints[1:].ravel()).reshape(len(viewpoints) - 1, -1)
 
 
-def discounted_returns(rewards: torch.Tensor, active: torch.Tensor, bootstrap: torch.Tensor, gamma: float) -> torch.Tensor:
-    """(T, B) returns of each agent's active steps: ``G_t = r_t + γ G_{t+1}`` backwards from
-    ``bootstrap`` (B,) after its last active step (0 for episodes that stopped)."""
-    out = torch.zeros_like(rewards)
-    g = bootstrap.clone()
-    for t in range(len(rewards) - 1, -1, -1):
-        g = torch.where(active[t], rewards[t] + gamma * g, g)
-        out[t] = g
-    return out
-
-
 def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.random.Generator, *, drop: np.ndarray | None = None) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
     """The terms of one IL + RL iteration on episodes ``index`` of ``data``: ``imitation``
     (teacher forcing), ``policy`` / ``value`` / ``entropy`` (a sampled rollout; coefficients of
@@ -169,16 +163,11 @@ def il_rl_terms(task, model, data, index: np.ndarray, ppo: PPOConfig, rng: np.ra
             bootstrap = torch.where(torch.from_numpy(stopped), bootstrap, agent.act(env.observe()).value[n:])
     mask = torch.from_numpy(active)
     returns = discounted_returns(torch.from_numpy(rewards), mask, bootstrap, ppo.gamma)
-    value = torch.stack(values)
-    adv = (returns - value).detach()[mask]
-    if ppo.normalize_advantage and adv.numel() > 1:
-        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-    terms = {
-        "imitation": imitation["total"] / max(1, imitation["decisions"]),
-        "policy": -(torch.stack(logps)[mask] * adv).mean(),
-        "value": ppo.value_coef * 0.5 * ((returns - value)[mask] ** 2).mean(),
-        "entropy": -ppo.entropy_coef * torch.stack(entropies)[mask].mean(),
-    }
+    value, log_prob = torch.stack(values)[mask], torch.stack(logps)[mask]
+    # A2C on the sampled half: one pass over fresh decisions, so the collect-time values are these.
+    ac, _ = actor_critic_terms(log_prob, value, torch.stack(entropies)[mask], advantages=(returns[mask] - value).detach(), returns=returns[mask],
+                               old_log_prob=log_prob.detach(), old_value=value.detach(), cfg=replace(ppo, algo="a2c"))
+    terms = {"imitation": imitation["total"] / max(1, imitation["decisions"]), **ac}
     if progress is not None:
         terms["progress"] = progress.loss()
     reached = task.success(task.world, env.viewpoint[n:], goals[n:])

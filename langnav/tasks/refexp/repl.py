@@ -117,7 +117,7 @@ class RefexpSession(Session):
         run = load_run(args.checkpoint, RefexpTask, self.what)
         self.task = task = run.task
         self.config = cfg = task.config
-        priors = load_priors(cfg.synth.priors)
+        priors = load_priors(cfg.world.priors)
         self.priors = priors
         task.tokenizer = run.tokenizer()
         task.visual_dim = visual_dim(priors)
@@ -206,7 +206,7 @@ class RefexpSession(Session):
 
         tokenizer = self.task.tokenizer
         tokens = tokenize(text)
-        limit = self.config.max_length
+        limit = self.config.text.max_length
         if len(tokens) + 1 > limit:  # (+1: the end token)
             raise LangnavError(f"expression of {len(tokens)} tokens: the listener reads at most {limit - 1}; shorten it")
         unknown = [t for t in tokens if t not in tokenizer.index or t == UNK]

@@ -1,8 +1,10 @@
 """The referring-expression listener as a trainer plug-in: ``langnav train refexp`` / ``langnav eval refexp``.
 
 Data: scenes of the procedural houses (:mod:`langnav.tasks.refexp.scenes`; ``scenes.kinds``:
-sparse, dense or both), ``train`` from the training houses, ``val`` and ``test`` from unseen houses;
-the vocabulary is the training expressions' (other words are ``<UNK>``). Model:
+sparse, dense or both), ``train`` from the training houses, ``val`` and ``test`` from unseen houses
+(``world``); the vocabulary is the training expressions' words seen ``text.min_count`` times (default
+1; other words are ``<UNK>``), expressions are cut to ``text.max_length`` tokens (default 24) and
+the word embeddings are learned or start from GloVe (``text.embeddings``). Model:
 :class:`~langnav.models.listener.Listener`. Loss (``loss.kind``, or ``--loss``): ``ce`` — the
 softmax cross-entropy over each scene's candidates (term ``softmax``); ``hinge`` — the triplet loss
 with visual and language negatives (terms ``visual_hinge`` and ``language_hinge``, each already
@@ -16,25 +18,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import MAX_TOKENS, NonNegFloat, PosFloat, Probability, Range
-from langnav.config_rules import ROUTE_FIELDS, Needs, unused
+from langnav.config import NonNegFloat, PosFloat, Probability
+from langnav.config_moves import Moved
+from langnav.config_rules import Needs
 from langnav.errors import LangnavError
 from langnav.models.listener import Listener, ListenerConfig
 from langnav.tasks.base import Task, register_task
+from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.refexp.losses import hinge_loss, softmax_loss, visual_negatives
 from langnav.tasks.refexp.scenes import KINDS, LOCATION_DIM, SceneConfig, Scenes, house_scenes, to_arrays, visual_dim
 from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.text.config import TextConfig
 from langnav.text.vocab import Tokenizer
-from langnav.world.houses.synth import SynthConfig
+from langnav.world.config import WorldConfig, synth_config
 
 SPLITS = ("train", "val", "test")
 EVAL_BATCH = 512
+EMBEDDINGS = ("learned", "glove")
+"""The ``text.embeddings`` the listener supports: learned from scratch, or initialised from GloVe 6B-50d."""
 
 
 @dataclass
@@ -67,27 +74,60 @@ def _default_train() -> TrainConfig:
     )
 
 
+def _text() -> TextConfig:
+    # Every training word is kept; the annotator's expressions have at most about 12 words.
+    return TextConfig(max_length=24, min_count=1)
+
+
+def glove_as_embeddings(glove: bool) -> str:
+    """"glove" for true, "learned" for false."""
+    return "glove" if glove else "learned"
+
+
 @dataclass
 class RefexpConfig:
     """Everything ``langnav train refexp`` reads."""
 
-    synth: SynthConfig = field(default_factory=SynthConfig)
-    """Procedural houses."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """Procedural houses (the scenes are their views)."""
+    text: TextConfig = field(default_factory=_text)
+    """``min_count`` (default 1), ``max_length`` (expression tokens kept, ``<EOS>`` included;
+    default 24) and ``embeddings`` (``"learned"`` or ``"glove"``: GloVe 6B-50d, which makes the
+    word size 50); ``vocab`` and ``freeze_embeddings`` are refused."""
     scenes: SceneConfig = field(default_factory=SceneConfig)
     loss: RefexpLossConfig = field(default_factory=RefexpLossConfig)
     model: ListenerConfig = field(default_factory=ListenerConfig)
-    max_length: Annotated[int, Range(ge=2, le=MAX_TOKENS)] = 24
-    """Expression tokens kept, ``<EOS>`` included (2 to :data:`~langnav.config.MAX_TOKENS`; the
-    annotator's expressions have at most about 12 words)."""
     train: TrainConfig = field(default_factory=_default_train)
+
+    moved_keys: ClassVar[tuple[Moved, ...]] = (
+        *synth_moves(),
+        Moved("max_length", "text.max_length"),
+        Moved("model.glove", "text.embeddings", convert=glove_as_embeddings),
+    )
+    """Where the keys of the older shape went (``synth.*``: houses to ``world``, routes dropped;
+    ``max_length``: ``text.max_length``; ``model.glove``: ``text.embeddings``)."""
 
 
 OPTION_RULES = (
-    *unused("synth", ROUTE_FIELDS, "the listener's scenes are views of the houses, not routes"),
+    *procedural_only("the listener's scenes are views of the procedural houses, whose objects are known"),
+    *no_text("the listener builds its vocabulary from its training expressions and always trains its word embeddings", keep=("min_count", "max_length", "embeddings")),
     Needs("loss.scale", "loss.kind", ("ce", "both")),
     *(Needs(f"loss.{k}", "loss.kind", ("hinge", "both")) for k in ("margin", "visual_weight", "language_weight", "same_category_prob")),
 )
 """Settings the listener does not read, or reads only with another (:mod:`langnav.config_rules`)."""
+
+
+def check_embeddings(cfg: RefexpConfig) -> None:
+    """``text.embeddings`` must be one the listener supports (:data:`EMBEDDINGS`), else a
+    :class:`~langnav.config.ConfigError` naming where it was set."""
+    from langnav.config import ConfigError
+    from langnav.config_rules import user_source
+
+    value = cfg.text.embeddings
+    if value not in EMBEDDINGS:
+        where = user_source(cfg, "text.embeddings") or "config"
+        raise ConfigError(f"{where}: 'text.embeddings' is {value!r}, which the listener does not support: "
+                          f"set it to {' or '.join(map(repr, EMBEDDINGS))} (GloVe 6B-50d)")
 
 
 @register_task
@@ -102,6 +142,7 @@ class RefexpTask(Task[RefexpConfig]):
 
     def __init__(self, config: RefexpConfig | None = None) -> None:
         super().__init__(config)
+        check_embeddings(self.config)
         self.splits: dict[str, Scenes] = {}
         self.tokens: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.tokenizer: Tokenizer | None = None
@@ -114,8 +155,8 @@ class RefexpTask(Task[RefexpConfig]):
         from langnav.world.houses.synth import build_houses
 
         cfg = self.config
-        priors = load_priors(cfg.synth.priors)
-        synth = build_houses(cfg.synth)
+        priors = load_priors(cfg.world.priors)
+        synth = build_houses(synth_config(cfg.world))
         by_name = {h.name: h for h in synth.houses}
         names = {"train": synth.split_houses["train"], "val": synth.split_houses["val_unseen"], "test": synth.split_houses["test"]}
         rng = np.random.default_rng(cfg.scenes.seed)
@@ -123,14 +164,14 @@ class RefexpTask(Task[RefexpConfig]):
             scenes = [s for n in names[split] for s in house_scenes(by_name[n], cfg.scenes, rng, priors)]
             self.splits[split] = to_arrays(scenes, by_name, cfg.scenes, rng, priors)
         self.visual_dim = visual_dim(priors)
-        self.tokenizer = Tokenizer.build(self.splits["train"].expressions, min_count=1)
+        self.tokenizer = Tokenizer.build(self.splits["train"].expressions, min_count=cfg.text.min_count)
         self.tokens = {split: self.encode(s.expressions) for split, s in self.splits.items()}
         if run_dir is not None:
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
 
     def encode(self, expressions: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """Padded token ids (N, L) and lengths (N,) of expressions."""
-        ids = [self.tokenizer.encode(e, self.config.max_length) for e in expressions]
+        ids = [self.tokenizer.encode(e, self.config.text.max_length) for e in expressions]
         lengths = np.array([len(i) for i in ids], dtype=np.int64)
         out = np.zeros((len(ids), max(1, int(lengths.max(initial=1)))), dtype=np.int64)
         for k, i in enumerate(ids):
@@ -143,9 +184,9 @@ class RefexpTask(Task[RefexpConfig]):
 
     # ----- model ------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
-        """A fresh listener (word embeddings from GloVe with ``model.glove``)."""
+        """A fresh listener (word embeddings from GloVe with ``text.embeddings: glove``)."""
         embeddings = None
-        if self.config.model.glove:
+        if self.config.text.embeddings == "glove":
             from langnav.text.embeddings import embedding_matrix, glove_package_vectors
 
             matrix, _ = embedding_matrix(self.tokenizer, glove_package_vectors())
@@ -154,7 +195,7 @@ class RefexpTask(Task[RefexpConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
+        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature size."""

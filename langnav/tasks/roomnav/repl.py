@@ -82,7 +82,7 @@ class RoomNavSession(Session):
         run = load_run(args.checkpoint, RoomNavTask, self.what)
         self.task = task = run.task
         cfg = task.config
-        priors = load_priors(cfg.synth.priors)
+        priors = load_priors(cfg.world.priors)
         self.house = generate_house(f"repl{args.house_seed}", args.house_seed, priors=priors)
         world = World([self.house.scan])
         self.world = world
@@ -130,7 +130,7 @@ class RoomNavSession(Session):
         target = named_room_type(text, self.rooms.types, self.house_types())
         target_id = self.rooms.types.index(target)
         cfg = self.task.config
-        limit = cfg.task.max_length
+        limit = cfg.text.max_length
         words = len(tokenize(text))
         if words + 1 > limit:  # (+1: the end token)
             raise LangnavError(f"command of {words} tokens: the navigator reads at most {limit - 1}; shorten it")

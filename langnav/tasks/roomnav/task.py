@@ -1,9 +1,10 @@
 """RoomNav ("go to the kitchen") as a trainer plug-in: ``langnav train roomnav`` / ``langnav eval roomnav``.
 
-Data: the procedural houses (:func:`~langnav.world.houses.synth.build_houses`, ``synth``), the
+Data: the procedural houses (:func:`~langnav.world.houses.synth.build_houses`, ``world``), the
 RoomNav episodes of every split (:func:`~langnav.tasks.roomnav.episodes.build_episodes`, ``data``),
 the perception features the follower sees in these houses, and a vocabulary of the training
-instructions plus every room-type name (so no room word is ever ``<UNK>``). The difficulty
+instructions plus every room-type name (so no room word is ever ``<UNK>``; ``text.min_count``,
+default 1, and ``text.max_length``, default 20, are the only ``text`` keys it reads). The difficulty
 thresholds are fitted on the training episodes and written to ``RUN/difficulty.json``; they are
 kept in every checkpoint and evaluation grades every split with them.
 
@@ -42,7 +43,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import numpy as np
 import torch
@@ -50,12 +51,14 @@ import torch.nn.functional as F
 from torch import nn
 
 from langnav.config import Range
-from langnav.config_rules import ROUTE_FIELDS, Needs, unused
+from langnav.config_moves import Moved
+from langnav.config_rules import Needs
 from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.outputs import StepOutput
 from langnav.models.roomnav import RoomNavigator, RoomNavigatorConfig
 from langnav.tasks.base import Task, register_task
+from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.roomnav.agent import NavigatorAgent
 from langnav.tasks.roomnav.difficulty import FILE_NAME as DIFFICULTY_FILE
@@ -70,9 +73,10 @@ from langnav.tasks.roomnav.metrics import episode_metrics, roomnav_metrics
 from langnav.tasks.roomnav.rooms import RoomMap
 from langnav.tasks.roomnav.sil import SILConfig
 from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.text.config import TextConfig
 from langnav.text.vocab import Tokenizer
+from langnav.world.config import WorldConfig, synth_config
 from langnav.world.geometry import VIEW_HEADINGS, wrap_angle
-from langnav.world.houses.synth import SynthConfig
 
 EVAL_BATCH = 256
 """Episodes per greedy evaluation batch."""
@@ -80,15 +84,13 @@ EVAL_BATCH = 256
 
 @dataclass
 class RoomNavTaskConfig:
-    """Action space, step limit and instruction length."""
+    """Action space, step limit and perception (the instruction length is ``text.max_length``)."""
 
     action_space: Literal["panoramic", "low_level"] = "panoramic"
     """``"panoramic"`` (choose a neighbour or STOP) or ``"low_level"`` (turn / look / forward / STOP;
     episodes take about three times as many actions: raise ``max_steps``, see ``configs/roomnav/low_level.yaml``)."""
     max_steps: Annotated[int, Range(ge=1, le=1000)] = 20
     """Actions an agent may take before its episode is truncated."""
-    max_length: Annotated[int, Range(ge=2, le=200)] = 20
-    """Instruction tokens kept (including ``<EOS>``); the paraphrases have at most 10 words."""
     perception: Literal["objects", "full"] = "objects"
     """What a view's feature holds: ``"objects"`` — surfaces, depth and the objects in view, so which
     room the agent sees must be inferred from its contents, as from an image; ``"full"`` — also the
@@ -124,12 +126,20 @@ def _full_model() -> RoomNavigatorConfig:
     return RoomNavigatorConfig(cp_next=True, cp_rs=True, re=True, sg_crd=True, sg_pn=True)
 
 
+def _text() -> TextConfig:
+    # Every word of the training commands is kept (the paraphrases have at most 10 words).
+    return TextConfig(max_length=20, min_count=1)
+
+
 @dataclass
 class RoomNavConfig:
     """Everything ``langnav train roomnav`` reads (the default is the full navigator)."""
 
-    synth: SynthConfig = field(default_factory=SynthConfig)
-    """Procedural houses (their routes are not used: RoomNav samples its own episodes)."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """Procedural houses (no routes: RoomNav samples its own episodes, ``data``)."""
+    text: TextConfig = field(default_factory=_text)
+    """The vocabulary's ``min_count`` (default 1: every training word) and the command length
+    ``max_length`` (default 20 tokens); the other keys are refused."""
     data: RoomNavDataConfig = field(default_factory=RoomNavDataConfig)
     """Episodes per split, target room types, distance range."""
     task: RoomNavTaskConfig = field(default_factory=RoomNavTaskConfig)
@@ -138,6 +148,13 @@ class RoomNavConfig:
     train: TrainConfig = field(default_factory=_default_train)
     sil: SILConfig = field(default_factory=SILConfig)
     """Self-supervised imitation at evaluation (off unless ``steps > 0``)."""
+
+    moved_keys: ClassVar[tuple[Moved, ...]] = (
+        *synth_moves(),
+        Moved("task.max_length", "text.max_length"),
+    )
+    """Where the keys of the older shape went (``synth.*``: houses to ``world``, routes dropped;
+    ``task.max_length``: ``text.max_length``)."""
 
 
 @dataclass
@@ -152,7 +169,8 @@ class BatchResult:
 
 
 OPTION_RULES = (
-    *unused("synth", ROUTE_FIELDS, "RoomNav builds only the houses and samples its own episodes: see data.*"),
+    *procedural_only("RoomNav runs in the procedural houses, whose rooms are labelled"),
+    *no_text("RoomNav builds its vocabulary from its training commands and learns its word embeddings", keep=("min_count", "max_length")),
     Needs("sil.*", "sil.steps", test=lambda steps: steps > 0, wants="is > 0 (self-supervised imitation on)"),
     *(Needs(f"model.{k}", "model.cp_rs", (True,)) for k in ("room_dim", "rs_hidden", "max_rooms")),
     Needs("model.question_hidden", "model.sg_pn", (True,)),
@@ -214,7 +232,7 @@ class RoomNavTask(Task[RoomNavConfig]):
         from langnav.features.procedural import ProceduralFeatures
         from langnav.world.houses.synth import build_houses
 
-        synth = build_houses(self.config.synth)
+        synth = build_houses(synth_config(self.config.world))
         data = build_episodes(synth, self.config.data)
         self.rooms = data.rooms
         world = data.rooms.world
@@ -227,7 +245,8 @@ class RoomNavTask(Task[RoomNavConfig]):
         for k in range(len(world.scans)):
             self.house_types[k, self.rooms.types_in(k)] = True
         train = data.episodes["train"]
-        self.tokenizer = Tokenizer.build([e.instruction for e in train] + list(self.rooms.types), min_count=1)
+        self.tokenizer = Tokenizer.build([e.instruction for e in train] + list(self.rooms.types), min_count=self.config.text.min_count)
+        self.check_room_words()
         self.difficulty = Difficulty.fit(train)
         self.splits = {split: self.episode_set(eps) for split, eps in data.episodes.items()}
         t = self.config.task
@@ -236,9 +255,25 @@ class RoomNavTask(Task[RoomNavConfig]):
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
             self.difficulty.save(Path(run_dir) / DIFFICULTY_FILE)
 
+    def check_room_words(self) -> None:
+        """Every word of every room-type name must be in the vocabulary (the room heads embed the
+        names); a ``text.min_count`` above 1 can drop one seen too rarely in the training commands."""
+        from langnav.config import ConfigError
+        from langnav.config_rules import user_source
+        from langnav.text.tokenizer import tokenize
+
+        missing = sorted({w for t in self.rooms.types for w in tokenize(t) if w not in self.tokenizer.index})
+        if missing:
+            where = user_source(self.config, "text.min_count") or "config"
+            raise ConfigError(
+                f"{where}: 'text.min_count' is {self.config.text.min_count}: the room words {', '.join(map(repr, missing))} are seen fewer "
+                "times in the training commands and room-type names, so they would be <UNK>, but RoomNav's room heads embed every "
+                "room type's name: lower text.min_count (default 1)"
+            )
+
     def episode_set(self, episodes: list[RoomNavEpisode]) -> EpisodeSet:
         """Episodes as token and index arrays."""
-        ids = [self.tokenizer.encode(e.instruction, self.config.task.max_length) for e in episodes]
+        ids = [self.tokenizer.encode(e.instruction, self.config.text.max_length) for e in episodes]
         lengths = np.array([len(s) for s in ids], dtype=np.int64)
         tokens = np.zeros((len(ids), max(1, int(lengths.max(initial=1)))), dtype=np.int64)
         for i, s in enumerate(ids):
@@ -278,7 +313,7 @@ class RoomNavTask(Task[RoomNavConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"synth.priors": Path(self.config.synth.priors)} if self.config.synth.priors else {}
+        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary (hash and tokens), feature size and the difficulty thresholds."""

@@ -86,13 +86,13 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     run = load_run(checkpoint, SpeakerTask, "a speaker")
     cfg = run.task.config
     if connectivity:
-        cfg.data.world, cfg.data.connectivity = "real", str(connectivity)
+        cfg.world.source, cfg.world.connectivity = "real", str(connectivity)
     if r2r_dir:
         cfg.data.r2r_dir = str(r2r_dir)
     task = SpeakerTask(cfg)
     # The run's own inputs that are read here: all but those the arguments replace (and the
     # vocabulary file: the checkpoint carries it).
-    replaced = {k for k in task.input_files() if (connectivity and k == "data.connectivity") or (r2r_dir and k.startswith("data.r2r_dir/"))}
+    replaced = {k for k in task.input_files() if (connectivity and k == "world.connectivity") or (r2r_dir and k.startswith("data.r2r_dir/"))}
     task.check_inputs(run.extra, str(checkpoint), replaced={"text.vocab", *replaced})
     tokenizer = run.tokenizer()
     task.setup(None, splits=["train"], tokenizer=tokenizer)

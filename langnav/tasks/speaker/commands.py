@@ -55,8 +55,8 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.follower is not None:
         run = load_run(args.follower, "r2r", "an R2R follower")  # the follower task, through the registry
         ftask = run.task
-        if ftask.config.data.world != task.config.data.world:
-            raise LangnavError(f"{args.follower}: a follower of the {ftask.config.data.world} world cannot walk {task.config.data.world} routes")
+        if ftask.config.world.source != task.config.world.source:
+            raise LangnavError(f"{args.follower}: a follower of the {ftask.config.world.source} world cannot walk {task.config.world.source} routes")
         ftask.check_inputs(run.extra, str(args.follower), replaced={"text.vocab"})  # the follower's own world, episodes and features (its vocabulary is in the checkpoint)
         ftask.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor one the follower run reads
         ftask.setup(None, splits=splits, tokenizer=run.tokenizer())
@@ -141,9 +141,10 @@ def run_augment(args: argparse.Namespace) -> int:
     if args.connectivity is None or args.r2r_dir is None:  # the speaker run's own world files are read too
         from langnav.tasks.speaker.task import load_speaker
 
-        data = load_speaker(args.speaker)[0].data
-        if data.world == "real":
-            own = world(None if args.connectivity else data.connectivity and Path(data.connectivity), None if args.r2r_dir else data.r2r_dir and Path(data.r2r_dir))
+        cfg = load_speaker(args.speaker)[0]
+        if cfg.world.source == "real":
+            conn, r2r = cfg.world.connectivity, cfg.data.r2r_dir
+            own = world(None if args.connectivity else conn and Path(conn), None if args.r2r_dir else r2r and Path(r2r))
             check_distinct({f"{flag} of the speaker run": files for flag, files in own.items()}, {"--out": args.out})
     t0 = time.perf_counter()
     items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None, progress=True)

@@ -157,7 +157,7 @@ def score_candidates(
     seed: int = 0,
 ) -> ScoredCandidates:
     """Propose K routes for every episode of ``data`` and score them with both models."""
-    padded, lens = pad_batch([speaker_tokenizer.encode(e.instruction, speaker.config.max_words) for e in data.episodes])
+    padded, lens = pad_batch([speaker_tokenizer.encode(e.instruction, speaker.max_words) for e in data.episodes])
     tokens, lengths = np.array(padded, dtype=np.int64), np.array(lens, dtype=np.int64)
     paths: list[list[np.ndarray]] = []
     f_logp, s_logp, prog = [], [], []

@@ -15,19 +15,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.config_moves import Moved
 from langnav.config_rules import Needs, unused
 from langnav.errors import LangnavError
 from langnav.models.speaker import Speaker, SpeakerConfig
 from langnav.tasks.base import Run, Task, load_run, register_task
 from langnav.tasks.kit.episodes import EpisodeSet
-from langnav.tasks.kit.route_config import DATA_RULES, RL_FIELDS, R2RDataConfig, R2RTaskConfig, TextConfig, data_input_files
+from langnav.tasks.kit.config_shape import ROUTE_WORLD_MOVES
+from langnav.tasks.kit.route_config import RL_FIELDS, ROUTE_RULES, R2RDataConfig, R2RTaskConfig, data_input_files
 from langnav.tasks.kit.route_data import RouteFollower, RouteSource
 from langnav.tasks.kit.world_flags import WorldFlags
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
@@ -35,7 +37,9 @@ from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.pragmatic import ScoredCandidates, rerank, score_candidates
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
 from langnav.tasks.stages import StageConfig, TrainConfig
+from langnav.text.config import TextConfig
 from langnav.text.vocab import Tokenizer
+from langnav.world.config import WorldConfig
 
 
 def _default_train() -> TrainConfig:
@@ -52,11 +56,23 @@ def _default_train() -> TrainConfig:
 class SpeakerTaskConfig:
     """Everything ``langnav train speaker`` reads."""
 
+    moved_keys: ClassVar[tuple[Moved, ...]] = (
+        *ROUTE_WORLD_MOVES,
+        # The speaker read model.max_words (default 80) where the follower reads text.max_length; its
+        # own text.max_length was never read, so a saved config's model.max_words replaces it.
+        Moved("model.max_words", "text.max_length", overwrite=True),
+    )
+    """The follower's world moves (``data.world`` → ``world.source``, ``data.synth.houses`` →
+    ``world.houses``...) and the speaker's longest instruction, ``model.max_words`` → ``text.max_length``."""
+
     train: TrainConfig = field(default_factory=_default_train)
     model: SpeakerConfig = field(default_factory=SpeakerConfig)
     task: R2RTaskConfig = field(default_factory=R2RTaskConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
     data: R2RDataConfig = field(default_factory=R2RDataConfig)
     text: TextConfig = field(default_factory=TextConfig)
+    """Vocabulary, word vectors and ``max_length``: the tokens of a target instruction kept in
+    training and the most a generated one has (including ``<EOS>``)."""
 
 
 @dataclass
@@ -79,7 +95,7 @@ class RouteSet:
 
 
 OPTION_RULES = (
-    *DATA_RULES,
+    *ROUTE_RULES,
     *unused("task", RL_FIELDS, "they are the follower's IL + RL rewards; the speaker has no RL stage"),
     Needs("model.grounding", "model.landmark_head", (True,)),
 )
@@ -141,7 +157,7 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
     def _landmark_tables(self) -> None:
         from langnav.world.houses.priors import load_priors
 
-        priors = load_priors(self.config.data.synth.priors)
+        priors = load_priors(self.config.world.priors)
         self.categories, self.colours = list(priors.categories), list(priors.colours)
         self.exclude = self.colours + priors.room_types
         w = self.data.world
@@ -178,7 +194,7 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
             instr_route.append(k)
         route, route_len, step_vp, step_heading = route_features(w, self.data.features, paths, np.array(headings, dtype=np.float64))
         tok = self.tokenizer
-        ids = [tok.encode(e.instruction, self.config.model.max_words) for e in episodes]
+        ids = [tok.encode(e.instruction, self.config.text.max_length) for e in episodes]
         lengths = np.array([len(s) for s in ids], dtype=np.int64)
         tokens = np.zeros((len(ids), int(lengths.max(initial=1))), dtype=np.int64)
         for i, s in enumerate(ids):
@@ -193,11 +209,11 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         classes = len(self.categories) if self.has_landmarks else 0
         words = landmark_words(tok.tokens, self.categories, self.exclude) if classes else None
         return Speaker(self.config.model, len(tok), step_dim(d), view_dim(d), bos_id=tok.bos_id, eos_id=tok.eos_id, embeddings=emb,
-                       freeze_embeddings=freeze, landmark_classes=classes, landmark_words=words)
+                       freeze_embeddings=freeze, landmark_classes=classes, landmark_words=words, max_words=self.config.text.max_length)
 
     def input_files(self) -> dict[str, Path]:
         """World, episode, feature, augmented-data, vocabulary and vector files, as the follower's."""
-        return data_input_files(self.config.data, self.config.text)
+        return data_input_files(self.config.world, self.config.data, self.config.text)
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature store (as the follower's)."""
@@ -303,7 +319,7 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         tok = run.tokenizer()
         head = run.checkpoint["model"].get("landmark_head.weight")  # scoring needs no landmark words
         speaker = run.load_model(Speaker(self.config.model, len(tok), step_dim(dim), view_dim(dim), bos_id=tok.bos_id, eos_id=tok.eos_id,
-                                         landmark_classes=0 if head is None else int(head.shape[0])))
+                                         landmark_classes=0 if head is None else int(head.shape[0]), max_words=self.config.text.max_length))
         return score_candidates(follower_task, follower, speaker, tok, data, k=k, seed=seed)
 
     @staticmethod

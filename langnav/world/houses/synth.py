@@ -43,17 +43,38 @@ MAX_HOPS = 100
 
 
 @dataclass
-class SynthConfig:
-    """Size and seed of the procedural benchmark."""
+class HouseConfig:
+    """Size, seed and split of the procedural houses (the ``world:`` keys of a task,
+    :class:`~langnav.world.config.WorldConfig`)."""
 
     houses: Annotated[int, Range(ge=3, le=MAX_HOUSES)] = 60
     """Houses in all; divided into train / val_unseen / test by ``unseen_fraction`` and ``test_fraction``."""
     seed: Seed = 0
-    """Seed of everything (house k uses seed ``seed * 100003 + k``)."""
+    """Seed of the houses (house k uses seed ``seed * 100003 + k``) and of their routes."""
     unseen_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as val_unseen."""
     test_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as test."""
+    priors: str | None = None
+    """Path of the priors YAML the houses are drawn from (None: the shipped table)."""
+
+    def split_sizes(self) -> tuple[int, int, int]:
+        """Houses in (train, val_unseen, test): each held-out split gets at least one."""
+        n_unseen = max(1, int(round(self.houses * self.unseen_fraction)))
+        n_test = max(1, int(round(self.houses * self.test_fraction)))
+        return self.houses - n_unseen - n_test, n_unseen, n_test
+
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """Training needs a house."""
+        if self.split_sizes()[0] < 1:
+            yield "houses", f"must leave a training house after unseen_fraction {self.unseen_fraction:g} and test_fraction {self.test_fraction:g}"
+
+
+@dataclass
+class RouteConfig:
+    """The route rules of the procedural benchmark (the ``data:`` keys of the tasks whose episodes
+    are its routes); the defaults are R2R's."""
+
     train_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 2000
     """Routes in train (spread evenly over the training houses)."""
     val_routes: Annotated[int, Range(ge=1, le=MAX_ROUTES)] = 300
@@ -66,21 +87,21 @@ class SynthConfig:
     """Most edges of a route."""
     min_distance_m: NonNegFloat = 6.0
     """Shortest route length in metres (R2R routes average about 10 m)."""
-    priors: str | None = None
-    """Path of a priors YAML (None: the shipped table)."""
 
-    def split_sizes(self) -> tuple[int, int, int]:
-        """Houses in (train, val_unseen, test): each held-out split gets at least one."""
-        n_unseen = max(1, int(round(self.houses * self.unseen_fraction)))
-        n_test = max(1, int(round(self.houses * self.test_fraction)))
-        return self.houses - n_unseen - n_test, n_unseen, n_test
+    def invalid_fields(self) -> Iterator[tuple[str, str]]:
+        """Routes need a length range."""
+        if self.max_hops < self.min_hops:
+            yield "max_hops", f"must be >= min_hops ({self.min_hops})"
+
+
+@dataclass
+class SynthConfig(HouseConfig, RouteConfig):
+    """Everything the procedural benchmark is a function of: its houses and its routes."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """Routes need a length range; training needs a house."""
-        if self.max_hops < self.min_hops:
-            yield "max_hops", f"must be >= min_hops ({self.min_hops})"
-        if self.split_sizes()[0] < 1:
-            yield "houses", f"must leave a training house after unseen_fraction {self.unseen_fraction:g} and test_fraction {self.test_fraction:g}"
+        yield from RouteConfig.invalid_fields(self)
+        yield from HouseConfig.invalid_fields(self)
 
 
 @dataclass
@@ -195,7 +216,7 @@ def _sample_route(house: House, config: SynthConfig, rng: np.random.Generator, u
     if len(starts) == 0:
         raise LangnavError(
             f"house {house.name} has no route of {config.min_hops}-{config.max_hops} edges and at least "
-            f"{config.min_distance_m:g} m; relax the synth config's min_hops / max_hops / min_distance_m"
+            f"{config.min_distance_m:g} m; relax the route rules (a task's data.min_hops / data.max_hops / data.min_distance_m)"
         )
     for _ in range(100):
         k = int(rng.integers(len(starts)))

@@ -27,9 +27,7 @@ def task() -> ObjectNavTask:
 
 
 def _house(task: ObjectNavTask, name: str):
-    from langnav.world.houses.synth import build_houses
-
-    return {h.name: h for h in build_houses(task.config.synth).houses}[name]
+    return {h.name: h for h in task.build_houses().houses}[name]
 
 
 def test_a_layout_inserts_new_categories_beside_free_viewpoints(task):

@@ -73,13 +73,11 @@ def graph_tasks(hzg_path):
 @pytest.fixture(scope="module")
 def train_house(task):
     """(house, its view boxes, its global viewpoint rows) of the first training house."""
-    from langnav.world.houses.synth import build_houses
-
     name = task.data.split_houses["train"][0]
-    house = {h.name: h for h in build_houses(task.config.synth).houses}[name]
+    house = {h.name: h for h in task.build_houses().houses}[name]
     s = task.world.scan_index(name)
     lo = int(task.world.offsets[s])
-    return house, view_boxes(house, load_priors(task.config.synth.priors)), slice(lo, lo + house.scan.num_viewpoints)
+    return house, view_boxes(house, load_priors(task.config.world.priors)), slice(lo, lo + house.scan.num_viewpoints)
 
 
 def _union(house, boxes, categories, vp: int, view: int, cat: int) -> np.ndarray | None:

@@ -103,9 +103,7 @@ def test_labels_match_the_house_annotations(task: VerifierTask) -> None:
     (read from view_boxes directly), and every negative is a failed episode's final viewpoint."""
     at = task.agent_task
     radius = at.config.data.success_distance_m
-    from langnav.world.houses.synth import build_houses
-
-    houses = {h.name: h for h in build_houses(at.config.synth).houses}
+    houses = {h.name: h for h in at.build_houses().houses}
     boxes = {}
     for split, ex in task.splits.items():
         assert len(ex) and set(np.unique(ex.label)) == {0, 1}
@@ -145,10 +143,9 @@ def test_successful_stop_positives(task: VerifierTask) -> None:
     from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
     from langnav.tasks.objectnav.verifier.data import ExampleBuilder
     from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
-    from langnav.world.houses.synth import build_houses
 
     at = task.agent_task
-    houses = build_houses(at.config.synth).houses
+    houses = at.build_houses().houses
     builder = ExampleBuilder(at, TaskSemantics(at, houses), FailureAnalysis(at, houses=houses), depth_readings=True)
     from langnav.tasks.objectnav.verifier.data import Rolled
 

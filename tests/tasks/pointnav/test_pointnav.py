@@ -77,7 +77,7 @@ def test_tiny_ppo_run_through_the_cli(tmp_path: Path):
 def test_trained_policy_beats_the_untrained_one(tmp_path: Path):
     """A few thousand PPO steps already lift unseen-house SR well above the initial policy's."""
     cfg = PointNavConfig()
-    cfg.synth.houses, cfg.synth.val_routes = 12, 60
+    cfg.world.houses, cfg.data.val_routes = 12, 60
     task = PointNavTask(cfg)
     task.setup(None)
     import torch
@@ -86,7 +86,7 @@ def test_trained_policy_beats_the_untrained_one(tmp_path: Path):
     before = task.evaluate(task.build_model(), "val_unseen")["SR"]
     run = tmp_path / "run"
     stages = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 40000}]"
-    assert main(["train", "pointnav", "--out", str(run), "--set", "synth.houses=12", "--set", "synth.val_routes=60", "--set", stages, "--set", "train.eval_every=20"]) == 0
+    assert main(["train", "pointnav", "--out", str(run), "--set", "world.houses=12", "--set", "data.val_routes=60", "--set", stages, "--set", "train.eval_every=20"]) == 0
     after = json.loads((run / "metrics" / "val_unseen.json").read_text())["SR"]
     assert after > before + 0.2, (before, after)
 

@@ -25,10 +25,11 @@ from langnav.world.houses.house import inside_room
 from langnav.world.geometry import NUM_HEADINGS
 from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.priors import load_priors
+from langnav.world.config import synth_config
 from langnav.world.houses.synth import SynthConfig, build_houses
 
 CATEGORIES = tuple(load_priors().categories)
-HOUSES = ["--set", "synth.houses=6", "--set", "synth.seed=0"]
+HOUSES = ["--set", "world.houses=6", "--set", "world.seed=0"]
 TRAIN = [*HOUSES, "--set", "train.stages=[{name: prior, iterations: 300}]", "--set", "train.eval_every=100", "--set", "train.checkpoint_every=100"]
 METRIC_KEYS = {"n", "accuracy", "balanced_accuracy", *(f"accuracy_{r.replace(' ', '_')}" for r in PRIOR_ROOMS)}
 
@@ -246,7 +247,7 @@ def task() -> PriorTask:
 
 
 def test_setup_splits_by_house(task) -> None:
-    synth = build_houses(task.config.synth)
+    synth = build_houses(synth_config(task.config.world))
     assert set(task.splits) == {"train", "val", "test"}
     assert set(task.splits["train"].source) <= set(synth.split_houses["train"])
     assert set(task.splits["val"].source) <= set(synth.split_houses["val_unseen"])

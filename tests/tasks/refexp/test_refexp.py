@@ -539,7 +539,7 @@ def test_glove_init_copies_vectors_of_known_words(monkeypatch) -> None:
         return loaded[0]
 
     monkeypatch.setattr(embeddings, "glove_package_vectors", once)
-    task = tiny_task(**{"model.glove": True, "scenes.scenes_per_house": 5})
+    task = tiny_task(**{"text.embeddings": "glove", "scenes.scenes_per_house": 5})
     model = task.build_model()
     assert loaded, "GloVe vectors were not loaded"
     kv = loaded[0]

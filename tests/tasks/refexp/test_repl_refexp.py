@@ -26,7 +26,7 @@ from tests.helpers.repl_recorder import Recorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 TINY = [
-    "--set", "synth.houses=4", "--set", "scenes.scenes_per_house=12",
+    "--set", "world.houses=4", "--set", "scenes.scenes_per_house=12",
     "--set", "train.stages=[{name: listener, iterations: 20}]", "--set", "train.eval_every=10",
     "--set", "train.checkpoint_every=10", "--set", "train.batch_size=16",
     "--set", "model.word_dim=8", "--set", "model.lstm_dim=16", "--set", "model.joint_dim=16",
@@ -164,7 +164,7 @@ def test_unknown_words_are_named_and_only_unknown_words_still_get_an_answer(sess
 def test_empty_and_too_long_expressions(checkpoint: Path, session: RefexpSession):
     _, replies = drive(checkpoint, ["", "   ", ":quit"])
     assert replies[:2] == ["", ""]  # nothing printed: the prompt returns
-    limit = session.config.max_length
+    limit = session.config.text.max_length
     with pytest.raises(LangnavError, match=rf"^expression of {limit} tokens: the listener reads at most {limit - 1}; shorten it$"):
         session.handle(" ".join(["mug"] * limit))
 

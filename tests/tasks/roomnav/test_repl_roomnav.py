@@ -25,7 +25,7 @@ from tests.helpers.repl_recorder import Recorder
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 HEADS = ["--set", "model.cp_next=true", "--set", "model.cp_rs=true", "--set", "model.re=true", "--set", "model.sg_crd=true", "--set", "model.sg_pn=true"]
 TINY = [
-    "--set", "synth.houses=4", "--set", "synth.seed=2",
+    "--set", "world.houses=4", "--set", "world.seed=2",
     "--set", "data.train_episodes=24", "--set", "data.val_episodes=4",
     "--set", "train.batch_size=8", "--set", "train.threads=1",
     "--set", "train.stages=[{name: teacher, iterations: 4, feedback: teacher}]",
@@ -162,7 +162,7 @@ def test_where_help_map_and_pose_commands(checkpoint: Path, session: RoomNavSess
 
 def test_a_too_long_command_is_refused(session: RoomNavSession):
     session.reset()
-    limit = session.task.config.task.max_length
+    limit = session.task.config.text.max_length
     with pytest.raises(LangnavError, match=rf"the navigator reads at most {limit - 1}; shorten it"):
         session.handle(f"go to the {house_types(session)[0]} " + "now " * limit)
     assert session.viewpoint == session.start

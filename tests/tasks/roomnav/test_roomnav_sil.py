@@ -23,7 +23,7 @@ HEADS = ("cp_next", "cp_rs", "re", "sg_crd", "sg_pn")
 METRIC_KEYS = ["n", "SR", "SR_stop", "SPL", "nonstop_SPL", "steps", "SR_easy", "SR_medium", "SR_hard", "sil_steps"]
 
 RUN_CONFIG = """
-synth: {houses: 6, seed: 2}
+world: {houses: 6, seed: 2}
 data: {train_episodes: 40, val_episodes: 12}
 train:
   batch_size: 16

@@ -20,7 +20,7 @@ from langnav.tasks.roomnav import SUMMARY_KEYS, Difficulty
 from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
 
 TINY = [
-    "--set", "synth.houses=6", "--set", "synth.seed=2",
+    "--set", "world.houses=6", "--set", "world.seed=2",
     "--set", "data.train_episodes=60", "--set", "data.val_episodes=16",
     "--set", "train.batch_size=16", "--set", "train.threads=1",
     "--set", "train.stages=[{name: teacher, iterations: 30, feedback: teacher}, {name: mix, iterations: 10, feedback: mix}]",
@@ -82,7 +82,7 @@ def test_tiny_low_level_run_through_the_cli(tmp_path: Path):
 @pytest.fixture(scope="module")
 def task() -> RoomNavTask:
     cfg = RoomNavConfig()
-    cfg.synth.houses, cfg.synth.seed = 6, 2
+    cfg.world.houses, cfg.world.seed = 6, 2
     cfg.data.train_episodes, cfg.data.val_episodes = 60, 16
     t = RoomNavTask(cfg)
     t.setup(None)

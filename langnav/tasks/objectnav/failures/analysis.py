@@ -42,7 +42,7 @@ class FailureAnalysis:
     Args:
         task: a set-up :class:`~langnav.tasks.objectnav.search.task.ObjectNavTask`.
         config: the thresholds (default :class:`FailureConfig`).
-        houses: the task's houses (default: rebuilt from its ``synth`` config, as ``task.setup`` built them).
+        houses: the task's houses (default: rebuilt from its ``world`` config, as ``task.setup`` built them).
     """
 
     def __init__(self, task: ObjectNavTask, config: FailureConfig | None = None, houses: Sequence[House] | None = None) -> None:
@@ -51,9 +51,7 @@ class FailureAnalysis:
         self.task = task
         self.config = validate(config or FailureConfig())
         if houses is None:
-            from langnav.world.houses.synth import build_houses
-
-            houses = build_houses(task.config.synth).houses
+            houses = task.build_houses().houses
         self.houses = {h.name: h for h in houses}
         self._truth: dict[int, HouseTruth] = {}
 
@@ -71,7 +69,7 @@ class FailureAnalysis:
         house = self.houses.get(name)
         if house is None or not np.array_equal(house.scan.viewpoints, task.world.scans[scan].viewpoints):
             raise LangnavError(f"house {name}: the house generator builds another house than the task's; use the langnav the checkpoint was made with")
-        priors = load_priors(task.config.synth.priors)
+        priors = load_priors(task.config.world.priors)
         store = ProceduralFeatures([house], priors)
         keep = [list(priors.categories).index(c) for c in task.categories]
         in_view = true_detections(store.raw(name), priors)[..., keep] > 0

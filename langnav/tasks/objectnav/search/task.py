@@ -49,19 +49,21 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 import torch
 from torch import nn
 
 from langnav.config import EpisodeSteps, Probability
-from langnav.config_rules import ROUTE_FIELDS, Derived, Needs, unused
+from langnav.config_moves import Moved
+from langnav.config_rules import Derived, Needs
 from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
 from langnav.tasks.base import INPUT_FILES, Rollout, Task, register_task
+from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.objectnav.search.coverage import Coverage, visibility
 from langnav.tasks.objectnav.search.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
@@ -70,8 +72,10 @@ from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.metrics import objectnav_metrics
 from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig
 from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.text.config import TextConfig
+from langnav.world.config import WorldConfig, synth_config
 from langnav.world.houses.perception import MAX_DEPTH_M
-from langnav.world.houses.synth import SynthConfig
+from langnav.world.houses.synth import SynthData
 
 GEOMETRY_DIM = 15
 """Per-view geometry values (surfaces, door gaps, depth histogram, mean and minimum depth)."""
@@ -144,7 +148,11 @@ def _default_train() -> TrainConfig:
 class ObjectNavConfig:
     """Everything ``langnav train objectnav`` reads."""
 
-    synth: SynthConfig = field(default_factory=lambda: SynthConfig(train_routes=1, val_routes=1, instructions_per_route=1))
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """The procedural houses (their number, seed, split shares and prior table); the keys of a
+    real world are refused."""
+    text: TextConfig = field(default_factory=TextConfig)
+    """Not read: goals are category names, embedded with the shipped GloVe vectors (every key refused)."""
     data: ObjectNavDataConfig = field(default_factory=ObjectNavDataConfig)
     task: ObjectNavTaskConfig = field(default_factory=ObjectNavTaskConfig)
     thda: THDAConfig = field(default_factory=THDAConfig)
@@ -152,6 +160,10 @@ class ObjectNavConfig:
     """One LSTM layer of 128 (the reference: 2 × 512; 128 trains twice as fast as 256 on a CPU
     core and learns as well here); ``graph`` adds a scene-graph encoder (:mod:`langnav.models.scene_graph`)."""
     train: TrainConfig = field(default_factory=_default_train)
+
+    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves()
+    """The older ``synth:`` group: its house keys are ``world.*``; its route keys were never read
+    (the task builds only the houses and samples its own episodes) and are dropped."""
 
 
 GRAPHS = ("gcn", "rtnet")
@@ -163,7 +175,8 @@ def _thda_stage(stages: list[StageConfig]) -> bool:
 
 OPTION_RULES = (
     Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),
-    *unused("synth", ROUTE_FIELDS, "object search builds only the houses and samples its own episodes: see data.*"),
+    *procedural_only("object search runs on the procedural houses, perceived by its detector"),
+    *no_text("object search reads no language: goals are category names embedded with the shipped GloVe vectors"),
     Needs("task.detector_settings.*", "task.detector", ("noisy",), keep=("seed",)),  # the seed also draws the scene-graph nodes
     Needs("task.reward", "task.rewards", test=lambda weights: not weights, wants="is empty (given weights replace the recipe)"),
     Needs("thda.*", "train.stages", test=_thda_stage, wants="has a stage with data 'thda' (--thda)"),
@@ -195,11 +208,10 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         """Houses, episodes, success table, per-view geometry and detections, visibility tables."""
         from langnav.features.procedural import ProceduralFeatures
         from langnav.world.houses.priors import load_priors
-        from langnav.world.houses.synth import build_houses
 
         cfg = self.config
-        priors = load_priors(cfg.synth.priors)
-        synth = build_houses(cfg.synth)
+        priors = load_priors(cfg.world.priors)
+        synth = self.build_houses()
         self.data = build_episodes(synth, cfg.data)
         self.world = world = synth.world
         self.categories = self.data.categories
@@ -258,6 +270,14 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         if cfg.model.graph != "none" and "thda" in self.splits:
             raise LangnavError(f"model.graph {cfg.model.graph!r} with THDA: inserted objects have no detection nodes; train the scene-graph policy without --thda")
         self.env_config = EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps, panorama=False)
+
+    def build_houses(self) -> SynthData:
+        """The procedural houses of ``world`` and their split, generated as :meth:`setup` built them
+        (the generator is deterministic: the failure analysis, the verifier and the REPL rebuild
+        them rather than keep them in the task)."""
+        from langnav.world.houses.synth import build_houses
+
+        return build_houses(synth_config(self.config.world))
 
     def _scene_nodes(self, houses, store, used: set[str]) -> None:
         """The room type of every viewpoint (−1 outside the houses used); the detection nodes
@@ -339,7 +359,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
     def input_files(self) -> dict[str, Path]:
         """The prior table and a scene-graph policy's HZG file."""
         cfg = self.config
-        files = {"synth.priors": Path(cfg.synth.priors)} if cfg.synth.priors else {}
+        files = {"world.priors": Path(cfg.world.priors)} if cfg.world.priors else {}
         if cfg.model.graph != "none" and cfg.model.hzg:
             files["model.hzg"] = Path(cfg.model.hzg)
         return files

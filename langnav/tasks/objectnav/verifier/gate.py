@@ -94,9 +94,7 @@ class VerifierGate:
         if list(verifier.categories) != list(task.categories):
             raise LangnavError(f"{verifier.path}: a verifier of other goal categories ({len(verifier.categories)}: {', '.join(verifier.categories[:3])}, …) than the agent's ({len(task.categories)}: {', '.join(task.categories[:3])}, …); train it with this agent's checkpoint (langnav train verifier --agent)")
         if houses is None:
-            from langnav.world.houses.synth import build_houses
-
-            houses = build_houses(task.config.synth).houses
+            houses = task.build_houses().houses
         if not 0.0 < threshold < 1.0:
             raise LangnavError(f"--gate-threshold must lie strictly between 0 and 1, got {threshold:g}")
         self.task, self.verifier, self.action, self.patience, self.threshold = task, verifier, action, patience, threshold
@@ -157,7 +155,6 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
     from langnav.tasks.objectnav.failures.cli import check_report_paths, eval_output_settings
     from langnav.tasks.objectnav.failures.report import FailureReport, summary_line
-    from langnav.world.houses.synth import build_houses
 
     if not args.checkpoint or getattr(args, "agent", None):
         raise LangnavError("--verifier gates a checkpoint's greedy policy: give --checkpoint CKPT (not --agent)")
@@ -171,7 +168,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     settings = eval_output_settings(args)
     verifier = load_verifier(args.verifier)  # before the agent: a wrong file fails fast
     task, model = cls.from_checkpoint(args.checkpoint)
-    houses = build_houses(task.config.synth).houses
+    houses = task.build_houses().houses
     VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=0, houses=houses)  # checks the settings and categories before any rollout
     analysis = FailureAnalysis(task, settings, houses=houses)
     report = FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None

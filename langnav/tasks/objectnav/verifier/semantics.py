@@ -193,7 +193,7 @@ class TaskSemantics:
     Args:
         task: a set-up :class:`~langnav.tasks.objectnav.search.task.ObjectNavTask` (its categories, world
             and detector outputs ``task.detections``).
-        houses: the task's houses (``build_houses(task.config.synth).houses``).
+        houses: the task's houses (``task.build_houses().houses``).
         config: the probability model.
         ground_truth: one-hot regions of the true instances instead of the task's detector (which
             is ground truth anyway when ``task.config.task.detector`` is ``gt``).
@@ -208,7 +208,7 @@ class TaskSemantics:
         self.config = validate(config or SemanticsConfig())
         self.ground_truth = ground_truth or task.config.task.detector == "gt"
         self.houses = {h.name: h for h in houses}
-        self.priors = load_priors(task.config.synth.priors)
+        self.priors = load_priors(task.config.world.priors)
         names = list(self.priors.categories)
         self.keep = [names.index(c) for c in task.categories]
         settings = task.config.task.detector_settings

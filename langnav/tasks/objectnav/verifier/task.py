@@ -54,9 +54,12 @@ from langnav.config_rules import Needs
 from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, register_task
+from langnav.tasks.kit.config_shape import no_text, no_world
 from langnav.tasks.objectnav.verifier.data import SPLITS, VerifierDataConfig, VerifierExamples, build_verifier_data, cached_verifier_data
 from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS, SemanticsConfig
 from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
+from langnav.text.config import TextConfig
+from langnav.world.config import WorldConfig
 
 SGE_C = 0.1
 """Inverse L2 strength of the SGE logistic regressions (the reference's)."""
@@ -80,6 +83,10 @@ def _default_train() -> TrainConfig:
 class VerifierConfig:
     """Everything ``langnav train verifier`` reads."""
 
+    world: WorldConfig = field(default_factory=WorldConfig)
+    """Not read: the houses are those of the agent's run (``data.agent``; every key refused)."""
+    text: TextConfig = field(default_factory=TextConfig)
+    """Not read: the verifier reads no language (every key refused)."""
     data: VerifierDataConfig = field(default_factory=VerifierDataConfig)
     semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
     model: VerifierModelConfig = field(default_factory=VerifierModelConfig)
@@ -117,6 +124,8 @@ OPTION_RULES = (
     Needs("model.target_dim", "model.head", ("concat",)),
     Needs("model.channel_dim", "model.inputs", ("goal_view", "view"), wants="reads the whole view ('goal_view' or 'view')"),
     Needs("data.positives_per_negative", "data.positives", ("matched",)),
+    *no_world("the verifier's houses are those of its agent's run, data.agent"),
+    *no_text("the verifier reads no language: its examples are detector outputs and view geometry"),
 )
 """Settings the verifier does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
@@ -153,11 +162,10 @@ class VerifierTask(Task[VerifierConfig]):
         """Roll the agent, build the examples of every split, report the class balance."""
         from langnav.tasks.objectnav.failures.analysis import FailureAnalysis
         from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
-        from langnav.world.houses.synth import build_houses
 
         cfg = self.config
         self.agent_task, self.agent = agent_task, agent = load_agent(cfg.data.agent)
-        houses = build_houses(agent_task.config.synth).houses
+        houses = agent_task.build_houses().houses  # the agent's run's world
         semantics = TaskSemantics(agent_task, houses, cfg.semantics, ground_truth=cfg.data.semantics == "gt")
         analysis = FailureAnalysis(agent_task, houses=houses)
         self.splits, self.stats = cached_verifier_data(lambda: build_verifier_data(agent_task, agent, cfg.data, semantics, analysis), cfg.data.agent, cfg.data, cfg.semantics)
