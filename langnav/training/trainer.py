@@ -50,7 +50,8 @@ from langnav.checkpoints import save_checkpoint
 from langnav.config import to_dict
 from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
-from langnav.tasks.base import INPUT_FILES, Task, load_checkpoint
+from langnav.tasks.base import Task, load_checkpoint
+from langnav.tasks.hooks import INPUT_FILES
 from langnav.training.callbacks import DEFAULT_CALLBACKS, Callback, Step
 from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
 from langnav.training.state import TrainState

@@ -4,14 +4,19 @@
 * ``random``: walks a random number of moves (``random_min_steps``..``random_max_steps``) to
   uniformly chosen neighbours, avoiding the viewpoint it just left when it can, then stops.
 * ``shortest``: the oracle, follows the shortest path to the goal and stops on it.
+
+Each runs through the shared episodic runner (:func:`langnav.tasks.runner.run_episodes`).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from langnav.env import IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
+from langnav.models.outputs import StepOutput
+from langnav.tasks import runner
 from langnav.tasks.kit.route_config import R2RTaskConfig
 from langnav.tasks.kit.episodes import R2REpisode
 from langnav.tasks.kit.results import Trajectory
@@ -44,23 +49,39 @@ def run_baseline(
         chunk = episodes[lo : lo + batch_size]
         starts = np.array([world.global_index(e.scan, e.path[0]) for e in chunk])
         goals = np.array([world.global_index(e.scan, e.path[-1]) for e in chunk])
-        obs = env.reset(starts, np.array([e.heading for e in chunk]))
-        budget = rng.integers(config.random_min_steps, config.random_max_steps + 1, size=len(chunk))
-        previous = np.full(len(chunk), -1)
-        while not env.done.all():
-            if name == "stop":
-                act = np.where(env.done, IGNORE, STOP)
-            elif name == "shortest":
-                act = env.shortest_path_actions(goals)
-            else:
-                act = _random_actions(obs, previous, rng)
-                act = np.where(env.steps >= budget, STOP, act)
-                act = np.where(env.done, IGNORE, act)
-            previous = obs["viewpoint"].copy()
-            obs, _, _ = env.step(act)
+        headings = np.array([e.heading for e in chunk])
+        if name == "stop":
+            runner.run_episodes(env, None, lambda _out, env: np.full(env.batch_size, STOP), starts, headings)
+        elif name == "shortest":
+            runner.run_episodes(env, None, runner.Teacher(goals), starts, headings)
+        else:
+            budget = rng.integers(config.random_min_steps, config.random_max_steps + 1, size=len(chunk))
+            runner.run_episodes(env, RandomWalk(budget, rng), runner.argmax, starts, headings)
         for e, traj in zip(chunk, env.trajectories()):
             out[e.instr_id] = traj
     return out
+
+
+class RandomWalk:
+    """The random baseline as a runner agent (:class:`~langnav.tasks.runner.Agent`): agent i moves
+    to a random neighbour (:func:`_random_actions`) until it has made ``budget[i]`` moves, then
+    stops; its decision is a one-hot over the actions, so :func:`~langnav.tasks.runner.argmax`
+    takes it."""
+
+    def __init__(self, budget: np.ndarray, rng: np.random.Generator) -> None:
+        self.budget, self.rng = budget, rng
+        self.moves = np.zeros(len(budget), dtype=np.int64)
+        self.previous = np.full(len(budget), -1)
+
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:  # noqa: D102 (runner.Agent)
+        act = np.where(self.moves >= self.budget, STOP, _random_actions(obs, self.previous, self.rng))
+        self.previous = obs["viewpoint"].copy()
+        logits = np.zeros((len(act), obs["cand_mask"].shape[1] + 1), dtype=np.float32)
+        logits[np.arange(len(act)), act] = 1.0
+        return StepOutput(torch.from_numpy(logits), None)
+
+    def advance(self, out: StepOutput, actions: np.ndarray) -> None:  # noqa: D102 (runner.Agent)
+        self.moves += actions != IGNORE
 
 
 def _random_actions(obs: dict[str, np.ndarray], previous: np.ndarray, rng: np.random.Generator) -> np.ndarray:

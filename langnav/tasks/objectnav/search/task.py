@@ -62,7 +62,8 @@ from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
-from langnav.tasks.base import INPUT_FILES, Rollout, Task, register_task
+from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.hooks import INPUT_FILES
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.objectnav.search.coverage import Coverage, visibility
