@@ -15,10 +15,15 @@ teacher actions in ``target`` for an imitation loss):
 :class:`Mix`                per agent and step the teacher with probability p, else a sample
 :func:`greedy_and_samples`  in each group of k agents the first takes the argmax, the others sample
 :func:`follow`              the next viewpoint of given routes, STOP at their end
+:func:`decided`             the actions a :class:`Decider` agent picked itself
 ==========================  =======================================================================
 
-Used by follower training and evaluation, pragmatic proposals, the REPL (an episode with no goal)
-and the speaker's route features. On-policy tasks with auto-reset (continuous rollouts for PPO)
+A :class:`Decider` is an agent that picks its actions from the observation itself (a rule, or a
+policy run outside the runner): the R2R random-walk baseline and object search's choosers run so.
+
+Used by follower training and evaluation, the R2R baselines, pragmatic proposals, the REPL (an
+episode with no goal), the speaker's route features and object search's evaluation, baselines and
+verifier-gated episodes. On-policy tasks with auto-reset (continuous rollouts for PPO)
 collect with their own loop, since their episodes do not end together.
 """
 
@@ -70,6 +75,30 @@ def run_episodes(
             agent.advance(out, act)
         obs, _, _ = env.step(act)
     return env
+
+
+class Decider:
+    """Base of agents that pick their actions themselves from the observation — a rule (the R2R
+    random walk) or a policy run outside the runner (object search's choosers) — so they run
+    through :func:`run_episodes` like a model: :meth:`decide` returns the actions, the chooser
+    :func:`decided` takes them, and :meth:`advance` sees what was taken (IGNORE for ended agents)."""
+
+    def decide(self, obs: dict[str, np.ndarray], active: np.ndarray | None) -> np.ndarray:
+        """The actions of every agent (those of ended agents are ignored)."""
+        raise NotImplementedError
+
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:
+        """The decision as a :class:`StepOutput` carrying the actions (``extras["actions"]``)."""
+        actions = np.asarray(self.decide(obs, active), dtype=np.int64)
+        return StepOutput(torch.empty(0), None, extras={"actions": torch.from_numpy(actions)})
+
+    def advance(self, out: StepOutput, actions: np.ndarray) -> None:
+        """The actions taken (by default nothing to update)."""
+
+
+def decided(out: StepOutput, env: BatchNavEnv) -> np.ndarray:
+    """The chooser of a :class:`Decider`: the actions it decided."""
+    return out.extras["actions"].numpy()
 
 
 # ----- choosers ------------------------------------------------------------------------------------

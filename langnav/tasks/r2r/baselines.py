@@ -11,7 +11,6 @@ Each runs through the shared episodic runner (:func:`langnav.tasks.runner.run_ep
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from langnav.env import IGNORE, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
@@ -56,31 +55,27 @@ def run_baseline(
             runner.run_episodes(env, None, runner.Teacher(goals), starts, headings)
         else:
             budget = rng.integers(config.random_min_steps, config.random_max_steps + 1, size=len(chunk))
-            runner.run_episodes(env, RandomWalk(budget, rng), runner.argmax, starts, headings)
+            runner.run_episodes(env, RandomWalk(budget, rng), runner.decided, starts, headings)
         for e, traj in zip(chunk, env.trajectories()):
             out[e.instr_id] = traj
     return out
 
 
-class RandomWalk:
-    """The random baseline as a runner agent (:class:`~langnav.tasks.runner.Agent`): agent i moves
-    to a random neighbour (:func:`_random_actions`) until it has made ``budget[i]`` moves, then
-    stops; its decision is a one-hot over the actions, so :func:`~langnav.tasks.runner.argmax`
-    takes it."""
+class RandomWalk(runner.Decider):
+    """The random baseline as a runner agent: agent i moves to a random neighbour
+    (:func:`_random_actions`) until it has made ``budget[i]`` moves, then stops."""
 
     def __init__(self, budget: np.ndarray, rng: np.random.Generator) -> None:
         self.budget, self.rng = budget, rng
         self.moves = np.zeros(len(budget), dtype=np.int64)
         self.previous = np.full(len(budget), -1)
 
-    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None) -> StepOutput:  # noqa: D102 (runner.Agent)
+    def decide(self, obs: dict[str, np.ndarray], active: np.ndarray | None) -> np.ndarray:  # noqa: D102 (runner.Decider)
         act = np.where(self.moves >= self.budget, STOP, _random_actions(obs, self.previous, self.rng))
         self.previous = obs["viewpoint"].copy()
-        logits = np.zeros((len(act), obs["cand_mask"].shape[1] + 1), dtype=np.float32)
-        logits[np.arange(len(act)), act] = 1.0
-        return StepOutput(torch.from_numpy(logits), None)
+        return act
 
-    def advance(self, out: StepOutput, actions: np.ndarray) -> None:  # noqa: D102 (runner.Agent)
+    def advance(self, out: StepOutput, actions: np.ndarray) -> None:  # noqa: D102 (runner.Decider)
         self.moves += actions != IGNORE
 
 

@@ -58,11 +58,12 @@ from torch import nn
 from langnav.config import EpisodeSteps, Probability
 from langnav.config_moves import Moved
 from langnav.config_rules import Derived, Needs
-from langnav.env import CANDIDATE_DIM, IGNORE, STOP, BatchNavEnv, EnvConfig
+from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
 from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.runner import Decider, decided, run_episodes
 from langnav.tasks.hooks import INPUT_FILES
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import StepMeasures, rewards
@@ -622,18 +623,13 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         """Run episodes (start viewpoints, goal slots, headings) to the end with
         ``choose(obs, live, env) -> actions`` (``live``: :meth:`episode_state`); the env and who
         STOPped."""
-        n = len(starts)
         env = BatchNavEnv(self.world, None, self.env_config)
-        live = self.episode_state(n)
+        live = self.episode_state(len(starts))
         live["starts"], live["goals"], live["start_heading"] = starts, goals, headings
-        obs = env.reset(starts, headings)
-        stopped = np.zeros(n, dtype=bool)
-        while not env.done.all():
-            a = choose(obs, live, env)
-            obs, stop_now, _ = env.step(np.where(env.done, IGNORE, a))
-            stopped |= stop_now
-            live["seen"] |= self.goal_shares(env.viewpoint, goals).max(1) > self.config.task.seen_share
-        return env, stopped
+        agent = _Searcher(choose, live, env, lambda vp: self.goal_shares(vp, goals).max(1) > self.config.task.seen_share)
+        run_episodes(env, agent, decided, starts, headings)
+        agent.look()  # what the last step showed
+        return env, agent.stopped
 
     def rollout_split(self, split: str, choose: Callable[[dict[str, np.ndarray], dict[str, Any], BatchNavEnv], np.ndarray]) -> tuple[BatchNavEnv, np.ndarray]:
         """:meth:`rollout` of a split's episodes."""
@@ -744,3 +740,30 @@ def thda_stages(stages: list[StageConfig]) -> list[StageConfig]:
         dataclasses.replace(first, name="finetune", data="train", env_steps=first.env_steps - half),
         *stages[1:],
     ]
+
+
+class _Searcher(Decider):
+    """A ``choose(obs, live, env)`` of :meth:`ObjectNavTask.rollout` as a runner agent
+    (:class:`~langnav.tasks.runner.Decider`): before each decision after the first, ``live["seen"]``
+    adds the goals the last step showed (``seen(viewpoints)``); it counts who STOPped."""
+
+    def __init__(self, choose: Callable[..., np.ndarray], live: dict[str, Any], env: BatchNavEnv, seen: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.choose, self.live, self.env, self.seen = choose, live, env, seen
+        self.stopped = np.zeros(len(live["goals"]), dtype=bool)
+        self.steps = 0
+
+    def look(self) -> None:
+        """Mark the goals in view after a step."""
+        self.live["seen"] |= self.seen(self.env.viewpoint)
+
+    def act(self, obs: dict[str, np.ndarray], active: np.ndarray | None = None):  # noqa: D102 (runner.Agent)
+        if self.steps:
+            self.look()
+        return super().act(obs, active)
+
+    def decide(self, obs: dict[str, np.ndarray], active: np.ndarray | None) -> np.ndarray:  # noqa: D102 (runner.Decider)
+        return self.choose(obs, self.live, self.env)
+
+    def advance(self, out: Any, actions: np.ndarray) -> None:  # noqa: D102 (runner.Agent)
+        self.stopped |= actions == STOP
+        self.steps += 1
