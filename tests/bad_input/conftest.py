@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from tests.helpers.cli import run_cli  # noqa: F401 (the bad-input tests import it from here)
+
 # Fuzzing draws the same examples on every run (a failure in CI reproduces locally); set
 # HYPOTHESIS_PROFILE=explore (and LANGNAV_FUZZ_EXAMPLES) for fresh random examples.
 settings.register_profile("langnav", derandomize=True, database=None)
@@ -48,18 +50,6 @@ def pytest_runtest_makereport(item: pytest.Item, call):
     }
     with open(path, "a") as f:
         f.write(json.dumps(row) + "\n")
-
-
-def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """``langnav ARGS`` in this process: (exit code, stdout, stderr). argparse exits become codes."""
-    from langnav.cli.main import main
-
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else 1
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def assert_clear_error(code: int, err: str, *culprits: str) -> str:

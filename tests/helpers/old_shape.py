@@ -39,16 +39,3 @@ def old_checkpoint(src: Path, dst: Path, shape: Callable[[dict[str, Any]], dict[
         ckpt["extra"]["input_files"] = {("synth.priors" if k == "world.priors" else k): v for k, v in inputs.items()}
     save_checkpoint(dst, ckpt)
     return dst
-
-
-def cli(args: list[Any], capsys: Any) -> tuple[int, str, str]:
-    """``langnav ARGS`` in this process: (exit code, stdout, stderr); argparse exits become codes."""
-    from langnav.cli.main import main
-
-    capsys.readouterr()
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as exit_:
-        code = exit_.code if isinstance(exit_.code, int) else 1
-    out = capsys.readouterr()
-    return code, out.out, out.err

@@ -25,7 +25,8 @@ from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
 from langnav.world.config import HOUSE_FIELDS, ROUTE_FIELDS, RouteConfig, synth_config
 from langnav.world.houses.priors import DEFAULT_PRIORS
 from langnav.world.houses.synth import SynthConfig
-from tests.helpers.old_shape import cli, old_checkpoint, synth_group
+from tests.helpers.cli import run_cli
+from tests.helpers.old_shape import old_checkpoint, synth_group
 from tests.helpers.tiny import POINTNAV, sets
 
 
@@ -63,14 +64,14 @@ def test_an_old_checkpoint_evaluates_as_it_did(tmp_path, capsys):
     priors = Path(shutil.copy(DEFAULT_PRIORS, tmp_path / "priors.yaml"))
     run = tmp_path / "run"
     stage = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]"
-    code, _, err = cli(["train", "pointnav", "--out", run, *sets("world.houses=8", "data.val_routes=20", "data.min_hops=2", f"world.priors={priors}",
-                                                                  stage, "train.eval_every=1000", "train.threads=1")], capsys)  # fmt: skip
+    items = sets("world.houses=8", "data.val_routes=20", "data.min_hops=2", f"world.priors={priors}", stage, "train.eval_every=1000", "train.threads=1")
+    code, _, err = run_cli(["train", "pointnav", "--out", run, *items], capsys, fresh=True)
     assert code == 0, err
     new = run / "checkpoints" / "best.pt"
     old = old_checkpoint(new, tmp_path / "old.pt", old_shape)
     metrics = {}
     for name, ckpt in (("new", new), ("old", old)):
-        code, _, err = cli(["eval", "pointnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", tmp_path / f"{name}.json"], capsys)
+        code, _, err = run_cli(["eval", "pointnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", tmp_path / f"{name}.json"], capsys, fresh=True)
         assert code == 0, err
         metrics[name] = json.loads((tmp_path / f"{name}.json").read_text())
     assert metrics["old"] == metrics["new"] and metrics["new"]["val_unseen"]["n"] == 20
@@ -86,7 +87,7 @@ def test_an_old_key_given_now_is_refused_naming_the_new_one(item, says, tmp_path
     with pytest.raises(ConfigError, match=f"--set: unknown config key '{key}': {says}"):
         apply_overrides(PointNavConfig(), parse_set([item]), source="--set")
     run = tmp_path / "run"
-    code, _, err = cli(["train", "pointnav", "--out", run, "--set", item], capsys)
+    code, _, err = run_cli(["train", "pointnav", "--out", run, "--set", item], capsys, fresh=True)
     assert code != 0 and "Traceback" not in err
     assert f"unknown config key '{key}': {says}" in err.strip().splitlines()[-1], err
     assert not run.exists()

@@ -27,18 +27,12 @@ from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.priors import load_priors
 from langnav.world.config import synth_config
 from langnav.world.houses.synth import SynthConfig, build_houses
+from tests.helpers.cli import run_cli
 
 CATEGORIES = tuple(load_priors().categories)
 HOUSES = ["--set", "world.houses=6", "--set", "world.seed=0"]
 TRAIN = [*HOUSES, "--set", "train.stages=[{name: prior, iterations: 300}]", "--set", "train.eval_every=100", "--set", "train.checkpoint_every=100"]
 METRIC_KEYS = {"n", "accuracy", "balanced_accuracy", *(f"accuracy_{r.replace(' ', '_')}" for r in PRIOR_ROOMS)}
-
-
-def run_cli(args: list, capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    capsys.readouterr()
-    code = main([str(a) for a in args])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def ranking(out: str) -> tuple[str, list[tuple[str, float]]]:
@@ -339,7 +333,7 @@ def test_train_writes_metrics_of_every_split(run) -> None:
 
 
 def test_cli_glove_prior_ranks_bathroom_first_for_a_toothbrush(capsys, vectors) -> None:
-    code, out, err = run_cli(["prior", "toothbrush"], capsys)
+    code, out, err = run_cli(["prior", "toothbrush"], capsys, fresh=True)
     assert code == 0, err
     header, rows = ranking(out)
     assert "toothbrush" in header and "GloVe" in header
@@ -353,7 +347,7 @@ def test_cli_glove_prior_ranks_bathroom_first_for_a_toothbrush(capsys, vectors) 
 
 
 def test_cli_glove_prior_of_several_objects_is_their_mean(capsys, vectors) -> None:
-    code, out, err = run_cli(["prior", "Toothbrush", "sink", "wine glass"], capsys)
+    code, out, err = run_cli(["prior", "Toothbrush", "sink", "wine glass"], capsys, fresh=True)
     assert code == 0, err
     header, rows = ranking(out)
     assert "Toothbrush + sink + wine glass" in header
@@ -367,7 +361,7 @@ def test_cli_trained_prior_ranks_six_rooms(run, capsys) -> None:
     ckpt = run / "checkpoints" / "best.pt"
     task, model = PriorTask.from_checkpoint(ckpt)
     for objects in (["toothbrush"], ["toothbrush", "sink"]):
-        code, out, err = run_cli(["prior", *objects, "--checkpoint", ckpt], capsys)
+        code, out, err = run_cli(["prior", *objects, "--checkpoint", ckpt], capsys, fresh=True)
         assert code == 0, err
         header, rows = ranking(out)
         assert " + ".join(objects) in header and str(ckpt) in header
@@ -384,7 +378,7 @@ def test_cli_trained_prior_ranks_six_rooms(run, capsys) -> None:
 
 def test_cli_eval_writes_the_metrics_of_the_best_checkpoint(run, tmp_path, capsys) -> None:
     metrics = tmp_path / "out" / "m.json"
-    code, out, err = run_cli(["eval", "prior", "--checkpoint", run / "checkpoints" / "best.pt", "--split", "test", "--metrics", metrics], capsys)
+    code, out, err = run_cli(["eval", "prior", "--checkpoint", run / "checkpoints" / "best.pt", "--split", "test", "--metrics", metrics], capsys, fresh=True)
     assert code == 0, err
     got = json.loads(metrics.read_text())
     assert list(got) == ["test"]
@@ -442,6 +436,6 @@ def test_csv_training_through_the_cli(tmp_path, capsys) -> None:
     assert n == {"train": 48, "val": 6, "test": 6}
     train = json.loads((run / "metrics" / "train.json").read_text())
     assert train["balanced_accuracy"] > 0.5, train  # the rooms are separable from these objects
-    code, out, err = run_cli(["prior", "oven", "--checkpoint", run / "checkpoints" / "best.pt"], capsys)
+    code, out, err = run_cli(["prior", "oven", "--checkpoint", run / "checkpoints" / "best.pt"], capsys, fresh=True)
     assert code == 0, err
     assert ranking(out)[1][0][0] == "kitchen"

@@ -23,7 +23,8 @@ from langnav.config_rules import saved_source
 from langnav.tasks.prior.task import PriorConfig, PriorTask
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS
-from tests.helpers.old_shape import cli, old_checkpoint, synth_group
+from tests.helpers.cli import run_cli
+from tests.helpers.old_shape import old_checkpoint, synth_group
 from tests.helpers.tiny import PRIOR, sets
 
 
@@ -55,18 +56,18 @@ def test_a_recorded_prior_table_follows_its_key():
 def test_an_old_checkpoint_evaluates_as_it_did(tmp_path, capsys):
     priors = Path(shutil.copy(DEFAULT_PRIORS, tmp_path / "priors.yaml"))
     run = tmp_path / "run"
-    code, _, err = cli(["train", "prior", "--out", run, *sets(*PRIOR, f"world.priors={priors}", "train.stages=[{name: prior, iterations: 8}]", "train.eval_every=4")], capsys)
+    code, _, err = run_cli(["train", "prior", "--out", run, *sets(*PRIOR, f"world.priors={priors}", "train.stages=[{name: prior, iterations: 8}]", "train.eval_every=4")], capsys, fresh=True)
     assert code == 0, err
     new = run / "checkpoints" / "best.pt"
     old = old_checkpoint(new, tmp_path / "old.pt", old_shape)
     metrics = {}
     for name, ckpt in (("new", new), ("old", old)):
-        code, _, err = cli(["eval", "prior", "--checkpoint", ckpt, "--split", "test", "--metrics", tmp_path / f"{name}.json"], capsys)
+        code, _, err = run_cli(["eval", "prior", "--checkpoint", ckpt, "--split", "test", "--metrics", tmp_path / f"{name}.json"], capsys, fresh=True)
         assert code == 0, err
         metrics[name] = json.loads((tmp_path / f"{name}.json").read_text())
     assert metrics["old"] == metrics["new"]
     priors.write_text(priors.read_text() + "\n# edited\n")
-    code, _, err = cli(["eval", "prior", "--checkpoint", old, "--split", "test"], capsys)
+    code, _, err = run_cli(["eval", "prior", "--checkpoint", old, "--split", "test"], capsys, fresh=True)
     assert code != 0 and "'world.priors'" in err and "has changed" in err, err
 
 
@@ -80,7 +81,7 @@ def test_an_old_key_given_now_is_refused_naming_the_new_one(item, says, tmp_path
     with pytest.raises(ConfigError, match=f"--set: unknown config key '{key}': {says}"):
         apply_overrides(PriorConfig(), parse_set([item]), source="--set")
     run = tmp_path / "run"
-    code, _, err = cli(["train", "prior", "--out", run, "--set", item], capsys)
+    code, _, err = run_cli(["train", "prior", "--out", run, "--set", item], capsys, fresh=True)
     assert code != 0 and "Traceback" not in err
     assert f"unknown config key '{key}': {says}" in err.strip().splitlines()[-1], err
     assert not run.exists()

@@ -25,7 +25,8 @@ from langnav.tasks.refexp.task import RefexpConfig, RefexpTask
 from langnav.text.config import TextConfig
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS
-from tests.helpers.old_shape import cli, old_checkpoint, synth_group
+from tests.helpers.cli import run_cli
+from tests.helpers.old_shape import old_checkpoint, synth_group
 from tests.helpers.tiny import REFEXP, sets
 
 
@@ -68,13 +69,13 @@ def test_an_old_glove_checkpoint_evaluates_as_it_did(tmp_path, capsys):
     priors = Path(shutil.copy(DEFAULT_PRIORS, tmp_path / "priors.yaml"))
     run = tmp_path / "run"
     train = ["train.stages=[{name: listener, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2"]
-    code, _, err = cli(["train", "refexp", "--out", run, *sets(*REFEXP, f"world.priors={priors}", "text.max_length=16", "text.embeddings=glove", *train)], capsys)
+    code, _, err = run_cli(["train", "refexp", "--out", run, *sets(*REFEXP, f"world.priors={priors}", "text.max_length=16", "text.embeddings=glove", *train)], capsys, fresh=True)
     assert code == 0, err
     new = run / "checkpoints" / "best.pt"
     old = old_checkpoint(new, tmp_path / "old.pt", old_shape)
     metrics = {}
     for name, ckpt in (("new", new), ("old", old)):
-        code, _, err = cli(["eval", "refexp", "--checkpoint", ckpt, "--split", "test", "--metrics", tmp_path / f"{name}.json"], capsys)
+        code, _, err = run_cli(["eval", "refexp", "--checkpoint", ckpt, "--split", "test", "--metrics", tmp_path / f"{name}.json"], capsys, fresh=True)
         assert code == 0, err
         metrics[name] = json.loads((tmp_path / f"{name}.json").read_text())
     assert metrics["old"] == metrics["new"]
@@ -92,7 +93,7 @@ def test_an_old_key_given_now_is_refused_naming_the_new_one(item, says, tmp_path
         apply_overrides(RefexpConfig(), parse_set([item]), source="--set")
     assert str(err.value).startswith(f"--set: unknown config key '{key}': {says}"), err.value
     run = tmp_path / "run"
-    code, _, text = cli(["train", "refexp", "--out", run, "--set", item], capsys)
+    code, _, text = run_cli(["train", "refexp", "--out", run, "--set", item], capsys, fresh=True)
     assert code != 0 and "Traceback" not in text
     assert f"unknown config key '{key}': {says}" in text.strip().splitlines()[-1], text
     assert not run.exists()

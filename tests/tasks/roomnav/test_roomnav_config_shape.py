@@ -24,7 +24,8 @@ from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
 from langnav.text.config import TextConfig
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS
-from tests.helpers.old_shape import cli, old_checkpoint, synth_group
+from tests.helpers.cli import run_cli
+from tests.helpers.old_shape import old_checkpoint, synth_group
 from tests.helpers.tiny import ROOMNAV, ROOMNAV_MODEL, sets
 
 
@@ -66,18 +67,18 @@ def test_an_old_checkpoint_evaluates_as_it_did(tmp_path, capsys):
     run = tmp_path / "run"
     model = [f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()]
     train = ["train.stages=[{name: teacher, iterations: 2}]", "train.eval_every=2", "train.checkpoint_every=2", "train.threads=1"]
-    code, _, err = cli(["train", "roomnav", "--out", run, *sets(*ROOMNAV, f"world.priors={priors}", "text.max_length=12", *model, *train)], capsys)
+    code, _, err = run_cli(["train", "roomnav", "--out", run, *sets(*ROOMNAV, f"world.priors={priors}", "text.max_length=12", *model, *train)], capsys, fresh=True)
     assert code == 0, err
     new = run / "checkpoints" / "best.pt"
     old = old_checkpoint(new, tmp_path / "old.pt", old_shape)
     metrics = {}
     for name, ckpt in (("new", new), ("old", old)):
-        code, _, err = cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", tmp_path / f"{name}.json"], capsys)
+        code, _, err = run_cli(["eval", "roomnav", "--checkpoint", ckpt, "--split", "val_unseen", "--metrics", tmp_path / f"{name}.json"], capsys, fresh=True)
         assert code == 0, err
         metrics[name] = json.loads((tmp_path / f"{name}.json").read_text())
     assert metrics["old"] == metrics["new"]
     priors.write_text(priors.read_text() + "\n# edited\n")
-    code, _, err = cli(["eval", "roomnav", "--checkpoint", old, "--split", "val_unseen"], capsys)
+    code, _, err = run_cli(["eval", "roomnav", "--checkpoint", old, "--split", "val_unseen"], capsys, fresh=True)
     assert code != 0 and "'world.priors'" in err and "has changed" in err, err
 
 
@@ -92,7 +93,7 @@ def test_an_old_key_given_now_is_refused_naming_the_new_one(item, says, tmp_path
     with pytest.raises(ConfigError, match=f"--set: unknown config key '{key}': {says}"):
         apply_overrides(RoomNavConfig(), parse_set([item]), source="--set")
     run = tmp_path / "run"
-    code, _, err = cli(["train", "roomnav", "--out", run, "--set", item], capsys)
+    code, _, err = run_cli(["train", "roomnav", "--out", run, "--set", item], capsys, fresh=True)
     assert code != 0 and "Traceback" not in err
     assert f"unknown config key '{key}': {says}" in err.strip().splitlines()[-1], err
     assert not run.exists()
