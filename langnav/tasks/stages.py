@@ -231,3 +231,20 @@ class TrainConfig:
                     f" with feedback {stage.feedback!r}, so ppo.{name} = "
                     f"{getattr(stage.ppo, name)!r} would do nothing: drop it, or set the stage's loop (or feedback) accordingly"
                 )
+
+
+def on_policy_train(env_steps: int, ppo: PPOConfig) -> TrainConfig:
+    """The trainer settings of an on-policy task's default run (PointNav, object search): one PPO
+    stage of ``env_steps`` with the ``ppo`` settings, Adam at 2.5e-4 with gradients clipped at 0.5
+    (habitat-lab's PPO defaults), evaluation and checkpoints every 25 iterations, a log row every 5,
+    ``best.pt`` by ``val_seen/SR``, one torch thread."""
+    return TrainConfig(
+        batch_size=32,
+        stages=[StageConfig(name="ppo", loop="on_policy", iterations=0, env_steps=env_steps, ppo=ppo)],
+        optim=OptimConfig(lr=2.5e-4, grad_clip=0.5),
+        eval_every=25,
+        checkpoint_every=25,
+        log_every=5,
+        select_metric="val_seen/SR",
+        threads=1,
+    )

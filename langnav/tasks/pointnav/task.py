@@ -38,7 +38,7 @@ from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 from langnav.tasks.base import Rollout, Task, register_task
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import GOAL_TERMS, StepMeasures, StopWithin, check_reward_weights, rewards, spl
-from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.tasks.stages import PPOConfig, TrainConfig, on_policy_train
 from langnav.text.config import TextConfig
 from langnav.world import World
 from langnav.world.config import RouteConfig, WorldConfig, synth_config
@@ -72,16 +72,7 @@ class PointNavTaskConfig:
 
 
 def _default_train() -> TrainConfig:
-    return TrainConfig(
-        batch_size=32,
-        stages=[StageConfig(name="ppo", loop="on_policy", iterations=0, env_steps=400_000, ppo=PPOConfig(num_envs=32, rollout_steps=32))],
-        optim=OptimConfig(lr=2.5e-4, grad_clip=0.5),
-        eval_every=25,
-        checkpoint_every=25,
-        log_every=5,
-        select_metric="val_seen/SR",
-        threads=1,
-    )
+    return on_policy_train(400_000, PPOConfig(num_envs=32, rollout_steps=32))
 
 
 @dataclass

@@ -73,7 +73,7 @@ from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavData
 from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.metrics import objectnav_metrics
 from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig
-from langnav.tasks.stages import OptimConfig, PPOConfig, StageConfig, TrainConfig
+from langnav.tasks.stages import PPOConfig, StageConfig, TrainConfig, on_policy_train
 from langnav.text.config import TextConfig
 from langnav.world.config import WorldConfig, synth_config
 from langnav.world.houses.perception import MAX_DEPTH_M
@@ -134,16 +134,7 @@ class ObjectNavTaskConfig:
 
 
 def _default_train() -> TrainConfig:
-    return TrainConfig(
-        batch_size=32,
-        stages=[StageConfig(name="ppo", loop="on_policy", iterations=0, env_steps=600_000, ppo=PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))],
-        optim=OptimConfig(lr=2.5e-4, grad_clip=0.5),
-        eval_every=25,
-        checkpoint_every=25,
-        log_every=5,
-        select_metric="val_seen/SR",
-        threads=1,
-    )
+    return on_policy_train(600_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
 
 
 @dataclass
