@@ -22,7 +22,7 @@ from benchutil import report  # noqa: E402  (scripts/ is on sys.path when run as
 def seconds_per_iteration(checkpoint: Path, overrides: dict, iterations: int, warmup: int = 3) -> float:
     """Mean wall seconds of ``iterations`` IL + RL iterations after ``warmup`` (seed 0)."""
     from langnav.config import apply_overrides
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+    from langnav.tasks.r2r.task import R2RFollowerTask, load_follower
 
     cfg, tokenizer, ckpt = load_follower(checkpoint)
     cfg = apply_overrides(cfg, overrides, source="--set")

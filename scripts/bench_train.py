@@ -29,7 +29,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from langnav.env import CANDIDATE_DIM
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
     from langnav.training.config import StageConfig
 
     cfg = R2RFollowerConfig()

@@ -164,7 +164,7 @@ def _roomnav_stages(iterations: int) -> str:
 
 
 def _objectnav_stage(env_steps: int) -> str:
-    """The default object-search PPO stage (``langnav/tasks/objectnav/search/task.py``) of ``env_steps``."""
+    """The default object-search PPO stage (``langnav/tasks/objectnav/search/config.py``) of ``env_steps``."""
     return _stages(f"{{name: ppo, loop: on_policy, iterations: 0, env_steps: {env_steps}, ppo: {{num_envs: 32, rollout_steps: 64, epochs: 4, minibatches: 2}}}}")
 
 

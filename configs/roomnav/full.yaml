@@ -8,7 +8,7 @@ model:
   re: true
   sg_crd: true
   sg_pn: true
-train:  # the default stages (λ of every head: langnav/tasks/roomnav/task.py HEAD_WEIGHTS)
+train:  # the default stages (λ of every head: langnav/tasks/roomnav/config.py HEAD_WEIGHTS)
   stages:
     - {name: teacher, iterations: 600, feedback: teacher, loss_weights: {next_room: 0.5, room_sequence: 0.5, recognizer: 1.0, current_room: 0.5, passed_room: 0.5}}
     - {name: mix, iterations: 600, feedback: mix, teacher_prob: 0.5, loss_weights: {next_room: 0.5, room_sequence: 0.5, recognizer: 1.0, current_room: 0.5, passed_room: 0.5}}

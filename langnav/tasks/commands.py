@@ -37,7 +37,7 @@ BUILTIN_COMMANDS = (
     "langnav.tasks.refexp.repl",
     "langnav.tasks.objectnav.repl",
     "langnav.tasks.objectnav.hzg_command",
-    "langnav.tasks.prior.task",
+    "langnav.tasks.prior.commands",
 )
 """Modules that declare the built-in commands and sessions (imported on the first lookup)."""
 

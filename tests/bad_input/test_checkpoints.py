@@ -13,8 +13,10 @@ import torch
 
 from langnav.checkpoints import CheckpointError, read_checkpoint, save_checkpoint
 from langnav.config import apply_overrides
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
-from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
+from langnav.tasks.r2r.config import R2RFollowerConfig
+from langnav.tasks.r2r.task import R2RFollowerTask
+from langnav.tasks.speaker.config import SpeakerTaskConfig
+from langnav.tasks.speaker.task import SpeakerTask
 from langnav.training import StageConfig, Trainer
 from tests.helpers.tiny import OBJECTNAV, PRIOR, REFEXP, ROOMNAV, sets
 

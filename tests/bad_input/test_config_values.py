@@ -108,7 +108,8 @@ def test_rules_between_fields_fail_when_the_task_is_built(task, items, key, rule
 
 @pytest.mark.fault(CONFIG, expect="result")
 def test_a_rule_between_fields_waits_for_the_last_override(tmp_path):
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     cfg = apply_overrides(R2RFollowerConfig(), parse_set(["data.min_hops=7"]), source="--set")
     apply_overrides(cfg, parse_set(["data.max_hops=8"]), source="--set")
@@ -194,7 +195,8 @@ def test_python_api_augment_config_validates(fields, key):
 
 @pytest.mark.fault(CONFIG, expect="result")
 def test_python_api_int_for_a_float_field_becomes_a_float():
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     task = R2RFollowerTask(_changed(R2RFollowerConfig(), {"train__optim__lr": 1, "task__success_radius": 3}))
     assert isinstance(task.config.train.optim.lr, float) and task.config.task.success_radius == 3.0

@@ -118,7 +118,7 @@ def test_billion_laughs_in_house_priors_is_a_data_error(tmp_path):
 
 @pytest.mark.fault(ALIASES, expect="result")
 def test_a_harmless_anchor_still_works_and_means_the_expanded_text(tmp_path):
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig
+    from langnav.tasks.r2r.config import R2RFollowerConfig
 
     anchored = tmp_path / "anchored.yaml"
     anchored.write_text(

@@ -117,7 +117,8 @@ def test_teacher_prob_without_mix_feedback_is_an_error(tmp_path, capsys):
 
 @pytest.mark.fault(NEEDS, expect="result")
 def test_teacher_prob_in_a_saved_config_or_at_its_default_passes(tmp_path):
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     stages = [{"name": "t", "iterations": 5, "feedback": "teacher", "teacher_prob": 0.3}]
     R2RFollowerTask(apply_overrides(R2RFollowerConfig(), {"train.stages": stages}, source=saved_source(tmp_path / "old.pt")))
@@ -134,7 +135,8 @@ def test_the_error_names_the_yaml_file_that_set_it(tmp_path, capsys):
 
 @pytest.mark.fault(NEEDS, expect="error")
 def test_python_api_overrides_are_checked_too():
-    from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+    from langnav.tasks.pointnav.config import PointNavConfig
+    from langnav.tasks.pointnav.task import PointNavTask
 
     with pytest.raises(ConfigError, match=r"'model.action_space' is not read by task 'pointnav': 'task.action_space' sets it"):
         PointNavTask(apply_overrides(PointNavConfig(), {"model.action_space": "low_level"}))
@@ -240,7 +242,8 @@ def test_every_default_preset_and_saved_config_passes_the_rules(tmp_path):
 @pytest.mark.fault(UNREAD, expect="result")
 def test_a_saved_config_with_an_unread_value_still_loads(tmp_path):
     """A checkpoint written before the rules, trained with a setting that did nothing, loads."""
-    from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+    from langnav.tasks.pointnav.config import PointNavConfig
+    from langnav.tasks.pointnav.task import PointNavTask
 
     old = to_dict(PointNavConfig())
     old["model"]["action_space"] = "low_level"
@@ -253,7 +256,8 @@ def test_resume_checks_what_the_user_sets_over_the_saved_config(tmp_path):
     import yaml
 
     from langnav.cli.train_cmd import _resumed, resolve_config
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
 
     run = tmp_path / "run"
     run.mkdir()
@@ -272,8 +276,9 @@ def test_resume_checks_what_the_user_sets_over_the_saved_config(tmp_path):
 @pytest.mark.fault(UNREAD, expect="result")
 def test_the_speakers_follower_built_from_a_saved_config_passes():
     """The speaker sets up its data through a follower built of its own saved sections (no model)."""
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
-    from langnav.tasks.speaker.task import SpeakerTaskConfig
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
+    from langnav.tasks.speaker.config import SpeakerTaskConfig
 
     saved = to_dict(SpeakerTaskConfig())
     saved["world"].update(source="real", connectivity="c")
@@ -368,7 +373,8 @@ def test_a_folder_digest_covers_its_files(tmp_path):
 @pytest.mark.fault(CHANGED, expect="result")
 def test_a_scene_graph_checkpoint_carrying_its_hzg_does_not_need_the_file(tmp_path):
     """The HZG is recorded, but a checkpoint that carries its own copy is evaluated with that copy."""
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
 
     hzg = tmp_path / "hzg.json"
     hzg.write_text("{}")
@@ -451,7 +457,8 @@ def test_a_task_flag_overrides_a_preset_and_a_saved_config_and_may_repeat_a_set(
     import yaml
 
     from langnav.config_rules import user_source
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
     from langnav.tasks.objectnav.verifier.task import VerifierTask
 
     none = {"reward": None, "inputs": None, "detector": None, "thda": False}
@@ -484,7 +491,8 @@ def test_the_rules_name_the_task_flag_that_set_a_key(tmp_path, capsys):
 @pytest.mark.fault(NEEDS, expect="result")
 def test_ppo_settings_of_a_saved_supervised_stage_still_load(tmp_path):
     """A checkpoint or ``config.yaml`` written before the rule, with PPO settings in every stage."""
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     stages = [{"name": "t", "iterations": 5, "ppo": {"gamma": 0.5, "clip": 0.1}}]
     R2RFollowerTask(apply_overrides(R2RFollowerConfig(), {"train.stages": stages}, source=saved_source(tmp_path / "old.pt")))
@@ -500,8 +508,10 @@ def follower_run(tmp_path_factory):
     """(best.pt, features file, augmented file) of a 4-iteration follower trained on both files,
     and a speaker checkpoint of the same houses and features (for the round trip and augmentation)."""
     from langnav.features.tsv import write_tsv
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
-    from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
+    from langnav.tasks.speaker.config import SpeakerTaskConfig
+    from langnav.tasks.speaker.task import SpeakerTask
     from langnav.tasks.stages import StageConfig
     from langnav.training import Trainer
     from langnav.world.config import synth_config

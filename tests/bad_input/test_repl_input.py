@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 
 from langnav.cli.repl import MAX_LINE_CHARS, make_session, run_repl
 from langnav.tasks.repl import Session
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+from langnav.tasks.r2r.config import R2RFollowerConfig
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.training import StageConfig, Trainer
 from tests.helpers.repl_recorder import Recorder
 

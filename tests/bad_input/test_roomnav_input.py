@@ -300,7 +300,8 @@ def test_unknown_loss_term_lists_the_task_terms(tmp_path, capsys) -> None:
 
 @pytest.mark.fault("roomnav config values")
 def test_python_api_task_constructor_validates() -> None:
-    from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+    from langnav.tasks.roomnav.config import RoomNavConfig
+    from langnav.tasks.roomnav.task import RoomNavTask
 
     cfg = RoomNavConfig()
     cfg.task.max_steps = 0

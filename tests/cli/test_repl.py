@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from langnav.cli.repl import run_repl
-from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.tasks.r2r.repl import HELP, FollowerSession
 from langnav.training import Trainer
 from tests.helpers.tiny import r2r_config

@@ -12,7 +12,7 @@ from langnav.env import BatchNavEnv, EnvConfig
 from langnav.env.graph_map import GraphMapEnv
 from langnav.env.known_graph import BEYOND_DIM, NEAR_M, PairTable, beyond_features, neighbour_beyond_table
 from langnav.tasks.kit.model_inputs import follower_inputs
-from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.world import World
 from langnav.world.generated import random_world
 from tests.helpers.tiny import r2r_config

@@ -13,7 +13,7 @@ from langnav.env.graph_map import GraphMapEnv
 from langnav.env.known_graph import BEYOND_DIM, PairTable, neighbour_beyond_table
 from langnav.env.seen_beyond import SLACK_M, SeenPairTable
 from langnav.tasks.kit.model_inputs import follower_inputs
-from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.world.generated import random_world
 from tests.helpers.tiny import r2r_config
 

@@ -16,10 +16,11 @@ from typing import TYPE_CHECKING
 from langnav.config import apply_overrides, parse_set
 
 if TYPE_CHECKING:
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig
-    from langnav.tasks.roomnav.task import RoomNavConfig
-    from langnav.tasks.speaker.task import SpeakerTaskConfig
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.roomnav.config import RoomNavConfig
+    from langnav.tasks.speaker.config import SpeakerTaskConfig
 
 
 def sets(*pairs: str) -> list[str]:
@@ -48,7 +49,7 @@ R2R = (
 
 def r2r_config(stages=(("teacher", 60, "teacher"),), **overrides) -> R2RFollowerConfig:
     """:data:`R2R` as a config; ``stages`` as (name, iterations, feedback), then ``overrides`` (dotted keys)."""
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig
+    from langnav.tasks.r2r.config import R2RFollowerConfig
     from langnav.training import StageConfig
 
     cfg = apply_overrides(R2RFollowerConfig(), parse_set(list(R2R)), source="tests/helpers/tiny.py")
@@ -59,7 +60,7 @@ def r2r_config(stages=(("teacher", 60, "teacher"),), **overrides) -> R2RFollower
 
 def speaker_config(iterations: int = 80) -> SpeakerTaskConfig:
     """A 64-unit speaker on the follower's houses (:data:`R2R_SYNTH`), trained ``iterations`` steps."""
-    from langnav.tasks.speaker.task import SpeakerTaskConfig
+    from langnav.tasks.speaker.config import SpeakerTaskConfig
     from langnav.training import StageConfig
 
     cfg = SpeakerTaskConfig()
@@ -97,7 +98,7 @@ ROOMNAV_MODEL = dict(word_dim=8, instruction_dim=8, visual_dim=8, prev_action_di
 
 def roomnav_config(*extra: str) -> RoomNavConfig:
     """:data:`ROOMNAV` (then ``extra`` ``key=value`` pairs) as a config."""
-    from langnav.tasks.roomnav.task import RoomNavConfig
+    from langnav.tasks.roomnav.config import RoomNavConfig
 
     return apply_overrides(RoomNavConfig(), parse_set([*ROOMNAV, *extra]))
 
@@ -123,7 +124,7 @@ OBJECTNAV = (*OBJECTNAV_WORLD, "model.hidden=16")
 
 def objectnav_config(*extra: str, base: tuple[str, ...] = OBJECTNAV) -> ObjectNavConfig:
     """``base`` (then ``extra`` ``key=value`` pairs) as a config."""
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
 
     return apply_overrides(ObjectNavConfig(), parse_set([*base, *extra]))
 

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from langnav.config import ConfigError, apply_overrides, field_names, load_yaml_overrides, parse_set, to_dict
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig
+from langnav.tasks.r2r.config import R2RFollowerConfig
 from langnav.training.config import StageConfig
 from langnav.world.config import WorldConfig
 from langnav.world.houses.synth import SynthConfig

@@ -10,7 +10,8 @@ from tests.helpers.tiny import PRIOR
 
 
 def _prior_task(iterations: int):
-    from langnav.tasks.prior.task import PriorConfig, PriorTask
+    from langnav.tasks.prior.config import PriorConfig
+    from langnav.tasks.prior.task import PriorTask
 
     items = [*PRIOR, f"train.stages=[{{name: prior, iterations: {iterations}}}]", "train.eval_every=2", "train.checkpoint_every=100",
              "train.log_every=1", "train.threads=1"]

@@ -32,7 +32,8 @@ WORKER = textwrap.dedent(
     out, overrides = sys.argv[1], json.loads(sys.argv[2])
 
     from langnav.config import apply_overrides
-    from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
+    from langnav.tasks.r2r.config import R2RFollowerConfig
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     cfg = apply_overrides(R2RFollowerConfig(), overrides)
     task = R2RFollowerTask(cfg)

@@ -101,7 +101,7 @@ def test_a_follower_trains_on_the_gpu_and_its_checkpoint_loads_on_the_cpu(tmp_pa
                  "--set", "train.checkpoint_every=4", "--set", "train.batch_size=8"]) == 0
     ckpt = read_checkpoint(run / "checkpoints" / "best.pt")
     assert all(v.device.type == "cpu" for v in ckpt["model"].values())
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask
+    from langnav.tasks.r2r.task import R2RFollowerTask
 
     task, model = R2RFollowerTask.from_checkpoint(run / "checkpoints" / "best.pt")
     assert next(model.parameters()).device.type == "cpu"

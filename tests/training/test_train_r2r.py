@@ -21,7 +21,8 @@ from langnav.config import apply_overrides, load_yaml_overrides, to_dict
 from langnav.errors import LangnavError
 from langnav.tasks.r2r.baselines import run_baseline
 from langnav.tasks.kit.evaluate import evaluate_results
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask, load_follower
+from langnav.tasks.r2r.config import R2RFollowerConfig
+from langnav.tasks.r2r.task import R2RFollowerTask, load_follower
 from langnav.tasks.kit.results import load_results
 from langnav.text.vocab import Tokenizer, VocabularyMismatch
 from langnav.training import Trainer

@@ -40,7 +40,8 @@ def run_hzg(args: argparse.Namespace) -> int:
     from langnav.config import apply_overrides, load_yaml_overrides, parse_set, validate
     from langnav.io import check_distinct, check_writable
     from langnav.resources import preset_path
-    from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
 
     config = HZGConfig(k=args.k, walks_per_house=args.walks, walk_steps=args.steps, min_count=args.min_count, seed=args.seed)
     validate(config, source="langnav data hzg")

@@ -35,7 +35,7 @@ from langnav.env.batch import action_index, integer_array
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.features import FeatureStore, GeometryFeatures
 from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards
-from langnav.tasks.pointnav.task import PointNavTaskConfig
+from langnav.tasks.pointnav.config import PointNavTaskConfig
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS, wrap_angle
 

@@ -1,5 +1,5 @@
-"""The object→room prior as a trainer plug-in: ``langnav train prior`` / ``langnav eval prior``, and
-``langnav prior OBJECT`` (rooms ranked for one object, by a trained prior or by GloVe).
+"""The object→room prior as a trainer plug-in: ``langnav train prior`` / ``langnav eval prior``
+(``langnav prior OBJECT``, rooms ranked for one object, is :mod:`langnav.tasks.prior.commands`).
 
 Data (:mod:`langnav.tasks.prior.data`): object-presence examples of the procedural houses' views (or
 rooms) — train from the training houses, ``val`` from the unseen validation houses, ``test`` from
@@ -15,86 +15,24 @@ balanced by room (a room, uniformly, then one of its examples), Adam 1e-3, cross
 
 from __future__ import annotations
 
-import argparse
 import hashlib
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config import Probability, Seed
-from langnav.config_moves import Moved
-from langnav.config_rules import Needs, is_set
 from langnav.errors import LangnavError
-from langnav.models.prior import ObjectRoomPrior, PriorModelConfig
+from langnav.models.prior import ObjectRoomPrior
 from langnav.tasks.base import Task, register_task
-from langnav.tasks.commands import Command, register_command
-from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
+from langnav.tasks.prior.config import OPTION_RULES, PriorConfig
 from langnav.tasks.prior.data import PRIOR_ROOMS, PriorExamples, house_examples, nearest_names, read_csv
-from langnav.tasks.stages import StageConfig, TrainConfig
-from langnav.text.config import TextConfig
-from langnav.world.config import HOUSE_FIELDS, WorldConfig, synth_config
+from langnav.tasks.stages import StageConfig
+from langnav.world.config import synth_config
 
 SPLITS = ("train", "val", "test")
-
-
-@dataclass
-class PriorDataConfig:
-    """Where the examples come from."""
-
-    unit: Literal["view", "room"] = "view"
-    """An example is the objects one horizontal view sees (``"view"``) or all the objects of a room (``"room"``)."""
-    csv: str = ""
-    """A user CSV of ``objects,room`` rows instead of the houses (objects ';'-separated)."""
-    csv_val_fraction: Probability = 0.1
-    """Share of the CSV rows held out for ``val`` (and as many for ``test``)."""
-    seed: Seed = 0
-    """Seed of the CSV split."""
-
-
-def _default_train() -> TrainConfig:
-    return TrainConfig(
-        batch_size=32,
-        stages=[StageConfig(name="prior", iterations=4000)],
-        eval_every=100,
-        checkpoint_every=500,
-        log_every=100,
-        select_metric="val/accuracy",
-        patience=10,
-        threads=1,
-    )
-
-
-@dataclass
-class PriorConfig:
-    """Everything ``langnav train prior`` reads."""
-
-    world: WorldConfig = field(default_factory=WorldConfig)
-    """Procedural houses (the examples' source unless ``data.csv`` is set; ``world.priors`` names
-    the object categories either way)."""
-    text: TextConfig = field(default_factory=TextConfig)
-    """Not read (every key refused): the prior's input is object presence, not words."""
-    data: PriorDataConfig = field(default_factory=PriorDataConfig)
-    model: PriorModelConfig = field(default_factory=PriorModelConfig)
-    train: TrainConfig = field(default_factory=_default_train)
-
-    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves()
-    """Where the keys of the older shape went (``synth.*``: houses to ``world``, routes dropped)."""
-
-
-OPTION_RULES = (
-    *procedural_only("the prior's examples are the procedural houses' views or rooms, or data.csv's rows"),
-    *no_text("the prior's input is which objects are present, not words; the zero-shot GloVe prior is a fixed baseline, not a setting"),
-    *(Needs(f"data.{k}", "data.csv", test=is_set, wants="names a CSV") for k in ("csv_val_fraction", "seed")),
-    Needs("data.unit", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)"),
-    # With a CSV no house is built (setup); the prior table (world.priors) still names the object categories.
-    *(Needs(f"world.{k}", "data.csv", test=lambda csv: not csv, wants="is empty (the examples come from the houses)") for k in HOUSE_FIELDS if k != "priors"),
-)
-"""Settings the prior does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
 
 @register_task
@@ -235,38 +173,3 @@ class PriorTask(Task[PriorConfig]):
         if name in self.categories:
             return self.categories.index(name)
         raise LangnavError(f"unknown object {name!r}; known objects (nearest first): {', '.join(nearest_names(name, self.categories, len(self.categories)))}")
-
-
-# ----- ``langnav prior OBJECT`` ----------------------------------------------------------------------
-def add_prior_arguments(p: argparse.ArgumentParser) -> None:
-    """Flags of ``langnav prior``."""
-    p.add_argument("objects", nargs="+", help="object category names, e.g. toothbrush (several: seen together); quote names of two words")
-    p.add_argument("--checkpoint", type=Path, help="a trained prior (RUN/checkpoints/best.pt); default: the zero-shot GloVe prior")
-
-
-def run_prior(args: argparse.Namespace) -> int:
-    """Print the rooms ranked by the trained or the GloVe prior."""
-    if args.checkpoint:
-        task, model = PriorTask.for_ranking(args.checkpoint)
-        probs = task.rank(model, list(args.objects))
-        rooms = task.rooms
-        how = f"trained prior {args.checkpoint}"
-    else:
-        from langnav.tasks.prior.glove import glove_prior
-        from langnav.world.houses.priors import load_priors
-
-        categories = tuple(load_priors().categories)
-        for o in args.objects:
-            if o.strip().lower() not in categories:
-                raise LangnavError(f"unknown object {o!r}; known objects (nearest first): {', '.join(nearest_names(o, categories, len(categories)))}")
-        rooms = PRIOR_ROOMS
-        probs = glove_prior([o.strip().lower() for o in args.objects], rooms).mean(0)
-        how = "zero-shot GloVe prior"
-    print(f"{' + '.join(args.objects)} ({how}):")
-    for k in np.argsort(-probs):
-        print(f"  {rooms[k]:<12} {probs[k]:.3f}")
-    return 0
-
-
-PRIOR_COMMAND = register_command(Command("prior", 'rank the rooms where an object is likely ("where is a toothbrush?")', add_prior_arguments, run_prior))
-"""``langnav prior OBJECT ...`` (a top-level command)."""

@@ -168,7 +168,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     from langnav.tasks.base import load_run
     from langnav.tasks.kit.evaluate import evaluate_results, format_table
     from langnav.tasks.kit.results import write_results
-    from langnav.tasks.r2r.follower_task import R2RFollowerTask
+    from langnav.tasks.r2r.task import R2RFollowerTask
     from langnav.text.vocab import Tokenizer
 
     if not args.split:

@@ -39,7 +39,7 @@ class FollowerSession(Session):
         import torch
 
         from langnav.tasks.base import load_run
-        from langnav.tasks.r2r.follower_task import R2RFollowerTask
+        from langnav.tasks.r2r.task import R2RFollowerTask
         from langnav.world import World
 
         run = load_run(args.checkpoint, R2RFollowerTask, "an R2R follower")

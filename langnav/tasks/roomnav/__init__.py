@@ -2,7 +2,8 @@
 
 The data side of the task, and the task plug-in itself (:mod:`~langnav.tasks.roomnav.task`:
 ``langnav train roomnav`` / ``langnav eval roomnav``, the Semantically Grounded Navigator trained by
-imitation, with self-supervised imitation in :mod:`~langnav.tasks.roomnav.sil`; not imported here, so the data side needs no model). Modules: :mod:`~langnav.tasks.roomnav.rooms` (the room of every viewpoint),
+imitation, with self-supervised imitation in :mod:`~langnav.tasks.roomnav.sil`; its settings in
+:mod:`~langnav.tasks.roomnav.config`; not imported here, so the data side needs no model). Modules: :mod:`~langnav.tasks.roomnav.rooms` (the room of every viewpoint),
 :mod:`~langnav.tasks.roomnav.episodes` (sampling), :mod:`~langnav.tasks.roomnav.difficulty`
 (easy / medium / hard), :mod:`~langnav.tasks.roomnav.metrics` (SR, SR_stop, SPL, non-stop SPL,
 steps), :mod:`~langnav.tasks.roomnav.layout` (next-room entropy of the houses) and

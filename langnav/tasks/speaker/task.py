@@ -13,66 +13,29 @@ the route (``landmarks``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config_moves import Moved
-from langnav.config_rules import Needs, unused
 from langnav.errors import LangnavError
-from langnav.models.speaker import Speaker, SpeakerConfig
+from langnav.models.speaker import Speaker
 from langnav.tasks.base import Run, Task, load_run, register_task
 from langnav.tasks.kit.episodes import EpisodeSet
-from langnav.tasks.kit.config_shape import ROUTE_WORLD_MOVES
-from langnav.tasks.kit.route_config import RL_FIELDS, ROUTE_RULES, R2RDataConfig, R2RTaskConfig, data_input_files
+from langnav.tasks.kit.route_config import data_input_files
 from langnav.tasks.kit.route_data import RouteFollower, RouteSource
 from langnav.tasks.kit.world_flags import WorldFlags
+from langnav.tasks.speaker.config import OPTION_RULES, SpeakerTaskConfig
 from langnav.tasks.speaker.landmarks import LandmarkCheck, check_landmarks, landmark_labels, landmark_words
 from langnav.tasks.speaker.metrics import bleu4
 from langnav.tasks.speaker.pragmatic import ScoredCandidates, rerank, score_candidates
 from langnav.tasks.speaker.routes import panorama_views, route_features, step_dim, view_dim
-from langnav.tasks.stages import StageConfig, TrainConfig
-from langnav.text.config import TextConfig
+from langnav.tasks.stages import StageConfig
 from langnav.text.vocab import Tokenizer
-from langnav.world.config import WorldConfig
-
-
-def _default_train() -> TrainConfig:
-    return TrainConfig(
-        batch_size=64,
-        stages=[StageConfig(name="speaker", iterations=3000, feedback="teacher")],
-        eval_every=500,
-        checkpoint_every=500,
-        select_metric="val_unseen/BLEU",
-    )
-
-
-@dataclass
-class SpeakerTaskConfig:
-    """Everything ``langnav train speaker`` reads."""
-
-    moved_keys: ClassVar[tuple[Moved, ...]] = (
-        *ROUTE_WORLD_MOVES,
-        # The speaker read model.max_words (default 80) where the follower reads text.max_length; its
-        # own text.max_length was never read, so a saved config's model.max_words replaces it.
-        Moved("model.max_words", "text.max_length", overwrite=True),
-    )
-    """The follower's world moves (``data.world`` → ``world.source``, ``data.synth.houses`` →
-    ``world.houses``...) and the speaker's longest instruction, ``model.max_words`` → ``text.max_length``."""
-
-    train: TrainConfig = field(default_factory=_default_train)
-    model: SpeakerConfig = field(default_factory=SpeakerConfig)
-    task: R2RTaskConfig = field(default_factory=R2RTaskConfig)
-    world: WorldConfig = field(default_factory=WorldConfig)
-    data: R2RDataConfig = field(default_factory=R2RDataConfig)
-    text: TextConfig = field(default_factory=TextConfig)
-    """Vocabulary, word vectors and ``max_length``: the tokens of a target instruction kept in
-    training and the most a generated one has (including ``<EOS>``)."""
 
 
 @dataclass
@@ -92,14 +55,6 @@ class RouteSet:
 
     def __len__(self) -> int:
         return len(self.instr_route)
-
-
-OPTION_RULES = (
-    *ROUTE_RULES,
-    *unused("task", RL_FIELDS, "they are the follower's IL + RL rewards; the speaker has no RL stage"),
-    Needs("model.grounding", "model.landmark_head", (True,)),
-)
-"""Settings the speaker does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
 
 @register_task

@@ -15,8 +15,10 @@ from langnav.config import apply_overrides, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
 from langnav.tasks.kit.route_config import R2RDataConfig
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig, R2RFollowerTask
-from langnav.tasks.speaker.task import SpeakerTask, SpeakerTaskConfig
+from langnav.tasks.r2r.config import R2RFollowerConfig
+from langnav.tasks.r2r.task import R2RFollowerTask
+from langnav.tasks.speaker.config import SpeakerTaskConfig
+from langnav.tasks.speaker.task import SpeakerTask
 from langnav.world.config import ROUTE_FIELDS, WorldConfig, synth_config
 from langnav.world.houses.synth import SynthConfig
 

@@ -16,7 +16,8 @@ from langnav.cli.main import main
 from langnav.config import apply_overrides, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
-from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.config import ObjectNavConfig
+from langnav.tasks.objectnav.search.task import ObjectNavTask
 from langnav.world.config import HOUSE_FIELDS, synth_config
 from langnav.world.houses.synth import SynthConfig, build_houses
 

@@ -17,7 +17,8 @@ from langnav.env import LowLevelAction
 from langnav.errors import InvalidActionError
 from langnav.registration import ENV_IDS, OBJECTNAV_ENV_IDS
 from langnav.tasks.objectnav.search.gym_env import CUSTOM_EPISODE_ID, ObjectNavEnv
-from langnav.tasks.objectnav.search.task import ObjectNavTask, ObjectNavTaskConfig
+from langnav.tasks.objectnav.search.config import ObjectNavTaskConfig
+from langnav.tasks.objectnav.search.task import ObjectNavTask
 from langnav.world.geometry import wrap_angle
 from tests.helpers.tiny import OBJECTNAV_WORLD, objectnav_config, objectnav_task
 

@@ -9,7 +9,8 @@ import pytest
 
 from langnav.cli.main import main
 from langnav.config import apply_overrides
-from langnav.tasks.objectnav.search.task import RECIPES, SEARCH_TERMS, ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.config import RECIPES, SEARCH_TERMS, ObjectNavConfig
+from langnav.tasks.objectnav.search.task import ObjectNavTask
 from tests.helpers.tiny import OBJECTNAV, objectnav_task, sets
 
 

@@ -18,7 +18,8 @@ import pytest
 from langnav.cli.main import main
 from langnav.errors import LangnavError
 from langnav.tasks.measures import GOAL_TERMS, REWARD_TERMS, StepMeasures, StopWithin, rewards
-from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+from langnav.tasks.pointnav.config import PointNavConfig
+from langnav.tasks.pointnav.task import PointNavTask
 from tests.helpers.tiny import POINTNAV, sets
 
 TORCHRUN = str(Path(sys.executable).with_name("torchrun"))

@@ -21,7 +21,8 @@ import pytest
 from langnav.config import ConfigError, apply_overrides, parse_set, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
-from langnav.tasks.pointnav.task import PointNavConfig, PointNavTask
+from langnav.tasks.pointnav.config import PointNavConfig
+from langnav.tasks.pointnav.task import PointNavTask
 from langnav.world.config import HOUSE_FIELDS, ROUTE_FIELDS, RouteConfig, synth_config
 from langnav.world.houses.priors import DEFAULT_PRIORS
 from langnav.world.houses.synth import SynthConfig

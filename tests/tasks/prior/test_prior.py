@@ -20,7 +20,8 @@ from langnav.tasks.prior import task as prior_task_module
 from langnav.tasks.prior.data import PRIOR_ROOMS, house_examples, nearest_names, read_csv
 from langnav.tasks.prior.glove import glove_prior
 from langnav.text.embeddings import name_vector
-from langnav.tasks.prior.task import PriorConfig, PriorTask
+from langnav.tasks.prior.config import PriorConfig
+from langnav.tasks.prior.task import PriorTask
 from langnav.world.houses.house import inside_room
 from langnav.world.geometry import NUM_HEADINGS
 from langnav.world.houses.perception import view_boxes

@@ -20,7 +20,8 @@ import pytest
 from langnav.config import ConfigError, apply_overrides, parse_set, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
-from langnav.tasks.prior.task import PriorConfig, PriorTask
+from langnav.tasks.prior.config import PriorConfig
+from langnav.tasks.prior.task import PriorTask
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS
 from tests.helpers.cli import run_cli

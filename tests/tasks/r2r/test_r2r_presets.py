@@ -7,7 +7,7 @@ import dataclasses
 
 from langnav.config import apply_overrides, load_yaml_overrides, validate
 from langnav.resources import preset_names, preset_path
-from langnav.tasks.r2r.follower_task import R2RFollowerConfig
+from langnav.tasks.r2r.config import R2RFollowerConfig
 
 
 def test_every_r2r_preset_builds_and_follower_procedural_is_the_default():

@@ -14,7 +14,7 @@ import torch
 
 from langnav.env import STOP
 from langnav.errors import LangnavError
-from langnav.tasks.r2r.follower_task import R2RFollowerTask, load_follower
+from langnav.tasks.r2r.task import R2RFollowerTask, load_follower
 from langnav.tasks.r2r.reinforce import ProgressTargets, discounted_returns, step_rewards, walked_metres
 from langnav.tasks.speaker.pragmatic import choose
 from langnav.training import StageConfig, Trainer
@@ -287,7 +287,7 @@ def test_repeated_instructions_are_encoded_once(il_rl_run):
 _REPEAT_RUN = """
 import hashlib, sys
 from langnav.training import Trainer
-from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.checkpoints import read_checkpoint
 from tests.helpers.tiny import r2r_config
 cfg = r2r_config(stages=(("teacher", 20, "teacher"), ("il_rl", 20, "il_rl")), **{

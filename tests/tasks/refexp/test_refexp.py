@@ -19,7 +19,8 @@ from langnav.config import apply_overrides, parse_set
 from langnav.models.listener import Listener, ListenerConfig
 from langnav.tasks.refexp.losses import hinge_loss, softmax_loss, visual_negatives
 from langnav.tasks.refexp.scenes import KINDS, LOCATION_DIM, SceneConfig, house_scenes, to_arrays, visual_dim
-from langnav.tasks.refexp.task import RefexpConfig, RefexpTask
+from langnav.tasks.refexp.config import RefexpConfig
+from langnav.tasks.refexp.task import RefexpTask
 from langnav.tasks.stages import StageConfig
 from langnav.world.houses.annotate import _plural
 from langnav.world.houses.priors import load_priors

@@ -21,7 +21,8 @@ import pytest
 from langnav.config import ConfigError, apply_overrides, parse_set, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
-from langnav.tasks.refexp.task import RefexpConfig, RefexpTask
+from langnav.tasks.refexp.config import RefexpConfig
+from langnav.tasks.refexp.task import RefexpTask
 from langnav.text.config import TextConfig
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS

@@ -20,7 +20,8 @@ import pytest
 from langnav.config import ConfigError, apply_overrides, parse_set, to_dict
 from langnav.config_moves import upgrade_keys
 from langnav.config_rules import saved_source
-from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+from langnav.tasks.roomnav.config import RoomNavConfig
+from langnav.tasks.roomnav.task import RoomNavTask
 from langnav.text.config import TextConfig
 from langnav.world.config import HOUSE_FIELDS
 from langnav.world.houses.priors import DEFAULT_PRIORS

@@ -14,7 +14,8 @@ from langnav.errors import LangnavError
 from langnav.models.room_heads import RoomRecognizer, RoomSequenceDecoder
 from langnav.models.roomnav import NUM_LOW_LEVEL, RoomNavigator, RoomNavigatorConfig
 from langnav.tasks.roomnav.labels import current_room_labels, passed_questions, sequence_targets
-from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+from langnav.tasks.roomnav.config import RoomNavConfig
+from langnav.tasks.roomnav.task import RoomNavTask
 from langnav.tasks.stages import StageConfig
 from tests.helpers.tiny import ROOMNAV_MODEL, roomnav_config
 

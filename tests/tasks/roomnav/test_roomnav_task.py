@@ -17,7 +17,8 @@ import torch
 from langnav.cli.main import main
 from langnav.models.roomnav import RoomNavigator, RoomNavigatorConfig, sector_pool
 from langnav.tasks.roomnav import SUMMARY_KEYS, Difficulty
-from langnav.tasks.roomnav.task import RoomNavConfig, RoomNavTask
+from langnav.tasks.roomnav.config import RoomNavConfig
+from langnav.tasks.roomnav.task import RoomNavTask
 
 TINY = [
     "--set", "world.houses=6", "--set", "world.seed=2",

@@ -13,7 +13,7 @@ import torch
 
 from langnav.checkpoints import read_checkpoint, save_checkpoint
 from langnav.tasks.kit.episodes import load_r2r
-from langnav.tasks.r2r.follower_task import R2RFollowerTask
+from langnav.tasks.r2r.task import R2RFollowerTask
 from langnav.tasks.speaker.augment import AugmentConfig, augment, write_augmented
 from langnav.tasks.speaker.landmarks import grounded, landmark_words
 from langnav.tasks.speaker.metrics import bleu4

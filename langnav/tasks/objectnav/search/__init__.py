@@ -2,7 +2,8 @@
 metrics (:mod:`~langnav.tasks.objectnav.search.metrics`), the simulated detector with depth readings
 (:mod:`~langnav.tasks.objectnav.search.detector`), goal tables (:mod:`~langnav.tasks.objectnav.search.goals`),
 THDA's inserted objects (:mod:`~langnav.tasks.objectnav.search.thda`), the share of a house seen
-(:mod:`~langnav.tasks.objectnav.search.coverage`), the task (:mod:`~langnav.tasks.objectnav.search.task`),
+(:mod:`~langnav.tasks.objectnav.search.coverage`), the task's settings (:mod:`~langnav.tasks.objectnav.search.config`),
+the task (:mod:`~langnav.tasks.objectnav.search.task`),
 top-down goal maps (:mod:`~langnav.tasks.objectnav.search.maps`) and ``langnav/ObjectNav-v0``
 (:mod:`~langnav.tasks.objectnav.search.gym_env`).
 

@@ -54,7 +54,8 @@ from langnav.env.batch import action_index, integer_array
 from langnav.errors import InvalidActionError, InvalidArgumentError
 from langnav.tasks.objectnav.search.episodes import SPLITS, ObjectNavEpisode
 from langnav.tasks.objectnav.search.metrics import episode_metrics
-from langnav.tasks.objectnav.search.task import ObjectNavConfig, ObjectNavTask
+from langnav.tasks.objectnav.search.config import ObjectNavConfig
+from langnav.tasks.objectnav.search.task import ObjectNavTask
 from langnav.world.geometry import NUM_VIEWS, wrap_angle
 
 RESET_OPTIONS = frozenset({"episode", "start", "category", "heading"})

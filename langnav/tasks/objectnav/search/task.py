@@ -26,7 +26,7 @@ goalseg inputs only). ``--thda`` pre-trains on those for half the env steps and 
 houses' own objects for the rest.
 
 **Rewards** (named terms, weights ``task.rewards``; ``task.reward`` picks a recipe of
-:data:`RECIPES`): ``slack`` 1 per step; ``success`` 1 on a successful STOP; ``progress`` the metres of
+:data:`~langnav.tasks.objectnav.search.config.RECIPES`): ``slack`` 1 per step; ``success`` 1 on a successful STOP; ``progress`` the metres of
 geodesic distance to the nearest success viewpoint gained; ``progress_after_seen`` the same once the
 goal has been detected; ``exploration`` the growth of the share of the house seen
 (:mod:`~langnav.tasks.objectnav.search.coverage`); ``exploration_until_seen`` the same until the goal is
@@ -47,137 +47,41 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
-from langnav.config import EpisodeSteps, Probability
-from langnav.config_moves import Moved
-from langnav.config_rules import Derived, Needs
 from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
-from langnav.models.scene_graph import NODE_FEATURES, ObjectNavModelConfig
+from langnav.models.scene_graph import NODE_FEATURES
 from langnav.tasks.base import Rollout, Task, register_task
 from langnav.tasks.runner import Decider, decided, run_episodes
 from langnav.tasks.hooks import INPUT_FILES
-from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
 from langnav.tasks.measures import StepMeasures, rewards
+from langnav.tasks.objectnav.search.config import OPTION_RULES, RECIPES, SEARCH_TERMS, ObjectNavConfig
 from langnav.tasks.objectnav.search.coverage import Coverage, visibility
-from langnav.tasks.objectnav.search.detector import DetectorConfig, detected_distances, noisy_detections, true_detections, true_distances
-from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
+from langnav.tasks.objectnav.search.detector import detected_distances, noisy_detections, true_detections, true_distances
+from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavEpisode, build_episodes
 from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.metrics import objectnav_metrics
-from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES, THDAConfig
-from langnav.tasks.stages import PPOConfig, StageConfig, TrainConfig, on_policy_train
-from langnav.text.config import TextConfig
-from langnav.world.config import WorldConfig, synth_config
+from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES
+from langnav.tasks.stages import StageConfig
+from langnav.world.config import synth_config
 from langnav.world.houses.perception import MAX_DEPTH_M
 from langnav.world.houses.synth import SynthData
 
 GEOMETRY_DIM = 15
 """Per-view geometry values (surfaces, door gaps, depth histogram, mean and minimum depth)."""
-SEARCH_TERMS = ("slack", "success", "progress", "progress_after_seen", "exploration", "exploration_until_seen", "goal_seen", "largest_goal_box", "idle")
-"""The reward terms of object search (:data:`langnav.tasks.measures.REWARD_TERMS`)."""
-RECIPES: dict[str, dict[str, float]] = {
-    "explore_till_seen": {"slack": -0.01, "exploration_until_seen": 25.0, "goal_seen": 3.0, "progress_after_seen": 1.0, "success": 10.0},
-    "dense": {"slack": -0.01, "progress": 1.0, "success": 10.0},
-    "sparse": {"success": 10.0},
-    "sparse_explore": {"slack": -0.01, "exploration": 25.0, "success": 10.0},
-    "rtnet": {"success": 5.0, "largest_goal_box": 1.0, "idle": -0.01},
-}
-"""Reward recipes (``--reward``): the reference's ExploreTillSeen, dense path efficiency, sparse
-success, sparse success with an exploration bonus throughout, and RTNet's (+5 on success, the goal's
-box area when it is the largest seen this episode, −0.01 otherwise)."""
 BASELINES = {
     "random": "a random walk that STOPs once the detector reports the goal in its panorama (above task.seen_share)",
     "random_near": "a random walk that STOPs once the detector reports the goal within the success distance",
     "oracle": "the shortest path to the nearest success viewpoint, then STOP",
 }
 """The agents of ``langnav eval objectnav --agent``."""
-
-
-@dataclass
-class ObjectNavTaskConfig:
-    """Inputs, detector, rewards, step limit."""
-
-    action_space: Literal["panoramic", "low_level"] = "panoramic"
-    """``"panoramic"`` or ``"low_level"`` (raise ``max_steps`` about threefold)."""
-    max_steps: EpisodeSteps = 40
-    """Actions before an episode is truncated."""
-    inputs: Literal["goalseg", "full"] = "goalseg"
-    """``goalseg`` (geometry + the goal category's share per view) or ``full`` (every category's)."""
-    detector: Literal["noisy", "gt"] = "noisy"
-    """Where the category shares come from: the noisy detector or the ground truth."""
-    detector_settings: DetectorConfig = field(default_factory=DetectorConfig)
-    reward: Literal["explore_till_seen", "dense", "sparse", "sparse_explore", "rtnet"] = "explore_till_seen"
-    """The reward recipe (:data:`RECIPES`) when ``rewards`` is empty."""
-    rewards: dict[str, float] = field(default_factory=dict)
-    """Weights of the reward terms (empty: the recipe's)."""
-    seen_share: Probability = 0.03
-    """The goal counts as detected when it covers more than this share of a view."""
-
-    def invalid_fields(self):
-        """Reward weights name reward terms."""
-        unknown = sorted(set(self.rewards) - set(SEARCH_TERMS))
-        if unknown:
-            yield "rewards", f"has an unknown reward term {unknown[0]!r} (terms: {', '.join(SEARCH_TERMS)})"
-
-    @property
-    def weights(self) -> dict[str, float]:
-        """The reward weights in force."""
-        return dict(self.rewards) if self.rewards else dict(RECIPES[self.reward])
-
-
-def _default_train() -> TrainConfig:
-    return on_policy_train(600_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
-
-
-@dataclass
-class ObjectNavConfig:
-    """Everything ``langnav train objectnav`` reads."""
-
-    world: WorldConfig = field(default_factory=WorldConfig)
-    """The procedural houses (their number, seed, split shares and prior table); the keys of a
-    real world are refused."""
-    text: TextConfig = field(default_factory=TextConfig)
-    """Not read: goals are category names, embedded with the shipped GloVe vectors (every key refused)."""
-    data: ObjectNavDataConfig = field(default_factory=ObjectNavDataConfig)
-    task: ObjectNavTaskConfig = field(default_factory=ObjectNavTaskConfig)
-    thda: THDAConfig = field(default_factory=THDAConfig)
-    model: ObjectNavModelConfig = field(default_factory=lambda: ObjectNavModelConfig(hidden=128, recurrent="lstm"))
-    """One LSTM layer of 128 (the reference: 2 × 512; 128 trains twice as fast as 256 on a CPU
-    core and learns as well here); ``graph`` adds a scene-graph encoder (:mod:`langnav.models.scene_graph`)."""
-    train: TrainConfig = field(default_factory=_default_train)
-
-    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves()
-    """The older ``synth:`` group: its house keys are ``world.*``; its route keys were never read
-    (the task builds only the houses and samples its own episodes) and are dropped."""
-
-
-GRAPHS = ("gcn", "rtnet")
-
-
-def _thda_stage(stages: list[StageConfig]) -> bool:
-    return any(st.data != "train" for st in stages)  # thda (data that do not exist: setup's error says which do)
-
-
-OPTION_RULES = (
-    Derived("model.action_space", by="task.action_space", why="the policy is built for the task's action space"),
-    *procedural_only("object search runs on the procedural houses, perceived by its detector"),
-    *no_text("object search reads no language: goals are category names embedded with the shipped GloVe vectors"),
-    Needs("task.detector_settings.*", "task.detector", ("noisy",), keep=("seed",)),  # the seed also draws the scene-graph nodes
-    Needs("task.reward", "task.rewards", test=lambda weights: not weights, wants="is empty (given weights replace the recipe)"),
-    Needs("thda.*", "train.stages", test=_thda_stage, wants="has a stage with data 'thda' (--thda)"),
-    *(Needs(f"model.{k}", "model.graph", GRAPHS) for k in ("hzg", "graph_source", "hzg_fraction", "graph_dim")),
-    *(Needs(f"model.{k}", "model.graph", ("rtnet",)) for k in ("attention", "layers", "pair_nodes", "graph_dropout")),
-    Needs("model.graph_dropout", "model.attention", (True,)),
-)
-"""Settings object search does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
 
 @register_task

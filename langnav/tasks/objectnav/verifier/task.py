@@ -41,7 +41,6 @@ its balanced accuracy is then the accuracy of the class it has).
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -50,47 +49,16 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from langnav.config_rules import Needs
 from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, register_task
-from langnav.tasks.kit.config_shape import no_text, no_world
-from langnav.tasks.objectnav.verifier.data import SPLITS, VerifierDataConfig, VerifierExamples, build_verifier_data, cached_verifier_data
-from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS, SemanticsConfig
-from langnav.tasks.stages import OptimConfig, StageConfig, TrainConfig
-from langnav.text.config import TextConfig
-from langnav.world.config import WorldConfig
+from langnav.tasks.objectnav.verifier.config import OPTION_RULES, VerifierConfig
+from langnav.tasks.objectnav.verifier.data import SPLITS, VerifierExamples, build_verifier_data, cached_verifier_data
+from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS
+from langnav.tasks.stages import StageConfig
 
 SGE_C = 0.1
 """Inverse L2 strength of the SGE logistic regressions (the reference's)."""
-
-
-def _default_train() -> TrainConfig:
-    return TrainConfig(
-        batch_size=128,
-        stages=[StageConfig(name="verifier", iterations=6000)],
-        optim=OptimConfig(lr=3e-4, grad_clip=0.0),
-        eval_every=100,
-        checkpoint_every=1000,
-        log_every=100,
-        select_metric="val_seen/balanced_accuracy",
-        patience=10,
-        threads=1,
-    )
-
-
-@dataclass
-class VerifierConfig:
-    """Everything ``langnav train verifier`` reads."""
-
-    world: WorldConfig = field(default_factory=WorldConfig)
-    """Not read: the houses are those of the agent's run (``data.agent``; every key refused)."""
-    text: TextConfig = field(default_factory=TextConfig)
-    """Not read: the verifier reads no language (every key refused)."""
-    data: VerifierDataConfig = field(default_factory=VerifierDataConfig)
-    semantics: SemanticsConfig = field(default_factory=SemanticsConfig)
-    model: VerifierModelConfig = field(default_factory=VerifierModelConfig)
-    train: TrainConfig = field(default_factory=_default_train)
 
 
 def verifier_metrics(pred: np.ndarray, label: np.ndarray, target: np.ndarray, categories: list[str], modes: list[str] | None = None) -> dict[str, float]:
@@ -115,19 +83,6 @@ def verifier_metrics(pred: np.ndarray, label: np.ndarray, target: np.ndarray, ca
         for k, v in rates(target == c).items():
             out[f"{k}/{categories[c]}"] = v
     return out
-
-
-LEARNED_HEADS = ("dot", "concat")
-OPTION_RULES = (
-    *(Needs(f"model.{k}", "model.head", LEARNED_HEADS, wants="is 'dot' or 'concat' (SGE is a logistic regression on the goal channel)") for k in ("channel_dim", "inputs", "encoder")),
-    Needs("model.compression", "model.head", ("dot",)),
-    Needs("model.target_dim", "model.head", ("concat",)),
-    Needs("model.channel_dim", "model.inputs", ("goal_view", "view"), wants="reads the whole view ('goal_view' or 'view')"),
-    Needs("data.positives_per_negative", "data.positives", ("matched",)),
-    *no_world("the verifier's houses are those of its agent's run, data.agent"),
-    *no_text("the verifier reads no language: its examples are detector outputs and view geometry"),
-)
-"""Settings the verifier does not read, or reads only with another (:mod:`langnav.config_rules`)."""
 
 
 @register_task
