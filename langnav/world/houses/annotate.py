@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -304,16 +305,10 @@ def annotate_route(
     return _render(ctx, events, rng, q)
 
 
-def describe_route(
-    house: House,
-    route: Sequence[int] | np.ndarray,
-    rng: np.random.Generator,
-    *,
-    quality: float | None = None,
-    heading: float | None = None,
-) -> str:
-    """The text of :func:`annotate_route`: an R2R-style instruction for a route."""
-    return annotate_route(house, route, rng, quality=quality, heading=heading).text
+def describe_route(house: House, route: Sequence[int] | np.ndarray, rng: np.random.Generator, **options: Any) -> str:
+    """The text of :func:`annotate_route` (``options``: its ``quality`` and ``heading``): an
+    R2R-style instruction for a route."""
+    return annotate_route(house, route, rng, **options).text
 
 
 def room_command(room_type: str, rng: np.random.Generator) -> str:
