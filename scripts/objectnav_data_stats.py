@@ -14,7 +14,7 @@ import numpy as np
 
 from langnav.features.procedural import ProceduralFeatures
 from langnav.tasks.objectnav.search.detector import DetectorConfig, noisy_detections, true_detections
-from langnav.tasks.objectnav.search.episodes import build_episodes
+from langnav.tasks.objectnav.search.data import build_episodes
 from langnav.tasks.objectnav.search.config import ObjectNavConfig
 from langnav.world.config import synth_config
 from langnav.world.houses.perception import view_boxes

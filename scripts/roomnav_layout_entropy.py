@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from langnav.errors import LangnavError
     from langnav.io import write_json
-    from langnav.tasks.roomnav.episodes import RoomNavDataConfig, target_type_ids
+    from langnav.tasks.roomnav.data import RoomNavDataConfig, target_type_ids
     from langnav.tasks.roomnav.layout import layout_entropy
     from langnav.tasks.roomnav.rooms import RoomMap
     from langnav.world.config import WorldConfig, synth_config

@@ -301,7 +301,7 @@ class GraphMapEnv(BatchNavEnv):
         shortest path (strictly nearer the target, so the descent ends); a seen, unvisited target
         is one hop from the visited neighbour that gives its known distance.
         """
-        n, rows = len(agents), np.arange(len(agents))
+        rows = np.arange(len(agents))
         shift = self._visit_shift[agents, 0]
         here = self.viewpoint[agents]
         p = self._vis_index[here + shift]

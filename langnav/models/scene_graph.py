@@ -36,7 +36,6 @@ configurations are ``6-6-8`` and ``3-3-4``; the CPU default ``1-1-4``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 

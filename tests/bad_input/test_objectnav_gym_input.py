@@ -14,8 +14,8 @@ import pytest
 import langnav  # noqa: F401  (registers the environments)
 from langnav.config import ConfigError
 from langnav.errors import InvalidActionError, InvalidArgumentError, LangnavError
-from langnav.tasks.objectnav.search.episodes import SPLITS
 from langnav.tasks.objectnav.search.config import ObjectNavConfig
+from langnav.tasks.objectnav.search.data import SPLITS
 from langnav.tasks.objectnav.search.task import ObjectNavTask
 from tests.helpers.tiny import OBJECTNAV_WORLD, objectnav_config, objectnav_task
 

@@ -12,8 +12,8 @@ import pytest
 from langnav.config import ConfigError, validate
 from langnav.errors import DataError, InvalidArgumentError, LangnavError
 from langnav.features.procedural import ProceduralFeatures
+from langnav.tasks.objectnav.search.data import SPLITS, ObjectNavDataConfig, build_episodes
 from langnav.tasks.objectnav.search.detector import DetectorConfig, confusion_partners, noisy_detections, true_detections
-from langnav.tasks.objectnav.search.episodes import SPLITS, ObjectNavDataConfig, build_episodes
 from langnav.tasks.objectnav.search.metrics import episode_metrics
 from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses

@@ -230,7 +230,7 @@ def test_a_scene_without_candidates_is_named(objects, target, culprit) -> None:
     import numpy as np
 
     from langnav.errors import DataError
-    from langnav.tasks.refexp.scenes import SceneConfig, to_arrays
+    from langnav.tasks.refexp.data import SceneConfig, to_arrays
 
     scene = {"id": "h1_sparse_3_4", "house": "h1", "kind": "sparse", "objects": np.array(objects, dtype=np.int64), "boxes": np.zeros((len(objects), 4)), "distance": np.ones(len(objects)), "target": target, "expression": "the cup", "width": 640}
     with pytest.raises(DataError) as err:

@@ -19,7 +19,7 @@ from langnav.tasks.roomnav import (
     episode_metrics,
     sample_episodes,
 )
-from langnav.tasks.roomnav.episodes import candidate_pairs, target_type_ids
+from langnav.tasks.roomnav.data import candidate_pairs, target_type_ids
 from langnav.world import World
 from langnav.world.generated import random_world
 from langnav.world.houses.synth import SynthConfig, build_houses

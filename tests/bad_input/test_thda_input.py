@@ -103,7 +103,7 @@ def test_thda_flag_on_the_command_line_with_a_supervised_stage(tmp_path, capsys)
 @pytest.mark.fault(FAULT, expect="error")
 def test_insertions_no_start_can_use() -> None:
     """A distance range no inserted object's success viewpoints meet: a clear error, no empty data."""
-    from langnav.tasks.objectnav.search.episodes import ObjectNavDataConfig
+    from langnav.tasks.objectnav.search.data import ObjectNavDataConfig
     from langnav.tasks.objectnav.search.thda import build_inserted
 
     synth = build_houses(SynthConfig(houses=3, seed=5))

@@ -260,7 +260,7 @@ class ObjectNavSession(Session):
 
     def follow(self, text: str) -> str:
         """Search for the object ``text`` names from the current pose; returns the step log."""
-        from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+        from langnav.tasks.objectnav.search.data import ObjectNavEpisode
         from langnav.tasks.objectnav.search.metrics import episode_metrics
 
         task = self.task

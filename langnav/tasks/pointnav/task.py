@@ -3,10 +3,10 @@
 An episode starts at a viewpoint with a random heading; the goal is a viewpoint of the same house
 ``data.min_hops``..``data.max_hops`` edges and at least ``data.min_distance_m`` away (the rule of
 the R2R routes, so evaluation uses the benchmark's own val_seen / val_unseen routes of the houses of
-``world``, and val_unseen houses are never trained in). The agent sees its candidates (relative
-geometry, the visited flag, each candidate's bearing and straight-line distance to the goal) and the
-goal's straight-line distance, bearing and height relative to itself (GPS + compass); no view
-features. It reads no ``text`` key (a point goal has no words).
+``world``, and val_unseen houses are never trained in; both in :mod:`~langnav.tasks.pointnav.data`).
+The agent sees its candidates (relative geometry, the visited flag, each candidate's bearing and
+straight-line distance to the goal) and the goal's straight-line distance, bearing and height
+relative to itself (GPS + compass); no view features. It reads no ``text`` key (a point goal has no words).
 
 Success (the one measure, :class:`~langnav.tasks.measures.StopWithin`, shared with evaluation and
 the ``langnav/GraphNav-v0`` Gymnasium env) is STOP within ``task.success_radius`` of the goal; an
@@ -21,7 +21,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +34,7 @@ from langnav.models.policy import CandidatePolicy
 from langnav.tasks.base import Rollout, Task, register_task
 from langnav.tasks.measures import StepMeasures, StopWithin, check_reward_weights, rewards, spl
 from langnav.tasks.pointnav.config import OPTION_RULES, PointNavConfig
+from langnav.tasks.pointnav.data import GoalEpisodes, goal_episodes, route_episodes, training_pairs
 from langnav.world import World
 from langnav.world.config import synth_config
 
@@ -43,16 +43,6 @@ GOAL_DIM = 4
 CAND_EXTRA = 4
 """Per candidate, beyond the env's features: visited flag, cos and sin of its bearing minus the
 goal's, its straight-line distance to the goal / 10 m."""
-
-
-@dataclass
-class GoalEpisodes:
-    """Fixed evaluation episodes: global starts, goals, headings and ids."""
-
-    ids: list[str]
-    starts: np.ndarray
-    goals: np.ndarray
-    headings: np.ndarray
 
 
 @register_task
@@ -80,33 +70,11 @@ class PointNavTask(Task[PointNavConfig]):
         check_reward_weights(t.rewards)
         data = build(synth_config(self.config.world, self.config.data))
         self.world = w = data.world
-        self.pairs = self._pairs(data.split_houses["train"])
+        self.pairs = training_pairs(w, self.config.data, data.split_houses["train"])
         for split in ("val_seen", "val_unseen"):
-            items = data.items[split]
-            self.splits[split] = GoalEpisodes(
-                [f"{it['path_id']}_0" for it in items],
-                np.array([w.global_index(it["scan"], it["path"][0]) for it in items], dtype=np.int64),
-                np.array([w.global_index(it["scan"], it["path"][-1]) for it in items], dtype=np.int64),
-                np.array([it["heading"] for it in items], dtype=np.float64),
-            )
-        self.episodes = {s: _episodes(items) for s, items in data.items.items() if s in self.splits}
+            self.splits[split] = goal_episodes(w, data.items[split])
+        self.episodes = {s: route_episodes(items) for s, items in data.items.items() if s in self.splits}
         self.env_config = EnvConfig(action_space=t.action_space, max_steps=t.max_steps, panorama=False)
-
-    def _pairs(self, scans: list[str]) -> np.ndarray:
-        """(P, 2) global (start, goal) pairs of the training houses under the route rule."""
-        s = self.config.data
-        out = []
-        for name in scans:
-            k = self.world.scan_index(name)
-            scan = self.world.scans[k]
-            ok = (scan.hops >= s.min_hops) & (scan.hops <= s.max_hops) & (scan.distances >= s.min_distance_m)
-            a, b = np.nonzero(ok)
-            out.append(np.stack([a, b], 1) + int(self.world.offsets[k]))
-        pairs = np.concatenate(out)
-        if not len(pairs):
-            raise LangnavError(f"no start/goal pairs of {s.min_hops}-{s.max_hops} edges and at least {s.min_distance_m:g} m in the training houses; "
-                               "relax data.min_hops / data.max_hops / data.min_distance_m")
-        return pairs
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
@@ -250,10 +218,3 @@ class PointNavTask(Task[PointNavConfig]):
         tl = np.asarray(ev.per_episode["TL"], dtype=np.float64)
         ndtw = np.asarray(ev.per_episode["nDTW"], dtype=np.float64)
         return {**ev.summary, "SR": float(win.mean()), "SPL": float(spl(win, shortest, tl).mean()), "SDTW": float(np.mean(win * ndtw)), "stopped": float(stopped.mean())}
-
-
-def _episodes(items: list[dict]):
-    from langnav.tasks.kit.episodes import R2REpisode
-
-    return [R2REpisode(f"{it['path_id']}_0", it["scan"], str(it["path_id"]), tuple(it["path"]), float(it["heading"]), "", it.get("distance")) for it in items]
-

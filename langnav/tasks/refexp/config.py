@@ -3,7 +3,7 @@
 Its groups: ``world`` (the procedural houses whose views are the scenes; the keys of a real world are
 refused), ``text`` (``min_count``, ``max_length`` and ``embeddings``, one of :data:`EMBEDDINGS`:
 :func:`check_embeddings`; ``vocab`` and ``freeze_embeddings`` are refused), ``scenes`` (which scenes
-are built: :class:`~langnav.tasks.refexp.scenes.SceneConfig`), ``loss`` (softmax cross-entropy,
+are built: :class:`~langnav.tasks.refexp.data.SceneConfig`), ``loss`` (softmax cross-entropy,
 the triplet hinge or both: :class:`RefexpLossConfig`), ``model`` (the listener:
 :class:`~langnav.models.listener.ListenerConfig`) and ``train`` (one stage, the checkpoint picked by
 ``val/accuracy``). :data:`OPTION_RULES` refuses the settings the listener does not read;
@@ -20,7 +20,7 @@ from langnav.config_moves import Moved
 from langnav.config_rules import Needs
 from langnav.models.listener import ListenerConfig
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
-from langnav.tasks.refexp.scenes import SceneConfig
+from langnav.tasks.refexp.data import SceneConfig
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.text.config import TextConfig
 from langnav.world.config import WorldConfig

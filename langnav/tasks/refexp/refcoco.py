@@ -35,7 +35,7 @@ the id is ``"<ref_id>_<sent_id>"``. A candidate's ``location`` is ``[x/W, y/H, (
 w*h/(W*H)]`` for its bbox in an image of W x H pixels (a box may overhang the image by up to
 :data:`BOX_TOLERANCE` pixels of rounding and is then clipped to it); its ``category`` is the index
 of its ``category_id`` among the sorted category ids of ``instances.json``; every scene is of kind
-``"sparse"`` (index 0 of :data:`~langnav.tasks.refexp.scenes.KINDS`). Scenes are padded to the
+``"sparse"`` (index 0 of :data:`~langnav.tasks.refexp.data.KINDS`). Scenes are padded to the
 split's largest candidate count (``mask`` False, ``category`` -1, zero features and locations).
 
 **Visual features** are per annotation id, from one file whose type is recognised by its content:
@@ -78,7 +78,7 @@ import numpy as np
 
 from langnav.errors import DataError, InvalidArgumentError
 from langnav.io import read_json
-from langnav.tasks.refexp.scenes import KINDS, LOCATION_DIM, Scenes
+from langnav.tasks.refexp.data import KINDS, LOCATION_DIM, Scenes
 
 SPLITS = ("train", "val", "testA", "testB")
 """The splits of RefCOCO / RefCOCO+ (``unc``); RefCOCOg has ``train``, ``val`` (and ``test`` for ``umd``)."""

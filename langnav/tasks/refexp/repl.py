@@ -1,7 +1,7 @@
 """``langnav repl`` with a referring-expression listener: type an expression, see which object it picks.
 
 The house is procedural (``--house-seed``; the priors of the checkpoint's run). Its scenes are built
-as the listener's were (:func:`~langnav.tasks.refexp.scenes.house_scenes` with the checkpoint's
+as the listener's were (:func:`~langnav.tasks.refexp.data.house_scenes` with the checkpoint's
 scene config, both kinds: sparse single views and dense strips of neighbouring views), one scene
 shown at a time: where the camera stands and a numbered list of its candidates (category, colour,
 size class, where in the image, distance). A line that is not a ``:command`` is a referring
@@ -106,7 +106,7 @@ class RefexpSession(Session):
         import torch
 
         from langnav.tasks.base import load_run
-        from langnav.tasks.refexp.scenes import KINDS, house_scenes, to_arrays, visual_dim
+        from langnav.tasks.refexp.data import KINDS, house_scenes, to_arrays, visual_dim
         from langnav.tasks.refexp.task import RefexpTask
         from langnav.world.houses import generate_house
         from langnav.world.houses.priors import load_priors
@@ -178,7 +178,7 @@ class RefexpSession(Session):
 
     def go_scene(self, arg: str) -> str:
         """``:scene [K]``: show scene K (or the first of a kind), or the current one again."""
-        from langnav.tasks.refexp.scenes import KINDS
+        from langnav.tasks.refexp.data import KINDS
 
         n = len(self.scenes)
         if arg in KINDS:
@@ -262,7 +262,7 @@ class RefexpSession(Session):
         """BGR image of scene ``i``: each view's semantic mask side by side, numbered boxes drawn."""
         import cv2
 
-        from langnav.tasks.refexp.scenes import HORIZON
+        from langnav.tasks.refexp.data import HORIZON
         from langnav.world.houses.perception import IMAGE_H, IMAGE_W, MASK_DOOR, MASK_FLOOR, MASK_NOTHING, MASK_OBJECT_BASE, MASK_WALL, semantic_mask
 
         palette = np.zeros((256, 3), np.uint8)

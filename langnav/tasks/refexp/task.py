@@ -1,6 +1,6 @@
 """The referring-expression listener as a trainer plug-in: ``langnav train refexp`` / ``langnav eval refexp``.
 
-Data: scenes of the procedural houses (:mod:`langnav.tasks.refexp.scenes`; ``scenes.kinds``:
+Data: scenes of the procedural houses (:mod:`langnav.tasks.refexp.data`; ``scenes.kinds``:
 sparse, dense or both), ``train`` from the training houses, ``val`` and ``test`` from unseen houses
 (``world``); the vocabulary is the training expressions' words seen ``text.min_count`` times (default
 1; other words are ``<UNK>``), expressions are cut to ``text.max_length`` tokens (default 24) and
@@ -27,8 +27,8 @@ from langnav.errors import LangnavError
 from langnav.models.listener import Listener
 from langnav.tasks.base import Task, register_task
 from langnav.tasks.refexp.config import OPTION_RULES, RefexpConfig, check_embeddings
+from langnav.tasks.refexp.data import KINDS, LOCATION_DIM, Scenes, house_scenes, to_arrays, visual_dim
 from langnav.tasks.refexp.losses import hinge_loss, softmax_loss, visual_negatives
-from langnav.tasks.refexp.scenes import KINDS, LOCATION_DIM, Scenes, house_scenes, to_arrays, visual_dim
 from langnav.tasks.stages import StageConfig
 from langnav.text.vocab import Tokenizer
 from langnav.world.config import synth_config

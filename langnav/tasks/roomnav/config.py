@@ -3,7 +3,7 @@
 Its groups: ``world`` (the procedural houses; the keys of a real world are refused), ``text`` (the
 vocabulary's ``min_count`` and the command length ``max_length``; the other keys are refused),
 ``data`` (episodes per split, target room types, distance range:
-:class:`~langnav.tasks.roomnav.episodes.RoomNavDataConfig`), ``task`` (action space, step limit and
+:class:`~langnav.tasks.roomnav.data.RoomNavDataConfig`), ``task`` (action space, step limit and
 perception: :class:`RoomNavTaskConfig`), ``model`` (the Semantically Grounded Navigator, every head
 on: :class:`~langnav.models.roomnav.RoomNavigatorConfig`), ``train`` (teacher forcing, then mixed
 feedback, each head weighted by :data:`HEAD_WEIGHTS`) and ``sil`` (self-supervised imitation at
@@ -21,7 +21,7 @@ from langnav.config_moves import Moved
 from langnav.config_rules import Needs
 from langnav.models.roomnav import RoomNavigatorConfig
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
-from langnav.tasks.roomnav.episodes import RoomNavDataConfig
+from langnav.tasks.roomnav.data import RoomNavDataConfig
 from langnav.tasks.roomnav.sil import SILConfig
 from langnav.tasks.stages import StageConfig, TrainConfig
 from langnav.text.config import TextConfig

@@ -28,7 +28,7 @@ import numpy as np
 
 from langnav.errors import DataError, InvalidArgumentError
 from langnav.io import read_json, write_json
-from langnav.tasks.roomnav.episodes import RoomNavEpisode, distance_ratio
+from langnav.tasks.roomnav.data import RoomNavEpisode, distance_ratio
 
 LEVELS: tuple[str, ...] = ("easy", "medium", "hard")
 """Difficulty names; a level code is a position in this tuple."""

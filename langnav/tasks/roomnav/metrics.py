@@ -1,6 +1,6 @@
 """RoomNav success and metrics, vectorised over episodes.
 
-Notation. For one episode (:class:`~langnav.tasks.roomnav.episodes.RoomNavEpisode`): start ``s``,
+Notation. For one episode (:class:`~langnav.tasks.roomnav.data.RoomNavEpisode`): start ``s``,
 target room type ``T``, ``G`` the viewpoints inside rooms of type ``T`` in its house (its
 ``targets``), ``l = min_{g in G} d(s, g)`` the geodesic distance to the nearest of them
 (``geodesic_m``; ``d`` is :meth:`World.distance`). ``Q = (q_0 = s, q_1, ..., q_m)`` is the agent's
@@ -44,8 +44,8 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.tasks.measures import spl
+from langnav.tasks.roomnav.data import RoomNavEpisode
 from langnav.tasks.roomnav.difficulty import LEVELS, Difficulty
-from langnav.tasks.roomnav.episodes import RoomNavEpisode
 from langnav.tasks.roomnav.rooms import RoomMap
 
 EPISODE_KEYS: tuple[str, ...] = ("SR", "SR_stop", "SPL", "nonstop_SPL", "steps")

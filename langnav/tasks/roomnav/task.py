@@ -1,7 +1,7 @@
 """RoomNav ("go to the kitchen") as a trainer plug-in: ``langnav train roomnav`` / ``langnav eval roomnav``.
 
 Data: the procedural houses (:func:`~langnav.world.houses.synth.build_houses`, ``world``), the
-RoomNav episodes of every split (:func:`~langnav.tasks.roomnav.episodes.build_episodes`, ``data``),
+RoomNav episodes of every split (:func:`~langnav.tasks.roomnav.data.build_episodes`, ``data``),
 the perception features the follower sees in these houses, and a vocabulary of the training
 instructions plus every room-type name (so no room word is ever ``<UNK>``; ``text.min_count``,
 default 1, and ``text.max_length``, default 20, are the only ``text`` keys it reads). The difficulty
@@ -58,9 +58,9 @@ from langnav.tasks.base import Task, register_task
 from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.roomnav.agent import NavigatorAgent
 from langnav.tasks.roomnav.config import OPTION_RULES, RoomNavConfig
+from langnav.tasks.roomnav.data import RoomNavEpisode, build_episodes
 from langnav.tasks.roomnav.difficulty import FILE_NAME as DIFFICULTY_FILE
 from langnav.tasks.roomnav.difficulty import Difficulty
-from langnav.tasks.roomnav.episodes import RoomNavEpisode, build_episodes
 from langnav.tasks.roomnav.labels import current_room_labels, passed_questions, sector_labels, sequence_targets
 from langnav.tasks.roomnav.metrics import episode_metrics, roomnav_metrics
 from langnav.tasks.roomnav.rooms import RoomMap

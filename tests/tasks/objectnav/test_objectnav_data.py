@@ -12,18 +12,18 @@ import pytest
 
 from langnav.errors import InvalidArgumentError
 from langnav.features.procedural import ProceduralFeatures
+from langnav.tasks.objectnav.search.data import (
+    SPLITS,
+    ObjectNavDataConfig,
+    build_episodes,
+    success_viewpoints,
+)
 from langnav.tasks.objectnav.search.detector import (
     DEFAULT_CONFUSABLE,
     DetectorConfig,
     confusion_partners,
     noisy_detections,
     true_detections,
-)
-from langnav.tasks.objectnav.search.episodes import (
-    SPLITS,
-    ObjectNavDataConfig,
-    build_episodes,
-    success_viewpoints,
 )
 from langnav.tasks.objectnav.search.metrics import episode_metrics, objectnav_metrics
 from langnav.world.houses.perception import IMAGE_H, IMAGE_W, NUM_VIEWS, view_boxes

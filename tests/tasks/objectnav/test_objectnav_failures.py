@@ -54,7 +54,7 @@ class Scene:
         self.kind = np.asarray(self.truth.house.vp_kind)
 
     def episode(self, start: int):
-        from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+        from langnav.tasks.objectnav.search.data import ObjectNavEpisode
 
         return ObjectNavEpisode(episode_id="hand_0", split="hand", scan=self.name, start=int(start), heading=0.0, category=self.category, start_dts_m=float(self.dts[start - self.lo]))
 

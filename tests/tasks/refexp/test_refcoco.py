@@ -12,8 +12,8 @@ import h5py
 import numpy as np
 import pytest
 
+from langnav.tasks.refexp.data import KINDS, Scenes
 from langnav.tasks.refexp.refcoco import load_refcoco, read_features, read_refs
-from langnav.tasks.refexp.scenes import KINDS, Scenes
 
 D = 6
 IMAGES = [

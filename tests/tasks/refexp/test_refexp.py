@@ -18,7 +18,7 @@ from langnav.cli.main import main
 from langnav.config import apply_overrides, parse_set
 from langnav.models.listener import Listener, ListenerConfig
 from langnav.tasks.refexp.losses import hinge_loss, softmax_loss, visual_negatives
-from langnav.tasks.refexp.scenes import KINDS, LOCATION_DIM, SceneConfig, house_scenes, to_arrays, visual_dim
+from langnav.tasks.refexp.data import KINDS, LOCATION_DIM, SceneConfig, house_scenes, to_arrays, visual_dim
 from langnav.tasks.refexp.config import RefexpConfig
 from langnav.tasks.refexp.task import RefexpTask
 from langnav.tasks.stages import StageConfig

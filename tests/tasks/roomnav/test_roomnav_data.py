@@ -23,8 +23,8 @@ from langnav.tasks.roomnav import (
     next_room_types,
     roomnav_metrics,
 )
+from langnav.tasks.roomnav.data import target_type_ids
 from langnav.tasks.roomnav.difficulty import LEVELS
-from langnav.tasks.roomnav.episodes import target_type_ids
 from langnav.tasks.roomnav.layout import transitions
 from langnav.world.houses import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses

@@ -14,7 +14,7 @@ import numpy as np
 from langnav.errors import LangnavError
 from langnav.tasks.objectnav.failures.rules import MODE_TITLES, MODES, SUCCESS, UNCLASSIFIED, EpisodeTrace, Evidence, FailureConfig, Verdict, classify_evidence, detector_fault
 from langnav.tasks.objectnav.failures.statistics import SplitFailures, bootstrap_table
-from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+from langnav.tasks.objectnav.search.data import ObjectNavEpisode
 
 if TYPE_CHECKING:
     from langnav.tasks.objectnav.search.task import ObjectNavTask

@@ -12,7 +12,7 @@ entry per action but STOP: ``env.trajectory_indices()``); step ``t`` is position
 
 * ``d(t)`` — geodesic distance from ``v_t`` to the nearest success viewpoint of the goal (DTS, m);
   a *success viewpoint* sees an instance of the goal category within the success distance
-  (``data.success_distance_m``, straight line; :mod:`~langnav.tasks.objectnav.search.episodes`).
+  (``data.success_distance_m``, straight line; :mod:`~langnav.tasks.objectnav.search.data`).
 * ``reported(t, k)`` — the detector's share of the goal in view ``k`` of ``v_t``
   (``task.goal_shares``) exceeds ``detected_share``. The proximity ``1 / (1 + distance)`` of the
   detection (``task.goals.goal_proximity``) is read for the reasons (how far the detector said it
@@ -74,7 +74,7 @@ from typing import Annotated, Any
 import numpy as np
 
 from langnav.config import MAX_EPISODE_STEPS, NonNegFloat, Probability, Range, Seed
-from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+from langnav.tasks.objectnav.search.data import ObjectNavEpisode
 
 MODES = ("false_detection", "missed_detection", "commitment", "last_mile", "attention", "stairs", "trapped", "explore", "loop", "misc")
 """The failure modes in the order their rules are tried (module docstring)."""

@@ -1,4 +1,4 @@
-"""The object search: episodes and success viewpoints (:mod:`~langnav.tasks.objectnav.search.episodes`),
+"""The object search: episodes and success viewpoints (:mod:`~langnav.tasks.objectnav.search.data`),
 metrics (:mod:`~langnav.tasks.objectnav.search.metrics`), the simulated detector with depth readings
 (:mod:`~langnav.tasks.objectnav.search.detector`), goal tables (:mod:`~langnav.tasks.objectnav.search.goals`),
 THDA's inserted objects (:mod:`~langnav.tasks.objectnav.search.thda`), the share of a house seen

@@ -2,7 +2,7 @@
 
 Its groups: ``world`` (the procedural houses; the keys of a real world are refused), ``text`` (not
 read: every key refused), ``data`` (houses, goal categories, distances and episodes per split:
-:class:`~langnav.tasks.objectnav.search.episodes.ObjectNavDataConfig`), ``task`` (inputs, detector,
+:class:`~langnav.tasks.objectnav.search.data.ObjectNavDataConfig`), ``task`` (inputs, detector,
 rewards and step limit: :class:`ObjectNavTaskConfig`; the reward terms :data:`SEARCH_TERMS` and the
 recipes :data:`RECIPES`), ``thda`` (the objects THDA inserts:
 :class:`~langnav.tasks.objectnav.search.thda.THDAConfig`), ``model`` (the recurrent actor-critic and
@@ -22,8 +22,8 @@ from langnav.config_moves import Moved
 from langnav.config_rules import Derived, Needs
 from langnav.models.scene_graph import ObjectNavModelConfig
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
+from langnav.tasks.objectnav.search.data import ObjectNavDataConfig
 from langnav.tasks.objectnav.search.detector import DetectorConfig
-from langnav.tasks.objectnav.search.episodes import ObjectNavDataConfig
 from langnav.tasks.objectnav.search.thda import THDAConfig
 from langnav.tasks.stages import PPOConfig, StageConfig, TrainConfig, on_policy_train
 from langnav.text.config import TextConfig

@@ -52,7 +52,7 @@ from gymnasium import spaces
 from langnav.env import CANDIDATE_DIM, BatchNavEnv, EnvConfig
 from langnav.env.batch import action_index, integer_array
 from langnav.errors import InvalidActionError, InvalidArgumentError
-from langnav.tasks.objectnav.search.episodes import SPLITS, ObjectNavEpisode
+from langnav.tasks.objectnav.search.data import SPLITS, ObjectNavEpisode
 from langnav.tasks.objectnav.search.metrics import episode_metrics
 from langnav.tasks.objectnav.search.config import ObjectNavConfig
 from langnav.tasks.objectnav.search.task import ObjectNavTask
@@ -108,7 +108,6 @@ class ObjectNavEnv(gym.Env):
         self.invalid_penalty = float(invalid_penalty)
         space = action_space or self.task.config.task.action_space
         self._env = BatchNavEnv(self.world, None, EnvConfig(action_space=space, panorama=False))
-        w = self.world
         self._live: dict[str, Any] = self.task.episode_state(1)
         self.action_space = spaces.Discrete(self._env.num_actions)
         self.observation_space = _observation_space(self.task, self._env.num_actions)

@@ -1,6 +1,6 @@
 """ObjectNav metrics of trajectories.
 
-With ``S`` the episode's success viewpoints (:mod:`langnav.tasks.objectnav.search.episodes`), ``d(v)``
+With ``S`` the episode's success viewpoints (:mod:`langnav.tasks.objectnav.search.data`), ``d(v)``
 the geodesic distance from viewpoint v to the nearest of S, ``v_0`` the start, ``v_T`` the final
 viewpoint, ``p`` the length walked (metres, summed over the trajectory's moves):
 
@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from langnav.tasks.measures import soft_spl, spl
-from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavEpisode, goal_distances
+from langnav.tasks.objectnav.search.data import ObjectNavData, ObjectNavEpisode, goal_distances
 
 LONG_STEPS = 5
 """Episodes whose optimal path has more edges than this count as long (``SPL_long``)."""

@@ -1,6 +1,6 @@
 """Object search ("find a toilet") trained with PPO / DD-PPO: ``langnav train objectnav`` / ``langnav eval objectnav``.
 
-Episodes, success viewpoints and metrics: :mod:`langnav.tasks.objectnav.search.episodes` and
+Episodes, success viewpoints and metrics: :mod:`langnav.tasks.objectnav.search.data` and
 :mod:`~langnav.tasks.objectnav.search.metrics` (success = STOP at a viewpoint that sees an instance of
 the goal category within the success distance; a walk cut by the step limit fails).
 
@@ -64,8 +64,8 @@ from langnav.tasks.hooks import INPUT_FILES
 from langnav.tasks.measures import StepMeasures, rewards
 from langnav.tasks.objectnav.search.config import OPTION_RULES, RECIPES, SEARCH_TERMS, ObjectNavConfig
 from langnav.tasks.objectnav.search.coverage import Coverage, visibility
+from langnav.tasks.objectnav.search.data import ObjectNavData, ObjectNavEpisode, build_episodes
 from langnav.tasks.objectnav.search.detector import detected_distances, noisy_detections, true_detections, true_distances
-from langnav.tasks.objectnav.search.episodes import ObjectNavData, ObjectNavEpisode, build_episodes
 from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.metrics import objectnav_metrics
 from langnav.tasks.objectnav.search.thda import INSERTED_CATEGORIES

@@ -29,8 +29,8 @@ import numpy as np
 
 from langnav.config import MAX_EPISODES, PosFloat, Range, Seed, validate
 from langnav.errors import InvalidArgumentError
+from langnav.tasks.objectnav.search.data import ObjectNavDataConfig, ObjectNavEpisode, goal_distances
 from langnav.tasks.objectnav.search.detector import DetectorConfig, true_distances
-from langnav.tasks.objectnav.search.episodes import ObjectNavDataConfig, ObjectNavEpisode, goal_distances
 from langnav.world.houses.house import House, HouseObject
 from langnav.world.houses.perception import NUM_VIEWS, category_shares, view_boxes
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, segments_blocked

@@ -3,7 +3,7 @@
 An example is one view — a (global viewpoint, view index) pair — and a target category, labelled 1
 when an instance of the target is truly visible in that view within the success distance (the house
 annotations: :func:`~langnav.world.houses.perception.view_boxes` via the failure analysis' ground
-truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.search.episodes`), else 0.
+truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.search.data`), else 0.
 
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
 :meth:`~langnav.tasks.objectnav.search.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
@@ -59,7 +59,7 @@ import numpy as np
 
 from langnav.config import MAX_EPISODES, Range, Seed
 from langnav.errors import LangnavError
-from langnav.tasks.objectnav.search.episodes import ObjectNavEpisode
+from langnav.tasks.objectnav.search.data import ObjectNavEpisode
 from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS
 
 if TYPE_CHECKING:
