@@ -70,6 +70,9 @@ def follower_stages(kind: str, iterations: int, teacher_share: float) -> list[di
 
 
 def main(argv: list[str] | None = None) -> int:
+    from langnav.versions import warn_if_unpinned
+
+    warn_if_unpinned(Path(__file__).resolve().parents[1] / "constraints.txt")  # figures made with other libraries may differ
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--world", default="procedural", choices=("procedural", "real"))
     parser.add_argument("--connectivity")

@@ -175,6 +175,9 @@ def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argpa
 
 
 def main(argv: list[str] | None = None) -> int:
+    from langnav.versions import warn_if_unpinned
+
+    warn_if_unpinned(Path(__file__).resolve().parents[1] / "constraints.txt")  # figures made with other libraries may differ
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--table", required=True, choices=(*TABLES, "all"))
     parser.add_argument("--world", default="procedural", choices=("procedural", "real"))

@@ -1,5 +1,6 @@
 """Shared parts of the reproduction scripts: mean and 95 % bootstrap CI over seeds, the table cell
-that shows them, and running a ``langnav`` command of this environment on one torch thread."""
+that shows them, and running a ``langnav`` command of this environment on one torch thread.
+Importing it warns when a library is installed in another version than ``constraints.txt`` pins."""
 
 from __future__ import annotations
 
@@ -9,6 +10,22 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+
+CONSTRAINTS = Path(__file__).resolve().parents[1] / "constraints.txt"
+"""The versions the documented figures were measured with."""
+
+
+def check_versions() -> None:
+    """Warn (stderr) for each library installed in another version than ``constraints.txt`` pins
+    (:func:`langnav.versions.warn_if_unpinned`); every reproduce script does this first."""
+    from langnav.versions import warn_if_unpinned
+
+    if CONSTRAINTS.is_file():
+        warn_if_unpinned(CONSTRAINTS)
+
+
+check_versions()
 
 
 def bin_path(name: str) -> str:

@@ -55,6 +55,7 @@ from langnav.tasks.hooks import INPUT_FILES
 from langnav.training.callbacks import DEFAULT_CALLBACKS, Callback, Step
 from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
 from langnav.training.state import TrainState
+from langnav.versions import installed
 from langnav.training.run_folder import RunFolder
 
 
@@ -159,6 +160,7 @@ class Trainer:
             "seed": self.cfg.seed,
             "world_size": self.world_size,
             "torch": torch.__version__,
+            "versions": installed(),  # Python, langnav and the libraries the numbers depend on (langnav.versions)
             **{k: v for k, v in self.task.checkpoint_extra().items() if isinstance(v, (str, int, float))},
             "input_files": self.task.input_digests(),  # the files the run read, by SHA-256 (checked on --resume and eval)
         }

@@ -68,6 +68,11 @@ def test_meta_json(trained):
     assert isinstance(meta["git_sha"], str) and meta["git_sha"]
     assert meta["vocab_hash"] == task.tokenizer.hash == Tokenizer.load(run / "vocab.txt").hash
     assert meta["seed"] == 0 and meta["world_size"] == 1
+    import numpy
+    import scipy
+
+    assert meta["versions"]["numpy"] == numpy.__version__ and meta["versions"]["scipy"] == scipy.__version__
+    assert set(meta["versions"]) == {"python", "langnav", "torch", "numpy", "scipy", "scikit-learn", "gensim"}
     assert meta["feature_dim"] == task.features.shape[2]
 
 
