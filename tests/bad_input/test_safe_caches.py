@@ -138,6 +138,41 @@ def test_round_trip_gives_the_same_examples(setting, capsys) -> None:
 
 
 @pytest.mark.fault(DAMAGE, expect="result")
+def test_examples_built_by_other_code_are_built_again(setting, capsys, monkeypatch) -> None:
+    """The key covers the code that builds the examples (langnav.provenance.code_digest): after a
+    change to the package a cache of the same settings is not served."""
+    import langnav.provenance
+
+    build, agent, cfg = setting
+    cached_verifier_data(build, agent, cfg, SemanticsConfig())
+    before = cache_file(agent, cfg)
+    with np.load(before, allow_pickle=False) as z:
+        assert json.loads(z["header"].tobytes())["settings"]["code"] == langnav.provenance.code_digest()
+    monkeypatch.setattr(langnav.provenance, "code_digest", lambda *modules: "other-code")
+    cached_verifier_data(build, agent, cfg, SemanticsConfig())
+    assert build.calls == 2 and cache_file(agent, cfg) != before and len(list(Path(cfg.cache).glob("*.npz"))) == 2
+
+
+@pytest.mark.fault(DAMAGE, expect="result")
+def test_the_code_digest_follows_the_source(tmp_path, monkeypatch) -> None:
+    """Another byte in a module of the package gives another digest; the same source the same one."""
+    import sys
+
+    from langnav.provenance import code_digest
+
+    package = tmp_path / "toypkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "a.py").write_text("x = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = code_digest.__wrapped__("toypkg")
+    assert code_digest.__wrapped__("toypkg") == first
+    (package / "a.py").write_text("x = 2\n")
+    assert code_digest.__wrapped__("toypkg") != first
+    sys.modules.pop("toypkg", None)
+
+
+@pytest.mark.fault(DAMAGE, expect="result")
 def test_other_settings_or_agent_build_their_own(setting, capsys) -> None:
     build, agent, cfg = setting
     cached_verifier_data(build, agent, cfg, SemanticsConfig())

@@ -360,20 +360,24 @@ def _key_parts(agent: str | Path, config: VerifierDataConfig, semantics: Any) ->
     import hashlib
     import json
 
+    from langnav.provenance import code_digest
+
     h = hashlib.sha256()
     with open(agent, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     agent_sha256 = h.copy().hexdigest()
     settings = {k: v for k, v in dataclasses.asdict(config).items() if k not in ("agent", "input", "cache")}
-    keyed = {"data": settings, "semantics": dataclasses.asdict(semantics), "format": 1}
+    keyed = {"data": settings, "semantics": dataclasses.asdict(semantics), "format": 1, "code": code_digest()}
     h.update(json.dumps(keyed, sort_keys=True).encode())
     return h.hexdigest()[:20], agent_sha256, keyed
 
 
 def cache_key(agent: str | Path, config: VerifierDataConfig, semantics: Any) -> str:
     """A digest of what the examples depend on: the agent checkpoint's bytes, the data settings
-    but ``agent``, ``input`` and ``cache`` (every conversion is built), and the semantics settings."""
+    but ``agent``, ``input`` and ``cache`` (every conversion is built), the semantics settings and
+    the code that builds them (:func:`langnav.provenance.code_digest` of the package: a cache built
+    by other code is built again)."""
     return _key_parts(agent, config, semantics)[0]
 
 
