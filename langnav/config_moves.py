@@ -58,25 +58,26 @@ def moved(old_section: str, new_section: str | None, names: Iterable[str], **kw:
     return tuple(Moved(join(old_section, n), join(new_section, n) if new_section is not None else None, **kw) for n in names)
 
 
-def _pop(tree: dict[str, Any], key: str) -> tuple[bool, Any]:
-    *path, name = key.split(".")
-    node = tree
+def _section(tree: dict[str, Any], path: list[str]) -> dict[str, Any] | None:
+    """The mapping at ``path`` (a list of keys) in ``tree``, or None when there is none."""
+    node: Any = tree
     for part in path:
         node = node.get(part) if isinstance(node, dict) else None
-        if not isinstance(node, dict):
-            return False, None
-    if name not in node:
+    return node if isinstance(node, dict) else None
+
+
+def _pop(tree: dict[str, Any], key: str) -> tuple[bool, Any]:
+    *path, name = key.split(".")
+    node = _section(tree, path)
+    if node is None or name not in node:
         return False, None
     return True, node.pop(name)
 
 
 def _has(tree: dict[str, Any], key: str) -> bool:
-    node: Any = tree
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return False
-        node = node[part]
-    return True
+    *path, name = key.split(".")
+    node = _section(tree, path)
+    return node is not None and name in node
 
 
 def _put(tree: dict[str, Any], key: str, value: Any) -> None:
@@ -90,15 +91,15 @@ def _put(tree: dict[str, Any], key: str, value: Any) -> None:
 
 
 def _prune(tree: dict[str, Any], moves: Iterable[Moved]) -> None:
-    """Remove the sections the moves emptied (an old ``synth: {}``)."""
+    """Remove the sections the moves emptied (an old ``synth: {}``), innermost first."""
     for move in moves:
-        parts = move.old.split(".")[:-1]
-        for depth in range(len(parts), 0, -1):
-            prefix = ".".join(parts[:depth])
-            found, value = _pop(tree, prefix)
-            if found and value not in ({},):
-                _put(tree, prefix, value)  # not empty: put back
+        path = move.old.split(".")[:-1]
+        while path:
+            parent = _section(tree, path[:-1])
+            if parent is None or parent.get(path[-1]) != {}:
                 break
+            del parent[path[-1]]
+            path = path[:-1]
 
 
 def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved], *, where: str = "saved config") -> dict[str, Any]:

@@ -358,13 +358,16 @@ class ConfigUpgrade:
 
     def __init__(self, root: Path, task: str) -> None:
         self.root, self.task = root, task
+        self._done: dict[str, Any] = {}  # request -> answer: a run's files mostly hold one config
 
     def __call__(self, config: Any, keys: Mapping[str, Any] | None = None) -> tuple[Any, Any]:
         """``(config, keys)`` upgraded (``keys``: a checkpoint's ``extra.input_files``)."""
-        env = {**os.environ, "PYTHONPATH": str(self.root), "OMP_NUM_THREADS": "1"}
-        done = subprocess.run([sys.executable, "-c", self.SCRIPT, self.task], input=json.dumps({"config": config, "keys": dict(keys or {})}),
-                              capture_output=True, text=True, cwd=self.root, env=env, check=True)
-        out = json.loads(done.stdout)
+        request = json.dumps({"config": config, "keys": dict(keys or {})}, sort_keys=True)
+        if request not in self._done:
+            env = {**os.environ, "PYTHONPATH": str(self.root), "OMP_NUM_THREADS": "1"}
+            done = subprocess.run([sys.executable, "-c", self.SCRIPT, self.task], input=request, capture_output=True, text=True, cwd=self.root, env=env, check=True)
+            self._done[request] = json.loads(done.stdout)
+        out = self._done[request]
         return out["config"], (out["keys"] if keys is not None else None)
 
 

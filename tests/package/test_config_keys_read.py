@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import types
 import typing
 from typing import Any
 
@@ -42,7 +43,7 @@ def _other_value(tp: Any, default: Any) -> Any:
     origin, args = typing.get_origin(base), typing.get_args(base)
     if origin is typing.Literal:
         return next(a for a in args if a != default)
-    if origin in (typing.Union, __import__("types").UnionType):
+    if origin in (typing.Union, types.UnionType):
         inner = next(a for a in args if a is not type(None))
         return _other_value(inner, None if default is None else default)
     if origin is list:
@@ -53,8 +54,7 @@ def _other_value(tp: Any, default: Any) -> Any:
         value = (default or 0) + 1
         return value if all(r.allows(value) for r in ranges) else default - 1
     if base is float:
-        value = default / 2 if default else 0.1
-        return value
+        return default / 2 if default else 0.1
     if base is str:
         return "glove" if default == "learned" else "other.txt"
     raise AssertionError(f"no other value for {tp!r}")

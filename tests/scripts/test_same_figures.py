@@ -133,3 +133,18 @@ def test_a_declared_new_setting_is_no_difference_but_anything_else_is(monkeypatc
     assert sf.compare_values(base, {"config": {"train": {"seed": 1, "device": "auto"}}}) == "config.train.seed"
     assert sf.compare_values(base, {"config": {"train": {"seed": 0, "threads": 2}}}) == "config.train.threads (only in new)"
     assert sf.compare_values({"train": {"seed": 0, "device": "cpu"}}, {"train": {"seed": 0}}) == "train.device (only in base)"  # a removed one still is
+
+
+def test_the_upgrade_gives_an_old_config_the_new_shape_over_the_new_defaults(tmp_path):
+    """What --upgrade-configs compares: an old PointNav config (``synth:``) as the new tree loads it."""
+    from langnav.config import to_dict
+    from langnav.tasks.pointnav.config import PointNavConfig
+
+    upgrade = sf.ConfigUpgrade(_PATH.parents[1], "pointnav")
+    config, keys = upgrade({"synth": {"houses": 8, "seed": 2, "val_routes": 40}, "task": {"max_steps": 20}}, {"synth.priors": {"sha256": "0" * 64}})
+    expected = to_dict(PointNavConfig())
+    expected["world"].update(houses=8, seed=2)
+    expected["data"]["val_routes"] = 40
+    expected["task"]["max_steps"] = 20
+    assert config == json.loads(json.dumps(expected)) and keys == {"world.priors": {"sha256": "0" * 64}}
+    assert upgrade({"synth": {"houses": 8}})[1] is None
