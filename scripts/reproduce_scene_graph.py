@@ -43,10 +43,10 @@ COLUMNS = ((UNSEEN, "SR"), (UNSEEN, "SPL"), (UNSEEN, "SPL_long"), (SEEN, "SR"))
 
 
 def build_hzg(runs: Path) -> Path:
-    """The HZG of the training houses (built once)."""
+    """The HZG of the training houses: kept only when it was built with these settings, for these
+    houses and detector, by this code (``langnav data hzg --reuse``), else built again."""
     path = runs / "hzg.json"
-    if not path.exists():
-        call([bin_path("langnav"), "data", "hzg", "--out", str(path)])
+    call([bin_path("langnav"), "data", "hzg", "--out", str(path), "--reuse"])
     return path
 
 

@@ -29,6 +29,8 @@ def add_hzg_arguments(hz: argparse.ArgumentParser) -> None:
     hz.add_argument("--seed", type=hflag("seed"), default=0, help="seed of the walks and of k-means")
     hz.add_argument("--room", default=None, help="room type of the picture (default: kitchen, or the most connected room type observed when no kitchen was)")
     hz.add_argument("--agent", type=Path, help="explore with this object-search checkpoint's greedy episodes (--walks of them per training house) instead of random walks; its run's houses and detector are used")
+    hz.add_argument("--reuse", action="store_true", help="keep --out when it exists and was built with these settings, for these houses and detector, by this code (else build it again)")
+    hz.add_argument("--shuffle-log", action="store_true", help="permute the walks of the exploration log before building: a check that the file does not depend on their order (it is the same)")
     hz.add_argument("--preset", help="an objectnav preset whose houses and detector to use (default: the objectnav defaults)")
     hz.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help="objectnav config override (e.g. task.detector=gt)")
 
@@ -53,6 +55,8 @@ def run_hzg(args: argparse.Namespace) -> int:
     check_writable(args.out)
     check_writable(picture)
     check_distinct({"--agent": args.agent}, {"--out": args.out, f"the picture beside --out ({picture.name})": picture})
+    if args.reuse and args.agent:
+        raise LangnavError("--reuse keeps a graph of random walks; a graph of --agent episodes is built again each time")
     t0 = time.perf_counter()
     walks = None
     if args.agent:
@@ -70,9 +74,12 @@ def run_hzg(args: argparse.Namespace) -> int:
             apply_overrides(cfg, load_yaml_overrides(path), source=str(path))
         apply_overrides(cfg, parse_set(args.overrides), source="--set")
         cfg.model.graph = "none"  # the graph is what is being built
+        if args.reuse and _reusable(args.out, config, cfg):
+            print(f"kept {args.out}: built with these settings, for these houses and detector, by this code")
+            return 0
         task = ObjectNavTask(cfg)
         task.setup(None)
-    graph = build_hzg(task, config, walks=walks)
+    graph = build_hzg(task, config, walks=walks, shuffle=args.shuffle_log)
     room = args.room
     if room is None:
         room = "kitchen" if "kitchen" in graph["adjacency"] else max(graph["adjacency"], key=lambda r: len(graph["adjacency"][r]))
@@ -89,6 +96,27 @@ def run_hzg(args: argparse.Namespace) -> int:
     )
     print(f"wrote {args.out} and {picture} (the {room}) in {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _reusable(path: Path, config: HZGConfig, cfg) -> bool:
+    """Whether the HZG at ``path`` is what this command would build now (else says why it is rebuilt)."""
+    from dataclasses import asdict
+
+    from langnav.errors import DataError
+    from langnav.tasks.objectnav.scene_graph.hzg import stale
+
+    if not path.exists():
+        return False
+    try:
+        graph = load_hzg(path)
+    except DataError as err:
+        print(f"building {path} again: {err}")
+        return False
+    why = stale(graph, cfg) or (None if graph.get("settings") == asdict(config) else f"it was built with other settings ({graph.get('settings')})")
+    why = why or (None if graph.get("exploration") == "random walks" else f"it was built from {graph.get('exploration')}")
+    if why:
+        print(f"building {path} again: {why}")
+    return why is None
 
 
 HZG = register_command(Command("hzg", "build the heterogeneous zone graph of object search from exploration of its training houses", add_hzg_arguments, run_hzg, group="data"))

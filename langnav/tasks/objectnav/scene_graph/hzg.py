@@ -31,6 +31,21 @@ Every count is kept when seen at least ``min_count`` (3) times and max–min nor
 
 The file names the house set (the training houses) and the categories; a policy built on another
 house set or category list gets a :class:`LangnavError` naming both (:func:`check_hzg`).
+
+**What built it.** The file records the settings it was built with (``settings``: these
+:class:`HZGConfig` fields; ``built_for``: the world and detector settings of the object-search
+config whose houses were explored, :func:`built_for`) and the code that built it (``code``:
+:func:`langnav.provenance.code_digest` of :data:`HZG_CODE`). A policy given an HZG file built for
+other world or detector settings, or by other code, or an HZG of format version 1 (whose zones
+depended on the order of the log), gets a :class:`LangnavError` naming both sides; a checkpoint's
+own copy of its HZG is what it was trained with and is not re-judged. ``langnav data hzg --reuse``
+keeps an existing file only when all three match.
+
+**Order does not matter.** The file is a function of the *set* of walks: every count is a sum, and
+k-means runs on the distinct observations of a room type (sorted, each weighted by how often it
+occurs), so its k-means++ draw never sees the order of the rows; zones are then numbered by size
+(largest first, ties by centroid). A log given in another order gives the same file, byte for byte
+(``langnav data hzg --shuffle-log`` checks it).
 """
 
 from __future__ import annotations
@@ -46,10 +61,21 @@ import numpy as np
 
 from langnav.config import MAX_EPISODE_STEPS, PosFloat, Range, Seed
 from langnav.errors import DataError, LangnavError
+from langnav.provenance import code_digest
 from langnav.world.geometry import NUM_HEADINGS, VIEW_ELEVATIONS, VIEW_HEADINGS
 
 FORMAT = "langnav-hzg"
-VERSION = 1
+VERSION = 2
+"""2: order-independent zones and a record of what built the file (1: neither)."""
+HZG_CODE = (
+    "langnav.world",
+    "langnav.env",
+    "langnav.tasks.objectnav.scene_graph",
+    "langnav.tasks.objectnav.search",
+    "langnav.tasks.objectnav.hzg_command",
+)
+"""The code an HZG depends on (its ``code`` digest): the houses, the env the walks step, the
+detector and node table, and this builder."""
 OBJECT_RELATIONS = ("left", "right", "front", "behind", "above", "below", "near")
 """Directed object relations (b relative to a)."""
 ZONE_RELATIONS = ("left", "right", "front", "behind", "near")
@@ -149,12 +175,13 @@ def normalise(counts: np.ndarray, min_count: int) -> np.ndarray:
     return (kept / np.where(hi > 0, hi, 1.0)).astype(np.float32)
 
 
-def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None, walks: list[tuple[np.ndarray, np.ndarray]] | None = None) -> dict[str, Any]:
+def build_hzg(
+    task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | None = None, walks: list[tuple[np.ndarray, np.ndarray]] | None = None, *, shuffle: bool = False
+) -> dict[str, Any]:
     """The HZG (a JSON-ready dict) of a set-up object-search task's training houses, from random
     walks, or ``poses`` = (viewpoints, headings) of shape (T, B) (B walks of T poses), or ``walks``
-    = a list of (viewpoints, headings) of any lengths (e.g. an agent's episodes)."""
-    from sklearn.cluster import KMeans
-
+    = a list of (viewpoints, headings) of any lengths (e.g. an agent's episodes). ``shuffle``
+    permutes the walks first (a check: the graph is the same)."""
     w, nodes = task.world, task.nodes
     exploration = "random walks" if walks is None and poses is None else "given poses" if walks is None else "agent episodes"
     rng = np.random.default_rng(config.seed)
@@ -167,6 +194,8 @@ def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | No
                 starts.append(int(w.offsets[s]) + rng.integers(int(w.sizes[s]), size=config.walks_per_house))
             poses = random_walk_poses(w, np.concatenate(starts), config.walk_steps, rng)
         walks = [(poses[0][:, b], poses[1][:, b]) for b in range(poses[0].shape[1])]
+    if shuffle:
+        walks = [walks[i] for i in np.random.default_rng(config.seed + 1).permutation(len(walks))]
     if not walks or not sum(len(v) for v, _ in walks):
         raise LangnavError("hzg: the exploration log is empty")
     flat = np.concatenate([np.asarray(v, np.int64) for v, _ in walks])
@@ -192,10 +221,10 @@ def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | No
                 f"hzg: k={config.k} zones per room type, but room type {name!r} has only {distinct} distinct observations "
                 f"({len(sel)} in all) in the exploration log of houses {', '.join(houses)}; lower --k or explore more (--walks, --steps)"
             )
-        km = KMeans(n_clusters=config.k, n_init=4, random_state=config.seed).fit(X)
+        labels, centroids = _zones(X, config.k, config.seed)
         base = len(zone_ids)
-        zone_of[sel] = base + km.labels_
-        zones[name] = [{"centroid": [round(float(x), 4) for x in km.cluster_centers_[z]], "count": int((km.labels_ == z).sum())} for z in range(config.k)]
+        zone_of[sel] = base + labels
+        zones[name] = [{"centroid": [round(float(x), 4) for x in centroids[z]], "count": int((labels == z).sum())} for z in range(config.k)]
         zone_ids += [(name, z) for z in range(config.k)]
     Z = len(zone_ids)
     zrel = np.zeros((max(Z, 1), max(Z, 1), len(ZONE_RELATIONS)), np.int64)
@@ -228,13 +257,44 @@ def build_hzg(task, config: HZGConfig, poses: tuple[np.ndarray, np.ndarray] | No
     np.fill_diagonal(co, 0)
     return {
         "format": FORMAT, "version": VERSION, "categories": list(task.categories), "room_types": rooms, "houses": houses,
-        "settings": asdict(config), "exploration": exploration, "observations": int(len(obs_bag)), "poses": int(len(flat)),
+        "settings": asdict(config), "built_for": built_for(task.config), "code": code_digest(*HZG_CODE), "exploration": exploration, "observations": int(len(obs_bag)), "poses": int(len(flat)),
         "object_relations": list(OBJECT_RELATIONS), "zone_relations": list(ZONE_RELATIONS),
         "zones": zones,
         "zone_edges": [[*zone_ids[a], *zone_ids[b], ZONE_RELATIONS[k], v] for a, b, k, v in _edges3(normalise(zrel, config.min_count)[:Z, :Z])],
         "object_edges": [[task.categories[a], task.categories[b], OBJECT_RELATIONS[k], v] for a, b, k, v in _edges3(normalise(orel, config.min_count))],
         "adjacency": {room_name: [[task.categories[a], task.categories[b], v] for a, b, v in e] for room_name, e in adjacency.items()},
         "cooccurrence": [[task.categories[a], task.categories[b], v] for a, b, v in _edges(normalise(co[..., None], config.min_count)[..., 0])],
+    }
+
+
+def _zones(X: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(labels (n,), centroids (k, C)) of k-means over the rows of ``X``, independent of their
+    order: clustered are the distinct rows (np.unique sorts them), each weighted by its count, and
+    the zones are numbered largest first (ties by centroid)."""
+    from sklearn.cluster import KMeans
+
+    distinct, inverse, counts = np.unique(X, axis=0, return_inverse=True, return_counts=True)
+    km = KMeans(n_clusters=k, n_init=4, random_state=seed).fit(distinct, sample_weight=counts.astype(np.float64))
+    labels = km.labels_[inverse.ravel()]
+    sizes = np.bincount(labels, minlength=k)
+    # the means of the rows themselves (exact sums of 0/1 values), not k-means' own centres, whose
+    # last bits (and the sign of a zero) depend on its thread count
+    sums = np.zeros((k, X.shape[1]))
+    np.add.at(sums, labels, X.astype(np.float64))
+    centroids = sums / np.maximum(sizes, 1)[:, None]
+    order = np.lexsort((*np.round(centroids, 4).T[::-1], -sizes))  # size descending, then centroid
+    rank = np.empty(k, np.int64)
+    rank[order] = np.arange(k)
+    return rank[labels], centroids[order]
+
+
+def built_for(config: Any) -> dict[str, Any]:
+    """The settings of an object-search config that an HZG of its houses depends on: the world
+    (houses, seed, shares, priors) and the detector (the observations the graph is counted from)."""
+    return {
+        "world": json.loads(json.dumps(asdict(config.world))),
+        "detector": config.task.detector,
+        "detector_settings": json.loads(json.dumps(asdict(config.task.detector_settings))),
     }
 
 
@@ -358,8 +418,10 @@ def _fault(graph: dict[str, Any]) -> str | None:
     return None
 
 
-def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], source: str, room_types: list[str] | None = None) -> None:
-    """The HZG was built for these categories, room types and training houses, else an error naming both."""
+def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], source: str, room_types: list[str] | None = None, config: Any = None) -> None:
+    """The HZG was built for these categories, room types and training houses, else an error naming
+    both; given the object-search ``config`` that reads it (a file, not a checkpoint's copy), also
+    for its world and detector settings and by today's code (:func:`check_fresh`)."""
     if list(graph["categories"]) != list(categories):
         theirs, ours = list(graph["categories"]), list(categories)
         diff = sorted(set(theirs) ^ set(ours))
@@ -372,6 +434,42 @@ def check_hzg(graph: dict[str, Any], categories: list[str], houses: list[str], s
             f"{source}: the HZG was built from houses {', '.join(graph['houses'][:4])}{' …' if len(graph['houses']) > 4 else ''} "
             f"but this task trains in {', '.join(houses[:4])}{' …' if len(houses) > 4 else ''}: another house set; rebuild it with `langnav data hzg` for this config"
         )
+    if config is not None:
+        check_fresh(graph, config, source)
+
+
+REBUILD = "rebuild it with `langnav data hzg --out FILE` (with the --preset / --set of this config)"
+
+
+def stale(graph: dict[str, Any], config: Any) -> str | None:
+    """Why an HZG was not built for ``config`` by today's code (None: it was)."""
+    if graph.get("version", 1) < 2 or "built_for" not in graph or "code" not in graph:
+        return "it is an HZG of format version 1, whose zones depended on the order of the exploration log and which does not record what built it"
+    ours = built_for(config)
+    differ = [f"{key}: {_flat(graph['built_for']).get(key)!r} there, {value!r} here" for key, value in _flat(ours).items() if _flat(graph["built_for"]).get(key) != value]
+    if differ:
+        return f"it was built for other settings ({'; '.join(differ[:4])}{' …' if len(differ) > 4 else ''})"
+    code = code_digest(*HZG_CODE)
+    if graph["code"] != code:
+        return f"it was built by other code (code digest {graph['code']}; today's code is {code})"
+    return None
+
+
+def check_fresh(graph: dict[str, Any], config: Any, source: str) -> None:
+    """Refuse an HZG file not built for ``config`` by today's code (:func:`stale`), naming both."""
+    why = stale(graph, config)
+    if why:
+        raise LangnavError(f"{source}: {why}; {REBUILD}")
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in d.items():
+        if isinstance(value, dict) and value:
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 @dataclass

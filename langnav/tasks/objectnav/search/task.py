@@ -233,16 +233,17 @@ class ObjectNavTask(Task[ObjectNavConfig]):
 
     def scene_graph(self) -> dict[str, Any]:
         """The HZG of ``model.hzg`` (or the one a checkpoint carries), checked against this task's
-        categories and training houses."""
+        categories and training houses, and a file also against its world and detector settings and
+        today's code (a checkpoint's copy is what it was trained with)."""
         from langnav.tasks.objectnav.scene_graph.hzg import check_hzg, load_hzg
 
-        graph, source = getattr(self, "_hzg", None), getattr(self, "_hzg_source", None)
+        graph, source, fresh = getattr(self, "_hzg", None), getattr(self, "_hzg_source", None), None
         if graph is None:
             path = self.config.model.hzg
             if not path:
                 raise LangnavError(f"model.graph {self.config.model.graph!r} needs an HZG: build one with `langnav data hzg --out hzg.json` and give --set model.hzg=hzg.json")
-            graph, source = load_hzg(path), str(path)
-        check_hzg(graph, list(self.categories), list(self.data.split_houses["train"]), source, self.room_types)
+            graph, source, fresh = load_hzg(path), str(path), self.config  # a file: built for this config by this code?
+        check_hzg(graph, list(self.categories), list(self.data.split_houses["train"]), source, self.room_types, config=fresh)
         self._hzg, self._hzg_source = graph, source
         return graph
 
