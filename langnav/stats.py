@@ -194,3 +194,38 @@ def seed_percentile_interval(seed_means: ArrayLike, *, confidence: float = 0.95,
         return Interval(m, m, m, len(v), 1, "seed percentile bootstrap", confidence)
     res = bootstrap((v,), np.mean, confidence_level=confidence, n_resamples=resamples, method="percentile", random_state=seed)
     return Interval(m, float(res.confidence_interval.low), float(res.confidence_interval.high), len(v), 1, "seed percentile bootstrap", confidence)
+
+
+@dataclass(frozen=True)
+class Precondition:
+    """The property of this world a claim needs, measured before the claim is judged: ``figure``
+    must be at least (``at_least``) or at most ``threshold``, else the claim is ``untestable here``.
+    ``why`` justifies the threshold (the docs repeat it)."""
+
+    name: str
+    figure: float
+    threshold: float
+    at_least: bool = True
+    why: str = ""
+
+    @property
+    def met(self) -> bool:
+        """Whether the property is present (a figure that is not a number is not)."""
+        if not math.isfinite(self.figure):
+            return False
+        return self.figure >= self.threshold if self.at_least else self.figure <= self.threshold
+
+    def line(self) -> str:
+        """``precondition: <name> = 0.031 (needs >= 0.100): not met -> untestable here``."""
+        need = ">=" if self.at_least else "<="
+        return f"precondition: {self.name} = {self.figure:.3f} (needs {need} {self.threshold:.3f}): {'met' if self.met else 'not met -> untestable here'}"
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "figure": self.figure, "threshold": self.threshold, "needs": ">=" if self.at_least else "<=", "met": self.met, "why": self.why}
+
+
+def judge(a: ArrayLike, b: ArrayLike, *, precondition: Precondition | None = None, confidence: float = 0.95, what: str = "A − B") -> tuple[Interval, Verdict]:
+    """The paired interval of A − B and the verdict on the direction A > B (``untestable here``
+    when ``precondition`` is given and not met)."""
+    diff = paired_interval(a, b, confidence=confidence, what=what)
+    return diff, verdict(diff, testable=precondition is None or precondition.met)

@@ -1,4 +1,4 @@
-"""Run the bad-input suite (tests/bad_input) and print its reliability table for docs/results.md.
+"""Run the bad-input suite (tests/bad_input) and print its reliability table for docs/results/reliability.md.
 
     python scripts/reliability_table.py [pytest args...]
 

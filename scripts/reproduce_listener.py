@@ -1,16 +1,19 @@
 """Referring expressions: cross-entropy against the hinge loss (and both), on sparse and dense scenes.
 
 Trains ``langnav train refexp --loss L`` once per loss and seed (scenes of both kinds; normal run
-folders, one torch thread, ``--jobs`` at a time; finished runs are reused) and evaluates each best
-checkpoint (chosen on val) on the unseen ``test`` houses. Prints and writes a markdown table —
-accuracy overall, on sparse (RefCOCO-like, about 3 candidates) and on dense (about 15) scenes,
-mean [95 % bootstrap CI] over seeds — the CE − hinge gap per kind with its CI (over seeds), and
-a plot of test accuracy against the number of candidates, one line per loss.
+folders, one torch thread, ``--jobs`` at a time; finished runs are reused), each choosing its
+checkpoint on ``val`` (refused if a run chose on the reported split), and reads each run's
+per-scene results on the unseen ``test`` houses. Prints and writes a markdown table and JSON —
+accuracy overall, on sparse (RefCOCO-like, about 3 candidates) and dense (about 15) scenes, on
+relational expressions and the others, mean [95 % interval over seeds and scenes]
+(:func:`langnav.stats.row_interval`) — then, per subset, the precondition (the better loss' distance
+from 100 %, at least 10 points) and the verdict on the seed's direction (hinge > CE) from the paired
+interval of the difference; and a plot of test accuracy against the number of candidates.
 
 The reference thesis reports CE 42.4 / 40.2 / 39.9 % on RefCOCO val / testA / testB against
 77.48 / 76.58 / 78.94 % it quotes for Yu et al.'s hinge loss, without running the hinge itself.
 
-    python scripts/reproduce_listener.py --seeds 0,1,2 --runs runs/refexp --out-dir docs/tables
+    python scripts/reproduce_listener.py --seeds 0,1,2,3,4 --runs runs/refexp --out-dir docs/tables
 """
 
 from __future__ import annotations
@@ -26,14 +29,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell as _cell  # noqa: E402
-from tableutil import ci  # noqa: E402
+from tableutil import check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
-
-def cell(values) -> str:
-    """Percent, one decimal."""
-    return _cell(values, 1, 100.0)
-
+from langnav.stats import Precondition  # noqa: E402
+from langnav.tasks.refexp.data import KINDS  # noqa: E402
 
 LOSSES = ("ce", "hinge", "both")
 COLUMNS = ("accuracy", "accuracy_sparse", "accuracy_dense")
@@ -41,7 +40,7 @@ COLUMNS = ("accuracy", "accuracy_sparse", "accuracy_dense")
 
 def train(loss: str, seed: int, runs: Path) -> Path:
     out = runs / f"{loss}_s{seed}"
-    if not (out / "metrics" / "test.json").exists():
+    if not (out / "metrics" / "test.episodes.json").exists():
         cmd = [str(Path(sys.executable).parent / "langnav"), "train", "refexp", "--loss", loss, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"]
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         if proc.returncode != 0:
@@ -71,9 +70,37 @@ def by_count(run: Path) -> tuple[dict[int, tuple[int, int]], tuple[float, float,
     return counts, (float(right[rel].mean()), float(right[~rel].mean()), int(rel.sum()))
 
 
+CEILING_HEADROOM = 0.10
+CEILING_HEADROOM_WHY = (
+    "the better loss must leave at least 10 points of errors: the seed's gap is 35 points, and where both losses solve more "
+    "than 90 % of the scenes a loss that fixes a class of errors has no room to show it (their difference measures a few hard scenes)"
+)
+"""The precondition of CE vs hinge, and why."""
+SEED_DIRECTION = "hinge > CE"
+REFERENCE = "CE 42.4 % (thesis, RefCOCO val) vs 77.5 % quoted for Yu et al.'s hinge"
+SELECTION, REPORT = "val", "test"
+
+
+def headroom(rows: dict, subset: set[str] | None) -> Precondition:
+    """1 − the better loss' accuracy on ``subset``: the listener's distance from its ceiling."""
+    best = max(interval(rows[loss], "accuracy", subset).mean for loss in ("ce", "hinge"))
+    return Precondition("distance of the better loss from 100 % accuracy", 1.0 - best, CEILING_HEADROOM, why=CEILING_HEADROOM_WHY)
+
+
+def relational(run: Path) -> set[str]:
+    """Ids of the test scenes whose expression compares the target with other candidates."""
+    import re
+
+    from langnav.tasks.refexp.task import RefexpTask
+
+    task, _ = RefexpTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    s = task.splits[REPORT]
+    return {i for i, e in zip(s.ids, s.expressions) if re.search(RELATIONAL, e)}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/refexp"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--jobs", type=int, default=2)
@@ -83,20 +110,33 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(loss, s) for s in seeds for loss in LOSSES]
     with ThreadPoolExecutor(args.jobs) as pool:
         runs = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
-    metrics = {j: json.loads((r / "metrics" / "test.json").read_text()) for j, r in runs.items()}
-    n = metrics[jobs[0]]["n"]
-    lines = [f"Listener on the unseen test houses ({n} scenes): accuracy %, mean [95 % bootstrap CI] over seeds {args.seeds}; best checkpoint by val accuracy.", "", "| loss | " + " | ".join(COLUMNS) + " |", "|---|" + "---|" * len(COLUMNS)]
+    for (loss, s), run in runs.items():
+        check_selection(f"{loss} seed {s} ({run})", selection_of(run), REPORT)
+    rows = {loss: {s: run_episodes(runs[(loss, s)], REPORT) for s in seeds} for loss in LOSSES}
+    first = rows[LOSSES[0]][seeds[0]]
+    kinds = {kind: {i for i, k in zip(first.ids, first.column("kind")) if k == n} for n, kind in enumerate(KINDS)}
+    relational_ids = relational(runs[jobs[0]])
+    subsets = {"accuracy": None, "accuracy_sparse": kinds["sparse"], "accuracy_dense": kinds["dense"]}
+    n = len(first)
+    lines = [
+        f"Listener on the unseen test houses ({n} scenes, {len(seeds)} seeds): accuracy %, mean [95 % interval over seeds and scenes] "
+        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} accuracy, reported on {REPORT}.",
+        "", "| loss | " + " | ".join(COLUMNS) + " | relational | others |", "|---|" + "---|" * (len(COLUMNS) + 2),
+    ]
     table = {}
+    others = set(first.ids) - relational_ids
     for loss in LOSSES:
-        vals = {c: [metrics[(loss, s)][c] for s in seeds] for c in COLUMNS}
-        table[loss] = {c: dict(zip(("mean", "low", "high"), ci(v))) for c, v in vals.items()}
-        lines.append(f"| {loss} | " + " | ".join(cell(vals[c]) for c in COLUMNS) + " |")
-    lines += ["", "CE − hinge (points; per-seed differences, mean [95 % CI]):", ""]
-    gaps = {}
-    for c in COLUMNS:
-        d = [metrics[("ce", s)][c] - metrics[("hinge", s)][c] for s in seeds]
-        gaps[c] = dict(zip(("mean", "low", "high"), ci(d)))
-        lines.append(f"- {c}: {cell(d)}")
+        cols = {c: interval_json(rows[loss], "accuracy", sub) for c, sub in subsets.items()}
+        cols["relational"] = interval_json(rows[loss], "accuracy", relational_ids)
+        cols["others"] = interval_json(rows[loss], "accuracy", others)
+        table[loss] = cols
+        lines.append(f"| {loss} | " + " | ".join(icell(rows[loss], "accuracy", 1, 100.0, sub) for sub in [*subsets.values(), relational_ids, others]) + " |")
+    claims = []
+    for label, sub in (("all scenes", None), ("sparse scenes", kinds["sparse"]), ("dense scenes", kinds["dense"]), (f"relational expressions ({len(relational_ids)})", relational_ids)):
+        pre = headroom(rows, sub)
+        c = claim(f"listener: hinge > CE, {label} (accuracy)", rows["hinge"], rows["ce"], "accuracy", seed_direction=SEED_DIRECTION, reference=REFERENCE, precondition=pre, subset=sub)
+        claims.append(c)
+        lines += ["", pre.line(), claim_line(c)]
     best = {kind: max(LOSSES, key=lambda loss: table[loss][f"accuracy_{kind}"]["mean"]) for kind in ("sparse", "dense")}
     lines += [
         "",
@@ -110,18 +150,13 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    relational = []
     for loss in LOSSES:
         counts: dict[int, list[int]] = {}
-        split = []
         for s in seeds:
-            per_count, rel = by_count(runs[(loss, s)])
-            split.append(rel)
-            for c, (r, t) in per_count.items():
+            for c, (r, t) in by_count(runs[(loss, s)])[0].items():
                 counts.setdefault(c, [0, 0])
                 counts[c][0] += r
                 counts[c][1] += t
-        relational.append(f"{loss}: relational {cell([r[0] for r in split])}, others {cell([r[1] for r in split])}")
         xs = sorted(c for c in counts if counts[c][1] >= 20)
         ax.plot(xs, [counts[c][0] / counts[c][1] for c in xs], marker="o", label=loss)
     ax.set_xlabel("candidates in the scene")
@@ -133,12 +168,11 @@ def main(argv: list[str] | None = None) -> int:
     fig.savefig(plot, dpi=100)
     plt.close(fig)
     lines += ["", f"Accuracy against candidate count (counts with >= 20 scenes): {plot}"]
-    lines += ["", f"Expressions that compare the target with other candidates ({split[0][2]} of {n}: left / right, nearest, larger, ...) against the others (%, mean [95 % CI]):", ""]
-    lines += [f"- {r}" for r in relational]
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "listener.md").write_text(text + "\n")
-    (args.out_dir / "listener.json").write_text(json.dumps({"seeds": seeds, "rows": table, "ce_minus_hinge": gaps}, indent=2) + "\n")
+    body = {"seeds": seeds, "episodes": n, "selection": f"{SELECTION}/accuracy", "report": REPORT, "interval": "seeds × scenes (langnav.stats.row_interval)", "rows": table, "claims": claims}
+    (args.out_dir / "listener.json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 
 

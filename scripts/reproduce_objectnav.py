@@ -11,7 +11,8 @@ end of pre-training on inserted objects.
 * Table 2: dense path efficiency, sparse success, sparse + exploration, ExploreTillSeen — each with
   full inputs (every category's share) — then ExploreTillSeen with GoalSeg from the noisy detector
   (the default) and from the ground truth; and ExploreTillSeen with the exploration weight on the
-  reference's per-step scale (25 × 40 / 500, our step limit over the reference's, = 2).
+  reference's per-step scale (25 × 40 / 500, our step limit over the reference's, = 2) and between
+  (8); the claim uses the weight best on ``val_unseen``.
 * Table 3: GoalSeg (the default); + THDA + fine-tune; + THDA zero-shot.
 * Baselines (``langnav eval objectnav --agent``): ``random`` (a random walk that stops at the first
   detection of the goal), ``random_near`` (stops at the first detection within the success
@@ -21,11 +22,16 @@ end of pre-training on inserted objects.
   two ranks (``torchrun --nproc_per_node 2``, ``--preset ddp``), both ``--throughput-steps`` long
   and run one after the other with nothing else on the machine.
 
-Each cell: mean [95 % bootstrap CI] over seeds. Prints and writes ``objectnav_tables.md`` /
-``.json`` and ``objectnav_curves.png`` (val_seen and val_unseen SR against env steps, mean over
-seeds), and checks the issue's targets.
+Each cell: mean [95 % interval over seeds and episodes] (:func:`langnav.stats.row_interval`, from
+each evaluation's per-episode results); a run that chose its checkpoint on ``test`` is refused.
+ExploreTillSeen's exploration weight is chosen among :data:`ETS_WEIGHTS` on ``val_unseen``. Then the
+preconditions (the dense-reward agent's memorisation gap; a random walk's success) and the seed's
+directional claims, each judged on the paired interval of the difference (``untestable here`` when
+its precondition fails). Prints and writes ``objectnav_tables.md`` / ``.json`` and
+``objectnav_curves.png`` (val_seen and val_unseen SR against env steps, mean over seeds), and checks
+the issue's targets.
 
-    python scripts/reproduce_objectnav.py --seeds 0,1,2 --runs runs/objectnav_table --out-dir docs/tables
+    python scripts/reproduce_objectnav.py --seeds 0,1,2,3,4 --runs runs/objectnav_table --out-dir docs/tables
 """
 
 from __future__ import annotations
@@ -42,7 +48,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, cell, ci  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+
+from langnav.stats import Precondition  # noqa: E402
 
 RUNS = {
     "dense_full": ["--reward", "dense", "--inputs", "full"],
@@ -52,9 +60,25 @@ RUNS = {
     "ets_goalseg": [],
     "ets_goalseg_gt": ["--detector", "gt"],
     "thda": ["--thda"],
+    "ets_w8_full": ["--inputs", "full", "--set", "task.rewards={slack: -0.01, exploration_until_seen: 8.0, goal_seen: 3.0, progress_after_seen: 1.0, success: 10.0}"],
     "ets_scaled_full": ["--inputs", "full", "--set", "task.rewards={slack: -0.01, exploration_until_seen: 2.0, goal_seen: 3.0, progress_after_seen: 1.0, success: 10.0}"],
 }
 """Training configurations: ``langnav train objectnav`` flags."""
+ETS_WEIGHTS = {25.0: "ets_full", 8.0: "ets_w8_full", 2.0: "ets_scaled_full"}
+"""ExploreTillSeen's exploration weight (full inputs): the reference's 25, and 8 and 2 (25 × 40 / 500:
+our step limit over the reference's). The ExploreTillSeen claim uses the weight whose runs have the
+highest mean SR on ``val_unseen`` (unseen houses that are not reported), never the test split."""
+MEMORISATION = 0.10
+MEMORISATION_WHY = (
+    "THDA and ExploreTillSeen are remedies for agents that memorise their training houses (the reference: 94-97 % SR on "
+    "training houses against 8 % on unseen ones under the dense reward); their claims need the dense-reward agent to "
+    "overfit, by at least 10 points of SR from the training houses (held-out starts) to the unseen test houses"
+)
+RANDOM_SUCCESS = 0.05
+RANDOM_SUCCESS_WHY = (
+    "a success-only reward fails in the reference because an untrained agent almost never reaches the goal; where a "
+    "random walk that stops at its first detection succeeds more than 5 % of the time, the reward is not sparse in effect"
+)
 TABLE2 = (
     ("Dense path efficiency (full inputs)", "dense_full", "best.pt", 10.2, 95.7),
     ("Sparse success (full inputs)", "sparse_full", "best.pt", 0.0, 0.0),
@@ -62,6 +86,7 @@ TABLE2 = (
     ("ExploreTillSeen (full inputs)", "ets_full", "best.pt", 14.5, 85.0),
     ("ExploreTillSeen (GoalSeg, noisy detector)", "ets_goalseg", "best.pt", 20.0, 79.2),
     ("ExploreTillSeen (GoalSeg, ground truth)", "ets_goalseg_gt", "best.pt", 40.7, 97.2),
+    ("ExploreTillSeen, exploration weight 25 → 8 (full inputs)", "ets_w8_full", "best.pt", None, None),
     ("ExploreTillSeen, exploration weight 25 → 2 (full inputs)", "ets_scaled_full", "best.pt", None, None),
 )
 """Rows: label, run, checkpoint, the reference's val SR and train SR (%)."""
@@ -83,20 +108,28 @@ def train(key: str, seed: int, runs: Path) -> Path:
     return out
 
 
-def evaluate(run: Path, checkpoint: str) -> dict[str, dict[str, float]]:
-    """val_seen and test metrics of one checkpoint of a run (cached in the run folder)."""
+def evaluate(run: Path, checkpoint: str) -> dict:
+    """Per-episode val_seen and test results of one checkpoint of a run ({split: EpisodeResults}; cached in the run folder)."""
     path = run / "metrics" / f"table_{Path(checkpoint).stem}.json"
-    if not path.exists():
-        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(run / "checkpoints" / checkpoint), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path)])
-    return json.loads(path.read_text())
+    episodes = path.with_suffix(".episodes.json")
+    if not episodes.exists():
+        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(run / "checkpoints" / checkpoint), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path), "--episodes", str(episodes)])
+    return {split: run_episodes(run, split, episodes) for split in (SEEN, UNSEEN)}
 
 
-def baseline(agent: str, seed: int, runs: Path) -> dict[str, dict[str, float]]:
+def baseline(agent: str, seed: int, runs: Path) -> dict:
+    """Per-episode val_seen and test results of a baseline agent ({split: EpisodeResults})."""
     path = runs / "baselines" / f"{agent}_s{seed}.json"
-    if not path.exists():
+    episodes = path.with_suffix(".episodes.json")
+    if not episodes.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        call([bin_path("langnav"), "eval", "objectnav", "--agent", agent, "--seed", str(seed), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path)])
-    return json.loads(path.read_text())
+        call([bin_path("langnav"), "eval", "objectnav", "--agent", agent, "--seed", str(seed), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path), "--episodes", str(episodes)])
+    return {split: run_episodes(path.parent, split, episodes) for split in (SEEN, UNSEEN)}
+
+
+def val_unseen_sr(run: Path) -> float:
+    """The run's SR on val_unseen (its final evaluation of best.pt): what a design choice may be made on."""
+    return float(json.loads((run / "metrics" / "val_unseen.json").read_text())["SR"])
 
 
 def free_port() -> int:
@@ -157,7 +190,7 @@ def curves_plot(folders: dict[str, list[Path]], path: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/objectnav_table"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
@@ -169,59 +202,83 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [(key, seed) for seed in seeds for key in RUNS]
     with ThreadPoolExecutor(args.jobs) as pool:
         folders = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
-    evals = sorted({(key, ckpt, s) for rows in (TABLE2, TABLE3) for _, key, ckpt, _, _ in rows for s in seeds})
+    for (key, s), run in folders.items():
+        check_selection(f"{key} seed {s} ({run})", selection_of(run), UNSEEN)
+    evals = sorted({(key, ckpt, s) for rows in (TABLE2, TABLE3) for _, key, ckpt, _, _ in rows for s in seeds} | {(k, "best.pt", s) for k in ETS_WEIGHTS.values() for s in seeds})
     with ThreadPoolExecutor(args.jobs) as pool:
-        metrics = dict(zip(evals, pool.map(lambda e: evaluate(folders[(e[0], e[2])], e[1]), evals)))
+        done = dict(zip(evals, pool.map(lambda e: evaluate(folders[(e[0], e[2])], e[1]), evals)))
     base_jobs = [(a, s) for a in BASELINE_AGENTS for s in seeds]
     with ThreadPoolExecutor(args.jobs) as pool:
-        base = dict(zip(base_jobs, pool.map(lambda b: baseline(b[0], b[1], args.runs), base_jobs)))
+        based = dict(zip(base_jobs, pool.map(lambda b: baseline(b[0], b[1], args.runs), base_jobs)))
     oracle = baseline("oracle", 0, args.runs)
 
-    def vals(key: str, ckpt: str, split: str, m: str) -> list[float]:
-        return [float(metrics[(key, ckpt, s)][split][m]) for s in seeds]
+    def row(key: str, ckpt: str, split: str) -> dict:
+        return {s: done[(key, ckpt, s)][split] for s in seeds}
 
-    def bvals(agent: str, split: str, m: str) -> list[float]:
-        return [float(base[(agent, s)][split][m]) for s in seeds]
+    def brow(agent: str, split: str) -> dict:
+        return {s: based[(agent, s)][split] for s in seeds}
 
     def digits(m: str) -> int:
         return 2 if m == "DTS" else 3
 
     head = "| " + " | ".join(f"{'train' if sp == SEEN else 'unseen'} {m}" for sp, m in COLUMNS) + " |"
-    n = metrics[evals[0]][UNSEEN]["n"]
+    n = len(done[evals[0]][UNSEEN])
     lines = [
-        f"Object search on the graph: mean [95 % bootstrap CI] over seeds {args.seeds}; 'train' = `{SEEN}` (training houses, held-out starts), "
-        f"'unseen' = `{UNSEEN}` houses ({n} episodes each); best checkpoint by val_seen SR. Reference SR in % (val / train).",
+        f"Object search on the graph: mean [95 % interval over seeds and episodes] (langnav.stats.row_interval), seeds {args.seeds}; "
+        f"'train' = `{SEEN}` (training houses, held-out starts), 'unseen' = `{UNSEEN}` houses ({n} episodes each); best checkpoint by val_seen SR, "
+        "the exploration weight of the ExploreTillSeen claim by val_unseen SR; nothing chosen on test. Reference SR in % (val / train).",
         "",
     ]
-    out: dict[str, dict] = {"seeds": seeds, "tables": {}}
+    out: dict[str, dict] = {"seeds": seeds, "episodes": n, "selection": ["val_seen/SR", "val_unseen/SR"], "report": UNSEEN, "interval": "seeds × episodes (langnav.stats.row_interval)", "tables": {}}
     for title, rows in (("Table 2 — rewards and inputs", TABLE2), ("Table 3 — THDA (GoalSeg, noisy detector)", TABLE3)):
         lines += [f"**{title}**", "", "| model " + head + " reference val / train |", "|---" + "|---" * (len(COLUMNS) + 1) + "|"]
         table = {}
         for label, key, ckpt, ref_val, ref_train in rows:
-            cells = [cell(vals(key, ckpt, sp, m), digits(m)) for sp, m in COLUMNS]
+            cells = [icell(row(key, ckpt, sp), m, digits(m)) for sp, m in COLUMNS]
             ref = "—" if ref_val is None else f"{ref_val}" + (f" / {ref_train}" if ref_train is not None else "")
             lines.append(f"| {label} | " + " | ".join(cells) + f" | {ref} |")
-            table[label] = {"run": key, "checkpoint": ckpt, **{f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(vals(key, ckpt, sp, m)))) for sp, m in COLUMNS}}
+            table[label] = {"run": key, "checkpoint": ckpt, **{f"{sp}/{m}": interval_json(row(key, ckpt, sp), m) for sp, m in COLUMNS}}
         out["tables"][title] = table
         lines.append("")
     lines += ["**Baselines**", "", "| agent " + head, "|---" + "|---" * len(COLUMNS) + "|"]
     for agent in BASELINE_AGENTS:
-        lines.append(f"| {agent} | " + " | ".join(cell(bvals(agent, sp, m), digits(m)) for sp, m in COLUMNS) + " |")
-    lines.append("| oracle | " + " | ".join(f"{oracle[sp][m]:.{digits(m)}f}" for sp, m in COLUMNS) + " |")
-    out["baselines"] = {a: {f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(bvals(a, sp, m)))) for sp, m in COLUMNS} for a in BASELINE_AGENTS}
+        lines.append(f"| {agent} | " + " | ".join(icell(brow(agent, sp), m, digits(m)) for sp, m in COLUMNS) + " |")
+    lines.append("| oracle | " + " | ".join(f"{interval({0: oracle[sp]}, m).mean:.{digits(m)}f}" for sp, m in COLUMNS) + " |")
+    out["baselines"] = {a: {f"{sp}/{m}": interval_json(brow(a, sp), m) for sp, m in COLUMNS} for a in BASELINE_AGENTS}
 
-    def mean(key: str, ckpt: str = "best.pt") -> float:
-        return float(np.mean(vals(key, ckpt, UNSEEN, "SR")))
+    # the exploration weight, chosen on val_unseen
+    weight_sr = {w: float(np.mean([val_unseen_sr(folders[(k, s)]) for s in seeds])) for w, k in ETS_WEIGHTS.items()}
+    chosen = max(weight_sr, key=weight_sr.get)
+    lines += ["", "ExploreTillSeen exploration weight (full inputs), val_unseen SR mean over seeds: " + ", ".join(f"{w:g}: {v:.3f}" for w, v in weight_sr.items()) + f" -> {chosen:g}"]
+    out["ets_weight"] = {"val_unseen_SR": {str(w): v for w, v in weight_sr.items()}, "chosen": chosen}
 
-    rand, rand_near = float(np.mean(bvals("random", UNSEEN, "SR"))), float(np.mean(bvals("random_near", UNSEEN, "SR")))
+    def unseen(key: str, ckpt: str = "best.pt") -> dict:
+        return row(key, ckpt, UNSEEN)
+
+    gap = interval(row("dense_full", "best.pt", SEEN), "SR").mean - interval(unseen("dense_full"), "SR").mean
+    memo = Precondition("memorisation gap of the dense-reward agent (train SR − unseen SR)", gap, MEMORISATION, why=MEMORISATION_WHY)
+    rand = interval(brow("random", UNSEEN), "SR").mean
+    sparse_pre = Precondition("success of a random walk that stops at its first detection (unseen SR)", rand, RANDOM_SUCCESS, at_least=False, why=RANDOM_SUCCESS_WHY)
+    specs = [
+        ("Object search: dense reward > sparse (full inputs, unseen SR)", "dense_full", "sparse_full", "dense 10.2 > sparse 0.0 (val SR %)", sparse_pre),
+        ("Object search: exploration bonus > sparse (full inputs, unseen SR)", "sparse_explore_full", "sparse_full", "10.8 > 0.0", sparse_pre),
+        (f"Object search: ExploreTillSeen (weight {chosen:g}, chosen on val_unseen) > dense (full inputs, unseen SR)", ETS_WEIGHTS[chosen], "dense_full", "14.5 > 10.2", memo),
+        ("Object search: ground-truth GoalSeg > noisy (unseen SR)", "ets_goalseg_gt", "ets_goalseg", "40.7 > 20.0", None),
+        ("Object search: THDA + fine-tune > no THDA (GoalSeg, unseen SR)", "thda", "ets_goalseg", "28.4 > 20.0", memo),
+    ]
+    lines += ["", "Preconditions:", "", f"- {memo.line()}", f"- {sparse_pre.line()}", "", "Claims (paired over seeds and episodes):", ""]
+    claims = []
+    for name, a, b, reference, pre in specs:
+        c = claim(name, unseen(a), unseen(b), "SR", seed_direction="A > B", reference=reference, precondition=pre)
+        claims.append(c)
+        lines.append(f"- {claim_line(c)}")
+    out["claims"] = claims
+    rand_near = interval(brow("random_near", UNSEEN), "SR").mean
+    default = interval(unseen("ets_goalseg"), "SR").mean
     checks = {
-        "ExploreTillSeen > dense reward (full inputs), unseen SR": (mean("ets_full") - mean("dense_full"), mean("ets_full") > mean("dense_full")),
-        "(ExploreTillSeen with the exploration weight scaled to the graph > dense, unseen SR)": (mean("ets_scaled_full") - mean("dense_full"), mean("ets_scaled_full") > mean("dense_full")),
-        "sparse success alone stays near 0 (unseen SR < 0.05)": (mean("sparse_full"), mean("sparse_full") < 0.05),
-        "ground-truth GoalSeg > noisy, unseen SR": (mean("ets_goalseg_gt") - mean("ets_goalseg"), mean("ets_goalseg_gt") > mean("ets_goalseg")),
-        "THDA + fine-tune > no THDA, unseen SR": (mean("thda") - mean("ets_goalseg"), mean("thda") > mean("ets_goalseg")),
-        "default recipe unseen SR >= 3 x random": (mean("ets_goalseg") / rand if rand else float("inf"), mean("ets_goalseg") >= 3 * rand),
-        "(stronger) default recipe unseen SR vs random_near": (mean("ets_goalseg") / rand_near if rand_near else float("inf"), mean("ets_goalseg") >= 3 * rand_near),
+        "sparse success alone stays near 0 (unseen SR < 0.05)": (interval(unseen("sparse_full"), "SR").mean, interval(unseen("sparse_full"), "SR").mean < 0.05),
+        "default recipe unseen SR >= 3 x random": (default / rand if rand else float("inf"), default >= 3 * rand),
+        "(stronger) default recipe unseen SR vs random_near": (default / rand_near if rand_near else float("inf"), default >= 3 * rand_near),
     }
     lines += ["", "Targets:", ""]
     for what, (value, ok) in checks.items():

@@ -4,12 +4,13 @@ Trains ``langnav train prior`` once per seed (normal run folders, one torch thre
 reused) and prints:
 
 * Table 2.1 — train / val / test accuracy and balanced accuracy of the best checkpoint (val and test
-  houses unseen), mean [95 % bootstrap CI] over seeds, beside the thesis' 73.7 / 70.7 / 71.7 %;
+  houses unseen; val picks the checkpoint), mean [95 % interval over seeds and views] from each run's
+  per-view results, beside the thesis' 73.7 / 70.7 / 71.7 %;
 * Table 2.2 — for every object category alone (a one-hot input), the most likely room and its
   probability under the first seed's trained prior and under the zero-shot GloVe prior, and how
   often the two agree; objects the houses never place in one of the six rooms are marked.
 
-    python scripts/reproduce_prior.py --seeds 0,1,2 --runs runs/prior --out docs/tables/prior.md
+    python scripts/reproduce_prior.py --seeds 0,1,2,3,4 --runs runs/prior --out docs/tables/prior.md
 """
 
 from __future__ import annotations
@@ -23,15 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell, check_out  # noqa: E402
+from tableutil import check_out, check_selection, icell, interval_json, run_episodes, selection_of  # noqa: E402
+
+from langnav.tasks.kit.episode_results import EpisodeResults  # noqa: E402
 
 THESIS = {"train": 0.737, "val": 0.707, "test": 0.717}
 
 
 def train(seed: int, runs: Path) -> Path:
     out = runs / f"prior_s{seed}"
-    if not (out / "metrics" / "test.json").exists():
+    if not (out / "metrics" / "test.episodes.json").exists():
         cmd = [str(Path(sys.executable).parent / "langnav"), "train", "prior", "--out", str(out), "--set", f"train.seed={seed}", "--force"]
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         if proc.returncode != 0:
@@ -39,24 +43,37 @@ def train(seed: int, runs: Path) -> Path:
     return out
 
 
-def ci(values: list[float]) -> str:
-    """mean [95 % bootstrap CI] (:mod:`tableutil`); one value or equal values: the mean."""
-    return cell(values, 1, 100.0, single=True)
+def balanced(results: EpisodeResults) -> EpisodeResults:
+    """The per-view results with ``balanced``: accuracy × N / (K × the views of its room), K the
+    rooms present, whose mean over the split is its balanced accuracy (the mean per-room accuracy)."""
+    room, acc = results.column("room"), results.column("accuracy")
+    rooms, counts = np.unique(room, return_counts=True)
+    share = dict(zip(rooms.tolist(), (counts / len(room)).tolist()))
+    return EpisodeResults.of(results.ids, {**results.metrics, "balanced": acc / (len(rooms) * np.array([share[r] for r in room.tolist()]))})
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/prior"))
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     check_out(args.out, [args.runs / f"prior_s{s}" for s in seeds])
     runs = [train(s, args.runs) for s in seeds]
-    lines = [f"Object→room prior (view presence vectors of the procedural houses; seeds {args.seeds}; % , mean [95 % bootstrap CI]):", "", "| split | n | accuracy | balanced accuracy | thesis (Table 2.1) |", "|---|---|---|---|---|"]
+    for s, r in zip(seeds, runs):
+        check_selection(f"seed {s} ({r})", selection_of(r), "test")
+    lines = [
+        f"Object→room prior (view presence vectors of the procedural houses; {len(seeds)} seeds {args.seeds}; %, mean [95 % interval over seeds and views], "
+        "langnav.stats.row_interval; best checkpoint by val accuracy, test reported only):", "",
+        "| split | n | accuracy | balanced accuracy | thesis (Table 2.1) |", "|---|---|---|---|---|",
+    ]
+    table = {}
     for split in ("train", "val", "test"):
-        ms = [json.loads((r / "metrics" / f"{split}.json").read_text()) for r in runs]
-        lines.append(f"| {split} | {ms[0]['n']} | {ci([m['accuracy'] for m in ms])} | {ci([m['balanced_accuracy'] for m in ms])} | {100 * THESIS[split]:.1f} |")
+        rows = {s: balanced(run_episodes(r, split)) for s, r in zip(seeds, runs)}
+        n = len(rows[seeds[0]])
+        table[split] = {"n": n, "accuracy": interval_json(rows, "accuracy"), "balanced_accuracy": interval_json(rows, "balanced")}
+        lines.append(f"| {split} | {n} | {icell(rows, 'accuracy', 1, 100.0)} | {icell(rows, 'balanced', 1, 100.0)} | {100 * THESIS[split]:.1f} |")
 
     import torch
 
@@ -83,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
+        body = {"seeds": seeds, "selection": "val/accuracy", "report": "test", "interval": "seeds × views (langnav.stats.row_interval)", "table_2_1": table, "objects_same_room": int(agree)}
+        args.out.with_suffix(".json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 
 

@@ -9,14 +9,18 @@ self-supervised imitation (``langnav eval roomnav --sil-steps T``). Rows:
 * Baseline; + CP; + SG; + SG + SIL (t = 20); + CP + SG; + CP + SG + SIL (t = 20);
 * the SIL exploration sweep t ∈ {0, 20, 40, 60} on the full model (and on + SG).
 
-Each cell is the mean over seeds with a 95 % bootstrap CI (scipy.stats.bootstrap, percentile). The
-script prints and writes ``roomnav_table1.md`` / ``.json`` and checks the issue's targets: full +
-SIL ≥ 1.3 × baseline SR; CP's gain larger on medium / hard than on easy; SIL at t = 20 above no SIL.
+Each cell is the mean over seeds and test episodes with its 95 % interval over both
+(:func:`langnav.stats.row_interval`, from each evaluation's per-episode results). A run that chose
+its checkpoint on the reported split is refused. The script prints and writes ``roomnav_table1.md``
+/ ``.json``: the seed's directional claims (+ CP > baseline, + SG > baseline, SIL > no SIL) judged
+on paired intervals, SIL's after its precondition (the room recognizer's accuracy drop from
+training to unseen houses, at least 10 points), and the targets: full + SIL ≥ 1.3 × baseline SR;
+CP's gain larger on medium / hard than on easy.
 It also writes ``roomnav_sil_pca.png``: a 2-d PCA of the room-word embeddings (the navigator's word
 embeddings averaged over each room name) of the first seed's full model before and after SIL in
 the first test house, and ``roomnav_curves.png``: val_unseen SR against training iterations per preset.
 
-    python scripts/reproduce_roomnav.py --seeds 0,1,2 --runs runs/roomnav_table --out-dir docs/tables
+    python scripts/reproduce_roomnav.py --seeds 0,1,2,3,4 --runs runs/roomnav_table --out-dir docs/tables
 """
 
 from __future__ import annotations
@@ -30,7 +34,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, cell, ci  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+
+from langnav.stats import Precondition  # noqa: E402
+from langnav.tasks.roomnav.difficulty import LEVELS  # noqa: E402
 
 PRESETS = ("baseline", "cp", "sg", "full")
 ROWS = (
@@ -57,12 +64,24 @@ def train(preset: str, seed: int, runs: Path) -> tuple[Path, float]:
     return out, (done.stat().st_mtime - (out / "command.txt").stat().st_mtime) / 60
 
 
-def evaluate(run: Path, sil: int) -> dict[str, float]:
-    """Test-split metrics of a run's best checkpoint with SIL of ``sil`` steps (cached in the run folder)."""
+SELECTION = "val_unseen"
+"""Where every choice was made: the checkpoint (``train.select_metric``), the heads' λ and SIL's settings."""
+RE_DROP = 0.10
+RE_DROP_WHY = (
+    "self-supervised imitation adapts the navigator to an unseen house from its own room recognizer's pseudo-labels; "
+    "it needs unseen houses that the recognizer finds harder than training houses, by at least 10 points of accuracy "
+    "(the reference's RGB perception meets new textures, lighting and furniture), else there is nothing to adapt to "
+    "and the pseudo-labels are no better in the unseen house than the model already is"
+)
+
+
+def evaluate(run: Path, sil: int):
+    """Per-episode test results of a run's best checkpoint with SIL of ``sil`` steps (cached in the run folder)."""
     path = run / "metrics" / f"{SPLIT}_sil{sil}.json"
-    if not path.exists():
-        call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-steps", str(sil), "--metrics", str(path)])
-    return json.loads(path.read_text())[SPLIT]
+    episodes = path.with_suffix(".episodes.json")
+    if not episodes.exists():
+        call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-steps", str(sil), "--metrics", str(path), "--episodes", str(episodes)])
+    return run_episodes(run, SPLIT, episodes)
 
 
 def pca_plot(run: Path, path: Path, sil: int) -> str:
@@ -109,8 +128,9 @@ def pca_plot(run: Path, path: Path, sil: int) -> str:
     return f"{path} (mean relative shift of a room embedding: {shift:.4f})"
 
 
-def recognizer_accuracy(run: Path, noise: float) -> str:
-    """RE's current-room accuracy at every inside viewpoint of each split's houses, clean and with SIL's noise."""
+def recognizer_accuracy(run: Path, noise: float) -> dict[str, tuple[float, float]]:
+    """RE's current-room accuracy at every inside viewpoint of each split's houses, clean and with
+    SIL's noise ({split: (clean, noisy)}; val_seen's houses are the training houses)."""
     import torch
 
     from langnav.tasks.roomnav.task import RoomNavTask
@@ -120,7 +140,7 @@ def recognizer_accuracy(run: Path, noise: float) -> str:
     task, model = RoomNavTask.from_checkpoint(run / "checkpoints" / "best.pt")
     world = task.rooms.world
     names = np.array(world.scan_names)[world.scan_of]
-    parts = []
+    out = {}
     for split in ("val_seen", "val_unseen", SPLIT):
         scans = sorted({e.scan for e in task.splits[split].episodes})
         idx = np.flatnonzero(np.isin(names, scans) & (task.rooms.vp_type >= 0))
@@ -129,8 +149,8 @@ def recognizer_accuracy(run: Path, noise: float) -> str:
         gen = torch.Generator().manual_seed(0)
         with torch.no_grad():
             acc = [float((model.recognize(pano + s * torch.randn(pano.shape, generator=gen), rel)[:, 0].argmax(1).numpy() == task.rooms.vp_type[idx]).mean()) for s in (0.0, noise)]
-        parts.append(f"{split} {acc[0]:.3f} / {acc[1]:.3f}")
-    return f"RE current-room accuracy ({run.name}; clean / with noise {noise:g}): " + ", ".join(parts)
+        out[split] = (acc[0], acc[1])
+    return out
 
 
 def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
@@ -166,7 +186,7 @@ def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/roomnav_table"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--sil", default="0,20,40,60", help="SIL exploration steps of the sweep")
@@ -180,55 +200,77 @@ def main(argv: list[str] | None = None) -> int:
     with ThreadPoolExecutor(args.jobs) as pool:
         trained = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
     minutes = {preset: [trained[(preset, s)][1] for s in seeds] for preset in PRESETS}
+    for (preset, s), (run, _) in trained.items():
+        check_selection(f"{preset} seed {s} ({run})", selection_of(run), SPLIT)
     evals = [(preset, seed, t) for seed in seeds for preset, t in {(r[1], r[2]) for r in ROWS} | {(pr, t) for pr in ("sg", "full") for t in sweep}]
     with ThreadPoolExecutor(args.jobs) as pool:
-        metrics = dict(zip(evals, pool.map(lambda e: evaluate(trained[(e[0], e[1])][0], e[2]), evals)))
-
-    def values(preset: str, t: int, key: str) -> list[float]:
-        return [float(metrics[(preset, s, t)][key]) for s in seeds]
+        done = dict(zip(evals, pool.map(lambda e: evaluate(trained[(e[0], e[1])][0], e[2]), evals)))
+    rows = {(preset, t): {s: done[(preset, s, t)] for s in seeds} for preset, t in {(e[0], e[2]) for e in evals}}
+    first = rows[("baseline", 0)][seeds[0]]
+    level = {name: {i for i, d in zip(first.ids, first.column("difficulty")) if d == k} for k, name in enumerate(LEVELS)}
+    subsets = {"SR": ("SR", None), "SPL": ("SPL", None), "nonstop_SPL": ("nonstop_SPL", None), "steps": ("steps", None), **{f"SR_{name}": ("SR", ids) for name, ids in level.items()}}
 
     lines = [
-        f"RoomNav on the unseen `{SPLIT}` houses: mean [95 % bootstrap CI] over seeds {args.seeds} "
-        f"({metrics[(ROWS[0][1], seeds[0], 0)]['n']} episodes each); best checkpoint by val_unseen SR; SIL = t exploration steps per episode.",
+        f"RoomNav on the unseen `{SPLIT}` houses ({len(first)} episodes, {len(seeds)} seeds {args.seeds}): mean [95 % interval over seeds and episodes] "
+        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} SR (as every λ and SIL setting was chosen); SIL = t exploration steps per episode.",
         "",
         "| model | SIL t | " + " | ".join(COLUMNS) + " | reference SR |",
         "|---|---|" + "---|" * len(COLUMNS) + "---|",
     ]
     table: dict[str, dict] = {}
     for name, preset, t in ROWS:
-        row = {key: ci(values(preset, t, key)) for key in COLUMNS}
-        table[name] = {"preset": preset, "sil_steps": t, **{k: {"mean": v[0], "low": v[1], "high": v[2]} for k, v in row.items()}}
-        cells = [cell(values(preset, t, key), 2 if key == "steps" else 3) for key in COLUMNS]
+        r = rows[(preset, t)]
+        table[name] = {"preset": preset, "sil_steps": t, **{k: interval_json(r, *subsets[k]) for k in COLUMNS}}
+        cells = [icell(r, subsets[k][0], 2 if k == "steps" else 3, subset=subsets[k][1]) for k in COLUMNS]
         lines.append(f"| {name} | {t} | " + " | ".join(cells) + f" | {REFERENCE.get(name, '—')} |")
-    lines += ["", "SIL exploration sweep (test SR; mean [95 % CI] over seeds):", "", "| model | " + " | ".join(f"t = {t}" for t in sweep) + " |", "|---|" + "---|" * len(sweep)]
+    lines += ["", "SIL exploration sweep (test SR; mean [95 % interval over seeds and episodes]):", "", "| model | " + " | ".join(f"t = {t}" for t in sweep) + " |", "|---|" + "---|" * len(sweep)]
     sweep_out: dict[str, dict] = {}
     for preset in ("sg", "full"):
-        lines.append(f"| {preset} | " + " | ".join(cell(values(preset, t, "SR")) for t in sweep) + " |")
-        sweep_out[preset] = {t: dict(zip(("mean", "low", "high"), ci(values(preset, t, "SR")))) for t in sweep}
+        lines.append(f"| {preset} | " + " | ".join(icell(rows[(preset, t)], "SR") for t in sweep) + " |")
+        sweep_out[preset] = {t: interval_json(rows[(preset, t)], "SR") for t in sweep}
 
-    base = np.mean(values("baseline", 0, "SR"))
-    full_sil = np.mean(values("full", 20, "SR"))
-    gain = {d: np.mean(values("cp", 0, f"SR_{d}")) - np.mean(values("baseline", 0, f"SR_{d}")) for d in ("easy", "medium", "hard")}
-    sil_gain = {pr: np.mean(values(pr, 20, "SR")) - np.mean(values(pr, 0, "SR")) for pr in ("sg", "full")}
+    acc = [recognizer_accuracy(trained[("full", s)][0], 0.1) for s in seeds]
+    drop = float(np.mean([a["val_seen"][0] - a[SPLIT][0] for a in acc]))
+    sil_pre = Precondition("room recognizer's accuracy drop from training to unseen test houses (full model, mean over seeds)", drop, RE_DROP, why=RE_DROP_WHY)
+    lines += ["", "RE current-room accuracy (full model; clean / with SIL's noise 0.1): " + "; ".join(
+        f"seed {s}: " + ", ".join(f"{sp} {c:.3f} / {n:.3f}" for sp, (c, n) in a.items()) for s, a in zip(seeds, acc))]
+    ref = lambda name: REFERENCE.get(name, "—")  # noqa: E731
+    specs = [
+        ("RoomNav: + CP > baseline (SR)", ("cp", 0), ("baseline", 0), f"+ CS {ref('+ CP (CP_Nxt + CP_RS)')} > baseline {ref('Baseline')}", None),
+        ("RoomNav: + SG > baseline (SR)", ("sg", 0), ("baseline", 0), f"+ SG {ref('+ SG (RE + SG_CRD + SG_PN)')} > baseline {ref('Baseline')}", None),
+        ("RoomNav: + SG + SIL (t = 20) > + SG (SR)", ("sg", 20), ("sg", 0), f"+ SG + SIL {ref('+ SG + SIL')} > + SG {ref('+ SG (RE + SG_CRD + SG_PN)')}", sil_pre),
+        ("RoomNav: + CP + SG + SIL (t = 20) > + CP + SG (SR)", ("full", 20), ("full", 0), f"full + SIL {ref('+ CP + SG + SIL')} (full without SIL not reported)", sil_pre),
+    ]
+    claims = []
+    lines += ["", "Claims (paired over seeds and episodes):", "", sil_pre.line()]
+    for name, a, b, reference, pre in specs:
+        c = claim(name, rows[a], rows[b], "SR", seed_direction="A > B", reference=reference, precondition=pre)
+        claims.append(c)
+        lines.append(f"- {claim_line(c)}")
+    base = interval(rows[("baseline", 0)], "SR").mean
+    full_sil = interval(rows[("full", 20)], "SR").mean
+    gain = {d: interval(rows[("cp", 0)], "SR", level[d]).mean - interval(rows[("baseline", 0)], "SR", level[d]).mean for d in LEVELS}
     checks = {
         "full + SIL >= 1.3 x baseline SR": (full_sil / base if base else float("inf"), bool(full_sil >= 1.3 * base)),
         "CP gain on medium and hard > on easy": (gain, bool(gain["medium"] > gain["easy"] and gain["hard"] > gain["easy"])),
-        "SIL t=20 > no SIL (full)": (sil_gain["full"], bool(sil_gain["full"] > 0)),
-        "SIL t=20 > no SIL (+ SG)": (sil_gain["sg"], bool(sil_gain["sg"] > 0)),
     }
     lines += ["", "Targets:", ""]
     for what, (value, ok) in checks.items():
         shown = {k: round(float(v), 3) for k, v in value.items()} if isinstance(value, dict) else round(float(value), 3)
         lines.append(f"- {what}: {shown} — {'holds' if ok else 'does NOT hold'}")
     lines += ["", f"Training minutes per run (one torch thread, {args.jobs} runs at a time; mean, max over seeds): " + ", ".join(f"{pr} {np.mean(v):.1f} ({max(v):.1f})" for pr, v in minutes.items())]
-    lines += ["", recognizer_accuracy(trained[("full", seeds[0])][0], 0.1)]
     lines += ["", f"Learning curves: {curves_plot(trained, seeds, args.out_dir / 'roomnav_curves.png')}"]
     pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 20)
     lines += ["", f"PCA of the room-word embeddings before / after SIL: {pca}"]
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "roomnav_table1.md").write_text(text + "\n")
-    (args.out_dir / "roomnav_table1.json").write_text(json.dumps({"seeds": seeds, "split": SPLIT, "rows": table, "sil_sweep": sweep_out, "checks": {k: v[1] for k, v in checks.items()}}, indent=2) + "\n")
+    body = {
+        "seeds": seeds, "episodes": len(first), "selection": f"{SELECTION}/SR", "report": SPLIT, "split": SPLIT, "interval": "seeds × episodes (langnav.stats.row_interval)",
+        "rows": table, "sil_sweep": sweep_out, "checks": {k: v[1] for k, v in checks.items()}, "claims": claims,
+        "recognizer_accuracy": {str(s): a for s, a in zip(seeds, acc)},
+    }
+    (args.out_dir / "roomnav_table1.json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 
 

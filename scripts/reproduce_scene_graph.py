@@ -6,10 +6,14 @@ Builds the HZG once (``langnav data hzg``), then trains every row once per seed 
 ``langnav train objectnav --preset rtnet --set model.hzg=HZG …`` (one torch thread each, ``--jobs``
 at a time; a run whose metrics exist is kept), evaluates each best checkpoint (selected on
 val_seen) on the unseen ``test`` houses and prints / writes ``scene_graph_table.md`` and ``.json``:
-SR, SPL and SPL on episodes whose optimal path is longer than 5 steps, each mean [95 % bootstrap
-CI] over seeds, with the training minutes per run. Then checks the issue's targets.
+SR, SPL and SPL on episodes whose optimal path is longer than 5 steps, each mean [95 % interval over
+seeds and episodes] (:func:`langnav.stats.row_interval`), with the training minutes per run; a run
+that chose its checkpoint on ``test`` is refused. Then the precondition — whether the left / right
+relations of object pairs in the training houses hold in the unseen ones
+(:func:`~langnav.tasks.objectnav.scene_graph.hzg.relation_transfer`) — and the seed's claims (RTNet
+> no graph; more graph > less), each judged on the paired interval of the difference.
 
-    python scripts/reproduce_scene_graph.py --seeds 0,1,2 --runs runs/scene_graph --out-dir docs/tables
+    python scripts/reproduce_scene_graph.py --seeds 0,1,2,3,4 --runs runs/scene_graph --out-dir docs/tables
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, cell, ci  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+
+from langnav.stats import Precondition  # noqa: E402
+from langnav.tasks.objectnav.search.metrics import LONG_STEPS as LONG  # noqa: E402
 
 ROWS = (
     ("Object search, no graph", "none", ["--set", "model.graph=none"]),
@@ -40,6 +47,13 @@ ROWS = (
 """Rows: label, run key, flags beyond ``--preset rtnet``."""
 SEEN, UNSEEN = "val_seen", "test"
 COLUMNS = ((UNSEEN, "SR"), (UNSEEN, "SPL"), (UNSEEN, "SPL_long"), (SEEN, "SR"))
+TRANSFER = 0.70
+TRANSFER_WHY = (
+    "RTNet's edge decoder and relation head learn directed relations between objects (left, right, front, behind); they help "
+    "a search in unseen houses only if the relations of the training houses hold there. Above / below transfers trivially "
+    "(fixed heights per category) and gives no direction on one floor, so the left / right relation of the frequent pairs must "
+    "agree between training and unseen houses for at least 70 % of them (chance: 50 %)"
+)
 
 
 def build_hzg(runs: Path) -> Path:
@@ -61,17 +75,31 @@ def train(key: str, flags: list[str], seed: int, runs: Path, hzg: Path) -> Path:
     return out
 
 
-def evaluate(run: Path) -> dict[str, dict[str, float]]:
-    """val_seen and test metrics of the run's best checkpoint (cached in the run folder)."""
+def evaluate(run: Path) -> dict:
+    """Per-episode val_seen and test results of the run's best checkpoint ({split: EpisodeResults}; cached in the run folder)."""
     path = run / "metrics" / "table_best.json"
-    if not path.exists():
-        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path)])
-    return json.loads(path.read_text())
+    episodes = path.with_suffix(".episodes.json")
+    if not episodes.exists():
+        call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SEEN, "--split", UNSEEN, "--metrics", str(path), "--episodes", str(episodes)])
+    return {split: run_episodes(run, split, episodes) for split in (SEEN, UNSEEN)}
+
+
+def transfer() -> dict:
+    """Relation-direction transfer between the training and the unseen test houses (random walks of ``langnav data hzg``'s defaults)."""
+    from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig, relation_transfer
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
+
+    cfg = ObjectNavConfig()
+    cfg.model.graph = "none"
+    task = ObjectNavTask(cfg)
+    task.setup(None)
+    return relation_transfer(task, HZGConfig(), split=UNSEEN)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/scene_graph"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
@@ -91,63 +119,73 @@ def main(argv: list[str] | None = None) -> int:
     else:
         with ThreadPoolExecutor(args.jobs) as pool:
             folders = dict(zip([(k, s) for k, _, s in jobs], pool.map(lambda j: train(j[0], j[1], j[2], args.runs, hzg), jobs)))
+    for (key, s), run in folders.items():
+        check_selection(f"{key} seed {s} ({run})", selection_of(run), UNSEEN)
     with ThreadPoolExecutor(args.jobs) as pool:
-        metrics = dict(zip(folders, pool.map(evaluate, folders.values())))
-    have = {key: [s for s in seeds if (key, s) in metrics] for _, key, _ in rows}
+        done = dict(zip(folders, pool.map(evaluate, folders.values())))
+    have = {key: [s for s in seeds if (key, s) in done] for _, key, _ in rows}
     rows = [r for r in rows if have[r[1]]]
 
-    def vals(key: str, split: str, m: str) -> list[float]:
-        return [float(metrics[(key, s)][split][m]) for s in have[key]]
+    def row(key: str, split: str) -> dict:
+        return {s: done[(key, s)][split] for s in have[key]}
 
     def minutes(key: str) -> list[float]:
         return [float((folders[(key, s)] / "wall_s.txt").read_text()) / 60 for s in have[key] if (folders[(key, s)] / "wall_s.txt").exists()]
 
-    first = metrics[next(iter(metrics))]
+    first = next(iter(done.values()))[UNSEEN]
+    long_ids = {i for i, n in zip(first.ids, first.column("optimal_steps")) if n > LONG}
+    metric = {"SR": ("SR", None), "SPL": ("SPL", None), "SPL_long": ("SPL", long_ids)}
     lines = [
-        f"Scene-graph object search on the unseen `{UNSEEN}` houses ({first[UNSEEN]['n']} episodes, {first[UNSEEN]['n_long']} with an optimal path "
-        f"longer than 5 steps): mean [95 % bootstrap CI] over seeds (the last column says which); `{SEEN}` = training houses, held-out starts; best "
-        "checkpoint by val_seen SR. Every row: `--preset rtnet` (the reference's reward, PPO, 400,000 env steps) with one change. Minutes: "
-        "wall time of one training run, one torch thread, two runs side by side on the 2 cores.",
+        f"Scene-graph object search on the unseen `{UNSEEN}` houses ({len(first)} episodes, {len(long_ids)} with an optimal path "
+        f"longer than {LONG} steps): mean [95 % interval over seeds and episodes] (langnav.stats.row_interval; the last column says which seeds); "
+        f"`{SEEN}` = training houses, held-out starts; best checkpoint by val_seen SR. Every row: `--preset rtnet` (the reference's reward, PPO, "
+        "400,000 env steps) with one change. Minutes: wall time of one training run, one torch thread, two runs side by side on the 2 cores.",
         "",
         "| model | unseen SR | unseen SPL | unseen SPL (optimal > 5 steps) | train SR | minutes per run | seeds |",
         "|---|---|---|---|---|---|---|",
     ]
     table = {}
     for label, key, _ in rows:
-        cells = [cell(vals(key, sp, m), single=True) for sp, m in COLUMNS]
+        cells = [icell(row(key, sp), metric[m][0], subset=metric[m][1]) for sp, m in COLUMNS]
         mins = minutes(key)
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {np.mean(mins):.1f} | " if mins else f"| {label} | " + " | ".join(cells) + " | — | ")
-        lines[-1] += ",".join(str(s) for s in have[key]) + " |"
-        table[key] = {f"{sp}/{m}": dict(zip(("mean", "low", "high"), ci(vals(key, sp, m)))) for sp, m in COLUMNS}
+        lines.append(f"| {label} | " + " | ".join(cells) + (f" | {np.mean(mins):.1f} | " if mins else " | — | ") + ",".join(str(s) for s in have[key]) + " |")
+        table[key] = {f"{sp}/{m}": interval_json(row(key, sp), metric[m][0], metric[m][1]) for sp, m in COLUMNS}
         table[key]["minutes"] = float(np.mean(mins)) if mins else None
         table[key]["seeds"] = have[key]
+
+    keys = {key for _, key, _ in rows}
+    moved = transfer()
+    pre = Precondition("left / right relation agreement of frequent object pairs, training vs unseen houses", moved["left_right_agreement"], TRANSFER, why=TRANSFER_WHY)
+    lines += [
+        "", "Precondition:", "",
+        f"- {pre.line()} ({moved['left_right_pairs']} pairs seen >= {moved['min_count']} times in both; correlation {moved['left_right_correlation']:.2f}; "
+        f"above / below: {moved['above_below_agreement']:.2f} of {moved['above_below_pairs']} pairs, correlation {moved['above_below_correlation']:.2f})",
+        "", "Claims (paired over the seeds both rows have and the episodes):", "",
+    ]
+    claims = []
+    for name, a, b, reference in (
+        ("Scene graph: HZG + RTNet > no graph (unseen SR)", "rtnet", "none", "RTNet +23.4 % SR over its no-graph baseline (AI2-THOR)"),
+        ("Scene graph: more graph (the whole HZG) > less graph (25 %) (unseen SR)", "rtnet", "hzg25", "SR grows with the share of the HZG"),
+    ):
+        if {a, b} <= keys:
+            c = claim(name, row(a, UNSEEN), row(b, UNSEEN), "SR", seed_direction="A > B", reference=reference, precondition=pre)
+            claims.append(c)
+            lines.append(f"- {claim_line(c)}")
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "scene_graph_table.md").write_text(text + "\n")
-    (args.out_dir / "scene_graph_table.json").write_text(json.dumps({"seeds": seeds, "rows": table}, indent=2) + "\n")
+    body = {
+        "seeds": seeds, "episodes": len(first), "selection": f"{SEEN}/SR", "report": UNSEEN, "interval": "seeds × episodes (langnav.stats.row_interval)",
+        "rows": table, "relation_transfer": moved, "claims": claims,
+    }
+    (args.out_dir / "scene_graph_table.json").write_text(json.dumps(body, indent=2) + "\n")
 
-    keys = {key for _, key, _ in rows}
-
-    def common(*ks: str) -> list[int]:
-        """The seeds every one of these rows has (comparisons are made on them only)."""
-        return [s for s in seeds if all((k, s) in metrics for k in ks)]
-
-    def mean_on(key: str, on: list[int]) -> float:
-        return float(np.mean([metrics[(key, s)][UNSEEN]["SR"] for s in on]))
-
-    print("\nTargets (each comparison on the seeds both rows have):")
-    if {"rtnet", "none"} <= keys:
-        on = common("rtnet", "none")
-        a, b = mean_on("rtnet", on), mean_on("none", on)
-        print(f"  HZG + RTNet beats no graph on unseen SR (seeds {on}): {a:.3f} vs {b:.3f} ({a - b:+.3f}) -> {'holds' if a > b else 'does not hold'}")
     fr = [k for k in ("hzg25", "hzg50", "hzg75", "rtnet") if k in keys]
     if len(fr) > 1:
-        on = common(*fr)
-        sr = [mean_on(k, on) for k in fr]
+        on = [s for s in seeds if all(s in have[k] for k in fr)]
+        sr = [interval({s: done[(k, s)][UNSEEN] for s in on}, "SR").mean for k in fr]
         slope = np.polyfit([{"hzg25": 0.25, "hzg50": 0.5, "hzg75": 0.75, "rtnet": 1.0}[k] for k in fr], sr, 1)[0]
-        worse = [f"{fr[i + 1]} < {fr[i]}" for i in range(len(fr) - 1) if sr[i + 1] < sr[i]]
-        print(f"  more graph is not worse (seeds {on}): SR {' / '.join(f'{k} {v:.3f}' for k, v in zip(fr, sr))}; slope {slope:+.3f} per unit of graph "
-              f"-> {'holds' if slope >= 0 else 'does not hold'}{' (but ' + ', '.join(worse) + ')' if worse and slope >= 0 else ''}")
+        print(f"  SR against the share of the graph (seeds {on}): {' / '.join(f'{k} {v:.3f}' for k, v in zip(fr, sr))}; slope {slope:+.3f} per unit of graph")
     budget = [m for key in keys for m in minutes(key)]
     if budget:
         print(f"  default run (rtnet) minutes: {np.mean(minutes('rtnet')) if 'rtnet' in keys and minutes('rtnet') else float('nan'):.1f} (target <= 20); longest row {max(budget):.1f}")

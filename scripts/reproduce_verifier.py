@@ -21,7 +21,10 @@ SPL with and without the gate, and the false-detection failures of both runs (te
 houses of the object-search tables). The variant with the largest SR gain on val_seen is the one
 checked on test.
 
-Each cell: mean [95 % bootstrap CI] over seeds (``tableutil.ci``). Prints and writes
+Each cell: mean [95 % interval], Student's t over the seeds (the examples come from each seed's own
+agent, so they are nested in the seeds: ``tableutil.seed_cell`` / ``tableutil.interval``). The best
+SGE, learned, dot and concat rows are chosen on val_seen, and the claims (learned > SGE, dot >
+concat, gated > ungated) are judged on paired intervals (each seed's rows on the same examples). Prints and writes
 ``verifier_table.md`` / ``.json`` and checks the issue's targets (the best learned verifier ≥ SGE
 + 10 points balanced accuracy; the gate raises the noisy-detector agent's SR).
 
@@ -35,11 +38,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+
+import numpy as np
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, cell  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, interval_json, run_episodes, seed_cell, selection_of  # noqa: E402
+
+from langnav.tasks.kit.episode_results import EpisodeResults  # noqa: E402
 
 ROWS = (
     ("SGE, per category (ground-truth semantics)", "gt", "sge", "weighted", 50.2, ""),
@@ -89,11 +96,21 @@ def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_ru
     agent, used = agent_checkpoint(agent_runs, detector, seed)
     out = runs / f"{detector}_{head}_{kind}{'_' + variant if variant else ''}_s{seed}"
     sets = [*VARIANTS[variant], *sets, *([f"data.cache={cache}"] if cache else [])]
-    if not (out / "metrics" / "unseen.json").exists():
+    if not (out / "metrics" / "unseen.episodes.json").exists():
         call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
               "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
+    check_selection(str(out), selection_of(out), "unseen")
     read = lambda name: json.loads((out / name).read_text())  # noqa: E731
-    return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
+    episodes = {split: balanced(run_episodes(out, split)) for split in ("val_seen", "unseen")}
+    return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "episodes": episodes, "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
+
+
+def balanced(results: EpisodeResults) -> EpisodeResults:
+    """The per-example results with ``balanced``: accuracy × N / (2 × the examples of its class), whose
+    mean over the split is its balanced accuracy (the mean of the positive and the negative accuracy)."""
+    label, acc = results.column("label"), results.column("accuracy")
+    share = np.where(label == 1, (label == 1).mean(), (label != 1).mean())
+    return EpisodeResults.of(results.ids, {**results.metrics, "balanced": acc / (2 * share)})
 
 
 def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Path, runs: Path) -> dict:
@@ -102,16 +119,17 @@ def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Pa
     head, kind, variant = GATE_VERIFIER
     verifier = runs / f"noisy_{head}_{kind}_{variant}_s{seed}" / "checkpoints" / "best.pt"
     path = runs / "gate" / f"{action}_p{patience}_t{threshold:g}_s{seed}.json"
-    if not path.exists():
+    episodes = path.with_suffix(".episodes.json")
+    if not episodes.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action, "--gate-patience", str(patience),
-              "--gate-threshold", str(threshold), *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path)])  # fmt: skip
-    return json.loads(path.read_text())
+              "--gate-threshold", str(threshold), *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path), "--episodes", str(episodes)])  # fmt: skip
+    return {**json.loads(path.read_text()), "episodes": {split: run_episodes(path.parent, split, episodes) for split in GATE_SPLITS}}
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--agent-runs", type=Path, default=Path("runs/objectnav_table"))
     p.add_argument("--runs", type=Path, default=Path("runs/verifier_table"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
@@ -142,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def show(values: list[float], digits: int = 1, scale: float = 100.0) -> str:
         finite = [v for v in values if v == v]
-        return cell(finite, digits, scale) if finite else "—"
+        return seed_cell(finite, digits, scale) if finite else "—"
 
     fallbacks = sorted({f"{AGENTS[det]} seed {s} → seed {r['agent_seed']}" for (det, _, _, _, s), r in results.items() if r["agent_seed"] != s})
     first = results[("noisy", "dot", "weighted", "", seeds[0])]["data"]["splits"]
@@ -166,8 +184,8 @@ def main(argv: list[str] | None = None) -> int:
     if gates:
         gv = {k: [float(gate_verifiers[s]["unseen"][k]) for s in seeds] for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy")}
         lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its gate verifier — the {GATE_VERIFIER[0]} head, {GATE_VERIFIER[1]} input, trained on the agent's own STOPs "
-                  f"({', '.join(VARIANTS['gate'])}): balanced accuracy on the unseen houses' STOPs {cell(gv['balanced_accuracy'], 1, 100)} "
-                  f"(successful STOPs accepted {cell(gv['positive_accuracy'], 1, 100)}, failed STOPs rejected {cell(gv['negative_accuracy'], 1, 100)}). "
+                  f"({', '.join(VARIANTS['gate'])}): balanced accuracy on the unseen houses' STOPs {seed_cell(gv['balanced_accuracy'], 1, 100)} "
+                  f"(successful STOPs accepted {seed_cell(gv['positive_accuracy'], 1, 100)}, failed STOPs rejected {seed_cell(gv['negative_accuracy'], 1, 100)}). "
                   "val_seen: the training houses' episodes; test: the unseen houses of the object-search tables.", "",
                   "| gate action (patience, threshold) | split | SR without | SR with gate | SR change (paired) | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for action, patience, threshold in GATE_VARIANTS if gates else ():
@@ -175,16 +193,33 @@ def main(argv: list[str] | None = None) -> int:
             g = {k: [float(gates[(s, action, patience, threshold)][split][k]) for s in seeds] for k in ("SR_without_gate", "SR", "SPL_without_gate", "SPL", "false_detections_without_gate", "false_detections", "vetoes")}
             g["SR_change"] = [b - a for a, b in zip(g["SR_without_gate"], g["SR"])]
             gate_table[f"{action}_p{patience}_t{threshold:g}/{split}"] = g
-            lines.append(f"| {action} ({patience or 'none'}, {threshold:g}) | {split} | " + " | ".join(cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SR_change", "SPL_without_gate", "SPL")) + " | " + " | ".join(cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
+            lines.append(f"| {action} ({patience or 'none'}, {threshold:g}) | {split} | " + " | ".join(seed_cell(g[k], 1, 100) for k in ("SR_without_gate", "SR", "SR_change", "SPL_without_gate", "SPL")) + " | " + " | ".join(seed_cell(g[k], 1) for k in ("false_detections_without_gate", "false_detections", "vetoes")) + " |")
 
     def mean(xs: list[float]) -> float:
         xs = [x for x in xs if x == x]
         return sum(xs) / len(xs) if xs else float("nan")
 
-    sge = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if det == "noisy" and head.startswith("sge"))
-    learned = max(mean(table[label]["balanced_accuracy"]) for label, det, head, *_ in ROWS if head in ("dot", "concat"))
-    dot = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "dot")
-    concat = max(mean(table[label]["balanced_accuracy"]) for label, _, head, *_ in ROWS if head == "concat")
+    def pick(heads) -> tuple:
+        """The noisy-agent row of these heads best on val_seen (never on the unseen houses it is reported on)."""
+        cands = [r for r in ROWS if r[1] == "noisy" and r[2] in heads]
+        return max(cands, key=lambda r: mean(table[r[0]]["val_seen_balanced_accuracy"]))
+
+    def per_example(r: tuple, split: str = "unseen") -> dict:
+        _, det, head, kind, _, var = r
+        return {s: results[(det, head, kind, var, s)]["episodes"][split] for s in seeds}
+
+    best = {name: pick(heads) for name, heads in (("sge", ("sge", "sge_single")), ("learned", ("dot", "concat")), ("dot", ("dot",)), ("concat", ("concat",)))}
+    sge, learned, dot, concat = (mean(table[best[k][0]]["balanced_accuracy"]) for k in ("sge", "learned", "dot", "concat"))
+    claims = [
+        claim(f"Verifier: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_seen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
+              seed_direction="A > B", reference="dot head 69.1 vs SGE 54.2 % balanced accuracy"),
+        claim(f"Verifier: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_seen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
+              seed_direction="A > B", reference="dot > concat"),
+    ]  # fmt: skip
+    for r in ROWS:
+        table[r[0]]["interval"] = interval_json(per_example(r), "balanced")
+    lines += ["", "Claims (paired on each seed's examples; the examples come from each seed's own agent, so they are nested in the seeds):", ""]
+    lines += [f"- {claim_line(c)}" for c in claims]
     linear = {h: mean(table[label]["balanced_accuracy"]) for label, _, h, _, _, var in ROWS if var == "view_linear"}
     raised = {f"{a}_p{k}_t{t:g}": mean(gate_table[f"{a}_p{k}_t{t:g}/test"]["SR_change"]) for a, k, t in GATE_VARIANTS if gates}
     checks = {
@@ -197,12 +232,19 @@ def main(argv: list[str] | None = None) -> int:
         chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR_change"]))  # the variant best on the training houses, not on test
         checks[f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR"] = raised[chosen] > 0
         summary += "; " + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items())
+        action, patience, threshold = next(v for v in GATE_VARIANTS if f"{v[0]}_p{v[1]}_t{v[2]:g}" == chosen)
+        gated = {s: gates[(s, action, patience, threshold)]["episodes"]["test"] for s in seeds}
+        ungated = {s: EpisodeResults.of(r.ids, {"SR": r.column("SR_without_gate")}) for s, r in gated.items()}
+        c = claim(f"Verifier: gated STOP ({chosen}, chosen on val_seen) > ungated (test SR of the noisy agent)", gated, ungated, "SR", seed_direction="A > B", reference="the gate raises SR")
+        claims.append(c)
+        lines.append(f"- {claim_line(c)}")
     lines += ["", summary + ".", ""]
     lines += [f"- [{'x' if ok else ' '}] {name}" for name, ok in checks.items()]
     text = "\n".join(lines) + "\n"
     print(text)
     (args.out_dir / f"{args.name}.md").write_text(text)
-    clean = json.loads(json.dumps({"seeds": seeds, "table": table, "gate": gate_table, "checks": checks, "data": first}).replace("NaN", "null"))
+    body = {"seeds": seeds, "selection": "val_seen/balanced_accuracy", "report": "unseen", "interval": "episodes nested in seeds (tableutil.interval)", "table": table, "gate": gate_table, "checks": checks, "claims": claims, "data": first}
+    clean = json.loads(json.dumps(body).replace("NaN", "null"))
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(clean, indent=2) + "\n")
     return 0
 

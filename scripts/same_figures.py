@@ -187,7 +187,7 @@ class Job:
 JOBS: dict[str, Job] = {
     job.name: job
     for job in (
-        # README / docs/results.md "R2R follower on the procedural houses": `langnav train r2r --out runs/r2r`
+        # README / docs/results/r2r-procedural.md "R2R follower on the procedural houses": `langnav train r2r --out runs/r2r`
         # (2 x 1,200 iterations); quick: 2 x 150, evaluated and checkpointed every 75.
         Job(
             "r2r",

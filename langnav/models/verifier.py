@@ -39,7 +39,7 @@ the target is tied in already (the channel *is* the target's).
 that holds the other categories' channels lets a head learn the training houses' views instead of
 the rule. Over ``goal_view`` the heads reach 94 % balanced accuracy on held-out views of the
 training houses and 82–84 % on unseen houses; over ``goal`` 93–96 % and 93–94 %
-(``docs/results.md``, the verifier section).
+(``docs/results/verifier.md``, the verifier section).
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ A task is a :class:`Task` subclass registered with :func:`register_task`. It sup
 * what its checkpoints and run folder carry beyond the weights (extras, input files, its own
   state for exact resume, the upgrade of an older saved config), :class:`~langnav.tasks.hooks.RunHooks`;
 * data (``setup``), a model factory (``build_model``) and evaluation (``evaluate``, ``eval_splits``);
+  ``evaluate`` leaves its per-episode results on the task (``keep_episodes``; stable episode ids,
+  :mod:`langnav.tasks.kit.episode_results`), which the trainer writes to
+  ``metrics/<split>.episodes.json`` and ``langnav eval TASK --episodes FILE`` to FILE;
 * the settings it does not read, or reads only with another (``option_rules``,
   :mod:`langnav.config_rules`: setting one is an error naming both), and the files its config
   names (``input_files``: recorded by SHA-256, checked on eval and ``--resume``, :mod:`langnav.digests`);
@@ -27,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Generic, TypeVar
@@ -38,6 +41,7 @@ from torch import nn
 
 from langnav.errors import LangnavError
 from langnav.tasks.hooks import CommandHooks, RunHooks
+from langnav.tasks.kit.episode_results import EpisodeResults
 from langnav.tasks.stages import StageConfig, TrainConfig
 
 ON_POLICY_TERMS = ("policy", "value", "entropy")
@@ -167,11 +171,52 @@ class Task(RunHooks, CommandHooks, ABC, Generic[ConfigT]):
 
     @abstractmethod
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Metrics of the model on an evaluation split (and its results file when asked)."""
+        """Metrics of the model on an evaluation split (and its results file when asked); keeps the
+        per-episode results (:meth:`keep_episodes`)."""
 
     @abstractmethod
     def eval_splits(self) -> list[str]:
         """Splits evaluated during and at the end of training."""
+
+    def report_splits(self) -> list[str]:
+        """Splits evaluated once, at the end of training with the best checkpoint, and never during
+        it: the held-out test splits a table reports, on which no choice (checkpoint, early
+        stopping, settings) can be made. ``train.select_metric`` may not name one. Default: none."""
+        return []
+
+    # ----- per-episode results -------------------------------------------------------------------
+    def keep_episodes(self, split: str, ids: Sequence[str], metrics: Mapping[str, Any]) -> EpisodeResults:
+        """Keep the per-episode results of an evaluation of ``split``: the episodes' stable ids and,
+        per metric, one value per id (:mod:`langnav.tasks.kit.episode_results`: a column named like
+        a summary metric has that metric as its mean). Every task's :meth:`evaluate` calls this;
+        the last call per split wins. Bad results (duplicate ids, lengths that differ) are an error."""
+        results = EpisodeResults.of(ids, metrics, record=f"task {self.name}, split {split}")
+        self._episodes()[split] = results
+        return results
+
+    def last_episodes(self, split: str) -> EpisodeResults | None:
+        """The per-episode results the last evaluation of ``split`` kept (None: it kept none)."""
+        return self._episodes().get(split)
+
+    def forget_episodes(self, split: str) -> None:
+        """Drop the kept per-episode results of ``split`` (before an evaluation, so what is kept
+        afterwards is its own)."""
+        self._episodes().pop(split, None)
+
+    def evaluate_with_episodes(self, split: str, evaluate: Callable[[str], dict[str, float]]) -> tuple[dict[str, float], EpisodeResults | None]:
+        """``evaluate(split)`` (this task's :meth:`evaluate` of a model, or an eval command's split
+        evaluation) and the per-episode results it kept (None: it kept none, as a plug-in that
+        predates them). Results of another number of episodes than the metrics' ``n`` are an error."""
+        self.forget_episodes(split)
+        metrics = evaluate(split)
+        kept = self.last_episodes(split)
+        n = metrics.get("n") if isinstance(metrics, Mapping) else None
+        if kept is not None and isinstance(n, (int, float)) and not isinstance(n, bool) and n != len(kept):
+            raise LangnavError(f"task {self.name!r}, split {split!r}: the evaluation kept the results of {len(kept)} episodes, but its metrics count n = {n:g}")
+        return metrics, kept
+
+    def _episodes(self) -> dict[str, EpisodeResults]:
+        return self.__dict__.setdefault("_kept_episodes", {})
 
     # ----- supervised loss terms -----------------------------------------------------------------
     def loss_names(self, stage: StageConfig) -> list[str]:

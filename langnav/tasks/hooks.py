@@ -143,8 +143,9 @@ class CommandHooks:
         if custom is not None:
             return custom(parser)
         parser.add_argument("--checkpoint", type=Path, required=True, help="checkpoint of a run of this task (RUN/checkpoints/best.pt)")
-        parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default: the task's validation splits)")
+        parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default: the task's validation and report splits)")
         parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+        add_episodes_option(parser)
 
     def apply_eval_options(self, args: Any) -> None:
         """Apply this task's own ``langnav eval`` flags (from :meth:`add_eval_options`) once the
@@ -164,33 +165,49 @@ class CommandHooks:
     @classmethod
     def run_eval(cls, args: Any) -> int:
         """Body of ``langnav eval TASK``: :meth:`eval_setup`, then every split asked for (default:
-        the task's validation splits), printed and written to ``--metrics``. The outputs
-        (``--metrics``, ``--results``, the files of a ``--failures`` report folder) may be neither
-        one of the inputs (every other path flag) nor each other."""
+        the task's validation and report splits), printed and written to ``--metrics``, their per-episode
+        results to ``--episodes`` (:mod:`langnav.tasks.kit.episode_results`). The outputs
+        (``--metrics``, ``--episodes``, ``--results``, the files of a ``--failures`` report folder)
+        may be neither one of the inputs (every other path flag) nor each other."""
         from langnav.io import check_distinct, check_writable, make_parents, write_json
         from langnav.outdir import report_paths
+        from langnav.tasks.kit.episode_results import write_episodes
 
         custom = cls.eval_command("run_eval")
         if custom is not None:
             return int(custom(args) or 0)
-        if args.metrics:
-            check_writable(args.metrics)  # before the evaluation, not after
-        outputs = {"--metrics": args.metrics, "--results": getattr(args, "results", None)}
+        episodes = getattr(args, "episodes", None)
+        for path in (args.metrics, episodes):
+            if path:
+                check_writable(path)  # before the evaluation, not after
+        outputs = {"--metrics": args.metrics, "--episodes": episodes, "--results": getattr(args, "results", None)}
         if getattr(args, "failures", None):
             outputs["--failures"] = report_paths(args.failures)
         inputs = {f"--{dest.replace('_', '-')}": v for dest, v in vars(args).items() if isinstance(v, Path) and f"--{dest}" not in outputs}
         check_distinct(inputs, outputs)
         task, evaluate = cls.eval_setup(args)
         task.check_outputs(outputs, inputs)  # the files its config names, known once it is set up
-        splits = args.split or task.eval_splits()
-        out = {}
+        known = [*task.eval_splits(), *task.report_splits()]
+        splits = args.split or known
+        out, kept = {}, {}
         with torch.no_grad():
             for split in splits:
-                if split not in task.eval_splits() and split not in getattr(task, "splits", {}):
-                    raise LangnavError(f"task {cls.name!r} has no split {split!r}; splits: {', '.join(task.eval_splits())}")
-                out[split] = evaluate(split)
+                if split not in known and split not in getattr(task, "splits", {}):
+                    raise LangnavError(f"task {cls.name!r} has no split {split!r}; splits: {', '.join(known)}")
+                out[split], kept[split] = task.evaluate_with_episodes(split, evaluate)
                 print(f"{split}: {json.dumps(out[split])}")
+                if episodes and kept[split] is None:
+                    raise LangnavError(f"--episodes: the evaluation of {split!r} kept no per-episode results (task {cls.name!r}); nothing written: drop --episodes")
         if args.metrics:
             write_json(make_parents(args.metrics), out, indent=2)
             print(f"wrote metrics to {args.metrics}")
+        if episodes:
+            write_episodes(make_parents(episodes), task.name, kept)
+            print(f"wrote the per-episode results to {episodes}")
         return 0
+
+
+def add_episodes_option(parser: Any) -> None:
+    """``--episodes FILE`` of ``langnav eval``: the per-episode results of every evaluated split
+    (for an eval command whose splits are evaluated by the task's ``evaluate``)."""
+    parser.add_argument("--episodes", type=Path, metavar="FILE", help="write the per-episode results (stable episode ids, one value per episode of each per-episode metric) of every evaluated split here")

@@ -6,8 +6,8 @@ files), a snapshot is taken, and once set-up is done (the task's ``setup(run_dir
 files and vocabulary, then ``config.yaml``, ``command.txt``, ``meta.json``) every file that
 appeared or was rewritten since is recorded, together with the names the trainer writes later:
 :func:`trainer_files` (``log.csv``, ``eval.csv``, ``curves.png``, ``checkpoints/{last,best}.pt``,
-``checkpoints/stage_<i>_<name>.pt`` of every stage, ``metrics/<split>.json`` and
-``metrics/<split>_results.json`` of every evaluated split) and TensorBoard's event files under
+``checkpoints/stage_<i>_<name>.pt`` of every stage, ``metrics/<split>.json``,
+``metrics/<split>_results.json`` and ``metrics/<split>.episodes.json`` of every evaluated split) and TensorBoard's event files under
 ``tb/``. A resumed run records its set-up again (a lengthened curriculum adds its stages' names).
 
 A folder without the marker is never removed. ``--resume`` of a run written before the marker
@@ -39,7 +39,7 @@ def trainer_files(stages: Sequence[Any], splits: Iterable[str]) -> list[str]:
     return [
         *TRAINER_FILES,
         *(f"checkpoints/stage_{i}_{stage.name}.pt" for i, stage in enumerate(stages)),
-        *(name for split in splits for name in (f"metrics/{split}.json", f"metrics/{split}_results.json")),
+        *(name for split in splits for name in (f"metrics/{split}.json", f"metrics/{split}_results.json", f"metrics/{split}.episodes.json")),
     ]
 
 

@@ -3,7 +3,8 @@
 A run folder holds ``config.yaml`` (resolved), ``command.txt``, ``meta.json`` (git SHA, vocabulary
 hash, seed, world size), ``log.csv``, ``checkpoints/last.pt`` and ``best.pt`` (and, with several
 stages, ``checkpoints/stage_<i>_<name>.pt`` at the end of each, evaluated there — a pre-trained-only
-model, say), and ``metrics/<split>.json`` for every evaluated split. An existing run folder is never overwritten:
+model, say), and ``metrics/<split>.json`` for every evaluated split (its per-episode results in
+``metrics/<split>.episodes.json``). An existing run folder is never overwritten:
 ``resume=True`` continues it, ``force=True`` replaces it (removing only the files langnav wrote there,
 as its marker lists: :mod:`langnav.training.run_folder`), anything else is an error. Every file is
 written atomically (:mod:`langnav.io`). A non-finite loss or gradient stops the run before the
@@ -52,6 +53,8 @@ from langnav.errors import LangnavError
 from langnav.io import atomic_open, path_error, write_json, write_text
 from langnav.tasks.base import Task, load_checkpoint
 from langnav.tasks.hooks import INPUT_FILES
+from langnav.provenance import code_digest
+from langnav.tasks.kit.episode_results import write_episodes
 from langnav.training.callbacks import DEFAULT_CALLBACKS, Callback, Step
 from langnav.training.devices import move, place, process_group_backend, resolve_device, unwrap
 from langnav.training.state import TrainState
@@ -75,6 +78,17 @@ def git_sha() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def git_dirty() -> bool | None:
+    """Whether the checkout has uncommitted changes to tracked files (None outside a checkout):
+    with them, ``git_sha`` alone does not name the code a run used (``code`` does)."""
+    try:
+        root = Path(__file__).resolve().parents[2]
+        out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10)
+        return bool(out.stdout.strip()) if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
 
 
 class NonFiniteLossError(LangnavError):
@@ -157,6 +171,8 @@ class Trainer:
         meta = {
             "task": self.task.name,
             "git_sha": git_sha(),
+            "git_dirty": git_dirty(),
+            "code": code_digest(),  # the package source the run used (langnav.provenance), commit or not
             "seed": self.cfg.seed,
             "world_size": self.world_size,
             "torch": torch.__version__,
@@ -188,11 +204,12 @@ class Trainer:
                 self._folder.begin()
             self.task.setup(self.run_dir if self.is_main else None)
             self.task.check_stages()
+            self._check_selection()
             torch.manual_seed(self.cfg.seed)  # identical initial weights on every rank
             model = place(self.task.build_model(), self.device)  # (here: a word-vector file it reads may be refused too)
             if self.is_main:
                 self._write_run_files()
-                self._folder.commit(self.cfg.stages, self.task.eval_splits())
+                self._folder.commit(self.cfg.stages, [*self.task.eval_splits(), *self.task.report_splits()])
         except BaseException:
             if self.is_main:  # nothing half-written: what this call wrote goes again (and a folder it made)
                 self._folder.abandon(created)
@@ -596,13 +613,25 @@ class Trainer:
         """A state dict of tensors on the device as CPU tensors (checkpoints load anywhere)."""
         return state if self.device.type == "cpu" else move(state, torch.device("cpu"))
 
+    def _check_selection(self) -> None:
+        """Refuse a ``train.select_metric`` on a report split (:meth:`Task.report_splits`): the
+        checkpoint is chosen on a validation split, never on the split that is reported."""
+        split = self.cfg.select_metric.split("/")[0]
+        if split in self.task.report_splits():
+            raise LangnavError(
+                f"train.select_metric {self.cfg.select_metric!r} chooses the checkpoint on {split!r}, the split task {self.task.name!r} reports; "
+                f"choose on a validation split ({', '.join(self.task.eval_splits())})"
+            )
+
     def _input_extra(self) -> dict[str, Any]:
         """``{"input_files": …}``: the files the run read, by SHA-256 (checked on --resume and eval)."""
         inputs = self.task.input_digests()
         return {INPUT_FILES: inputs} if inputs else {}
 
     def _final(self, model) -> dict[str, dict[str, float]]:
-        """Evaluate every split with best.pt; write metrics/<split>.json and results files."""
+        """Evaluate every split (the evaluation splits, then the report splits) with best.pt; write metrics/<split>.json, results files and the
+        per-episode results the task kept, metrics/<split>.episodes.json (one split per file,
+        :mod:`langnav.tasks.kit.episode_results`; none for a task that keeps none)."""
         if not self.is_main:
             return {}
         best = self.run_dir / "checkpoints" / "best.pt"
@@ -610,10 +639,13 @@ class Trainer:
             model.load_state_dict(load_checkpoint(best, self.task.name)["model"])
         model.eval()
         out = {}
+        folder = self.run_dir / "metrics"
         with torch.no_grad():
-            for split in self.task.eval_splits():
-                metrics = self.task.evaluate(model, split, self.run_dir / "metrics" / f"{split}_results.json")
-                write_json(self.run_dir / "metrics" / f"{split}.json", metrics, indent=2)
+            for split in [*self.task.eval_splits(), *self.task.report_splits()]:
+                metrics, episodes = self.task.evaluate_with_episodes(split, lambda s: self.task.evaluate(model, s, folder / f"{s}_results.json"))
+                write_json(folder / f"{split}.json", metrics, indent=2)
+                if episodes is not None:
+                    write_episodes(folder / f"{split}.episodes.json", self.task.name, {split: episodes})
                 out[split] = metrics
         return out
 

@@ -1,6 +1,8 @@
 """On-disk cache of precomputed scan arrays, keyed by the content hash of the input file.
 
-A changed connectivity file has a different hash, so its stale entry is simply never read again.
+A changed connectivity file has a different hash, so its stale entry is simply never read again;
+so has the same file read by changed code (the key covers the source of the modules that compute
+the arrays, :data:`GRAPH_CODE`).
 The cache folder is ``$LANGNAV_CACHE_DIR`` or ``~/.cache/langnav``.
 
 The cache only ever costs or saves time, never correctness: an entry that cannot be used as it is
@@ -38,10 +40,19 @@ def cache_dir() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "langnav"
 
 
+GRAPH_CODE = ("langnav.world.connectivity", "langnav.world.scan", "langnav.world.geometry", "langnav.world.cache")
+"""The code that parses a connectivity file and computes its arrays: part of every key, so arrays
+computed by other code are computed again (:func:`langnav.provenance.code_digest`)."""
+
+
 def content_key(data: bytes) -> str:
-    """Cache key of a file's bytes (hash of the content and of :data:`CACHE_VERSION`)."""
+    """Cache key of a file's bytes: the hash of the content, of :data:`CACHE_VERSION` and of the
+    code that computes the arrays (:data:`GRAPH_CODE`)."""
+    from langnav.provenance import code_digest
+
     h = hashlib.blake2b(data, digest_size=20)
     h.update(CACHE_VERSION.encode())
+    h.update(code_digest(*GRAPH_CODE).encode())
     return h.hexdigest()
 
 

@@ -36,10 +36,13 @@ class WorldConfig(HouseConfig):
     features: str | None = None
     """TSV / HDF5 view features (None: geometry-only on a real world, perception on procedural houses)."""
     heldout_scans: list[str] = field(default_factory=list)
-    """Real world: buildings held out as val_unseen (empty: the ``heldout_count`` rule)."""
+    """Real world: buildings of ``R2R_train.json`` held out (empty: the ``heldout_count`` rule),
+    split alternately in the MD5 order of their ids into val_unseen (selection) and test (report;
+    :func:`langnav.tasks.kit.route_data.heldout_parts`)."""
     heldout_count: Annotated[int, Range(ge=1, le=1000)] = 11
     """Real world: how many training buildings to hold out when ``heldout_scans`` is empty (1 to
-    1,000; real R2R has 61)."""
+    1,000; real R2R has 61): those that sort first by the MD5 of their id, ⌈n/2⌉ of them val_unseen
+    and the rest test (one: no test split)."""
 
     def invalid_fields(self) -> Iterator[tuple[str, str]]:
         """Procedural houses: training needs a house."""

@@ -1,7 +1,7 @@
 """The bad-input suite: every case ends in one clear line (exit code != 0) or a correct result.
 
 Each test carries ``@pytest.mark.fault(CLASS, expect="error" | "result")``; ``scripts/reliability_table.py``
-runs this folder and prints the table of classes x cases x outcome for ``docs/results.md``.
+runs this folder and prints the table of classes x cases x outcome for ``docs/results/reliability.md``.
 Helpers: :func:`run_cli` runs the CLI in this process and :func:`assert_clear_error` checks the
 contract (non-zero exit, one line on stderr naming the culprit, no traceback).
 """

@@ -210,3 +210,20 @@ def test_layout_matches_what_is_stored(conn: Path) -> None:
     arrays = good_entry(entry_of(conn, "gen1_000"))
     assert set(arrays) == set(ENTRY_LAYOUT)
     assert check_entry(arrays) is None
+
+
+@pytest.mark.fault("graph cache damage", expect="result")
+def test_arrays_computed_by_other_code_are_computed_again(conn, monkeypatch):
+    """The key covers the code that computes the arrays: after a change to it, the entry of the
+    same file is another one (the old one is never read), and the scan is computed afresh."""
+    import langnav.provenance
+
+    name = sorted(p.name[: -len("_connectivity.json")] for p in conn.glob("*_connectivity.json"))[0]
+    load_scan(conn / f"{name}_connectivity.json")
+    before = entry_of(conn, name)
+    assert before.is_file()
+    monkeypatch.setattr(langnav.provenance, "code_digest", lambda *modules: "other-code")
+    after = entry_of(conn, name)
+    assert after != before and not after.exists()
+    scan = load_scan(conn / f"{name}_connectivity.json")
+    assert after.is_file() and np.array_equal(scan.distances, fresh_arrays(conn, name)["distances"])

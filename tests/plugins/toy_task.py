@@ -1,4 +1,4 @@
-"""A toy task registered from outside the package: fit y = 2x + 1 (the plug-in example of docs/results.md)."""
+"""A toy task registered from outside the package: fit y = 2x + 1 (the plug-in example of docs/results/platform.md)."""
 
 from __future__ import annotations
 

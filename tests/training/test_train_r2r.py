@@ -192,7 +192,7 @@ def test_resume_continues_the_log(tmp_path: Path):
     first_best = read_checkpoint(run / "checkpoints" / "best.pt")["state"]["best"]
 
     final = Trainer(R2RFollowerTask(r2r_config(stages=(("teacher", 60, "teacher"),), **over)), run, resume=True, command=["second"]).fit()
-    assert set(final) == {"val_seen", "val_unseen"}
+    assert set(final) == {"val_seen", "val_unseen", "test"}  # test: the report split, evaluated once at the end
     assert [int(r["iteration"]) for r in read_csv(run / "log.csv")] == [1, 10, 20, 30, 40, 50, 60]
     assert [int(r["iteration"]) for r in read_csv(run / "eval.csv")] == [15, 30, 45, 60]
     last = read_checkpoint(run / "checkpoints" / "last.pt")

@@ -8,6 +8,7 @@ import numpy as np
 
 from langnav.errors import LangnavError
 from langnav.tasks.metrics import episode_metrics, summarize
+from langnav.tasks.kit.episode_results import EpisodeResults
 from langnav.tasks.kit.episodes import R2REpisode, episode_indices
 from langnav.tasks.kit.results import Trajectory, check_trajectories, match_results
 from langnav.world import World
@@ -22,6 +23,12 @@ class Evaluation:
     instr_ids: list[str]
     missing: list[str] = field(default_factory=list)
     unknown: list[str] = field(default_factory=list)
+
+    def episode_results(self, *, prefix: str = "", record: str = "") -> EpisodeResults:
+        """The per-episode results of the scored episodes (:mod:`langnav.tasks.kit.episode_results`):
+        ids the instr_ids, one column per R2R metric, NE … CLS, named ``prefix`` + its key, whose
+        mean is that figure of :attr:`summary`."""
+        return EpisodeResults.of(self.instr_ids, {prefix + key: values for key, values in self.per_episode.items()}, record=record)
 
 
 def evaluate_results(

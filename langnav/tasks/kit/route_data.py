@@ -4,9 +4,21 @@ vocabulary and the episode set of every split.
 Worlds (``world.source``): the procedural houses (default; splits train / val_seen / val_unseen /
 test, perception features; their routes follow the route keys of ``data``) or real R2R
 (``world.connectivity`` + ``data.r2r_dir``; geometry-only features unless ``world.features`` names
-a TSV / HDF5 file). On real R2R, whole buildings of ``R2R_train.json`` are held out as
-``val_unseen`` (``world.heldout_scans`` or the ``world.heldout_count`` buildings that sort first by
-hash of their id); ``val_seen`` is ``R2R_val_seen.json`` without those buildings.
+a TSV / HDF5 file).
+
+On real R2R, whole buildings of ``R2R_train.json`` are held out (``world.heldout_scans``, or the
+``world.heldout_count`` buildings that sort first by the MD5 of their id: :func:`heldout_scans`)
+and split in two (:func:`heldout_parts`): taken in the MD5 order of their ids, they go
+alternately to the **selection part**, split ``val_unseen`` (evaluated during training; the
+checkpoint is chosen on it), and to the **report part**, split ``test`` (evaluated once at the
+end, never chosen on), the first to ``val_unseen`` — so ``val_unseen`` has ⌈n/2⌉ of the n
+buildings. A list given in ``world.heldout_scans`` is split by the same rule (its order does not
+matter). Alternation, not the first half and the rest, so that a larger ``heldout_count`` only adds
+buildings to either part and never moves one from the report part into the selection part. With a
+single held-out building there is no ``test`` split. ``val_seen`` is ``R2R_val_seen.json`` without
+any held-out building. A run folder gets the items of ``R2R_train.json`` of each part,
+``data/R2R_val_unseen.json`` and (when there is one) ``data/R2R_test.json``, and
+``data/heldout_scans.txt``: every held-out building and its split, in MD5 order.
 
 :class:`RouteData` is a mix-in of a task whose config has ``world``
 (:class:`~langnav.world.config.WorldConfig`), ``data`` (:class:`R2RDataConfig`), ``text``
@@ -18,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -209,9 +222,26 @@ def _procedural(w: WorldConfig, d: R2RDataConfig):
     return raw, world, features, name, data.houses
 
 
+HELDOUT_SPLITS = ("val_unseen", "test")
+"""The splits of real R2R's held-out buildings: the selection part, then the report part."""
+
+
+def md5_order(scans: Iterable[str]) -> list[str]:
+    """Distinct scan ids sorted by the MD5 of their id (a fixed, seed-free order)."""
+    return sorted(set(scans), key=lambda s: hashlib.md5(s.encode()).hexdigest())
+
+
 def heldout_scans(scans: list[str], count: int) -> list[str]:
-    """The ``count`` scans that sort first by the MD5 of their id (a fixed, seed-free choice)."""
-    return sorted(sorted(set(scans), key=lambda s: hashlib.md5(s.encode()).hexdigest())[:count])
+    """The ``count`` scans that sort first by the MD5 of their id (a fixed, seed-free choice), by name."""
+    return sorted(md5_order(scans)[:count])
+
+
+def heldout_parts(held: Iterable[str]) -> tuple[list[str], list[str]]:
+    """Held-out buildings as (selection part, ``val_unseen``; report part, ``test``), each in MD5
+    order: in the MD5 order of their ids, alternately one and the other, the first to the selection
+    part (see the module docstring for why)."""
+    order = md5_order(held)
+    return order[0::2], order[1::2]
 
 
 def _real(w: WorldConfig, d: R2RDataConfig, run_dir: Path | None):
@@ -229,19 +259,28 @@ def _real(w: WorldConfig, d: R2RDataConfig, run_dir: Path | None):
     if unknown:
         raise LangnavError(f"world.heldout_scans: {unknown[0]!r} is not a building of {r2r / 'R2R_train.json'} ({len(scans)} buildings)")
     if scans and held_set >= scans:
-        what = "world.heldout_scans" if w.heldout_scans else f"world.heldout_count {w.heldout_count}"
-        raise LangnavError(f"{what}: holds out all {len(scans)} buildings of {r2r / 'R2R_train.json'}, which leaves none to train on")
-    raw = {"train": [e for e in train if e.scan not in held_set], "val_unseen": [e for e in train if e.scan in held_set]}
+        raise LangnavError(f"{_what_held(w)}: holds out all {len(scans)} buildings of {r2r / 'R2R_train.json'}, which leaves none to train on")
+    parts = dict(zip(HELDOUT_SPLITS, heldout_parts(held)))
+    if not parts["test"]:
+        del parts["test"]
+        if parts["val_unseen"]:
+            print(f"{_what_held(w)}: one held-out building ({parts['val_unseen'][0]}), the val_unseen split; no test split to report (hold out two or more)")
+    part_of = {scan: split for split, part in parts.items() for scan in part}
+    raw = {"train": [e for e in train if e.scan not in held_set]}
     seen_file = r2r / "R2R_val_seen.json"
     if seen_file.exists():
         raw["val_seen"] = [e for e in load_r2r(seen_file, world).episodes if e.scan not in held_set]
+    for split in parts:
+        raw[split] = [e for e in train if part_of.get(e.scan) == split]
     if run_dir is not None:
         from langnav.io import make_parents, write_text
 
         split_dir = Path(run_dir) / "data"
         items = json.loads((r2r / "R2R_train.json").read_text())
-        write_text(make_parents(split_dir / "R2R_val_unseen.json"), json.dumps([it for it in items if it["scan"] in held_set]))
-        write_text(split_dir / "heldout_scans.txt", "".join(f"{s}\n" for s in held))
+        make_parents(split_dir / "heldout_scans.txt")
+        for split in parts:
+            write_text(split_dir / f"R2R_{split}.json", json.dumps([it for it in items if part_of.get(it["scan"]) == split]))
+        write_text(split_dir / "heldout_scans.txt", _heldout_listing(parts, _what_held(w)))
     if w.features:
         features, name = file_features(w.features, world)
     else:
@@ -249,6 +288,23 @@ def _real(w: WorldConfig, d: R2RDataConfig, run_dir: Path | None):
 
         features, name = GeometryFeatures().table(world), "geometry-only (no images)"
     return raw, world, features, name
+
+
+def _what_held(w: WorldConfig) -> str:
+    """The setting that chose the held-out buildings, for messages."""
+    return "world.heldout_scans" if w.heldout_scans else f"world.heldout_count {w.heldout_count}"
+
+
+def _heldout_listing(parts: dict[str, list[str]], chosen_by: str) -> str:
+    """The text of ``RUN/data/heldout_scans.txt``: a comment saying how the buildings were chosen
+    and split, then one ``<scan> <split>`` line per held-out building, in MD5 order."""
+    order = md5_order(s for scans in parts.values() for s in scans)
+    split_of = {s: split for split, scans in parts.items() for s in scans}
+    head = (
+        f"# buildings of R2R_train.json held out by {chosen_by}, in the MD5 order of their id, split alternately\n"
+        "# into val_unseen (selection: evaluated during training, the checkpoint is chosen on it) and test (report only)\n"
+    )
+    return head + "".join(f"{s} {split_of[s]}\n" for s in order)
 
 
 def file_features(path: str, world: World) -> tuple[np.ndarray, str]:

@@ -14,6 +14,7 @@ import numpy as np
 from langnav.config import Seed, flag_type
 from langnav.env import BatchNavEnv
 from langnav.errors import LangnavError
+from langnav.tasks.hooks import add_episodes_option
 from langnav.tasks.objectnav.failures.cli import add_failure_options, eval_output_settings, failures_from_setup, with_failures
 from langnav.tasks.objectnav.search.task import BASELINES, ObjectNavTask
 from langnav.tasks.objectnav.verifier.gate import add_gate_options, gated_eval_setup
@@ -27,6 +28,7 @@ def add_eval_options(parser: Any) -> None:
     parser.add_argument("--split", action="append", help="split to evaluate (repeatable; default val_seen and val_unseen)")
     parser.add_argument("--results", type=Path, help="write the trajectories (R2R results format) here (one split)")
     parser.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+    add_episodes_option(parser)
     parser.add_argument("--seed", type=flag_type(Seed), default=None, help="seed of the random agent (default 0; with --agent only)")
     add_failure_options(parser)
     add_gate_options(parser)

@@ -71,7 +71,7 @@ class PointNavTask(Task[PointNavConfig]):
         data = build(synth_config(self.config.world, self.config.data))
         self.world = w = data.world
         self.pairs = training_pairs(w, self.config.data, data.split_houses["train"])
-        for split in ("val_seen", "val_unseen"):
+        for split in ("val_seen", "val_unseen", "test"):
             self.splits[split] = goal_episodes(w, data.items[split])
         self.episodes = {s: route_episodes(items) for s, items in data.items.items() if s in self.splits}
         self.env_config = EnvConfig(action_space=t.action_space, max_steps=t.max_steps, panorama=False)
@@ -81,8 +81,12 @@ class PointNavTask(Task[PointNavConfig]):
         return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
 
     def eval_splits(self) -> list[str]:
-        """val_seen (training houses, new routes) and val_unseen (unseen houses)."""
-        return list(self.splits)
+        """val_seen (training houses, new routes) and val_unseen (unseen houses: picks the checkpoint)."""
+        return ["val_seen", "val_unseen"]
+
+    def report_splits(self) -> list[str]:
+        """test (the unseen test houses), evaluated once at the end with best.pt."""
+        return ["test"]
 
     # ----- model and inputs ---------------------------------------------------------------------
     def build_model(self) -> nn.Module:
@@ -188,7 +192,9 @@ class PointNavTask(Task[PointNavConfig]):
 
     # ----- evaluation ---------------------------------------------------------------------------
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy episodes of a split; the R2R metrics (SR counts :attr:`success`)."""
+        """Greedy episodes of a split; the R2R metrics (SR counts :attr:`success`). Keeps per
+        episode (id: ``"<path_id>_0"`` of its route) every metric but ``n``, whose means are the
+        summary: the R2R ones, with SR, SPL and SDTW counting STOP, and ``stopped``."""
         from langnav.tasks.kit.evaluate import evaluate_results
         from langnav.tasks.kit.results import write_results
 
@@ -217,4 +223,6 @@ class PointNavTask(Task[PointNavConfig]):
         shortest = self.world.distance(data.starts, data.goals)
         tl = np.asarray(ev.per_episode["TL"], dtype=np.float64)
         ndtw = np.asarray(ev.per_episode["nDTW"], dtype=np.float64)
-        return {**ev.summary, "SR": float(win.mean()), "SPL": float(spl(win, shortest, tl).mean()), "SDTW": float(np.mean(win * ndtw)), "stopped": float(stopped.mean())}
+        per = {**ev.per_episode, "SR": win, "SPL": spl(win, shortest, tl), "SDTW": win * ndtw, "stopped": stopped}
+        self.keep_episodes(split, ev.instr_ids, per)
+        return {**ev.summary, "SR": float(win.mean()), "SPL": float(per["SPL"].mean()), "SDTW": float(np.mean(per["SDTW"])), "stopped": float(stopped.mean())}

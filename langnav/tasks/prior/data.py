@@ -39,14 +39,21 @@ HORIZON_ELEVATION = 1
 
 @dataclass
 class PriorExamples:
-    """Presence vectors ``x`` (N, C) float32, room indices ``y`` (N,) into ``rooms``, and where
-    each example came from (``source``: house name or ``file:line``)."""
+    """Presence vectors ``x`` (N, C) float32, room indices ``y`` (N,) into ``rooms``, where each
+    example came from (``source``: house name or ``file:line``) and its stable id (``ids``: what
+    defines it, ``<house>/<viewpoint id>/view<k>`` of horizontal view k, ``<house>/room<r>`` of
+    the house's room r, or ``line <n>`` of the CSV)."""
 
     x: np.ndarray
     y: np.ndarray
     source: list[str]
     categories: tuple[str, ...]
     rooms: tuple[str, ...]
+    ids: list[str]
+
+    def subset(self, index: np.ndarray) -> PriorExamples:
+        """The examples at ``index``."""
+        return PriorExamples(self.x[index], self.y[index], [self.source[j] for j in index], self.categories, self.rooms, [self.ids[j] for j in index])
 
     def __len__(self) -> int:
         return len(self.y)
@@ -57,7 +64,7 @@ class PriorExamples:
 
 
 def _empty(categories: Sequence[str], rooms: Sequence[str]) -> PriorExamples:
-    return PriorExamples(np.zeros((0, len(categories)), np.float32), np.zeros(0, np.int64), [], tuple(categories), tuple(rooms))
+    return PriorExamples(np.zeros((0, len(categories)), np.float32), np.zeros(0, np.int64), [], tuple(categories), tuple(rooms), [])
 
 
 def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequence[str] = PRIOR_ROOMS, priors: Priors | None = None) -> PriorExamples:
@@ -68,7 +75,7 @@ def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequen
     categories = tuple(priors.categories)
     cat_index = {c: k for k, c in enumerate(categories)}
     room_index = {r: k for k, r in enumerate(rooms)}
-    xs, ys, src = [], [], []
+    xs, ys, src, ids = [], [], [], []
     for house in houses:
         kinds = [room_index.get(r.type, -1) for r in house.rooms]
         if unit == "room":
@@ -79,6 +86,7 @@ def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequen
             xs.append(x[keep])
             ys += [kinds[r] for r in keep]
             src += [house.name] * len(keep)
+            ids += [f"{house.name}/room{r}" for r in keep]
             continue
         if unit != "view":
             raise ValueError(f"unit must be 'view' or 'room', not {unit!r}")
@@ -100,9 +108,11 @@ def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequen
         xs.append(x[keep])
         ys += kind[keep].tolist()
         src += [house.name] * int(keep.sum())
+        names = house.scan.viewpoints
+        ids += [f"{house.name}/{names[int(v)]}/view{int(k)}" for v, k in zip(vp[keep], (flat % 36)[keep] - HORIZON_ELEVATION * NUM_HEADINGS)]
     if not xs:
         return _empty(categories, rooms)
-    return PriorExamples(np.concatenate(xs), np.array(ys, dtype=np.int64), src, categories, tuple(rooms))
+    return PriorExamples(np.concatenate(xs), np.array(ys, dtype=np.int64), src, categories, tuple(rooms), ids)
 
 
 def read_csv(path: str | Path, *, categories: Sequence[str], rooms: Sequence[str] = PRIOR_ROOMS) -> PriorExamples:
@@ -120,7 +130,7 @@ def read_csv(path: str | Path, *, categories: Sequence[str], rooms: Sequence[str
     missing = {"objects", "room"} - set(reader.fieldnames or [])
     if missing:
         raise DataError(f"{path}: line 1: the header needs the columns objects and room (missing: {', '.join(sorted(missing))}; got: {', '.join(reader.fieldnames or []) or 'nothing'})")
-    xs, ys, src = [], [], []
+    xs, ys, src, ids = [], [], [], []
     for row in reader:
         line = reader.line_num
         names = [n.strip().lower() for n in (row.get("objects") or "").split(";") if n.strip()]
@@ -137,9 +147,10 @@ def read_csv(path: str | Path, *, categories: Sequence[str], rooms: Sequence[str
         xs.append(x)
         ys.append(room_index[room])
         src.append(f"{path}:{line}")
+        ids.append(f"line {line}")
     if not xs:
         raise DataError(f"{path}: no example rows after the header")
-    return PriorExamples(np.stack(xs), np.array(ys, dtype=np.int64), src, tuple(categories), tuple(rooms))
+    return PriorExamples(np.stack(xs), np.array(ys, dtype=np.int64), src, tuple(categories), tuple(rooms), ids)
 
 
 def _hint(name: str, known: Sequence[str]) -> str:

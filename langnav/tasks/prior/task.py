@@ -72,7 +72,7 @@ class PriorTask(Task[PriorConfig]):
             if not len(parts["train"]):
                 raise LangnavError(f"{cfg.data.csv}: {len(rows)} rows are too few to hold out {cfg.data.csv_val_fraction:g} of them for val and for test and keep some to train on")
             self.csv_digest = hashlib.sha256(Path(cfg.data.csv).read_bytes()).hexdigest()
-            self.splits = {s: PriorExamples(rows.x[i], rows.y[i], [rows.source[j] for j in i], rows.categories, rows.rooms) for s, i in parts.items()}
+            self.splits = {s: rows.subset(i) for s, i in parts.items()}
         else:
             from langnav.world.houses.synth import build_houses
 
@@ -86,8 +86,12 @@ class PriorTask(Task[PriorConfig]):
         self._by_room = [np.flatnonzero(self.splits["train"].y == r) for r in range(len(self.rooms))]
 
     def eval_splits(self) -> list[str]:
-        """Every split (all are small): train, val (picks the checkpoint) and test."""
-        return list(SPLITS)
+        """train and val (picks the checkpoint)."""
+        return ["train", "val"]
+
+    def report_splits(self) -> list[str]:
+        """test, evaluated once at the end with best.pt."""
+        return ["test"]
 
     def build_model(self) -> nn.Module:
         """A fresh prior MLP."""
@@ -126,7 +130,11 @@ class PriorTask(Task[PriorConfig]):
         return {"room": F.cross_entropy(logits, y)}, {"train_accuracy": float((logits.argmax(1) == y).float().mean())}
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Accuracy, balanced accuracy and per-room accuracy on a split."""
+        """Accuracy, balanced accuracy and per-room accuracy on a split. Keeps per example (id:
+        what defines it, :class:`~langnav.tasks.prior.data.PriorExamples`) ``accuracy`` (1 when the
+        room is right; its mean is the summary's) and ``room``, the true room as an index into
+        the task's rooms (``accuracy_<room>`` is the mean over that room's examples,
+        ``balanced_accuracy`` the mean of those)."""
         ex = self.splits[split]
         was = model.training
         model.eval()
@@ -141,6 +149,7 @@ class PriorTask(Task[PriorConfig]):
                 per[room] = float((pred[mask] == r).mean())
         out["balanced_accuracy"] = float(np.mean(list(per.values())))
         out.update({f"accuracy_{room.replace(' ', '_')}": v for room, v in per.items()})
+        self.keep_episodes(split, ex.ids, {"accuracy": pred == ex.y, "room": ex.y})
         return out
 
     @classmethod

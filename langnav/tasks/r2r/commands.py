@@ -1,6 +1,16 @@
 """``langnav eval r2r``: score a results file, run a baseline agent, or evaluate a follower
 checkpoint, optionally with pragmatic re-ranking by a speaker run (reached through the registry).
-The world flags of ``langnav train r2r|speaker`` are the kit's (:mod:`langnav.tasks.kit.world_flags`)."""
+The world flags of ``langnav train r2r|speaker`` are the kit's (:mod:`langnav.tasks.kit.world_flags`).
+
+Every mode writes, with ``--episodes FILE``, the per-episode results of the scored episodes
+(:mod:`langnav.tasks.kit.episode_results`, task ``r2r``): ids the ``instr_id``, one column per R2R
+metric (NE … CLS) whose mean is the printed and ``--metrics`` figure, under one split named
+``--split`` (``--checkpoint``), the ``--data`` file's name without ``R2R_`` and ``.json``
+(``R2R_val_seen.json``: ``val_seen``), or ``generated`` (no ``--connectivity``). With
+``--pragmatic`` the columns are the honest trajectories' (with the exploration; the summary's
+top-level figures) and, under the prefix :data:`CHOSEN_PREFIX`, the chosen routes' alone (the
+metrics JSON's ``chosen_only``); the ``--lambda-sweep`` values have none.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +23,7 @@ import numpy as np
 from langnav.config import Probability, Range, Seed, finite_float, flag_type, positive_float
 from langnav.errors import LangnavError
 from langnav.io import check_distinct, check_writable, make_parents, write_json
+from langnav.tasks.kit.episode_results import EpisodeResults, write_episodes
 
 DEFAULT_LAMBDA = 0.95
 """Speaker weight λ of ``--pragmatic`` (Fried et al. 2018)."""
@@ -22,6 +33,11 @@ MAX_GEN_SCANS = 1000
 """Most generated graphs of ``langnav eval r2r`` without ``--connectivity`` (about 3 ms each)."""
 MAX_GEN_EPISODES = 200_000
 """Most sampled routes of ``langnav eval r2r`` without ``--data``."""
+CHOSEN_PREFIX = "chosen_only/"
+"""``--pragmatic --episodes``: the prefix of the chosen-routes-alone columns (``chosen_only/SR``
+has the mean ``chosen_only.SR`` of the metrics JSON)."""
+GENERATED_SPLIT = "generated"
+"""``--episodes`` without ``--connectivity``: the split name of the generated graphs' routes."""
 
 NEEDS = (
     ("split", "--split", "checkpoint", "--checkpoint"),
@@ -74,6 +90,11 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--data", type=Path, help="R2R JSON with the episodes (e.g. R2R_val_seen.json)")
     r2r.add_argument("--connectivity", type=Path, help="folder of <scan>_connectivity.json files")
     r2r.add_argument("--metrics", type=Path, help="write the metrics JSON here")
+    r2r.add_argument(
+        "--episodes", type=Path, metavar="FILE",
+        help="write the per-episode results here (ids: instr_ids; one column per R2R metric; split: --split, the --data file's name "
+        f"without R2R_ and .json, or {GENERATED_SPLIT!r}; with --pragmatic also the chosen routes' alone, as {CHOSEN_PREFIX}SR, ...)",
+    )  # fmt: skip
     r2r.add_argument("--success-radius", type=positive_float, default=None, help="success radius in metres (default 3.0)")
     r2r.add_argument("--allow-partial", action="store_true", help="score the instr_ids present, report missing/unknown ones")
     r2r.add_argument("--skip-invalid", action="store_true", help="skip (and count) invalid records of --data instead of failing")
@@ -110,7 +131,7 @@ def run_eval(args: argparse.Namespace) -> int:
         results = load_results(args.results)
         file = str(args.results)
     if any(not e.has_reference for e in episodes):
-        print(f"{source}: no reference paths (test split); results written, nothing to score")
+        print(f"{source}: no reference paths (test split); results written, nothing to score{_unwritten(args)}")
         return 0
     ev = evaluate_results(world, episodes, results, success_radius=config.success_radius, file=file, allow_partial=args.allow_partial)
     if ev.missing or ev.unknown:
@@ -120,6 +141,7 @@ def run_eval(args: argparse.Namespace) -> int:
     if args.metrics:
         write_json(make_parents(args.metrics), ev.summary, indent=2)
         print(f"wrote metrics to {args.metrics}")
+    _write_episodes(args, episode_split(args), ev.episode_results(record=file))
     return 0
 
 
@@ -137,16 +159,42 @@ def check_flags(args: argparse.Namespace) -> None:
     if given("checkpoint") and given("connectivity") and not given("r2r_dir"):
         raise LangnavError("--connectivity with --checkpoint is read only with --r2r-dir (without it the run's own world and episodes are used)")
     lambda_sweep(args.lambda_sweep)
-    if args.metrics:
-        check_writable(args.metrics)
     results_out = bool(args.results and (args.agent or args.checkpoint))  # --results is an output only then
-    if results_out:
-        check_writable(args.results)
+    outputs = {"--metrics": args.metrics, "--episodes": args.episodes, "--results": args.results if results_out else None}
+    for flag, path in outputs.items():
+        if path:
+            try:
+                check_writable(path)
+            except LangnavError as err:
+                raise LangnavError(f"{flag}: {err}") from None
     inputs = {flag: getattr(args, dest) for dest, flag in (("checkpoint", "--checkpoint"), ("speaker", "--speaker"), ("data", "--data"), ("vocab", "--vocab"), ("features", "--features"))}
     inputs["--results"] = None if results_out else args.results
     inputs["--connectivity"] = sorted(args.connectivity.glob("*_connectivity.json")) if args.connectivity and args.connectivity.is_dir() else None
     inputs["--r2r-dir"] = args.r2r_dir / f"R2R_{args.split}.json" if args.r2r_dir and args.split else None  # the file it reads
-    check_distinct(inputs, {"--metrics": args.metrics, "--results": args.results if results_out else None})
+    check_distinct(inputs, outputs)
+
+
+def episode_split(args: argparse.Namespace) -> str:
+    """The split name of ``--episodes`` (see the module docstring)."""
+    if args.checkpoint is not None:
+        return args.split
+    if args.connectivity is None:
+        return GENERATED_SPLIT
+    stem = Path(args.data).name.removesuffix(".json")
+    return stem.removeprefix("R2R_") or stem
+
+
+def _write_episodes(args: argparse.Namespace, split: str, results: EpisodeResults) -> None:
+    """``--episodes``: write ``results`` as the per-episode results of ``split``."""
+    if args.episodes:
+        write_episodes(make_parents(args.episodes), "r2r", {split: results})
+        print(f"wrote the per-episode results to {args.episodes}")
+
+
+def _unwritten(args: argparse.Namespace) -> str:
+    """`` (--metrics and --episodes not written)`` when they were asked for, for a split without references."""
+    flags = [flag for flag, path in (("--metrics", args.metrics), ("--episodes", args.episodes)) if path]
+    return f" ({' and '.join(flags)} not written)" if flags else ""
 
 
 def lambda_sweep(text: str | None) -> list[float]:
@@ -166,7 +214,7 @@ def lambda_sweep(text: str | None) -> list[float]:
 def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     """``langnav eval r2r --checkpoint``: greedy decoding of a trained follower on one split."""
     from langnav.tasks.base import load_run
-    from langnav.tasks.kit.evaluate import evaluate_results, format_table
+    from langnav.tasks.kit.evaluate import Evaluation, evaluate_results, format_table
     from langnav.tasks.kit.results import write_results
     from langnav.tasks.r2r.task import R2RFollowerTask
     from langnav.text.vocab import Tokenizer
@@ -180,7 +228,7 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
     if args.success_radius is not None:
         cfg.task.success_radius = config.success_radius
     task = R2RFollowerTask(cfg)
-    task.check_outputs({"--metrics": args.metrics, "--results": args.results})  # never over a file the run reads
+    task.check_outputs({"--metrics": args.metrics, "--episodes": args.episodes, "--results": args.results})  # never over a file the run reads
     if args.r2r_dir:
         file = args.r2r_dir / f"R2R_{args.split}.json"
         if not file.exists():
@@ -214,30 +262,39 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         write_results(make_parents(args.results), results)
         print(f"wrote {len(results)} trajectories to {args.results}")
     if not all(e.has_reference for e in data.episodes):
-        print(f"{source}: no reference paths; results written, nothing to score")
+        print(f"{source}: no reference paths; results written, nothing to score{_unwritten(args)}")
         return 0
-    ev = evaluate_results(task.world, data.episodes, results, success_radius=cfg.task.success_radius, file=str(args.checkpoint))
+
+    def score(trajectories: dict) -> Evaluation:
+        return evaluate_results(task.world, data.episodes, trajectories, success_radius=cfg.task.success_radius, file=str(args.checkpoint))
+
+    ev = score(results)
     title = f"R2R evaluation: {args.checkpoint} on {source} ({task.feature_name})"
-    summary = ev.summary
+    summary, per_episode = ev.summary, ev.episode_results(record=f"{args.checkpoint} on {source}")
     if extra is not None:
-
-        def score(trajectories: dict) -> dict:
-            return evaluate_results(task.world, data.episodes, trajectories, success_radius=cfg.task.success_radius, file=str(args.checkpoint)).summary
-
         title += f", pragmatic K={args.pragmatic} λ={args.lam}" + (f" μ={args.progress_weight:g}" if args.progress_weight else "") + ", trajectories include the exploration"
         chosen = score(extra)
-        print(format_table(chosen, "the chosen routes alone (as if the candidates were explored beforehand)"))
-        summary = {**summary, "chosen_only": chosen}
+        print(format_table(chosen.summary, "the chosen routes alone (as if the candidates were explored beforehand)"))
+        summary = {**summary, "chosen_only": chosen.summary}
+        per_episode = _with_chosen(per_episode, chosen.episode_results(prefix=CHOSEN_PREFIX))
         if sweep:
             for lam, (honest_l, chosen_l) in sweep.items():
-                sweep[lam] = {**score(honest_l), "chosen_only": score(chosen_l)}
+                sweep[lam] = {**score(honest_l).summary, "chosen_only": score(chosen_l).summary}
                 print(f"λ={lam:g}: SR {sweep[lam]['SR']:.3f}, SPL {sweep[lam]['SPL']:.3f} (chosen routes alone: SPL {sweep[lam]['chosen_only']['SPL']:.3f})")
             summary["lambda_sweep"] = {f"{lam:g}": m for lam, m in sweep.items()}
     print(format_table(ev.summary, title))
     if args.metrics:
         write_json(make_parents(args.metrics), summary, indent=2)
         print(f"wrote metrics to {args.metrics}")
+    _write_episodes(args, args.split, per_episode)
     return 0
+
+
+def _with_chosen(honest: EpisodeResults, chosen: EpisodeResults) -> EpisodeResults:
+    """The honest trajectories' columns and the chosen routes' (the same episodes, in the same order)."""
+    if honest.ids != chosen.ids:  # both score every episode of the split, in its order
+        raise LangnavError(f"--pragmatic: the chosen routes were scored on other episodes ({len(chosen)}) than the trajectories ({len(honest)})")
+    return EpisodeResults.of(honest.ids, {**honest.metrics, **chosen.metrics})
 
 
 def _replaced(args: argparse.Namespace) -> set[str]:

@@ -24,7 +24,7 @@ def _default_train() -> TrainConfig:
         batch_size=64,
         # Teacher forcing, then mixed feedback (each step follows the teacher or a sample of the
         # policy with probability 1/2). Pure student forcing never learned to stop here (see
-        # docs/results.md); the mix fixes teacher forcing's exposure bias: +19 points val_unseen SR.
+        # docs/results/r2r-procedural.md); the mix fixes teacher forcing's exposure bias: +19 points val_unseen SR.
         stages=[
             StageConfig(name="teacher", iterations=1200, feedback="teacher"),
             StageConfig(name="mix", iterations=1200, feedback="mix", teacher_prob=0.5),

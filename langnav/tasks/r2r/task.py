@@ -198,13 +198,20 @@ class R2RFollowerTask(WorldFlags, RouteData, Task[R2RFollowerConfig]):
         """Validation splits present (val_seen, val_unseen)."""
         return [s for s in ("val_seen", "val_unseen") if s in self.splits]
 
+    def report_splits(self) -> list[str]:
+        """``test`` (the procedural test houses, or the report part of real R2R's held-out
+        buildings), evaluated once at the end with best.pt."""
+        return [s for s in ("test",) if s in self.splits]
+
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy decoding on a split; the R2R metrics (and its results file when asked)."""
+        """Greedy decoding on a split; the R2R metrics (and its results file when asked). Keeps
+        per episode (id: the R2R ``instr_id``) every R2R metric, NE … CLS, whose means are the summary."""
         data = self.splits[split]
         results = self.predict(model, data)
         if results_path is not None:
             write_results(results_path, results)
         ev = evaluate_results(self.world, data.episodes, results, success_radius=self.config.task.success_radius, file=f"<{split} rollouts>")
+        self.keep_episodes(split, ev.instr_ids, ev.per_episode)
         return ev.summary
 
     def predict(self, model: nn.Module, data: EpisodeSet, batch: int = 256) -> dict[str, list]:

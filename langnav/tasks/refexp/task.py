@@ -86,8 +86,12 @@ class RefexpTask(Task[RefexpConfig]):
         return out, lengths
 
     def eval_splits(self) -> list[str]:
-        """val (picks the checkpoint) and test (unseen houses)."""
-        return ["val", "test"]
+        """val (picks the checkpoint)."""
+        return ["val"]
+
+    def report_splits(self) -> list[str]:
+        """test (unseen houses), evaluated once at the end with best.pt."""
+        return ["test"]
 
     # ----- model ------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
@@ -170,9 +174,13 @@ class RefexpTask(Task[RefexpConfig]):
         return np.concatenate(out)
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """``n``, ``accuracy``, and ``accuracy_<kind>`` for the kinds the split holds."""
+        """``n``, ``accuracy``, and ``accuracy_<kind>`` for the kinds the split holds. Keeps per
+        scene (id: the scene id) ``accuracy`` (1 when the listener picks the target; its mean is
+        the summary's) and ``kind``, the scene's kind as an index into :data:`KINDS`
+        (``accuracy_<kind>`` is the mean accuracy over the scenes of that kind)."""
         s = self.splits[split]
-        right = self.predict(model, split) == s.target
+        pick = self.predict(model, split)
+        right = pick == s.target
         out: dict[str, float] = {"n": len(s), "accuracy": float(right.mean())}
         for k, kind in enumerate(KINDS):
             if (s.kind == k).any():
@@ -180,7 +188,8 @@ class RefexpTask(Task[RefexpConfig]):
         if results_path is not None:
             from langnav.io import write_json
 
-            write_json(results_path, {sid: {"pick": int(p), "target": int(t)} for sid, p, t in zip(s.ids, self.predict(model, split), s.target)})
+            write_json(results_path, {sid: {"pick": int(p), "target": int(t)} for sid, p, t in zip(s.ids, pick, s.target)})
+        self.keep_episodes(split, s.ids, {"accuracy": right, "kind": s.kind})
         return out
 
     # ----- CLI --------------------------------------------------------------------------------

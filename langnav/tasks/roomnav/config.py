@@ -46,7 +46,7 @@ class RoomNavTaskConfig:
 
 HEAD_WEIGHTS = {"next_room": 0.5, "room_sequence": 0.5, "recognizer": 1.0, "current_room": 0.5, "passed_room": 0.5}
 """λ of each head's loss term in the default (full-model) stages, chosen on val_unseen from the grid
-λ_CP = λ_SG ∈ {0.25, 0.5, 1} (and the mixed pairs) in docs/results.md; ``action`` has λ = 1. The
+λ_CP = λ_SG ∈ {0.25, 0.5, 1} (and the mixed pairs) in docs/results/roomnav.md; ``action`` has λ = 1. The
 recognizer's outputs are detached, so its λ only scales its own learning rate and stays 1. A
 preset without some head lists only its own terms (a weight naming a term that is off is an error)."""
 

@@ -360,7 +360,12 @@ class RoomNavTask(Task[RoomNavConfig]):
 
         With ``sil.steps > 0`` each house of the split first adapts a copy of the model by
         self-supervised imitation (:func:`~langnav.tasks.roomnav.sil.adapt`) on its episodes, and
-        that copy navigates them; the metrics then also hold ``sil_steps``."""
+        that copy navigates them; the metrics then also hold ``sil_steps``.
+
+        Keeps per episode (id: its ``episode_id``, in the split's order) ``SR``, ``SR_stop``,
+        ``SPL``, ``nonstop_SPL`` and ``steps`` (means: the summary's) and ``difficulty``, the
+        episode's level as an index into :data:`~langnav.tasks.roomnav.difficulty.LEVELS`
+        (``SR_<level>`` is the mean SR over the episodes of that level)."""
         from langnav.tasks.kit.results import write_results
         from langnav.tasks.roomnav.sil import adapt, check_model
 
@@ -391,10 +396,16 @@ class RoomNavTask(Task[RoomNavConfig]):
         model.train(was)
         if results_path is not None:
             write_results(results_path, results)
-        episodes = [data.episodes[i] for i in np.concatenate(order)] if order else []
-        metrics = roomnav_metrics(self.rooms, episodes, trajectories, self.difficulty, stopped=np.concatenate(stopped) if stopped else None)
+        index = np.concatenate(order) if order else np.zeros(0, dtype=np.int64)
+        episodes = [data.episodes[i] for i in index]
+        stop = np.concatenate(stopped) if stopped else None
+        metrics = roomnav_metrics(self.rooms, episodes, trajectories, self.difficulty, stopped=stop)
         if sil.steps:
             metrics["sil_steps"] = sil.steps
+        per = episode_metrics(self.rooms, episodes, trajectories, stopped=stop)
+        per["difficulty"] = self.difficulty.grade(episodes) if episodes else np.zeros(0)
+        rank = np.argsort(index, kind="stable")  # the split's order (SIL evaluates house by house)
+        self.keep_episodes(split, [episodes[k].episode_id for k in rank], {k: np.asarray(v)[rank] for k, v in per.items()})
         return metrics
 
     @classmethod

@@ -221,6 +221,11 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         """Validation splits present."""
         return [s for s in ("val_seen", "val_unseen") if s in self.splits]
 
+    def report_splits(self) -> list[str]:
+        """``test`` (the procedural test houses, or the report part of real R2R's held-out
+        buildings), evaluated once at the end with best.pt."""
+        return [s for s in ("test",) if s in self.splits]
+
     def describe(self, model: nn.Module, data: RouteSet, *, batch: int = 256, beam: int = 0, grounding: float | None = None) -> list[str]:
         """One instruction per route of ``data`` (greedy, or beam search when ``beam`` > 0;
         ``grounding``: the landmark bias, default the model config's)."""
@@ -240,7 +245,14 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         return out
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy BLEU-4 against all references and the held-out word loss (per token)."""
+        """Greedy BLEU-4 against all references and the held-out word loss (per token).
+
+        Keeps per route (the episode of this task; id: its ``path_id``) ``length`` (words of the
+        instruction written; its mean is the summary's), ``nll`` and ``words`` (the summed negative
+        log-likelihood of the route's reference instructions and their tokens: ``word_loss`` is
+        Σ nll / Σ words) and, on the procedural houses, ``landmarks_named`` and
+        ``landmarks_grounded`` (``landmarks`` is Σ grounded / Σ named, 1 when none is named).
+        Corpus BLEU is a figure of the whole split, not a mean over routes: it has no column."""
         data = self.splits[split]
         hyps = self.describe(model, data)
         if results_path is not None:
@@ -251,16 +263,26 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         was = model.training
         model.eval()
         nll, words = 0.0, 0
+        route_nll, route_words = np.zeros(len(data.paths)), np.zeros(len(data.paths))
         with torch.no_grad():
             for lo in range(0, len(data), 512):
                 idx = np.arange(lo, min(lo + 512, len(data)))
                 route, route_len, tokens, lengths, views = self.batch(data, idx)
-                nll -= float(model.sequence_log_prob(route, route_len, tokens, lengths, views).sum())
+                log_prob = model.sequence_log_prob(route, route_len, tokens, lengths, views)
+                nll -= float(log_prob.sum())
                 words += int(lengths.sum())
+                np.add.at(route_nll, data.instr_route[idx], -log_prob.double().numpy())
+                np.add.at(route_words, data.instr_route[idx], lengths.numpy())
         model.train(was)
-        out = {"n": len(data.paths), "BLEU": bleu4(hyps, data.references), "word_loss": nll / max(1, words), "length": float(np.mean([len(h.split()) for h in hyps]))}
+        length = [len(h.split()) for h in hyps]
+        out = {"n": len(data.paths), "BLEU": bleu4(hyps, data.references), "word_loss": nll / max(1, words), "length": float(np.mean(length))}
+        per: dict[str, Any] = {"length": length, "nll": route_nll, "words": route_words}
         if self.data.houses:
             out["landmarks"] = self.landmark_share(data, hyps)
+            checks = [self.landmark_check([p], [h]) for p, h in zip(data.paths, hyps)]
+            per["landmarks_named"] = [c.mentioned for c in checks]
+            per["landmarks_grounded"] = [c.grounded for c in checks]
+        self.keep_episodes(split, data.path_ids, per)
         return out
 
     # ----- pragmatic inference: a follower's routes re-ranked (langnav eval r2r --pragmatic) -----------

@@ -68,6 +68,8 @@ def failures_from_setup(cls: type[ObjectNavTask], args: Any) -> tuple[ObjectNavT
         raise LangnavError("--failures-from classifies a results file, no agent runs: drop --agent (give --checkpoint CKPT for a checkpoint's houses and detector)")
     if args.results:
         raise LangnavError("--failures-from reads trajectories, no agent runs to write --results: drop --results")
+    if getattr(args, "episodes", None):
+        raise LangnavError("--failures-from scores a results file outside the task's evaluation, which keeps no per-episode results: drop --episodes")
     if args.split is None or len(args.split) != 1:
         raise LangnavError("--failures-from takes one --split (the split the results file holds)")
     if not Path(args.failures_from).is_file():

@@ -121,6 +121,40 @@ def random_walk_poses(world, starts: np.ndarray, steps: int, rng: np.random.Gene
     return np.stack(vps), np.stack(heads)
 
 
+def house_walks(world, houses: list[str], config: HZGConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(viewpoints, headings), each (walk_steps + 1, walks_per_house × houses): random walks from
+    random starts in each of ``houses``."""
+    scan_index = {sc.name: i for i, sc in enumerate(world.scans)}
+    starts = [int(world.offsets[scan_index[name]]) + rng.integers(int(world.sizes[scan_index[name]]), size=config.walks_per_house) for name in houses]
+    return random_walk_poses(world, np.concatenate(starts), config.walk_steps, rng)
+
+
+def relation_transfer(task, config: HZGConfig, *, split: str = "test", min_count: int = 20) -> dict[str, Any]:
+    """Whether the directed object relations of the training houses hold in unseen houses — the
+    property RTNet's relations need to be worth learning. Random walks (``config``) in the training
+    houses and in the ``split`` houses count, per ordered category pair, how often b is right / left
+    (above / below) of a; over the pairs seen at least ``min_count`` times on that axis in both, it
+    gives the share whose dominant direction agrees (``left_right_agreement``, chance 0.5) and the
+    correlation of the share "right" between the two (``left_right_correlation``; likewise
+    ``above_below_*``)."""
+    rng = np.random.default_rng(config.seed)
+    counts = []
+    for houses in (list(task.data.split_houses["train"]), list(task.data.split_houses[split])):
+        vps, _ = house_walks(task.world, houses, config, rng)
+        counts.append(object_relation_counts(task.nodes, task.world, vps.ravel(), len(task.categories), config.near_m))
+    out: dict[str, Any] = {"split": split, "min_count": min_count}
+    for axis, (pos, neg) in (("left_right", ("right", "left")), ("above_below", ("above", "below"))):
+        i, j = OBJECT_RELATIONS.index(pos), OBJECT_RELATIONS.index(neg)
+        tot = [c[..., i] + c[..., j] for c in counts]
+        keep = (tot[0] >= min_count) & (tot[1] >= min_count)
+        share = [c[..., i][keep] / t[keep] for c, t in zip(counts, tot)]
+        n = int(keep.sum())
+        out[f"{axis}_pairs"] = n
+        out[f"{axis}_agreement"] = float(np.mean((share[0] > 0.5) == (share[1] > 0.5))) if n else float("nan")
+        out[f"{axis}_correlation"] = float(np.corrcoef(share[0], share[1])[0, 1]) if n > 2 and share[0].std() > 0 and share[1].std() > 0 else float("nan")
+    return out
+
+
 def _sector_bags(nodes, viewpoints: np.ndarray, num_categories: int) -> np.ndarray:
     """(P, 12, C) bool: category detected in each heading sector of each viewpoint."""
     cat, view, mask = nodes.category[viewpoints], nodes.view[viewpoints], nodes.mask[viewpoints]
@@ -188,11 +222,7 @@ def build_hzg(
     houses = list(task.data.split_houses["train"])
     if walks is None:
         if poses is None:
-            starts, scan_index = [], {sc.name: i for i, sc in enumerate(w.scans)}
-            for name in houses:
-                s = scan_index[name]
-                starts.append(int(w.offsets[s]) + rng.integers(int(w.sizes[s]), size=config.walks_per_house))
-            poses = random_walk_poses(w, np.concatenate(starts), config.walk_steps, rng)
+            poses = house_walks(w, houses, config, rng)
         walks = [(poses[0][:, b], poses[1][:, b]) for b in range(poses[0].shape[1])]
     if shuffle:
         walks = [walks[i] for i in np.random.default_rng(config.seed + 1).permutation(len(walks))]

@@ -556,7 +556,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         return choose
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """Greedy episodes of a split: ``n, SR, SPL, SoftSPL, DTS``."""
+        """Greedy episodes of a split: ``n, SR, SPL, SoftSPL, DTS`` (per-episode results kept by :meth:`score`)."""
         was = model.training
         model.eval()
         env, stopped = self.rollout_split(split, self.greedy(model, len(self.splits[split])))
@@ -564,13 +564,20 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         return self.score(split, env, stopped, results_path)
 
     def score(self, split: str, env: BatchNavEnv, stopped: np.ndarray, results_path: Path | None = None) -> dict[str, float]:
-        """Metrics of a finished split rollout (and its R2R-format results file when asked)."""
+        """Metrics of a finished split rollout (and its R2R-format results file when asked). Keeps
+        per episode (id: its ``episode_id``) ``SR``, ``SPL``, ``SoftSPL`` and ``DTS`` (means: the
+        summary's) and ``optimal_steps``, the edges of its optimal path (``SPL_long`` is the mean
+        SPL over the episodes with more than ``LONG_STEPS``)."""
+        from langnav.tasks.objectnav.search.metrics import episode_metrics
+
         episodes = self.splits[split]
         if results_path is not None:
             from langnav.tasks.kit.results import write_results
 
             write_results(results_path, dict(zip([e.episode_id for e in episodes], env.trajectories())))
-        return objectnav_metrics(self.data, episodes, env.trajectory_indices(), stopped)
+        trajectories = env.trajectory_indices()
+        self.keep_episodes(split, [e.episode_id for e in episodes], episode_metrics(self.data, episodes, trajectories, stopped))
+        return objectnav_metrics(self.data, episodes, trajectories, stopped)
 
     def baseline(self, split: str, agent: str, rng: np.random.Generator) -> tuple[BatchNavEnv, np.ndarray]:
         """A baseline's rollout of a split (panoramic actions; :data:`BASELINES`)."""

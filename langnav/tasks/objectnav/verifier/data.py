@@ -8,7 +8,7 @@ truth, the test behind the success viewpoints of :mod:`~langnav.tasks.objectnav.
 **Negatives** are the **final observations** of the object-search agent's failed episodes (greedy,
 :meth:`~langnav.tasks.objectnav.search.task.ObjectNavTask.rollout`) — all of them, or with ``negatives:
 stopped`` only those that ended with STOP (where the agent claimed success; the episodes the step
-limit cut mostly end facing nothing of the goal: for the trained agents of ``docs/results.md``,
+limit cut mostly end facing nothing of the goal: for the trained agents of ``docs/results/verifier.md``,
 73–94 % of their final views carry almost none of its share, against 2–29 % for failed STOPs) —
 the final viewpoint and the view the agent attends to there (``view``):
 

@@ -141,6 +141,17 @@ class VerifierGate:
         return out
 
 
+def keep_gated_episodes(task: Any, split: str, base: Any, gate: VerifierGate) -> None:
+    """The per-episode results of a gated split (the task keeps them; ``--episodes``): the gated
+    run's, ``<metric>_without_gate`` of the run without the gate (the same episodes, so the two
+    pair episode by episode) and ``stop_vetoes``, the STOPs the gate vetoed in the episode."""
+    gated = task.last_episodes(split)
+    if gated is None or base is None or gated.ids != base.ids:
+        return
+    without = {f"{k}_without_gate": base.metrics[k] for k in ("SR", "SPL", "SoftSPL", "DTS") if k in base.metrics}
+    task.keep_episodes(split, gated.ids, {**gated.metrics, **without, "stop_vetoes": gate.vetoes})
+
+
 def add_gate_options(parser: Any) -> None:
     """``--verifier``, ``--gate-action``, ``--gate-patience`` of ``langnav eval objectnav``."""
     parser.add_argument("--verifier", type=Path, metavar="VER_CKPT", help="gate the greedy policy's STOP with a success verifier (RUN/checkpoints/best.pt of langnav train verifier); reports SR / SPL with and without the gate")
@@ -179,9 +190,11 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
         n = len(task.splits[split])
         env0, stopped0 = task.rollout_split(split, task.greedy(model, n))
         base = task.score(split, env0, stopped0)
+        base_episodes = task.last_episodes(split)
         gate = VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=n, houses=houses)
         env, stopped = task.rollout_split(split, task.greedy(model, n, gate=gate))
         gated = task.score(split, env, stopped, args.results)
+        keep_gated_episodes(task, split, base_episodes, gate)
         fd = [sum(v.mode == "false_detection" for v in analysis.analyse_split(split, e.trajectory_indices(), s).verdicts) for e, s in ((env0, stopped0), (env, stopped))]
         failed = [int(round(base["n"] * (1 - base["SR"]))), int(round(gated["n"] * (1 - gated["SR"])))]
         out = dict(gated)

@@ -53,7 +53,7 @@ from langnav.errors import LangnavError
 from langnav.models.verifier import HEADS, SGEVerifier, VerifierModelConfig, build_verifier
 from langnav.tasks.base import Task, register_task
 from langnav.tasks.objectnav.verifier.config import OPTION_RULES, VerifierConfig
-from langnav.tasks.objectnav.verifier.data import SPLITS, VerifierExamples, build_verifier_data, cached_verifier_data
+from langnav.tasks.objectnav.verifier.data import VerifierExamples, build_verifier_data, cached_verifier_data
 from langnav.tasks.objectnav.verifier.semantics import CONVERSIONS
 from langnav.tasks.stages import StageConfig
 
@@ -138,8 +138,12 @@ class VerifierTask(Task[VerifierConfig]):
             write_json(Path(run_dir) / "verifier_data.json", {"agent": str(cfg.data.agent), "detector": self.detector, "input": cfg.data.input, "view": cfg.data.view, "splits": self.stats}, indent=2)
 
     def eval_splits(self) -> list[str]:
-        """train, val_seen (picks the checkpoint) and unseen (the unseen houses)."""
-        return list(SPLITS)
+        """train and val_seen (picks the checkpoint)."""
+        return ["train", "val_seen"]
+
+    def report_splits(self) -> list[str]:
+        """unseen (the unseen houses), evaluated once at the end with best.pt."""
+        return ["unseen"]
 
     # ----- model --------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
@@ -211,18 +215,26 @@ class VerifierTask(Task[VerifierConfig]):
         return p
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
-        """The metrics of a split (module docstring); ``results_path`` gets every example's prediction."""
+        """The metrics of a split (module docstring); ``results_path`` gets every example's prediction.
+
+        Keeps per example (id: :func:`example_ids`) ``accuracy`` (1 when the prediction is right;
+        its mean is the summary's), ``label`` (1 for a positive: ``positive_accuracy`` and
+        ``negative_accuracy`` are the mean accuracy over each class), ``target`` (the category's
+        index in the task's categories) and ``found`` (the predicted probability that the target is
+        in view)."""
         ex = self.splits[split]
         prob = self.predict(model, ex)
         pred = prob.argmax(1)
+        viewpoints = self.world.viewpoint_ids(ex.viewpoint)
         if results_path is not None:
             from langnav.io import write_json
 
-            ids = self.world.viewpoint_ids(ex.viewpoint)
             write_json(results_path, [
                 {"viewpoint": v, "view": int(k), "house": h, "target": self.categories[int(t)], "label": int(y), "found": float(p), "source": s, "episode": e, "mode": m}
-                for v, k, h, t, y, p, s, e, m in zip(ids, ex.view, ex.house, ex.target, ex.label, prob[:, 1], ex.source, ex.episode, ex.mode)
+                for v, k, h, t, y, p, s, e, m in zip(viewpoints, ex.view, ex.house, ex.target, ex.label, prob[:, 1], ex.source, ex.episode, ex.mode)
             ])  # fmt: skip
+        per = {"accuracy": pred == ex.label, "label": ex.label, "target": ex.target, "found": prob[:, 1]}
+        self.keep_episodes(split, example_ids(ex, viewpoints, self.categories), per)
         return verifier_metrics(pred, ex.label, ex.target, self.categories, ex.mode)
 
     def report(self, results: dict[str, dict[str, Any]], run_dir: Path) -> str:
@@ -254,6 +266,19 @@ class VerifierTask(Task[VerifierConfig]):
             by = "--head" if getattr(args, "head", None) else user_source(config, "model.head") or "model.head"
             apply_flag(config, f"{by} (model.head {config.model.head!r})", {"train.stages": [StageConfig(name="sge_fit", iterations=1)]}, source=by,
                        shown="one fitting iteration ([{name: sge_fit, iterations: 1}]; the SGE head is fitted, not trained)")
+
+
+def example_ids(ex: VerifierExamples, viewpoints: list[str], categories: list[str]) -> list[str]:
+    """A stable id per example, from what defines it: ``<house>/<viewpoint id>/view<k>/<target
+    category>/<source>``, then ``/<episode id>`` for an example of an agent's episode; a repeat
+    of the same (a matched positive drawn again) gets ``#2``, ``#3``, … in the order of the split."""
+    seen: dict[str, int] = {}
+    out = []
+    for h, v, k, t, s, e in zip(ex.house, viewpoints, ex.view, ex.target, ex.source, ex.episode or [""] * len(ex)):
+        key = f"{h}/{v}/view{int(k)}/{categories[int(t)]}/{s}" + (f"/{e}" if e else "")
+        seen[key] = seen.get(key, 0) + 1
+        out.append(key if seen[key] == 1 else f"{key}#{seen[key]}")
+    return out
 
 
 def new_verifier(config: VerifierModelConfig, num_categories: int, depth_readings: bool) -> nn.Module:

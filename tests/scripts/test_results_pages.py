@@ -1,0 +1,132 @@
+"""scripts/results_pages.py: the results pages show the tables of docs/tables/ as the scripts wrote
+them, and only the include regions ever change."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.helpers.paths import REPO
+
+_SPEC = importlib.util.spec_from_file_location("results_pages", REPO / "scripts" / "results_pages.py")
+results_pages = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(results_pages)
+
+
+def test_the_committed_pages_are_current(capsys) -> None:
+    """Editing a table in docs/tables/ without re-running the script, or a page's table by hand, fails here."""
+    assert results_pages.main(["--check"]) == 0, capsys.readouterr().err
+    index = (REPO / "docs" / "results.md").read_text()
+    for page in sorted((REPO / "docs" / "results").glob("*.md")):
+        assert f"(results/{page.name})" in index, f"docs/results.md does not link {page.name}"
+    assert "(claims.md)" in index and "(protocol.md)" in index
+
+
+def test_every_region_names_a_table_file_that_exists() -> None:
+    regions = [r for page in results_pages.pages() for r in results_pages.regions(page.read_text(), page.name)]
+    assert len(regions) >= 20
+    for r in regions:
+        assert r.path.startswith("docs/tables/") and (REPO / r.path).is_file(), r
+
+
+def test_markdown_tables_are_counted_from_one() -> None:
+    text = "caption\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\nnot | a table\n|x|\n\n| c |\n|:-:|\n| 3 |\n"
+    assert results_pages.markdown_tables(text) == ["| a | b |\n|---|---|\n| 1 | 2 |", "| c |\n|:-:|\n| 3 |"]
+
+
+def _copy(tmp_path: Path) -> Path:
+    """A checkout of docs/ alone: the pages and the table files."""
+    shutil.copytree(REPO / "docs", tmp_path / "docs")
+    return tmp_path
+
+
+def _outside_regions(text: str) -> list[str]:
+    lines = results_pages._lines(text)
+    keep, done = [], 0
+    for r in results_pages.regions(text, "page"):
+        keep += lines[done:r.start]
+        done = r.end
+    return keep + lines[done:]
+
+
+def test_a_changed_table_file_makes_the_check_fail_and_the_fill_fixes_it(tmp_path: Path, capsys) -> None:
+    root = _copy(tmp_path)
+    page = root / "docs" / "results" / "roomnav.md"
+    table = root / "docs" / "tables" / "roomnav_table1.md"
+    table.write_text(table.read_text().replace("| Baseline | 0 | 0.244", "| Baseline | 0 | 0.999"))
+    before = page.read_bytes()
+
+    assert results_pages.main(["--check", "--root", str(root)]) == 1
+    err = capsys.readouterr().err
+    assert "docs/results/roomnav.md" in err and "docs/tables/roomnav_table1.md#1" in err
+    assert "#2" not in err  # the sweep table of the same file did not change
+    assert page.read_bytes() == before  # --check changes nothing
+
+    assert results_pages.main(["--root", str(root)]) == 0
+    after = page.read_bytes()
+    assert "| Baseline | 0 | 0.999" in after.decode()
+    assert results_pages.main(["--check", "--root", str(root)]) == 0
+    assert _outside_regions(after.decode()) == _outside_regions(before.decode())  # byte for byte
+
+
+def test_a_table_edited_by_hand_in_a_page_is_stale(tmp_path: Path, capsys) -> None:
+    root = _copy(tmp_path)
+    page = root / "docs" / "results" / "prior.md"
+    text = page.read_text()
+    assert "| test | 2013 | 63.9 [62.7, 65.7]" in text
+    page.write_text(text.replace("| test | 2013 | 63.9 [62.7, 65.7]", "| test | 2013 | 65.0 [62.7, 65.7]"))
+    assert results_pages.main(["--check", "--root", str(root)]) == 1
+    assert "docs/results/prior.md" in capsys.readouterr().err
+    assert results_pages.main(["--root", str(root)]) == 0
+    assert page.read_text() == text
+
+
+def test_the_fill_never_touches_text_outside_the_regions(tmp_path: Path) -> None:
+    root = _copy(tmp_path)
+    page = root / "docs" / "results" / "verifier.md"
+    text = page.read_text()
+    lines, out, done = results_pages._lines(text), [], 0
+    for r in results_pages.regions(text, "page"):
+        out += lines[done:r.start]
+        done = r.end
+    out += lines[done:]
+    # every region emptied; CRLF line endings, a tab, trailing spaces and no newline at the end
+    emptied = ("".join(out).rstrip("\n") + "\n\ttrailing  text ").replace("\n", "\r\n")
+    page.write_bytes(emptied.encode())
+    assert results_pages.main(["--root", str(root)]) == 0
+    filled = page.read_bytes().decode()
+    assert _outside_regions(filled) == _outside_regions(emptied)
+    assert filled.endswith("\r\n\ttrailing  text ")
+    assert "| dot head, probability-weighted | 93.5 [92.9, 94.1]" in filled
+    assert "\n" not in filled.replace("\r\n", "")  # the filled lines take the page's line endings
+
+
+@pytest.mark.parametrize(
+    ("region", "message"),
+    [
+        ("<!-- table: docs/tables/no_such_table.md -->\n<!-- /table -->\n", "docs/tables/no_such_table.md does not exist"),
+        ("<!-- table: docs/tables/prior.md#3 -->\n<!-- /table -->\n", "docs/tables/prior.md holds 2 markdown table(s), not a table #3"),
+        ("<!-- table: docs/tables/prior.md#0 -->\n<!-- /table -->\n", "table part '#0' of docs/tables/prior.md is not a table number"),
+        ("<!-- table: README.md -->\n<!-- /table -->\n", "README.md is not a file of docs/tables/"),
+        ("<!-- table: docs/tables/prior.md -->\nno end\n", "the region of docs/tables/prior.md is never closed"),
+        ("<!-- /table -->\n", "closes no region"),
+        ("<!-- table: docs/tables/prior.md -->\n<!-- table: docs/tables/prior.md -->\n<!-- /table -->\n", "opens inside the region opened at line 3"),
+        ("<!--table: docs/tables/prior.md-->\n<!-- /table -->\n", "is not a table marker"),
+    ],
+)
+def test_a_bad_region_is_an_error_naming_the_page_the_line_and_the_file(tmp_path: Path, capsys, region: str, message: str) -> None:
+    root = _copy(tmp_path)
+    page = root / "docs" / "results" / "prior.md"
+    before = {p: p.read_bytes() for p in (root / "docs").rglob("*.md")}
+    rest = "" if "never closed" in message else page.read_text()  # a region left open before others is a nested one
+    page.write_text("# A page\n\n" + region + rest)
+    before[page] = page.read_bytes()
+    for args in (["--check"], []):
+        assert results_pages.main([*args, "--root", str(root)]) == 2
+        err = capsys.readouterr().err
+        assert "docs/results/prior.md:3: " in err or "docs/results/prior.md:4: " in err, err
+        assert message in err, err
+    assert {p: p.read_bytes() for p in (root / "docs").rglob("*.md")} == before  # nothing was written
