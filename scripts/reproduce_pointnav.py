@@ -5,11 +5,12 @@ torch thread; ``ddp`` is ``torchrun --nproc_per_node 2`` (two gloo ranks of one 
 preemption on: the slower rank stops once the other has finished, ``sync_fraction`` 0.5). Both collect 32 envs × 32 steps per iteration in all (DD-PPO: 16 per rank, the
 gradients averaged), so an iteration is the same update in both and only the wall-clock time should
 differ; both stop at the same number of env steps (summed over ranks) and their curves are compared
-against env steps. Finished runs are reused. Writes a markdown table (mean and 95 % bootstrap CI over seeds of the best checkpoint's SR
-/ SPL, of val_unseen SR averaged over every evaluation of the run — how the curves compare — and
-wall-clock minutes) and a plot of val_unseen SR against env steps (mean over seeds).
+against env steps. Finished runs are reused. Writes a markdown table (the best checkpoint's SR / SPL on val_seen,
+val_unseen and the test houses — test evaluated once at the end, never chosen on — each mean
+[95 % interval over seeds and episodes]; val_unseen SR averaged over every evaluation of the run,
+how the curves compare; wall-clock minutes) and a plot of val_unseen SR against env steps (mean over seeds).
 
-    python scripts/reproduce_pointnav.py --seeds 0,1,2 --runs runs/pointnav --out-dir docs/tables
+    python scripts/reproduce_pointnav.py --seeds 0,1,2,3,4 --runs runs/pointnav --out-dir docs/tables
 """
 
 from __future__ import annotations
@@ -28,9 +29,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import cell  # noqa: E402
+from tableutil import check_selection, icell, interval_json, run_episodes, seed_cell, selection_of  # noqa: E402
 
-SPLITS = ("val_seen", "val_unseen")
+SPLITS = ("val_seen", "val_unseen", "test")
+REPORT = "test"
 
 
 def stage(env_steps: int, ranks: int) -> str:
@@ -48,7 +50,7 @@ def free_port() -> int:
 def run(mode: str, seed: int, runs: Path, env_steps: int) -> Path:
     """Train one seed of one mode (skipped when its metrics exist); returns the run folder."""
     out = runs / f"{mode}_s{seed}"
-    if (out / "metrics" / "val_unseen.json").exists():
+    if (out / "metrics" / "test.episodes.json").exists():
         return out
     bin_dir = Path(sys.executable).parent
     args = ["train", "pointnav", "--out", str(out), "--set", f"train.seed={seed}", "--set", stage(env_steps, 2 if mode == "ddp" else 1), "--set", "train.threads=1"]
@@ -65,11 +67,6 @@ def run(mode: str, seed: int, runs: Path, env_steps: int) -> Path:
     return out
 
 
-def ci(values: list[float]) -> str:
-    """mean [95 % bootstrap CI] (:mod:`tableutil`); one value or equal values: the mean."""
-    return cell(values, 3, single=True)
-
-
 def curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
     with open(folder / "eval.csv") as f:
         rows = list(csv.DictReader(f))
@@ -78,7 +75,7 @@ def curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--modes", default="single,ddp")
     p.add_argument("--runs", type=Path, default=Path("runs/pointnav"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
@@ -95,21 +92,24 @@ def main(argv: list[str] | None = None) -> int:
         folders["ddp"] = [run("ddp", s, args.runs, args.env_steps) for s in seeds]
 
     lines = [
-        f"PPO on point-goal navigation, procedural houses (60 houses: 40 train, 10 unseen), {args.env_steps:,} env steps, "
-        f"seeds {args.seeds}; best checkpoint by val_seen SR. Mean [95 % bootstrap CI] over seeds.",
+        f"PPO on point-goal navigation, procedural houses (60 houses: 40 train, 10 val_unseen, 10 test), {args.env_steps:,} env steps, "
+        f"{len(seeds)} seeds {args.seeds}; best checkpoint by val_seen SR, test reported only. Mean [95 % interval over seeds and episodes] "
+        "(langnav.stats.row_interval); the curve column and minutes: Student's t over the seeds.",
         "",
-        "| mode | val_seen SR | val_seen SPL | val_unseen SR | val_unseen SPL | val_unseen SR along the curve | minutes |",
-        "|---|---|---|---|---|---|---|",
+        "| mode | " + " | ".join(f"{s} {k}" for s in SPLITS for k in ("SR", "SPL")) + " | val_unseen SR along the curve | minutes |",
+        "|---|" + "---|" * (2 * len(SPLITS) + 2),
     ]
-    summary = {}
+    summary: dict = {"seeds": seeds, "selection": "val_seen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)"}
     for mode, fs in folders.items():
-        m = {s: [json.loads((f / "metrics" / f"{s}.json").read_text()) for f in fs] for s in SPLITS}
+        for s, f in zip(seeds, fs):
+            check_selection(f"{mode} seed {s} ({f})", selection_of(f), REPORT)
+        rows = {sp: {s: run_episodes(f, sp) for s, f in zip(seeds, fs)} for sp in SPLITS}
         walls = [float((f / "wall_s.txt").read_text()) / 60 if (f / "wall_s.txt").exists() else float("nan") for f in fs]
         label = "PPO, 1 process" if mode == "single" else "DD-PPO, 2 ranks (gloo, preemption)"
-        cells = [ci([x[k] for x in m[s]]) for s in SPLITS for k in ("SR", "SPL")]
+        cells = [icell(rows[sp], k) for sp in SPLITS for k in ("SR", "SPL")]
         along = [float(curve(f)[1].mean()) for f in fs]  # the mean of every evaluation: the curve, not its end
-        lines.append(f"| {label} | {' | '.join(cells)} | {ci(along)} | {np.nanmean(walls):.1f} |")
-        summary[mode] = {s: {k: [x[k] for x in m[s]] for k in ("SR", "SPL")} for s in SPLITS} | {"curve_mean_SR": along, "minutes": walls}
+        lines.append(f"| {label} | {' | '.join(cells)} | {seed_cell(along)} | {np.nanmean(walls):.1f} |")
+        summary[mode] = {sp: {k: interval_json(rows[sp], k) for k in ("SR", "SPL")} for sp in SPLITS} | {"curve_mean_SR": along, "minutes": walls}
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / "pointnav_ppo.md").write_text("\n".join(lines) + "\n")
     (args.out_dir / "pointnav_ppo.json").write_text(json.dumps(summary, indent=1) + "\n")

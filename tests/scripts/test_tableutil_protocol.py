@@ -126,3 +126,32 @@ def test_the_claims_page_is_generated_from_the_tables() -> None:
     page = (REPO / "docs" / "claims.md").read_text()
     for _, c in claims_table.gather():
         assert c["claim"] in page and f"**{c['verdict']}**" in page
+
+
+NO_CHOICE = {"world.md", "reliability.md"}
+"""Pages whose figures involve no choice on a split (benchmarks, the bad-input suite)."""
+
+
+def test_every_headline_follows_the_protocol_or_says_it_does_not() -> None:
+    """A headline figure of docs/results.md (the index) rests on a page with a table written under
+    the protocol (its JSON records selection and report splits), or is marked *before the
+    protocol* / *stale*."""
+    import re
+
+    index = (REPO / "docs" / "results.md").read_text().splitlines()
+    page, unmarked = None, []
+    for line in index:
+        link = re.match(r"- \[.*?\]\(results/([a-z0-9-]+\.md)\)", line)
+        if link:
+            page = link.group(1)
+            continue
+        if page is None or not line.startswith("  - ") or not re.search(r"\d\.\d", line) or page in NO_CHOICE:
+            continue
+        if "*before the protocol*" in line or "*stale*" in line:
+            continue
+        text = (REPO / "docs" / "results" / page).read_text()
+        tables = re.findall(r"<!-- table: docs/tables/([A-Za-z0-9_]+)\.md", text)
+        protocol = [t for t in tables if (REPO / "docs" / "tables" / f"{t}.json").is_file() and "report" in json.loads((REPO / "docs" / "tables" / f"{t}.json").read_text())]
+        if not protocol:
+            unmarked.append(f"{page}: {line.strip()}")
+    assert not unmarked, "headlines neither under the protocol nor marked:\n" + "\n".join(unmarked)
