@@ -38,8 +38,8 @@ EXPECTED: tuple[tuple[str, str, str], ...] = (
     ("Scene graph", "scene_graph_table", "RTNet > no graph"),
     ("Scene graph", "scene_graph_table", "more graph > less graph"),
     ("Listener", "listener", "hinge > CE"),
-    ("Speaker", "speaker_augmentation", "speaker augmentation > none"),
-    ("Speaker", "pragmatic", "pragmatic re-ranking > none"),
+    ("Speaker", "speaker_follower_procedural", "speaker augmentation > none"),
+    ("Speaker", "speaker_follower_procedural", "pragmatic re-ranking > none"),
 )
 """(study, table, claim) of every directional claim the package tests (issue 33's list); the claims
 of a table that holds none yet are listed as not yet measured with the protocol."""

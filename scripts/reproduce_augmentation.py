@@ -12,9 +12,14 @@ Pipeline (every step a ``langnav`` command; finished steps are reused):
    (pre-train, fine-tune) and ground truth + augmented mixed;
 4. ``langnav eval r2r --pragmatic K`` of the ground-truth and the mixed followers.
 
-Tables: ``table_3_4_<world>.md`` (training data) and ``speaker_follower_<world>.md`` (augmentation ×
-pragmatic inference), val_seen / val_unseen NE, SR, SPL, nDTW, TL; pragmatic rows report the honest
-trajectories that include the exploration, with the chosen routes alone beside them.
+Every step runs once per seed of ``--seeds`` (a folder per seed). Tables: ``table_3_4_<world>.md``
+(training data) and ``speaker_follower_<world>.md`` (augmentation × pragmatic inference), NE, SR, SPL,
+nDTW, TL on val_seen and on the ``test`` split (unseen houses, or real R2R's report buildings: never
+chosen on; each follower's checkpoint is chosen on val_unseen, the augmented variant of the ablation
+on val_seen), each cell the mean [95 % interval over seeds and episodes]
+(:func:`langnav.stats.row_interval`); pragmatic rows report the honest trajectories that include the
+exploration, with the chosen routes alone beside them. ``speaker_follower_<world>.json`` holds the
+claims — augmentation > none, pragmatic re-ranking > none (test SR) — judged on paired intervals.
 """
 
 from __future__ import annotations
@@ -27,8 +32,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-SPLITS = ("val_seen", "val_unseen")
+SPLITS = ("val_seen", "test")
+"""Shown: val_seen (training houses) and test (reported; val_unseen chooses each checkpoint)."""
+REPORT = "test"
 KEYS = ("NE", "SR", "SPL", "nDTW", "TL")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import check_selection, claim, claim_line, icell, run_episodes, selection_of  # noqa: E402
 
 
 def langnav(*args: str) -> list[str]:
@@ -87,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pragmatic", type=int, default=8, help="candidate routes K")
     parser.add_argument("--lam", type=float, default=0.95)
     parser.add_argument("--variants", default="gt,aug,pretrain,mixed")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every training (and of the training subset) and of the augmentation")
+    parser.add_argument("--seeds", default="0,1,2", help="seeds (each: every training, the training subset and the augmentation; seed 0's folders keep their old names)")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=Path("runs/augmentation"))
     parser.add_argument("--out-dir", type=Path, required=True)
@@ -96,18 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--world real needs --connectivity and --r2r-dir")
 
     t0 = time.time()
-    root = args.runs / f"{args.world}_f{args.train_fraction:g}{f'_seed{args.seed}' if args.seed else ''}"
+    seeds = [int(x) for x in args.seeds.split(",")]
     world = ["--connectivity", args.connectivity, "--r2r-dir", args.r2r_dir] if args.world == "real" else []
-    common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={args.seed}"] if args.seed else [])
-    speaker = root / "speaker"
-    run(langnav("train", "speaker", "--out", str(speaker), *world, *common,
-                "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
-        speaker / "metrics" / "val_unseen.json", root / "speaker.log")
-    aug = root / "augmented.json"
-    run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(aug),
-                "--decode", args.decode, "--instructions", str(args.aug_instructions), "--seed", str(args.seed)),
-        aug, root / "augment.log")
-
     iterations, teacher_share = args.iterations, 0.5
     if args.preset:
         from langnav.config import read_yaml
@@ -117,65 +117,113 @@ def main(argv: list[str] | None = None) -> int:
         iterations, teacher_share = sum(lengths), lengths[0] / sum(lengths)
     variants = args.variants.split(",")
 
-    def follower(kind: str) -> None:
+    def root_of(seed: int) -> Path:
+        return args.runs / f"{args.world}_f{args.train_fraction:g}{f'_seed{seed}' if seed else ''}"
+
+    def prepare(seed: int) -> None:
+        """The speaker and the augmented data of a seed."""
+        root = root_of(seed)
+        common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={seed}"] if seed else [])
+        speaker = root / "speaker"
+        run(langnav("train", "speaker", "--out", str(speaker), *world, *common,
+                    "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
+            speaker / "metrics" / f"{REPORT}.json", root / "speaker.log")  # fmt: skip
+        run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(root / "augmented.json"),
+                    "--decode", args.decode, "--instructions", str(args.aug_instructions), "--seed", str(seed)),
+            root / "augmented.json", root / "augment.log")  # fmt: skip
+
+    def follower(seed: int, kind: str) -> None:
+        root = root_of(seed)
         out = root / f"follower_{kind}"
+        common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={seed}"] if seed else [])
         preset = ["--preset", args.preset] if args.preset else []
-        extra = [] if kind == "gt" else ["--set", f"data.augmented={aug}"]
+        extra = [] if kind == "gt" else ["--set", f"data.augmented={root / 'augmented.json'}"]
         cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, *extra,
                       "--set", f"train.stages={json.dumps(follower_stages(kind, iterations, teacher_share))}",
-                      "--set", f"train.eval_every={max(1, iterations // 4)}")
-        run(cmd, out / "metrics" / "val_unseen.json", out / "stdout.log")
+                      "--set", f"train.eval_every={max(1, iterations // 4)}")  # fmt: skip
+        run(cmd, out / "metrics" / f"{REPORT}.episodes.json", out / "stdout.log")
 
-    def pragmatic(kind: str, split: str) -> None:
+    def pragmatic(seed: int, kind: str, split: str) -> None:
+        root = root_of(seed)
         out = root / f"follower_{kind}"
         run(langnav("eval", "r2r", "--checkpoint", str(out / "checkpoints" / "best.pt"), "--split", split,
-                    "--pragmatic", str(args.pragmatic), "--speaker", str(speaker / "checkpoints" / "best.pt"), "--lambda", str(args.lam),
-                    "--metrics", str(out / "pragmatic" / f"{split}.json"), "--results", str(out / "pragmatic" / f"{split}_results.json")),
-            out / "pragmatic" / f"{split}.json", out / "pragmatic" / f"{split}.log")
-
-    def metrics(kind: str, split: str, pragmatic_run: bool = False) -> dict:
-        base = root / f"follower_{kind}"
-        return json.loads(((base / "pragmatic" if pragmatic_run else base / "metrics") / f"{split}.json").read_text())
+                    "--pragmatic", str(args.pragmatic), "--speaker", str(root / "speaker" / "checkpoints" / "best.pt"), "--lambda", str(args.lam),
+                    "--metrics", str(out / "pragmatic" / f"{split}.json"), "--results", str(out / "pragmatic" / f"{split}_results.json"),
+                    "--episodes", str(out / "pragmatic" / f"{split}.episodes.json")),
+            out / "pragmatic" / f"{split}.episodes.json", out / "pragmatic" / f"{split}.log")  # fmt: skip
 
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        list(pool.map(follower, variants))
-        # The augmented follower of the ablation: the best augmented variant on val_seen.
-        augmented = [k for k in variants if k != "gt"]
-        best_aug = max(augmented, key=lambda k: metrics(k, "val_seen")["SR"]) if augmented else None
-        prag = [k for k in ("gt", best_aug) if k in variants]
-        list(pool.map(lambda ks: pragmatic(*ks), [(k, s) for k in prag for s in SPLITS]))
+        list(pool.map(prepare, seeds))
+        list(pool.map(lambda j: follower(*j), [(s, k) for s in seeds for k in variants]))
+    for s in seeds:
+        for k in variants:
+            out = root_of(s) / f"follower_{k}"
+            check_selection(str(out), selection_of(out), REPORT)
+
+    def rows(kind: str, split: str) -> dict:
+        return {s: run_episodes(root_of(s) / f"follower_{kind}", split) for s in seeds}
+
+    def mean_sr(kind: str, split: str) -> float:
+        return sum(float(r.column("SR").mean()) for r in rows(kind, split).values()) / len(seeds)
+
+    # The augmented follower of the ablation: the best augmented variant on val_seen (never on test).
+    augmented = [k for k in variants if k != "gt"]
+    best_aug = max(augmented, key=lambda k: mean_sr(k, "val_seen")) if augmented else None
+    prag = [k for k in ("gt", best_aug) if k in variants]
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(lambda j: pragmatic(*j), [(s, k, sp) for s in seeds for k in prag for sp in SPLITS]))
+
+    def prag_rows(kind: str, split: str, prefix: str = "") -> dict:
+        from langnav.tasks.kit.episode_results import EpisodeResults, read_episodes
+
+        out = {}
+        for s in seeds:
+            r = read_episodes(root_of(s) / f"follower_{kind}" / "pragmatic" / f"{split}.episodes.json").split(split)
+            out[s] = EpisodeResults.of(r.ids, {k: r.column(prefix + k) for k in KEYS}) if prefix else r
+        return out
 
     def row(label: str, per_split: dict[str, dict]) -> str:
         cells = []
-        for s in SPLITS:
-            m = per_split[s]
-            cells += [f"{m['NE']:.2f}", f"{100 * m['SR']:.1f}", f"{100 * m['SPL']:.1f}", f"{100 * m['nDTW']:.1f}", f"{m['TL']:.2f}"]
+        for sp in SPLITS:
+            r = per_split[sp]
+            cells += [icell(r, "NE", 2), icell(r, "SR", 1, 100.0), icell(r, "SPL", 1, 100.0), icell(r, "nDTW", 1, 100.0), icell(r, "TL", 2)]
         return f"| {label} | " + " | ".join(cells) + " |"
 
-    header = "| variant | " + " | ".join(f"{s} {k}" for s in SPLITS for k in KEYS) + " |\n|---|" + "---|" * (len(SPLITS) * len(KEYS))
-    s_metrics = {s: json.loads((speaker / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+    header = "| variant | " + " | ".join(f"{sp} {k}" for sp in SPLITS for k in KEYS) + " |\n|---|" + "---|" * (len(SPLITS) * len(KEYS))
+    bleu = {sp: [json.loads((root_of(s) / "speaker" / "metrics" / f"{sp}.json").read_text())["BLEU"] for s in seeds] for sp in ("val_seen", "test")}
     what = (f"{args.world} world, {100 * args.train_fraction:g}% of the training instructions, {args.routes} augmented routes "
-            f"× {args.aug_instructions} {args.decode} instruction{'s' if args.aug_instructions > 1 else ''}")
+            f"× {args.aug_instructions} {args.decode} instruction{'s' if args.aug_instructions > 1 else ''}; {len(seeds)} seeds {args.seeds}; "
+            "mean [95 % interval over seeds and episodes]; checkpoints chosen on val_unseen, test reported only")  # fmt: skip
     labels = {"gt": "ground truth only", "aug": "augmented only", "pretrain": "augmented → ground truth", "mixed": "ground truth + augmented"}
     for k in variants:
         if k.startswith("pretrain") and k != "pretrain":
             share = float(k[len("pretrain"):])
             labels[k] = f"augmented → ground truth ({100 * share:g}% / {100 - 100 * share:g}% of the iterations)"
     t34 = [f"Table 3.4, training data of the follower ({what}; NE, TL in m, SR / SPL / nDTW in %).", "", header]
-    t34 += [row(labels[k], {s: metrics(k, s) for s in SPLITS}) for k in variants]
-    t34 += ["", f"Speaker BLEU-4: val_seen {s_metrics['val_seen']['BLEU']:.1f}, val_unseen {s_metrics['val_unseen']['BLEU']:.1f} (greedy, all references)."]
+    t34 += [row(labels[k], {sp: rows(k, sp) for sp in SPLITS}) for k in variants]
+    t34 += ["", "Speaker BLEU-4 (greedy, all references), mean over seeds: " + ", ".join(f"{sp} {sum(v) / len(v):.1f}" for sp, v in bleu.items()) + "."]
     sf = [f"Speaker-follower ablation ({what}; pragmatic K = {args.pragmatic}, λ = {args.lam}; pragmatic trajectories include the exploration).", "", header]
-    sf.append(row("follower", {s: metrics("gt", s) for s in SPLITS}))
+    sf.append(row("follower", {sp: rows("gt", sp) for sp in SPLITS}))
     if best_aug:
-        sf.append(row(f"+ augmentation ({labels[best_aug]})", {s: metrics(best_aug, s) for s in SPLITS}))
+        sf.append(row(f"+ augmentation ({labels[best_aug]}, chosen on val_seen)", {sp: rows(best_aug, sp) for sp in SPLITS}))
     for k, label in (("gt", "+ pragmatic inference"), (best_aug, "+ both")):
         if k in prag:
-            sf.append(row(label, {s: metrics(k, s, True) for s in SPLITS}))
-            sf.append(row(f"{label}, chosen routes alone", {s: metrics(k, s, True)["chosen_only"] for s in SPLITS}))
+            sf.append(row(label, {sp: prag_rows(k, sp) for sp in SPLITS}))
+            sf.append(row(f"{label}, chosen routes alone", {sp: prag_rows(k, sp, "chosen_only/") for sp in SPLITS}))
+    claims = []
+    if best_aug:
+        claims.append(claim(f"Speaker: augmentation ({labels[best_aug]}, chosen on val_seen) > ground truth only ({args.world}, test SR)", rows(best_aug, REPORT), rows("gt", REPORT), "SR",
+                            seed_direction="A > B", reference="Fried et al. 2018: speaker augmentation lifts unseen SR"))  # fmt: skip
+    if "gt" in prag:
+        claims.append(claim(f"Speaker: pragmatic re-ranking (K = {args.pragmatic}, chosen routes) > none ({args.world}, test SR)", prag_rows("gt", REPORT, "chosen_only/"), rows("gt", REPORT), "SR",
+                            seed_direction="A > B", reference="Fried et al. 2018: pragmatic inference lifts unseen SR"))  # fmt: skip
+    sf += ["", "Claims (paired over seeds and episodes):", ""] + [f"- {claim_line(c)}" for c in claims]
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    footer = f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for the steps run by this command); runs in `{root}`.\n"
+    footer = f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for the steps run by this command); runs in `{args.runs}`.\n"
     (args.out_dir / f"table_3_4_{args.world}.md").write_text("\n".join(t34) + "\n" + footer)
     (args.out_dir / f"speaker_follower_{args.world}.md").write_text("\n".join(sf) + "\n" + footer)
+    body = {"seeds": seeds, "selection": ["val_unseen/SR", "val_seen/SR"], "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "best_augmented": best_aug, "claims": claims}
+    (args.out_dir / f"speaker_follower_{args.world}.json").write_text(json.dumps(body, indent=2) + "\n")
     print("\n".join(t34) + "\n\n" + "\n".join(sf))
     return 0
 

@@ -1,7 +1,9 @@
 """Reproduce the thesis' navigation tables (ch. 3) with ``langnav train r2r``, on either world.
 
-Tables (mean ± std over seeds of the val_seen / val_unseen NE, SR, SPL, nDTW of each run's best
-checkpoint):
+Tables (NE, SR, SPL, nDTW of each run's best checkpoint — chosen on val_unseen — on val_seen,
+val_unseen and the unseen ``test`` houses, which are evaluated once at the end and reported; each
+cell the mean [95 % interval over seeds and episodes], :func:`langnav.stats.row_interval`; a run
+that chose on the reported split is refused; ``table_<N>_<world>.json`` beside each table):
 
 * ``3.1`` feedback: teacher forcing, student forcing, teacher → student, teacher → mixed (the default);
 * ``3.2`` word embeddings: learned, GloVe (fixed / fine-tuned), word2vec (fixed / fine-tuned);
@@ -29,10 +31,12 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import check_selection, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
 KEYS = ("NE", "SR", "SPL", "nDTW")
-SPLITS = ("val_seen", "val_unseen")
+SPLITS = ("val_seen", "val_unseen", "test")
+REPORT = "test"
 
 
 def configs(iterations: int) -> dict[str, dict]:
@@ -102,14 +106,16 @@ def run_dir_of(name: str, seed: int, args: argparse.Namespace) -> Path:
     return args.runs / args.world / f"{name}_seed{seed}"
 
 
-def metrics_of(run_dir: Path) -> dict[str, dict]:
-    return {s: json.loads((run_dir / "metrics" / f"{s}.json").read_text()) for s in SPLITS}
+def episodes_of(run_dir: Path) -> dict:
+    """{split: per-episode results} of a finished run (refused when it chose on the reported split)."""
+    check_selection(str(run_dir), selection_of(run_dir), REPORT)
+    return {s: run_episodes(run_dir, s) for s in SPLITS}
 
 
 def try_run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> bool:
     """Train one run unless it is finished or another worker holds it; whether it is finished."""
     run_dir = run_dir_of(name, seed, args)
-    done = run_dir / "metrics" / "val_unseen.json"
+    done = run_dir / "metrics" / f"{REPORT}.episodes.json"
     if done.exists() and not args.force:
         return True
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -148,30 +154,27 @@ def _claim(lock: Path) -> bool:
     return True
 
 
-def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> str:
-    """One table as markdown (cells: mean ± std over seeds; NE in m, the rest in %)."""
+def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> tuple[str, dict]:
+    """One table as markdown and JSON (cells: mean [95 % interval over seeds and episodes]; NE in m, the rest in %)."""
     title, rows = TABLES[table]
+    seeds = list(range(args.seeds))
     lines = [
-        f"Table {table}, {title}, {args.world} world: {args.iterations} iterations per run, "
-        f"{args.seeds} seed{'s' if args.seeds > 1 else ''} (mean ± std over seeds; NE in m, SR / SPL / nDTW in %).",
+        f"Table {table}, {title}, {args.world} world: {args.iterations} iterations per run, {args.seeds} seed{'s' if args.seeds > 1 else ''}; "
+        f"mean [95 % interval over seeds and episodes] (langnav.stats.row_interval{'; one seed: over the episodes only' if args.seeds == 1 else ''}); "
+        f"best checkpoint by val_unseen SR, `{REPORT}` reported only. NE in m, SR / SPL / nDTW in %.",
         "",
         "| variant | " + " | ".join(f"{s} {k}" for s in SPLITS for k in KEYS) + " |",
         "|---|" + "---|" * (len(SPLITS) * len(KEYS)),
     ]
+    body: dict = {"seeds": seeds, "selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "rows": {}}
     for label, name in rows:
-        cells = []
-        for split in SPLITS:
-            for k in KEYS:
-                vals = np.array([results[(name, s)][split][k] for s in range(args.seeds)], dtype=float)
-                if k == "NE":
-                    cells.append(f"{vals.mean():.2f}" + (f" ± {vals.std():.2f}" if args.seeds > 1 else ""))
-                else:
-                    vals = vals * 100
-                    cells.append(f"{vals.mean():.1f}" + (f" ± {vals.std():.1f}" if args.seeds > 1 else ""))
+        by = {split: {s: results[(name, s)][split] for s in seeds} for split in SPLITS}
+        cells = [icell(by[split], k, 2, 1.0) if k == "NE" else icell(by[split], k, 1, 100.0) for split in SPLITS for k in KEYS]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        body["rows"][label] = {"run": name, **{f"{split}/{k}": interval_json(by[split], k) for split in SPLITS for k in KEYS}}
     runs = ", ".join(sorted({f"`{args.runs / args.world / name}_seed*`" for _, name in rows}))
     lines += ["", f"Run folders: {runs}."]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n", body
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -201,12 +204,13 @@ def main(argv: list[str] | None = None) -> int:
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for f in [pool.submit(worker, jobs, cfgs, args) for _ in range(max(1, args.jobs))]:
             f.result()
-    results = {(name, seed): metrics_of(run_dir_of(name, seed, args)) for name, seed in jobs}
+    results = {(name, seed): episodes_of(run_dir_of(name, seed, args)) for name, seed in jobs}
     args.out_dir.mkdir(parents=True, exist_ok=True)
     for t in tables:
-        text = table_markdown(t, results, args)
+        text, body = table_markdown(t, results, args)
         path = args.out_dir / f"table_{t.replace('.', '_')}_{args.world}.md"
         path.write_text(text + f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for all tables of the command).\n")
+        path.with_suffix(".json").write_text(json.dumps(body, indent=2) + "\n")
         print(text)
     return 0
 

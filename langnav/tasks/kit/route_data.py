@@ -90,7 +90,11 @@ class RouteData:
                 eps = [eps[i] for i in sorted(keep)]
             self.splits[split] = self.episode_set(eps)
         if d.augmented:
+            from langnav.provenance import check_record
+
+            check_record(d.augmented, "the augmented data")  # built by today's code (when langnav built it)
             aug = load_r2r(d.augmented, self.world).episodes
+            check_augmented_buildings(aug, raw, d.augmented)
             self.splits["augmented"] = self.episode_set(aug)
             if "train" in self.splits:
                 self.splits["train+augmented"] = self.episode_set(self.splits["train"].episodes + aug)
@@ -229,6 +233,18 @@ HELDOUT_SPLITS = ("val_unseen", "test")
 def md5_order(scans: Iterable[str]) -> list[str]:
     """Distinct scan ids sorted by the MD5 of their id (a fixed, seed-free order)."""
     return sorted(set(scans), key=lambda s: hashlib.md5(s.encode()).hexdigest())
+
+
+def check_augmented_buildings(aug: list[R2REpisode], raw: dict[str, list[R2REpisode]], path: str) -> None:
+    """Refuse augmented routes in a building the task holds out (its val_unseen or test houses):
+    training on them would leak the evaluation into the training data."""
+    train = {e.scan for e in raw.get("train", [])}
+    held = {s: {e.scan for e in eps} - train for s, eps in raw.items() if s != "train"}
+    leaked = sorted({e.scan for e in aug} - train)
+    if leaked:
+        where = {b: next((s for s, scans in held.items() if b in scans), "no split of this world") for b in leaked}
+        shown = ", ".join(f"{b} ({where[b]})" for b in leaked[:4])
+        raise LangnavError(f"{path}: augmented routes in {len(leaked)} building(s) that are not training buildings of this config: {shown}{' …' if len(leaked) > 4 else ''}; build the augmented data with a speaker of this world and split")
 
 
 def heldout_scans(scans: list[str], count: int) -> list[str]:

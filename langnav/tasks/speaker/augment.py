@@ -151,6 +151,11 @@ def augment(checkpoint: str | Path, config: AugmentConfig, *, connectivity: str 
     return items
 
 
+AUGMENT_CODE = ("langnav.tasks.speaker", "langnav.models", "langnav.text", "langnav.world", "langnav.env", "langnav.features", "langnav.tasks.kit")
+"""The code augmented data depends on (its record's code digest, :func:`langnav.provenance.write_record`):
+the speaker, its model, the tokenizer, the world the routes are sampled in and its features."""
+
+
 def write_augmented(path: str | Path, items: list[dict]) -> None:
     """Write augmented items as an R2R JSON file (atomically, creating missing folders)."""
     write_text(make_parents(path), json.dumps(items) + "\n")

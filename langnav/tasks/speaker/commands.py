@@ -149,6 +149,13 @@ def run_augment(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     items = augment(args.speaker, config, connectivity=str(args.connectivity) if args.connectivity else None, r2r_dir=str(args.r2r_dir) if args.r2r_dir else None, progress=True)
     write_augmented(args.out, items)
+    from dataclasses import asdict
+
+    from langnav.provenance import write_record
+    from langnav.tasks.speaker.augment import AUGMENT_CODE
+
+    command = " ".join(["langnav", "data", "augment", "--speaker", str(args.speaker), "--out", str(args.out), "--routes", str(args.routes), "--seed", str(args.seed)])
+    write_record(args.out, command=command, settings=asdict(config), inputs={"speaker": args.speaker}, code=AUGMENT_CODE)
     n = sum(len(it["instructions"]) for it in items)
     load_r2r(args.out)  # the file must read back as R2R
     print(f"wrote {len(items)} routes, {n} instructions to {args.out} in {time.perf_counter() - t0:.1f} s")
