@@ -155,3 +155,28 @@ def test_every_headline_follows_the_protocol_or_says_it_does_not() -> None:
         if not protocol:
             unmarked.append(f"{page}: {line.strip()}")
     assert not unmarked, "headlines neither under the protocol nor marked:\n" + "\n".join(unmarked)
+
+
+def test_the_readme_headlines_rest_on_protocol_tables_or_say_they_do_not() -> None:
+    """Each headline bullet of the README either is marked *Stale* / *Before the protocol*, or
+    gives its figures with intervals that a table written under the protocol holds (a benchmark,
+    which chooses nothing, is exempt)."""
+    import re
+
+    readme = (REPO / "README.md").read_text()
+    block = readme[readme.index("Headlines (2 CPU cores)."): readme.index("## Benchmark")]
+    bullets = [b.replace("\n", " ") for b in re.split(r"\n- ", block)[1:]]
+    assert bullets, "no headline bullets found"
+    protocol_text = ""
+    for path in sorted((REPO / "docs" / "tables").glob("*.json")):
+        body = json.loads(path.read_text())
+        md = path.with_suffix(".md")
+        if isinstance(body, dict) and "report" in body and md.is_file():
+            protocol_text += md.read_text()
+    for b in bullets:
+        if b.startswith(("*Stale*", "*Before the protocol*")) or "agent-steps/s" in b:
+            continue
+        intervals = re.findall(r"\d+\.\d+ %? ?\[\d+\.\d+, \d+\.\d+\]", b)
+        assert intervals, f"an unmarked headline without an interval: {b[:120]}"
+        for iv in intervals:
+            assert iv.replace(" %", "") in protocol_text, f"{iv!r} of the headline {b[:80]!r} is in no table written under the protocol"

@@ -191,6 +191,10 @@ class RoomNavTask(Task[RoomNavConfig]):
             targets=self.rooms.type_ids(e.target for e in episodes),
         )
 
+    def report_splits(self) -> list[str]:
+        """test (the unseen test houses), evaluated once at the end with best.pt."""
+        return [s for s in ("test",) if s in self.splits]
+
     def eval_splits(self) -> list[str]:
         """val_seen (training houses, new episodes) and val_unseen (unseen houses)."""
         return [s for s in ("val_seen", "val_unseen") if s in self.splits]

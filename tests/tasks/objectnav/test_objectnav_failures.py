@@ -365,10 +365,10 @@ def test_eval_failures_of_the_random_agent_over_two_splits(tmp_path: Path) -> No
     """``--agent`` runs the default config (300 episodes a split): one table and map set per split."""
     out = tmp_path / "random"
     assert main(["eval", "objectnav", "--agent", "random", "--failures", str(out), "--failures-set", "loop_visits=4"]) == 0
-    j = check_report(out, ["val_seen", "val_unseen"], 300)
+    j = check_report(out, ["val_seen", "val_unseen", "test"], 300)  # the default splits: evaluation and report
     assert j["config"]["loop_visits"] == 4 and j["source"] == "baseline agent random (seed 0)" and j["detector"] == "noisy"
     names = {p.name for p in out.glob("*.png")}
     assert names == {row["map"] for t in j["splits"].values() for row in t["modes"].values() if row["map"]}
-    assert all(n.startswith(("val_seen_", "val_unseen_")) for n in names)
+    assert all(n.startswith(("val_seen_", "val_unseen_", "test_")) for n in names)
     # the noisy detector's false detections are a large share of the random walk's failures
     assert j["splits"]["val_unseen"]["modes"]["false_detection"]["share"] > 0.1

@@ -109,7 +109,7 @@ def check_report_paths(report: FailureReport, args: Any) -> None:
 def with_failures(task: ObjectNavTask, args: Any, run: Callable[[str], tuple[Any, np.ndarray]], source: str, config: FailureConfig) -> Callable[[str], dict[str, float]]:
     """A split evaluation that runs the agent (``run(split) -> (env, stopped)``), scores it (and
     writes ``--results``) and adds the split to the ``--failures`` report."""
-    splits = args.split or task.eval_splits()
+    splits = args.split or [*task.eval_splits(), *task.report_splits()]  # as langnav eval's default
     report = FailureReport(FailureAnalysis(task, config), args.failures, splits, source)
     check_report_paths(report, args)
 

@@ -207,6 +207,10 @@ class ObjectNavTask(Task[ObjectNavConfig]):
             self._nodes = stack_tables(parts, self.world.num_viewpoints)
         return self._nodes
 
+    def report_splits(self) -> list[str]:
+        """test (the unseen test houses), evaluated once at the end with best.pt."""
+        return [s for s in ("test",) if s in self.splits]
+
     def eval_splits(self) -> list[str]:
         """val_seen (training houses) and val_unseen (unseen houses)."""
         return ["val_seen", "val_unseen"]

@@ -182,7 +182,7 @@ def gated_eval_setup(cls: Any, args: Any) -> tuple[Any, Callable[[str], dict[str
     houses = task.build_houses().houses
     VerifierGate(task, verifier, action=action, patience=patience, threshold=threshold, n=0, houses=houses)  # checks the settings and categories before any rollout
     analysis = FailureAnalysis(task, settings, houses=houses)
-    report = FailureReport(analysis, args.failures, args.split or task.eval_splits(), f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
+    report = FailureReport(analysis, args.failures, args.split or [*task.eval_splits(), *task.report_splits()], f"checkpoint {args.checkpoint} (greedy, STOP gated by verifier {args.verifier}, {action})") if settings else None
     if report is not None:
         check_report_paths(report, args)
 
