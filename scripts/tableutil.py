@@ -97,6 +97,7 @@ def episode_grid(by_seed: dict, metric: str, *, ids: tuple[str, ...] | None = No
         ids = tuple(i for i in by_seed[seeds[0]].ids if i in common and (subset is None or i in subset))
     if not ids:
         raise SystemExit(f"the runs of seeds {seeds} share no episode: they were not evaluated on the same episodes")
+    same_definition({s: by_seed[s] for s in seeds}, f"{metric} of seeds {seeds}")
     rows = []
     for s in seeds:
         index = {i: k for k, i in enumerate(by_seed[s].ids)}
@@ -131,6 +132,15 @@ def seed_means(by_seed: dict, metric: str, subset: set[str] | None = None) -> np
             raise SystemExit(f"seed {s} has no episode of the subset")
         out.append(float(np.mean(r.column(metric)[keep])))
     return np.array(out)[:, None]
+
+
+def same_definition(runs: dict, what: str) -> None:
+    """Refuse runs whose episodes share ids but not their definition (the digest their per-episode
+    results record: other code or settings built other episodes under the same ids)."""
+    digests = {k: r.definition for k, r in runs.items() if r.definition is not None}
+    if len(set(digests.values())) > 1:
+        shown = ", ".join(f"{k}: {d}" for k, d in list(digests.items())[:4])
+        raise SystemExit(f"{what}: the runs' episodes have the same ids but other definitions ({shown}): they were built by other code or settings and cannot be compared episode by episode")
 
 
 def interval(by_seed: dict, metric: str, subset: set[str] | None = None):
@@ -170,6 +180,7 @@ def claim(name: str, a: dict, b: dict, metric: str, *, seed_direction: str, refe
         raise SystemExit(f"{name}: the two rows share no seed")
     if len(seeds) > 1 and not crossed({s: a[s] for s in seeds}, subset):
         return _nested_claim(name, {s: a[s] for s in seeds}, {s: b[s] for s in seeds}, metric, seed_direction=seed_direction, reference=reference, precondition=precondition, scale=scale, subset=subset)
+    same_definition({**{f"A seed {s}": a[s] for s in seeds}, **{f"B seed {s}": b[s] for s in seeds}}, name)
     _, ids_a, _ = episode_grid({s: a[s] for s in seeds}, metric, subset=subset)
     common = set(ids_a) & set(episode_grid({s: b[s] for s in seeds}, metric, subset=subset)[1])
     ids = tuple(i for i in ids_a if i in common)

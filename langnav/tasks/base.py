@@ -190,9 +190,18 @@ class Task(RunHooks, CommandHooks, ABC, Generic[ConfigT]):
         per metric, one value per id (:mod:`langnav.tasks.kit.episode_results`: a column named like
         a summary metric has that metric as its mean). Every task's :meth:`evaluate` calls this;
         the last call per split wins. Bad results (duplicate ids, lengths that differ) are an error."""
-        results = EpisodeResults.of(ids, metrics, record=f"task {self.name}, split {split}")
+        results = EpisodeResults.of(ids, metrics, record=f"task {self.name}, split {split}", definition=self.split_definition(split))
         self._episodes()[split] = results
         return results
+
+    def split_definition(self, split: str) -> str | None:
+        """The digest of what defines the episodes of ``split`` (recorded beside their per-episode
+        results; :func:`~langnav.tasks.kit.episode_results.definition_digest` of ``self.splits[split]``),
+        or None where the ids alone define them (a task without ``splits``, or one that says so)."""
+        from langnav.tasks.kit.episode_results import definition_digest
+
+        data = getattr(self, "splits", {}).get(split) if isinstance(getattr(self, "splits", None), dict) else None
+        return None if data is None else definition_digest(data)
 
     def last_episodes(self, split: str) -> EpisodeResults | None:
         """The per-episode results the last evaluation of ``split`` kept (None: it kept none)."""

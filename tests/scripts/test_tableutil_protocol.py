@@ -180,3 +180,30 @@ def test_the_readme_headlines_rest_on_protocol_tables_or_say_they_do_not() -> No
         assert intervals, f"an unmarked headline without an interval: {b[:120]}"
         for iv in intervals:
             assert iv.replace(" %", "") in protocol_text, f"{iv!r} of the headline {b[:80]!r} is in no table written under the protocol"
+
+
+def test_runs_with_the_same_ids_but_other_episodes_are_never_paired() -> None:
+    """The per-episode results record what defines the episodes; the same ids over other episodes
+    (another generator, other settings) are refused, in a row and in a claim."""
+    rng = np.random.default_rng(4)
+    a = {s: EpisodeResults.of(IDS, {"SR": (rng.random(200) < 0.5).astype(float)}, definition="aaaa") for s in range(3)}
+    b = dict(a)
+    b[2] = EpisodeResults.of(IDS, {"SR": a[2].column("SR")}, definition="bbbb")
+    assert tableutil.interval(a, "SR").seeds == 3
+    with pytest.raises(SystemExit, match=r"same ids but other definitions \(0: aaaa, 1: aaaa, 2: bbbb\)"):
+        tableutil.interval(b, "SR")
+    c = {s: EpisodeResults.of(IDS, {"SR": a[s].column("SR")}, definition="cccc") for s in range(3)}
+    with pytest.raises(SystemExit, match="A > B: the runs' episodes have the same ids but other definitions"):
+        tableutil.claim("A > B", a, c, "SR", seed_direction="A > B")
+
+
+def test_a_tasks_split_definition_follows_its_episodes() -> None:
+    from langnav.tasks.kit.episode_results import definition_digest
+    from tests.helpers.tiny import objectnav_task
+
+    task = objectnav_task()
+    d = task.split_definition("test")
+    assert d == definition_digest(task.splits["test"]) and d != task.split_definition("val_unseen")
+    moved = list(task.splits["test"])
+    moved[0], moved[1] = moved[1], moved[0]
+    assert definition_digest(moved) != d

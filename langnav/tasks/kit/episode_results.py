@@ -18,7 +18,9 @@ file)::
                              "metrics": {"SR": [1.0, 0.0, ...], "SPL": [0.8, 0.0, ...], ...}}}}
 
 Per split, ``ids`` are distinct non-empty strings and every metric holds one number per id, in the
-order of ``ids``. **Columns and summaries**: a column named like a summary metric (``SR``,
+order of ``ids``; ``definition`` (optional) is the digest of what defines the episodes
+(:func:`definition_digest`: the same ids over other episodes — another generator, other settings —
+give another digest, and the reproduce scripts refuse to pair them). **Columns and summaries**: a column named like a summary metric (``SR``,
 ``SPL``, ``accuracy``, ...) is the per-episode value whose mean *is* that summary figure; a
 summary figure that is not a mean over episodes (corpus BLEU, a ratio of sums, a mean over a subset,
 a count) is not a column of that name: a task keeps instead what recomputes it (per route: the
@@ -53,6 +55,10 @@ VERSION = 1
 """The ``version`` this langnav writes and reads."""
 HEADER_KEYS = ("format", "version", "task", "splits")
 SPLIT_KEYS = ("ids", "metrics")
+OPTIONAL_SPLIT_KEYS = ("definition",)
+"""``definition``: the digest of what defines the split's episodes (:func:`definition_digest`), so
+that two runs whose episodes share ids but not their definition (built by other code or settings)
+are never paired."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,9 +68,11 @@ class EpisodeResults:
 
     ids: tuple[str, ...]
     metrics: Mapping[str, np.ndarray]
+    definition: str | None = None
+    """The digest of what defines the episodes (None: the ids alone define them)."""
 
     @classmethod
-    def of(cls, ids: Sequence[str], metrics: Mapping[str, ArrayLike], *, record: str = "") -> EpisodeResults:
+    def of(cls, ids: Sequence[str], metrics: Mapping[str, ArrayLike], *, record: str = "", definition: str | None = None) -> EpisodeResults:
         """Checked results: distinct non-empty string ids and one number per id in every metric;
         a fault is a :class:`DataError` naming ``record`` (e.g. the task and split), the metric and
         the index. Infinite values become NaN (they are written as null either way)."""
@@ -84,7 +92,9 @@ class EpisodeResults:
             col[~np.isfinite(col)] = np.nan
             col.setflags(write=False)
             columns[name] = col
-        return cls(ids, columns)
+        if definition is not None and (not isinstance(definition, str) or not definition):
+            raise DataError(f"'definition' must be a digest string, not {definition!r:.60}", record=record)
+        return cls(ids, columns, definition)
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -97,7 +107,8 @@ class EpisodeResults:
 
     def to_json(self) -> dict[str, Any]:
         """The split's record of the file format (non-finite values as None)."""
-        return {"ids": list(self.ids), "metrics": {k: [None if math.isnan(x) else x for x in v.tolist()] for k, v in self.metrics.items()}}
+        body = {"ids": list(self.ids), "metrics": {k: [None if math.isnan(x) else x for x in v.tolist()] for k, v in self.metrics.items()}}
+        return body if self.definition is None else {**body, "definition": self.definition}
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,7 +217,7 @@ def _read_split(body: Any, file: str, record: str) -> EpisodeResults:
     missing = [k for k in SPLIT_KEYS if k not in body]
     if missing:
         raise DataError(f"missing {missing[0]!r} (a split holds {', '.join(SPLIT_KEYS)})", file=file, record=record)
-    unknown = [k for k in body if k not in SPLIT_KEYS]
+    unknown = [k for k in body if k not in SPLIT_KEYS and k not in OPTIONAL_SPLIT_KEYS]
     if unknown:
         raise DataError(f"unknown key {unknown[0]!r} (a split holds {', '.join(SPLIT_KEYS)})", file=file, record=record)
     ids, metrics = body["ids"], body["metrics"]
@@ -225,7 +236,45 @@ def _read_split(body: Any, file: str, record: str) -> EpisodeResults:
         if len(values) != len(ids):
             raise DataError(f"{len(values)} values for {len(ids)} episode ids", file=file, record=where)
         columns[name] = [_number(v, file, f"{where}[{k}]") for k, v in enumerate(values)]
-    return EpisodeResults.of(ids, columns, record=record)
+    return EpisodeResults.of(ids, columns, record=record, definition=body.get("definition"))
+
+
+def definition_digest(split: Any) -> str:
+    """The SHA-256 (first 20 hex digits) of what defines a split's episodes, in their order: the
+    ``episodes`` of an episode set, else the split itself — dataclasses field by field, arrays by
+    dtype, shape and bytes, containers item by item, numbers and strings by value."""
+    import dataclasses
+    import hashlib
+
+    h = hashlib.sha256()
+
+    def feed(x: Any) -> None:
+        if dataclasses.is_dataclass(x) and not isinstance(x, type):
+            h.update(f"<{type(x).__name__}>".encode())
+            for f in dataclasses.fields(x):
+                h.update(f.name.encode())
+                feed(getattr(x, f.name))
+        elif isinstance(x, np.ndarray):
+            h.update(f"{x.dtype.str}{x.shape}".encode())
+            h.update(np.ascontiguousarray(x).tobytes() if x.dtype != object else repr(x.tolist()).encode())
+        elif isinstance(x, Mapping):
+            h.update(b"{")
+            for k in sorted(x, key=str):
+                h.update(str(k).encode())
+                feed(x[k])
+            h.update(b"}")
+        elif isinstance(x, (list, tuple)):
+            h.update(f"[{len(x)}".encode())
+            for v in x:
+                feed(v)
+        elif x is None or isinstance(x, (str, int, float, bool, np.generic)):
+            h.update(repr(x).encode())
+        else:
+            raise LangnavError(f"cannot digest a {type(x).__name__} of a split's definition")
+        h.update(b";")
+
+    feed(getattr(split, "episodes", split))
+    return h.hexdigest()[:20]
 
 
 def _number(value: Any, file: str, record: str) -> float:

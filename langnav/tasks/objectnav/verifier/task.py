@@ -145,6 +145,12 @@ class VerifierTask(Task[VerifierConfig]):
         """unseen (the unseen houses), evaluated once at the end with best.pt."""
         return ["unseen"]
 
+    def split_definition(self, split: str) -> str | None:
+        """None: an example's id (house, viewpoint, view, category, source, episode) defines it;
+        its arrays are its encoding, which the input conversion changes (rows of one seed share
+        examples, encoded differently, and pair by id)."""
+        return None
+
     # ----- model --------------------------------------------------------------------------------
     def build_model(self) -> nn.Module:
         """A fresh verifier of ``model.head``."""
