@@ -56,7 +56,9 @@ def test_a_changed_table_file_makes_the_check_fail_and_the_fill_fixes_it(tmp_pat
     root = _copy(tmp_path)
     page = root / "docs" / "results" / "roomnav.md"
     table = root / "docs" / "tables" / "roomnav_table1.md"
-    table.write_text(table.read_text().replace("| Baseline | 0 | 0.244", "| Baseline | 0 | 0.999"))
+    text = table.read_text()
+    row = next(x for x in text.splitlines() if x.startswith("| Baseline | 0 | "))
+    table.write_text(text.replace(row, "| Baseline | 0 | 0.999" + row[len("| Baseline | 0 | 0.xxx"):]))
     before = page.read_bytes()
 
     assert results_pages.main(["--check", "--root", str(root)]) == 1
