@@ -293,7 +293,32 @@ class Task(RunHooks, CommandHooks, ABC, Generic[ConfigT]):
         task.check_inputs(run.extra, str(checkpoint))  # before set-up reads them
         task.setup(None)
         task.check_checkpoint(run.extra, str(checkpoint))
+        task.warn_other_episodes(run.extra, str(checkpoint))
         return task, run.load_model(task.build_model())
+
+    def split_definitions(self) -> dict[str, str]:
+        """{split: :meth:`split_definition`} of the evaluation and report splits (those that have one)."""
+        out = {}
+        for split in dict.fromkeys([*self.eval_splits(), *self.report_splits()]):
+            digest = self.split_definition(split)
+            if digest is not None:
+                out[split] = digest
+        return out
+
+    def warn_other_episodes(self, extra: Mapping[str, Any], file: str) -> None:
+        """Warn (stderr) when set-up built other episodes for a split than the ones the checkpoint's
+        run was evaluated on (its ``split_definitions``: other code or settings): its recorded
+        metrics and today's evaluation are then not comparable episode by episode."""
+        import sys
+
+        recorded = extra.get("split_definitions") if isinstance(extra, Mapping) else None
+        if not isinstance(recorded, Mapping):
+            return
+        now = self.split_definitions()
+        differ = [s for s, d in recorded.items() if s in now and now[s] != d]
+        if differ:
+            print(f"langnav: warning: {file}: the episodes of {', '.join(differ)} differ from the ones its run was evaluated on (built by other code or settings); "
+                  "its recorded metrics and this evaluation are not comparable episode by episode", file=sys.stderr)
 
 
 def weighted_sum(terms: Mapping[str, torch.Tensor], weights: Mapping[str, float], *, task: str = "task") -> tuple[torch.Tensor, dict[str, float]]:

@@ -605,13 +605,20 @@ class Trainer:
                 "optim": self._cpu(optim.state_dict()),
                 "state": state.to_dict(),
                 "config": to_dict(self.task.config),
-                "extra": {**self.task.checkpoint_extra(), **self._input_extra()},
+                "extra": {**self.task.checkpoint_extra(), **self._input_extra(), **self._definitions()},
             },
         )
 
     def _cpu(self, state: dict[str, Any]) -> dict[str, Any]:
         """A state dict of tensors on the device as CPU tensors (checkpoints load anywhere)."""
         return state if self.device.type == "cpu" else move(state, torch.device("cpu"))
+
+    def _definitions(self) -> dict[str, Any]:
+        """``{"split_definitions": …}``: what defines each evaluated split's episodes (computed once;
+        :meth:`Task.split_definitions`), so a later evaluation can tell that it runs on other ones."""
+        if not hasattr(self, "_split_definitions"):
+            self._split_definitions = self.task.split_definitions()
+        return {"split_definitions": self._split_definitions} if self._split_definitions else {}
 
     def _check_selection(self) -> None:
         """Refuse a ``train.select_metric`` on a report split (:meth:`Task.report_splits`): the

@@ -37,3 +37,22 @@ def test_choosing_the_checkpoint_on_the_report_split_is_refused(tmp_path, capsys
     assert code != 0
     assert "train.select_metric 'test/accuracy' chooses the checkpoint on 'test', the split task 'prior' reports" in err
     assert "Traceback" not in err and not (run / "checkpoints" / "best.pt").exists()
+
+
+def test_a_checkpoint_evaluated_on_other_episodes_says_so(tmp_path, capsys, monkeypatch) -> None:
+    """The checkpoint records what defines each evaluated split's episodes; set up again by code that
+    builds other episodes, the evaluation warns that the two are not comparable."""
+    from langnav.checkpoints import read_checkpoint
+    from langnav.tasks.prior.task import PriorTask
+
+    run = tmp_path / "prior"
+    assert run_cli(["train", "prior", "--out", run, *sets(*PRIOR), *ITERATIONS], capsys)[0] == 0
+    ckpt = read_checkpoint(run / "checkpoints" / "best.pt")
+    recorded = ckpt["extra"]["split_definitions"]
+    assert set(recorded) == {"train", "val", "test"}
+    PriorTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    assert "differ from the ones its run was evaluated on" not in capsys.readouterr().err
+    monkeypatch.setattr(PriorTask, "split_definition", lambda self, split: "other" if split == "test" else recorded[split])
+    PriorTask.from_checkpoint(run / "checkpoints" / "best.pt")
+    err = capsys.readouterr().err
+    assert "the episodes of test differ from the ones its run was evaluated on (built by other code or settings)" in err
