@@ -207,3 +207,26 @@ def test_a_tasks_split_definition_follows_its_episodes() -> None:
     moved = list(task.splits["test"])
     moved[0], moved[1] = moved[1], moved[0]
     assert definition_digest(moved) != d
+
+
+SELECTION_EVIDENCE = {"roomnav_lambda_grid"}
+"""Tables that show a choice being made (the λ grid on val_unseen): they report the split they
+choose on by design, and no figure of them is a result."""
+
+
+def test_every_results_page_follows_the_protocol_or_says_it_does_not() -> None:
+    """A page of docs/results/ whose included tables are not all written under the protocol opens
+    with a banner that says so (*Measured before the experiment protocol* or *Stale*)."""
+    import re
+
+    loose = []
+    for page in sorted((REPO / "docs" / "results").glob("*.md")):
+        if page.name in NO_CHOICE:
+            continue
+        text = page.read_text()
+        tables = set(re.findall(r"<!-- table: docs/tables/([A-Za-z0-9_]+)\.md", text)) - SELECTION_EVIDENCE
+        old = [t for t in tables if "report" not in json.loads((REPO / "docs" / "tables" / f"{t}.json").read_text() if (REPO / "docs" / "tables" / f"{t}.json").is_file() else "{}")]
+        head = "\n".join(text.splitlines()[:8])
+        if (old or not tables) and not re.search(r"\*\*(Measured before the experiment protocol|Stale)", head):
+            loose.append(f"{page.name}: {', '.join(sorted(old)) or 'no generated table'}")
+    assert not loose, "pages with tables from before the protocol and no banner:\n" + "\n".join(loose)
