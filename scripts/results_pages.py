@@ -18,6 +18,15 @@ file of ``docs/tables/``; each marker stands alone on its line. The script write
 after the opening marker and before the closing one (so every renderer sees the table as its own
 block) and never touches the text outside the regions.
 
+**Numbers in the prose** come from the tables' JSON the same way, inline::
+
+    <!-- value: docs/tables/<name>.json "rows|Baseline|SR" i3 -->0.275 [0.223, 0.327]<!-- /value -->
+
+The quoted path walks the JSON (keys separated by ``|``); the format is ``i<d>`` (an interval
+record ``{mean, low, high}`` as ``mean [low, high]`` with d digits), ``m<d>`` (its mean, or a
+number), each optionally ``x100`` (in percent: ``i1x100``), or ``n`` (an integer with thousands
+separators). The README's headlines are filled too (values only).
+
 ``--check`` changes nothing: it exits 1, naming each stale page and region, when a page differs
 from what the files give (a table re-written without re-running this script, or a page's table
 edited by hand), and 0 otherwise (the test suite runs it). A region naming a missing file or a
@@ -46,6 +55,8 @@ MARKER = re.compile(r"<!--\s*/?\s*table\b")
 """Any line that looks like a marker; one that is not exactly OPEN or CLOSE is an error (a typo
 would otherwise leave a hand copy unchecked)."""
 DELIMITER = re.compile(r"^\|(\s*:?-+:?\s*\|)+\s*$")
+VALUE = re.compile(r'<!-- value: (?P<file>\S+) "(?P<path>[^"]+)" (?P<fmt>\S+) -->(?P<text>.*?)<!-- /value -->')
+VALUE_FORMAT = re.compile(r"(?P<kind>[im])(?P<digits>\d)(?P<pct>x100)?|n")
 
 
 class PageError(Exception):
@@ -69,9 +80,56 @@ class Region(NamedTuple):
 
 
 def pages(root: Path = ROOT) -> list[Path]:
-    """The results pages: the index, then every page of docs/results/."""
+    """The results pages: the index, then every page of docs/results/ (and the README, whose
+    headlines hold values)."""
     found = [root / "docs" / "results.md"] if (root / "docs" / "results.md").is_file() else []
-    return found + sorted((root / "docs" / "results").glob("*.md"))
+    readme = [root / "README.md"] if (root / "README.md").is_file() else []
+    return found + sorted((root / "docs" / "results").glob("*.md")) + readme
+
+
+def value_text(match: re.Match[str], page: str, line: int, root: Path = ROOT) -> str:
+    """The text a value region shows: the formatted number at its JSON path."""
+    import json
+
+    path = root / match["file"]
+    where = f"{page}:{line}: {match['file']} \"{match['path']}\""
+    if not path.resolve().is_relative_to((root / "docs" / "tables").resolve()) or path.suffix != ".json":
+        raise PageError(f"{where}: a value comes from a JSON file of docs/tables/")
+    if not path.is_file():
+        raise PageError(f"{where}: the file does not exist")
+    node = json.loads(path.read_text())
+    for key in match["path"].split("|"):
+        if isinstance(node, dict) and key in node:
+            node = node[key]
+        elif isinstance(node, list) and key.isdigit() and int(key) < len(node):
+            node = node[int(key)]
+        else:
+            raise PageError(f"{where}: no key {key!r} there")
+    fmt = VALUE_FORMAT.fullmatch(match["fmt"])
+    if fmt is None:
+        raise PageError(f"{where}: format {match['fmt']!r} is not i<d>, m<d> (optionally x100) or n")
+    if match["fmt"] == "n":
+        return f"{int(node):,}"
+    scale, d = (100.0 if fmt["pct"] else 1.0), int(fmt["digits"])
+    if fmt["kind"] == "i":
+        if not (isinstance(node, dict) and {"mean", "low", "high"} <= set(node)):
+            raise PageError(f"{where}: format {match['fmt']} needs an interval record (mean, low, high)")
+        return f"{scale * node['mean']:.{d}f} [{scale * node['low']:.{d}f}, {scale * node['high']:.{d}f}]"
+    mean = node["mean"] if isinstance(node, dict) and "mean" in node else node
+    return f"{scale * float(mean):.{d}f}"
+
+
+def fill_values(text: str, page: str, root: Path = ROOT) -> tuple[str, list[int]]:
+    """The text with every value region filled, and the lines of those that were stale."""
+    out, stale = [], []
+    for i, line in enumerate(_lines(text)):
+        def repl(m: re.Match[str]) -> str:
+            new = value_text(m, page, i + 1, root)
+            if new != m["text"]:
+                stale.append(i + 1)
+            return m.group(0).replace(f"-->{m['text']}<!-- /value -->", f"-->{new}<!-- /value -->")
+        out.append(VALUE.sub(repl, line))
+    return "".join(out), stale
 
 
 def markdown_tables(text: str) -> list[str]:
@@ -145,7 +203,10 @@ def content(region: Region, root: Path = ROOT) -> str:
 
 
 def fill(text: str, page: str, root: Path = ROOT) -> tuple[str, list[Region]]:
-    """The page's text with every region filled from its file, and the regions that were stale."""
+    """The page's text with every region filled from its file, and the regions that were stale
+    (the README: its values only)."""
+    if page == "README.md":
+        return text, []
     lines = _lines(text)
     newline = "\r\n" if lines and lines[0].endswith("\r\n") else "\n"
     out, stale, done = [], [], 0
@@ -186,23 +247,24 @@ def main(argv: list[str] | None = None) -> int:
         old = path.read_bytes().decode("utf-8")
         try:
             new, stale = fill(old, name, root)
+            new, stale_values = fill_values(new, name, root)
         except PageError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        count += len(regions(old, name))
+        count += len(regions(old, name)) if name != "README.md" else 0
         if new != old:
-            changed.append((path, name, new, stale))
+            changed.append((path, name, new, stale + [f"value at line {n}" for n in stale_values]))
     if args.check:
         for _, name, _, stale in changed:
             for r in stale:
-                print(f"{name}:{r.line}: the table of {r.source} differs from the file", file=sys.stderr)
+                print(f"{name}:{r.line}: the table of {r.source} differs from the file" if isinstance(r, Region) else f"{name}: the {r} differs from its file", file=sys.stderr)
         if changed:
             print(f"{len(changed)} page(s) stale: run python scripts/results_pages.py", file=sys.stderr)
             return 1
         return 0
     for path, name, new, stale in changed:
         _write(path, new)
-        print(f"{name}: filled {', '.join(r.source for r in stale)}")
+        print(f"{name}: filled {', '.join(r.source if isinstance(r, Region) else r for r in stale)}")
     print(f"{len(pages(root))} pages, {count} table regions, {len(changed)} page(s) rewritten")
     return 0
 

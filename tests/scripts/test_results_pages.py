@@ -132,3 +132,21 @@ def test_a_bad_region_is_an_error_naming_the_page_the_line_and_the_file(tmp_path
         assert "docs/results/prior.md:3: " in err or "docs/results/prior.md:4: " in err, err
         assert message in err, err
     assert {p: p.read_bytes() for p in (root / "docs").rglob("*.md")} == before  # nothing was written
+
+
+def test_a_value_in_the_prose_follows_its_json(tmp_path: Path, capsys) -> None:
+    """Inline value regions (the index's and the README's headline figures) are filled from the
+    tables' JSON: a changed JSON makes --check fail, the fill fixes it, and a bad path is an error
+    naming the page, the line and the key."""
+    import json
+
+    root = _copy(tmp_path)
+    (root / "README.md").write_text('x <!-- value: docs/tables/listener.json "rows|ce|accuracy" i1x100 -->old<!-- /value --> y\n')
+    assert results_pages.main(["--check", "--root", str(root)]) == 1
+    assert "README.md: the value at line 1 differs" in capsys.readouterr().err
+    assert results_pages.main(["--root", str(root)]) == 0
+    ce = json.loads((root / "docs" / "tables" / "listener.json").read_text())["rows"]["ce"]["accuracy"]
+    assert (root / "README.md").read_text() == f'x <!-- value: docs/tables/listener.json "rows|ce|accuracy" i1x100 -->{100 * ce["mean"]:.1f} [{100 * ce["low"]:.1f}, {100 * ce["high"]:.1f}]<!-- /value --> y\n'
+    (root / "README.md").write_text('<!-- value: docs/tables/listener.json "rows|nope|accuracy" i3 -->x<!-- /value -->\n')
+    assert results_pages.main(["--check", "--root", str(root)]) == 2
+    assert "README.md:1: docs/tables/listener.json \"rows|nope|accuracy\": no key 'nope' there" in capsys.readouterr().err
