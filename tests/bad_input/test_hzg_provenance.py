@@ -153,3 +153,19 @@ def test_cli_twice_once_shuffled_writes_identical_files_and_reuse_keeps_only_a_m
 def test_cli_reuse_with_an_agent_is_refused(tmp_path, capsys):
     code, _, err = run_cli(["data", "hzg", "--out", tmp_path / "h.json", "--reuse", "--agent", tmp_path / "best.pt"], capsys)
     assert_clear_error(code, err, "--reuse", "--agent")
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_relation_transfer_measures_whether_training_relations_hold_in_unseen_houses(task):
+    """RTNet's precondition: per frequent ordered pair, does the dominant left / right (above /
+    below) relation of the training houses hold in the unseen ones; seeded, so the same twice."""
+    from langnav.tasks.objectnav.scene_graph.hzg import relation_transfer
+
+    a = relation_transfer(task, TINY, split="test", min_count=2)
+    assert a == relation_transfer(task, TINY, split="test", min_count=2)
+    for axis in ("left_right", "above_below"):
+        assert a[f"{axis}_pairs"] > 0 and 0.0 <= a[f"{axis}_agreement"] <= 1.0
+    # heights are fixed per category, so above / below transfers at least as well as left / right
+    assert a["above_below_agreement"] >= a["left_right_agreement"] - 0.05
+    none = relation_transfer(task, TINY, split="test", min_count=10**6)
+    assert none["left_right_pairs"] == 0 and np.isnan(none["left_right_agreement"])
