@@ -9,6 +9,8 @@
 :mod:`.route_data`       their world, features, vocabulary and episode splits (procedural or real)
 :mod:`.model_inputs`     a navigator's inputs from a batched env observation
 :mod:`.world_flags`      ``--connectivity``, ``--r2r-dir``, ``--features`` of ``langnav train``
+:mod:`.config_shape`     the ``world:`` / ``text:`` rules every task's config shares, and old keys' moves
+:mod:`.episode_results`  per-episode results of every evaluation: the file format, pairing by id
 =======================  =========================================================================
 
 A task that needs another task's run (the speaker's round trip needs a follower, pragmatic
