@@ -22,13 +22,15 @@ Rows, each one switch on top of the ``fast`` recipe, then all of them (the ``v2`
 The back-translation rows first train a geometry-only speaker and write its augmented routes
 (``langnav train speaker``, ``langnav data augment --env-dropout``), once. Every run is one
 ``langnav train r2r`` on one torch thread (``--jobs`` at a time); its wall time and peak resident
-memory (``os.wait4``) are recorded in the run folder. Model selection uses the package's held-out
-buildings (val_unseen) only. The final recipe of each setting (``v2``, a single run that knows
-what it has seen; ``v2_known_graph``, pre-explored) runs over ``--seeds``, is re-ranked
-pragmatically (K routes, the speaker, λ) and is checked against the issue's targets. Writes
-``NAME.md`` / ``.json`` (``--name``, default ``r2r_v2_table``): SR, SPL, nDTW and TL on both
-splits, mean ± std over the seeds each row has, and for each final recipe the 95 % bootstrap CI
-of its held-out SR and SPL.
+memory (``os.wait4``) are recorded in the run folder. Model selection uses the selection part of the
+package's held-out buildings (val_unseen) only; the figures are those of the report part
+(``test``, evaluated once at the end) and of val_seen, and a run that chose on ``test`` is refused.
+The final recipe of each setting (``v2``, a single run that knows what it has seen;
+``v2_known_graph``, pre-explored) runs over ``--seeds``, is re-ranked pragmatically on ``test`` (K
+routes, the speaker, λ) and is checked against the issue's targets. Writes ``NAME.md`` / ``.json``
+(``--name``, default ``r2r_v2_table``): SR, SPL, nDTW and TL on both splits, each the mean [95 %
+interval over the seeds each row has and the episodes] (:func:`langnav.stats.row_interval`; one
+seed: over the episodes only).
 
     python scripts/reproduce_r2r_v2.py --connectivity ../shared/data/connectivity --r2r-dir ../shared/data/r2r \\
         --seeds 0,1,2 --row-seeds 0 --jobs 2 --out-dir docs/tables
@@ -49,9 +51,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, cell  # noqa: E402
+from tableutil import bin_path, check_selection, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
-SPLITS = ("val_unseen", "val_seen")
+SPLITS = ("test", "val_seen")
+REPORT = "test"
 KEYS = ("SR", "SPL", "nDTW", "TL")
 IL_RL_STAGES = "[{name: teacher, iterations: 2000, feedback: teacher}, {name: il_rl, iterations: 4500, feedback: il_rl, loss_weights: {imitation: 0.2}, ppo: {gamma: 0.9, entropy_coef: 0.01}}]"
 ROWS = {
@@ -136,23 +139,23 @@ def train(key: str, seed: int, args, world: list[str], aug: Path | None) -> Path
     out = args.runs / f"{key}_s{seed}"
     flags = bt_flags(aug, ROWS[key][1]) if aug else ROWS[key][1]
     run([bin_path("langnav"), "train", "r2r", *flags, *world, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"],
-        out / "metrics" / "val_unseen.json", args.runs / f"{key}_s{seed}.log")
+        out / "metrics" / f"{REPORT}.episodes.json", args.runs / f"{key}_s{seed}.log")
     return out
 
 
 def pragmatic(run_dir: Path, split: str, args) -> Path:
     """The final recipe's pragmatic re-ranking on one split."""
     out = run_dir / "pragmatic" / f"{split}.json"
+    episodes = out.with_suffix(".episodes.json")
     run([bin_path("langnav"), "eval", "r2r", "--checkpoint", str(run_dir / "checkpoints" / "best.pt"), "--split", split,
          "--pragmatic", str(args.pragmatic), "--speaker", str(args.runs / "speaker" / "checkpoints" / "best.pt"),
-         "--lambda", str(args.lam), "--metrics", str(out)], out, out.with_suffix(".log"))
+         "--lambda", str(args.lam), "--metrics", str(out), "--episodes", str(episodes)], episodes, out.with_suffix(".log"))
     return out
 
 
-def stat(values: list[float], scale: float = 100.0, digits: int = 1) -> str:
-    """mean ± std (sample std over seeds; the mean alone for one seed)."""
-    v = np.asarray(values, dtype=float) * scale
-    return f"{v.mean():.{digits}f}" + (f" ± {v.std(ddof=1):.{digits}f}" if len(v) > 1 else "")
+def cell_of(rows: dict, key: str) -> str:
+    """One cell: mean [95 % interval over seeds and episodes], SR / SPL / nDTW in %, TL in m."""
+    return icell(rows, key, 2) if key == "TL" else icell(rows, key, 1, 100.0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -189,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.pragmatic:
                 todo = [(k, s, sp) for k in rows if k in FINALS for s in seeds_of[k] for sp in SPLITS]
                 list(pool.map(lambda j: pragmatic(args.runs / f"{j[0]}_s{j[1]}", j[2], args), todo))
-    done = {(k, s) for k, s in jobs if (args.runs / f"{k}_s{s}" / "metrics" / "val_unseen.json").exists()}
+    done = {(k, s) for k, s in jobs if (args.runs / f"{k}_s{s}" / "metrics" / f"{REPORT}.episodes.json").exists()}
     header = "| row | seeds | " + " | ".join(f"{sp} {k}" for sp in SPLITS for k in KEYS) + " | min/run | peak MB |"
     lines = [header, "|" + "---|" * (4 + len(SPLITS) * len(KEYS))]
     table: dict[str, dict] = {}
@@ -197,20 +200,23 @@ def main(argv: list[str] | None = None) -> int:
         seeds = [s for s in seeds_of[key] if (key, s) in done]
         if not seeds:
             continue
-        folders = [args.runs / f"{key}_s{s}" for s in seeds]
-        m = {sp: [json.loads((f / "metrics" / f"{sp}.json").read_text()) for f in folders] for sp in SPLITS}
+        folders = {s: args.runs / f"{key}_s{s}" for s in seeds}
+        for s, f in folders.items():
+            check_selection(f"{key} seed {s} ({f})", selection_of(f), REPORT)
+        by = {sp: {s: run_episodes(f, sp) for s, f in folders.items()} for sp in SPLITS}
         usage = [json.loads(u.read_text()) for u in (args.runs / f"{key}_s{s}.usage.json" for s in seeds) if u.exists()]
-        cells = [stat([x[k] for x in m[sp]], 1.0 if k == "TL" else 100.0, 2 if k == "TL" else 1) for sp in SPLITS for k in KEYS]
+        cells = [cell_of(by[sp], k) for sp in SPLITS for k in KEYS]
         minutes = f"{np.mean([u['minutes'] for u in usage]):.0f}" if usage else "–"
         peak = f"{max(u['peak_rss_mb'] for u in usage):.0f}" if usage else "–"
         lines.append(f"| {ROWS[key][0]} | {','.join(map(str, seeds))} | " + " | ".join(cells) + f" | {minutes} | {peak} |")
-        table[key] = {"seeds": seeds, "metrics": m, "usage": usage}
-        prag = [f / "pragmatic" / "val_unseen.json" for f in folders]
-        if key in FINALS and all(x.exists() for x in prag):
-            pm = [json.loads(x.read_text()) for x in prag]
-            lines.append(f"| {ROWS[key][0]}, pragmatic K={args.pragmatic} λ={args.lam} (val_unseen, honest TL) | {','.join(map(str, seeds))} | "
-                         + " | ".join(stat([x[k] for x in pm], 1.0 if k == "TL" else 100.0, 2 if k == "TL" else 1) for k in KEYS) + " | " + " | ".join("" for _ in KEYS) + " | | |")
-            table[key]["pragmatic_val_unseen"] = pm
+        table[key] = {"seeds": seeds, **{f"{sp}/{k}": interval_json(by[sp], k) for sp in SPLITS for k in KEYS}, "usage": usage}
+        prag = {s: f / "pragmatic" / f"{REPORT}.episodes.json" for s, f in folders.items()}
+        if key in FINALS and all(x.exists() for x in prag.values()):
+            pm = {s: run_episodes(folders[s] / "pragmatic", REPORT, x) for s, x in prag.items()}
+            lines.append(f"| {ROWS[key][0]}, pragmatic K={args.pragmatic} λ={args.lam} ({REPORT}, honest TL) | {','.join(map(str, seeds))} | "
+                         + " | ".join(cell_of(pm, k) for k in KEYS) + " | " + " | ".join("" for _ in KEYS) + " | | |")
+            table[key]["pragmatic"] = {f"{REPORT}/{k}": interval_json(pm, k) for k in KEYS}
+        table[key]["_rows"] = by[REPORT], (pm if key in FINALS and all(x.exists() for x in prag.values()) else None)
     print("\n".join(lines))
     for key, setting in FINALS.items():
         final = table.get(key)
@@ -219,31 +225,36 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n{ROWS[key][0]} ({setting}), seeds {seeds}:", *intervals, sep="\n")
             check_targets(final)
             lines += ["", f"{ROWS[key][0]}, seeds {seeds}:", *(f"- {x}" for x in intervals)]
+    for final in table.values():
+        final.pop("_rows")
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    foot = f"\nReal R2R, geometry only; val_unseen = the package's held-out training buildings; SR / SPL / nDTW in %, TL in m; mean ± std over seeds.\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n"
+    foot = (f"\nReal R2R, geometry only; `{REPORT}` = the report part of the package's held-out buildings (val_unseen, the other part, chooses each checkpoint); "
+            f"SR / SPL / nDTW in %, TL in m; mean [95 % interval over seeds and episodes].\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n")
     (args.out_dir / f"{args.name}.md").write_text("\n".join(lines) + "\n" + foot)
-    (args.out_dir / f"{args.name}.json").write_text(json.dumps(table, indent=1) + "\n")
+    body = {"selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "rows": table}
+    (args.out_dir / f"{args.name}.json").write_text(json.dumps(body, indent=1) + "\n")
     return 0
 
 
 def interval_lines(final: dict) -> list[str]:
-    """Mean and 95 % bootstrap CI over the seeds of one final recipe's held-out SR and SPL
+    """Mean and 95 % interval over the seeds and episodes of one final recipe's test SR and SPL
     (greedy, and re-ranked where measured)."""
     out = []
-    for name, metrics in (("greedy", final["metrics"]["val_unseen"]), ("pragmatic", final.get("pragmatic_val_unseen"))):
-        if metrics:
-            out.append(f"held-out {name}: SR {cell([x['SR'] for x in metrics], 1, 100.0)}, SPL {cell([x['SPL'] for x in metrics], 1, 100.0)} (mean [95 % bootstrap CI] over seeds)")
+    greedy, prag = final["_rows"]
+    for name, rows in (("greedy", greedy), ("pragmatic", prag)):
+        if rows:
+            out.append(f"{REPORT} {name}: SR {icell(rows, 'SR', 1, 100.0)}, SPL {icell(rows, 'SPL', 1, 100.0)} (mean [95 % interval over seeds and episodes])")
     return out
 
 
 def check_targets(final: dict) -> None:
     """Print the issue's targets for one final recipe's runs."""
-    sr = np.mean([x["SR"] for x in final["metrics"]["val_unseen"]])
-    spl = np.mean([x["SPL"] for x in final["metrics"]["val_unseen"]])
-    print(f"target SR >= 0.55 on the held-out buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
+    greedy, prag = final["_rows"]
+    sr, spl = interval(greedy, "SR").mean, interval(greedy, "SPL").mean
+    print(f"target SR >= 0.55 on the held-out test buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
     print(f"target SPL >= 0.48: {spl:.3f} -> {'holds' if spl >= 0.48 else 'fails'}")
-    if "pragmatic_val_unseen" in final:
-        psr = np.mean([x["SR"] for x in final["pragmatic_val_unseen"]])
+    if prag:
+        psr = interval(prag, "SR").mean
         print(f"target pragmatic SR >= 0.60: {psr:.3f} -> {'holds' if psr >= 0.60 else 'fails'}")
     if final["usage"]:
         mins = max(u["minutes"] for u in final["usage"])
