@@ -22,13 +22,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_out, check_selection, icell, interval_json, run_episodes, selection_of  # noqa: E402
-
-from langnav.tasks.kit.episode_results import EpisodeResults  # noqa: E402
+from tableutil import check_out, check_selection, icell, interval_json, run_episodes, selection_of, with_balanced  # noqa: E402
 
 THESIS = {"train": 0.737, "val": 0.707, "test": 0.717}
 
@@ -41,15 +37,6 @@ def train(seed: int, runs: Path) -> Path:
         if proc.returncode != 0:
             raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
     return out
-
-
-def balanced(results: EpisodeResults) -> EpisodeResults:
-    """The per-view results with ``balanced``: accuracy × N / (K × the views of its room), K the
-    rooms present, whose mean over the split is its balanced accuracy (the mean per-room accuracy)."""
-    room, acc = results.column("room"), results.column("accuracy")
-    rooms, counts = np.unique(room, return_counts=True)
-    share = dict(zip(rooms.tolist(), (counts / len(room)).tolist()))
-    return EpisodeResults.of(results.ids, {**results.metrics, "balanced": acc / (len(rooms) * np.array([share[r] for r in room.tolist()]))})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     table = {}
     for split in ("train", "val", "test"):
-        rows = {s: balanced(run_episodes(r, split)) for s, r in zip(seeds, runs)}
+        rows = {s: with_balanced(run_episodes(r, split), "room") for s, r in zip(seeds, runs)}
         n = len(rows[seeds[0]])
         table[split] = {"n": n, "accuracy": interval_json(rows, "accuracy"), "balanced_accuracy": interval_json(rows, "balanced")}
         lines.append(f"| {split} | {n} | {icell(rows, 'accuracy', 1, 100.0)} | {icell(rows, 'balanced', 1, 100.0)} | {100 * THESIS[split]:.1f} |")

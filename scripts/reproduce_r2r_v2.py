@@ -196,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     header = "| row | seeds | " + " | ".join(f"{sp} {k}" for sp in SPLITS for k in KEYS) + " | min/run | peak MB |"
     lines = [header, "|" + "---|" * (4 + len(SPLITS) * len(KEYS))]
     table: dict[str, dict] = {}
+    finals: dict[str, tuple[dict, dict | None]] = {}  # key -> (test episodes, pragmatic test episodes) of a final recipe
     for key in rows:
         seeds = [s for s in seeds_of[key] if (key, s) in done]
         if not seeds:
@@ -211,22 +212,22 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {ROWS[key][0]} | {','.join(map(str, seeds))} | " + " | ".join(cells) + f" | {minutes} | {peak} |")
         table[key] = {"seeds": seeds, **{f"{sp}/{k}": interval_json(by[sp], k) for sp in SPLITS for k in KEYS}, "usage": usage}
         prag = {s: f / "pragmatic" / f"{REPORT}.episodes.json" for s, f in folders.items()}
+        pm = None
         if key in FINALS and all(x.exists() for x in prag.values()):
             pm = {s: run_episodes(folders[s] / "pragmatic", REPORT, x) for s, x in prag.items()}
             lines.append(f"| {ROWS[key][0]}, pragmatic K={args.pragmatic} λ={args.lam} ({REPORT}, honest TL) | {','.join(map(str, seeds))} | "
                          + " | ".join(cell_of(pm, k) for k in KEYS) + " | " + " | ".join("" for _ in KEYS) + " | | |")
             table[key]["pragmatic"] = {f"{REPORT}/{k}": interval_json(pm, k) for k in KEYS}
-        table[key]["_rows"] = by[REPORT], (pm if key in FINALS and all(x.exists() for x in prag.values()) else None)
+        if key in FINALS:
+            finals[key] = (by[REPORT], pm)
     print("\n".join(lines))
     for key, setting in FINALS.items():
         final = table.get(key)
         if final:
-            seeds, intervals = ",".join(map(str, final["seeds"])), interval_lines(final)
+            seeds, intervals = ",".join(map(str, final["seeds"])), interval_lines(*finals[key])
             print(f"\n{ROWS[key][0]} ({setting}), seeds {seeds}:", *intervals, sep="\n")
-            check_targets(final)
+            check_targets(*finals[key], final["usage"])
             lines += ["", f"{ROWS[key][0]}, seeds {seeds}:", *(f"- {x}" for x in intervals)]
-    for final in table.values():
-        final.pop("_rows")
     args.out_dir.mkdir(parents=True, exist_ok=True)
     foot = (f"\nReal R2R, geometry only; `{REPORT}` = the report part of the package's held-out buildings (val_unseen, the other part, chooses each checkpoint); "
             f"SR / SPL / nDTW in %, TL in m; mean [95 % interval over seeds and episodes].\nCommand: `python {' '.join(sys.argv)}`; runs in `{args.runs}`.\n")
@@ -236,28 +237,26 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def interval_lines(final: dict) -> list[str]:
+def interval_lines(greedy: dict, prag: dict | None) -> list[str]:
     """Mean and 95 % interval over the seeds and episodes of one final recipe's test SR and SPL
     (greedy, and re-ranked where measured)."""
     out = []
-    greedy, prag = final["_rows"]
     for name, rows in (("greedy", greedy), ("pragmatic", prag)):
         if rows:
             out.append(f"{REPORT} {name}: SR {icell(rows, 'SR', 1, 100.0)}, SPL {icell(rows, 'SPL', 1, 100.0)} (mean [95 % interval over seeds and episodes])")
     return out
 
 
-def check_targets(final: dict) -> None:
+def check_targets(greedy: dict, prag: dict | None, usage: list[dict]) -> None:
     """Print the issue's targets for one final recipe's runs."""
-    greedy, prag = final["_rows"]
     sr, spl = interval(greedy, "SR").mean, interval(greedy, "SPL").mean
     print(f"target SR >= 0.55 on the held-out test buildings: {sr:.3f} -> {'holds' if sr >= 0.55 else 'fails'}")
     print(f"target SPL >= 0.48: {spl:.3f} -> {'holds' if spl >= 0.48 else 'fails'}")
     if prag:
         psr = interval(prag, "SR").mean
         print(f"target pragmatic SR >= 0.60: {psr:.3f} -> {'holds' if psr >= 0.60 else 'fails'}")
-    if final["usage"]:
-        mins = max(u["minutes"] for u in final["usage"])
+    if usage:
+        mins = max(u["minutes"] for u in usage)
         print(f"target training <= 60 min: longest run {mins:.1f} min -> {'holds' if mins <= 60 else 'fails'}")
 
 

@@ -38,13 +38,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-
-import numpy as np
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, claim, claim_line, interval_json, run_episodes, seed_cell, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, interval_json, run_episodes, seed_cell, selection_of, with_balanced  # noqa: E402
 
 from langnav.tasks.kit.episode_results import EpisodeResults  # noqa: E402
 
@@ -101,16 +99,8 @@ def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_ru
               "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
     check_selection(str(out), selection_of(out), "unseen")
     read = lambda name: json.loads((out / name).read_text())  # noqa: E731
-    episodes = {split: balanced(run_episodes(out, split)) for split in ("val_seen", "unseen")}
+    episodes = {split: with_balanced(run_episodes(out, split), "label") for split in ("val_seen", "unseen")}
     return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "episodes": episodes, "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
-
-
-def balanced(results: EpisodeResults) -> EpisodeResults:
-    """The per-example results with ``balanced``: accuracy × N / (2 × the examples of its class), whose
-    mean over the split is its balanced accuracy (the mean of the positive and the negative accuracy)."""
-    label, acc = results.column("label"), results.column("accuracy")
-    share = np.where(label == 1, (label == 1).mean(), (label != 1).mean())
-    return EpisodeResults.of(results.ids, {**results.metrics, "balanced": acc / (2 * share)})
 
 
 def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Path, runs: Path) -> dict:
@@ -234,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         summary += "; " + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items())
         action, patience, threshold = next(v for v in GATE_VARIANTS if f"{v[0]}_p{v[1]}_t{v[2]:g}" == chosen)
         gated = {s: gates[(s, action, patience, threshold)]["episodes"]["test"] for s in seeds}
-        ungated = {s: EpisodeResults.of(r.ids, {"SR": r.column("SR_without_gate")}) for s, r in gated.items()}
+        ungated = {s: EpisodeResults.of(r.ids, {"SR": r.column("SR_without_gate")}, definition=r.definition) for s, r in gated.items()}
         c = claim(f"Verifier: gated STOP ({chosen}, chosen on val_seen) > ungated (test SR of the noisy agent)", gated, ungated, "SR", seed_direction="A > B", reference="the gate raises SR")
         claims.append(c)
         lines.append(f"- {claim_line(c)}")

@@ -259,3 +259,15 @@ def seed_cell(values, digits: int = 3, scale: float = 1.0) -> str:
 
     v = np.asarray(values, dtype=np.float64)
     return row_interval(v[:, None], what="seed values").format(digits, scale)
+
+
+def with_balanced(results, label: str):
+    """``results`` with a ``balanced`` column: accuracy × N / (K × the episodes of its class, the
+    ``label`` column), K the classes present, so that its mean over the split is the balanced
+    accuracy (the mean of the per-class accuracies)."""
+    from langnav.tasks.kit.episode_results import EpisodeResults
+
+    y, acc = results.column(label), results.column("accuracy")
+    classes, inverse, counts = np.unique(y, return_inverse=True, return_counts=True)
+    share = (counts / len(y))[inverse]
+    return EpisodeResults.of(results.ids, {**results.metrics, "balanced": acc / (len(classes) * share)}, definition=results.definition)

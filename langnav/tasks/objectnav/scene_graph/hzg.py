@@ -475,8 +475,8 @@ def stale(graph: dict[str, Any], config: Any) -> str | None:
     """Why an HZG was not built for ``config`` by today's code (None: it was)."""
     if graph.get("version", 1) < 2 or "built_for" not in graph or "code" not in graph:
         return "it is an HZG of format version 1, whose zones depended on the order of the exploration log and which does not record what built it"
-    ours = built_for(config)
-    differ = [f"{key}: {_flat(graph['built_for']).get(key)!r} there, {value!r} here" for key, value in _flat(ours).items() if _flat(graph["built_for"]).get(key) != value]
+    theirs = _flat(graph["built_for"])
+    differ = [f"{key}: {theirs.get(key)!r} there, {value!r} here" for key, value in _flat(built_for(config)).items() if theirs.get(key) != value]
     if differ:
         return f"it was built for other settings ({'; '.join(differ[:4])}{' …' if len(differ) > 4 else ''})"
     code = code_digest(*HZG_CODE)
