@@ -3,7 +3,8 @@
 A follower's first move is where most of its failures start (``scripts/r2r_failure_points.py``).
 This script asks how far the first hop can be guessed *without the instruction*, from what
 different agents know of the building: for every distinct path of an R2R file (by default the
-package's held-out buildings of ``R2R_train.json``, the val_unseen split) it picks the start's
+package's 11 held-out buildings of ``R2R_train.json``, val_unseen and test together: nothing is
+trained or chosen here, so the report buildings may be read) it picks the start's
 neighbour with the largest score and counts how often that is the reference's first hop (ties
 share the credit, as a random tie-break would on average). Scores:
 

@@ -22,7 +22,7 @@ def add_eval_options(p: argparse.ArgumentParser) -> None:
         "and on one human instruction per route."
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="speaker checkpoint (RUN/checkpoints/best.pt)")
-    p.add_argument("--split", action="append", help="splits (default val_seen and val_unseen)")
+    p.add_argument("--split", action="append", help="splits (default val_seen, val_unseen and test, as langnav eval of every task)")
     from langnav.tasks.speaker.augment import MAX_BEAM
 
     p.add_argument("--beam", type=flag_type(Annotated[int, Range(ge=0, le=MAX_BEAM)]), default=0, help=f"beam search with this width (at most {MAX_BEAM}) instead of greedy decoding (0)")
@@ -46,7 +46,7 @@ def run_eval(args: argparse.Namespace) -> int:
         if path:
             check_writable(path)  # before the speaker runs, not after
     check_distinct({"--checkpoint": args.checkpoint, "--follower": args.follower}, {"--metrics": args.metrics, "--results": args.results})
-    splits = args.split or ["val_seen", "val_unseen"]
+    splits = args.split or ["val_seen", "val_unseen", "test"]  # the eval splits and the report split
     task, model = load_speaker_task(args.checkpoint, splits)
     task.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor a file the speaker run reads
     if args.grounding is not None and model.landmark_head is None:

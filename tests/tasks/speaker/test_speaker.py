@@ -358,6 +358,15 @@ def test_eval_speaker_cli_reports_bleu_landmarks_and_round_trip(speaker_run, fol
     assert "round trip SR" in out.stdout
 
 
+def test_eval_speaker_cli_defaults_to_the_eval_and_report_splits(speaker_run, tmp_path):
+    run, _ = speaker_run
+    metrics = tmp_path / "m.json"
+    cmd = [sys.executable, "-m", "langnav.cli.main", "eval", "speaker", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--metrics", str(metrics)]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert set(json.loads(metrics.read_text())) >= {"val_seen", "val_unseen", "test"}
+
+
 def test_eval_r2r_pragmatic_cli_loads_a_speaker_with_a_landmark_head(speaker_run, follower_run, tmp_path):
     run, _ = speaker_run
     metrics = tmp_path / "p.json"
