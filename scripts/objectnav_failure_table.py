@@ -63,6 +63,11 @@ def seed_interval(values: list[float]) -> tuple[float, float, float]:
     return iv.mean, iv.low, iv.high
 
 
+def record(iv: tuple[float, float, float]) -> dict[str, float]:
+    """An interval record of the tables' JSON (``mean``, ``low``, ``high``)."""
+    return dict(zip(("mean", "low", "high"), iv))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", default="0,1,2,3,4")
@@ -101,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         out["agents"][label] = {
             "run": key,
             "seeds": {str(s): {"SR": r["SR"], "failures": r["failures"], "modes": r["modes"]} for s, r in per_seed.items()},
-            "pooled": {"SR": list(sr), "modes": {m: list(v) for m, v in pooled.items()}, "largest": largest},
+            "pooled": {"SR": record(sr), "modes": {m: record(v) for m, v in pooled.items()}, "largest": largest},
             "largest_per_seed": {str(s): max(MODES, key=lambda m: per_seed[s]["modes"][m]["share"] or 0.0) for s in seeds},
         }
     text = "\n".join(lines + pooled_lines)

@@ -28,8 +28,8 @@ ExploreTillSeen's exploration weight is chosen among :data:`ETS_WEIGHTS` on ``va
 preconditions (the dense-reward agent's memorisation gap; a random walk's success) and the seed's
 directional claims, each judged on the paired interval of the difference (``untestable here`` when
 its precondition fails). Prints and writes ``objectnav_tables.md`` / ``.json`` and
-``objectnav_curves.png`` (val_seen and val_unseen SR against env steps, mean over seeds), and checks
-the issue's targets.
+``objectnav_curves.png`` (val_seen and val_unseen SR against env steps, mean over seeds), with what
+each reward term pays per training episode (:func:`reward_payout`), and checks the issue's targets.
 
     python scripts/reproduce_objectnav.py --seeds 0,1,2,3,4 --runs runs/objectnav_table --out-dir docs/tables
 """
@@ -159,6 +159,35 @@ def throughput(runs: Path, steps: int) -> dict[str, dict[str, float]]:
     return out
 
 
+PAID_TERMS = ("exploration", "exploration_until_seen", "goal_seen", "progress", "progress_after_seen", "success")
+"""Reward terms of the payout table, in its column order (the slack is the episode length × its weight)."""
+
+
+def reward_payout(runs: list[Path], last: int = 10) -> dict[str, float]:
+    """What each reward term pays per training episode at the end of training, mean over the runs'
+    last ``last`` logged iterations: weight × the term's logged per-step value (``reward/<term>`` of
+    ``log.csv``, unweighted) × env steps per iteration / episodes finished in it; with the episode
+    length (steps / episodes) and the training episodes' SR."""
+    import yaml
+
+    from langnav.tasks.objectnav.search.config import RECIPES
+
+    per_run = []
+    for run in runs:
+        cfg = yaml.safe_load((run / "config.yaml").read_text())
+        weights = cfg["task"].get("rewards") or RECIPES[cfg["task"]["reward"]]
+        ppo = cfg["train"]["stages"][-1]["ppo"]
+        steps = ppo["num_envs"] * ppo["rollout_steps"]
+        with open(run / "log.csv") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("train/episodes") and float(r["train/episodes"]) > 0][-last:]
+        vals = {"length": np.mean([steps / float(r["train/episodes"]) for r in rows]), "SR": np.mean([float(r["train/SR"]) for r in rows])}
+        for term in PAID_TERMS:
+            if term in weights:
+                vals[term] = np.mean([weights[term] * float(r[f"reward/{term}"]) * steps / float(r["train/episodes"]) for r in rows])
+        per_run.append(vals)
+    return {k: float(np.mean([v[k] for v in per_run])) for k in per_run[0]}
+
+
 def curves_plot(folders: dict[str, list[Path]], path: Path) -> str:
     """val_seen and val_unseen SR against env steps (mean over seeds), one line per configuration."""
     import matplotlib
@@ -284,12 +313,20 @@ def main(argv: list[str] | None = None) -> int:
     for what, (value, ok) in checks.items():
         lines.append(f"- {what}: {value:.3f} — {'holds' if ok else 'does NOT hold'}")
     out["checks"] = {k: bool(v[1]) for k, v in checks.items()}
+    out["ratios"] = {"default_over_random": checks["default recipe unseen SR >= 3 x random"][0], "default_over_random_near": checks["(stronger) default recipe unseen SR vs random_near"][0]}
     if args.throughput_steps:
         tp = throughput(args.runs, args.throughput_steps)
         ratio = tp["ddp"]["env_steps_per_s"] / tp["single"]["env_steps_per_s"]
         lines += ["", f"Training throughput (collect + update, {args.throughput_steps} env steps, run alone): one rank {tp['single']['env_steps_per_s']:.0f} env-steps/s; "
                   f"DD-PPO over 2 ranks {tp['ddp']['env_steps_per_s']:.0f} env-steps/s ({ratio:.2f}x); wall {tp['single']['wall_s']:.0f} s / {tp['ddp']['wall_s']:.0f} s with set-up."]  # fmt: skip
         out["throughput"] = tp
+    lines += ["", f"**What each reward term pays per training episode** (end of training: the last 10 logged iterations of `log.csv`, mean over seeds {args.seeds}; exploration and goal-seen pay until the goal is detected)", "",
+              "| recipe | episode length | train SR | " + " | ".join(t.replace("_", " ") for t in PAID_TERMS) + " |", "|---" * (3 + len(PAID_TERMS)) + "|"]
+    out["reward_payout"] = {}
+    for label, key, _, _, _ in TABLE2:
+        pay = reward_payout([folders[(key, s)] for s in seeds])
+        out["reward_payout"][key] = pay
+        lines.append(f"| {label} | {pay['length']:.1f} | {pay['SR']:.2f} | " + " | ".join(f"{pay[t]:.2f}" if t in pay else "—" for t in PAID_TERMS) + " |")
     lines += ["", f"Learning curves: {curves_plot({k: [folders[(k, s)] for s in seeds] for k in RUNS}, args.out_dir / 'objectnav_curves.png')}"]
     text = "\n".join(lines)
     print(text)

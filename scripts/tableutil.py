@@ -158,9 +158,11 @@ def interval(by_seed: dict, metric: str, subset: set[str] | None = None):
 
 
 def interval_json(by_seed: dict, metric: str, subset: set[str] | None = None, scale: float = 1.0) -> dict:
-    """:func:`interval` as a JSON-ready record (mean, low, high, seeds, episodes, method)."""
+    """:func:`interval` as a JSON-ready record (mean, low, high, seeds, episodes, method, and
+    ``per_seed``: each seed's mean over its own episodes, by seed number)."""
     iv = interval(by_seed, metric, subset)
-    return {"mean": iv.mean * scale, "low": iv.low * scale, "high": iv.high * scale, "seeds": iv.seeds, "episodes": iv.episodes, "method": iv.method}
+    per_seed = {str(s): float(m) * scale for s, m in zip(sorted(by_seed), seed_means(by_seed, metric, subset)[:, 0])}
+    return {"mean": iv.mean * scale, "low": iv.low * scale, "high": iv.high * scale, "seeds": iv.seeds, "episodes": iv.episodes, "method": iv.method, "per_seed": per_seed}
 
 
 def icell(by_seed: dict, metric: str, digits: int = 3, scale: float = 1.0, subset: set[str] | None = None) -> str:

@@ -38,8 +38,9 @@ def test_the_table_pools_each_detector_over_its_seeds(tmp_path) -> None:
     assert table.main(["--seeds", "0,1", "--runs", str(runs), "--out-dir", str(tmp_path / "out")]) == 0
     body = json.loads((tmp_path / "out" / "objectnav_failures.json").read_text())
     noisy = body["agents"]["noisy"]
-    assert noisy["pooled"]["modes"]["commitment"][0] == pytest.approx(0.5)
-    lo, hi = noisy["pooled"]["modes"]["commitment"][1:]
+    commitment = noisy["pooled"]["modes"]["commitment"]
+    assert commitment["mean"] == pytest.approx(0.5)
+    lo, hi = commitment["low"], commitment["high"]
     assert lo < 0.5 < hi  # the seeds disagree: a wide interval
     assert noisy["largest_per_seed"] == {"0": "commitment", "1": "false_detection"}
     assert body["agents"]["ground truth"]["pooled"]["largest"] == "last_mile"

@@ -230,3 +230,11 @@ def test_every_results_page_follows_the_protocol_or_says_it_does_not() -> None:
         if (old or not tables) and not re.search(r"\*\*(Measured before the experiment protocol|Stale)", head):
             loose.append(f"{page.name}: {', '.join(sorted(old)) or 'no generated table'}")
     assert not loose, "pages with tables from before the protocol and no banner:\n" + "\n".join(loose)
+
+
+def test_an_interval_record_holds_each_seeds_mean() -> None:
+    rng = np.random.default_rng(3)
+    rows = _rows(0.5, [0.0, 0.2, -0.2], rng)
+    rec = tableutil.interval_json(rows, "SR", scale=100.0)
+    assert rec["per_seed"] == pytest.approx({str(s): 100 * rows[s].column("SR").mean() for s in range(3)})
+    assert rec["mean"] == pytest.approx(np.mean(list(rec["per_seed"].values())))
