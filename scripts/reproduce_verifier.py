@@ -7,29 +7,29 @@ trains them; an agent seed that does not exist yet falls back to seed 0's agent,
 says so), trains every verifier row with ``langnav train verifier --agent … --set train.seed=k
 --set data.seed=k`` (normal run folders under ``--runs``, one torch thread, ``--jobs`` at a time;
 finished runs are reused; runs of the same agent and data settings share their examples through
-``--cache``) and reads ``metrics/unseen.json`` — the unseen validation houses, never
-used to choose anything (``val_seen``, held-out examples of the training houses, picks the
-checkpoint). The concat and dot rows use the default inputs (the goal channel, an MLP encoder);
+``--cache``) and reads ``metrics/unseen.json`` — the object-search test houses, never used to
+choose anything. ``val_seen``, held-out examples of the training houses, picks each run's
+checkpoint; ``val_unseen``, examples of the object-search val_unseen houses, picks the best rows. The concat and dot rows use the default inputs (the goal channel, an MLP encoder);
 three more rows measure the whole view — with the goal channel, and alone through the linear
 heads of the first port (``model.inputs=view``, ``model.encoder=[]``).
 
 Gate (not with ``--no-gate``): a gate verifier per seed — the dot head on the weighted input,
 trained on the agent's own STOPs (``data.negatives=stopped``, ``data.positives=stops``) — then
-``langnav eval objectnav --checkpoint <noisy agent> --verifier <it> --split val_seen --split test``
+``langnav eval objectnav --checkpoint <noisy agent> --verifier <it> --split val_seen --split val_unseen --split test``
 with ``--gate-action next_best`` and ``explore`` at ``--gate-threshold`` 0.5, 0.3 and 0.15: SR /
 SPL with and without the gate, and the false-detection failures of both runs (test: the held-out
-houses of the object-search tables). The variant with the largest SR gain on val_seen is the one
-checked on test.
+houses of the object-search tables). The variant with the largest SR gain on val_unseen (unseen
+houses, not reported) is the one checked on test.
 
 Each cell: mean [95 % interval], Student's t over the seeds (the examples come from each seed's own
 agent, so they are nested in the seeds: ``tableutil.seed_cell`` / ``tableutil.interval``). The best
-SGE, learned, dot and concat rows are chosen on val_seen, and the claims (learned > SGE, dot >
+SGE, learned, dot and concat rows are chosen on val_unseen, and the claims (learned > SGE, dot >
 concat, gated > ungated) are judged on paired intervals (each seed's rows on the same examples). Prints and writes
 ``verifier_table.md`` / ``.json`` and checks the issue's targets (the best learned verifier ≥ SGE
 + 10 points balanced accuracy; the gate raises the noisy-detector agent's SR).
 
-    python scripts/reproduce_verifier.py --seeds 0,1,2 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
-    python scripts/reproduce_verifier.py --seeds 0,1,2 --runs runs/verifier_table_stopped --name verifier_table_failed_stops \
+    python scripts/reproduce_verifier.py --seeds 0,1,2,3,4 --agent-runs runs/objectnav_table --runs runs/verifier_table --out-dir docs/tables
+    python scripts/reproduce_verifier.py --seeds 0,1,2,3,4 --runs runs/verifier_table_stopped --name verifier_table_failed_stops \
         --set data.negatives=stopped --set data.unseen_episodes=4000 --no-gate
 """
 
@@ -76,8 +76,14 @@ AGENTS = {"noisy": "ets_goalseg", "gt": "ets_goalseg_gt"}
 GATE_VERIFIER = ("dot", "weighted", "gate")
 """Head, input conversion and variant of the gate's verifier."""
 GATE_VARIANTS = tuple((action, 0, threshold) for action in ("next_best", "explore") for threshold in (0.5, 0.3, 0.15))
-"""(gate action, patience, threshold) of the gated evaluations; the one best on val_seen is checked on test."""
-GATE_SPLITS = ("val_seen", "test")
+"""(gate action, patience, threshold) of the gated evaluations; the one best on val_unseen is checked on test."""
+GATE_SPLITS = ("val_seen", "val_unseen", "test")
+GATE_CHOOSE = "val_unseen"
+"""The object-search split the gate variant is chosen on: unseen houses that are not reported."""
+CHOOSE = "val_unseen"
+"""The verifier split the best rows are chosen on: unseen houses (the task's val_unseen) that are
+not reported. Held-out views of the training houses (val_seen) cannot show a verifier that has
+learnt those houses."""
 
 
 def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, int]:
@@ -90,17 +96,17 @@ def agent_checkpoint(agent_runs: Path, detector: str, seed: int) -> tuple[Path, 
 
 
 def train(detector: str, head: str, kind: str, variant: str, seed: int, agent_runs: Path, runs: Path, sets: list[str] = (), cache: Path | None = None) -> dict:
-    """One verifier row and seed (skipped when its metrics exist): its unseen and val_seen metrics and data stats."""
+    """One verifier row and seed (skipped when its metrics exist): its unseen, val_unseen and val_seen metrics and data stats."""
     agent, used = agent_checkpoint(agent_runs, detector, seed)
     out = runs / f"{detector}_{head}_{kind}{'_' + variant if variant else ''}_s{seed}"
     sets = [*VARIANTS[variant], *sets, *([f"data.cache={cache}"] if cache else [])]
-    if not (out / "metrics" / "unseen.episodes.json").exists():
+    if not all((out / "metrics" / f"{split}.episodes.json").exists() for split in (CHOOSE, "unseen")):  # a run from before val_unseen is trained again
         call([bin_path("langnav"), "train", "verifier", "--agent", str(agent), "--out", str(out), "--head", head, "--input", kind,
               "--set", f"train.seed={seed}", "--set", f"data.seed={seed}", *[x for kv in sets for x in ("--set", kv)], "--force"])  # fmt: skip
     check_selection(str(out), selection_of(out), "unseen")
     read = lambda name: json.loads((out / name).read_text())  # noqa: E731
-    episodes = {split: with_balanced(run_episodes(out, split), "label") for split in ("val_seen", "unseen")}
-    return {"unseen": read("metrics/unseen.json"), "val_seen": read("metrics/val_seen.json"), "episodes": episodes, "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
+    episodes = {split: with_balanced(run_episodes(out, split), "label") for split in ("val_seen", CHOOSE, "unseen")}
+    return {**{split: read(f"metrics/{split}.json") for split in ("val_seen", CHOOSE, "unseen")}, "episodes": episodes, "data": read("verifier_data.json"), "agent_seed": used, "run": str(out)}
 
 
 def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Path, runs: Path) -> dict:
@@ -110,7 +116,7 @@ def gate(seed: int, action: str, patience: int, threshold: float, agent_runs: Pa
     verifier = runs / f"noisy_{head}_{kind}_{variant}_s{seed}" / "checkpoints" / "best.pt"
     path = runs / "gate" / f"{action}_p{patience}_t{threshold:g}_s{seed}.json"
     episodes = path.with_suffix(".episodes.json")
-    if not episodes.exists():
+    if not episodes.exists() or episodes.stat().st_mtime < verifier.stat().st_mtime or set(json.loads(path.read_text())) < set(GATE_SPLITS):  # a newer gate verifier, or fewer splits
         path.parent.mkdir(parents=True, exist_ok=True)
         call([bin_path("langnav"), "eval", "objectnav", "--checkpoint", str(agent), "--verifier", str(verifier), "--gate-action", action, "--gate-patience", str(patience),
               "--gate-threshold", str(threshold), *[x for s in GATE_SPLITS for x in ("--split", s)], "--metrics", str(path), "--episodes", str(episodes)])  # fmt: skip
@@ -157,18 +163,20 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         f"Success verifier, balanced accuracy (%) on the unseen houses: mean [95 % bootstrap CI] over seeds {args.seeds}" + (f"; settings: {', '.join(args.sets)}." if args.sets else "."),
         f"Negatives: the final observations of the agent's failed episodes ({'those that ended with STOP' if first['unseen'].get('negatives_truncated', 0) == 0 else 'failed STOPs and episodes cut by the step limit'}); positives: views showing the target within the success distance, matched by house and category.",
-        f"Examples per split (seed {seeds[0]}, noisy agent): " + ", ".join(f"{s} {first[s]['n']} ({100 * first[s]['positive_share']:.0f} % positive)" for s in ("train", "val_seen", "unseen")) + " (reference: 4,433 train / 1,109 val).",
+        f"Examples per split (seed {seeds[0]}, noisy agent): " + ", ".join(f"{s} {first[s]['n']} ({100 * first[s]['positive_share']:.0f} % positive)" for s in ("train", "val_seen", CHOOSE, "unseen")) + " (reference: 4,433 train / 1,109 val).",
+        "unseen: the object-search test houses (reported); val_unseen: its val_unseen houses, where the best rows are chosen; val_seen: held-out examples of the training houses (picks each run's checkpoint).",
         *([f"Agents missing for some seeds (seed 0's agent used): {'; '.join(fallbacks)}."] if fallbacks else []),
         "",
-        "| verifier | unseen balanced acc. | unseen positives | unseen negatives | false detections rejected | val_seen balanced acc. | reference |",
-        "|---|---|---|---|---|---|---|",
+        "| verifier | unseen balanced acc. | unseen positives | unseen negatives | false detections rejected | val_unseen balanced acc. | val_seen balanced acc. | reference |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     table = {}
     for label, det, head, kind, ref, var in ROWS:
         row = {k: vals(det, head, kind, var, "unseen", k) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected")}
+        row["val_unseen_balanced_accuracy"] = vals(det, head, kind, var, CHOOSE, "balanced_accuracy")
         row["val_seen_balanced_accuracy"] = vals(det, head, kind, var, "val_seen", "balanced_accuracy")
         table[label] = {**row, "reference": ref, "runs": [results[(det, head, kind, var, s)]["run"] for s in seeds]}
-        lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
+        lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_unseen_balanced_accuracy", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
 
     gate_table: dict[str, dict[str, list[float]]] = {}
     if gates:
@@ -176,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its gate verifier — the {GATE_VERIFIER[0]} head, {GATE_VERIFIER[1]} input, trained on the agent's own STOPs "
                   f"({', '.join(VARIANTS['gate'])}): balanced accuracy on the unseen houses' STOPs {seed_cell(gv['balanced_accuracy'], 1, 100)} "
                   f"(successful STOPs accepted {seed_cell(gv['positive_accuracy'], 1, 100)}, failed STOPs rejected {seed_cell(gv['negative_accuracy'], 1, 100)}). "
-                  "val_seen: the training houses' episodes; test: the unseen houses of the object-search tables.", "",
+                  "val_seen: the training houses' episodes; val_unseen: unseen houses the variant is chosen on; test: the unseen houses of the object-search tables (reported).", "",
                   "| gate action (patience, threshold) | split | SR without | SR with gate | SR change (paired) | SPL without | SPL with gate | false detections without | with gate | STOPs vetoed |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for action, patience, threshold in GATE_VARIANTS if gates else ():
         for split in GATE_SPLITS:
@@ -190,9 +198,9 @@ def main(argv: list[str] | None = None) -> int:
         return sum(xs) / len(xs) if xs else float("nan")
 
     def pick(heads) -> tuple:
-        """The noisy-agent row of these heads best on val_seen (never on the unseen houses it is reported on)."""
+        """The noisy-agent row of these heads best on val_unseen (never on the unseen houses it is reported on)."""
         cands = [r for r in ROWS if r[1] == "noisy" and r[2] in heads]
-        return max(cands, key=lambda r: mean(table[r[0]]["val_seen_balanced_accuracy"]))
+        return max(cands, key=lambda r: mean(table[r[0]]["val_unseen_balanced_accuracy"]))
 
     def per_example(r: tuple, split: str = "unseen") -> dict:
         _, det, head, kind, _, var = r
@@ -201,9 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     best = {name: pick(heads) for name, heads in (("sge", ("sge", "sge_single")), ("learned", ("dot", "concat")), ("dot", ("dot",)), ("concat", ("concat",)))}
     sge, learned, dot, concat = (mean(table[best[k][0]]["balanced_accuracy"]) for k in ("sge", "learned", "dot", "concat"))
     claims = [
-        claim(f"Verifier: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_seen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
+        claim(f"Verifier: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
               seed_direction="A > B", reference="dot head 69.1 vs SGE 54.2 % balanced accuracy"),
-        claim(f"Verifier: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_seen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
+        claim(f"Verifier: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
               seed_direction="A > B", reference="dot > concat"),
     ]  # fmt: skip
     for r in ROWS:
@@ -219,13 +227,13 @@ def main(argv: list[str] | None = None) -> int:
     summary = (f"Best learned {100 * learned:.1f} vs best SGE (predicted) {100 * sge:.1f}; best dot {100 * dot:.1f} vs best concat {100 * concat:.1f}; "
                f"over the whole view with linear heads (the first port) dot {100 * linear['dot']:.1f} vs concat {100 * linear['concat']:.1f}")
     if raised:
-        chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/val_seen"]["SR_change"]))  # the variant best on the training houses, not on test
-        checks[f"the gate (the variant best on val_seen: {chosen}) raises the noisy agent's unseen (test) SR"] = raised[chosen] > 0
+        chosen = max(raised, key=lambda v: mean(gate_table[f"{v}/{GATE_CHOOSE}"]["SR_change"]))  # the variant best on unseen houses that are not reported
+        checks[f"the gate (the variant best on {GATE_CHOOSE}: {chosen}) raises the noisy agent's unseen (test) SR"] = raised[chosen] > 0
         summary += "; " + "; ".join(f"gate {a}: test SR {100 * v:+.1f} points" for a, v in raised.items())
         action, patience, threshold = next(v for v in GATE_VARIANTS if f"{v[0]}_p{v[1]}_t{v[2]:g}" == chosen)
         gated = {s: gates[(s, action, patience, threshold)]["episodes"]["test"] for s in seeds}
         ungated = {s: EpisodeResults.of(r.ids, {"SR": r.column("SR_without_gate")}, definition=r.definition) for s, r in gated.items()}
-        c = claim(f"Verifier: gated STOP ({chosen}, chosen on val_seen) > ungated (test SR of the noisy agent)", gated, ungated, "SR", seed_direction="A > B", reference="the gate raises SR")
+        c = claim(f"Verifier: gated STOP ({chosen}, chosen on {GATE_CHOOSE}) > ungated (test SR of the noisy agent)", gated, ungated, "SR", seed_direction="A > B", reference="the gate raises SR")
         claims.append(c)
         lines.append(f"- {claim_line(c)}")
     lines += ["", summary + ".", ""]
@@ -233,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     (args.out_dir / f"{args.name}.md").write_text(text)
-    body = {"seeds": seeds, "selection": "val_seen/balanced_accuracy", "report": "unseen", "interval": "episodes nested in seeds (tableutil.interval)", "table": table, "gate": gate_table, "checks": checks, "claims": claims, "data": first}
+    body = {"seeds": seeds, "selection": [f"{CHOOSE}/balanced_accuracy", f"{GATE_CHOOSE}/SR (gate)", "val_seen/balanced_accuracy (checkpoints)"], "report": "unseen", "interval": "episodes nested in seeds (tableutil.interval)", "table": table, "gate": gate_table, "checks": checks, "claims": claims, "data": first}
     clean = json.loads(json.dumps(body).replace("NaN", "null"))
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(clean, indent=2) + "\n")
     return 0

@@ -130,11 +130,16 @@ def test_labels_match_the_house_annotations(task: VerifierTask) -> None:
     for ex in task.splits.values():  # the default geometry input: the view's 15 values, then every category's depth reading
         assert np.array_equal(ex.geometry, np.concatenate([at.geometry[ex.viewpoint, ex.view], at.proximity[ex.viewpoint, ex.view]], -1).astype(np.float32))
     # positives are matched to negatives by house and target (train and val_seen are one draw)
-    for ex in (VerifierExamples.concat([task.splits["train"], task.splits["val_seen"]]), task.splits["unseen"]):
+    for ex in (VerifierExamples.concat([task.splits["train"], task.splits["val_seen"]]), task.splits["val_unseen"], task.splits["unseen"]):
         neg = sorted((h, int(c)) for h, c, y in zip(ex.house, ex.target, ex.label) if y == 0)
         pos = {(h, int(c)) for h, c, y in zip(ex.house, ex.target, ex.label) if y == 1}
         assert pos <= set(neg)
+    # val_unseen (chosen on) in the agent's val_unseen houses, unseen (reported) in its test houses
+    houses = task.agent_task.data.split_houses
     assert set(task.splits["unseen"].house).isdisjoint(task.splits["train"].house)
+    assert set(task.splits["val_unseen"].house).isdisjoint(task.splits["train"].house)
+    assert set(task.splits["val_unseen"].house).isdisjoint(task.splits["unseen"].house)
+    assert set(task.splits["val_unseen"].house) <= set(houses["val_unseen"]) and set(task.splits["unseen"].house) <= set(houses["test"])
 
 
 def test_successful_stop_positives(task: VerifierTask) -> None:
@@ -279,7 +284,7 @@ def test_metrics_against_hand_counts() -> None:
 
 def test_train_verifier_writes_the_metrics(run: Path, agent: Path, tmp_path: Path) -> None:
     data = json.loads((run / "verifier_data.json").read_text())
-    for split in ("train", "val_seen", "unseen"):
+    for split in ("train", "val_seen", "val_unseen", "unseen"):
         st = data["splits"][split]
         assert st["n"] == st["positives"] + st["negatives"] and 0 < st["positive_share"] < 1
         m = json.loads((run / "metrics" / f"{split}.json").read_text())

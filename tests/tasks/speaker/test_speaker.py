@@ -6,6 +6,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -382,3 +383,20 @@ def test_eval_r2r_pragmatic_cli_loads_a_speaker_with_a_landmark_head(speaker_run
     same = m["lambda_sweep"]["0.95"]
     assert same["chosen_only"] == pytest.approx(m["chosen_only"])
     assert {k: v for k, v in same.items() if k != "chosen_only"} == pytest.approx({k: v for k, v in m.items() if k not in ("chosen_only", "lambda_sweep")})
+
+
+def test_the_landmark_check_script_reports_test_with_a_route_interval_and_marks_the_chosen_split(speaker_run, tmp_path):
+    run, _ = speaker_run
+    out = tmp_path / "lm.json"
+    script = Path(__file__).resolve().parents[3] / "scripts" / "check_speaker_landmarks.py"
+    res = subprocess.run([sys.executable, str(script), "--speaker", str(run / "checkpoints" / "best.pt"), "--json", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    body = json.loads(out.read_text())
+    assert set(body) == {"val_seen", "val_unseen", "test"}
+    chosen = str(speaker_config().train.select_metric).split("/")[0]
+    assert [s for s, b in body.items() if b["chosen_on"]] == [chosen]
+    assert "not a figure to report" in next(line for line in res.stdout.splitlines() if line.startswith(chosen))
+    for b in body.values():
+        iv = b["speaker_share_interval"]
+        if b["speaker_mentions"]:
+            assert iv["low"] <= b["speaker_share"] <= iv["high"]

@@ -39,11 +39,16 @@ the agent's own STOPs, the distribution the gate decides on.
 
 **Splits by house.** ``train`` and ``val_seen`` come from the agent's training houses — its
 ``train`` split's episodes (all of them by default), their examples split at random into
-``val_seen`` (``val_fraction``, which picks the checkpoint) and ``train``; ``unseen`` from the
-unseen validation houses (``val_unseen``; the test houses stay untouched), on ``unseen_episodes``
-episodes drawn afresh like the task's own — a uniform (start, goal) pair whose nearest success
-viewpoint is ``min_distance_m``–``max_distance_m`` away, evenly over the houses, uniform heading —
-from a generator seeded with ``seed`` (so they may repeat pairs of the task's val_unseen split).
+``val_seen`` (``val_fraction``, which picks the checkpoint) and ``train``. Two splits come from
+houses the agent never saw, each on ``unseen_episodes`` episodes drawn afresh like the task's own —
+a uniform (start, goal) pair whose nearest success viewpoint is ``min_distance_m``–``max_distance_m``
+away, evenly over the houses, uniform heading — from a generator seeded with ``seed`` (so they may
+repeat pairs of the task's own episodes there):
+
+* ``val_unseen``, in the task's val_unseen houses: where design choices are made (heads, input
+  conversions, inputs). Held-out views of the training houses (val_seen) cannot show a verifier
+  that has learnt those houses, and such a verifier is the one to refuse;
+* ``unseen``, in the task's test houses: reported, never chosen on.
 """
 
 from __future__ import annotations
@@ -69,8 +74,11 @@ if TYPE_CHECKING:
     from langnav.tasks.objectnav.search.task import ObjectNavTask
     from langnav.tasks.objectnav.verifier.semantics import TaskSemantics
 
-SPLITS = ("train", "val_seen", "unseen")
-"""The verifier's splits: training houses (train, val_seen) and unseen houses."""
+SPLITS = ("train", "val_seen", "val_unseen", "unseen")
+"""The verifier's splits: training houses (train, val_seen), unseen houses to choose on (val_unseen:
+the task's val_unseen houses) and unseen houses to report (unseen: the task's test houses)."""
+UNSEEN_PARTS = {"val_unseen": "val_unseen", "unseen": "test"}
+"""Each unseen verifier split and the task split whose houses it is drawn in."""
 VIEW_RULES = ("detected", "faced")
 """Which view of the final viewpoint is the final observation (module docstring)."""
 
@@ -101,8 +109,8 @@ class VerifierDataConfig:
     train_episodes: Annotated[int, Range(ge=0, le=MAX_EPISODES)] = 0
     """Episodes of the agent's train split rolled out (0: all of them)."""
     unseen_episodes: Annotated[int, Range(ge=1, le=MAX_EPISODES)] = 1400
-    """Episodes rolled out in the unseen houses (``negatives: stopped`` wants more: 4,000 give a
-    trained agent's ~200–500 failed STOPs)."""
+    """Episodes rolled out in each of the two unseen parts, val_unseen and unseen (``negatives:
+    stopped`` wants more: 4,000 give a trained agent's ~200–500 failed STOPs)."""
     positives: Literal["matched", "stops"] = "matched"
     """``matched`` — views showing the target, drawn per negative from its house and category;
     ``stops`` — the final observations of the agent's successful episodes (module docstring)."""
@@ -112,13 +120,13 @@ class VerifierDataConfig:
     val_fraction: Annotated[float, Range(gt=0.0, lt=1.0)] = 0.15
     """Share of the training houses' examples held out as ``val_seen``."""
     seed: Seed = 0
-    """Seed of the unseen episodes, the positives and the val_seen split."""
+    """Seed of the unseen parts' episodes, the positives and the val_seen split."""
     cache: str = ""
     """A folder that keeps the examples (:func:`cached_verifier_data`; data only, ``.npz`` with a
     JSON header, checked against the settings that built it): runs that differ only in
     the head, the input conversion or the training settings read them instead of rolling the agent
-    again ("": build them every time). The key does not see the code: after changing how examples
-    are built, give a fresh folder."""
+    again ("": build them every time). The key holds the package's code digest too, so examples
+    built by other code are built again."""
 
 
 @dataclass
@@ -211,12 +219,13 @@ def attended_views(task: ObjectNavTask, viewpoints: np.ndarray, goals: np.ndarra
     return np.where(share.max(1) > 0, share.argmax(1), faced)
 
 
-def unseen_episodes(task: ObjectNavTask, count: int, rng: np.random.Generator) -> list[ObjectNavEpisode]:
-    """``count`` episodes in the unseen validation houses, drawn as the task draws its own (module
-    docstring); the same (start, goal) pair may recur once a house's pairs are used up."""
+def unseen_episodes(task: ObjectNavTask, count: int, rng: np.random.Generator, part: str = "val_unseen") -> list[ObjectNavEpisode]:
+    """``count`` episodes in the houses of the task's split ``UNSEEN_PARTS[part]``, drawn as the task
+    draws its own (module docstring); the same (start, goal) pair may recur once a house's pairs
+    are used up."""
     cfg = task.config.data
     w = task.world
-    houses = list(task.data.split_houses["val_unseen"])
+    houses = list(task.data.split_houses[UNSEEN_PARTS[part]])
     quota = np.full(len(houses), count // len(houses), dtype=np.int64)
     quota[: count % len(houses)] += 1
     out: list[ObjectNavEpisode] = []
@@ -231,7 +240,7 @@ def unseen_episodes(task: ObjectNavTask, count: int, rng: np.random.Generator) -
         take = rng.choice(len(starts), size=q, replace=q > len(starts))
         for k in take:
             out.append(ObjectNavEpisode(
-                episode_id=f"verifier_unseen_{len(out)}", split="verifier_unseen", scan=name, start=int(starts[k] + lo),
+                episode_id=f"verifier_{part}_{len(out)}", split=f"verifier_{part}", scan=name, start=int(starts[k] + lo),
                 heading=round(float(rng.uniform(0.0, 2 * math.pi)), 3), category=task.categories[int(cats[k])], start_dts_m=float(d[starts[k], cats[k]]),
             ))  # fmt: skip
     return out
@@ -554,21 +563,23 @@ def build_verifier_data(task: ObjectNavTask, model: nn.Module, config: VerifierD
         train_eps = train_eps[: config.train_episodes]
     stats: dict[str, dict[str, Any]] = {}
     out: dict[str, VerifierExamples] = {}
-    for part, episodes in (("seen", train_eps), ("unseen", unseen_episodes(task, config.unseen_episodes, rng))):
+    parts = [("seen", train_eps), *((part, unseen_episodes(task, config.unseen_episodes, rng, part)) for part in UNSEEN_PARTS)]
+    for part, episodes in parts:
+        where = "training houses" if part == "seen" else f"{UNSEEN_PARTS[part]} houses (the verifier's {part} split)"
         rolled = roll(task, model, episodes)
         negatives, rolled_stats = builder.from_failures(rolled, config.view, config.negatives)
         if not len(negatives):
-            raise LangnavError(f"verifier data: the agent failed no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so there are no negatives; roll more episodes")
+            raise LangnavError(f"verifier data: the agent failed no episode of the {where} ({len(episodes)} episodes), so there are no negatives; roll more episodes")
         if config.positives == "stops":
             positives, rolled_stats["excluded_success_not_in_view"] = builder.from_successes(rolled, config.view)
             if not len(positives):
-                raise LangnavError(f"verifier data: the agent succeeded in no episode of the {'training' if part == 'seen' else 'unseen'} houses ({len(episodes)} episodes), so data.positives=stops has no positives; roll more episodes or use data.positives=matched")
+                raise LangnavError(f"verifier data: the agent succeeded in no episode of the {where} ({len(episodes)} episodes), so data.positives=stops has no positives; roll more episodes or use data.positives=matched")
         else:
             positives = builder.matched_positives(negatives, config.positives_per_negative, rng)
         both = VerifierExamples.concat([negatives, positives])
-        if part == "unseen":
-            out["unseen"] = both
-            stats["unseen"] = rolled_stats
+        if part in UNSEEN_PARTS:
+            out[part] = both
+            stats[part] = {**rolled_stats, "houses_of": UNSEEN_PARTS[part]}
             continue
         perm = rng.permutation(len(both))
         k = max(1, int(round(config.val_fraction * len(both))))

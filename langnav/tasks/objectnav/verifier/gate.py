@@ -15,7 +15,7 @@ STOP of an episode through whatever the verifier says (0: the verifier always de
 argmax, by default). The gate decides on the agent's own STOPs, which lie near the edge of the
 success region: a verifier trained on them (``data.negatives=stopped``, ``data.positives=stops``)
 suits it better than one trained on matched views, and ``scripts/reproduce_verifier.py`` picks the
-gate action and threshold on the training houses' val_seen episodes. Each split
+gate action and threshold on the val_unseen houses' episodes (unseen, not reported). Each split
 reports SR / SPL / SoftSPL / DTS with the gate, the same without it (``*_without_gate``), the
 vetoed STOPs, and the false-detection failures of both runs (classified by
 :mod:`~langnav.tasks.objectnav.failures`) and their change.

@@ -30,7 +30,7 @@ The default input is ``weighted``: it is the one that keeps the most of what the
 ``sampled`` adds sampling noise to the same expectation); ``scripts/reproduce_verifier.py`` measures
 all three.
 
-**Metrics** per split (``train``, ``val_seen``, ``unseen``; ``metrics/<split>.json``): ``n``,
+**Metrics** per split (``train``, ``val_seen``, ``val_unseen``, ``unseen``; ``metrics/<split>.json``): ``n``,
 ``n_positive``, ``n_negative``, ``accuracy``, ``positive_accuracy`` (positives accepted),
 ``negative_accuracy`` (negatives rejected), ``balanced_accuracy`` (their mean),
 ``false_detection_rejected`` (negatives from false-detection failures rejected), and per category
@@ -138,11 +138,11 @@ class VerifierTask(Task[VerifierConfig]):
             write_json(Path(run_dir) / "verifier_data.json", {"agent": str(cfg.data.agent), "detector": self.detector, "input": cfg.data.input, "view": cfg.data.view, "splits": self.stats}, indent=2)
 
     def eval_splits(self) -> list[str]:
-        """train and val_seen (picks the checkpoint)."""
-        return ["train", "val_seen"]
+        """train, val_seen (picks the checkpoint) and val_unseen (unseen houses to choose designs on)."""
+        return ["train", "val_seen", "val_unseen"]
 
     def report_splits(self) -> list[str]:
-        """unseen (the unseen houses), evaluated once at the end with best.pt."""
+        """unseen (the object-search test houses), evaluated once at the end with best.pt."""
         return ["unseen"]
 
     def split_definition(self, split: str) -> str | None:
