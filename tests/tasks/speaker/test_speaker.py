@@ -389,14 +389,19 @@ def test_the_landmark_check_script_reports_test_with_a_route_interval_and_marks_
     run, _ = speaker_run
     out = tmp_path / "lm.json"
     script = Path(__file__).resolve().parents[3] / "scripts" / "check_speaker_landmarks.py"
-    res = subprocess.run([sys.executable, str(script), "--speaker", str(run / "checkpoints" / "best.pt"), "--json", str(out)], capture_output=True, text=True)
+    res = subprocess.run([sys.executable, str(script), "--speaker", str(run / "checkpoints" / "best.pt"), "--grounding", "0", "--grounding", "3", "--json", str(out)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     body = json.loads(out.read_text())
-    assert set(body) == {"val_seen", "val_unseen", "test"}
     chosen = str(speaker_config().train.select_metric).split("/")[0]
-    assert [s for s, b in body.items() if b["chosen_on"]] == [chosen]
-    assert "not a figure to report" in next(line for line in res.stdout.splitlines() if line.startswith(chosen))
-    for b in body.values():
-        iv = b["speaker_share_interval"]
-        if b["speaker_mentions"]:
-            assert iv["low"] <= b["speaker_share"] <= iv["high"]
+    assert body["report"] == "test" and body["selection"].split("/")[0] == chosen != "test"
+    assert set(body["rows"]) == {"grounding 0", "grounding 3"}
+    for splits in body["rows"].values():
+        assert set(splits) == {"val_seen", "val_unseen", "test"}
+        assert [s for s, b in splits.items() if b["chosen_on"]] == [chosen]
+        for b in splits.values():
+            iv = b["speaker_share_interval"]
+            if b["speaker_mentions"]:
+                assert iv["low"] <= b["speaker_share"] <= iv["high"]
+    assert "not a figure to report" in next(line for line in res.stdout.splitlines() if line.startswith(f"grounding 0, {chosen}"))
+    table = out.with_suffix(".md").read_text()
+    assert "| grounding 3 | test |" in table and f"| {chosen} |" not in table  # the split chosen on is not shown
