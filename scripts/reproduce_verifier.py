@@ -179,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {label} | " + " | ".join(show(row[k]) for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy", "false_detection_rejected", "val_unseen_balanced_accuracy", "val_seen_balanced_accuracy")) + f" | {'' if ref is None else f'{ref:.1f}'} |")
 
     gate_table: dict[str, dict[str, list[float]]] = {}
+    gv: dict[str, list[float]] = {}
     if gates:
         gv = {k: [float(gate_verifiers[s]["unseen"][k]) for s in seeds] for k in ("balanced_accuracy", "positive_accuracy", "negative_accuracy")}
         lines += ["", f"Verifier-gated STOP: the noisy-detector agent with its gate verifier — the {GATE_VERIFIER[0]} head, {GATE_VERIFIER[1]} input, trained on the agent's own STOPs "
@@ -233,15 +234,24 @@ def main(argv: list[str] | None = None) -> int:
         action, patience, threshold = next(v for v in GATE_VARIANTS if f"{v[0]}_p{v[1]}_t{v[2]:g}" == chosen)
         gated = {s: gates[(s, action, patience, threshold)]["episodes"]["test"] for s in seeds}
         ungated = {s: EpisodeResults.of(r.ids, {"SR": r.column("SR_without_gate")}, definition=r.definition) for s, r in gated.items()}
+        per_seed = gate_table[f"{chosen}/test"]
+        seed_lines = ["", f"The chosen gate ({chosen}) per agent seed, test:", "",
+                      "| agent seed | SR without gate | SR with gate | change | false detections without → with gate | STOPs vetoed |", "|---|---|---|---|---|---|"]
+        for i, s in enumerate(seeds):
+            seed_lines.append(f"| {s} | {100 * per_seed['SR_without_gate'][i]:.1f} | {100 * per_seed['SR'][i]:.1f} | {100 * per_seed['SR_change'][i]:+.1f} | "
+                              f"{per_seed['false_detections_without_gate'][i]:.0f} → {per_seed['false_detections'][i]:.0f} | {per_seed['vetoes'][i]:.0f} |")
         c = claim(f"Verifier: gated STOP ({chosen}, chosen on {GATE_CHOOSE}) > ungated (test SR of the noisy agent)", gated, ungated, "SR", seed_direction="A > B", reference="the gate raises SR")
         claims.append(c)
         lines.append(f"- {claim_line(c)}")
     lines += ["", summary + ".", ""]
+    if raised:
+        lines += seed_lines + [""]
     lines += [f"- [{'x' if ok else ' '}] {name}" for name, ok in checks.items()]
     text = "\n".join(lines) + "\n"
     print(text)
     (args.out_dir / f"{args.name}.md").write_text(text)
-    body = {"seeds": seeds, "selection": [f"{CHOOSE}/balanced_accuracy", f"{GATE_CHOOSE}/SR (gate)", "val_seen/balanced_accuracy (checkpoints)"], "report": "unseen", "interval": "episodes nested in seeds (tableutil.interval)", "table": table, "gate": gate_table, "checks": checks, "claims": claims, "data": first}
+    body = {"seeds": seeds, "selection": [f"{CHOOSE}/balanced_accuracy", f"{GATE_CHOOSE}/SR (gate)", "val_seen/balanced_accuracy (checkpoints)"], "report": "unseen", "interval": "episodes nested in seeds (tableutil.interval)", "table": table, "gate": gate_table, "checks": checks, "claims": claims, "data": first,
+            "gate_verifier": {k: {"per_seed": v, "mean": mean(v)} for k, v in gv.items()} if gates else None}
     clean = json.loads(json.dumps(body).replace("NaN", "null"))
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(clean, indent=2) + "\n")
     return 0

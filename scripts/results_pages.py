@@ -23,8 +23,8 @@ block) and never touches the text outside the regions.
     <!-- value: docs/tables/<name>.json "rows|Baseline|SR" i3 -->0.275 [0.223, 0.327]<!-- /value -->
 
 The quoted path walks the JSON (keys separated by ``|``); the format is ``i<d>`` (an interval
-record ``{mean, low, high}`` as ``mean [low, high]`` with d digits), ``m<d>`` (its mean, or a
-number), each optionally ``x100`` (in percent: ``i1x100``), or ``n`` (an integer with thousands
+record ``{mean, low, high}`` as ``mean [low, high]`` with d digits), ``m<d>`` (its mean, a
+number, or the mean of a list of numbers: one per seed), each optionally ``x100`` (in percent: ``i1x100``), or ``n`` (an integer with thousands
 separators). The README's headlines are filled too (values only).
 
 ``--check`` changes nothing: it exits 1, naming each stale page and region, when a page differs
@@ -116,6 +116,11 @@ def value_text(match: re.Match[str], page: str, line: int, root: Path = ROOT) ->
             raise PageError(f"{where}: format {match['fmt']} needs an interval record (mean, low, high)")
         return f"{scale * node['mean']:.{d}f} [{scale * node['low']:.{d}f}, {scale * node['high']:.{d}f}]"
     mean = node["mean"] if isinstance(node, dict) and "mean" in node else node
+    if isinstance(mean, list):  # one value per seed: their mean (missing ones, null, left out)
+        finite = [float(x) for x in mean if isinstance(x, (int, float)) and x == x]
+        if not finite:
+            raise PageError(f"{where}: a list without a number")
+        mean = sum(finite) / len(finite)
     return f"{scale * float(mean):.{d}f}"
 
 

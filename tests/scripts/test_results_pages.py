@@ -102,7 +102,8 @@ def test_the_fill_never_touches_text_outside_the_regions(tmp_path: Path) -> None
     filled = page.read_bytes().decode()
     assert _outside_regions(filled) == _outside_regions(emptied)
     assert filled.endswith("\r\n\ttrailing  text ")
-    assert "| dot head, probability-weighted | 93.5 [92.9, 94.1]" in filled
+    row = next(x for x in (root / "docs" / "tables" / "verifier_table.md").read_text().splitlines() if x.startswith("| dot head, probability-weighted | "))
+    assert row in filled  # the table's own row, filled back
     assert "\n" not in filled.replace("\r\n", "")  # the filled lines take the page's line endings
 
 
@@ -150,3 +151,15 @@ def test_a_value_in_the_prose_follows_its_json(tmp_path: Path, capsys) -> None:
     (root / "README.md").write_text('<!-- value: docs/tables/listener.json "rows|nope|accuracy" i3 -->x<!-- /value -->\n')
     assert results_pages.main(["--check", "--root", str(root)]) == 2
     assert "README.md:1: docs/tables/listener.json \"rows|nope|accuracy\": no key 'nope' there" in capsys.readouterr().err
+
+
+def test_a_value_of_a_per_seed_list_is_its_mean(tmp_path: Path) -> None:
+    import json
+
+    root = _copy(tmp_path)
+    (root / "docs" / "tables" / "seeds.json").write_text(json.dumps({"row": {"acc": [0.9, 0.8, None, 1.0]}, "empty": []}))
+    (root / "README.md").write_text('<!-- value: docs/tables/seeds.json "row|acc" m1x100 -->x<!-- /value -->\n')
+    assert results_pages.main(["--root", str(root)]) == 0
+    assert (root / "README.md").read_text() == '<!-- value: docs/tables/seeds.json "row|acc" m1x100 -->90.0<!-- /value -->\n'
+    (root / "README.md").write_text('<!-- value: docs/tables/seeds.json "empty" m1 -->x<!-- /value -->\n')
+    assert results_pages.main(["--root", str(root)]) == 2
