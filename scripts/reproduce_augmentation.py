@@ -13,7 +13,7 @@ Pipeline (every step a ``langnav`` command; finished steps are reused):
 4. ``langnav eval r2r --pragmatic K`` of the ground-truth and the mixed followers.
 
 Every step runs once per seed of ``--seeds`` (a folder per seed). Tables: ``table_3_4_<world>.md``
-(training data) and ``speaker_follower_<world>.md`` (augmentation × pragmatic inference), NE, SR, SPL,
+(training data, with ``.json``) and ``speaker_follower_<world>.md`` (augmentation × pragmatic inference), NE, SR, SPL,
 nDTW, TL on val_seen and on the ``test`` split (unseen houses, or real R2R's report buildings: never
 chosen on; each follower's checkpoint is chosen on val_unseen, the augmented variant of the ablation
 on val_seen), each cell the mean [95 % interval over seeds and episodes]
@@ -38,7 +38,7 @@ REPORT = "test"
 KEYS = ("NE", "SR", "SPL", "nDTW", "TL")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_selection, claim, claim_line, icell, run_episodes, selection_of  # noqa: E402
+from tableutil import check_selection, claim, claim_line, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
 
 def langnav(*args: str) -> list[str]:
@@ -141,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, *extra,
                       "--set", f"train.stages={json.dumps(follower_stages(kind, iterations, teacher_share))}",
                       "--set", f"train.eval_every={max(1, iterations // 4)}")  # fmt: skip
-        run(cmd, out / "metrics" / f"{REPORT}.episodes.json", out / "stdout.log")
+        run(cmd, out / "metrics" / f"{REPORT}.episodes.json", root / f"follower_{kind}.log")  # the log beside the run folder: langnav refuses a folder that holds other files
 
     def pragmatic(seed: int, kind: str, split: str) -> None:
         root = root_of(seed)
@@ -224,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     (args.out_dir / f"speaker_follower_{args.world}.md").write_text("\n".join(sf) + "\n" + footer)
     body = {"seeds": seeds, "selection": ["val_unseen/SR", "val_seen/SR"], "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "best_augmented": best_aug, "claims": claims}
     (args.out_dir / f"speaker_follower_{args.world}.json").write_text(json.dumps(body, indent=2) + "\n")
+    t34_body = {"seeds": seeds, "selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)",
+                "rows": {k: {sp: {m: interval_json(rows(k, sp), m, scale=100.0 if m in ("SR", "SPL", "nDTW") else 1.0) for m in KEYS} for sp in SPLITS} for k in variants},
+                "speaker_BLEU": {sp: sum(v) / len(v) for sp, v in bleu.items()}}  # fmt: skip
+    (args.out_dir / f"table_3_4_{args.world}.json").write_text(json.dumps(t34_body, indent=2) + "\n")
     print("\n".join(t34) + "\n\n" + "\n".join(sf))
     return 0
 
