@@ -47,10 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     from langnav.tasks.speaker.metrics import bleu4
-    from langnav.tasks.speaker.task import load_speaker_task
+    from langnav.tasks.speaker.task import DEFAULT_EVAL_SPLITS, load_speaker_task
 
-    splits = args.split or ["val_seen", "val_unseen", "test"]
-    task, model = load_speaker_task(args.speaker, splits)
+    task, model = load_speaker_task(args.speaker, args.split)  # default: val_seen, val_unseen and test, those the run has
+    splits = args.split or [s for s in DEFAULT_EVAL_SPLITS if s in task.splits]
     chosen_on = str(task.config.train.select_metric).split("/")[0]
     from langnav.errors import LangnavError
 

@@ -83,7 +83,7 @@ class Builder:
 
     def __call__(self) -> tuple[dict[str, VerifierExamples], dict[str, dict]]:
         self.calls += 1
-        splits = {s: made_up(n, k) for k, (s, n) in enumerate(zip(SPLITS, (9, 4, 7)))}
+        splits = {s: made_up(n, k) for k, (s, n) in enumerate(zip(SPLITS, (9, 4, 7, 5), strict=True))}
         stats = {s: {**ex.balance(), "agent_SR": 1 / 3, "episodes": 20, "none_yet": float("nan")} for s, ex in splits.items()}
         return splits, stats
 

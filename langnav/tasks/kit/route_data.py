@@ -65,8 +65,10 @@ class RouteData:
         self.houses: dict[str, Any] = {}
         """The procedural houses by scan name (their object annotations); empty on real R2R."""
 
-    def load_routes(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
-        """Load the world, features, vocabulary and episodes (and write split files to ``run_dir``)."""
+    def load_routes(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None, missing_ok: bool = False) -> None:
+        """Load the world, features, vocabulary and episodes (and write split files to ``run_dir``);
+        with ``missing_ok`` a split of ``splits`` that the data lacks (a real-R2R run with one held-out
+        building has no ``test``) is left out instead of refused."""
         w, d = self.config.world, self.config.data
         if w.source == "procedural":
             raw, world, features, name, houses = _procedural(w, d)
@@ -81,6 +83,8 @@ class RouteData:
         self.tokenizer = tokenizer or self._tokenizer(raw.get("train", []), run_dir)
         wanted = splits or list(raw)
         for split in wanted:
+            if split not in raw and missing_ok:
+                continue
             if split not in raw:
                 raise LangnavError(f"no split {split!r}; available: {', '.join(raw)}")
             eps = raw[split]

@@ -40,14 +40,14 @@ def run_eval(args: argparse.Namespace) -> int:
     from langnav.tasks.base import load_run
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.roundtrip import round_trip
-    from langnav.tasks.speaker.task import load_speaker_task
+    from langnav.tasks.speaker.task import DEFAULT_EVAL_SPLITS, load_speaker_task
 
     for path in (args.metrics, args.results):
         if path:
             check_writable(path)  # before the speaker runs, not after
     check_distinct({"--checkpoint": args.checkpoint, "--follower": args.follower}, {"--metrics": args.metrics, "--results": args.results})
-    splits = args.split or ["val_seen", "val_unseen", "test"]  # the eval splits and the report split
-    task, model = load_speaker_task(args.checkpoint, splits)
+    task, model = load_speaker_task(args.checkpoint, args.split)  # default: the eval splits and the report split the run's data has
+    splits = args.split or [s for s in DEFAULT_EVAL_SPLITS if s in task.splits]
     task.check_outputs({"--metrics": args.metrics, "--results": args.results})  # nor a file the speaker run reads
     if args.grounding is not None and model.landmark_head is None:
         raise LangnavError(f"--grounding needs a speaker with a landmark head, and {args.checkpoint} has none")

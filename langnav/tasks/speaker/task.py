@@ -99,11 +99,12 @@ class SpeakerTask(WorldFlags, Task[SpeakerTaskConfig]):
         """The shared vocabulary."""
         return self.data.tokenizer
 
-    def setup(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None) -> None:
-        """Load world, features, vocabulary and episodes as the follower does; build route features."""
+    def setup(self, run_dir: Path | None, *, splits: list[str] | None = None, tokenizer: Tokenizer | None = None, missing_ok: bool = False) -> None:
+        """Load world, features, vocabulary and episodes as the follower does; build route features
+        (``missing_ok``: a split of ``splits`` the data lacks is left out)."""
         c = self.config
         self.data = RouteSource(c)
-        self.data.load_routes(run_dir, splits=splits, tokenizer=tokenizer)
+        self.data.load_routes(run_dir, splits=splits, tokenizer=tokenizer, missing_ok=missing_ok)
         for name, eps in self.data.splits.items():
             self.splits[name] = self.route_set(eps.episodes)
         if self.data.houses:
@@ -325,12 +326,18 @@ def load_speaker(checkpoint: str | Path) -> tuple[SpeakerTaskConfig, Tokenizer, 
     return run.task.config, run.tokenizer(), run.checkpoint
 
 
-def load_speaker_task(checkpoint: str | Path, splits: list[str]) -> tuple[SpeakerTask, Speaker]:
-    """A speaker task set up on ``splits`` with the trained model of ``checkpoint`` (eval mode)."""
+DEFAULT_EVAL_SPLITS = ("val_seen", "val_unseen", "test")
+"""The splits a speaker evaluation reads by default: the eval splits and the report split, those
+that the run's data has."""
+
+
+def load_speaker_task(checkpoint: str | Path, splits: list[str] | None) -> tuple[SpeakerTask, Speaker]:
+    """A speaker task set up on ``splits`` (None: those of :data:`DEFAULT_EVAL_SPLITS` its data
+    has) with the trained model of ``checkpoint`` (eval mode)."""
     run = load_run(checkpoint, SpeakerTask, "a speaker")
     task = run.task
     task.check_inputs(run.extra, str(checkpoint))  # the run's world, episode and feature files, before set-up reads them
-    task.setup(None, splits=splits, tokenizer=run.tokenizer())
+    task.setup(None, splits=list(splits or DEFAULT_EVAL_SPLITS), tokenizer=run.tokenizer(), missing_ok=not splits)
     task.check_checkpoint(run.extra, str(checkpoint))
     return task, run.load_model(task.build_model())
 
