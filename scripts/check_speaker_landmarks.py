@@ -32,6 +32,7 @@ def route_interval(per_route: np.ndarray, resamples: int = 10_000) -> tuple[floa
 
     if per_route[:, 1].sum() == 0:
         return float("nan"), float("nan")
+    per_route = per_route.astype(np.float64)
     res = bootstrap((per_route[:, 0], per_route[:, 1]), lambda g, m, axis=-1: g.sum(axis) / np.maximum(m.sum(axis), 1), paired=True, vectorized=True,
                     n_resamples=resamples, method="percentile", random_state=0)
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -46,6 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="write the figures here, and the table beside it (.md)")
     args = parser.parse_args(argv)
 
+    from langnav.tasks.speaker.landmarks import LandmarkCheck
     from langnav.tasks.speaker.metrics import bleu4
     from langnav.tasks.speaker.task import DEFAULT_EVAL_SPLITS, load_speaker_task
 
@@ -69,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
                 hyps = task.describe(model, data, beam=args.beam, grounding=weight)
             ref_paths = [p for p, refs in zip(data.paths, data.references) for _ in refs]
             ref_texts = [r for refs in data.references for r in refs]
-            s = task.landmark_check(data.paths, hyps)
-            per_route = np.array([(c.grounded, c.mentioned) for c in (task.landmark_check([p], [h]) for p, h in zip(data.paths, hyps))], dtype=np.float64)
+            per_route = np.array([(c.grounded, c.mentioned) for c in (task.landmark_check([p], [h]) for p, h in zip(data.paths, hyps))], dtype=np.int64)
+            s = LandmarkCheck(mentioned=int(per_route[:, 1].sum()), grounded=int(per_route[:, 0].sum()))  # the split's totals
             ci = route_interval(per_route)
             sc = task.landmark_check(data.paths, hyps, with_colour=True)
             r = task.landmark_check(ref_paths, ref_texts)

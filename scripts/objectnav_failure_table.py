@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, seed_interval, selection_of  # noqa: E402
 
 from langnav.tasks.objectnav.failures.rules import MODE_TITLES, MODES  # noqa: E402
 
@@ -55,17 +55,10 @@ def mode_cell(row: dict) -> str:
     return f"{pct(row['share'])} [{pct(row['ci_low'])}, {pct(row['ci_high'])}]"
 
 
-def seed_interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student's t interval over the seeds (:func:`langnav.stats.row_interval` of an (S, 1) grid)."""
-    from langnav.stats import row_interval
-
-    iv = row_interval(np.asarray(values, np.float64)[:, None], what="seed values")
-    return iv.mean, iv.low, iv.high
-
-
-def record(iv: tuple[float, float, float]) -> dict[str, float]:
-    """An interval record of the tables' JSON (``mean``, ``low``, ``high``)."""
-    return dict(zip(("mean", "low", "high"), iv))
+def record(values: list[float]) -> dict[str, float]:
+    """The seeds' mean and interval (:func:`tableutil.seed_interval`) as a record of the tables' JSON."""
+    iv = seed_interval(values)
+    return {"mean": iv.mean, "low": iv.low, "high": iv.high}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,18 +88,17 @@ def main(argv: list[str] | None = None) -> int:
             r = report(run)
             per_seed[s] = r
             lines.append(f"| {label}, seed {s} | {pct(r['SR'])} | {r['failures']} | " + " | ".join(mode_cell(r["modes"][m]) for m in MODES) + " |")
-        shares = {m: [per_seed[s]["modes"][m]["share"] or 0.0 for s in seeds] for m in MODES}
-        pooled = {m: seed_interval(v) for m, v in shares.items()}
-        sr = seed_interval([per_seed[s]["SR"] for s in seeds])
+        pooled = {m: record([per_seed[s]["modes"][m]["share"] or 0.0 for s in seeds]) for m in MODES}
+        sr = record([per_seed[s]["SR"] for s in seeds])
         pooled_lines.append(
-            f"| {label} | {pct(sr[0])} [{pct(sr[1])}, {pct(sr[2])}] | {np.mean([per_seed[s]['failures'] for s in seeds]):.0f} | "
-            + " | ".join(f"{pct(v[0])} [{pct(v[1])}, {pct(v[2])}]" for v in pooled.values()) + " |"
+            f"| {label} | {pct(sr['mean'])} [{pct(sr['low'])}, {pct(sr['high'])}] | {np.mean([per_seed[s]['failures'] for s in seeds]):.0f} | "
+            + " | ".join(f"{pct(v['mean'])} [{pct(v['low'])}, {pct(v['high'])}]" for v in pooled.values()) + " |"
         )
-        largest = max(MODES, key=lambda m: pooled[m][0])
+        largest = max(MODES, key=lambda m: pooled[m]["mean"])
         out["agents"][label] = {
             "run": key,
             "seeds": {str(s): {"SR": r["SR"], "failures": r["failures"], "modes": r["modes"]} for s, r in per_seed.items()},
-            "pooled": {"SR": record(sr), "modes": {m: record(v) for m, v in pooled.items()}, "largest": largest},
+            "pooled": {"SR": sr, "modes": pooled, "largest": largest},
             "largest_per_seed": {str(s): max(MODES, key=lambda m: per_seed[s]["modes"][m]["share"] or 0.0) for s in seeds},
         }
     text = "\n".join(lines + pooled_lines)

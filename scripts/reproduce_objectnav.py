@@ -180,10 +180,10 @@ def reward_payout(runs: list[Path], last: int = 10) -> dict[str, float]:
         steps = ppo["num_envs"] * ppo["rollout_steps"]
         with open(run / "log.csv") as f:
             rows = [r for r in csv.DictReader(f) if r.get("train/episodes") and float(r["train/episodes"]) > 0][-last:]
-        vals = {"length": np.mean([steps / float(r["train/episodes"]) for r in rows]), "SR": np.mean([float(r["train/SR"]) for r in rows])}
-        for term in PAID_TERMS:
-            if term in weights:
-                vals[term] = np.mean([weights[term] * float(r[f"reward/{term}"]) * steps / float(r["train/episodes"]) for r in rows])
+        length = np.array([steps / float(r["train/episodes"]) for r in rows])  # env steps per finished episode, each row
+        vals = {"length": float(length.mean()), "SR": np.mean([float(r["train/SR"]) for r in rows])}
+        for term in (t for t in PAID_TERMS if t in weights):
+            vals[term] = float(np.mean(weights[term] * np.array([float(r[f"reward/{term}"]) for r in rows]) * length))
         per_run.append(vals)
     return {k: float(np.mean([v[k] for v in per_run])) for k in per_run[0]}
 

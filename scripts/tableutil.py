@@ -253,14 +253,18 @@ def check_selection(row: str, selection: str | list[str], report: str) -> None:
         raise SystemExit(f"{row}: chosen on {report!r} and reported on {report!r}; report a split no choice was made on (choose on val, report test)")
 
 
-def seed_cell(values, digits: int = 3, scale: float = 1.0) -> str:
-    """``mean [low, high]`` of one value per seed, the interval Student's t over the seeds
+def seed_interval(values):
+    """The mean of one value per seed and its interval, Student's t over the seeds
     (:func:`langnav.stats.row_interval` of an (S, 1) grid): for a figure that is not a mean over
-    shared episodes (episodes nested in seeds, a ratio, a count)."""
+    shared episodes (episodes nested in seeds, a ratio, a count, a share of failures)."""
     from langnav.stats import row_interval
 
-    v = np.asarray(values, dtype=np.float64)
-    return row_interval(v[:, None], what="seed values").format(digits, scale)
+    return row_interval(np.asarray(values, dtype=np.float64)[:, None], what="seed values")
+
+
+def seed_cell(values, digits: int = 3, scale: float = 1.0) -> str:
+    """``mean [low, high]`` of one value per seed (:func:`seed_interval`)."""
+    return seed_interval(values).format(digits, scale)
 
 
 def with_balanced(results, label: str):
