@@ -40,6 +40,9 @@ KEYS = ("NE", "SR", "SPL", "nDTW", "TL")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tableutil import check_selection, claim, claim_line, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
+from langnav.errors import LangnavError  # noqa: E402
+from langnav.provenance import check_record  # noqa: E402
+
 
 def langnav(*args: str) -> list[str]:
     return [sys.executable, "-m", "langnav.cli.main", *args]
@@ -128,6 +131,13 @@ def main(argv: list[str] | None = None) -> int:
         run(langnav("train", "speaker", "--out", str(speaker), *world, *common,
                     "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
             speaker / "metrics" / f"{REPORT}.json", root / "speaker.log")  # fmt: skip
+        augmented = root / "augmented.json"
+        if augmented.exists():
+            try:
+                check_record(augmented, "the augmented data")
+            except LangnavError as err:  # built by other code or from another file: built again (its followers are kept)
+                print(f"[aug] {err}; building it again", flush=True)
+                augmented.unlink()
         run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(root / "augmented.json"),
                     "--decode", args.decode, "--instructions", str(args.aug_instructions), "--seed", str(seed)),
             root / "augmented.json", root / "augment.log")  # fmt: skip

@@ -7,7 +7,8 @@ checkpoint on the reported split, and writes ``<name>.md`` / ``.json``: every R2
 val_seen, val_unseen (which chooses the checkpoint) and ``test`` (the unseen test houses, or real
 R2R's report buildings: reported only), the SR and SPL cells with their 95 % interval over seeds and
 episodes (:func:`langnav.stats.row_interval`; with one seed, over the episodes only), and the wall
-minutes.
+minutes; then the evaluations during training (val_seen and val_unseen SR / SPL at each evaluation
+of ``eval.csv``, the mean over the seeds that reached it).
 
     python scripts/reproduce_r2r_default.py --seeds 0 --runs runs/r2r_default --out-dir docs/tables
     python scripts/reproduce_r2r_default.py --seeds 0 --preset fast --connectivity ../shared/data/connectivity \
@@ -38,6 +39,25 @@ def train(seed: int, runs: Path, extra: list[str]) -> Path:
         call([bin_path("langnav"), "train", "r2r", *extra, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
         (out / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
     return out
+
+
+CURVE = ("val_seen/SR", "val_seen/SPL", "val_unseen/SR", "val_unseen/SPL")
+
+
+def evaluations(runs: dict[int, Path]) -> list[dict]:
+    """The evaluations during training: per iteration, its stage, the mean of each :data:`CURVE`
+    column over the seeds whose ``eval.csv`` has that iteration, and how many seeds did."""
+    import csv
+
+    by_iter: dict[int, list[dict]] = {}
+    for run in runs.values():
+        with open(run / "eval.csv", newline="") as f:
+            for rec in csv.DictReader(f):
+                by_iter.setdefault(int(rec["iteration"]), []).append(rec)
+    return [
+        {"iteration": it, "stage": recs[0]["stage"], **{k: sum(float(r[k]) for r in recs) / len(recs) for k in CURVE}, "seeds": len(recs)}
+        for it, recs in sorted(by_iter.items())
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,11 +95,17 @@ def main(argv: list[str] | None = None) -> int:
         label = (f"**{split}** (reported)" if split == REPORT else f"{split} (chooses)" if split == "val_unseen" else split) + f", {sizes[split]}"
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
         table[split] = {k: interval_json(rows[split], k) for k in KEYS}
+    curve = evaluations(runs)
+    lines += [
+        "", "Evaluations during training (SR / SPL in %, the mean over the seeds that reached the iteration; val_unseen chooses the checkpoint):", "",
+        "| iteration | stage | val_seen SR | val_seen SPL | val_unseen SR | val_unseen SPL | seeds |", "|---|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {r['iteration']:,} | {r['stage']} | " + " | ".join(f"{100 * r[k]:.1f}" for k in CURVE) + f" | {r['seeds']} |" for r in curve]
     text = "\n".join(lines)
     print(text)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     (args.out_dir / f"{args.name}.md").write_text(text + "\n")
-    body = {"seeds": seeds, "episodes": n, "selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "rows": table, "minutes": minutes}
+    body = {"seeds": seeds, "episodes": n, "selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "rows": table, "minutes": minutes, "evaluations": curve}
     (args.out_dir / f"{args.name}.json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 
