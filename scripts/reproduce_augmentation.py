@@ -213,13 +213,14 @@ def main(argv: list[str] | None = None) -> int:
     t34 += [row(labels[k], {sp: rows(k, sp) for sp in SPLITS}) for k in variants]
     t34 += ["", "Speaker BLEU-4 (greedy, all references), mean over seeds: " + ", ".join(f"{sp} {sum(v) / len(v):.1f}" for sp, v in bleu.items()) + "."]
     sf = [f"Speaker-follower ablation ({what}; pragmatic K = {args.pragmatic}, λ = {args.lam}; pragmatic trajectories include the exploration).", "", header]
-    sf.append(row("follower", {sp: rows("gt", sp) for sp in SPLITS}))
+    ablation = {"follower": ("follower", {sp: rows("gt", sp) for sp in SPLITS})}  # key: (label, {split: {seed: results}})
     if best_aug:
-        sf.append(row(f"+ augmentation ({labels[best_aug]}, chosen on val_seen)", {sp: rows(best_aug, sp) for sp in SPLITS}))
-    for k, label in (("gt", "+ pragmatic inference"), (best_aug, "+ both")):
+        ablation["augmentation"] = (f"+ augmentation ({labels[best_aug]}, chosen on val_seen)", {sp: rows(best_aug, sp) for sp in SPLITS})
+    for k, key, label in (("gt", "pragmatic", "+ pragmatic inference"), (best_aug, "both", "+ both")):
         if k in prag:
-            sf.append(row(label, {sp: prag_rows(k, sp) for sp in SPLITS}))
-            sf.append(row(f"{label}, chosen routes alone", {sp: prag_rows(k, sp, "chosen_only/") for sp in SPLITS}))
+            ablation[key] = (label, {sp: prag_rows(k, sp) for sp in SPLITS})
+            ablation[f"{key}_chosen"] = (f"{label}, chosen routes alone", {sp: prag_rows(k, sp, "chosen_only/") for sp in SPLITS})
+    sf += [row(label, per_split) for label, per_split in ablation.values()]
     claims = []
     if best_aug:
         claims.append(claim(f"Speaker: augmentation ({labels[best_aug]}, chosen on val_seen) > ground truth only ({args.world}, test SR)", rows(best_aug, REPORT), rows("gt", REPORT), "SR",
@@ -232,7 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     footer = f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for the steps run by this command); runs in `{args.runs}`.\n"
     (args.out_dir / f"table_3_4_{args.world}.md").write_text("\n".join(t34) + "\n" + footer)
     (args.out_dir / f"speaker_follower_{args.world}.md").write_text("\n".join(sf) + "\n" + footer)
-    body = {"seeds": seeds, "selection": ["val_unseen/SR", "val_seen/SR"], "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "best_augmented": best_aug, "claims": claims}
+    body = {"seeds": seeds, "selection": ["val_unseen/SR", "val_seen/SR"], "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)", "best_augmented": best_aug,
+            "rows": {key: {sp: {m: interval_json(r[sp], m, scale=100.0 if m in ("SR", "SPL", "nDTW") else 1.0) for m in KEYS} for sp in SPLITS} for key, (_, r) in ablation.items()},
+            "claims": claims}  # fmt: skip
     (args.out_dir / f"speaker_follower_{args.world}.json").write_text(json.dumps(body, indent=2) + "\n")
     t34_body = {"seeds": seeds, "selection": "val_unseen/SR", "report": REPORT, "interval": "seeds × episodes (langnav.stats.row_interval)",
                 "rows": {k: {sp: {m: interval_json(rows(k, sp), m, scale=100.0 if m in ("SR", "SPL", "nDTW") else 1.0) for m in KEYS} for sp in SPLITS} for k in variants},
