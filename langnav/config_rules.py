@@ -16,7 +16,9 @@ kinds:
 A field ending in ``.*`` stands for every field under that section (the ``on`` field and
 ``keep`` excepted). Rules fire only for fields the *user* set — through ``--set``, ``--config``, a
 preset or :func:`~langnav.config.apply_overrides` (the ``_config_sources`` the config machinery
-records); defaults never do. A run's saved config (a checkpoint's ``config``, a run folder's
+records); defaults never do. A preset is a bundle: when the user turns its feature off (``--preset
+rtnet --set model.graph=none``), the preset's settings of that feature are unread by intent, not
+an error; a preset that itself sets a field against its own ``on`` still is. A run's saved config (a checkpoint's ``config``, a run folder's
 ``config.yaml`` on ``--resume``) sets every field, so it is not the user setting them: every
 reader of a saved config applies it with :func:`saved_source`, and the rules skip those values.
 
@@ -143,6 +145,8 @@ def rule_errors(cfg: Any, rules: Iterable[Rule], *, task: str = "this task") -> 
             source = user_source(cfg, key)
             if source is None:
                 continue
+            if isinstance(rule, Needs) and isinstance(source, PresetSource) and not isinstance(user_source(cfg, rule.on) or PresetSource(), PresetSource):
+                continue  # the user turned the preset's feature off: its settings of it go unread by intent
             # An unread field given its default changes nothing (tiny test configs, presets and
             # copies of a run's config.yaml that write the defaults out), nor does an overwritten
             # one given the value that overwrites it.

@@ -64,13 +64,22 @@ def build_hzg(runs: Path) -> Path:
     return path
 
 
+def train_command(key: str, flags: list[str], seed: int, runs: Path, hzg: Path) -> list[str]:
+    """The ``langnav train objectnav`` arguments of one row and seed (after the program name): the
+    row's flags on ``--preset rtnet``, the HZG for a row that reads a graph (a row without one is
+    refused a ``model.hzg``), one torch thread."""
+    preset = [] if "--preset" in flags else ["--preset", "rtnet"]
+    graph = [] if "model.graph=none" in flags else ["--set", f"model.hzg={hzg}"]
+    out = runs / f"{key}_s{seed}"
+    return ["train", "objectnav", *preset, *flags, *graph, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"]
+
+
 def train(key: str, flags: list[str], seed: int, runs: Path, hzg: Path) -> Path:
     """Train one row and seed (skipped when its metrics exist); the run folder."""
     out = runs / f"{key}_s{seed}"
     if not (out / "metrics" / "val_unseen.json").exists():
-        preset = [] if "--preset" in flags else ["--preset", "rtnet"]
         t0 = time.time()
-        call([bin_path("langnav"), "train", "objectnav", *preset, *flags, "--set", f"model.hzg={hzg}", "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"])
+        call([bin_path("langnav"), *train_command(key, flags, seed, runs, hzg)])
         (out / "wall_s.txt").write_text(f"{time.time() - t0:.1f}\n")
     return out
 

@@ -477,6 +477,20 @@ def test_a_task_flag_overrides_a_preset_and_a_saved_config_and_may_repeat_a_set(
         assert [(s.name, s.iterations) for s in task.config.train.stages] == [("sge_fit", 1)]
 
 
+@pytest.mark.fault(NEEDS, expect="result")
+def test_turning_a_presets_feature_off_leaves_its_settings_of_it_unread(tmp_path, capsys):
+    """``--preset rtnet --set model.graph=none`` (the scene-graph ablation's no-graph row): the
+    preset's graph settings go unread by intent; the same setting given by the user still fails."""
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
+
+    none = {"reward": None, "inputs": None, "detector": None, "thda": False}
+    task = _flagged(ObjectNavTask, tmp_path, preset="rtnet", items=("model.graph=none",), **none)
+    assert task.config.model.graph == "none" and task.config.task.reward == "rtnet"
+    code, _, err = run_cli(["train", "objectnav", "--preset", "rtnet", "--out", tmp_path / "run", "--set", "model.graph=none", "--set", "model.graph_dim=16"], capsys)
+    assert_clear_error(code, err, "--set: 'model.graph_dim'", "'model.graph'")
+    assert_nothing_written(tmp_path, set())
+
+
 @pytest.mark.fault(NEEDS, expect="error")
 def test_the_rules_name_the_task_flag_that_set_a_key(tmp_path, capsys):
     code, _, err = run_cli([*_train("objectnav", tmp_path, ["task.rewards={success: 1.0}"]), "--reward", "dense"], capsys)
