@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -118,20 +119,22 @@ def try_run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> 
     done = run_dir / "metrics" / f"{REPORT}.episodes.json"
     if done.exists() and not args.force:
         return True
-    run_dir.mkdir(parents=True, exist_ok=True)
-    lock = run_dir / ".training"
+    # The lock and the log lie beside the run folder: langnav trains only into a new or empty
+    # folder, or (--force) over the unfinished run it made there before (an interrupted session).
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    lock, log_path = run_dir.parent / f".{run_dir.name}.training", run_dir.parent / f"{run_dir.name}.log"
     if not _claim(lock):
         return False
-    cmd = command(name, overrides, seed, run_dir, args)
+    cmd = command(name, overrides, seed, run_dir, args) + (["--force"] if run_dir.exists() else [])
     print(f"[tables] start {run_dir}", flush=True)
     t0 = time.time()
     try:
-        with open(run_dir / "stdout.log", "w") as log:
+        with open(log_path, "w") as log:
             rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
     finally:
         lock.unlink(missing_ok=True)
     if rc != 0:
-        raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {run_dir / 'stdout.log'}")
+        raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {log_path}")
     print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
     return True
 
@@ -146,12 +149,25 @@ def worker(jobs: list[tuple[str, int]], cfgs: dict[str, dict], args: argparse.Na
 
 
 def _claim(lock: Path) -> bool:
-    """Atomically create ``lock``; False when it already exists."""
+    """Atomically create ``lock`` holding this process's id; False when a live process holds it
+    (the lock of a process that is gone, a killed session, is taken over)."""
     try:
-        lock.touch(exist_ok=False)
+        with open(lock, "x") as f:
+            f.write(f"{os.getpid()}\n")
+        return True
     except FileExistsError:
+        pass
+    try:
+        pid = int(lock.read_text().strip() or -1)
+        if pid <= 0:
+            raise ValueError(pid)
+        os.kill(pid, 0)
+        return False  # its holder is alive
+    except (ProcessLookupError, ValueError, FileNotFoundError):
+        lock.unlink(missing_ok=True)
+        return _claim(lock)
+    except PermissionError:
         return False
-    return True
 
 
 def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> tuple[str, dict]:
