@@ -180,12 +180,18 @@ def main(argv: list[str] | None = None) -> int:
             c = claim(name, row(a, UNSEEN), row(b, UNSEEN), "SR", seed_direction="A > B", reference=reference, precondition=pre)
             claims.append(c)
             lines.append(f"- {claim_line(c)}")
+    # Where the relations do hold: the same comparison in the training houses (val_seen, held-out
+    # starts) the HZG was built from — an explanation of the unseen verdict, not a claim.
+    seen = None
+    if {"rtnet", "none"} <= keys:
+        seen = claim("HZG + RTNet > no graph in the training houses (val_seen SR)", row("rtnet", SEEN), row("none", SEEN), "SR", seed_direction="A > B")
+        lines += ["", "In the training houses, whose relations the HZG holds (not a claim: the split chose the checkpoints):", "", f"- {claim_line(seen)}"]
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "scene_graph_table.md").write_text(text + "\n")
     body = {
         "seeds": seeds, "episodes": len(first), "selection": f"{SEEN}/SR", "report": UNSEEN, "interval": "seeds × episodes (langnav.stats.row_interval)",
-        "rows": table, "relation_transfer": moved, "claims": claims,
+        "rows": table, "relation_transfer": moved, "claims": claims, "training_houses": seen,
     }
     (args.out_dir / "scene_graph_table.json").write_text(json.dumps(body, indent=2) + "\n")
 
