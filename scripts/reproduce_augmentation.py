@@ -40,6 +40,7 @@ KEYS = ("NE", "SR", "SPL", "nDTW", "TL")
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from tableutil import check_selection, claim, claim_line, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
+from langnav.digests import file_sha256  # noqa: E402
 from langnav.errors import LangnavError  # noqa: E402
 from langnav.provenance import check_record  # noqa: E402
 
@@ -60,6 +61,14 @@ def run(cmd: list[str], done: Path, log: Path) -> None:
     if rc != 0:
         raise SystemExit(f"failed (exit {rc}): {' '.join(cmd)}; see {log}")
     print(f"[aug] done in {(time.time() - t0) / 60:.1f} min -> {done}", flush=True)
+
+
+def trained_on(run_dir: Path) -> str | None:
+    """The SHA-256 of the augmented data a follower run read (its ``meta.json``), or None."""
+    try:
+        return json.loads((run_dir / "meta.json").read_text())["input_files"]["data.augmented"]["sha256"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def follower_stages(kind: str, iterations: int, teacher_share: float) -> list[dict]:
@@ -128,14 +137,14 @@ def main(argv: list[str] | None = None) -> int:
         root = root_of(seed)
         common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={seed}"] if seed else [])
         speaker = root / "speaker"
-        run(langnav("train", "speaker", "--out", str(speaker), *world, *common,
+        run(langnav("train", "speaker", "--out", str(speaker), *world, *common, *(["--force"] if speaker.exists() else []),  # over its own unfinished run
                     "--set", f"train.stages=[{{name: speaker, iterations: {args.speaker_iterations}}}]"),
             speaker / "metrics" / f"{REPORT}.json", root / "speaker.log")  # fmt: skip
         augmented = root / "augmented.json"
         if augmented.exists():
             try:
                 check_record(augmented, "the augmented data")
-            except LangnavError as err:  # built by other code or from another file: built again (its followers are kept)
+            except LangnavError as err:  # built by other code or from another file: built again (a follower trained on other data is retrained)
                 print(f"[aug] {err}; building it again", flush=True)
                 augmented.unlink()
         run(langnav("data", "augment", "--speaker", str(speaker / "checkpoints" / "best.pt"), "--routes", str(args.routes), "--out", str(root / "augmented.json"),
@@ -148,10 +157,14 @@ def main(argv: list[str] | None = None) -> int:
         common = ["--set", f"data.train_fraction={args.train_fraction}", "--set", "train.threads=1"] + (["--set", f"train.seed={seed}"] if seed else [])
         preset = ["--preset", args.preset] if args.preset else []
         extra = [] if kind == "gt" else ["--set", f"data.augmented={root / 'augmented.json'}"]
-        cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, *extra,
+        done = out / "metrics" / f"{REPORT}.episodes.json"
+        if done.exists() and kind != "gt" and trained_on(out) != file_sha256(root / "augmented.json"):
+            print(f"[aug] {out} was trained on other augmented data than {root / 'augmented.json'}; training it again", flush=True)
+            done.unlink()
+        cmd = langnav("train", "r2r", *preset, "--out", str(out), *world, *common, *extra, *(["--force"] if out.exists() else []),
                       "--set", f"train.stages={json.dumps(follower_stages(kind, iterations, teacher_share))}",
                       "--set", f"train.eval_every={max(1, iterations // 4)}")  # fmt: skip
-        run(cmd, out / "metrics" / f"{REPORT}.episodes.json", root / f"follower_{kind}.log")  # the log beside the run folder: langnav refuses a folder that holds other files
+        run(cmd, done, root / f"follower_{kind}.log")  # the log beside the run folder: langnav refuses a folder that holds other files
 
     def pragmatic(seed: int, kind: str, split: str) -> None:
         root = root_of(seed)
