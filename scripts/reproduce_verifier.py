@@ -209,10 +209,11 @@ def main(argv: list[str] | None = None) -> int:
 
     best = {name: pick(heads) for name, heads in (("sge", ("sge", "sge_single")), ("learned", ("dot", "concat")), ("dot", ("dot",)), ("concat", ("concat",)))}
     sge, learned, dot, concat = (mean(table[best[k][0]]["balanced_accuracy"]) for k in ("sge", "learned", "dot", "concat"))
+    scope = f" ({', '.join(args.sets)})" if args.sets else ""  # a variant's claims are named apart from the main table's
     claims = [
-        claim(f"Verifier: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
+        claim(f"Verifier{scope}: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
               seed_direction="A > B", reference="dot head 69.1 vs SGE 54.2 % balanced accuracy"),
-        claim(f"Verifier: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
+        claim(f"Verifier{scope}: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
               seed_direction="A > B", reference="dot > concat"),
     ]  # fmt: skip
     for r in ROWS:
