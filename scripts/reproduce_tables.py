@@ -28,6 +28,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -148,26 +149,37 @@ def worker(jobs: list[tuple[str, int]], cfgs: dict[str, dict], args: argparse.Na
         time.sleep(10)
 
 
+_CLAIMING = threading.Lock()
+"""Serialises the claims of this process's workers (a stale lock's takeover reads, then unlinks)."""
+
+
 def _claim(lock: Path) -> bool:
-    """Atomically create ``lock`` holding this process's id; False when a live process holds it
-    (the lock of a process that is gone, a killed session, is taken over)."""
-    try:
-        with open(lock, "x") as f:
-            f.write(f"{os.getpid()}\n")
-        return True
-    except FileExistsError:
-        pass
-    try:
-        pid = int(lock.read_text().strip() or -1)
-        if pid <= 0:
-            raise ValueError(pid)
-        os.kill(pid, 0)
-        return False  # its holder is alive
-    except (ProcessLookupError, ValueError, FileNotFoundError):
-        lock.unlink(missing_ok=True)
-        return _claim(lock)
-    except PermissionError:
-        return False
+    """Atomically create ``lock`` holding this process's id (written to a private file first, then
+    hard-linked into place, so no reader sees it empty); False when a live process holds it. The
+    lock of a process that is gone (a killed session) is taken over."""
+    with _CLAIMING:
+        mine = lock.with_name(f"{lock.name}.{os.getpid()}.{threading.get_ident()}")
+        mine.write_text(f"{os.getpid()}\n")
+        try:
+            for _ in range(2):
+                try:
+                    os.link(mine, lock)
+                    return True
+                except FileExistsError:
+                    pass
+                try:
+                    pid = int(lock.read_text().strip() or -1)
+                    if pid <= 0:
+                        raise ValueError(pid)
+                    os.kill(pid, 0)
+                    return False  # its holder is alive
+                except (ProcessLookupError, ValueError, FileNotFoundError):
+                    lock.unlink(missing_ok=True)  # gone: take it over
+                except PermissionError:
+                    return False  # alive, another user's
+            return False
+        finally:
+            mine.unlink(missing_ok=True)
 
 
 def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argparse.Namespace) -> tuple[str, dict]:

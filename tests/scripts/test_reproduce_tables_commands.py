@@ -75,3 +75,25 @@ def test_a_lock_of_a_process_that_is_gone_is_taken_over_and_a_live_one_is_not(tm
     assert tables._claim(lock) and lock.read_text().strip() == str(os.getpid())
     lock.write_text("")  # a lock written by an older script: no process id
     assert tables._claim(lock)
+
+
+def test_two_workers_claiming_one_run_at_once_never_both_win(tmp_path) -> None:
+    """The workers are threads of one process: a lock is never seen half-written (empty) and
+    taken over by the second one, which once trained one run twice into the same folder."""
+    import threading
+
+    for i in range(100):
+        lock = tmp_path / f".run{i}.training"
+        wins, start = [], threading.Barrier(4)
+
+        def claim() -> None:
+            start.wait()
+            wins.append(tables._claim(lock))
+
+        threads = [threading.Thread(target=claim) for _ in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert wins.count(True) == 1, (i, wins)
+    assert sorted(p.name for p in tmp_path.iterdir() if ".training." in p.name) == []  # no private files left
