@@ -121,16 +121,19 @@ def try_run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> 
     if done.exists() and not args.force:
         return True
     # The lock and the log lie beside the run folder: langnav trains only into a new or empty
-    # folder, or (--force) over the unfinished run it made there before (an interrupted session).
+    # folder. An interrupted run (a stopped session: SIGTERM saves checkpoints/last.pt) is
+    # continued with --resume, bit for bit; one stopped before its first checkpoint is trained
+    # again over its own folder (--force; langnav refuses it on a folder it did not make).
     run_dir.parent.mkdir(parents=True, exist_ok=True)
     lock, log_path = run_dir.parent / f".{run_dir.name}.training", run_dir.parent / f"{run_dir.name}.log"
     if not _claim(lock):
         return False
-    cmd = command(name, overrides, seed, run_dir, args) + (["--force"] if run_dir.exists() else [])
+    resume = (run_dir / "checkpoints" / "last.pt").exists() and not args.force
+    cmd = command(name, overrides, seed, run_dir, args) + (["--resume"] if resume else ["--force"] if run_dir.exists() else [])
     print(f"[tables] start {run_dir}", flush=True)
     t0 = time.time()
     try:
-        with open(log_path, "w") as log:
+        with open(log_path, "a" if resume else "w") as log:
             rc = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
     finally:
         lock.unlink(missing_ok=True)

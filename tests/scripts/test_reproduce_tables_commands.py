@@ -61,10 +61,17 @@ def test_the_lock_and_log_lie_beside_the_run_and_an_interrupted_run_is_trained_a
     assert (run_dir.parent / "default_seed0.log").read_text() == "trained\n"
     assert tables.try_run("default", CONFIGS["default"], 0, args) and len(seen) == 1  # finished: not trained again
 
-    interrupted = tables.run_dir_of("teacher", 0, args)
-    (interrupted / "checkpoints").mkdir(parents=True)
+    early = tables.run_dir_of("teacher", 0, args)
+    (early / "checkpoints").mkdir(parents=True)  # stopped before its first checkpoint
     assert tables.try_run("teacher", CONFIGS["teacher"], 0, args)
-    assert "--force" in seen[-1][0]  # over its own unfinished folder (langnav refuses --force on a folder it did not make)
+    assert "--force" in seen[-1][0] and "--resume" not in seen[-1][0]  # over its own folder (langnav refuses --force on one it did not make)
+    stopped = tables.run_dir_of("student", 0, args)
+    (stopped / "checkpoints").mkdir(parents=True)
+    (stopped / "checkpoints" / "last.pt").write_bytes(b"x")  # a stopped session: SIGTERM saved last.pt
+    (stopped.parent / "student_seed0.log").write_text("before\n")
+    assert tables.try_run("student", CONFIGS["student"], 0, args)
+    assert "--resume" in seen[-1][0] and "--force" not in seen[-1][0]
+    assert (stopped.parent / "student_seed0.log").read_text() == "before\ntrained\n"  # the log goes on
 
 
 def test_a_lock_of_a_process_that_is_gone_is_taken_over_and_a_live_one_is_not(tmp_path) -> None:
