@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, eval_rows, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
 from langnav.stats import Precondition  # noqa: E402
 
@@ -199,8 +199,7 @@ def curves_plot(folders: dict[str, list[Path]], path: Path) -> str:
     for key, runs in folders.items():
         curves = []
         for run in runs:
-            with open(run / "eval.csv") as f:
-                rows = list(csv.DictReader(f))
+            rows = eval_rows(run)
             curves.append([(float(r["env_steps"]), float(r["val_seen/SR"]), float(r["val_unseen/SR"])) for r in rows])
         n = min(len(c) for c in curves)
         arr = np.array([c[:n] for c in curves]).mean(0)

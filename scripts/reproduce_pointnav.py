@@ -16,7 +16,6 @@ how the curves compare; wall-clock minutes) and a plot of val_unseen SR against 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import socket
@@ -29,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_selection, icell, interval_json, run_episodes, seed_cell, selection_of  # noqa: E402
+from tableutil import check_selection, eval_rows, icell, interval_json, run_episodes, seed_cell, selection_of  # noqa: E402
 
 SPLITS = ("val_seen", "val_unseen", "test")
 REPORT = "test"
@@ -68,8 +67,7 @@ def run(mode: str, seed: int, runs: Path, env_steps: int) -> Path:
 
 
 def curve(folder: Path) -> tuple[np.ndarray, np.ndarray]:
-    with open(folder / "eval.csv") as f:
-        rows = list(csv.DictReader(f))
+    rows = eval_rows(folder)
     return np.array([float(r["env_steps"]) for r in rows]), np.array([float(r["val_unseen/SR"]) for r in rows])
 
 

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, icell, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, eval_rows, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
 SPLITS = ("val_seen", "val_unseen", "test")
 REPORT = "test"
@@ -47,13 +47,10 @@ CURVE = ("val_seen/SR", "val_seen/SPL", "val_unseen/SR", "val_unseen/SPL")
 def evaluations(runs: dict[int, Path]) -> list[dict]:
     """The evaluations during training: per iteration, its stage, the mean of each :data:`CURVE`
     column over the seeds whose ``eval.csv`` has that iteration, and how many seeds did."""
-    import csv
-
     by_iter: dict[int, list[dict]] = {}
     for run in runs.values():
-        with open(run / "eval.csv", newline="") as f:
-            for rec in csv.DictReader(f):
-                by_iter.setdefault(int(rec["iteration"]), []).append(rec)
+        for rec in eval_rows(run):
+            by_iter.setdefault(int(rec["iteration"]), []).append(rec)
     return [
         {"iteration": it, "stage": recs[0]["stage"], **{k: sum(float(r[k]) for r in recs) / len(recs) for k in CURVE}, "seeds": len(recs)}
         for it, recs in sorted(by_iter.items())

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, eval_rows, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
 from langnav.stats import Precondition  # noqa: E402
 from langnav.tasks.roomnav.difficulty import LEVELS  # noqa: E402
@@ -155,8 +155,6 @@ def recognizer_accuracy(run: Path, noise: float) -> dict[str, tuple[float, float
 
 def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
     """val_unseen SR against training iterations, mean over seeds, one line per preset (from eval.csv)."""
-    import csv
-
     import matplotlib
 
     matplotlib.use("Agg")
@@ -167,8 +165,7 @@ def curves_plot(trained: dict, seeds: list[int], path: Path) -> str:
     for preset in PRESETS:
         runs = []
         for s in seeds:
-            with open(trained[(preset, s)][0] / "eval.csv") as f:
-                rows = list(csv.DictReader(f))
+            rows = eval_rows(trained[(preset, s)][0])
             runs.append([(int(r["iteration"]), float(r["val_unseen/SR"])) for r in rows])
         its = np.array([i for i, _ in runs[0]])
         sr = np.array([[v for _, v in r] for r in runs]).mean(0)

@@ -33,6 +33,14 @@ def bin_path(name: str) -> str:
     return str(Path(sys.executable).parent / name)
 
 
+def eval_rows(run: Path) -> list[dict[str, str]]:
+    """The rows of a run's ``eval.csv`` (one per evaluation during training), as the trainer wrote them."""
+    import csv
+
+    with open(Path(run) / "eval.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def call(cmd: list[str]) -> None:
     """Run ``cmd`` with one OpenMP thread; exit with its last stderr lines if it fails."""
     proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
