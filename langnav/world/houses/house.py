@@ -5,7 +5,7 @@ chain of viewpoints rising from one floor's stairwell to the next. Two viewpoint
 joined when they are at most :data:`EDGE_RANGE_M` apart with a clear line of sight (no wall
 between them); each doorway viewpoint is also joined to the nearest viewpoint on either side, so
 every room is reachable. Objects are placed by the room-conditional priors, each with a colour,
-a size class and a position.
+a size class and a position (:mod:`langnav.world.houses.placement`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from langnav.world.houses.placement import CAMERA_HEIGHT_M, HouseObject, place_objects
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, make_plan, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
 from langnav.world.scan import Scan
@@ -31,23 +32,6 @@ SHADOW_M = 0.6
 """An edge passing closer than this to a third viewpoint is dropped: one walks via that viewpoint."""
 VISIBLE_RANGE_M = 12.0
 """Longest distance at which one viewpoint counts as visible from another."""
-CAMERA_HEIGHT_M = 1.5
-"""Camera height above the floor."""
-
-
-@dataclass
-class HouseObject:
-    """An object instance: category, colour, size class, centre (m), extent (m) and room."""
-
-    index: int
-    category: str
-    colour: str
-    size: str
-    x: float
-    y: float
-    z: float
-    extent: float
-    room: int
 
 
 @dataclass
@@ -65,6 +49,8 @@ class House:
     """Floor of each viewpoint (stair viewpoints: the floor they leave from)."""
     objects: list[HouseObject]
     scan: Scan
+    anchored: bool = False
+    """Whether the objects were placed by anchors (their facing, parent and relation are recorded)."""
 
     @property
     def rooms(self) -> list[Room]:
@@ -105,6 +91,7 @@ class House:
                     "position": [o.x, o.y, o.z],
                     "extent": o.extent,
                     "room": o.room,
+                    **({"facing": o.facing, "parent": o.parent, "relation": o.relation} if self.anchored else {}),
                 }
                 for o in self.objects
             ],
@@ -126,7 +113,7 @@ def generate_house(name: str, seed: int, *, floors: int | None = None, priors: P
     pos, room, kind, floor, stair_edges = _viewpoints(plan, rng)
     edges = _edges(plan, pos, room, kind, floor, stair_edges)
     visible = _visible(plan, pos, kind, floor, edges)
-    objects = _objects(plan, priors, rng, pos)
+    objects = place_objects(plan, priors, rng, pos)
     n = len(pos)
     scan = Scan(
         name=name,
@@ -136,7 +123,7 @@ def generate_house(name: str, seed: int, *, floors: int | None = None, priors: P
         edges=edges,
         visible=visible,
     )
-    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan)
+    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan, anchored=bool(priors.anchors))
 
 
 def _grid(lo: float, hi: float) -> np.ndarray:
@@ -252,61 +239,6 @@ def _visible(plan: FloorPlan, pos, kind, floor, edges) -> np.ndarray:
         pairs += [np.stack([a, b], 1), np.stack([b, a], 1)]
     v = np.unique(np.concatenate(pairs).astype(np.int32), axis=0)
     return v[v[:, 0] != v[:, 1]]
-
-
-def _objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator, pos: np.ndarray) -> list[HouseObject]:
-    objects: list[HouseObject] = []
-    colours = list(priors.colours)
-    sizes = list(priors.sizes)
-    for r in plan.rooms:
-        table = priors.objects.get(r.type, {})
-        base = r.floor * FLOOR_HEIGHT_M
-        vps = pos[np.abs(pos[:, 2] - (base + CAMERA_HEIGHT_M)) < 0.1, :2]
-        for cat, (p, most) in table.items():
-            if rng.random() >= p:
-                continue
-            c = priors.categories[cat]
-            for _ in range(int(rng.integers(1, most + 1))):
-                size = sizes[int(rng.integers(len(sizes)))]
-                extent = c.size * priors.sizes[size]
-                x, y = _place(r, c.placement, extent, rng, vps)
-                objects.append(
-                    HouseObject(
-                        index=len(objects),
-                        category=cat,
-                        colour=colours[int(rng.integers(len(colours)))],
-                        size=size,
-                        x=x,
-                        y=y,
-                        z=base + c.height,
-                        extent=float(extent),
-                        room=r.index,
-                    )
-                )
-    return objects
-
-
-def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float]:
-    """A spot in the room for an object, kept off the viewpoints."""
-    inset = min(0.35 + extent / 4, (r.x1 - r.x0) / 2 - 0.05, (r.y1 - r.y0) / 2 - 0.05)
-    best = (r.centre[0], r.centre[1])
-    for _ in range(12):
-        if placement == "center":
-            x, y = r.centre[0] + rng.uniform(-0.4, 0.4), r.centre[1] + rng.uniform(-0.4, 0.4)
-        elif placement == "wall":
-            side = int(rng.integers(4))
-            if side < 2:
-                x = rng.uniform(r.x0 + inset, r.x1 - inset)
-                y = r.y0 + inset if side == 0 else r.y1 - inset
-            else:
-                y = rng.uniform(r.y0 + inset, r.y1 - inset)
-                x = r.x0 + inset if side == 2 else r.x1 - inset
-        else:
-            x, y = rng.uniform(r.x0 + inset, r.x1 - inset), rng.uniform(r.y0 + inset, r.y1 - inset)
-        best = (float(x), float(y))
-        if len(vps) == 0 or np.min(np.hypot(vps[:, 0] - x, vps[:, 1] - y)) > 0.45:
-            break
-    return best
 
 
 NO_ROOM = -1

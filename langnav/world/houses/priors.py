@@ -2,6 +2,12 @@
 
 The default table is ``priors.yaml`` beside this module; pass another file to
 :func:`load_priors` to generate other houses. Every key is validated so a typo fails loudly.
+
+A table may start from another: ``extends: OTHER.yaml`` (a path relative to the table's folder)
+takes every section of OTHER and lets the table's own sections replace its entries one by one
+(``objects.kitchen`` replaces the kitchen's table, ``categories.lamp`` adds a category, a floor
+replaces that floor). The optional ``anchors`` section places objects by the furniture they
+belong to (:mod:`langnav.world.houses.anchors`).
 """
 
 from __future__ import annotations
@@ -13,11 +19,15 @@ from pathlib import Path
 
 from langnav.config import YAMLFileError, read_yaml
 from langnav.errors import DataError
+from langnav.world.houses.anchors import NO_ANCHORS, Anchors, parse_anchors
 
 DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
 """The table shipped with langnav."""
 
 _KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
+_OPTIONAL = {"anchors", "extends"}
+MAX_EXTENDS = 8
+"""Longest chain of ``extends`` (a table that extends one that extends ...)."""
 ROOM_SIDE_M = (0.5, 100.0)
 """Shortest and longest side of a room type (m): viewpoints and wall pairs grow with the area, so
 a 1 KB table of 3 km bedrooms would not finish (the shipped rooms are 1.8 to 6 m)."""
@@ -52,6 +62,7 @@ class Priors:
     categories: dict[str, Category]
     colours: dict[str, tuple[int, int, int]]
     sizes: dict[str, float]
+    anchors: Anchors = NO_ANCHORS
 
     @property
     def room_types(self) -> list[str]:
@@ -135,14 +146,37 @@ def _value_fault(p: Priors) -> str | None:
     return None
 
 
-def _parse(path: str) -> Priors:
+def _read(path: str, chain: tuple[str, ...] = ()) -> dict:
+    """The table's sections, those of the table it ``extends`` first (see the module docstring)."""
     try:  # bounded like every YAML langnav reads: size, nesting, expanded aliases, UTF-8
         raw = read_yaml(path, "priors")
     except YAMLFileError as err:
         raise DataError(err.fault, file=path) from None
     if not isinstance(raw, dict):
         raise DataError("expected a mapping at the top level", file=path)
-    unknown = set(raw) - _KEYS
+    unknown = set(raw) - _KEYS - _OPTIONAL
+    if unknown:
+        raise DataError(f"unknown sections {sorted(unknown)}", file=path)
+    base_name = raw.pop("extends", None)
+    if base_name is None:
+        return raw
+    base = str((Path(path).parent / str(base_name)).resolve())
+    if base in chain + (str(Path(path).resolve()),):
+        raise DataError(f"extends {base_name!r}, which extends this table again", file=path, record="extends")
+    if len(chain) >= MAX_EXTENDS:
+        raise DataError(f"a chain of more than {MAX_EXTENDS} tables extending each other", file=path, record="extends")
+    merged = dict(_read(base, chain + (str(Path(path).resolve()),)))
+    for section, value in raw.items():
+        if isinstance(value, dict) and isinstance(merged.get(section), dict):
+            merged[section] = {**merged[section], **value}
+        else:
+            merged[section] = value
+    return merged
+
+
+def _parse(path: str) -> Priors:
+    raw = _read(path)
+    unknown = set(raw) - _KEYS - _OPTIONAL
     missing = _KEYS - set(raw)
     if unknown or missing:
         raise DataError(f"unknown sections {sorted(unknown)} / missing sections {sorted(missing)}", file=path)
@@ -188,4 +222,12 @@ def _parse(path: str) -> Priors:
         categories=categories,
         colours={k: tuple(_whole(x) for x in v) for k, v in raw["colours"].items()},
         sizes={k: float(v) for k, v in raw["sizes"].items()},
+        anchors=_anchors(raw.get("anchors"), set(categories), max(hi for _, hi in rooms.values()), path),
     )
+
+
+def _anchors(raw, categories: set[str], longest: float, path: str) -> Anchors:
+    try:
+        return parse_anchors(raw, categories, longest)
+    except DataError as err:
+        raise DataError(err.fault, file=path, record=err.record) from None

@@ -1,0 +1,220 @@
+"""Where the objects of a house stand: drawn per room from the room-conditional priors.
+
+Without an ``anchors`` section in the table every object is placed on its own, by its category's
+placement: at the room's centre, against a wall or anywhere, kept off the viewpoints. With one,
+an instance may stand by a parent already placed in its room, as the anchors say
+(:mod:`langnav.world.houses.anchors`): parents first, then their children, each at the parent's
+position plus the anchor's offset in the parent's frame, with a small random deviation, and facing
+as the parent does (turned by the anchor's ``turn``). A room's arrangement is mirrored (left and
+right swapped) with the table's ``mirror`` probability. Furniture against a wall faces into the
+room; anything else placed freely faces a random way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from langnav.world.houses.anchors import Anchor, placement_order
+from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room
+from langnav.world.houses.priors import Priors
+
+CAMERA_HEIGHT_M = 1.5
+"""Camera height above the floor (the viewpoints' height, as in :mod:`langnav.world.houses.house`)."""
+WALL_FACING = (0.0, math.pi, math.pi / 2, -math.pi / 2)
+"""Facing (heading, radians from +y, clockwise) of an object against the y0, y1, x0 and x1 wall."""
+ANCHORED_INSET_M = 0.1
+"""An anchored object keeps at least this far (plus half its size, up to 0.3 m) inside its room's walls."""
+
+
+@dataclass
+class HouseObject:
+    """An object instance: category, colour, size class, centre (m), extent (m) and room; with
+    anchored placement also the way it faces, its parent (an object index, -1: none) and the
+    relation to it."""
+
+    index: int
+    category: str
+    colour: str
+    size: str
+    x: float
+    y: float
+    z: float
+    extent: float
+    room: int
+    facing: float = 0.0
+    """Heading (radians from +y, clockwise) its front looks to."""
+    parent: int = -1
+    relation: str = ""
+
+
+def place_objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator, pos: np.ndarray) -> list[HouseObject]:
+    """Every object of the house, room by room (``pos``: the viewpoints' positions)."""
+    if priors.anchors:
+        return _anchored_objects(plan, priors, rng, pos)
+    objects: list[HouseObject] = []
+    colours = list(priors.colours)
+    sizes = list(priors.sizes)
+    for r in plan.rooms:
+        table = priors.objects.get(r.type, {})
+        base = r.floor * FLOOR_HEIGHT_M
+        vps = _room_viewpoints(pos, base)
+        for cat, (p, most) in table.items():
+            if rng.random() >= p:
+                continue
+            c = priors.categories[cat]
+            for _ in range(int(rng.integers(1, most + 1))):
+                size = sizes[int(rng.integers(len(sizes)))]
+                extent = c.size * priors.sizes[size]
+                x, y, _ = _place(r, c.placement, extent, rng, vps)
+                objects.append(
+                    HouseObject(
+                        index=len(objects),
+                        category=cat,
+                        colour=colours[int(rng.integers(len(colours)))],
+                        size=size,
+                        x=x,
+                        y=y,
+                        z=base + c.height,
+                        extent=float(extent),
+                        room=r.index,
+                    )
+                )
+    return objects
+
+
+def _room_viewpoints(pos: np.ndarray, base: float) -> np.ndarray:
+    return pos[np.abs(pos[:, 2] - (base + CAMERA_HEIGHT_M)) < 0.1, :2]
+
+
+def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float, int]:
+    """A spot in the room for an object, kept off the viewpoints, and the wall it stands
+    against (0..3 as :data:`WALL_FACING`, -1: none)."""
+    inset = min(0.35 + extent / 4, (r.x1 - r.x0) / 2 - 0.05, (r.y1 - r.y0) / 2 - 0.05)
+    best = (r.centre[0], r.centre[1], -1)
+    for _ in range(12):
+        side = -1
+        if placement == "center":
+            x, y = r.centre[0] + rng.uniform(-0.4, 0.4), r.centre[1] + rng.uniform(-0.4, 0.4)
+        elif placement == "wall":
+            side = int(rng.integers(4))
+            if side < 2:
+                x = rng.uniform(r.x0 + inset, r.x1 - inset)
+                y = r.y0 + inset if side == 0 else r.y1 - inset
+            else:
+                y = rng.uniform(r.y0 + inset, r.y1 - inset)
+                x = r.x0 + inset if side == 2 else r.x1 - inset
+        else:
+            x, y = rng.uniform(r.x0 + inset, r.x1 - inset), rng.uniform(r.y0 + inset, r.y1 - inset)
+        best = (float(x), float(y), side)
+        if len(vps) == 0 or np.min(np.hypot(vps[:, 0] - x, vps[:, 1] - y)) > 0.45:
+            break
+    return best
+
+
+def _against_wall(r: Room, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float, int]:
+    """A spot against a wall for an object ``extent`` long (the wall drawn by its length, the whole
+    object along it, its back :data:`ANCHORED_INSET_M` off it), kept off the viewpoints; and the wall."""
+    lengths = np.array([r.x1 - r.x0, r.x1 - r.x0, r.y1 - r.y0, r.y1 - r.y0])
+    depth = ANCHORED_INSET_M + min(extent, 0.6) / 2
+    best = (r.centre[0], r.centre[1], -1)
+    for _ in range(12):
+        side = int(rng.choice(4, p=lengths / lengths.sum()))
+        lo, hi = (r.x0, r.x1) if side < 2 else (r.y0, r.y1)
+        half = min(extent / 2 + ANCHORED_INSET_M, (hi - lo) / 2)
+        along = rng.uniform(lo + half, hi - half)
+        out = min(depth, (r.y1 - r.y0 if side < 2 else r.x1 - r.x0) / 2)
+        if side < 2:
+            x, y = along, (r.y0 + out if side == 0 else r.y1 - out)
+        else:
+            x, y = (r.x0 + out if side == 2 else r.x1 - out), along
+        best = (float(x), float(y), side)
+        if len(vps) == 0 or np.min(np.hypot(vps[:, 0] - x, vps[:, 1] - y)) > 0.45:
+            break
+    return best
+
+
+def _anchored_objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator, pos: np.ndarray) -> list[HouseObject]:
+    objects: list[HouseObject] = []
+    colours = list(priors.colours)
+    sizes = list(priors.sizes)
+    anchors = priors.anchors
+    for r in plan.rooms:
+        table = priors.objects.get(r.type, {})
+        base = r.floor * FLOOR_HEIGHT_M
+        vps = _room_viewpoints(pos, base)
+        counts = {cat: int(rng.integers(1, most + 1)) for cat, (p, most) in table.items() if rng.random() < p}
+        sign = -1.0 if rng.random() < anchors.mirror else 1.0
+        here: dict[str, list[int]] = {}
+        for cat in placement_order(anchors, list(counts)):
+            c = priors.categories[cat]
+            around: dict[int, list[int]] = {}
+            for _ in range(counts[cat]):
+                size = sizes[int(rng.integers(len(sizes)))]
+                extent = float(c.size * priors.sizes[size])
+                colour = colours[int(rng.integers(len(colours)))]
+                anchor, parent = _draw_anchor(anchors.place.get(cat, ()), here, objects, rng)
+                z = base + c.height + (anchor.up if anchor else 0.0)
+                if anchor is None:
+                    if c.placement == "wall":
+                        x, y, side = _against_wall(r, extent, rng, vps)
+                    else:
+                        x, y, side = _place(r, c.placement, extent, rng, vps)
+                    facing = WALL_FACING[side] if side >= 0 else float(rng.uniform(-math.pi, math.pi))
+                    obj = HouseObject(len(objects), cat, colour, size, x, y, z, extent, r.index, facing)
+                else:
+                    obj = HouseObject(len(objects), cat, colour, size, 0.0, 0.0, z, extent, r.index, 0.0, parent.index, anchor.relation)
+                    if anchor.relation == "around":
+                        around.setdefault(parent.index, []).append(len(objects))
+                    else:
+                        _stand_by(obj, parent, anchor, sign, anchors.jitter, r, rng)
+                objects.append(obj)
+                here.setdefault(cat, []).append(obj.index)
+            for parent_index, members in around.items():
+                for k, i in enumerate(members):
+                    _stand_around(objects[i], objects[parent_index], priors.anchors.place[cat], k, len(members), anchors.jitter, r, rng)
+    return objects
+
+
+def _draw_anchor(options: tuple[Anchor, ...], here: dict[str, list[int]], objects: list[HouseObject], rng: np.random.Generator) -> tuple[Anchor | None, HouseObject | None]:
+    """The anchor an instance takes and the parent instance it stands by (None, None: placed
+    freely): in order, an option whose parent the room holds is taken with its probability."""
+    for a in options:
+        parents = here.get(a.parent)
+        if parents and rng.random() < a.p:
+            return a, objects[parents[int(rng.integers(len(parents)))]]
+    return None, None
+
+
+def _frame(facing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors (x, y) of "right" (as seen by a person facing the object's front) and "front"."""
+    front = np.array([math.sin(facing), math.cos(facing)])
+    right = np.array([-front[1], front[0]])  # the viewer looks along -front; their right is front turned 90° anticlockwise
+    return right, front
+
+
+def _clamp(obj: HouseObject, r: Room) -> None:
+    inset = min(ANCHORED_INSET_M + min(obj.extent, 0.6) / 2, (r.x1 - r.x0) / 2 - 0.01, (r.y1 - r.y0) / 2 - 0.01)
+    obj.x = float(np.clip(obj.x, r.x0 + inset, r.x1 - inset))
+    obj.y = float(np.clip(obj.y, r.y0 + inset, r.y1 - inset))
+
+
+def _stand_by(obj: HouseObject, parent: HouseObject, a: Anchor, sign: float, jitter: float, r: Room, rng: np.random.Generator) -> None:
+    right, front = _frame(parent.facing)
+    dr = sign * (a.right + rng.uniform(-a.spread_right, a.spread_right)) + rng.normal(0.0, jitter)
+    df = a.front + rng.uniform(-a.spread_front, a.spread_front) + rng.normal(0.0, jitter)
+    obj.x, obj.y = (float(v) for v in np.array([parent.x, parent.y]) + dr * right + df * front)
+    obj.facing = float(parent.facing + a.turn)
+    _clamp(obj, r)
+
+
+def _stand_around(obj: HouseObject, parent: HouseObject, options: tuple[Anchor, ...], k: int, n: int, jitter: float, r: Room, rng: np.random.Generator) -> None:
+    a = next(o for o in options if o.relation == "around" and o.parent == parent.category)
+    radius = max(math.hypot(a.right, a.front), 0.05)
+    angle = parent.facing + 2 * math.pi * k / n + rng.normal(0.0, jitter / radius)
+    obj.x = float(parent.x + radius * math.sin(angle) + rng.normal(0.0, jitter))
+    obj.y = float(parent.y + radius * math.cos(angle) + rng.normal(0.0, jitter))
+    obj.facing = float(angle + math.pi)  # it faces the parent
+    _clamp(obj, r)

@@ -1,0 +1,92 @@
+# Houses with the structure real homes have (issue 34): the shipped table, plus the furniture that
+# things stand on and an `anchors` section that places objects by their furniture, with consistent
+# relations (langnav/world/houses/anchors.py says how an entry reads). Select it with
+# `--set world.priors=<path of this file>`.
+extends: priors.yaml
+
+# Added categories (nominal size m, centre height m, placement).
+categories:
+  counter: [2.4, 0.45, wall]
+  coffee maker: [0.3, 1.05, wall]
+  coffee table: [1.1, 0.22, any]
+  nightstand: [0.5, 0.3, wall]
+  pillow: [0.5, 0.6, any]
+  lamp: [0.4, 0.85, any]
+
+# Room tables that gain the new furniture (each replaces the shipped table of its room).
+objects:
+  kitchen:      {counter: [1.0, 1], refrigerator: [0.95, 1], oven: [0.9, 1], microwave: [0.8, 1], sink: [0.95, 1], coffee maker: [0.6, 1], toaster: [0.5, 1], blender: [0.4, 1], cup: [0.8, 3], bowl: [0.7, 3], plate: [0.7, 3], bottle: [0.6, 3], knife: [0.5, 2], fork: [0.4, 2], spoon: [0.4, 2], banana: [0.4, 2], apple: [0.4, 3], orange: [0.3, 2], cabinet: [0.9, 2], stool: [0.5, 3], clock: [0.3, 1], wine glass: [0.3, 2], potted plant: [0.3, 1], sandwich: [0.15, 1], pizza: [0.1, 1], cake: [0.1, 1], hot dog: [0.05, 1]}
+  living room:  {couch: [0.9, 1], sofa: [0.5, 1], coffee table: [0.8, 1], tv: [0.85, 1], remote: [0.6, 2], chair: [0.6, 2], lamp: [0.5, 1], potted plant: [0.6, 2], book: [0.5, 3], vase: [0.4, 2], clock: [0.4, 1], fireplace: [0.35, 1], shelf: [0.5, 2], cup: [0.3, 2], laptop: [0.2, 1], teddy bear: [0.1, 1]}
+  family room:  {couch: [0.8, 1], coffee table: [0.6, 1], tv: [0.8, 1], remote: [0.5, 2], chair: [0.5, 3], lamp: [0.4, 1], book: [0.5, 4], shelf: [0.5, 2], potted plant: [0.4, 2], teddy bear: [0.3, 2], laptop: [0.2, 1], clock: [0.3, 1], fireplace: [0.2, 1]}
+  bedroom:      {bed: [0.98, 1], nightstand: [0.8, 1], pillow: [0.9, 2], lamp: [0.6, 1], chair: [0.4, 1], desk: [0.3, 1], laptop: [0.3, 1], book: [0.5, 3], clock: [0.5, 1], mirror: [0.5, 1], teddy bear: [0.3, 2], cabinet: [0.6, 2], potted plant: [0.3, 1], tv: [0.3, 1], cell phone: [0.3, 1], backpack: [0.3, 1], suitcase: [0.2, 1], hat: [0.2, 1], shoe: [0.3, 2]}
+
+anchors:
+  jitter: 0.05
+  mirror: 0.15
+  place:
+    # Kitchen: one counter run carries the sink, the coffee maker and the small appliances; the
+    # refrigerator and the oven close its ends; the mug stands beside the coffee maker, the fruit in
+    # the bowl, the stools before the counter.
+    sink:          [{parent: counter, relation: "on", offset: [0, 0], p: 0.9}]
+    coffee maker:  [{parent: counter, relation: "on", offset: [-0.75, 0.05], p: 0.95}]
+    toaster:       [{parent: counter, relation: "on", offset: [0.7, 0.05], p: 0.9}]
+    blender:       [{parent: counter, relation: "on", offset: [1.0, 0.0], p: 0.8}]
+    microwave:     [{parent: counter, relation: above, offset: [-1.0, -0.05, 0.3], p: 0.7}]
+    refrigerator:  [{parent: counter, relation: beside, offset: [1.75, 0.1], p: 0.85}]
+    oven:          [{parent: counter, relation: beside, offset: [-1.65, 0.05], p: 0.8}]
+    stool:         [{parent: counter, relation: in front of, offset: [0, 0.75], spread: [0.9, 0], turn: 180, p: 0.9}]
+    cup:
+      - {parent: coffee maker, relation: beside, offset: [0.3, 0.05], p: 0.5}
+      - {parent: coffee table, relation: "on", offset: [0.25, 0.05], p: 0.3}
+      - {parent: desk, relation: "on", offset: [-0.45, 0.05], p: 0.3}
+    bowl:          [{parent: sink, relation: beside, offset: [-0.45, 0.0], p: 0.6}, {parent: dining table, relation: "on", offset: [0, 0], p: 0.3}]
+    plate:         [{parent: sink, relation: beside, offset: [0.45, 0.0], p: 0.5}, {parent: chair, relation: in front of, offset: [0, 0.45], turn: 180, p: 0.45}]
+    banana:        [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
+    apple:         [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
+    orange:        [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
+    bottle:        [{parent: sink, relation: beside, offset: [-0.3, -0.1], p: 0.5}, {parent: counter, relation: "on", offset: [1.05, -0.1], p: 0.3}]
+    knife:         [{parent: plate, relation: beside, offset: [0.2, 0], p: 0.7}]
+    fork:          [{parent: plate, relation: beside, offset: [-0.2, 0], p: 0.7}]
+    spoon:         [{parent: plate, relation: beside, offset: [0.28, 0], p: 0.6}]
+    wine glass:    [{parent: plate, relation: beside, offset: [0.2, -0.2], p: 0.7}]
+    # Dining room: chairs around the table, a place set before each chair, the vase in the middle.
+    chair:
+      - {parent: dining table, relation: around, offset: [0, 0.95], p: 0.95}
+      - {parent: desk, relation: in front of, offset: [0, 0.6], turn: 180, p: 0.95}
+      - {parent: couch, relation: beside, offset: [1.55, 0.35], turn: -30, p: 0.6}
+    vase:          [{parent: dining table, relation: "on", offset: [0, 0], p: 0.5}, {parent: shelf, relation: "on", offset: [0.5, 0], p: 0.3}]
+    cake:          [{parent: dining table, relation: "on", offset: [0.3, 0], p: 0.6}]
+    pizza:         [{parent: dining table, relation: "on", offset: [-0.3, 0], p: 0.6}]
+    # Living and family rooms: the coffee table before the couch, the TV across from it, the remote
+    # on the coffee table, the lamp and the plant at the couch's ends.
+    coffee table:  [{parent: couch, relation: in front of, offset: [0, 1.0], p: 0.95}, {parent: sofa, relation: in front of, offset: [0, 1.0], p: 0.05}]
+    tv:            [{parent: couch, relation: facing, offset: [0, 3.0], p: 0.9}]
+    sofa:          [{parent: couch, relation: beside, offset: [-1.9, 0.6], turn: 45, p: 0.6}]
+    remote:        [{parent: coffee table, relation: "on", offset: [-0.2, 0.05], p: 0.8}]
+    lamp:
+      - {parent: nightstand, relation: "on", offset: [0, 0], p: 0.9}
+      - {parent: couch, relation: beside, offset: [1.3, 0], p: 0.85}
+    potted plant:  [{parent: couch, relation: beside, offset: [-1.35, -0.05], p: 0.6}, {parent: bench, relation: beside, offset: [0.95, 0], p: 0.5}]
+    laptop:        [{parent: desk, relation: "on", offset: [0, -0.05], p: 0.85}, {parent: coffee table, relation: "on", offset: [0.3, 0], p: 0.3}]
+    book:          [{parent: shelf, relation: "on", offset: [0, 0], spread: [0.2, 0], p: 0.6}, {parent: nightstand, relation: "on", offset: [0.1, 0], p: 0.3}]
+    # Bedroom: the nightstand by the bed's head, the pillows on it against the headboard.
+    nightstand:    [{parent: bed, relation: beside, offset: [1.25, -0.7], p: 0.95}]
+    pillow:        [{parent: bed, relation: "on", offset: [0, -0.75], p: 0.95}]
+    teddy bear:    [{parent: bed, relation: "on", offset: [0.45, -0.4], p: 0.6}]
+    cell phone:    [{parent: nightstand, relation: "on", offset: [0.15, 0.05], p: 0.5}, {parent: desk, relation: "on", offset: [0.45, 0.05], p: 0.5}]
+    # Office: the laptop on the desk, the keyboard and mouse before it.
+    keyboard:      [{parent: laptop, relation: in front of, offset: [0, 0.2], p: 0.8}]
+    mouse:         [{parent: laptop, relation: beside, offset: [0.35, 0.1], p: 0.85}]
+    scissors:      [{parent: desk, relation: "on", offset: [-0.4, 0], p: 0.5}]
+    # Bathrooms: the mirror above the sink, the toothbrush on the sink below it, the toilet beside it.
+    mirror:        [{parent: sink, relation: above, offset: [0, 0.05], p: 0.9}, {parent: cabinet, relation: above, offset: [0, 0.05], p: 0.5}]
+    toothbrush:    [{parent: sink, relation: "on", offset: [0.28, 0], p: 0.9}]
+    toilet:        [{parent: sink, relation: beside, offset: [1.0, 0.1], p: 0.8}]
+    # Entryway: shoes before the bench, bags on it, the umbrella beside it.
+    shoe:          [{parent: bench, relation: in front of, offset: [0, 0.35], spread: [0.2, 0], p: 0.6}, {parent: shelf, relation: below, offset: [0, 0.1], p: 0.5}]
+    handbag:       [{parent: bench, relation: "on", offset: [-0.4, 0], p: 0.6}]
+    backpack:      [{parent: bench, relation: "on", offset: [0.4, 0], p: 0.5}, {parent: desk, relation: beside, offset: [-0.9, 0.2], p: 0.5}]
+    umbrella:      [{parent: bench, relation: beside, offset: [-1.0, 0], p: 0.7}]
+    hat:           [{parent: bench, relation: above, offset: [0, -0.1], p: 0.5}, {parent: shelf, relation: "on", offset: [0.4, 0], p: 0.5}]
+    suitcase:      [{parent: shelf, relation: below, offset: [-0.4, 0.1], p: 0.5}]
+    tie:           [{parent: shelf, relation: beside, offset: [1.0, 0], p: 0.5}]

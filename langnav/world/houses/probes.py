@@ -1,0 +1,124 @@
+"""Probes of the properties of a set of houses that the seeds' claims depend on (issue 34), measured
+from the ground truth (what each view shows), so that they describe the world, not a model.
+
+**Relation transfer** (:func:`relation_transfer`; RTNet's precondition): in every panorama
+heading sector of every viewpoint, each pair of visible objects of two categories gives the sign
+of b's lateral offset from a in that view's frame (right when b lies more than ``lateral_m`` to
+the right of a, left when more than that to the left; nearer pairs count neither). A pair has a
+direction in the first house set (the training houses) when one side holds at least
+``decisive`` of its sightings (0.6: 60 / 40). Over the ``top`` such category pairs seen most
+often there (each unordered pair counted once, as a → b with a before b in the priors' order) that
+the second set shows at least ``min_count`` times, the probe is the share whose direction the
+second set agrees with, and the correlation of the share "right" between the two sets.
+Independent placement gives about 0.5; furniture arranged as homes arrange it gives more.
+
+A pair without a direction in training (the chairs and plates around a dining table are as often
+left as right of each other) predicts nothing, in real homes as here, so it is not asked to: the
+issue's "50 most frequent pairs" are taken among the pairs that have one. The choice uses the
+training houses alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from langnav.world.geometry import NUM_HEADINGS, VIEW_HEADINGS
+from langnav.world.houses.house import House
+from langnav.world.houses.perception import view_boxes
+from langnav.world.houses.priors import Priors, load_priors
+
+TOP_PAIRS = 50
+"""Category pairs the relation-transfer probe compares (issue 34: the 50 most frequent)."""
+DECISIVE = 0.6
+"""A pair has a direction in training when one side holds at least this share of its sightings."""
+LATERAL_M = 0.3
+"""Smallest lateral offset (m) counted as left or right (as the zone graph's object relations)."""
+
+
+def _pairs_within(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every ordered pair (i, j), i != j, of entries in the same group of a CSR ``offsets``."""
+    sizes = np.diff(offsets)
+    owner = np.repeat(np.arange(len(sizes)), sizes)
+    per = sizes[owner]
+    first = np.repeat(np.arange(len(owner)), per)
+    start = np.repeat(np.cumsum(per) - per, per)
+    second = offsets[owner[first]] + (np.arange(len(first)) - start)
+    keep = first != second
+    return first[keep], second[keep]
+
+
+def lateral_counts(houses: list[House], priors: Priors | None = None, *, lateral_m: float = LATERAL_M) -> np.ndarray:
+    """(C, C, 2) int64: how often category b is seen right (0) / left (1) of category a in the
+    same heading sector of a viewpoint, over ``houses`` (C: the priors' categories)."""
+    priors = priors or load_priors()
+    cats = {c: i for i, c in enumerate(priors.categories)}
+    C = len(cats)
+    counts = np.zeros((C, C, 2), np.int64)
+    for house in houses:
+        boxes = view_boxes(house, priors)
+        flat = boxes.owners()
+        vp, sector = flat // 36, (flat % 36) % NUM_HEADINGS
+        key = vp * NUM_HEADINGS + sector
+        # one entry per (viewpoint, sector, object): the three elevations of a sector see the same scene
+        _, first = np.unique(np.stack([key, boxes.objects.astype(np.int64)], 1), axis=0, return_index=True)
+        key, obj = key[first], boxes.objects[first].astype(np.int64)
+        order = np.argsort(key, kind="stable")
+        key, obj = key[order], obj[order]
+        offsets = np.concatenate([[0], np.cumsum(np.bincount(key, minlength=house.scan.num_viewpoints * NUM_HEADINGS))])
+        i, j = _pairs_within(offsets)
+        cat = np.array([cats[o.category] for o in house.objects], np.int64)
+        centre = np.array([(o.x, o.y) for o in house.objects], np.float64).reshape(-1, 2)
+        a, b = cat[obj[i]], cat[obj[j]]
+        ok = a != b
+        h = VIEW_HEADINGS[key[i] % NUM_HEADINGS]
+        d = centre[obj[j]] - centre[obj[i]]
+        lat = d[:, 0] * np.cos(h) - d[:, 1] * np.sin(h)
+        np.add.at(counts, (a[ok & (lat > lateral_m)], b[ok & (lat > lateral_m)], 0), 1)
+        np.add.at(counts, (a[ok & (lat < -lateral_m)], b[ok & (lat < -lateral_m)], 1), 1)
+    return counts
+
+
+@dataclass
+class RelationTransfer:
+    """The relation-transfer probe's figures (see the module docstring)."""
+
+    agreement: float
+    """Share of the compared pairs whose dominant direction agrees (chance 0.5)."""
+    correlation: float
+    """Correlation of the share "right" between the two sets (nan with fewer than 3 pairs)."""
+    pairs: int
+    """Pairs compared (at most ``top``)."""
+    top: int
+    min_count: int
+
+    def as_dict(self) -> dict:
+        """JSON-ready figures."""
+        return {"agreement": self.agreement, "correlation": self.correlation, "pairs": self.pairs, "top": self.top, "min_count": self.min_count}
+
+
+def relation_transfer(
+    train: list[House], unseen: list[House], priors: Priors | None = None, *, top: int = TOP_PAIRS, min_count: int = 10, decisive: float = DECISIVE
+) -> RelationTransfer:
+    """Whether left / right relations of the ``top`` most frequent category pairs of ``train``
+    hold in ``unseen`` (see the module docstring)."""
+    priors = priors or load_priors()
+    ca, cb = lateral_counts(train, priors), lateral_counts(unseen, priors)
+    # unordered pairs: a → b with a < b; b → a is the mirror image (right of a = left of b)
+    sym_a = ca[..., 0] + ca[..., 1].T
+    sym_b = cb[..., 0] + cb[..., 1].T
+    tot_a = ca.sum(-1) + ca.sum(-1).T
+    tot_b = cb.sum(-1) + cb.sum(-1).T
+    iu = np.triu_indices(len(ca), 1)
+    freq, seen = tot_a[iu], tot_b[iu]
+    right_a = sym_a[iu] / np.maximum(freq, 1)
+    has_direction = np.maximum(right_a, 1 - right_a) >= decisive
+    ranked = [k for k in np.argsort(-freq, kind="stable") if freq[k] > 0 and has_direction[k] and seen[k] >= min_count][:top]
+    if not ranked:
+        return RelationTransfer(float("nan"), float("nan"), 0, top, min_count)
+    share_a = right_a[ranked]
+    share_b = sym_b[iu][ranked] / seen[ranked]
+    agree = float(np.mean((share_a > 0.5) == (share_b > 0.5)))
+    corr = float(np.corrcoef(share_a, share_b)[0, 1]) if len(ranked) > 2 and share_a.std() > 0 and share_b.std() > 0 else float("nan")
+    return RelationTransfer(agree, corr, len(ranked), top, min_count)

@@ -1,0 +1,94 @@
+"""A prior table's ``anchors`` section and its ``extends`` line: each fault is one error naming
+the file and the entry (issue 34's bad-input cases: a parent that does not exist, a cycle of
+parents, an impossible offset)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from langnav.errors import DataError
+from langnav.world.houses.priors import DEFAULT_PRIORS, load_priors
+
+FAULT = "house priors: anchors"
+HOMES = DEFAULT_PRIORS.with_name("priors_homes.yaml")
+
+
+def _table(tmp_path: Path, place: str, extra: str = "") -> Path:
+    path = tmp_path / "homes.yaml"
+    path.write_text(f"extends: {DEFAULT_PRIORS}\n{extra}anchors:\n  place:\n{place}")
+    return path
+
+
+CASES = {
+    "a parent that does not exist": ("    cup: [{parent: teapot, relation: beside, offset: [0.3, 0], p: 0.5}]\n", "anchors.place.cup[0]: parent 'teapot' is not an object category"),
+    "a child that does not exist": ("    teapot: [{parent: cup, relation: beside, offset: [0.3, 0], p: 0.5}]\n", "anchors.place.teapot: unknown object category 'teapot'"),
+    "a cycle of parents": (
+        "    cup: [{parent: bowl, relation: beside, offset: [0.3, 0], p: 0.5}]\n    bowl: [{parent: plate, relation: beside, offset: [0.3, 0], p: 0.5}]\n"
+        "    plate: [{parent: cup, relation: beside, offset: [0.3, 0], p: 0.5}]\n",
+        "a cycle of parents: ",
+    ),
+    "its own parent": ("    cup: [{parent: cup, relation: beside, offset: [0.3, 0], p: 0.5}]\n", "'cup' cannot be its own parent"),
+    "an impossible offset": ("    tv: [{parent: couch, relation: facing, offset: [0, 120], p: 0.9}]\n", "anchors.place.tv[0]: offset [0.0, 120.0] with spread [0.0, 0.0] reaches 120 m from the parent, farther than the longest room side (6 m)"),
+    "a spread beyond every room": ("    book: [{parent: shelf, relation: \"on\", offset: [0, 0], spread: [9, 0], p: 0.5}]\n", "reaches 9 m from the parent"),
+    "an offset of one number": ("    cup: [{parent: bowl, relation: beside, offset: [0.3], p: 0.5}]\n", "offset must be a list of 2 or 3 numbers"),
+    "a relation that is no word of the list": ("    cup: [{parent: bowl, relation: atop, offset: [0, 0], p: 0.5}]\n", "relation 'atop' is not one of on, beside"),
+    "an unquoted on": ("    cup: [{parent: bowl, relation: on, offset: [0, 0], p: 0.5}]\n", "YAML reads an unquoted on as true"),
+    "a probability above 1": ("    cup: [{parent: bowl, relation: beside, offset: [0, 0], p: 1.5}]\n", "anchors.place.cup[0]: probability 1.5 is not in [0, 1]"),
+    "a missing key": ("    cup: [{parent: bowl, relation: beside, p: 0.5}]\n", "missing keys ['offset']"),
+    "a non-finite turn": ("    cup: [{parent: bowl, relation: beside, offset: [0, 0], p: 0.5, turn: .nan}]\n", "turn nan must be a finite number of degrees"),
+}
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_bad_anchor_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
+    place, culprit = CASES[case]
+    path = _table(tmp_path, place)
+    with pytest.raises(DataError) as err:
+        load_priors(path)
+    assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_a_cycle_names_every_category_on_it(tmp_path: Path) -> None:
+    place, _ = CASES["a cycle of parents"]
+    with pytest.raises(DataError, match=r"anchors\.place\.bowl: a cycle of parents: bowl → plate → cup → bowl"):  # from the first in name order
+        load_priors(_table(tmp_path, place))
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize(("extra", "culprit"), [("  jitter: 2\n", "anchors.jitter: jitter 2 must be in 0..1 m"), ("  mirror: -0.1\n", "anchors.mirror: probability -0.1 is not in [0, 1]")], ids=["jitter", "mirror"])
+def test_jitter_and_mirror_are_checked(extra: str, culprit: str, tmp_path: Path) -> None:
+    path = tmp_path / "homes.yaml"
+    path.write_text(f"extends: {DEFAULT_PRIORS}\nanchors:\n{extra}  place:\n    cup: [{{parent: bowl, relation: beside, offset: [0.3, 0], p: 0.5}}]\n")
+    with pytest.raises(DataError, match=re.escape(culprit)):
+        load_priors(path)
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_a_table_that_extends_itself_is_an_error(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    a.write_text("extends: b.yaml\n")
+    b.write_text("extends: a.yaml\n")
+    with pytest.raises(DataError, match=r"b\.yaml: extends: extends 'a.yaml', which extends this table again"):
+        load_priors(a)
+
+
+@pytest.mark.fault(FAULT, expect="error")
+def test_a_missing_base_table_names_it(tmp_path: Path) -> None:
+    a = tmp_path / "a.yaml"
+    a.write_text("extends: nowhere.yaml\n")
+    with pytest.raises(DataError, match=r"nowhere\.yaml: cannot read priors"):
+        load_priors(a)
+
+
+@pytest.mark.fault(FAULT, expect="result")
+def test_the_shipped_homes_table_loads_and_extends_the_shipped_one() -> None:
+    homes, flat = load_priors(HOMES), load_priors()
+    assert set(flat.categories) < set(homes.categories) and {"counter", "coffee maker", "coffee table"} <= set(homes.categories)
+    assert homes.room_sizes == flat.room_sizes and homes.objects["bathroom"] == flat.objects["bathroom"]
+    assert "counter" in homes.objects["kitchen"] and homes.anchors and not flat.anchors
+    assert homes.anchors.place["cup"][0].parent == "coffee maker"

@@ -1,0 +1,148 @@
+"""Anchored placement (issue 34): objects stand by their furniture as the table's anchors say, the
+shipped houses are unchanged, and the relation-transfer probe tells the two worlds apart."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from langnav.world.houses import generate_house, load_priors
+from langnav.world.houses.anchors import RELATIONS, placement_order
+from langnav.world.houses.placement import _frame
+from langnav.world.houses.priors import DEFAULT_PRIORS
+from langnav.world.houses.probes import _pairs_within, lateral_counts, relation_transfer
+
+HOMES = DEFAULT_PRIORS.with_name("priors_homes.yaml")
+SHIPPED_DIGEST = "f8d1aa1c"
+"""First hex digits of the digest of houses 0..5 of the shipped table (objects and viewpoints,
+rounded to the micrometre): the houses every published figure was measured in. A change here is a
+change of the world, and every figure goes stale with it."""
+
+
+def _digest(houses) -> str:
+    h = hashlib.sha256()
+    for house in houses:
+        body = house.annotations()
+        for o in body["objects"]:
+            o["position"] = [round(v, 6) for v in o["position"]]
+            o["extent"] = round(o["extent"], 6)
+        h.update(json.dumps({"objects": body["objects"], "rooms": body["rooms"]}, sort_keys=True).encode())
+        h.update(np.round(house.scan.positions, 6).tobytes())
+        h.update(np.ascontiguousarray(house.scan.edges).tobytes())
+    return h.hexdigest()
+
+
+def test_the_shipped_houses_are_the_ones_the_figures_were_measured_in() -> None:
+    houses = [generate_house(f"h{s}", s) for s in range(6)]
+    assert _digest(houses)[: len(SHIPPED_DIGEST)] == SHIPPED_DIGEST
+    assert not any(h.anchored for h in houses) and "parent" not in houses[0].annotations()["objects"][0]
+
+
+@pytest.fixture(scope="module")
+def homes():
+    priors = load_priors(HOMES)
+    return priors, [generate_house(f"h{s}", 100 + s, priors=priors) for s in range(8)]
+
+
+def test_an_anchored_object_stands_in_its_room_after_its_parent(homes) -> None:
+    priors, houses = homes
+    anchored = 0
+    for h in houses:
+        for o in h.objects:
+            r = h.rooms[o.room]
+            assert r.x0 < o.x < r.x1 and r.y0 < o.y < r.y1, (h.name, o)
+            if o.parent < 0:
+                assert o.relation == ""
+                continue
+            anchored += 1
+            parent = h.objects[o.parent]
+            assert parent.index < o.index and parent.room == o.room and o.relation in RELATIONS
+            assert any(a.parent == parent.category and a.relation == o.relation for a in priors.anchors.place[o.category])
+    assert anchored > 100
+    body = houses[0].annotations()["objects"]
+    assert {"facing", "parent", "relation"} <= set(body[0])
+
+
+def test_the_offset_is_in_the_frame_of_a_person_facing_the_parent() -> None:
+    right, front = _frame(0.0)  # a parent against the y0 wall faces +y; one looking at it faces -y
+    np.testing.assert_allclose(front, [0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(right, [-1.0, 0.0], atol=1e-12)  # that person's right is -x
+    right, front = _frame(math.pi / 2)  # faces +x: seen from +x, the viewer's right is +y
+    np.testing.assert_allclose(right, [0.0, 1.0], atol=1e-12)
+
+
+def test_a_deterministic_anchor_puts_the_child_at_the_offset(tmp_path: Path) -> None:
+    table = tmp_path / "t.yaml"
+    table.write_text(
+        f"extends: {DEFAULT_PRIORS}\n"
+        "objects:\n  kitchen: {refrigerator: [1.0, 1], cup: [1.0, 1]}\n"
+        "anchors:\n  jitter: 0\n  mirror: 0\n  place:\n    cup: [{parent: refrigerator, relation: beside, offset: [0.5, 0.2], p: 1}]\n"
+    )
+    priors = load_priors(table)
+    for seed in range(4):
+        h = generate_house("k", seed, priors=priors)
+        kitchen = [o for o in h.objects if h.rooms[o.room].type == "kitchen"]
+        fridge, cup = kitchen
+        assert (fridge.category, cup.category, cup.parent, cup.relation) == ("refrigerator", "cup", fridge.index, "beside")
+        right, front = _frame(fridge.facing)
+        d = np.array([cup.x - fridge.x, cup.y - fridge.y])
+        r = h.rooms[cup.room]
+        clamped = min(cup.x - r.x0, r.x1 - cup.x, cup.y - r.y0, r.y1 - cup.y) < 0.17
+        if not clamped:
+            assert d @ right == pytest.approx(0.5) and d @ front == pytest.approx(0.2)
+        assert cup.facing == pytest.approx(fridge.facing)
+
+
+def test_chairs_around_a_table_face_it(homes) -> None:
+    _, houses = homes
+    seen = 0
+    for h in houses:
+        for o in h.objects:
+            if o.relation == "around":
+                t = h.objects[o.parent]
+                to_table = math.atan2(t.x - o.x, t.y - o.y)  # heading from +y, clockwise
+                assert abs((o.facing - to_table + math.pi) % (2 * math.pi) - math.pi) < 0.35
+                seen += 1
+    assert seen >= 8
+
+
+def test_the_same_seed_gives_the_same_anchored_house(homes) -> None:
+    priors, houses = homes
+    again = generate_house("h0", 100, priors=priors)
+    assert again.annotations() == houses[0].annotations()
+
+
+def test_parents_are_placed_before_children() -> None:
+    anchors = load_priors(HOMES).anchors
+    order = placement_order(anchors, ["cup", "coffee maker", "banana", "bowl", "counter", "sink"])
+    assert order.index("counter") < order.index("coffee maker") < order.index("cup")
+    assert order.index("sink") < order.index("bowl") < order.index("banana")
+
+
+def test_pairs_within_groups() -> None:
+    i, j = _pairs_within(np.array([0, 2, 2, 5]))
+    assert sorted(zip(i.tolist(), j.tolist())) == [(0, 1), (1, 0), (2, 3), (2, 4), (3, 2), (3, 4), (4, 2), (4, 3)]
+
+
+def test_lateral_counts_read_the_view_frame(homes) -> None:
+    priors, houses = homes
+    c = lateral_counts(houses[:2], priors)
+    assert c.shape == (len(priors.categories), len(priors.categories), 2) and c.sum() > 0
+    np.testing.assert_array_equal(c[..., 0], c[..., 1].T)  # b right of a in a view is a left of b
+
+
+def test_relations_transfer_in_anchored_houses_and_not_in_the_shipped_ones() -> None:
+    out = {}
+    for name, table in (("shipped", None), ("homes", HOMES)):
+        priors = load_priors(table)
+        train = [generate_house(f"a{k}", 1000 + k, priors=priors) for k in range(24)]
+        unseen = [generate_house(f"b{k}", 5000 + k, priors=priors) for k in range(8)]
+        out[name] = relation_transfer(train, unseen, priors)
+    assert out["shipped"].pairs == out["homes"].pairs == 50
+    assert out["shipped"].agreement < 0.65 and out["homes"].agreement >= 0.75, out
+    assert out["homes"].correlation > 0.5 > out["shipped"].correlation, out
