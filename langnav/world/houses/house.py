@@ -20,6 +20,7 @@ from scipy.sparse.csgraph import connected_components
 from langnav.world.houses.placement import CAMERA_HEIGHT_M, HouseObject, place_objects
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, make_plan, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.houses.styles import HouseStyle, draw_style
 from langnav.world.scan import Scan
 
 SPACING_M = 2.25
@@ -51,6 +52,8 @@ class House:
     scan: Scan
     anchored: bool = False
     """Whether the objects were placed by anchors (their facing, parent and relation are recorded)."""
+    style: HouseStyle | None = None
+    """What its surfaces look like (None: a table without styles)."""
 
     @property
     def rooms(self) -> list[Room]:
@@ -95,6 +98,7 @@ class House:
                 }
                 for o in self.objects
             ],
+            **({"style": self.style.as_dict()} if self.style is not None else {}),
         }
 
 
@@ -123,7 +127,8 @@ def generate_house(name: str, seed: int, *, floors: int | None = None, priors: P
         edges=edges,
         visible=visible,
     )
-    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan, anchored=bool(priors.anchors))
+    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan, anchored=bool(priors.anchors),
+                 style=draw_style(priors.styles, [r.type for r in plan.rooms], seed) if priors.styles else None)
 
 
 def _grid(lo: float, hi: float) -> np.ndarray:

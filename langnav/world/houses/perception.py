@@ -61,6 +61,7 @@ from langnav.world.geometry import NUM_ELEVATIONS, NUM_HEADINGS, NUM_VIEWS, head
 from langnav.world.houses.house import House
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.houses.styles import appearance_dim, object_looks
 
 IMAGE_W = 640
 """Image width (pixels) of a view."""
@@ -354,7 +355,7 @@ def _row(angle: np.ndarray, elevation: np.ndarray) -> np.ndarray:
 def raw_dim(priors: Priors | None = None) -> int:
     """Length of the raw (unprojected) per-view vector for a prior table."""
     priors = priors or load_priors()
-    return len(priors.room_types) + 15 + len(priors.categories)
+    return len(priors.room_types) + 15 + len(priors.categories) + appearance_dim(priors.styles)
 
 
 def raw_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | None = None) -> np.ndarray:
@@ -400,7 +401,7 @@ def raw_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | 
         minlength=n * NUM_VIEWS * (T + 1),
     ).reshape(n, NUM_VIEWS, T + 1)[:, :, :T] / R
 
-    out = np.zeros((n, NUM_VIEWS, T + 15 + C), dtype=np.float64)
+    out = np.zeros((n, NUM_VIEWS, T + 15 + C + appearance_dim(priors.styles)), dtype=np.float64)
     out[:, :, :T] = area
 
     def views(x: np.ndarray) -> np.ndarray:  # (n, 3 or 1, 12, R) -> mean over rays, (n, 36)
@@ -418,8 +419,59 @@ def raw_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | 
     out[:, :, T + 13] = np.tile(d12.mean(axis=2) / MAX_DEPTH_M, (1, NUM_ELEVATIONS))
     out[:, :, T + 14] = np.tile(d12.min(axis=2) / MAX_DEPTH_M, (1, NUM_ELEVATIONS))
     if len(boxes.objects):
-        out[:, :, T + 15 :] = category_shares(boxes, _object_arrays(house, priors)[3], C)
+        out[:, :, T + 15 : T + 15 + C] = category_shares(boxes, _object_arrays(house, priors)[3], C)
+    if priors.styles is not None:
+        if house.style is None:
+            raise DataError("the prior table has styles but the house has none (generated from another table?)", record=house.name)
+        floor_far = np.maximum(1.0 - wall_bot - floor_near, 0.0)
+        parts = _appearance(house, priors, rays, floor_near, floor_far, wall_bot - wall_top, shape)
+        out[:, :, T + 15 + C : T + 15 + C + parts.shape[-1]] = parts
+        if len(boxes.objects):
+            looks = object_looks(priors.styles, list(priors.categories), house.objects, house.seed)
+            b = boxes.boxes.astype(np.float64)
+            share = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) / (IMAGE_W * IMAGE_H)
+            seen = np.zeros((n * NUM_VIEWS, priors.styles.look_dim))
+            np.add.at(seen, boxes.owners(), np.sqrt(share)[:, None] * looks[boxes.objects])
+            out[:, :, T + 15 + C + parts.shape[-1] :] = house.style.lighting * seen.reshape(n, NUM_VIEWS, -1)
     return out.astype(np.float32)
+
+
+def _appearance(house: House, priors: Priors, rays: HouseRays, floor_near, floor_far, wall, shape) -> np.ndarray:
+    """(n, 36, appearance_dim - look_dim) what a view shows of its house's style: the image
+    fraction of each floor and wall material, the mean wall and floor colour (each times the light
+    level), the light level and the walls' decor (times the light level; :mod:`langnav.world.houses.styles`)."""
+    style, styles = house.style, priors.styles
+    n = shape[0]
+    Mf, Mw = len(styles.floor_materials), len(styles.wall_materials)
+    pad = lambda a, v: np.concatenate([a, [v]])  # noqa: E731  (room -1: outside every room)
+    near = rays.per_view(rays.near_room)[:, None]
+    far = rays.per_view(rays.far_room)[:, None]
+    fmat, wmat = pad(style.floor_material, Mf), pad(style.wall_material, Mw)
+    fcol = np.concatenate([style.floor_colour, np.zeros((1, 3))])
+    wcol = np.concatenate([style.wall_colour, np.zeros((1, 3))])
+    near_b, far_b = np.broadcast_to(near, shape), np.broadcast_to(far, shape)
+    fn, ff, w = (np.broadcast_to(x, shape) for x in (floor_near, floor_far, wall))
+    R = shape[3]
+    flat_view = np.broadcast_to(np.arange(n * NUM_VIEWS).reshape(n, NUM_ELEVATIONS, NUM_HEADINGS, 1), shape)
+
+    def shares(material: np.ndarray, pieces: list[tuple[np.ndarray, np.ndarray]], m: int) -> np.ndarray:
+        keys = np.concatenate([(flat_view * (m + 1) + material[room]).ravel() for room, _ in pieces])
+        weights = np.concatenate([frac.ravel() for _, frac in pieces])
+        return np.bincount(keys, weights=weights, minlength=n * NUM_VIEWS * (m + 1)).reshape(n, NUM_VIEWS, m + 1)[:, :, :m] / R
+
+    E = styles.look_dim
+    out = np.zeros((n, NUM_VIEWS, Mf + Mw + 7 + E))
+    out[:, :, :Mf] = shares(fmat, [(near_b, fn), (far_b, ff)], Mf)
+    out[:, :, Mf : Mf + Mw] = shares(wmat, [(far_b, w)], Mw)
+    light = style.lighting
+    wall_rgb = (w[..., None] * wcol[far_b]).mean(axis=3).reshape(n, NUM_VIEWS, 3)
+    floor_rgb = (fn[..., None] * fcol[near_b] + ff[..., None] * fcol[far_b]).mean(axis=3).reshape(n, NUM_VIEWS, 3)
+    out[:, :, Mf + Mw : Mf + Mw + 3] = light * wall_rgb
+    out[:, :, Mf + Mw + 3 : Mf + Mw + 6] = light * floor_rgb
+    out[:, :, Mf + Mw + 6] = light
+    decor = np.concatenate([style.decor, np.zeros((1, E))])
+    out[:, :, Mf + Mw + 7 :] = light * (w[..., None] * decor[far_b]).mean(axis=3).reshape(n, NUM_VIEWS, E)
+    return out
 
 
 def category_shares(boxes: ViewBoxes, category: np.ndarray, num_categories: int) -> np.ndarray:
@@ -457,8 +509,11 @@ def perception_features(
     as from a real image. ``raw`` reuses a :func:`raw_features` result of the same house."""
     priors = priors or load_priors()
     raw = (raw if raw is not None else raw_features(house, boxes, priors)).astype(np.float64)
+    T, C = len(priors.room_types), len(priors.categories)
+    if priors.styles is not None:  # the camera sees the objects' looks, not their categories
+        raw = np.concatenate([raw[..., : T + 15], raw[..., T + 15 + C :]], axis=-1)
     if not room_types:
-        raw = raw[..., len(priors.room_types) :]
+        raw = raw[..., T:]
     feats = raw @ projection(raw.shape[-1])
     seed = int(house.seed) % (2**63)
     for i in range(len(feats)):

@@ -7,7 +7,8 @@ A table may start from another: ``extends: OTHER.yaml`` (a path relative to the 
 takes every section of OTHER and lets the table's own sections replace its entries one by one
 (``objects.kitchen`` replaces the kitchen's table, ``categories.lamp`` adds a category, a floor
 replaces that floor). The optional ``anchors`` section places objects by the furniture they
-belong to (:mod:`langnav.world.houses.anchors`).
+belong to (:mod:`langnav.world.houses.anchors`), the optional ``styles`` section gives every
+house a look of its own (:mod:`langnav.world.houses.styles`).
 """
 
 from __future__ import annotations
@@ -20,12 +21,13 @@ from pathlib import Path
 from langnav.config import YAMLFileError, read_yaml
 from langnav.errors import DataError
 from langnav.world.houses.anchors import NO_ANCHORS, Anchors, parse_anchors
+from langnav.world.houses.styles import Styles, parse_styles
 
 DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
 """The table shipped with langnav."""
 
 _KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
-_OPTIONAL = {"anchors", "extends"}
+_OPTIONAL = {"anchors", "extends", "styles"}
 MAX_EXTENDS = 8
 """Longest chain of ``extends`` (a table that extends one that extends ...)."""
 ROOM_SIDE_M = (0.5, 100.0)
@@ -63,6 +65,7 @@ class Priors:
     colours: dict[str, tuple[int, int, int]]
     sizes: dict[str, float]
     anchors: Anchors = NO_ANCHORS
+    styles: Styles | None = None
 
     @property
     def room_types(self) -> list[str]:
@@ -222,12 +225,14 @@ def _parse(path: str) -> Priors:
         categories=categories,
         colours={k: tuple(_whole(x) for x in v) for k, v in raw["colours"].items()},
         sizes={k: float(v) for k, v in raw["sizes"].items()},
-        anchors=_anchors(raw.get("anchors"), set(categories), max(hi for _, hi in rooms.values()), path),
+        anchors=_section(parse_anchors, path, raw.get("anchors"), set(categories), max(hi for _, hi in rooms.values())),
+        styles=_section(parse_styles, path, raw.get("styles"), set(rooms)),
     )
 
 
-def _anchors(raw, categories: set[str], longest: float, path: str) -> Anchors:
+def _section(parse, path: str, *args):
+    """An optional section parsed by ``parse``, its faults naming the file."""
     try:
-        return parse_anchors(raw, categories, longest)
+        return parse(*args)
     except DataError as err:
         raise DataError(err.fault, file=path, record=err.record) from None

@@ -90,3 +90,42 @@ anchors:
     hat:           [{parent: bench, relation: above, offset: [0, -0.1], p: 0.5}, {parent: shelf, relation: "on", offset: [0.4, 0], p: 0.5}]
     suitcase:      [{parent: shelf, relation: below, offset: [-0.4, 0.1], p: 0.5}]
     tie:           [{parent: shelf, relation: beside, offset: [1.0, 0], p: 0.5}]
+
+# House styles (langnav/world/houses/styles.py): every house draws a light level, a wall palette
+# and one finish per floor material, and each room its materials and wall colour.
+styles:
+  lighting: [0.55, 1.45]
+  deviation: 0.05
+  floors:
+    kitchen:      {tile: 0.6, stone: 0.2, wood: 0.2}
+    bathroom:     {tile: 0.85, stone: 0.15}
+    toilet:       {tile: 0.85, stone: 0.15}
+    laundry room: {tile: 0.6, concrete: 0.4}
+    garage:       {concrete: 1.0}
+    porch:        {wood: 0.5, stone: 0.3, concrete: 0.2}
+    bedroom:      {carpet: 0.55, wood: 0.45}
+    closet:       {carpet: 0.6, wood: 0.4}
+    "*":          {wood: 0.6, carpet: 0.2, tile: 0.1, stone: 0.1}
+  walls:
+    bathroom:     {tile: 0.7, paint: 0.3}
+    toilet:       {tile: 0.6, paint: 0.4}
+    kitchen:      {paint: 0.6, tile: 0.4}
+    garage:       {concrete: 0.7, paint: 0.3}
+    library:      {panel: 0.5, paint: 0.3, wallpaper: 0.2}
+    "*":          {paint: 0.65, wallpaper: 0.25, panel: 0.1}
+  palettes:
+    warm:    [[232, 212, 182], [205, 160, 120], [242, 232, 212]]
+    cool:    [[190, 210, 230], [150, 172, 200], [228, 234, 242]]
+    earth:   [[170, 150, 110], [140, 120, 90], [205, 190, 160]]
+    white:   [[245, 245, 240], [235, 235, 230], [250, 248, 244]]
+    sage:    [[176, 196, 170], [150, 170, 140], [214, 222, 204]]
+    blush:   [[236, 200, 196], [214, 170, 168], [246, 226, 220]]
+    grey:    [[170, 172, 176], [138, 140, 146], [206, 208, 210]]
+    bold:    [[60, 90, 140], [170, 60, 50], [230, 190, 70]]
+  finishes:
+    wood:     [[150, 100, 60], [196, 150, 100], [110, 70, 40], [220, 190, 140]]
+    tile:     [[230, 230, 225], [180, 180, 175], [90, 90, 95], [200, 170, 140]]
+    stone:    [[160, 150, 140], [110, 105, 100], [200, 195, 185]]
+    carpet:   [[170, 160, 150], [120, 110, 130], [200, 190, 170], [90, 100, 120]]
+    concrete: [[150, 150, 150], [120, 120, 118]]
+  objects: {dim: 24, variation: 1.0}

@@ -122,3 +122,92 @@ def relation_transfer(
     agree = float(np.mean((share_a > 0.5) == (share_b > 0.5)))
     corr = float(np.corrcoef(share_a, share_b)[0, 1]) if len(ranked) > 2 and share_a.std() > 0 and share_b.std() > 0 else float("nan")
     return RelationTransfer(agree, corr, len(ranked), top, min_count)
+
+
+# ----- what the views tell apart: the room type and the house ------------------------------------
+APPEARANCE_SHIFT = 0.10
+"""Issue 34's threshold: a room recogniser loses at least this much from training to unseen houses."""
+HOUSE_IDENTITY_FULL, HOUSE_IDENTITY_GOALSEG = 0.90, 0.30
+"""Issue 34's thresholds: a view's house is named from its full features at least this often, from
+the GoalSeg channels alone at most that often."""
+
+
+def _view_rows(houses: list[House], priors: Priors, what: str, *, panorama: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(X, room type, house, viewpoint) of the 12 level views of every viewpoint inside a room
+    (one row per view; ``panorama``: one row per viewpoint, its 12 views side by side): ``what`` is
+    ``"full"`` (the perception vector a model reads, without the room-type channels a camera does
+    not have) or ``"goalseg"`` (the per-category image shares alone)."""
+    from langnav.world.houses.house import NO_ROOM, inside_room
+    from langnav.world.houses.perception import perception_features, raw_features
+
+    types = {t: i for i, t in enumerate(priors.room_types)}
+    T, C = len(priors.room_types), len(priors.categories)
+    level = np.arange(NUM_HEADINGS, 2 * NUM_HEADINGS)  # elevation 0
+    xs, ys, hs, vs = [], [], [], []
+    for k, house in enumerate(houses):
+        room = inside_room(house)
+        keep = np.flatnonzero(room != NO_ROOM)
+        raw = raw_features(house, priors=priors)
+        feats = perception_features(house, priors=priors, room_types=False, raw=raw) if what == "full" else raw[..., T + 15 : T + 15 + C]
+        x = feats[keep][:, level]  # (m, 12, D)
+        per = 1 if panorama else NUM_HEADINGS
+        xs.append(x.reshape(len(keep) * per, -1))
+        ys.append(np.repeat([types[house.rooms[r].type] for r in room[keep]], per))
+        hs.append(np.full(len(keep) * per, k))
+        vs.append(np.repeat(keep, per))
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(hs), np.concatenate(vs)
+
+
+def _linear_probe(x_train: np.ndarray, y_train: np.ndarray) -> object:
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    return make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000, C=1.0)).fit(x_train, y_train)
+
+
+def _recogniser(x_train: np.ndarray, y_train: np.ndarray, seed: int) -> object:
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.neural_network import MLPClassifier
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return make_pipeline(StandardScaler(), MLPClassifier((256,), alpha=1e-3, max_iter=400, random_state=seed)).fit(x_train, y_train)
+
+
+def appearance_shift(train: list[House], unseen: list[House], priors: Priors | None = None, *, seed: int = 0) -> dict:
+    """How much a room recogniser trained on the training houses loses on unseen houses: a
+    recogniser as models are (standardised features, one hidden layer of 256, sklearn's
+    ``MLPClassifier``, which fits its training views), from a viewpoint's level panorama (its 12
+    perception vectors side by side) to its room type, fit on the odd viewpoints of ``train``;
+    accuracy on their even viewpoints (``seen``: places it has not stood at, in houses it knows)
+    against every viewpoint of ``unseen``; ``drop`` = seen - unseen (issue 34: at least
+    :data:`APPEARANCE_SHIFT`). A linear probe would not show the shift: it cannot learn the
+    houses' own looks, and so it cannot lose them either."""
+    priors = priors or load_priors()
+    x, y, _, v = _view_rows(train, priors, "full", panorama=True)
+    xu, yu, _, _ = _view_rows(unseen, priors, "full", panorama=True)
+    fit = v % 2 == 1
+    probe = _recogniser(x[fit], y[fit], seed)
+    seen = float(np.mean(probe.predict(x[~fit]) == y[~fit]))
+    other = float(np.mean(probe.predict(xu) == yu))
+    return {"seen": seen, "unseen": other, "drop": seen - other, "views": int(len(y) + len(yu))}
+
+
+def house_identity(houses: list[House], priors: Priors | None = None) -> dict:
+    """How well one view names its house: a linear probe from a level view to the house it was
+    taken in, fit on the odd viewpoints of every house and scored on the even ones, from the full
+    perception vector (``full``; issue 34: at least :data:`HOUSE_IDENTITY_FULL`) and from the
+    GoalSeg channels alone (``goalseg``; at most :data:`HOUSE_IDENTITY_GOALSEG`); ``chance`` is
+    one over the number of houses."""
+    priors = priors or load_priors()
+    out = {"houses": len(houses), "chance": 1.0 / len(houses)}
+    for what in ("full", "goalseg"):
+        x, _, h, v = _view_rows(houses, priors, what)
+        fit = v % 2 == 1
+        out[what] = float(np.mean(_linear_probe(x[fit], h[fit]).predict(x[~fit]) == h[~fit]))
+    return out

@@ -83,7 +83,7 @@ def true_detections(raw: np.ndarray, priors: Priors | None = None) -> np.ndarray
     """(n, 36, C) ground-truth category shares from a house's raw perception (n, 36, raw_dim)."""
     priors = priors or load_priors()
     T = len(priors.room_types)
-    return np.ascontiguousarray(raw[..., T + 15 :], dtype=np.float32)
+    return np.ascontiguousarray(raw[..., T + 15 : T + 15 + len(priors.categories)], dtype=np.float32)
 
 
 def true_distances(house: House, boxes: ViewBoxes, priors: Priors | None = None) -> np.ndarray:
