@@ -15,7 +15,7 @@ from langnav.world.houses import generate_house, load_priors
 from langnav.world.houses.anchors import RELATIONS, placement_order
 from langnav.world.houses.placement import _frame
 from langnav.world.houses.priors import DEFAULT_PRIORS
-from langnav.world.houses.probes import _pairs_within, lateral_counts, relation_transfer
+from langnav.world.houses.probes import _pairs_within, house_votes, lateral_counts, relation_transfer
 
 HOMES = DEFAULT_PRIORS.with_name("priors_homes.yaml")
 SHIPPED_DIGEST = "f8d1aa1c"
@@ -132,17 +132,27 @@ def test_pairs_within_groups() -> None:
 def test_lateral_counts_read_the_view_frame(homes) -> None:
     priors, houses = homes
     c = lateral_counts(houses[:2], priors)
-    assert c.shape == (len(priors.categories), len(priors.categories), 2) and c.sum() > 0
-    np.testing.assert_array_equal(c[..., 0], c[..., 1].T)  # b right of a in a view is a left of b
+    assert c.shape == (2, len(priors.categories), len(priors.categories), 2) and c.sum() > 0
+    np.testing.assert_array_equal(c[..., 0], np.swapaxes(c[..., 1], 1, 2))  # b right of a in a view is a left of b
 
 
 def test_relations_transfer_in_anchored_houses_and_not_in_the_shipped_ones() -> None:
+    """Independent placement leaves almost no pair with a direction across houses; anchored
+    placement gives many, and the unseen houses agree with them."""
     out = {}
     for name, table in (("shipped", None), ("homes", HOMES)):
         priors = load_priors(table)
-        train = [generate_house(f"a{k}", 1000 + k, priors=priors) for k in range(24)]
-        unseen = [generate_house(f"b{k}", 5000 + k, priors=priors) for k in range(8)]
+        train = [generate_house(f"a{k}", 1000 + k, priors=priors) for k in range(40)]
+        unseen = [generate_house(f"b{k}", 5000 + k, priors=priors) for k in range(20)]
         out[name] = relation_transfer(train, unseen, priors)
-    assert out["shipped"].pairs == out["homes"].pairs == 50
-    assert out["shipped"].agreement < 0.65 and out["homes"].agreement >= 0.75, out
-    assert out["homes"].correlation > 0.5 > out["shipped"].correlation, out
+    assert out["shipped"].pairs <= 5 and out["homes"].pairs >= 15, out
+    assert out["homes"].agreement >= 0.8 and out["homes"].correlation > 0.5, out
+
+
+def test_house_votes_count_houses_not_views() -> None:
+    c = np.zeros((3, 2, 2, 2), np.int64)
+    c[0, 0, 1, 0] = 50  # house 0: b right of a, fifty times
+    c[1, 0, 1, 1] = 1  # house 1: b left of a, once
+    c[2, 1, 0, 1] = 2  # house 2: a left of b (= b right of a), twice
+    right, left, seen = house_votes(c)
+    assert (right.tolist(), left.tolist(), seen.tolist()) == ([2], [1], [53])

@@ -22,7 +22,7 @@ objects:
 
 anchors:
   jitter: 0.05
-  mirror: 0.15
+  mirror: 0.1
   place:
     # Kitchen: one counter run carries the sink, the coffee maker and the small appliances; the
     # refrigerator and the oven close its ends; the mug stands beside the coffee maker, the fruit in
@@ -39,6 +39,7 @@ anchors:
       - {parent: coffee maker, relation: beside, offset: [0.3, 0.05], p: 0.5}
       - {parent: coffee table, relation: "on", offset: [0.25, 0.05], p: 0.3}
       - {parent: desk, relation: "on", offset: [-0.45, 0.05], p: 0.3}
+      - {parent: plate, relation: beside, offset: [0.3, 0.15], p: 0.6}
     bowl:          [{parent: sink, relation: beside, offset: [-0.45, 0.0], p: 0.6}, {parent: dining table, relation: "on", offset: [0, 0], p: 0.3}]
     plate:         [{parent: sink, relation: beside, offset: [0.45, 0.0], p: 0.5}, {parent: chair, relation: in front of, offset: [0, 0.45], turn: 180, p: 0.45}]
     banana:        [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
@@ -66,9 +67,23 @@ anchors:
     lamp:
       - {parent: nightstand, relation: "on", offset: [0, 0], p: 0.9}
       - {parent: couch, relation: beside, offset: [1.3, 0], p: 0.85}
-    potted plant:  [{parent: couch, relation: beside, offset: [-1.35, -0.05], p: 0.6}, {parent: bench, relation: beside, offset: [0.95, 0], p: 0.5}]
+    potted plant:
+      - {parent: couch, relation: beside, offset: [-1.35, -0.05], p: 0.6}
+      - {parent: bench, relation: beside, offset: [0.95, 0], p: 0.5}
+      - {parent: tv, relation: beside, offset: [-1.0, 0], p: 0.4}
     laptop:        [{parent: desk, relation: "on", offset: [0, -0.05], p: 0.85}, {parent: coffee table, relation: "on", offset: [0.3, 0], p: 0.3}]
     book:          [{parent: shelf, relation: "on", offset: [0, 0], spread: [0.2, 0], p: 0.6}, {parent: nightstand, relation: "on", offset: [0.1, 0], p: 0.3}]
+    fireplace:     [{parent: tv, relation: beside, offset: [-1.6, 0], p: 0.6}]
+    clock:
+      - {parent: fireplace, relation: above, offset: [0, 0.05], p: 0.6}
+      - {parent: couch, relation: above, offset: [0.5, -0.2], p: 0.4}
+      - {parent: counter, relation: above, offset: [0.9, -0.2], p: 0.4}
+      - {parent: bed, relation: above, offset: [0, -0.9], p: 0.3}
+    shelf:         [{parent: desk, relation: beside, offset: [-1.5, -0.1], p: 0.7}, {parent: tv, relation: beside, offset: [1.4, 0], p: 0.5}]
+    cabinet:
+      - {parent: sink, relation: below, offset: [0, 0.05], p: 0.6}
+      - {parent: oven, relation: beside, offset: [-1.1, 0], p: 0.6}
+      - {parent: bed, relation: facing, offset: [0, 2.3], p: 0.5}
     # Bedroom: the nightstand by the bed's head, the pillows on it against the headboard.
     nightstand:    [{parent: bed, relation: beside, offset: [1.25, -0.7], p: 0.95}]
     pillow:        [{parent: bed, relation: "on", offset: [0, -0.75], p: 0.95}]
@@ -79,9 +94,14 @@ anchors:
     mouse:         [{parent: laptop, relation: beside, offset: [0.35, 0.1], p: 0.85}]
     scissors:      [{parent: desk, relation: "on", offset: [-0.4, 0], p: 0.5}]
     # Bathrooms: the mirror above the sink, the toothbrush on the sink below it, the toilet beside it.
-    mirror:        [{parent: sink, relation: above, offset: [0, 0.05], p: 0.9}, {parent: cabinet, relation: above, offset: [0, 0.05], p: 0.5}]
+    mirror:
+      - {parent: sink, relation: above, offset: [0, 0.05], p: 0.9}
+      - {parent: bench, relation: above, offset: [0, -0.1], p: 0.6}
+      - {parent: cabinet, relation: above, offset: [0, 0.05], p: 0.5}
     toothbrush:    [{parent: sink, relation: "on", offset: [0.28, 0], p: 0.9}]
     toilet:        [{parent: sink, relation: beside, offset: [1.0, 0.1], p: 0.8}]
+    bathtub:       [{parent: toilet, relation: beside, offset: [1.3, 0], p: 0.6}]
+    shower:        [{parent: sink, relation: beside, offset: [-1.3, 0], p: 0.6}]
     # Entryway: shoes before the bench, bags on it, the umbrella beside it.
     shoe:          [{parent: bench, relation: in front of, offset: [0, 0.35], spread: [0.2, 0], p: 0.6}, {parent: shelf, relation: below, offset: [0, 0.1], p: 0.5}]
     handbag:       [{parent: bench, relation: "on", offset: [-0.4, 0], p: 0.6}]

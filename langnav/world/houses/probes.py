@@ -4,13 +4,16 @@ from the ground truth (what each view shows), so that they describe the world, n
 **Relation transfer** (:func:`relation_transfer`; RTNet's precondition): in every panorama
 heading sector of every viewpoint, each pair of visible objects of two categories gives the sign
 of b's lateral offset from a in that view's frame (right when b lies more than ``lateral_m`` to
-the right of a, left when more than that to the left; nearer pairs count neither). A pair has a
-direction in the first house set (the training houses) when one side holds at least
-``decisive`` of its sightings (0.6: 60 / 40). Over the ``top`` such category pairs seen most
-often there (each unordered pair counted once, as a → b with a before b in the priors' order) that
-the second set shows at least ``min_count`` times, the probe is the share whose direction the
-second set agrees with, and the correlation of the share "right" between the two sets.
-Independent placement gives about 0.5; furniture arranged as homes arrange it gives more.
+the right of a, left when more than that to the left; nearer pairs count neither). The unit is
+the house, since one house's many views of one arrangement are not independent: a house *votes*
+right for a pair (a, b) when it sees b right of a more often than left. A pair has a direction in
+the training houses when their votes reject a coin at the ``decisive`` level (0.01, a two-sided
+sign test: 8 houses of 8, 10 of 11, 14 of 17; strict, since about a thousand pairs are tested for
+50 places). Over the ``top`` (50) such pairs seen most often in training (each unordered pair
+counted once, as a → b with a before b in the priors' order) on which at least ``min_houses`` (5)
+unseen houses vote, the probe is the share whose direction the unseen houses' majority agrees with
+(a tie does not agree), and the correlation of the share of houses voting right between the two
+sets. Independent placement gives about 0.5; furniture arranged as homes arrange it gives more.
 
 A pair without a direction in training (the chairs and plates around a dining table are as often
 left as right of each other) predicts nothing, in real homes as here, so it is not asked to: the
@@ -31,8 +34,12 @@ from langnav.world.houses.priors import Priors, load_priors
 
 TOP_PAIRS = 50
 """Category pairs the relation-transfer probe compares (issue 34: the 50 most frequent)."""
-DECISIVE = 0.6
-"""A pair has a direction in training when one side holds at least this share of its sightings."""
+DECISIVE = 0.01
+"""A pair has a direction in training when the houses' votes reject "either side, as a coin" at this
+level (a two-sided sign test: 8 houses of 8, 10 of 11, 14 of 17, 19 of 25): strict, because about a
+thousand pairs are tested and 50 are kept."""
+MIN_HOUSES = 5
+"""A pair is judged on at least this many houses (that see it, and whose sightings do not tie) in each set."""
 LATERAL_M = 0.3
 """Smallest lateral offset (m) counted as left or right (as the zone graph's object relations)."""
 
@@ -50,13 +57,13 @@ def _pairs_within(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lateral_counts(houses: list[House], priors: Priors | None = None, *, lateral_m: float = LATERAL_M) -> np.ndarray:
-    """(C, C, 2) int64: how often category b is seen right (0) / left (1) of category a in the
-    same heading sector of a viewpoint, over ``houses`` (C: the priors' categories)."""
+    """(H, C, C, 2) int64: per house, how often category b is seen right (0) / left (1) of
+    category a in the same heading sector of a viewpoint (C: the priors' categories)."""
     priors = priors or load_priors()
     cats = {c: i for i, c in enumerate(priors.categories)}
     C = len(cats)
-    counts = np.zeros((C, C, 2), np.int64)
-    for house in houses:
+    counts = np.zeros((len(houses), C, C, 2), np.int64)
+    for k, house in enumerate(houses):
         boxes = view_boxes(house, priors)
         flat = boxes.owners()
         vp, sector = flat // 36, (flat % 36) % NUM_HEADINGS
@@ -75,8 +82,8 @@ def lateral_counts(houses: list[House], priors: Priors | None = None, *, lateral
         h = VIEW_HEADINGS[key[i] % NUM_HEADINGS]
         d = centre[obj[j]] - centre[obj[i]]
         lat = d[:, 0] * np.cos(h) - d[:, 1] * np.sin(h)
-        np.add.at(counts, (a[ok & (lat > lateral_m)], b[ok & (lat > lateral_m)], 0), 1)
-        np.add.at(counts, (a[ok & (lat < -lateral_m)], b[ok & (lat < -lateral_m)], 1), 1)
+        for side, hit in ((0, ok & (lat > lateral_m)), (1, ok & (lat < -lateral_m))):
+            np.add.at(counts[k], (a[hit], b[hit], side), 1)
     return counts
 
 
@@ -85,43 +92,53 @@ class RelationTransfer:
     """The relation-transfer probe's figures (see the module docstring)."""
 
     agreement: float
-    """Share of the compared pairs whose dominant direction agrees (chance 0.5)."""
+    """Share of the compared pairs whose direction the unseen houses agree with (chance 0.5)."""
     correlation: float
-    """Correlation of the share "right" between the two sets (nan with fewer than 3 pairs)."""
+    """Correlation of the share of houses where b is right of a, training vs unseen (nan with fewer than 3 pairs)."""
     pairs: int
     """Pairs compared (at most ``top``)."""
     top: int
-    min_count: int
+    min_houses: int
 
     def as_dict(self) -> dict:
         """JSON-ready figures."""
-        return {"agreement": self.agreement, "correlation": self.correlation, "pairs": self.pairs, "top": self.top, "min_count": self.min_count}
+        return {"agreement": self.agreement, "correlation": self.correlation, "pairs": self.pairs, "top": self.top, "min_houses": self.min_houses}
+
+
+def house_votes(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per unordered category pair (a < b, ``np.triu_indices`` order): how many houses see b mostly
+    right of a, how many mostly left, and how often the pair is seen in all (``counts``: from
+    :func:`lateral_counts`). A house whose sightings tie casts no vote."""
+    C = counts.shape[1]
+    iu = np.triu_indices(C, 1)
+    right = counts[..., 0] + np.swapaxes(counts[..., 1], 1, 2)  # b right of a, or a left of b
+    left = counts[..., 1] + np.swapaxes(counts[..., 0], 1, 2)
+    r, l = right[:, iu[0], iu[1]], left[:, iu[0], iu[1]]
+    return (r > l).sum(0), (l > r).sum(0), (r + l).sum(0)
 
 
 def relation_transfer(
-    train: list[House], unseen: list[House], priors: Priors | None = None, *, top: int = TOP_PAIRS, min_count: int = 10, decisive: float = DECISIVE
+    train: list[House], unseen: list[House], priors: Priors | None = None, *, top: int = TOP_PAIRS, min_houses: int = MIN_HOUSES, decisive: float = DECISIVE
 ) -> RelationTransfer:
-    """Whether left / right relations of the ``top`` most frequent category pairs of ``train``
-    hold in ``unseen`` (see the module docstring)."""
+    """Whether left / right relations of the ``top`` most frequent category pairs with a
+    direction in ``train`` hold in ``unseen`` (see the module docstring)."""
     priors = priors or load_priors()
-    ca, cb = lateral_counts(train, priors), lateral_counts(unseen, priors)
-    # unordered pairs: a → b with a < b; b → a is the mirror image (right of a = left of b)
-    sym_a = ca[..., 0] + ca[..., 1].T
-    sym_b = cb[..., 0] + cb[..., 1].T
-    tot_a = ca.sum(-1) + ca.sum(-1).T
-    tot_b = cb.sum(-1) + cb.sum(-1).T
-    iu = np.triu_indices(len(ca), 1)
-    freq, seen = tot_a[iu], tot_b[iu]
-    right_a = sym_a[iu] / np.maximum(freq, 1)
-    has_direction = np.maximum(right_a, 1 - right_a) >= decisive
-    ranked = [k for k in np.argsort(-freq, kind="stable") if freq[k] > 0 and has_direction[k] and seen[k] >= min_count][:top]
+    ra, la, freq = house_votes(lateral_counts(train, priors))
+    rb, lb, _ = house_votes(lateral_counts(unseen, priors))
+    va, vb = ra + la, rb + lb
+    share_a = ra / np.maximum(va, 1)
+    share_b = rb / np.maximum(vb, 1)
+    from scipy.stats import binom
+
+    p_value = np.minimum(1.0, 2 * binom.sf(np.maximum(ra, la) - 1, va, 0.5))  # two-sided sign test of the votes
+    has_direction = (va >= min_houses) & (p_value < decisive)
+    ranked = [k for k in np.argsort(-freq, kind="stable") if has_direction[k] and vb[k] >= min_houses][:top]
     if not ranked:
-        return RelationTransfer(float("nan"), float("nan"), 0, top, min_count)
-    share_a = right_a[ranked]
-    share_b = sym_b[iu][ranked] / seen[ranked]
-    agree = float(np.mean((share_a > 0.5) == (share_b > 0.5)))
-    corr = float(np.corrcoef(share_a, share_b)[0, 1]) if len(ranked) > 2 and share_a.std() > 0 and share_b.std() > 0 else float("nan")
-    return RelationTransfer(agree, corr, len(ranked), top, min_count)
+        return RelationTransfer(float("nan"), float("nan"), 0, top, min_houses)
+    a, b = share_a[ranked], share_b[ranked]
+    agree = float(np.mean(((a > 0.5) & (b > 0.5)) | ((a < 0.5) & (b < 0.5))))  # a tie in the unseen houses does not agree
+    corr = float(np.corrcoef(a, b)[0, 1]) if len(ranked) > 2 and a.std() > 0 and b.std() > 0 else float("nan")
+    return RelationTransfer(agree, corr, len(ranked), top, min_houses)
 
 
 # ----- what the views tell apart: the room type and the house ------------------------------------

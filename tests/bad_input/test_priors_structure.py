@@ -1,6 +1,6 @@
-"""A prior table's ``anchors`` section and its ``extends`` line: each fault is one error naming
-the file and the entry (issue 34's bad-input cases: a parent that does not exist, a cycle of
-parents, an impossible offset)."""
+"""A prior table's ``anchors`` and ``styles`` sections and its ``extends`` line: each fault is one
+error naming the file and the entry (issue 34's bad-input cases: a parent that does not exist, a
+cycle of parents, an impossible offset; and the styles' materials, colours and ranges)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 from langnav.errors import DataError
 from langnav.world.houses.priors import DEFAULT_PRIORS, load_priors
 
-FAULT = "house priors: anchors"
+FAULT = "house priors: anchors and styles"
 HOMES = DEFAULT_PRIORS.with_name("priors_homes.yaml")
 
 
@@ -92,3 +92,27 @@ def test_the_shipped_homes_table_loads_and_extends_the_shipped_one() -> None:
     assert homes.room_sizes == flat.room_sizes and homes.objects["bathroom"] == flat.objects["bathroom"]
     assert "counter" in homes.objects["kitchen"] and homes.anchors and not flat.anchors
     assert homes.anchors.place["cup"][0].parent == "coffee maker"
+
+
+STYLE_EDITS = {  # (old text of priors_homes.yaml, new text, culprit)
+    "a room type that does not exist": ("    bathroom:     {tile: 0.85, stone: 0.15}", "    bathrm:       {tile: 0.85, stone: 0.15}", "styles.floors: unknown room type 'bathrm'"),
+    "probabilities that do not add up to 1": ("    garage:       {concrete: 1.0}", "    garage:       {concrete: 0.5}", "styles.floors.garage: the probabilities add up to 0.5, not 1"),
+    "a floor material without colours": ("    concrete: [[150, 150, 150], [120, 120, 118]]\n", "", "styles.finishes: floor materials ['concrete'] have no colours"),
+    "a colour channel above 255": ("    warm:    [[232, 212, 182]", "    warm:    [[232, 312, 182]", "styles.palettes.warm: colour 0 [232, 312, 182] is not three whole numbers in 0..255"),
+    "lighting upside down": ("  lighting: [0.55, 1.45]", "  lighting: [1.45, 0.55]", "styles.lighting: [1.45, 0.55] must be [low, high]"),
+    "a look of no numbers": ("  objects: {dim: 24, variation: 1.0}", "  objects: {dim: 0, variation: 1.0}", "styles.objects.dim: 0 must be a whole number in 1..256"),
+    "a missing key": ("  deviation: 0.05\n", "", "styles: needs exactly the keys"),
+}
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("case", list(STYLE_EDITS))
+def test_a_bad_style_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
+    old, new, culprit = STYLE_EDITS[case]
+    text = HOMES.read_text()
+    assert old in text, f"priors_homes.yaml no longer holds {old!r}"
+    path = tmp_path / "homes.yaml"
+    path.write_text(text.replace(old, new, 1).replace("extends: priors.yaml", f"extends: {DEFAULT_PRIORS}"))
+    with pytest.raises(DataError) as err:
+        load_priors(path)
+    assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
