@@ -1,4 +1,4 @@
-"""A prior table's ``anchors`` and ``styles`` sections and its ``extends`` line: each fault is one
+"""A prior table's ``anchors``, ``styles`` and ``layout`` sections and its ``extends`` line: each fault is one
 error naming the file and the entry (issue 34's bad-input cases: a parent that does not exist, a
 cycle of parents, an impossible offset; and the styles' materials, colours and ranges)."""
 
@@ -12,7 +12,7 @@ import pytest
 from langnav.errors import DataError
 from langnav.world.houses.priors import DEFAULT_PRIORS, load_priors
 
-FAULT = "house priors: anchors and styles"
+FAULT = "house priors: anchors, styles and layout"
 HOMES = DEFAULT_PRIORS.with_name("priors_homes.yaml")
 
 
@@ -109,6 +109,26 @@ STYLE_EDITS = {  # (old text of priors_homes.yaml, new text, culprit)
 @pytest.mark.parametrize("case", list(STYLE_EDITS))
 def test_a_bad_style_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
     old, new, culprit = STYLE_EDITS[case]
+    text = HOMES.read_text()
+    assert old in text, f"priors_homes.yaml no longer holds {old!r}"
+    path = tmp_path / "homes.yaml"
+    path.write_text(text.replace(old, new, 1).replace("extends: priors.yaml", f"extends: {DEFAULT_PRIORS}"))
+    with pytest.raises(DataError) as err:
+        load_priors(path)
+    assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
+
+
+LAYOUT_EDITS = {
+    "a corridor narrower than a door's wall": ("  hall_width: [1.5, 2.6]", "  hall_width: [1.0, 2.6]", "layout.hall_width: [1.0, 2.6] must be [low, high] (m) with 1.5 <= low <= high <= 6"),
+    "an open pair of an unknown room": ("    kitchen|dining room: 0.6", "    kitchen|dinning room: 0.6", "layout.open.kitchen|dinning room: unknown room type 'dinning room'"),
+    "an open probability above 1": ("    kitchen|dining room: 0.6", "    kitchen|dining room: 6", "layout.open.kitchen|dining room: probability 6 is not in [0, 1]"),
+}
+
+
+@pytest.mark.fault(FAULT, expect="error")
+@pytest.mark.parametrize("case", list(LAYOUT_EDITS))
+def test_a_bad_layout_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
+    old, new, culprit = LAYOUT_EDITS[case]
     text = HOMES.read_text()
     assert old in text, f"priors_homes.yaml no longer holds {old!r}"
     path = tmp_path / "homes.yaml"

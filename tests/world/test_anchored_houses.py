@@ -156,3 +156,28 @@ def test_house_votes_count_houses_not_views() -> None:
     c[2, 1, 0, 1] = 2  # house 2: a left of b (= b right of a), twice
     right, left, seen = house_votes(c)
     assert (right.tolist(), left.tolist(), seen.tolist()) == ([2], [1], [53])
+
+
+def test_layouts_vary_corridors_depths_and_open_plans(homes) -> None:
+    priors, houses = homes
+    assert priors.layout is not None and load_priors().layout is None
+    more = houses + [generate_house(f"l{s}", 400 + s, priors=priors) for s in range(16)]
+    halls = {round(r.y1 - r.y0, 3) for h in more for r in h.rooms if r.type == "hallway"}
+    assert len(halls) > 5 and all(priors.layout.hall_width[0] - 1e-9 <= w <= priors.layout.hall_width[1] + 1e-9 for w in halls)
+    depths = [{round(r.y1 - r.y0, 3) for r in h.rooms if r.type not in ("hallway", "stairs") and r.floor == 0 and r.y0 >= 0} for h in more]
+    assert any(len(d) > 1 for d in depths)  # rooms of one band differ in depth: the outline is not a rectangle
+    wide = [(h, d) for h in more for d in h.plan.doors if d.width > 2.0 and {h.rooms[i].type for i in d.rooms} != {"stairs", "hallway"}]
+    assert wide, "no open-plan opening in 24 houses"
+    for h, d in wide:
+        pair = frozenset(h.rooms[i].type for i in d.rooms)
+        assert priors.layout.open.get(pair, 0) > 0, pair
+    # every house is still one connected graph with no edge through a wall
+    for h in more:
+        e, pos = h.scan.edges, h.scan.positions
+        same = (h.vp_floor[e[:, 0]] == h.vp_floor[e[:, 1]]) & (h.vp_kind[e[:, 0]] != "stair") & (h.vp_kind[e[:, 1]] != "stair")
+        from langnav.world.houses.plan import segments_blocked
+
+        for f in range(h.plan.floors):
+            sel = same & (h.vp_floor[e[:, 0]] == f)
+            walls = h.plan.walls[h.plan.walls[:, 4] == f, :4]
+            assert not segments_blocked(pos[e[sel, 0], :2], pos[e[sel, 1], :2], walls).any()

@@ -208,10 +208,44 @@ def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
                     pairs.add((int(door_vp), int(near_vp)))
     e = np.array(sorted({(min(u, v), max(u, v)) for u, v in pairs}), dtype=np.int32).reshape(-1, 2)
     adj = csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    count, _ = connected_components(adj, directed=False)
+    count, label = connected_components(adj, directed=False)
+    if count != 1:  # a viewpoint whose every edge a third viewpoint shadowed: join by its shortest clear edge
+        e = _join_components(plan, pos, kind, floor, e, label)
+        count, _ = connected_components(csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
     if count != 1:
         raise RuntimeError(f"generated house graph has {count} components")
     return e
+
+
+def _join_components(plan: FloorPlan, pos, kind, floor, e: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """``e`` plus, for every component but the largest, its shortest wall-free edge (within twice
+    :data:`EDGE_RANGE_M`: two grid rows of a deep, narrow room can stand farther apart than one
+    edge) to a viewpoint outside it on the same floor."""
+    main = np.bincount(label).argmax()
+    extra = []
+    for comp in np.unique(label):
+        if comp == main:
+            continue
+        inside = np.flatnonzero(label == comp)
+        best = None
+        for f in np.unique(floor[inside]):
+            a_ = inside[(floor[inside] == f) & (kind[inside] != "stair")]
+            b_ = np.flatnonzero((label != comp) & (floor == f) & (kind != "stair"))
+            if not len(a_) or not len(b_):
+                continue
+            a, b = np.repeat(a_, len(b_)), np.tile(b_, len(a_))
+            d = np.linalg.norm(pos[a, :2] - pos[b, :2], axis=1)
+            walls = plan.walls[plan.walls[:, 4] == f, :4]
+            ok = (d <= 2 * EDGE_RANGE_M) & ~segments_blocked(pos[a, :2], pos[b, :2], walls)
+            if ok.any():
+                k = np.flatnonzero(ok)[np.argmin(d[ok])]
+                if best is None or d[k] < best[0]:
+                    best = (d[k], int(a[k]), int(b[k]))
+        if best is not None:
+            extra.append((min(best[1], best[2]), max(best[1], best[2])))
+    if not extra:
+        return e
+    return np.unique(np.concatenate([e, np.array(extra, dtype=np.int32)]), axis=0)
 
 
 def _clear_pairs(plan: FloorPlan, pos: np.ndarray, idx: np.ndarray, f: int, max_range: float) -> tuple[np.ndarray, np.ndarray]:

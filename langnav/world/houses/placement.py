@@ -124,7 +124,7 @@ def _against_wall(r: Room, extent: float, rng: np.random.Generator, vps: np.ndar
         side = int(rng.choice(4, p=lengths / lengths.sum()))
         lo, hi = (r.x0, r.x1) if side < 2 else (r.y0, r.y1)
         half = min(extent / 2 + ANCHORED_INSET_M, (hi - lo) / 2)
-        along = rng.uniform(lo + half, hi - half)
+        along = rng.uniform(lo + half, max(lo + half, hi - half))
         out = min(depth, (r.y1 - r.y0 if side < 2 else r.x1 - r.x0) / 2)
         if side < 2:
             x, y = along, (r.y0 + out if side == 0 else r.y1 - out)

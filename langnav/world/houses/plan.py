@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from langnav.world.houses.layout import OPEN_END_M
 from langnav.world.houses.priors import Priors
 
 HALL_WIDTH_M = 2.0
@@ -111,6 +112,8 @@ def _layout_floor(priors: Priors, rng: np.random.Generator, f: int, programme: l
     assert best is not None
     depth_top = rng.uniform(3.2, 5.0)
     depth_bottom = rng.uniform(3.2, 5.0)
+    layout = priors.layout
+    hall = rng.uniform(*layout.hall_width) if layout else HALL_WIDTH_M
     lengths = [sum(widths[i] for i in band) for band in best]
     length = max(max(lengths), STAIRS_LENGTH_M + 3.0)
     for side, band in enumerate(best):
@@ -118,16 +121,17 @@ def _layout_floor(priors: Priors, rng: np.random.Generator, f: int, programme: l
         x = 0.0
         for i in band:
             w = widths[i] * scale
+            depth = rng.uniform(*layout.depth) if layout else (depth_top if side == 0 else depth_bottom)
             if side == 0:
-                y0, y1 = HALL_WIDTH_M, HALL_WIDTH_M + depth_top
+                y0, y1 = hall, hall + depth
             else:
-                y0, y1 = -depth_bottom, 0.0
+                y0, y1 = -depth, 0.0
             rooms.append(Room(len(rooms), programme[i], f, x, y0, x + w, y1))
             x += w
     hall_start = STAIRS_LENGTH_M if stairs else 0.0
     if stairs:
-        rooms.append(Room(len(rooms), "stairs", f, 0.0, 0.0, STAIRS_LENGTH_M, HALL_WIDTH_M))
-    rooms.append(Room(len(rooms), "hallway", f, hall_start, 0.0, length, HALL_WIDTH_M))
+        rooms.append(Room(len(rooms), "stairs", f, 0.0, 0.0, STAIRS_LENGTH_M, hall))
+    rooms.append(Room(len(rooms), "hallway", f, hall_start, 0.0, length, hall))
 
 
 def _balanced_split(order: np.ndarray, widths: dict[int, float]) -> list[list[int]]:
@@ -193,9 +197,16 @@ def _add_doors(priors: Priors, rng: np.random.Generator, rooms: list[Room], door
             )
             if not any(door(r, o) for o in neighbours):
                 raise RuntimeError(f"room {r.index} ({r.type}) has no possible door")
+    opened = priors.layout.open if priors.layout else {}
     for i, a in enumerate(band_rooms):
         for b in band_rooms[i + 1 :]:
-            if rng.random() < priors.pair(priors.connect, a.type, b.type):
+            wall = shared_wall(a, b)
+            if opened and wall is not None and rng.random() < opened.get(frozenset((a.type, b.type)), 0.0):
+                # open plan: the shared wall goes but for its ends (in place of any door between them)
+                doors[:] = [d for d in doors if frozenset(d.rooms) != frozenset((a.index, b.index))]
+                made.discard(frozenset((a.index, b.index)))
+                door(a, b, width=wall[3] - wall[2] - 2 * OPEN_END_M)
+            elif rng.random() < priors.pair(priors.connect, a.type, b.type):
                 door(a, b)
 
 

@@ -8,7 +8,9 @@ takes every section of OTHER and lets the table's own sections replace its entri
 (``objects.kitchen`` replaces the kitchen's table, ``categories.lamp`` adds a category, a floor
 replaces that floor). The optional ``anchors`` section places objects by the furniture they
 belong to (:mod:`langnav.world.houses.anchors`), the optional ``styles`` section gives every
-house a look of its own (:mod:`langnav.world.houses.styles`).
+house a look of its own (:mod:`langnav.world.houses.styles`), and the optional ``layout``
+section varies corridors and room depths and opens rooms into each other
+(:mod:`langnav.world.houses.layout`).
 """
 
 from __future__ import annotations
@@ -21,13 +23,14 @@ from pathlib import Path
 from langnav.config import YAMLFileError, read_yaml
 from langnav.errors import DataError
 from langnav.world.houses.anchors import NO_ANCHORS, Anchors, parse_anchors
+from langnav.world.houses.layout import Layout, parse_layout
 from langnav.world.houses.styles import Styles, parse_styles
 
 DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
 """The table shipped with langnav."""
 
 _KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
-_OPTIONAL = {"anchors", "extends", "styles"}
+_OPTIONAL = {"anchors", "extends", "styles", "layout"}
 MAX_EXTENDS = 8
 """Longest chain of ``extends`` (a table that extends one that extends ...)."""
 ROOM_SIDE_M = (0.5, 100.0)
@@ -66,6 +69,7 @@ class Priors:
     sizes: dict[str, float]
     anchors: Anchors = NO_ANCHORS
     styles: Styles | None = None
+    layout: Layout | None = None
 
     @property
     def room_types(self) -> list[str]:
@@ -227,6 +231,7 @@ def _parse(path: str) -> Priors:
         sizes={k: float(v) for k, v in raw["sizes"].items()},
         anchors=_section(parse_anchors, path, raw.get("anchors"), set(categories), max(hi for _, hi in rooms.values())),
         styles=_section(parse_styles, path, raw.get("styles"), set(rooms)),
+        layout=_section(parse_layout, path, raw.get("layout"), set(rooms)),
     )
 
 

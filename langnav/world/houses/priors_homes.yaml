@@ -4,6 +4,18 @@
 # `--set world.priors=<path of this file>`.
 extends: priors.yaml
 
+# Layouts (langnav/world/houses/layout.py): corridors of several widths, rooms of several depths,
+# and open-plan spaces.
+layout:
+  hall_width: [1.5, 2.6]
+  depth: [3.0, 5.4]
+  open:
+    kitchen|dining room: 0.6
+    dining room|living room: 0.4
+    kitchen|family room: 0.4
+    living room|family room: 0.3
+    entryway|living room: 0.3
+
 # Added categories (nominal size m, centre height m, placement).
 categories:
   counter: [2.4, 0.45, wall]
@@ -40,8 +52,12 @@ anchors:
       - {parent: coffee table, relation: "on", offset: [0.25, 0.05], p: 0.3}
       - {parent: desk, relation: "on", offset: [-0.45, 0.05], p: 0.3}
       - {parent: plate, relation: beside, offset: [0.3, 0.15], p: 0.6}
+      - {parent: sink, relation: beside, offset: [0.6, 0], p: 0.5}
     bowl:          [{parent: sink, relation: beside, offset: [-0.45, 0.0], p: 0.6}, {parent: dining table, relation: "on", offset: [0, 0], p: 0.3}]
-    plate:         [{parent: sink, relation: beside, offset: [0.45, 0.0], p: 0.5}, {parent: chair, relation: in front of, offset: [0, 0.45], turn: 180, p: 0.45}]
+    plate:
+      - {parent: sink, relation: beside, offset: [0.45, 0.0], p: 0.5}
+      - {parent: chair, relation: in front of, offset: [0, 0.45], turn: 180, p: 0.6}
+      - {parent: counter, relation: "on", offset: [0.45, 0.05], p: 0.5}
     banana:        [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
     apple:         [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
     orange:        [{parent: bowl, relation: in, offset: [0, 0], p: 0.6}]
@@ -55,6 +71,8 @@ anchors:
       - {parent: dining table, relation: around, offset: [0, 0.95], p: 0.95}
       - {parent: desk, relation: in front of, offset: [0, 0.6], turn: 180, p: 0.95}
       - {parent: couch, relation: beside, offset: [1.55, 0.35], turn: -30, p: 0.6}
+      - {parent: bed, relation: beside, offset: [-1.5, 0.6], p: 0.5}
+      - {parent: bench, relation: beside, offset: [1.1, 0.2], p: 0.6}
     vase:          [{parent: dining table, relation: "on", offset: [0, 0], p: 0.5}, {parent: shelf, relation: "on", offset: [0.5, 0], p: 0.3}]
     cake:          [{parent: dining table, relation: "on", offset: [0.3, 0], p: 0.6}]
     pizza:         [{parent: dining table, relation: "on", offset: [-0.3, 0], p: 0.6}]
@@ -71,19 +89,35 @@ anchors:
       - {parent: couch, relation: beside, offset: [-1.35, -0.05], p: 0.6}
       - {parent: bench, relation: beside, offset: [0.95, 0], p: 0.5}
       - {parent: tv, relation: beside, offset: [-1.0, 0], p: 0.4}
+      - {parent: shelf, relation: beside, offset: [0.95, 0], p: 0.5}
+      - {parent: desk, relation: beside, offset: [0.95, 0], p: 0.5}
+      - {parent: cabinet, relation: "on", offset: [0.35, 0], p: 0.4}
     laptop:        [{parent: desk, relation: "on", offset: [0, -0.05], p: 0.85}, {parent: coffee table, relation: "on", offset: [0.3, 0], p: 0.3}]
-    book:          [{parent: shelf, relation: "on", offset: [0, 0], spread: [0.2, 0], p: 0.6}, {parent: nightstand, relation: "on", offset: [0.1, 0], p: 0.3}]
+    book:
+      - {parent: shelf, relation: "on", offset: [0, 0], spread: [0.2, 0], p: 0.8}
+      - {parent: nightstand, relation: "on", offset: [0.1, 0], p: 0.4}
+      - {parent: desk, relation: "on", offset: [0.4, 0], p: 0.4}
+      - {parent: coffee table, relation: "on", offset: [-0.3, 0], p: 0.4}
     fireplace:     [{parent: tv, relation: beside, offset: [-1.6, 0], p: 0.6}]
     clock:
       - {parent: fireplace, relation: above, offset: [0, 0.05], p: 0.6}
       - {parent: couch, relation: above, offset: [0.5, -0.2], p: 0.4}
       - {parent: counter, relation: above, offset: [0.9, -0.2], p: 0.4}
       - {parent: bed, relation: above, offset: [0, -0.9], p: 0.3}
-    shelf:         [{parent: desk, relation: beside, offset: [-1.5, -0.1], p: 0.7}, {parent: tv, relation: beside, offset: [1.4, 0], p: 0.5}]
+      - {parent: cabinet, relation: above, offset: [0.3, 0], p: 0.5}
+      - {parent: shelf, relation: above, offset: [0, 0], p: 0.5}
+      - {parent: bench, relation: above, offset: [0.4, -0.1], p: 0.5}
+    shelf:
+      - {parent: desk, relation: beside, offset: [-1.5, -0.1], p: 0.7}
+      - {parent: tv, relation: beside, offset: [1.4, 0], p: 0.5}
+      - {parent: bed, relation: beside, offset: [-1.6, -0.6], p: 0.4}
+      - {parent: bench, relation: beside, offset: [-1.6, 0], p: 0.4}
     cabinet:
       - {parent: sink, relation: below, offset: [0, 0.05], p: 0.6}
       - {parent: oven, relation: beside, offset: [-1.1, 0], p: 0.6}
       - {parent: bed, relation: facing, offset: [0, 2.3], p: 0.5}
+      - {parent: desk, relation: beside, offset: [1.1, 0], p: 0.5}
+      - {parent: shelf, relation: beside, offset: [1.4, 0], p: 0.5}
     # Bedroom: the nightstand by the bed's head, the pillows on it against the headboard.
     nightstand:    [{parent: bed, relation: beside, offset: [1.25, -0.7], p: 0.95}]
     pillow:        [{parent: bed, relation: "on", offset: [0, -0.75], p: 0.95}]
@@ -103,7 +137,10 @@ anchors:
     bathtub:       [{parent: toilet, relation: beside, offset: [1.3, 0], p: 0.6}]
     shower:        [{parent: sink, relation: beside, offset: [-1.3, 0], p: 0.6}]
     # Entryway: shoes before the bench, bags on it, the umbrella beside it.
-    shoe:          [{parent: bench, relation: in front of, offset: [0, 0.35], spread: [0.2, 0], p: 0.6}, {parent: shelf, relation: below, offset: [0, 0.1], p: 0.5}]
+    shoe:
+      - {parent: bench, relation: in front of, offset: [0, 0.35], spread: [0.2, 0], p: 0.7}
+      - {parent: shelf, relation: below, offset: [0, 0.1], p: 0.6}
+      - {parent: bed, relation: in front of, offset: [0.6, 1.2], p: 0.5}
     handbag:       [{parent: bench, relation: "on", offset: [-0.4, 0], p: 0.6}]
     backpack:      [{parent: bench, relation: "on", offset: [0.4, 0], p: 0.5}, {parent: desk, relation: beside, offset: [-0.9, 0.2], p: 0.5}]
     umbrella:      [{parent: bench, relation: beside, offset: [-1.0, 0], p: 0.7}]
