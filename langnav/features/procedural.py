@@ -25,16 +25,23 @@ class ProceduralFeatures(FeatureStore):
 
     name = "procedural"
 
-    def __init__(self, houses: Iterable[House], priors: Priors | None = None, *, room_types: bool = True, keep_raw: bool = False) -> None:
+    def __init__(self, houses: Iterable[House], priors: Priors | None = None, *, room_types: bool | None = None, keep_raw: bool = False) -> None:
         self._houses: dict[str, House] = {}
         for h in houses:
             if h.name in self._houses:
                 raise ValueError(f"two houses are called {h.name!r}")
             self._houses[h.name] = h
-        self._priors = priors or load_priors()
+        tables: list[Priors] = []
+        for h in self._houses.values():
+            if h.priors is not None and all(h.priors != t for t in tables):
+                tables.append(h.priors)
+        if priors is None and len(tables) > 1:
+            raise ValueError("the houses were drawn from different prior tables; pass the one to read them with")
+        self._priors = priors or (tables[0] if tables else load_priors())
         self.room_types = room_types
         """Whether the features hold the image fraction of each room type (see
-        :func:`perception_features`; ``False``: surfaces, depth and objects only)."""
+        :func:`perception_features`; ``False``: surfaces, depth and objects only; ``None``: as the
+        prior table says, which is yes without styles and no with them)."""
         self.keep_raw = keep_raw
         """Keep each house's raw vectors once computed (for :meth:`raw` / :meth:`room_fractions`
         after :meth:`table`); off, they are dropped once projected, which saves their memory."""

@@ -11,7 +11,7 @@ a size class and a position (:mod:`langnav.world.houses.placement`).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -54,6 +54,8 @@ class House:
     """Whether the objects were placed by anchors (their facing, parent and relation are recorded)."""
     style: HouseStyle | None = None
     """What its surfaces look like (None: a table without styles)."""
+    priors: Priors | None = field(default=None, repr=False, compare=False)
+    """The prior table it was drawn from (perception reads its categories and styles; None: the shipped one)."""
 
     @property
     def rooms(self) -> list[Room]:
@@ -102,6 +104,11 @@ class House:
         }
 
 
+def priors_of(house: House) -> Priors:
+    """The prior table a house was drawn from (the shipped one for a house that does not say)."""
+    return house.priors if house.priors is not None else load_priors()
+
+
 def viewpoint_id(name: str, index: int) -> str:
     """A Matterport-style 32-hex viewpoint id, stable for (scan name, index)."""
     return hashlib.md5(f"{name}/{index}".encode()).hexdigest()
@@ -127,7 +134,7 @@ def generate_house(name: str, seed: int, *, floors: int | None = None, priors: P
         edges=edges,
         visible=visible,
     )
-    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan, anchored=bool(priors.anchors),
+    return House(name=name, seed=seed, plan=plan, vp_room=room, vp_kind=kind, vp_floor=floor, objects=objects, scan=scan, anchored=bool(priors.anchors), priors=priors,
                  style=draw_style(priors.styles, [r.type for r in plan.rooms], seed) if priors.styles else None)
 
 

@@ -58,7 +58,7 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.world.geometry import NUM_ELEVATIONS, NUM_HEADINGS, NUM_VIEWS, heading_of, wrap_angle
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, priors_of
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
 from langnav.world.houses.styles import appearance_dim, object_looks
@@ -331,7 +331,7 @@ def _visible(house: House, vps: np.ndarray, priors: Priors):
 
 def view_boxes(house: House, priors: Priors | None = None) -> ViewBoxes:
     """Boxes and distances of the objects visible in every view of every viewpoint."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     n = house.scan.num_viewpoints
     vp, view, obj, boxes, dist = _visible(house, np.arange(n), priors)
     flat = vp * NUM_VIEWS + view
@@ -360,7 +360,7 @@ def raw_dim(priors: Priors | None = None) -> int:
 
 def raw_features(house: House, boxes: ViewBoxes | None = None, priors: Priors | None = None) -> np.ndarray:
     """Readable, noise-free per-view vectors (n, 36, raw_dim) float32 (layout: module docstring)."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     boxes = boxes if boxes is not None else view_boxes(house, priors)
     rays = cast_rays(house)
     n = house.scan.num_viewpoints
@@ -498,7 +498,7 @@ def perception_features(
     boxes: ViewBoxes | None = None,
     priors: Priors | None = None,
     *,
-    room_types: bool = True,
+    room_types: bool | None = None,
     raw: np.ndarray | None = None,
 ) -> np.ndarray:
     """Projected, noisy features of every view (n, 36, PERCEPTION_DIM) float32.
@@ -506,12 +506,16 @@ def perception_features(
     With ``room_types=False`` the first ``T`` raw entries (the image fraction of each room type)
     are left out before the projection (:func:`projection` of the shorter vector): the camera then
     sees surfaces, depth and objects only, and which room it looks at must be inferred from them,
-    as from a real image. ``raw`` reuses a :func:`raw_features` result of the same house."""
-    priors = priors or load_priors()
+    as from a real image. ``None`` (the default) is ``True`` for a table without styles (the shipped
+    features) and ``False`` for one with them, whose camera sees no labels at all (neither room
+    types nor object categories: objects show as their looks, :mod:`langnav.world.houses.styles`). ``raw`` reuses a :func:`raw_features` result of the same house."""
+    priors = priors or priors_of(house)
     raw = (raw if raw is not None else raw_features(house, boxes, priors)).astype(np.float64)
     T, C = len(priors.room_types), len(priors.categories)
     if priors.styles is not None:  # the camera sees the objects' looks, not their categories
         raw = np.concatenate([raw[..., : T + 15], raw[..., T + 15 + C :]], axis=-1)
+    if room_types is None:
+        room_types = priors.styles is None
     if not room_types:
         raw = raw[..., T:]
     feats = raw @ projection(raw.shape[-1])
@@ -538,7 +542,7 @@ def semantic_mask(
     house: House, viewpoint: int, view: int, size: tuple[int, int] = (64, 48), priors: Priors | None = None
 ) -> np.ndarray:
     """Semantic label image of one view, shape (height, width) uint8 for ``size = (width, height)``."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     n = house.scan.num_viewpoints
     if not 0 <= viewpoint < n or not 0 <= view < NUM_VIEWS:
         raise IndexError(f"viewpoint {viewpoint} / view {view} out of range ({n} viewpoints, {NUM_VIEWS} views)")

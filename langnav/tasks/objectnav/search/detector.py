@@ -33,7 +33,7 @@ import numpy as np
 
 from langnav.config import Probability, Seed
 from langnav.errors import InvalidArgumentError
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, priors_of
 from langnav.world.houses.perception import NUM_VIEWS, ViewBoxes
 from langnav.world.houses.priors import Priors, load_priors
 
@@ -89,7 +89,7 @@ def true_detections(raw: np.ndarray, priors: Priors | None = None) -> np.ndarray
 def true_distances(house: House, boxes: ViewBoxes, priors: Priors | None = None) -> np.ndarray:
     """(n, 36, C) distance (m) from each view's camera to the nearest visible instance of each
     category, ``inf`` where none is visible."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     index = {c: k for k, c in enumerate(priors.categories)}
     C = len(index)
     n = boxes.num_viewpoints
