@@ -28,3 +28,13 @@ def test_a_task_trains_on_the_homes_houses(task: str, tmp_path: Path) -> None:
     for p in metrics:
         assert json.loads(p.read_text()), p
     assert HOMES in (out / "config.yaml").read_text()
+
+
+@pytest.mark.parametrize("task", ["objectnav", "roomnav", "pointnav"])
+def test_a_task_trains_on_the_lattice(task: str, tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    out = tmp_path / task
+    extra = ("world.graph=lattice", "world.lattice_m=1.0", f"world.priors={HOMES}")
+    assert main(["train", task, "--out", str(out), *sets(*CONFIGS[task], *COMMON, *extra)]) == 0
+    assert "graph: lattice" in (out / "config.yaml").read_text()
+    assert any((out / "metrics").glob("*.json"))

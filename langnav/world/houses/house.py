@@ -17,6 +17,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from langnav.world.houses.lattice import NEIGHBOUR, lattice_viewpoints
 from langnav.world.houses.placement import CAMERA_HEIGHT_M, HouseObject, place_objects
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, make_plan, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
@@ -114,17 +115,32 @@ def viewpoint_id(name: str, index: int) -> str:
     return hashlib.md5(f"{name}/{index}".encode()).hexdigest()
 
 
-def generate_house(name: str, seed: int, *, floors: int | None = None, priors: Priors | None = None) -> House:
-    """One procedural house, fully determined by ``seed`` (and the priors)."""
+GRAPHS = ("sparse", "lattice")
+"""The navigation graphs a house can have: R2R's (viewpoints about 2.25 m apart) or a lattice of
+the free space (:mod:`langnav.world.houses.lattice`)."""
+
+
+def generate_house(
+    name: str, seed: int, *, floors: int | None = None, priors: Priors | None = None, graph: str = "sparse", lattice_m: float = 1.0
+) -> House:
+    """One procedural house, fully determined by ``seed`` (and the priors); ``graph`` says which
+    navigation graph it has (:data:`GRAPHS`; the plan and the objects are the same on both)."""
+    if graph not in GRAPHS:
+        raise ValueError(f"graph must be one of {', '.join(GRAPHS)}, not {graph!r}")
     priors = priors or load_priors()
     rng = np.random.default_rng(seed)
     if floors is None:
         floors = int(rng.choice([1, 2, 3], p=[0.35, 0.45, 0.2]))
     plan = make_plan(priors, rng, floors)
     pos, room, kind, floor, stair_edges = _viewpoints(plan, rng)
-    edges = _edges(plan, pos, room, kind, floor, stair_edges)
-    visible = _visible(plan, pos, kind, floor, edges)
+    if graph == "sparse":
+        edges = _edges(plan, pos, room, kind, floor, stair_edges)
+        visible = _visible(plan, pos, kind, floor, edges)
     objects = place_objects(plan, priors, rng, pos)
+    if graph == "lattice":
+        pos, room, kind, floor, stair_edges = lattice_viewpoints(plan, objects, lattice_m, CAMERA_HEIGHT_M)
+        edges = _edges(plan, pos, room, kind, floor, stair_edges, max_range=lattice_m * NEIGHBOUR, shadow=False)
+        visible = _visible(plan, pos, kind, floor, edges)
     n = len(pos)
     scan = Scan(
         name=name,
@@ -196,14 +212,14 @@ def _viewpoints(plan: FloorPlan, rng: np.random.Generator):
     )
 
 
-def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
+def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges, *, max_range: float = EDGE_RANGE_M, shadow: bool = True) -> np.ndarray:
     n = len(pos)
     pairs: set[tuple[int, int]] = set(stair_edges)
     flat = kind != "stair"
     for f in range(plan.floors):
         idx = np.flatnonzero(flat & (floor == f))
-        a, b = _clear_pairs(plan, pos, idx, f, EDGE_RANGE_M)
-        ok = ~_shadowed(pos[idx, :2], pos[a, :2], pos[b, :2])
+        a, b = _clear_pairs(plan, pos, idx, f, max_range)
+        ok = ~_shadowed(pos[idx, :2], pos[a, :2], pos[b, :2]) if shadow else np.ones(len(a), bool)
         pairs.update(zip(a[ok].tolist(), b[ok].tolist()))
         # Doorways: always reach the nearest viewpoint of both rooms (a room is convex).
         for door_vp in np.flatnonzero((kind == "door") & (floor == f)):
@@ -216,9 +232,14 @@ def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges) -> np.ndarray:
     e = np.array(sorted({(min(u, v), max(u, v)) for u, v in pairs}), dtype=np.int32).reshape(-1, 2)
     adj = csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     count, label = connected_components(adj, directed=False)
-    if count != 1:  # a viewpoint whose every edge a third viewpoint shadowed: join by its shortest clear edge
-        e = _join_components(plan, pos, kind, floor, e, label)
-        count, _ = connected_components(csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
+    for _ in range(n):  # a viewpoint whose every edge a third viewpoint shadowed: join by its shortest clear edge
+        if count == 1:
+            break
+        joined = _join_components(plan, pos, kind, floor, e, label)
+        if len(joined) == len(e):
+            break
+        e = joined
+        count, label = connected_components(csr_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)), directed=False)
     if count != 1:
         raise RuntimeError(f"generated house graph has {count} components")
     return e

@@ -14,7 +14,7 @@ import shutil
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 
@@ -57,6 +57,12 @@ class HouseConfig:
     """Share of houses held out as test."""
     priors: str | None = None
     """Path of the priors YAML the houses are drawn from (None: the shipped table)."""
+    graph: Literal["sparse", "lattice"] = "sparse"
+    """The houses' navigation graph: ``"sparse"`` (R2R's, viewpoints about 2.25 m apart) or
+    ``"lattice"`` (a lattice of the free space, :mod:`langnav.world.houses.lattice`); the plan and
+    the objects are the same on both."""
+    lattice_m: Annotated[float, Range(ge=0.25, le=3.0)] = 1.0
+    """Step of the lattice (m; 0.25 to 3), read when ``graph`` is ``"lattice"``."""
 
     def split_sizes(self) -> tuple[int, int, int]:
         """Houses in (train, val_unseen, test): each held-out split gets at least one."""
@@ -144,7 +150,7 @@ def build_houses(config: SynthConfig | None = None, *, progress: bool = False) -
     priors: Priors = load_priors(config.priors)
     seeds = tqdm(range(config.houses), desc="houses", unit="house", disable=not progress, dynamic_ncols=True)
     try:
-        houses = [_generate(house_name(config.seed, k), config.seed * 100003 + k, priors, config.priors) for k in seeds]
+        houses = [_generate(house_name(config.seed, k), config.seed * 100003 + k, priors, config) for k in seeds]
     finally:
         seeds.close()  # (at once: an error line printed next is the last line on stderr)
     names = [h.name for h in houses]
@@ -158,11 +164,12 @@ def build_houses(config: SynthConfig | None = None, *, progress: bool = False) -
     return SynthData(config, houses, split_houses)
 
 
-def _generate(name: str, seed: int, priors: Priors, table: str | None) -> House:
+def _generate(name: str, seed: int, priors: Priors, config: HouseConfig) -> House:
     """One house; a layout that a user's prior table makes impossible (a room with no possible door,
     a graph in pieces) is a :class:`DataError` naming the table (with the shipped one, a bug)."""
+    table = config.priors
     try:
-        return generate_house(name, seed, priors=priors)
+        return generate_house(name, seed, priors=priors, graph=config.graph, lattice_m=config.lattice_m)
     except RuntimeError as err:
         if table is None:
             raise
