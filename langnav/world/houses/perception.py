@@ -42,6 +42,27 @@ View features (``perception_features``)
     T+15 .. T+14+C   per object category: square root of the summed clipped box area / image area
     ===============  ===========================================================================
 
+    A table with ``styles`` (:mod:`langnav.world.houses.styles`) appends what the view shows of
+    the house's look (``Mf`` floor and ``Mw`` wall materials, ``E`` = ``styles.objects.dim``;
+    ``A`` = T+15+C):
+
+    ===============  ===========================================================================
+    A .. A+Mf-1      image fraction of the floor of each material (near room, then the room
+                     beyond the first door)
+    A+Mf ..          image fraction of the wall of each material (the wall the ray meets)
+    +Mw .. +2        mean wall colour (r, g, b in 0..1, times the wall fraction), times the light
+    +3 .. +5         mean floor colour, likewise
+    +6               the house's light level
+    +7 .. +6+E       the walls' decor: each room's own vector, weighted by its wall fraction,
+                     times the light level
+    +7+E .. +6+2E    the objects' looks: sum over the visible objects of the square root of the
+                     box's image share times the object's look, times the light level
+    ===============  ===========================================================================
+
+    With styles the camera vector (``perception_features``) leaves out the C category channels
+    (a camera sees what objects look like, not what they are; the detector and GoalSeg still read
+    them) and, unless asked, the T room-type channels.
+
 Semantic masks (``semantic_mask``)
     Rendered on demand per (viewpoint, view), one ray per column: label 0 nothing / ceiling,
     1 floor, 2 wall, 3 door opening, ``10 + c`` an object of category index c (priors order);

@@ -195,10 +195,20 @@ def _frame(facing: float) -> tuple[np.ndarray, np.ndarray]:
     return right, front
 
 
+def footprint_half(obj: HouseObject) -> tuple[float, float]:
+    """Half extents (x, y) of the axis-aligned box around an object's footprint: a rectangle as
+    long as its size across its front and at most 0.6 m deep, turned to its facing."""
+    half_w, half_d = obj.extent / 2, min(obj.extent, 0.6) / 2
+    sx, sy = abs(math.cos(obj.facing)), abs(math.sin(obj.facing))  # |side| = (cos, sin), |front| = (sin, cos)
+    return sx * half_w + sy * half_d, sy * half_w + sx * half_d
+
+
 def _clamp(obj: HouseObject, r: Room) -> None:
-    inset = min(ANCHORED_INSET_M + min(obj.extent, 0.6) / 2, (r.x1 - r.x0) / 2 - 0.01, (r.y1 - r.y0) / 2 - 0.01)
-    obj.x = float(np.clip(obj.x, r.x0 + inset, r.x1 - inset))
-    obj.y = float(np.clip(obj.y, r.y0 + inset, r.y1 - inset))
+    """Keep the whole footprint :data:`ANCHORED_INSET_M` inside the room (or centred, if it cannot fit)."""
+    hx, hy = footprint_half(obj)
+    for axis, lo, hi, h in (("x", r.x0, r.x1, hx), ("y", r.y0, r.y1, hy)):
+        inset = min(h + ANCHORED_INSET_M, (hi - lo) / 2)
+        setattr(obj, axis, float(np.clip(getattr(obj, axis), lo + inset, hi - inset)))
 
 
 def _stand_by(obj: HouseObject, parent: HouseObject, a: Anchor, sign: float, jitter: float, r: Room, rng: np.random.Generator) -> None:

@@ -74,7 +74,9 @@ def render_house(
         cv2.line(img, px(*pos[u, :2], int(floor[u])), px(*pos[v, :2], int(floor[v])), (150, 150, 150), 1)
     for i, p in enumerate(pos):
         cv2.circle(img, px(p[0], p[1], int(floor[i])), 3, (90, 90, 90), -1)
-    if objects:
+    if objects and house.anchored:
+        _draw_furnished(img, house, px)
+    elif objects:
         for o in house.objects:
             f = plan.rooms[o.room].floor
             cv2.circle(img, px(o.x, o.y, f), 2, (0, 120, 255), -1)
@@ -93,6 +95,42 @@ def render_house(
     if path is not None:
         write_image(path, img)
     return img
+
+
+FURNITURE_COLOUR = (120, 150, 180)
+"""BGR fill of a piece of floor furniture on the map."""
+ANCHOR_COLOUR = (0, 150, 255)
+"""BGR of an anchored object and of the line to its parent."""
+
+
+def _draw_furnished(img: np.ndarray, house: House, px) -> None:
+    """Floor furniture as its footprint (a rectangle along its facing: as long as its size, at
+    most 0.6 m deep), anchored objects as dots joined to their parents, the rest as dots."""
+    from langnav.world.houses.lattice import FURNITURE_EXTENT_M, FURNITURE_HEIGHT_M
+    from langnav.world.houses.plan import FLOOR_HEIGHT_M
+
+    plan = house.plan
+    for o in house.objects:
+        f = plan.rooms[o.room].floor
+        if o.extent >= FURNITURE_EXTENT_M and o.z - f * FLOOR_HEIGHT_M <= FURNITURE_HEIGHT_M:
+            c = np.array([o.x, o.y])
+            front = np.array([np.sin(o.facing), np.cos(o.facing)])
+            side = np.array([-front[1], front[0]])
+            half_w, half_d = o.extent / 2, min(o.extent, 0.6) / 2
+            corners = [c + a * half_w * side + b * half_d * front for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+            poly = np.array([px(x, y, f) for x, y in corners], dtype=np.int32)
+            cv2.fillPoly(img, [poly], FURNITURE_COLOUR)
+            cv2.polylines(img, [poly], True, (60, 80, 100), 1)
+            tip = c + half_d * front  # its front
+            cv2.line(img, px(*c, f), px(*tip, f), (60, 80, 100), 1)
+    for o in house.objects:
+        f = plan.rooms[o.room].floor
+        if o.parent >= 0:
+            parent = house.objects[o.parent]
+            cv2.line(img, px(o.x, o.y, f), px(parent.x, parent.y, f), ANCHOR_COLOUR, 1)
+            cv2.circle(img, px(o.x, o.y, f), 2, ANCHOR_COLOUR, -1)
+        else:
+            cv2.circle(img, px(o.x, o.y, f), 2, (0, 120, 255), -1)
 
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
