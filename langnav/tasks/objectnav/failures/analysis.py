@@ -75,6 +75,8 @@ class FailureAnalysis:
         in_view = true_detections(store.raw(name), priors)[..., keep] > 0
         distance = true_distances(house, store.boxes(name), priors)[..., keep]
         table = task.coverage_tables[scan] if task.coverage_tables[scan] is not None else visibility(house)
+        if table.ndim == 3:  # frustum coverage: what any heading shows
+            table = table.any(axis=1)
         self._truth[scan] = HouseTruth(house, int(task.world.offsets[scan]), in_view, distance, table)
         return self._truth[scan]
 

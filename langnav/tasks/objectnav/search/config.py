@@ -62,6 +62,16 @@ class ObjectNavTaskConfig:
     """Weights of the reward terms (empty: the recipe's)."""
     seen_share: Probability = 0.03
     """The goal counts as detected when it covers more than this share of a view."""
+    coverage: Literal["panorama", "frustum"] = "panorama"
+    """What a step shows of the house for the exploration terms: everything around the viewpoint
+    (``panorama``, as a panoramic observation does) or what the camera faces (``frustum``, the
+    reference's projected viewing frustum; for low-level actions)."""
+    goal_seen_from: Literal["detector", "truth"] = "detector"
+    """What decides, for the reward terms ``goal_seen``, ``exploration_until_seen`` and
+    ``progress_after_seen``, that the goal was seen: ``"detector"`` (the agent's own detections,
+    which a false detection can trigger) or ``"truth"`` (the ground-truth goal segmentation, as
+    the reference computes it, a privileged signal of training only; the policy's own "seen" input
+    stays the detector's)."""
 
     def invalid_fields(self):
         """Reward weights name reward terms."""
@@ -104,6 +114,14 @@ class ObjectNavConfig:
 GRAPHS = ("gcn", "rtnet")
 
 
+SEEN_TERMS = ("goal_seen", "exploration_until_seen", "progress_after_seen")
+"""The reward terms that depend on when the goal was seen (``task.goal_seen_from``)."""
+
+
+def _uses_seen(task: ObjectNavTaskConfig) -> bool:
+    return any(task.weights.get(t, 0.0) for t in SEEN_TERMS)
+
+
 def _thda_stage(stages: list[StageConfig]) -> bool:
     return any(st.data != "train" for st in stages)  # thda (data that do not exist: setup's error says which do)
 
@@ -114,6 +132,8 @@ OPTION_RULES = (
     *no_text("object search reads no language: goals are category names embedded with the shipped GloVe vectors"),
     Needs("task.detector_settings.*", "task.detector", ("noisy",), keep=("seed",)),  # the seed also draws the scene-graph nodes
     Needs("task.reward", "task.rewards", test=lambda weights: not weights, wants="is empty (given weights replace the recipe)"),
+    Needs("task.coverage", "task", test=lambda task: any(task.weights.get(t, 0.0) for t in ("exploration", "exploration_until_seen")), wants="weighs an exploration term"),
+    Needs("task.goal_seen_from", "task", test=_uses_seen, wants=f"weighs one of the reward terms {', '.join(SEEN_TERMS)}"),
     Needs("thda.*", "train.stages", test=_thda_stage, wants="has a stage with data 'thda' (--thda)"),
     *(Needs(f"model.{k}", "model.graph", GRAPHS) for k in ("hzg", "graph_source", "hzg_fraction", "graph_dim")),
     *(Needs(f"model.{k}", "model.graph", ("rtnet",)) for k in ("attention", "layers", "pair_nodes", "graph_dropout")),

@@ -192,7 +192,7 @@ class ObjectNavEnv(gym.Env):
             return fresh, self.invalid_penalty, False, False, self._info(True, False, {})
         here = self._env.viewpoint.copy()
         obs, stopped, _ = self._env.step(np.array([a], dtype=np.int64))
-        reward, terms = self.task.step_rewards(self._live, here, self._env.viewpoint.copy(), stopped)
+        reward, terms = self.task.step_rewards(self._live, here, self._env.viewpoint.copy(), stopped, self._env.heading.copy())
         self._stopped = bool(stopped[0])
         success = self._stopped and bool(self.task.is_success(here, self._live["goals"])[0])
         return self._pack(obs), float(reward[0]), self._stopped, False, self._info(False, success, {k: float(v[0]) for k, v in terms.items()})

@@ -32,9 +32,12 @@ goal has been detected; ``exploration`` the growth of the share of the house see
 (:mod:`~langnav.tasks.objectnav.search.coverage`); ``exploration_until_seen`` the same until the goal is
 first detected; ``goal_seen`` 1 at that moment; ``largest_goal_box`` the goal's largest detected
 image share in the panorama when it exceeds every earlier one of the episode (RTNet's box-area
-reward); ``idle`` 1 on a step that neither succeeds nor pays ``largest_goal_box``. The goal counts as detected when its share of a view
-of the current panorama exceeds ``task.seen_share`` (3 %) — by the detector, so a false detection
-can end the exploration phase, as in the reference. ExploreTillSeen is
+reward); ``idle`` 1 on a step that neither succeeds nor pays ``largest_goal_box``. The goal counts as seen when its share of a view
+of the current panorama exceeds ``task.seen_share`` (3 %). For the reward terms, by default, the
+detector decides (``task.goal_seen_from: detector``), so a false detection can end the exploration
+phase; the reference decides from the ground-truth goal segmentation (``task.goal_seen_from:
+truth``), a signal of training only — the default is a deviation, kept until the studies are
+re-run (issue 35). ExploreTillSeen is
 ``slack −0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10``.
 
 Training episodes restart per agent as they end and carry over between collects; the ones in flight
@@ -120,6 +123,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         geom = np.zeros((world.num_viewpoints, 36, GEOMETRY_DIM), np.float32)
         det = np.zeros((world.num_viewpoints, 36, len(priors.categories)), np.float32)
         far = np.full((world.num_viewpoints, 36, len(priors.categories)), np.inf, np.float32)
+        true_det = np.zeros_like(det) if cfg.task.goal_seen_from == "truth" else det
         tables: list[np.ndarray | None] = [None] * len(world.scans)
         view_depth: dict[str, np.ndarray] = {}  # (n, 36) mean depth (m) per view, per house
         for s, scan in enumerate(world.scans):
@@ -137,7 +141,9 @@ class ObjectNavTask(Task[ObjectNavConfig]):
             else:
                 det[rows] = noisy_detections(house, truth, cfg.task.detector_settings, priors)
                 far[rows] = detected_distances(house, truth, det[rows], dist, view_depth[scan.name], cfg.task.detector_settings)
-            tables[s] = visibility(house)
+            if cfg.task.goal_seen_from == "truth":
+                true_det[rows] = truth
+            tables[s] = visibility(house, frustum=cfg.task.coverage == "frustum")
         keep = [list(priors.categories).index(c) for c in self.categories] if list(self.categories) != list(priors.categories) else slice(None)
         self.geometry, self.detections = geom, np.ascontiguousarray(det[..., keep])
         self.proximity = np.ascontiguousarray(1.0 / (1.0 + far[..., keep]))  # 0 where nothing is detected
@@ -161,6 +167,12 @@ class ObjectNavTask(Task[ObjectNavConfig]):
             )
             inserted = InsertedGoals.stack(parts)
         self.goals = GoalTables(self.detections, self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
+        if cfg.task.goal_seen_from == "truth":
+            if len(inserted):
+                raise LangnavError("task.goal_seen_from truth with THDA: the inserted objects' ground-truth shares are not built yet; use goal_seen_from detector with --thda")
+            self.seen_goals = GoalTables(np.ascontiguousarray(true_det[..., keep]), self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
+        else:
+            self.seen_goals = self.goals
         self.coverage_tables = tables
         self.room_types = list(priors.room_types)
         self._scene_nodes(synth.houses, store, used)
@@ -388,8 +400,9 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         live["dist"][idx] = live["start_dist"][idx] = self.dts(starts, goals)
         live["walked"][idx] = 0.0
         live["seen"][idx] = False
+        live["reward_seen"][idx] = False
         live["best_box"][idx] = self.goal_shares(starts, goals).max(1)
-        live["coverage"].reset(idx, starts, batch=len(live["goals"]))
+        live["coverage"].reset(idx, starts, batch=len(live["goals"]), headings=headings)
 
     def episode_state(self, n: int) -> dict[str, Any]:
         """The per-agent state of ``n`` episodes that :meth:`inputs`, :meth:`step_rewards` and
@@ -399,7 +412,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         w = self.world
         return {
             "starts": np.zeros(n, np.int64), "goals": np.zeros(n, np.int64), "start_heading": np.zeros(n), "dist": np.zeros(n),
-            "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "best_box": np.zeros(n), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
+            "start_dist": np.zeros(n), "walked": np.zeros(n), "seen": np.zeros(n, bool), "reward_seen": np.zeros(n, bool), "best_box": np.zeros(n), "coverage": Coverage(self.coverage_tables, w.offsets, w.scan_of),
         }
 
     def _new_live(self, model: CandidatePolicy, n: int) -> dict[str, Any]:
@@ -429,6 +442,8 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         if not state:
             self._live = None
             return
+        if "reward_seen" not in state and "seen" in state:  # written before the reward's own flag: they were one
+            state = {**state, "reward_seen": np.array(state["seen"], dtype=bool)}
         missing = sorted({"env", "obs", "coverage", "data", "hidden", "prev", "first", *self.episode_state(0)} - set(state))
         if missing:
             raise LangnavError(f"objectnav: the saved episodes in flight lack {', '.join(missing)}; resume with the langnav version that wrote the checkpoint")
@@ -438,14 +453,16 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         coverage.seen = [np.array(s, dtype=bool) for s in state["coverage"]]
         self._live = {**{k: v for k, v in state.items() if k not in ("env", "coverage")}, "env": env, "coverage": coverage}
 
-    def step_rewards(self, live: dict[str, Any], here: np.ndarray, after: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Weighted reward and every term's value for one step (module docstring)."""
+    def step_rewards(self, live: dict[str, Any], here: np.ndarray, after: np.ndarray, stopped: np.ndarray, headings: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Weighted reward and every term's value for one step (module docstring); ``headings``:
+        the agents' headings after it (read by frustum coverage)."""
         weights = self.config.task.weights
         d_after = self.dts(after, live["goals"])
-        explored = live["coverage"].step(after)
-        was_seen = live["seen"].copy()
-        now_seen = self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share
-        live["seen"] |= now_seen
+        explored = live["coverage"].step(after, headings)
+        live["seen"] |= self.goal_shares(after, live["goals"]).max(1) > self.config.task.seen_share  # the policy's input
+        was_seen = live["reward_seen"].copy()
+        now_seen = (self.seen_goals.goal_share(after, live["goals"]) ** 2).max(1) > self.config.task.seen_share
+        live["reward_seen"] |= now_seen
         box = self.goal_shares(after, live["goals"]).max(1)
         larger = box > live["best_box"]
         live["best_box"] = np.maximum(live["best_box"], box)
@@ -499,7 +516,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         env = live["env"]
 
         def step(here: np.ndarray, stopped: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
-            r, terms = self.step_rewards(live, here, env.viewpoint.copy(), stopped)
+            r, terms = self.step_rewards(live, here, env.viewpoint.copy(), stopped, env.heading.copy())
             return r, terms, stopped & self.is_success(here, live["goals"])
 
         def restart(idx: np.ndarray) -> None:

@@ -1,0 +1,73 @@
+"""Object search as the reference measures it (issue 34 item 4): the goal-seen reward from the
+ground-truth goal segmentation, and coverage of what the camera faces."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langnav.cli.main import main
+from langnav.tasks.objectnav.search.coverage import Coverage, visibility
+from langnav.world.geometry import heading_of, wrap_angle
+from langnav.world.houses import generate_house
+from tests.helpers.tiny import OBJECTNAV, objectnav_task, sets
+
+
+def test_frustum_coverage_sees_what_the_camera_faces() -> None:
+    h = generate_house("x", 3)
+    full, fr = visibility(h), visibility(h, frustum=True)
+    n = h.scan.num_viewpoints
+    assert fr.shape == (n, 12, n) and (fr.any(axis=1) == full).all()
+    pos = h.scan.positions
+    i, j = np.nonzero(full & ~np.eye(n, dtype=bool))
+    b = heading_of(pos[j] - pos[i])
+    for k in (0, 5):
+        inside = np.abs(wrap_angle(b - k * math.pi / 6)) <= math.pi / 6 + 1e-9
+        assert (fr[i, k, j] == inside).all()
+
+
+def test_frustum_coverage_grows_as_the_agent_turns() -> None:
+    h = generate_house("x", 3)
+    table = visibility(h, frustum=True)
+    cov = Coverage([table], np.array([0]), np.zeros(h.scan.num_viewpoints, np.int64))
+    cov.reset(np.array([0]), np.array([4]), batch=1, headings=np.array([0.0]))
+    first = cov.share()[0]
+    gains = [cov.step(np.array([4]), np.array([k * math.pi / 6]))[0] for k in range(1, 12)]
+    assert cov.share()[0] == pytest.approx(table[4].any(axis=0).mean()) and cov.share()[0] > first
+    assert sum(gains) == pytest.approx(cov.share()[0] - first)
+    with pytest.raises(ValueError, match="frustum coverage needs the agents' headings"):
+        cov.step(np.array([4]))
+
+
+def test_the_goal_seen_reward_reads_the_ground_truth() -> None:
+    det, tru = objectnav_task(), objectnav_task("task.goal_seen_from=truth")
+    assert det.seen_goals is det.goals and tru.seen_goals is not tru.goals
+    # the truth table is the noise-free one: where the detector misses the goal or sees it falsely, they differ
+    assert np.abs(tru.seen_goals.share - tru.goals.share).max() > 0
+    live = tru.episode_state(4)
+    starts, goals, heads = tru.episode_arrays(tru.splits["train"][:4])
+    tru.begin_episodes(live, np.arange(4), starts, goals, heads)
+    tru.step_rewards(live, starts, starts, np.zeros(4, bool), heads)
+    truth_seen = (tru.seen_goals.goal_share(starts, goals) ** 2).max(1) > tru.config.task.seen_share
+    detector_seen = tru.goal_shares(starts, goals).max(1) > tru.config.task.seen_share
+    assert (live["reward_seen"] == truth_seen).all() and (live["seen"] == detector_seen).all()
+
+
+@pytest.mark.parametrize(("key", "culprit"), [("task.goal_seen_from=truth", "task.goal_seen_from"), ("task.coverage=frustum", "task.coverage")])
+def test_a_setting_no_term_reads_is_refused(key: str, culprit: str, tmp_path: Path, capsys) -> None:
+    assert main(["train", "objectnav", "--out", str(tmp_path / "r"), "--reward", "dense", *sets(*OBJECTNAV, key)]) == 2
+    assert f"'{culprit}' is only read when" in capsys.readouterr().err
+
+
+def test_low_level_search_on_the_lattice_trains(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    ppo = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 32}}]"
+    extra = ("world.graph=lattice", "task.action_space=low_level", "task.max_steps=200", "task.coverage=frustum", "task.goal_seen_from=truth", ppo,
+             "train.eval_every=1000", "train.checkpoint_every=1000", "train.threads=1")
+    out = tmp_path / "run"
+    assert main(["train", "objectnav", "--out", str(out), *sets(*OBJECTNAV, *extra)]) == 0
+    assert any((out / "metrics").glob("*.json"))
