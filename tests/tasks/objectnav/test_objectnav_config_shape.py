@@ -37,11 +37,13 @@ def test_an_old_saved_config_upgrades_to_world_with_the_same_values_and_no_route
     old = old_saved_config()
     upgraded = ObjectNavTask.upgraded_config(old, "old.pt")
     rest = {k: v for k, v in old.items() if k != "synth"}
-    assert upgraded == {**rest, "world": {k: OLD_SYNTH[k] for k in HOUSE_FIELDS}}  # the route keys are gone, the rest untouched
+    old_keys = [k for k in HOUSE_FIELDS if k in OLD_SYNTH]  # the keys the group had (world.graph and world.lattice_m came later)
+    assert upgraded == {**rest, "world": {k: OLD_SYNTH[k] for k in old_keys}}  # the route keys are gone, the rest untouched
     assert old["synth"] == OLD_SYNTH  # the saved config is not changed
     config = apply_overrides(ObjectNavConfig(), upgraded, source=saved_source(Path("old.pt")))
     task = ObjectNavTask(config)  # no option rule fires on a saved config
-    assert {k: getattr(task.config.world, k) for k in HOUSE_FIELDS} == {k: OLD_SYNTH[k] for k in HOUSE_FIELDS}
+    assert {k: getattr(task.config.world, k) for k in old_keys} == {k: OLD_SYNTH[k] for k in old_keys}
+    assert (task.config.world.graph, task.config.world.lattice_m) == ("sparse", 1.0)  # a later key keeps its default
     assert to_dict(task.config.text) == to_dict(ObjectNavConfig().text)
 
 

@@ -90,7 +90,7 @@ def test_an_old_key_given_now_is_refused_naming_the_new_one(item, says, tmp_path
 
 @pytest.mark.parametrize("key", [k for k in HOUSE_FIELDS if k != "priors"])
 def test_house_keys_are_refused_with_a_csv_and_the_prior_table_is_not(key):
-    value = {"houses": 4, "seed": 2, "unseen_fraction": 0.25, "test_fraction": 0.25}[key]
+    value = {"houses": 4, "seed": 2, "unseen_fraction": 0.25, "test_fraction": 0.25, "graph": "lattice", "lattice_m": 0.5}[key]
     with pytest.raises(ConfigError, match=f"'world.{key}' is only read when 'data.csv' is empty"):
         PriorTask(apply_overrides(PriorConfig(), {"data.csv": "rows.csv", f"world.{key}": value}, source="--set"))
     PriorTask(apply_overrides(PriorConfig(), {"data.csv": "rows.csv", "world.priors": "p.yaml"}, source="--set"))
