@@ -71,3 +71,19 @@ def test_low_level_search_on_the_lattice_trains(tmp_path: Path) -> None:
     out = tmp_path / "run"
     assert main(["train", "objectnav", "--out", str(out), *sets(*OBJECTNAV, *extra)]) == 0
     assert any((out / "metrics").glob("*.json"))
+
+
+def test_goals_fixed_per_house() -> None:
+    task = objectnav_task("data.goals_per_house=2", "data.train_episodes=40", "data.val_episodes=10")
+    again = objectnav_task("data.goals_per_house=2", "data.train_episodes=40", "data.val_episodes=10")
+    every = objectnav_task()
+    for split, episodes in task.splits.items():
+        by_house: dict[str, set[str]] = {}
+        for e in episodes:
+            by_house.setdefault(e.scan, set()).add(e.category)
+        assert all(len(c) <= 2 for c in by_house.values()), (split, by_house)
+    assert [(e.scan, e.category, e.start) for e in task.splits["train"]] == [(e.scan, e.category, e.start) for e in again.splits["train"]]
+    # val_seen seeks the training houses' own goals: the goals stay, the starts vary
+    train_goals = {(e.scan, e.category) for e in task.splits["train"]}
+    assert {(e.scan, e.category) for e in task.splits["val_seen"]} <= train_goals
+    assert len({e.category for e in every.splits["train"]}) > len({e.category for e in task.splits["train"]})

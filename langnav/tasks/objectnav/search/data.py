@@ -16,6 +16,12 @@ are drawn uniformly among every (start, category) pair that qualifies, spread ev
 split's houses. A (house, category) pair with no success viewpoint reachable from a start in that
 distance range is skipped and counted (:attr:`ObjectNavData.skipped`), never trained on.
 
+**Goals fixed per house** (``goals_per_house`` k > 0): each house keeps k goal categories, drawn
+once from those it can serve (its own stream: the data seed and the house name), and every episode
+of that house seeks one of them — the starts vary, the goals stay, as the reference's episodes do,
+so that an agent can memorise where a training house keeps its goals. 0 (the default): every
+category the house can serve.
+
 **Splits.** The training houses are the first ``train_houses`` of the synth train split (few by
 default, so that memorising them is visible); ``train`` and ``val_seen`` episodes are drawn in
 them, ``val_unseen`` and ``test`` in the unseen houses.
@@ -59,6 +65,8 @@ class ObjectNavDataConfig:
     """Shortest geodesic distance (m) from the start to the nearest success viewpoint."""
     max_distance_m: PosFloat = 20.0
     """Longest such distance (m)."""
+    goals_per_house: Annotated[int, Range(ge=0, le=1000)] = 0
+    """Goal categories each house keeps for all its episodes (0: every category it can serve)."""
     seed: Seed = 0
     """Seed of the episode sampling."""
 
@@ -172,6 +180,12 @@ def build_episodes(data: SynthData, config: ObjectNavDataConfig | None = None) -
         if not starts:
             which = f"none of the goal categories ({', '.join(cats)})" if config.categories else "no category"
             raise DataError(f"house {name} has no ObjectNav episode: {which} is seen from a viewpoint {config.min_distance_m:g}..{config.max_distance_m:g} m from a start")
+        if config.goals_per_house:
+            served = sorted({int(t[0]) for t in types})
+            own = np.random.default_rng([config.seed, *name.encode()])
+            keep = set(own.choice(served, size=min(config.goals_per_house, len(served)), replace=False).tolist())
+            chosen = [k for k, t in enumerate(types) if int(t[0]) in keep]
+            starts, types, dts = [starts[k] for k in chosen], [types[k] for k in chosen], [dts[k] for k in chosen]
         pairs[name] = (np.concatenate(starts), np.concatenate(types), np.concatenate(dts))
     rng = np.random.default_rng(config.seed)
     used: dict[str, np.ndarray] = {n: np.zeros(len(p[0]), dtype=bool) for n, p in pairs.items()}
