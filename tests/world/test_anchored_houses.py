@@ -181,3 +181,22 @@ def test_layouts_vary_corridors_depths_and_open_plans(homes) -> None:
             sel = same & (h.vp_floor[e[:, 0]] == f)
             walls = h.plan.walls[h.plan.walls[:, 4] == f, :4]
             assert not segments_blocked(pos[e[sel, 0], :2], pos[e[sel, 1], :2], walls).any()
+
+
+def test_a_referring_expression_can_name_what_an_object_stands_by(homes) -> None:
+    from langnav.world.houses.annotate import ANCHOR_WORDS, refer_to_object
+    from langnav.world.houses.perception import view_boxes
+
+    priors, houses = homes
+    rng = np.random.default_rng(0)
+    said = []
+    for h in houses[:4]:
+        vb = view_boxes(h, priors)
+        for vp in range(h.scan.num_viewpoints):
+            objs, _, _ = vb.view(vp, 12)
+            for t in objs.tolist():
+                o = h.objects[t]
+                if o.parent >= 0 and o.parent in objs.tolist():
+                    said.append((refer_to_object(h, t, objs, rng, camera=h.scan.positions[vp], heading=0.0), o, h.objects[o.parent]))
+    phrased = [(text, o, p) for text, o, p in said if any(f"{w} the {p.category}" in text for w in ANCHOR_WORDS[o.relation])]
+    assert len(phrased) > 20 and len(phrased) < len(said)  # sometimes, not always

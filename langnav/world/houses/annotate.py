@@ -383,6 +383,8 @@ def refer_to_object(
     if remaining:
         relation = _relation(t, remaining, vis, objects, pos, bearing if cam is not None else None, cam, rng)
     # Some over-specification, as people do.
+    if not relation and _anchor_parent(t, vis, objects) is not None and rng.random() < ANCHOR_OVERSPECIFY:
+        relation = _anchor_phrase(t, objects, rng)
     if colour is None and rng.random() < (0.35 if distractors else 0.25):
         colour = target.colour
     if size is None and not distractors and rng.random() < 0.1 and target.size != "medium":
@@ -902,6 +904,29 @@ def _size_word(target, remaining: list, *, total: int, rng: np.random.Generator)
     return {"small": "small", "medium": "medium-sized", "large": "large"}[target.size]
 
 
+def _anchor_parent(t: int, vis, objects) -> int | None:
+    """The parent an anchored object stands by, when it is in view and the only one of its category there."""
+    parent = getattr(objects[t], "parent", -1)
+    if parent < 0 or parent not in vis:
+        return None
+    cat = objects[parent].category
+    return parent if sum(1 for i in vis if objects[i].category == cat) == 1 else None
+
+
+def _anchor_phrase(t: int, objects, rng: np.random.Generator) -> str:
+    return f"{_choice(rng, ANCHOR_WORDS[objects[t].relation])} the {objects[objects[t].parent].category}"
+
+
+ANCHOR_OVERSPECIFY = 0.3
+"""How often a referring expression names what an anchored object stands by though nothing needs it
+(people say "the mug by the coffee maker" of the only mug)."""
+ANCHOR_WORDS = {
+    "on": ("on",), "beside": ("beside", "next to"), "in front of": ("in front of",), "above": ("above",),
+    "below": ("below", "under"), "in": ("in",), "facing": ("across from", "facing"), "around": ("at",),
+}
+"""How a referring expression says an anchored object's relation to its parent (:mod:`langnav.world.houses.anchors`)."""
+
+
 def _relation(t, remaining, vis, objects, pos, bearing, cam, rng: np.random.Generator) -> str:
     """A spatial phrase that tells the target from the remaining distractors (best effort)."""
     options: list[str] = []
@@ -912,6 +937,8 @@ def _relation(t, remaining, vis, objects, pos, bearing, cam, rng: np.random.Gene
     for i in vis:
         counts[objects[i].category] = counts.get(objects[i].category, 0) + 1
     refs = [i for i in vis if objects[i].category != cat and counts[objects[i].category] == 1]
+    if _anchor_parent(t, vis, objects) is not None and all(getattr(objects[i], "parent", -1) != objects[t].parent for i in remaining):
+        options.append(_anchor_phrase(t, objects, rng))  # what it stands by tells it apart ("the mug beside the coffee maker")
     tp = pos(t)
     refs.sort(key=lambda i: float(np.linalg.norm(pos(i)[:2] - tp[:2])))
     for r in refs[:3]:
