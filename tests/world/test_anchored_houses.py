@@ -200,3 +200,18 @@ def test_a_referring_expression_can_name_what_an_object_stands_by(homes) -> None
                     said.append((refer_to_object(h, t, objs, rng, camera=h.scan.positions[vp], heading=0.0), o, h.objects[o.parent]))
     phrased = [(text, o, p) for text, o, p in said if any(f"{w} the {p.category}" in text for w in ANCHOR_WORDS[o.relation])]
     assert len(phrased) > 20 and len(phrased) < len(said)  # sometimes, not always
+
+
+def test_the_map_draws_furniture_and_anchors_only_for_anchored_houses(homes) -> None:
+    from langnav.world.houses.render import ANCHOR_COLOUR, FURNITURE_COLOUR, render_house
+
+    _, houses = homes
+    styled = render_house(houses[0])
+    plain = render_house(generate_house("h", 100))
+    for img, expect in ((styled, True), (plain, False)):
+        furniture = (img == np.array(FURNITURE_COLOUR, np.uint8)).all(-1).sum()
+        anchors = (img == np.array(ANCHOR_COLOUR, np.uint8)).all(-1).sum()
+        assert (furniture > 500 and anchors > 50) == expect, (furniture, anchors)
+    lattice = render_house(generate_house("h", 100, priors=houses[0].priors, graph="lattice", lattice_m=0.75))
+    grey = (lattice == np.array((90, 90, 90), np.uint8)).all(-1).sum()
+    assert grey > (styled == np.array((90, 90, 90), np.uint8)).all(-1).sum()  # the lattice's many viewpoints
