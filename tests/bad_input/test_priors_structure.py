@@ -136,3 +136,4 @@ def test_a_bad_layout_names_the_file_and_the_entry(case: str, tmp_path: Path) ->
     with pytest.raises(DataError) as err:
         load_priors(path)
     assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
+

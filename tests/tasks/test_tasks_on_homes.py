@@ -10,11 +10,11 @@ import pytest
 import torch
 
 from langnav.cli.main import main
-from langnav.world.houses.priors import DEFAULT_PRIORS
 from tests.helpers.tiny import sets
 from tests.tasks.test_per_episode_results import COMMON, CONFIGS
 
-HOMES = str(DEFAULT_PRIORS.with_name("priors_homes.yaml"))
+HOMES = "homes"
+"""The shipped table by its name (``world.priors`` takes a name of :data:`~langnav.world.houses.priors.SHIPPED_TABLES` or a path)."""
 TASKS = [t for t in CONFIGS if t != "verifier"]  # the verifier reads the world of the object-search run it is given
 
 
@@ -27,7 +27,7 @@ def test_a_task_trains_on_the_homes_houses(task: str, tmp_path: Path) -> None:
     assert metrics, f"{task}: no metrics written"
     for p in metrics:
         assert json.loads(p.read_text()), p
-    assert HOMES in (out / "config.yaml").read_text()
+    assert "priors: homes" in (out / "config.yaml").read_text()
 
 
 @pytest.mark.parametrize("task", ["objectnav", "roomnav", "pointnav"])

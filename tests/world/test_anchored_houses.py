@@ -215,3 +215,13 @@ def test_the_map_draws_furniture_and_anchors_only_for_anchored_houses(homes) -> 
     lattice = render_house(generate_house("h", 100, priors=houses[0].priors, graph="lattice", lattice_m=0.75))
     grey = (lattice == np.array((90, 90, 90), np.uint8)).all(-1).sum()
     assert grey > (styled == np.array((90, 90, 90), np.uint8)).all(-1).sum()  # the lattice's many viewpoints
+
+
+def test_a_shipped_table_by_name_and_a_file_of_that_name_first(tmp_path: Path, monkeypatch) -> None:
+    from langnav.world.houses.priors import SHIPPED_TABLES, resolve_priors
+
+    assert resolve_priors("homes") == SHIPPED_TABLES["homes"] == HOMES and resolve_priors(None) == DEFAULT_PRIORS
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "homes").write_text(f"extends: {DEFAULT_PRIORS}\n")
+    assert resolve_priors("homes") == Path("homes")  # a file of that name is what the user meant
+    assert load_priors("homes").categories == load_priors().categories

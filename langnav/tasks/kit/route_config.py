@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.config import MAX_EPISODE_STEPS, DropoutRate, EpisodeSteps, NonNegFloat, PosFloat, Range
 from langnav.config_rules import Needs, is_set
 from langnav.tasks.kit.config_shape import REAL_WORLD_RULES
@@ -92,7 +93,7 @@ def data_input_files(world: WorldConfig, data: R2RDataConfig, text: TextConfig) 
                 if name == "R2R_train.json" or (Path(data.r2r_dir) / name).exists():  # val_seen is optional
                     files[f"data.r2r_dir/{name}"] = Path(data.r2r_dir) / name
     elif world.priors:
-        files["world.priors"] = Path(world.priors)
+        files["world.priors"] = resolve_priors(world.priors)
     if world.features:
         files["world.features"] = Path(world.features)
     if data.augmented:

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.env import STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
@@ -78,7 +79,7 @@ class PointNavTask(Task[PointNavConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
+        return {"world.priors": resolve_priors(self.config.world.priors)} if self.config.world.priors else {}
 
     def eval_splits(self) -> list[str]:
         """val_seen (training houses, new routes) and val_unseen (unseen houses: picks the checkpoint)."""

@@ -24,6 +24,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.errors import LangnavError
 from langnav.models.prior import ObjectRoomPrior
 from langnav.tasks.base import Task, register_task
@@ -99,7 +100,7 @@ class PriorTask(Task[PriorConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table and the CSV of examples."""
-        files = {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
+        files = {"world.priors": resolve_priors(self.config.world.priors)} if self.config.world.priors else {}
         if self.config.data.csv:
             files["data.csv"] = Path(self.config.data.csv)
         return files

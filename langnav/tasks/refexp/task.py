@@ -23,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.errors import LangnavError
 from langnav.models.listener import Listener
 from langnav.tasks.base import Task, register_task
@@ -106,7 +107,7 @@ class RefexpTask(Task[RefexpConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
+        return {"world.priors": resolve_priors(self.config.world.priors)} if self.config.world.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary and feature size."""

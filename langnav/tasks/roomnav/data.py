@@ -67,6 +67,9 @@ class RoomNavDataConfig:
     """Shortest geodesic distance (m) from the start to the nearest target viewpoint."""
     max_distance_m: NonNegFloat = 0.0
     """Longest geodesic distance (m) to the nearest target viewpoint (0: no limit)."""
+    hidden_target: bool = False
+    """Only starts that see no viewpoint of a room of the target type (the house's ``visible``
+    pairs): an episode that needs exploring, not just walking to what is in sight."""
     seed: Seed = 0
     """Seed of the episode sampling (starts, targets, headings, instruction paraphrases)."""
 
@@ -168,6 +171,10 @@ def candidate_pairs(rooms: RoomMap, scan: int, targets: np.ndarray, config: Room
             f"targets: {', '.join(rooms.types[k] for k in targets)})"
         )
     out: list[tuple[np.ndarray, ...]] = []
+    if config.hidden_target:
+        pairs = world.scans[scan].visible
+        sees = np.zeros((len(vp_type), len(vp_type)), dtype=bool)
+        sees[pairs[:, 0], pairs[:, 1]] = True
     for t in asked:
         starts = inside[vp_type[inside] != t]
         if not len(starts):
@@ -177,6 +184,8 @@ def candidate_pairs(rooms: RoomMap, scan: int, targets: np.ndarray, config: Room
         ok = np.isfinite(near) & (near >= config.min_distance_m)
         if config.max_distance_m:
             ok &= near <= config.max_distance_m
+        if config.hidden_target:
+            ok &= ~sees[np.ix_(starts, inside[vp_type[inside] == t])].any(axis=1)
         out.append((starts[ok], np.full(int(ok.sum()), t), goal[ok], near[ok]))
     if not out:
         raise DataError(
@@ -186,7 +195,8 @@ def candidate_pairs(rooms: RoomMap, scan: int, targets: np.ndarray, config: Room
     starts, types, goals, geo = (np.concatenate(c) for c in zip(*out))
     if not len(starts):
         rng_text = f"{config.min_distance_m:g}..{config.max_distance_m:g} m" if config.max_distance_m else f">= {config.min_distance_m:g} m"
-        raise DataError(f"house {name} has no start {rng_text} from a room of a target type (roomnav min_distance_m / max_distance_m)")
+        hidden = " that sees none of it (hidden_target)" if config.hidden_target else ""
+        raise DataError(f"house {name} has no start {rng_text} from a room of a target type{hidden} (roomnav min_distance_m / max_distance_m / hidden_target)")
     return CandidatePairs(starts + lo, types.astype(np.int64), goals + lo, geo)
 
 

@@ -50,6 +50,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.outputs import StepOutput
@@ -221,7 +222,7 @@ class RoomNavTask(Task[RoomNavConfig]):
 
     def input_files(self) -> dict[str, Path]:
         """The prior table the houses are generated from."""
-        return {"world.priors": Path(self.config.world.priors)} if self.config.world.priors else {}
+        return {"world.priors": resolve_priors(self.config.world.priors)} if self.config.world.priors else {}
 
     def checkpoint_extra(self) -> dict[str, Any]:
         """Vocabulary (hash and tokens), feature size and the difficulty thresholds."""

@@ -81,9 +81,25 @@ class Priors:
         return table.get(frozenset((a, b)), 0.0)
 
 
+SHIPPED_TABLES = {"shipped": DEFAULT_PRIORS, "homes": DEFAULT_PRIORS.with_name("priors_homes.yaml")}
+"""Prior tables shipped with langnav, by the name ``world.priors`` may give instead of a path:
+``shipped`` (the default houses) and ``homes`` (houses with real structure, issue 34)."""
+
+
+def resolve_priors(path: str | Path | None) -> Path:
+    """The file of a prior table: a shipped table's name (:data:`SHIPPED_TABLES`), else the path
+    (None: the shipped table)."""
+    if path is None:
+        return DEFAULT_PRIORS
+    name = str(path)
+    if name in SHIPPED_TABLES and not Path(name).exists():
+        return SHIPPED_TABLES[name]
+    return Path(path)
+
+
 def load_priors(path: str | Path | None = None) -> Priors:
-    """Read and validate a prior table (the shipped one by default)."""
-    return _load(str(path or DEFAULT_PRIORS))
+    """Read and validate a prior table (the shipped one by default; a shipped table's name, or a path)."""
+    return _load(str(resolve_priors(path)))
 
 
 @lru_cache(maxsize=8)

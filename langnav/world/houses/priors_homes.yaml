@@ -1,7 +1,7 @@
 # Houses with the structure real homes have (issue 34): the shipped table, plus the furniture that
 # things stand on and an `anchors` section that places objects by their furniture, with consistent
 # relations (langnav/world/houses/anchors.py says how an entry reads). Select it with
-# `--set world.priors=<path of this file>`.
+# `--set world.priors=homes` (or this file's path).
 extends: priors.yaml
 
 # Layouts (langnav/world/houses/layout.py): corridors of several widths, rooms of several depths,

@@ -56,7 +56,8 @@ class HouseConfig:
     test_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as test."""
     priors: str | None = None
-    """Path of the priors YAML the houses are drawn from (None: the shipped table)."""
+    """Path of the priors YAML the houses are drawn from, or a shipped table's name (``homes``:
+    houses with real structure; None: the shipped table)."""
     graph: Literal["sparse", "lattice"] = "sparse"
     """The houses' navigation graph: ``"sparse"`` (R2R's, viewpoints about 2.25 m apart) or
     ``"lattice"`` (a lattice of the free space, :mod:`langnav.world.houses.lattice`); the plan and

@@ -149,6 +149,19 @@ def test_target_list_and_distance_range(synth):
     assert all(4.0 <= e.geodesic_m <= 15.0 for e in eps)
 
 
+def test_a_hidden_target_is_out_of_sight_from_the_start(synth):
+    d = build_episodes(synth, RoomNavDataConfig(train_episodes=60, val_episodes=10, hidden_target=True))
+    world = synth.world
+    for e in all_episodes(d):
+        s = world.scan_index(e.scan)
+        lo = int(world.offsets[s])
+        visible = world.scans[s].visible
+        seen = set(visible[visible[:, 0] == e.start - lo, 1].tolist())
+        assert not seen & {t - lo for t in e.targets}, e.episode_id
+    every = build_episodes(synth, RoomNavDataConfig(train_episodes=60, val_episodes=10))
+    assert np.mean([e.geodesic_m for e in all_episodes(d)]) > np.mean([e.geodesic_m for e in all_episodes(every)])
+
+
 # ----- difficulty ----------------------------------------------------------------------------------
 def test_difficulty_terciles_split_training_into_thirds(data, tmp_path):
     train = data.episodes["train"]

@@ -57,6 +57,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from langnav.world.houses.priors import resolve_priors
 from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
@@ -273,7 +274,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
     def input_files(self) -> dict[str, Path]:
         """The prior table and a scene-graph policy's HZG file."""
         cfg = self.config
-        files = {"world.priors": Path(cfg.world.priors)} if cfg.world.priors else {}
+        files = {"world.priors": resolve_priors(cfg.world.priors)} if cfg.world.priors else {}
         if cfg.model.graph != "none" and cfg.model.hzg:
             files["model.hzg"] = Path(cfg.model.hzg)
         return files
