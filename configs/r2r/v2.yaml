@@ -1,5 +1,5 @@
-# The second-generation follower on real R2R, geometry only (issue 17; measured figures and the
-# ablation in docs/results/r2r-v2.md):
+# The second-generation follower on real R2R, geometry only (issue 17; the recipe and its ablation
+# in docs/results/r2r-real.md, whose figures are retired until re-run under the protocol):
 #   langnav train r2r --preset v2 --connectivity DIR --r2r-dir DIR --out RUN
 # The fast recipe's data, embeddings and step limit, then: teacher forcing, followed by imitation +
 # reinforcement (teacher-forced cross-entropy at weight 0.2 plus advantage actor-critic on sampled
