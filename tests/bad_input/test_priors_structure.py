@@ -105,19 +105,6 @@ STYLE_EDITS = {  # (old text of priors_homes.yaml, new text, culprit)
 }
 
 
-@pytest.mark.fault(FAULT, expect="error")
-@pytest.mark.parametrize("case", list(STYLE_EDITS))
-def test_a_bad_style_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
-    old, new, culprit = STYLE_EDITS[case]
-    text = HOMES.read_text()
-    assert old in text, f"priors_homes.yaml no longer holds {old!r}"
-    path = tmp_path / "homes.yaml"
-    path.write_text(text.replace(old, new, 1).replace("extends: priors.yaml", f"extends: {DEFAULT_PRIORS}"))
-    with pytest.raises(DataError) as err:
-        load_priors(path)
-    assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
-
-
 LAYOUT_EDITS = {
     "a corridor narrower than a door's wall": ("  hall_width: [1.5, 2.6]", "  hall_width: [1.0, 2.6]", "layout.hall_width: [1.0, 2.6] must be [low, high] (m) with 1.5 <= low <= high <= 6"),
     "an open pair of an unknown room": ("    kitchen|dining room: 0.6", "    kitchen|dinning room: 0.6", "layout.open.kitchen|dinning room: unknown room type 'dinning room'"),
@@ -125,10 +112,13 @@ LAYOUT_EDITS = {
 }
 
 
+EDITS = {**STYLE_EDITS, **LAYOUT_EDITS}
+
+
 @pytest.mark.fault(FAULT, expect="error")
-@pytest.mark.parametrize("case", list(LAYOUT_EDITS))
-def test_a_bad_layout_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
-    old, new, culprit = LAYOUT_EDITS[case]
+@pytest.mark.parametrize("case", list(EDITS))
+def test_a_bad_style_or_layout_names_the_file_and_the_entry(case: str, tmp_path: Path) -> None:
+    old, new, culprit = EDITS[case]
     text = HOMES.read_text()
     assert old in text, f"priors_homes.yaml no longer holds {old!r}"
     path = tmp_path / "homes.yaml"
@@ -136,4 +126,3 @@ def test_a_bad_layout_names_the_file_and_the_entry(case: str, tmp_path: Path) ->
     with pytest.raises(DataError) as err:
         load_priors(path)
     assert str(err.value).startswith(f"{path}: ") and culprit in str(err.value), str(err.value)
-

@@ -18,8 +18,9 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from langnav.world.houses.lattice import NEIGHBOUR, lattice_viewpoints
+from langnav.world.houses.viewpoints import place_viewpoints
 from langnav.world.houses.placement import CAMERA_HEIGHT_M, HouseObject, place_objects
-from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, make_plan, segments_blocked
+from langnav.world.houses.plan import FloorPlan, Room, make_plan, segments_blocked
 from langnav.world.houses.priors import Priors, load_priors
 from langnav.world.houses.styles import HouseStyle, draw_style
 from langnav.world.scan import Scan
@@ -163,53 +164,14 @@ def _grid(lo: float, hi: float) -> np.ndarray:
 
 
 def _viewpoints(plan: FloorPlan, rng: np.random.Generator):
-    pos: list[tuple[float, float, float]] = []
-    room: list[int] = []
-    kind: list[str] = []
-    floor: list[int] = []
-    stair_edges: list[tuple[int, int]] = []
-    landing: dict[int, int] = {}
-    top: dict[int, int] = {}
-
-    def add(x: float, y: float, z: float, r: int, k: str, f: int) -> int:
-        pos.append((x, y, z))
-        room.append(r)
-        kind.append(k)
-        floor.append(f)
-        return len(pos) - 1
-
-    for r in plan.rooms:
-        z = r.floor * FLOOR_HEIGHT_M + CAMERA_HEIGHT_M
-        if r.type == "stairs":
-            cy = (r.y0 + r.y1) / 2
-            landing[r.floor] = add(r.x1 - 0.6, cy, z, r.index, "room", r.floor)
-            if r.floor > 0:
-                top[r.floor] = add(r.x0 + 0.5, cy, z, r.index, "room", r.floor)
-            continue
-        xs, ys = _grid(r.x0, r.x1), _grid(r.y0, r.y1)
-        for x in xs:
-            for y in ys:
+    def grid(r: Room):
+        for x in _grid(r.x0, r.x1):
+            for y in _grid(r.y0, r.y1):
                 jx, jy = rng.uniform(-0.15, 0.15, size=2)
-                add(float(x + jx), float(y + jy), z, r.index, "room", r.floor)
-    for d in plan.doors:
-        add(d.x, d.y, d.floor * FLOOR_HEIGHT_M + CAMERA_HEIGHT_M, d.rooms[0], "door", d.floor)
-    for f in range(plan.floors - 1):
-        stairs = next(r for r in plan.rooms if r.type == "stairs" and r.floor == f)
-        a = landing[f]
-        x0, y0, z0 = pos[a]
-        chain = [a]
-        for k, frac in enumerate((1 / 3, 2 / 3)):
-            x = x0 + (stairs.x0 + 0.5 - x0) * frac
-            chain.append(add(x, y0, z0 + FLOOR_HEIGHT_M * frac, stairs.index, "stair", f))
-        chain.append(top[f + 1])
-        stair_edges += list(zip(chain[:-1], chain[1:]))
-    return (
-        np.array(pos, dtype=np.float64),
-        np.array(room, dtype=np.int64),
-        np.array(kind),
-        np.array(floor, dtype=np.int64),
-        stair_edges,
-    )
+                yield x + jx, y + jy
+
+    *arrays, stair_edges, _, _ = place_viewpoints(plan, grid, CAMERA_HEIGHT_M)
+    return (*arrays, stair_edges)
 
 
 def _edges(plan: FloorPlan, pos, room, kind, floor, stair_edges, *, max_range: float = EDGE_RANGE_M, shadow: bool = True) -> np.ndarray:

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan
+from langnav.world.houses.viewpoints import place_viewpoints
 
 WALL_MARGIN_M = 0.35
 """Lattice points keep at least this distance from the walls."""
@@ -46,34 +47,13 @@ def _axis(lo: float, hi: float, step: float) -> np.ndarray:
 def lattice_viewpoints(plan: FloorPlan, objects, step: float, camera_height: float):
     """(positions, room, kind, floor, stair edges) of the lattice graph's viewpoints (see the
     module docstring); ``objects`` are the house's, for the furniture footprints."""
-    pos: list[tuple[float, float, float]] = []
-    room: list[int] = []
-    kind: list[str] = []
-    floor: list[int] = []
-    stair_edges: list[tuple[int, int]] = []
-    landing: dict[int, int] = {}
-    top: dict[int, int] = {}
-
-    def add(x: float, y: float, z: float, r: int, k: str, f: int) -> int:
-        pos.append((x, y, z))
-        room.append(r)
-        kind.append(k)
-        floor.append(f)
-        return len(pos) - 1
-
     blockers = [
         (o.x, o.y, min(FOOTPRINT_SCALE * o.extent, MAX_FOOTPRINT_M), plan.rooms[o.room].floor)
         for o in objects
         if o.extent >= FURNITURE_EXTENT_M and o.z - plan.rooms[o.room].floor * FLOOR_HEIGHT_M <= FURNITURE_HEIGHT_M
     ]
-    for r in plan.rooms:
-        z = r.floor * FLOOR_HEIGHT_M + camera_height
-        if r.type == "stairs":
-            cy = (r.y0 + r.y1) / 2
-            landing[r.floor] = add(r.x1 - 0.6, cy, z, r.index, "room", r.floor)
-            if r.floor > 0:
-                top[r.floor] = add(r.x0 + 0.5, cy, z, r.index, "room", r.floor)
-            continue
+
+    def free_points(r):
         xs, ys = np.meshgrid(_axis(r.x0, r.x1, step), _axis(r.y0, r.y1, step), indexing="ij")
         xs, ys = xs.ravel(), ys.ravel()
         free = np.ones(len(xs), bool)
@@ -86,25 +66,8 @@ def lattice_viewpoints(plan: FloorPlan, objects, step: float, camera_height: flo
                 if f == r.floor:
                     far = np.minimum(far, np.hypot(xs - bx, ys - by) - radius)
             free[int(np.argmax(far))] = True
-        for x, y in zip(xs[free], ys[free]):
-            add(float(x), float(y), z, r.index, "room", r.floor)
-    for d in plan.doors:
-        add(d.x, d.y, d.floor * FLOOR_HEIGHT_M + camera_height, d.rooms[0], "door", d.floor)
-    for f in range(plan.floors - 1):
-        stairs = next(r for r in plan.rooms if r.type == "stairs" and r.floor == f)
-        a = landing[f]
-        x0, y0, z0 = pos[a]
-        chain = [a]
-        for frac in (1 / 3, 2 / 3):
-            x = x0 + (stairs.x0 + 0.5 - x0) * frac
-            chain.append(add(x, y0, z0 + FLOOR_HEIGHT_M * frac, stairs.index, "stair", f))
-        chain.append(top[f + 1])
-        stair_edges += list(zip(chain[:-1], chain[1:]))
+        return zip(xs[free], ys[free])
+
+    pos, room, kind, floor, stair_edges, landing, top = place_viewpoints(plan, free_points, camera_height)
     stair_edges += [(top[f], landing[f]) for f in top if f in landing]  # across the stairwell's floor
-    return (
-        np.array(pos, dtype=np.float64),
-        np.array(room, dtype=np.int64),
-        np.array(kind),
-        np.array(floor, dtype=np.int64),
-        stair_edges,
-    )
+    return pos, room, kind, floor, stair_edges
