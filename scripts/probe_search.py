@@ -1,0 +1,122 @@
+"""Probe object search in a world (issue 34): the two properties of the seeds' claims that need
+episodes and agents, each against its threshold.
+
+* chance success — a random walk that STOPs at its first detection of the goal (``random``) and
+  one that STOPs at its first detection within the success distance (``random_near``), on the
+  unseen houses (val_unseen and test): at most 1 % and 3 % (the sparse-reward claim needs them
+  rare);
+* memorisation gap — object search trained with the dense reward and full inputs for the default
+  budget, over ``--seeds``: its SR in the training houses (val_seen) at least 0.15 above its SR in
+  the unseen test houses (THDA and ExploreTillSeen need a gap to close).
+
+The world is the object-search config given by ``--set`` pairs (the default: the houses with real
+structure on the 1 m lattice, goals fixed per house, far goals and a 1 m success distance). Writes
+``NAME.md`` / ``.json`` (``--name``, default ``search_probes``) to ``--out-dir``::
+
+    python scripts/probe_search.py --seeds 0,1,2 --out-dir docs/tables
+    python scripts/probe_search.py --skip-training ...      # chance success only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from tableutil import bin_path, call  # noqa: E402
+
+CHANCE_RANDOM, CHANCE_NEAR = 0.01, 0.03
+"""Issue 34's thresholds: chance success of ``random`` and ``random_near`` at most these."""
+MEMORISATION_GAP = 0.15
+"""Issue 34's threshold: train SR at least this far above unseen SR."""
+WORLD = (
+    "world.priors=homes", "world.graph=lattice", "world.lattice_m=1.0", "data.goals_per_house=3", "data.success_distance_m=1.0",
+    "data.min_distance_m=4", "data.train_episodes=1600", "task.max_steps=100",
+)  # fmt: skip
+"""The world probed by default (``--set`` pairs of ``langnav train objectnav``)."""
+UNSEEN = ("val_unseen", "test")
+
+
+def chance(sets: list[str], seeds: list[int]) -> dict:
+    """SR of the two random walks on the unseen houses, per seed and pooled over the seeds."""
+    from langnav.config import apply_overrides, parse_set
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+    from langnav.tasks.objectnav.search.task import ObjectNavTask
+
+    task = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(sets), source="--set"))
+    task.setup(None)
+    out: dict[str, dict] = {}
+    for agent in ("random", "random_near"):
+        per_seed = {}
+        for seed in seeds:
+            rng = np.random.default_rng(seed)
+            per_seed[str(seed)] = float(np.mean([task.score(split, *task.baseline(split, agent, rng), None)["SR"] for split in UNSEEN]))
+        out[agent] = {"per_seed": per_seed, "mean": float(np.mean(list(per_seed.values())))}
+    return out
+
+
+def memorisation(sets: list[str], seeds: list[int], runs: Path) -> dict:
+    """Train the dense-reward, full-input agent per seed (skipped when its test metrics exist);
+    val_seen SR (training houses), test SR (unseen) and their gap per seed."""
+    per_seed = {}
+    for seed in seeds:
+        out = runs / f"dense_full_s{seed}"
+        if not (out / "metrics" / "test.json").exists():
+            pairs = [x for kv in (*sets, f"train.seed={seed}", "train.threads=1") for x in ("--set", kv)]
+            call([bin_path("langnav"), "train", "objectnav", "--reward", "dense", "--inputs", "full", *pairs, "--out", str(out), "--force"])
+        seen = json.loads((out / "metrics" / "val_seen.json").read_text())["SR"]
+        test = json.loads((out / "metrics" / "test.json").read_text())["SR"]
+        per_seed[str(seed)] = {"train_sr": float(seen), "unseen_sr": float(test), "gap": float(seen - test)}
+    gaps = [r["gap"] for r in per_seed.values()]
+    return {"per_seed": per_seed, "mean_gap": float(np.mean(gaps)), "min_gap": float(np.min(gaps))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--set", dest="sets", action="append", default=None, help="an object-search setting KEY=VALUE (repeatable; default: the probed world)")
+    p.add_argument("--seeds", default="0,1,2")
+    p.add_argument("--runs", type=Path, default=Path("runs/search_probes"))
+    p.add_argument("--skip-training", action="store_true", help="measure chance success only")
+    p.add_argument("--out-dir", type=Path, default=None)
+    p.add_argument("--name", default="search_probes")
+    args = p.parse_args(argv)
+    sets = list(args.sets) if args.sets else list(WORLD)
+    seeds = [int(s) for s in args.seeds.split(",") if s]
+    t = time.perf_counter()
+    body: dict = {"settings": sets, "seeds": seeds, "chance": chance(sets, seeds)}
+    print(f"[probe] chance success: random {body['chance']['random']['mean']:.3f}, random_near {body['chance']['random_near']['mean']:.3f} ({time.perf_counter() - t:.0f} s)", flush=True)
+    if not args.skip_training:
+        body["memorisation"] = memorisation(sets, seeds, args.runs)
+        print(f"[probe] memorisation gap: mean {body['memorisation']['mean_gap']:.3f}, min {body['memorisation']['min_gap']:.3f}", flush=True)
+    c = body["chance"]
+    rows = [
+        ("chance success, random walk stopping at its first detection", f"≤ {CHANCE_RANDOM:.2f}", c["random"]["mean"], c["random"]["mean"] <= CHANCE_RANDOM),
+        ("chance success, stopping at its first detection within the success distance", f"≤ {CHANCE_NEAR:.2f}", c["random_near"]["mean"], c["random_near"]["mean"] <= CHANCE_NEAR),
+    ]
+    if "memorisation" in body:
+        m = body["memorisation"]
+        rows.append(("memorisation gap, dense reward and full inputs (train − unseen SR, the smallest seed)", f"≥ {MEMORISATION_GAP:.2f}", m["min_gap"], m["min_gap"] >= MEMORISATION_GAP))
+    body["passes"] = {label: bool(ok) for label, _, _, ok in rows}
+    lines = [
+        f"Object-search probes over seeds {','.join(map(str, seeds))} on the unseen houses (val_unseen and test); settings: `{' '.join(sets)}`.",
+        "",
+        "| probe | threshold | figure | |",
+        "|---|---|---|---|",
+        *(f"| {label} | {thr} | {value:.3f} | {'passes' if ok else 'fails'} |" for label, thr, value, ok in rows),
+    ]
+    text = "\n".join(lines) + "\n"
+    print("\n" + text)
+    if args.out_dir is not None:
+        args.out_dir.mkdir(parents=True, exist_ok=True)
+        (args.out_dir / f"{args.name}.md").write_text(text)
+        (args.out_dir / f"{args.name}.json").write_text(json.dumps(body, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

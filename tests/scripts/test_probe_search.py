@@ -1,0 +1,29 @@
+"""scripts/probe_search.py: the chance-success probe of an object-search world, written as a table and JSON."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from tests.helpers.paths import REPO
+from tests.helpers.tiny import OBJECTNAV_WORLD
+
+_SPEC = importlib.util.spec_from_file_location("probe_search", REPO / "scripts" / "probe_search.py")
+probe_search = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = probe_search
+_SPEC.loader.exec_module(probe_search)
+
+
+def test_chance_success_of_a_tiny_world(tmp_path: Path) -> None:
+    sets = [x for kv in OBJECTNAV_WORLD for x in ("--set", kv)]
+    assert probe_search.main([*sets, "--seeds", "0,1", "--skip-training", "--out-dir", str(tmp_path)]) == 0
+    body = json.loads((tmp_path / "search_probes.json").read_text())
+    for agent in ("random", "random_near"):
+        sr = body["chance"][agent]
+        assert set(sr["per_seed"]) == {"0", "1"} and 0.0 <= sr["mean"] <= 1.0
+    assert "memorisation" not in body and len(body["passes"]) == 2  # no training asked, no gap row
+    assert body["passes"]["chance success, random walk stopping at its first detection"] == (body["chance"]["random"]["mean"] <= 0.01)
+    table = (tmp_path / "search_probes.md").read_text()
+    assert "| chance success, random walk stopping at its first detection | ≤ 0.01 |" in table
