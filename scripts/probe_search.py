@@ -36,7 +36,7 @@ MEMORISATION_GAP = 0.15
 """Issue 34's threshold: train SR at least this far above unseen SR."""
 WORLD = (
     "world.priors=homes", "world.graph=lattice", "world.lattice_m=1.0", "data.goals_per_house=3", "data.success_distance_m=1.0",
-    "data.min_distance_m=4", "data.train_episodes=1600", "task.max_steps=100",
+    "data.min_distance_m=8", "task.max_steps=60",
 )  # fmt: skip
 """The world probed by default (``--set`` pairs of ``langnav train objectnav``)."""
 UNSEEN = ("val_unseen", "test")

@@ -87,3 +87,12 @@ def test_goals_fixed_per_house() -> None:
     train_goals = {(e.scan, e.category) for e in task.splits["train"]}
     assert {(e.scan, e.category) for e in task.splits["val_seen"]} <= train_goals
     assert len({e.category for e in every.splits["train"]}) > len({e.category for e in task.splits["train"]})
+
+
+def test_training_with_fixed_goals_deals_a_house_s_pairs_again_but_never_val_seen_s() -> None:
+    task = objectnav_task("data.goals_per_house=1", "data.train_episodes=600", "data.val_episodes=10")
+    train = [(e.scan, e.start, e.category) for e in task.splits["train"]]
+    seen = {(e.scan, e.start, e.category) for e in task.splits["val_seen"]}
+    assert len(train) == 600 and len(set(train)) < len(train)  # pairs dealt again, with fresh headings
+    assert not seen & set(train) and len(seen) == 10
+    assert len({(e.start, e.heading) for e in task.splits["train"]}) > len(set(train))

@@ -193,22 +193,35 @@ def build_episodes(data: SynthData, config: ObjectNavDataConfig | None = None) -
     first = 0
     for split in SPLITS:
         count = config.train_episodes if split == "train" else config.val_episodes
-        episodes[split] = _sample(split, houses_of[split], count, pairs, used, rng, cats, world, first)
+        reuse = split == "train" and config.goals_per_house > 0
+        reserve = -(-config.val_episodes // max(1, len(houses_of["val_seen"]))) if reuse else 0  # val_seen's pairs per house
+        episodes[split] = _sample(split, houses_of[split], count, pairs, used, rng, cats, world, first, reuse=reuse, reserve=reserve)
         first += count
     return ObjectNavData(world=world, categories=cats, success=success, episodes=episodes, split_houses=houses_of, skipped=skipped)
 
 
-def _sample(split: str, houses: Sequence[str], count: int, pairs, used, rng: np.random.Generator, cats, world: World, first: int) -> list[ObjectNavEpisode]:
-    """``count`` episodes spread evenly over ``houses``; a (start, category) pair is used once across splits."""
+def _sample(
+    split: str, houses: Sequence[str], count: int, pairs, used, rng: np.random.Generator, cats, world: World, first: int, *, reuse: bool = False, reserve: int = 0
+) -> list[ObjectNavEpisode]:
+    """``count`` episodes spread evenly over ``houses``; a (start, category) pair is used once across
+    splits — except that with ``reuse`` (training with goals fixed per house, whose pairs are few) a
+    house short of pairs deals its own again, each with a fresh heading, keeping ``reserve`` pairs
+    of each house out of it (for val_seen)."""
     quota = np.full(len(houses), count // len(houses), dtype=np.int64)
     quota[: count % len(houses)] += 1
     out: list[ObjectNavEpisode] = []
     for name, q in zip(houses, quota.tolist()):
         starts, types, dts = pairs[name]
         free = np.flatnonzero(~used[name])
-        if len(free) < q:
+        if reuse and len(free) - reserve < q:
+            own = rng.permutation(free)[: max(0, len(free) - reserve)]
+            if not len(own):
+                raise InvalidArgumentError(f"objectnav {split}: house {name} has {len(free)} (start, category) pairs, all kept for val_seen: ask for fewer val_episodes or more goals_per_house")
+            take = np.concatenate([own, rng.choice(own, size=q - len(own), replace=True)])
+        elif len(free) < q:
             raise InvalidArgumentError(f"objectnav {split}: house {name} has {len(free)} unused (start, category) pairs, fewer than the {q} episodes asked of it: ask for fewer episodes or more houses")
-        take = rng.choice(free, size=q, replace=False)
+        else:
+            take = rng.choice(free, size=q, replace=False)
         used[name][take] = True
         for k in take:
             out.append(
