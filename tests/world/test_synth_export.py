@@ -111,3 +111,17 @@ def test_stats_on_real_r2r(connectivity_dir, capsys):
     assert main(["data", "stats", str(connectivity_dir.parent)]) == 0
     text = capsys.readouterr().out
     assert "R2R_train.json" in text and "10567" in text
+
+
+def test_stats_probes_build_the_set_again_from_its_config(tmp_path, capsys):
+    """``langnav data stats --probes`` measures the world probes of any exported procedural set."""
+    out = tmp_path / "homes"
+    assert main(["data", "synth", "--houses", "12", "--seed", "1", "--priors", "homes", "--out", str(out), "--train-routes", "20", "--val-routes", "10"]) == 0
+    assert main(["data", "stats", str(out), "--probes", "--json", str(tmp_path / "stats.json")]) == 0
+    probes = json.loads((tmp_path / "stats.json").read_text())["probes"]
+    assert set(probes) == {"relation_pairs", "relation_transfer", "appearance_shift", "identity_full", "identity_goalseg"}
+    assert probes["identity_full"] > 0.8 and probes["identity_goalseg"] < 0.5
+    assert "world probes" in capsys.readouterr().out
+    (out / "synth_config.json").unlink()
+    assert main(["data", "stats", str(out), "--probes"]) == 2
+    assert "synth_config.json" in capsys.readouterr().err

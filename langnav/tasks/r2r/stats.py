@@ -79,6 +79,11 @@ def add_stats_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``langnav data stats``."""
     p.add_argument("dir", type=Path, help="folder with connectivity/ and R2R_*.json (or r2r/R2R_*.json)")
     p.add_argument("--json", type=Path, default=None, help="also write the statistics as JSON")
+    p.add_argument(
+        "--probes", action="store_true",
+        help="also the world probes (relation transfer, appearance shift, house identity) of a procedural set: "
+        "its houses are built again from DIR/synth_config.json, which langnav data synth writes",
+    )  # fmt: skip
 
 
 def run_stats(args: argparse.Namespace) -> int:
@@ -101,9 +106,43 @@ def run_stats(args: argparse.Namespace) -> int:
         split = file.stem[len("R2R_") :]
         out[split] = split_stats(world, file)
         print(format_stats(f"{file.name}", out[split]))
+    if args.probes:
+        out["probes"] = world_probes(args.dir)
+        print(format_stats("world probes (issue 34's thresholds in docs/results/world.md)", out["probes"]))
     if args.json:
         write_json(make_parents(args.json), out, indent=2)
     return 0
+
+
+def world_probes(directory: Path) -> dict[str, float]:
+    """The ground-truth probes of a procedural set (:mod:`langnav.world.houses.probes`), its houses
+    built again from the ``synth_config.json`` its export wrote; unseen = val_unseen + test."""
+    import json
+
+    from langnav.errors import DataError
+    from langnav.world.houses.priors import load_priors
+    from langnav.world.houses.probes import appearance_shift, house_identity, relation_transfer
+    from langnav.world.houses.synth import SynthConfig, build_houses
+
+    file = directory / "synth_config.json"
+    if not file.is_file():
+        raise DataError("no synth_config.json: --probes reads a procedural set written by langnav data synth", file=directory)
+    try:
+        config = SynthConfig(**json.loads(file.read_text())["config"])
+    except (ValueError, KeyError, TypeError) as err:
+        raise DataError(f"not a synth config ({type(err).__name__}: {err})", file=file) from None
+    data = build_houses(config)
+    by_name = {h.name: h for h in data.houses}
+    train = [by_name[n] for n in data.split_houses["train"]]
+    unseen = [by_name[n] for n in data.split_houses["val_unseen"] + data.split_houses["test"]]
+    priors = load_priors(config.priors)
+    rel = relation_transfer(train, unseen, priors)
+    shift = appearance_shift(train, unseen, priors, seed=config.seed)
+    ident = house_identity(train, priors)
+    return {
+        "relation_pairs": rel.pairs, "relation_transfer": rel.agreement, "appearance_shift": shift["drop"],
+        "identity_full": ident["full"], "identity_goalseg": ident["goalseg"],
+    }  # fmt: skip
 
 
 STATS = register_command(Command("stats", "print houses, graph sizes, route and instruction statistics", add_stats_arguments, run_stats, group="data"))
