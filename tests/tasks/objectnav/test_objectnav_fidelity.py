@@ -96,3 +96,10 @@ def test_training_with_fixed_goals_deals_a_house_s_pairs_again_but_never_val_see
     assert len(train) == 600 and len(set(train)) < len(train)  # pairs dealt again, with fresh headings
     assert not seen & set(train) and len(seen) == 10
     assert len({(e.start, e.heading) for e in task.splits["train"]}) > len(set(train))
+
+
+def test_the_baselines_walk_in_the_low_level_action_space_too() -> None:
+    task = objectnav_task("task.action_space=low_level", "task.max_steps=120")
+    rng = np.random.default_rng(0)
+    sr = {agent: task.score("val_unseen", *task.baseline("val_unseen", agent, rng), None)["SR"] for agent in ("random", "random_near", "oracle")}
+    assert sr["oracle"] == 1.0 and sr["random"] < 0.5 and sr["random_near"] < 0.5, sr

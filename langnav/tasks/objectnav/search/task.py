@@ -602,9 +602,9 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         return objectnav_metrics(self.data, episodes, trajectories, stopped)
 
     def baseline(self, split: str, agent: str, rng: np.random.Generator) -> tuple[BatchNavEnv, np.ndarray]:
-        """A baseline's rollout of a split (panoramic actions; :data:`BASELINES`)."""
-        if self.config.task.action_space != "panoramic":
-            raise LangnavError(f"--agent {agent} needs task.action_space panoramic")
+        """A baseline's rollout of a split (:data:`BASELINES`), in the task's action space: a random
+        walk draws among the valid actions but STOP (with low-level actions: turns, looks and
+        FORWARD), the oracle follows the env's shortest-path teacher."""
         if agent in ("random", "random_near"):
             near = 1.0 / (1.0 + self.config.data.success_distance_m)
 
