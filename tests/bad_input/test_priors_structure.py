@@ -101,7 +101,7 @@ STYLE_EDITS = {  # (old text of priors_homes.yaml, new text, culprit)
     "a colour channel above 255": ("    warm:    [[232, 212, 182]", "    warm:    [[232, 312, 182]", "styles.palettes.warm: colour 0 [232, 312, 182] is not three whole numbers in 0..255"),
     "lighting upside down": ("  lighting: [0.55, 1.45]", "  lighting: [1.45, 0.55]", "styles.lighting: [1.45, 0.55] must be [low, high]"),
     "a look of no numbers": ("  objects: {dim: 24, variation: 1.0}", "  objects: {dim: 0, variation: 1.0}", "styles.objects.dim: 0 must be a whole number in 1..256"),
-    "a missing key": ("  deviation: 0.05\n", "", "styles: needs exactly the keys"),
+    "a missing key": ("  deviation: 0.05\n", "", "styles: missing keys ['deviation'] / unknown keys []"),
 }
 
 

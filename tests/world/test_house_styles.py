@@ -89,3 +89,20 @@ def test_a_view_names_its_house_only_when_houses_have_styles(homes) -> None:
     plain = house_identity([generate_house(f"p{k}", 300 + k) for k in range(8)])
     assert styled["full"] >= 0.85 and plain["full"] <= 0.5, (styled, plain)
     assert styled["goalseg"] <= 0.5 and styled["chance"] == 1 / 8
+
+
+def test_a_small_object_is_seen_from_nearby_only(homes) -> None:
+    from dataclasses import replace
+
+    from langnav.world.houses.perception import view_boxes
+
+    assert homes.styles.min_angle_deg > 0
+    h = generate_house("h", 5, priors=homes)
+    sharp = replace(homes, styles=replace(homes.styles, min_angle_deg=0.0))
+    near, every = view_boxes(h, homes), view_boxes(h, sharp)
+    assert len(near.objects) < len(every.objects)
+    limit = np.radians(homes.styles.min_angle_deg)
+    extent = np.array([o.extent for o in h.objects])
+    assert (2 * np.arctan2(extent[near.objects] / 2, near.distance) >= limit - 1e-6).all()
+    cup = [k for k, o in enumerate(h.objects) if o.extent < 0.15]
+    assert cup and near.distance[np.isin(near.objects, cup)].max() < 3.0 < every.distance[np.isin(every.objects, cup)].max()

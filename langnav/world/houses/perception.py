@@ -19,7 +19,8 @@ Rays
 Objects
     An object is visible in a view when it is on the camera's floor, no wall crosses the segment
     from the camera to its centre, its bearing lies within ±30° of the view heading and its
-    elevation (camera to centre) within ±30° of the view elevation. Its box spans its horizontal
+    elevation (camera to centre) within ±30° of the view elevation (and, with a table whose styles
+    set ``min_angle_deg``, when it spans at least that angle: small objects are seen from nearby only). Its box spans its horizontal
     extent across and ``min(extent / 2, centre height)`` above and below its centre, projected
     with the camera model and clipped to the image.
 
@@ -321,6 +322,10 @@ def _visible(house: House, vps: np.ndarray, priors: Priors):
         return empty, empty, empty, np.zeros((0, 4)), np.zeros(0)
     a = np.concatenate([p[0] for p in parts])
     b = np.concatenate([p[1] for p in parts])
+    if priors.styles is not None and priors.styles.min_angle_deg > 0:  # seen only from near enough
+        span = 2 * np.arctan2(extent[b] / 2, np.maximum(np.linalg.norm(centre[b] - pos[a], axis=1), 1e-6))
+        near = span >= math.radians(priors.styles.min_angle_deg)
+        a, b = a[near], b[near]
     delta = centre[b] - pos[a]
     horiz = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 0.1)
     bearing = heading_of(delta)

@@ -186,3 +186,4 @@ styles:
     carpet:   [[170, 160, 150], [120, 110, 130], [200, 190, 170], [90, 100, 120]]
     concrete: [[150, 150, 150], [120, 120, 118]]
   objects: {dim: 24, variation: 1.0}
+  min_angle_deg: 2.5             # a 12 cm mug is seen from 2.7 m, a 2 m couch from 45 m

@@ -66,6 +66,9 @@ class Styles:
     finishes: dict[str, tuple[tuple[int, int, int], ...]]
     look_dim: int = 24
     variation: float = 0.7
+    min_angle_deg: float = 0.0
+    """An object is seen only while it spans at least this angle (degrees): a camera of finite
+    resolution sees a mug from nearby only (``min_angle_deg``, optional)."""
 
     @property
     def floor_materials(self) -> list[str]:
@@ -144,9 +147,11 @@ def parse_styles(raw, room_types: set[str]) -> Styles | None:
     if raw is None:
         return None
     keys = {"lighting", "deviation", "floors", "walls", "palettes", "finishes", "objects"}
-    if not isinstance(raw, dict) or set(raw) != keys:
-        got = sorted(raw) if isinstance(raw, dict) else type(raw).__name__
-        raise DataError(f"needs exactly the keys {sorted(keys)}, got {got}", record="styles")
+    if not isinstance(raw, dict):
+        raise DataError(f"must be a mapping of {sorted(keys)} (and optionally min_angle_deg), not {type(raw).__name__}", record="styles")
+    missing, unknown = sorted(keys - set(raw)), sorted(set(raw) - keys - {"min_angle_deg"})
+    if missing or unknown:
+        raise DataError(f"missing keys {missing} / unknown keys {unknown}", record="styles")
     light = raw["lighting"]
     if not (isinstance(light, list) and len(light) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in light) and 0 < light[0] <= light[1] <= 10):
         raise DataError(f"{light!r:.40} must be [low, high] with 0 < low <= high <= 10", record="styles.lighting")
@@ -169,7 +174,10 @@ def parse_styles(raw, room_types: set[str]) -> Styles | None:
         raise DataError(f"{dim!r:.40} must be a whole number in 1..{MAX_LOOK_DIM}", record="styles.objects.dim")
     if isinstance(var, bool) or not isinstance(var, (int, float)) or not 0.0 <= float(var) <= 10.0:
         raise DataError(f"{var!r:.40} must be a number in [0, 10]", record="styles.objects.variation")
-    styles = Styles((float(light[0]), float(light[1])), float(dev), floors, walls, palettes, finishes, dim, float(var))
+    angle = raw.get("min_angle_deg", 0.0)
+    if isinstance(angle, bool) or not isinstance(angle, (int, float)) or not 0.0 <= float(angle) <= 30.0:
+        raise DataError(f"{angle!r:.40} must be a number of degrees in [0, 30]", record="styles.min_angle_deg")
+    styles = Styles((float(light[0]), float(light[1])), float(dev), floors, walls, palettes, finishes, dim, float(var), float(angle))
     missing = [m for m in styles.floor_materials if m not in finishes]
     if missing:
         raise DataError(f"floor materials {missing} have no colours", record="styles.finishes")
