@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.world.houses.priors import DEFAULT_PRIORS
-from langnav.world.houses.probes import APPEARANCE_SHIFT, HOUSE_IDENTITY_FULL, HOUSE_IDENTITY_GOALSEG, appearance_shift, house_identity, relation_transfer
+from langnav.world.houses.probes import APPEARANCE_SHIFT, HOUSE_IDENTITY_FULL, HOUSE_IDENTITY_GOALSEG, world_probes
 from langnav.world.houses.synth import SynthConfig, build_houses
 
 RELATION_TRANSFER = 0.80
@@ -46,28 +46,8 @@ PROBES = (  # key, label, threshold, whether the figure must be at least (True) 
 def probe(table: str | None, seed: int, houses: int) -> dict:
     """Every probe of one house set (``table`` None: the shipped priors)."""
     t = time.perf_counter()
-    data = build_houses(SynthConfig(houses=houses, seed=seed, priors=table))
-    by_name = {h.name: h for h in data.houses}
-    train = [by_name[n] for n in data.split_houses["train"]]
-    unseen = [by_name[n] for n in data.split_houses["val_unseen"] + data.split_houses["test"]]
-    from langnav.world.houses.priors import load_priors
-
-    priors = load_priors(table)
-    rel = relation_transfer(train, unseen, priors)
-    shift = appearance_shift(train, unseen, priors, seed=seed)
-    ident = house_identity(train, priors)
-    return {
-        "relation_transfer": rel.agreement,
-        "relation_correlation": rel.correlation,
-        "relation_pairs": rel.pairs,
-        "appearance_shift": shift["drop"],
-        "recogniser_seen": shift["seen"],
-        "recogniser_unseen": shift["unseen"],
-        "identity_full": ident["full"],
-        "identity_goalseg": ident["goalseg"],
-        "identity_chance": ident["chance"],
-        "seconds": time.perf_counter() - t,
-    }
+    out = world_probes(build_houses(SynthConfig(houses=houses, seed=seed, priors=table)), seed=seed)
+    return {**out, "seconds": time.perf_counter() - t}
 
 
 def table_name(table: str | None) -> str:

@@ -120,8 +120,7 @@ def world_probes(directory: Path) -> dict[str, float]:
     import json
 
     from langnav.errors import DataError
-    from langnav.world.houses.priors import load_priors
-    from langnav.world.houses.probes import appearance_shift, house_identity, relation_transfer
+    from langnav.world.houses.probes import world_probes as probes
     from langnav.world.houses.synth import SynthConfig, build_houses
 
     file = directory / "synth_config.json"
@@ -131,18 +130,8 @@ def world_probes(directory: Path) -> dict[str, float]:
         config = SynthConfig(**json.loads(file.read_text())["config"])
     except (ValueError, KeyError, TypeError) as err:
         raise DataError(f"not a synth config ({type(err).__name__}: {err})", file=file) from None
-    data = build_houses(config)
-    by_name = {h.name: h for h in data.houses}
-    train = [by_name[n] for n in data.split_houses["train"]]
-    unseen = [by_name[n] for n in data.split_houses["val_unseen"] + data.split_houses["test"]]
-    priors = load_priors(config.priors)
-    rel = relation_transfer(train, unseen, priors)
-    shift = appearance_shift(train, unseen, priors, seed=config.seed)
-    ident = house_identity(train, priors)
-    return {
-        "relation_pairs": rel.pairs, "relation_transfer": rel.agreement, "appearance_shift": shift["drop"],
-        "identity_full": ident["full"], "identity_goalseg": ident["goalseg"],
-    }  # fmt: skip
+    out = probes(build_houses(config), seed=config.seed)
+    return {k: out[k] for k in ("relation_pairs", "relation_transfer", "appearance_shift", "identity_full", "identity_goalseg")}
 
 
 STATS = register_command(Command("stats", "print houses, graph sizes, route and instruction statistics", add_stats_arguments, run_stats, group="data"))

@@ -228,3 +228,20 @@ def house_identity(houses: list[House], priors: Priors | None = None) -> dict:
         fit = v % 2 == 1
         out[what] = float(np.mean(_linear_probe(x[fit], h[fit]).predict(x[~fit]) == h[~fit]))
     return out
+
+
+def world_probes(data, *, seed: int = 0) -> dict:
+    """Every ground-truth probe of a procedural set (a :class:`~langnav.world.houses.synth.SynthData`):
+    the training houses against every held-out one (val_unseen and test)."""
+    by_name = {h.name: h for h in data.houses}
+    train = [by_name[n] for n in data.split_houses["train"]]
+    unseen = [by_name[n] for n in data.split_houses["val_unseen"] + data.split_houses["test"]]
+    priors = load_priors(data.config.priors)
+    rel = relation_transfer(train, unseen, priors)
+    shift = appearance_shift(train, unseen, priors, seed=seed)
+    ident = house_identity(train, priors)
+    return {
+        "relation_pairs": rel.pairs, "relation_transfer": rel.agreement, "relation_correlation": rel.correlation,
+        "appearance_shift": shift["drop"], "recogniser_seen": shift["seen"], "recogniser_unseen": shift["unseen"],
+        "identity_full": ident["full"], "identity_goalseg": ident["goalseg"], "identity_chance": ident["chance"],
+    }  # fmt: skip
