@@ -106,3 +106,18 @@ def test_a_small_object_is_seen_from_nearby_only(homes) -> None:
     assert (2 * np.arctan2(extent[near.objects] / 2, near.distance) >= limit - 1e-6).all()
     cup = [k for k, o in enumerate(h.objects) if o.extent < 0.15]
     assert cup and near.distance[np.isin(near.objects, cup)].max() < 3.0 < every.distance[np.isin(every.objects, cup)].max()
+
+
+def test_an_object_behind_a_nearer_one_is_hidden(homes) -> None:
+    from dataclasses import replace
+
+    from langnav.world.houses.perception import _occluded, view_boxes
+
+    # one view: a near box covering 90 % of a farther one hides it; a box beside it does not
+    flat = np.array([0, 0, 0, 1])
+    boxes = np.array([[100, 100, 300, 300], [110, 110, 290, 310], [400, 100, 500, 200], [110, 110, 290, 310]], np.float32)
+    assert _occluded(flat, boxes, 0.8).tolist() == [False, True, False, False]  # the last is alone in its view
+    h = generate_house("h", 5, priors=homes)
+    hiding = replace(homes, styles=replace(homes.styles, occlusion=0.8))
+    hidden, every = view_boxes(h, hiding), view_boxes(h, homes)
+    assert homes.styles.occlusion == 0 and 0 < len(every.objects) - len(hidden.objects) < 0.5 * len(every.objects)

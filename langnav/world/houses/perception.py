@@ -355,6 +355,23 @@ def _visible(house: House, vps: np.ndarray, priors: Priors):
     return a[p], NUM_HEADINGS * e + k, b[p], boxes, dist
 
 
+def _occluded(flat: np.ndarray, boxes: np.ndarray, share: float) -> np.ndarray:
+    """(M,) bool for entries sorted by view, then nearest first: a nearer entry's box of the same
+    view covers at least ``share`` of this one's."""
+    first = np.searchsorted(flat, flat, side="left")  # where its view starts
+    rank = np.arange(len(flat)) - first  # its place in the view, nearest first
+    j = np.repeat(np.arange(len(flat)), rank)  # every farther entry, once per nearer one
+    i = first[j] + (np.arange(len(j)) - np.repeat(np.cumsum(rank) - rank, rank))
+    hidden = np.zeros(len(flat), dtype=bool)
+    if not len(j):
+        return hidden
+    w = np.clip(np.minimum(boxes[i, 2], boxes[j, 2]) - np.maximum(boxes[i, 0], boxes[j, 0]), 0, None)
+    h = np.clip(np.minimum(boxes[i, 3], boxes[j, 3]) - np.maximum(boxes[i, 1], boxes[j, 1]), 0, None)
+    area = np.maximum((boxes[j, 2] - boxes[j, 0]) * (boxes[j, 3] - boxes[j, 1]), 1e-9)
+    np.logical_or.at(hidden, j[w * h / area >= share], True)
+    return hidden
+
+
 def view_boxes(house: House, priors: Priors | None = None) -> ViewBoxes:
     """Boxes and distances of the objects visible in every view of every viewpoint."""
     priors = priors or priors_of(house)
@@ -362,7 +379,9 @@ def view_boxes(house: House, priors: Priors | None = None) -> ViewBoxes:
     vp, view, obj, boxes, dist = _visible(house, np.arange(n), priors)
     flat = vp * NUM_VIEWS + view
     order = np.lexsort((obj, dist, flat))
-    counts = np.bincount(flat, minlength=n * NUM_VIEWS)
+    if priors.styles is not None and priors.styles.occlusion > 0:
+        order = order[~_occluded(flat[order], boxes[order], priors.styles.occlusion)]
+    counts = np.bincount(flat[order], minlength=n * NUM_VIEWS)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     return ViewBoxes(
         offsets=offsets,

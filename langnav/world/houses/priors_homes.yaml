@@ -187,3 +187,4 @@ styles:
     concrete: [[150, 150, 150], [120, 120, 118]]
   objects: {dim: 24, variation: 1.0}
   min_angle_deg: 2.5             # a 12 cm mug is seen from 2.7 m, a 2 m couch from 45 m
+  # occlusion: 0.8               # an object 80 % behind a nearer one is hidden: off, it leaves 12-24 directional pairs (needs 20)

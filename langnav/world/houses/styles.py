@@ -69,6 +69,9 @@ class Styles:
     min_angle_deg: float = 0.0
     """An object is seen only while it spans at least this angle (degrees): a camera of finite
     resolution sees a mug from nearby only (``min_angle_deg``, optional)."""
+    occlusion: float = 0.0
+    """An object whose box a nearer object's box covers by at least this share is hidden in that
+    view (``occlusion``, optional; 0: objects never hide each other)."""
 
     @property
     def floor_materials(self) -> list[str]:
@@ -148,8 +151,8 @@ def parse_styles(raw, room_types: set[str]) -> Styles | None:
         return None
     keys = {"lighting", "deviation", "floors", "walls", "palettes", "finishes", "objects"}
     if not isinstance(raw, dict):
-        raise DataError(f"must be a mapping of {sorted(keys)} (and optionally min_angle_deg), not {type(raw).__name__}", record="styles")
-    missing, unknown = sorted(keys - set(raw)), sorted(set(raw) - keys - {"min_angle_deg"})
+        raise DataError(f"must be a mapping of {sorted(keys)} (and optionally min_angle_deg, occlusion), not {type(raw).__name__}", record="styles")
+    missing, unknown = sorted(keys - set(raw)), sorted(set(raw) - keys - {"min_angle_deg", "occlusion"})
     if missing or unknown:
         raise DataError(f"missing keys {missing} / unknown keys {unknown}", record="styles")
     light = raw["lighting"]
@@ -177,7 +180,10 @@ def parse_styles(raw, room_types: set[str]) -> Styles | None:
     angle = raw.get("min_angle_deg", 0.0)
     if isinstance(angle, bool) or not isinstance(angle, (int, float)) or not 0.0 <= float(angle) <= 30.0:
         raise DataError(f"{angle!r:.40} must be a number of degrees in [0, 30]", record="styles.min_angle_deg")
-    styles = Styles((float(light[0]), float(light[1])), float(dev), floors, walls, palettes, finishes, dim, float(var), float(angle))
+    hide = raw.get("occlusion", 0.0)
+    if isinstance(hide, bool) or not isinstance(hide, (int, float)) or not 0.0 <= float(hide) <= 1.0:
+        raise DataError(f"{hide!r:.40} must be a share in [0, 1]", record="styles.occlusion")
+    styles = Styles((float(light[0]), float(light[1])), float(dev), floors, walls, palettes, finishes, dim, float(var), float(angle), float(hide))
     missing = [m for m in styles.floor_materials if m not in finishes]
     if missing:
         raise DataError(f"floor materials {missing} have no colours", record="styles.finishes")
