@@ -34,7 +34,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_selection, icell, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import check_selection, claim, claim_line, icell, interval_json, run_episodes, selection_of  # noqa: E402
 
 KEYS = ("NE", "SR", "SPL", "nDTW")
 SPLITS = ("val_seen", "val_unseen", "test")
@@ -91,6 +91,19 @@ TABLES: dict[str, tuple[str, list[tuple[str, str]]]] = {
         ("800", "prev800"),
     ]),
 }
+
+
+CLAIMS: dict[str, list[tuple[str, str, str, str]]] = {
+    "ablation": [
+        ("the full model > every instruction word <UNK>", "default", "unk", "Thomason et al. 2019: a follower without language falls well below the full model"),
+        ("the full model > perception features zeroed", "default", "zero_features", "Thomason et al. 2019: a follower without vision falls well below the full model"),
+    ],
+    "3.1": [("student forcing > teacher forcing", "student", "teacher", "Anderson et al. 2018 / thesis Table 3.1: unseen SR 21.8 vs 19.6 / 22.34 vs 20.51")],
+    "3.2": [("GloVe 50-d, fine-tuned > learned embeddings", "glove_tuned", "default", "thesis Table 3.2: unseen SR 23.49 vs 22.34 (NE 7.15 vs 7.67 m)")],
+    "3.3": [("an 800-d previous-action embedding > 32-d", "prev800", "default", "thesis Table 3.3: unseen SR 23.93 vs 22.34")],
+}
+"""The directional claims each table judges on test SR (paired over seeds and episodes): (claim,
+row A, row B, the seed's figure)."""
 
 
 def command(name: str, overrides: dict, seed: int, run_dir: Path, args: argparse.Namespace) -> list[str]:
@@ -203,6 +216,14 @@ def table_markdown(table: str, results: dict[tuple[str, int], dict], args: argpa
         cells = [icell(by[split], k, 2, 1.0) if k == "NE" else icell(by[split], k, 1, 100.0) for split in SPLITS for k in KEYS]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
         body["rows"][label] = {"run": name, **{f"{split}/{k}": interval_json(by[split], k) for split in SPLITS for k in KEYS}}
+    claims = [
+        claim(f"R2R Table {table}: {text} ({args.world}, {REPORT} SR)", {s: results[(a, s)][REPORT] for s in seeds}, {s: results[(b, s)][REPORT] for s in seeds}, "SR",
+              seed_direction="A > B", reference=reference, scale=100.0)
+        for text, a, b, reference in CLAIMS.get(table, [])
+    ]  # fmt: skip
+    if claims:
+        body["claims"] = claims
+        lines += ["", "Claims (paired over seeds and episodes, test SR in points):", "", *(f"- {claim_line(c, 1)}" for c in claims)]
     runs = ", ".join(sorted({f"`{args.runs / args.world / name}_seed*`" for _, name in rows}))
     lines += ["", f"Run folders: {runs}."]
     return "\n".join(lines) + "\n", body

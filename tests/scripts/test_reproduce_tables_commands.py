@@ -104,3 +104,11 @@ def test_two_workers_claiming_one_run_at_once_never_both_win(tmp_path) -> None:
             t.join()
         assert wins.count(True) == 1, (i, wins)
     assert sorted(p.name for p in tmp_path.iterdir() if ".training." in p.name) == []  # no private files left
+
+
+def test_every_claim_compares_two_rows_of_its_table() -> None:
+    for table, claims in tables.CLAIMS.items():
+        names = {name for _, name in tables.TABLES[table][1]}
+        for text, a, b, reference in claims:
+            assert {a, b} <= names and a != b and reference and " > " in text, (table, text)
+    assert set(tables.CLAIMS) == set(tables.TABLES)
