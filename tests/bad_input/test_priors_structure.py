@@ -109,6 +109,9 @@ LAYOUT_EDITS = {
     "a corridor narrower than a door's wall": ("  hall_width: [1.5, 2.6]", "  hall_width: [1.0, 2.6]", "layout.hall_width: [1.0, 2.6] must be [low, high] (m) with 1.5 <= low <= high <= 6"),
     "an open pair of an unknown room": ("    kitchen|dining room: 0.6", "    kitchen|dinning room: 0.6", "layout.open.kitchen|dinning room: unknown room type 'dinning room'"),
     "an open probability above 1": ("    kitchen|dining room: 0.6", "    kitchen|dining room: 6", "layout.open.kitchen|dining room: probability 6 is not in [0, 1]"),
+    "a nook probability above 1": ("    p: 0.8\n", "    p: 1.8\n", "layout.nook.p: probability 1.8 is not in [0, 1]"),
+    "a nook as wide as its neighbour": ("    width: [0.4, 0.75]", "    width: [0.4, 1.0]", "layout.nook.width: [0.4, 1.0] must be [low, high], shares of the neighbour's width"),
+    "a nook without its width": ("    width: [0.4, 0.75]\n", "", "layout.nook: needs exactly the keys ['p', 'width'], got ['p']"),
 }
 
 

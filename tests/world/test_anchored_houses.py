@@ -55,7 +55,7 @@ def test_an_anchored_object_stands_in_its_room_after_its_parent(homes) -> None:
     for h in houses:
         for o in h.objects:
             r = h.rooms[o.room]
-            assert r.x0 < o.x < r.x1 and r.y0 < o.y < r.y1, (h.name, o)
+            assert r.contains(np.float64(o.x), np.float64(o.y)), (h.name, o)  # in one of its parts (an L has two)
             if o.parent < 0:
                 assert o.relation == ""
                 continue

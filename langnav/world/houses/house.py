@@ -76,7 +76,9 @@ class House:
             "seed": self.seed,
             "floors": self.plan.floors,
             "rooms": [
-                {"index": r.index, "type": r.type, "floor": r.floor, "box": [r.x0, r.y0, r.x1, r.y1]} for r in rooms
+                {"index": r.index, "type": r.type, "floor": r.floor, "box": [r.x0, r.y0, r.x1, r.y1]}
+                | ({"parts": [list(b) for b in r.parts]} if r.extra else {})
+                for r in rooms
             ],
             "doors": [{"rooms": list(d.rooms), "floor": d.floor, "x": d.x, "y": d.y, "width": d.width} for d in self.plan.doors],
             "viewpoints": [
@@ -165,10 +167,11 @@ def _grid(lo: float, hi: float) -> np.ndarray:
 
 def _viewpoints(plan: FloorPlan, rng: np.random.Generator):
     def grid(r: Room):
-        for x in _grid(r.x0, r.x1):
-            for y in _grid(r.y0, r.y1):
-                jx, jy = rng.uniform(-0.15, 0.15, size=2)
-                yield x + jx, y + jy
+        for x0, y0, x1, y1 in r.parts:
+            for x in _grid(x0, x1):
+                for y in _grid(y0, y1):
+                    jx, jy = rng.uniform(-0.15, 0.15, size=2)
+                    yield x + jx, y + jy
 
     *arrays, stair_edges, _, _ = place_viewpoints(plan, grid, CAMERA_HEIGHT_M)
     return (*arrays, stair_edges)
@@ -279,10 +282,8 @@ def inside_room(house: House) -> np.ndarray:
     flights and any viewpoint whose position is not in exactly its own room's outline."""
     pos = house.scan.positions
     rooms = house.rooms
-    boxes = np.array([[r.x0, r.y0, r.x1, r.y1] for r in rooms], dtype=np.float64).reshape(-1, 4)
     floors = np.array([r.floor for r in rooms], dtype=np.int64)
-    x, y = pos[:, 0:1], pos[:, 1:2]
-    within = (x > boxes[None, :, 0]) & (x < boxes[None, :, 2]) & (y > boxes[None, :, 1]) & (y < boxes[None, :, 3])
+    within = np.stack([r.contains(pos[:, 0], pos[:, 1]) for r in rooms], axis=1).reshape(len(pos), len(rooms))
     within &= floors[None, :] == np.asarray(house.vp_floor)[:, None]
     own = within[np.arange(len(pos)), np.asarray(house.vp_room)]
     ok = (np.asarray(house.vp_kind) == "room") & own & (within.sum(axis=1) == 1)

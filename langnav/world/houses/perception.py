@@ -166,7 +166,8 @@ def ray_room_types(house: House, rooms: np.ndarray) -> np.ndarray:
 
 
 def _floor_geometry(house: House, f: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Walls (W, 4), door segments (D, 4), room boxes (R, 4) and room indices of floor f."""
+    """Walls (W, 4), door segments (D, 4), room boxes (B, 4: every part of every room) and the
+    room index of each box, of floor f."""
     plan = house.plan
     walls = plan.walls[plan.walls[:, 4] == f, :4]
     doors = [
@@ -175,8 +176,8 @@ def _floor_geometry(house: House, f: int) -> tuple[np.ndarray, np.ndarray, np.nd
         if d.floor == f
     ]
     rooms = [r for r in plan.rooms if r.floor == f]
-    boxes = np.array([(r.x0, r.y0, r.x1, r.y1) for r in rooms], dtype=np.float64).reshape(-1, 4)
-    index = np.array([r.index for r in rooms], dtype=np.int64)
+    boxes = np.array([part for r in rooms for part in r.parts], dtype=np.float64).reshape(-1, 4)
+    index = np.array([r.index for r in rooms for _ in r.parts], dtype=np.int64)
     return walls, np.array(doors, dtype=np.float64).reshape(-1, 4), boxes, index
 
 

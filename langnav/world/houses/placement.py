@@ -7,7 +7,10 @@ an instance may stand by a parent already placed in its room, as the anchors say
 position plus the anchor's offset in the parent's frame, with a small random deviation, and facing
 as the parent does (turned by the anchor's ``turn``). A room's arrangement is mirrored (left and
 right swapped) with the table's ``mirror`` probability. Furniture against a wall faces into the
-room; anything else placed freely faces a random way.
+room; anything else placed freely faces a random way. In an L-shaped room (a main part and a
+nook, :attr:`~langnav.world.houses.plan.Room.extra`) centre and wall placements use the main part,
+placements anywhere a part drawn by its area, and an anchored object stays inside the part it
+stands in.
 """
 
 from __future__ import annotations
@@ -100,12 +103,17 @@ def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps
             x, y = r.centre[0] + rng.uniform(-0.4, 0.4), r.centre[1] + rng.uniform(-0.4, 0.4)
         elif placement == "wall":
             side = int(rng.integers(4))
+            lo, hi = _wall_span(r, side)
+            along = rng.uniform(lo + inset, max(lo + inset, hi - inset))
             if side < 2:
-                x = rng.uniform(r.x0 + inset, r.x1 - inset)
-                y = r.y0 + inset if side == 0 else r.y1 - inset
+                x, y = along, (r.y0 + inset if side == 0 else r.y1 - inset)
             else:
-                y = rng.uniform(r.y0 + inset, r.y1 - inset)
-                x = r.x0 + inset if side == 2 else r.x1 - inset
+                x, y = (r.x0 + inset if side == 2 else r.x1 - inset), along
+        elif r.extra:  # a room of several parts: anywhere in one of them, drawn by area
+            area = np.array([(b[2] - b[0]) * (b[3] - b[1]) for b in r.parts])
+            x0, y0, x1, y1 = r.parts[int(rng.choice(len(area), p=area / area.sum()))]
+            pad = min(0.35 + extent / 4, (x1 - x0) / 2 - 0.05, (y1 - y0) / 2 - 0.05)
+            x, y = rng.uniform(x0 + pad, x1 - pad), rng.uniform(y0 + pad, y1 - pad)
         else:
             x, y = rng.uniform(r.x0 + inset, r.x1 - inset), rng.uniform(r.y0 + inset, r.y1 - inset)
         best = (float(x), float(y), side)
@@ -114,15 +122,34 @@ def _place(r: Room, placement: str, extent: float, rng: np.random.Generator, vps
     return best
 
 
+def _wall_span(r: Room, side: int) -> tuple[float, float]:
+    """The stretch (lo, hi) of wall ``side`` (:data:`WALL_FACING` order) of the room's main part that
+    is wall: the whole side, less the end that opens into the room's nook."""
+    lo, hi = (r.x0, r.x1) if side < 2 else (r.y0, r.y1)
+    fixed = (r.y0, r.y1, r.x0, r.x1)[side]
+    for x0, y0, x1, y1 in r.extra:
+        if side < 2 and abs((y1 if side == 0 else y0) - fixed) < 1e-9:
+            a, b = x0, x1
+        elif side >= 2 and abs((x1 if side == 2 else x0) - fixed) < 1e-9:
+            a, b = y0, y1
+        else:
+            continue
+        a, b = max(a, lo), min(b, hi)
+        if b > a:  # a nook sits at one end of the side
+            lo, hi = (b, hi) if a - lo < hi - b else (lo, a)
+    return lo, hi
+
+
 def _against_wall(r: Room, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float, int]:
     """A spot against a wall for an object ``extent`` long (the wall drawn by its length, the whole
     object along it, its back :data:`ANCHORED_INSET_M` off it), kept off the viewpoints; and the wall."""
-    lengths = np.array([r.x1 - r.x0, r.x1 - r.x0, r.y1 - r.y0, r.y1 - r.y0])
+    spans = [_wall_span(r, side) for side in range(4)]
+    lengths = np.array([hi - lo for lo, hi in spans])
     depth = ANCHORED_INSET_M + min(extent, 0.6) / 2
     best = (r.centre[0], r.centre[1], -1)
     for _ in range(12):
         side = int(rng.choice(4, p=lengths / lengths.sum()))
-        lo, hi = (r.x0, r.x1) if side < 2 else (r.y0, r.y1)
+        lo, hi = spans[side]
         half = min(extent / 2 + ANCHORED_INSET_M, (hi - lo) / 2)
         along = rng.uniform(lo + half, max(lo + half, hi - half))
         out = min(depth, (r.y1 - r.y0 if side < 2 else r.x1 - r.x0) / 2)
@@ -204,9 +231,11 @@ def footprint_half(obj: HouseObject) -> tuple[float, float]:
 
 
 def _clamp(obj: HouseObject, r: Room) -> None:
-    """Keep the whole footprint :data:`ANCHORED_INSET_M` inside the room (or centred, if it cannot fit)."""
+    """Keep the whole footprint :data:`ANCHORED_INSET_M` inside the room part it stands in (or
+    centred, if it cannot fit)."""
     hx, hy = footprint_half(obj)
-    for axis, lo, hi, h in (("x", r.x0, r.x1, hx), ("y", r.y0, r.y1, hy)):
+    x0, y0, x1, y1 = r.part_at(obj.x, obj.y)
+    for axis, lo, hi, h in (("x", x0, x1, hx), ("y", y0, y1, hy)):
         inset = min(h + ANCHORED_INSET_M, (hi - lo) / 2)
         setattr(obj, axis, float(np.clip(getattr(obj, axis), lo + inset, hi - inset)))
 

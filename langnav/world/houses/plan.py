@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from langnav.world.houses.layout import OPEN_END_M
+from langnav.world.houses.layout import NOOK_MIN_M, OPEN_END_M
 from langnav.world.houses.priors import Priors
 
 HALL_WIDTH_M = 2.0
@@ -28,9 +28,14 @@ FLOOR_HEIGHT_M = 3.0
 """Height from one floor to the next."""
 
 
+Box = tuple[float, float, float, float]
+"""An axis-aligned rectangle (x0, y0, x1, y1)."""
+
+
 @dataclass
 class Room:
-    """An axis-aligned rectangular room on one floor."""
+    """A room on one floor: an axis-aligned rectangle (x0, y0, x1, y1), its main part, and for a
+    room that is not a rectangle the further rectangles it reaches into (:attr:`extra`)."""
 
     index: int
     type: str
@@ -39,15 +44,29 @@ class Room:
     y0: float
     x1: float
     y1: float
+    extra: tuple[Box, ...] = ()
+    """Rectangles beside the main part that belong to the room too (an L-shaped room's nook)."""
+
+    @property
+    def parts(self) -> tuple[Box, ...]:
+        """Every rectangle of the room, the main part first."""
+        return ((self.x0, self.y0, self.x1, self.y1), *self.extra)
 
     @property
     def centre(self) -> tuple[float, float]:
-        """Centre (x, y)."""
+        """Centre (x, y) of the main part."""
         return ((self.x0 + self.x1) / 2, (self.y0 + self.y1) / 2)
 
     def contains(self, x: np.ndarray, y: np.ndarray, margin: float = 0.0) -> np.ndarray:
-        """Whether points lie inside the room (shrunk by ``margin``)."""
-        return (x > self.x0 + margin) & (x < self.x1 - margin) & (y > self.y0 + margin) & (y < self.y1 - margin)
+        """Whether points lie inside one of the room's parts (each shrunk by ``margin``)."""
+        inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        for x0, y0, x1, y1 in self.parts:
+            inside |= (x > x0 + margin) & (x < x1 - margin) & (y > y0 + margin) & (y < y1 - margin)
+        return inside
+
+    def part_at(self, x: float, y: float) -> Box:
+        """The part that holds (x, y), the main part if none does."""
+        return next((b for b in self.parts if b[0] <= x <= b[2] and b[1] <= y <= b[3]), self.parts[0])
 
 
 @dataclass
@@ -128,10 +147,33 @@ def _layout_floor(priors: Priors, rng: np.random.Generator, f: int, programme: l
                 y0, y1 = -depth, 0.0
             rooms.append(Room(len(rooms), programme[i], f, x, y0, x + w, y1))
             x += w
+        if layout and layout.nook_p > 0:
+            _nooks(rooms[len(rooms) - len(band) :], side, layout.nook_p, layout.nook_width, rng)
     hall_start = STAIRS_LENGTH_M if stairs else 0.0
     if stairs:
         rooms.append(Room(len(rooms), "stairs", f, 0.0, 0.0, STAIRS_LENGTH_M, hall))
     rooms.append(Room(len(rooms), "hallway", f, hall_start, 0.0, length, hall))
+
+
+def _nooks(band: list[Room], side: int, p: float, share: tuple[float, float], rng: np.random.Generator) -> None:
+    """Make some rooms of a band L-shaped: with probability ``p`` a room deeper than its neighbour
+    (by at least :data:`NOOK_MIN_M`) reaches behind it over ``share`` of its width. A room takes at
+    most one nook and gives up at most one."""
+    changed: set[int] = set()
+    for a, b in zip(band[:-1], band[1:]):  # a left of b
+        if a.index in changed or b.index in changed:
+            continue
+        depth_a, depth_b = a.y1 - a.y0, b.y1 - b.y0
+        if abs(depth_a - depth_b) < NOOK_MIN_M or rng.random() >= p:
+            continue
+        deep, shallow = (a, b) if depth_a > depth_b else (b, a)
+        width = rng.uniform(*share) * (shallow.x1 - shallow.x0)
+        if width < NOOK_MIN_M:
+            continue
+        x0, x1 = (shallow.x0, shallow.x0 + width) if deep is a else (shallow.x1 - width, shallow.x1)
+        y0, y1 = (shallow.y1, deep.y1) if side == 0 else (deep.y0, shallow.y0)
+        deep.extra = ((float(x0), float(y0), float(x1), float(y1)),)
+        changed.update((a.index, b.index))
 
 
 def _balanced_split(order: np.ndarray, widths: dict[int, float]) -> list[list[int]]:
@@ -148,16 +190,24 @@ def _balanced_split(order: np.ndarray, widths: dict[int, float]) -> list[list[in
 
 
 def shared_wall(a: Room, b: Room) -> tuple[bool, float, float, float] | None:
-    """The wall two rooms share as (along_x, fixed coordinate, lo, hi), or None."""
+    """The longest wall two rooms share as (along_x, fixed coordinate, lo, hi), or None."""
+    walls = [w for pa in a.parts for pb in b.parts if (w := _shared_edge(pa, pb)) is not None]
+    return max(walls, key=lambda w: w[3] - w[2], default=None)
+
+
+def _shared_edge(a: Box, b: Box) -> tuple[bool, float, float, float] | None:
+    """The edge two rectangles share as (along_x, fixed coordinate, lo, hi), or None."""
     eps = 1e-6
-    for fixed_a, fixed_b in ((a.y1, b.y0), (a.y0, b.y1)):
+    ax0, ay0, ax1, ay1 = a
+    bx0, by0, bx1, by1 = b
+    for fixed_a, fixed_b in ((ay1, by0), (ay0, by1)):
         if abs(fixed_a - fixed_b) < eps:
-            lo, hi = max(a.x0, b.x0), min(a.x1, b.x1)
+            lo, hi = max(ax0, bx0), min(ax1, bx1)
             if hi - lo > eps:
                 return (True, fixed_a, lo, hi)
-    for fixed_a, fixed_b in ((a.x1, b.x0), (a.x0, b.x1)):
+    for fixed_a, fixed_b in ((ax1, bx0), (ax0, bx1)):
         if abs(fixed_a - fixed_b) < eps:
-            lo, hi = max(a.y0, b.y0), min(a.y1, b.y1)
+            lo, hi = max(ay0, by0), min(ay1, by1)
             if hi - lo > eps:
                 return (False, fixed_a, lo, hi)
     return None
@@ -211,27 +261,34 @@ def _add_doors(priors: Priors, rng: np.random.Generator, rooms: list[Room], door
 
 
 def _walls(rooms: list[Room], doors: list[Door]) -> np.ndarray:
-    """Room outlines as segments, with the door gaps removed."""
+    """Room outlines as segments, with the door gaps removed (and, in a room of several parts,
+    the edges its parts share)."""
     segs: list[tuple[float, float, float, float, int]] = []
     for r in rooms:
-        edges = [
-            (True, r.y0, r.x0, r.x1),
-            (True, r.y1, r.x0, r.x1),
-            (False, r.x0, r.y0, r.y1),
-            (False, r.x1, r.y0, r.y1),
-        ]
-        for along_x, fixed, lo, hi in edges:
-            gaps = sorted(
-                ((d.x if along_x else d.y) - d.width / 2, (d.x if along_x else d.y) + d.width / 2)
-                for d in doors
-                if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed) < 1e-6
-            )
-            start = lo
-            for g0, g1 in gaps + [(hi, hi)]:
-                if g0 - start > 1e-6:
-                    segs.append((start, fixed, g0, fixed, r.floor) if along_x else (fixed, start, fixed, g0, r.floor))
-                start = max(start, g1)
+        for k, (x0, y0, x1, y1) in enumerate(r.parts):
+            _outline_segments(r, k, (x0, y0, x1, y1), doors, segs)
     return np.array(segs, dtype=np.float64).reshape(-1, 5)
+
+
+def _outline_segments(r: Room, k: int, part: Box, doors: list[Door], segs: list) -> None:
+    """Append the wall segments of part ``k`` of room ``r``: its edges less the door gaps and the
+    edges it shares with the room's other parts."""
+    x0, y0, x1, y1 = part
+    inner = [w for j, other in enumerate(r.parts) if j != k and (w := _shared_edge(part, other)) is not None]
+    for along_x, fixed, lo, hi in ((True, y0, x0, x1), (True, y1, x0, x1), (False, x0, y0, y1), (False, x1, y0, y1)):
+        openings = [
+            ((d.x if along_x else d.y) - d.width / 2, (d.x if along_x else d.y) + d.width / 2)
+            for d in doors
+            if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed) < 1e-6
+        ]
+        openings += [(w[2], w[3]) for w in inner if w[0] == along_x and abs(w[1] - fixed) < 1e-6]
+        # a door on the same line as another part's edge lies outside this edge: clip to it
+        gaps = sorted((max(g0, lo), min(g1, hi)) for g0, g1 in openings if min(g1, hi) > max(g0, lo))
+        start = lo
+        for g0, g1 in gaps + [(hi, hi)]:
+            if g0 - start > 1e-6:
+                segs.append((start, fixed, g0, fixed, r.floor) if along_x else (fixed, start, fixed, g0, r.floor))
+            start = max(start, g1)
 
 
 def segments_blocked(p: np.ndarray, q: np.ndarray, walls: np.ndarray) -> np.ndarray:

@@ -5,7 +5,7 @@
 extends: priors.yaml
 
 # Layouts (langnav/world/houses/layout.py): corridors of several widths, rooms of several depths,
-# and open-plan spaces.
+# open-plan spaces and L-shaped rooms.
 layout:
   hall_width: [1.5, 2.6]
   depth: [3.0, 5.4]
@@ -15,6 +15,9 @@ layout:
     kitchen|family room: 0.4
     living room|family room: 0.3
     entryway|living room: 0.3
+  nook:                    # an L-shaped room: a room reaching behind a shallower neighbour
+    p: 0.8
+    width: [0.4, 0.75]
 
 # Added categories (nominal size m, centre height m, placement).
 categories:

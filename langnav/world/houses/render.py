@@ -26,8 +26,8 @@ TITLE_PX = 30
 
 def _frame(house: House) -> tuple[float, float, int, int]:
     """(x_min, y_max) of the drawn area (m) and the width and height (px) of one floor's panel."""
-    xs = np.array([[r.x0, r.x1] for r in house.plan.rooms])
-    ys = np.array([[r.y0, r.y1] for r in house.plan.rooms])
+    xs = np.array([[b[0], b[2]] for r in house.plan.rooms for b in r.parts])
+    ys = np.array([[b[1], b[3]] for r in house.plan.rooms for b in r.parts])
     x_min, x_max, y_min, y_max = xs.min() - 1, xs.max() + 1, ys.min() - 1, ys.max() + 1
     return float(x_min), float(y_max), int((x_max - x_min) * PX_PER_M), int((y_max - y_min) * PX_PER_M)
 
@@ -64,7 +64,8 @@ def render_house(
     types = sorted({r.type for r in plan.rooms})
     for r in plan.rooms:
         colour = _ROOM_COLOURS[types.index(r.type) % len(_ROOM_COLOURS)]
-        cv2.rectangle(img, px(r.x0, r.y1, r.floor), px(r.x1, r.y0, r.floor), colour, -1)
+        for x0, y0, x1, y1 in r.parts:
+            cv2.rectangle(img, px(x0, y1, r.floor), px(x1, y0, r.floor), colour, -1)
     for x0, y0, x1, y1, f in plan.walls:
         cv2.line(img, px(x0, y0, int(f)), px(x1, y1, int(f)), (40, 40, 40), 3)
     floor = house.vp_floor
