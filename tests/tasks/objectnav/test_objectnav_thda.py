@@ -174,3 +174,17 @@ def test_thda_flag_pretrains_then_fine_tunes(tmp_path):
     stages = yaml.safe_load((out / "config.yaml").read_text())["train"]["stages"]
     assert [(s["name"], s["data"], s["env_steps"]) for s in stages] == [("thda", "thda", 64), ("finetune", "train", 64)]
     assert (out / "checkpoints" / "stage_0_thda.pt").exists()
+
+
+def test_an_inserted_goal_is_seen_by_the_ground_truth_when_the_reward_asks_for_it(task):
+    """``task.goal_seen_from=truth`` with THDA: the reward's "seen" reads the inserted goals'
+    noise-free shares (those the ground-truth detector gives), the policy's input stays the detector's."""
+    truth = objectnav_task(*THDA, THDA_STAGES, "task.goal_seen_from=truth")
+    ins, seen = truth.goals.inserted, truth.seen_goals.inserted
+    assert len(seen) == len(ins) > 0
+    np.testing.assert_array_equal(seen.success, ins.success)
+    np.testing.assert_array_equal(seen.category, ins.category)
+    np.testing.assert_allclose(ins.share, task.goals.inserted.share)  # the input: the noisy detector's, as without it
+    assert np.abs(seen.share - ins.share).max() > 0
+    gt = objectnav_task(*THDA, THDA_STAGES, "task.detector=gt")
+    np.testing.assert_allclose(seen.share, gt.goals.inserted.share)

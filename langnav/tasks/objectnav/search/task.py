@@ -155,7 +155,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
             if st.loop != "supervised" and st.data not in ("train", "thda"):
                 raise LangnavError(f"train.stages[{i}] ({st.name}): objectnav has no training data {st.data!r}; available: train, thda")
         self.splits = dict(self.data.episodes)
-        inserted = InsertedGoals.empty()
+        inserted = seen_inserted = InsertedGoals.empty()
         if any(st.data == "thda" for st in cfg.train.stages):
             if cfg.task.inputs != "goalseg":
                 raise LangnavError(f"THDA (a stage with data 'thda') needs task.inputs goalseg, not {cfg.task.inputs!r}: inserted categories have no channel of their own in the full inputs")
@@ -167,11 +167,10 @@ class ObjectNavTask(Task[ObjectNavConfig]):
                 detector=None if cfg.task.detector == "gt" else cfg.task.detector_settings,
             )
             inserted = InsertedGoals.stack(parts)
+            seen_inserted = InsertedGoals.stack([{**part, "share": part["true_share"]} for part in parts])
         self.goals = GoalTables(self.detections, self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
-        if cfg.task.goal_seen_from == "truth":
-            if len(inserted):
-                raise LangnavError("task.goal_seen_from truth with THDA: the inserted objects' ground-truth shares are not built yet; use goal_seen_from detector with --thda")
-            self.seen_goals = GoalTables(np.ascontiguousarray(true_det[..., keep]), self.proximity, self.success_table, self.dts_table, self.near_table, inserted)
+        if cfg.task.goal_seen_from == "truth":  # the inserted goals' too: their shares before the detector's noise
+            self.seen_goals = GoalTables(np.ascontiguousarray(true_det[..., keep]), self.proximity, self.success_table, self.dts_table, self.near_table, seen_inserted)
         else:
             self.seen_goals = self.goals
         self.coverage_tables = tables

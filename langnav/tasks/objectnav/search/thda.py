@@ -133,7 +133,8 @@ def build_inserted(
     thda: THDAConfig, detector: DetectorConfig | None,
 ) -> tuple[list[dict[str, np.ndarray]], list[ObjectNavEpisode], int]:
     """The inserted goals of ``houses`` (per-slot table dicts for
-    :meth:`~langnav.tasks.objectnav.search.goals.InsertedGoals.stack`), ``thda.episodes`` episodes (their
+    :meth:`~langnav.tasks.objectnav.search.goals.InsertedGoals.stack`, each with the goal's
+    ground-truth ``true_share`` beside the detector's ``share``), ``thda.episodes`` episodes (their
     ``inserted`` field indexes the slots) and how many goals were skipped. ``vocabulary`` is the
     goal vocabulary (inserted categories are looked up in it); ``detector`` None means ground truth;
     ``view_depth[house]`` is (n, 36) mean depth (m) per view."""
@@ -166,14 +167,15 @@ def build_inserted(
                 if not len(ok):
                     skipped += 1
                     continue
-                share, dist = shares[..., c], dists[..., c].astype(np.float64)
+                true_share = share = shares[..., c]
+                dist = dists[..., c].astype(np.float64)
                 if detector is not None:
                     share, dist = _noisy(share, dist, view_depth[house.name], detector, rate, rng)
                 flags = np.zeros(len(d), bool)
                 flags[success] = True
                 nearest = success[np.argmin(world.scans[s].distances[:, success], axis=1)] + lo
                 parts.append({"first": lo, "category": vocabulary.index(name), "share": share, "proximity": np.where(np.isfinite(dist), 1.0 / (1.0 + dist), 0.0),
-                              "success": flags, "dts": d, "near": nearest})  # fmt: skip
+                              "success": flags, "dts": d, "near": nearest, "true_share": true_share})  # fmt: skip
                 starts.append((layout, ok + lo, d[ok]))
     if not parts:
         raise InvalidArgumentError("THDA: no inserted object is seen within the success distance from a start in range; raise layouts_per_house or the distance range")
