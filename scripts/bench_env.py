@@ -20,9 +20,12 @@ wall time on an idle machine and stays meaningful when other work shares the cor
 contended the run was.
 
 Uses the 90 real Matterport graphs in ../shared/data when present, else generated graphs of
-similar size (said in the output as ``"graphs"``).
+similar size (said in the output as ``"graphs"``); ``--graph lattice`` uses instead the finer graph
+object search and RoomNav walk: ``--houses`` houses with real structure (``world.priors=homes``) on
+the 1 m lattice (``load_cold_s`` is then their generation, ``load_cached_s`` is not measured).
 
     python scripts/bench_env.py --json bench_env.json
+    python scripts/bench_env.py --graph lattice --json bench_env_lattice.json
 """
 
 from __future__ import annotations
@@ -178,7 +181,7 @@ def naive_steps_per_s(world, batch: int, rng: np.random.Generator, clock: Stopwa
             return batch * steps / clock.stop()
 
 
-def score_time(world, rng: np.random.Generator, num: int = 2349) -> tuple[float, str]:
+def score_time(world, rng: np.random.Generator, num: int = 2349, *, real: bool = True) -> tuple[float, str]:
     """Seconds to validate and score ``num`` random-agent trajectories with every metric."""
     from langnav.tasks.r2r.baselines import run_baseline
     from langnav.tasks.kit.episodes import load_r2r
@@ -186,7 +189,7 @@ def score_time(world, rng: np.random.Generator, num: int = 2349) -> tuple[float,
     from langnav.tasks.r2r.synthetic import routes_to_episodes
     from langnav.world.routes import sample_routes
 
-    if (DATA / "r2r" / "R2R_train.json").exists():
+    if real and (DATA / "r2r" / "R2R_train.json").exists():
         episodes = load_r2r(DATA / "r2r" / "R2R_train.json", world).episodes[:num]
         source = "R2R_train (first 2,349 instructions)"
     else:
@@ -202,14 +205,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write the figures here")
     parser.add_argument("--seconds", type=float, default=2.0, help="CPU seconds per throughput measurement")
+    parser.add_argument("--graph", choices=("matterport", "lattice"), default="matterport", help="the real graphs (or graphs like them), or homes houses on the 1 m lattice")
+    parser.add_argument("--houses", type=int, default=60, help="houses of the lattice world (--graph lattice)")
     args = parser.parse_args(argv)
 
     from langnav.world.generated import random_world
+    from langnav.world.houses.synth import SynthConfig, build_houses
 
+    rng = np.random.default_rng(0)
+    if args.graph == "lattice":
+        t0 = time.perf_counter()
+        world, env = ready_env(None, lambda: build_houses(SynthConfig(houses=args.houses, priors="homes", graph="lattice", lattice_m=1.0)).world)
+        out: dict[str, object] = {"graphs": f"{args.houses} homes houses on the 1 m lattice", "load_cold_s": time.perf_counter() - t0}
+        return _throughput(world, env, rng, out, args, real=False)
     connectivity = DATA / "connectivity" if (DATA / "connectivity").is_dir() else None
     generated = lambda: random_world(90, seed=0, cells=60, floors=2)  # noqa: E731  (~10.8k viewpoints)
-    rng = np.random.default_rng(0)
-    out: dict[str, object] = {"graphs": "90 real Matterport3D graphs" if connectivity else "90 generated graphs"}
+    out = {"graphs": "90 real Matterport3D graphs" if connectivity else "90 generated graphs"}
     with tempfile.TemporaryDirectory() as cache:
         os.environ["LANGNAV_CACHE_DIR"] = cache
         t0 = time.perf_counter()
@@ -221,7 +232,14 @@ def main(argv: list[str] | None = None) -> int:
             world, env = ready_env(connectivity, generated)
             cached.append(time.perf_counter() - t0)
         out["load_cached_s"] = min(cached)
+    return _throughput(world, env, rng, out, args, real=connectivity is not None)
+
+
+def _throughput(world, env, rng: np.random.Generator, out: dict, args: argparse.Namespace, *, real: bool) -> int:
+    """Measure the throughputs and scoring time into ``out``, report them; ``real``: the world
+    holds the real graphs (R2R's own instructions are scored)."""
     out["viewpoints"] = world.num_viewpoints
+    out["mean_degree"] = float(world.degree.mean())
     clock = Stopwatch()
     for b in (1, 64, 512):
         out[f"steps_per_s_b{b}"] = steps_per_s(env, b, rng, clock, seconds=args.seconds)
@@ -233,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     out["naive_steps_per_s_b512"] = naive_steps_per_s(world, 512, rng, clock, seconds=args.seconds)
     out["speedup_vs_naive"] = out["steps_per_s_b512"] / out["naive_steps_per_s_b512"]
     out["cpu_share"] = clock.cpu / clock.wall
-    out["score_2349_s"], out["score_source"] = score_time(world, rng)
+    out["score_2349_s"], out["score_source"] = score_time(world, rng, real=real)
     out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     report(out, args.json, indent=2)
     return 0
