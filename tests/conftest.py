@@ -47,6 +47,15 @@ def shared_data() -> Path:
 
 
 @pytest.fixture(scope="session")
+def real_views(shared_data: Path) -> Path:
+    """``../shared/data/matterport_views``: the 36 real views of one viewpoint (skips when absent)."""
+    path = shared_data / "matterport_views"
+    if not path.is_dir():
+        pytest.skip(f"real views not found at {path}")
+    return path
+
+
+@pytest.fixture(scope="session")
 def connectivity_dir(shared_data: Path) -> Path:
     """The real Matterport connectivity folder."""
     return shared_data / "connectivity"

@@ -7,6 +7,7 @@ are read, when :meth:`HDF5Features.table` is called.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from os import PathLike
 from pathlib import Path
@@ -99,16 +100,24 @@ def _check_dataset(ds: object, key: str, dim: int | None, file: Path) -> int:
 
 
 def write_hdf5(path: str | PathLike[str], rows: Iterable[FeatureRow]) -> int:
-    """Write ``(scan, viewpoint, features_36xD)`` rows as float32 datasets; returns the row count."""
+    """Write ``(scan, viewpoint, features_36xD)`` rows as float32 datasets; returns the row count.
+    The file appears whole or not at all: it is written beside ``path`` and moved there at the end,
+    so a bad row midway leaves any earlier file as it was."""
     dim: int | None = None
     count = 0
-    with h5py.File(path, "w") as f:
-        for scan, viewpoint, features in rows:
-            arr = _as_views(scan, viewpoint, features, dim)
-            dim = arr.shape[1]
-            key = dataset_name(scan, viewpoint)
-            if key in f:
-                raise ValueError(f"duplicate features for scan {scan} viewpoint {viewpoint}")
-            f.create_dataset(key, data=arr.astype(np.float32))
-            count += 1
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with h5py.File(tmp, "w") as f:
+            for scan, viewpoint, features in rows:
+                arr = _as_views(scan, viewpoint, features, dim)
+                dim = arr.shape[1]
+                key = dataset_name(scan, viewpoint)
+                if key in f:
+                    raise ValueError(f"duplicate features for scan {scan} viewpoint {viewpoint}")
+                f.create_dataset(key, data=arr.astype(np.float32))
+                count += 1
+        os.replace(tmp, target)
+    finally:
+        tmp.unlink(missing_ok=True)
     return count

@@ -1,5 +1,7 @@
-"""``langnav data synth``: the shared world's own data command (procedural houses exported in the real
-formats), declared as the tasks declare theirs (:mod:`langnav.tasks.commands`)."""
+"""The shared world's own data commands, declared as the tasks declare theirs
+(:mod:`langnav.tasks.commands`): ``langnav data synth`` (procedural houses exported in the real
+formats) and ``langnav data features`` (real views encoded into a feature file,
+:mod:`langnav.features.images`)."""
 
 from __future__ import annotations
 
@@ -62,3 +64,52 @@ def run_synth(args: argparse.Namespace) -> int:
 
 
 SYNTH = register_command(Command("synth", "generate procedural houses and export them in the real formats", add_synth_arguments, run_synth, group="data"))
+
+
+def add_features_arguments(s: argparse.ArgumentParser) -> None:
+    """Flags of ``langnav data features``."""
+    s.add_argument("--views", type=Path, required=True, help="folder of views: SCAN/VIEWPOINT[_rgb]/0.jpg … 35.jpg")
+    s.add_argument("--out", type=Path, required=True, help="feature file to write: .tsv (the R2R layout) or .h5 / .hdf5")
+    s.add_argument("--batch-size", type=int, default=36, help="images per CNN forward (default 36: one viewpoint)")
+    s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own choice)")
+    s.add_argument("--height", type=int, default=224, help="rows each image is resized to before encoding (its width follows its aspect ratio)")
+    s.add_argument("--vfov", type=float, default=60.0, help="vertical field of view written in the TSV (degrees; Matterport's views: 60)")
+
+
+def run_features(args: argparse.Namespace) -> int:
+    """Body of ``langnav data features``."""
+    import torch
+
+    from langnav.features import write_hdf5, write_tsv
+    from langnav.features.images import EncodeStats, encode_views, find_view_folders
+    from langnav.io import check_writable
+
+    suffix = args.out.suffix.lower()
+    if suffix not in (".tsv", ".h5", ".hdf5"):
+        raise LangnavError(f"--out {args.out}: the feature file must end in .tsv, .h5 or .hdf5, not {suffix or 'no suffix'!r}")
+    for flag, value, low in (("--batch-size", args.batch_size, 1), ("--height", args.height, 32), ("--threads", args.threads or 1, 1)):
+        if value < low:
+            raise LangnavError(f"{flag} must be at least {low}, not {value}")
+    folders = find_view_folders(args.views)  # every folder checked before minutes of encoding
+    check_writable(args.out)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    stats = EncodeStats()
+    rows = encode_views(folders, height=args.height, batch_size=args.batch_size, stats=stats)
+    if suffix == ".tsv":
+        # the TSV columns image_w / image_h are the views' own size, which the first row reads
+        first = next(rows)
+        size = stats.image_size or (640, 480)
+        count = write_tsv(args.out, _chain(first, rows), image_w=size[0], image_h=size[1], vfov=args.vfov)
+    else:
+        count = write_hdf5(args.out, rows)
+    print(f"wrote {count} viewpoints × 36 views × 1280 features to {args.out}: {stats.views} views in {stats.seconds:.1f} s of CNN, {stats.views_per_s:.1f} views/s ({torch.get_num_threads()} threads, batch {args.batch_size}, {args.height} rows)")
+    return 0
+
+
+def _chain(first, rest):
+    yield first
+    yield from rest
+
+
+FEATURES = register_command(Command("features", "encode the 36 views of real viewpoints with a CNN into a TSV / HDF5 feature file", add_features_arguments, run_features, group="data"))
