@@ -38,6 +38,10 @@ EXPECTED: tuple[tuple[str, str, str], ...] = (
     ("Scene graph", "scene_graph_table", "RTNet > no graph"),
     ("Scene graph", "scene_graph_table", "more graph > less graph"),
     ("Listener", "listener", "hinge > CE"),
+    ("R2R follower", "table_3_1_procedural", "student forcing > teacher forcing"),
+    ("R2R follower", "table_3_2_procedural", "GloVe fine-tuned > learned embeddings"),
+    ("R2R follower", "table_3_3_procedural", "an 800-d previous-action embedding > 32-d"),
+    ("R2R follower", "table_ablation_procedural", "the full model > no language / no perception"),
     ("Speaker", "speaker_follower_procedural", "speaker augmentation > none"),
     ("Speaker", "speaker_follower_procedural", "pragmatic re-ranking > none"),
 )
