@@ -30,6 +30,7 @@ GROUPS = ("data",)
 
 BUILTIN_COMMANDS = (
     "langnav.tasks.world_commands",
+    "langnav.tasks.report_command",
     "langnav.tasks.r2r.stats",
     "langnav.tasks.r2r.repl",
     "langnav.tasks.speaker.commands",

@@ -12,6 +12,7 @@ names, and ``importlib.import_module("literal")``) is mapped to the part it land
 ``langnav/models/**``                           models
 ``langnav/training/**``                         training
 ``langnav/cli/**``                              cli
+``langnav/report/**``                           report
 ``langnav/*.py`` (config, errors, io, …)        shared
 ==============================================  ==========
 
@@ -47,6 +48,7 @@ PARTS = {
     "models": "models",
     "training": "training",
     "cli": "cli",
+    "report": "report",
 }
 """Top-level folder of ``langnav/`` → the part of the architecture it belongs to."""
 SHARED = "shared"
@@ -59,6 +61,7 @@ FORBIDDEN = {
     "tasks": {"training", "cli"},
     "text": {"env", "tasks", "models", "training", "cli"},
     "training": {"cli"},
+    "report": {"env", "models", "training", "cli"},
     SHARED: {"training", "cli"},
 }
 """Part → the parts it must never import."""
