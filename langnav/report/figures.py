@@ -23,7 +23,9 @@ SKIP = {"iteration", "env_steps", "stage", "lr"}
 GROUPS = (
     ("losses", lambda c: "loss" in c),
     ("reward terms", lambda c: c.startswith("reward/")),
-    ("training rates", lambda c: c.startswith("train") or c.endswith(("SR", "SPL", "accuracy"))),
+    ("throughput", lambda c: c.endswith("_per_s")),
+    ("training success", lambda c: c.endswith(("SR", "SPL", "accuracy"))),
+    ("counts", lambda c: c.endswith(("episodes", "_n", "steps"))),
 )
 """Panels of the training log: a column joins the first group whose test it passes."""
 EVAL_METRICS = ("SR", "SPL", "nDTW", "accuracy", "balanced_accuracy", "NE", "DTS", "BLEU")

@@ -57,7 +57,7 @@ def metrics_table(runs: Sequence[Run]) -> str:
     from langnav.stats import row_interval
 
     first = runs[0]
-    names = [m for m in next(iter(first.metrics.values()))]
+    names = list(dict.fromkeys(m for split in first.splits for m in first.metrics[split]))
     rows = []
     for split in first.splits:
         row = [split]

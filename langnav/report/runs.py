@@ -123,7 +123,11 @@ def _summaries(path: Path) -> dict[str, dict[str, float]]:
     out = {}
     for p in files:
         body = _json(p, f"split {p.stem}'s metrics")
-        out[p.stem] = {k: float(v) for k, v in body.items() if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))}
+        numbers = {k: float(v) for k, v in body.items() if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))}
+        if numbers:  # (a file of another shape, such as a table's pick of checkpoints, is no split)
+            out[p.stem] = numbers
+    if not out:
+        raise DataError("holds no split's metrics (metrics/<split>.json with numbers)", file=folder)
     return out
 
 
