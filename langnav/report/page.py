@@ -142,8 +142,8 @@ def seed_groups(runs: Sequence[Run]) -> list[list[Run]]:
     return list(groups.values())
 
 
-def render(runs: Sequence[Run], *, title: str = "langnav report", maps: bool = True) -> str:
-    """The whole page."""
+def render(runs: Sequence[Run], *, title: str = "langnav report", maps: bool = True, refresh_s: int | None = None) -> str:
+    """The whole page (``refresh_s``: the browser reloads it that often, for a live view)."""
     from langnav.report.figures import eval_curves, training_curves
 
     body = [f"<h1>{html.escape(title)}</h1>"]
@@ -156,7 +156,8 @@ def render(runs: Sequence[Run], *, title: str = "langnav report", maps: bool = T
         body.append(run_section(group[0], group, maps=maps))
         for other in group[1:]:
             body.append(f"<p>Seed {other.seed}: <code>{html.escape(str(other.path))}</code> (its figures are in the interval above)</p>")
-    return f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
+    refresh = f"<meta http-equiv='refresh' content='{int(refresh_s)}'>" if refresh_s else ""
+    return f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'>{refresh}<title>{html.escape(title)}</title><style>{STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n"
 
 
 def tables_page(folder: str | Path) -> str:

@@ -60,8 +60,10 @@ class Run:
         return sorted(self.metrics, key=lambda s: (order.get(s, 4), s))
 
 
-def read_run(path: str | Path, *, tasks: list[str] | None = None) -> Run:
-    """Read a run folder; ``tasks`` (the registered task names) refuses a run of an unknown task."""
+def read_run(path: str | Path, *, tasks: list[str] | None = None, live: bool = False) -> Run:
+    """Read a run folder; ``tasks`` (the registered task names) refuses a run of an unknown task.
+    ``live``: a run still training, whose metrics are its latest evaluation (``eval.csv``) until
+    the final ones are written."""
     path = Path(path)
     if not path.is_dir():
         raise DataError("not a run folder (a folder that langnav train wrote)", file=path)
@@ -80,7 +82,9 @@ def read_run(path: str | Path, *, tasks: list[str] | None = None) -> Run:
     if not isinstance(config, dict):
         raise DataError("is not a mapping of settings", file=config_path)
     command = (path / "command.txt").read_text(encoding="utf-8", errors="replace").strip() if (path / "command.txt").is_file() else ""
-    run = Run(path, task, meta.get("seed") if isinstance(meta.get("seed"), int) else None, config, config_text, command, meta, _summaries(path))
+    evals = _csv(path / "eval.csv")
+    metrics = _latest(evals) if live and not (path / "metrics").is_dir() else _summaries(path)
+    run = Run(path, task, meta.get("seed") if isinstance(meta.get("seed"), int) else None, config, config_text, command, meta, metrics)
     for split in run.metrics:
         ep = path / "metrics" / f"{split}{EPISODES_SUFFIX}"
         if ep.is_file():
@@ -91,8 +95,18 @@ def read_run(path: str | Path, *, tasks: list[str] | None = None) -> Run:
         if res.is_file():
             run.trajectories[split] = _trajectories(res)
     run.log = _csv(path / "log.csv")
-    run.evals = _csv(path / "eval.csv")
+    run.evals = evals
     return run
+
+
+def _latest(evals: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Each split's metrics at the latest evaluation (``<split>/<metric>`` columns of eval.csv)."""
+    out: dict[str, dict[str, float]] = {}
+    for key, value in (evals[-1] if evals else {}).items():
+        split, _, metric = key.rpartition("/")
+        if split and isinstance(value, float) and math.isfinite(value):
+            out.setdefault(split, {})[metric] = value
+    return out
 
 
 def _text(path: Path, what: str) -> str:

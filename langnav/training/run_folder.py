@@ -5,7 +5,7 @@ How the marker's list stays complete: the folder is claimed empty (or emptied of
 files), a snapshot is taken, and once set-up is done (the task's ``setup(run_dir)`` with its split
 files and vocabulary, then ``config.yaml``, ``command.txt``, ``meta.json``) every file that
 appeared or was rewritten since is recorded, together with the names the trainer writes later:
-:func:`trainer_files` (``log.csv``, ``eval.csv``, ``curves.png``, ``checkpoints/{last,best}.pt``,
+:func:`trainer_files` (``log.csv``, ``eval.csv``, ``curves.png``, ``report.html``, ``checkpoints/{last,best}.pt``,
 ``checkpoints/stage_<i>_<name>.pt`` of every stage, ``metrics/<split>.json``,
 ``metrics/<split>_results.json`` and ``metrics/<split>.episodes.json`` of every evaluated split) and TensorBoard's event files under
 ``tb/``. A resumed run records its set-up again (a lengthened curriculum adds its stages' names).
@@ -28,7 +28,7 @@ from langnav.io import path_error
 from langnav.outdir import Manifest, is_empty, marker_name
 
 MARKER = marker_name("run")
-TRAINER_FILES = ("config.yaml", "command.txt", "meta.json", "log.csv", "eval.csv", "curves.png", "checkpoints/last.pt", "checkpoints/best.pt")
+TRAINER_FILES = ("config.yaml", "command.txt", "meta.json", "log.csv", "eval.csv", "curves.png", "report.html", "checkpoints/last.pt", "checkpoints/best.pt")
 """Files of every run, by name (relative to the run folder)."""
 TRAINER_FOLDERS = ("checkpoints", "metrics", "tb")
 TENSORBOARD_FILES = "tb/events.out.tfevents.*"

@@ -271,6 +271,7 @@ class Trainer:
         final = self._final(model)
         if self.is_main:
             plot_curves(self.run_dir, self.cfg.select_metric)
+            self._live_report()
         if self.world_size > 1:
             torch.distributed.barrier()
         return final
@@ -561,6 +562,7 @@ class Trainer:
             raise LangnavError(f"select_metric {self.cfg.select_metric!r} is not among the evaluated values {sorted(row)}")
         state.history.append(row)
         _append_csv(self.run_dir / "eval.csv", row)
+        self._live_report()
         if writer:
             writer.log(row, it)
         if metric > state.best:
@@ -571,6 +573,17 @@ class Trainer:
         summary = "  ".join(f"{k}={v:.3f}" for k, v in row.items() if isinstance(v, float) and (k.endswith(("/SR", "/SPL")) or k == self.cfg.select_metric))
         print(f"\n[{self.task.name}] iteration {it}: {summary}", file=sys.stderr)
         return bool(self.cfg.patience and state.stale >= self.cfg.patience)
+
+    def _live_report(self) -> None:
+        """``report.html`` (``train.report``); a page that cannot be made warns, never stops training."""
+        if not self.cfg.report:
+            return
+        from langnav.report.live import write_live
+
+        try:
+            write_live(self.run_dir)
+        except Exception as err:  # the live page is a view: the run goes on without it
+            print(f"warning: report.html not written ({type(err).__name__}: {err})", file=sys.stderr)
 
     def _agree(self, flag: bool) -> bool:
         if self.world_size == 1:

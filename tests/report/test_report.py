@@ -146,3 +146,18 @@ def test_the_page_looks_right_in_a_browser(runs, tmp_path) -> None:
     coloured = (hsv[..., 1] > 80) & (hsv[..., 2] > 60)
     # the curves (blue / orange lines) sit in the upper half, the maps (coloured rooms) lower down
     assert coloured[: img.shape[0] // 2].mean() > 0.001 and coloured[img.shape[0] // 2 :].mean() > 0.01
+
+
+def test_a_run_writes_its_live_page_and_a_run_in_progress_shows_its_latest_evaluation(runs, tmp_path) -> None:
+    from langnav.report.live import write_live
+
+    done = Page((runs[0] / "report.html").read_text())
+    assert "finished" in " ".join(done.text) and "meta" in done.tags
+    assert not any(t for t in done.tables if t and t[0][:3] == ["step", "viewpoint", "room"])  # no maps while training
+    # the same folder as it was before the final evaluation: metrics from the latest row of eval.csv
+    live = tmp_path / "live"
+    shutil.copytree(runs[0], live, ignore=shutil.ignore_patterns("checkpoints", "metrics", "report.html"))
+    text = write_live(live).read_text()
+    assert "http-equiv='refresh'" in text and "training, iteration 60" in text
+    metrics = next(t for t in Page(text).tables if t and t[0][0] == "split")
+    assert [row[0] for row in metrics[1:]] == ["val_seen", "val_unseen"]

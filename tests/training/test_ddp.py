@@ -150,7 +150,7 @@ def test_trainer_under_torchrun_writes_one_set_of_run_files(tmp_path: Path):
     assert [int(r["iteration"]) for r in read_csv(run / "eval.csv")] == [20]
     for name in ["config.yaml", "vocab.txt", "checkpoints/best.pt", "checkpoints/last.pt", "metrics/val_seen.json", "metrics/val_unseen.json"]:
         assert (run / name).is_file(), name
-    assert sorted(p.name for p in run.iterdir()) == sorted([".langnav-run.json", "checkpoints", "command.txt", "config.yaml", "curves.png", "eval.csv", "log.csv", "meta.json", "metrics", "vocab.txt"])
+    assert sorted(p.name for p in run.iterdir()) == sorted([".langnav-run.json", "checkpoints", "command.txt", "config.yaml", "curves.png", "eval.csv", "log.csv", "meta.json", "metrics", "report.html", "vocab.txt"])
     assert not list(run.glob("checkpoints/*.tmp"))
     # nothing written beside the run folder, and the results table printed once
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
