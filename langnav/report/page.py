@@ -4,7 +4,8 @@ network) that opens from disk.
 For one run: its task, command and config; each split's metrics (with a 95 % interval over
 seeds and episodes when several seeds of one config are given, :func:`langnav.stats.row_interval`);
 its learning curves; sample episodes (best, median, worst, a few at random), each with its map and
-a step-by-step view that opens on a click (an HTML ``<details>``). For several runs: a comparison
+a step-by-step view that opens on a click (an HTML ``<details>``); and the failure analysis with
+one map per mode where the run folder holds one (:data:`FAILURES`). For several runs: a comparison
 table of their test (or last) split and overlaid curves, then each run's section.
 """
 
@@ -129,7 +130,24 @@ def run_section(run: Run, group: Sequence[Run], *, maps: bool = True) -> str:
         picked = samples(run, split, worlds)
         note = f"<p class='note'>{html.escape(worlds.note)}</p>" if worlds.note else ""
         parts.append(f"<h3>Episodes of {html.escape(split)}</h3>{note}<div class='samples'>{''.join(_sample_html(s) for s in picked)}</div>")
+    parts.append(failures_section(run.path / FAILURES))
     return "\n".join(parts)
+
+
+FAILURES = "failures"
+"""A run's failure analysis, where one was written into the run folder (object search:
+``langnav eval objectnav --checkpoint RUN/checkpoints/best.pt --split test --failures RUN/failures``)."""
+
+
+def failures_section(folder: Path) -> str:
+    """The failure analysis of a run (its tables and one map per mode), or "" when it has none."""
+    from langnav.report.markdown import markdown_html
+
+    page = folder / "failures.md"
+    if not page.is_file():
+        return ""
+    maps = "".join(f"<figure>{_img(p.read_bytes(), p.stem)}<figcaption>{html.escape(p.stem)}</figcaption></figure>" for p in sorted(folder.glob("*.png")))
+    return f"<h3>Failure modes</h3>{markdown_html(page.read_text(encoding='utf-8'))}<div class='samples'>{maps}</div>"
 
 
 def seed_groups(runs: Sequence[Run]) -> list[list[Run]]:

@@ -161,3 +161,22 @@ def test_a_run_writes_its_live_page_and_a_run_in_progress_shows_its_latest_evalu
     assert "http-equiv='refresh'" in text and "training, iteration 60" in text
     metrics = next(t for t in Page(text).tables if t and t[0][0] == "split")
     assert [row[0] for row in metrics[1:]] == ["val_seen", "val_unseen"]
+
+
+def test_an_object_search_run_shows_its_failure_modes_with_a_map_each(tmp_path) -> None:
+    """The failure analysis written into the run folder (``--failures RUN/failures``) is part of
+    the run's page: its tables and one map per mode."""
+    from tests.helpers.tiny import OBJECTNAV
+
+    torch.set_num_threads(1)
+    run = tmp_path / "search"
+    ppo = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 32}}]"
+    assert main(["train", "objectnav", "--out", str(run), *sets(*OBJECTNAV, ppo, "train.eval_every=1000", "train.checkpoint_every=1000", "train.threads=1")]) == 0
+    assert main(["eval", "objectnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", "val_unseen", "--failures", str(run / "failures")]) == 0
+    maps = sorted(p.name for p in (run / "failures").glob("*.png"))
+    page = _report([run], tmp_path / "page")
+    text = " ".join(page.text)
+    assert "Failure modes" in text and maps
+    assert sum(text.count(Path(m).stem) > 0 for m in maps) == len(maps)
+    figures = page.tags.count("figure")
+    assert figures == len(maps)
