@@ -42,6 +42,8 @@ class Sample:
     why: str
     """``best``, ``median``, ``worst`` or ``random``."""
     id: str
+    text: str
+    """What the episode asked (its instruction, its goal), where the task says."""
     metrics: dict[str, float]
     scan: str
     steps: list[Step]
@@ -96,10 +98,28 @@ class Worlds:
         return None
 
 
-def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0) -> list[Sample]:
-    """The sampled episodes of a split that has per-episode results and trajectories."""
+def episode_views(run: Run, split: str) -> tuple[dict, str]:
+    """What each episode of a split asked (:meth:`langnav.tasks.base.Task.episode_views`, the task
+    set up from the run's best checkpoint), and a note when that cannot be had."""
+    checkpoint = run.path / "checkpoints" / "best.pt"
+    if not checkpoint.is_file():
+        return {}, "no requests or reference paths: the run has no checkpoints/best.pt"
+    from langnav.tasks.base import load_run
+
+    try:
+        task = load_run(checkpoint, run.task).task
+        task.setup(None)
+        return task.episode_views(split), ""
+    except Exception as err:  # a run this version cannot set up: the page goes on without them
+        return {}, f"no requests or reference paths: the run's task could not be set up ({type(err).__name__}: {err})"
+
+
+def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0, views: dict | None = None) -> list[Sample]:
+    """The sampled episodes of a split that has per-episode results and trajectories (``views``:
+    what each asked, by id)."""
     if split not in run.episodes:
         return []
+    views = views or {}
     ids, order, _ = ranking(run, split)
     picks: list[tuple[str, int]] = []
     if len(order):
@@ -116,13 +136,16 @@ def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0) -> list[Samp
         path = trajectories.get(eid, [])
         scan_name = worlds.locate(path[0]) if path else None
         steps, png = [], None
+        view = views.get(eid)
         if scan_name is not None:
             scan = worlds.scans[scan_name]
             local = [scan.index[v] for v in path]
             house = worlds.houses.get(scan_name)
             steps = _steps(scan, house, local)
-            png = _map(scan, house, local)
-        out.append(Sample(why, eid, metrics, scan_name or "", steps, png))
+            reference = [scan.index[v] for v in view.path if v in scan.index] if view else []
+            goals = [scan.index[v] for v in view.goals if v in scan.index] if view else []
+            png = _map(scan, house, local, reference, goals)
+        out.append(Sample(why, eid, view.text if view else "", metrics, scan_name or "", steps, png))
     return out
 
 
@@ -147,9 +170,9 @@ def _panorama_objects(house) -> list[list[str]]:
     return [sorted(s) for s in out]
 
 
-def _map(scan, house, local: list[int]) -> bytes:
+def _map(scan, house, local: list[int], reference: list[int], goals: list[int]) -> bytes:
     from langnav.report.figures import graph_map, house_map
 
     if house is not None:
-        return house_map(house, local)
-    return graph_map(scan.positions, scan.edges, local)
+        return house_map(house, local, reference, goals)
+    return graph_map(scan.positions, scan.edges, local, reference, goals)

@@ -113,9 +113,11 @@ def eval_curves(runs: Sequence[Run]) -> bytes | None:
     return _png(fig)
 
 
-def graph_map(positions: np.ndarray, edges: np.ndarray, trajectory: Sequence[int], *, size: int = 520) -> bytes:
+def graph_map(positions: np.ndarray, edges: np.ndarray, trajectory: Sequence[int], reference: Sequence[int] = (), goals: Sequence[int] = (), *,
+              size: int = 520) -> bytes:  # fmt: skip
     """A top-down drawing of a navigation graph (viewpoints grey, edges light) with a trajectory of
-    local viewpoint indices, for worlds without a floor plan; PNG bytes."""
+    local viewpoint indices over its reference path (light blue) and goals (blue rings), for worlds
+    without a floor plan; PNG bytes."""
     import cv2
 
     xy = positions[:, :2]
@@ -132,6 +134,13 @@ def graph_map(positions: np.ndarray, edges: np.ndarray, trajectory: Sequence[int
         cv2.line(img, px(xy[u]), px(xy[v]), (215, 215, 215), 1)
     for p in xy:
         cv2.circle(img, px(p), 2, (120, 120, 120), -1)
+    from langnav.world.houses.render import GOAL_COLOUR, REFERENCE_COLOUR
+
+    r = [int(v) for v in reference]
+    for a, b in zip(r[:-1], r[1:]):
+        cv2.line(img, px(xy[a]), px(xy[b]), REFERENCE_COLOUR, 5)
+    for g in goals:
+        cv2.circle(img, px(xy[int(g)]), 8, GOAL_COLOUR, 2)
     t = [int(v) for v in trajectory]
     for a, b in zip(t[:-1], t[1:]):
         cv2.line(img, px(xy[a]), px(xy[b]), (40, 40, 220), 2)
@@ -149,8 +158,14 @@ def _encode(img: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
-def house_map(house, trajectory: Sequence[int]) -> bytes:
-    """A procedural house's plan with a trajectory of local viewpoint indices; PNG bytes."""
+def house_map(house, trajectory: Sequence[int], reference: Sequence[int] = (), goals: Sequence[int] = ()) -> bytes:
+    """A procedural house's plan with a trajectory of local viewpoint indices, its reference path
+    and goals; PNG bytes."""
     from langnav.world.houses.render import render_house
 
-    return _encode(render_house(house, trajectory=list(trajectory)))
+    img = render_house(house, trajectory=list(trajectory), reference=list(reference), goals=list(goals))
+    used = [int(house.vp_floor[int(v)]) for v in (*trajectory, *reference)]
+    if used and house.plan.floors > 1:  # only the floors the episode walks (the map stays legible)
+        width = img.shape[1] // house.plan.floors
+        img = img[:, min(used) * width : (max(used) + 1) * width]
+    return _encode(img)

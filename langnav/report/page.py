@@ -107,7 +107,8 @@ def _sample_html(s) -> str:
         "steps",
     ) if s.steps else "<p class='note'>no trajectory for this episode</p>"
     return (
-        f'<div class="sample"><h3>{html.escape(s.why)}: {html.escape(s.id)}</h3><p>{html.escape(metrics)}</p>'
+        f'<div class="sample"><h3>{html.escape(s.why)}: {html.escape(s.id)}</h3>'
+        f'{f"<p><i>{html.escape(s.text)}</i></p>" if s.text else ""}<p>{html.escape(metrics)}</p>'
         f'{_img(s.png, f"map of episode {s.id}")}'
         f"<details><summary>step by step ({len(s.steps)} viewpoints)</summary>{steps}</details></div>"
     )
@@ -115,7 +116,7 @@ def _sample_html(s) -> str:
 
 def run_section(run: Run, group: Sequence[Run], *, maps: bool = True) -> str:
     """One run's section (its seeds ``group`` give the intervals)."""
-    from langnav.report.episodes import Worlds, samples
+    from langnav.report.episodes import Worlds, episode_views, samples
     from langnav.report.figures import eval_curves, training_curves
 
     parts = [f'<h2 id="{html.escape(run.name)}">{html.escape(run.name)} <small>({html.escape(run.task)}, seed {run.seed})</small></h2>']
@@ -127,8 +128,9 @@ def run_section(run: Run, group: Sequence[Run], *, maps: bool = True) -> str:
     split = next((s for s in ("test", "val_unseen", "val") if s in run.episodes), next(iter(run.episodes), None))
     if maps and split and run.trajectories.get(split):
         worlds = Worlds(run)
-        picked = samples(run, split, worlds)
-        note = f"<p class='note'>{html.escape(worlds.note)}</p>" if worlds.note else ""
+        views, views_note = episode_views(run, split)
+        picked = samples(run, split, worlds, views=views)
+        note = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in (worlds.note, views_note) if n)
         parts.append(f"<h3>Episodes of {html.escape(split)}</h3>{note}<div class='samples'>{''.join(_sample_html(s) for s in picked)}</div>")
     parts.append(failures_section(run.path / FAILURES))
     return "\n".join(parts)

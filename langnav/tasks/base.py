@@ -117,6 +117,18 @@ ConfigT = TypeVar("ConfigT")
 """A task's config dataclass (``Task[MyConfig]`` types :attr:`Task.config`)."""
 
 
+@dataclass(frozen=True)
+class EpisodeView:
+    """What an episode asks, as a report shows it beside the agent's trajectory."""
+
+    text: str
+    """The request in words: an instruction, "find a toilet", ..."""
+    path: tuple[str, ...] = ()
+    """The reference path (viewpoint ids), where the task has one."""
+    goals: tuple[str, ...] = ()
+    """The viewpoints where stopping succeeds, where the task has them (viewpoint ids)."""
+
+
 class Task(RunHooks, CommandHooks, ABC, Generic[ConfigT]):
     """A task plug-in (see the module docstring). Subclasses set ``name``, ``description`` and
     ``config_class`` and are registered with :func:`register_task`; ``class MyTask(Task[MyConfig])``
@@ -202,6 +214,11 @@ class Task(RunHooks, CommandHooks, ABC, Generic[ConfigT]):
 
         data = getattr(self, "splits", {}).get(split) if isinstance(getattr(self, "splits", None), dict) else None
         return None if data is None else definition_digest(data)
+
+    def episode_views(self, split: str) -> dict[str, EpisodeView]:
+        """What each episode of a split asks (:class:`EpisodeView`), by its stable id, after
+        :meth:`setup`: what ``langnav report`` shows beside a trajectory (default: nothing)."""
+        return {}
 
     def last_episodes(self, split: str) -> EpisodeResults | None:
         """The per-episode results the last evaluation of ``split`` kept (None: it kept none)."""

@@ -101,6 +101,7 @@ def test_the_page_of_a_run_shows_its_parts(runs, tmp_path) -> None:
     pictures = [cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR) for png in page.images]
     assert len(pictures) >= 2 + 4 and all(p is not None and p.std() > 10 for p in pictures)
     assert page.tags.count("details") >= 5 and any(t and t[0][:3] == ["step", "viewpoint", "room"] for t in page.tables)
+    assert page.tags.count("i") >= 6  # each sample's instruction, from the task set up from best.pt
 
 
 def test_two_seeds_give_intervals_over_seeds_and_two_runs_a_comparison(runs, tmp_path) -> None:

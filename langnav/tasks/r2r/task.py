@@ -17,7 +17,7 @@ from langnav.env import BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.follower import Follower
 from langnav.models.outputs import StepOutput
-from langnav.tasks.base import Task, load_run, register_task
+from langnav.tasks.base import EpisodeView, Task, load_run, register_task
 from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.kit.evaluate import evaluate_results
 from langnav.tasks.kit.model_inputs import follower_inputs
@@ -202,6 +202,11 @@ class R2RFollowerTask(WorldFlags, RouteData, Task[R2RFollowerConfig]):
         """``test`` (the procedural test houses, or the report part of real R2R's held-out
         buildings), evaluated once at the end with best.pt."""
         return [s for s in ("test",) if s in self.splits]
+
+    def episode_views(self, split: str) -> dict[str, EpisodeView]:
+        """Each instruction with its reference path, whose last viewpoint is the goal."""
+        data = self.splits.get(split)
+        return {} if data is None else {e.instr_id: EpisodeView(e.instruction, tuple(e.path), tuple(e.path[-1:])) for e in data.episodes}
 
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
         """Greedy decoding on a split; the R2R metrics (and its results file when asked). Keeps

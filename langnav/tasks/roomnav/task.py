@@ -55,7 +55,7 @@ from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.outputs import StepOutput
 from langnav.models.roomnav import RoomNavigator, RoomNavigatorConfig
-from langnav.tasks.base import Task, register_task
+from langnav.tasks.base import EpisodeView, Task, register_task
 from langnav.tasks.kit.episodes import EpisodeSet
 from langnav.tasks.roomnav.agent import NavigatorAgent
 from langnav.tasks.roomnav.config import OPTION_RULES, RoomNavConfig
@@ -191,6 +191,14 @@ class RoomNavTask(Task[RoomNavConfig]):
             np.array([e.heading for e in episodes], dtype=np.float64),
             targets=self.rooms.type_ids(e.target for e in episodes),
         )
+
+    def episode_views(self, split: str) -> dict[str, EpisodeView]:
+        """Each episode's instruction, with every viewpoint of a room of its target type as a goal."""
+        data = self.splits.get(split)
+        if data is None or self.rooms is None:
+            return {}
+        world = self.rooms.world
+        return {e.episode_id: EpisodeView(e.instruction, (), tuple(world.viewpoint_ids(np.asarray(e.targets)))) for e in data.episodes}
 
     def report_splits(self) -> list[str]:
         """test (the unseen test houses), evaluated once at the end with best.pt."""

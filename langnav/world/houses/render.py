@@ -48,10 +48,15 @@ def render_house(
     path: str | Path | None = None,
     *,
     trajectory: Sequence[int] | None = None,
+    reference: Sequence[int] | None = None,
+    goals: Sequence[int] | None = None,
     labels: bool = True,
     objects: bool = True,
 ) -> np.ndarray:
     """Draw every floor side by side (BGR image); writes a PNG when ``path`` is given.
+
+    ``reference`` (a reference path) is drawn as a thick light-blue polyline under the trajectory,
+    and ``goals`` (the viewpoints where stopping succeeds) as blue rings, both local indices.
 
     ``trajectory`` is a sequence of local viewpoint indices, drawn as a red polyline from a green
     start to a red end.
@@ -87,6 +92,12 @@ def render_house(
             cv2.putText(img, r.type, (cx, cy), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1, cv2.LINE_AA)
         for f in range(plan.floors):
             cv2.putText(img, f"{house.name} floor {f}", (f * fw + 5, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    if reference is not None and len(reference):
+        r = [int(v) for v in reference]
+        for a, b in zip(r[:-1], r[1:]):
+            cv2.line(img, px(*pos[a, :2], int(floor[a])), px(*pos[b, :2], int(floor[b])), REFERENCE_COLOUR, 5)
+    for g in goals if goals is not None else ():
+        cv2.circle(img, px(*pos[int(g), :2], int(floor[int(g)])), 8, GOAL_COLOUR, 2)
     if trajectory is not None and len(trajectory):
         t = [int(v) for v in trajectory]
         for a, b in zip(t[:-1], t[1:]):
@@ -98,6 +109,10 @@ def render_house(
     return img
 
 
+REFERENCE_COLOUR = (235, 190, 120)
+"""BGR of a reference path (light blue)."""
+GOAL_COLOUR = (200, 90, 0)
+"""BGR of a goal viewpoint's ring (blue)."""
 FURNITURE_COLOUR = (120, 150, 180)
 """BGR fill of a piece of floor furniture on the map."""
 ANCHOR_COLOUR = (0, 150, 255)

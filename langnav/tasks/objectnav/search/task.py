@@ -62,7 +62,7 @@ from langnav.env import CANDIDATE_DIM, STOP, BatchNavEnv, EnvConfig
 from langnav.errors import LangnavError
 from langnav.models.policy import CandidatePolicy
 from langnav.models.scene_graph import NODE_FEATURES
-from langnav.tasks.base import Rollout, Task, register_task
+from langnav.tasks.base import EpisodeView, Rollout, Task, register_task
 from langnav.tasks.runner import Decider, decided, run_episodes
 from langnav.tasks.hooks import INPUT_FILES
 from langnav.tasks.measures import StepMeasures, rewards
@@ -218,6 +218,21 @@ class ObjectNavTask(Task[ObjectNavConfig]):
                 parts.append((lo, house_nodes(house, boxes, self.detections[rows], self.proximity[rows], index, seed=seed)))
             self._nodes = stack_tables(parts, self.world.num_viewpoints)
         return self._nodes
+
+    def episode_views(self, split: str) -> dict[str, EpisodeView]:
+        """Each episode's goal category ("find a toilet"), with its success viewpoints as goals."""
+        episodes = list(self.splits.get(split) or [])
+        if not episodes:
+            return {}
+        _, slots, _ = self.episode_arrays(episodes)
+        out = {}
+        for e, slot in zip(episodes, slots.tolist()):
+            s = self.world.scan_index(e.scan)
+            lo, n = int(self.world.offsets[s]), int(self.world.sizes[s])
+            success = self.goals.is_success(np.arange(lo, lo + n), np.full(n, slot))
+            article = "an" if e.category[:1] in "aeiou" else "a"
+            out[e.episode_id] = EpisodeView(f"find {article} {e.category}", (), tuple(self.world.viewpoint_ids(lo + np.flatnonzero(success))))
+        return out
 
     def report_splits(self) -> list[str]:
         """test (the unseen test houses), evaluated once at the end with best.pt."""
