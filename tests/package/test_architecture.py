@@ -20,7 +20,8 @@ Any part may import the shared top-level modules; those themselves must not impo
 (except ``python -m langnav``'s ``__main__``, whose one job is to call the CLI). A module may import
 an underscore-private name (or module) only from a module in its own package folder.
 
-Inside ``tasks``: a task package (``langnav/tasks/<task>/``) imports no other task package; what
+Inside ``tasks``: a task package (``langnav/tasks/<task>/``) imports no other task package (but
+``find``, which composes the others, and which none imports); what
 several tasks share is in ``langnav/tasks/kit/`` and the platform modules ``langnav/tasks/*.py``,
 which import no task package. And no module of ``langnav/`` reaches itself through its imports (no
 import circle, counting imports inside functions and under ``TYPE_CHECKING``).
@@ -68,6 +69,10 @@ FORBIDDEN = {
 
 ENTRY_POINT_EXCEPTIONS = {("langnav.__main__", "cli")}
 SHARED_TASK_PACKAGES = {"kit"}
+COMPOSING_TASK_PACKAGES = {"find"}
+"""Task packages that compose the others (issue 36's ``find`` agent joins the prior, RoomNav,
+object search, the listener and the verifier): they may import other task packages, and no task
+package, kit or platform module may import them."""
 """Folders of ``langnav/tasks/`` that are not tasks: what several tasks share."""
 """``python -m langnav`` is the CLI's entry point: ``langnav/__main__.py`` exists to call it."""
 
@@ -229,6 +234,8 @@ def cross_task_violations(path: str, imports: list[Import], packages: set[str]) 
         other = task_package(target)
         if other is None or other in SHARED_TASK_PACKAGES or other == own:
             continue
+        if own in COMPOSING_TASK_PACKAGES and other not in COMPOSING_TASK_PACKAGES:
+            continue  # the composing task uses the others' public interfaces
         who = f"task {own}" if own not in (None, *SHARED_TASK_PACKAGES) else f"the shared {own or 'platform'} module"
         out.append(Violation(path, imp.line, f"{who} imports {imp.module} (task {other}); share it through langnav/tasks/kit/ or the registry"))
     return out
@@ -463,6 +470,9 @@ TASK_SOURCES = {
     "langnav/tasks/speaker/p.py": "import importlib\nfrom langnav.tasks.r2r.a import x\nimportlib.import_module('langnav.tasks.roomnav.t')\n",
     "langnav/tasks/roomnav/__init__.py": "",
     "langnav/tasks/roomnav/t.py": "def f():\n    import langnav.tasks.speaker\n",
+    "langnav/tasks/roomnav/u.py": "from langnav.tasks.find import agent\n",
+    "langnav/tasks/find/__init__.py": "",
+    "langnav/tasks/find/agent.py": "from langnav.tasks.speaker import p\nfrom langnav.tasks.r2r.a import x\n",
 }
 
 
@@ -476,6 +486,7 @@ def test_checker_finds_tasks_importing_tasks():
         ("langnav/tasks/speaker/p.py", 2),  # a task imports another
         ("langnav/tasks/speaker/p.py", 3),  # importlib.import_module("literal")
         ("langnav/tasks/roomnav/t.py", 2),  # `import` of another task's package
+        ("langnav/tasks/roomnav/u.py", 1),  # a task imports the composing task (find may import them, not the reverse)
     }
 
 

@@ -6,6 +6,10 @@ Built so far: the episodes (:mod:`~langnav.tasks.find.data`: a request for one i
 of the split, success where that instance is seen from nearby) with the requests the annotator
 writes (:mod:`langnav.world.houses.requests`), and reading a request
 (:mod:`~langnav.tasks.find.parse`: category, colour, size, room, what it stands by; unknown words
-reported, contradictions refused). The modular agent composed of the other tasks' trained parts,
-the dialogue, the end-to-end baseline, lifelong sessions and the evaluation are to come.
+reported, contradictions refused); the modular agent's pipeline with each stage's oracle and
+heuristic implementations and the trained prior's room order (:mod:`~langnav.tasks.find.agent`),
+one question when fitting candidates tie, and its per-episode evaluation by stage
+(:mod:`~langnav.tasks.find.evaluate`). To come: the learned navigators (RoomNav, object search),
+listener and verifier in their places, the task's registration and ``langnav eval find``, the
+end-to-end baseline, lifelong sessions with memory, the REPL and ``langnav/FindObject-v0``.
 """

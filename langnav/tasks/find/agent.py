@@ -1,0 +1,257 @@
+"""The modular "find my red mug" agent: read the request, rank the rooms, go to the best one, search
+it, pick the described instance among those in view, confirm, STOP — and ask when unsure; if the
+confirmation fails, the next room.
+
+Each stage is a component with a few interchangeable implementations, so that a failure can be
+charged to one stage and each stage can be replaced by its oracle in turn (issue 36's ablations):
+
+* rooms (:class:`RoomOrder`): ``prior`` (the trained object→room prior's P(room type | category),
+  nearer rooms first among equals: :class:`PriorRooms`), ``nearest`` (nearest first), ``oracle``
+  (the target's room first); a room the request names goes first whatever the order;
+* going to a room and searching it: along shortest paths of the graph (:func:`path_between`),
+  visiting the room's viewpoints nearest first — all of them before choosing (``search: room``),
+  or until a fitting instance is in view (``greedy``); what is seen on the way counts too;
+* choosing (:func:`choose`): ``attributes`` (a candidate whose colour, size, room and anchor fit every
+  word of the request — a listener that reads the true attributes, the upper bound a learned
+  listener is measured against; a candidate that does not fit is passed by and the search goes
+  on), ``first`` (the first instance seen), ``oracle``;
+* asking (``dialogue``): when the best candidates tie, one question; the simulated user answers
+  from the ground truth, which picks the target if it is among them;
+* confirming (``verify``): ``oracle`` (accepts the target only), ``none`` (accepts any choice).
+
+What an object looks like from a viewpoint is the houses' perception (:func:`view_boxes`: in one
+of the 36 views, line of sight, small objects only from nearby). The learned navigators (RoomNav,
+object search), the learned listener and the learned verifier plug into the same places (to come).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from langnav.tasks.find.data import FindEpisode, instance_viewpoints
+from langnav.tasks.find.parse import ParsedRequest
+from langnav.world.houses.house import House
+from langnav.world.houses.perception import view_boxes
+
+SKIP_ROOMS = ("stairs",)
+"""Room types never searched."""
+
+
+def path_between(house: House, a: int, b: int) -> list[int]:
+    """The viewpoints of a shortest path from ``a`` to ``b`` (``a`` first), local indices."""
+    hop = house.scan.next_hop
+    path = [int(a)]
+    while path[-1] != b:
+        nxt = int(hop[path[-1], b])
+        if nxt < 0:
+            raise ValueError(f"house {house.name}: viewpoint {b} cannot be reached from {a}")
+        path.append(nxt)
+    return path
+
+
+@dataclass
+class HouseView:
+    """What the agent can know of a house by looking: per viewpoint, the objects in view (and how
+    far), and per object the viewpoints that see it within the success distance."""
+
+    house: House
+    seen: list[dict[int, float]]
+    success: list[np.ndarray]
+
+    @classmethod
+    def of(cls, house: House, success_distance_m: float) -> HouseView:
+        boxes = view_boxes(house, house.priors)
+        owners = boxes.owners() // 36
+        seen: list[dict[int, float]] = [{} for _ in range(house.scan.num_viewpoints)]
+        for vp, obj, d in zip(owners.tolist(), boxes.objects.tolist(), boxes.distance.tolist()):
+            seen[vp][obj] = min(d, seen[vp].get(obj, np.inf))
+        return cls(house, seen, instance_viewpoints(house, success_distance_m))
+
+    def room_viewpoints(self, room: int) -> np.ndarray:
+        h = self.house
+        return np.flatnonzero((np.asarray(h.vp_room) == room) & (np.asarray(h.vp_kind) == "room"))
+
+
+class RoomOrder:
+    """Orders the rooms of a house for a request (see the module docstring)."""
+
+    def scores(self, view: HouseView, request: ParsedRequest, target: int) -> np.ndarray:
+        """(R,) a score per room, higher first (ties: nearer first)."""
+        return np.zeros(len(view.house.rooms))
+
+    def order(self, view: HouseView, request: ParsedRequest, start: int, target: int) -> list[int]:
+        h = view.house
+        dist = h.scan.distances[start]
+        near = np.array([dist[vps].min() if len(vps := view.room_viewpoints(r)) else np.inf for r in range(len(h.rooms))])
+        scores = self.scores(view, request, target)
+        named = np.array([request.room is not None and r.type == request.room for r in h.rooms], float)
+        rooms = [r for r in range(len(h.rooms)) if h.rooms[r].type not in SKIP_ROOMS and np.isfinite(near[r])]
+        return sorted(rooms, key=lambda r: (-named[r], -scores[r], near[r]))
+
+
+class NearestRooms(RoomOrder):
+    """Nearest first."""
+
+
+class OracleRoom(RoomOrder):
+    """The target's room first."""
+
+    def scores(self, view: HouseView, request: ParsedRequest, target: int) -> np.ndarray:
+        out = np.zeros(len(view.house.rooms))
+        out[view.house.objects[target].room] = 1.0
+        return out
+
+
+class PriorRooms(RoomOrder):
+    """The trained object→room prior's P(room type | category): ``rank(category) -> {room type: p}``."""
+
+    def __init__(self, rank) -> None:
+        self.rank = rank
+
+    def scores(self, view: HouseView, request: ParsedRequest, target: int) -> np.ndarray:
+        p = self.rank(request.category)
+        return np.array([p.get(r.type, 0.0) for r in view.house.rooms])
+
+
+ChooserName = Literal["attributes", "first", "oracle"]
+
+
+def _attributes(view: HouseView, i: int) -> dict[str, object]:
+    h = view.house
+    o = h.objects[i]
+    anchor = (o.relation, h.objects[o.parent].category) if o.parent >= 0 else None
+    return {"colour": o.colour, "size": o.size, "room": h.rooms[o.room].type, "anchor": anchor}
+
+
+def choose(view: HouseView, request: ParsedRequest, candidates: Sequence[int], how: ChooserName, target: int) -> tuple[int | None, list[int]]:
+    """The chosen candidate and the candidates tied with it (the choice first); ``attributes``
+    chooses only among candidates that fit every word of the request (None: none does yet, so the
+    search goes on)."""
+    if how == "first":
+        return candidates[0], [candidates[0]]
+    if how == "oracle":
+        pick = target if target in candidates else candidates[0]
+        return pick, [pick]
+    said = {k: v for k, v in (("colour", request.colour), ("size", request.size), ("room", request.room), ("anchor", request.anchor)) if v is not None}
+
+    def score(i: int) -> int:
+        a = _attributes(view, i)
+        return sum(a[k] == v for k, v in said.items())
+
+    tied = [i for i in candidates if score(i) == len(said)]
+    return (tied[0] if tied else None), tied
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Which implementation each stage uses (module docstring)."""
+
+    rooms: Literal["prior", "nearest", "oracle"] = "nearest"
+    chooser: ChooserName = "attributes"
+    dialogue: bool = True
+    verify: Literal["oracle", "none"] = "oracle"
+    search: Literal["room", "greedy"] = "room"
+    """``room``: search the whole room, then choose among what fits (ties among them are seen, and
+    asked about); ``greedy``: choose as soon as a fitting instance is in view."""
+    max_steps: int = 300
+    """Graph hops before the agent gives up."""
+
+
+@dataclass
+class Outcome:
+    """One episode's result."""
+
+    episode_id: str
+    success: bool
+    path: list[int]
+    rooms_tried: list[int]
+    questions: int
+    stages: dict[str, bool] = field(default_factory=dict)
+    """room (the target's room entered), category (an instance of its category seen), instance (the
+    target chosen), verified (the choice accepted)."""
+
+
+def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder) -> Outcome:
+    """The agent on one episode (module docstring)."""
+    h = view.house
+    target = episode.request.target
+    path = [episode.start]
+    seen_order: list[int] = []
+    rejected: set[int] = set()
+    stages = {"room": False, "category": False, "instance": False, "verified": False}
+    questions = 0
+    tried: list[int] = []
+
+    def look() -> None:
+        """What the viewpoint just reached shows: instances of the category join the candidates."""
+        here = path[-1]
+        for obj in view.seen[here]:
+            if h.objects[obj].category == request.category and obj not in seen_order:
+                seen_order.append(obj)
+        stages["room"] |= int(h.vp_room[here]) == h.objects[target].room and h.vp_kind[here] == "room"
+        stages["category"] |= bool(seen_order)
+
+    def walk(to: int) -> None:
+        for v in path_between(h, path[-1], to)[1:]:
+            path.append(v)
+            look()
+
+    def try_candidates() -> bool:
+        """Choose among the candidates not yet rejected, ask if they tie, go to the choice and
+        confirm; whether it was accepted."""
+        nonlocal questions
+        while True:
+            open_ = [i for i in seen_order if i not in rejected]
+            if not open_:
+                return False
+            pick, tied = choose(view, request, open_, config.chooser, target)
+            if pick is None:
+                return False
+            if len(tied) > 1 and config.dialogue:
+                questions += 1
+                pick = target if target in tied else pick  # the user says which (from the ground truth)
+            stages["instance"] |= pick == target
+            goals = view.success[pick]
+            if len(goals):  # else it stays where it saw the object from
+                walk(int(goals[np.argmin(h.scan.distances[path[-1], goals])]))
+            if config.verify == "none" or pick == target:
+                stages["verified"] = True
+                return True
+            rejected.add(pick)
+
+    look()
+    for room in rooms.order(view, request, episode.start, target):
+        if len(path) > config.max_steps:
+            break
+        tried.append(room)
+        todo = set(view.room_viewpoints(room).tolist())
+        while todo and len(path) <= config.max_steps:
+            nxt = min(todo, key=lambda v: (h.scan.distances[path[-1], v], v))
+            walk(nxt)
+            todo -= set(path)
+            if config.search == "greedy" and any(i not in rejected for i in seen_order) and try_candidates():
+                return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+        if config.search == "room" and any(i not in rejected for i in seen_order) and try_candidates():
+            return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+    return Outcome(episode.episode_id, False, path, tried, questions, stages)
+
+
+def path_length(house: House, path: Sequence[int]) -> float:
+    """Metres walked along a path of neighbouring viewpoints."""
+    pos = house.scan.positions
+    return float(sum(np.linalg.norm(pos[b] - pos[a]) for a, b in zip(path[:-1], path[1:])))
+
+
+def episode_metrics(view: HouseView, episode: FindEpisode, out: Outcome) -> dict[str, float]:
+    """SR, SPL, rooms visited, questions and success by stage of one episode."""
+    walked = path_length(view.house, out.path)
+    best = episode.start_dts_m
+    spl = float(out.success) * best / max(walked, best, 1e-9)
+    return {
+        "SR": float(out.success), "SPL": spl, "rooms": float(len(out.rooms_tried)), "questions": float(out.questions),
+        **{f"stage_{k}": float(v) for k, v in out.stages.items()},
+    }  # fmt: skip
