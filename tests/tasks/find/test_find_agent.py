@@ -4,7 +4,6 @@ candidates tie and then finds the target; a named room is searched first."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from langnav.tasks.find.agent import AgentConfig, HouseView, NearestRooms, OracleRoom, PriorRooms, path_between, run_episode
