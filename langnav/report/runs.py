@@ -150,8 +150,8 @@ def _trajectories(path: Path) -> dict[str, list[str]]:
         body = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise DataError(f"cannot read the trajectories ({err})", file=path) from None
-    if not isinstance(body, list):
-        return {}  # not a navigation task's results (a listener's picks, ...): no maps
+    if not isinstance(body, list) or not body or not (isinstance(body[0], dict) and "trajectory" in body[0]):
+        return {}  # not a navigation task's results (a listener's picks, a speaker's instructions, ...): no maps
     out = {}
     for i, item in enumerate(body):
         try:

@@ -181,3 +181,28 @@ def test_an_object_search_run_shows_its_failure_modes_with_a_map_each(tmp_path) 
     assert sum(text.count(Path(m).stem) > 0 for m in maps) == len(maps)
     figures = page.tags.count("figure")
     assert figures == len(maps)
+
+
+EVERY_TASK = {
+    "roomnav": ["world.houses=4", "world.seed=2", "data.train_episodes=24", "data.val_episodes=4", "train.batch_size=8",
+                "train.stages=[{name: teacher, iterations: 4, feedback: teacher}]", "train.eval_every=4", "train.checkpoint_every=4",
+                "model.hidden=16", "model.visual_dim=8", "model.instruction_dim=8", "model.word_dim=8"],
+    "refexp": ["world.houses=4", "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
+               "train.checkpoint_every=10", "train.batch_size=16", "model.word_dim=8", "model.lstm_dim=16", "model.joint_dim=16"],
+    "prior": ["world.houses=3", "world.seed=1", "train.stages=[{name: prior, iterations: 40}]", "train.eval_every=20"],
+    "speaker": ["world.houses=6", "data.train_routes=150", "data.val_routes=40", "model.hidden=64", "model.word_dim=32", "model.step_dim=32",
+                "train.batch_size=16", "train.stages=[{name: speaker, iterations: 20}]", "train.eval_every=20", "train.checkpoint_every=20"],
+}  # fmt: skip
+"""Tiny runs of the tasks the other tests here do not train (R2R and object search are trained above)."""
+
+
+@pytest.mark.parametrize("task", sorted(EVERY_TASK))
+def test_the_report_reads_a_run_of_every_task(task: str, tmp_path) -> None:
+    torch.set_num_threads(1)
+    run = tmp_path / task
+    assert main(["train", task, "--out", str(run), *sets(*EVERY_TASK[task], "train.threads=1")]) == 0
+    page = _report([run], tmp_path / "page")
+    text = " ".join(page.text)
+    assert f"({task}, seed 0)" in text and "Learning curves" in text
+    metrics = next(t for t in page.tables if t and t[0][0] == "split")
+    assert len(metrics) >= 2 and all(len(row) == len(metrics[0]) for row in metrics)
