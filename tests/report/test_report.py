@@ -192,8 +192,11 @@ EVERY_TASK = {
     "prior": ["world.houses=3", "world.seed=1", "train.stages=[{name: prior, iterations: 40}]", "train.eval_every=20"],
     "speaker": ["world.houses=6", "data.train_routes=150", "data.val_routes=40", "model.hidden=64", "model.word_dim=32", "model.step_dim=32",
                 "train.batch_size=16", "train.stages=[{name: speaker, iterations: 20}]", "train.eval_every=20", "train.checkpoint_every=20"],
+    "pointnav": ["world.houses=8", "data.val_routes=20", "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 512, ppo: {num_envs: 8, rollout_steps: 16}}]",
+                 "train.eval_every=2", "train.log_every=1"],
 }  # fmt: skip
-"""Tiny runs of the tasks the other tests here do not train (R2R and object search are trained above)."""
+"""Tiny runs of the tasks the other tests here do not train (R2R and object search are trained above;
+the verifier's runs are read in tests/tasks/objectnav/test_verifier.py)."""
 
 
 @pytest.mark.parametrize("task", sorted(EVERY_TASK))

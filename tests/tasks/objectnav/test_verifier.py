@@ -395,3 +395,10 @@ def test_checkpoints_from_before_the_goal_channel_read_as_the_linear_whole_view_
     assert with_depth["data"]["depth_readings"] is True
     new = {"model": {"head": "concat", "inputs": "goal", "encoder": [8]}, "data": {}}
     assert VerifierTask.saved_config({"config": new}) == new
+
+
+def test_the_report_reads_a_verifier_run(run: Path, tmp_path: Path) -> None:
+    """``langnav report`` on a verifier run folder: its metrics per split and its curves."""
+    assert main(["report", str(run), "--out", str(tmp_path / "page"), "--no-maps"]) == 0
+    text = (tmp_path / "page" / "index.html").read_text()
+    assert "(verifier, seed 0)" in text and "<table" in text
