@@ -24,7 +24,6 @@ it strictly.
 from __future__ import annotations
 
 import math
-import pickle
 
 import numpy as np
 import torch
@@ -148,7 +147,7 @@ def load_efficientnet_lite0(path: str | None = None) -> EfficientNetLite0:
     path = path or weights_path()
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError) as err:
+    except Exception as err:  # torch.load's faults for a damaged file: OSError, EOFError, RuntimeError, pickle's UnpicklingError
         raise LangnavError(f"{path}: cannot read the EfficientNet-Lite0 weights ({str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__})") from None
     model = EfficientNetLite0()
     try:

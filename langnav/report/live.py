@@ -20,7 +20,7 @@ def write_live(run_dir: str | Path) -> Path:
 
     run_dir = Path(run_dir)
     run = read_run(run_dir, live=True)
-    done = (run_dir / "metrics").is_dir()
+    done = run.final
     iteration = int(run.evals[-1]["iteration"]) if run.evals and isinstance(run.evals[-1].get("iteration"), float) else 0
     title = f"{run.name}: {'finished' if done else f'training, iteration {iteration}'}"
     text = render([run], title=title, maps=False, refresh_s=None if done else REFRESH_S)

@@ -48,6 +48,8 @@ class Run:
     """Split → episode id → the viewpoints it visited, in order (navigation tasks)."""
     log: list[dict[str, Any]] = field(default_factory=list)
     evals: list[dict[str, Any]] = field(default_factory=list)
+    final: bool = True
+    """Whether ``metrics`` are the final ones (False: a run still training, its latest evaluation)."""
 
     @property
     def name(self) -> str:
@@ -83,8 +85,9 @@ def read_run(path: str | Path, *, tasks: list[str] | None = None, live: bool = F
         raise DataError("is not a mapping of settings", file=config_path)
     command = (path / "command.txt").read_text(encoding="utf-8", errors="replace").strip() if (path / "command.txt").is_file() else ""
     evals = _csv(path / "eval.csv")
-    metrics = _latest(evals) if live and not (path / "metrics").is_dir() else _summaries(path)
-    run = Run(path, task, meta.get("seed") if isinstance(meta.get("seed"), int) else None, config, config_text, command, meta, metrics)
+    final = _summaries(path, live=live)
+    run = Run(path, task, meta.get("seed") if isinstance(meta.get("seed"), int) else None, config, config_text, command, meta, final or _latest(evals))
+    run.final = bool(final)
     for split in run.metrics:
         ep = path / "metrics" / f"{split}{EPISODES_SUFFIX}"
         if ep.is_file():
@@ -129,9 +132,12 @@ def _json(path: Path, what: str) -> Any:
     return body
 
 
-def _summaries(path: Path) -> dict[str, dict[str, float]]:
+def _summaries(path: Path, *, live: bool = False) -> dict[str, dict[str, float]]:
+    """Each split's final metrics; a run still training (``live``) may have none yet ({})."""
     folder = path / "metrics"
     files = sorted(p for p in folder.glob(f"*{SUMMARY_SUFFIX}") if not p.name.endswith((EPISODES_SUFFIX, RESULTS_SUFFIX))) if folder.is_dir() else []
+    if not files and live:
+        return {}
     if not files:
         raise DataError("holds no metrics (metrics/<split>.json): the run has not been evaluated", file=folder)
     out = {}
@@ -140,7 +146,7 @@ def _summaries(path: Path) -> dict[str, dict[str, float]]:
         numbers = {k: float(v) for k, v in body.items() if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))}
         if numbers:  # (a file of another shape, such as a table's pick of checkpoints, is no split)
             out[p.stem] = numbers
-    if not out:
+    if not out and not live:
         raise DataError("holds no split's metrics (metrics/<split>.json with numbers)", file=folder)
     return out
 

@@ -67,13 +67,17 @@ SYNTH = register_command(Command("synth", "generate procedural houses and export
 
 
 def add_features_arguments(s: argparse.ArgumentParser) -> None:
-    """Flags of ``langnav data features``."""
+    """Flags of ``langnav data features`` (each number bounded: a bad one is argparse's usage error naming the flag)."""
+    from typing import Annotated
+
+    from langnav.config import Range, Threads, flag_type
+
     s.add_argument("--views", type=Path, required=True, help="folder of views: SCAN/VIEWPOINT[_rgb]/0.jpg … 35.jpg")
     s.add_argument("--out", type=Path, required=True, help="feature file to write: .tsv (the R2R layout) or .h5 / .hdf5")
-    s.add_argument("--batch-size", type=int, default=36, help="images per CNN forward (default 36: one viewpoint)")
-    s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's own choice)")
-    s.add_argument("--height", type=int, default=224, help="rows each image is resized to before encoding (its width follows its aspect ratio)")
-    s.add_argument("--vfov", type=float, default=60.0, help="vertical field of view written in the TSV (degrees; Matterport's views: 60)")
+    s.add_argument("--batch-size", type=flag_type(Annotated[int, Range(ge=1, le=1024)]), default=36, help="images per CNN forward, 1..1024 (default 36: one viewpoint)")
+    s.add_argument("--threads", type=flag_type(Threads), default=0, help="torch threads (default 0: torch's own choice)")
+    s.add_argument("--height", type=flag_type(Annotated[int, Range(ge=32, le=2048)]), default=224, help="rows each image is resized to before encoding, 32..2048 (its width follows its aspect ratio)")
+    s.add_argument("--vfov", type=flag_type(Annotated[float, Range(gt=0, le=180)]), default=60.0, help="vertical field of view written in the TSV (degrees; Matterport's views: 60)")
 
 
 def run_features(args: argparse.Namespace) -> int:
@@ -87,9 +91,6 @@ def run_features(args: argparse.Namespace) -> int:
     suffix = args.out.suffix.lower()
     if suffix not in (".tsv", ".h5", ".hdf5"):
         raise LangnavError(f"--out {args.out}: the feature file must end in .tsv, .h5 or .hdf5, not {suffix or 'no suffix'!r}")
-    for flag, value, low in (("--batch-size", args.batch_size, 1), ("--height", args.height, 32), ("--threads", args.threads or 1, 1)):
-        if value < low:
-            raise LangnavError(f"{flag} must be at least {low}, not {value}")
     folders = find_view_folders(args.views)  # every folder checked before minutes of encoding
     check_writable(args.out)
     if args.threads:

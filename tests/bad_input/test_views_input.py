@@ -96,7 +96,7 @@ def test_two_images_of_one_view(real_views: Path, tmp_path: Path, capsys) -> Non
 
 
 @pytest.mark.fault(FAULT, expect="error")
-@pytest.mark.parametrize(("flags", "says"), [(("--batch-size", "0"), "--batch-size must be at least 1"), (("--height", "8"), "--height must be at least 32")])
+@pytest.mark.parametrize(("flags", "says"), [(("--batch-size", "0"), "argument --batch-size: must be an integer in [1, 1024], got 0"), (("--height", "8"), "argument --height: must be an integer in [32, 2048], got 8")])
 def test_a_setting_out_of_range(flags, says, real_views: Path, tmp_path: Path, capsys) -> None:
     code, _, err = _features(real_views, tmp_path / "f.tsv", capsys, *flags)
     assert_clear_error(code, err, says)
