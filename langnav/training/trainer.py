@@ -111,6 +111,10 @@ def _distributed_env() -> tuple[int, int]:
     return world, rank
 
 
+LIVE_REPORT_EVERY_S = 30.0
+"""Shortest wall time between two live pages (``report.html``) written at evaluations."""
+
+
 class Trainer:
     """Runs a task plug-in's curriculum (see the module docstring)."""
 
@@ -122,6 +126,7 @@ class Trainer:
         self._skipped = 0  # optimiser steps skipped for a non-finite loss (train.nonfinite: skip)
         self._step_at: tuple[int, str] = (0, "")
         self._signalled: int | None = None
+        self._live_at: float | None = None
         self._resume_ckpt: dict[str, Any] = {}
         self.task = task
         self.cfg = task.train_config
@@ -271,7 +276,7 @@ class Trainer:
         final = self._final(model)
         if self.is_main:
             plot_curves(self.run_dir, self.cfg.select_metric)
-            self._live_report()
+            self._live_report(final=True)
         if self.world_size > 1:
             torch.distributed.barrier()
         return final
@@ -574,10 +579,16 @@ class Trainer:
         print(f"\n[{self.task.name}] iteration {it}: {summary}", file=sys.stderr)
         return bool(self.cfg.patience and state.stale >= self.cfg.patience)
 
-    def _live_report(self) -> None:
-        """``report.html`` (``train.report``); a page that cannot be made warns, never stops training."""
+    def _live_report(self, *, final: bool = False) -> None:
+        """``report.html`` (``train.report``): at an evaluation at most every :data:`LIVE_REPORT_EVERY_S`
+        seconds (a page takes about a second to draw), and at the end; a page that cannot be made
+        warns, never stops training."""
         if not self.cfg.report:
             return
+        now = time.monotonic()
+        if not final and self._live_at is not None and now - self._live_at < LIVE_REPORT_EVERY_S:
+            return
+        self._live_at = now
         from langnav.report.live import write_live
 
         try:

@@ -209,3 +209,25 @@ def test_the_report_reads_a_run_of_every_task(task: str, tmp_path) -> None:
     assert f"({task}, seed 0)" in text and "Learning curves" in text
     metrics = next(t for t in page.tables if t and t[0][0] == "split")
     assert len(metrics) >= 2 and all(len(row) == len(metrics[0]) for row in metrics)
+
+
+def test_the_live_page_is_drawn_at_most_every_half_minute_and_at_the_end(tmp_path, monkeypatch) -> None:
+    """A page takes about a second: a short run evaluated six times draws it at its first evaluation
+    and at the end only."""
+    import langnav.report.live as live
+
+    calls = []
+    real = live.write_live
+    monkeypatch.setattr(live, "write_live", lambda run_dir: calls.append(run_dir) or real(run_dir))
+    torch.set_num_threads(1)
+    run = tmp_path / "run"
+    assert main(["train", "r2r", "--out", str(run), *sets(*R2R, "train.eval_every=10")]) == 0
+    assert len(list(csv_rows(run / "eval.csv"))) >= 6 and len(calls) == 2
+    assert "finished" in (run / "report.html").read_text()
+
+
+def csv_rows(path: Path):
+    import csv
+
+    with open(path, newline="") as f:
+        yield from csv.DictReader(f)
