@@ -132,10 +132,10 @@ NO_CHOICE = {"world.md", "reliability.md"}
 """Pages whose figures involve no choice on a split (benchmarks, the bad-input suite)."""
 
 
-def test_every_headline_follows_the_protocol_or_says_it_does_not() -> None:
+def test_every_headline_follows_the_protocol() -> None:
     """A headline figure of docs/results.md (the index) rests on a page with a table written under
-    the protocol (its JSON records selection and report splits), or is marked *before the
-    protocol* / *stale*."""
+    the protocol (its JSON records selection and report splits); no headline is left marked
+    *before the protocol* or *stale* (issue 33 re-measured them all)."""
     import re
 
     index = (REPO / "docs" / "results.md").read_text().splitlines()
@@ -147,20 +147,19 @@ def test_every_headline_follows_the_protocol_or_says_it_does_not() -> None:
             continue
         if page is None or not line.startswith("  - ") or not re.search(r"\d\.\d", line) or page in NO_CHOICE:
             continue
-        if "*before the protocol*" in line or "*stale*" in line:
-            continue
+        assert "*before the protocol*" not in line and "*stale*" not in line, f"{page}: a headline still marked: {line.strip()}"
         text = (REPO / "docs" / "results" / page).read_text()
         tables = re.findall(r"<!-- table: docs/tables/([A-Za-z0-9_]+)\.md", text)
         protocol = [t for t in tables if (REPO / "docs" / "tables" / f"{t}.json").is_file() and "report" in json.loads((REPO / "docs" / "tables" / f"{t}.json").read_text())]
         if not protocol:
             unmarked.append(f"{page}: {line.strip()}")
-    assert not unmarked, "headlines neither under the protocol nor marked:\n" + "\n".join(unmarked)
+    assert not unmarked, "headlines not under the protocol:\n" + "\n".join(unmarked)
 
 
-def test_the_readme_headlines_rest_on_protocol_tables_or_say_they_do_not() -> None:
-    """Each headline bullet of the README either is marked *Stale* / *Before the protocol*, or
-    gives its figures with intervals that a table written under the protocol holds (a benchmark,
-    which chooses nothing, is exempt)."""
+def test_the_readme_headlines_rest_on_protocol_tables() -> None:
+    """Each headline bullet of the README gives its figures with intervals that a table written
+    under the protocol holds (a benchmark, which chooses nothing, is exempt); none is marked
+    *Stale* / *Before the protocol* any more."""
     import re
 
     readme = (REPO / "README.md").read_text()
@@ -174,7 +173,8 @@ def test_the_readme_headlines_rest_on_protocol_tables_or_say_they_do_not() -> No
         if isinstance(body, dict) and "report" in body and md.is_file():
             protocol_text += md.read_text()
     for b in bullets:
-        if b.startswith(("*Stale*", "*Before the protocol*")) or "agent-steps/s" in b:
+        assert not b.startswith(("*Stale*", "*Before the protocol*")), f"a headline still marked: {b[:120]}"
+        if "agent-steps/s" in b:
             continue
         intervals = re.findall(r"\d+\.\d+ %? ?\[\d+\.\d+, \d+\.\d+\]", b)
         assert intervals, f"an unmarked headline without an interval: {b[:120]}"
@@ -214,22 +214,23 @@ SELECTION_EVIDENCE = {"roomnav_lambda_grid"}
 choose on by design, and no figure of them is a result."""
 
 
-def test_every_results_page_follows_the_protocol_or_says_it_does_not() -> None:
-    """A page of docs/results/ whose included tables are not all written under the protocol opens
-    with a banner that says so (*Measured before the experiment protocol* or *Stale*)."""
+def test_every_results_page_follows_the_protocol() -> None:
+    """Every table a page of docs/results/ includes was written under the protocol (its JSON
+    records the selection and report splits), and no page opens with a banner saying otherwise."""
     import re
 
     loose = []
     for page in sorted((REPO / "docs" / "results").glob("*.md")):
+        text = page.read_text()
+        head = "\n".join(text.splitlines()[:8])
+        assert not re.search(r"\*\*(Measured before the experiment protocol|Stale)", head), f"{page.name} still opens with a banner"
         if page.name in NO_CHOICE:
             continue
-        text = page.read_text()
         tables = set(re.findall(r"<!-- table: docs/tables/([A-Za-z0-9_]+)\.md", text)) - SELECTION_EVIDENCE
         old = [t for t in tables if "report" not in json.loads((REPO / "docs" / "tables" / f"{t}.json").read_text() if (REPO / "docs" / "tables" / f"{t}.json").is_file() else "{}")]
-        head = "\n".join(text.splitlines()[:8])
-        if (old or not tables) and not re.search(r"\*\*(Measured before the experiment protocol|Stale)", head):
+        if old or not tables:
             loose.append(f"{page.name}: {', '.join(sorted(old)) or 'no generated table'}")
-    assert not loose, "pages with tables from before the protocol and no banner:\n" + "\n".join(loose)
+    assert not loose, "pages with tables from before the protocol:\n" + "\n".join(loose)
 
 
 def test_an_interval_record_holds_each_seeds_mean() -> None:
