@@ -15,6 +15,7 @@ structure on the 1 m lattice, goals fixed per house, far goals and a 1 m success
 
     python scripts/probe_search.py --seeds 0,1,2 --out-dir docs/tables
     python scripts/probe_search.py --skip-training ...      # chance success only
+    python scripts/probe_search.py --env-steps 2000000 --runs runs/search_probes_2m ...  # a longer budget than the default 600 k
 """
 
 from __future__ import annotations
@@ -60,6 +61,11 @@ def chance(sets: list[str], seeds: list[int]) -> dict:
     return out
 
 
+def budget(env_steps: int) -> str:
+    """The ``train.stages`` setting of the default PPO stage (object search's defaults) with another budget."""
+    return f"train.stages=[{{name: ppo, loop: on_policy, iterations: 0, env_steps: {env_steps}, ppo: {{num_envs: 32, rollout_steps: 64, epochs: 4, minibatches: 2}}}}]"
+
+
 def memorisation(sets: list[str], seeds: list[int], runs: Path) -> dict:
     """Train the dense-reward, full-input agent per seed (skipped when its test metrics exist);
     val_seen SR (training houses), test SR (unseen) and their gap per seed."""
@@ -82,10 +88,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default="0,1,2")
     p.add_argument("--runs", type=Path, default=Path("runs/search_probes"))
     p.add_argument("--skip-training", action="store_true", help="measure chance success only")
+    p.add_argument("--env-steps", type=int, default=None, help="train each agent this many env steps (default: object search's own budget, 600 k)")
     p.add_argument("--out-dir", type=Path, default=None)
     p.add_argument("--name", default="search_probes")
     args = p.parse_args(argv)
     sets = list(args.sets) if args.sets else list(WORLD)
+    if args.env_steps is not None:
+        if not 1_000 <= args.env_steps <= 1_000_000_000:
+            p.error(f"--env-steps must be in [1000, 1e9], got {args.env_steps}")
+        sets.append(budget(args.env_steps))
     seeds = [int(s) for s in args.seeds.split(",") if s]
     t = time.perf_counter()
     body: dict = {"settings": sets, "seeds": seeds, "chance": chance(sets, seeds)}

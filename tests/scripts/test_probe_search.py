@@ -27,3 +27,14 @@ def test_chance_success_of_a_tiny_world(tmp_path: Path) -> None:
     assert body["passes"]["chance success, random walk stopping at its first detection"] == (body["chance"]["random"]["mean"] <= 0.01)
     table = (tmp_path / "search_probes.md").read_text()
     assert "| chance success, random walk stopping at its first detection | ≤ 0.01 |" in table
+
+
+def test_a_longer_budget_is_the_default_stage_with_more_env_steps() -> None:
+    from langnav.config import apply_overrides, parse_set
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+
+    default = ObjectNavConfig()
+    longer = apply_overrides(ObjectNavConfig(), parse_set([probe_search.budget(2_000_000)]), source="test")
+    (a,), (b,) = default.train.stages, longer.train.stages
+    assert b.env_steps == 2_000_000 and a.env_steps == 600_000
+    assert (b.name, b.loop, b.ppo) == (a.name, a.loop, a.ppo)
