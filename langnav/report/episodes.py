@@ -130,6 +130,7 @@ def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0, views: dict 
     ep = run.episodes[split]
     trajectories = run.trajectories.get(split, {})
     out = []
+    seen: dict[str, list[list[str]]] = {}  # per house, what each viewpoint's panorama shows (drawn once)
     for why, i in picks:
         eid = ids[i]
         metrics = {m: float(ep.column(m)[i]) for m in ep.metrics}
@@ -141,7 +142,9 @@ def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0, views: dict 
             scan = worlds.scans[scan_name]
             local = [scan.index[v] for v in path]
             house = worlds.houses.get(scan_name)
-            steps = _steps(scan, house, local)
+            if house is not None and scan_name not in seen:
+                seen[scan_name] = _panorama_objects(house)
+            steps = _steps(scan, house, local, seen.get(scan_name))
             reference = [scan.index[v] for v in view.path if v in scan.index] if view else []
             goals = [scan.index[v] for v in view.goals if v in scan.index] if view else []
             png = _map(scan, house, local, reference, goals)
@@ -149,8 +152,7 @@ def samples(run: Run, split: str, worlds: Worlds, *, seed: int = 0, views: dict 
     return out
 
 
-def _steps(scan, house, local: list[int]) -> list[Step]:
-    seen = _panorama_objects(house) if house is not None else None
+def _steps(scan, house, local: list[int], seen: list[list[str]] | None) -> list[Step]:
     out = []
     for v in local:
         room = house.room_type(v) if house is not None else ""
