@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -36,6 +36,9 @@ from langnav.tasks.find.data import FindEpisode, instance_viewpoints
 from langnav.tasks.find.parse import ParsedRequest
 from langnav.world.houses.house import House
 from langnav.world.houses.perception import view_boxes
+
+if TYPE_CHECKING:
+    from langnav.tasks.find.sessions import Memory
 
 SKIP_ROOMS = ("stairs",)
 """Room types never searched."""
@@ -175,8 +178,11 @@ class Outcome:
     target chosen), verified (the choice accepted)."""
 
 
-def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder) -> Outcome:
-    """The agent on one episode (module docstring)."""
+def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder,
+                memory: Memory | None = None) -> Outcome:  # fmt: skip
+    """The agent on one episode (module docstring). With ``memory`` (a lifelong session,
+    :mod:`~langnav.tasks.find.sessions`), the remembered instances of the category are tried first,
+    viewpoints already looked from are not searched again, and what is seen joins the memory."""
     h = view.house
     target = episode.request.target
     path = [episode.start]
@@ -185,10 +191,15 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
     stages = {"room": False, "category": False, "instance": False, "verified": False}
     questions = 0
     tried: list[int] = []
+    looked = memory.looked_from if memory is not None else set()
+    """Viewpoints already looked from: not searched again."""
 
     def look() -> None:
         """What the viewpoint just reached shows: instances of the category join the candidates."""
         here = path[-1]
+        looked.add(here)
+        if memory is not None:
+            memory.remember(view, here)
         for obj in view.seen[here]:
             if h.objects[obj].category == request.category and obj not in seen_order:
                 seen_order.append(obj)
@@ -223,20 +234,33 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
                 return True
             rejected.add(pick)
 
+    def done() -> Outcome:
+        return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+
+    known: list[int] = []
+    if memory is not None:
+        here = path[-1]
+        known = sorted(memory.instances(h, request.category), key=lambda i: min(h.scan.distances[here, view.success[i]], default=np.inf))
+        seen_order.extend(known)
+        stages["category"] |= bool(known)
     look()
+    if known and try_candidates():
+        return done()
     for room in rooms.order(view, request, episode.start, target):
         if len(path) > config.max_steps:
             break
+        todo = set(view.room_viewpoints(room).tolist()) - looked
+        if not todo:
+            continue
         tried.append(room)
-        todo = set(view.room_viewpoints(room).tolist())
         while todo and len(path) <= config.max_steps:
             nxt = min(todo, key=lambda v: (h.scan.distances[path[-1], v], v))
             walk(nxt)
-            todo -= set(path)
+            todo -= looked
             if config.search == "greedy" and any(i not in rejected for i in seen_order) and try_candidates():
-                return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+                return done()
         if config.search == "room" and any(i not in rejected for i in seen_order) and try_candidates():
-            return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+            return done()
     return Outcome(episode.episode_id, False, path, tried, questions, stages)
 
 
@@ -250,7 +274,7 @@ def episode_metrics(view: HouseView, episode: FindEpisode, out: Outcome) -> dict
     """SR, SPL, rooms visited, questions and success by stage of one episode."""
     walked = path_length(view.house, out.path)
     best = episode.start_dts_m
-    spl = float(out.success) * best / max(walked, best, 1e-9)
+    spl = float(out.success) * (1.0 if max(walked, best) == 0 else best / max(walked, best))
     return {
         "SR": float(out.success), "SPL": spl, "rooms": float(len(out.rooms_tried)), "questions": float(out.questions),
         **{f"stage_{k}": float(v) for k, v in out.stages.items()},
