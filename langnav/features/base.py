@@ -8,10 +8,18 @@ environment gathers a whole batch's panoramas with one fancy index.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Literal
 
 import numpy as np
 
 from langnav.world import World
+
+
+MissingPolicy = Literal["error", "zeros"]
+"""What a file store does with a world viewpoint it has no features for: ``error`` (a
+:class:`~langnav.errors.DataError` naming the first and how many), or ``zeros`` (zero features
+there: images of some viewpoints only, e.g. the 36 real views of one viewpoint; the store's
+``covered`` says how many it had)."""
 
 
 class FeatureStore(ABC):
@@ -29,6 +37,6 @@ class FeatureStore(ABC):
     def table(self, world: World) -> np.ndarray:
         """Features of every viewpoint of ``world``: float32 array (num_viewpoints, 36, dim).
 
-        Raises :class:`~langnav.errors.DataError` naming the scan and viewpoint when the store has
+        The file stores take ``missing`` (:data:`MissingPolicy`, default ``error``) too. Raises :class:`~langnav.errors.DataError` naming the scan and viewpoint when the store has
         no features for a viewpoint of the world, or features of the wrong shape.
         """

@@ -16,8 +16,8 @@ import h5py
 import numpy as np
 
 from langnav.errors import DataError
-from langnav.features.base import FeatureStore
-from langnav.features.tsv import FeatureRow, _as_views, _missing_error
+from langnav.features.base import FeatureStore, MissingPolicy
+from langnav.features.tsv import FeatureRow, _as_views, check_missing
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS
 
@@ -57,9 +57,10 @@ class HDF5Features(FeatureStore):
         except OSError as err:
             raise DataError(f"not a readable HDF5 file ({err})", file=self.path) from None
 
-    def table(self, world: World) -> np.ndarray:
-        """Features of every viewpoint of ``world`` in global order, shape (V, 36, dim) float32."""
-        out = np.empty((world.num_viewpoints, NUM_VIEWS, self.dim), dtype=np.float32)
+    def table(self, world: World, missing_policy: MissingPolicy = "error") -> np.ndarray:
+        """Features of every viewpoint of ``world`` in global order, shape (V, 36, dim) float32;
+        a viewpoint the file lacks is an error or zeros (``missing_policy``)."""
+        out = np.zeros((world.num_viewpoints, NUM_VIEWS, self.dim), dtype=np.float32)
         missing: list[tuple[str, str]] = []
         with self._open() as f:
             for s, scan in enumerate(world.scans):
@@ -71,10 +72,9 @@ class HDF5Features(FeatureStore):
                         missing.append((scan.name, str(vp)))
                         continue
                     _check_dataset(ds, key, self.dim, self.path)
-                    if not missing:  # once anything is missing only the count matters
+                    if not missing or missing_policy == "zeros":  # an error: once anything is missing only the count matters
                         out[base + i] = ds[()]
-        if missing:
-            raise _missing_error(missing, world, self.path)
+        self.covered = check_missing(missing, world, self.path, missing_policy)
         bad = ~np.isfinite(out).all(axis=(1, 2))
         if bad.any():
             g = int(np.argmax(bad))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from langnav.errors import DataError
-from langnav.features.base import FeatureStore
+from langnav.features.base import FeatureStore, MissingPolicy
 from langnav.io import atomic_open
 from langnav.world import World
 from langnav.world.geometry import NUM_VIEWS
@@ -126,9 +126,10 @@ class TSVFeatures(FeatureStore):
         lines[key] = line
         self.features[key] = feats
 
-    def table(self, world: World) -> np.ndarray:
-        """Features of every viewpoint of ``world`` in global order, shape (V, 36, dim) float32."""
-        out = np.empty((world.num_viewpoints, NUM_VIEWS, self.dim), dtype=np.float32)
+    def table(self, world: World, missing_policy: MissingPolicy = "error") -> np.ndarray:
+        """Features of every viewpoint of ``world`` in global order, shape (V, 36, dim) float32;
+        a viewpoint the file lacks is an error or zeros (``missing_policy``)."""
+        out = np.zeros((world.num_viewpoints, NUM_VIEWS, self.dim), dtype=np.float32)
         missing: list[tuple[str, str]] = []
         for s, scan in enumerate(world.scans):
             base = int(world.offsets[s])
@@ -138,9 +139,19 @@ class TSVFeatures(FeatureStore):
                     missing.append((scan.name, str(vp)))
                 else:
                     out[base + i] = feats
-        if missing:
-            raise _missing_error(missing, world, self.path)
+        self.covered = check_missing(missing, world, self.path, missing_policy)
         return out
+
+
+def check_missing(missing: list[tuple[str, str]], world: World, file: str | PathLike[str], policy: MissingPolicy) -> int:
+    """How many viewpoints of ``world`` a store had features for; raises when any is ``missing``
+    and ``policy`` is ``error``, or when the store had none of them (zeros everywhere is no
+    feature file: a file of another world)."""
+    if policy not in ("error", "zeros"):
+        raise ValueError(f"missing-features policy must be 'error' or 'zeros', got {policy!r}")
+    if missing and (policy == "error" or len(missing) == world.num_viewpoints):
+        raise _missing_error(missing, world, file)
+    return world.num_viewpoints - len(missing)
 
 
 def _missing_error(missing: list[tuple[str, str]], world: World, file: str | PathLike[str]) -> DataError:

@@ -80,12 +80,21 @@ class Flag:
         return getattr(args, self.dest, self.default) != self.default
 
 
+def missing_policy(text: str) -> str:
+    """An argparse ``type=`` for ``--features-missing`` (:data:`~langnav.features.base.MissingPolicy`)."""
+    if text not in ("error", "zeros"):
+        raise argparse.ArgumentTypeError(f"expects error or zeros, got {text[:ECHO_CHARS]!r}")
+    return text
+
+
 START = Flag("--start", "start viewpoint id (default: the first viewpoint)")
 HOUSE_SEED = Flag("--house-seed", "seed of the procedural house", type=flag_type(Seed), default=0)
 CONNECTIVITY = Flag("--connectivity", "real scans: connectivity folder", type=Path)
 SCAN = Flag("--scan", "real scans: scan id")
 FEATURES = Flag("--features", "TSV / HDF5 features for real scans (default: geometry-only)", type=Path)
-REAL_SCAN_FLAGS = (CONNECTIVITY, SCAN, FEATURES)
+FEATURES_MISSING = Flag("--features-missing", "with --features: a viewpoint the file lacks is an error (error) or zero features (zeros)",
+                        type=missing_policy, default="error")  # fmt: skip
+REAL_SCAN_FLAGS = (CONNECTIVITY, SCAN, FEATURES, FEATURES_MISSING)
 """The flags of a session on a real scan (:meth:`Session.save_map` draws one too)."""
 
 

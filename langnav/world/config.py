@@ -35,6 +35,10 @@ class WorldConfig(HouseConfig):
     """Real world: folder of ``<scan>_connectivity.json``."""
     features: str | None = None
     """TSV / HDF5 view features (None: geometry-only on a real world, perception on procedural houses)."""
+    features_missing: Literal["error", "zeros"] = "error"
+    """A world viewpoint ``features`` lacks: an error naming it (``error``), or zero features there
+    (``zeros``: images of some viewpoints only, e.g. the 36 real views of one viewpoint; a warning
+    says how many have features)."""
     heldout_scans: list[str] = field(default_factory=list)
     """Real world: buildings of ``R2R_train.json`` held out (empty: the ``heldout_count`` rule),
     split alternately in the MD5 order of their ids into val_unseen (selection) and test (report;
@@ -48,6 +52,8 @@ class WorldConfig(HouseConfig):
         """Procedural houses: training needs a house."""
         if self.source == "procedural":
             yield from HouseConfig.invalid_fields(self)
+        if self.features_missing != "error" and not self.features:
+            yield "features_missing", "is read with world.features (a TSV / HDF5 file); without one there is nothing to be missing"
 
 
 HOUSE_FIELDS = tuple(f.name for f in fields(HouseConfig))

@@ -40,7 +40,7 @@ def checkpoint(tmp_path_factory) -> Path:
 
 
 def repl_args(checkpoint: Path) -> argparse.Namespace:
-    return argparse.Namespace(checkpoint=checkpoint, house_seed=1, connectivity=None, scan=None, start=None, features=None)
+    return argparse.Namespace(checkpoint=checkpoint, house_seed=1, connectivity=None, scan=None, start=None, features=None, features_missing="error")
 
 
 @pytest.fixture(scope="module")

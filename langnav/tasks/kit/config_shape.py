@@ -19,12 +19,12 @@ from langnav.world.config import HOUSE_FIELDS, REAL_FIELDS, ROUTE_FIELDS
 def procedural_only(why: str) -> tuple[Rule, ...]:
     """Rules of a task that runs on the procedural houses only and reads no feature file: the
     ``world`` keys of a real world, ``world.source`` and ``world.features`` are refused (``why``)."""
-    return unused("world", ("source", "features", *REAL_FIELDS), why)
+    return unused("world", ("source", "features", "features_missing", *REAL_FIELDS), why)
 
 
 def no_world(why: str) -> tuple[Rule, ...]:
     """Rules of a task whose buildings come from another run (``why``): every ``world`` key refused."""
-    return unused("world", ("source", "features", *HOUSE_FIELDS, *REAL_FIELDS), why)
+    return unused("world", ("source", "features", "features_missing", *HOUSE_FIELDS, *REAL_FIELDS), why)
 
 
 def no_text(why: str, *, keep: tuple[str, ...] = ()) -> tuple[Rule, ...]:

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Protocol
@@ -105,14 +106,16 @@ class RouteData:
         if run_dir is not None:
             self.tokenizer.save(Path(run_dir) / "vocab.txt")
 
-    def load_route_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval") -> None:
-        """Evaluate-only data from files: a connectivity folder, one R2R file and optional features."""
+    def load_route_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval",
+                         features_missing: str = "error") -> None:  # fmt: skip
+        """Evaluate-only data from files: a connectivity folder, one R2R file and optional features
+        (``features_missing``: :func:`file_features`'s ``missing``)."""
         from langnav.features import GeometryFeatures
         from langnav.world import load_world
 
         self.world = load_world(connectivity)
         if features:
-            self.features, self.feature_name = file_features(str(features), self.world)
+            self.features, self.feature_name = file_features(str(features), self.world, features_missing)
         else:
             self.features, self.feature_name = GeometryFeatures().table(self.world), "geometry-only (no images)"
         self.tokenizer = tokenizer
@@ -221,7 +224,7 @@ def _procedural(w: WorldConfig, d: R2RDataConfig):
     data = build(synth_config(w, d))
     world = data.world
     if w.features:
-        features, name = file_features(w.features, world)
+        features, name = file_features(w.features, world, w.features_missing)
     else:
         features, name = ProceduralFeatures(data.houses).table(world), "procedural perception"
     raw = {}
@@ -302,7 +305,7 @@ def _real(w: WorldConfig, d: R2RDataConfig, run_dir: Path | None):
             write_text(split_dir / f"R2R_{split}.json", json.dumps([it for it in items if part_of.get(it["scan"]) == split]))
         write_text(split_dir / "heldout_scans.txt", _heldout_listing(parts, _what_held(w)))
     if w.features:
-        features, name = file_features(w.features, world)
+        features, name = file_features(w.features, world, w.features_missing)
     else:
         from langnav.features import GeometryFeatures
 
@@ -327,12 +330,21 @@ def _heldout_listing(parts: dict[str, list[str]], chosen_by: str) -> str:
     return head + "".join(f"{s} {split_of[s]}\n" for s in order)
 
 
-def file_features(path: str, world: World) -> tuple[np.ndarray, str]:
-    """A TSV / HDF5 view-feature file as a (V, 36, D) table of the world, and its name."""
+def file_features(path: str, world: World, missing: str = "error") -> tuple[np.ndarray, str]:
+    """A TSV / HDF5 view-feature file as a (V, 36, D) table of the world, and its name; a viewpoint
+    the file lacks is an error or zeros (``missing``, :data:`~langnav.features.base.MissingPolicy`:
+    the name then says how many viewpoints have features, and a warning too)."""
     if path.endswith((".h5", ".hdf5")):
         from langnav.features.hdf5 import HDF5Features
 
-        return HDF5Features(path).table(world), f"HDF5 {path}"
-    from langnav.features.tsv import TSVFeatures
+        store, kind = HDF5Features(path), "HDF5"
+    else:
+        from langnav.features.tsv import TSVFeatures
 
-    return TSVFeatures(path).table(world), f"TSV {path}"
+        store, kind = TSVFeatures(path), "TSV"
+    table = store.table(world, missing)
+    name = f"{kind} {path}"
+    if store.covered < world.num_viewpoints:
+        name += f" (at {store.covered} of {world.num_viewpoints} viewpoints; zeros at the others)"
+        print(f"langnav: warning: view features {name}", file=sys.stderr)
+    return table, name

@@ -1,5 +1,5 @@
 """The world flags of ``langnav train`` for the tasks on R2R routes (``--connectivity``,
-``--r2r-dir``, ``--features``)."""
+``--r2r-dir``, ``--features``, ``--features-missing``)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ def add_world_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connectivity", type=Path, help="real R2R: folder of <scan>_connectivity.json")
     p.add_argument("--r2r-dir", type=Path, help="real R2R: folder with R2R_train.json and R2R_val_seen.json")
     p.add_argument("--features", type=Path, help="TSV / HDF5 view features (default: geometry-only on real R2R)")
+    p.add_argument("--features-missing", choices=("error", "zeros"), help="with --features: a viewpoint the file lacks is an error (default) or zero features (world.features_missing)")
 
 
 def apply_world_flags(cfg, args: argparse.Namespace) -> None:
@@ -29,6 +30,8 @@ def apply_world_flags(cfg, args: argparse.Namespace) -> None:
         apply_flag(cfg, "--r2r-dir", {"data.r2r_dir": str(args.r2r_dir)})
     if args.features:
         apply_flag(cfg, "--features", {"world.features": str(args.features)})
+    if args.features_missing:
+        apply_flag(cfg, "--features-missing", {"world.features_missing": args.features_missing})
 
 
 class WorldFlags:

@@ -81,6 +81,7 @@ def add_eval_options(r2r: argparse.ArgumentParser) -> None:
     r2r.add_argument("--split", help="with --checkpoint: split to evaluate (R2R_<split>.json in --r2r-dir, or a split of the training data)")
     r2r.add_argument("--r2r-dir", type=Path, help="with --checkpoint: folder holding R2R_<split>.json")
     r2r.add_argument("--features", type=Path, help="with --checkpoint: TSV / HDF5 view features (default: as in training)")
+    r2r.add_argument("--features-missing", choices=("error", "zeros"), help="with --features: a viewpoint the file lacks is an error or zero features (default: as in training)")
     r2r.add_argument("--vocab", type=Path, help="with --checkpoint: vocabulary file to check against the checkpoint's")
     r2r.add_argument("--pragmatic", type=flag_type(Annotated[int, Range(ge=1, le=MAX_PRAGMATIC)]), metavar="K", help=f"with --checkpoint and --speaker: re-rank K (at most {MAX_PRAGMATIC}) follower routes by the speaker")
     r2r.add_argument("--speaker", type=Path, help="speaker checkpoint for --pragmatic")
@@ -240,7 +241,8 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         # Read here of the run's own inputs: its graphs and features unless a flag replaces them, and
         # its word vectors (the model is built with them before its weights are loaded).
         task.check_inputs(extra, str(args.checkpoint), keep={"world.connectivity", "world.features", "text.embeddings"}, replaced=_replaced(args))
-        task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.world.features, split=args.split)
+        task.setup_files(connectivity, file, tokenizer, features=str(args.features) if args.features else cfg.world.features, split=args.split,
+                         features_missing=args.features_missing or cfg.world.features_missing)  # fmt: skip
         source = str(file)
     else:
         # The run's world, episodes and augmented data are read as it trained (the vocabulary comes
@@ -248,6 +250,8 @@ def _eval_checkpoint(args: argparse.Namespace, config) -> int:
         task.check_inputs(extra, str(args.checkpoint), replaced={"text.vocab", *(["world.features"] if args.features else [])})
         if args.features:
             cfg.world.features = str(args.features)
+        if args.features_missing:
+            cfg.world.features_missing = args.features_missing
         task.setup(None, splits=[args.split], tokenizer=tokenizer)
         source = f"{cfg.world.source} split {args.split}"
     task.check_checkpoint(extra, str(args.checkpoint))

@@ -1,7 +1,7 @@
 """``langnav repl`` with an R2R follower: type instructions, watch it move through a house.
 
 The house is procedural (``--house-seed``) or a real scan (``--connectivity DIR --scan NAME``,
-geometry-only or ``--features FILE``). A line that is not a ``:command`` is an instruction: the
+geometry-only or ``--features FILE``, with ``--features-missing zeros`` when the file has some of its viewpoints only). A line that is not a ``:command`` is an instruction: the
 follower runs greedily on it from where the agent stands, and each step prints the viewpoint reached
 (with its room in a procedural house). The pose commands are :class:`langnav.tasks.repl.Session`'s.
 """
@@ -15,7 +15,7 @@ import numpy as np
 
 from langnav.errors import LangnavError
 from langnav.tasks.commands import register_session
-from langnav.tasks.repl import CONNECTIVITY, FEATURES, HOUSE_SEED, POSE_HELP, SCAN, START, Session
+from langnav.tasks.repl import CONNECTIVITY, FEATURES, FEATURES_MISSING, HOUSE_SEED, POSE_HELP, SCAN, START, Session
 
 HELP = """commands:
   <instruction>   run the agent on it from where it stands (e.g. "walk into the hallway and stop")
@@ -31,7 +31,7 @@ class FollowerSession(Session):
     task_name = "r2r"
     what = "an R2R follower"
     example = '"walk into the hallway and stop"'
-    flags = (HOUSE_SEED, CONNECTIVITY, SCAN, START, FEATURES)
+    flags = (HOUSE_SEED, CONNECTIVITY, SCAN, START, FEATURES, FEATURES_MISSING)
     help_text = HELP
 
     def load(self, args: argparse.Namespace) -> None:
@@ -54,14 +54,16 @@ class FollowerSession(Session):
             if args.features:
                 from langnav.tasks.kit.route_data import file_features
 
-                features, name = file_features(str(args.features), world)
+                features, name = file_features(str(args.features), world, args.features_missing)
+            elif args.features_missing != "error":
+                raise LangnavError("--features-missing is read with --features FILE (without one the views are geometry-only: nothing is missing)")
             else:
                 features, name = GeometryFeatures().table(world), "geometry-only (no images)"
         else:
             from langnav.features.procedural import ProceduralFeatures
             from langnav.world.houses import generate_house
 
-            for flag, value in (("--scan", args.scan), ("--features", args.features)):
+            for flag, value in (("--scan", args.scan), ("--features", args.features), ("--features-missing", args.features_missing != "error" and args.features_missing)):
                 if value:  # read only with a real scan: not ignored in silence
                     raise LangnavError(f"{flag} is read with a real scan: give --connectivity DIR too (without it the house is procedural, --house-seed)")
             self.house = generate_house(f"repl{args.house_seed}", args.house_seed)

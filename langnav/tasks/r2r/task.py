@@ -78,9 +78,10 @@ class R2RFollowerTask(WorldFlags, RouteData, Task[R2RFollowerConfig]):
             return GraphMapEnv(self.world, self.features, config, map_size=m.map_size)
         return BatchNavEnv(self.world, self.features, config)
 
-    def setup_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval") -> None:
+    def setup_files(self, connectivity: str | Path, r2r_file: str | Path, tokenizer: Tokenizer, *, features: str | None = None, split: str = "eval",
+                    features_missing: str = "error") -> None:  # fmt: skip
         """Evaluate-only set-up from files: a connectivity folder, one R2R file and optional features."""
-        self.load_route_files(connectivity, r2r_file, tokenizer, features=features, split=split)
+        self.load_route_files(connectivity, r2r_file, tokenizer, features=features, split=split, features_missing=features_missing)
         self.env = self.make_env()
 
     # ----- model ------------------------------------------------------------------------------

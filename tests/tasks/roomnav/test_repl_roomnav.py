@@ -47,7 +47,7 @@ def checkpoint(tmp_path_factory) -> Path:
 
 
 def repl_args(checkpoint: Path, **kw) -> argparse.Namespace:
-    args = dict(task="roomnav", checkpoint=checkpoint, house_seed=1, connectivity=None, scan=None, start=None, features=None)
+    args = dict(task="roomnav", checkpoint=checkpoint, house_seed=1, connectivity=None, scan=None, start=None, features=None, features_missing="error")
     args.update(kw)
     return argparse.Namespace(**args)
 
