@@ -7,9 +7,11 @@ of the split, success where that instance is seen from nearby) with the requests
 writes (:mod:`langnav.world.houses.requests`), and reading a request
 (:mod:`~langnav.tasks.find.parse`: category, colour, size, room, what it stands by; unknown words
 reported, contradictions refused); the modular agent's pipeline with each stage's oracle and
-heuristic implementations and the trained prior's room order (:mod:`~langnav.tasks.find.agent`),
-one question when fitting candidates tie, and its per-episode evaluation by stage
-(:mod:`~langnav.tasks.find.evaluate`). To come: the learned navigators (RoomNav, object search),
-listener and verifier in their places, the task's registration and ``langnav eval find``, the
-end-to-end baseline, lifelong sessions with memory, the REPL and ``langnav/FindObject-v0``.
+heuristic implementations (:mod:`~langnav.tasks.find.agent`), one question when the best
+candidates tie, and its per-episode evaluation by stage (:mod:`~langnav.tasks.find.evaluate`); the
+trained prior's room order and the trained listener's choice, each loaded from its run folder
+(:mod:`~langnav.tasks.find.components`); lifelong sessions of several requests in one house, with
+and without memory (:mod:`~langnav.tasks.find.sessions`). To come: the learned navigators (RoomNav,
+object search) and verifier in their places, the task's registration and ``langnav eval find``,
+the end-to-end baseline, the REPL and ``langnav/FindObject-v0``.
 """

@@ -14,31 +14,41 @@ charged to one stage and each stage can be replaced by its oracle in turn (issue
 * choosing (:func:`choose`): ``attributes`` (a candidate whose colour, size, room and anchor fit every
   word of the request — a listener that reads the true attributes, the upper bound a learned
   listener is measured against; a candidate that does not fit is passed by and the search goes
-  on), ``first`` (the first instance seen), ``oracle``;
+  on), ``first`` (the first instance seen), ``oracle``, ``listener`` (a trained referring-expression
+  listener ranks the candidates seen against the request's words,
+  :class:`~langnav.tasks.find.components.LearnedListener`; those within ``margin`` of the best tie);
 * asking (``dialogue``): when the best candidates tie, one question; the simulated user answers
-  from the ground truth, which picks the target if it is among them;
+  from the ground truth: which one, when the target is among them, else none of them (they are
+  passed by and the search goes on);
 * confirming (``verify``): ``oracle`` (accepts the target only), ``none`` (accepts any choice).
 
 What an object looks like from a viewpoint is the houses' perception (:func:`view_boxes`: in one
-of the 36 views, line of sight, small objects only from nearby). The learned navigators (RoomNav,
-object search), the learned listener and the learned verifier plug into the same places (to come).
+of the 36 views, line of sight, small objects only from nearby). The trained prior and listener are
+loaded from their runs (:mod:`~langnav.tasks.find.components`); the learned navigators (RoomNav,
+object search) and the learned verifier plug into the same places (to come).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
 from langnav.tasks.find.data import FindEpisode, instance_viewpoints
 from langnav.tasks.find.parse import ParsedRequest
 from langnav.world.houses.house import House
-from langnav.world.houses.perception import view_boxes
+from langnav.world.houses.perception import ViewBoxes, view_boxes
 
 if TYPE_CHECKING:
     from langnav.tasks.find.sessions import Memory
+
+
+class Listener(Protocol):
+    """What the ``listener`` chooser asks of a listener (:class:`~langnav.tasks.find.components.LearnedListener`)."""
+
+    def scores(self, view: HouseView, text: str, candidates: Sequence[int], looked_from: Iterable[int]) -> np.ndarray: ...
 
 SKIP_ROOMS = ("stairs",)
 """Room types never searched."""
@@ -59,20 +69,23 @@ def path_between(house: House, a: int, b: int) -> list[int]:
 @dataclass
 class HouseView:
     """What the agent can know of a house by looking: per viewpoint, the objects in view (and how
-    far), and per object the viewpoints that see it within the success distance."""
+    far), per object the viewpoints that see it within the success distance, and every object's
+    box in every view (``boxes``; ``owners``: the flat viewpoint·36 + view of each entry)."""
 
     house: House
     seen: list[dict[int, float]]
     success: list[np.ndarray]
+    boxes: ViewBoxes
+    owners: np.ndarray
 
     @classmethod
     def of(cls, house: House, success_distance_m: float) -> HouseView:
         boxes = view_boxes(house, house.priors)
-        owners = boxes.owners() // 36
+        owners = boxes.owners()
         seen: list[dict[int, float]] = [{} for _ in range(house.scan.num_viewpoints)]
-        for vp, obj, d in zip(owners.tolist(), boxes.objects.tolist(), boxes.distance.tolist()):
+        for vp, obj, d in zip((owners // 36).tolist(), boxes.objects.tolist(), boxes.distance.tolist()):
             seen[vp][obj] = min(d, seen[vp].get(obj, np.inf))
-        return cls(house, seen, instance_viewpoints(house, success_distance_m))
+        return cls(house, seen, instance_viewpoints(house, success_distance_m, boxes), boxes, owners)
 
     def room_viewpoints(self, room: int) -> np.ndarray:
         h = self.house
@@ -120,7 +133,7 @@ class PriorRooms(RoomOrder):
         return np.array([p.get(r.type, 0.0) for r in view.house.rooms])
 
 
-ChooserName = Literal["attributes", "first", "oracle"]
+ChooserName = Literal["attributes", "first", "oracle", "listener"]
 
 
 def _attributes(view: HouseView, i: int) -> dict[str, object]:
@@ -162,6 +175,9 @@ class AgentConfig:
     asked about); ``greedy``: choose as soon as a fitting instance is in view."""
     max_steps: int = 300
     """Graph hops before the agent gives up."""
+    margin: float = 0.05
+    """``listener``: candidates whose cosine is within this of the best one's tie with it (the
+    agent asks which, with ``dialogue``); set on val."""
 
 
 @dataclass
@@ -179,10 +195,13 @@ class Outcome:
 
 
 def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder,
-                memory: Memory | None = None) -> Outcome:  # fmt: skip
+                memory: Memory | None = None, listener: Listener | None = None) -> Outcome:  # fmt: skip
     """The agent on one episode (module docstring). With ``memory`` (a lifelong session,
     :mod:`~langnav.tasks.find.sessions`), the remembered instances of the category are tried first,
-    viewpoints already looked from are not searched again, and what is seen joins the memory."""
+    viewpoints already looked from are not searched again, and what is seen joins the memory. The
+    ``listener`` chooser needs a ``listener`` (:class:`~langnav.tasks.find.components.LearnedListener`)."""
+    if config.chooser == "listener" and listener is None:
+        raise ValueError("chooser 'listener' needs a listener (a refexp run: --listener RUN)")
     h = view.house
     target = episode.request.target
     path = [episode.start]
@@ -219,12 +238,20 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             open_ = [i for i in seen_order if i not in rejected]
             if not open_:
                 return False
-            pick, tied = choose(view, request, open_, config.chooser, target)
+            if config.chooser == "listener":
+                cos = listener.scores(view, episode.text, open_, looked)
+                order = np.argsort(-cos, kind="stable")
+                pick, tied = open_[order[0]], [open_[i] for i in order if cos[order[0]] - cos[i] <= config.margin]
+            else:
+                pick, tied = choose(view, request, open_, config.chooser, target)
             if pick is None:
                 return False
             if len(tied) > 1 and config.dialogue:
                 questions += 1
-                pick = target if target in tied else pick  # the user says which (from the ground truth)
+                if target not in tied:  # the user says neither (from the ground truth): search on
+                    rejected.update(tied)
+                    continue
+                pick = target  # the user says which
             stages["instance"] |= pick == target
             goals = view.success[pick]
             if len(goals):  # else it stays where it saw the object from

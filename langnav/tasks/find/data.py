@@ -30,7 +30,7 @@ import numpy as np
 from langnav.config import PosFloat, Range, Seed, validate
 from langnav.errors import DataError
 from langnav.world.houses.house import House, priors_of
-from langnav.world.houses.perception import view_boxes
+from langnav.world.houses.perception import ViewBoxes, view_boxes
 from langnav.world.houses.requests import Request, request_for
 from langnav.world.houses.synth import SynthData
 
@@ -87,9 +87,10 @@ class FindEpisode:
         return self.request.text
 
 
-def instance_viewpoints(house: House, distance_m: float) -> list[np.ndarray]:
-    """Per object of ``house``: the local viewpoints that see it within ``distance_m`` (sorted)."""
-    boxes = view_boxes(house, house.priors)
+def instance_viewpoints(house: House, distance_m: float, boxes: ViewBoxes | None = None) -> list[np.ndarray]:
+    """Per object of ``house``: the local viewpoints that see it within ``distance_m`` (sorted);
+    ``boxes``: the house's :func:`view_boxes`, when already computed."""
+    boxes = boxes if boxes is not None else view_boxes(house, house.priors)
     owners = boxes.owners() // 36
     near = boxes.distance <= distance_m
     out = [np.zeros(0, np.int64) for _ in house.objects]

@@ -1,0 +1,129 @@
+"""The trained components of the ``find`` agent, each loaded from its own run folder through the
+tasks' run loader (:func:`~langnav.tasks.base.load_run`) and their public interfaces:
+
+* :func:`load_prior` — an object→room prior run (``langnav train prior``) as a
+  :class:`~langnav.tasks.find.agent.PriorRooms` room order: P(room type | category);
+* :class:`LearnedListener` — a referring-expression listener run (``langnav train refexp``) that
+  ranks the candidates seen against the request's words. The candidates become a scene as the
+  listener was trained on (:func:`langnav.tasks.refexp.data.to_arrays`): each instance as the agent
+  saw it nearest — its category, colour (with the run's perception noise), size and distance, and
+  its box in that view.
+
+A run is named by its folder (``RUN``: ``RUN/checkpoints/best.pt`` is read) or by a checkpoint file.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from langnav.errors import LangnavError
+from langnav.tasks.find.agent import HouseView, PriorRooms
+from langnav.world.geometry import NUM_VIEWS
+
+
+def run_checkpoint(run: str | Path, what: str) -> Path:
+    """The checkpoint of a run named by its folder (its ``checkpoints/best.pt``) or a ``.pt`` file;
+    an error naming ``what`` was expected when there is none."""
+    path = Path(run)
+    if path.is_dir():
+        best = path / "checkpoints" / "best.pt"
+        if not best.is_file():
+            raise LangnavError(f"{path}: no checkpoints/best.pt in this folder (expected the run folder of {what})")
+        return best
+    if not path.is_file():
+        raise LangnavError(f"{path}: no such run folder or checkpoint (expected {what})")
+    return path
+
+
+def load_prior(run: str | Path) -> PriorRooms:
+    """A prior run's P(room type | category) as a room order; a category the prior does not know
+    gets no preference (rooms nearest first)."""
+    from langnav.tasks.prior.task import PriorTask
+
+    task, model = PriorTask.for_ranking(run_checkpoint(run, "an object→room prior (langnav train prior)"))
+    cache: dict[str, dict[str, float]] = {}
+
+    def rank(category: str) -> dict[str, float]:
+        if category not in cache:
+            if category in task.categories:
+                p = task.rank(model, [category])
+                cache[category] = {room: float(v) for room, v in zip(task.rooms, p)}
+            else:
+                cache[category] = {}
+        return cache[category]
+
+    return PriorRooms(rank)
+
+
+class LearnedListener:
+    """A trained listener scoring candidates against a request (module docstring); ``seed`` seeds
+    the colour noise of its perception (the run's ``scenes.colour_noise``)."""
+
+    def __init__(self, run: str | Path, seed: int = 0) -> None:
+        import torch
+
+        from langnav.tasks.base import load_run
+        from langnav.tasks.refexp.data import visual_dim
+        from langnav.tasks.refexp.task import RefexpTask
+        from langnav.world.houses.priors import load_priors
+
+        loaded = load_run(run_checkpoint(run, "a referring-expression listener (langnav train refexp)"), RefexpTask, "a referring-expression listener")
+        self.task = task = loaded.task
+        self.priors = load_priors(task.config.world.priors)
+        task.tokenizer = loaded.tokenizer()
+        task.visual_dim = visual_dim(self.priors)
+        task.check_checkpoint(loaded.extra, str(loaded.path))
+        self.model = loaded.load_model(task.build_model())
+        self.path = loaded.path
+        self.seed = seed
+        self.torch = torch
+
+    def unknown_words(self, text: str) -> list[str]:
+        """The words of ``text`` outside the listener's vocabulary."""
+        from langnav.text.tokenizer import tokenize
+        from langnav.text.vocab import UNK
+
+        index = self.task.tokenizer.index
+        return [t for t in tokenize(text) if t not in index or t == UNK]
+
+    def scene(self, view: HouseView, candidates: Sequence[int], looked_from: Iterable[int]) -> dict:
+        """The candidates as a scene of the listener's kind: each seen from the viewpoint, among
+        ``looked_from``, that saw it nearest, with its box in that view."""
+        from langnav.world.houses.perception import IMAGE_W
+
+        boxes = view.boxes
+        owners = view.owners
+        looked = np.zeros(view.house.scan.num_viewpoints, bool)
+        looked[list(looked_from)] = True
+        picked_boxes, distances = [], []
+        for obj in candidates:
+            rows = np.flatnonzero((boxes.objects == obj) & looked[owners // NUM_VIEWS])
+            if not len(rows):
+                raise LangnavError(f"house {view.house.name}: object {obj} was not seen from the viewpoints given")
+            r = rows[np.argmin(boxes.distance[rows])]
+            picked_boxes.append(boxes.boxes[r].astype(np.float64))
+            distances.append(float(boxes.distance[r]))
+        return {"id": "find", "house": view.house.name, "kind": "sparse", "objects": np.asarray(candidates, np.int64), "boxes": np.stack(picked_boxes),
+                "distance": np.asarray(distances), "target": 0, "expression": "", "width": IMAGE_W}  # fmt: skip
+
+    def scores(self, view: HouseView, text: str, candidates: Sequence[int], looked_from: Iterable[int]) -> np.ndarray:
+        """(K,) the listener's cosine of each candidate with ``text``."""
+        from langnav.tasks.refexp.data import to_arrays
+
+        known = set(self.priors.categories)
+        strange = sorted({view.house.objects[i].category for i in candidates} - known)
+        if strange:
+            raise LangnavError(f"{self.path}: this listener was trained on houses without {', '.join(map(repr, strange))} (its prior table: "
+                               f"{self.task.config.world.priors or 'the default'}); train it with the find houses' world.priors")  # fmt: skip
+        # The perception noise of these candidates seen for these words is drawn the same whatever was asked before.
+        rng = np.random.default_rng([self.seed, zlib.crc32(f"{view.house.name}|{text}|{list(candidates)}".encode())])
+        arrays = to_arrays([self.scene(view, candidates, looked_from)], {view.house.name: view.house}, self.task.config.scenes, rng, self.priors)
+        ids, lengths = self.task.encode([text])
+        t = self.torch
+        with t.no_grad():
+            cos = self.model.scores(t.from_numpy(ids), t.from_numpy(lengths), t.from_numpy(arrays.visual), t.from_numpy(arrays.location), t.from_numpy(arrays.mask))
+        return cos[0].numpy().astype(np.float64)

@@ -1,0 +1,82 @@
+"""The find agent's trained components, loaded from their run folders: the prior's room order is
+its P(room | category); the listener chooser goes to the candidate the listener scores highest,
+ties the candidates within its margin (asking which, with dialogue, and then finding the target);
+a folder that is no run of the kind is a clear error."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from langnav.cli.main import main
+from langnav.errors import LangnavError
+from langnav.tasks.find.agent import AgentConfig, HouseView, NearestRooms
+from langnav.tasks.find.components import LearnedListener, load_prior, run_checkpoint
+from langnav.tasks.find.data import FindDataConfig, build_find_episodes
+from langnav.tasks.find.evaluate import evaluate_agent, summary
+from langnav.tasks.prior.task import PriorTask
+from langnav.world.houses.synth import SynthConfig, build_houses
+from tests.helpers.tiny import PRIOR, sets
+
+SUCCESS_M = 1.5
+LISTENER = sets("world.houses=4", "world.priors=homes", "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
+                "train.checkpoint_every=10", "train.batch_size=16", "model.word_dim=8", "model.lstm_dim=16", "model.joint_dim=16")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory) -> dict[str, Path]:
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("find-components")
+    assert main(["train", "refexp", "--out", str(root / "listener"), *LISTENER]) == 0
+    assert main(["train", "prior", "--out", str(root / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
+    return {"listener": root / "listener", "prior": root / "prior"}
+
+
+@pytest.fixture(scope="module")
+def world():
+    synth = build_houses(SynthConfig(houses=6, seed=4, priors="homes"))
+    eps = build_find_episodes(synth, FindDataConfig(train_episodes=10, val_episodes=40, success_distance_m=SUCCESS_M, distractors_only=True))
+    return synth, eps["val_unseen"] + eps["test"]
+
+
+def test_the_prior_orders_rooms_by_its_probabilities(runs) -> None:
+    rooms = load_prior(runs["prior"])
+    task, model = PriorTask.for_ranking(runs["prior"] / "checkpoints" / "best.pt")
+    p = task.rank(model, ["toothbrush"])
+    assert rooms.rank("toothbrush") == pytest.approx(dict(zip(task.rooms, p.tolist())))
+    assert rooms.rank("no such thing") == {}
+
+
+def test_the_listener_chooser_follows_the_listener_and_asks_within_its_margin(runs, world) -> None:
+    synth, episodes = world
+    listener = LearnedListener(runs["listener"])
+    h = synth.house(episodes[0].scan)
+    view = HouseView.of(h, SUCCESS_M)
+    objs = [i for i, o in enumerate(h.objects) if o.category == episodes[0].request.category]
+    looked = sorted({v for i in objs for v in view.success[i].tolist()} | set(range(h.scan.num_viewpoints)))
+    seen = [i for i in objs if any(i in view.seen[v] for v in looked)]
+    cos = listener.scores(view, episodes[0].text, seen, looked)
+    assert cos.shape == (len(seen),) and np.isfinite(cos).all() and (np.abs(cos) <= 1 + 1e-6).all()
+
+    def run(**kw):
+        return summary(evaluate_agent(synth.houses, episodes, AgentConfig(chooser="listener", verify="none", **kw), NearestRooms(),
+                                      success_distance_m=SUCCESS_M, listener=listener)[1])  # fmt: skip
+
+    silent, asking, never = run(dialogue=False), run(margin=2.0), run(margin=-1.0)
+    assert never["questions"] == 0 and silent["questions"] == 0 and never["SR"] == silent["SR"]
+    assert asking["questions"] > 0.5 and asking["stage_instance"] >= silent["stage_instance"]
+    assert asking["SR"] > silent["SR"]  # the candidates seen tie: the user names the target, or says neither and the search goes on
+    with pytest.raises(ValueError, match="needs a listener"):
+        evaluate_agent(synth.houses, episodes[:1], AgentConfig(chooser="listener"), NearestRooms(), success_distance_m=SUCCESS_M)
+
+
+def test_a_folder_that_is_no_run_is_a_clear_error(runs, tmp_path) -> None:
+    with pytest.raises(LangnavError, match="no checkpoints/best.pt"):
+        run_checkpoint(tmp_path, "a listener")
+    with pytest.raises(LangnavError, match="no such run folder"):
+        run_checkpoint(tmp_path / "absent", "a listener")
+    with pytest.raises(LangnavError, match="listener"):
+        LearnedListener(runs["prior"])
