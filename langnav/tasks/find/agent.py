@@ -45,6 +45,12 @@ if TYPE_CHECKING:
     from langnav.tasks.find.sessions import Memory
 
 
+class Navigator(Protocol):
+    """What ``navigator: learned`` asks of a navigator (:class:`~langnav.tasks.find.components.LearnedRoomNav`)."""
+
+    def go(self, house: House, start: int, heading: float, room_type: str) -> tuple[list[int], float]: ...
+
+
 class Listener(Protocol):
     """What the ``listener`` chooser asks of a listener (:class:`~langnav.tasks.find.components.LearnedListener`)."""
 
@@ -175,6 +181,11 @@ class AgentConfig:
     asked about); ``greedy``: choose as soon as a fitting instance is in view."""
     max_steps: int = 300
     """Graph hops before the agent gives up."""
+    navigator: Literal["graph", "learned"] = "graph"
+    """How the agent gets to a room: ``graph`` (shortest paths of the house's graph, a map the
+    agent is given), ``learned`` (a trained RoomNav navigator told "go to the <room>", which
+    stops in a room of that type or fails to: :class:`~langnav.tasks.find.components.LearnedRoomNav`;
+    the search inside the room still walks the graph)."""
     margin: float = 0.05
     """``listener``: candidates whose cosine is within this of the best one's tie with it (the
     agent asks which, with ``dialogue``); set on val."""
@@ -195,13 +206,16 @@ class Outcome:
 
 
 def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder,
-                memory: Memory | None = None, listener: Listener | None = None) -> Outcome:  # fmt: skip
+                memory: Memory | None = None, listener: Listener | None = None, navigator: Navigator | None = None) -> Outcome:  # fmt: skip
     """The agent on one episode (module docstring). With ``memory`` (a lifelong session,
     :mod:`~langnav.tasks.find.sessions`), the remembered instances of the category are tried first,
     viewpoints already looked from are not searched again, and what is seen joins the memory. The
-    ``listener`` chooser needs a ``listener`` (:class:`~langnav.tasks.find.components.LearnedListener`)."""
+    ``listener`` chooser needs a ``listener`` (:class:`~langnav.tasks.find.components.LearnedListener`),
+    ``navigator: learned`` a ``navigator``."""
     if config.chooser == "listener" and listener is None:
         raise ValueError("chooser 'listener' needs a listener (a refexp run: --listener RUN)")
+    if config.navigator == "learned" and navigator is None:
+        raise ValueError("navigator 'learned' needs a navigator (a RoomNav run: --roomnav RUN)")
     h = view.house
     target = episode.request.target
     path = [episode.start]
@@ -273,6 +287,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
     look()
     if known and try_candidates():
         return done()
+    heading = episode.heading
     for room in rooms.order(view, request, episode.start, target):
         if len(path) > config.max_steps:
             break
@@ -280,6 +295,18 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
         if not todo:
             continue
         tried.append(room)
+        if navigator is not None and config.navigator == "learned" and int(h.vp_room[path[-1]]) != room:
+            route, heading = navigator.go(h, path[-1], heading, h.rooms[room].type)
+            for v in route[1:]:
+                path.append(v)
+                look()
+            here = path[-1]
+            arrived = int(h.vp_room[here])
+            if h.vp_kind[here] != "room" or h.rooms[arrived].type != h.rooms[room].type:
+                continue  # it stopped elsewhere: this room is not searched
+            if arrived != room:  # another room of the type: search that one
+                tried[-1] = arrived
+                todo = set(view.room_viewpoints(arrived).tolist()) - looked
         while todo and len(path) <= config.max_steps:
             nxt = min(todo, key=lambda v: (h.scan.distances[path[-1], v], v))
             walk(nxt)

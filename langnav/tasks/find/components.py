@@ -127,3 +127,63 @@ class LearnedListener:
         with t.no_grad():
             cos = self.model.scores(t.from_numpy(ids), t.from_numpy(lengths), t.from_numpy(arrays.visual), t.from_numpy(arrays.location), t.from_numpy(arrays.mask))
         return cos[0].numpy().astype(np.float64)
+
+
+class LearnedRoomNav:
+    """A trained RoomNav navigator (``langnav train roomnav``) taking the agent to a room type:
+    "go to the <room>" from where it stands, run greedily until it stops or its step limit."""
+
+    def __init__(self, run: str | Path) -> None:
+        import torch
+
+        from langnav.tasks.base import load_run
+        from langnav.tasks.roomnav.task import RoomNavTask
+        from langnav.world.houses.priors import load_priors
+
+        self.run = load_run(run_checkpoint(run, "a RoomNav navigator (langnav train roomnav)"), RoomNavTask, "a RoomNav navigator")
+        self.task = self.run.task
+        self.priors = load_priors(self.task.config.world.priors)
+        self.task.tokenizer = self.run.tokenizer()
+        self.model = None
+        self.envs: dict[str, tuple] = {}
+        self.torch = torch
+
+    def _house(self, house):
+        """The env and room labels of ``house`` (built once), and the model (at the first house)."""
+        if house.name not in self.envs:
+            from langnav.env import BatchNavEnv, EnvConfig
+            from langnav.features.procedural import ProceduralFeatures
+            from langnav.tasks.roomnav.rooms import RoomMap
+            from langnav.world import World
+
+            cfg = self.task.config
+            world = World([house.scan])
+            strange = sorted({r.type for r in house.rooms} - set(self.priors.room_types))
+            if strange:
+                raise LangnavError(f"{self.run.path}: this navigator was trained on houses without {', '.join(map(repr, strange))} rooms; train it with the find houses' world.priors")
+            rooms = RoomMap.from_houses(world, [house], types=self.priors.room_types)
+            features = ProceduralFeatures([house], room_types=cfg.task.perception == "full").table(world)
+            env = BatchNavEnv(world, features, EnvConfig(action_space=cfg.task.action_space, max_steps=cfg.task.max_steps))
+            self.envs[house.name] = (env, rooms, features)
+        env, rooms, features = self.envs[house.name]
+        if self.model is None:
+            self.task.rooms, self.task.features = rooms, features
+            self.task.check_checkpoint(self.run.extra, str(self.run.path))
+            self.model = self.run.load_model(self.task.build_model())
+        return env
+
+    def go(self, house, start: int, heading: float, room_type: str) -> tuple[list[int], float]:
+        """The viewpoints the navigator walks to ``room_type`` from ``start`` (start first,
+        neighbours in order) and its final heading."""
+        from langnav.tasks import runner
+        from langnav.tasks.roomnav.agent import NavigatorAgent
+
+        env = self._house(house)
+        ids = self.task.tokenizer.encode(f"go to the {room_type}", self.task.config.text.max_length)
+        tokens, lengths = np.array([ids], dtype=np.int64), np.array([len(ids)], dtype=np.int64)
+        with self.torch.no_grad():
+            agent = NavigatorAgent(self.model, tokens, lengths, visited=self.model.config.visited_flag)
+            runner.run_episodes(env, agent, runner.argmax, np.array([start]), np.array([heading]))
+        visited = env.trajectory_indices()[0].tolist()
+        path = [int(visited[0])] + [int(b) for a, b in zip(visited, visited[1:]) if a != b]
+        return path, float(env.heading[0])

@@ -13,13 +13,13 @@ import torch
 
 from langnav.cli.main import main
 from langnav.errors import LangnavError
-from langnav.tasks.find.agent import AgentConfig, HouseView, NearestRooms
-from langnav.tasks.find.components import LearnedListener, load_prior, run_checkpoint
+from langnav.tasks.find.agent import AgentConfig, HouseView, NearestRooms, OracleRoom, path_between
+from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, load_prior, run_checkpoint
 from langnav.tasks.find.data import FindDataConfig, build_find_episodes
 from langnav.tasks.find.evaluate import evaluate_agent, summary
 from langnav.tasks.prior.task import PriorTask
 from langnav.world.houses.synth import SynthConfig, build_houses
-from tests.helpers.tiny import PRIOR, sets
+from tests.helpers.tiny import PRIOR, ROOMNAV, ROOMNAV_MODEL, sets
 
 SUCCESS_M = 1.5
 LISTENER = sets("world.houses=4", "world.priors=homes", "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
@@ -32,7 +32,9 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("find-components")
     assert main(["train", "refexp", "--out", str(root / "listener"), *LISTENER]) == 0
     assert main(["train", "prior", "--out", str(root / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
-    return {"listener": root / "listener", "prior": root / "prior"}
+    roomnav = [*ROOMNAV, "world.priors=homes", *(f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()), "train.stages=[{name: il, iterations: 4}]", "train.eval_every=4"]
+    assert main(["train", "roomnav", "--out", str(root / "roomnav"), *sets(*roomnav)]) == 0
+    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav"}
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +82,45 @@ def test_a_folder_that_is_no_run_is_a_clear_error(runs, tmp_path) -> None:
         run_checkpoint(tmp_path / "absent", "a listener")
     with pytest.raises(LangnavError, match="listener"):
         LearnedListener(runs["prior"])
+
+
+class GraphNav:
+    """A navigator that walks the graph to the nearest viewpoint of a room of the type (or, with
+    ``lost``, stays where it is)."""
+
+    def __init__(self, lost: bool = False) -> None:
+        self.lost, self.calls = lost, 0
+
+    def go(self, house, start, heading, room_type):
+        self.calls += 1
+        if self.lost:
+            return [start], heading
+        vps = [v for v in range(house.scan.num_viewpoints) if house.vp_kind[v] == "room" and house.rooms[int(house.vp_room[v])].type == room_type]
+        goal = min(vps, key=lambda v: house.scan.distances[start, v])
+        return path_between(house, start, goal), heading
+
+
+def test_a_navigator_takes_the_agent_to_each_room_and_a_lost_one_finds_nothing(world) -> None:
+    synth, episodes = world
+    config = AgentConfig(rooms="oracle", chooser="oracle", navigator="learned")
+    by_graph = summary(evaluate_agent(synth.houses, episodes, AgentConfig(rooms="oracle", chooser="oracle"), OracleRoom(), success_distance_m=SUCCESS_M)[1])
+    nav = GraphNav()
+    walked = summary(evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, navigator=nav)[1])
+    assert nav.calls > 0 and walked["SR"] >= by_graph["SR"] - 0.05 and walked["SR"] > 0.8
+    lost = GraphNav(lost=True)
+    _, stuck = evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, navigator=lost)
+    # it searches only the room it starts in: found where the target is seen from there
+    assert stuck["SR"].mean() < walked["SR"] / 2 and stuck["rooms"].mean() >= walked["rooms"]
+    with pytest.raises(ValueError, match="needs a navigator"):
+        evaluate_agent(synth.houses, episodes[:1], config, OracleRoom(), success_distance_m=SUCCESS_M)
+
+
+def test_the_trained_roomnav_navigator_walks_the_graph(runs, world) -> None:
+    synth, episodes = world
+    nav = LearnedRoomNav(runs["roomnav"])
+    h = synth.house(episodes[0].scan)
+    path, heading = nav.go(h, episodes[0].start, episodes[0].heading, h.rooms[h.objects[episodes[0].request.target].room].type)
+    nb = h.scan.neighbours
+    assert path[0] == episodes[0].start and all(b in nb[a] for a, b in zip(path[:-1], path[1:])) and np.isfinite(heading)
+    ids, m = evaluate_agent(synth.houses, episodes[:6], AgentConfig(navigator="learned"), NearestRooms(), success_distance_m=SUCCESS_M, navigator=nav)
+    assert len(ids) == 6 and set(m["SR"].tolist()) <= {0.0, 1.0}
