@@ -51,6 +51,12 @@ class Navigator(Protocol):
     def go(self, house: House, start: int, heading: float, room_type: str) -> tuple[list[int], float]: ...
 
 
+class Searcher(Protocol):
+    """What ``search: learned`` asks of a search policy (:class:`~langnav.tasks.find.components.LearnedSearch`)."""
+
+    def search(self, house: House, start: int, heading: float, category: str) -> tuple[list[int], float, bool]: ...
+
+
 class Listener(Protocol):
     """What the ``listener`` chooser asks of a listener (:class:`~langnav.tasks.find.components.LearnedListener`)."""
 
@@ -176,9 +182,12 @@ class AgentConfig:
     chooser: ChooserName = "attributes"
     dialogue: bool = True
     verify: Literal["oracle", "none"] = "oracle"
-    search: Literal["room", "greedy"] = "room"
+    search: Literal["room", "greedy", "learned"] = "room"
     """``room``: search the whole room, then choose among what fits (ties among them are seen, and
-    asked about); ``greedy``: choose as soon as a fitting instance is in view."""
+    asked about); ``greedy``: choose as soon as a fitting instance is in view; ``learned``: a
+    trained object-search policy searches for the category from the room's entry until it STOPs
+    (:class:`~langnav.tasks.find.components.LearnedSearch`), then the agent chooses among what it
+    has seen."""
     max_steps: int = 300
     """Graph hops before the agent gives up."""
     navigator: Literal["graph", "learned"] = "graph"
@@ -205,17 +214,36 @@ class Outcome:
     target chosen), verified (the choice accepted)."""
 
 
+@dataclass(frozen=True)
+class Components:
+    """The trained parts a config's stages may need (:mod:`~langnav.tasks.find.components`)."""
+
+    listener: Listener | None = None
+    """For ``chooser: listener``."""
+    navigator: Navigator | None = None
+    """For ``navigator: learned``."""
+    searcher: Searcher | None = None
+    """For ``search: learned``."""
+
+    def check(self, config: AgentConfig) -> None:
+        """Refuse a config whose stage needs a part that is not given."""
+        for needed, part, what in ((config.chooser == "listener", self.listener, "chooser 'listener' needs a listener (a refexp run: --listener RUN)"),
+                                   (config.navigator == "learned", self.navigator, "navigator 'learned' needs a navigator (a RoomNav run: --roomnav RUN)"),
+                                   (config.search == "learned", self.searcher, "search 'learned' needs a search policy (an objectnav run: --search RUN)")):  # fmt: skip
+            if needed and part is None:
+                raise ValueError(what)
+
+
+NO_COMPONENTS = Components()
+
+
 def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder,
-                memory: Memory | None = None, listener: Listener | None = None, navigator: Navigator | None = None) -> Outcome:  # fmt: skip
+                memory: Memory | None = None, parts: Components = NO_COMPONENTS) -> Outcome:  # fmt: skip
     """The agent on one episode (module docstring). With ``memory`` (a lifelong session,
     :mod:`~langnav.tasks.find.sessions`), the remembered instances of the category are tried first,
     viewpoints already looked from are not searched again, and what is seen joins the memory. The
-    ``listener`` chooser needs a ``listener`` (:class:`~langnav.tasks.find.components.LearnedListener`),
-    ``navigator: learned`` a ``navigator``."""
-    if config.chooser == "listener" and listener is None:
-        raise ValueError("chooser 'listener' needs a listener (a refexp run: --listener RUN)")
-    if config.navigator == "learned" and navigator is None:
-        raise ValueError("navigator 'learned' needs a navigator (a RoomNav run: --roomnav RUN)")
+    trained ``parts`` a stage of ``config`` needs must be given."""
+    parts.check(config)
     h = view.house
     target = episode.request.target
     path = [episode.start]
@@ -253,7 +281,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             if not open_:
                 return False
             if config.chooser == "listener":
-                cos = listener.scores(view, episode.text, open_, looked)
+                cos = parts.listener.scores(view, episode.text, open_, looked)
                 order = np.argsort(-cos, kind="stable")
                 pick, tied = open_[order[0]], [open_[i] for i in order if cos[order[0]] - cos[i] <= config.margin]
             else:
@@ -295,8 +323,8 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
         if not todo:
             continue
         tried.append(room)
-        if navigator is not None and config.navigator == "learned" and int(h.vp_room[path[-1]]) != room:
-            route, heading = navigator.go(h, path[-1], heading, h.rooms[room].type)
+        if config.navigator == "learned" and int(h.vp_room[path[-1]]) != room:
+            route, heading = parts.navigator.go(h, path[-1], heading, h.rooms[room].type)
             for v in route[1:]:
                 path.append(v)
                 look()
@@ -307,6 +335,14 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             if arrived != room:  # another room of the type: search that one
                 tried[-1] = arrived
                 todo = set(view.room_viewpoints(arrived).tolist()) - looked
+        if config.search == "learned":
+            route, heading, _ = parts.searcher.search(h, path[-1], heading, request.category)
+            for v in route[1:]:
+                path.append(v)
+                look()
+            if any(i not in rejected for i in seen_order) and try_candidates():
+                return done()
+            continue
         while todo and len(path) <= config.max_steps:
             nxt = min(todo, key=lambda v: (h.scan.distances[path[-1], v], v))
             walk(nxt)

@@ -187,3 +187,42 @@ class LearnedRoomNav:
         visited = env.trajectory_indices()[0].tolist()
         path = [int(visited[0])] + [int(b) for a, b in zip(visited, visited[1:]) if a != b]
         return path, float(env.heading[0])
+
+
+class LearnedSearch:
+    """A trained object-search policy (``langnav train objectnav``) searching for a category from
+    where the agent stands, greedily, until it STOPs or its step limit. It runs in the houses of
+    its own run (``world`` settings): the find houses must be those (the same ``world`` config)."""
+
+    def __init__(self, run: str | Path) -> None:
+        from langnav.tasks.objectnav.search.task import ObjectNavTask
+
+        checkpoint = run_checkpoint(run, "an object-search policy (langnav train objectnav)")
+        self.path = checkpoint
+        self.task, self.model = ObjectNavTask.from_checkpoint(checkpoint, "an object-search policy")
+
+    def goal(self, category: str) -> int:
+        """The policy's goal slot of ``category``; an error naming the categories it searches for."""
+        if category not in self.task.cat_index:
+            raise LangnavError(f"{self.path}: this policy never searched for {category!r} (its goals: {', '.join(self.task.categories)})")
+        return self.task.cat_index[category]
+
+    def offset(self, house) -> int:
+        """The global index of ``house``'s first viewpoint in the policy's world."""
+        world = self.task.world
+        if house.name not in world.scan_names:
+            raise LangnavError(f"{self.path}: house {house.name} is not one of this policy's houses; train it with the find task's world settings")
+        s = world.scan_index(house.name)
+        if not np.array_equal(world.scans[s].viewpoints, house.scan.viewpoints):
+            raise LangnavError(f"{self.path}: house {house.name} has another graph in this policy's world (other house settings); train it with the find task's world settings")
+        return int(world.offsets[s])
+
+    def search(self, house, start: int, heading: float, category: str) -> tuple[list[int], float, bool]:
+        """The viewpoints the policy walks from ``start`` (local, start first, neighbours in order),
+        its final heading and whether it STOPped."""
+        goal, base = self.goal(category), self.offset(house)
+        task = self.task
+        env, stopped = task.rollout(np.array([base + start]), np.array([goal]), np.array([heading]), task.greedy(self.model, 1))
+        visited = [int(g) - base for g in env.trajectory_indices()[0].tolist()]
+        path = [visited[0]] + [b for a, b in zip(visited, visited[1:]) if a != b]
+        return path, float(env.heading[0]), bool(stopped[0])

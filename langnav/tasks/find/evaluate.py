@@ -9,16 +9,18 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from langnav.tasks.find.agent import AgentConfig, HouseView, Listener, Navigator, RoomOrder, episode_metrics, run_episode
+from langnav.tasks.find.agent import NO_COMPONENTS, AgentConfig, Components, HouseView, RoomOrder, episode_metrics, run_episode
 from langnav.tasks.find.data import FindEpisode
 from langnav.tasks.find.parse import Vocabulary, parse_request
 from langnav.world.houses.house import House, priors_of
 
 
 def evaluate_agent(houses: Sequence[House], episodes: Sequence[FindEpisode], config: AgentConfig, rooms: RoomOrder, *,
-                   success_distance_m: float, listener: Listener | None = None, navigator: Navigator | None = None) -> tuple[list[str], dict[str, np.ndarray]]:  # fmt: skip
+                   success_distance_m: float, parts: Components = NO_COMPONENTS) -> tuple[list[str], dict[str, np.ndarray]]:  # fmt: skip
     """(episode ids, {metric: per-episode values}) of the agent on ``episodes``; each request is
-    read from its words (:func:`parse_request`), as a person's would be."""
+    read from its words (:func:`parse_request`), as a person's would be; ``parts``: the trained
+    components the config's stages need."""
+    parts.check(config)
     by_name = {h.name: h for h in houses}
     views: dict[str, HouseView] = {}
     vocabularies: dict[int, Vocabulary] = {}
@@ -30,7 +32,7 @@ def evaluate_agent(houses: Sequence[House], episodes: Sequence[FindEpisode], con
         priors = priors_of(house)
         vocab = vocabularies.setdefault(id(priors), Vocabulary.of(priors))
         request = parse_request(e.text, vocab)
-        out = run_episode(views[e.scan], e, request, config, rooms, listener=listener, navigator=navigator)
+        out = run_episode(views[e.scan], e, request, config, rooms, parts=parts)
         ids.append(e.episode_id)
         rows.append(episode_metrics(views[e.scan], e, out))
     keys = list(rows[0]) if rows else []

@@ -13,8 +13,8 @@ import torch
 
 from langnav.cli.main import main
 from langnav.errors import LangnavError
-from langnav.tasks.find.agent import AgentConfig, HouseView, NearestRooms, OracleRoom, path_between
-from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, load_prior, run_checkpoint
+from langnav.tasks.find.agent import AgentConfig, Components, HouseView, NearestRooms, OracleRoom, path_between
+from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, load_prior, run_checkpoint
 from langnav.tasks.find.data import FindDataConfig, build_find_episodes
 from langnav.tasks.find.evaluate import evaluate_agent, summary
 from langnav.tasks.prior.task import PriorTask
@@ -34,7 +34,10 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     assert main(["train", "prior", "--out", str(root / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
     roomnav = [*ROOMNAV, "world.priors=homes", *(f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()), "train.stages=[{name: il, iterations: 4}]", "train.eval_every=4"]
     assert main(["train", "roomnav", "--out", str(root / "roomnav"), *sets(*roomnav)]) == 0
-    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav"}
+    search = ["world.houses=6", "world.seed=4", "world.priors=homes", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16",
+              "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]", "train.eval_every=1000"]  # fmt: skip
+    assert main(["train", "objectnav", "--out", str(root / "search"), *sets(*search)]) == 0
+    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search"}
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +68,7 @@ def test_the_listener_chooser_follows_the_listener_and_asks_within_its_margin(ru
 
     def run(**kw):
         return summary(evaluate_agent(synth.houses, episodes, AgentConfig(chooser="listener", verify="none", **kw), NearestRooms(),
-                                      success_distance_m=SUCCESS_M, listener=listener)[1])  # fmt: skip
+                                      success_distance_m=SUCCESS_M, parts=Components(listener=listener))[1])  # fmt: skip
 
     silent, asking, never = run(dialogue=False), run(margin=2.0), run(margin=-1.0)
     assert never["questions"] == 0 and silent["questions"] == 0 and never["SR"] == silent["SR"]
@@ -105,10 +108,10 @@ def test_a_navigator_takes_the_agent_to_each_room_and_a_lost_one_finds_nothing(w
     config = AgentConfig(rooms="oracle", chooser="oracle", navigator="learned")
     by_graph = summary(evaluate_agent(synth.houses, episodes, AgentConfig(rooms="oracle", chooser="oracle"), OracleRoom(), success_distance_m=SUCCESS_M)[1])
     nav = GraphNav()
-    walked = summary(evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, navigator=nav)[1])
+    walked = summary(evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, parts=Components(navigator=nav))[1])
     assert nav.calls > 0 and walked["SR"] >= by_graph["SR"] - 0.05 and walked["SR"] > 0.8
     lost = GraphNav(lost=True)
-    _, stuck = evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, navigator=lost)
+    _, stuck = evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, parts=Components(navigator=lost))
     # it searches only the room it starts in: found where the target is seen from there
     assert stuck["SR"].mean() < walked["SR"] / 2 and stuck["rooms"].mean() >= walked["rooms"]
     with pytest.raises(ValueError, match="needs a navigator"):
@@ -122,5 +125,27 @@ def test_the_trained_roomnav_navigator_walks_the_graph(runs, world) -> None:
     path, heading = nav.go(h, episodes[0].start, episodes[0].heading, h.rooms[h.objects[episodes[0].request.target].room].type)
     nb = h.scan.neighbours
     assert path[0] == episodes[0].start and all(b in nb[a] for a, b in zip(path[:-1], path[1:])) and np.isfinite(heading)
-    ids, m = evaluate_agent(synth.houses, episodes[:6], AgentConfig(navigator="learned"), NearestRooms(), success_distance_m=SUCCESS_M, navigator=nav)
+    ids, m = evaluate_agent(synth.houses, episodes[:6], AgentConfig(navigator="learned"), NearestRooms(), success_distance_m=SUCCESS_M, parts=Components(navigator=nav))
     assert len(ids) == 6 and set(m["SR"].tolist()) <= {0.0, 1.0}
+
+
+def test_the_trained_search_policy_searches_the_rooms_in_the_find_houses(runs, world) -> None:
+    """The policy runs in the houses of its own run, which are the find houses of the same world
+    settings; whatever it walks past is seen, and the agent chooses among that."""
+    synth, episodes = world
+    searcher = LearnedSearch(runs["search"])
+    e = episodes[0]
+    h = synth.house(e.scan)
+    path, heading, stopped = searcher.search(h, e.start, e.heading, e.request.category)
+    nb = h.scan.neighbours
+    assert path[0] == e.start and all(b in nb[a] for a, b in zip(path[:-1], path[1:])) and isinstance(stopped, bool)
+    config = AgentConfig(search="learned", chooser="oracle")
+    ids, m = evaluate_agent(synth.houses, episodes[:8], config, NearestRooms(), success_distance_m=SUCCESS_M, parts=Components(searcher=searcher))
+    assert len(ids) == 8 and (m["SR"] <= m["stage_category"]).all()
+    with pytest.raises(ValueError, match="needs a search policy"):
+        evaluate_agent(synth.houses, episodes[:1], config, NearestRooms(), success_distance_m=SUCCESS_M)
+    other = build_houses(SynthConfig(houses=6, seed=9, priors="homes")).houses[0]
+    with pytest.raises(LangnavError, match="not one of this policy's houses|another graph"):
+        searcher.search(other, 0, 0.0, e.request.category)
+    with pytest.raises(LangnavError, match="never searched for 'unicorn'"):
+        searcher.goal("unicorn")
