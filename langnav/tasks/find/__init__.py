@@ -11,7 +11,7 @@ heuristic implementations (:mod:`~langnav.tasks.find.agent`), one question when 
 candidates tie, and its per-episode evaluation by stage (:mod:`~langnav.tasks.find.evaluate`); the
 trained prior's room order, the trained listener's choice and the trained RoomNav navigator, each loaded from its run folder
 (:mod:`~langnav.tasks.find.components`); lifelong sessions of several requests in one house, with
-and without memory (:mod:`~langnav.tasks.find.sessions`); the trained object-search policy searching a room. To come: the trained verifier
-in its place, the task's registration and ``langnav eval find``,
-the end-to-end baseline, the REPL and ``langnav/FindObject-v0``.
+and without memory (:mod:`~langnav.tasks.find.sessions`); the trained object-search policy searching a room and the trained verifier confirming. To come: the
+task's registration, ``langnav train find`` and ``langnav eval find``, the end-to-end baseline, the
+REPL and ``langnav/FindObject-v0``.
 """

@@ -20,12 +20,13 @@ charged to one stage and each stage can be replaced by its oracle in turn (issue
 * asking (``dialogue``): when the best candidates tie, one question; the simulated user answers
   from the ground truth: which one, when the target is among them, else none of them (they are
   passed by and the search goes on);
-* confirming (``verify``): ``oracle`` (accepts the target only), ``none`` (accepts any choice).
+* confirming (``verify``): ``oracle`` (accepts the target only), ``none`` (accepts any choice),
+  ``learned`` (a trained success verifier: its category is in the view the agent faces).
 
 What an object looks like from a viewpoint is the houses' perception (:func:`view_boxes`: in one
 of the 36 views, line of sight, small objects only from nearby). The trained prior and listener are
-loaded from their runs (:mod:`~langnav.tasks.find.components`); the learned navigators (RoomNav,
-object search) and the learned verifier plug into the same places (to come).
+loaded from their runs, as are the trained RoomNav navigator (``navigator: learned``), object-search
+policy (``search: learned``) and verifier (``verify: learned``): :mod:`~langnav.tasks.find.components`.
 """
 
 from __future__ import annotations
@@ -55,6 +56,12 @@ class Searcher(Protocol):
     """What ``search: learned`` asks of a search policy (:class:`~langnav.tasks.find.components.LearnedSearch`)."""
 
     def search(self, house: House, start: int, heading: float, category: str) -> tuple[list[int], float, bool]: ...
+
+
+class Verifier(Protocol):
+    """What ``verify: learned`` asks of a verifier (:class:`~langnav.tasks.find.components.LearnedVerifier`)."""
+
+    def accepts(self, view: HouseView, viewpoint: int, obj: int) -> bool: ...
 
 
 class Listener(Protocol):
@@ -181,7 +188,10 @@ class AgentConfig:
     rooms: Literal["prior", "nearest", "oracle"] = "nearest"
     chooser: ChooserName = "attributes"
     dialogue: bool = True
-    verify: Literal["oracle", "none"] = "oracle"
+    verify: Literal["oracle", "none", "learned"] = "oracle"
+    """Confirming the choice where the agent stops: ``oracle`` (the target only), ``none`` (any),
+    ``learned`` (a trained success verifier: the category is in the view the agent faces,
+    :class:`~langnav.tasks.find.components.LearnedVerifier`)."""
     search: Literal["room", "greedy", "learned"] = "room"
     """``room``: search the whole room, then choose among what fits (ties among them are seen, and
     asked about); ``greedy``: choose as soon as a fitting instance is in view; ``learned``: a
@@ -224,12 +234,15 @@ class Components:
     """For ``navigator: learned``."""
     searcher: Searcher | None = None
     """For ``search: learned``."""
+    verifier: Verifier | None = None
+    """For ``verify: learned``."""
 
     def check(self, config: AgentConfig) -> None:
         """Refuse a config whose stage needs a part that is not given."""
         for needed, part, what in ((config.chooser == "listener", self.listener, "chooser 'listener' needs a listener (a refexp run: --listener RUN)"),
                                    (config.navigator == "learned", self.navigator, "navigator 'learned' needs a navigator (a RoomNav run: --roomnav RUN)"),
-                                   (config.search == "learned", self.searcher, "search 'learned' needs a search policy (an objectnav run: --search RUN)")):  # fmt: skip
+                                   (config.search == "learned", self.searcher, "search 'learned' needs a search policy (an objectnav run: --search RUN)"),
+                                   (config.verify == "learned", self.verifier, "verify 'learned' needs a verifier (a verifier run: --verifier RUN)")):  # fmt: skip
             if needed and part is None:
                 raise ValueError(what)
 
@@ -298,7 +311,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             goals = view.success[pick]
             if len(goals):  # else it stays where it saw the object from
                 walk(int(goals[np.argmin(h.scan.distances[path[-1], goals])]))
-            if config.verify == "none" or pick == target:
+            if config.verify == "none" or (config.verify == "oracle" and pick == target) or (config.verify == "learned" and parts.verifier.accepts(view, path[-1], pick)):
                 stages["verified"] = True
                 return True
             rejected.add(pick)

@@ -226,3 +226,33 @@ class LearnedSearch:
         visited = [int(g) - base for g in env.trajectory_indices()[0].tolist()]
         path = [visited[0]] + [b for a, b in zip(visited, visited[1:]) if a != b]
         return path, float(env.heading[0]), bool(stopped[0])
+
+
+class LearnedVerifier:
+    """A trained success verifier (``langnav train verifier``, of the search policy's agent)
+    confirming, where the agent stops, that the category is in the view it faces: the view in
+    which the chosen instance's box is largest. It judges the category, not the instance (the
+    listener told the instances apart)."""
+
+    def __init__(self, run: str | Path, searcher: LearnedSearch, threshold: float = 0.5) -> None:
+        from langnav.tasks.objectnav.verifier.gate import VerifierGate, load_verifier
+
+        self.searcher = searcher
+        self.verifier = load_verifier(run_checkpoint(run, "a success verifier (langnav train verifier)"))
+        self.gate = VerifierGate(searcher.task, self.verifier, threshold=threshold, n=1)  # checks its categories against the policy's
+
+    def accepts(self, view: HouseView, viewpoint: int, obj: int) -> bool:
+        """Whether the verifier says the category of object ``obj`` is found from ``viewpoint``."""
+        from langnav.tasks.objectnav.verifier.data import attended_views
+
+        house = view.house
+        rows = np.flatnonzero((view.boxes.objects == obj) & (view.owners // NUM_VIEWS == viewpoint))
+        if len(rows):
+            b = view.boxes.boxes[rows].astype(np.float64)
+            faced = int(view.owners[rows[np.argmax((b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]))]] % NUM_VIEWS)
+        else:
+            faced = 12  # level, heading 0: it is not in view from here
+        g = np.array([self.searcher.offset(house) + viewpoint])
+        goal = np.array([self.searcher.goal(house.objects[obj].category)])
+        views = attended_views(self.searcher.task, g, goal, np.array([faced]), self.verifier.view)
+        return bool(self.gate.accepts(g, views, goal)[0])

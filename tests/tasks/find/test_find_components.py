@@ -14,7 +14,7 @@ import torch
 from langnav.cli.main import main
 from langnav.errors import LangnavError
 from langnav.tasks.find.agent import AgentConfig, Components, HouseView, NearestRooms, OracleRoom, path_between
-from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, load_prior, run_checkpoint
+from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, LearnedVerifier, load_prior, run_checkpoint
 from langnav.tasks.find.data import FindDataConfig, build_find_episodes
 from langnav.tasks.find.evaluate import evaluate_agent, summary
 from langnav.tasks.prior.task import PriorTask
@@ -37,7 +37,9 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     search = ["world.houses=6", "world.seed=4", "world.priors=homes", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16",
               "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]", "train.eval_every=1000"]  # fmt: skip
     assert main(["train", "objectnav", "--out", str(root / "search"), *sets(*search)]) == 0
-    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search"}
+    verifier = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 50}]"]
+    assert main(["train", "verifier", "--agent", str(root / "search" / "checkpoints" / "best.pt"), "--out", str(root / "verifier"), *sets(*verifier)]) == 0
+    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search", "verifier": root / "verifier"}
 
 
 @pytest.fixture(scope="module")
@@ -149,3 +151,25 @@ def test_the_trained_search_policy_searches_the_rooms_in_the_find_houses(runs, w
         searcher.search(other, 0, 0.0, e.request.category)
     with pytest.raises(LangnavError, match="never searched for 'unicorn'"):
         searcher.goal("unicorn")
+
+
+def test_the_trained_verifier_confirms_where_the_agent_stops(runs, world) -> None:
+    """It judges the category in the view the agent faces: accepting the target's category from a
+    viewpoint that sees it nearby far more often than from one that sees none of its category."""
+    synth, episodes = world
+    searcher = LearnedSearch(runs["search"])
+    verifier = LearnedVerifier(runs["verifier"], searcher)
+    near, far = [], []
+    for e in episodes[:20]:
+        h = synth.house(e.scan)
+        view = HouseView.of(h, SUCCESS_M)
+        t = e.request.target
+        near.append(verifier.accepts(view, e.success[0], t))
+        blind = [v for v in range(h.scan.num_viewpoints) if not any(h.objects[o].category == h.objects[t].category for o in view.seen[v])]
+        far.append(verifier.accepts(view, blind[0], t))
+    assert np.mean(near) >= np.mean(far)
+    config = AgentConfig(chooser="oracle", verify="learned")
+    ids, m = evaluate_agent(synth.houses, episodes[:8], config, NearestRooms(), success_distance_m=SUCCESS_M, parts=Components(verifier=verifier))
+    assert len(ids) == 8 and (m["SR"] <= m["stage_verified"]).all()
+    with pytest.raises(ValueError, match="needs a verifier"):
+        evaluate_agent(synth.houses, episodes[:1], config, NearestRooms(), success_distance_m=SUCCESS_M)
