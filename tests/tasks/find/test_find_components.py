@@ -5,48 +5,16 @@ a folder that is no run of the kind is a clear error."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-import torch
 
-from langnav.cli.main import main
 from langnav.errors import LangnavError
 from langnav.tasks.find.agent import AgentConfig, Components, HouseView, NearestRooms, OracleRoom, path_between
 from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, LearnedVerifier, load_prior, run_checkpoint
-from langnav.tasks.find.data import FindDataConfig, build_find_episodes
 from langnav.tasks.find.evaluate import evaluate_agent, summary
 from langnav.tasks.prior.task import PriorTask
 from langnav.world.houses.synth import SynthConfig, build_houses
-from tests.helpers.tiny import PRIOR, ROOMNAV, ROOMNAV_MODEL, sets
-
-SUCCESS_M = 1.5
-LISTENER = sets("world.houses=4", "world.priors=homes", "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
-                "train.checkpoint_every=10", "train.batch_size=16", "model.word_dim=8", "model.lstm_dim=16", "model.joint_dim=16")  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory) -> dict[str, Path]:
-    torch.set_num_threads(1)
-    root = tmp_path_factory.mktemp("find-components")
-    assert main(["train", "refexp", "--out", str(root / "listener"), *LISTENER]) == 0
-    assert main(["train", "prior", "--out", str(root / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
-    roomnav = [*ROOMNAV, "world.priors=homes", *(f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()), "train.stages=[{name: il, iterations: 4}]", "train.eval_every=4"]
-    assert main(["train", "roomnav", "--out", str(root / "roomnav"), *sets(*roomnav)]) == 0
-    search = ["world.houses=6", "world.seed=4", "world.priors=homes", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16",
-              "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]", "train.eval_every=1000"]  # fmt: skip
-    assert main(["train", "objectnav", "--out", str(root / "search"), *sets(*search)]) == 0
-    verifier = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 50}]"]
-    assert main(["train", "verifier", "--agent", str(root / "search" / "checkpoints" / "best.pt"), "--out", str(root / "verifier"), *sets(*verifier)]) == 0
-    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search", "verifier": root / "verifier"}
-
-
-@pytest.fixture(scope="module")
-def world():
-    synth = build_houses(SynthConfig(houses=6, seed=4, priors="homes"))
-    eps = build_find_episodes(synth, FindDataConfig(train_episodes=10, val_episodes=40, success_distance_m=SUCCESS_M, distractors_only=True))
-    return synth, eps["val_unseen"] + eps["test"]
+from tests.tasks.find.conftest import SUCCESS_M
 
 
 def test_the_prior_orders_rooms_by_its_probabilities(runs) -> None:

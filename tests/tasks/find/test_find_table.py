@@ -1,0 +1,58 @@
+"""The find evaluation table: every row on the same episodes for each seed; the modular agent with
+every trained component, its ablations and oracles, a verdict per claim from the paired interval;
+rows whose component is missing are listed as not run; the margin is chosen on val."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from langnav.tasks.find.agent import Components
+from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, LearnedVerifier, load_prior
+from langnav.tasks.find.table import ROWS, SeedParts, choose_margin, claims, markdown, needs, run_rows, to_json
+from tests.tasks.find.conftest import SUCCESS_M
+
+
+@pytest.fixture(scope="module")
+def seed_parts(runs) -> SeedParts:
+    searcher = LearnedSearch(runs["search"])
+    parts = Components(listener=LearnedListener(runs["listener"]), navigator=LearnedRoomNav(runs["roomnav"]), searcher=searcher,
+                       verifier=LearnedVerifier(runs["verifier"], searcher))  # fmt: skip
+    return SeedParts(load_prior(runs["prior"]), parts)
+
+
+def test_every_row_runs_on_the_same_episodes_and_each_claim_gets_a_verdict(world, seed_parts) -> None:
+    synth, episodes = world
+    eps = episodes[:6]
+    results = run_rows(synth.houses, eps, [seed_parts, seed_parts], success_distance_m=SUCCESS_M, margin=0.05)
+    assert [r.row.name for r in results] == [r.name for r in ROWS] and all(r.metrics is not None for r in results)
+    for r in results:
+        assert r.metrics["SR"].shape == (2, len(eps)) and (r.metrics["SR"] <= r.metrics["stage_verified"]).all()
+    best = next(r for r in results if r.row.name == "all oracles").metrics
+    assert best["SR"].mean() > 0.8 and best["questions"].sum() == 0
+    verdicts = claims(results)
+    assert len(verdicts) == len(ROWS) - 1 and {v["verdict"] for v in verdicts} <= {"holds", "reversed", "inconclusive"}
+    text = markdown(results, seeds=2, episodes=len(eps), margin=0.05)
+    assert all(f"| {r.name} |" in text for r in ROWS) and "modular > nearest rooms (SR)" in text
+    json.dumps(to_json(results))
+
+
+def test_rows_without_their_component_are_not_run(world, seed_parts) -> None:
+    synth, episodes = world
+    partial = SeedParts(None, Components(listener=seed_parts.parts.listener))
+    results = run_rows(synth.houses, episodes[:4], [partial], success_distance_m=SUCCESS_M, margin=0.05)
+    ran = {r.row.name for r in results if r.metrics is not None}
+    assert ran == {r.name for r in ROWS if set(needs(r.config)) <= {"listener"}} == {"all oracles"}
+    assert all(r.missing for r in results if r.metrics is None)
+    assert "Rows not run: they need" in markdown(results, seeds=1, episodes=4, margin=0.05)
+    assert claims(results) == []  # no modular row to judge against
+
+
+def test_the_margin_is_chosen_on_val_under_one_question_per_episode(world, seed_parts) -> None:
+    synth, episodes = world
+    margin, scores = choose_margin(synth.houses, episodes[:10], [seed_parts], success_distance_m=SUCCESS_M, margins=(0.0, 0.5, 3.0))
+    ok = [m for m, (_, q) in scores.items() if q < 1.0]
+    assert margin in (ok or [0.0]) and scores[margin][0] == max(scores[m][0] for m in (ok or [0.0]))
+    assert scores[3.0][1] >= scores[0.0][1] and np.isfinite([v for pair in scores.values() for v in pair]).all()
