@@ -11,7 +11,9 @@ heuristic implementations (:mod:`~langnav.tasks.find.agent`), one question when 
 candidates tie, and its per-episode evaluation by stage (:mod:`~langnav.tasks.find.evaluate`); the
 trained prior's room order, the trained listener's choice and the trained RoomNav navigator, each loaded from its run folder
 (:mod:`~langnav.tasks.find.components`); lifelong sessions of several requests in one house, with
-and without memory (:mod:`~langnav.tasks.find.sessions`); the trained object-search policy searching a room and the trained verifier confirming. To come: the
-task's registration, ``langnav train find`` and ``langnav eval find``, the end-to-end baseline, the
-REPL and ``langnav/FindObject-v0``.
+and without memory (:mod:`~langnav.tasks.find.sessions`); the trained object-search policy searching a room and the trained verifier confirming; the
+evaluation table of the modular agent, its ablations and oracles (:mod:`~langnav.tasks.find.table`)
+and ``langnav eval find`` (:mod:`~langnav.tasks.find.commands`), with the dialogue claim and
+lifelong sessions. To come: ``langnav train find`` (training the missing components), the
+end-to-end baseline, the REPL and ``langnav/FindObject-v0``.
 """

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -41,10 +41,6 @@ from langnav.tasks.find.data import FindEpisode, instance_viewpoints
 from langnav.tasks.find.parse import ParsedRequest
 from langnav.world.houses.house import House
 from langnav.world.houses.perception import ViewBoxes, view_boxes
-
-if TYPE_CHECKING:
-    from langnav.tasks.find.sessions import Memory
-
 
 class Navigator(Protocol):
     """What ``navigator: learned`` asks of a navigator (:class:`~langnav.tasks.find.components.LearnedRoomNav`)."""
@@ -109,6 +105,27 @@ class HouseView:
     def room_viewpoints(self, room: int) -> np.ndarray:
         h = self.house
         return np.flatnonzero((np.asarray(h.vp_room) == room) & (np.asarray(h.vp_kind) == "room"))
+
+
+@dataclass
+class Memory:
+    """What the agent has seen in a house so far, kept across the requests of a lifelong session
+    (:mod:`~langnav.tasks.find.sessions`)."""
+
+    objects: dict[int, None] = field(default_factory=dict)
+    """Every object instance seen, in the order first seen (an ordered set)."""
+    looked_from: set[int] = field(default_factory=set)
+    """Every viewpoint looked from."""
+
+    def remember(self, view: HouseView, viewpoint: int) -> None:
+        """What ``viewpoint`` shows joins the memory."""
+        self.looked_from.add(int(viewpoint))
+        for obj in view.seen[viewpoint]:
+            self.objects.setdefault(int(obj), None)
+
+    def instances(self, house: House, category: str) -> list[int]:
+        """The remembered instances of ``category``, in the order first seen."""
+        return [i for i in self.objects if house.objects[i].category == category]
 
 
 class RoomOrder:

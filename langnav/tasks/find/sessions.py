@@ -6,7 +6,7 @@ requests for distinct targets (:func:`~langnav.tasks.find.data.house_targets`), 
 annotator's words; the first starts at a room viewpoint ``min_distance_m`` … ``max_distance_m``
 from its target, the later ones wherever the agent stopped.
 
-**Memory.** With a :class:`Memory` the agent keeps, across the requests of a session, every object
+**Memory.** With a :class:`~langnav.tasks.find.agent.Memory` the agent keeps, across the requests of a session, every object
 instance it has seen (of any category) and every viewpoint it has looked from: a request for
 something already seen is tried first, straight from where the agent stands, and viewpoints
 already looked from are not searched again. Without one, each request starts from nothing but the
@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from langnav.config import validate
 from langnav.errors import DataError
-from langnav.tasks.find.agent import AgentConfig, HouseView, RoomOrder, episode_metrics, run_episode
+from langnav.tasks.find.agent import NO_COMPONENTS, AgentConfig, Components, HouseView, Memory, RoomOrder, episode_metrics, run_episode
 from langnav.tasks.find.data import SPLITS, FindDataConfig, FindEpisode, house_targets, instance_viewpoints
 from langnav.tasks.find.parse import Vocabulary, parse_request
 from langnav.world.houses.house import House, priors_of
@@ -44,26 +44,6 @@ class FindSession:
     requests: tuple[Request, ...]
     success: tuple[tuple[int, ...], ...]
     """Per request: the viewpoints that see its target within the success distance."""
-
-
-@dataclass
-class Memory:
-    """What the agent has seen in this house so far (module docstring)."""
-
-    objects: dict[int, None] = field(default_factory=dict)
-    """Every object instance seen, in the order first seen (an ordered set)."""
-    looked_from: set[int] = field(default_factory=set)
-    """Every viewpoint looked from."""
-
-    def remember(self, view: HouseView, viewpoint: int) -> None:
-        """What ``viewpoint`` shows joins the memory."""
-        self.looked_from.add(int(viewpoint))
-        for obj in view.seen[viewpoint]:
-            self.objects.setdefault(int(obj), None)
-
-    def instances(self, house: House, category: str) -> list[int]:
-        """The remembered instances of ``category``, in the order first seen."""
-        return [i for i in self.objects if house.objects[i].category == category]
 
 
 def build_find_sessions(data: SynthData, config: FindDataConfig | None = None, *, sessions: int = 20,
@@ -107,7 +87,7 @@ def build_find_sessions(data: SynthData, config: FindDataConfig | None = None, *
 
 
 def run_session(view: HouseView, session: FindSession, config: AgentConfig, rooms: RoomOrder, vocab: Vocabulary, *,
-                memory: bool) -> list[tuple[dict[str, float], list[int]]]:  # fmt: skip
+                memory: bool, parts: Components = NO_COMPONENTS) -> list[tuple[dict[str, float], list[int]]]:  # fmt: skip
     """Per request of ``session``, in order: its metrics (:func:`episode_metrics`) and the path
     walked; each request starts where the previous one stopped."""
     h = view.house
@@ -117,16 +97,18 @@ def run_session(view: HouseView, session: FindSession, config: AgentConfig, room
     for k, (request, success) in enumerate(zip(session.requests, session.success)):
         best = float(h.scan.distances[here, list(success)].min())
         episode = FindEpisode(f"{session.session_id}_{k}", session.split, session.scan, here, 0.0, request, success, best)
-        result = run_episode(view, episode, parse_request(request.text, vocab), config, rooms, memory=mem)
+        result = run_episode(view, episode, parse_request(request.text, vocab), config, rooms, memory=mem, parts=parts)
         out.append((episode_metrics(view, episode, result), result.path))
         here = result.path[-1]
     return out
 
 
 def evaluate_sessions(houses: Sequence[House], sessions: Sequence[FindSession], config: AgentConfig, rooms: RoomOrder, *,
-                      success_distance_m: float, memory: bool) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:  # fmt: skip
+                      success_distance_m: float, memory: bool, parts: Components = NO_COMPONENTS) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:  # fmt: skip
     """(request ids, (N,) position of each request in its session from 0, {metric: (N,) values})
-    of the agent over every request of ``sessions``, with or without memory."""
+    of the agent over every request of ``sessions``, with or without memory (``parts``: the
+    trained components its stages need)."""
+    parts.check(config)
     by_name = {h.name: h for h in houses}
     views: dict[str, HouseView] = {}
     vocabularies: dict[int, Vocabulary] = {}
@@ -136,7 +118,7 @@ def evaluate_sessions(houses: Sequence[House], sessions: Sequence[FindSession], 
         view = views.get(s.scan) or views.setdefault(s.scan, HouseView.of(house, success_distance_m))
         priors = priors_of(house)
         vocab = vocabularies.setdefault(id(priors), Vocabulary.of(priors))
-        for k, (metrics, _) in enumerate(run_session(view, s, config, rooms, vocab, memory=memory)):
+        for k, (metrics, _) in enumerate(run_session(view, s, config, rooms, vocab, memory=memory, parts=parts)):
             ids.append(f"{s.session_id}_{k}")
             positions.append(k)
             rows.append(metrics)

@@ -11,13 +11,15 @@ import torch
 from langnav.cli.main import main
 from langnav.tasks.find.data import FindDataConfig, build_find_episodes
 from langnav.world.houses.synth import SynthConfig, build_houses
-from tests.helpers.tiny import PRIOR, ROOMNAV, ROOMNAV_MODEL, sets
+from tests.helpers.tiny import ROOMNAV, ROOMNAV_MODEL, sets
 
 SUCCESS_M = 1.5
 WORLD = SynthConfig(houses=6, seed=4, priors="homes")
 """The houses of the find episodes and of the object-search run (its ``world`` settings)."""
 
-LISTENER = sets("world.houses=4", "world.priors=homes", "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
+HOUSES = (f"world.houses={WORLD.houses}", f"world.seed={WORLD.seed}", f"world.priors={WORLD.priors}")
+"""The find houses as ``world`` settings: every component is trained on them."""
+LISTENER = sets(*HOUSES, "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
                 "train.checkpoint_every=10", "train.batch_size=16", "model.word_dim=8", "model.lstm_dim=16", "model.joint_dim=16")  # fmt: skip
 
 
@@ -26,10 +28,10 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("find-components")
     assert main(["train", "refexp", "--out", str(root / "listener"), *LISTENER]) == 0
-    assert main(["train", "prior", "--out", str(root / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
-    roomnav = [*ROOMNAV, "world.priors=homes", *(f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()), "train.stages=[{name: il, iterations: 4}]", "train.eval_every=4"]
+    assert main(["train", "prior", "--out", str(root / "prior"), *sets(*HOUSES), "--set", "train.stages=[{name: prior, iterations: 40}]", "--set", "train.eval_every=20"]) == 0
+    roomnav = [*[kv for kv in ROOMNAV if not kv.startswith("world.")], *HOUSES, *(f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()), "train.stages=[{name: il, iterations: 4}]", "train.eval_every=4"]
     assert main(["train", "roomnav", "--out", str(root / "roomnav"), *sets(*roomnav)]) == 0
-    search = [f"world.houses={WORLD.houses}", f"world.seed={WORLD.seed}", f"world.priors={WORLD.priors}", "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16",
+    search = [*HOUSES, "data.train_episodes=60", "data.val_episodes=20", "model.hidden=16",
               "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]", "train.eval_every=1000"]  # fmt: skip
     assert main(["train", "objectnav", "--out", str(root / "search"), *sets(*search)]) == 0
     verifier = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 50}]"]

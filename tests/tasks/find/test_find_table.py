@@ -56,3 +56,31 @@ def test_the_margin_is_chosen_on_val_under_one_question_per_episode(world, seed_
     ok = [m for m, (_, q) in scores.items() if q < 1.0]
     assert margin in (ok or [0.0]) and scores[margin][0] == max(scores[m][0] for m in (ok or [0.0]))
     assert scores[3.0][1] >= scores[0.0][1] and np.isfinite([v for pair in scores.values() for v in pair]).all()
+
+
+def test_langnav_eval_find_prints_the_table_and_writes_it(runs, tmp_path, capsys) -> None:
+    from langnav.cli.main import main
+
+    flags = [x for name in ("prior", "roomnav", "search", "listener", "verifier") for x in (f"--{name}", str(runs[name]))]
+    code = main(["eval", "find", *flags, "--episodes", "6", "--sessions", "2", "--margin", "0.05", "--out", str(tmp_path / "out")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "| modular | every stage trained |" in out and "| all oracles |" in out and "Lifelong sessions" in out
+    saved = json.loads((tmp_path / "out" / "find_table.json").read_text())
+    assert set(saved["rows"]) == {r.name for r in ROWS} and saved["margin"] == 0.05 and "memory" in saved
+    assert (tmp_path / "out" / "find_table.md").read_text().strip() == out.strip()
+
+
+def test_langnav_eval_find_refuses_runs_of_other_houses_and_missing_houses(runs, tmp_path, capsys) -> None:
+    from langnav.cli.main import main
+    from tests.helpers.tiny import PRIOR, sets
+
+    assert main(["train", "prior", "--out", str(tmp_path / "prior"), *sets(*PRIOR), "--set", "train.stages=[{name: prior, iterations: 2}]"]) == 0
+    capsys.readouterr()
+    assert main(["eval", "find", "--search", str(runs["search"]), "--prior", str(tmp_path / "prior"), "--episodes", "2"]) != 0
+    err = capsys.readouterr().err
+    assert "--prior" in err and "trained on other houses than the find houses" in err, err
+    assert main(["eval", "find", "--listener", str(runs["listener"])]) != 0
+    assert "give --search RUN" in capsys.readouterr().err
+    assert main(["eval", "find", "--search", str(tmp_path / "nothing")]) != 0
+    assert "no such run folder" in capsys.readouterr().err

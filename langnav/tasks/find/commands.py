@@ -1,0 +1,207 @@
+"""``langnav eval find``: the modular "find my red mug" agent composed of trained runs, its
+ablations and oracles (:mod:`~langnav.tasks.find.table`), the dialogue claim and lifelong sessions
+with and without memory, on the unseen test houses.
+
+The components are runs of their own tasks, named by folder: ``--prior RUN --roomnav RUN --search
+RUN --listener RUN --verifier RUN`` (each repeatable: seed ``s`` uses the ``s``-th run of each, a
+component given once serves every seed). The find houses are the search policy's (its ``world``
+settings, or ``--world-from RUN``'s); every component must have been trained on the same houses
+(the same ``world`` house settings), so that the test houses are unseen by all of them. The
+listener's margin is chosen on val_unseen (``--margin`` fixes it), then every figure is measured
+once on test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+
+from langnav.config import Range, flag_type
+from langnav.errors import LangnavError
+from langnav.tasks.commands import Command, register_command
+
+COMPONENT_FLAGS = ("prior", "roomnav", "search", "listener", "verifier")
+"""The component flags, each a run folder of that task (repeatable: one per seed)."""
+COMPONENT_TASKS = {"prior": "prior", "roomnav": "roomnav", "search": "objectnav", "listener": "refexp", "verifier": "verifier"}
+
+
+def add_find_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``langnav eval find``."""
+    for name in COMPONENT_FLAGS:
+        p.add_argument(f"--{name}", type=Path, action="append", default=[], metavar="RUN", help=f"a langnav train {COMPONENT_TASKS[name]} run folder (repeat: one per seed)")
+    p.add_argument("--world-from", type=Path, metavar="RUN", help="the run whose world settings give the find houses (default: the first --search run)")
+    p.add_argument("--episodes", type=flag_type(Annotated[int, Range(ge=1, le=100_000)]), default=200, help="episodes in val_unseen and in test (default 200)")
+    p.add_argument("--sessions", type=flag_type(Annotated[int, Range(ge=0, le=10_000)]), default=20, help="lifelong sessions of 5-10 requests in the test houses (default 20; 0: none)")
+    p.add_argument("--margin", type=flag_type(Annotated[float, Range(ge=0)]), default=None, help="the listener's margin (default: chosen on val_unseen)")
+    p.add_argument("--seed", type=flag_type(Annotated[int, Range(ge=0)]), default=0, help="seed of the episodes (default 0)")
+    p.add_argument("--out", type=Path, help="write find_table.md and find_table.json here")
+
+
+def _world_of(run: Path, task: str):
+    from langnav.tasks.base import load_run
+    from langnav.tasks.find.components import run_checkpoint
+
+    checkpoint = run_checkpoint(run, f"a {task} run")
+    loaded = load_run(checkpoint, task)
+    world = getattr(loaded.task.config, "world", None)
+    if world is None:
+        raise LangnavError(f"{checkpoint}: a {task} run without world settings")
+    return world
+
+
+def check_worlds(find_world, runs: dict[str, list[Path]]) -> None:
+    """Every component run was trained on the find houses (the same house settings)."""
+    from langnav.world.config import HOUSE_FIELDS
+
+    want = {k: getattr(find_world, k) for k in HOUSE_FIELDS}
+    for name, paths in runs.items():
+        if name == "verifier":
+            continue  # its houses are those of the agent it was trained with: a --search run, checked there
+        for run in paths:
+            world = _world_of(run, COMPONENT_TASKS[name])
+            have = {k: getattr(world, k) for k in HOUSE_FIELDS}
+            diff = [k for k in HOUSE_FIELDS if have[k] != want[k]]
+            if diff:
+                k = diff[0]
+                raise LangnavError(f"--{name} {run}: trained on other houses than the find houses (world.{k} {have[k]!r}, the find houses' {want[k]!r}); "
+                                   "train every component with the same world settings, so that the test houses are unseen by all")  # fmt: skip
+
+
+def load_seeds(runs: dict[str, list[Path]]):
+    """One :class:`~langnav.tasks.find.table.SeedParts` per seed (module docstring)."""
+    from langnav.tasks.find.agent import Components
+    from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, LearnedVerifier, load_prior
+    from langnav.tasks.find.table import SeedParts
+
+    counts = {n: len(p) for n, p in runs.items() if p}
+    seeds = max(counts.values(), default=1)
+    odd = {n: c for n, c in counts.items() if c not in (1, seeds)}
+    if odd:
+        raise LangnavError(f"each component is given once or once per seed ({seeds}): {', '.join(f'--{n} {c} times' for n, c in odd.items())}")
+
+    def pick(name: str, s: int) -> Path | None:
+        paths = runs[name]
+        return None if not paths else paths[s if len(paths) > 1 else 0]
+
+    cache: dict[tuple[str, Path], object] = {}
+
+    def load(name: str, s: int, make):
+        path = pick(name, s)
+        if path is None:
+            return None
+        key = (name, path)
+        if key not in cache:
+            cache[key] = make(path)
+        return cache[key]
+
+    out = []
+    for s in range(seeds):
+        searcher = load("search", s, LearnedSearch)
+        verifier = None
+        if pick("verifier", s) is not None:
+            if searcher is None:
+                raise LangnavError("--verifier needs --search: it checks the search policy's categories in its houses")
+            verifier = load("verifier", s, lambda p, sr=searcher: LearnedVerifier(p, sr))
+        parts = Components(listener=load("listener", s, LearnedListener), navigator=load("roomnav", s, LearnedRoomNav), searcher=searcher, verifier=verifier)
+        out.append(SeedParts(load("prior", s, load_prior), parts))
+    return out
+
+
+def several_instances(houses, episodes) -> np.ndarray:
+    """(E,) whether each episode's category has several instances in its house."""
+    by_name = {h.name: h for h in houses}
+    out = []
+    for e in episodes:
+        h = by_name[e.scan]
+        out.append(sum(o.category == e.request.category for o in h.objects) > 1)
+    return np.array(out, bool)
+
+
+def run_find_eval(args: argparse.Namespace) -> int:
+    """Body of ``langnav eval find`` (module docstring)."""
+    from langnav.stats import judge, row_interval
+    from langnav.tasks.find.data import FindDataConfig, build_find_episodes
+    from langnav.tasks.find.sessions import build_find_sessions, evaluate_sessions
+    from langnav.tasks.find.table import MODULAR, choose_margin, markdown, room_order, run_rows, to_json
+    from langnav.world.config import synth_config
+    from langnav.world.houses.synth import build_houses
+
+    runs = {n: list(getattr(args, n)) for n in COMPONENT_FLAGS}
+    source = args.world_from or (runs["search"][0] if runs["search"] else None)
+    if source is None:
+        raise LangnavError("langnav eval find needs the find houses: give --search RUN (its houses are searched) or --world-from RUN")
+    world = _world_of(source, "objectnav" if source in runs["search"] else _task_of(source))
+    check_worlds(world, runs)
+    seeds = load_seeds(runs)
+    synth = build_houses(synth_config(world))
+    data = FindDataConfig(val_episodes=args.episodes, train_episodes=1, seed=args.seed)
+    episodes = build_find_episodes(synth, data)
+    test, val = episodes["test"], episodes["val_unseen"]
+    if not test:
+        raise LangnavError(f"{source}: its world has no test house with an object to ask for (world.houses {world.houses}, world.test_fraction {world.test_fraction})")
+    if args.margin is not None:
+        margin, scores = float(args.margin), {}
+    elif all(s.parts.listener is not None for s in seeds) and all(s.has(n) for s in seeds for n in ("prior", "roomnav", "search", "verifier")) and val:
+        margin, scores = choose_margin(synth.houses, val, seeds, success_distance_m=data.success_distance_m)
+    else:
+        margin, scores = MODULAR.margin, {}
+    results = run_rows(synth.houses, test, seeds, success_distance_m=data.success_distance_m, margin=margin)
+    text = [f"# langnav eval find: the modular agent on {len(test)} test requests in {len(synth.split_houses['test'])} unseen houses", "",
+            markdown(results, seeds=len(seeds), episodes=len(test), margin=margin)]  # fmt: skip
+    if scores:
+        text += ["Margins tried on val_unseen (SR, questions per episode): " + ", ".join(f"{m:g}: {sr:.1%}, {q:.2f}" for m, (sr, q) in scores.items()), ""]
+    extra: dict = {"margin": margin, "margins_on_val": {str(m): v for m, v in scores.items()}}
+    by = {r.row.name: r for r in results}
+    modular, silent = by["modular"].metrics, by["no dialogue"].metrics
+    if modular is not None and silent is not None:
+        several = several_instances(synth.houses, test)
+        if several.any():
+            diff, verdict = judge(modular["SR"][:, several], silent["SR"][:, several], what="dialogue")
+            asked = row_interval(modular["questions"], what="questions")
+            text += [f"Dialogue, on the {int(several.sum())} requests whose category has several instances in the house: SR with − without = "
+                     f"{diff.format(1, 100.0)} points ({verdict}); {asked.mean:.2f} questions per request [{asked.low:.2f}, {asked.high:.2f}] over all.", ""]  # fmt: skip
+            extra["dialogue"] = {"difference": asdict(diff), "verdict": verdict, "questions": asdict(asked), "requests": int(several.sum())}
+    if args.sessions and modular is not None:
+        sessions = build_find_sessions(synth, data, sessions=args.sessions)["test"]
+        spl = {}
+        for memory in (True, False):
+            per_seed = []
+            for s in seeds:
+                _, pos, m = evaluate_sessions(synth.houses, sessions, replace(MODULAR, margin=margin), room_order(MODULAR, s.prior),
+                                              success_distance_m=data.success_distance_m, memory=memory, parts=s.parts)  # fmt: skip
+                per_seed.append(m["SPL"][pos > 0])
+            spl[memory] = np.stack(per_seed)
+        diff, verdict = judge(spl[True], spl[False], what="memory")
+        text += [f"Lifelong sessions ({len(sessions)} in the test houses, {spl[True].shape[1]} requests after the first): SPL with − without memory = "
+                 f"{diff.format(1, 100.0)} points ({verdict}).", ""]  # fmt: skip
+        extra["memory"] = {"difference": asdict(diff), "verdict": verdict, "requests": int(spl[True].shape[1]), "sessions": len(sessions)}
+    out = "\n".join(text)
+    print(out)
+    if args.out:
+        from langnav.io import make_parents, write_json, write_text
+
+        make_parents(args.out / "find_table.md")
+        write_text(args.out / "find_table.md", out)
+        write_json(args.out / "find_table.json", {**to_json(results), **json.loads(json.dumps(extra, default=float))})
+    return 0
+
+
+def _task_of(run: Path) -> str:
+    """The task of a run (its checkpoint's), for ``--world-from``."""
+    from langnav.checkpoints import read_checkpoint
+    from langnav.tasks.find.components import run_checkpoint
+
+    checkpoint = run_checkpoint(run, "a run")
+    held = read_checkpoint(checkpoint).get("task")
+    if not isinstance(held, str):
+        raise LangnavError(f"{checkpoint}: a checkpoint that names no task")
+    return held
+
+
+FIND = register_command(Command("find", 'the "find my red mug" agent composed of trained runs: its table, ablations and oracles, dialogue and memory',
+                                add_find_arguments, run_find_eval, group="eval", description=__doc__.split("\n\n")[0]))  # fmt: skip
