@@ -14,16 +14,23 @@ from pathlib import Path
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Register ``train`` with one subcommand per registered task."""
+    from langnav.cli.declared import add_command
     from langnav.tasks.base import get_task, task_names
+    from langnav.tasks.commands import commands
 
     p = sub.add_parser("train", help="train a model of a registered task", description="Train a model of a registered task (TASK --help for its flags).")
     tasks = p.add_subparsers(dest="task", metavar="TASK", required=True)
-    for name in task_names():
+    names = task_names()
+    for name in names:
         cls = get_task(name)
         tp = tasks.add_parser(name, help=cls.description, description=cls.description)
         _common(tp)
         cls.add_train_options(tp)
         tp.set_defaults(func=run_train, task_class=cls)
+    for command in commands("train"):  # training several tasks' runs (``langnav train find``)
+        if command.name in names:
+            raise TypeError(f"langnav train {command.name}: declared as a command and registered as a task; rename one")
+        add_command(tasks, command)
 
 
 def _common(p: argparse.ArgumentParser) -> None:

@@ -4,7 +4,8 @@ A task's ``langnav train TASK`` and ``langnav eval TASK`` come from its :class:`
 (the registry of :mod:`langnav.tasks.base`). Everything else it offers is declared here:
 
 * a :class:`Command`: ``langnav data NAME`` (``group="data"``), ``langnav eval NAME`` (``group="eval"``:
-  an evaluation that is not one task's checkpoint, e.g. ``find`` composing several runs) or a top-level ``langnav NAME``
+  an evaluation that is not one task's checkpoint, e.g. ``find`` composing several runs), ``langnav
+  train NAME`` (``group="train"``: training several tasks' runs) or a top-level ``langnav NAME``
   (``group=None``), with its one-line help, a function adding its flags and its body — registered
   with :func:`register_command`;
 * a REPL session: a :class:`~langnav.tasks.repl.Session` subclass naming the task whose checkpoints
@@ -26,9 +27,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-GROUPS = ("data", "eval")
+GROUPS = ("data", "eval", "train")
 """Command groups a declaration may join (``langnav data NAME``, ``langnav eval NAME`` beside the
-tasks' own: an evaluation of runs of other tasks, as ``find`` composes them); ``None`` is the top level."""
+tasks' own: an evaluation of runs of other tasks, as ``find`` composes them; ``langnav train NAME``
+likewise); ``None`` is the top level."""
 
 BUILTIN_COMMANDS = (
     "langnav.tasks.world_commands",
@@ -42,6 +44,7 @@ BUILTIN_COMMANDS = (
     "langnav.tasks.objectnav.hzg_command",
     "langnav.tasks.prior.commands",
     "langnav.tasks.find.commands",
+    "langnav.tasks.find.train",
 )
 """Modules that declare the built-in commands and sessions (imported on the first lookup)."""
 
@@ -59,7 +62,7 @@ class Command:
     run: Callable[[argparse.Namespace], int]
     """The body: the parsed flags in, the exit code out (bad input raises a LangnavError)."""
     group: str | None = None
-    """``"data"`` for ``langnav data NAME``, ``"eval"`` for ``langnav eval NAME``; ``None`` for a top-level command."""
+    """``"data"`` for ``langnav data NAME``, ``"eval"`` / ``"train"`` for ``langnav eval|train NAME``; ``None`` for a top-level command."""
     description: str = ""
     """The ``--help`` text of the command itself (default: ``help``)."""
 

@@ -1,0 +1,151 @@
+"""``langnav train find --out DIR``: train every component of the find agent that is not given, on
+one set of houses, then evaluate the agent (``langnav eval find``'s table) — one command from a
+fresh clone.
+
+**The plan** (``--plan FILE``, or ``--preset NAME`` for ``configs/find/NAME.yaml``; default
+``default``) is YAML::
+
+    world: {houses: 60, seed: 0}          # the find houses: every component trains on them
+    seeds: 1                              # runs of each trained component (seed s: train.seed=s)
+    components:                           # per component: a preset of its task and --set items
+      prior: {preset: null, set: [train.threads=1]}
+      roomnav: {...}
+      search: {preset: default, set: [...]}     # langnav train objectnav
+      listener: {...}                           # langnav train refexp
+      verifier: {...}                           # langnav train verifier --agent <the search run>
+    evaluate: {episodes: 200, sessions: 20}
+
+Each component ``c`` of seed ``s`` trains into ``DIR/<c>_seed<s>`` with ``langnav train`` (the same
+command a user types; the world keys of the plan are ``--set`` for all but the verifier, whose houses
+are its agent's); a finished run (its ``metrics/`` written) is reused, an interrupted one resumed.
+A component given as a flag (``--search RUN`` …) is not trained. Then the evaluation writes
+``DIR/find_table.md`` and ``DIR/find_table.json``; ``DIR/find_train.json`` records each
+component's command and wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from langnav.errors import LangnavError
+from langnav.tasks.commands import Command, register_command
+from langnav.tasks.find.commands import COMPONENT_FLAGS, COMPONENT_TASKS
+
+PLAN_KEYS = ("world", "seeds", "components", "evaluate")
+COMPONENT_KEYS = ("preset", "set")
+
+
+def add_train_find_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``langnav train find``."""
+    p.add_argument("--out", type=Path, required=True, help="folder of the component runs and the evaluation")
+    p.add_argument("--plan", type=Path, help="the plan YAML (module docstring of langnav.tasks.find.train)")
+    p.add_argument("--preset", help="a plan from configs/find/<preset>.yaml (default: default)")
+    for name in COMPONENT_FLAGS:
+        p.add_argument(f"--{name}", type=Path, action="append", default=[], metavar="RUN", help=f"use this langnav train {COMPONENT_TASKS[name]} run instead of training one (repeat: one per seed)")
+
+
+def read_plan(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
+    """The plan and where it came from; a key it does not know is an error naming the file."""
+    from langnav.config import load_yaml_overrides
+    from langnav.resources import preset_path
+
+    if args.plan and args.preset:
+        raise LangnavError("give --plan FILE or --preset NAME, not both")
+    path = args.plan or preset_path("find", args.preset or "default")
+    plan = load_yaml_overrides(path)
+    where = str(path)
+    for key in plan:
+        if key not in PLAN_KEYS:
+            raise LangnavError(f"{where}: unknown plan key {key!r} (keys: {', '.join(PLAN_KEYS)})")
+    comps = plan.get("components") or {}
+    if not isinstance(comps, dict):
+        raise LangnavError(f"{where}: 'components' must map each component ({', '.join(COMPONENT_FLAGS)}) to its settings")
+    for name, spec in comps.items():
+        if name not in COMPONENT_FLAGS:
+            raise LangnavError(f"{where}: unknown component {name!r} (components: {', '.join(COMPONENT_FLAGS)})")
+        for key in spec or {}:
+            if key not in COMPONENT_KEYS:
+                raise LangnavError(f"{where}: components.{name}: unknown key {key!r} (keys: {', '.join(COMPONENT_KEYS)})")
+    seeds = plan.get("seeds", 1)
+    if not isinstance(seeds, int) or isinstance(seeds, bool) or not 1 <= seeds <= 100:
+        raise LangnavError(f"{where}: seeds must be a whole number from 1 to 100, got {seeds!r}")
+    if not isinstance(plan.get("world", {}), dict):
+        raise LangnavError(f"{where}: 'world' must map world keys (houses, seed, priors, ...) to values")
+    return plan, where
+
+
+def finished(run: Path) -> bool:
+    """Whether a component run trained to its end (its final metrics written)."""
+    return (run / "checkpoints" / "best.pt").is_file() and any((run / "metrics").glob("*.json"))
+
+
+def component_command(name: str, run: Path, seed: int, plan: dict[str, Any], agent: Path | None) -> list[str]:
+    """The ``langnav train`` arguments of one component run (module docstring)."""
+    spec = (plan.get("components") or {}).get(name) or {}
+    cmd = ["train", COMPONENT_TASKS[name], "--out", str(run)]
+    if spec.get("preset"):
+        cmd += ["--preset", str(spec["preset"])]
+    if name == "verifier":
+        cmd += ["--agent", str(agent / "checkpoints" / "best.pt")]
+    else:
+        for key, value in (plan.get("world") or {}).items():
+            cmd += ["--set", f"world.{key}={value}"]
+    for item in spec.get("set") or []:
+        cmd += ["--set", str(item)]
+    cmd += ["--set", f"train.seed={seed}"]
+    if (run / "checkpoints" / "last.pt").is_file():
+        cmd.append("--resume")
+    elif run.exists():
+        cmd.append("--force")
+    return cmd
+
+
+def run_train_find(args: argparse.Namespace) -> int:
+    """Body of ``langnav train find`` (module docstring)."""
+    from langnav.cli.main import main
+    from langnav.io import write_json
+    from langnav.tasks.find.commands import run_find_eval
+
+    plan, where = read_plan(args)
+    seeds = int(plan.get("seeds", 1))
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    given = {n: list(getattr(args, n)) for n in COMPONENT_FLAGS}
+    runs: dict[str, list[Path]] = {n: list(p) for n, p in given.items()}
+    record: dict[str, Any] = {"plan": where, "components": {}}
+    t_all = time.time()
+    for name in ("prior", "roomnav", "search", "listener", "verifier"):
+        if given[name]:
+            continue
+        for s in range(seeds):
+            run = out / f"{name}_seed{s}"
+            agent = runs["search"][s if len(runs["search"]) > 1 else 0] if name == "verifier" and runs["search"] else None
+            if name == "verifier" and agent is None:
+                raise LangnavError("the verifier is trained on the search policy's episodes: give --search RUN or let the plan train one")
+            cmd = component_command(name, run, s, plan, agent)
+            t0, reused = time.time(), finished(run)
+            if not reused:
+                print(f"[find] langnav {' '.join(cmd)}", flush=True)
+                code = main(cmd)
+                if code != 0:
+                    raise LangnavError(f"training the {name} (seed {s}) failed (exit {code}): langnav {' '.join(cmd)}")
+            record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": round(time.time() - t0, 1), "reused": reused}
+            runs[name].append(run)
+    record["train_seconds"] = round(time.time() - t_all, 1)
+    ev = plan.get("evaluate") or {}
+    eval_args = argparse.Namespace(**runs, world_from=None, episodes=int(ev.get("episodes", 200)), sessions=int(ev.get("sessions", 20)), margin=ev.get("margin"),
+                                   seed=int(ev.get("seed", 0)), out=out)  # fmt: skip
+    t0 = time.time()
+    run_find_eval(eval_args)
+    record["eval_seconds"] = round(time.time() - t0, 1)
+    record["total_seconds"] = round(time.time() - t_all, 1)
+    write_json(out / "find_train.json", record)
+    print(f"[find] trained in {record['train_seconds'] / 60:.1f} min, evaluated in {record['eval_seconds'] / 60:.1f} min; {out / 'find_table.md'}")
+    return 0
+
+
+TRAIN_FIND = register_command(Command("find", 'train every component of the "find my red mug" agent not given, on one set of houses, then evaluate it',
+                                      add_train_find_arguments, run_train_find, group="train", description=__doc__.split("\n\n")[0]))  # fmt: skip
