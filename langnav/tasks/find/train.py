@@ -15,8 +15,8 @@ fresh clone.
       verifier: {...}                           # langnav train verifier --agent <the search run>
     evaluate: {episodes: 200, sessions: 20}
 
-Each component ``c`` of seed ``s`` trains into ``DIR/<c>_seed<s>`` with ``langnav train`` (the same
-command a user types; the world keys of the plan are ``--set`` for all but the verifier, whose houses
+Each component ``c`` of seed ``s`` trains into ``DIR/<c>_seed<s>`` with ``langnav train`` run as its
+own process (the same command a user types, its output in ``DIR/<c>_seed<s>.log``; the world keys of the plan are ``--set`` for all but the verifier, whose houses
 are its agent's); a finished run (its ``metrics/`` written) is reused, an interrupted one resumed.
 A component given as a flag (``--search RUN`` …) is not trained. Then the evaluation writes
 ``DIR/find_table.md`` and ``DIR/find_table.json``; ``DIR/find_train.json`` records each
@@ -26,6 +26,8 @@ component's command and wall time.
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -105,7 +107,6 @@ def component_command(name: str, run: Path, seed: int, plan: dict[str, Any], age
 
 def run_train_find(args: argparse.Namespace) -> int:
     """Body of ``langnav train find`` (module docstring)."""
-    from langnav.cli.main import main
     from langnav.io import write_json
     from langnav.tasks.find.commands import run_find_eval
 
@@ -128,10 +129,13 @@ def run_train_find(args: argparse.Namespace) -> int:
             cmd = component_command(name, run, s, plan, agent)
             t0, reused = time.time(), finished(run)
             if not reused:
-                print(f"[find] langnav {' '.join(cmd)}", flush=True)
-                code = main(cmd)
+                log = out / f"{name}_seed{s}.log"
+                print(f"[find] langnav {' '.join(cmd)}  (log: {log})", flush=True)
+                with open(log, "a" if "--resume" in cmd else "w") as stream:
+                    code = subprocess.call([sys.executable, "-m", "langnav", *cmd], stdout=stream, stderr=subprocess.STDOUT)
                 if code != 0:
-                    raise LangnavError(f"training the {name} (seed {s}) failed (exit {code}): langnav {' '.join(cmd)}")
+                    tail = log.read_text(errors="replace").strip().splitlines()[-1:] or ["(no output)"]
+                    raise LangnavError(f"training the {name} (seed {s}) failed (exit {code}; {log}: {tail[0][:300]}): langnav {' '.join(cmd)}")
             record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": round(time.time() - t0, 1), "reused": reused}
             runs[name].append(run)
     record["train_seconds"] = round(time.time() - t_all, 1)
