@@ -56,7 +56,7 @@ def make_session(args: argparse.Namespace, out: TextIO | None = None):
             raise LangnavError(f"{path}: a {held!r} checkpoint: langnav repl has no session for it (sessions: {', '.join(known)})")
         wanted = held
     cls = known[wanted]
-    if held != wanted:
+    if held != (cls.checkpoint_task or wanted):
         raise LangnavError(cls.wrong_checkpoint(path, held))
     return cls(args, sys.stdout if out is None else out)
 

@@ -45,6 +45,7 @@ BUILTIN_COMMANDS = (
     "langnav.tasks.prior.commands",
     "langnav.tasks.find.commands",
     "langnav.tasks.find.train",
+    "langnav.tasks.find.repl",
 )
 """Modules that declare the built-in commands and sessions (imported on the first lookup)."""
 

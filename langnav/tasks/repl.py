@@ -105,6 +105,9 @@ class Session:
     task_name: ClassVar[str] = ""
     """The task whose checkpoints this session runs (its ``--task`` name; ``self.task`` is the
     session's :class:`~langnav.tasks.base.Task` once loaded)."""
+    checkpoint_task: ClassVar[str] = ""
+    """The task of the ``--checkpoint`` it runs when not its own (``find`` runs an object-search
+    policy's, whose houses it searches, with the other components as flags); "" for its own."""
     what: ClassVar[str] = ""
     """What such a checkpoint is, with its article: "an R2R follower"."""
     example: ClassVar[str] = ""

@@ -202,7 +202,7 @@ def test_help_lists_what_the_plugin_declares(plugin, capsys):
         ([], ["line-at", "the default line's y at x"]),
         (["data"], ["line-points", "write points of the default line as CSV"]),
         (["eval"], ["line", "the squared error of a fitted line and its weights"]),
-        (["repl"], ["--task {line,objectnav,r2r,refexp,roomnav}", "line: a fitted line (type \"0.5\")", "--digits", "decimals the line REPL prints (--task line)"]),
+        (["repl"], ["--task {find,line,objectnav,r2r,refexp,roomnav}", "line: a fitted line (type \"0.5\")", "--digits", "decimals the line REPL prints (--task line)"]),
     ):
         with pytest.raises(SystemExit) as info:
             main([*argv, "--help"])

@@ -14,6 +14,8 @@ trained prior's room order, the trained listener's choice and the trained RoomNa
 and without memory (:mod:`~langnav.tasks.find.sessions`); the trained object-search policy searching a room and the trained verifier confirming; the
 evaluation table of the modular agent, its ablations and oracles (:mod:`~langnav.tasks.find.table`)
 and ``langnav eval find`` (:mod:`~langnav.tasks.find.commands`), with the dialogue claim and
-lifelong sessions. To come: ``langnav train find`` (training the missing components), the
-end-to-end baseline, the REPL and ``langnav/FindObject-v0``.
+lifelong sessions; ``langnav train find`` (:mod:`~langnav.tasks.find.train`: the components not
+given trained on the find houses, then the evaluation); the clarifying question and reading a
+person's answer (:mod:`~langnav.tasks.find.dialogue`) and ``langnav repl --task find``
+(:mod:`~langnav.tasks.find.repl`). To come: the end-to-end baseline and ``langnav/FindObject-v0``.
 """

@@ -31,7 +31,7 @@ policy (``search: learned``) and verifier (``verify: learned``): :mod:`~langnav.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
@@ -239,6 +239,21 @@ class Outcome:
     stages: dict[str, bool] = field(default_factory=dict)
     """room (the target's room entered), category (an instance of its category seen), instance (the
     target chosen), verified (the choice accepted)."""
+    chosen: int | None = None
+    """The instance accepted at the end (None: none was)."""
+    seen: list[int] = field(default_factory=list)
+    """The instances of the category seen, in the order first seen."""
+
+
+Asker = Callable[[list[int], int], "int | None"]
+"""Answers a question about tied candidates: ``ask(tied, target)`` is the one meant, or None for
+none of them."""
+
+
+def simulated_user(tied: list[int], target: int) -> int | None:
+    """The simulated user answers from the ground truth: the target when it is among the tied
+    candidates, else none of them."""
+    return target if target in tied else None
 
 
 @dataclass(frozen=True)
@@ -268,12 +283,15 @@ NO_COMPONENTS = Components()
 
 
 def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, config: AgentConfig, rooms: RoomOrder,
-                memory: Memory | None = None, parts: Components = NO_COMPONENTS) -> Outcome:  # fmt: skip
-    """The agent on one episode (module docstring). With ``memory`` (a lifelong session,
+                memory: Memory | None = None, parts: Components = NO_COMPONENTS, ask: Asker | None = None) -> Outcome:  # fmt: skip
+    """The agent on one episode (module docstring); a request of no known target (``target`` -1:
+    a person's, in the REPL) runs the same, its success and stages then say nothing. With ``memory`` (a lifelong session,
     :mod:`~langnav.tasks.find.sessions`), the remembered instances of the category are tried first,
     viewpoints already looked from are not searched again, and what is seen joins the memory. The
-    trained ``parts`` a stage of ``config`` needs must be given."""
+    trained ``parts`` a stage of ``config`` needs must be given. ``ask`` answers the agent's
+    questions (default: :func:`simulated_user`; the REPL's asks the person)."""
     parts.check(config)
+    ask = ask or simulated_user
     h = view.house
     target = episode.request.target
     path = [episode.start]
@@ -294,7 +312,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
         for obj in view.seen[here]:
             if h.objects[obj].category == request.category and obj not in seen_order:
                 seen_order.append(obj)
-        stages["room"] |= int(h.vp_room[here]) == h.objects[target].room and h.vp_kind[here] == "room"
+        stages["room"] |= target >= 0 and int(h.vp_room[here]) == h.objects[target].room and h.vp_kind[here] == "room"
         stages["category"] |= bool(seen_order)
 
     def walk(to: int) -> None:
@@ -320,21 +338,25 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
                 return False
             if len(tied) > 1 and config.dialogue:
                 questions += 1
-                if target not in tied:  # the user says neither (from the ground truth): search on
+                said = ask(tied, target)
+                if said is None:  # neither: search on
                     rejected.update(tied)
                     continue
-                pick = target  # the user says which
+                pick = said
             stages["instance"] |= pick == target
             goals = view.success[pick]
             if len(goals):  # else it stays where it saw the object from
                 walk(int(goals[np.argmin(h.scan.distances[path[-1], goals])]))
             if config.verify == "none" or (config.verify == "oracle" and pick == target) or (config.verify == "learned" and parts.verifier.accepts(view, path[-1], pick)):
                 stages["verified"] = True
+                chosen.append(pick)
                 return True
             rejected.add(pick)
 
+    chosen: list[int] = []
+
     def done() -> Outcome:
-        return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages)
+        return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages, chosen[-1] if chosen else None, list(seen_order))
 
     known: list[int] = []
     if memory is not None:
@@ -381,7 +403,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
                 return done()
         if config.search == "room" and any(i not in rejected for i in seen_order) and try_candidates():
             return done()
-    return Outcome(episode.episode_id, False, path, tried, questions, stages)
+    return Outcome(episode.episode_id, False, path, tried, questions, stages, None, list(seen_order))
 
 
 def path_length(house: House, path: Sequence[int]) -> float:

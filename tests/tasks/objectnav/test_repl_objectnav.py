@@ -364,7 +364,7 @@ def test_help_where_and_pose_commands(checkpoint: Path, session: ObjectNavSessio
 # ----- wrong checkpoints and options --------------------------------------------------------------------
 @pytest.mark.parametrize(
     "held, hint",
-    [("r2r", "; run it with --task r2r"), ("roomnav", "; run it with --task roomnav"), ("refexp", "; run it with --task refexp"), ("pointnav", "; langnav repl has no session for it (sessions: objectnav, r2r, refexp, roomnav)")],
+    [("r2r", "; run it with --task r2r"), ("roomnav", "; run it with --task roomnav"), ("refexp", "; run it with --task refexp"), ("pointnav", "; langnav repl has no session for it (sessions: find, objectnav, r2r, refexp, roomnav)")],
 )
 def test_another_task_checkpoint_with_task_objectnav_is_one_clear_error(tmp_path: Path, capsys, held: str, hint: str):
     fake = tmp_path / f"{held}.pt"
@@ -407,7 +407,7 @@ def test_options_of_other_tasks_are_refused_and_house_and_start_pick_the_pose(ch
     follower = tmp_path / "follower.pt"
     save_checkpoint(follower, {"task": "r2r", "model": {}, "config": {}, "extra": {}})
     assert main(["repl", "--checkpoint", str(follower), "--house", "x"]) == 2
-    assert capsys.readouterr().err == "langnav: error: --house is read with an object-search agent checkpoint (--task objectnav); this is an R2R follower checkpoint (--task r2r), which does not read it\n"
+    assert capsys.readouterr().err == "langnav: error: --house is read with an object-search agent (for the find agent) checkpoint (--task find) or an object-search agent checkpoint (--task objectnav); this is an R2R follower checkpoint (--task r2r), which does not read it\n"
     test_house = next(n for n in session.houses if session.split_of[n] == "test")
     scan = session.task.world.scan(test_house)
     other = ObjectNavSession(repl_args(checkpoint, house=test_house, start=str(scan.viewpoints[-1])))

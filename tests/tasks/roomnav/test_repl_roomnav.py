@@ -183,7 +183,7 @@ def test_without_task_a_roomnav_checkpoint_opens_the_roomnav_session(checkpoint:
     assert out.startswith("langnav repl") and "\nthis house has: " in out
     assert main(["repl", "--task", "roomnav", "--checkpoint", str(checkpoint), "--house", "x"]) == 2
     err = capsys.readouterr().err
-    assert err == "langnav: error: --house is read with an object-search agent checkpoint (--task objectnav); this is a RoomNav navigator checkpoint (--task roomnav), which does not read it\n"
+    assert err == "langnav: error: --house is read with an object-search agent (for the find agent) checkpoint (--task find) or an object-search agent checkpoint (--task objectnav); this is a RoomNav navigator checkpoint (--task roomnav), which does not read it\n"
 
 
 def test_real_scan_options_are_refused(checkpoint: Path):
