@@ -17,5 +17,5 @@ and ``langnav eval find`` (:mod:`~langnav.tasks.find.commands`), with the dialog
 lifelong sessions; ``langnav train find`` (:mod:`~langnav.tasks.find.train`: the components not
 given trained on the find houses, then the evaluation); the clarifying question and reading a
 person's answer (:mod:`~langnav.tasks.find.dialogue`) and ``langnav repl --task find``
-(:mod:`~langnav.tasks.find.repl`). To come: the end-to-end baseline and ``langnav/FindObject-v0``.
+(:mod:`~langnav.tasks.find.repl`); ``langnav/FindObject-v0`` (:mod:`~langnav.tasks.find.gym_env`). To come: the end-to-end baseline.
 """
