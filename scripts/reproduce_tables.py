@@ -152,8 +152,22 @@ def try_run(name: str, overrides: dict, seed: int, args: argparse.Namespace) -> 
         lock.unlink(missing_ok=True)
     if rc != 0:
         raise SystemExit(f"{run_dir}: training failed (exit {rc}); see {log_path}")
-    print(f"[tables] done {run_dir} in {(time.time() - t0) / 60:.1f} min", flush=True)
+    minutes = (time.time() - t0) / 60
+    TRAINED.append(minutes)
+    print(f"[tables] done {run_dir} in {minutes:.1f} min", flush=True)
     return True
+
+
+def wall_note(seconds: float, runs: int) -> str:
+    """How long the command took, and how much of it was training: the runs it trained (each one's
+    minutes) and those it found finished (trained by an earlier invocation, whose times it does not know)."""
+    trained = sorted(TRAINED)
+    said = f"{seconds / 60:.0f} min wall for all tables of the command"
+    if trained:
+        said += f"; it trained {len(trained)} of the {runs} runs, {trained[0]:.0f}–{trained[-1]:.0f} min each"
+    if len(trained) < runs:
+        said += f"; {runs - len(trained)} finished runs were reused from earlier invocations"
+    return said
 
 
 def worker(jobs: list[tuple[str, int]], cfgs: dict[str, dict], args: argparse.Namespace) -> None:
@@ -165,6 +179,8 @@ def worker(jobs: list[tuple[str, int]], cfgs: dict[str, dict], args: argparse.Na
         time.sleep(10)
 
 
+TRAINED: list[float] = []
+"""Minutes of each run this process trained (the others were finished before it started)."""
 _CLAIMING = threading.Lock()
 """Serialises the claims of this process's workers (a stale lock's takeover reads, then unlinks)."""
 
@@ -261,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     for t in tables:
         text, body = table_markdown(t, results, args)
         path = args.out_dir / f"table_{t.replace('.', '_')}_{args.world}.md"
-        path.write_text(text + f"\nCommand: `python {' '.join(sys.argv)}` ({(time.time() - t0) / 60:.0f} min wall for all tables of the command).\n")
+        path.write_text(text + f"\nCommand: `python {' '.join(sys.argv)}` ({wall_note(time.time() - t0, len(jobs))}).\n")
         path.with_suffix(".json").write_text(json.dumps(body, indent=2) + "\n")
         print(text)
     return 0

@@ -112,3 +112,11 @@ def test_every_claim_compares_two_rows_of_its_table() -> None:
         for text, a, b, reference in claims:
             assert {a, b} <= names and a != b and reference and " > " in text, (table, text)
     assert set(tables.CLAIMS) == set(tables.TABLES)
+
+
+def test_the_footer_says_which_runs_were_trained_and_which_reused(monkeypatch) -> None:
+    monkeypatch.setattr(tables, "TRAINED", [])
+    assert tables.wall_note(30.0, 39) == "0 min wall for all tables of the command; 39 finished runs were reused from earlier invocations"
+    monkeypatch.setattr(tables, "TRAINED", [14.2, 9.0])
+    note = tables.wall_note(1500.0, 2)
+    assert note == "25 min wall for all tables of the command; it trained 2 of the 2 runs, 9–14 min each"
