@@ -39,6 +39,8 @@ def add_find_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sessions", type=flag_type(Annotated[int, Range(ge=0, le=10_000)]), default=20, help="lifelong sessions of 5-10 requests in the test houses (default 20; 0: none)")
     p.add_argument("--margin", type=flag_type(Annotated[float, Range(ge=0)]), default=None, help="the listener's margin (default: chosen on val_unseen)")
     p.add_argument("--seed", type=flag_type(Annotated[int, Range(ge=0)]), default=0, help="seed of the episodes (default 0)")
+    p.add_argument("--requests", type=Path, help="evaluate on these requests instead of the generated test episodes: a JSON list of "
+                   "{episode_id, scan, start, request, target} records (langnav.tasks.find.data.read_requests)")
     p.add_argument("--out", type=Path, help="write find_table.md and find_table.json here")
 
 
@@ -142,6 +144,13 @@ def run_find_eval(args: argparse.Namespace) -> int:
     data = FindDataConfig(val_episodes=args.episodes, train_episodes=1, seed=args.seed)
     episodes = build_find_episodes(synth, data)
     test, val = episodes["test"], episodes["val_unseen"]
+    notes: list[str] = []
+    if args.requests:
+        from langnav.tasks.find.data import read_requests
+
+        test, notes = read_requests(args.requests, synth.houses, data.success_distance_m)
+        unseen = set(synth.split_houses.get("test", [])) | set(synth.split_houses.get("val_unseen", []))
+        notes += [f"{e.episode_id}: house {e.scan} is one the components trained in (not unseen)" for e in test if e.scan not in unseen]
     if not test:
         raise LangnavError(f"{source}: its world has no test house with an object to ask for (world.houses {world.houses}, world.test_fraction {world.test_fraction})")
     if args.margin is not None:
@@ -151,7 +160,8 @@ def run_find_eval(args: argparse.Namespace) -> int:
     else:
         margin, scores = MODULAR.margin, {}
     results = run_rows(synth.houses, test, seeds, success_distance_m=data.success_distance_m, margin=margin)
-    text = [f"# langnav eval find: the modular agent on {len(test)} test requests in {len(synth.split_houses['test'])} unseen houses", "",
+    where = f"the requests of {args.requests}" if args.requests else f"{len(test)} test requests in {len(synth.split_houses['test'])} unseen houses"
+    text = [f"# langnav eval find: the modular agent on {where}", "", *notes, *([""] if notes else []),
             markdown(results, seeds=len(seeds), episodes=len(test), margin=margin)]  # fmt: skip
     if scores:
         text += ["Margins tried on val_unseen (SR, questions per episode): " + ", ".join(f"{m:g}: {sr:.1%}, {q:.2f}" for m, (sr, q) in scores.items()), ""]
@@ -166,7 +176,7 @@ def run_find_eval(args: argparse.Namespace) -> int:
             text += [f"Dialogue, on the {int(several.sum())} requests whose category has several instances in the house: SR with − without = "
                      f"{diff.format(1, 100.0)} points ({verdict}); {asked.mean:.2f} questions per request [{asked.low:.2f}, {asked.high:.2f}] over all.", ""]  # fmt: skip
             extra["dialogue"] = {"difference": asdict(diff), "verdict": verdict, "questions": asdict(asked), "requests": int(several.sum())}
-    if args.sessions and modular is not None:
+    if args.sessions and modular is not None and not args.requests:
         sessions = build_find_sessions(synth, data, sessions=args.sessions)["test"]
         spl = {}
         for memory in (True, False):

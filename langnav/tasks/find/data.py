@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Annotated
 
@@ -150,3 +151,74 @@ def _split_episodes(split: str, houses: Sequence[House], count: int, config: Fin
             episodes.append(FindEpisode(f"{house.name}_{split}_{k}", split, house.name, start, round(float(rng.uniform(0, 2 * np.pi)), 3), request,
                                         tuple(int(v) for v in seen[t]), float(d[start])))  # fmt: skip
     return episodes
+
+
+REQUEST_KEYS = ("episode_id", "scan", "start", "request", "target")
+"""The keys of a record of a requests file (:func:`read_requests`)."""
+
+
+def read_requests(path: str | Path, houses: Sequence[House], success_distance_m: float) -> tuple[list[FindEpisode], list[str]]:
+    """A person's requests from a JSON file: a list of ``{"episode_id", "scan", "start", "request",
+    "target"}`` records — the house, the start viewpoint (its id or local index), the words, and the
+    object meant (its index in ``house.objects``). Returns the episodes and a note per record with
+    words the agent does not know. A record that cannot be used is a :class:`DataError` naming the
+    file, the record and the fault: a missing or unknown key, a house or viewpoint not in the
+    world, a target that is no object of the house or that no viewpoint sees, or words that name
+    no object, name another category than the target's, or contradict themselves."""
+    import json
+
+    from langnav.tasks.find.parse import RequestError, Vocabulary, parse_request
+
+    path = Path(path)
+    try:
+        records = json.loads(path.read_text())
+    except OSError as err:
+        raise DataError(f"cannot read it ({err.strerror or err})", file=path) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise DataError(f"not JSON ({err})", file=path) from None
+    if not isinstance(records, list) or not records:
+        raise DataError("expected a non-empty JSON list of request records", file=path)
+    by_name = {h.name: h for h in houses}
+    seen_cache: dict[str, list[np.ndarray]] = {}
+    episodes, notes = [], []
+    for k, rec in enumerate(records):
+        where = f"record {k}"
+        if not isinstance(rec, dict):
+            raise DataError(f"a record must be an object with keys {', '.join(REQUEST_KEYS)}", file=path, record=where)
+        missing = [key for key in REQUEST_KEYS if key not in rec]
+        extra = sorted(set(rec) - set(REQUEST_KEYS))
+        if missing or extra:
+            raise DataError(f"{'missing key ' + repr(missing[0]) if missing else 'unknown key ' + repr(extra[0])} (keys: {', '.join(REQUEST_KEYS)})", file=path, record=where)
+        where = f"record {k} ({str(rec['episode_id'])[:40]})"
+        house = by_name.get(rec["scan"]) if isinstance(rec["scan"], str) else None
+        if house is None:
+            raise DataError(f"scan {str(rec['scan'])[:60]!r} is not a house of this world ({len(by_name)} houses: {', '.join(list(by_name)[:4])}, ...)", file=path, record=where)
+        start = rec["start"]
+        if isinstance(start, str) and start in house.scan.index:
+            start = house.scan.index[start]
+        if isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < house.scan.num_viewpoints:
+            raise DataError(f"start {str(rec['start'])[:60]!r} is neither a viewpoint id of {house.name} nor an index in 0..{house.scan.num_viewpoints - 1}", file=path, record=where)
+        target = rec["target"]
+        if isinstance(target, bool) or not isinstance(target, int) or not 0 <= target < len(house.objects):
+            raise DataError(f"target {str(target)[:60]!r} is not an object index of {house.name} (0..{len(house.objects) - 1})", file=path, record=where)
+        text = rec["request"]
+        if not isinstance(text, str):
+            raise DataError("request must be a string of words", file=path, record=where)
+        try:
+            parsed = parse_request(text, Vocabulary.of(priors_of(house)))
+        except RequestError as err:
+            raise DataError(f"request {text[:80]!r}: {err}", file=path, record=where) from None
+        category = house.objects[target].category
+        if parsed.category != category:
+            raise DataError(f"request {text[:80]!r} asks for a {parsed.category}; target {target} is a {category}", file=path, record=where)
+        seen = seen_cache.get(house.name) or seen_cache.setdefault(house.name, instance_viewpoints(house, success_distance_m))
+        if not len(seen[target]):
+            raise DataError(f"target {target} ({category}) is seen within {success_distance_m:g} m from no viewpoint: it cannot be found", file=path, record=where)
+        d = house.scan.distances[start, seen[target]].min()
+        if not np.isfinite(d):
+            raise DataError(f"target {target} cannot be reached from start {start}", file=path, record=where)
+        if parsed.unknown:
+            notes.append(f"{where}: words the agent does not know, left out: {', '.join(parsed.unknown)}")
+        request = Request(text, target, parsed.category, parsed.colour, parsed.size, parsed.room, parsed.anchor, (target,))
+        episodes.append(FindEpisode(str(rec["episode_id"]), "requests", house.name, int(start), 0.0, request, tuple(int(v) for v in seen[target]), float(d)))
+    return episodes, notes

@@ -141,7 +141,7 @@ def run_train_find(args: argparse.Namespace) -> int:
     record["train_seconds"] = round(time.time() - t_all, 1)
     ev = plan.get("evaluate") or {}
     eval_args = argparse.Namespace(**runs, world_from=None, episodes=int(ev.get("episodes", 200)), sessions=int(ev.get("sessions", 20)), margin=ev.get("margin"),
-                                   seed=int(ev.get("seed", 0)), out=out)  # fmt: skip
+                                   seed=int(ev.get("seed", 0)), out=out, requests=None)  # fmt: skip
     t0 = time.time()
     run_find_eval(eval_args)
     record["eval_seconds"] = round(time.time() - t0, 1)

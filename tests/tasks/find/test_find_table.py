@@ -113,3 +113,61 @@ def test_langnav_train_find_trains_the_missing_components_then_evaluates(runs, t
     plan.write_text("components: {speaker: {}}\n")
     assert main(["train", "find", "--out", str(tmp_path / "bad"), "--plan", str(plan)]) != 0
     assert "unknown component 'speaker'" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def good_record(world) -> dict:
+    synth, episodes = world
+    e = episodes[0]
+    return {"episode_id": "mine", "scan": e.scan, "start": e.start, "request": e.text, "target": e.request.target}
+
+
+def test_langnav_eval_find_reads_a_persons_requests(runs, good_record, tmp_path, capsys) -> None:
+    from langnav.cli.main import main
+
+    path = tmp_path / "requests.json"
+    path.write_text(json.dumps([good_record, {**good_record, "episode_id": "odd words", "request": good_record["request"] + " pronto"}]))
+    code = main(["eval", "find", "--search", str(runs["search"]), "--requests", str(path), "--margin", "0.05"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"the requests of {path}" in out and "pronto" in out and "| all oracles |" in out and "Lifelong" not in out
+
+
+BAD_RECORDS = [
+    (lambda r: {k: v for k, v in r.items() if k != "target"}, "missing key 'target'"),
+    (lambda r: {**r, "colour": "red"}, "unknown key 'colour'"),
+    (lambda r: {**r, "scan": "atlantis"}, "not a house of this world"),
+    (lambda r: {**r, "start": 10**6}, "neither a viewpoint id"),
+    (lambda r: {**r, "target": -1}, "not an object index"),
+    (lambda r: {**r, "request": ""}, "request ''"),
+    (lambda r: {**r, "request": "find the thing"}, "names no object"),
+    (lambda r: {**r, "request": "the red cup that is blue"}, "request 'the red cup that is blue'"),
+    (lambda r: {**r, "request": "find the toilet"}, "asks for a toilet"),
+    (lambda r: {**r, "request": 7}, "must be a string"),
+]
+
+
+@pytest.mark.parametrize("change, fault", BAD_RECORDS, ids=[f for _, f in BAD_RECORDS])
+def test_a_bad_request_record_is_a_clear_error_naming_file_and_record(world, good_record, change, fault, tmp_path) -> None:
+    from langnav.errors import DataError
+    from langnav.tasks.find.data import read_requests
+
+    synth, _ = world
+    path = tmp_path / "requests.json"
+    path.write_text(json.dumps([good_record, change(dict(good_record))]))
+    with pytest.raises(DataError) as info:
+        read_requests(path, synth.houses, SUCCESS_M)
+    text = str(info.value)
+    assert str(path) in text and "record 1" in text and fault in text, text
+
+
+@pytest.mark.parametrize("content, fault", [("{not json", "not JSON"), ("[]", "non-empty JSON list"), ("[3]", "must be an object")])
+def test_a_requests_file_that_is_no_list_of_records_is_refused(world, content, fault, tmp_path) -> None:
+    from langnav.errors import DataError
+    from langnav.tasks.find.data import read_requests
+
+    synth, _ = world
+    path = tmp_path / "requests.json"
+    path.write_text(content)
+    with pytest.raises(DataError, match=fault):
+        read_requests(path, synth.houses, SUCCESS_M)
