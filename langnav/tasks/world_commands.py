@@ -104,7 +104,7 @@ def run_features(args: argparse.Namespace) -> int:
         count = write_tsv(args.out, _chain(first, rows), image_w=size[0], image_h=size[1], vfov=args.vfov)
     else:
         count = write_hdf5(args.out, rows)
-    print(f"wrote {count} viewpoints × 36 views × 1280 features to {args.out}: {stats.views} views in {stats.seconds:.1f} s of CNN, {stats.views_per_s:.1f} views/s ({torch.get_num_threads()} threads, batch {args.batch_size}, {args.height} rows)")
+    print(f"wrote {count} viewpoints × 36 views × 1280 features to {args.out}: {stats.views} views in {stats.seconds:.1f} s of CNN, {stats.views_per_s:.1f} views/s ({torch.get_num_threads()} thread{'' if torch.get_num_threads() == 1 else 's'}, batch {args.batch_size}, {args.height} rows)")
     return 0
 
 
