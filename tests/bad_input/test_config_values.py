@@ -245,6 +245,28 @@ def test_every_task_default_config_validates():
 @pytest.mark.fault(CONFIG, expect="result")
 def test_every_preset_file_in_the_repository_is_found():
     """The presets the parametrised test runs are every ``configs/**/*.yaml`` of the checkout."""
+    from langnav.resources import preset_names
+
     root = Path(__file__).resolve().parents[2] / "configs"
     files = {(p.parent.name, p.stem) for p in root.glob("*/*.yaml")}
-    assert files and files <= set(_presets())
+    plans = {("find", name) for name in preset_names("find")}  # langnav train find's plans, not a task's config
+    assert files and files <= set(_presets()) | plans
+
+
+@pytest.mark.fault(CONFIG, expect="result")
+def test_every_shipped_find_plan_reads() -> None:
+    """Each ``configs/find/*.yaml`` is a plan ``langnav train find`` reads: known keys, components
+    and seeds, and every component's preset one its task ships."""
+    import argparse
+
+    from langnav.resources import preset_names
+    from langnav.tasks.find.commands import COMPONENT_TASKS
+    from langnav.tasks.find.train import read_plan
+
+    names = preset_names("find")
+    assert names
+    for name in names:
+        plan, _ = read_plan(argparse.Namespace(plan=None, preset=name))
+        for component, spec in (plan.get("components") or {}).items():
+            if (spec or {}).get("preset"):
+                assert spec["preset"] in preset_names(COMPONENT_TASKS[component]), (name, component)

@@ -21,7 +21,7 @@ from typing import Annotated
 
 import numpy as np
 
-from langnav.config import Range, flag_type
+from langnav.config import Range, Seed, flag_type
 from langnav.errors import LangnavError
 from langnav.tasks.commands import Command, register_command
 
@@ -38,7 +38,7 @@ def add_find_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=flag_type(Annotated[int, Range(ge=1, le=100_000)]), default=200, help="episodes in val_unseen and in test (default 200)")
     p.add_argument("--sessions", type=flag_type(Annotated[int, Range(ge=0, le=10_000)]), default=20, help="lifelong sessions of 5-10 requests in the test houses (default 20; 0: none)")
     p.add_argument("--margin", type=flag_type(Annotated[float, Range(ge=0)]), default=None, help="the listener's margin (default: chosen on val_unseen)")
-    p.add_argument("--seed", type=flag_type(Annotated[int, Range(ge=0)]), default=0, help="seed of the episodes (default 0)")
+    p.add_argument("--seed", type=flag_type(Seed), default=0, help="seed of the episodes (default 0)")
     p.add_argument("--requests", type=Path, help="evaluate on these requests instead of the generated test episodes: a JSON list of "
                    "{episode_id, scan, start, request, target} records (langnav.tasks.find.data.read_requests)")
     p.add_argument("--out", type=Path, help="write find_table.md and find_table.json here")

@@ -71,6 +71,7 @@ def _old_shape(saved: dict, *, speaker: bool = False) -> dict:
     data["world"] = world.pop("source")
     for key in ("connectivity", "features", "heldout_scans", "heldout_count"):
         data[key] = world.pop(key)
+    world.pop("features_missing")  # newer than that shape: its default fills it
     data["synth"] = {**world, **{k: data.pop(k) for k in ROUTE_FIELDS}}
     if speaker:
         old["model"]["max_words"] = old["text"]["max_length"]
@@ -85,7 +86,9 @@ def test_a_whole_old_saved_config_upgrades_to_the_same_config(task, speaker):
     saved = to_dict(cfg)
     old = _old_shape(saved, speaker=speaker)
     assert "world" not in old and old["data"]["synth"]["houses"] == 6
-    assert task.upgraded_config(old, "old.pt") == saved
+    expected = copy.deepcopy(saved)
+    del expected["world"]["features_missing"]
+    assert task.upgraded_config(old, "old.pt") == expected
     assert to_dict(apply_overrides(task.config_class(), task.upgraded_config(old, "old.pt"), source=saved_source("old.pt"))) == saved
 
 
