@@ -243,6 +243,8 @@ class Outcome:
     """The instance accepted at the end (None: none was)."""
     seen: list[int] = field(default_factory=list)
     """The instances of the category seen, in the order first seen."""
+    heading: float = 0.0
+    """Where the agent faces at the end (radians; a lifelong session's next request starts so)."""
 
 
 Asker = Callable[[list[int], int], "int | None"]
@@ -315,8 +317,13 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
         stages["room"] |= target >= 0 and int(h.vp_room[here]) == h.objects[target].room and h.vp_kind[here] == "room"
         stages["category"] |= bool(seen_order)
 
+    pos = h.scan.positions
+
     def walk(to: int) -> None:
+        nonlocal heading
         for v in path_between(h, path[-1], to)[1:]:
+            dx, dy = pos[v, 0] - pos[path[-1], 0], pos[v, 1] - pos[path[-1], 1]
+            heading = float(np.arctan2(dx, dy))  # the way it went (langnav.world.geometry: heading atan2(dx, dy))
             path.append(v)
             look()
 
@@ -354,9 +361,11 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             rejected.add(pick)
 
     chosen: list[int] = []
+    heading = episode.heading
+    """Where the agent faces: it starts the learned navigator and search."""
 
     def done() -> Outcome:
-        return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages, chosen[-1] if chosen else None, list(seen_order))
+        return Outcome(episode.episode_id, path[-1] in set(episode.success), path, tried, questions, stages, chosen[-1] if chosen else None, list(seen_order), heading)
 
     known: list[int] = []
     if memory is not None:
@@ -367,7 +376,6 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
     look()
     if known and try_candidates():
         return done()
-    heading = episode.heading
     for room in rooms.order(view, request, episode.start, target):
         if len(path) > config.max_steps:
             break
@@ -403,7 +411,7 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
                 return done()
         if config.search == "room" and any(i not in rejected for i in seen_order) and try_candidates():
             return done()
-    return Outcome(episode.episode_id, False, path, tried, questions, stages, None, list(seen_order))
+    return Outcome(episode.episode_id, False, path, tried, questions, stages, None, list(seen_order), heading)
 
 
 def path_length(house: House, path: Sequence[int]) -> float:

@@ -169,7 +169,7 @@ class FindSession(Session):
         self.memory = memory
         self.last_request = req
         self.trajectory = out.path
-        self.viewpoint = out.path[-1]
+        self.viewpoint, self.heading = out.path[-1], out.heading
         self.last_choice = out.chosen
         h = self.house
         lines = list(state["notes"])

@@ -92,14 +92,14 @@ def run_session(view: HouseView, session: FindSession, config: AgentConfig, room
     walked; each request starts where the previous one stopped."""
     h = view.house
     mem = Memory() if memory else None
-    here = session.start
+    here, heading = session.start, 0.0
     out = []
     for k, (request, success) in enumerate(zip(session.requests, session.success)):
         best = float(h.scan.distances[here, list(success)].min())
-        episode = FindEpisode(f"{session.session_id}_{k}", session.split, session.scan, here, 0.0, request, success, best)
+        episode = FindEpisode(f"{session.session_id}_{k}", session.split, session.scan, here, heading, request, success, best)
         result = run_episode(view, episode, parse_request(request.text, vocab), config, rooms, memory=mem, parts=parts)
         out.append((episode_metrics(view, episode, result), result.path))
-        here = result.path[-1]
+        here, heading = result.path[-1], result.heading
     return out
 
 

@@ -84,3 +84,18 @@ def test_a_named_room_goes_first_and_the_prior_orders_the_rest(world) -> None:
         assert h.rooms[order[0]].type == "kitchen"
     out = run_episode(view, e, request, AgentConfig(), NearestRooms())
     assert out.rooms_tried[0] == first
+
+
+def test_the_heading_follows_the_last_move(world) -> None:
+    """The agent faces the way it last went (the learned navigator and search start from it)."""
+    import math
+
+    synth, episodes = world
+    e = episodes[0]
+    h = synth.house(e.scan)
+    view = HouseView.of(h, SUCCESS_M)
+    out = run_episode(view, e, parse_request(e.text, Vocabulary.of(h.priors)), AgentConfig(), NearestRooms())
+    if len(out.path) < 2:
+        pytest.skip("the target was in view from the start")
+    a, b = h.scan.positions[out.path[-2]], h.scan.positions[out.path[-1]]
+    assert out.heading == pytest.approx(math.atan2(b[0] - a[0], b[1] - a[1]), abs=1e-6)
