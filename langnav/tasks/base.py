@@ -428,7 +428,7 @@ def load_run(checkpoint: str | Path, task: str | type[Task], what: str | None = 
 
 # ----- the registry --------------------------------------------------------------------------------
 _TASKS: dict[str, type[Task]] = {}
-BUILTIN_TASKS = ("langnav.tasks.r2r.task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.search.task", "langnav.tasks.objectnav.verifier.task")
+BUILTIN_TASKS = ("langnav.tasks.r2r.task", "langnav.tasks.speaker.task", "langnav.tasks.pointnav.task", "langnav.tasks.roomnav.task", "langnav.tasks.prior.task", "langnav.tasks.refexp.task", "langnav.tasks.objectnav.search.task", "langnav.tasks.objectnav.verifier.task", "langnav.tasks.find.policy")
 """Modules of the built-in tasks (imported on the first registry lookup)."""
 ENTRY_POINT_GROUP = "langnav.tasks"
 """Entry-point group through which other packages register tasks."""

@@ -10,11 +10,14 @@ charged to one stage and each stage can be replaced by its oracle in turn (issue
   (the target's room first); a room the request names goes first whatever the order;
 * going to a room and searching it: along shortest paths of the graph (:func:`path_between`),
   visiting the room's viewpoints nearest first — all of them before choosing (``search: room``),
-  or until a fitting instance is in view (``greedy``); what is seen on the way counts too;
+  or until a fitting instance is in view (``greedy``); or, from the room's nearest viewpoint, the
+  trained search policy (``learned``) or its oracle (``oracle``: straight to the nearest instance
+  of the category not seen yet); what is seen on the way counts too;
 * choosing (:func:`choose`): ``attributes`` (a candidate whose colour, size, room and anchor fit every
   word of the request — a listener that reads the true attributes, the upper bound a learned
   listener is measured against; a candidate that does not fit is passed by and the search goes
-  on), ``first`` (the first instance seen), ``oracle``, ``listener`` (a trained referring-expression
+  on), ``first`` (the first instance seen), ``oracle`` (the target once it is among the candidates;
+  before that none of them, so the search goes on), ``listener`` (a trained referring-expression
   listener ranks the candidates seen against the request's words,
   :class:`~langnav.tasks.find.components.LearnedListener`; those within ``margin`` of the best tie);
 * asking (``dialogue``): when the best candidates tie, one question; the simulated user answers
@@ -185,9 +188,8 @@ def choose(view: HouseView, request: ParsedRequest, candidates: Sequence[int], h
     search goes on)."""
     if how == "first":
         return candidates[0], [candidates[0]]
-    if how == "oracle":
-        pick = target if target in candidates else candidates[0]
-        return pick, [pick]
+    if how == "oracle":  # the target once it is among them; until then none (the search goes on), as the user's "neither"
+        return (target, [target]) if target in candidates else (None, [])
     said = {k: v for k, v in (("colour", request.colour), ("size", request.size), ("room", request.room), ("anchor", request.anchor)) if v is not None}
 
     def score(i: int) -> int:
@@ -209,12 +211,14 @@ class AgentConfig:
     """Confirming the choice where the agent stops: ``oracle`` (the target only), ``none`` (any),
     ``learned`` (a trained success verifier: the category is in the view the agent faces,
     :class:`~langnav.tasks.find.components.LearnedVerifier`)."""
-    search: Literal["room", "greedy", "learned"] = "room"
+    search: Literal["room", "greedy", "learned", "oracle"] = "room"
     """``room``: search the whole room, then choose among what fits (ties among them are seen, and
     asked about); ``greedy``: choose as soon as a fitting instance is in view; ``learned``: a
     trained object-search policy searches for the category from the room's entry until it STOPs
     (:class:`~langnav.tasks.find.components.LearnedSearch`), then the agent chooses among what it
-    has seen."""
+    has seen; ``oracle``: what the learned search is asked, done perfectly — from the room's
+    entry, the shortest path to the nearest viewpoint that sees an instance of the category not
+    seen yet within the success distance, anywhere in the house, then the choice."""
     max_steps: int = 300
     """Graph hops before the agent gives up."""
     navigator: Literal["graph", "learned"] = "graph"
@@ -395,6 +399,16 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             if arrived != room:  # another room of the type: search that one
                 tried[-1] = arrived
                 todo = set(view.room_viewpoints(arrived).tolist()) - looked
+        if config.navigator == "graph" and config.search in ("learned", "oracle") and (int(h.vp_room[path[-1]]) != room or h.vp_kind[path[-1]] != "room"):
+            walk(min(todo, key=lambda v: (h.scan.distances[path[-1], v], v)))  # the room's nearest viewpoint: the search starts in the room
+        if config.search == "oracle":
+            left = [i for i, o in enumerate(h.objects) if o.category == request.category and i not in seen_order and len(view.success[i])]  # not seen yet
+            if left:
+                goals = np.concatenate([view.success[i] for i in left])
+                walk(int(goals[np.argmin(h.scan.distances[path[-1], goals])]))
+                if any(i not in rejected for i in seen_order) and try_candidates():
+                    return done()
+            continue
         if config.search == "learned":
             route, heading, _ = parts.searcher.search(h, path[-1], heading, request.category)
             for v in route[1:]:

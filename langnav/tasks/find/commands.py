@@ -3,7 +3,8 @@ ablations and oracles (:mod:`~langnav.tasks.find.table`), the dialogue claim and
 with and without memory, on the unseen test houses.
 
 The components are runs of their own tasks, named by folder: ``--prior RUN --roomnav RUN --search
-RUN --listener RUN --verifier RUN`` (each repeatable: seed ``s`` uses the ``s``-th run of each, a
+RUN --listener RUN --verifier RUN``, and the end-to-end baseline ``--e2e RUN`` (``langnav train
+find_policy``; each repeatable: seed ``s`` uses the ``s``-th run of each, a
 component given once serves every seed). The find houses are the search policy's (its ``world``
 settings, or ``--world-from RUN``'s); every component must have been trained on the same houses
 (the same ``world`` house settings), so that the test houses are unseen by all of them. The
@@ -25,9 +26,10 @@ from langnav.config import Range, Seed, flag_type
 from langnav.errors import LangnavError
 from langnav.tasks.commands import Command, register_command
 
-COMPONENT_FLAGS = ("prior", "roomnav", "search", "listener", "verifier")
-"""The component flags, each a run folder of that task (repeatable: one per seed)."""
-COMPONENT_TASKS = {"prior": "prior", "roomnav": "roomnav", "search": "objectnav", "listener": "refexp", "verifier": "verifier"}
+COMPONENT_FLAGS = ("prior", "roomnav", "search", "listener", "verifier", "e2e")
+"""The component flags, each a run folder of that task (repeatable: one per seed); ``e2e`` is not
+a part of the modular agent but the end-to-end baseline it is compared with."""
+COMPONENT_TASKS = {"prior": "prior", "roomnav": "roomnav", "search": "objectnav", "listener": "refexp", "verifier": "verifier", "e2e": "find_policy"}
 
 
 def add_find_arguments(p: argparse.ArgumentParser) -> None:
@@ -160,6 +162,14 @@ def run_find_eval(args: argparse.Namespace) -> int:
     else:
         margin, scores = MODULAR.margin, {}
     results = run_rows(synth.houses, test, seeds, success_distance_m=data.success_distance_m, margin=margin)
+    if runs["e2e"]:
+        from langnav.tasks.find.components import run_checkpoint
+        from langnav.tasks.find.policy import FindPolicyTask
+        from langnav.tasks.find.table import run_end_to_end
+
+        e2e = runs["e2e"] * (len(seeds) if len(runs["e2e"]) == 1 else 1)
+        loaders = [lambda p=p: FindPolicyTask.from_checkpoint(run_checkpoint(p, "an end-to-end find policy (langnav train find_policy)"), "an end-to-end find policy") for p in e2e]
+        results.append(run_end_to_end(synth.houses, test, loaders, success_distance_m=data.success_distance_m))
     where = f"the requests of {args.requests}" if args.requests else f"{len(test)} test requests in {len(synth.split_houses['test'])} unseen houses"
     text = [f"# langnav eval find: the modular agent on {where}", "", *notes, *([""] if notes else []),
             markdown(results, seeds=len(seeds), episodes=len(test), margin=margin)]  # fmt: skip

@@ -7,8 +7,9 @@ navigator, the object-search policy, the listener (ties within its margin asked 
 verifier; the **ablations** change one stage: ``room given`` (the target's room first),
 ``nearest rooms`` (nearest first instead of the prior), ``first instance`` (the first instance
 seen instead of the listener), ``no verifier``, ``no dialogue``; the **oracles** replace one stage
-by its oracle: the navigator by the house's graph (``oracle navigation``), the search policy by a
-visit of every viewpoint of the room (``oracle search``), the listener (``oracle listener``), the
+by its oracle: the navigator by the house's graph (``oracle navigation``: shortest paths to the room), the search
+policy by its oracle (``oracle search``: from the room's entry straight to the nearest instance of
+the category not seen yet, anywhere in the house, as the learned search may go), the listener (``oracle listener``), the
 verifier (``oracle verifier``); ``all oracles`` replaces all of them. A row whose stage needs a
 component that was not given is not run (the table says which).
 
@@ -16,12 +17,17 @@ component that was not given is not run (the table says which).
 and episodes): every ablation does worse than the modular agent (``modular > <row>`` on SR), every
 oracle better (``<row> > modular``). Seeds: each component may be given several runs (seed ``s``
 of the agent uses run ``s`` of each, a component with one run serves every seed).
+
+**The end-to-end baseline** (:data:`END_TO_END`, :func:`run_end_to_end`): one recurrent policy that
+reads the request and acts (``langnav train find_policy``, :mod:`~langnav.tasks.find.policy`), on
+the same episodes; the modular agent should beat it. It asks nothing, chooses no instance and has
+no verifier, so those stages are not measured for it (``—``); its rooms are the rooms it entered.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,7 +50,8 @@ class Row:
 
     name: str
     what: str
-    config: AgentConfig
+    config: AgentConfig | None
+    """None: not the modular agent (:data:`END_TO_END`)."""
     side: str
 
 
@@ -56,11 +63,15 @@ ROWS: tuple[Row, ...] = (
     Row("no verifier", "any choice accepted", dataclasses.replace(MODULAR, verify="none"), "ablation"),
     Row("no dialogue", "no question when the best candidates tie", dataclasses.replace(MODULAR, dialogue=False), "ablation"),
     Row("oracle navigation", "shortest paths of the graph to each room", dataclasses.replace(MODULAR, navigator="graph"), "oracle"),
-    Row("oracle search", "every viewpoint of the room visited", dataclasses.replace(MODULAR, search="room"), "oracle"),
+    Row("oracle search", "straight to the nearest instance of the category not seen yet", dataclasses.replace(MODULAR, search="oracle"), "oracle"),
     Row("oracle listener", "the target chosen when it is among the candidates", dataclasses.replace(MODULAR, chooser="oracle"), "oracle"),
     Row("oracle verifier", "the target accepted, nothing else", dataclasses.replace(MODULAR, verify="oracle"), "oracle"),
-    Row("all oracles", "every stage's oracle", AgentConfig(rooms="oracle", navigator="graph", search="room", chooser="oracle", verify="oracle"), "oracle"),
+    Row("all oracles", "every stage's oracle", AgentConfig(rooms="oracle", navigator="graph", search="oracle", chooser="oracle", verify="oracle"), "oracle"),
 )
+
+
+END_TO_END = Row("end-to-end", "one recurrent policy reading the request and acting (langnav train find_policy)", None, "ablation")
+"""The end-to-end baseline's row (:func:`run_end_to_end`)."""
 
 
 def needs(config: AgentConfig) -> list[str]:
@@ -111,6 +122,37 @@ def run_rows(houses: Sequence[House], episodes: Sequence[FindEpisode], seeds: Se
     return out
 
 
+def run_end_to_end(houses: Sequence[House], episodes: Sequence[FindEpisode], runs: Sequence[Callable[[], tuple]], *, success_distance_m: float) -> RowResult:
+    """:data:`END_TO_END` on ``episodes``: ``runs`` loads each seed's (task, model) of
+    ``langnav train find_policy`` (one at a time: each holds its world's tables)."""
+    from langnav.tasks.find.agent import HouseView
+
+    by_name = {h.name: h for h in houses}
+    views: dict[str, HouseView] = {}
+    per_seed = []
+    for load in runs:
+        task, model = load()
+        per, paths = task.run_find_episodes(model, episodes)
+        del task, model
+        rooms, room_stage, category_stage = [], [], []
+        for e, path in zip(episodes, paths):
+            h = by_name[e.scan]
+            view = views.get(e.scan) or views.setdefault(e.scan, HouseView.of(h, success_distance_m))
+            entered = {int(h.vp_room[v]) for v in path if h.vp_kind[v] == "room"}
+            rooms.append(len(entered))
+            room_stage.append(h.objects[e.request.target].room in entered)
+            category_stage.append(any(h.objects[o].category == e.request.category for v in path for o in view.seen[v]))
+        nan = np.full(len(episodes), np.nan)
+        per_seed.append({"SR": per["SR"], "SPL": per["SPL"], "rooms": np.array(rooms, float), "questions": np.zeros(len(episodes)),
+                         "stage_room": np.array(room_stage, float), "stage_category": np.array(category_stage, float), "stage_instance": nan, "stage_verified": nan})  # fmt: skip
+    return RowResult(END_TO_END, {k: np.stack([m[k] for m in per_seed]) for k in per_seed[0]}, [])
+
+
+def _measured(values: np.ndarray) -> bool:
+    """Whether a row measured a column (the end-to-end policy has no instance or verifier stage)."""
+    return not np.isnan(values).all()
+
+
 def choose_margin(houses: Sequence[House], episodes: Sequence[FindEpisode], seeds: Sequence[SeedParts], *, success_distance_m: float,
                   margins: Sequence[float] = (0.0, 0.02, 0.05, 0.1, 0.2), max_questions: float = 1.0) -> tuple[float, dict[float, tuple[float, float]]]:  # fmt: skip
     """The listener's margin chosen on ``episodes`` (val): the highest SR of the modular agent
@@ -155,6 +197,9 @@ def markdown(results: Sequence[RowResult], *, seeds: int, episodes: int, margin:
             continue
         cells = []
         for c in COLUMNS:
+            if not _measured(r.metrics[c]):
+                cells.append("—")
+                continue
             iv: Interval = row_interval(r.metrics[c], what=f"{r.row.name} {c}")
             cells.append(f"{iv.mean:.2f}" if c in ("rooms", "questions") else iv.format(1, 100.0))
         lines.append(f"| {r.row.name} | {r.row.what} | " + " | ".join(cells) + " |")
@@ -174,5 +219,5 @@ def to_json(results: Sequence[RowResult]) -> dict:
         if r.metrics is None:
             rows[r.row.name] = {"not_run": r.missing}
             continue
-        rows[r.row.name] = {c: dataclasses.asdict(row_interval(r.metrics[c], what=c)) for c in COLUMNS}
+        rows[r.row.name] = {c: dataclasses.asdict(row_interval(r.metrics[c], what=c)) if _measured(r.metrics[c]) else None for c in COLUMNS}
     return {"rows": rows, "claims": [{**c, "difference": dataclasses.asdict(c["difference"])} for c in claims(results)]}

@@ -7,17 +7,21 @@ fresh clone.
 
     world: {houses: 60, seed: 0}          # the find houses: every component trains on them
     seeds: 1                              # runs of each trained component (seed s: train.seed=s)
+    jobs: 1                               # component runs trained at once (give each train.threads=1)
     components:                           # per component: a preset of its task and --set items
       prior: {preset: null, set: [train.threads=1]}
       roomnav: {...}
       search: {preset: default, set: [...]}     # langnav train objectnav
       listener: {...}                           # langnav train refexp
       verifier: {...}                           # langnav train verifier --agent <the search run>
+      e2e: {...}                                # langnav train find_policy: the end-to-end baseline
     evaluate: {episodes: 200, sessions: 20}
 
 Each component ``c`` of seed ``s`` trains into ``DIR/<c>_seed<s>`` with ``langnav train`` run as its
 own process (the same command a user types, its output in ``DIR/<c>_seed<s>.log``; the world keys of the plan are ``--set`` for all but the verifier, whose houses
 are its agent's); a finished run (its ``metrics/`` written) is reused, an interrupted one resumed.
+``jobs`` runs train at once, in two waves: every component but the verifier, longest first, then
+the verifiers (each trains on the episodes of its seed's search policy).
 A component given as a flag (``--search RUN`` …) is not trained. Then the evaluation writes
 ``DIR/find_table.md`` and ``DIR/find_table.json``; ``DIR/find_train.json`` records each
 component's command and wall time.
@@ -29,6 +33,7 @@ import argparse
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +41,7 @@ from langnav.errors import LangnavError
 from langnav.tasks.commands import Command, register_command
 from langnav.tasks.find.commands import COMPONENT_FLAGS, COMPONENT_TASKS
 
-PLAN_KEYS = ("world", "seeds", "components", "evaluate")
+PLAN_KEYS = ("world", "seeds", "jobs", "components", "evaluate")
 COMPONENT_KEYS = ("preset", "set")
 
 
@@ -74,6 +79,9 @@ def read_plan(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
     seeds = plan.get("seeds", 1)
     if not isinstance(seeds, int) or isinstance(seeds, bool) or not 1 <= seeds <= 100:
         raise LangnavError(f"{where}: seeds must be a whole number from 1 to 100, got {seeds!r}")
+    jobs = plan.get("jobs", 1)
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or not 1 <= jobs <= 64:
+        raise LangnavError(f"{where}: jobs must be a whole number from 1 to 64 (component runs trained at once, one torch thread each), got {jobs!r}")
     if not isinstance(plan.get("world", {}), dict):
         raise LangnavError(f"{where}: 'world' must map world keys (houses, seed, priors, ...) to values")
     return plan, where
@@ -105,39 +113,54 @@ def component_command(name: str, run: Path, seed: int, plan: dict[str, Any], age
     return cmd
 
 
+def _train_component(out: Path, name: str, s: int, run: Path, cmd: list[str]) -> tuple[float, bool]:
+    """Train one component run as its own ``langnav train`` process (unless it is finished): its
+    seconds and whether it was reused; a failure is an error naming its log and command."""
+    t0, reused = time.time(), finished(run)
+    if not reused:
+        log = out / f"{name}_seed{s}.log"
+        print(f"[find] langnav {' '.join(cmd)}  (log: {log})", flush=True)
+        with open(log, "a" if "--resume" in cmd else "w") as stream:
+            code = subprocess.call([sys.executable, "-m", "langnav", *cmd], stdout=stream, stderr=subprocess.STDOUT)
+        if code != 0:
+            tail = log.read_text(errors="replace").strip().splitlines()[-1:] or ["(no output)"]
+            raise LangnavError(f"training the {name} (seed {s}) failed (exit {code}; {log}: {tail[0][:300]}): langnav {' '.join(cmd)}")
+    return round(time.time() - t0, 1), reused
+
+
 def run_train_find(args: argparse.Namespace) -> int:
     """Body of ``langnav train find`` (module docstring)."""
     from langnav.io import write_json
     from langnav.tasks.find.commands import run_find_eval
 
     plan, where = read_plan(args)
-    seeds = int(plan.get("seeds", 1))
+    seeds, jobs = int(plan.get("seeds", 1)), int(plan.get("jobs", 1))
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     given = {n: list(getattr(args, n)) for n in COMPONENT_FLAGS}
     runs: dict[str, list[Path]] = {n: list(p) for n, p in given.items()}
-    record: dict[str, Any] = {"plan": where, "components": {}}
+    record: dict[str, Any] = {"plan": where, "jobs": jobs, "components": {}}
     t_all = time.time()
-    for name in ("prior", "roomnav", "search", "listener", "verifier"):
-        if given[name]:
-            continue
-        for s in range(seeds):
-            run = out / f"{name}_seed{s}"
-            agent = runs["search"][s if len(runs["search"]) > 1 else 0] if name == "verifier" and runs["search"] else None
-            if name == "verifier" and agent is None:
-                raise LangnavError("the verifier is trained on the search policy's episodes: give --search RUN or let the plan train one")
-            cmd = component_command(name, run, s, plan, agent)
-            t0, reused = time.time(), finished(run)
-            if not reused:
-                log = out / f"{name}_seed{s}.log"
-                print(f"[find] langnav {' '.join(cmd)}  (log: {log})", flush=True)
-                with open(log, "a" if "--resume" in cmd else "w") as stream:
-                    code = subprocess.call([sys.executable, "-m", "langnav", *cmd], stdout=stream, stderr=subprocess.STDOUT)
-                if code != 0:
-                    tail = log.read_text(errors="replace").strip().splitlines()[-1:] or ["(no output)"]
-                    raise LangnavError(f"training the {name} (seed {s}) failed (exit {code}; {log}: {tail[0][:300]}): langnav {' '.join(cmd)}")
-            record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": round(time.time() - t0, 1), "reused": reused}
-            runs[name].append(run)
+    # Two waves, each ``jobs`` runs at a time (longest first): the verifier trains on the episodes
+    # of its seed's search policy, so it waits for the first wave.
+    for wave in (("e2e", "search", "roomnav", "listener", "prior"), ("verifier",)):
+        todo = []
+        for name in wave:
+            if given[name]:
+                continue
+            for s in range(seeds):
+                run = out / f"{name}_seed{s}"
+                agent = runs["search"][s if len(runs["search"]) > 1 else 0] if name == "verifier" and runs["search"] else None
+                if name == "verifier" and agent is None:
+                    raise LangnavError("the verifier is trained on the search policy's episodes: give --search RUN or let the plan train one")
+                todo.append((name, s, run, component_command(name, run, s, plan, agent)))
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            done = list(pool.map(lambda job: _train_component(out, *job), todo))
+        for (name, s, run, cmd), (seconds, reused) in zip(todo, done):
+            record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": seconds, "reused": reused}
+        for name in wave:
+            if not given[name]:
+                runs[name] = [out / f"{name}_seed{s}" for s in range(seeds)]
     record["train_seconds"] = round(time.time() - t_all, 1)
     ev = plan.get("evaluate") or {}
     eval_args = argparse.Namespace(**runs, world_from=None, episodes=int(ev.get("episodes", 200)), sessions=int(ev.get("sessions", 20)), margin=ev.get("margin"),

@@ -22,6 +22,10 @@ HOUSES = (f"world.houses={WORLD.houses}", f"world.seed={WORLD.seed}", f"world.pr
 LISTENER = sets(*HOUSES, "scenes.scenes_per_house=12", "train.stages=[{name: listener, iterations: 20}]", "train.eval_every=10",
                 "train.checkpoint_every=10", "train.batch_size=16", "model.word_dim=8", "model.lstm_dim=16", "model.joint_dim=16")  # fmt: skip
 
+E2E = (*HOUSES, "find.train_episodes=80", "find.val_episodes=12", "find.success_distance_m=1.5", "model.hidden=16", "text.min_count=1",
+       "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 256, ppo: {num_envs: 4, rollout_steps: 16}}]", "train.eval_every=1000")  # fmt: skip
+"""A tiny end-to-end baseline (``langnav train find_policy``) on the find houses."""
+
 
 @pytest.fixture(scope="session")
 def runs(tmp_path_factory) -> dict[str, Path]:
@@ -36,7 +40,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     assert main(["train", "objectnav", "--out", str(root / "search"), *sets(*search)]) == 0
     verifier = ["data.unseen_episodes=40", "train.stages=[{name: verifier, iterations: 50}]"]
     assert main(["train", "verifier", "--agent", str(root / "search" / "checkpoints" / "best.pt"), "--out", str(root / "verifier"), *sets(*verifier)]) == 0
-    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search", "verifier": root / "verifier"}
+    assert main(["train", "find_policy", "--out", str(root / "e2e"), *sets(*E2E)]) == 0
+    return {"listener": root / "listener", "prior": root / "prior", "roomnav": root / "roomnav", "search": root / "search", "verifier": root / "verifier", "e2e": root / "e2e"}
 
 
 @pytest.fixture(scope="session")

@@ -88,8 +88,9 @@ def test_langnav_eval_find_refuses_runs_of_other_houses_and_missing_houses(runs,
 
 
 def test_langnav_train_find_trains_the_missing_components_then_evaluates(runs, tmp_path, capsys) -> None:
-    """With the search policy and verifier given, the plan trains the prior, navigator and listener
-    on the find houses, evaluates the agent, and a second call reuses every finished run."""
+    """With the search policy, verifier and end-to-end baseline given, the plan trains the prior,
+    navigator and listener on the find houses (two at a time), evaluates the agent beside the
+    baseline, and a second call reuses every finished run."""
     from langnav.cli.main import main
     from tests.tasks.find.conftest import HOUSES, LISTENER
 
@@ -97,22 +98,26 @@ def test_langnav_train_find_trains_the_missing_components_then_evaluates(runs, t
     listener = [LISTENER[i + 1] for i in range(0, len(LISTENER), 2) if not LISTENER[i + 1].startswith("world.")]
     plan = tmp_path / "plan.yaml"
     plan.write_text(json.dumps({
-        "world": {k[len("world."):]: v for k, v in world.items()}, "seeds": 1,
+        "world": {k[len("world."):]: v for k, v in world.items()}, "seeds": 1, "jobs": 2,
         "components": {"prior": {"set": ["train.stages=[{name: prior, iterations: 10}]", "train.eval_every=10"]},
                        "roomnav": {"set": [f"model.{k}={v}" for k, v in ROOMNAV_MODEL.items()] + ["data.train_episodes=20", "data.val_episodes=8", "train.stages=[{name: il, iterations: 2}]", "train.eval_every=2"]},
                        "listener": {"set": listener}},
         "evaluate": {"episodes": 4, "sessions": 1, "margin": 0.05}}))  # fmt: skip
     out = tmp_path / "find"
-    flags = ["--search", str(runs["search"]), "--verifier", str(runs["verifier"])]
+    flags = ["--search", str(runs["search"]), "--verifier", str(runs["verifier"]), "--e2e", str(runs["e2e"])]
     assert main(["train", "find", "--out", str(out), "--plan", str(plan), *flags]) == 0, capsys.readouterr().err
     record = json.loads((out / "find_train.json").read_text())
     assert set(record["components"]) == {"prior_seed0", "roomnav_seed0", "listener_seed0"} and not any(c["reused"] for c in record["components"].values())
-    assert "| modular |" in (out / "find_table.md").read_text()
+    table = (out / "find_table.md").read_text()
+    assert "| modular |" in table and "| end-to-end |" in table and "modular > end-to-end (SR)" in table
     assert main(["train", "find", "--out", str(out), "--plan", str(plan), *flags]) == 0
     assert all(c["reused"] for c in json.loads((out / "find_train.json").read_text())["components"].values())
     plan.write_text("components: {speaker: {}}\n")
     assert main(["train", "find", "--out", str(tmp_path / "bad"), "--plan", str(plan)]) != 0
     assert "unknown component 'speaker'" in capsys.readouterr().err
+    plan.write_text("jobs: 0\n")
+    assert main(["train", "find", "--out", str(tmp_path / "bad"), "--plan", str(plan)]) != 0
+    assert "jobs must be a whole number from 1 to 64" in capsys.readouterr().err
 
 
 @pytest.fixture(scope="module")
