@@ -136,3 +136,7 @@ def objectnav_task(*extra: str, base: tuple[str, ...] = OBJECTNAV) -> ObjectNavT
     task = ObjectNavTask(objectnav_config(*extra, base=base))
     task.setup(None)
     return task
+
+FIND_POLICY = ("world.houses=6", "world.seed=4", "world.priors=homes", "find.train_episodes=40", "find.val_episodes=8", "model.hidden=16", "text.min_count=1")
+"""The find houses of tests/tasks/find (six, anchored objects), 40 training and 8 validation
+requests, and a 16-unit end-to-end policy (``langnav train find_policy``)."""

@@ -33,6 +33,7 @@ TINY: dict[str, tuple[str, ...]] = {
     "refexp": tiny.REFEXP,
     "objectnav": tiny.OBJECTNAV,
     "verifier": (),
+    "find_policy": tiny.FIND_POLICY,
 }
 """The tiny settings of each task (tests/helpers/tiny.py) its set-up runs with."""
 

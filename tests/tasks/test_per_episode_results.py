@@ -18,7 +18,7 @@ from langnav.cli.main import main
 from langnav.tasks.base import BUILTIN_TASKS, get_task, task_names
 from langnav.tasks.kit.episode_results import EpisodeResults, read_episodes
 from tests.helpers.cli import run_cli
-from tests.helpers.tiny import OBJECTNAV, PRIOR, R2R_WORLD, REFEXP, ROOMNAV, sets
+from tests.helpers.tiny import FIND_POLICY, OBJECTNAV, PRIOR, R2R_WORLD, REFEXP, ROOMNAV, sets
 
 ONE_STAGE = "train.stages=[{{name: {}, iterations: 3}}]"
 PPO = "train.stages=[{name: ppo, loop: on_policy, iterations: 0, env_steps: 128, ppo: {num_envs: 4, rollout_steps: 16}}]"
@@ -31,6 +31,7 @@ CONFIGS = {
     "refexp": (*REFEXP, ONE_STAGE.format("listener")),
     "objectnav": (*OBJECTNAV, PPO),
     "verifier": ("data.unseen_episodes=40", ONE_STAGE.format("verifier")),
+    "find_policy": (*FIND_POLICY, PPO),
 }
 """The smallest run of each task: a few iterations (the results need not be good, only kept)."""
 COMMON = ("train.eval_every=1000", "train.checkpoint_every=1000", "train.threads=1")

@@ -22,9 +22,11 @@ env, detector, rollouts and PPO trainer) with two changes:
   in a view no move leads to (object search's goal vector has the goal's largest share and
   proximity for the same reason).
 
-The reward is ``dense`` by default (progress towards the nearest success viewpoint of the
-instance, success, a step cost): a privileged shaping signal of training only, again in the
-baseline's favour. The modular agent's components are trained on the same houses;
+**Training** (``train``): imitation of the shortest-path teacher to the nearest viewpoint that sees
+the instance (:meth:`FindPolicyTask.losses`, mixed feedback), then PPO with the ``dense`` reward
+(progress towards that viewpoint, success, a step cost): privileged signals of training only, in
+the baseline's favour. **Evaluation** (:meth:`FindPolicyTask.greedy`): STOP when its probability
+is at least one half, else the most likely move. The modular agent's components are trained on the same houses;
 ``langnav train find`` trains this policy with the step budget of its plan
 (``configs/find/default.yaml``: the components' summed training time, measured) and
 ``langnav eval find --e2e RUN`` adds it to the table (:meth:`FindPolicyTask.run_find_episodes`).
@@ -54,7 +56,7 @@ from langnav.tasks.objectnav.search.config import ObjectNavConfig, ObjectNavTask
 from langnav.tasks.objectnav.search.data import ObjectNavDataConfig, ObjectNavEpisode
 from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.task import GEOMETRY_DIM, ObjectNavTask
-from langnav.tasks.stages import PPOConfig, TrainConfig, on_policy_train
+from langnav.tasks.stages import PPOConfig, StageConfig, TrainConfig, on_policy_train
 from langnav.text.config import TextConfig
 
 POSE_DIM = 4
@@ -63,7 +65,12 @@ cos and sin of the turn since; the panorama's summary follows (:meth:`FindPolicy
 
 
 def _default_train() -> TrainConfig:
-    return on_policy_train(1_000_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
+    """Imitation first (1,000 batches of 32 requests, mixed feedback), then PPO (500,000 env steps):
+    about the summed training time of the modular agent's components on one CPU core (the plan
+    ``configs/find/default.yaml`` records both)."""
+    train = on_policy_train(500_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
+    train.stages = [StageConfig(name="imitation", loop="supervised", iterations=1000, feedback="mix", teacher_prob=0.5), *train.stages]
+    return train
 
 
 @dataclass
@@ -107,6 +114,7 @@ class FindPolicyTask(ObjectNavTask):
     eval_commands = ""
     config_class = FindPolicyConfig
     option_rules = OPTION_RULES
+    feedback_modes = ("teacher", "student", "mix")
 
     def __init__(self, config: FindPolicyConfig | None = None) -> None:
         super().__init__(config)
@@ -266,6 +274,50 @@ class FindPolicyTask(ObjectNavTask):
             "action_mask": torch.from_numpy(obs["action_mask"]), "tokens": torch.from_numpy(self.slot_tokens[slot]), "lengths": torch.from_numpy(self.slot_lengths[slot]),
         }  # fmt: skip
 
+    # ----- imitation (a supervised stage) ---------------------------------------------------------
+    def loss_names(self, stage) -> list[str]:
+        """``imitation``: cross-entropy with the shortest-path teacher's actions."""
+        return ["imitation"]
+
+    def losses(self, model: nn.Module, stage, rng: np.random.Generator) -> tuple[dict[str, torch.Tensor], dict[str, float]]:
+        """Imitation on ``train.batch_size`` random training requests: every step the teacher's
+        action (the next hop of a shortest path to the nearest viewpoint that sees the requested
+        instance; STOP there) is the label, and the agent follows the teacher, its own sample, or
+        either (``mix``: the teacher with probability ``teacher_prob``), as the stage's feedback says."""
+        from langnav.env import IGNORE, STOP
+
+        train = self.splits["train"]
+        B = min(self.config.train.batch_size, len(train))
+        starts, goals, heads = self.episode_arrays([train[i] for i in rng.integers(len(train), size=B)])
+        env = BatchNavEnv(self.world, None, self.env_config)
+        obs = env.reset(starts, heads)
+        live = self.episode_state(B)
+        live["starts"], live["goals"], live["start_heading"] = starts, goals, heads
+        hidden, prev = model.initial_state(B), model.initial_prev(B)
+        rows = torch.arange(B)
+        active = np.ones(B, bool)
+        total, count = torch.zeros(()), 0
+        success = np.zeros(B, bool)
+        while active.any():
+            out = model(hidden, prev, **self.inputs(obs, live))
+            teacher = np.where(active, env.shortest_path_actions(self.nearest_success(env.viewpoint, goals)), STOP)
+            ce = torch.nn.functional.cross_entropy(out.logits.masked_fill(~torch.from_numpy(active)[:, None], 0.0), torch.from_numpy(teacher), reduction="none")
+            total = total + (ce * torch.from_numpy(active)).sum()
+            count += int(active.sum())
+            if stage.feedback == "teacher":
+                act = teacher
+            else:
+                with torch.no_grad():
+                    sample = torch.distributions.Categorical(logits=out.logits.masked_fill(~torch.from_numpy(active)[:, None], 0.0)).sample().numpy()
+                act = sample if stage.feedback == "student" else np.where(rng.random(B) < stage.teacher_prob, teacher, sample)
+            act = np.where(active, act, IGNORE).astype(np.int64)
+            hidden, prev = out.hidden, out.extras["options"][rows, torch.from_numpy(np.maximum(act, 0))]
+            here = env.viewpoint.copy()
+            obs, stopped, cut = env.step(act)
+            success |= active & stopped & self.is_success(here, goals)
+            active &= ~(stopped | cut)
+        return {"imitation": total / max(count, 1)}, {"train_SR": float(success.mean())}
+
     def checkpoint_extra(self) -> dict[str, Any]:
         """Categories and the request vocabulary."""
         return {"categories": list(self.categories), "inputs": "full", "vocab": list(self.tokenizer.tokens), "vocab_hash": self.tokenizer.hash}
@@ -297,6 +349,33 @@ class FindPolicyTask(ObjectNavTask):
         dts = self.dts(final, goals)
         sr = (np.asarray(stopped, bool) & self.is_success(final, goals)).astype(np.float64)
         return {"SR": sr, "SPL": spl(sr, start, walked), "SoftSPL": soft_spl(sr, start, walked, dts), "DTS": dts}
+
+    def greedy(self, model: nn.Module, n: int, on_step=None, gate=None):
+        """The policy's decisions at evaluation: STOP when its probability is at least one half, else
+        the most likely move. Plain argmax would stop whenever the moves share the probability (a
+        policy unsure which of eight doors to take gives each less than STOP), and this policy, which
+        does not know where the instance is, is unsure at most steps."""
+        from langnav.env import STOP
+
+        if gate is not None:
+            raise LangnavError("find_policy: the verifier-gated STOP is object search's, not the end-to-end policy's")
+        state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
+        rows = torch.arange(n)
+
+        def choose(obs, live, env):
+            with torch.no_grad():
+                out = model(state["hidden"], state["prev"], **self.inputs(obs, live))
+            p = torch.softmax(out.logits, -1)
+            moves = out.logits.clone()
+            moves[:, STOP] = float("-inf")
+            best = moves.argmax(1)
+            a = torch.where((p[:, STOP] >= 0.5) | ~torch.isfinite(moves.max(1).values), torch.full_like(best, STOP), best)
+            state["hidden"], state["prev"] = out.hidden, out.extras["options"][rows, a]
+            if on_step is not None:
+                on_step(obs, live, out.logits, a)
+            return a.numpy()
+
+        return choose
 
     def run_find_episodes(self, model: nn.Module, episodes: Sequence[FindEpisode]) -> tuple[dict[str, np.ndarray], list[list[int]]]:
         """The policy, greedily, on ``episodes`` of the find task (in this task's houses): per-episode

@@ -182,7 +182,7 @@ def claims(results: Sequence[RowResult], metric: str = "SR") -> list[dict]:
         a, b = (ref.metrics[metric], r.metrics[metric]) if r.row.side == "ablation" else (r.metrics[metric], ref.metrics[metric])
         diff = paired_interval(a, b, what=f"find {r.row.name}")
         claim = f"modular > {r.row.name}" if r.row.side == "ablation" else f"{r.row.name} > modular"
-        out.append({"row": r.row.name, "claim": f"{claim} ({metric})", "difference": diff, "verdict": verdict(diff)})
+        out.append({"row": r.row.name, "claim": f"{claim} ({metric})", "difference": diff, "verdict": verdict(diff), "a": float(a.mean()), "b": float(b.mean()), "metric": metric})
     return out
 
 
@@ -213,11 +213,19 @@ def markdown(results: Sequence[RowResult], *, seeds: int, episodes: int, margin:
 
 
 def to_json(results: Sequence[RowResult]) -> dict:
-    """Each row's means and intervals, and the claims."""
+    """Each row's means and intervals, and the claims in the records of the claims table
+    (``scripts/claims_table.py``: A and B, the paired difference, seeds × episodes, the method and
+    the verdict; these directions are the issue's design claims, the thesis gives no figures)."""
     rows: dict[str, Mapping] = {}
     for r in results:
         if r.metrics is None:
             rows[r.row.name] = {"not_run": r.missing}
             continue
         rows[r.row.name] = {c: dataclasses.asdict(row_interval(r.metrics[c], what=c)) if _measured(r.metrics[c]) else None for c in COLUMNS}
-    return {"rows": rows, "claims": [{**c, "difference": dataclasses.asdict(c["difference"])} for c in claims(results)]}
+    out = []
+    for c in claims(results):
+        d: Interval = c["difference"]
+        out.append({"claim": c["claim"], "row": c["row"], "metric": c["metric"], "seed_direction": c["claim"].split(" (")[0], "reference": "",
+                    "a": c["a"], "b": c["b"], "difference": {"mean": d.mean, "low": d.low, "high": d.high}, "seeds": list(range(d.seeds)),
+                    "episodes": d.episodes, "method": f"paired, {d.method}", "verdict": c["verdict"], "precondition": None})  # fmt: skip
+    return {"rows": rows, "claims": out}
