@@ -301,14 +301,15 @@ class FindPolicyTask(ObjectNavTask):
         while active.any():
             out = model(hidden, prev, **self.inputs(obs, live))
             teacher = np.where(active, env.shortest_path_actions(self.nearest_success(env.viewpoint, goals)), STOP)
-            ce = torch.nn.functional.cross_entropy(out.logits.masked_fill(~torch.from_numpy(active)[:, None], 0.0), torch.from_numpy(teacher), reduction="none")
-            total = total + (ce * torch.from_numpy(active)).sum()
+            live_now = torch.tensor(active)  # a copy: ``active`` changes below, before the backward pass reads this mask
+            ce = torch.nn.functional.cross_entropy(out.logits.masked_fill(~live_now[:, None], 0.0), torch.from_numpy(teacher), reduction="none")
+            total = total + (ce * live_now).sum()
             count += int(active.sum())
             if stage.feedback == "teacher":
                 act = teacher
             else:
                 with torch.no_grad():
-                    sample = torch.distributions.Categorical(logits=out.logits.masked_fill(~torch.from_numpy(active)[:, None], 0.0)).sample().numpy()
+                    sample = torch.distributions.Categorical(logits=out.logits.masked_fill(~live_now[:, None], 0.0)).sample().numpy()
                 act = sample if stage.feedback == "student" else np.where(rng.random(B) < stage.teacher_prob, teacher, sample)
             act = np.where(active, act, IGNORE).astype(np.int64)
             hidden, prev = out.hidden, out.extras["options"][rows, torch.from_numpy(np.maximum(act, 0))]

@@ -114,3 +114,41 @@ def test_it_runs_on_the_find_tables_episodes_and_its_row_has_no_instance_stage(p
     line = next(x for x in text.splitlines() if x.startswith("| end-to-end |"))
     assert line.count("—") == 2
     assert [c["claim"] for c in claims(results)] == ["modular > end-to-end (SR)"]
+
+
+def test_imitation_labels_every_step_with_the_teacher_who_reaches_the_instance(policy) -> None:
+    from langnav.tasks.stages import StageConfig
+
+    task, model = policy
+    model.train()
+    try:
+        rng = np.random.default_rng(0)
+        terms, logs = task.losses(model, StageConfig(name="il", feedback="teacher"), rng)
+        assert logs["train_SR"] == 1.0  # following the teacher always finds the requested instance
+        loss = terms["imitation"]
+        assert torch.isfinite(loss) and loss > 0
+        model.zero_grad()
+        loss.backward()
+        assert model.reader.weight_ih_l0.grad.abs().sum() > 0  # the words are learnt from
+        _, mixed = task.losses(model, StageConfig(name="il", feedback="mix", teacher_prob=0.5), rng)
+        assert 0.0 <= mixed["train_SR"] <= 1.0
+    finally:
+        model.zero_grad()
+        model.eval()
+
+
+def test_evaluation_stops_only_when_stop_has_half_the_probability(policy) -> None:
+    task, model = policy
+    episodes = task.splits["val_unseen"][:4]
+    obs, live = _observe(task, episodes)
+    seen = []
+    choose = task.greedy(model, len(episodes), on_step=lambda o, lv, logits, a: seen.append((torch.softmax(logits, -1), a)))
+    actions = choose(obs, live, None)
+    p, a = seen[0]
+    for k in range(len(episodes)):
+        if p[k, 0] >= 0.5:
+            assert actions[k] == 0
+        else:
+            moves = p[k].clone()
+            moves[0] = -1
+            assert actions[k] == int(moves.argmax()) and actions[k] != 0
