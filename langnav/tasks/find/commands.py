@@ -4,7 +4,8 @@ with and without memory, on the unseen test houses.
 
 The components are runs of their own tasks, named by folder: ``--prior RUN --roomnav RUN --search
 RUN --listener RUN --verifier RUN``, and the end-to-end baseline ``--e2e RUN`` (``langnav train
-find_policy``; each repeatable: seed ``s`` uses the ``s``-th run of each, a
+find_policy``, one run per seed, as many as the components' or fewer: its claim pairs the seeds
+both hold); each repeatable: seed ``s`` uses the ``s``-th run of each, a
 component given once serves every seed). The find houses are the search policy's (its ``world``
 settings, or ``--world-from RUN``'s); every component must have been trained on the same houses
 (the same ``world`` house settings), so that the test houses are unseen by all of them. The
@@ -82,7 +83,7 @@ def load_seeds(runs: dict[str, list[Path]]):
     from langnav.tasks.find.components import LearnedListener, LearnedRoomNav, LearnedSearch, LearnedVerifier, load_prior
     from langnav.tasks.find.table import SeedParts
 
-    counts = {n: len(p) for n, p in runs.items() if p}
+    counts = {n: len(p) for n, p in runs.items() if p and n != "e2e"}  # the baseline's runs are its own seeds
     seeds = max(counts.values(), default=1)
     odd = {n: c for n, c in counts.items() if c not in (1, seeds)}
     if odd:
@@ -167,7 +168,7 @@ def run_find_eval(args: argparse.Namespace) -> int:
         from langnav.tasks.find.policy import FindPolicyTask
         from langnav.tasks.find.table import run_end_to_end
 
-        e2e = runs["e2e"] * (len(seeds) if len(runs["e2e"]) == 1 else 1)
+        e2e = runs["e2e"][: len(seeds)]
         loaders = [lambda p=p: FindPolicyTask.from_checkpoint(run_checkpoint(p, "an end-to-end find policy (langnav train find_policy)"), "an end-to-end find policy") for p in e2e]
         results.append(run_end_to_end(synth.houses, test, loaders, success_distance_m=data.success_distance_m))
     where = f"the requests of {args.requests}" if args.requests else f"{len(test)} test requests in {len(synth.split_houses['test'])} unseen houses"

@@ -20,7 +20,8 @@ of the agent uses run ``s`` of each, a component with one run serves every seed)
 
 **The end-to-end baseline** (:data:`END_TO_END`, :func:`run_end_to_end`): one recurrent policy that
 reads the request and acts (``langnav train find_policy``, :mod:`~langnav.tasks.find.policy`), on
-the same episodes; the modular agent should beat it. It asks nothing, chooses no instance and has
+the same episodes; the modular agent should beat it (over the seeds both hold, paired by number:
+its runs may be fewer than the components'). It asks nothing, chooses no instance and has
 no verifier, so those stages are not measured for it (``—``); its rooms are the rooms it entered.
 """
 
@@ -145,7 +146,8 @@ def run_end_to_end(houses: Sequence[House], episodes: Sequence[FindEpisode], run
         nan = np.full(len(episodes), np.nan)
         per_seed.append({"SR": per["SR"], "SPL": per["SPL"], "rooms": np.array(rooms, float), "questions": np.zeros(len(episodes)),
                          "stage_room": np.array(room_stage, float), "stage_category": np.array(category_stage, float), "stage_instance": nan, "stage_verified": nan})  # fmt: skip
-    return RowResult(END_TO_END, {k: np.stack([m[k] for m in per_seed]) for k in per_seed[0]}, [])
+    row = dataclasses.replace(END_TO_END, what=f"{END_TO_END.what}; {len(per_seed)} seed{'s' if len(per_seed) != 1 else ''}")
+    return RowResult(row, {k: np.stack([m[k] for m in per_seed]) for k in per_seed[0]}, [])
 
 
 def _measured(values: np.ndarray) -> bool:
@@ -180,6 +182,8 @@ def claims(results: Sequence[RowResult], metric: str = "SR") -> list[dict]:
         if r.row.side == "reference" or r.metrics is None or ref is None:
             continue
         a, b = (ref.metrics[metric], r.metrics[metric]) if r.row.side == "ablation" else (r.metrics[metric], ref.metrics[metric])
+        k = min(len(a), len(b))  # the seeds both rows hold, paired by number (the end-to-end policy may have fewer)
+        a, b = a[:k], b[:k]
         diff = paired_interval(a, b, what=f"find {r.row.name}")
         claim = f"modular > {r.row.name}" if r.row.side == "ablation" else f"{r.row.name} > modular"
         out.append({"row": r.row.name, "claim": f"{claim} ({metric})", "difference": diff, "verdict": verdict(diff), "a": float(a.mean()), "b": float(b.mean()), "metric": metric})

@@ -114,6 +114,9 @@ def test_it_runs_on_the_find_tables_episodes_and_its_row_has_no_instance_stage(p
     line = next(x for x in text.splitlines() if x.startswith("| end-to-end |"))
     assert line.count("—") == 2
     assert [c["claim"] for c in claims(results)] == ["modular > end-to-end (SR)"]
+    one = run_end_to_end(synth.houses, eps, [lambda: policy], success_distance_m=SUCCESS_M)  # fewer seeds than the components: paired by number
+    (c,) = claims([results[0], one])
+    assert c["difference"].seeds == 1 and "1 seed" in one.row.what
 
 
 def test_imitation_labels_every_step_with_the_teacher_who_reaches_the_instance(policy) -> None:
