@@ -17,5 +17,7 @@ and ``langnav eval find`` (:mod:`~langnav.tasks.find.commands`), with the dialog
 lifelong sessions; ``langnav train find`` (:mod:`~langnav.tasks.find.train`: the components not
 given trained on the find houses, then the evaluation); the clarifying question and reading a
 person's answer (:mod:`~langnav.tasks.find.dialogue`) and ``langnav repl --task find``
-(:mod:`~langnav.tasks.find.repl`); ``langnav/FindObject-v0`` (:mod:`~langnav.tasks.find.gym_env`). To come: the end-to-end baseline.
+(:mod:`~langnav.tasks.find.repl`); ``langnav/FindObject-v0`` (:mod:`~langnav.tasks.find.gym_env`); the end-to-end baseline, one
+recurrent policy that reads the request and acts (:mod:`~langnav.tasks.find.policy`: ``langnav
+train find_policy``), and its row in the table.
 """
