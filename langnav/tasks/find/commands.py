@@ -176,7 +176,8 @@ def run_find_eval(args: argparse.Namespace) -> int:
             markdown(results, seeds=len(seeds), episodes=len(test), margin=margin)]  # fmt: skip
     if scores:
         text += ["Margins tried on val_unseen (SR, questions per episode): " + ", ".join(f"{m:g}: {sr:.1%}, {q:.2f}" for m, (sr, q) in scores.items()), ""]
-    extra: dict = {"margin": margin, "margins_on_val": {str(m): v for m, v in scores.items()}}
+    extra: dict = {"margin": margin, "margins_on_val": {str(m): v for m, v in scores.items()},
+                   "selection": ["val_unseen/SR"], "report": "requests" if args.requests else "test"}  # the margin is chosen on val_unseen; test is reported once
     by = {r.row.name: r for r in results}
     modular, silent = by["modular"].metrics, by["no dialogue"].metrics
     if modular is not None and silent is not None:

@@ -110,6 +110,9 @@ def test_langnav_train_find_trains_the_missing_components_then_evaluates(runs, t
     assert set(record["components"]) == {"prior_seed0", "roomnav_seed0", "listener_seed0"} and not any(c["reused"] for c in record["components"].values())
     table = (out / "find_table.md").read_text()
     assert "| modular |" in table and "| end-to-end |" in table and "modular > end-to-end (SR)" in table
+    body = json.loads((out / "find_table.json").read_text())  # the protocol's record: chosen on val_unseen, test reported
+    assert body["selection"] == ["val_unseen/SR"] and body["report"] == "test"
+    assert {"claim", "a", "b", "difference", "seeds", "episodes", "verdict", "precondition"} <= set(body["claims"][0])
     assert main(["train", "find", "--out", str(out), "--plan", str(plan), *flags]) == 0
     assert all(c["reused"] for c in json.loads((out / "find_train.json").read_text())["components"].values())
     plan.write_text("components: {speaker: {}}\n")
