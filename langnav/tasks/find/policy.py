@@ -109,7 +109,7 @@ class FindPolicyTask(ObjectNavTask):
     """The end-to-end baseline of ``find`` (module docstring)."""
 
     name = "find_policy"
-    description = 'the end-to-end baseline of "find my red mug": one recurrent policy that reads the request and acts, trained with PPO'
+    description = 'the end-to-end baseline of "find my red mug": one recurrent policy that reads the request and acts, trained by imitation, then PPO'
     eval_help = "evaluate an end-to-end find policy (SR, SPL, SoftSPL, DTS on the requests of a split)"
     eval_commands = ""
     config_class = FindPolicyConfig
@@ -353,30 +353,23 @@ class FindPolicyTask(ObjectNavTask):
 
     def greedy(self, model: nn.Module, n: int, on_step=None, gate=None):
         """The policy's decisions at evaluation: STOP when its probability is at least one half, else
-        the most likely move. Plain argmax would stop whenever the moves share the probability (a
-        policy unsure which of eight doors to take gives each less than STOP), and this policy, which
-        does not know where the instance is, is unsure at most steps."""
+        the most likely move (object search's greedy chooser with this rule as its gate). Plain
+        argmax would stop whenever the moves share the probability (a policy unsure which of eight
+        doors to take gives each less than STOP), and this policy, which does not know where the
+        instance is, is unsure at most steps."""
         from langnav.env import STOP
 
         if gate is not None:
             raise LangnavError("find_policy: the verifier-gated STOP is object search's, not the end-to-end policy's")
-        state = {"hidden": model.initial_state(n), "prev": model.initial_prev(n)}
-        rows = torch.arange(n)
 
-        def choose(obs, live, env):
-            with torch.no_grad():
-                out = model(state["hidden"], state["prev"], **self.inputs(obs, live))
-            p = torch.softmax(out.logits, -1)
-            moves = out.logits.clone()
+        def half_stop(obs, live, logits, actions):
+            moves = logits.clone()
             moves[:, STOP] = float("-inf")
             best = moves.argmax(1)
-            a = torch.where((p[:, STOP] >= 0.5) | ~torch.isfinite(moves.max(1).values), torch.full_like(best, STOP), best)
-            state["hidden"], state["prev"] = out.hidden, out.extras["options"][rows, a]
-            if on_step is not None:
-                on_step(obs, live, out.logits, a)
-            return a.numpy()
+            stop = (torch.softmax(logits, -1)[:, STOP] >= 0.5) | ~torch.isfinite(moves.max(1).values)
+            return torch.where(stop, torch.full_like(best, STOP), best)
 
-        return choose
+        return super().greedy(model, n, on_step=on_step, gate=half_stop)
 
     def run_find_episodes(self, model: nn.Module, episodes: Sequence[FindEpisode]) -> tuple[dict[str, np.ndarray], list[list[int]]]:
         """The policy, greedily, on ``episodes`` of the find task (in this task's houses): per-episode
