@@ -406,8 +406,8 @@ def run_episode(view: HouseView, episode: FindEpisode, request: ParsedRequest, c
             if left:
                 goals = np.concatenate([view.success[i] for i in left])
                 walk(int(goals[np.argmin(h.scan.distances[path[-1], goals])]))
-                if any(i not in rejected for i in seen_order) and try_candidates():
-                    return done()
+            if any(i not in rejected for i in seen_order) and try_candidates():  # also a target seen from afar, with nothing left to walk to
+                return done()
             continue
         if config.search == "learned":
             route, heading, _ = parts.searcher.search(h, path[-1], heading, request.category)

@@ -99,3 +99,13 @@ def test_the_heading_follows_the_last_move(world) -> None:
         pytest.skip("the target was in view from the start")
     a, b = h.scan.positions[out.path[-2]], h.scan.positions[out.path[-1]]
     assert out.heading == pytest.approx(math.atan2(b[0] - a[0], b[1] - a[1]), abs=1e-6)
+
+
+def test_the_oracle_search_is_an_upper_bound_on_visiting_the_room(world) -> None:
+    """Straight to the nearest instance not seen yet, a target already seen from afar included,
+    finds as many targets as visiting every viewpoint of the room, on shorter paths."""
+    oracles = dict(rooms="oracle", chooser="oracle", verify="oracle")
+    _, visit = _run(world, AgentConfig(**oracles), OracleRoom())
+    _, straight = _run(world, AgentConfig(**oracles, search="oracle"), OracleRoom())
+    v, s = summary(visit), summary(straight)
+    assert s["SR"] >= v["SR"] > 0.9 and s["SPL"] > v["SPL"]
