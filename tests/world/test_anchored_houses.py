@@ -225,3 +225,27 @@ def test_a_shipped_table_by_name_and_a_file_of_that_name_first(tmp_path: Path, m
     (tmp_path / "homes").write_text(f"extends: {DEFAULT_PRIORS}\n")
     assert resolve_priors("homes") == Path("homes")  # a file of that name is what the user meant
     assert load_priors("homes").categories == load_priors().categories
+
+
+def test_nothing_stands_against_a_door_or_an_open_plan_gap() -> None:
+    """Furniture placed against a wall keeps clear of the wall's doors and open-plan gaps: standing
+    in one, it would block the way and be seen from behind, its left and right swapped."""
+    from langnav.world.houses.placement import WALL_FACING
+
+    priors = load_priors(HOMES)
+    against, houses = 0, [generate_house(f"w{s}", 500 + s, priors=priors) for s in range(12)]
+    for h in houses:
+        for o in h.objects:
+            if o.parent >= 0 or priors.categories[o.category].placement != "wall":
+                continue
+            r = h.rooms[o.room]
+            side = min(range(4), key=lambda k: abs(math.remainder(o.facing - WALL_FACING[k], 2 * math.pi)))
+            along_x = side < 2
+            wall = (r.y0, r.y1, r.x0, r.x1)[side]
+            along = o.x if along_x else o.y
+            against += 1
+            for d in h.plan.doors:
+                if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - wall) < 1e-6:
+                    centre = d.x if along_x else d.y
+                    assert abs(along - centre) >= d.width / 2 + min(o.extent / 2, 0.05), (h.name, o.category, d)
+    assert against > 50

@@ -104,8 +104,9 @@ def test_a_small_object_is_seen_from_nearby_only(homes) -> None:
     limit = np.radians(homes.styles.min_angle_deg)
     extent = np.array([o.extent for o in h.objects])
     assert (2 * np.arctan2(extent[near.objects] / 2, near.distance) >= limit - 1e-6).all()
-    cup = [k for k, o in enumerate(h.objects) if o.extent < 0.15]
-    assert cup and near.distance[np.isin(near.objects, cup)].max() < 3.0 < every.distance[np.isin(every.objects, cup)].max()
+    cup = [k for k, o in enumerate(h.objects) if o.extent < 0.15]  # under 15 cm: spans the limit from 3.44 m at most
+    reach = 0.15 / (2 * np.tan(limit / 2))
+    assert cup and near.distance[np.isin(near.objects, cup)].max() <= reach < every.distance[np.isin(every.objects, cup)].max()
 
 
 def test_an_object_behind_a_nearer_one_is_hidden(homes) -> None:

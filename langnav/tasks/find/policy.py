@@ -35,7 +35,7 @@ is at least one half, else the most likely move. The modular agent's components 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -53,7 +53,7 @@ from langnav.tasks.find.data import FindDataConfig, FindEpisode, build_find_epis
 from langnav.tasks.kit.config_shape import no_text, synth_moves
 from langnav.tasks.objectnav.search.config import OPTION_RULES as SEARCH_RULES
 from langnav.tasks.objectnav.search.config import ObjectNavConfig, ObjectNavTaskConfig
-from langnav.tasks.objectnav.search.data import ObjectNavDataConfig, ObjectNavEpisode
+from langnav.tasks.objectnav.search.data import ObjectNavData, ObjectNavDataConfig, ObjectNavEpisode, build_episodes
 from langnav.tasks.objectnav.search.goals import GoalTables, InsertedGoals
 from langnav.tasks.objectnav.search.task import GEOMETRY_DIM, ObjectNavTask
 from langnav.tasks.stages import PPOConfig, StageConfig, TrainConfig, on_policy_train
@@ -127,6 +127,12 @@ class FindPolicyTask(ObjectNavTask):
         if self._synth is None:
             self._synth = super().build_houses()
         return self._synth
+
+    def build_search_data(self, synth) -> ObjectNavData:
+        """Object search's categories, success viewpoints and split houses; its own episodes are
+        not used (the requests are), so one per split is asked for: the houses' (start, category)
+        pairs never run short of ``data.train_episodes``, which this task does not read."""
+        return build_episodes(synth, replace(self.config.data, train_episodes=1, val_episodes=1))
 
     def setup(self, run_dir: Path | None) -> None:
         """Object search's set-up (houses, detector, tables), then the find episodes of every split

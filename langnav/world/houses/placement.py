@@ -30,6 +30,8 @@ WALL_FACING = (0.0, math.pi, math.pi / 2, -math.pi / 2)
 """Facing (heading, radians from +y, clockwise) of an object against the y0, y1, x0 and x1 wall."""
 ANCHORED_INSET_M = 0.1
 """An anchored object keeps at least this far (plus half its size, up to 0.3 m) inside its room's walls."""
+DOOR_CLEARANCE_M = 0.15
+"""Furniture placed against a wall keeps this far from the edges of its doors and open-plan gaps."""
 
 
 @dataclass
@@ -140,16 +142,44 @@ def _wall_span(r: Room, side: int) -> tuple[float, float]:
     return lo, hi
 
 
-def _against_wall(r: Room, extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float, int]:
-    """A spot against a wall for an object ``extent`` long (the wall drawn by its length, the whole
-    object along it, its back :data:`ANCHORED_INSET_M` off it), kept off the viewpoints; and the wall."""
-    spans = [_wall_span(r, side) for side in range(4)]
-    lengths = np.array([hi - lo for lo, hi in spans])
+def _wall_stretches(plan: FloorPlan, r: Room) -> list[list[tuple[float, float]]]:
+    """Per wall of the room's main part (:data:`WALL_FACING` order), the stretches (lo, hi) that are
+    wall: its :func:`_wall_span` less every door and open-plan gap in it (and
+    :data:`DOOR_CLEARANCE_M` either side), so that nothing stands in a doorway or against an
+    opening, where it would be seen from behind."""
+    fixed = (r.y0, r.y1, r.x0, r.x1)
+    out: list[list[tuple[float, float]]] = []
+    for side in range(4):
+        along_x = side < 2
+        gaps = sorted(
+            ((c := d.x if along_x else d.y) - d.width / 2 - DOOR_CLEARANCE_M, c + d.width / 2 + DOOR_CLEARANCE_M)
+            for d in plan.doors
+            if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed[side]) < 1e-6
+        )
+        lo, hi = _wall_span(r, side)
+        stretches = []
+        for g0, g1 in gaps + [(hi, hi)]:
+            if min(g0, hi) - lo > 1e-6:
+                stretches.append((lo, min(g0, hi)))
+            lo = max(lo, g1)
+        out.append(stretches)
+    return out
+
+
+def _against_wall(r: Room, stretches: list[list[tuple[float, float]]], extent: float, rng: np.random.Generator, vps: np.ndarray) -> tuple[float, float, int]:
+    """A spot against a wall for an object ``extent`` long (a stretch of wall drawn by its length
+    among those it fits, the whole object along it, its back :data:`ANCHORED_INSET_M` off it), kept
+    off the viewpoints; and the wall (``stretches``: :func:`_wall_stretches`)."""
+    flat = [(side, lo, hi) for side, s in enumerate(stretches) for lo, hi in s]
+    if not flat:  # every wall is an opening: the main part's own spans
+        flat = [(side, *_wall_span(r, side)) for side in range(4)]
+    lengths = np.array([hi - lo for _, lo, hi in flat])
+    fits = lengths >= extent + 2 * ANCHORED_INSET_M
+    weights = lengths * fits if fits.any() else lengths
     depth = ANCHORED_INSET_M + min(extent, 0.6) / 2
     best = (r.centre[0], r.centre[1], -1)
     for _ in range(12):
-        side = int(rng.choice(4, p=lengths / lengths.sum()))
-        lo, hi = spans[side]
+        side, lo, hi = flat[int(rng.choice(len(flat), p=weights / weights.sum()))]
         half = min(extent / 2 + ANCHORED_INSET_M, (hi - lo) / 2)
         along = rng.uniform(lo + half, max(lo + half, hi - half))
         out = min(depth, (r.y1 - r.y0 if side < 2 else r.x1 - r.x0) / 2)
@@ -172,6 +202,7 @@ def _anchored_objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator,
         table = priors.objects.get(r.type, {})
         base = r.floor * FLOOR_HEIGHT_M
         vps = _room_viewpoints(pos, base)
+        stretches = _wall_stretches(plan, r)
         counts = {cat: int(rng.integers(1, most + 1)) for cat, (p, most) in table.items() if rng.random() < p}
         sign = -1.0 if rng.random() < anchors.mirror else 1.0
         here: dict[str, list[int]] = {}
@@ -186,7 +217,7 @@ def _anchored_objects(plan: FloorPlan, priors: Priors, rng: np.random.Generator,
                 z = base + c.height + (anchor.up if anchor else 0.0)
                 if anchor is None:
                     if c.placement == "wall":
-                        x, y, side = _against_wall(r, extent, rng, vps)
+                        x, y, side = _against_wall(r, stretches, extent, rng, vps)
                     else:
                         x, y, side = _place(r, c.placement, extent, rng, vps)
                     facing = WALL_FACING[side] if side >= 0 else float(rng.uniform(-math.pi, math.pi))

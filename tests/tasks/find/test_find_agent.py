@@ -55,7 +55,7 @@ def test_the_stages_tell_where_an_agent_fails(world) -> None:
 
 
 def test_dialogue_asks_only_when_fitting_candidates_tie_and_then_finds_the_target() -> None:
-    synth = build_houses(SynthConfig(houses=6, seed=4, priors="homes"))
+    synth = build_houses(SynthConfig(houses=6, seed=9, priors="homes"))  # houses where some candidates the attributes fit tie
     eps = build_find_episodes(synth, FindDataConfig(train_episodes=10, val_episodes=60, success_distance_m=SUCCESS_M, distractors_only=True))
     episodes = eps["val_unseen"] + eps["test"]
     run = lambda dialogue: evaluate_agent(synth.houses, episodes, AgentConfig(chooser="attributes", verify="none", dialogue=dialogue), NearestRooms(), success_distance_m=SUCCESS_M)[1]  # noqa: E731

@@ -76,14 +76,17 @@ class GraphNav:
 def test_a_navigator_takes_the_agent_to_each_room_and_a_lost_one_finds_nothing(world) -> None:
     synth, episodes = world
     config = AgentConfig(rooms="oracle", chooser="oracle", navigator="learned")
-    by_graph = summary(evaluate_agent(synth.houses, episodes, AgentConfig(rooms="oracle", chooser="oracle"), OracleRoom(), success_distance_m=SUCCESS_M)[1])
+    by_graph = evaluate_agent(synth.houses, episodes, AgentConfig(rooms="oracle", chooser="oracle"), OracleRoom(), success_distance_m=SUCCESS_M)[1]
     nav = GraphNav()
-    walked = summary(evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, parts=Components(navigator=nav))[1])
-    assert nav.calls > 0 and walked["SR"] >= by_graph["SR"] - 0.05 and walked["SR"] > 0.8
+    walked = evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, parts=Components(navigator=nav))[1]
+    # a navigator goes to the nearest room of a type: where the target's room is the house's only one of its type, it gets there
+    houses = {h.name: h for h in synth.houses}
+    only = np.array([sum(r.type == houses[e.scan].rooms[houses[e.scan].objects[e.request.target].room].type for r in houses[e.scan].rooms) == 1 for e in episodes])
+    assert nav.calls > 0 and only.mean() > 0.5 and (walked["SR"][only] == by_graph["SR"][only]).all() and walked["SR"].mean() > 0.8
     lost = GraphNav(lost=True)
     _, stuck = evaluate_agent(synth.houses, episodes, config, OracleRoom(), success_distance_m=SUCCESS_M, parts=Components(navigator=lost))
     # it searches only the room it starts in: found where the target is seen from there
-    assert stuck["SR"].mean() < walked["SR"] / 2 and stuck["rooms"].mean() >= walked["rooms"]
+    assert stuck["SR"].mean() < walked["SR"].mean() / 2 and stuck["rooms"].mean() >= walked["rooms"].mean()
     with pytest.raises(ValueError, match="needs a navigator"):
         evaluate_agent(synth.houses, episodes[:1], config, OracleRoom(), success_distance_m=SUCCESS_M)
 

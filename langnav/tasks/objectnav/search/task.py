@@ -105,6 +105,11 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         self._live: dict[str, Any] | None = None
 
     # ----- data ---------------------------------------------------------------------------------
+    def build_search_data(self, synth) -> ObjectNavData:
+        """The episodes of every split, the categories, the success viewpoints and the houses of
+        each split (``data.*``)."""
+        return build_episodes(synth, self.config.data)
+
     def setup(self, run_dir: Path | None) -> None:
         """Houses, episodes, success table, per-view geometry and detections, visibility tables."""
         from langnav.features.procedural import ProceduralFeatures
@@ -113,7 +118,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         cfg = self.config
         priors = load_priors(cfg.world.priors)
         synth = self.build_houses()
-        self.data = build_episodes(synth, cfg.data)
+        self.data = self.build_search_data(synth)
         self.world = world = synth.world
         self.categories = self.data.categories
         self.cat_index = {c: k for k, c in enumerate(self.categories)}
