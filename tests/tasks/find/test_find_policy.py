@@ -155,3 +155,14 @@ def test_evaluation_stops_only_when_stop_has_half_the_probability(policy) -> Non
             moves = p[k].clone()
             moves[0] = -1
             assert actions[k] == int(moves.argmax()) and actions[k] != 0
+
+
+def test_object_search_episodes_it_does_not_read_are_not_asked_of_the_houses(policy) -> None:
+    """Its episodes are the requests: of object search's own it asks one per split, so houses with
+    few (start, category) pairs never fall short of ``data.train_episodes``, which it does not read."""
+    from dataclasses import replace
+
+    trained, _ = policy
+    task = FindPolicyTask(replace(trained.config, data=replace(trained.config.data, train_episodes=100_000, val_episodes=100_000)))
+    data = task.build_search_data(task.build_houses())
+    assert all(len(eps) <= 1 for eps in data.episodes.values()) and list(data.categories) == list(trained.categories)
