@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from langnav.world.houses.anchors import Anchor, placement_order
-from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room
+from langnav.world.houses.plan import FLOOR_HEIGHT_M, FloorPlan, Room, door_gaps
 from langnav.world.houses.priors import Priors
 
 CAMERA_HEIGHT_M = 1.5
@@ -151,11 +151,7 @@ def _wall_stretches(plan: FloorPlan, r: Room) -> list[list[tuple[float, float]]]
     out: list[list[tuple[float, float]]] = []
     for side in range(4):
         along_x = side < 2
-        gaps = sorted(
-            ((c := d.x if along_x else d.y) - d.width / 2 - DOOR_CLEARANCE_M, c + d.width / 2 + DOOR_CLEARANCE_M)
-            for d in plan.doors
-            if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed[side]) < 1e-6
-        )
+        gaps = sorted(door_gaps(plan.doors, r, along_x, fixed[side], DOOR_CLEARANCE_M))
         lo, hi = _wall_span(r, side)
         stretches = []
         for g0, g1 in gaps + [(hi, hi)]:

@@ -270,17 +270,23 @@ def _walls(rooms: list[Room], doors: list[Door]) -> np.ndarray:
     return np.array(segs, dtype=np.float64).reshape(-1, 5)
 
 
+def door_gaps(doors: list[Door], r: Room, along_x: bool, fixed: float, clearance: float = 0.0) -> list[tuple[float, float]]:
+    """The stretches (lo, hi) along the wall line ``fixed`` (a y when ``along_x``, else an x) of room
+    ``r`` that its doors and open-plan gaps take, ``clearance`` wider either side."""
+    return [
+        ((c := d.x if along_x else d.y) - d.width / 2 - clearance, c + d.width / 2 + clearance)
+        for d in doors
+        if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed) < 1e-6
+    ]
+
+
 def _outline_segments(r: Room, k: int, part: Box, doors: list[Door], segs: list) -> None:
     """Append the wall segments of part ``k`` of room ``r``: its edges less the door gaps and the
     edges it shares with the room's other parts."""
     x0, y0, x1, y1 = part
     inner = [w for j, other in enumerate(r.parts) if j != k and (w := _shared_edge(part, other)) is not None]
     for along_x, fixed, lo, hi in ((True, y0, x0, x1), (True, y1, x0, x1), (False, x0, y0, y1), (False, x1, y0, y1)):
-        openings = [
-            ((d.x if along_x else d.y) - d.width / 2, (d.x if along_x else d.y) + d.width / 2)
-            for d in doors
-            if d.floor == r.floor and r.index in d.rooms and d.along_x == along_x and abs((d.y if along_x else d.x) - fixed) < 1e-6
-        ]
+        openings = door_gaps(doors, r, along_x, fixed)
         openings += [(w[2], w[3]) for w in inner if w[0] == along_x and abs(w[1] - fixed) < 1e-6]
         # a door on the same line as another part's edge lies outside this edge: clip to it
         gaps = sorted((max(g0, lo), min(g1, hi)) for g0, g1 in openings if min(g1, hi) > max(g0, lo))
