@@ -11,7 +11,10 @@ category: a GRU over the request's token embeddings gives one vector ``r``, whic
 
 Everything else — the recurrent cell, the bilinear candidate scores, STOP, the critic, the
 previous-action input — is the base class's, so the on-policy trainer and the rollout code run it
-unchanged; the tokens travel as the extra inputs ``tokens`` (…, L) and ``lengths`` (…).
+unchanged; the tokens travel as the extra inputs ``tokens`` (…, L) and ``lengths`` (…). Each step
+returns the request vector as ``extras["request"]``; a caller that steps the same requests again
+(the imitation loss) passes it back as ``request`` instead of the tokens, so that each request is
+read once per episode and its gradient flows through the reader once.
 """
 
 from __future__ import annotations
@@ -50,10 +53,23 @@ class RequestPolicy(CandidatePolicy):
         last = (unique[:, L].clamp(min=1, max=L) - 1).long()
         return out[torch.arange(len(unique), device=out.device), last][inverse].reshape(*lead, -1)
 
-    def _encode(self, cand, cand_mask, goal, tokens=None, lengths=None):
-        if tokens is None or lengths is None:
-            raise ValueError("RequestPolicy reads the request: give tokens and lengths")
-        r = self.read(tokens, lengths)
+    def forward(self, hidden, prev, cand, cand_mask, goal, action_mask, tokens=None, lengths=None, request=None):
+        """The base class's step, reading the request from ``tokens`` and ``lengths`` or taking the
+        vector ``request`` (B, hidden) a previous step returned; ``extras["request"]`` is that vector."""
+        if request is None:
+            if tokens is None or lengths is None:
+                raise ValueError("RequestPolicy reads the request: give tokens and lengths (or the request vector of an earlier step)")
+            request = self.read(tokens, lengths)
+        out = super().forward(hidden, prev, cand, cand_mask, goal, action_mask, request=request)
+        out.extras["request"] = request
+        return out
+
+    def _encode(self, cand, cand_mask, goal, tokens=None, lengths=None, request=None):
+        if request is None:
+            if tokens is None or lengths is None:
+                raise ValueError("RequestPolicy reads the request: give tokens and lengths")
+            request = self.read(tokens, lengths)
+        r = request
         gamma, beta, gamma_g, beta_g = self.film(r).chunk(4, dim=-1)
         c = self.cand(cand)
         c = (c * (1 + gamma.unsqueeze(-2)) + beta.unsqueeze(-2)) * cand_mask.unsqueeze(-1)

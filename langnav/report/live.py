@@ -1,5 +1,5 @@
 """The live view: ``RUN/report.html``, the report page of a run that is still training, written
-atomically by the trainer at the evaluations (at most every 30 s) and at the end (``train.report``). It has the run's
+atomically by the trainer at the evaluations (at most every 2 min) and at the end (``train.report``). It has the run's
 command, config, curves and its latest evaluation's metrics (the final metrics once written), no
 maps (``langnav report RUN`` draws them), and it reloads itself every minute, so a browser left
 open on it follows the run."""

@@ -202,7 +202,7 @@ class TrainConfig:
     time_limit_min: NonNegFloat = 0.0
     """Stop training (after a final evaluation) past this many minutes (0: no limit)."""
     report: bool = True
-    """Write ``report.html`` into the run folder at the evaluations (at most every 30 s) and at the
+    """Write ``report.html`` into the run folder at the evaluations (at most every 2 min) and at the
     end: the page of ``langnav report`` without maps, which reloads itself every minute, to follow
     the run in a browser (:mod:`langnav.report.live`)."""
     nonfinite: Literal["stop", "skip"] = "stop"

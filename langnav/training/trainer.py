@@ -111,8 +111,9 @@ def _distributed_env() -> tuple[int, int]:
     return world, rank
 
 
-LIVE_REPORT_EVERY_S = 30.0
-"""Shortest wall time between two live pages (``report.html``) written at evaluations."""
+LIVE_REPORT_EVERY_S = 120.0
+"""Shortest wall time between two live pages (``report.html``) written at evaluations (a page takes
+about 3 s to draw: every 30 s cost a run of frequent evaluations a tenth of its time)."""
 
 
 class Trainer:

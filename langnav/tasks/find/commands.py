@@ -10,16 +10,17 @@ component given once serves every seed). The find houses are the search policy's
 settings, or ``--world-from RUN``'s); every component must have been trained on the same houses
 (the same ``world`` house settings), so that the test houses are unseen by all of them. The
 listener's margin is chosen on val_unseen (``--margin`` fixes it), then every figure is measured
-once on test.
+once on test. ``--jobs N`` runs the (row, seed) evaluations in N processes of one torch thread
+each (:mod:`~langnav.tasks.find.workers`); the figures are the same for any N.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
@@ -44,6 +45,7 @@ def add_find_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=flag_type(Seed), default=0, help="seed of the episodes (default 0)")
     p.add_argument("--requests", type=Path, help="evaluate on these requests instead of the generated test episodes: a JSON list of "
                    "{episode_id, scan, start, request, target} records (langnav.tasks.find.data.read_requests)")
+    p.add_argument("--jobs", type=flag_type(Annotated[int, Range(ge=1, le=64)]), default=1, help="processes of one torch thread each that share the evaluations (default 1; the figures do not depend on it)")
     p.add_argument("--out", type=Path, help="write find_table.md and find_table.json here")
 
 
@@ -127,12 +129,40 @@ def several_instances(houses, episodes) -> np.ndarray:
     return np.array(out, bool)
 
 
-def run_find_eval(args: argparse.Namespace) -> int:
-    """Body of ``langnav eval find`` (module docstring)."""
+@dataclass
+class FindEvaluation:
+    """What :func:`evaluate_find` measured, to render (:func:`write_find`) and to extend with the
+    end-to-end baseline's row (:func:`add_end_to_end`)."""
+
+    world: Any
+    """The find houses' world settings."""
+    synth: Any
+    """The houses."""
+    test: list
+    """The requests every row is measured on."""
+    seeds: int
+    """Seeds of the trained components."""
+    margin: float
+    """The listener's margin (chosen on val_unseen unless given)."""
+    results: list
+    """One :class:`~langnav.tasks.find.table.RowResult` per row."""
+    header: list[str]
+    """The title and the notes on the requests."""
+    footer: list[str] = field(default_factory=list)
+    """The lines after the table: margins tried, dialogue, sessions."""
+    extra: dict = field(default_factory=dict)
+    """The JSON record's keys besides the rows and claims."""
+    success_distance_m: float = 1.5
+
+
+def evaluate_find(args: argparse.Namespace) -> FindEvaluation:
+    """Every row of the modular agent (its ablations and oracles), the dialogue claim and the
+    lifelong sessions: ``langnav eval find`` without the end-to-end baseline (module docstring)."""
     from langnav.stats import judge, row_interval
     from langnav.tasks.find.data import FindDataConfig, build_find_episodes
     from langnav.tasks.find.sessions import build_find_sessions, evaluate_sessions
-    from langnav.tasks.find.table import MODULAR, choose_margin, markdown, room_order, run_rows, to_json
+    from langnav.tasks.find.table import MODULAR, choose_margin, room_order, run_rows
+    from langnav.tasks.find.workers import fork_map
     from langnav.world.config import synth_config
     from langnav.world.houses.synth import build_houses
 
@@ -159,25 +189,17 @@ def run_find_eval(args: argparse.Namespace) -> int:
     if args.margin is not None:
         margin, scores = float(args.margin), {}
     elif all(s.parts.listener is not None for s in seeds) and all(s.has(n) for s in seeds for n in ("prior", "roomnav", "search", "verifier")) and val:
-        margin, scores = choose_margin(synth.houses, val, seeds, success_distance_m=data.success_distance_m)
+        margin, scores = choose_margin(synth.houses, val, seeds, success_distance_m=data.success_distance_m, jobs=args.jobs)
     else:
         margin, scores = MODULAR.margin, {}
-    results = run_rows(synth.houses, test, seeds, success_distance_m=data.success_distance_m, margin=margin)
-    if runs["e2e"]:
-        from langnav.tasks.find.components import run_checkpoint
-        from langnav.tasks.find.policy import FindPolicyTask
-        from langnav.tasks.find.table import run_end_to_end
-
-        e2e = runs["e2e"][: len(seeds)]
-        loaders = [lambda p=p: FindPolicyTask.from_checkpoint(run_checkpoint(p, "an end-to-end find policy (langnav train find_policy)"), "an end-to-end find policy") for p in e2e]
-        results.append(run_end_to_end(synth.houses, test, loaders, success_distance_m=data.success_distance_m))
+    results = run_rows(synth.houses, test, seeds, success_distance_m=data.success_distance_m, margin=margin, jobs=args.jobs)
     where = f"the requests of {args.requests}" if args.requests else f"{len(test)} test requests in {len(synth.split_houses['test'])} unseen houses"
-    text = [f"# langnav eval find: the modular agent on {where}", "", *notes, *([""] if notes else []),
-            markdown(results, seeds=len(seeds), episodes=len(test), margin=margin)]  # fmt: skip
+    ev = FindEvaluation(world, synth, list(test), len(seeds), margin, results, [f"# langnav eval find: the modular agent on {where}", "", *notes, *([""] if notes else [])],
+                        success_distance_m=data.success_distance_m)  # fmt: skip
     if scores:
-        text += ["Margins tried on val_unseen (SR, questions per episode): " + ", ".join(f"{m:g}: {sr:.1%}, {q:.2f}" for m, (sr, q) in scores.items()), ""]
-    extra: dict = {"margin": margin, "margins_on_val": {str(m): v for m, v in scores.items()},
-                   "selection": ["val_unseen/SR"], "report": "requests" if args.requests else "test"}  # the margin is chosen on val_unseen; test is reported once
+        ev.footer += ["Margins tried on val_unseen (SR, questions per episode): " + ", ".join(f"{m:g}: {sr:.1%}, {q:.2f}" for m, (sr, q) in scores.items()), ""]
+    ev.extra = {"margin": margin, "margins_on_val": {str(m): v for m, v in scores.items()},
+                "selection": ["val_unseen/SR"], "report": "requests" if args.requests else "test"}  # the margin is chosen on val_unseen; test is reported once
     by = {r.row.name: r for r in results}
     modular, silent = by["modular"].metrics, by["no dialogue"].metrics
     if modular is not None and silent is not None:
@@ -185,31 +207,65 @@ def run_find_eval(args: argparse.Namespace) -> int:
         if several.any():
             diff, verdict = judge(modular["SR"][:, several], silent["SR"][:, several], what="dialogue")
             asked = row_interval(modular["questions"], what="questions")
-            text += [f"Dialogue, on the {int(several.sum())} requests whose category has several instances in the house: SR with − without = "
-                     f"{diff.format(1, 100.0)} points ({verdict}); {asked.mean:.2f} questions per request [{asked.low:.2f}, {asked.high:.2f}] over all.", ""]  # fmt: skip
-            extra["dialogue"] = {"difference": asdict(diff), "verdict": verdict, "questions": asdict(asked), "requests": int(several.sum())}
+            ev.footer += [f"Dialogue, on the {int(several.sum())} requests whose category has several instances in the house: SR with − without = "
+                          f"{diff.format(1, 100.0)} points ({verdict}); {asked.mean:.2f} questions per request [{asked.low:.2f}, {asked.high:.2f}] over all.", ""]  # fmt: skip
+            ev.extra["dialogue"] = {"difference": asdict(diff), "verdict": verdict, "questions": asdict(asked), "requests": int(several.sum())}
     if args.sessions and modular is not None and not args.requests:
         sessions = build_find_sessions(synth, data, sessions=args.sessions)["test"]
-        spl = {}
-        for memory in (True, False):
-            per_seed = []
-            for s in seeds:
-                _, pos, m = evaluate_sessions(synth.houses, sessions, replace(MODULAR, margin=margin), room_order(MODULAR, s.prior),
-                                              success_distance_m=data.success_distance_m, memory=memory, parts=s.parts)  # fmt: skip
-                per_seed.append(m["SPL"][pos > 0])
-            spl[memory] = np.stack(per_seed)
+
+        def later_spl(unit: tuple[bool, int]) -> np.ndarray:
+            """SPL of the requests after each session's first, with or without memory, for one seed."""
+            memory, k = unit
+            _, pos, m = evaluate_sessions(synth.houses, sessions, replace(MODULAR, margin=margin), room_order(MODULAR, seeds[k].prior),
+                                          success_distance_m=data.success_distance_m, memory=memory, parts=seeds[k].parts)  # fmt: skip
+            return m["SPL"][pos > 0]
+
+        units = [(memory, k) for memory in (True, False) for k in range(len(seeds))]
+        done = dict(zip(units, fork_map(later_spl, units, args.jobs)))
+        spl = {memory: np.stack([done[memory, k] for k in range(len(seeds))]) for memory in (True, False)}
         diff, verdict = judge(spl[True], spl[False], what="memory")
-        text += [f"Lifelong sessions ({len(sessions)} in the test houses, {spl[True].shape[1]} requests after the first): SPL with − without memory = "
-                 f"{diff.format(1, 100.0)} points ({verdict}).", ""]  # fmt: skip
-        extra["memory"] = {"difference": asdict(diff), "verdict": verdict, "requests": int(spl[True].shape[1]), "sessions": len(sessions)}
-    out = "\n".join(text)
-    print(out)
-    if args.out:
+        ev.footer += [f"Lifelong sessions ({len(sessions)} in the test houses, {spl[True].shape[1]} requests after the first): SPL with − without memory = "
+                      f"{diff.format(1, 100.0)} points ({verdict}).", ""]  # fmt: skip
+        ev.extra["memory"] = {"difference": asdict(diff), "verdict": verdict, "requests": int(spl[True].shape[1]), "sessions": len(sessions)}
+    return ev
+
+
+def add_end_to_end(ev: FindEvaluation, runs: list[Path], *, check: bool = True) -> None:
+    """The end-to-end baseline's row (``langnav train find_policy`` runs, at most one per seed of
+    the components), on the same requests, appended to ``ev``'s rows; ``check``: that the runs
+    were trained on the find houses (:func:`evaluate_find` checked every run it was given)."""
+    from langnav.tasks.find.components import run_checkpoint
+    from langnav.tasks.find.policy import FindPolicyTask
+    from langnav.tasks.find.table import run_end_to_end
+
+    if check:
+        check_worlds(ev.world, {"e2e": runs})
+    e2e = runs[: ev.seeds]
+    loaders = [lambda p=p: FindPolicyTask.from_checkpoint(run_checkpoint(p, "an end-to-end find policy (langnav train find_policy)"), "an end-to-end find policy") for p in e2e]
+    ev.results.append(run_end_to_end(ev.synth.houses, ev.test, loaders, success_distance_m=ev.success_distance_m))
+
+
+def write_find(ev: FindEvaluation, out: Path | None) -> str:
+    """The table as Markdown (printed, and with the JSON record written to ``out`` when given)."""
+    from langnav.tasks.find.table import markdown, to_json
+
+    text = "\n".join([*ev.header, markdown(ev.results, seeds=ev.seeds, episodes=len(ev.test), margin=ev.margin), *ev.footer])
+    print(text)
+    if out:
         from langnav.io import make_parents, write_json, write_text
 
-        make_parents(args.out / "find_table.md")
-        write_text(args.out / "find_table.md", out)
-        write_json(args.out / "find_table.json", {**to_json(results), **json.loads(json.dumps(extra, default=float))})
+        make_parents(out / "find_table.md")
+        write_text(out / "find_table.md", text)
+        write_json(out / "find_table.json", {**to_json(ev.results), **json.loads(json.dumps(ev.extra, default=float))})
+    return text
+
+
+def run_find_eval(args: argparse.Namespace) -> int:
+    """Body of ``langnav eval find`` (module docstring)."""
+    ev = evaluate_find(args)
+    if args.e2e:
+        add_end_to_end(ev, list(args.e2e), check=False)
+    write_find(ev, args.out)
     return 0
 
 

@@ -65,11 +65,14 @@ cos and sin of the turn since; the panorama's summary follows (:meth:`FindPolicy
 
 
 def _default_train() -> TrainConfig:
-    """Imitation first (1,000 batches of 32 requests, mixed feedback), then PPO (500,000 env steps):
-    about the summed training time of the modular agent's components on one CPU core (the plan
-    ``configs/find/default.yaml`` records both)."""
-    train = on_policy_train(500_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
-    train.stages = [StageConfig(name="imitation", loop="supervised", iterations=1000, feedback="mix", teacher_prob=0.5), *train.stages]
+    """Imitation first (1,500 batches of 32 requests, mixed feedback), then PPO (300,000 env steps),
+    evaluated every 50 iterations: about the summed training time of the modular agent's components
+    on one CPU core (the plan ``configs/find/default.yaml``; ``docs/results/find.md`` compares the
+    measured times). Imitation has the larger share: in the runs of 1,000 batches and 500,000 steps,
+    val SR peaked during imitation and fell during PPO."""
+    train = on_policy_train(300_000, PPOConfig(num_envs=32, rollout_steps=64, epochs=4, minibatches=2))
+    train.stages = [StageConfig(name="imitation", loop="supervised", iterations=1500, feedback="mix", teacher_prob=0.5), *train.stages]
+    train.eval_every = train.checkpoint_every = 50
     return train
 
 
@@ -304,8 +307,13 @@ class FindPolicyTask(ObjectNavTask):
         active = np.ones(B, bool)
         total, count = torch.zeros(()), 0
         success = np.zeros(B, bool)
+        request: dict[str, torch.Tensor] = {}  # after the first step, the request vector it read (read once per episode)
         while active.any():
-            out = model(hidden, prev, **self.inputs(obs, live))
+            inputs = self.inputs(obs, live)
+            if request:
+                del inputs["tokens"], inputs["lengths"]
+            out = model(hidden, prev, **inputs, **request)
+            request = {"request": out.extras["request"]}
             teacher = np.where(active, env.shortest_path_actions(self.nearest_success(env.viewpoint, goals)), STOP)
             live_now = torch.tensor(active)  # a copy: ``active`` changes below, before the backward pass reads this mask
             ce = torch.nn.functional.cross_entropy(out.logits.masked_fill(~live_now[:, None], 0.0), torch.from_numpy(teacher), reduction="none")

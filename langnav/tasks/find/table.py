@@ -108,19 +108,31 @@ class RowResult:
     missing: list[str]
 
 
+def run_configs(houses: Sequence[House], episodes: Sequence[FindEpisode], seeds: Sequence[SeedParts], configs: Sequence[AgentConfig], *,
+                success_distance_m: float, jobs: int = 1) -> list[dict[str, np.ndarray]]:  # fmt: skip
+    """Each config on ``episodes`` for every seed: per config ``{metric: (seeds, episodes)}``;
+    ``jobs`` > 1 spreads the (config, seed) runs over that many processes (:mod:`~langnav.tasks.find.workers`)."""
+    from langnav.tasks.find.workers import fork_map
+
+    def one(unit: tuple[int, int]) -> dict[str, np.ndarray]:
+        c, s = unit
+        config, parts = configs[c], seeds[s]
+        return evaluate_agent(houses, episodes, config, room_order(config, parts.prior), success_distance_m=success_distance_m, parts=parts.parts)[1]
+
+    units = [(c, s) for c in range(len(configs)) for s in range(len(seeds))]
+    done = dict(zip(units, fork_map(one, units, jobs)))
+    return [{k: np.stack([done[c, s][k] for s in range(len(seeds))]) for k in done[c, 0]} for c in range(len(configs))]
+
+
 def run_rows(houses: Sequence[House], episodes: Sequence[FindEpisode], seeds: Sequence[SeedParts], *, success_distance_m: float, margin: float,
-             rows: Sequence[Row] = ROWS) -> list[RowResult]:  # fmt: skip
-    """Every row on ``episodes`` for every seed (module docstring); ``margin``: the listener's."""
-    out = []
-    for row in rows:
-        config = dataclasses.replace(row.config, margin=margin)
-        missing = [n for n in needs(config) if not all(s.has(n) for s in seeds)]
-        if missing:
-            out.append(RowResult(row, None, missing))
-            continue
-        per_seed = [evaluate_agent(houses, episodes, config, room_order(config, s.prior), success_distance_m=success_distance_m, parts=s.parts)[1] for s in seeds]
-        out.append(RowResult(row, {k: np.stack([m[k] for m in per_seed]) for k in per_seed[0]}, []))
-    return out
+             rows: Sequence[Row] = ROWS, jobs: int = 1) -> list[RowResult]:  # fmt: skip
+    """Every row on ``episodes`` for every seed (module docstring); ``margin``: the listener's;
+    ``jobs``: processes (:func:`run_configs`)."""
+    missing = {row.name: [n for n in needs(row.config) if not all(s.has(n) for s in seeds)] for row in rows}
+    run = [row for row in rows if not missing[row.name]]
+    metrics = dict(zip([r.name for r in run], run_configs(houses, episodes, seeds, [dataclasses.replace(r.config, margin=margin) for r in run],
+                                                          success_distance_m=success_distance_m, jobs=jobs)))  # fmt: skip
+    return [RowResult(row, metrics.get(row.name), missing[row.name]) for row in rows]
 
 
 def run_end_to_end(houses: Sequence[House], episodes: Sequence[FindEpisode], runs: Sequence[Callable[[], tuple]], *, success_distance_m: float) -> RowResult:
@@ -156,17 +168,15 @@ def _measured(values: np.ndarray) -> bool:
 
 
 def choose_margin(houses: Sequence[House], episodes: Sequence[FindEpisode], seeds: Sequence[SeedParts], *, success_distance_m: float,
-                  margins: Sequence[float] = (0.0, 0.02, 0.05, 0.1, 0.2), max_questions: float = 1.0) -> tuple[float, dict[float, tuple[float, float]]]:  # fmt: skip
+                  margins: Sequence[float] = (0.0, 0.02, 0.05, 0.1, 0.2), max_questions: float = 1.0, jobs: int = 1) -> tuple[float, dict[float, tuple[float, float]]]:  # fmt: skip
     """The listener's margin chosen on ``episodes`` (val): the highest SR of the modular agent
     among the margins asking fewer than ``max_questions`` per episode (ties: the smaller margin);
-    and every margin's (SR, questions)."""
-    row = (ROWS[0],)
-    scores: dict[float, tuple[float, float]] = {}
-    for m in margins:
-        (result,) = run_rows(houses, episodes, seeds, success_distance_m=success_distance_m, margin=m, rows=row)
-        if result.metrics is None:
-            raise ValueError(f"the modular agent needs {', '.join(result.missing)} to choose the listener's margin")
-        scores[m] = (float(result.metrics["SR"].mean()), float(result.metrics["questions"].mean()))
+    and every margin's (SR, questions). ``jobs``: processes (:func:`run_configs`)."""
+    missing = [n for n in needs(MODULAR) if not all(s.has(n) for s in seeds)]
+    if missing:
+        raise ValueError(f"the modular agent needs {', '.join(missing)} to choose the listener's margin")
+    results = run_configs(houses, episodes, seeds, [dataclasses.replace(MODULAR, margin=m) for m in margins], success_distance_m=success_distance_m, jobs=jobs)
+    scores = {m: (float(r["SR"].mean()), float(r["questions"].mean())) for m, r in zip(margins, results)}
     fine = [m for m in margins if scores[m][1] < max_questions] or [min(margins)]
     return max(fine, key=lambda m: (scores[m][0], -m)), scores
 

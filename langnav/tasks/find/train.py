@@ -20,11 +20,13 @@ fresh clone.
 Each component ``c`` of seed ``s`` trains into ``DIR/<c>_seed<s>`` with ``langnav train`` run as its
 own process (the same command a user types, its output in ``DIR/<c>_seed<s>.log``; the world keys of the plan are ``--set`` for all but the verifier, whose houses
 are its agent's); a finished run (its ``metrics/`` written) is reused, an interrupted one resumed.
-``jobs`` runs train at once, in two waves: every component but the verifier, longest first, then
-the verifiers (each trains on the episodes of its seed's search policy).
-A component given as a flag (``--search RUN`` …) is not trained. Then the evaluation writes
-``DIR/find_table.md`` and ``DIR/find_table.json``; ``DIR/find_train.json`` records each
-component's command and wall time.
+``jobs`` runs train at once. **The agent comes first**: its components in two waves — every one but
+the verifier, longest first, then the verifiers (each trains on the episodes of its seed's search
+policy) — then its evaluation (``jobs`` processes, :mod:`~langnav.tasks.find.workers`) writes
+``DIR/find_table.md`` and ``DIR/find_table.json``; **then the end-to-end baseline** trains and its
+row joins the table, which is written again. A component given as a flag (``--search RUN`` …) is
+not trained. ``DIR/find_train.json`` records each component's command and wall time, the agent's
+time (trained and evaluated) and the baseline's.
 """
 
 from __future__ import annotations
@@ -128,49 +130,67 @@ def _train_component(out: Path, name: str, s: int, run: Path, cmd: list[str]) ->
     return round(time.time() - t0, 1), reused
 
 
+def _train_wave(out: Path, wave: tuple[str, ...], plan: dict[str, Any], given: dict[str, list[Path]], runs: dict[str, list[Path]], record: dict[str, Any]) -> None:
+    """Train the wave's components not given, ``jobs`` runs at a time, in the order named (longest
+    first); ``runs`` gets their folders and ``record["components"]`` their commands and seconds."""
+    seeds, jobs = int(plan.get("seeds", 1)), int(plan.get("jobs", 1))
+    todo = []
+    for name in wave:
+        if given[name]:
+            continue
+        for s in range(seeds):
+            run = out / f"{name}_seed{s}"
+            agent = runs["search"][s if len(runs["search"]) > 1 else 0] if name == "verifier" and runs["search"] else None
+            if name == "verifier" and agent is None:
+                raise LangnavError("the verifier is trained on the search policy's episodes: give --search RUN or let the plan train one")
+            todo.append((name, s, run, component_command(name, run, s, plan, agent)))
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        done = list(pool.map(lambda job: _train_component(out, *job), todo))
+    for (name, s, run, cmd), (seconds, reused) in zip(todo, done):
+        record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": seconds, "reused": reused}
+    for name in wave:
+        if not given[name]:
+            runs[name] = [out / f"{name}_seed{s}" for s in range(seeds)]
+
+
 def run_train_find(args: argparse.Namespace) -> int:
     """Body of ``langnav train find`` (module docstring)."""
+    import gc
+
     from langnav.io import write_json
-    from langnav.tasks.find.commands import run_find_eval
+    from langnav.tasks.find.commands import add_end_to_end, evaluate_find, write_find
 
     plan, where = read_plan(args)
-    seeds, jobs = int(plan.get("seeds", 1)), int(plan.get("jobs", 1))
+    jobs = int(plan.get("jobs", 1))
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     given = {n: list(getattr(args, n)) for n in COMPONENT_FLAGS}
     runs: dict[str, list[Path]] = {n: list(p) for n, p in given.items()}
     record: dict[str, Any] = {"plan": where, "jobs": jobs, "components": {}}
     t_all = time.time()
-    # Two waves, each ``jobs`` runs at a time (longest first): the verifier trains on the episodes
-    # of its seed's search policy, so it waits for the first wave.
-    for wave in (("e2e", "search", "roomnav", "listener", "prior"), ("verifier",)):
-        todo = []
-        for name in wave:
-            if given[name]:
-                continue
-            for s in range(seeds):
-                run = out / f"{name}_seed{s}"
-                agent = runs["search"][s if len(runs["search"]) > 1 else 0] if name == "verifier" and runs["search"] else None
-                if name == "verifier" and agent is None:
-                    raise LangnavError("the verifier is trained on the search policy's episodes: give --search RUN or let the plan train one")
-                todo.append((name, s, run, component_command(name, run, s, plan, agent)))
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            done = list(pool.map(lambda job: _train_component(out, *job), todo))
-        for (name, s, run, cmd), (seconds, reused) in zip(todo, done):
-            record["components"][f"{name}_seed{s}"] = {"command": ["langnav", *cmd], "seconds": seconds, "reused": reused}
-        for name in wave:
-            if not given[name]:
-                runs[name] = [out / f"{name}_seed{s}" for s in range(seeds)]
-    record["train_seconds"] = round(time.time() - t_all, 1)
-    ev = plan.get("evaluate") or {}
-    eval_args = argparse.Namespace(**runs, world_from=None, episodes=int(ev.get("episodes", 200)), sessions=int(ev.get("sessions", 20)), margin=ev.get("margin"),
-                                   seed=int(ev.get("seed", 0)), out=out, requests=None)  # fmt: skip
+    # The agent first: its components in two waves (the verifier trains on the episodes of its
+    # seed's search policy, so it waits for the first), then its evaluation.
+    for wave in (("search", "roomnav", "listener", "prior"), ("verifier",)):
+        _train_wave(out, wave, plan, given, runs, record)
+    t_eval = time.time()
+    ev_plan = plan.get("evaluate") or {}
+    eval_args = argparse.Namespace(**{**runs, "e2e": []}, world_from=None, episodes=int(ev_plan.get("episodes", 200)), sessions=int(ev_plan.get("sessions", 20)),
+                                   margin=ev_plan.get("margin"), seed=int(ev_plan.get("seed", 0)), out=out, requests=None, jobs=jobs)  # fmt: skip
+    ev = evaluate_find(eval_args)
+    write_find(ev, out)
+    record["agent"] = {"train_seconds": round(t_eval - t_all, 1), "eval_seconds": round(time.time() - t_eval, 1), "seconds": round(time.time() - t_all, 1)}
+    print(f"[find] the agent: trained in {record['agent']['train_seconds'] / 60:.1f} min, evaluated in {record['agent']['eval_seconds'] / 60:.1f} min; {out / 'find_table.md'}")
+    # Then the end-to-end baseline, and its row beside the agent's (the loaded components freed).
     t0 = time.time()
-    run_find_eval(eval_args)
-    record["eval_seconds"] = round(time.time() - t0, 1)
+    _train_wave(out, ("e2e",), plan, given, runs, record)
+    t1 = time.time()
+    gc.collect()
+    add_end_to_end(ev, runs["e2e"])
+    write_find(ev, out)
+    record["baseline"] = {"train_seconds": round(t1 - t0, 1), "eval_seconds": round(time.time() - t1, 1)}
     record["total_seconds"] = round(time.time() - t_all, 1)
     write_json(out / "find_train.json", record)
-    print(f"[find] trained in {record['train_seconds'] / 60:.1f} min, evaluated in {record['eval_seconds'] / 60:.1f} min; {out / 'find_table.md'}")
+    print(f"[find] in all {record['total_seconds'] / 60:.1f} min (the agent {record['agent']['seconds'] / 60:.1f}); {out / 'find_table.md'}")
     return 0
 
 

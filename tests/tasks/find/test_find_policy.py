@@ -119,6 +119,24 @@ def test_it_runs_on_the_find_tables_episodes_and_its_row_has_no_instance_stage(p
     assert c["difference"].seeds == 1 and "1 seed" in one.row.what
 
 
+def test_a_request_read_once_steps_as_its_words_do(policy) -> None:
+    """The request vector a step returns, passed back instead of the tokens (the imitation loss
+    reads each request once per episode), gives the same decisions; without either it is an error."""
+    task, model = policy
+    episodes = task.splits["val_unseen"]
+    obs, live = _observe(task, episodes)
+    x = task.inputs(obs, live)
+    h, prev = model.initial_state(len(episodes)), model.initial_prev(len(episodes))
+    with torch.no_grad():
+        first = model(h, prev, **x)
+        words = {k: v for k, v in x.items() if k not in ("tokens", "lengths")}
+        again = model(h, prev, **words, request=first.extras["request"])
+        assert first.extras["request"].shape == (len(episodes), model.config.hidden)
+        assert torch.equal(first.logits, again.logits) and torch.equal(first.value, again.value)
+        with pytest.raises(ValueError, match="give tokens and lengths"):
+            model(h, prev, **words)
+
+
 def test_imitation_labels_every_step_with_the_teacher_who_reaches_the_instance(policy) -> None:
     from langnav.tasks.stages import StageConfig
 

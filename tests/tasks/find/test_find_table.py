@@ -40,6 +40,21 @@ def test_every_row_runs_on_the_same_episodes_and_each_claim_gets_a_verdict(world
     json.dumps(to_json(results))
 
 
+def test_rows_spread_over_processes_measure_what_one_process_does(world, seed_parts) -> None:
+    """``jobs`` > 1 forks workers that inherit the loaded components: the same figures, in order."""
+    from langnav.tasks.find.workers import fork_map
+
+    synth, episodes = world
+    rows = ROWS[:2] + ROWS[-1:]
+    one = run_rows(synth.houses, episodes[:4], [seed_parts, seed_parts], success_distance_m=SUCCESS_M, margin=0.05, rows=rows)
+    two = run_rows(synth.houses, episodes[:4], [seed_parts, seed_parts], success_distance_m=SUCCESS_M, margin=0.05, rows=rows, jobs=2)
+    assert [r.row.name for r in two] == [r.name for r in rows]
+    for a, b in zip(one, two):
+        assert a.metrics.keys() == b.metrics.keys() and all(np.array_equal(a.metrics[k], b.metrics[k], equal_nan=True) for k in a.metrics)
+    held = {"offset": 10}  # a closure's state reaches the workers without pickling
+    assert fork_map(lambda k: k + held["offset"], list(range(7)), 3) == list(range(10, 17)) == fork_map(lambda k: k + held["offset"], list(range(7)), 1)
+
+
 def test_rows_without_their_component_are_not_run(world, seed_parts) -> None:
     synth, episodes = world
     partial = SeedParts(None, Components(listener=seed_parts.parts.listener))
@@ -108,6 +123,9 @@ def test_langnav_train_find_trains_the_missing_components_then_evaluates(runs, t
     assert main(["train", "find", "--out", str(out), "--plan", str(plan), *flags]) == 0, capsys.readouterr().err
     record = json.loads((out / "find_train.json").read_text())
     assert set(record["components"]) == {"prior_seed0", "roomnav_seed0", "listener_seed0"} and not any(c["reused"] for c in record["components"].values())
+    agent, baseline = record["agent"], record["baseline"]  # the agent trained and evaluated first, then the baseline's row
+    assert agent["seconds"] >= agent["train_seconds"] > 0 and agent["eval_seconds"] > 0 and baseline["eval_seconds"] >= 0
+    assert record["total_seconds"] >= agent["seconds"] + baseline["train_seconds"]
     table = (out / "find_table.md").read_text()
     assert "| modular |" in table and "| end-to-end |" in table and "modular > end-to-end (SR)" in table
     body = json.loads((out / "find_table.json").read_text())  # the protocol's record: chosen on val_unseen, test reported
