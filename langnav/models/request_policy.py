@@ -56,20 +56,21 @@ class RequestPolicy(CandidatePolicy):
     def forward(self, hidden, prev, cand, cand_mask, goal, action_mask, tokens=None, lengths=None, request=None):
         """The base class's step, reading the request from ``tokens`` and ``lengths`` or taking the
         vector ``request`` (B, hidden) a previous step returned; ``extras["request"]`` is that vector."""
-        if request is None:
-            if tokens is None or lengths is None:
-                raise ValueError("RequestPolicy reads the request: give tokens and lengths (or the request vector of an earlier step)")
-            request = self.read(tokens, lengths)
+        request = self._request(tokens, lengths, request)
         out = super().forward(hidden, prev, cand, cand_mask, goal, action_mask, request=request)
         out.extras["request"] = request
         return out
 
+    def _request(self, tokens, lengths, request):
+        """``request`` if given, else the tokens read (:meth:`read`)."""
+        if request is not None:
+            return request
+        if tokens is None or lengths is None:
+            raise ValueError("RequestPolicy reads the request: give tokens and lengths (or the request vector of an earlier step)")
+        return self.read(tokens, lengths)
+
     def _encode(self, cand, cand_mask, goal, tokens=None, lengths=None, request=None):
-        if request is None:
-            if tokens is None or lengths is None:
-                raise ValueError("RequestPolicy reads the request: give tokens and lengths")
-            request = self.read(tokens, lengths)
-        r = request
+        r = self._request(tokens, lengths, request)
         gamma, beta, gamma_g, beta_g = self.film(r).chunk(4, dim=-1)
         c = self.cand(cand)
         c = (c * (1 + gamma.unsqueeze(-2)) + beta.unsqueeze(-2)) * cand_mask.unsqueeze(-1)
