@@ -9,6 +9,12 @@ episodes and agents, each against its threshold.
   budget, over ``--seeds``: its SR in the training houses (val_seen) at least 0.15 above its SR in
   the unseen test houses (THDA and ExploreTillSeen need a gap to close).
 
+Each seed ``s`` is a set of houses (``world.seed=s``) and the walks' or the agent's seed
+(``train.seed=s``), so the figures are over house seeds. Chance success is judged on the rate over
+every seed's episodes (each seed's 600 episodes estimate the same rate to about ±0.013); the
+memorisation gap on the smallest seed's. ``--beside FILE`` adds the figures of another world's
+probe (its JSON, e.g. the shipped houses') as a column.
+
 The world is the object-search config given by ``--set`` pairs (the default: the houses with real
 structure on the 1 m lattice, goals fixed per house, far goals and a 1 m success distance). Writes
 ``NAME.md`` / ``.json`` (``--name``, default ``search_probes``) to ``--out-dir``::
@@ -16,6 +22,8 @@ structure on the 1 m lattice, goals fixed per house, far goals and a 1 m success
     python scripts/probe_search.py --seeds 0,1,2 --out-dir docs/tables
     python scripts/probe_search.py --skip-training ...      # chance success only
     python scripts/probe_search.py --env-steps 2000000 --runs runs/search_probes_2m ...  # a longer budget than the default 600 k
+    python scripts/probe_search.py --set world.priors=shipped --name search_probes_shipped ...  # the first houses, the default episodes
+    python scripts/probe_search.py --beside docs/tables/search_probes_shipped.json ...         # their figures beside these
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ WORLD = (
 )  # fmt: skip
 """The world probed by default (``--set`` pairs of ``langnav train objectnav``)."""
 UNSEEN = ("val_unseen", "test")
+AGENTS = ("random", "random_near")
 
 
 def chance(sets: list[str], seeds: list[int]) -> dict:
@@ -49,16 +58,21 @@ def chance(sets: list[str], seeds: list[int]) -> dict:
     from langnav.tasks.objectnav.search.config import ObjectNavConfig
     from langnav.tasks.objectnav.search.task import ObjectNavTask
 
-    task = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set(sets), source="--set"))
-    task.setup(None)
-    out: dict[str, dict] = {}
-    for agent in ("random", "random_near"):
-        per_seed = {}
-        for seed in seeds:
+    out: dict[str, dict] = {agent: {"per_seed": {}} for agent in AGENTS}
+    for seed in seeds:
+        task = ObjectNavTask(apply_overrides(ObjectNavConfig(), parse_set([*sets, *seed_sets(seed)]), source="--set"))
+        task.setup(None)
+        for agent in AGENTS:
             rng = np.random.default_rng(seed)
-            per_seed[str(seed)] = float(np.mean([task.score(split, *task.baseline(split, agent, rng), None)["SR"] for split in UNSEEN]))
-        out[agent] = {"per_seed": per_seed, "mean": float(np.mean(list(per_seed.values())))}
+            out[agent]["per_seed"][str(seed)] = float(np.mean([task.score(split, *task.baseline(split, agent, rng), None)["SR"] for split in UNSEEN]))
+    for agent in AGENTS:
+        out[agent]["mean"] = float(np.mean(list(out[agent]["per_seed"].values())))  # every seed has as many episodes
     return out
+
+
+def seed_sets(seed: int) -> tuple[str, str]:
+    """The settings of seed ``seed``: its houses and its agent."""
+    return f"world.seed={seed}", f"train.seed={seed}"
 
 
 def budget(env_steps: int) -> str:
@@ -73,13 +87,64 @@ def memorisation(sets: list[str], seeds: list[int], runs: Path) -> dict:
     for seed in seeds:
         out = runs / f"dense_full_s{seed}"
         if not (out / "metrics" / "test.json").exists():
-            pairs = [x for kv in (*sets, f"train.seed={seed}", "train.threads=1") for x in ("--set", kv)]
+            pairs = [x for kv in (*sets, *seed_sets(seed), "train.threads=1") for x in ("--set", kv)]
             call([bin_path("langnav"), "train", "objectnav", "--reward", "dense", "--inputs", "full", *pairs, "--out", str(out), "--force"])
         seen = json.loads((out / "metrics" / "val_seen.json").read_text())["SR"]
         test = json.loads((out / "metrics" / "test.json").read_text())["SR"]
         per_seed[str(seed)] = {"train_sr": float(seen), "unseen_sr": float(test), "gap": float(seen - test)}
     gaps = [r["gap"] for r in per_seed.values()]
     return {"per_seed": per_seed, "mean_gap": float(np.mean(gaps)), "min_gap": float(np.min(gaps))}
+
+
+def cell(values: list[float], figure: float, ok: bool) -> str:
+    """``figure [min, max] passes`` over the seeds' ``values``."""
+    spread = f" [{min(values):.3f}, {max(values):.3f}]" if len(values) > 1 else ""
+    return f"{figure:.3f}{spread} {'passes' if ok else 'fails'}"
+
+
+def probe_rows(body: dict) -> dict[str, tuple[str, tuple[str, bool]]]:
+    """Each probe of ``body`` (a probe's JSON): its threshold and its cell (figure, per-seed range, verdict)."""
+    rows: dict[str, tuple[str, tuple[str, bool]]] = {}
+    for agent, label, threshold in (("random", "chance success, random walk stopping at its first detection", CHANCE_RANDOM),
+                                    ("random_near", "chance success, stopping at its first detection within the success distance", CHANCE_NEAR)):
+        c = body["chance"][agent]
+        ok = c["mean"] <= threshold
+        rows[label] = (f"≤ {threshold:.2f}", (cell(list(c["per_seed"].values()), c["mean"], ok), ok))
+    if "memorisation" in body:
+        m = body["memorisation"]
+        ok = m["min_gap"] >= MEMORISATION_GAP
+        gaps = [r["gap"] for r in m["per_seed"].values()]
+        rows["memorisation gap, dense reward and full inputs (train − unseen SR, the smallest seed)"] = (f"≥ {MEMORISATION_GAP:.2f}", (cell(gaps, m["min_gap"], ok), ok))
+    return rows
+
+
+def read_beside(path: Path) -> dict:
+    """Another world's probe JSON (``--beside``), checked to hold what a column needs."""
+    try:
+        body = json.loads(path.read_text())
+        probe_rows(body)
+        if not isinstance(body["settings"], list) or not isinstance(body["seeds"], list):  # named in the caption
+            raise TypeError("settings and seeds must be lists")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise SystemExit(f"{path}: not a probe_search.py JSON ({type(err).__name__}: {err})") from None
+    return body
+
+
+def table(body: dict, rows: dict, beside: dict | None) -> str:
+    """The probes as a markdown table: this world's figures, and ``beside``'s in a column before them."""
+    seeds = ",".join(map(str, body["seeds"]))
+    caption = [f"Object-search probes over seeds {seeds} (each seed its own houses and agent) on the unseen houses (val_unseen and test): "
+               "the figure (chance success: the rate over every seed's episodes; the gap: the smallest seed's) [min, max over the seeds]; "
+               f"settings: `{' '.join(body['settings'])}`."]
+    if beside is None:
+        head, rule = "| probe | threshold | figure |", "|---|---|---|"
+        lines = [f"| {label} | {thr} | {c} |" for label, (thr, (c, _)) in rows.items()]
+    else:
+        other = probe_rows(beside)
+        caption.append(f"Beside them, the world of `{' '.join(beside['settings']) or 'the defaults'}` (seeds {','.join(map(str, beside['seeds']))}).")
+        head, rule = "| probe | threshold | beside | figure |", "|---|---|---|---|"
+        lines = [f"| {label} | {thr} | {other[label][1][0] if label in other else '-'} | {c} |" for label, (thr, (c, _)) in rows.items()]
+    return "\n".join([" ".join(caption), "", head, rule, *lines]) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--env-steps", type=int, default=None, help="train each agent this many env steps (default: object search's own budget, 600 k)")
     p.add_argument("--out-dir", type=Path, default=None)
     p.add_argument("--name", default="search_probes")
+    p.add_argument("--beside", type=Path, default=None, help="another world's probe JSON, whose figures become a column")
     args = p.parse_args(argv)
+    beside = read_beside(args.beside) if args.beside else None
     sets = list(args.sets) if args.sets else list(WORLD)
     if args.env_steps is not None:
         if not 1_000 <= args.env_steps <= 1_000_000_000:
@@ -104,23 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_training:
         body["memorisation"] = memorisation(sets, seeds, args.runs)
         print(f"[probe] memorisation gap: mean {body['memorisation']['mean_gap']:.3f}, min {body['memorisation']['min_gap']:.3f}", flush=True)
-    c = body["chance"]
-    rows = [
-        ("chance success, random walk stopping at its first detection", f"≤ {CHANCE_RANDOM:.2f}", c["random"]["mean"], c["random"]["mean"] <= CHANCE_RANDOM),
-        ("chance success, stopping at its first detection within the success distance", f"≤ {CHANCE_NEAR:.2f}", c["random_near"]["mean"], c["random_near"]["mean"] <= CHANCE_NEAR),
-    ]
-    if "memorisation" in body:
-        m = body["memorisation"]
-        rows.append(("memorisation gap, dense reward and full inputs (train − unseen SR, the smallest seed)", f"≥ {MEMORISATION_GAP:.2f}", m["min_gap"], m["min_gap"] >= MEMORISATION_GAP))
-    body["passes"] = {label: bool(ok) for label, _, _, ok in rows}
-    lines = [
-        f"Object-search probes over seeds {','.join(map(str, seeds))} on the unseen houses (val_unseen and test); settings: `{' '.join(sets)}`.",
-        "",
-        "| probe | threshold | figure | |",
-        "|---|---|---|---|",
-        *(f"| {label} | {thr} | {value:.3f} | {'passes' if ok else 'fails'} |" for label, thr, value, ok in rows),
-    ]
-    text = "\n".join(lines) + "\n"
+    rows = probe_rows(body)
+    body["passes"] = {label: bool(ok) for label, (_, (_, ok)) in rows.items()}
+    text = table(body, rows, beside)
+    if beside is not None:
+        body["beside"] = {"file": str(args.beside), "settings": beside["settings"], "seeds": beside["seeds"]}
     print("\n" + text)
     if args.out_dir is not None:
         args.out_dir.mkdir(parents=True, exist_ok=True)

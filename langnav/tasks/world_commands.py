@@ -24,7 +24,7 @@ def add_synth_arguments(s: argparse.ArgumentParser) -> None:
     s.add_argument("--train-routes", type=field_flag(SynthConfig, "train_routes"), default=None, help=f"routes in train (default 2000, at most {MAX_ROUTES})")
     s.add_argument("--val-routes", type=field_flag(SynthConfig, "val_routes"), default=None, help=f"routes in each evaluation split (default 300, at most {MAX_ROUTES})")
     s.add_argument("--features", choices=("tsv", "hdf5", "both"), default="tsv", help="view feature layout to write")
-    s.add_argument("--priors", type=Path, default=None, help="room/object priors YAML (default: the shipped table)")
+    s.add_argument("--priors", type=Path, default=None, help="room/object priors YAML, or a shipped table's name: homes (the default, houses with real structure) or shipped (the first table)")
 
 
 def run_synth(args: argparse.Namespace) -> int:
@@ -34,7 +34,7 @@ def run_synth(args: argparse.Namespace) -> int:
     from langnav.outdir import Manifest, claim_folder
     from langnav.world.houses.synth import SynthConfig, build, export
 
-    config = SynthConfig(houses=args.houses, seed=args.seed, priors=str(args.priors) if args.priors else None)
+    config = SynthConfig(houses=args.houses, seed=args.seed, **({"priors": str(args.priors)} if args.priors else {}))
     if args.train_routes is not None:
         config.train_routes = args.train_routes
     if args.val_routes is not None:

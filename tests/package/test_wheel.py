@@ -38,7 +38,7 @@ NOT_SOURCE = shutil.ignore_patterns(
 """What a build must not see: VCS data, environments, earlier build output, run folders, byte code."""
 
 TRAIN_SET = [
-    "world.source=procedural",  # the fast preset is for real R2R; the default procedural houses keep the shipped vocabulary
+    "world.source=procedural",  # the fast preset is for real R2R; the default procedural houses keep their shipped vocabulary
     "model.hidden=64",
     "train.batch_size=16",
     "train.stages=[{name: teacher, iterations: 5}]",
@@ -192,4 +192,4 @@ def test_installed_wheel_trains_with_a_preset(venv: tuple[Path, Path], tmp_path:
     preset = yaml.safe_load((site / "langnav" / "configs" / "r2r" / "fast.yaml").read_text())
     assert cfg["text"]["embeddings"] == preset["text"]["embeddings"]  # the preset was applied
     assert cfg["train"]["time_limit_min"] == preset["train"]["time_limit_min"]
-    assert (run / "vocab.txt").read_text() == (site / "langnav" / "vocab" / "procedural.txt").read_text()
+    assert (run / "vocab.txt").read_text() == (site / "langnav" / "vocab" / "procedural_homes.txt").read_text()  # the default houses' vocabulary

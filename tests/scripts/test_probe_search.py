@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.helpers.paths import REPO
 from tests.helpers.tiny import OBJECTNAV_WORLD
 
@@ -27,6 +29,23 @@ def test_chance_success_of_a_tiny_world(tmp_path: Path) -> None:
     assert body["passes"]["chance success, random walk stopping at its first detection"] == (body["chance"]["random"]["mean"] <= 0.01)
     table = (tmp_path / "search_probes.md").read_text()
     assert "| chance success, random walk stopping at its first detection | ≤ 0.01 |" in table
+
+
+def test_each_seed_is_its_own_houses_and_another_world_stands_beside(tmp_path: Path) -> None:
+    """Seed s draws houses of world.seed=s (the chance figure is over house seeds, not only over
+    walks in one set of houses), and ``--beside`` puts another world's figures in a column."""
+    sets = [x for kv in OBJECTNAV_WORLD for x in ("--set", kv)]
+    assert probe_search.seed_sets(3) == ("world.seed=3", "train.seed=3")
+    assert probe_search.main([*sets, "--seeds", "0", "--skip-training", "--out-dir", str(tmp_path), "--name", "one"]) == 0
+    assert probe_search.main([*sets, "--seeds", "1", "--skip-training", "--out-dir", str(tmp_path), "--name", "two", "--beside", str(tmp_path / "one.json")]) == 0
+    one, two = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("one", "two"))
+    assert two["beside"]["seeds"] == [0] and two["beside"]["settings"] == one["settings"]
+    row = next(line for line in (tmp_path / "two.md").read_text().splitlines() if line.startswith("| chance success, random walk"))
+    assert row.split(" | ")[2].startswith(f"{one['chance']['random']['mean']:.3f}") and row.split(" | ")[3].startswith(f"{two['chance']['random']['mean']:.3f}"), row
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"chance": {}}')
+    with pytest.raises(SystemExit, match="bad.json: not a probe_search.py JSON"):
+        probe_search.main([*sets, "--seeds", "0", "--skip-training", "--beside", str(bad)])
 
 
 def test_a_longer_budget_is_the_default_stage_with_more_env_steps() -> None:

@@ -48,6 +48,25 @@ from langnav.world.config import WorldConfig, synth_config
 from langnav.world.houses.synth import SynthConfig
 
 
+SHIPPED_VOCABS = {"shipped": "procedural", "homes": "procedural_homes"}
+SHIPPED_MIN_COUNT = 5
+"""The shipped vocabulary of each shipped prior table's default houses and routes: the words used
+at least :data:`SHIPPED_MIN_COUNT` times (``text.min_count``'s default) in their training instructions, in the order
+:meth:`Tokenizer.build` gives (``vocab/<name>.txt``)."""
+
+
+def shipped_vocab(config: SynthConfig) -> str | None:
+    """The name of the shipped vocabulary of the houses and routes ``config`` generates, when they
+    are a shipped table's defaults (None: the vocabulary is built from the training instructions).
+    ``priors: None`` (run configs saved before ``homes`` was the default) is the ``shipped`` table."""
+    from dataclasses import replace
+
+    table = "shipped" if config.priors is None else config.priors
+    if table in SHIPPED_VOCABS and replace(config, priors=table) == SynthConfig(priors=table):
+        return SHIPPED_VOCABS[table]
+    return None
+
+
 class RouteData:
     """The R2R data of a task (see the module docstring): ``world``, ``features`` (V, 36, D) and
     their ``feature_name``, ``tokenizer``, ``splits`` (an :class:`EpisodeSet` each) and, on the
@@ -126,10 +145,11 @@ class RouteData:
         if t.vocab:
             return Tokenizer.load(t.vocab)
         world = self.config.world
-        if world.source == "procedural" and synth_config(world, self.config.data) == SynthConfig():  # the shipped houses and routes
+        shipped = shipped_vocab(synth_config(world, self.config.data)) if world.source == "procedural" and t.min_count == SHIPPED_MIN_COUNT else None
+        if shipped is not None:
             from langnav.resources import vocab_file
 
-            return Tokenizer.load(vocab_file("procedural"))
+            return Tokenizer.load(vocab_file(shipped))
         if not train:
             raise LangnavError("no training instructions to build a vocabulary from; pass text.vocab")
         return Tokenizer.build([e.instruction for e in train], min_count=t.min_count)

@@ -30,8 +30,9 @@ def run_prior(args: argparse.Namespace) -> int:
     else:
         from langnav.tasks.prior.glove import glove_prior
         from langnav.world.houses.priors import load_priors
+        from langnav.world.houses.synth import HouseConfig
 
-        categories = tuple(load_priors().categories)
+        categories = tuple(load_priors(HouseConfig().priors).categories)  # the default houses' objects
         for o in args.objects:
             if o.strip().lower() not in categories:
                 raise LangnavError(f"unknown object {o!r}; known objects (nearest first): {', '.join(nearest_names(o, categories, len(categories)))}")

@@ -27,9 +27,9 @@ import numpy as np
 
 from langnav.errors import DataError
 from langnav.world.geometry import NUM_HEADINGS
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, shared_priors
 from langnav.world.houses.perception import view_boxes
-from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.houses.priors import Priors
 
 PRIOR_ROOMS = ("bathroom", "bedroom", "dining room", "living room", "office", "kitchen")
 """The room types the prior predicts (thesis ch. 2), in its order."""
@@ -71,7 +71,7 @@ def house_examples(houses: Sequence[House], *, unit: str = "view", rooms: Sequen
     """Presence examples of ``houses`` per ``unit`` ``"view"`` or ``"room"`` (module docstring)."""
     from langnav.world.houses.house import inside_room
 
-    priors = priors or load_priors()
+    priors = priors or shared_priors(houses)
     categories = tuple(priors.categories)
     cat_index = {c: k for k, c in enumerate(categories)}
     room_index = {r: k for k, r in enumerate(rooms)}

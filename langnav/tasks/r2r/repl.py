@@ -62,11 +62,12 @@ class FollowerSession(Session):
         else:
             from langnav.features.procedural import ProceduralFeatures
             from langnav.world.houses import generate_house
+            from langnav.world.houses.priors import load_priors
 
             for flag, value in (("--scan", args.scan), ("--features", args.features), ("--features-missing", args.features_missing != "error" and args.features_missing)):
                 if value:  # read only with a real scan: not ignored in silence
                     raise LangnavError(f"{flag} is read with a real scan: give --connectivity DIR too (without it the house is procedural, --house-seed)")
-            self.house = generate_house(f"repl{args.house_seed}", args.house_seed)
+            self.house = generate_house(f"repl{args.house_seed}", args.house_seed, priors=load_priors(self.task.config.world.priors))  # the table the follower trained on
             world = World([self.house.scan])
             features, name = ProceduralFeatures([self.house]).table(world), "procedural perception"
         self.world = world

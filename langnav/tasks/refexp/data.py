@@ -34,9 +34,9 @@ from langnav.config import NonNegFloat, Range, Seed
 from langnav.errors import DataError
 from langnav.world.geometry import NUM_HEADINGS
 from langnav.world.houses.annotate import refer_to_object
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, priors_of, shared_priors
 from langnav.world.houses.perception import IMAGE_H, IMAGE_W, view_boxes
-from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.houses.priors import Priors
 
 KINDS = ("sparse", "dense")
 HORIZON = NUM_HEADINGS  # elevation index 1 (level): views 12..23
@@ -111,7 +111,7 @@ def visual_dim(priors: Priors) -> int:
 
 def house_scenes(house: House, config: SceneConfig, rng: np.random.Generator, priors: Priors | None = None) -> list[dict]:
     """The scenes of one house as dicts (candidates' object indices, boxes, distances, target, expression)."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     boxes = view_boxes(house, priors)
     n = house.scan.num_viewpoints
     out: list[dict] = []
@@ -162,7 +162,7 @@ def house_scenes(house: House, config: SceneConfig, rng: np.random.Generator, pr
 
 def to_arrays(scenes: Sequence[dict], houses: dict[str, House], config: SceneConfig, rng: np.random.Generator, priors: Priors | None = None) -> Scenes:
     """Pad scene dicts into :class:`Scenes` (candidate features computed here, colour noise drawn from ``rng``)."""
-    priors = priors or load_priors()
+    priors = priors or shared_priors(houses.values())
     if not scenes:
         raise DataError("no referring-expression scene: no view sees enough objects (scenes.kinds / sparse_max / dense_min)")
     for s in scenes:

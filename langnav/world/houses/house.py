@@ -11,6 +11,7 @@ a size class and a position (:mod:`langnav.world.houses.placement`).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -111,6 +112,19 @@ class House:
 def priors_of(house: House) -> Priors:
     """The prior table a house was drawn from (the shipped one for a house that does not say)."""
     return house.priors if house.priors is not None else load_priors()
+
+
+def shared_priors(houses: Iterable[House]) -> Priors:
+    """The one prior table ``houses`` were drawn from (:func:`priors_of` each); houses of several
+    tables are a ValueError (pass the table to read them with)."""
+    tables: list[Priors] = []
+    for h in houses:
+        t = priors_of(h)
+        if all(t is not u and t != u for u in tables):
+            tables.append(t)
+    if len(tables) > 1:
+        raise ValueError("the houses were drawn from different prior tables; pass the one to read them with")
+    return tables[0] if tables else load_priors()
 
 
 def viewpoint_id(name: str, index: int) -> str:

@@ -27,7 +27,8 @@ from langnav.world.houses.layout import Layout, parse_layout
 from langnav.world.houses.styles import Styles, parse_styles
 
 DEFAULT_PRIORS = Path(__file__).with_name("priors.yaml")
-"""The table shipped with langnav."""
+"""The first table shipped with langnav (``shipped``), the one the library's functions read
+without a table; the tasks' houses default to ``homes``, which extends it (:data:`SHIPPED_TABLES`)."""
 
 _KEYS = {"rooms", "floors", "adjacency", "connect", "private", "objects", "categories", "colours", "sizes"}
 _OPTIONAL = {"anchors", "extends", "styles", "layout"}
@@ -83,7 +84,9 @@ class Priors:
 
 SHIPPED_TABLES = {"shipped": DEFAULT_PRIORS, "homes": DEFAULT_PRIORS.with_name("priors_homes.yaml")}
 """Prior tables shipped with langnav, by the name ``world.priors`` may give instead of a path:
-``shipped`` (the default houses) and ``homes`` (houses with real structure, issue 34)."""
+``homes`` (houses with real structure, issue 34: the tasks' default) and ``shipped`` (the first
+table, which :func:`load_priors` reads without a path and the tasks read from run configs saved
+before ``homes`` was their default, which hold ``priors: null``)."""
 
 
 def resolve_priors(path: str | Path | None) -> Path:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from langnav.world.geometry import NUM_HEADINGS, VIEW_HEADINGS
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, shared_priors
 from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.priors import Priors, load_priors
 
@@ -59,7 +59,7 @@ def _pairs_within(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def lateral_counts(houses: list[House], priors: Priors | None = None, *, lateral_m: float = LATERAL_M) -> np.ndarray:
     """(H, C, C, 2) int64: per house, how often category b is seen right (0) / left (1) of
     category a in the same heading sector of a viewpoint (C: the priors' categories)."""
-    priors = priors or load_priors()
+    priors = priors or shared_priors(houses)
     cats = {c: i for i, c in enumerate(priors.categories)}
     C = len(cats)
     counts = np.zeros((len(houses), C, C, 2), np.int64)
@@ -122,7 +122,7 @@ def relation_transfer(
 ) -> RelationTransfer:
     """Whether left / right relations of the ``top`` most frequent category pairs with a
     direction in ``train`` hold in ``unseen`` (see the module docstring)."""
-    priors = priors or load_priors()
+    priors = priors or shared_priors([*train, *unseen])
     ra, la, freq = house_votes(lateral_counts(train, priors))
     rb, lb, _ = house_votes(lateral_counts(unseen, priors))
     va, vb = ra + la, rb + lb
@@ -205,7 +205,7 @@ def appearance_shift(train: list[House], unseen: list[House], priors: Priors | N
     against every viewpoint of ``unseen``; ``drop`` = seen - unseen (issue 34: at least
     :data:`APPEARANCE_SHIFT`). A linear probe would not show the shift: it cannot learn the
     houses' own looks, and so it cannot lose them either."""
-    priors = priors or load_priors()
+    priors = priors or shared_priors([*train, *unseen])
     x, y, _, v = _view_rows(train, priors, "full", panorama=True)
     xu, yu, _, _ = _view_rows(unseen, priors, "full", panorama=True)
     fit = v % 2 == 1
@@ -221,7 +221,7 @@ def house_identity(houses: list[House], priors: Priors | None = None) -> dict:
     perception vector (``full``; issue 34: at least :data:`HOUSE_IDENTITY_FULL`) and from the
     GoalSeg channels alone (``goalseg``; at most :data:`HOUSE_IDENTITY_GOALSEG`); ``chance`` is
     one over the number of houses."""
-    priors = priors or load_priors()
+    priors = priors or shared_priors(houses)
     out = {"houses": len(houses), "chance": 1.0 / len(houses)}
     for what in ("full", "goalseg"):
         x, _, h, v = _view_rows(houses, priors, what)

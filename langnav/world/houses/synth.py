@@ -55,9 +55,11 @@ class HouseConfig:
     """Share of houses held out as val_unseen."""
     test_fraction: Annotated[float, Range(ge=0, lt=1)] = 1 / 6
     """Share of houses held out as test."""
-    priors: str | None = None
-    """Path of the priors YAML the houses are drawn from, or a shipped table's name (``homes``:
-    houses with real structure; None: the shipped table)."""
+    priors: str | None = "homes"
+    """Path of the priors YAML the houses are drawn from, or a shipped table's name: ``homes`` (the
+    default: houses with real structure, issue 34) or ``shipped`` (the first table, whose houses place
+    objects independently; None, what run configs saved before the homes houses were the default
+    hold, is this table too)."""
     graph: Literal["sparse", "lattice"] = "sparse"
     """The houses' navigation graph: ``"sparse"`` (R2R's, viewpoints about 2.25 m apart) or
     ``"lattice"`` (a lattice of the free space, :mod:`langnav.world.houses.lattice`); the plan and

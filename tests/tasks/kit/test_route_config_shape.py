@@ -106,12 +106,33 @@ def test_the_input_files_an_old_run_recorded_are_checked_under_their_new_keys(tm
 
 
 def test_only_the_default_houses_and_routes_are_those_of_the_shipped_vocabulary():
-    """The route data loads ``vocab/procedural.txt`` when ``synth_config(world, data)`` is the
-    generator's default, as it did when ``data.synth`` was: a changed house or route key builds one."""
+    """The route data loads a shipped vocabulary when ``synth_config(world, data)`` is a shipped
+    table's default, as it did when ``data.synth`` was: a changed house or route key builds one."""
+    from langnav.tasks.kit.route_data import shipped_vocab
+
     assert synth_config(WorldConfig(), R2RDataConfig()) == SynthConfig()
-    assert synth_config(WorldConfig(houses=6), R2RDataConfig()) != SynthConfig()
-    assert synth_config(WorldConfig(), R2RDataConfig(train_routes=150)) != SynthConfig()
+    assert shipped_vocab(SynthConfig()) == "procedural_homes"  # the default houses are the homes table's
+    assert shipped_vocab(SynthConfig(priors="shipped")) == shipped_vocab(SynthConfig(priors=None)) == "procedural"  # None: a config saved before
+    assert shipped_vocab(synth_config(WorldConfig(houses=6), R2RDataConfig())) is None
+    assert shipped_vocab(synth_config(WorldConfig(priors="shipped"), R2RDataConfig(train_routes=150))) is None
+    assert shipped_vocab(SynthConfig(priors="my_table.yaml")) is None
     assert synth_config(WorldConfig(), R2RDataConfig(r2r_dir="elsewhere", augmented="a.json")) == SynthConfig()  # not house or route keys
+
+
+@pytest.mark.parametrize("table", ["shipped", "homes"])
+def test_a_shipped_vocabulary_is_what_its_default_houses_build(table):
+    """``vocab/<name>.txt`` holds the words of the table's default training instructions used at least
+    ``text.min_count`` times, in :meth:`Tokenizer.build`'s order: the file cannot go stale."""
+    from langnav.resources import vocab_file
+    from langnav.tasks.kit.route_data import SHIPPED_MIN_COUNT, SHIPPED_VOCABS
+    from langnav.text.config import TextConfig
+    from langnav.text.vocab import Tokenizer
+    from langnav.world.houses.synth import build
+
+    assert TextConfig().min_count == SHIPPED_MIN_COUNT
+    data = build(SynthConfig(priors=table))
+    built = Tokenizer.build([text for item in data.items["train"] for text in item["instructions"]], min_count=SHIPPED_MIN_COUNT)
+    assert Tokenizer.load(vocab_file(SHIPPED_VOCABS[table])).tokens == built.tokens
 
 
 @pytest.mark.parametrize(

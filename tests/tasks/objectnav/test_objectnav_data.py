@@ -46,7 +46,7 @@ def data(synth):
 
 @pytest.fixture(scope="module")
 def priors():
-    return load_priors()
+    return load_priors(SynthConfig().priors)
 
 
 @pytest.fixture(scope="module")
@@ -407,7 +407,7 @@ def test_true_detections_are_the_object_channels(synth, store, priors):
     truth = true_detections(raw, priors)
     T, C = len(priors.room_types), len(priors.categories)
     assert truth.shape == (house.scan.num_viewpoints, NUM_VIEWS, C) and truth.dtype == np.float32
-    np.testing.assert_array_equal(truth, raw[..., T + 15 :])
+    np.testing.assert_array_equal(truth, raw[..., T + 15 : T + 15 + C])  # the appearance of the styles follows
     np.testing.assert_allclose(truth, boxes_shares(house, priors), atol=1e-5)
     assert (truth > 0).sum() > 500
 

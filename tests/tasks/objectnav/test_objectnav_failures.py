@@ -243,9 +243,17 @@ def test_stairs_goal_only_on_the_other_floor(analysis: FailureAnalysis) -> None:
     assert scene.mode(climb, False, scene.truthful(climb)) not in ("stairs", "misc")
 
 
-def test_trapped_loop_explore_and_misc(analysis: FailureAnalysis) -> None:
-    scene = next(sc for sc in scenes(analysis) if len(set(sc.floor.tolist())) == 1)
+def _narrow(scene: Scene) -> tuple[int, list[int]] | None:
+    """A blind start of a one-floor scene whose walk sees less than ``explore_coverage`` of the house."""
+    if len(set(scene.floor.tolist())) != 1:
+        return None
     g, walk = blind_start(scene)
+    seen = float(scene.truth.visibility[np.asarray(walk) - scene.lo].any(0).mean())
+    return (g, walk) if seen < FailureConfig().explore_coverage else None
+
+
+def test_trapped_loop_explore_and_misc(analysis: FailureAnalysis) -> None:
+    scene, (g, walk) = next((sc, found) for sc in scenes(analysis) if (found := _narrow(sc)) is not None)
     a, b = walk[0], walk[1]
     pace = [a, b] * 20 + [a]  # 40 actions between two viewpoints
     assert scene.mode(pace, False, scene.silent(pace)) == "trapped"

@@ -39,7 +39,7 @@ def test_a_layout_inserts_new_categories_beside_free_viewpoints(task):
     for seed in range(20):
         objs = insert_layout(house, cfg, np.random.default_rng(seed))
         cats = [o.category for o in objs]
-        assert set(cats) <= set(INSERTED_CATEGORIES) and not set(cats) & set(load_priors().categories)
+        assert set(cats) <= set(INSERTED_CATEGORIES) and not set(cats) & set(load_priors(task.config.world.priors).categories)
         kinds = {c: cats.count(c) for c in cats}
         assert 1 <= len(kinds) <= cfg.max_categories and max(kinds.values()) <= cfg.max_copies
         d = np.hypot(pos[free, 0][None] - np.array([o.x for o in objs])[:, None], pos[free, 1][None] - np.array([o.y for o in objs])[:, None])
@@ -74,7 +74,7 @@ def test_inserted_goal_tables_are_those_of_the_inserted_objects(task):
         house = _house(task, e.scan)
         rng = np.random.default_rng([task.config.thda.seed, int(house.seed) % (2**63), e.layout])
         objs = insert_layout(house, task.config.thda, rng)
-        ext = extended_priors(load_priors(), list(INSERTED_CATEGORIES))
+        ext = extended_priors(load_priors(task.config.world.priors), list(INSERTED_CATEGORIES))
         boxes = view_boxes(dataclasses.replace(house, objects=objs), ext)
         cats = np.array([o.category for o in objs])
         hit = (boxes.distance <= task.config.data.success_distance_m) & (cats[boxes.objects] == e.category)
@@ -122,12 +122,12 @@ def test_detector_distances(task):
     house = _house(task, task.data.split_houses["train"][0])
     store = ProceduralFeatures([house], keep_raw=True)
     boxes = store.boxes(house.name)
-    truth = true_detections(store.raw(house.name))
-    dist = true_distances(house, boxes, load_priors())
+    truth = true_detections(store.raw(house.name), load_priors(task.config.world.priors))
+    dist = true_distances(house, boxes, load_priors(task.config.world.priors))
     assert np.array_equal(np.isfinite(dist), truth > 0)  # a distance exactly where a category is seen
     v = 7
     objs, _, d = boxes.view(v // 36, v % 36)
-    cats = load_priors().categories
+    cats = load_priors(task.config.world.priors).categories
     for o, dd in zip(objs, d):
         c = list(cats).index(house.objects[o].category)
         assert dist[v // 36, v % 36, c] <= dd + 1e-5

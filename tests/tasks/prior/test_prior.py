@@ -30,7 +30,7 @@ from langnav.world.config import synth_config
 from langnav.world.houses.synth import SynthConfig, build_houses
 from tests.helpers.cli import run_cli
 
-CATEGORIES = tuple(load_priors().categories)
+CATEGORIES = tuple(load_priors(SynthConfig().priors).categories)
 HOUSES = ["--set", "world.houses=6", "--set", "world.seed=0"]
 TRAIN = [*HOUSES, "--set", "train.stages=[{name: prior, iterations: 300}]", "--set", "train.eval_every=100", "--set", "train.checkpoint_every=100"]
 METRIC_KEYS = {"n", "accuracy", "balanced_accuracy", *(f"accuracy_{r.replace(' ', '_')}" for r in PRIOR_ROOMS)}
@@ -55,7 +55,7 @@ def synth():
 def direct_view_rows(houses) -> Counter:
     """(house, categories seen, room) of every horizontal view of an inside viewpoint of a prior room
     type that sees an object, computed view by view."""
-    priors = load_priors()
+    priors = load_priors(SynthConfig().priors)
     rows: Counter = Counter()
     for house in houses:
         boxes = view_boxes(house, priors)
@@ -95,7 +95,7 @@ def test_view_examples_match_a_direct_computation(synth) -> None:
 
 def test_view_examples_skip_viewpoints_of_other_room_types(synth) -> None:
     """Some viewpoints inside hallways, closets, ... see objects, and none of their views is kept."""
-    priors = load_priors()
+    priors = load_priors(SynthConfig().priors)
     other_views = 0
     for house in synth.houses:
         boxes = view_boxes(house, priors)
@@ -146,7 +146,7 @@ def test_examples_with_a_subset_of_rooms(synth) -> None:
 
 def test_examples_of_no_house_and_of_an_unknown_unit(synth) -> None:
     empty = house_examples([], unit="view")
-    assert len(empty) == 0 and empty.x.shape == (0, len(CATEGORIES))
+    assert len(empty) == 0 and empty.x.shape == (0, len(load_priors(None).categories))  # no house: the library's table, the first
     with pytest.raises(ValueError, match="unit must be 'view' or 'room'"):
         house_examples(synth.houses, unit="floor")
 
@@ -192,7 +192,7 @@ def test_nearest_names_puts_the_close_name_first() -> None:
 def vectors():
     from langnav.text.embeddings import glove_package_vectors
 
-    kv = glove_package_vectors(limit=60_000)
+    kv = glove_package_vectors(limit=100_000)  # "nightstand" is word 91,218
     needed = {w for name in (*CATEGORIES, *PRIOR_ROOMS) for w in name.split()}
     assert needed <= set(kv.key_to_index), sorted(needed - set(kv.key_to_index))
     return kv
@@ -429,7 +429,7 @@ def test_csv_training_through_the_cli(tmp_path, capsys) -> None:
     run = tmp_path / "run"
     code, out, err = run_cli(
         ["train", "prior", "--out", run, "--set", f"data.csv={csv}",
-         "--set", "train.stages=[{name: prior, iterations: 200}]", "--set", "train.eval_every=50"],
+         "--set", "train.stages=[{name: prior, iterations: 400}]", "--set", "train.eval_every=50"],
         capsys,
     )
     assert code == 0, err
@@ -437,6 +437,7 @@ def test_csv_training_through_the_cli(tmp_path, capsys) -> None:
     assert n == {"train": 48, "val": 6, "test": 6}
     train = json.loads((run / "metrics" / "train.json").read_text())
     assert train["balanced_accuracy"] > 0.5, train  # the rooms are separable from these objects
-    code, out, err = run_cli(["prior", "oven", "--checkpoint", run / "checkpoints" / "best.pt"], capsys, fresh=True)
+    # the trained prior (best.pt is chosen on 6 val rows, which the prior can classify long before it has learned every object)
+    code, out, err = run_cli(["prior", "oven", "--checkpoint", run / "checkpoints" / "last.pt"], capsys, fresh=True)
     assert code == 0, err
     assert ranking(out)[1][0][0] == "kitchen"

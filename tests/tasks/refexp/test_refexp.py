@@ -27,7 +27,7 @@ from langnav.world.houses.priors import load_priors
 from langnav.world.houses.synth import SynthConfig, build_houses
 from tests.helpers.tiny import REFEXP, REFEXP_MODEL, REFEXP_WORLD, sets
 
-PRIORS = load_priors()
+PRIORS = load_priors(SynthConfig().priors)
 C = len(PRIORS.categories)
 CATS = list(PRIORS.categories)
 METRIC_KEYS = {"n", "accuracy", "accuracy_sparse", "accuracy_dense"}

@@ -95,7 +95,7 @@ def test_episodes_obey_the_rules(synth, data):
         # the goal is the nearest of them and lies on no border: not a doorway or stair, inside one room box only
         assert e.goal in e.targets and house.vp_kind[e.goal - off] == "room"
         x, y = house.scan.positions[e.goal - off, :2]
-        boxes = [r for r in house.rooms if r.floor == house.vp_floor[e.goal - off] and r.x0 < x < r.x1 and r.y0 < y < r.y1]
+        boxes = [r for r in house.rooms if r.floor == house.vp_floor[e.goal - off] and r.contains(x, y)]  # any part: an L-shaped room's nook too
         assert len(boxes) == 1 and boxes[0].type == e.target
         d = world.distance(np.full(len(e.targets), e.start), np.array(e.targets))
         assert e.geodesic_m == pytest.approx(float(d.min())) == pytest.approx(float(world.distance(e.start, e.goal)))

@@ -38,7 +38,7 @@ import numpy as np
 
 from langnav.config import PosFloat, Range, Seed, validate
 from langnav.errors import DataError, InvalidArgumentError
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, priors_of
 from langnav.world.houses.perception import view_boxes
 from langnav.world.houses.priors import Priors, load_priors
 from langnav.world.houses.synth import SynthData
@@ -121,7 +121,7 @@ class ObjectNavData:
 def success_viewpoints(house: House, distance_m: float, priors: Priors | None = None) -> dict[str, np.ndarray]:
     """Per category present in ``house``: the local viewpoints that see an instance within
     ``distance_m`` (sorted; possibly empty)."""
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     boxes = view_boxes(house, priors)
     owners = boxes.owners() // 36
     near = boxes.distance <= distance_m

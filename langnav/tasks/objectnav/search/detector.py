@@ -115,7 +115,7 @@ def noisy_detections(house: House, truth: np.ndarray, config: DetectorConfig, pr
     """(n, 36, C) detections with misses and false positives (module docstring)."""
     from langnav.config import validate
 
-    priors = priors or load_priors()
+    priors = priors or priors_of(house)
     validate(config)
     categories = list(priors.categories)
     partners = confusion_partners(config.confusable, categories)
