@@ -130,7 +130,7 @@ def read_beside(path: Path) -> dict:
     return body
 
 
-def table(body: dict, rows: dict, beside: dict | None) -> str:
+def table(body: dict, rows: dict, beside: dict | None, label: str = "beside") -> str:
     """The probes as a markdown table: this world's figures, and ``beside``'s in a column before them."""
     seeds = ",".join(map(str, body["seeds"]))
     caption = [f"Object-search probes over seeds {seeds} (each seed its own houses and agent) on the unseen houses (val_unseen and test): "
@@ -142,7 +142,7 @@ def table(body: dict, rows: dict, beside: dict | None) -> str:
     else:
         other = probe_rows(beside)
         caption.append(f"Beside them, the world of `{' '.join(beside['settings']) or 'the defaults'}` (seeds {','.join(map(str, beside['seeds']))}).")
-        head, rule = "| probe | threshold | beside | figure |", "|---|---|---|---|"
+        head, rule = f"| probe | threshold | {label} | figure |", "|---|---|---|---|"
         lines = [f"| {label} | {thr} | {other[label][1][0] if label in other else '-'} | {c} |" for label, (thr, (c, _)) in rows.items()]
     return "\n".join([" ".join(caption), "", head, rule, *lines]) + "\n"
 
@@ -157,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out-dir", type=Path, default=None)
     p.add_argument("--name", default="search_probes")
     p.add_argument("--beside", type=Path, default=None, help="another world's probe JSON, whose figures become a column")
+    p.add_argument("--beside-label", default="beside", help="the heading of that column (default: beside)")
     args = p.parse_args(argv)
     beside = read_beside(args.beside) if args.beside else None
     sets = list(args.sets) if args.sets else list(WORLD)
@@ -173,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[probe] memorisation gap: mean {body['memorisation']['mean_gap']:.3f}, min {body['memorisation']['min_gap']:.3f}", flush=True)
     rows = probe_rows(body)
     body["passes"] = {label: bool(ok) for label, (_, (_, ok)) in rows.items()}
-    text = table(body, rows, beside)
+    text = table(body, rows, beside, args.beside_label)
     if beside is not None:
         body["beside"] = {"file": str(args.beside), "settings": beside["settings"], "seeds": beside["seeds"]}
     print("\n" + text)

@@ -18,7 +18,9 @@ import pytest
 
 from langnav.config import ConfigError, apply_overrides, load_yaml_overrides, to_dict
 from langnav.config_rules import check_rule_fields, saved_source
+from langnav.digests import file_sha256
 from langnav.errors import LangnavError
+from langnav.world.houses.priors import resolve_priors
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
@@ -318,7 +320,8 @@ def test_a_run_records_its_inputs_and_unchanged_inputs_pass(prior_run, tmp_path,
     run, csv = prior_run
     digest = hashlib.sha256(csv.read_bytes()).hexdigest()
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["input_files"] == {"data.csv": {"path": str(csv), "sha256": digest}}
+    homes = resolve_priors("homes")  # the default houses' table gives the categories
+    assert meta["input_files"] == {"data.csv": {"path": str(csv), "sha256": digest}, "world.priors": {"path": str(homes), "sha256": file_sha256(homes)}}
     assert read_checkpoint(run / "checkpoints" / "best.pt")["extra"]["input_files"] == meta["input_files"]
     code, _, err = run_cli(_eval(run, tmp_path), capsys)
     assert code == 0, err
@@ -380,7 +383,7 @@ def test_a_scene_graph_checkpoint_carrying_its_hzg_does_not_need_the_file(tmp_pa
     hzg.write_text("{}")
     task = ObjectNavTask(apply_overrides(ObjectNavConfig(), {"model.graph": "gcn", "model.hzg": str(hzg)}))
     recorded = task.input_digests()
-    assert set(recorded) == {"model.hzg"}
+    assert set(recorded) == {"model.hzg", "world.priors"}  # the default houses' table too
     hzg.write_text('{"changed": 1}')
     task.check_inputs({"input_files": recorded, "hzg": {}}, "best.pt")
     with pytest.raises(LangnavError, match="'model.hzg'"):
@@ -392,8 +395,9 @@ def test_every_task_names_its_input_files():
     from langnav.tasks.base import get_task
 
     cases = {
-        "r2r": ({"world.features": "f.tsv", "data.augmented": "aug.json", "text.vocab": "v.txt"}, {"world.features", "data.augmented", "text.vocab"}),
-        "speaker": ({"data.augmented": "aug.json", "text.embeddings": "vectors.txt"}, {"data.augmented", "text.embeddings"}),
+        "r2r": ({"world.features": "f.tsv", "data.augmented": "aug.json", "text.vocab": "v.txt"}, {"world.features", "data.augmented", "text.vocab", "world.priors"}),
+        "r2r_real": ({"world.source": "real", "world.connectivity": "c", "data.r2r_dir": "r"}, {"world.connectivity", "data.r2r_dir/R2R_train.json"}),  # no house table
+        "speaker": ({"data.augmented": "aug.json", "text.embeddings": "vectors.txt"}, {"data.augmented", "text.embeddings", "world.priors"}),
         "prior": ({"data.csv": "rows.csv", "world.priors": "p.yaml"}, {"data.csv", "world.priors"}),
         "verifier": ({"data.agent": "agent.pt"}, {"data.agent"}),
         "objectnav": ({"world.priors": "p.yaml"}, {"world.priors"}),
@@ -402,7 +406,7 @@ def test_every_task_names_its_input_files():
         "pointnav": ({"world.priors": "p.yaml"}, {"world.priors"}),
     }
     for task, (items, keys) in cases.items():
-        cls = get_task(task)
+        cls = get_task(task.removesuffix("_real"))
         assert set(cls(apply_overrides(cls.config_class(), items)).input_files()) == keys, task
 
 

@@ -11,11 +11,12 @@ import pytest
 from langnav.errors import DataError
 from langnav.tasks.prior.data import PRIOR_ROOMS, read_csv
 from langnav.world.houses.priors import load_priors
+from langnav.world.houses.synth import HouseConfig
 from tests.helpers.tiny import PRIOR, sets
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
 
-CATEGORIES = tuple(load_priors().categories)
+CATEGORIES = tuple(load_priors(HouseConfig().priors).categories)  # the default houses' objects
 HOUSES = sets(*PRIOR)
 
 
@@ -89,10 +90,10 @@ def test_unknown_object(tmp_path, capsys, bad: str, line: int, hint: str | None)
 @pytest.mark.fault("prior csv")
 def test_line_number_counts_blank_lines(tmp_path) -> None:
     csv = tmp_path / "rooms.csv"
-    csv.write_text("objects,room\ntoothbrush,bathroom\n\n\noven,kitchen\nbed;lamp,bedroom\n")
+    csv.write_text("objects,room\ntoothbrush,bathroom\n\n\noven,kitchen\nbed;teapot,bedroom\n")
     with pytest.raises(DataError) as err:
         read_csv(csv, categories=CATEGORIES)
-    assert str(err.value).startswith(f"{csv}: line 6: unknown object 'lamp'")
+    assert str(err.value).startswith(f"{csv}: line 6: unknown object 'teapot'")
 
 
 @pytest.mark.fault("prior csv")

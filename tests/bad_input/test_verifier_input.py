@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from langnav.world.houses.priors import load_priors
+from langnav.world.houses.synth import HouseConfig
 from tests.helpers.tiny import OBJECTNAV, sets
 
 from .conftest import assert_clear_error, assert_nothing_written, run_cli
@@ -113,7 +115,7 @@ def evaluate(args: list, capsys) -> tuple[int, str]:
 @pytest.mark.fault(FAULT, expect="error")
 def test_verifier_of_other_categories(agents, verifier: Path, capsys) -> None:
     code, err = evaluate(["--checkpoint", agents["eight"], "--verifier", verifier], capsys)
-    assert_clear_error(code, err, str(verifier), "other goal categories (56", "the agent's (8", "langnav train verifier --agent")
+    assert_clear_error(code, err, str(verifier), f"other goal categories ({len(load_priors(HouseConfig().priors).categories)}", "the agent's (8", "langnav train verifier --agent")
 
 
 @pytest.mark.fault(FAULT, expect="error")
