@@ -15,9 +15,9 @@ import numpy as np
 from langnav.errors import DataError
 from langnav.features.base import FeatureStore
 from langnav.world import Scan, World
-from langnav.world.houses.house import House
+from langnav.world.houses.house import House, shared_priors
 from langnav.world.houses.perception import PERCEPTION_DIM, ViewBoxes, perception_features, raw_features, view_boxes
-from langnav.world.houses.priors import Priors, load_priors
+from langnav.world.houses.priors import Priors
 
 
 class ProceduralFeatures(FeatureStore):
@@ -31,13 +31,7 @@ class ProceduralFeatures(FeatureStore):
             if h.name in self._houses:
                 raise ValueError(f"two houses are called {h.name!r}")
             self._houses[h.name] = h
-        tables: list[Priors] = []
-        for h in self._houses.values():
-            if h.priors is not None and all(h.priors != t for t in tables):
-                tables.append(h.priors)
-        if priors is None and len(tables) > 1:
-            raise ValueError("the houses were drawn from different prior tables; pass the one to read them with")
-        self._priors = priors or (tables[0] if tables else load_priors())
+        self._priors = priors or shared_priors(self._houses.values())
         self.room_types = room_types
         """Whether the features hold the image fraction of each room type (see
         :func:`perception_features`; ``False``: surfaces, depth and objects only; ``None``: as the

@@ -115,13 +115,12 @@ def priors_of(house: House) -> Priors:
 
 
 def shared_priors(houses: Iterable[House]) -> Priors:
-    """The one prior table ``houses`` were drawn from (:func:`priors_of` each); houses of several
-    tables are a ValueError (pass the table to read them with)."""
+    """The one prior table ``houses`` were drawn from (the shipped one when none says); houses of
+    several tables are a ValueError (pass the table to read them with)."""
     tables: list[Priors] = []
     for h in houses:
-        t = priors_of(h)
-        if all(t is not u and t != u for u in tables):
-            tables.append(t)
+        if h.priors is not None and all(h.priors is not t and h.priors != t for t in tables):
+            tables.append(h.priors)
     if len(tables) > 1:
         raise ValueError("the houses were drawn from different prior tables; pass the one to read them with")
     return tables[0] if tables else load_priors()
