@@ -17,9 +17,11 @@ from typing import Literal
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from langnav.config import Width
 from langnav.models.outputs import StepOutput
+from langnav.models.recurrent_scan import scan
 
 
 @dataclass
@@ -87,18 +89,44 @@ class CandidatePolicy(nn.Module):
 
     def _step(self, x: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """One recurrent step: the heads' input h and the new state (an LSTM's (h, c) as one tensor)."""
+        return self._recur(self._project(x), hidden)
+
+    def _project(self, x: torch.Tensor) -> torch.Tensor:
+        """The cell's input projection ``W_ih x + b_ih``, over any leading dims (a sequence's in one
+        matrix product, ahead of its recurrence)."""
+        return F.linear(x, self.cell.weight_ih, self.cell.bias_ih)
+
+    def _recur(self, xw: torch.Tensor, hidden: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The rest of one step of ``self.cell`` (torch's gate order and formulas) from the
+        projected input ``xw``: the heads' input h and the new state."""
+        cell = self.cell
         if self.config.recurrent == "lstm":
-            h, c_state = self.cell(x, tuple(hidden.chunk(2, dim=-1)))
+            h, c_state = hidden.chunk(2, dim=-1)
+            i, f, g, o = (xw + F.linear(h, cell.weight_hh, cell.bias_hh)).chunk(4, dim=-1)
+            c_state = torch.sigmoid(f) * c_state + torch.sigmoid(i) * torch.tanh(g)
+            h = torch.sigmoid(o) * torch.tanh(c_state)
             return h, torch.cat([h, c_state], -1)
-        hidden = self.cell(x, hidden)
+        x_r, x_z, x_n = xw.chunk(3, dim=-1)
+        h_r, h_z, h_n = F.linear(hidden, cell.weight_hh, cell.bias_hh).chunk(3, dim=-1)
+        r, z = torch.sigmoid(x_r + h_r), torch.sigmoid(x_z + h_z)
+        n = torch.tanh(x_n + r * h_n)
+        hidden = (1 - z) * n + z * hidden
         return hidden, hidden
 
     def _encode(self, cand: torch.Tensor, cand_mask: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]:
         """Candidate embeddings (masked), goal embedding, the mean candidate and a term added to
         the value (None here; subclasses may add one), over any leading dims."""
-        c = self.cand(cand) * cand_mask.unsqueeze(-1)
+        c = self._embed_candidates(cand, cand_mask)
         pooled = c.sum(-2) / cand_mask.sum(-1, keepdim=True).clamp(min=1)
         return c, self.goal(goal), pooled, None
+
+    def _embed_candidates(self, cand: torch.Tensor, cand_mask: torch.Tensor) -> torch.Tensor:
+        """The candidate MLP over the valid candidates only, zeros in the empty slots (what
+        ``self.cand(cand) * mask`` gives, without the MLP on the slots a viewpoint does not fill:
+        most of the K, and most of the update's cost besides the recurrent cell)."""
+        out = cand.new_zeros(*cand.shape[:-1], self.config.hidden)
+        out[cand_mask] = self.cand(cand[cand_mask])
+        return out
 
     def _heads(self, h: torch.Tensor, g: torch.Tensor, c: torch.Tensor, action_mask: torch.Tensor, value_bias: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Masked action logits and the value from the state (plus ``value_bias``), over any leading dims."""
@@ -135,10 +163,6 @@ class CandidatePolicy(nn.Module):
         prevs = torch.cat([prev.unsqueeze(0), taken[:-1]], 0)
         first = starts.unsqueeze(-1)
         prevs = torch.where(first, self.initial_prev(1), prevs)
-        x = torch.cat([g, pooled, prevs], -1)
-        init = self.initial_state(hidden.shape[0])
-        states = []
-        for t in range(x.shape[0]):
-            h, hidden = self._step(x[t], torch.where(first[t], init, hidden))
-            states.append(h)
-        return self._heads(torch.stack(states), g, c, action_mask, value_bias)
+        xw = self._project(torch.cat([g, pooled, prevs], -1))
+        states = scan(self.config.recurrent, xw, hidden, starts, self.cell.weight_hh, self.cell.bias_hh)  # zero state at starts
+        return self._heads(states, g, c, action_mask, value_bias)

@@ -55,63 +55,64 @@ def collect(
     rows = torch.arange(envs)
     obs_steps: dict[str, list] = {}
     acts, logps, vals, rews, dones, firsts, truncs, cut_vals = [], [], [], [], [], [], [], []
-    term_sums = dict.fromkeys(reward_names, 0.0)
-    ended = succeeded = 0
-    spl_sum = 0.0
-    for t in range(steps):
-        x = inputs(live["obs"])
-        out = model(live["hidden"], live["prev"], **x)
-        dist = torch.distributions.Categorical(logits=out.logits)
-        a = dist.sample()
-        for k, v in x.items():
-            obs_steps.setdefault(k, []).append(v)
-        acts.append(a)
-        logps.append(dist.log_prob(a))
-        vals.append(out.value)
-        firsts.append(torch.from_numpy(live["first"].copy()))
-        here = env.viewpoint.copy()
-        _, stopped, truncated = env.step(a.numpy(), observe=False)  # one observation per step, restarts folded in
-        live["walked"] += np.where(env.viewpoint != here, world.distance(here, env.viewpoint), 0.0)
-        r, terms, win = step(here, stopped)
-        for k, v in terms.items():
-            term_sums[k] += float(v.sum())
-        done = stopped | truncated
-        cut = torch.zeros(envs)
-        if truncated.any():  # bootstrap from the state the step limit cut
-            idx = np.flatnonzero(truncated)
-            xt = inputs(env.observe())
-            prev_t = out.extras["options"][rows, a]
-            cut[idx] = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()}).value
-        rews.append(torch.from_numpy(r.astype(np.float32)))
-        dones.append(torch.from_numpy(done))
-        truncs.append(torch.from_numpy(truncated))
-        cut_vals.append(cut)
-        live["hidden"] = out.hidden
-        live["prev"] = out.extras["options"][rows, a]
-        live["first"] = done.copy()
-        if done.any():
-            idx = np.flatnonzero(done)
-            ok = win[idx]
-            ended += len(idx)
-            succeeded += int(ok.sum())
-            spl_sum += float(np.sum(ok * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
-            restart(idx)
-            h = live["hidden"].clone()
-            h[idx] = model.initial_state(len(idx))
-            p = live["prev"].clone()
-            p[idx] = model.initial_prev(len(idx))
-            live["hidden"], live["prev"] = h, p
-        live["obs"] = env.observe()
-        if should_stop is not None and should_stop(t):
-            break
-    last = model(live["hidden"], live["prev"], **inputs(live["obs"])).value
+    with torch.inference_mode():  # no autograd records; the rollout's tensors are copied out below
+        term_sums = dict.fromkeys(reward_names, 0.0)
+        ended = succeeded = 0
+        spl_sum = 0.0
+        for t in range(steps):
+            x = inputs(live["obs"])
+            out = model(live["hidden"], live["prev"], **x)
+            dist = torch.distributions.Categorical(logits=out.logits)
+            a = dist.sample()
+            for k, v in x.items():
+                obs_steps.setdefault(k, []).append(v)
+            acts.append(a)
+            logps.append(dist.log_prob(a))
+            vals.append(out.value)
+            firsts.append(torch.from_numpy(live["first"].copy()))
+            here = env.viewpoint.copy()
+            _, stopped, truncated = env.step(a.numpy(), observe=False)  # one observation per step, restarts folded in
+            live["walked"] += np.where(env.viewpoint != here, world.distance(here, env.viewpoint), 0.0)
+            r, terms, win = step(here, stopped)
+            for k, v in terms.items():
+                term_sums[k] += float(v.sum())
+            done = stopped | truncated
+            cut = torch.zeros(envs)
+            if truncated.any():  # bootstrap from the state the step limit cut
+                idx = np.flatnonzero(truncated)
+                xt = inputs(env.observe())
+                prev_t = out.extras["options"][rows, a]
+                cut[idx] = model(out.hidden[idx], prev_t[idx], **{k: v[idx] for k, v in xt.items()}).value
+            rews.append(torch.from_numpy(r.astype(np.float32)))
+            dones.append(torch.from_numpy(done))
+            truncs.append(torch.from_numpy(truncated))
+            cut_vals.append(cut)
+            live["hidden"] = out.hidden
+            live["prev"] = out.extras["options"][rows, a]
+            live["first"] = done.copy()
+            if done.any():
+                idx = np.flatnonzero(done)
+                ok = win[idx]
+                ended += len(idx)
+                succeeded += int(ok.sum())
+                spl_sum += float(np.sum(ok * live["start_dist"][idx] / np.maximum(live["walked"][idx], live["start_dist"][idx])))
+                restart(idx)
+                h = live["hidden"].clone()
+                h[idx] = model.initial_state(len(idx))
+                p = live["prev"].clone()
+                p[idx] = model.initial_prev(len(idx))
+                live["hidden"], live["prev"] = h, p
+            live["obs"] = env.observe()
+            if should_stop is not None and should_stop(t):
+                break
+        last = model(live["hidden"], live["prev"], **inputs(live["obs"])).value
     n_steps = len(acts) * envs
     logs = {f"reward/{k}": v / n_steps for k, v in term_sums.items()}
     logs.update({"train/episodes": float(ended), "train/SR": succeeded / ended if ended else float("nan"), "train/SPL": spl_sum / ended if ended else float("nan")})
-    stack = torch.stack
+    stack = torch.stack  # outside inference mode: ordinary tensors, which the update may save for backward
     return Rollout(
         obs={k: stack(v) for k, v in obs_steps.items()}, actions=stack(acts), log_probs=stack(logps), values=stack(vals),
-        rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last, hidden=state0,
+        rewards=stack(rews), dones=stack(dones), episode_starts=stack(firsts), last_values=last.clone(), hidden=state0,
         env_steps=n_steps, logs=logs, truncated=stack(truncs), truncated_values=stack(cut_vals),
     )
 
