@@ -13,6 +13,9 @@ When the shape of a task's config changes (issue 32 gave every task the same ``w
   ``--config`` file, a preset): it is refused, naming the key to use, rather than accepted under
   two spellings.
 
+A key *added* with a new default (:class:`Added`) is written into a saved config that lacks it
+with the value the run had before the key existed, so an old run resumes as it was trained.
+
 A move may drop a key (``new=None``): one the task never read, whose value is refused today by an
 option rule anyway. A saved config that gave a dropped key another value than ``unless`` is refused
 too (its value mattered, and nothing today would reproduce it) with a message naming the key.
@@ -47,6 +50,15 @@ class Moved:
     """The old key's value replaces one already under ``new`` (whose key existed in the old shape
     too but was not read: the speaker's ``model.max_words`` over its old ``text.max_length``);
     otherwise a value already under ``new`` wins (the config was written after the move)."""
+
+
+@dataclass(frozen=True)
+class Added:
+    """The key ``key`` (dotted) came after some runs were saved, with a default other than what
+    those runs did: a saved config without it gets ``value``, the behaviour it was trained with."""
+
+    key: str
+    value: Any
 
 
 def moved(old_section: str, new_section: str | None, names: Iterable[str], **kw: Any) -> tuple[Moved, ...]:
@@ -102,13 +114,15 @@ def _prune(tree: dict[str, Any], moves: Iterable[Moved]) -> None:
             path = path[:-1]
 
 
-def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved], *, where: str = "saved config") -> dict[str, Any]:
+def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved | Added], *, where: str = "saved config") -> dict[str, Any]:
     """A saved config (nested mappings) in today's shape: each moved key's value under its new key
     (a value already under the new key wins, the config was written after the move, unless the move
-    says ``overwrite``), dropped keys removed; the input is not changed. A dropped key whose value mattered is a
+    says ``overwrite``), dropped keys removed, each added key it lacks given its old behaviour; the
+    input is not changed. A dropped key whose value mattered is a
     :class:`~langnav.errors.LangnavError` naming ``where`` and the key."""
     tree = copy.deepcopy(dict(saved))
-    moves = tuple(moves)
+    given = tuple(moves)
+    moves = tuple(m for m in given if isinstance(m, Moved))
     for move in moves:
         found, value = _pop(tree, move.old)
         if not found:
@@ -121,6 +135,9 @@ def upgrade_config(saved: Mapping[str, Any], moves: Iterable[Moved], *, where: s
         if move.overwrite or not _has(tree, move.new):
             _put(tree, move.new, move.convert(value) if move.convert else value)
     _prune(tree, moves)
+    for added in (m for m in given if isinstance(m, Added)):
+        if not _has(tree, added.key):
+            _put(tree, added.key, added.value)
     return tree
 
 
@@ -128,7 +145,7 @@ def upgrade_keys(recorded: Mapping[str, Any], moves: Iterable[Moved]) -> dict[st
     """``recorded`` with each key that a move renames under its new name (the input files a
     checkpoint recorded by config key; ``"data.r2r_dir/R2R_train.json"`` keeps its key unless its
     part before ``/`` moved)."""
-    renames = {m.old: m.new for m in moves if m.new is not None}
+    renames = {m.old: m.new for m in moves if isinstance(m, Moved) and m.new is not None}
     out: dict[str, Any] = {}
     for key, value in recorded.items():
         head, sep, tail = str(key).partition("/")
@@ -139,7 +156,7 @@ def upgrade_keys(recorded: Mapping[str, Any], moves: Iterable[Moved]) -> dict[st
 
 def moved_hint(key: str, moves: Iterable[Moved]) -> str | None:
     """Words for a user's key that moved (``"it is now 'world.houses'"``), or None."""
-    for move in moves:
+    for move in (m for m in moves if isinstance(m, Moved)):
         if key == move.old or key.startswith(move.old + "."):
             if move.new is None:
                 return f"this task never read it{' (' + move.why + ')' if move.why else ''}; drop it"

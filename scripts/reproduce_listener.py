@@ -1,9 +1,14 @@
 """Referring expressions: cross-entropy against the hinge loss (and both), on sparse and dense scenes.
 
-Trains ``langnav train refexp --loss L`` once per loss and seed (scenes of both kinds; normal run
-folders, one torch thread, ``--jobs`` at a time; finished runs are reused), each choosing its
-checkpoint on ``val`` (refused if a run chose on the reported split), and reads each run's
-per-scene results on the unseen ``test`` houses. Prints and writes a markdown table and JSON —
+Tunes each loss on ``val`` with the same budget before comparing them (:data:`GRID`: four
+settings each — the cross-entropy's temperature ``loss.scale``; the hinge's margin and its
+negatives per scene — every one trained for the default iterations): trains ``langnav train
+refexp --loss L`` once per setting and seed (scenes of both kinds; normal run folders, one torch
+thread, ``--jobs`` at a time; finished runs are reused), each choosing its checkpoint on ``val``
+(refused if a run chose on the reported split); per loss the setting with the best mean ``val``
+accuracy over the seeds is the loss' row, read from each run's per-scene results on the unseen
+``test`` houses (``both`` runs once, at the defaults). The tuning table (every setting's ``val``
+accuracy) is printed too. Prints and writes a markdown table and JSON —
 accuracy overall, on sparse (RefCOCO-like, about 3 candidates) and dense (about 15) scenes, on
 relational expressions and the others, mean [95 % interval over seeds and scenes]
 (:func:`langnav.stats.row_interval`) — then, per subset, the precondition (the better loss' distance
@@ -36,12 +41,25 @@ from langnav.tasks.refexp.data import KINDS  # noqa: E402
 
 LOSSES = ("ce", "hinge", "both")
 COLUMNS = ("accuracy", "accuracy_sparse", "accuracy_dense")
+GRID: dict[str, tuple[tuple[str, ...], ...]] = {
+    "ce": tuple((f"loss.scale={v}",) for v in (5, 10, 20, 40)),
+    "hinge": tuple((f"loss.margin={m}", f"loss.negatives={k}") for k in (1, 4) for m in (0.1, 0.2)),
+    "both": ((),),
+}
+"""Each loss' settings tuned on val, the same number for cross-entropy and hinge (the defaults,
+scale 10 and margin 0.1 with one negative, among them); ``both`` at its defaults."""
 
 
-def train(loss: str, seed: int, runs: Path) -> Path:
-    out = runs / f"{loss}_s{seed}"
+def tag(setting: tuple[str, ...]) -> str:
+    """A setting's part of a run folder's name ("" for the defaults)."""
+    return "".join("_" + kv.split(".", 1)[1].replace("=", "") for kv in setting)
+
+
+def train(loss: str, setting: tuple[str, ...], seed: int, runs: Path) -> Path:
+    out = runs / f"{loss}{tag(setting)}_s{seed}"
     if not (out / "metrics" / "test.episodes.json").exists():
-        cmd = [str(Path(sys.executable).parent / "langnav"), "train", "refexp", "--loss", loss, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1", "--force"]
+        cmd = [str(Path(sys.executable).parent / "langnav"), "train", "refexp", "--loss", loss, "--out", str(out), "--set", f"train.seed={seed}", "--set", "train.threads=1",
+               *[x for kv in setting for x in ("--set", kv)], "--force"]
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
         if proc.returncode != 0:
             raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
@@ -107,20 +125,28 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     args.out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = [(loss, s) for s in seeds for loss in LOSSES]
+    jobs = [(loss, setting, s) for s in seeds for loss in LOSSES for setting in GRID[loss]]
     with ThreadPoolExecutor(args.jobs) as pool:
-        runs = dict(zip(jobs, pool.map(lambda j: train(j[0], j[1], args.runs), jobs)))
-    for (loss, s), run in runs.items():
-        check_selection(f"{loss} seed {s} ({run})", selection_of(run), REPORT)
+        trained = dict(zip(jobs, pool.map(lambda j: train(*j, args.runs), jobs)))
+    for (loss, setting, s), run in trained.items():
+        check_selection(f"{loss}{tag(setting)} seed {s} ({run})", selection_of(run), REPORT)
+    val = {(loss, setting): float(np.mean([json.loads((trained[(loss, setting, s)] / "metrics" / f"{SELECTION}.json").read_text())["accuracy"] for s in seeds]))
+           for loss in LOSSES for setting in GRID[loss]}
+    chosen = {loss: max(GRID[loss], key=lambda st: val[(loss, st)]) for loss in LOSSES}
+    runs = {(loss, s): trained[(loss, chosen[loss], s)] for loss in LOSSES for s in seeds}
     rows = {loss: {s: run_episodes(runs[(loss, s)], REPORT) for s in seeds} for loss in LOSSES}
     first = rows[LOSSES[0]][seeds[0]]
     kinds = {kind: {i for i, k in zip(first.ids, first.column("kind")) if k == n} for n, kind in enumerate(KINDS)}
-    relational_ids = relational(runs[jobs[0]])
+    relational_ids = relational(runs[(LOSSES[0], seeds[0])])
     subsets = {"accuracy": None, "accuracy_sparse": kinds["sparse"], "accuracy_dense": kinds["dense"]}
     n = len(first)
     lines = [
+        f"Tuning on {SELECTION} (mean {SELECTION} accuracy % over the seeds; the chosen setting of each loss in bold, the same number of settings for ce and hinge):",
+        "", "| loss | setting | " + f"{SELECTION} accuracy |", "|---|---|---|",
+        *[f"| {loss} | {' '.join(st) or 'defaults'} | " + (f"**{100 * val[(loss, st)]:.1f}**" if st == chosen[loss] else f"{100 * val[(loss, st)]:.1f}") + " |" for loss in LOSSES for st in GRID[loss]],
+        "",
         f"Listener on the unseen test houses ({n} scenes, {len(seeds)} seeds): accuracy %, mean [95 % interval over seeds and scenes] "
-        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} accuracy, reported on {REPORT}.",
+        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} accuracy, each loss at its setting chosen on {SELECTION}, reported on {REPORT}.",
         "", "| loss | " + " | ".join(COLUMNS) + " | relational | others |", "|---|" + "---|" * (len(COLUMNS) + 2),
     ]
     table = {}
@@ -129,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
         cols = {c: interval_json(rows[loss], "accuracy", sub) for c, sub in subsets.items()}
         cols["relational"] = interval_json(rows[loss], "accuracy", relational_ids)
         cols["others"] = interval_json(rows[loss], "accuracy", others)
-        table[loss] = cols
-        lines.append(f"| {loss} | " + " | ".join(icell(rows[loss], "accuracy", 1, 100.0, sub) for sub in [*subsets.values(), relational_ids, others]) + " |")
+        table[loss] = {**cols, "setting": list(chosen[loss])}
+        lines.append(f"| {loss} ({' '.join(chosen[loss]) or 'defaults'}) | " + " | ".join(icell(rows[loss], "accuracy", 1, 100.0, sub) for sub in [*subsets.values(), relational_ids, others]) + " |")
     claims = []
     for label, sub in (("all scenes", None), ("sparse scenes", kinds["sparse"]), ("dense scenes", kinds["dense"]), (f"relational expressions ({len(relational_ids)})", relational_ids)):
         pre = headroom(rows, sub)
@@ -171,7 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     text = "\n".join(lines)
     print(text)
     (args.out_dir / "listener.md").write_text(text + "\n")
-    body = {"seeds": seeds, "episodes": n, "selection": f"{SELECTION}/accuracy", "report": REPORT, "interval": "seeds × scenes (langnav.stats.row_interval)", "rows": table, "claims": claims}
+    tuning = {loss: [{"setting": list(st), f"{SELECTION}_accuracy": val[(loss, st)], "chosen": st == chosen[loss]} for st in GRID[loss]] for loss in LOSSES}
+    body = {"seeds": seeds, "episodes": n, "selection": f"{SELECTION}/accuracy", "report": REPORT, "interval": "seeds × scenes (langnav.stats.row_interval)", "rows": table, "claims": claims,
+            "tuning": tuning}
     (args.out_dir / "listener.json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 

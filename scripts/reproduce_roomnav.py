@@ -4,10 +4,12 @@ Trains the presets ``baseline``, ``cp`` (CP_Nxt + CP_RS), ``sg`` (RE + SG_CRD + 
 (all heads; the default of ``langnav train roomnav``) once per seed — normal run folders, one torch
 thread each, ``--jobs`` at a time; finished runs are reused — and evaluates each best checkpoint
 (chosen on val_unseen, as every λ was) on the held-out ``test`` houses, without and with
-self-supervised imitation (``langnav eval roomnav --sil-steps T``). Rows:
+self-supervised imitation (``langnav eval roomnav --sil-share S``: explore a share S of the
+episode's step budget; the reference explores 20 of its 200 steps, S = 0.1). Rows:
 
-* Baseline; + CP; + SG; + SG + SIL (t = 20); + CP + SG; + CP + SG + SIL (t = 20);
-* the SIL exploration sweep t ∈ {0, 20, 40, 60} on the full model (and on + SG).
+* Baseline; + CP; + SG; + SG + SIL (S = 0.1); + CP + SG; + CP + SG + SIL (S = 0.1);
+* the SIL exploration sweep S ∈ {0, 0.1, 0.2, 0.3} (the reference's t = 20, 40, 60 of 200) on the
+  full model (and on + SG).
 
 Each cell is the mean over seeds and test episodes with its 95 % interval over both
 (:func:`langnav.stats.row_interval`, from each evaluation's per-episode results). A run that chose
@@ -44,9 +46,9 @@ ROWS = (
     ("Baseline", "baseline", 0),
     ("+ CP (CP_Nxt + CP_RS)", "cp", 0),
     ("+ SG (RE + SG_CRD + SG_PN)", "sg", 0),
-    ("+ SG + SIL", "sg", 20),
+    ("+ SG + SIL", "sg", 0.1),
     ("+ CP + SG", "full", 0),
-    ("+ CP + SG + SIL", "full", 20),
+    ("+ CP + SG + SIL", "full", 0.1),
 )
 REFERENCE = {"Baseline": 0.25, "+ CP (CP_Nxt + CP_RS)": 0.30, "+ SG (RE + SG_CRD + SG_PN)": 0.28, "+ SG + SIL": 0.36, "+ CP + SG + SIL": 0.39}
 """Unseen-test SR of the reference study (House3D; '+ CP' is its '+ CS')."""
@@ -75,16 +77,16 @@ RE_DROP_WHY = (
 )
 
 
-def evaluate(run: Path, sil: int):
-    """Per-episode test results of a run's best checkpoint with SIL of ``sil`` steps (cached in the run folder)."""
-    path = run / "metrics" / f"{SPLIT}_sil{sil}.json"
+def evaluate(run: Path, sil: float):
+    """Per-episode test results of a run's best checkpoint with SIL exploring a share ``sil`` of the step budget (cached in the run folder)."""
+    path = run / "metrics" / f"{SPLIT}_silshare{sil:g}.json"
     episodes = path.with_suffix(".episodes.json")
     if not episodes.exists():
-        call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-steps", str(sil), "--metrics", str(path), "--episodes", str(episodes)])
+        call([bin_path("langnav"), "eval", "roomnav", "--checkpoint", str(run / "checkpoints" / "best.pt"), "--split", SPLIT, "--sil-share", f"{sil:g}", "--metrics", str(path), "--episodes", str(episodes)])
     return run_episodes(run, SPLIT, episodes)
 
 
-def pca_plot(run: Path, path: Path, sil: int) -> str:
+def pca_plot(run: Path, path: Path, sil: float) -> str:
     """Room-word embeddings of ``run``'s best model before and after SIL in the first test house."""
     import matplotlib
 
@@ -97,7 +99,7 @@ def pca_plot(run: Path, path: Path, sil: int) -> str:
 
     torch.set_num_threads(1)
     task, model = RoomNavTask.from_checkpoint(run / "checkpoints" / "best.pt")
-    task.config.sil.steps = sil
+    task.config.sil.share = sil
     data = task.splits[SPLIT]
     scans = np.array([e.scan for e in data.episodes])
     scan = scans[0]
@@ -113,7 +115,7 @@ def pca_plot(run: Path, path: Path, sil: int) -> str:
     b2, a2 = (before - centre) @ vt[:2].T, (after - centre) @ vt[:2].T
     fig, ax = plt.subplots(figsize=(7, 6))
     ax.scatter(b2[:, 0], b2[:, 1], color="tab:blue", label="trained")
-    ax.scatter(a2[:, 0], a2[:, 1], color="tab:orange", label=f"after SIL (t = {sil}, house {scan})")
+    ax.scatter(a2[:, 0], a2[:, 1], color="tab:orange", label=f"after SIL (share {sil:g}, house {scan})")
     for k, name in enumerate(task.rooms.types):
         ax.annotate("", xy=a2[k], xytext=b2[k], arrowprops={"arrowstyle": "->", "color": "0.5"})
         ax.annotate(name, b2[k], fontsize=8)
@@ -186,11 +188,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", default="0,1,2,3,4")
     p.add_argument("--runs", type=Path, default=Path("runs/roomnav_table"))
     p.add_argument("--out-dir", type=Path, default=Path("docs/tables"))
-    p.add_argument("--sil", default="0,20,40,60", help="SIL exploration steps of the sweep")
+    p.add_argument("--sil", default="0,0.1,0.2,0.3", help="SIL exploration shares of the step budget, the sweep")
     p.add_argument("--jobs", type=int, default=2, help="runs at a time (each one torch thread)")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    sweep = [int(t) for t in args.sil.split(",")]
+    sweep = [float(t) for t in args.sil.split(",")]
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
     jobs = [(preset, seed) for seed in seeds for preset in PRESETS]
@@ -209,22 +211,22 @@ def main(argv: list[str] | None = None) -> int:
 
     lines = [
         f"RoomNav on the unseen `{SPLIT}` houses ({len(first)} episodes, {len(seeds)} seeds {args.seeds}): mean [95 % interval over seeds and episodes] "
-        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} SR (as every λ and SIL setting was chosen); SIL = t exploration steps per episode.",
+        f"(langnav.stats.row_interval); best checkpoint by {SELECTION} SR (as every λ and SIL setting was chosen); SIL = exploration of a share of the step budget per episode.",
         "",
-        "| model | SIL t | " + " | ".join(COLUMNS) + " | reference SR |",
+        "| model | SIL share | " + " | ".join(COLUMNS) + " | reference SR |",
         "|---|---|" + "---|" * len(COLUMNS) + "---|",
     ]
     table: dict[str, dict] = {}
     for name, preset, t in ROWS:
         r = rows[(preset, t)]
-        table[name] = {"preset": preset, "sil_steps": t, **{k: interval_json(r, *subsets[k]) for k in COLUMNS}}
+        table[name] = {"preset": preset, "sil_share": t, **{k: interval_json(r, *subsets[k]) for k in COLUMNS}}
         cells = [icell(r, subsets[k][0], 2 if k == "steps" else 3, subset=subsets[k][1]) for k in COLUMNS]
-        lines.append(f"| {name} | {t} | " + " | ".join(cells) + f" | {REFERENCE.get(name, '—')} |")
-    lines += ["", "SIL exploration sweep (test SR; mean [95 % interval over seeds and episodes]):", "", "| model | " + " | ".join(f"t = {t}" for t in sweep) + " |", "|---|" + "---|" * len(sweep)]
+        lines.append(f"| {name} | {t:g} | " + " | ".join(cells) + f" | {REFERENCE.get(name, '—')} |")
+    lines += ["", "SIL exploration sweep (test SR; mean [95 % interval over seeds and episodes]):", "", "| model | " + " | ".join(f"share {t:g}" for t in sweep) + " |", "|---|" + "---|" * len(sweep)]
     sweep_out: dict[str, dict] = {}
     for preset in ("sg", "full"):
         lines.append(f"| {preset} | " + " | ".join(icell(rows[(preset, t)], "SR") for t in sweep) + " |")
-        sweep_out[preset] = {t: interval_json(rows[(preset, t)], "SR") for t in sweep}
+        sweep_out[preset] = {f"{t:g}": interval_json(rows[(preset, t)], "SR") for t in sweep}
 
     acc = [recognizer_accuracy(trained[("full", s)][0], 0.1) for s in seeds]
     drop = float(np.mean([a["val_seen"][0] - a[SPLIT][0] for a in acc]))
@@ -235,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     specs = [
         ("RoomNav: + CP > baseline (SR)", ("cp", 0), ("baseline", 0), f"+ CS {ref('+ CP (CP_Nxt + CP_RS)')} > baseline {ref('Baseline')}", None),
         ("RoomNav: + SG > baseline (SR)", ("sg", 0), ("baseline", 0), f"+ SG {ref('+ SG (RE + SG_CRD + SG_PN)')} > baseline {ref('Baseline')}", None),
-        ("RoomNav: + SG + SIL (t = 20) > + SG (SR)", ("sg", 20), ("sg", 0), f"+ SG + SIL {ref('+ SG + SIL')} > + SG {ref('+ SG (RE + SG_CRD + SG_PN)')}", sil_pre),
-        ("RoomNav: + CP + SG + SIL (t = 20) > + CP + SG (SR)", ("full", 20), ("full", 0), f"full + SIL {ref('+ CP + SG + SIL')} (full without SIL not reported)", sil_pre),
+        ("RoomNav: + SG + SIL (share 0.1) > + SG (SR)", ("sg", 0.1), ("sg", 0), f"+ SG + SIL {ref('+ SG + SIL')} > + SG {ref('+ SG (RE + SG_CRD + SG_PN)')}", sil_pre),
+        ("RoomNav: + CP + SG + SIL (share 0.1) > + CP + SG (SR)", ("full", 0.1), ("full", 0), f"full + SIL {ref('+ CP + SG + SIL')} (full without SIL not reported)", sil_pre),
     ]
     claims = []
     lines += ["", "Claims (paired over seeds and episodes):", "", sil_pre.line()]
@@ -245,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         claims.append(c)
         lines.append(f"- {claim_line(c)}")
     base = interval(rows[("baseline", 0)], "SR").mean
-    full_sil = interval(rows[("full", 20)], "SR").mean
+    full_sil = interval(rows[("full", 0.1)], "SR").mean
     gain = {d: interval(rows[("cp", 0)], "SR", level[d]).mean - interval(rows[("baseline", 0)], "SR", level[d]).mean for d in LEVELS}
     checks = {
         "full + SIL >= 1.3 x baseline SR": (full_sil / base if base else float("inf"), bool(full_sil >= 1.3 * base)),
@@ -257,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"- {what}: {shown} — {'holds' if ok else 'does NOT hold'}")
     lines += ["", f"Training minutes per run (one torch thread, {args.jobs} runs at a time; mean, max over seeds): " + ", ".join(f"{pr} {np.mean(v):.1f} ({max(v):.1f})" for pr, v in minutes.items())]
     lines += ["", f"Learning curves: {curves_plot(trained, seeds, args.out_dir / 'roomnav_curves.png')}"]
-    pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 20)
+    pca = pca_plot(trained[("full", seeds[0])][0], args.out_dir / "roomnav_sil_pca.png", 0.1)
     lines += ["", f"PCA of the room-word embeddings before / after SIL: {pca}"]
     text = "\n".join(lines)
     print(text)

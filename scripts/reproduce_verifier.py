@@ -54,6 +54,8 @@ ROWS = (
     ("SGE, per category (5 sampled masks)", "noisy", "sge", "sampled", None, ""),
     ("SGE, single regression (predicted probabilities)", "noisy", "sge_single", "weighted", None, ""),
     ("SGE, single regression (argmax)", "noisy", "sge_single", "argmax", None, ""),
+    ("SGE + depth reading, per category (predicted probabilities)", "noisy", "sge_depth", "weighted", None, ""),
+    ("SGE + depth reading, per category (argmax)", "noisy", "sge_depth", "argmax", None, ""),
     ("concat head, argmax", "noisy", "concat", "argmax", None, ""),
     ("concat head, 5 sampled masks", "noisy", "concat", "sampled", None, ""),
     ("concat head, probability-weighted", "noisy", "concat", "weighted", None, ""),
@@ -207,12 +209,15 @@ def main(argv: list[str] | None = None) -> int:
         _, det, head, kind, _, var = r
         return {s: results[(det, head, kind, var, s)]["episodes"][split] for s in seeds}
 
-    best = {name: pick(heads) for name, heads in (("sge", ("sge", "sge_single")), ("learned", ("dot", "concat")), ("dot", ("dot",)), ("concat", ("concat",)))}
+    best = {name: pick(heads) for name, heads in (("sge", ("sge", "sge_single")), ("sge_depth", ("sge_depth",)), ("learned", ("dot", "concat")), ("dot", ("dot",)), ("concat", ("concat",)))}
     sge, learned, dot, concat = (mean(table[best[k][0]]["balanced_accuracy"]) for k in ("sge", "learned", "dot", "concat"))
     scope = f" ({', '.join(args.sets)})" if args.sets else ""  # a variant's claims are named apart from the main table's
     claims = [
         claim(f"Verifier{scope}: learned ({best['learned'][0]}) > SGE ({best['sge'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["learned"]), per_example(best["sge"]), "balanced",
               seed_direction="A > B", reference="dot head 69.1 vs SGE 54.2 % balanced accuracy"),
+        claim(f"Verifier{scope}: learned ({best['learned'][0]}) > SGE + depth reading ({best['sge_depth'][0]}), each best on val_unseen (unseen balanced accuracy)",
+              per_example(best["learned"]), per_example(best["sge_depth"]), "balanced", seed_direction="A > B",
+              reference="the control for the learned heads' gain over SGE: not the depth reading alone (no reference row)"),
         claim(f"Verifier{scope}: dot ({best['dot'][0]}) > concat ({best['concat'][0]}), each best on val_unseen (unseen balanced accuracy)", per_example(best["dot"]), per_example(best["concat"]), "balanced",
               seed_direction="A > B", reference="dot > concat"),
     ]  # fmt: skip

@@ -8,6 +8,7 @@ task:
   reward: explore_till_seen   # slack -0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10
   max_steps: 40
   seen_share: 0.03
+  goal_seen_from: truth   # the reference: the goal-seen reward terms read the ground-truth goal segmentation
 model:
   hidden: 128
   recurrent: lstm

@@ -29,7 +29,11 @@ whatever surface it lies on, often near, a far true detection reads far), and no
 * ``sge`` / ``sge_single`` (semantic goal exists, the baseline) — logistic regression on the target's
   own channel ``s_t``: logits ``(0, w_t s_t + b_t)``, one ``(w, b)`` per category (``sge``) or one
   shared by every category (``sge_single``). Its weights are fitted outside (scikit-learn) and
-  copied in (:meth:`SGEVerifier.set_coefficients`).
+  copied in (:meth:`SGEVerifier.set_coefficients`);
+* ``sge_depth`` — the control for the depth reading: SGE per category with the target's depth
+  reading too, ``w_t · (s_t, r_t, r_t², s_t r_t) + b_t`` (the square and the product let one
+  regression draw the band a success lies in). What a learned head gains over it is not the depth
+  reading alone. Needs ``data.depth_readings``.
 
 The concat head's logits are additive in view and target, so over the whole view it cannot tie
 the view's content to the target; the dot head's are bilinear, so it can. Over the goal channel
@@ -51,8 +55,9 @@ import torch
 from torch import nn
 
 from langnav.config import MAX_WIDTH, Range, Width
+from langnav.errors import LangnavError
 
-HEADS = ("dot", "concat", "sge", "sge_single")
+HEADS = ("dot", "concat", "sge", "sge_single", "sge_depth")
 """The verifier heads (module docstring)."""
 INPUTS = ("goal", "goal_view", "view")
 """What the learned heads read of the view (module docstring)."""
@@ -62,9 +67,9 @@ INPUTS = ("goal", "goal_view", "view")
 class VerifierModelConfig:
     """Which head and its sizes."""
 
-    head: Literal["dot", "concat", "sge", "sge_single"] = "dot"
-    """``dot``, ``concat``, ``sge`` (per-category logistic regression) or ``sge_single`` (one
-    regression over all categories)."""
+    head: Literal["dot", "concat", "sge", "sge_single", "sge_depth"] = "dot"
+    """``dot``, ``concat``, ``sge`` (per-category logistic regression), ``sge_single`` (one
+    regression over all categories) or ``sge_depth`` (``sge`` with the goal's depth reading)."""
     channel_dim: Width = 4
     """Size of each class channel's learned embedding."""
     compression: Width = 32
@@ -152,29 +157,52 @@ class SGEVerifier(nn.Module):
     Args:
         num_categories: target categories (``sge``: one weight and bias each).
         single: one regression shared by every category (``sge_single``).
+        depth_at: with the depth reading (``sge_depth``): where the geometry's per-category depth
+            readings begin (the reading of category c is ``geometry[:, depth_at + c]``).
     """
 
-    def __init__(self, num_categories: int, single: bool = False) -> None:
+    def __init__(self, num_categories: int, single: bool = False, depth_at: int | None = None) -> None:
         super().__init__()
-        self.single = single
+        self.single, self.depth_at = single, depth_at
         self.weight = nn.Parameter(torch.zeros(num_categories))
         self.bias = nn.Parameter(torch.zeros(num_categories))
+        if depth_at is not None:
+            self.depth_weight = nn.Parameter(torch.zeros(num_categories, len(SGE_DEPTH_FEATURES) - 1))
+
+    def features(self, shares: torch.Tensor, geometry: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """(B, F) what the regression reads: ``s_t`` (F = 1), or :data:`SGE_DEPTH_FEATURES`."""
+        s = shares.gather(1, target[:, None])
+        if self.depth_at is None:
+            return s
+        r = geometry.gather(1, self.depth_at + target[:, None])
+        return torch.cat([s, r, r * r, s * r], 1)
 
     def set_coefficients(self, weight: torch.Tensor, bias: torch.Tensor) -> None:
-        """Copy fitted coefficients in ((C,) each; ``single``: every entry the same)."""
+        """Copy fitted coefficients in ((C,) or, with depth, (C, F) weights; (C,) biases;
+        ``single``: every row the same)."""
         with torch.no_grad():
-            self.weight.copy_(weight)
+            weight = weight.reshape(len(self.bias), -1)
+            self.weight.copy_(weight[:, 0])
+            if self.depth_at is not None:
+                self.depth_weight.copy_(weight[:, 1:])
             self.bias.copy_(bias)
 
     def forward(self, shares: torch.Tensor, geometry: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """(B, 2) logits: [0, w_t s_t + b_t]."""
-        x = shares.gather(1, target[:, None]).squeeze(1)
-        z = self.weight[target] * x + self.bias[target]
+        """(B, 2) logits: [0, w_t · x + b_t]."""
+        x = self.features(shares, geometry, target)
+        w = self.weight[target, None] if self.depth_at is None else torch.cat([self.weight[target, None], self.depth_weight[target]], 1)
+        z = (w * x).sum(1) + self.bias[target]
         return torch.stack([torch.zeros_like(z), z], 1)
+
+
+SGE_DEPTH_FEATURES = ("share", "reading", "reading²", "share × reading")
+"""What ``sge_depth`` regresses on, of the target's channel."""
 
 
 def build_verifier(config: VerifierModelConfig, num_classes: int, num_categories: int, geometry_dim: int, depth_readings: bool = False) -> nn.Module:
     """A fresh verifier of ``config.head``."""
-    if config.head in ("sge", "sge_single"):
-        return SGEVerifier(num_categories, single=config.head == "sge_single")
+    if config.head in ("sge", "sge_single", "sge_depth"):
+        if config.head == "sge_depth" and not depth_readings:
+            raise LangnavError("model.head 'sge_depth' regresses on the goal's depth reading: keep data.depth_readings on")
+        return SGEVerifier(num_categories, single=config.head == "sge_single", depth_at=geometry_dim - num_categories if config.head == "sge_depth" else None)
     return Verifier(config, num_classes, num_categories, geometry_dim, depth_readings)

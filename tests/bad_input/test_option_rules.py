@@ -64,7 +64,7 @@ NEED_CASES = [
     ("r2r", ["text.embeddings=glove", "model.word_dim=64"], "'model.word_dim'", "'text.embeddings'"),
     ("r2r", ["text.vocab=v.txt", "text.min_count=2"], "'text.min_count'", "'text.vocab'"),
     ("speaker", ["model.landmark_head=false", "model.grounding=1.0"], "'model.grounding'", "'model.landmark_head'"),
-    ("roomnav", ["sil.lr=0.01"], "'sil.lr'", "'sil.steps'"),
+    ("roomnav", ["sil.lr=0.01"], "'sil.lr'", "'sil.share'"),
     ("roomnav", ["model.cp_rs=false", "model.rs_hidden=32"], "'model.rs_hidden'", "'model.cp_rs'"),
     ("roomnav", ["task.action_space=low_level", "model.cand_dim=32"], "'model.cand_dim'", "'task.action_space'"),
     ("refexp", ["loss.margin=0.2"], "'loss.margin'", "'loss.kind'"),
@@ -148,10 +148,11 @@ def test_python_api_overrides_are_checked_too():
 def test_roomnav_sil_eval_flags_without_sil_steps_are_an_error():
     from langnav.tasks.roomnav.task import RoomNavTask
 
-    args = argparse.Namespace(sil_steps=None, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None)
-    with pytest.raises(LangnavError, match=r"--sil-noise is only read with self-supervised imitation on.*--sil-steps"):
+    args = argparse.Namespace(sil_share=None, sil_steps=None, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None)
+    with pytest.raises(LangnavError, match=r"--sil-noise is only read with self-supervised imitation on.*--sil-share"):
         RoomNavTask().apply_eval_options(args)
-    RoomNavTask().apply_eval_options(argparse.Namespace(sil_steps=2, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None))
+    RoomNavTask().apply_eval_options(argparse.Namespace(sil_share=None, sil_steps=2, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None))
+    RoomNavTask().apply_eval_options(argparse.Namespace(sil_share=0.1, sil_steps=None, sil_noise=0.3, sil_updates=None, sil_lr=None, sil_confidence=None))
 
 
 @pytest.mark.fault(NEEDS, expect="error")

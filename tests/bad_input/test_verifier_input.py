@@ -78,7 +78,7 @@ def test_no_agent_says_which_flag(tmp_path: Path, capsys) -> None:
 @pytest.mark.fault(FAULT, expect="error")
 @pytest.mark.parametrize(
     "flag, value, choices",
-    [("--head", "linear", ("dot", "concat", "sge", "sge_single")), ("--input", "softmax", ("argmax", "sampled", "weighted")), ("--view", "best", ("detected", "faced"))],
+    [("--head", "linear", ("dot", "concat", "sge", "sge_single", "sge_depth")), ("--input", "softmax", ("argmax", "sampled", "weighted")), ("--view", "best", ("detected", "faced"))],
     ids=["unknown head", "unknown input", "unknown view"],
 )
 def test_unknown_names_list_the_valid_ones(agents, tmp_path: Path, capsys, flag: str, value: str, choices) -> None:
@@ -92,7 +92,7 @@ def test_unknown_names_list_the_valid_ones(agents, tmp_path: Path, capsys, flag:
 @pytest.mark.parametrize(
     "setting, culprits",
     [
-        ("model.head=linear", ("'model.head'", "'dot', 'concat', 'sge', 'sge_single'", "'linear'")),
+        ("model.head=linear", ("'model.head'", "'dot', 'concat', 'sge', 'sge_single', 'sge_depth'", "'linear'")),
         ("data.input=softmax", ("'data.input'", "'argmax', 'sampled', 'weighted'", "'softmax'")),
         ("semantics.true_confidence=[0.9, 0.2]", ("semantics.true_confidence", "low <= high")),
         ("data.val_fraction=1", ("data.val_fraction",)),

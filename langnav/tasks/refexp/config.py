@@ -13,9 +13,9 @@ the triplet hinge or both: :class:`RefexpLossConfig`), ``model`` (the listener:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
-from langnav.config import NonNegFloat, PosFloat, Probability
+from langnav.config import NonNegFloat, PosFloat, Probability, Range
 from langnav.config_moves import Moved
 from langnav.config_rules import Needs
 from langnav.models.listener import ListenerConfig
@@ -43,6 +43,10 @@ class RefexpLossConfig:
     """Weight of the language-negative hinge term."""
     same_category_prob: Probability = 0.5
     """Probability that a visual negative is of the target's category (when the scene has one)."""
+    negatives: Annotated[int, Range(ge=1, le=32)] = 1
+    """Negatives of each kind per scene for the hinge terms: ``negatives`` visual negatives drawn
+    from the scene (with replacement) and the expressions of as many other scenes of the batch,
+    each term the mean over them (Yu et al.: 1; cross-entropy always reads every candidate)."""
     scale: PosFloat = 10.0
     """Cosines are multiplied by this before the softmax of the cross-entropy."""
 

@@ -51,18 +51,22 @@ def visual_negatives(category: np.ndarray, mask: np.ndarray, target: np.ndarray,
 
 
 def hinge_loss(expressions: torch.Tensor, candidates: torch.Tensor, target: torch.Tensor, negative: torch.Tensor, *, margin: float, shift: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
-    """The visual and the language hinge terms, each a mean over the scenes it applies to.
+    """The visual and the language hinge terms, each a mean over the scenes (and negatives) it applies to.
 
-    ``expressions`` (B, J) and ``candidates`` (B, K, J) are unit vectors; ``negative`` (B,) the
-    visual negatives (−1: none); the language negative of scene i is the expression of scene
-    ``(i - shift) mod B`` (``torch.roll``; a batch of distinct scenes, so another target)."""
+    ``expressions`` (B, J) and ``candidates`` (B, K, J) are unit vectors; ``negative`` (B,) or
+    (B, n) the visual negatives (−1: none); the language negatives of scene i are the expressions
+    of scenes ``(i - shift - j) mod B`` for ``j < n`` (``torch.roll``; a batch of distinct scenes,
+    so other targets), as many as there are visual negatives per scene (at most B − 1)."""
+    negative = negative[:, None] if negative.dim() == 1 else negative
     rows = torch.arange(len(target))
     pos_vec = candidates[rows, target]
     pos = (expressions * pos_vec).sum(-1)
     has = negative >= 0
-    neg_vec = candidates[rows, negative.clamp(min=0)]
-    visual = torch.where(has, F.relu(margin + (expressions * neg_vec).sum(-1) - pos), torch.zeros_like(pos))
+    neg_vec = candidates[rows[:, None], negative.clamp(min=0)]  # (B, n, J)
+    visual = torch.where(has, F.relu(margin + (expressions[:, None] * neg_vec).sum(-1) - pos[:, None]), torch.zeros_like(has, dtype=pos.dtype))
     visual_term = visual.sum() / has.sum().clamp(min=1)
-    other = torch.roll(expressions, shifts=shift, dims=0)
-    language_term = F.relu(margin + (other * pos_vec).sum(-1) - pos).mean() if len(target) > 1 else pos.new_zeros(())
-    return visual_term, language_term
+    if len(target) < 2:
+        return visual_term, pos.new_zeros(())
+    shifts = range(shift, shift + min(negative.shape[1], len(target) - 1))
+    language = [F.relu(margin + (torch.roll(expressions, shifts=k, dims=0) * pos_vec).sum(-1) - pos) for k in shifts]
+    return visual_term, torch.stack(language).mean()

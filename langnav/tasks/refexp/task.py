@@ -154,8 +154,8 @@ class RefexpTask(Task[RefexpConfig]):
             terms["softmax"] = softmax_loss(scores, target, cfg.scale)
         if cfg.kind in ("hinge", "both"):
             k = mask.shape[1]
-            negative = visual_negatives(s.category[index, :k], s.mask[index, :k], s.target[index], rng, cfg.same_category_prob)
-            vis, lang = hinge_loss(e, v, target, torch.from_numpy(negative), margin=cfg.margin)
+            draws = [visual_negatives(s.category[index, :k], s.mask[index, :k], s.target[index], rng, cfg.same_category_prob) for _ in range(cfg.negatives)]
+            vis, lang = hinge_loss(e, v, target, torch.from_numpy(np.stack(draws, 1)), margin=cfg.margin)
             terms["visual_hinge"] = cfg.visual_weight * vis
             terms["language_hinge"] = cfg.language_weight * lang
         return terms, {"train_accuracy": float((scores.argmax(1) == target).float().mean())}

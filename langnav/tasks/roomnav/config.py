@@ -106,7 +106,7 @@ class RoomNavConfig:
 OPTION_RULES = (
     *procedural_only("RoomNav runs in the procedural houses, whose rooms are labelled"),
     *no_text("RoomNav builds its vocabulary from its training commands and learns its word embeddings", keep=("min_count", "max_length")),
-    Needs("sil.*", "sil.steps", test=lambda steps: steps > 0, wants="is > 0 (self-supervised imitation on)"),
+    Needs("sil.*", "sil", test=lambda sil: sil.explore_steps(1) > 0, wants="has 'sil.share' or 'sil.steps' above 0 (self-supervised imitation on)", keep=("share", "steps")),
     *(Needs(f"model.{k}", "model.cp_rs", (True,)) for k in ("room_dim", "rs_hidden", "max_rooms")),
     Needs("model.question_hidden", "model.sg_pn", (True,)),
     Needs("model.re_hidden", "model.re", (True,)),

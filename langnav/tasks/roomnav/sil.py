@@ -3,11 +3,14 @@
 For one house and a batch of its episodes (:func:`adapt`):
 
 1. **explore** — from each episode's start, with its instruction, the trained model walks
-   ``steps`` actions, sampling its policy with STOP ruled out (no gradient). The room recognizer
+   :meth:`SILConfig.explore_steps` actions — a share of the episode's step budget (``share``), or
+   ``steps`` — sampling its policy with STOP ruled out (no gradient). The room recognizer
    (RE) labels every viewpoint it observes, from a panorama with Gaussian perception noise of
    standard deviation ``re_noise``: its most likely current room, where at least
    ``min_confidence`` probable, is the **pseudo-label** of current-room detection (SG_CRD), and the set of rooms it named along the walk answers the
-   passed-room question (SG_PN, one question per episode, yes / no drawn with probability 1/2);
+   passed-room question (SG_PN, one question per episode, yes / no drawn with probability 1/2: a
+   room it named, or one it did not — any room type, since the house's own rooms are a label the
+   agent does not have);
 2. **update** — a copy of the model replays the same walks (the env is deterministic) and takes
    ``updates`` Adam steps on SG_CRD + SG_PN against the pseudo-labels, updating only
    :meth:`~langnav.models.roomnav.RoomNavigator.navigator_parameters` (words, instruction encoder,
@@ -17,7 +20,8 @@ For one house and a batch of its episodes (:func:`adapt`):
 
 So the pseudo-labels carry RE's real errors in a house it has never seen plus the perception
 noise, and longer exploration fits the navigator to more of them: the reference study sees SIL
-help at 20 steps and fade at 40 and 60. ``steps = 0`` is no SIL. Every draw comes from generators
+help at 20 steps and fade at 40 and 60, of episodes of at most 200 steps (shares 0.1, 0.2 and
+0.3; here the budget is ``task.max_steps``). ``share = 0`` and ``steps = 0`` is no SIL. Every draw comes from generators
 seeded by ``seed`` and the house, so a SIL evaluation is repeatable.
 """
 
@@ -48,16 +52,19 @@ class NavigationTask(Protocol):
 
     rooms: RoomMap
     features: np.ndarray
-    house_types: np.ndarray
     config: Any
 
 
 @dataclass
 class SILConfig:
-    """Self-supervised imitation at evaluation (``langnav eval roomnav --sil-steps T``)."""
+    """Self-supervised imitation at evaluation (``langnav eval roomnav --sil-share S`` or ``--sil-steps T``)."""
 
+    share: Probability = 0.0
+    """Exploration before navigating, as a share of the episode's step budget ``task.max_steps``
+    (rounded, at least one step; 0: no SIL unless ``steps``). The reference explores 20 of its
+    200 steps (0.1), also 40 and 60 (0.2, 0.3)."""
     steps: Annotated[int, Range(ge=0, le=500)] = 0
-    """Exploration steps per episode before navigating (0: no SIL; the reference uses 20, also 40 and 60)."""
+    """Exploration steps per episode, instead of ``share`` (0: use ``share``)."""
     updates: Annotated[int, Range(ge=1, le=1000)] = 5
     """Adam steps on the pseudo-labels per house."""
     lr: PosFloat = 1e-3
@@ -69,6 +76,17 @@ class SILConfig:
     self-training answer to a recognizer that is wrong a third of the time in unseen houses."""
     seed: Seed = 0
     """Seed of the exploration, the noise and the questions."""
+
+    def invalid_fields(self):
+        """``share`` and ``steps`` are two ways to say one thing."""
+        if self.share and self.steps:
+            yield "steps", f"and 'sil.share' ({self.share:g}) both set the exploration: give one of them"
+
+    def explore_steps(self, max_steps: int) -> int:
+        """Exploration steps per episode with an episode budget of ``max_steps`` (0: no SIL)."""
+        if self.steps:
+            return self.steps
+        return max(1, round(self.share * max_steps)) if self.share else 0
 
 
 def check_model(model: RoomNavigator, file: str = "the model") -> None:
@@ -107,7 +125,7 @@ def adapt(task: NavigationTask, model: RoomNavigator, data: EpisodeSet, index: n
     seed = house_seed(config.seed, scan)
     gen = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    env = BatchNavEnv(task.rooms.world, task.features, EnvConfig(action_space=task.config.task.action_space, max_steps=config.steps))
+    env = BatchNavEnv(task.rooms.world, task.features, EnvConfig(action_space=task.config.task.action_space, max_steps=config.explore_steps(task.config.task.max_steps)))
     n, T = len(index), len(task.rooms.types)
     tokens, lengths = data.tokens[index], data.lengths[index]
     starts, headings = data.starts[index], data.headings[index]
@@ -131,8 +149,7 @@ def adapt(task: NavigationTask, model: RoomNavigator, data: EpisodeSet, index: n
         agent = NavigatorAgent(model, tokens, lengths, visited=cfg.visited_flag, re_noise=config.re_noise, generator=gen)
         runner.run_episodes(env, agent, explore_chooser(gen), starts, headings, on_step=record)
     model.train(was)
-    present = task.house_types[task.rooms.world.scan_of[starts]]
-    rooms, answers = passed_questions(passed, present, rng)
+    rooms, answers = passed_questions(passed, np.ones_like(passed), rng)  # "no": any type it did not name
     rooms_t, answers_t = torch.from_numpy(rooms), torch.from_numpy(answers)
 
     # evaluation may run under no_grad; the replay's dropout draws from a generator seeded here,

@@ -29,8 +29,9 @@ Evaluation: greedy episodes on ``val_seen`` / ``val_unseen`` (and ``test`` on re
 steps, SR_easy, SR_medium, SR_hard``; success = entering a room of the target type); the
 trajectories go to an R2R-format results file when asked.
 
-With ``sil.steps > 0`` (``langnav eval roomnav --sil-steps T``) each house is first adapted to by
-self-supervised imitation (:mod:`langnav.tasks.roomnav.sil`).
+With ``sil.share`` (``langnav eval roomnav --sil-share S``: explore that share of the step
+budget; or ``sil.steps``) each house is first adapted to by self-supervised imitation
+(:mod:`langnav.tasks.roomnav.sil`).
 
 Nothing carries over between iterations (the task has no :meth:`~langnav.tasks.base.Task.state_dict`):
 each batch, the mix feedback's coins and the passed-room questions are drawn from the trainer's
@@ -111,11 +112,13 @@ class RoomNavTask(Task[RoomNavConfig]):
     def __init__(self, config: RoomNavConfig | None = None) -> None:
         super().__init__(config)
         m = self.config.model
-        if self.config.sil.steps and not (m.re and (m.sg_crd or m.sg_pn)):
+        sil = self.config.sil
+        if sil.explore_steps(self.config.task.max_steps) and not (m.re and (m.sg_crd or m.sg_pn)):
             from langnav.config import ConfigError
 
+            key, value = ("sil.steps", sil.steps) if sil.steps else ("sil.share", sil.share)
             raise ConfigError(
-                f"config key 'sil.steps' is {self.config.sil.steps}: self-supervised imitation needs the room recognizer "
+                f"config key '{key}' is {value:g}: self-supervised imitation needs the room recognizer "
                 "(model.re) and current-room detection or the passed-room question (model.sg_crd / model.sg_pn)"
             )
         self.rooms: RoomMap | None = None
@@ -371,9 +374,10 @@ class RoomNavTask(Task[RoomNavConfig]):
     def evaluate(self, model: nn.Module, split: str, results_path: Path | None = None) -> dict[str, float]:
         """Greedy episodes on a split: :func:`roomnav_metrics` (and the R2R-format results file when asked).
 
-        With ``sil.steps > 0`` each house of the split first adapts a copy of the model by
-        self-supervised imitation (:func:`~langnav.tasks.roomnav.sil.adapt`) on its episodes, and
-        that copy navigates them; the metrics then also hold ``sil_steps``.
+        With self-supervised imitation on (``sil.share`` or ``sil.steps``) each house of the split
+        first adapts a copy of the model (:func:`~langnav.tasks.roomnav.sil.adapt`) on its
+        episodes, and that copy navigates them; the metrics then also hold ``sil_steps``, the
+        exploration steps per episode.
 
         Keeps per episode (id: its ``episode_id``, in the split's order) ``SR``, ``SR_stop``,
         ``SPL``, ``nonstop_SPL`` and ``steps`` (means: the summary's) and ``difficulty``, the
@@ -384,7 +388,8 @@ class RoomNavTask(Task[RoomNavConfig]):
 
         data = self.splits[split]
         sil = self.config.sil
-        if sil.steps:
+        explore = sil.explore_steps(self.config.task.max_steps)
+        if explore:
             check_model(model, self.checkpoint_file)
             scans = np.array([e.scan for e in data.episodes])
             batches = [(np.flatnonzero(scans == s), s) for s in dict.fromkeys(scans.tolist())]
@@ -413,8 +418,8 @@ class RoomNavTask(Task[RoomNavConfig]):
         episodes = [data.episodes[i] for i in index]
         stop = np.concatenate(stopped) if stopped else None
         metrics = roomnav_metrics(self.rooms, episodes, trajectories, self.difficulty, stopped=stop)
-        if sil.steps:
-            metrics["sil_steps"] = sil.steps
+        if explore:
+            metrics["sil_steps"] = explore
         per = episode_metrics(self.rooms, episodes, trajectories, stopped=stop)
         per["difficulty"] = self.difficulty.grade(episodes) if episodes else np.zeros(0)
         rank = np.argsort(index, kind="stable")  # the split's order (SIL evaluates house by house)
@@ -428,7 +433,9 @@ class RoomNavTask(Task[RoomNavConfig]):
         from langnav.tasks.roomnav.sil import SILConfig
 
         super().add_eval_options(parser)
-        parser.add_argument("--sil-steps", type=field_flag(SILConfig, "steps"), default=None, help="self-supervised imitation: explore this many steps per episode in each house, adapt, then navigate (default 0: none)")
+        parser.add_argument("--sil-share", type=field_flag(SILConfig, "share"), default=None,
+                            help="self-supervised imitation: explore this share of the episode step budget (task.max_steps) in each house, adapt, then navigate (the reference: 0.1; default 0: none)")
+        parser.add_argument("--sil-steps", type=field_flag(SILConfig, "steps"), default=None, help="self-supervised imitation with this many exploration steps per episode instead of a share (default 0)")
         parser.add_argument("--sil-noise", type=field_flag(SILConfig, "re_noise"), default=None, help="standard deviation of the perception noise on the room recognizer's input during SIL (default 0.1)")
         parser.add_argument("--sil-updates", type=field_flag(SILConfig, "updates"), default=None, help="Adam steps on the pseudo-labels per house (default 5)")
         parser.add_argument("--sil-lr", type=field_flag(SILConfig, "lr"), default=None, help="learning rate of those steps (default 1e-3)")
@@ -436,10 +443,10 @@ class RoomNavTask(Task[RoomNavConfig]):
 
     def apply_eval_options(self, args: Any) -> None:
         """``--sil-*`` into the ``sil`` section of the config."""
-        for flag, key in (("sil_steps", "steps"), ("sil_noise", "re_noise"), ("sil_updates", "updates"), ("sil_lr", "lr"), ("sil_confidence", "min_confidence")):
+        for flag, key in (("sil_share", "share"), ("sil_steps", "steps"), ("sil_noise", "re_noise"), ("sil_updates", "updates"), ("sil_lr", "lr"), ("sil_confidence", "min_confidence")):
             value = getattr(args, flag, None)
             if value is not None:
                 setattr(self.config.sil, key, value)
         given = [f"--{flag.replace('_', '-')}" for flag in ("sil_noise", "sil_updates", "sil_lr", "sil_confidence") if getattr(args, flag, None) is not None]
-        if given and not self.config.sil.steps:
-            raise LangnavError(f"{given[0]} is only read with self-supervised imitation on, and sil.steps is 0: give --sil-steps N too, or drop {given[0]}")
+        if given and not self.config.sil.explore_steps(self.config.task.max_steps):
+            raise LangnavError(f"{given[0]} is only read with self-supervised imitation on, and sil.share and sil.steps are 0: give --sil-share S (or --sil-steps N) too, or drop {given[0]}")

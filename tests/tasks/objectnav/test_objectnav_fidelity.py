@@ -44,7 +44,8 @@ def test_frustum_coverage_grows_as_the_agent_turns() -> None:
 
 
 def test_the_goal_seen_reward_reads_the_ground_truth() -> None:
-    det, tru = objectnav_task(), objectnav_task("task.goal_seen_from=truth")
+    det, tru = objectnav_task("task.goal_seen_from=detector"), objectnav_task()  # the reference's is the default
+    assert tru.config.task.goal_seen_from == "truth"
     assert det.seen_goals is det.goals and tru.seen_goals is not tru.goals
     # the truth table is the noise-free one: where the detector misses the goal or sees it falsely, they differ
     assert np.abs(tru.seen_goals.share - tru.goals.share).max() > 0
@@ -57,7 +58,7 @@ def test_the_goal_seen_reward_reads_the_ground_truth() -> None:
     assert (live["reward_seen"] == truth_seen).all() and (live["seen"] == detector_seen).all()
 
 
-@pytest.mark.parametrize(("key", "culprit"), [("task.goal_seen_from=truth", "task.goal_seen_from"), ("task.coverage=frustum", "task.coverage")])
+@pytest.mark.parametrize(("key", "culprit"), [("task.goal_seen_from=detector", "task.goal_seen_from"), ("task.coverage=frustum", "task.coverage")])
 def test_a_setting_no_term_reads_is_refused(key: str, culprit: str, tmp_path: Path, capsys) -> None:
     assert main(["train", "objectnav", "--out", str(tmp_path / "r"), "--reward", "dense", *sets(*OBJECTNAV, key)]) == 2
     assert f"'{culprit}' is only read when" in capsys.readouterr().err
@@ -103,3 +104,15 @@ def test_the_baselines_walk_in_the_low_level_action_space_too() -> None:
     rng = np.random.default_rng(0)
     sr = {agent: task.score("val_unseen", *task.baseline("val_unseen", agent, rng), None)["SR"] for agent in ("random", "random_near", "oracle")}
     assert sr["oracle"] == 1.0 and sr["random"] < 0.5 and sr["random_near"] < 0.5, sr
+
+
+def test_a_run_saved_before_the_goal_seen_setting_resumes_as_it_was_trained() -> None:
+    """A saved config without ``task.goal_seen_from`` (every run before 2026-12-25) rewarded the
+    detector's "seen": it loads with ``detector``, not today's default; a saved value wins."""
+    from langnav.config_moves import upgrade_config
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+
+    old = {"task": {"inputs": "goalseg", "reward": "explore_till_seen"}}
+    assert upgrade_config(old, ObjectNavConfig.moved_keys)["task"]["goal_seen_from"] == "detector"
+    assert upgrade_config({"task": {"goal_seen_from": "truth"}}, ObjectNavConfig.moved_keys)["task"]["goal_seen_from"] == "truth"
+    assert upgrade_config({}, ObjectNavConfig.moved_keys) == {"task": {"goal_seen_from": "detector"}}

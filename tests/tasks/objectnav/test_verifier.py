@@ -14,6 +14,7 @@ import torch
 
 from langnav.cli.main import main
 from langnav.env import STOP
+from langnav.errors import LangnavError
 from langnav.models.verifier import SGEVerifier, Verifier, VerifierModelConfig
 from langnav.tasks.objectnav.verifier.data import VerifierExamples, attended_views, roll
 from langnav.tasks.objectnav.verifier.gate import LoadedVerifier, VerifierGate
@@ -402,3 +403,35 @@ def test_the_report_reads_a_verifier_run(run: Path, tmp_path: Path) -> None:
     assert main(["report", str(run), "--out", str(tmp_path / "page"), "--no-maps"]) == 0
     text = (tmp_path / "page" / "index.html").read_text()
     assert "(verifier, seed 0)" in text and "<table" in text
+
+
+def test_sge_with_depth_draws_the_band_that_share_alone_cannot() -> None:
+    """The ``sge_depth`` control: where a success is a detection whose depth reading lies in a
+    band, SGE on the share alone is near chance and the regression with the reading is not."""
+    from langnav.models.verifier import SGEVerifier, VerifierModelConfig, build_verifier
+    from langnav.tasks.objectnav.verifier.data import VerifierExamples
+    from langnav.tasks.objectnav.verifier.task import fit_sge
+
+    rng = np.random.default_rng(0)
+    n, C, G = 4000, 3, 15
+    target = rng.integers(C, size=n)
+    shares = np.zeros((n, C + 1), np.float32)
+    shares[np.arange(n), target] = rng.uniform(0.3, 1.0, n)  # every view detects its target
+    geometry = np.zeros((n, G + C), np.float32)
+    reading = rng.uniform(0.0, 1.0, n)
+    geometry[np.arange(n), G + target] = reading
+    label = ((reading > 0.4) & (reading < 0.8)).astype(np.int64)  # within the success distance, not the surface under a false detection
+    ex = VerifierExamples({"weighted": shares}, geometry, target, label, np.zeros(n, np.int64), np.zeros(n, np.int64), [""] * n, [""] * n)
+
+    def accuracy(model) -> float:
+        fit_sge(model, ex, "weighted", C)
+        with torch.no_grad():
+            pred = model(torch.from_numpy(shares), torch.from_numpy(geometry), torch.from_numpy(target)).argmax(1).numpy()
+        return float(np.mean([(pred[label == k] == k).mean() for k in (0, 1)]))  # balanced
+
+    plain = build_verifier(VerifierModelConfig(head="sge"), C + 1, C, G + C, depth_readings=True)
+    depth = build_verifier(VerifierModelConfig(head="sge_depth"), C + 1, C, G + C, depth_readings=True)
+    assert isinstance(depth, SGEVerifier) and depth.depth_at == G
+    assert accuracy(plain) < 0.6 and accuracy(depth) > 0.85
+    with pytest.raises(LangnavError, match="depth_readings"):
+        build_verifier(VerifierModelConfig(head="sge_depth"), C + 1, C, G, depth_readings=False)

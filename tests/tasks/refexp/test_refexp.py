@@ -432,6 +432,23 @@ def test_hinge_skips_scenes_without_a_visual_negative() -> None:
     assert float(vis) == 0.0 and float(lang) == 0.0
 
 
+def test_hinge_with_several_negatives_is_the_mean_over_them() -> None:
+    """``loss.negatives = n``: n visual negatives per scene and the expressions of n other scenes,
+    each term the mean over all of them (a scene's missing negatives, −1, skipped)."""
+    g = torch.Generator().manual_seed(1)
+    e = unit(torch.randn(6, 8, generator=g))
+    c = unit(torch.randn(6, 5, 8, generator=g))
+    t = torch.tensor([0, 1, 2, 3, 4, 0])
+    n = torch.tensor([[1, 2, 3], [0, 0, 4], [4, -1, 1], [2, 1, 0], [3, 3, 3], [4, 2, 1]])
+    vis, lang = hinge_loss(e, c, t, n, margin=0.4)
+    singles = [hinge_loss(e, c, t, n[:, j], margin=0.4, shift=1 + j) for j in range(3)]
+    has = (n >= 0).sum(0).float()
+    assert float(vis) == pytest.approx(float(sum(v * h for (v, _), h in zip(singles, has)) / has.sum()), abs=1e-6)
+    assert float(lang) == pytest.approx(float(sum(lang_j for _, lang_j in singles) / 3), abs=1e-6)
+    _, few = hinge_loss(e[:2], c[:2], t[:2], n[:2], margin=0.4)  # two scenes: one other expression only
+    assert float(few) == pytest.approx(float(hinge_loss(e[:2], c[:2], t[:2], n[:2, 0], margin=0.4)[1]), abs=1e-6)
+
+
 def test_hinge_grows_with_the_margin() -> None:
     g = torch.Generator().manual_seed(0)
     e = unit(torch.randn(5, 8, generator=g))

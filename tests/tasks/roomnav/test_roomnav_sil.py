@@ -131,6 +131,31 @@ def test_adapt_is_repeatable_from_the_same_random_state(task: RoomNavTask):
     assert not all(torch.equal(p, q) for p, q in zip(adapted[0].parameters(), other.parameters()))
 
 
+def test_sil_explores_a_share_of_the_step_budget():
+    assert SILConfig().explore_steps(20) == 0  # off by default
+    assert SILConfig(share=0.1).explore_steps(200) == 20  # the reference: 20 of 200 steps
+    assert SILConfig(share=0.1).explore_steps(20) == 2 and SILConfig(share=0.01).explore_steps(20) == 1  # at least one step
+    assert SILConfig(steps=7).explore_steps(20) == 7
+    from langnav.config import ConfigError, validate
+
+    with pytest.raises(ConfigError, match="sil.share"):
+        validate(SILConfig(share=0.1, steps=3))
+
+
+def test_sil_asks_its_questions_without_the_houses_room_labels(task: RoomNavTask, monkeypatch):
+    """The passed-room questions of an unseen house come from what the recognizer named: the
+    house's true room inventory (a label the agent does not have there) is never read."""
+    torch.manual_seed(0)
+    model = task.build_model()
+    index, scan = house_batch(task)
+    torch.manual_seed(3)
+    expected = adapt(task, model, task.splits["val_unseen"], index, SILConfig(share=0.25), scan)
+    monkeypatch.setattr(task, "house_types", None)  # reading it would fail
+    torch.manual_seed(3)
+    got = adapt(task, model, task.splits["val_unseen"], index, SILConfig(share=0.25), scan)
+    assert all(torch.equal(p, q) for p, q in zip(expected.parameters(), got.parameters()))
+
+
 # ----- check_model ----------------------------------------------------------------------------------
 def test_check_model_needs_the_room_recognizer():
     t = tiny_task(sg_crd=True, sg_pn=True, cp_next=True)

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from langnav.config import EpisodeSteps, Probability
-from langnav.config_moves import Moved
+from langnav.config_moves import Added, Moved
 from langnav.config_rules import Derived, Needs
 from langnav.models.scene_graph import ObjectNavModelConfig
 from langnav.tasks.kit.config_shape import no_text, procedural_only, synth_moves
@@ -66,12 +66,13 @@ class ObjectNavTaskConfig:
     """What a step shows of the house for the exploration terms: everything around the viewpoint
     (``panorama``, as a panoramic observation does) or what the camera faces (``frustum``, the
     reference's projected viewing frustum; for low-level actions)."""
-    goal_seen_from: Literal["detector", "truth"] = "detector"
+    goal_seen_from: Literal["detector", "truth"] = "truth"
     """What decides, for the reward terms ``goal_seen``, ``exploration_until_seen`` and
-    ``progress_after_seen``, that the goal was seen: ``"detector"`` (the agent's own detections,
-    which a false detection can trigger) or ``"truth"`` (the ground-truth goal segmentation, as
-    the reference computes it, a privileged signal of training only; the policy's own "seen" input
-    stays the detector's)."""
+    ``progress_after_seen``, that the goal was seen: ``"truth"`` (the ground-truth goal
+    segmentation, as the reference computes it, a privileged signal of training only; the policy's
+    own "seen" input stays the detector's) or ``"detector"`` (the agent's own detections, which a
+    false detection can trigger; every run before 2026-12-25, whose saved configs lack the key or
+    give it)."""
 
     def invalid_fields(self):
         """Reward weights name reward terms."""
@@ -106,9 +107,10 @@ class ObjectNavConfig:
     core and learns as well here); ``graph`` adds a scene-graph encoder (:mod:`langnav.models.scene_graph`)."""
     train: TrainConfig = field(default_factory=_default_train)
 
-    moved_keys: ClassVar[tuple[Moved, ...]] = synth_moves()
+    moved_keys: ClassVar[tuple[Moved | Added, ...]] = (*synth_moves(), Added("task.goal_seen_from", "detector"))
     """The older ``synth:`` group: its house keys are ``world.*``; its route keys were never read
-    (the task builds only the houses and samples its own episodes) and are dropped."""
+    (the task builds only the houses and samples its own episodes) and are dropped. A run saved
+    before ``task.goal_seen_from`` existed rewarded the detector's "seen"."""
 
 
 GRAPHS = ("gcn", "rtnet")

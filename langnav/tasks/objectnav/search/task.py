@@ -33,11 +33,10 @@ goal has been detected; ``exploration`` the growth of the share of the house see
 first detected; ``goal_seen`` 1 at that moment; ``largest_goal_box`` the goal's largest detected
 image share in the panorama when it exceeds every earlier one of the episode (RTNet's box-area
 reward); ``idle`` 1 on a step that neither succeeds nor pays ``largest_goal_box``. The goal counts as seen when its share of a view
-of the current panorama exceeds ``task.seen_share`` (3 %). For the reward terms, by default, the
-detector decides (``task.goal_seen_from: detector``), so a false detection can end the exploration
-phase; the reference decides from the ground-truth goal segmentation (``task.goal_seen_from:
-truth``), a signal of training only — the default is a deviation, kept until the studies are
-re-run (issue 35). ExploreTillSeen is
+of the current panorama exceeds ``task.seen_share`` (3 %). For the reward terms the ground-truth
+goal segmentation decides, as in the reference (``task.goal_seen_from: truth``, a signal of
+training only); ``detector`` lets the agent's own detections decide, so that a false detection
+can end the exploration phase (every run before 2026-12-25). ExploreTillSeen is
 ``slack −0.01, exploration_until_seen 25, goal_seen 3, progress_after_seen 1, success 10``.
 
 Training episodes restart per agent as they end and carry over between collects; the ones in flight

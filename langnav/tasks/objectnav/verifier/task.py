@@ -17,7 +17,8 @@ examples for later runs of the same agent and data settings.
 **Models** (:mod:`langnav.models.verifier`, ``--head``): ``dot`` (default), ``concat``, ``sge``
 (per-category logistic regression on the target's share, scikit-learn, C = 0.1, class weights
 inversely proportional to frequency; a category with a single class among the training examples
-uses the pooled regression) and ``sge_single`` (one regression over all categories). The learned
+uses the pooled regression), ``sge_single`` (one regression over all categories) and ``sge_depth``
+(``sge`` on the target's share and depth reading: the control for what depth alone adds). The learned
 heads read the goal channel (the target's share and depth reading) through an MLP encoder by
 default (``model.inputs``, ``model.encoder``; the model module says why). They train with
 cross-entropy weighted by ``1 − class share`` (the training split's), Adam 3e-4,
@@ -299,18 +300,24 @@ def fit_sge(model: SGEVerifier, train: VerifierExamples, kind: str, num_categori
     """Fit the SGE logistic regressions (scikit-learn; module docstring) and copy them into ``model``."""
     from sklearn.linear_model import LogisticRegression
 
-    x = train.shares[kind][np.arange(len(train)), train.target].astype(np.float64)[:, None]
+    with torch.no_grad():
+        x = model.features(torch.from_numpy(train.shares[kind].astype(np.float32)), torch.from_numpy(train.geometry.astype(np.float32)),
+                           torch.from_numpy(train.target)).double().numpy()
     y = train.label
 
-    def fit(xs: np.ndarray, ys: np.ndarray) -> tuple[float, float]:
+    def fit(xs: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, float]:
+        # sge_depth's features are standardised for the fit (the L2 penalty then weighs them
+        # alike; the band needs large weights on the reading and its square), then folded back.
+        mu, sd = (xs.mean(0), np.maximum(xs.std(0), 1e-6)) if xs.shape[1] > 1 else (np.zeros(1), np.ones(1))
         lr = LogisticRegression(C=SGE_C, class_weight="balanced", max_iter=1000)
-        lr.fit(xs, ys)
-        return float(lr.coef_[0, 0]), float(lr.intercept_[0])
+        lr.fit((xs - mu) / sd, ys)
+        w = lr.coef_[0] / sd
+        return w, float(lr.intercept_[0] - w @ mu)
 
     if len(np.unique(y)) < 2:
         raise LangnavError(f"SGE: the training examples are all {'positive' if y.all() else 'negative'}; nothing to fit")
     pooled = fit(x, y)
-    weight, bias = np.full(num_categories, pooled[0]), np.full(num_categories, pooled[1])
+    weight, bias = np.tile(pooled[0], (num_categories, 1)), np.full(num_categories, pooled[1])
     if not model.single:
         for c in range(num_categories):
             m = train.target == c
