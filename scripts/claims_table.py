@@ -49,13 +49,23 @@ EXPECTED: tuple[tuple[str, str, str], ...] = (
 of a table that holds none yet are listed as not yet measured with the protocol."""
 
 
+HOMES_BEFORE_THE_FIELD = frozenset({"find_table"})
+"""Tables measured on the homes houses before the tables recorded their houses (``houses``)."""
+
+
+def houses(table: str, body: dict) -> str:
+    """The prior table of the houses a table was measured in: its ``houses``, or for a table
+    written before the field, ``shipped`` (every task's default until 2026-12-25)."""
+    return str(body.get("houses") or ("homes" if table in HOMES_BEFORE_THE_FIELD else "shipped"))
+
+
 def gather(tables: Path = TABLES) -> list[tuple[str, dict]]:
-    """(table name, claim record) of every claim of every table JSON, in file order."""
+    """(table name, claim record with the table's ``houses``) of every claim of every table JSON, in file order."""
     out = []
     for path in sorted(tables.glob("*.json")):
         body = json.loads(path.read_text())
         if isinstance(body, dict):
-            out += [(path.stem, c) for c in body.get("claims", [])]
+            out += [(path.stem, {**c, "houses": houses(path.stem, body)}) for c in body.get("claims", [])]
     return out
 
 
@@ -82,17 +92,16 @@ def render(claims: list[tuple[str, dict]]) -> str:
         "paired by number). Verdict: **holds** (interval above 0), **reversed** (below 0), **inconclusive** (contains 0),",
         "or **untestable here** when the property the claim needs (the precondition, measured first) is absent from",
         "these houses. Every row chose its checkpoint and settings on a validation split and reports the test split.",
-        "The rows of `find_table` were measured on the homes houses (`world.priors=homes`, every task's default since",
-        "2026-12-25); every other row on the first prior table's houses (`world.priors=shipped`, the default before),",
-        "until issue 35 re-runs them on the homes houses.",
+        "*Houses*: the prior table the row's houses were drawn from — `homes` (houses with real structure, every task's",
+        "default since 2026-12-25) or `shipped` (the first table, the default before; issue 35 re-runs those rows on `homes`).",
         "",
-        "| claim | seed's figures | ours: A vs B, A − B [95 %] | seeds × episodes | verdict | precondition | table |",
-        "|---|---|---|---|---|---|---|",
+        "| claim | seed's figures | ours: A vs B, A − B [95 %] | seeds × episodes | verdict | precondition | houses | table |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for table, c in claims:
         lines.append(
             f"| {c['claim']} | {c.get('reference') or c['seed_direction']} | {_ours(c)} | {len(c['seeds'])} × {c['episodes']} | "
-            f"**{c['verdict']}** | {_precondition(c)} | `{table}` |"
+            f"**{c['verdict']}** | {_precondition(c)} | {c['houses']} | `{table}` |"
         )
     measured = {table for table, _ in claims}
     pending = [(study, table, name) for study, table, name in EXPECTED if table not in measured]

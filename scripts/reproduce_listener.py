@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_selection, claim, claim_line, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import check_selection, claim, claim_line, houses_of, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
 from langnav.stats import Precondition  # noqa: E402
 from langnav.tasks.refexp.data import KINDS  # noqa: E402
@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     (args.out_dir / "listener.md").write_text(text + "\n")
     tuning = {loss: [{"setting": list(st), f"{SELECTION}_accuracy": val[(loss, st)], "chosen": st == chosen[loss]} for st in GRID[loss]] for loss in LOSSES}
-    body = {"seeds": seeds, "episodes": n, "selection": f"{SELECTION}/accuracy", "report": REPORT, "interval": "seeds × scenes (langnav.stats.row_interval)", "rows": table, "claims": claims,
+    body = {"seeds": seeds, "houses": houses_of(trained.values()), "episodes": n, "selection": f"{SELECTION}/accuracy", "report": REPORT, "interval": "seeds × scenes (langnav.stats.row_interval)", "rows": table, "claims": claims,
             "tuning": tuning}
     (args.out_dir / "listener.json").write_text(json.dumps(body, indent=2) + "\n")
     return 0

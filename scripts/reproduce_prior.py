@@ -24,7 +24,7 @@ from pathlib import Path
 
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import check_out, check_selection, icell, interval_json, run_episodes, selection_of, with_balanced  # noqa: E402
+from tableutil import check_out, check_selection, houses_of, icell, interval_json, run_episodes, selection_of, with_balanced  # noqa: E402
 
 THESIS = {"train": 0.737, "val": 0.707, "test": 0.717}
 
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text + "\n")
-        body = {"seeds": seeds, "selection": "val/accuracy", "report": "test", "interval": "seeds × views (langnav.stats.row_interval)", "table_2_1": table, "objects_same_room": int(agree)}
+        body = {"seeds": seeds, "houses": houses_of(runs), "selection": "val/accuracy", "report": "test", "interval": "seeds × views (langnav.stats.row_interval)", "table_2_1": table, "objects_same_room": int(agree)}
         args.out.with_suffix(".json").write_text(json.dumps(body, indent=2) + "\n")
     return 0
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tableutil import bin_path, call, check_selection, claim, claim_line, eval_rows, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
+from tableutil import bin_path, call, check_selection, claim, claim_line, eval_rows, houses_of, icell, interval, interval_json, run_episodes, selection_of  # noqa: E402
 
 from langnav.stats import Precondition  # noqa: E402
 from langnav.tasks.roomnav.difficulty import LEVELS  # noqa: E402
@@ -265,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     (args.out_dir / "roomnav_table1.md").write_text(text + "\n")
     body = {
-        "seeds": seeds, "episodes": len(first), "selection": f"{SELECTION}/SR", "report": SPLIT, "split": SPLIT, "interval": "seeds × episodes (langnav.stats.row_interval)",
+        "seeds": seeds, "houses": houses_of(run for run, _ in trained.values()), "episodes": len(first), "selection": f"{SELECTION}/SR", "report": SPLIT, "split": SPLIT, "interval": "seeds × episodes (langnav.stats.row_interval)",
         "rows": table, "sil_sweep": sweep_out, "checks": {k: v[1] for k, v in checks.items()}, "claims": claims,
         "recognizer_accuracy": {str(s): a for s, a in zip(seeds, acc)},
     }

@@ -253,6 +253,25 @@ def selection_of(run: Path) -> str:
         raise SystemExit(f"{path}: cannot read the run's train.select_metric ({err})") from None
 
 
+def houses_of(runs) -> str:
+    """The prior table the houses of ``runs`` (run folders) were drawn from — ``world.priors`` of
+    their saved configs (``null``: the first table, ``shipped``) — for a table JSON's ``houses``;
+    an error when the runs differ."""
+    import yaml
+
+    seen = set()
+    for run in runs:
+        path = Path(run) / "config.yaml"
+        try:
+            world = (yaml.safe_load(path.read_text()) or {}).get("world") or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise SystemExit(f"{path}: cannot read the run's world.priors ({err})") from None
+        seen.add(str(world.get("priors") or "shipped"))
+    if len(seen) != 1:
+        raise SystemExit(f"the runs of one table were drawn from different houses: {', '.join(sorted(seen))}")
+    return seen.pop()
+
+
 def check_selection(row: str, selection: str | list[str], report: str) -> None:
     """Refuse a row whose choices (checkpoint, early stopping, settings) were made on the split it
     reports: ``selection`` names the split(s) they were made on."""

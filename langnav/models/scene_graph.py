@@ -26,7 +26,9 @@ self-connection channel). With a co-occurrence-only graph there are no zones: it
   the union box, both categories' GloVe vectors and a sinusoidal edge encoding — to the encoded
   nodes, with self-attention among the queries), and a **relation head** that classifies each edge
   into the HZG's seven directed relations (:meth:`SceneGraphPolicy.relation_loss`, a named loss
-  term; the HZG's normalised strengths are its soft labels). Queries are one edge from every node
+  term): an edge between two observed instances learns their own relation (their 3-D positions,
+  as the HZG counts them), an edge to a goal the panorama does not show learns the zone graph's
+  strength between the two categories (its soft label), which is what the policy reads of it. Queries are one edge from every node
   to the goal and the edges among the ``pair_nodes`` largest nodes. ``attention: false`` replaces
   both attentions by per-token MLPs and mean pooling (the "without attention" ablation).
 
@@ -46,6 +48,13 @@ from torch.nn import functional as F
 
 from langnav.config import Probability, Range, Width
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
+
+def pair_edges(num_nodes: int, pair_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) node indices of RTNet's pair edges: every ordered pair among the first (largest)
+    ``min(pair_nodes, num_nodes)`` nodes; they follow the ``num_nodes`` edges from each node to the goal."""
+    m = min(pair_nodes, num_nodes)
+    return np.nonzero(~np.eye(m, dtype=bool))
+
 
 NODE_FEATURES = 9
 """Per node: share, proximity, box (4), cos and sin of its heading relative to the agent, elevation."""
@@ -246,9 +255,7 @@ class SceneGraphPolicy(CandidatePolicy):
                 tokens = tokens + layer(tokens)
         tokens = tokens.masked_fill(pad.unsqueeze(-1), 0.0)
         # edge queries: every node -> goal, then the pairs among the largest `pair_nodes`
-        M = min(cfg.pair_nodes, N)
-        ia, ib = np.nonzero(~np.eye(M, dtype=bool))
-        ia, ib = torch.as_tensor(ia), torch.as_tensor(ib)
+        ia, ib = (torch.as_tensor(x) for x in pair_edges(N, cfg.pair_nodes))
         box = feat[..., 2:6]
         union = torch.cat([torch.minimum(box[:, ia, :2], box[:, ib, :2]), torch.maximum(box[:, ia, 2:], box[:, ib, 2:])], -1)
         q_goal = torch.cat([box, g_cat, g_goal.unsqueeze(1).expand(-1, N, -1), pe], -1)
@@ -271,15 +278,23 @@ class SceneGraphPolicy(CandidatePolicy):
         prior = torch.sigmoid(logits[:, :N]) * mask.unsqueeze(-1)  # each node's predicted relations to the goal
         return to_goal, prior, torch.cat([tokens[:, 0], pooled], -1), (logits, a, b, q_mask)
 
-    def relation_loss(self, node_cat: torch.Tensor, node_feat: torch.Tensor, node_cand: torch.Tensor, goal_cat: torch.Tensor) -> torch.Tensor:
-        """Binary cross-entropy of the relation head's logits against the HZG's relation strengths
-        of every decoded edge (RTNet only)."""
+    def relation_loss(self, node_cat: torch.Tensor, node_feat: torch.Tensor, node_cand: torch.Tensor, goal_cat: torch.Tensor, relation_target: torch.Tensor,
+                      relation_known: torch.Tensor) -> torch.Tensor:
+        """Binary cross-entropy of the relation head's logits on every decoded edge (RTNet only),
+        against ``relation_target`` (B, E, 7: the relations of the observed instances, or for an
+        edge to an unseen goal the HZG's strength between the two categories), over the channels
+        ``relation_known`` (B, E, 7) marks; edges in the order of :func:`pair_edges` (every node
+        to the goal, then the pairs)."""
         if self.kind != "rtnet":
             raise ValueError("relation_loss needs graph: rtnet")
-        _, _, (logits, a, b, valid) = self.graph_features(node_cat, node_feat, node_cand, goal_cat)
-        target = self.relations[a, b]
-        loss = F.binary_cross_entropy_with_logits(logits, target, reduction="none").mean(-1)
-        return (loss * valid).sum() / valid.sum().clamp(min=1)
+        _, _, (logits, _, _, valid) = self.graph_features(node_cat, node_feat, node_cand, goal_cat)
+        weight = relation_known.float() * valid.unsqueeze(-1)
+        loss = F.binary_cross_entropy_with_logits(logits, relation_target.float(), reduction="none")
+        return (loss * weight).sum() / weight.sum().clamp(min=1)
+
+    def zone_graph_targets(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """(…, 7) the HZG's normalised relation strengths of b relative to a (category indices)."""
+        return self.relations[a, b]
 
     # ----- the actor-critic ----------------------------------------------------------------------
     def _encode(self, cand, cand_mask, goal, node_cat=None, node_feat=None, node_cand=None, goal_cat=None):

@@ -295,8 +295,10 @@ def test_a_tiny_edge_fraction_and_the_cooccurrence_graph_still_act(hzg, tmp_path
     with torch.no_grad():
         out = model(model.initial_state(3), model.initial_prev(3), **x)
     assert torch.isfinite(out.logits[x["action_mask"]]).all() and torch.isfinite(out.value).all()
-    loss = model.relation_loss(**{k: x[k] for k in ("node_cat", "node_feat", "node_cand", "goal_cat")})
-    assert torch.isfinite(loss)  # no relations: every soft label is 0, still a finite loss
+    vp = obs["viewpoint"]
+    target, known = (torch.from_numpy(a) for a in t.relation_targets(model, vp, x["goal_cat"].numpy()))
+    loss = model.relation_loss(**{k: x[k] for k in ("node_cat", "node_feat", "node_cand", "goal_cat")}, relation_target=target, relation_known=known)
+    assert torch.isfinite(loss)  # no relations: every soft label of an unseen goal is 0, still a finite loss
 
 
 @pytest.mark.fault(FAULT, expect="result")

@@ -471,10 +471,12 @@ def test_relation_loss_is_finite_and_learns_the_hzg_relations(graph_tasks, kind)
     vp = np.concatenate([t.world.offsets[s] + rng.integers(t.world.sizes[s], size=8) for s in train])
     _, goals, _ = t.episode_arrays([t.splits["train"][i] for i in rng.integers(len(t.splits["train"]), size=len(vp))])
     x = t.graph_inputs(vp, rng.uniform(0, 2 * math.pi, len(vp)), goals, np.zeros((len(vp), 1), np.int64), np.zeros((len(vp), 1), bool))
+    target, known = (torch.from_numpy(a) for a in t.relation_targets(model, vp, x["goal_cat"].numpy()))
+    labels = {"relation_target": target, "relation_known": known}
     optim = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []
     for _ in range(15):
-        loss = model.relation_loss(**x)
+        loss = model.relation_loss(**x, **labels)
         assert torch.isfinite(loss) and loss > 0
         optim.zero_grad()
         loss.backward()
@@ -482,10 +484,53 @@ def test_relation_loss_is_finite_and_learns_the_hzg_relations(graph_tasks, kind)
         losses.append(float(loss.detach()))
     assert losses[-1] < 0.8 * losses[0], losses
     none = dict(x, node_cat=torch.full_like(x["node_cat"], -1))
-    assert float(model.relation_loss(**none).detach()) == 0.0  # no decoded edge, no loss (and no NaN)
+    assert float(model.relation_loss(**none, **labels).detach()) == 0.0  # no decoded edge, no loss (and no NaN)
     gcn = graph_tasks("gcn").build_model()
     with pytest.raises(ValueError, match="needs graph: rtnet"):
-        gcn.relation_loss(**x)
+        gcn.relation_loss(**x, **labels)
+
+
+def test_relation_labels_are_the_observed_instances_and_the_zone_graph_for_an_unseen_goal(graph_tasks):
+    """Between two detected objects the relation head learns their own relation (as the HZG
+    counts it from their 3-D positions); towards a goal the panorama does not show, the zone
+    graph's strength between the categories; towards a detected goal, its instance's relation."""
+    from langnav.models.scene_graph import pair_edges
+    from langnav.tasks.objectnav.scene_graph.hzg import OBJECT_RELATIONS, node_points, pair_relations
+    from langnav.world.geometry import VIEW_HEADINGS
+
+    t = graph_tasks("rtnet")
+    model = t.build_model()
+    n = t.nodes
+    many = np.flatnonzero((n.category >= 0).sum(1) >= 4)
+    vp = many[:40]
+    cat = n.category[vp]
+    present = cat >= 0
+    # goals: half a category the panorama shows (its second node's), half one it does not
+    shown = cat[:, 1]
+    absent = np.array([next(c for c in range(len(t.vocabulary)) if c not in set(row)) for row in cat])
+    goal = np.where(np.arange(len(vp)) % 2 == 0, shown, absent)
+    target, known = t.relation_targets(model, vp, goal)
+    N = cat.shape[1]
+    ia, ib = pair_edges(N, t.config.model.pair_nodes)
+    assert target.shape == known.shape == (len(vp), N + len(ia), len(OBJECT_RELATIONS))
+    pts = node_points(n, t.world, vp)
+    near = OBJECT_RELATIONS.index("near")
+    for i in range(len(vp)):
+        v = n.view[vp[i]]
+        for e, (a, b) in enumerate(zip(ia, ib)):  # pairs: the instances' own relation, directions only within a view
+            holds, ok = pair_relations(pts[i, b] - pts[i, a], v[a] == v[b], VIEW_HEADINGS[v[a]], 1.5)
+            assert (known[i, N + e] == ok).all() and (target[i, N + e][ok] == holds[ok]).all()
+            assert known[i, N + e, near]
+        if i % 2:  # an unseen goal: the zone graph's strengths, all seven known, for every node
+            prior = model.relations[torch.from_numpy(np.maximum(cat[i], 0)), int(goal[i])].numpy()
+            np.testing.assert_allclose(target[i, :N][present[i]], prior[present[i]])
+            assert known[i, :N][present[i]].all() and not known[i, :N][~present[i]].any()
+        else:  # a shown goal: each other node's relation to its largest detection; none for the goal's own nodes
+            g = int(np.argmax(cat[i] == goal[i]))
+            for k in np.flatnonzero(present[i] & (cat[i] != goal[i])):
+                holds, ok = pair_relations(pts[i, g] - pts[i, k], v[k] == v[g], VIEW_HEADINGS[v[k]], 1.5)
+                assert (known[i, k] == ok).all() and (target[i, k][ok] == holds[ok]).all()
+            assert not known[i, :N][cat[i] == goal[i]].any()
 
 
 def test_task_losses_name_the_relation_term(task, graph_tasks):

@@ -177,6 +177,29 @@ def _points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
     return cam + offset
 
 
+def pair_relations(offset: np.ndarray, same_view: np.ndarray, heading: np.ndarray, near_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The :data:`OBJECT_RELATIONS` of object b relative to object a, for pairs whose 3-D offset
+    ``b − a`` is ``offset`` (…, 3), seen in one view or not (``same_view`` …), a's view facing
+    ``heading`` (…, radians): ``(holds, known)``, each (…, 7) bool. ``near`` is known for every
+    pair; the six directions only for two objects of one view (left / right across the view's
+    axis beyond 0.3 m, front / behind along it beyond 0.5 m, above / below beyond 0.3 m)."""
+    d = np.asarray(offset, np.float64)
+    fwd = d[..., 0] * np.sin(heading) + d[..., 1] * np.cos(heading)
+    lat = d[..., 0] * np.cos(heading) - d[..., 1] * np.sin(heading)
+    by_name = {"left": lat < -0.3, "right": lat > 0.3, "front": fwd < -0.5, "behind": fwd > 0.5, "above": d[..., 2] > 0.3, "below": d[..., 2] < -0.3,
+               "near": np.linalg.norm(d, axis=-1) < near_m}
+    holds = np.stack([by_name[r] for r in OBJECT_RELATIONS], -1)
+    same = np.broadcast_to(np.asarray(same_view, bool), holds.shape[:-1])
+    known = np.stack([np.ones_like(same) if r == "near" else same for r in OBJECT_RELATIONS], -1)
+    return holds, known
+
+
+def node_points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
+    """(P, N, 3) 3-D position of every node of the panoramas of ``viewpoints`` (box centre at its
+    depth reading, seen from the camera)."""
+    return _points(nodes, world, viewpoints)
+
+
 def object_relation_counts(nodes, world, viewpoints: np.ndarray, num_categories: int, near_m: float) -> np.ndarray:
     """(C, C, 7) counts of each directed relation (b relative to a) over the panoramas of ``viewpoints``."""
     C = num_categories
@@ -188,16 +211,9 @@ def object_relation_counts(nodes, world, viewpoints: np.ndarray, num_categories:
     ok = mask[:, ia] & mask[:, ib] & (cat[:, ia] != cat[:, ib])
     p, e = np.nonzero(ok)
     a, b = cat[p, ia[e]], cat[p, ib[e]]
-    d = pts[p, ib[e]] - pts[p, ia[e]]
-    near = np.linalg.norm(d, axis=1) < near_m
-    np.add.at(counts, (a[near], b[near], OBJECT_RELATIONS.index("near")), 1)
-    same = view[p, ia[e]] == view[p, ib[e]]
-    h = VIEW_HEADINGS[view[p, ia[e]]]
-    fwd = d[:, 0] * np.sin(h) + d[:, 1] * np.cos(h)
-    lat = d[:, 0] * np.cos(h) - d[:, 1] * np.sin(h)
-    for rel, hit in (("right", lat > 0.3), ("left", lat < -0.3), ("behind", fwd > 0.5), ("front", fwd < -0.5), ("above", d[:, 2] > 0.3), ("below", d[:, 2] < -0.3)):
-        sel = same & hit
-        np.add.at(counts, (a[sel], b[sel], OBJECT_RELATIONS.index(rel)), 1)
+    holds, known = pair_relations(pts[p, ib[e]] - pts[p, ia[e]], view[p, ia[e]] == view[p, ib[e]], VIEW_HEADINGS[view[p, ia[e]]], near_m)
+    k, r = np.nonzero(holds & known)
+    np.add.at(counts, (a[k], b[k], r), 1)
     return counts
 
 

@@ -514,7 +514,40 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         vp = (w.offsets[scan] + rng.random(B) * w.sizes[scan]).astype(np.int64)
         _, goals, _ = self.episode_arrays(episodes)
         x = self.graph_inputs(vp, rng.uniform(0, 2 * math.pi, B), goals, np.zeros((B, 1), np.int64), np.zeros((B, 1), bool))
-        return {"relation": model.relation_loss(**x)}, {}
+        target, known = self.relation_targets(model, vp, x["goal_cat"].numpy())
+        return {"relation": model.relation_loss(**x, relation_target=torch.from_numpy(target), relation_known=torch.from_numpy(known))}, {}
+
+    def relation_targets(self, model: nn.Module, vp: np.ndarray, goal_cat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """RTNet's relation labels of the panoramas of ``vp`` with goals ``goal_cat``: (target,
+        known), each (B, E, 7) over the edges of :func:`~langnav.models.scene_graph.pair_edges`.
+        Between two observed instances, their relation (:func:`~langnav.tasks.objectnav.scene_graph.hzg.pair_relations`
+        of their 3-D positions; the directions only within one view); from a node to the goal, the
+        relation to the goal's largest detection where the panorama shows it, else the zone graph's
+        strengths between the two categories (all seven channels); nothing where the node is the goal's category."""
+        from langnav.models.scene_graph import pair_edges
+        from langnav.tasks.objectnav.scene_graph.hzg import HZGConfig, node_points, pair_relations
+        from langnav.world.geometry import VIEW_HEADINGS
+
+        n = self.nodes
+        cat, view = n.category[vp], n.view[vp]
+        present = cat >= 0
+        pts = node_points(n, self.world, vp)
+        B, N = cat.shape
+        near_m = float((getattr(self, "_hzg", None) or {}).get("settings", {}).get("near_m", HZGConfig().near_m))
+        ia, ib = pair_edges(N, self.config.model.pair_nodes)
+        rows = np.arange(B)
+        is_goal = present & (cat == goal_cat[:, None])
+        g = np.where(is_goal.any(1), is_goal.argmax(1), -1)  # the goal's largest detection (nodes are sorted by share)
+        gi = np.maximum(g, 0)
+        seen_rel, seen_known = pair_relations(pts[rows, gi][:, None] - pts, view == view[rows, gi][:, None], VIEW_HEADINGS[view], near_m)
+        with torch.no_grad():
+            prior = model.zone_graph_targets(torch.from_numpy(np.maximum(cat, 0)), torch.from_numpy(np.repeat(goal_cat[:, None], N, 1))).numpy()
+        seen = (g >= 0)[:, None, None]
+        to_goal = np.where(seen, seen_rel, prior)
+        to_goal_known = np.where(seen, seen_known, True) & (present & ~is_goal)[..., None]
+        pair_rel, pair_known = pair_relations(pts[:, ib] - pts[:, ia], view[:, ia] == view[:, ib], VIEW_HEADINGS[view[:, ia]], near_m)
+        pair_known = pair_known & (present[:, ia] & present[:, ib])[..., None]
+        return (np.concatenate([to_goal, pair_rel], 1).astype(np.float32), np.concatenate([to_goal_known, pair_known], 1))
 
     # ----- on-policy ----------------------------------------------------------------------------
     def collect(self, model: nn.Module, steps: int, rng: np.random.Generator, *, envs: int = 32, should_stop: Callable[[int], bool] | None = None, data: str = "train") -> Rollout:
