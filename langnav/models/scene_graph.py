@@ -6,7 +6,9 @@ the heterogeneous zone graph (:mod:`langnav.tasks.objectnav.scene_graph.hzg`), h
 enter the actor-critic in three places: a per-candidate feature added to the candidate's embedding
 (the encoded nodes lying in the candidate's heading sector, averaged, and the strongest tie of
 any of them to the goal: the graph's weight between the two categories for the GCN, the relation
-head's seven predicted relations for RTNet), a graph embedding added to
+head's seven predicted relations for RTNet; and with ``zone_relations`` the zone guidance of
+:meth:`SceneGraphPolicy.zone_guidance`: how strongly the goal lies in the zone the sector shows and
+in the zones each zone relation leads to from it), a graph embedding added to
 the goal embedding (so it reaches the recurrent cell, the STOP head and the critic), and a scalar
 of that embedding added to the value.
 
@@ -49,6 +51,12 @@ from torch.nn import functional as F
 from langnav.config import Probability, Range, Width
 from langnav.models.policy import CandidatePolicy, CandidatePolicyConfig
 
+ZONE_GUIDANCE = ("here", "left", "right", "front", "behind", "near")
+"""What :meth:`SceneGraphPolicy.zone_guidance` gives per candidate: the goal's frequency in the
+zone of the candidate's sector, then in the zones each zone relation leads to from it (the HZG's
+:data:`~langnav.tasks.objectnav.scene_graph.hzg.ZONE_RELATIONS`, in its order)."""
+
+
 def pair_edges(num_nodes: int, pair_nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """(a, b) node indices of RTNet's pair edges: every ordered pair among the first (largest)
     ``min(pair_nodes, num_nodes)`` nodes; they follow the ``num_nodes`` edges from each node to the goal."""
@@ -85,6 +93,11 @@ class ObjectNavModelConfig(CandidatePolicyConfig):
     [1, 256] (more than a graph's nodes means all of them)."""
     graph_dropout: Probability = 0.0
     """Dropout inside the transformer layers."""
+    zone_relations: bool = True
+    """Read the zone graph's relations for each candidate: how strongly the goal lies in the zone
+    that the candidate's heading sector shows, and in the zones left, right, in front, behind and
+    near of it (the reference's directional guidance between zones); false for a run saved before
+    the setting existed."""
 
     def invalid_fields(self):
         """``layers`` is E-D-H with positive counts and graph_dim divisible by H."""
@@ -147,9 +160,13 @@ class SceneGraphPolicy(CandidatePolicy):
         zones: (Z, V) centroids; zone_room: (Z,) room index of each; glove: (V, 50) category vectors.
     """
 
-    def __init__(self, config: ObjectNavModelConfig, cand_dim: int, goal_dim: int, *, adjacency: np.ndarray, relations: np.ndarray, zones: np.ndarray, zone_room: np.ndarray, glove: np.ndarray, num_actions: int = 6) -> None:
+    def __init__(self, config: ObjectNavModelConfig, cand_dim: int, goal_dim: int, *, adjacency: np.ndarray, relations: np.ndarray, zones: np.ndarray, zone_room: np.ndarray, glove: np.ndarray,
+                 zone_relations: np.ndarray | None = None, num_actions: int = 6) -> None:
         super().__init__(config, cand_dim, goal_dim, num_actions)
         h, d = config.hidden, config.graph_dim
+        Z = len(zone_room)
+        # not saved: rebuilt from the HZG the checkpoint carries (and absent from checkpoints before it)
+        self.register_buffer("zone_relations", torch.as_tensor(np.zeros((len(ZONE_GUIDANCE) - 1, Z, Z)) if zone_relations is None else zone_relations, dtype=torch.float32), persistent=False)
         self.register_buffer("adjacency", torch.as_tensor(adjacency, dtype=torch.float32))
         self.register_buffer("relations", torch.as_tensor(relations, dtype=torch.float32))
         self.register_buffer("zones", torch.as_tensor(zones, dtype=torch.float32))
@@ -179,7 +196,7 @@ class SceneGraphPolicy(CandidatePolicy):
                 self.decoder_mlp = nn.Sequential(nn.Linear(2 * d, 2 * d), nn.ReLU(), nn.Linear(2 * d, d))
             self.relation_head = nn.Linear(d, self.relations.shape[-1])
             out_dim = d
-        self.to_cand = nn.Linear(out_dim + (1 if config.graph == "gcn" else self.relations.shape[-1]), h)
+        self.to_cand = nn.Linear(out_dim + (1 if config.graph == "gcn" else self.relations.shape[-1]) + (len(ZONE_GUIDANCE) if config.zone_relations else 0), h)
         self.to_goal = nn.Linear(2 * out_dim, h)
         self.to_value = nn.Linear(2 * out_dim, 1)
         self.gates = nn.Parameter(torch.zeros(3))  # cand, goal, value: the fusion starts as the plain actor-critic (ReZero)
@@ -216,8 +233,29 @@ class SceneGraphPolicy(CandidatePolicy):
         cand = node_cand.reshape(B, -1, N)
         inside = (cand > 0).unsqueeze(-1)  # (B, K, N, 1)
         strongest = torch.where(inside, prior.unsqueeze(1), torch.zeros((), device=prior.device)).amax(2)  # (B, K, P): the strongest tie to the goal in each candidate's sector
-        per_cand = torch.cat([torch.bmm(cand, nodes), strongest], -1)
+        parts = [torch.bmm(cand, nodes), strongest]
+        if self.config.zone_relations:
+            parts.append(self.zone_guidance(cand > 0, F.one_hot(safe, V).float() * mask.unsqueeze(-1), goal))
+        per_cand = torch.cat(parts, -1)
         return per_cand.reshape(*lead, -1, per_cand.shape[-1]), emb.reshape(*lead, -1), extra
+
+    def zone_guidance(self, inside: torch.Tensor, onehot: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """(B, K, 6) :data:`ZONE_GUIDANCE` of each candidate: the zone its heading sector shows (a
+        soft assignment of the sector's bag of categories to the zone centroids, the room belief's
+        temperature) and the goal's frequency in that zone and in the zones each zone relation
+        leads to from it; zeros for a sector without detections, or a graph without zones.
+        ``inside`` (B, K, N): the nodes in each candidate's sector; ``onehot`` (B, N, V) their
+        categories; ``goal`` (B,)."""
+        B, K = inside.shape[:2]
+        if self.zones.shape[0] == 0:
+            return inside.new_zeros(B, K, len(ZONE_GUIDANCE), dtype=torch.float32)
+        bag = torch.bmm(inside.float(), onehot).clamp(max=1.0)  # (B, K, V)
+        dist = (bag * bag).sum(-1, keepdim=True) - 2 * bag @ self.zones.t() + (self.zones * self.zones).sum(-1)  # (B, K, Z)
+        pz = torch.softmax(-dist / self.zone_temperature.exp(), -1)
+        g = self.zones[:, goal].t()  # (B, Z): the goal's frequency in each zone
+        here = (pz * g.unsqueeze(1)).sum(-1, keepdim=True)
+        led = torch.einsum("bkz,rzy,by->bkr", pz, self.zone_relations, g)
+        return torch.cat([here, led], -1) * inside.any(-1, keepdim=True)
 
     def _gcn(self, cat, mask, feat, goal, graph):
         B, N = cat.shape

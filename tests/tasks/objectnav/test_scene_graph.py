@@ -689,3 +689,49 @@ def test_checkpoint_extra_carries_the_hzg_and_check_checkpoint_takes_it(graph_ta
     assert set(state) == set(model.state_dict())
     for k, v in model.state_dict().items():
         assert torch.equal(v, state[k]), k
+
+
+def test_zone_guidance_says_which_way_the_goals_zone_lies():
+    """The zone relations as the reference uses them: a sector showing a sofa lies in the sofa
+    zone, and the zone in front of the sofa zone holds the TV and the remote, so a remote is ahead
+    of that candidate; a sector showing the TV is in the remote's own zone; an empty one says nothing."""
+    from langnav.models.scene_graph import ZONE_GUIDANCE, ObjectNavModelConfig, SceneGraphPolicy
+    from langnav.tasks.objectnav.scene_graph.hzg import ZONE_RELATIONS
+
+    V = 3  # sofa, tv, remote
+    zones = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.8]], np.float32)
+    rel = np.zeros((len(ZONE_RELATIONS), 2, 2), np.float32)
+    rel[ZONE_RELATIONS.index("front"), 0, 1] = 1.0
+    model = SceneGraphPolicy(ObjectNavModelConfig(graph="gcn", hidden=8, graph_dim=8), 4, 3, adjacency=np.zeros((2, V, V), np.float32), relations=np.zeros((V, V, 7), np.float32),
+                             zones=zones, zone_room=np.zeros(2, np.int64), glove=np.random.default_rng(0).normal(size=(V, 50)).astype(np.float32), zone_relations=rel)
+    with torch.no_grad():
+        model.zone_temperature.fill_(math.log(0.05))
+        onehot = torch.eye(V)[torch.tensor([[0, 1]])]  # nodes: a sofa, a tv
+        inside = torch.tensor([[[True, False], [False, True], [False, False]]])  # candidates: the sofa's sector, the tv's, an empty one
+        guide = model.zone_guidance(inside, onehot, torch.tensor([2]))[0]
+    at = {name: i for i, name in enumerate(ZONE_GUIDANCE)}
+    assert guide.shape == (3, len(ZONE_GUIDANCE))
+    assert guide[0, at["here"]] < 0.01 and guide[0, at["front"]] == pytest.approx(0.8, abs=0.01)
+    assert guide[1, at["here"]] == pytest.approx(0.8, abs=0.01) and guide[1, at["front"]] < 0.01
+    assert (guide[2] == 0).all()
+    assert not model.zone_relations.numel() or "zone_relations" not in model.state_dict()  # rebuilt from the HZG, not saved
+
+
+def test_graph_arrays_read_the_zone_relations(hzg, task):
+    from langnav.tasks.objectnav.scene_graph.hzg import ZONE_RELATIONS, graph_arrays
+
+    arrays = graph_arrays(hzg, task.vocabulary, task.room_types)
+    Z = arrays.zones.shape[0]
+    assert arrays.zone_relations.shape == (len(ZONE_RELATIONS), Z, Z) and arrays.zone_relations.max() == pytest.approx(1.0)
+    order = [(name, k) for name in task.room_types for k in range(len(hzg["zones"].get(name, [])))]
+    for ra, za, rb, zb, name, v in hzg["zone_edges"][:50]:
+        assert arrays.zone_relations[ZONE_RELATIONS.index(name), order.index((ra, za)), order.index((rb, zb))] == pytest.approx(v)
+    assert graph_arrays(hzg, task.vocabulary, task.room_types, source="cooccurrence").zone_relations.size == 0
+
+
+def test_a_scene_graph_run_saved_before_the_zone_guidance_loads_without_it():
+    from langnav.config_moves import upgrade_config
+    from langnav.tasks.objectnav.search.config import ObjectNavConfig
+
+    assert upgrade_config({"model": {"graph": "rtnet"}}, ObjectNavConfig.moved_keys)["model"]["zone_relations"] is False
+    assert ObjectNavConfig().model.zone_relations is True

@@ -531,6 +531,9 @@ class GraphArrays:
     """(Z, V) zone centroids."""
     zone_room: np.ndarray
     """(Z,) room type index of each zone."""
+    zone_relations: np.ndarray
+    """(5, Z, Z) the zone relations' normalised strengths (zone b relative to zone a), one
+    channel per :data:`ZONE_RELATIONS`."""
 
 
 def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[str], *, source: str = "hzg", fraction: float = 1.0, seed: int = 0) -> GraphArrays:
@@ -544,6 +547,7 @@ def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[
     rel = np.zeros((V, V, len(OBJECT_RELATIONS)), np.float32)
     zones = np.zeros((0, V), np.float32)
     zone_room = np.zeros(0, np.int64)
+    zone_rel = np.zeros((len(ZONE_RELATIONS), 0, 0), np.float32)
     if source == "cooccurrence":
         edges = graph["cooccurrence"]
         for (a, b, v), k in zip(edges, keep(len(edges))):
@@ -569,8 +573,14 @@ def graph_arrays(graph: dict[str, Any], vocabulary: list[str], room_types: list[
                 zr.append(r)
         if z:
             zones, zone_room = np.stack(z), np.array(zr, np.int64)
+        ids = {(name, k): i for i, (name, k) in enumerate((name, k) for name in room_types for k in range(len(graph["zones"].get(name, []))))}
+        zone_rel = np.zeros((len(ZONE_RELATIONS), len(ids), len(ids)), np.float32)
+        edges = graph["zone_edges"]
+        for (ra, za, rb, zb, name, v), k in zip(edges, keep(len(edges))):
+            if k and (ra, za) in ids and (rb, zb) in ids:
+                zone_rel[ZONE_RELATIONS.index(name), ids[(ra, za)], ids[(rb, zb)]] = v
     adj[R] = np.eye(V, dtype=np.float32)
-    return GraphArrays(adj, rel, zones, zone_room)
+    return GraphArrays(adj, rel, zones, zone_room, zone_rel)
 
 
 def draw_room_graph(graph: dict[str, Any], room: str, path: str | Path, *, top: int = 40) -> None:

@@ -107,10 +107,11 @@ class ObjectNavConfig:
     core and learns as well here); ``graph`` adds a scene-graph encoder (:mod:`langnav.models.scene_graph`)."""
     train: TrainConfig = field(default_factory=_default_train)
 
-    moved_keys: ClassVar[tuple[Moved | Added, ...]] = (*synth_moves(), Added("task.goal_seen_from", "detector"))
+    moved_keys: ClassVar[tuple[Moved | Added, ...]] = (*synth_moves(), Added("task.goal_seen_from", "detector"), Added("model.zone_relations", False))
     """The older ``synth:`` group: its house keys are ``world.*``; its route keys were never read
     (the task builds only the houses and samples its own episodes) and are dropped. A run saved
-    before ``task.goal_seen_from`` existed rewarded the detector's "seen"."""
+    before ``task.goal_seen_from`` existed rewarded the detector's "seen"; one before
+    ``model.zone_relations``, a scene-graph policy without the zone guidance."""
 
 
 GRAPHS = ("gcn", "rtnet")
