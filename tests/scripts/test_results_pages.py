@@ -78,8 +78,8 @@ def test_a_table_edited_by_hand_in_a_page_is_stale(tmp_path: Path, capsys) -> No
     root = _copy(tmp_path)
     page = root / "docs" / "results" / "prior.md"
     text = page.read_text()
-    line = next(x for x in text.splitlines() if x.startswith("| test | 2013 | "))  # the included table's row
-    page.write_text(text.replace(line, "| test | 2013 | 99.9 [99.8, 99.9] |"))
+    line = next(x for x in text.splitlines() if x.startswith("| test | "))  # the included table's row
+    page.write_text(text.replace(line, "| test | 1 | 99.9 [99.8, 99.9] |"))
     assert results_pages.main(["--check", "--root", str(root)]) == 1
     assert "docs/results/prior.md" in capsys.readouterr().err
     assert results_pages.main(["--root", str(root)]) == 0

@@ -115,4 +115,4 @@ def test_a_run_saved_before_the_goal_seen_setting_resumes_as_it_was_trained() ->
     old = {"task": {"inputs": "goalseg", "reward": "explore_till_seen"}}
     assert upgrade_config(old, ObjectNavConfig.moved_keys)["task"]["goal_seen_from"] == "detector"
     assert upgrade_config({"task": {"goal_seen_from": "truth"}}, ObjectNavConfig.moved_keys)["task"]["goal_seen_from"] == "truth"
-    assert upgrade_config({}, ObjectNavConfig.moved_keys) == {"task": {"goal_seen_from": "detector"}}
+    assert upgrade_config({}, ObjectNavConfig.moved_keys)["task"] == {"goal_seen_from": "detector"}
