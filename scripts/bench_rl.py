@@ -55,7 +55,11 @@ def _task(name: str, args):
     from langnav.config import apply_overrides, parse_set
 
     cls = get_task(name)
-    sets = [kv.split(":", 1)[1] if ":" in kv.split("=", 1)[0] else kv for kv in args.sets if ":" not in kv.split("=", 1)[0] or kv.startswith(f"{name}:")]
+    sets = []
+    for kv in args.sets:  # KEY=VALUE for every task, TASK:KEY=VALUE for one
+        scope, _, rest = kv.partition(":") if ":" in kv.split("=", 1)[0] else ("", "", kv)
+        if scope in ("", name):
+            sets.append(rest)
     cfg = apply_overrides(cls.config_class(), parse_set(sets), source="--set") if sets else cls.config_class()
     stage = cfg.train.stages[0]
     if args.envs:

@@ -330,10 +330,6 @@ class SceneGraphPolicy(CandidatePolicy):
         loss = F.binary_cross_entropy_with_logits(logits, relation_target.float(), reduction="none")
         return (loss * weight).sum() / weight.sum().clamp(min=1)
 
-    def zone_graph_targets(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-        """(…, 7) the HZG's normalised relation strengths of b relative to a (category indices)."""
-        return self.relations[a, b]
-
     # ----- the actor-critic ----------------------------------------------------------------------
     def _encode(self, cand, cand_mask, goal, node_cat=None, node_feat=None, node_cand=None, goal_cat=None):
         c, g, pooled, _ = super()._encode(cand, cand_mask, goal)

@@ -164,8 +164,9 @@ def _sector_bags(nodes, viewpoints: np.ndarray, num_categories: int) -> np.ndarr
     return bags
 
 
-def _points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
-    """(P, N, 3) 3-D position of every node (box centre at its depth reading)."""
+def node_points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
+    """(P, N, 3) 3-D position of every node of the panoramas of ``viewpoints`` (box centre at its
+    depth reading, seen from the camera)."""
     view, box, prox = nodes.view[viewpoints], nodes.box[viewpoints], nodes.proximity[viewpoints]
     depth = np.where(prox > 0, 1.0 / np.maximum(prox, 1e-6) - 1.0, 0.0)
     cx, cy = (box[..., 0] + box[..., 2]) / 2, (box[..., 1] + box[..., 3]) / 2
@@ -194,17 +195,11 @@ def pair_relations(offset: np.ndarray, same_view: np.ndarray, heading: np.ndarra
     return holds, known
 
 
-def node_points(nodes, world, viewpoints: np.ndarray) -> np.ndarray:
-    """(P, N, 3) 3-D position of every node of the panoramas of ``viewpoints`` (box centre at its
-    depth reading, seen from the camera)."""
-    return _points(nodes, world, viewpoints)
-
-
 def object_relation_counts(nodes, world, viewpoints: np.ndarray, num_categories: int, near_m: float) -> np.ndarray:
     """(C, C, 7) counts of each directed relation (b relative to a) over the panoramas of ``viewpoints``."""
     C = num_categories
     counts = np.zeros((C, C, len(OBJECT_RELATIONS)), np.int64)
-    pts = _points(nodes, world, viewpoints)
+    pts = node_points(nodes, world, viewpoints)
     cat, view, mask = nodes.category[viewpoints], nodes.view[viewpoints], nodes.mask[viewpoints]
     N = cat.shape[1]
     ia, ib = np.nonzero(~np.eye(N, dtype=bool))

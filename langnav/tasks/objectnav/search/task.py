@@ -540,8 +540,7 @@ class ObjectNavTask(Task[ObjectNavConfig]):
         g = np.where(is_goal.any(1), is_goal.argmax(1), -1)  # the goal's largest detection (nodes are sorted by share)
         gi = np.maximum(g, 0)
         seen_rel, seen_known = pair_relations(pts[rows, gi][:, None] - pts, view == view[rows, gi][:, None], VIEW_HEADINGS[view], near_m)
-        with torch.no_grad():
-            prior = model.zone_graph_targets(torch.from_numpy(np.maximum(cat, 0)), torch.from_numpy(np.repeat(goal_cat[:, None], N, 1))).numpy()
+        prior = model.relations.cpu().numpy()[np.maximum(cat, 0), goal_cat[:, None]]  # the HZG's strengths, (B, N, 7)
         seen = (g >= 0)[:, None, None]
         to_goal = np.where(seen, seen_rel, prior)
         to_goal_known = np.where(seen, seen_known, True) & (present & ~is_goal)[..., None]
